@@ -1,0 +1,77 @@
+"""The paper's simple 2m x 7 Jacobian over (f', t', omega) (Sec. 3.2), in core's convention.
+
+Columns: 0 focal length f (pixels); 1-3 the camera position C (world units; the paper's
+translation is t = -C, so these columns are the paper's with the sign flipped); 4-6 the angular
+velocity omega in the camera frame, the rotation updated as q <- exp(omega / 2) . q (Sec. 3.1).
+Rows: u and v of each point, interleaved (u_1, v_1, u_2, v_2, ...).
+
+With x = X/Z, y = Y/Z of the camera-frame point and r_ij the rotation matrix, the rows are
+(Sec. 3.2, with d/dC = -d/dt):
+    du = ( x,  f/Z (x r_3j - r_1j),  -f x y,      f (1 + x^2),  -f y )
+    dv = ( y,  f/Z (y r_3j - r_2j),  -f (1 + y^2),  f x y,        f x )
+and dv is multiplied by the pixel aspect. Every entry is a monomial of the per-point values
+(x, y, 1, f/Z) times a constant from (f, R); the code evaluates all rows as one product
+F(points) @ M(f, R), which is the same matrix with a dozen numpy calls instead of forty.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FOCAL = slice(0, 1)
+POSITION = slice(1, 4)
+ROTATION = slice(4, 7)
+
+# Per-point monomials F, 12 columns: u = (x, y, 1), then (f/Z) u, x u, y u.
+_X, _Y, _ONE, _FZX, _FZY, _FZ, _XX, _XY = 0, 1, 2, 3, 4, 5, 6, 7
+_YY = 10
+# Constants p = (f, r_11 ... r_33, 1); M = (S @ p) maps F to the 14 entries (du, dv) of a point.
+_P_F, _P_ONE = 0, 10
+
+
+def _selector() -> np.ndarray:
+    S = np.zeros((12, 2, 7, 11))
+
+    def r(i, j):  # index of r_ij (0-based) in p
+        return 1 + 3 * i + j
+
+    S[_X, 0, 0, _P_ONE] = 1.0  # du/df = x
+    S[_Y, 1, 0, _P_ONE] = 1.0  # dv/df = y
+    for j in range(3):  # position columns
+        S[_FZX, 0, 1 + j, r(2, j)] = 1.0
+        S[_FZ, 0, 1 + j, r(0, j)] = -1.0
+        S[_FZY, 1, 1 + j, r(2, j)] = 1.0
+        S[_FZ, 1, 1 + j, r(1, j)] = -1.0
+    S[_XY, 0, 4, _P_F] = -1.0  # -f x y
+    S[_ONE, 0, 5, _P_F] = 1.0  # f (1 + x^2)
+    S[_XX, 0, 5, _P_F] = 1.0
+    S[_Y, 0, 6, _P_F] = -1.0  # -f y
+    S[_ONE, 1, 4, _P_F] = -1.0  # -f (1 + y^2)
+    S[_YY, 1, 4, _P_F] = -1.0
+    S[_XY, 1, 5, _P_F] = 1.0  # f x y
+    S[_X, 1, 6, _P_F] = 1.0  # f x
+    return S.reshape(12 * 14, 11)
+
+
+_S = _selector()
+
+
+def jacobian(camera_points: np.ndarray, rotation_matrix: np.ndarray, focal: float, aspect: float = 1.0) -> np.ndarray:
+    """(2m, 7) d(u, v)/d(f, C, omega) at the camera-frame points X = R (P - C), all with Z > 0."""
+    m = camera_points.shape[0]
+    iz = 1.0 / camera_points[:, 2]
+    u = camera_points * iz[:, None]  # (x, y, 1)
+    mult = np.empty((m, 4, 1))
+    mult[:, 0, 0] = 1.0
+    mult[:, 1, 0] = focal * iz
+    mult[:, 2, 0] = u[:, 0]
+    mult[:, 3, 0] = u[:, 1]
+    F = (mult * u[:, None, :]).reshape(m, 12)
+    p = np.empty(11)
+    p[0] = focal
+    p[1:10] = np.ravel(rotation_matrix)
+    p[10] = 1.0
+    M = (_S @ p).reshape(12, 14)
+    if aspect != 1.0:
+        M[:, 7:] *= aspect
+    return (F @ M).reshape(2 * m, 7)

@@ -1,0 +1,297 @@
+"""Through-the-lens solving: Newton steps on the 2m x 7 Jacobian, made dependable.
+
+Sec. 4-6 of the paper: J(x) dx = -F(x) solved in the least-squares sense with the SVD, the
+rotation integrated with the exponential map. What this adds to make it reach the
+least-squares optimum every time (the paper's Fig. 2b shows the plain iteration failing):
+Levenberg-Marquardt damping with step acceptance (a step is taken only when it lowers the
+weighted error), so over-constrained systems descend to the optimum; the damped step is
+computed from the SVD so that a rank-deficient (under-constrained) system takes the
+minimum-norm step of Sec. 5.1 and the camera moves as little as it can.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from . import quaternion
+from .alignment import align_rotation, target_rays
+from .camera import Camera
+from .jacobian import jacobian
+
+PARAMETERS = ("focal", "position", "rotation")
+_COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6)}
+
+
+@dataclass(frozen=True)
+class Solution:
+    """What `solve` found: the camera, its rms and per-point residuals (projected - target, pixels)."""
+
+    camera: Camera
+    rms: float
+    iterations: int
+    converged: bool
+    residuals: np.ndarray
+    message: str = ""
+
+    @property
+    def errors(self) -> np.ndarray:
+        """(m,) distance in pixels between each point's projection and its target."""
+        return np.hypot(self.residuals[:, 0], self.residuals[:, 1])
+
+
+def solve(
+    points,
+    targets,
+    camera: Camera,
+    *,
+    weights=None,
+    lock=(),
+    stiffness=None,
+    max_iterations: int = 100,
+    tolerance: float = 1e-12,
+) -> Solution:
+    """Solve focal, position and rotation so the points project onto their targets.
+
+    points: (m, 3) world coordinates; targets: (m, 2) pixels; camera: the start.
+    weights: (m,) per-point row weights >= 0 (Sec. 5.2: rows scaled by the weight).
+    lock: any of "focal", "position", "rotation", held exactly.
+    stiffness: per-parameter column weights (Sec. 5.2), a mapping with keys from PARAMETERS or a
+        3-sequence in that order; higher means that parameter changes less. Focal is measured
+        relative to the start focal, position relative to the distance to the points, rotation in
+        radians, so stiffness 1 for all treats 10% of focal, 10% of distance and 0.1 rad alike.
+    Raises ValueError for bad input. Never returns NaN: when it cannot converge it returns its
+    best iterate with converged=False.
+    """
+    P, T, w = _check_arrays(points, targets, weights)
+    if not isinstance(camera, Camera):
+        raise ValueError("camera must be a core.Camera")
+    locked = _check_lock(lock)
+    stiff = _check_stiffness(stiffness)
+    max_iterations = int(max_iterations)
+    if max_iterations < 0:
+        raise ValueError("max_iterations must be >= 0")
+    free = [c for name in PARAMETERS if name not in locked for c in _COLUMNS[name]]
+    active = w > 0.0
+    if not np.any(active):
+        raise ValueError("all weights are zero: at least one point must count")
+
+    f = camera.focal
+    q = camera.rotation
+    C = np.array(camera.position)
+    a = camera.aspect
+    pp = camera.principal_point
+    # Equal weights do not change the least-squares solution: skip the row scaling then.
+    rows_w = None if np.all(w == w[0]) else np.repeat(w, 2)
+    everyone = bool(np.all(active))
+    offset = np.asarray(pp) - T
+    ratio = np.array([1.0, a])
+
+    def evaluate(f, R, C):
+        """F(x) = V_P(x) - H_0 (Sec. 4.2) as (m, 2) pixels, the camera-frame points, and how many
+        active points are at or behind the lens (their depth is clamped, never divided by)."""
+        X = (P - C) @ R.T
+        z = X[:, 2]
+        behind = int(np.count_nonzero((z if everyone else z[active]) <= floor))
+        if behind:
+            X[:, 2] = z = np.maximum(z, floor)
+        h = X[:, :2] * (f / z)[:, None]
+        if a != 1.0:
+            h *= ratio
+        h += offset
+        return h, X, behind
+
+    def weighted(h):
+        r = h.reshape(-1)
+        return r if rows_w is None else r * rows_w
+
+    R = quaternion.to_matrix(q)
+    X0 = P[active] - C
+    scale = math.sqrt(float(np.einsum("ij,ij->", X0, X0)) / len(X0)) or 1.0  # rms distance to the points
+    floor = 1e-9 * scale  # a depth below this counts as behind the camera
+    h, X, behind = evaluate(f, R, C)
+    message = ""
+    if behind and "rotation" not in locked:
+        # Points behind the start camera: re-aim it first (closed form), then iterate.
+        R_try = align_rotation(P[active], C, target_rays(T[active], f, pp, a), w[active])
+        if R_try is not None:
+            q_try = quaternion.from_matrix(R_try)
+            R_try = quaternion.to_matrix(q_try)
+            h_try, X_try, behind_try = evaluate(f, R_try, C)
+            if behind_try < behind or (behind_try == behind and _sq(weighted(h_try)) < _sq(weighted(h))):
+                q, R, h, X, behind = q_try, R_try, h_try, X_try, behind_try
+                message = "re-aimed the start camera (points were behind it); "
+
+    # Column weights (Sec. 5.2): scaled unknowns y = D dx, so J_s = J D^-1.
+    D = np.array([stiff["focal"] / f] + [stiff["position"] / scale] * 3 + [stiff["rotation"]] * 3)
+    inv_d = 1.0 / D[free]
+    all_free = len(free) == 7
+    r = weighted(h)
+    cost = _sq(r)
+    # A cost this small is zero to the arithmetic: pixels carry ~1e-16 relative round-off.
+    exact = len(r) * (1e-13 * (f + float(np.max(np.abs(T)))) * float(w.max())) ** 2
+    lam = None
+    nu = 2.0
+    iterations = 0
+    converged = False
+    if not free:
+        converged, message = True, message + "everything is locked"
+    elif cost <= exact:
+        converged, message = True, message + "already on target"
+
+    while not converged and iterations < max_iterations:
+        iterations += 1
+        J = jacobian(X, R, f, a)
+        if not all_free:
+            J = J[:, free]
+        Js = J * inv_d if rows_w is None else J * rows_w[:, None] * inv_d
+        g = Js.T @ r
+        A = Js.T @ Js
+        basis, s2, c = _spectral(Js, A, r, g)
+        s2max = float(s2[-1]) if s2.size else 1.0
+        step_basis = inv_d[:, None] * basis
+        if lam is None:
+            lam = 1e-8 * s2max  # start as the paper's undamped Newton step; damp only when it fails
+        accepted = False
+        while True:
+            zeta = -c / (s2 + lam)  # damped step in the singular basis; minimum norm (Sec. 5.1)
+            dx = step_basis @ zeta
+            if not all_free:
+                full = np.zeros(7)
+                full[free] = dx
+                dx = full
+            df, cx_, cy_, cz_, wx, wy, wz = dx.tolist()
+            f_new = f + df
+            if f_new > 0.0 and math.isfinite(f_new):
+                # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
+                q_new = quaternion.unit(quaternion.multiply(quaternion.exp_map((wx, wy, wz)), q))
+                R_new = quaternion.to_matrix(q_new)
+                C_new = C + dx[1:4]
+                h_new, X_new, behind_new = evaluate(f_new, R_new, C_new)
+                r_new = weighted(h_new)
+                cost_new = _sq(r_new)
+                finite = math.isfinite(cost_new)
+                better = behind_new < behind or (behind_new == behind and cost_new < cost)
+                # The paper's stop (Sec. 6, step 6): the error no longer changes.
+                still = behind_new == behind == 0 and abs(cost - cost_new) <= tolerance * cost
+            else:
+                finite = better = still = False
+            if finite and (better or still):
+                predicted = -float(np.dot(2.0 * c + s2 * zeta, zeta))
+                rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
+                if better:
+                    f, q, R, C, h, r, X, behind = f_new, q_new, R_new, C_new, h_new, r_new, X_new, behind_new
+                    cost = cost_new
+                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
+                accepted = True
+                if still or (behind == 0 and cost <= exact):
+                    converged, message = True, message + "converged"
+                break
+            lam = max(lam * nu, 1e-4 * s2max)
+            nu *= 2.0
+            if lam > 1e30 * s2max:
+                break
+        if not accepted:
+            # No step lowers the error: a stationary point (the cosine between the residual and
+            # every column vanishes, MINPACK's gtol), or as close as arithmetic allows.
+            gcos = float(np.max(np.abs(g) / np.sqrt(A.diagonal() * cost + 1e-300)))
+            converged = behind == 0 and (gcos <= 1e-6 or cost <= exact)
+            message += "converged (no further decrease)" if converged else "stalled before the optimum"
+            break
+    else:
+        if not converged:
+            message += f"stopped after {iterations} iterations"
+
+    if behind:
+        converged = False
+        message += f"; {behind} point(s) still behind the camera"
+    err2 = np.einsum("ij,ij->i", h, h)
+    rms = math.sqrt(float(err2[active].mean()) if not everyone else float(err2.mean()))
+    result = Camera(f, pp, q, (float(C[0]), float(C[1]), float(C[2])), a)
+    return Solution(result, rms, iterations, bool(converged), h, message)
+
+
+def _sq(r) -> float:
+    return float(r @ r)
+
+
+def _spectral(Js, A, r, g):
+    """(V, s^2, V^T g) of the scaled system: from A = J^T J when it is well conditioned (Sec. 5.1's
+    projection method, O(m)), else from the SVD of J itself for the minimum-norm step."""
+    if Js.shape[0] >= 2 * Js.shape[1]:
+        s2, V = np.linalg.eigh(A)
+        if s2[0] > 1e-11 * s2[-1]:
+            return V, s2, V.T @ g
+    U, s, Vt = np.linalg.svd(Js, full_matrices=False)
+    keep = s > 1e-10 * s[0] if s.size and s[0] > 0 else np.zeros(s.shape, bool)
+    s, U, V = s[keep][::-1], U[:, keep][:, ::-1], Vt[keep][::-1].T  # ascending, as eigh gives
+    return V, s * s, s * (U.T @ r)
+
+
+def _check_arrays(points, targets, weights):
+    P = _as_array(points, "points", 3)
+    T = _as_array(targets, "targets", 2)
+    if len(P) != len(T):
+        raise ValueError(f"points and targets must match: {len(P)} points but {len(T)} targets")
+    if weights is None:
+        w = np.ones(len(P))
+    else:
+        w = np.asarray(weights, dtype=float).reshape(-1)
+        if w.shape != (len(P),):
+            raise ValueError(f"weights must hold one number per point ({len(P)}), got {w.size}")
+        if not np.all(np.isfinite(w)):
+            raise ValueError("weights must be finite")
+        if np.any(w < 0):
+            raise ValueError("weights must be >= 0")
+    return P, T, w
+
+
+def _as_array(value, name, n):
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an (m, {n}) array of numbers") from None
+    if arr.ndim != 2 or arr.shape[1] != n:
+        raise ValueError(f"{name} must be an (m, {n}) array, got shape {arr.shape}")
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name} is empty: at least one point is needed")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.argmax(~np.all(np.isfinite(arr), axis=1)))
+        raise ValueError(f"{name} must be finite: row {bad} is {arr[bad].tolist()}")
+    return arr
+
+
+def _check_lock(lock):
+    if isinstance(lock, str):
+        lock = (lock,)
+    locked = set(lock)
+    unknown = locked - set(PARAMETERS)
+    if unknown:
+        raise ValueError(f"lock takes {PARAMETERS}, got {sorted(unknown)}")
+    return locked
+
+
+def _check_stiffness(stiffness):
+    out = dict.fromkeys(PARAMETERS, 1.0)
+    if stiffness is None:
+        return out
+    if isinstance(stiffness, Mapping):
+        unknown = set(stiffness) - set(PARAMETERS)
+        if unknown:
+            raise ValueError(f"stiffness takes {PARAMETERS}, got {sorted(unknown)}")
+        out.update(stiffness)
+    else:
+        values = list(stiffness)
+        if len(values) != 3:
+            raise ValueError("stiffness must be a mapping or 3 numbers (focal, position, rotation)")
+        out.update(zip(PARAMETERS, values))
+    for k, v in out.items():
+        v = float(v)
+        if not math.isfinite(v) or v <= 0.0:
+            raise ValueError(f"stiffness of {k} must be positive and finite, got {v!r}")
+        out[k] = v
+    return out
