@@ -1,0 +1,135 @@
+"""Scene builders and checks shared by the Blender tests."""
+
+import math
+
+import bpy
+import numpy as np
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Euler, Matrix, Vector
+
+
+def add_mesh(name, verts, location=(0, 0, 0)):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(v) for v in verts], [], [])
+    mesh.update()
+    obj = bpy.data.objects.new(name, mesh)
+    obj.location = location
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def add_camera(name="Camera", lens=35.0):
+    data = bpy.data.cameras.new(name)
+    data.lens = lens
+    obj = bpy.data.objects.new(name, data)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.scene.camera = obj
+    return obj
+
+
+def box_points(rng, n=12):
+    return rng.uniform(-1.0, 1.0, (n, 3)) * (2.0, 2.0, 1.0)
+
+
+def aim(cam, eye, target=(0, 0, 0), roll=0.0):
+    direction = Vector(target) - Vector(eye)
+    rot = direction.to_track_quat("-Z", "Y").to_matrix().to_4x4() @ Matrix.Rotation(roll, 4, "Z")
+    world = Matrix.Translation(eye) @ rot
+    cam.matrix_world = world
+    bpy.context.view_layer.update()
+
+
+def pixel_projection(scene, cam, world_points):
+    """(m, 2) pixels (x right from the left edge, y up from the bottom) via Blender's own projection."""
+    r = scene.render
+    s = r.resolution_percentage / 100.0
+    W, H = r.resolution_x * s, r.resolution_y * s
+    out = []
+    for p in world_points:
+        v = world_to_camera_view(scene, cam, Vector(p))
+        out.append((v.x * W, v.y * H))
+    return np.array(out)
+
+
+def pin_world(obj, index):
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(dg)
+    return np.array(ev.matrix_world @ ev.data.vertices[index].co)
+
+
+def pin_vertices(cam, obj, indices):
+    """Pins on obj's vertices with targets at their current projection."""
+    scene = bpy.context.scene
+    for i in indices:
+        pin = cam.tltc.pins.add()
+        pin.name = f"{obj.name}:{i}"
+        pin.object = obj
+        pin.vertex = i
+        v = world_to_camera_view(scene, cam, Vector(pin_world(obj, i)))
+        pin.target = (v.x, v.y)
+
+
+def pin_pixel_errors(scene, cam):
+    """Distance in pixels between each enabled pin's projection and its target (Blender's projection)."""
+    r = scene.render
+    s = r.resolution_percentage / 100.0
+    W, H = r.resolution_x * s, r.resolution_y * s
+    errs = []
+    dg = bpy.context.evaluated_depsgraph_get()
+    for pin in cam.tltc.pins:
+        if not pin.enabled:
+            continue
+        ev = pin.object.evaluated_get(dg)
+        world = ev.matrix_world.translation if pin.vertex < 0 else ev.matrix_world @ ev.data.vertices[pin.vertex].co
+        v = world_to_camera_view(scene, cam, world)
+        errs.append(math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H))
+    return np.array(errs)
+
+
+def nudge_camera(cam, degrees=6.0, move=0.4, lens_factor=1.15):
+    """Push the camera off its shot, through whatever parent and rotation mode it has."""
+    world = cam.matrix_world.copy()
+    loc, rot, scale = world.decompose()
+    rot = (Euler((math.radians(degrees), math.radians(-degrees * 0.7), math.radians(degrees * 0.4))).to_quaternion() @ rot)
+    cam.matrix_world = Matrix.LocRotScale(loc + Vector((move, -move * 0.5, move * 0.3)), rot, scale)
+    cam.data.lens *= lens_factor
+    bpy.context.view_layer.update()
+
+
+def camera_state(cam):
+    """Everything a failed solve must leave exactly as it was."""
+    return (
+        tuple(cam.location),
+        tuple(cam.rotation_euler),
+        tuple(cam.rotation_quaternion),
+        tuple(cam.rotation_axis_angle),
+        tuple(cam.scale),
+        cam.data.lens,
+        tuple(map(tuple, cam.matrix_world)),
+        cam.animation_data is not None and cam.animation_data.action is not None,
+        cam.data.animation_data is not None and cam.data.animation_data.action is not None,
+        cam.tltc.last_rms,
+        tuple(p.error for p in cam.tltc.pins),
+    )
+
+
+def fcurves(id_data):
+    """The F-curves of an ID's action: Blender 4.4+ layered actions (channelbag) or 4.2's action.fcurves."""
+    ad = id_data.animation_data
+    if ad is None or ad.action is None:
+        return []
+    try:
+        from bpy_extras.anim_utils import action_get_channelbag_for_slot
+    except ImportError:
+        return list(ad.action.fcurves)
+    bag = action_get_channelbag_for_slot(ad.action, ad.action_slot)
+    return list(bag.fcurves) if bag else []
+
+
+def keyed_value(id_data, path, index, frame):
+    for fc in fcurves(id_data):
+        if fc.data_path == path and fc.array_index == index:
+            for kp in fc.keyframe_points:
+                if abs(kp.co[0] - frame) < 1e-6:
+                    return kp.co[1]
+    return None

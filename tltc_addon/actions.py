@@ -1,0 +1,145 @@
+"""What the operators do, as functions that return an outcome; operators only report it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bmesh
+import numpy as np
+from bpy_extras.object_utils import world_to_camera_view
+
+from .. import core
+from . import bridge, keyframes
+
+
+@dataclass
+class Outcome:
+    ok: bool
+    message: str
+    level: str = "INFO"  # a Blender report type
+
+    @classmethod
+    def error(cls, message):
+        return cls(False, message, "ERROR")
+
+
+def active_camera(scene):
+    cam = scene.camera
+    if cam is None or cam.type != "CAMERA":
+        raise bridge.BridgeError("The scene has no active camera: set one in Scene Properties > Camera")
+    return cam
+
+
+def add_pins(context) -> Outcome:
+    """One pin per selected vertex (Edit Mode) or per selected object's origin (Object Mode), its
+    target where it projects now, so adding pins never moves the camera."""
+    scene = context.scene
+    try:
+        cam = active_camera(scene)
+    except bridge.BridgeError as e:
+        return Outcome.error(str(e))
+    candidates = []  # (object, vertex index)
+    if context.mode == "EDIT_MESH":
+        for obj in context.objects_in_mode:
+            if obj.type != "MESH":
+                continue
+            bm = bmesh.from_edit_mesh(obj.data)
+            candidates += [(obj, v.index) for v in bm.verts if v.select]
+            obj.update_from_editmode()
+    else:
+        candidates = [(obj, -1) for obj in context.selected_objects if obj != cam]
+    if not candidates:
+        what = "vertices" if context.mode == "EDIT_MESH" else "objects (other than the camera)"
+        return Outcome.error(f"Nothing to pin: select some {what} first")
+    vertices = bridge.EvaluatedVertices(context.evaluated_depsgraph_get())
+    pins = cam.tltc.pins
+    existing = {(p.object.name_full if p.object else None, p.vertex) for p in pins}
+    added = skipped_behind = duplicates = 0
+    for obj, index in candidates:
+        if (obj.name_full, index) in existing:
+            duplicates += 1
+            continue
+        world = vertices.position(obj, index)
+        if world is None:
+            continue
+        view = world_to_camera_view(scene, cam, world)
+        if view.z <= 0.0:
+            skipped_behind += 1
+            continue
+        pin = pins.add()
+        pin.name = obj.name if index < 0 else f"{obj.name}:{index}"
+        pin.object = obj
+        pin.vertex = index
+        pin.target = (view.x, view.y)
+        pin.error = 0.0
+        added += 1
+    cam.tltc.active_pin_index = max(0, len(pins) - 1)
+    notes = []
+    if skipped_behind:
+        notes.append(f"{skipped_behind} behind the camera skipped")
+    if duplicates:
+        notes.append(f"{duplicates} already pinned")
+    tail = f" ({', '.join(notes)})" if notes else ""
+    if not added:
+        return Outcome.error(f"No pins added{tail}")
+    return Outcome(True, f"Added {added} pin{'s' * (added != 1)} to '{cam.name}'{tail}")
+
+
+def solve_camera(context, *, keyframe: bool) -> Outcome:
+    """Solve the scene's active camera at the current frame so its enabled pins land on their
+    targets; on any failure the scene is left exactly as it was."""
+    scene = context.scene
+    try:
+        cam = active_camera(scene)
+        settings = cam.tltc
+        pins = [p for p in settings.pins if p.enabled and p.weight > 0.0]
+        if not pins:
+            raise bridge.BridgeError(f"Camera '{cam.name}' has no enabled pins: add pins (Add Pins) or enable some")
+        lock = [
+            name
+            for name, solved in (
+                ("focal", settings.solve_focal),
+                ("position", settings.solve_location),
+                ("rotation", settings.solve_rotation),
+            )
+            if not solved
+        ]
+        if len(lock) == 3:
+            raise bridge.BridgeError("Nothing to solve: enable Focal Length, Location or Rotation")
+        bridge.check_writable(cam, settings.solve_focal)
+        for obj in {p.object for p in pins if p.object is not None and p.object.mode == "EDIT"}:
+            obj.update_from_editmode()
+        depsgraph = context.evaluated_depsgraph_get()
+        points = bridge.pin_world_positions(depsgraph, pins)
+        start, intr = bridge.core_camera(scene, cam)
+        targets = bridge.pin_targets(intr, pins)
+    except bridge.BridgeError as e:
+        return Outcome.error(str(e))
+    weights = np.array([p.weight for p in pins])
+    stiffness = {
+        "focal": settings.stiffness_focal,
+        "position": settings.stiffness_location,
+        "rotation": settings.stiffness_rotation,
+    }
+    try:
+        sol = core.solve(points, targets, start, weights=weights, lock=lock, stiffness=stiffness)
+    except ValueError as e:
+        return Outcome.error(f"Cannot solve: {e}")
+    if not sol.converged:
+        return Outcome.error(
+            f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
+            "Check the pins' targets, or start the camera nearer the shot"
+        )
+    solved = dict(focal=settings.solve_focal, location=settings.solve_location, rotation=settings.solve_rotation)
+    bridge.write_camera(cam, sol.camera, intr, **solved)
+    if keyframe:
+        keyframes.key_camera(cam, scene.frame_current)
+    for pin, err in zip(pins, sol.errors):
+        pin.error = float(err)
+    settings.last_rms = sol.rms
+    settings.last_iterations = sol.iterations
+    settings.last_message = sol.message
+    keyed = ", keyed" if keyframe else ""
+    return Outcome(
+        True, f"Solved '{cam.name}': rms {sol.rms:.3g} px over {len(pins)} pins, {sol.iterations} iterations{keyed}"
+    )

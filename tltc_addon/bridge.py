@@ -1,0 +1,250 @@
+"""The one module that knows both Blender's camera conventions and core's.
+
+Blender's camera looks down its local -Z with +Y up; core's looks down +Z with +Y down and
+counts pixels from the image's top-left (../DESIGN.md has the derivation and the checks).
+Everything else in the add-on goes through these functions to convert.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from mathutils import Euler, Matrix, Quaternion, Vector
+
+from .. import core
+from ..core import quaternion as cq
+
+# Blender camera frame <-> computer-vision camera frame (its own inverse).
+FLIP = Matrix.Diagonal((1.0, -1.0, -1.0))
+_FLIP_NP = np.diag([1.0, -1.0, -1.0])
+
+ROTATION_PATHS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
+_TRANSFORM_PATHS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle", "scale")
+
+
+class BridgeError(Exception):
+    """A problem with the scene that the user can fix; the message says how."""
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """The render frame in pixels and the camera's pinhole parameters (DESIGN.md formulas)."""
+
+    width: float
+    height: float
+    focal: float  # fx, pixels
+    aspect: float  # fy / fx
+    principal_point: tuple
+    viewfac: float
+    sensor: float
+
+    def lens(self, focal_px: float) -> float:
+        """Focal length in millimetres for a focal length in pixels (the inverse of fx)."""
+        return focal_px * self.sensor / self.viewfac
+
+
+def intrinsics(scene, cam_data) -> Intrinsics:
+    r = scene.render
+    s = r.resolution_percentage / 100.0
+    W = r.resolution_x * s
+    H = r.resolution_y * s
+    ycor = r.pixel_aspect_y / r.pixel_aspect_x
+    fit = cam_data.sensor_fit
+    if fit == "AUTO":
+        sensor = cam_data.sensor_width
+        fit = "H" if r.pixel_aspect_x * W >= r.pixel_aspect_y * H else "V"
+    elif fit == "HORIZONTAL":
+        sensor, fit = cam_data.sensor_width, "H"
+    else:
+        sensor, fit = cam_data.sensor_height, "V"
+    viewfac = W if fit == "H" else ycor * H
+    fx = cam_data.lens / sensor * viewfac
+    cx = W / 2.0 - cam_data.shift_x * viewfac
+    cy = H / 2.0 + cam_data.shift_y * viewfac / ycor
+    return Intrinsics(W, H, fx, 1.0 / ycor, (cx, cy), viewfac, sensor)
+
+
+def frame_to_pixels(intr: Intrinsics, xy) -> np.ndarray:
+    """Camera-frame coordinates ((0, 0) bottom-left, (1, 1) top-right) to core pixels (top-left origin)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    return np.stack([xy[:, 0] * intr.width, (1.0 - xy[:, 1]) * intr.height], axis=1)
+
+
+def pixels_to_frame(intr: Intrinsics, uv) -> np.ndarray:
+    uv = np.asarray(uv, dtype=float).reshape(-1, 2)
+    return np.stack([uv[:, 0] / intr.width, 1.0 - uv[:, 1] / intr.height], axis=1)
+
+
+def core_camera(scene, cam_obj) -> tuple[core.Camera, Intrinsics]:
+    """The Blender camera object as a core.Camera (its world pose, lens, sensor, shift, aspect)."""
+    if cam_obj is None or cam_obj.type != "CAMERA":
+        raise BridgeError("The scene has no active camera: set one in Scene Properties > Camera")
+    if cam_obj.data.type != "PERSP":
+        raise BridgeError(f"Camera '{cam_obj.name}' is {cam_obj.data.type.title()}: only perspective cameras can be solved")
+    intr = intrinsics(scene, cam_obj.data)
+    M = cam_obj.matrix_world.normalized()
+    R_cv = _FLIP_NP @ np.array(M.to_3x3()).T
+    camera = core.Camera(intr.focal, intr.principal_point, cq.from_matrix(R_cv), tuple(M.translation), intr.aspect)
+    return camera, intr
+
+
+class EvaluatedVertices:
+    """World positions of vertices of evaluated objects (modifiers, shape keys, armatures,
+    animation); meshes in Edit Mode are read through a temporary mesh, as their evaluated
+    data holds no vertex array."""
+
+    def __init__(self, depsgraph):
+        self.depsgraph = depsgraph
+        self._meshes = {}
+
+    def position(self, obj, index: int):
+        """World position of vertex `index` of obj (-1: its origin); None when the evaluated
+        mesh has no such vertex."""
+        ev = obj.evaluated_get(self.depsgraph)
+        if index < 0:
+            return ev.matrix_world.translation.copy()
+        verts = self._meshes.get(obj.name_full)
+        if verts is None:
+            if obj.mode == "EDIT":
+                mesh = ev.to_mesh()
+                verts = [v.co.copy() for v in mesh.vertices]
+                ev.to_mesh_clear()
+            else:
+                verts = ev.data.vertices
+            self._meshes[obj.name_full] = verts
+        if index >= len(verts):
+            return None
+        co = verts[index] if obj.mode == "EDIT" else verts[index].co
+        return ev.matrix_world @ co
+
+
+def pin_world_positions(depsgraph, pins) -> np.ndarray:
+    """(m, 3) world positions of the pins in the evaluated scene. Raises BridgeError naming the
+    first pin that cannot be read."""
+    out = np.empty((len(pins), 3))
+    vertices = EvaluatedVertices(depsgraph)
+    for i, pin in enumerate(pins):
+        obj = pin.object
+        if obj is None:
+            raise BridgeError(f"Pin '{pin.name}' has no object (was it deleted?): remove the pin or set its object")
+        if pin.vertex >= 0:
+            if obj.type != "MESH":
+                raise BridgeError(f"Pin '{pin.name}' names vertex {pin.vertex} of '{obj.name}', which is not a mesh")
+            if pin.vertex >= len(obj.data.vertices):
+                raise BridgeError(
+                    f"Pin '{pin.name}': '{obj.name}' has {len(obj.data.vertices)} vertices, no vertex {pin.vertex} "
+                    "(was the mesh edited after pinning?): re-pin it"
+                )
+        world = vertices.position(obj, pin.vertex)
+        if world is None:
+            raise BridgeError(
+                f"Pin '{pin.name}': the modifiers of '{obj.name}' leave no vertex {pin.vertex}: pin a vertex that survives"
+            )
+        out[i] = world
+    return out
+
+
+def pin_targets(intr: Intrinsics, pins) -> np.ndarray:
+    """(m, 2) core pixels of the pins' targets; BridgeError for a target that is not a number."""
+    xy = np.array([tuple(p.target) for p in pins], dtype=float).reshape(-1, 2)
+    bad = ~np.all(np.isfinite(xy), axis=1)
+    if np.any(bad):
+        raise BridgeError(f"Pin '{pins[int(np.argmax(bad))].name}' has a target that is not a number: set its target")
+    return frame_to_pixels(intr, xy)
+
+
+def check_writable(cam_obj, solve_focal: bool):
+    """Refuse cameras whose solved channels something else sets (constraints, drivers)."""
+    active = [c for c in cam_obj.constraints if c.enabled and c.influence > 0.0]
+    if active:
+        raise BridgeError(
+            f"Camera '{cam_obj.name}' has constraints ({', '.join(c.name for c in active)}) that set its transform: "
+            "disable them (or apply them) before solving"
+        )
+    for owner, paths in ((cam_obj, _TRANSFORM_PATHS), (cam_obj.data, ("lens",) if solve_focal else ())):
+        ad = owner.animation_data
+        if ad is None:
+            continue
+        for d in ad.drivers:
+            if d.data_path in paths or d.data_path.startswith("delta_"):
+                raise BridgeError(
+                    f"Camera '{cam_obj.name}': its {d.data_path} is driven by a driver: remove the driver to solve it"
+                )
+
+
+def world_matrix(cam_obj, camera: core.Camera) -> Matrix:
+    """The camera object's world matrix for a core camera, keeping the object's world scale."""
+    R_bl = Matrix((camera.rotation_matrix.T @ _FLIP_NP).tolist())
+    scale = cam_obj.matrix_world.to_scale()
+    return Matrix.LocRotScale(Vector(camera.position), R_bl, scale)
+
+
+def write_camera(cam_obj, camera: core.Camera, intr: Intrinsics, *, focal=True, location=True, rotation=True):
+    """Set lens, location and rotation so the object sits at the core camera's world pose. The
+    pose is written through the parent (and delta transforms): a parented camera stays parented.
+    Only the channels asked for are touched."""
+    values = basis_values(cam_obj, camera)
+    if focal:
+        cam_obj.data.lens = intr.lens(camera.focal)
+    if location:
+        cam_obj.location = values["location"]
+    if rotation:
+        path = rotation_path(cam_obj)
+        setattr(cam_obj, path, values[path])
+
+
+def basis_values(cam_obj, camera: core.Camera) -> dict:
+    """Location and rotation channel values (in the camera's rotation mode, Euler angles kept
+    continuous with the current ones) that put the object at the core camera's world pose."""
+    # Parent space: world = parent_space @ basis, whatever the parent type.
+    parent_space = cam_obj.matrix_world @ cam_obj.matrix_basis.inverted_safe()
+    basis = parent_space.inverted_safe() @ world_matrix(cam_obj, camera)
+    # basis = T(loc + dloc) @ R(drot) @ R(rot) @ S (Blender's object transform).
+    loc = basis.translation - cam_obj.delta_location
+    rot3 = basis.to_3x3().normalized()
+    drot = _rotation_matrix(cam_obj, delta=True)
+    rot3 = drot.transposed() @ rot3
+    mode = cam_obj.rotation_mode
+    out = {"location": loc}
+    if mode == "QUATERNION":
+        q = rot3.to_quaternion()
+        if q.dot(cam_obj.rotation_quaternion) < 0.0:
+            q.negate()
+        out["rotation_quaternion"] = q
+    elif mode == "AXIS_ANGLE":
+        axis, angle = rot3.to_quaternion().to_axis_angle()
+        out["rotation_axis_angle"] = (angle, axis.x, axis.y, axis.z)
+    else:
+        out["rotation_euler"] = rot3.to_euler(mode, cam_obj.rotation_euler)
+    return out
+
+
+def rotation_path(cam_obj) -> str:
+    return ROTATION_PATHS.get(cam_obj.rotation_mode, "rotation_euler")
+
+
+def _rotation_matrix(obj, delta: bool) -> Matrix:
+    mode = obj.rotation_mode
+    if mode == "QUATERNION":
+        q = obj.delta_rotation_quaternion if delta else obj.rotation_quaternion
+        return q.normalized().to_matrix()
+    if mode == "AXIS_ANGLE" and not delta:
+        angle, x, y, z = obj.rotation_axis_angle
+        return Quaternion((x, y, z), angle).to_matrix()
+    if mode == "AXIS_ANGLE":  # Python exposes no delta axis-angle; Blender's default is no rotation
+        return Matrix.Identity(3)
+    e = obj.delta_rotation_euler if delta else obj.rotation_euler
+    return Euler(e, mode).to_matrix()
+
+
+def pin_errors(camera: core.Camera, points, targets) -> np.ndarray:
+    """Pixel distance between each point's projection and its target; NaN-free (inf behind the camera)."""
+    X = camera.to_camera(points)
+    ok = X[:, 2] > 0.0
+    err = np.full(len(points), math.inf)
+    if np.any(ok):
+        d = camera.project(points[ok]) - targets[ok]
+        err[ok] = np.hypot(d[:, 0], d[:, 1])
+    return err

@@ -1,0 +1,78 @@
+"""The "TTL Camera" tab in the 3D viewport's sidebar."""
+
+import bpy
+
+
+class TLTC_UL_pins(bpy.types.UIList):
+    def draw_item(self, context, layout, data, pin, icon, active_data, active_prop, index):
+        row = layout.row(align=True)
+        row.prop(pin, "enabled", text="")
+        row.prop(pin, "name", text="", emboss=False, icon="PINNED" if pin.vertex >= 0 else "OBJECT_ORIGIN")
+        if pin.object is None:
+            row.label(text="missing", icon="ERROR")
+        elif pin.error >= 0.0:
+            row.label(text=f"{pin.error:.2f} px")
+        else:
+            row.label(text="—")
+
+
+class TLTC_PT_camera(bpy.types.Panel):
+    bl_label = "Through-the-Lens"
+    bl_idname = "TLTC_PT_camera"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "TTL Camera"
+
+    def draw(self, context):
+        layout = self.layout
+        cam = context.scene.camera
+        if cam is None or cam.type != "CAMERA":
+            layout.label(text="No active camera", icon="ERROR")
+            return
+        settings = cam.tltc
+        layout.label(text=cam.name, icon="CAMERA_DATA")
+        row = layout.row()
+        row.template_list("TLTC_UL_pins", "", settings, "pins", settings, "active_pin_index", rows=4)
+        col = row.column(align=True)
+        col.operator("tltc.pin_add", icon="ADD", text="")
+        col.operator("tltc.pin_remove", icon="REMOVE", text="")
+        col.separator()
+        col.operator("tltc.pin_clear", icon="X", text="")
+        if settings.pins and settings.active_pin_index < len(settings.pins):
+            pin = settings.pins[settings.active_pin_index]
+            box = layout.box()
+            box.prop(pin, "object")
+            box.prop(pin, "vertex")
+            box.prop(pin, "target")
+            box.prop(pin, "weight")
+        layout.operator("tltc.solve", icon="VIEW_CAMERA")
+        if settings.last_rms >= 0.0:
+            layout.label(text=f"Last solve: {settings.last_rms:.3g} px rms, {settings.last_iterations} iterations")
+
+
+class TLTC_PT_solve_settings(bpy.types.Panel):
+    bl_label = "Solve"
+    bl_parent_id = "TLTC_PT_camera"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "TTL Camera"
+
+    @classmethod
+    def poll(cls, context):
+        cam = context.scene.camera
+        return cam is not None and cam.type == "CAMERA"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.camera.tltc
+        for what in ("focal", "location", "rotation"):
+            row = layout.row(align=True, heading="Focal Length" if what == "focal" else what.title())
+            row.prop(settings, f"solve_{what}", text="")
+            sub = row.row(align=True)
+            sub.active = getattr(settings, f"solve_{what}")
+            sub.prop(settings, f"stiffness_{what}", text="Stiffness")
+
+
+classes = (TLTC_UL_pins, TLTC_PT_camera, TLTC_PT_solve_settings)

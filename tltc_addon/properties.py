@@ -1,0 +1,90 @@
+"""Data the extension keeps on camera objects: `cam.tltc.pins` and the solve settings."""
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+
+class TLTC_Pin(bpy.types.PropertyGroup):
+    """A scene point and where it should appear in the camera's view."""
+
+    # `name` comes with PropertyGroup.
+    object: PointerProperty(type=bpy.types.Object, name="Object", description="The object holding the pinned point")
+    vertex: IntProperty(
+        name="Vertex",
+        default=-1,
+        min=-1,
+        description="Index of the pinned vertex in the object's mesh; -1 pins the object's origin",
+    )
+    target: FloatVectorProperty(
+        name="Target",
+        size=2,
+        default=(0.5, 0.5),
+        subtype="XYZ",
+        description="Where the point should appear: camera frame coordinates, (0, 0) bottom-left to (1, 1) top-right",
+    )
+    weight: FloatProperty(
+        name="Weight",
+        default=1.0,
+        min=0.0,
+        soft_max=10.0,
+        description="How much this pin counts in the solve (0: not at all)",
+    )
+    enabled: BoolProperty(name="Enabled", default=True, description="Use this pin when solving")
+    error: FloatProperty(
+        name="Error",
+        default=-1.0,
+        description="Distance in pixels between the pin's projection and its target after the last solve (-1: unknown)",
+    )
+
+
+class TLTC_CameraSettings(bpy.types.PropertyGroup):
+    """Per-camera pins and what a solve may change."""
+
+    pins: CollectionProperty(type=TLTC_Pin, name="Pins")
+    active_pin_index: IntProperty(name="Active Pin", default=0, min=0)
+    solve_focal: BoolProperty(name="Focal Length", default=True, description="Solve the lens focal length")
+    solve_location: BoolProperty(name="Location", default=True, description="Solve the camera location")
+    solve_rotation: BoolProperty(name="Rotation", default=True, description="Solve the camera rotation")
+    stiffness_focal: FloatProperty(
+        name="Focal Stiffness",
+        default=1.0,
+        min=1e-3,
+        soft_max=100.0,
+        description="Higher: the focal length changes less when pins do not fix the camera",
+    )
+    stiffness_location: FloatProperty(
+        name="Location Stiffness",
+        default=1.0,
+        min=1e-3,
+        soft_max=100.0,
+        description="Higher: the location changes less when pins do not fix the camera",
+    )
+    stiffness_rotation: FloatProperty(
+        name="Rotation Stiffness",
+        default=1.0,
+        min=1e-3,
+        soft_max=100.0,
+        description="Higher: the rotation changes less when pins do not fix the camera",
+    )
+    last_rms: FloatProperty(name="RMS", default=-1.0, description="RMS pin error of the last solve, in pixels")
+    last_iterations: IntProperty(name="Iterations", default=0, description="Newton iterations of the last solve")
+    last_message: StringProperty(name="Last Solve", default="")
+
+
+classes = (TLTC_Pin, TLTC_CameraSettings)
+
+
+def register():
+    bpy.types.Object.tltc = PointerProperty(type=TLTC_CameraSettings)
+
+
+def unregister():
+    del bpy.types.Object.tltc
