@@ -8,8 +8,9 @@ For each number of points m it builds one noisy scene (points in a 4 x 4 x 2 box
 origin, a 1280 x 720 camera with focal ~1200 px about 8 units away, sigma = 1 px gaussian pixel
 noise) and times every solver from the same perturbed start camera (10 degrees, 10% focal, 5%
 of the distance off the truth). Each time is the best of several repeats (time.perf_counter,
-garbage collector off, as timeit does); only the solver call is timed, the input arrays are
-prepared beforehand in the layout each library wants.
+garbage collector off, as timeit does), the solvers taking turns round-robin so that machine
+noise hits them alike; only the solver call is timed, the input arrays are prepared beforehand
+in the layout each library wants.
 
 Solvers, 7 DOF = focal + position + rotation, 6 DOF = focal held at the start's:
     core7     core.solve(points, targets, start)
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import platform
 import sys
 import time
@@ -52,11 +54,12 @@ import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 HERE = Path(__file__).resolve().parent
 SEED = 20240611
 SIZES = (20, 100, 1000, 10000, 100000)
-# Most repeats per size, and the wall-clock budget of one (solver, m) cell: repeating stops once
-# MIN_REPEATS are done and the budget is spent, so a slow solver is not run dozens of times.
-REPEATS = {20: 200, 100: 100, 1000: 20, 10000: 7, 100000: 3}
-MIN_REPEATS = 3
-CELL_BUDGET = 2.0  # seconds
+# Most repeats per size, and the wall-clock budget of one (solver, m) cell: a solver stops
+# repeating once it has done MIN_REPEATS and spent the budget, so a slow one is not run dozens
+# of times.
+REPEATS = {20: 300, 100: 200, 1000: 50, 10000: 15, 100000: 7}
+MIN_REPEATS = 5
+CELL_BUDGET = 4.0  # seconds
 GW_MAX_M = 1000  # the 2m x 2m solve: 2000 x 2000 at m = 1000, 3.2 GB at m = 10000
 
 IMAGE = (1280, 720)  # width, height in pixels
@@ -353,8 +356,9 @@ def _check_gw_jacobian():
         h = 1e-6 * max(1.0, abs(x[k]))
         e = np.zeros(8)
         e[k] = h
-        num[:, k] = (gw_residual_and_jacobian(x + e, points, targets, pp)[0]
-                     - gw_residual_and_jacobian(x - e, points, targets, pp)[0]) / (2 * h)
+        plus = gw_residual_and_jacobian(x + e, points, targets, pp)[0]
+        minus = gw_residual_and_jacobian(x - e, points, targets, pp)[0]
+        num[:, k] = (plus - minus) / (2 * h)
     err = np.max(np.abs(J - num)) / np.max(np.abs(J))
     if err > 1e-6:
         raise RuntimeError(f"Gleicher-Witkin Jacobian disagrees with finite differences ({err:.2e})")
@@ -375,25 +379,33 @@ SOLVERS = [
 # Timing
 
 
-def best_time(run, max_repeats):
-    """(best seconds, repeats done, last output): at most max_repeats runs, fewer once
-    MIN_REPEATS are done and CELL_BUDGET seconds are spent (a single run over the budget is run
-    only once)."""
+def time_round_robin(runs, max_repeats):
+    """{name: (best seconds, repeats done, last output)} for the runs of one size.
+
+    The solvers take turns, one run each per round, so that a slow spell of the machine hits
+    them alike rather than whichever happened to be timed then. A solver drops out after
+    max_repeats runs, or once it has done MIN_REPEATS and spent CELL_BUDGET seconds (a single
+    run longer than the budget is done only once). The garbage collector is off, as in timeit.
+    """
+    state = {name: [math.inf, 0, 0.0, None] for name in runs}  # best, repeats, spent, output
+    active = list(runs)
     enabled = gc.isenabled()
     gc.disable()
     try:
-        best, spent, n, out = math.inf, 0.0, 0, None
-        while n < max_repeats:
-            t0 = time.perf_counter()
-            out = run()
-            dt = time.perf_counter() - t0
-            best, spent, n = min(best, dt), spent + dt, n + 1
-            if spent > CELL_BUDGET and (n >= MIN_REPEATS or dt > CELL_BUDGET):
-                break
-        return best, n, out
+        while active:
+            for name in list(active):
+                t0 = time.perf_counter()
+                out = runs[name]()
+                dt = time.perf_counter() - t0
+                s = state[name]
+                s[0], s[1], s[2], s[3] = min(s[0], dt), s[1] + 1, s[2] + dt, out
+                budget_spent = s[2] > CELL_BUDGET and (s[1] >= MIN_REPEATS or dt > CELL_BUDGET)
+                if s[1] >= max_repeats or budget_spent:
+                    active.remove(name)
     finally:
         if enabled:
             gc.enable()
+    return {name: (s[0], s[1], s[3]) for name, s in state.items()}
 
 
 def warm_up(truth, start):
@@ -501,7 +513,7 @@ def target_checks(results):
 def plot(results, path):
     fig, ax = plt.subplots(figsize=(8, 5.5))
     markers = "osD^vx"
-    for (name, label, *_), marker in zip(SOLVERS, markers):
+    for (name, label, *_), marker in zip(SOLVERS, markers, strict=False):
         ms = [m for m in SIZES if name in results[m]]
         ax.loglog(ms, [results[m][name]["time"] * 1e3 for m in ms], marker=marker, label=f"{name}: {label}")
     ax.set_xlabel("points m")
@@ -524,12 +536,13 @@ def main() -> int:
     for m in SIZES:
         points, targets = scene(m, truth)
         results[m] = {}
+        runs, finishers = {}, {}
         for name, _, make, _, max_m in SOLVERS:
-            if max_m is not None and m > max_m:
-                continue
-            run, finish = make(points, targets, start)
-            seconds, repeats, out = best_time(run, REPEATS[m])
-            o = finish(out)
+            if max_m is None or m <= max_m:
+                runs[name], finishers[name] = make(points, targets, start)
+        timed = time_round_robin(runs, REPEATS[m])
+        for name, (seconds, repeats, out) in timed.items():
+            o = finishers[name](out)
             results[m][name] = dict(
                 time=seconds,
                 repeats=repeats,
@@ -537,8 +550,11 @@ def main() -> int:
                 converged=o.converged,
                 iterations=o.iterations,
             )
-            print(f"  m={m:>6} {name:>6}: {seconds * 1e3:10.3f} ms  rms {results[m][name]['rms']:.9f}"
-                  f"  (x{repeats})", file=sys.stderr, flush=True)
+            print(
+                f"  m={m:>6} {name:>6}: {seconds * 1e3:10.3f} ms  rms {results[m][name]['rms']:.9f}  (x{repeats})",
+                file=sys.stderr,
+                flush=True,
+            )
         # "At the optimum": within 1e-6 relative of the best rms among the solvers of equal DOF.
         for dof in (6, 7):
             group = [s[0] for s in SOLVERS if s[3] == dof and s[0] in results[m]]
@@ -553,7 +569,7 @@ def main() -> int:
     env = (
         f"Python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__} "
         f"({cv2.getNumThreads()} threads), scipy {scipy.__version__}; {platform.machine()}, "
-        f"{platform.processor() or 'cpu'}, {__import__('os').cpu_count()} cores"
+        f"{platform.processor() or 'cpu'}, {os.cpu_count()} cores"
     )
     notes = [
         f"Scene: m points uniform in a 4 x 4 x 2 box, camera {DISTANCE:g} units away, focal {FOCAL:g} px, "
@@ -561,7 +577,8 @@ def main() -> int:
         f"Start: {START_DEGREES:g}° rotation, focal {START_FOCAL:.0%} low, position {START_DISTANCE:.0%} "
         f"of the distance off; the same start for every solver.",
         "Times: best of repeats (up to " + ", ".join(f"{REPEATS[m]} at m={m}" for m in SIZES)
-        + f"; at least {MIN_REPEATS} unless one run exceeds the {CELL_BUDGET:g} s cell budget), solver call only.",
+        + f"; at least {MIN_REPEATS} unless one run exceeds the {CELL_BUDGET:g} s cell budget), solvers taking "
+        "turns round-robin, solver call only (inputs prepared beforehand).",
         "cv7 (calibrateCamera) takes no extrinsic guess: it computes its own initial pose (DLT + LM) from "
         "the start's focal, then refines all 7 parameters; criteria (COUNT+EPS, 100, 1e-12).",
         "pnp6 (solvePnP ITERATIVE) uses OpenCV's fixed internal LM termination (20 iterations).",

@@ -94,5 +94,5 @@ def from_matrix(m) -> tuple:
 
 def angle_between(a, b) -> float:
     """The angle in radians of the rotation that takes unit quaternion a to b."""
-    d = abs(sum(x * y for x, y in zip(normalize(a), normalize(b))))
+    d = abs(sum(x * y for x, y in zip(normalize(a), normalize(b), strict=False)))
     return 2.0 * math.acos(min(1.0, d))

@@ -288,7 +288,7 @@ def _check_stiffness(stiffness):
         values = list(stiffness)
         if len(values) != 3:
             raise ValueError("stiffness must be a mapping or 3 numbers (focal, position, rotation)")
-        out.update(zip(PARAMETERS, values))
+        out.update(zip(PARAMETERS, values, strict=False))
     for k, v in out.items():
         v = float(v)
         if not math.isfinite(v) or v <= 0.0:

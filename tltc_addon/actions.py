@@ -134,7 +134,7 @@ def solve_camera(context, *, keyframe: bool) -> Outcome:
     bridge.write_camera(cam, sol.camera, intr, **solved)
     if keyframe:
         keyframes.key_camera(cam, scene.frame_current)
-    for pin, err in zip(pins, sol.errors):
+    for pin, err in zip(pins, sol.errors, strict=False):
         pin.error = float(err)
     settings.last_rms = sol.rms
     settings.last_iterations = sol.iterations

@@ -82,7 +82,9 @@ def core_camera(scene, cam_obj) -> tuple[core.Camera, Intrinsics]:
     if cam_obj is None or cam_obj.type != "CAMERA":
         raise BridgeError("The scene has no active camera: set one in Scene Properties > Camera")
     if cam_obj.data.type != "PERSP":
-        raise BridgeError(f"Camera '{cam_obj.name}' is {cam_obj.data.type.title()}: only perspective cameras can be solved")
+        raise BridgeError(
+            f"Camera '{cam_obj.name}' is {cam_obj.data.type.title()}: only perspective cameras can be solved"
+        )
     intr = intrinsics(scene, cam_obj.data)
     M = cam_obj.matrix_world.normalized()
     R_cv = _FLIP_NP @ np.array(M.to_3x3()).T
@@ -140,7 +142,8 @@ def pin_world_positions(depsgraph, pins) -> np.ndarray:
         world = vertices.position(obj, pin.vertex)
         if world is None:
             raise BridgeError(
-                f"Pin '{pin.name}': the modifiers of '{obj.name}' leave no vertex {pin.vertex}: pin a vertex that survives"
+                f"Pin '{pin.name}': the modifiers of '{obj.name}' leave no vertex {pin.vertex}: "
+                "pin a vertex that survives them"
             )
         out[i] = world
     return out

@@ -90,7 +90,9 @@ def nudge_camera(cam, degrees=6.0, move=0.4, lens_factor=1.15):
     """Push the camera off its shot, through whatever parent and rotation mode it has."""
     world = cam.matrix_world.copy()
     loc, rot, scale = world.decompose()
-    rot = (Euler((math.radians(degrees), math.radians(-degrees * 0.7), math.radians(degrees * 0.4))).to_quaternion() @ rot)
+    rot = (
+        Euler((math.radians(degrees), math.radians(-degrees * 0.7), math.radians(degrees * 0.4))).to_quaternion() @ rot
+    )
     cam.matrix_world = Matrix.LocRotScale(loc + Vector((move, -move * 0.5, move * 0.3)), rot, scale)
     cam.data.lens *= lens_factor
     bpy.context.view_layer.update()

@@ -7,13 +7,11 @@ import bpy
 import numpy as np
 import pytest
 from mathutils import Matrix, Vector
-
 from scenes import (
     add_camera,
     add_mesh,
     aim,
     box_points,
-    camera_state,
     keyed_value,
     nudge_camera,
     pin_pixel_errors,
@@ -40,7 +38,9 @@ def solve(**kw):
 def test_zip_holds_only_the_addon(extension_zip):
     names = zipfile.ZipFile(extension_zip).namelist()
     assert "blender_manifest.toml" in names and "core/solver.py" in names and "tltc_addon/bridge.py" in names
-    assert not [n for n in names if n.startswith(("tests/", "benchmarks/", "demo/", ".")) or "__pycache__" in n]
+    assert not [
+        n for n in names if n.startswith(("tests/", "benchmarks/", "demo/", "devtools/", ".")) or "__pycache__" in n
+    ]
 
 
 CONVENTIONS = [
@@ -149,7 +149,7 @@ def test_euler_stays_continuous_with_the_neighbouring_key(empty_scene, rng):
     assert solve(keyframe=True) == {"FINISHED"}
     e1 = [keyed_value(cam, "rotation_euler", i, 1) for i in range(3)]
     e2 = [keyed_value(cam, "rotation_euler", i, 2) for i in range(3)]
-    assert max(abs(a - b) for a, b in zip(e1, e2)) < 0.3
+    assert max(abs(a - b) for a, b in zip(e1, e2, strict=False)) < 0.3
 
 
 def test_default_keyframe_follows_auto_keying(empty_scene, rng):

@@ -1,0 +1,53 @@
+# make demo | make test | make extension | make bench
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+LTS := .venv-lts
+PY := $(VENV)/bin/python
+BLENDER_EXT = $(shell $(PY) -c "import bpy, os; print(os.path.join(bpy.utils.system_resource('SCRIPTS'), 'addons_core', 'bl_pkg', 'cli', 'blender_ext.py'))" 2>/dev/null)
+VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
+
+.PHONY: demo test test-core test-blender test-lts extension bench lint clean
+
+$(VENV)/.installed: requirements-test.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r requirements-test.txt
+	touch $@
+
+$(LTS)/.installed: requirements-lts.txt
+	$(PYTHON) -m venv $(LTS)
+	$(LTS)/bin/pip install --quiet --disable-pip-version-check -r requirements-lts.txt
+	touch $@
+
+$(VENV)/.bench-installed: $(VENV)/.installed requirements-bench.txt
+	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r requirements-bench.txt
+	touch $@
+
+## The main job: build a scene, solve its camera through the lens, write out/demo.blend and out/demo.png
+demo: $(VENV)/.installed
+	$(PY) demo/demo.py
+
+## Everything: the numpy core and the extension on Blender 5.0, then the extension on Blender 4.2 LTS
+test: test-core test-blender test-lts
+
+test-core: $(VENV)/.installed
+	$(PY) -m pytest tests --ignore=tests/blender
+
+test-blender: $(VENV)/.installed
+	$(PY) -m pytest tests/blender
+
+test-lts: $(LTS)/.installed
+	$(LTS)/bin/python -m pytest tests/blender -p no:cacheprovider
+
+## dist/tltc-<version>.zip, built and validated with Blender's own extension tool
+extension: $(VENV)/.installed
+	mkdir -p dist
+	$(PY) "$(BLENDER_EXT)" validate .
+	$(PY) "$(BLENDER_EXT)" build --source-dir . --output-dir dist
+	@echo "built dist/tltc-$(VERSION).zip"
+
+## Timings side by side with OpenCV, scipy and the Gleicher-Witkin formulation (not part of make test)
+bench: $(VENV)/.bench-installed
+	PYTHONPATH=. $(PY) benchmarks/bench_solve.py
+
+clean:
+	rm -rf dist out .pytest_cache

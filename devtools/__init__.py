@@ -1,0 +1,1 @@
+"""Development helpers shared by the demo and the tests (not part of the extension)."""
