@@ -1,50 +1,7 @@
-"""Shared scene builders for the core tests (plain numpy)."""
-
-import math
+"""Fixtures shared by every test."""
 
 import numpy as np
 import pytest
-
-import core
-from core import quaternion
-
-
-def look_at(eye, target, up=(0.0, 0.0, 1.0)):
-    """World-to-camera quaternion of a CV camera (x right, y down, z forward) at eye looking at target."""
-    eye, target, up = (np.asarray(v, float) for v in (eye, target, up))
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    if np.linalg.norm(x) < 1e-9:
-        x = np.cross(z, (0.0, 1.0, 0.0))
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return quaternion.from_matrix(np.stack([x, y, z]))
-
-
-def random_scene(rng, m, focal=1200.0, distance=8.0, size=(1280, 720)):
-    """m points in a 4 x 4 x 2 box about the origin, seen by a camera `distance` away."""
-    points = rng.uniform(-1.0, 1.0, (m, 3)) * (2.0, 2.0, 1.0)
-    direction = rng.normal(size=3)
-    direction[2] = abs(direction[2]) + 0.3
-    direction /= np.linalg.norm(direction)
-    eye = direction * distance
-    camera = core.Camera(focal, (size[0] / 2, size[1] / 2), look_at(eye, (0, 0, 0)), eye)
-    return points, camera
-
-
-def perturbed(rng, camera, degrees, focal_fraction, distance_fraction, distance):
-    axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    q = quaternion.multiply(quaternion.exp_map(axis * math.radians(degrees)), camera.rotation)
-    d = rng.normal(size=3)
-    d /= np.linalg.norm(d)
-    sign = rng.choice([-1.0, 1.0])
-    return camera.replace(
-        focal=camera.focal * (1.0 + sign * focal_fraction),
-        rotation=q,
-        position=np.asarray(camera.position) + d * distance_fraction * distance,
-    )
 
 
 @pytest.fixture

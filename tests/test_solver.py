@@ -4,13 +4,13 @@ import math
 
 import numpy as np
 import pytest
-from conftest import perturbed, random_scene
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import core
 from core import quaternion
 from core.jacobian import jacobian
+from synthetic import perturbed, random_scene
 
 DIST = 8.0
 

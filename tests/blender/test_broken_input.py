@@ -2,6 +2,7 @@
 
 import bpy
 import pytest
+
 from scenes import add_camera, add_mesh, aim, box_points, camera_state, nudge_camera, pin_vertices
 
 

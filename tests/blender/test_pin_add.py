@@ -3,6 +3,7 @@
 import bpy
 import numpy as np
 import pytest
+
 from scenes import add_camera, add_mesh, aim, box_points, camera_state, pin_pixel_errors
 
 

@@ -7,6 +7,7 @@ import bpy
 import numpy as np
 import pytest
 from mathutils import Matrix, Vector
+
 from scenes import (
     add_camera,
     add_mesh,
