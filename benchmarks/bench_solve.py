@@ -8,9 +8,9 @@ For each number of points m it builds one noisy scene (points in a 4 x 4 x 2 box
 origin, a 1280 x 720 camera with focal ~1200 px about 8 units away, sigma = 1 px gaussian pixel
 noise) and times every solver from the same perturbed start camera (10 degrees, 10% focal, 5%
 of the distance off the truth). Each time is the best of several repeats (time.perf_counter,
-garbage collector off, as timeit does), the solvers taking turns round-robin so that machine
-noise hits them alike; only the solver call is timed, the input arrays are prepared beforehand
-in the layout each library wants.
+garbage collector off, as timeit does), in blocks of back-to-back calls that take turns across
+the solvers so that machine noise hits them alike; only the solver call is timed, the input
+arrays are prepared beforehand in the layout each library wants.
 
 Solvers, 7 DOF = focal + position + rotation, 6 DOF = focal held at the start's:
     core7     core.solve(points, targets, start)
@@ -60,6 +60,7 @@ SIZES = (20, 100, 1000, 10000, 100000)
 REPEATS = {20: 300, 100: 200, 1000: 50, 10000: 15, 100000: 7}
 MIN_REPEATS = 5
 CELL_BUDGET = 4.0  # seconds
+ROUNDS = 3  # the repeats of each size are split into this many interleaved blocks per solver
 GW_MAX_M = 1000  # the 2m x 2m solve: 2000 x 2000 at m = 1000, 3.2 GB at m = 10000
 
 IMAGE = (1280, 720)  # width, height in pixels
@@ -250,7 +251,8 @@ def make_scipy7(points, targets, start):
 
     def finish(res):
         x = res.x
-        return Outcome(float(x[0]), Rotation.from_rotvec(x[4:7]).as_matrix(), x[1:4].copy(), bool(res.success), res.nfev)
+        R = Rotation.from_rotvec(x[4:7]).as_matrix()
+        return Outcome(float(x[0]), R, x[1:4].copy(), bool(res.success), res.nfev)
 
     return run, finish
 
@@ -320,7 +322,9 @@ def make_gw8(points, targets, start):
         F, J = gw_residual_and_jacobian(x, points, targets, pp)
         cost = float(F @ F)
         converged = False
-        for iteration in range(1, MAX_ITERATIONS + 1):
+        iterations = 0
+        while iterations < MAX_ITERATIONS:
+            iterations += 1
             # Eq. (3) with x0_dot = 0: dx = J^T lambda, (J J^T) lambda = -F. J J^T is 2m x 2m of
             # rank <= 7 (8 parameters, |q| does not matter), singular for m >= 4: least squares.
             lam = np.linalg.lstsq(J @ J.T, -F, rcond=None)[0]
@@ -329,12 +333,12 @@ def make_gw8(points, targets, start):
             new = float(F @ F)
             if not math.isfinite(new):
                 break
-            if abs(cost - new) <= GW_TOLERANCE * cost:
-                converged = True
-                cost = new
-                break
+            # The stop core uses too: the error no longer changes.
+            converged = abs(cost - new) <= GW_TOLERANCE * cost
             cost = new
-        return x, converged, iteration
+            if converged:
+                break
+        return x, converged, iterations
 
     def finish(out):
         x, converged, iterations = out
@@ -379,29 +383,34 @@ SOLVERS = [
 # Timing
 
 
-def time_round_robin(runs, max_repeats):
+def time_interleaved(runs, max_repeats):
     """{name: (best seconds, repeats done, last output)} for the runs of one size.
 
-    The solvers take turns, one run each per round, so that a slow spell of the machine hits
-    them alike rather than whichever happened to be timed then. A solver drops out after
-    max_repeats runs, or once it has done MIN_REPEATS and spent CELL_BUDGET seconds (a single
-    run longer than the budget is done only once). The garbage collector is off, as in timeit.
+    Like timeit.repeat: each solver runs in blocks of back-to-back calls (warm caches, as in a
+    tight loop) and the best single call counts. The blocks take turns across the solvers over
+    ROUNDS rounds, so that a slow spell of the machine does not land on one solver only. A
+    solver drops out after max_repeats calls, or once it has done MIN_REPEATS and spent
+    CELL_BUDGET seconds (a single call longer than the budget is made only once). The garbage
+    collector is off while timing, as in timeit.
     """
-    state = {name: [math.inf, 0, 0.0, None] for name in runs}  # best, repeats, spent, output
+    block = max(1, math.ceil(max_repeats / ROUNDS))
+    state = {name: [math.inf, 0, 0.0, None] for name in runs}  # best, calls, spent, output
     active = list(runs)
     enabled = gc.isenabled()
     gc.disable()
     try:
         while active:
             for name in list(active):
-                t0 = time.perf_counter()
-                out = runs[name]()
-                dt = time.perf_counter() - t0
                 s = state[name]
-                s[0], s[1], s[2], s[3] = min(s[0], dt), s[1] + 1, s[2] + dt, out
-                budget_spent = s[2] > CELL_BUDGET and (s[1] >= MIN_REPEATS or dt > CELL_BUDGET)
-                if s[1] >= max_repeats or budget_spent:
-                    active.remove(name)
+                for _ in range(block):
+                    t0 = time.perf_counter()
+                    out = runs[name]()
+                    dt = time.perf_counter() - t0
+                    s[0], s[1], s[2], s[3] = min(s[0], dt), s[1] + 1, s[2] + dt, out
+                    done = s[1] >= max_repeats or (s[2] > CELL_BUDGET and (s[1] >= MIN_REPEATS or dt > CELL_BUDGET))
+                    if done:
+                        active.remove(name)
+                        break
     finally:
         if enabled:
             gc.enable()
@@ -513,9 +522,10 @@ def target_checks(results):
 def plot(results, path):
     fig, ax = plt.subplots(figsize=(8, 5.5))
     markers = "osD^vx"
-    for (name, label, *_), marker in zip(SOLVERS, markers, strict=False):
+    for (name, label, _, dof, _), marker in zip(SOLVERS, markers, strict=True):
         ms = [m for m in SIZES if name in results[m]]
-        ax.loglog(ms, [results[m][name]["time"] * 1e3 for m in ms], marker=marker, label=f"{name}: {label}")
+        style = "--" if dof == 6 else "-"
+        ax.loglog(ms, [results[m][name]["time"] * 1e3 for m in ms], style, marker=marker, label=f"{name}: {label}")
     ax.set_xlabel("points m")
     ax.set_ylabel("time per solve (ms, best of repeats)")
     ax.set_title("Camera solve time from a 10°, 10% focal, 5% distance start (σ = 1 px)")
@@ -540,7 +550,7 @@ def main() -> int:
         for name, _, make, _, max_m in SOLVERS:
             if max_m is None or m <= max_m:
                 runs[name], finishers[name] = make(points, targets, start)
-        timed = time_round_robin(runs, REPEATS[m])
+        timed = time_interleaved(runs, REPEATS[m])
         for name, (seconds, repeats, out) in timed.items():
             o = finishers[name](out)
             results[m][name] = dict(
@@ -576,9 +586,10 @@ def main() -> int:
         f"principal point at the centre of {IMAGE[0]} x {IMAGE[1]}, gaussian noise σ = {NOISE:g} px, seed {SEED}. "
         f"Start: {START_DEGREES:g}° rotation, focal {START_FOCAL:.0%} low, position {START_DISTANCE:.0%} "
         f"of the distance off; the same start for every solver.",
-        "Times: best of repeats (up to " + ", ".join(f"{REPEATS[m]} at m={m}" for m in SIZES)
-        + f"; at least {MIN_REPEATS} unless one run exceeds the {CELL_BUDGET:g} s cell budget), solvers taking "
-        "turns round-robin, solver call only (inputs prepared beforehand).",
+        "Times: best of repeats (up to "
+        + ", ".join(f"{REPEATS[m]} at m={m}" for m in SIZES)
+        + f"; at least {MIN_REPEATS} unless one run exceeds the {CELL_BUDGET:g} s cell budget), in back-to-back "
+        f"blocks taking turns across the solvers ({ROUNDS} rounds), solver call only (inputs prepared beforehand).",
         "cv7 (calibrateCamera) takes no extrinsic guess: it computes its own initial pose (DLT + LM) from "
         "the start's focal, then refines all 7 parameters; criteria (COUNT+EPS, 100, 1e-12).",
         "pnp6 (solvePnP ITERATIVE) uses OpenCV's fixed internal LM termination (20 iterations).",
