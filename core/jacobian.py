@@ -56,8 +56,8 @@ def _selector() -> np.ndarray:
 _S = _selector()
 
 
-def jacobian(camera_points: np.ndarray, rotation_matrix: np.ndarray, focal: float, aspect: float = 1.0) -> np.ndarray:
-    """(2m, 7) d(u, v)/d(f, C, omega) at the camera-frame points X = R (P - C), all with Z > 0."""
+def _monomials(camera_points: np.ndarray, focal: float) -> np.ndarray:
+    """(m, 12) per-point F: u = (x, y, 1), then (f/Z) u, x u, y u."""
     m = camera_points.shape[0]
     iz = 1.0 / camera_points[:, 2]
     u = camera_points * iz[:, None]  # (x, y, 1)
@@ -66,7 +66,11 @@ def jacobian(camera_points: np.ndarray, rotation_matrix: np.ndarray, focal: floa
     mult[:, 1, 0] = focal * iz
     mult[:, 2, 0] = u[:, 0]
     mult[:, 3, 0] = u[:, 1]
-    F = (mult * u[:, None, :]).reshape(m, 12)
+    return (mult * u[:, None, :]).reshape(m, 12)
+
+
+def _coefficients(rotation_matrix: np.ndarray, focal: float, aspect: float) -> np.ndarray:
+    """(12, 14) M with (du, dv) of a point = F_i @ M (du: columns 0-6, dv: 7-13)."""
     p = np.empty(11)
     p[0] = focal
     p[1:10] = np.ravel(rotation_matrix)
@@ -74,4 +78,27 @@ def jacobian(camera_points: np.ndarray, rotation_matrix: np.ndarray, focal: floa
     M = (_S @ p).reshape(12, 14)
     if aspect != 1.0:
         M[:, 7:] *= aspect
-    return (F @ M).reshape(2 * m, 7)
+    return M
+
+
+def jacobian(camera_points: np.ndarray, rotation_matrix: np.ndarray, focal: float, aspect: float = 1.0) -> np.ndarray:
+    """(2m, 7) d(u, v)/d(f, C, omega) at the camera-frame points X = R (P - C), all with Z > 0."""
+    F = _monomials(camera_points, focal)
+    return (F @ _coefficients(rotation_matrix, focal, aspect)).reshape(2 * len(F), 7)
+
+
+def normal_equations(camera_points, rotation_matrix, focal, aspect, residuals, weights=None):
+    """(J^T W^2 J, J^T W^2 r) without forming J: with J_u = F M_u and J_v = F M_v,
+    J^T J = M_u^T (F^T F) M_u + M_v^T (F^T F) M_v, so only the 12 x 12 F^T F is O(m)
+    (the 7 x 7 system of Sec. 5.1's projection method; residuals (m, 2), weights (m,) row weights)."""
+    F = _monomials(camera_points, focal)
+    M = _coefficients(rotation_matrix, focal, aspect)
+    if weights is not None:
+        F = F * weights[:, None]
+        residuals = residuals * weights[:, None]
+    G = F.T @ F
+    Fr = F.T @ residuals  # (12, 2)
+    GM = G @ M
+    A = M[:, :7].T @ GM[:, :7] + M[:, 7:].T @ GM[:, 7:]
+    g = M[:, :7].T @ Fr[:, 0] + M[:, 7:].T @ Fr[:, 1]
+    return A, g

@@ -20,7 +20,7 @@ import numpy as np
 from . import quaternion
 from .alignment import align_rotation, target_rays
 from .camera import Camera
-from .jacobian import jacobian
+from .jacobian import jacobian, normal_equations
 
 PARAMETERS = ("focal", "position", "rotation")
 _COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6)}
@@ -128,6 +128,8 @@ def solve(
     # Column weights (Sec. 5.2): scaled unknowns y = D dx, so J_s = J D^-1.
     D = np.array([stiff["focal"] / f] + [stiff["position"] / scale] * 3 + [stiff["rotation"]] * 3)
     inv_d = 1.0 / D[free]
+    d_scale = np.outer(inv_d, inv_d)
+    w_rows = None if rows_w is None else w
     all_free = len(free) == 7
     r = weighted(h)
     cost = _sq(r)
@@ -144,13 +146,7 @@ def solve(
 
     while not converged and iterations < max_iterations:
         iterations += 1
-        J = jacobian(X, R, f, a)
-        if not all_free:
-            J = J[:, free]
-        Js = J * inv_d if rows_w is None else J * rows_w[:, None] * inv_d
-        g = Js.T @ r
-        A = Js.T @ Js
-        basis, s2, c = _spectral(Js, A, r, g)
+        basis, s2, c, A, g = _linear_system(X, R, f, a, h, r, w_rows, free, inv_d, d_scale)
         s2max = float(s2[-1]) if s2.size else 1.0
         step_basis = inv_d[:, None] * basis
         if lam is None:
@@ -182,13 +178,16 @@ def solve(
             if finite and (better or still):
                 predicted = -float(np.dot(2.0 * c + s2 * zeta, zeta))
                 rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
+                # A full Newton step that the linear model predicted to gain almost nothing, and
+                # that gained what it predicted: what is left is of second order in that (Sec. 4.1).
+                settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= 1e-9 * cost
                 if better:
                     f, q, R, C, h, r, X, behind = f_new, q_new, R_new, C_new, h_new, r_new, X_new, behind_new
                     cost = cost_new
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
                 accepted = True
-                if still or (behind == 0 and cost <= exact):
+                if still or settled or (behind == 0 and cost <= exact):
                     converged, message = True, message + "converged"
                 break
             lam = max(lam * nu, 1e-4 * s2max)
@@ -219,17 +218,32 @@ def _sq(r) -> float:
     return float(r @ r)
 
 
-def _spectral(Js, A, r, g):
-    """(V, s^2, V^T g) of the scaled system: from A = J^T J when it is well conditioned (Sec. 5.1's
-    projection method, O(m)), else from the SVD of J itself for the minimum-norm step."""
-    if Js.shape[0] >= 2 * Js.shape[1]:
+def _linear_system(X, R, f, a, h, r, weights, free, inv_d, scale):
+    """The scaled system J_s y = -r of Sec. 5.1 as (V, s^2, V^T g, A, g), with A = J_s^T J_s and
+    g = J_s^T r. Over-constrained and well conditioned: from the 7 x 7 normal equations, O(m)
+    without forming J (the paper's projection method). Otherwise (fewer equations than unknowns,
+    or J^T J numerically singular): from the SVD of J_s itself, for the minimum-norm step."""
+    n = len(free)
+    all_free = n == 7
+    if len(r) >= 2 * n:
+        A, g = normal_equations(X, R, f, a, h, weights)
+        if not all_free:
+            A, g = A[np.ix_(free, free)], g[free]
+        A = A * scale
+        g = g * inv_d
         s2, V = np.linalg.eigh(A)
         if s2[0] > 1e-11 * s2[-1]:
-            return V, s2, V.T @ g
+            return V, s2, V.T @ g, A, g
+    J = jacobian(X, R, f, a)
+    if not all_free:
+        J = J[:, free]
+    Js = J * inv_d if weights is None else J * np.repeat(weights, 2)[:, None] * inv_d
+    g = Js.T @ r
+    A = Js.T @ Js
     U, s, Vt = np.linalg.svd(Js, full_matrices=False)
     keep = s > 1e-10 * s[0] if s.size and s[0] > 0 else np.zeros(s.shape, bool)
     s, U, V = s[keep][::-1], U[:, keep][:, ::-1], Vt[keep][::-1].T  # ascending, as eigh gives
-    return V, s * s, s * (U.T @ r)
+    return V, s * s, s * (U.T @ r), A, g
 
 
 def _check_arrays(points, targets, weights):

@@ -47,3 +47,21 @@ def test_rows_are_u_v_interleaved(rng):
     # d u / d f = x / z for the first point, d v / d f = y / z for the second.
     assert J[0, 0] == pytest.approx(0.2) and J[1, 0] == 0.0
     assert J[3, 0] == pytest.approx(0.2) and J[2, 0] == 0.0
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_normal_equations_match_the_explicit_jacobian(rng, weighted):
+    from core.jacobian import normal_equations
+
+    points = rng.uniform(-2, 2, (30, 3))
+    q = quaternion.normalize(rng.normal(size=4))
+    R = quaternion.to_matrix(q)
+    camera = core.Camera(1100.0, (640, 360), q, -R.T @ np.array([0.3, -0.2, 9.0]), 0.9)
+    X = camera.to_camera(points)
+    h = rng.normal(size=(30, 2))
+    w = rng.uniform(0.1, 3.0, 30) if weighted else None
+    J = jacobian(X, R, camera.focal, camera.aspect)
+    Wr = np.ones(60) if w is None else np.repeat(w, 2)
+    A, g = normal_equations(X, R, camera.focal, camera.aspect, h, w)
+    assert np.allclose(A, (J * Wr[:, None] ** 2).T @ J, rtol=1e-10, atol=1e-6)
+    assert np.allclose(g, J.T @ (Wr**2 * h.reshape(-1)), rtol=1e-10, atol=1e-8)

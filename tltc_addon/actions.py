@@ -51,6 +51,20 @@ def add_pins(context) -> Outcome:
     if not candidates:
         what = "vertices" if context.mode == "EDIT_MESH" else "objects (other than the camera)"
         return Outcome.error(f"Nothing to pin: select some {what} first")
+    return _add(context, cam, candidates)
+
+
+def add_pin(context, obj, index: int) -> Outcome:
+    """Pin one vertex (-1: the origin) of obj where it projects now (a click with the tool)."""
+    try:
+        cam = active_camera(context.scene)
+    except bridge.BridgeError as e:
+        return Outcome.error(str(e))
+    return _add(context, cam, [(obj, index)])
+
+
+def _add(context, cam, candidates) -> Outcome:
+    scene = context.scene
     vertices = bridge.EvaluatedVertices(context.evaluated_depsgraph_get())
     pins = cam.tltc.pins
     existing = {(p.object.name_full if p.object else None, p.vertex) for p in pins}
@@ -85,6 +99,21 @@ def add_pins(context) -> Outcome:
     return Outcome(True, f"Added {added} pin{'s' * (added != 1)} to '{cam.name}'{tail}")
 
 
+def solve_options(settings):
+    """(lock, stiffness, solved channels) for core.solve and bridge.write_camera from cam.tltc."""
+    solved = dict(focal=settings.solve_focal, location=settings.solve_location, rotation=settings.solve_rotation)
+    core_names = {"focal": "focal", "location": "position", "rotation": "rotation"}
+    lock = [core_names[key] for key, on in solved.items() if not on]
+    if len(lock) == 3:
+        raise bridge.BridgeError("Nothing to solve: enable Focal Length, Location or Rotation")
+    stiffness = {
+        "focal": settings.stiffness_focal,
+        "position": settings.stiffness_location,
+        "rotation": settings.stiffness_rotation,
+    }
+    return lock, stiffness, solved
+
+
 def solve_camera(context, *, keyframe: bool) -> Outcome:
     """Solve the scene's active camera at the current frame so its enabled pins land on their
     targets; on any failure the scene is left exactly as it was."""
@@ -95,17 +124,7 @@ def solve_camera(context, *, keyframe: bool) -> Outcome:
         pins = [p for p in settings.pins if p.enabled and p.weight > 0.0]
         if not pins:
             raise bridge.BridgeError(f"Camera '{cam.name}' has no enabled pins: add pins (Add Pins) or enable some")
-        lock = [
-            name
-            for name, solved in (
-                ("focal", settings.solve_focal),
-                ("position", settings.solve_location),
-                ("rotation", settings.solve_rotation),
-            )
-            if not solved
-        ]
-        if len(lock) == 3:
-            raise bridge.BridgeError("Nothing to solve: enable Focal Length, Location or Rotation")
+        lock, stiffness, solved = solve_options(settings)
         bridge.check_writable(cam, settings.solve_focal)
         for obj in {p.object for p in pins if p.object is not None and p.object.mode == "EDIT"}:
             obj.update_from_editmode()
@@ -116,11 +135,6 @@ def solve_camera(context, *, keyframe: bool) -> Outcome:
     except bridge.BridgeError as e:
         return Outcome.error(str(e))
     weights = np.array([p.weight for p in pins])
-    stiffness = {
-        "focal": settings.stiffness_focal,
-        "position": settings.stiffness_location,
-        "rotation": settings.stiffness_rotation,
-    }
     try:
         sol = core.solve(points, targets, start, weights=weights, lock=lock, stiffness=stiffness)
     except ValueError as e:
@@ -130,7 +144,6 @@ def solve_camera(context, *, keyframe: bool) -> Outcome:
             f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
             "Check the pins' targets, or start the camera nearer the shot"
         )
-    solved = dict(focal=settings.solve_focal, location=settings.solve_location, rotation=settings.solve_rotation)
     bridge.write_camera(cam, sol.camera, intr, **solved)
     if keyframe:
         keyframes.key_camera(cam, scene.frame_current)

@@ -184,11 +184,14 @@ def world_matrix(cam_obj, camera: core.Camera) -> Matrix:
     return Matrix.LocRotScale(Vector(camera.position), R_bl, scale)
 
 
-def write_camera(cam_obj, camera: core.Camera, intr: Intrinsics, *, focal=True, location=True, rotation=True):
+def write_camera(
+    cam_obj, camera: core.Camera, intr: Intrinsics, *, focal=True, location=True, rotation=True, parent_space=None
+):
     """Set lens, location and rotation so the object sits at the core camera's world pose. The
     pose is written through the parent (and delta transforms): a parented camera stays parented.
-    Only the channels asked for are touched."""
-    values = basis_values(cam_obj, camera)
+    Only the channels asked for are touched. parent_space: from parent_space(), taken before a
+    series of writes (matrix_world is stale until the depsgraph runs again)."""
+    values = basis_values(cam_obj, camera, parent_space)
     if focal:
         cam_obj.data.lens = intr.lens(camera.focal)
     if location:
@@ -198,12 +201,18 @@ def write_camera(cam_obj, camera: core.Camera, intr: Intrinsics, *, focal=True, 
         setattr(cam_obj, path, values[path])
 
 
-def basis_values(cam_obj, camera: core.Camera) -> dict:
+def parent_space(cam_obj) -> Matrix:
+    """The matrix between the object's own transform and the world: world = parent_space @ basis,
+    whatever the parent type (object, bone, vertex) and parent inverse."""
+    return cam_obj.matrix_world @ cam_obj.matrix_basis.inverted_safe()
+
+
+def basis_values(cam_obj, camera: core.Camera, space=None) -> dict:
     """Location and rotation channel values (in the camera's rotation mode, Euler angles kept
-    continuous with the current ones) that put the object at the core camera's world pose."""
-    # Parent space: world = parent_space @ basis, whatever the parent type.
-    parent_space = cam_obj.matrix_world @ cam_obj.matrix_basis.inverted_safe()
-    basis = parent_space.inverted_safe() @ world_matrix(cam_obj, camera)
+    continuous with the current ones) that put the object at the core camera's world pose.
+    space: the parent_space() to write through (default: the current one)."""
+    space = parent_space(cam_obj) if space is None else space
+    basis = space.inverted_safe() @ world_matrix(cam_obj, camera)
     # basis = T(loc + dloc) @ R(drot) @ R(rot) @ S (Blender's object transform).
     loc = basis.translation - cam_obj.delta_location
     rot3 = basis.to_3x3().normalized()
@@ -222,6 +231,24 @@ def basis_values(cam_obj, camera: core.Camera) -> dict:
     else:
         out["rotation_euler"] = rot3.to_euler(mode, cam_obj.rotation_euler)
     return out
+
+
+def camera_channels(cam_obj) -> dict:
+    """The exact values a solve may write (to put back bit for bit on cancel)."""
+    path = rotation_path(cam_obj)
+    return {
+        "location": tuple(cam_obj.location),
+        path: tuple(getattr(cam_obj, path)),
+        "lens": cam_obj.data.lens,
+    }
+
+
+def restore_channels(cam_obj, saved: dict):
+    for key, value in saved.items():
+        if key == "lens":
+            cam_obj.data.lens = value
+        else:
+            setattr(cam_obj, key, value)
 
 
 def rotation_path(cam_obj) -> str:

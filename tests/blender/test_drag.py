@@ -1,0 +1,155 @@
+"""The through-the-lens drag: its pure geometry and state machine, and DragSession driving the
+scene headless (the modal operator itself is driven in a real window by `make ui-test`)."""
+
+import importlib
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from scenes import add_camera, add_mesh, aim, box_points, camera_state, pin_pixel_errors, pin_vertices
+
+PKG = "bl_ext.user_default.tltc.tltc_addon"
+
+
+@pytest.fixture
+def ds(installed):
+    return importlib.import_module(PKG + ".drag_state")
+
+
+@pytest.fixture
+def drag(installed):
+    return importlib.import_module(PKG + ".drag")
+
+
+def test_frame_rect_maps_both_ways(ds):
+    rect = ds.FrameRect.from_corners([(700, 500), (700, 80), (100, 80), (100, 500)])
+    assert rect == ds.FrameRect(100, 80, 700, 500) and rect.valid
+    assert rect.to_frame(100, 80) == (0.0, 0.0) and rect.to_frame(700, 500) == (1.0, 1.0)
+    for fx, fy in [(0.25, 0.75), (-0.1, 1.2), (0.5, 0.5)]:
+        assert rect.to_frame(*rect.to_region(fx, fy)) == pytest.approx((fx, fy))
+    assert not ds.FrameRect(5, 5, 5, 9).valid
+
+
+def test_pick_takes_the_nearest_dot_or_ring_within_the_radius(ds):
+    dots = [(100, 100), (200, 200), None]
+    rings = [(110, 100), (300, 300), (150, 150)]
+    assert ds.pick((103, 100), dots, rings) == 0
+    assert ds.pick((298, 303), dots, rings) == 1  # by its ring
+    assert ds.pick((151, 149), dots, rings) == 2  # a pin whose point is off screen
+    assert ds.pick((400, 400), dots, rings) is None
+    assert ds.pick((100 + ds.PICK_RADIUS + 0.5, 120), dots, rings) is None
+
+
+def test_drag_follows_the_mouse_without_jumping(ds):
+    rect = ds.FrameRect(0, 0, 800, 400)
+    d = ds.Drag(start_target=(0.5, 0.5), anchor_mouse=(405, 198), rect=rect)
+    assert d.target((405, 198), False) == pytest.approx((0.5, 0.5))  # grabbing does not move it
+    assert d.target((485, 238), False) == pytest.approx((0.6, 0.6))
+    # Shift: a tenth of the motion from where it is, with no jump on pressing or releasing.
+    assert d.target((485, 238), True) == pytest.approx((0.6, 0.6))
+    assert d.target((565, 278), True) == pytest.approx((0.61, 0.61))
+    assert d.target((565, 278), False) == pytest.approx((0.61, 0.61))
+    assert d.target((645, 278), False) == pytest.approx((0.71, 0.61))
+
+
+@pytest.mark.parametrize(
+    "event, action",
+    [
+        (("MOUSEMOVE", "NOTHING"), "UPDATE"),
+        (("LEFT_SHIFT", "PRESS"), "UPDATE"),
+        (("RIGHT_SHIFT", "RELEASE"), "UPDATE"),
+        (("LEFTMOUSE", "RELEASE"), "CONFIRM"),
+        (("RET", "PRESS"), "CONFIRM"),
+        (("NUMPAD_ENTER", "PRESS"), "CONFIRM"),
+        (("ESC", "PRESS"), "CANCEL"),
+        (("RIGHTMOUSE", "PRESS"), "CANCEL"),
+        (("WHEELUPMOUSE", "PRESS"), "IGNORE"),
+        (("A", "PRESS"), "IGNORE"),
+        (("RET", "RELEASE"), "IGNORE"),
+    ],
+)
+def test_state_machine(ds, event, action):
+    assert ds.step(*event) == action
+
+
+def test_error_colours(ds):
+    assert ds.error_colour(0.0)[:3] == pytest.approx((0.1, 1.0, 0.15))
+    assert ds.error_colour(50.0)[:3] == pytest.approx((1.0, 0.1, 0.15))
+    assert ds.error_colour(math.inf)[0] == 1.0
+
+
+def session(drag, scene, cam, index):
+    dg = bpy.context.evaluated_depsgraph_get()
+    return drag.DragSession(scene, dg, cam, cam.tltc.pins[index])
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_few_pins_land_exactly_and_the_others_hold(drag, empty_scene, rng, n):
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(n))
+    s = session(drag, scene, cam, 0)
+    start = tuple(cam.tltc.pins[0].target)
+    for k in range(1, 11):  # a drag of ten mouse moves
+        s.move_to((start[0] + 0.01 * k, start[1] - 0.006 * k))
+        bpy.context.view_layer.update()
+        assert pin_pixel_errors(scene, cam).max() < 0.01
+
+
+def test_many_pins_the_dragged_one_follows(drag, empty_scene, rng):
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(12))
+    s = session(drag, scene, cam, 3)
+    target = (cam.tltc.pins[3].target[0] + 0.03, cam.tltc.pins[3].target[1])
+    s.move_to(target)
+    bpy.context.view_layer.update()
+    errors = pin_pixel_errors(scene, cam)
+    assert errors[3] < 0.5  # under the mouse...
+    assert 0.0 < np.median(np.delete(errors, 3)) < 20.0  # ...while the others hold as well as they can
+
+
+def test_cancel_restores_bit_for_bit(drag, empty_scene, rng):
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    cam.rotation_mode = "QUATERNION"
+    pin_vertices(cam, obj, range(4))
+    before = camera_state(cam)[:6]
+    target = tuple(cam.tltc.pins[1].target)
+    s = session(drag, scene, cam, 1)
+    s.move_to((0.3, 0.3))
+    s.move_to((0.35, 0.32))
+    assert camera_state(cam)[:6] != before
+    s.cancel()
+    assert camera_state(cam)[:6] == before
+    assert tuple(cam.tltc.pins[1].target) == target
+
+
+def test_tripod_pan_with_everything_but_rotation_locked(drag, empty_scene, rng):
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(3))
+    cam.tltc.solve_focal = cam.tltc.solve_location = False
+    loc, lens = tuple(cam.location), cam.data.lens
+    s = session(drag, scene, cam, 0)
+    s.move_to((cam.tltc.pins[0].target[0] + 0.05, cam.tltc.pins[0].target[1]))
+    assert tuple(cam.location) == loc and cam.data.lens == lens
+    bpy.context.view_layer.update()
+    assert pin_pixel_errors(scene, cam)[0] < 1.0
+
+
+def test_tool_and_operator_are_registered(installed):
+    assert hasattr(bpy.ops.tltc, "drag")
+    assert "UNDO" in bpy.types.TLTC_OT_drag.bl_options
+    # INVOKE only: without a camera view there is nothing to drag.
+    assert not bpy.ops.tltc.drag.poll()

@@ -1,0 +1,108 @@
+"""The through-the-lens drag as pure functions: region pixels <-> camera-frame coordinates,
+picking a pin under the mouse, and the modal state machine. No bpy here, so it is unit-tested
+directly; drag.py feeds it Blender's events and region geometry."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+PICK_RADIUS = 10.0  # pixels: how near the mouse a pin's dot or ring must be to grab it
+FINE = 0.1  # Shift: the target moves this fraction of the mouse motion
+
+
+@dataclass(frozen=True)
+class FrameRect:
+    """The camera frame as drawn in a 3D viewport region: its bottom-left and top-right corners in
+    region pixels (origin bottom-left). Zoom, pan and the passepartout only move these corners."""
+
+    left: float
+    bottom: float
+    right: float
+    top: float
+
+    @classmethod
+    def from_corners(cls, corners):
+        """From the four projected corners of Camera.view_frame (any order)."""
+        xs = [c[0] for c in corners]
+        ys = [c[1] for c in corners]
+        return cls(min(xs), min(ys), max(xs), max(ys))
+
+    @property
+    def valid(self) -> bool:
+        return self.right - self.left > 1e-6 and self.top - self.bottom > 1e-6
+
+    def to_frame(self, x: float, y: float) -> tuple[float, float]:
+        """Region pixels to camera-frame coordinates ((0, 0) bottom-left, (1, 1) top-right)."""
+        return ((x - self.left) / (self.right - self.left), (y - self.bottom) / (self.top - self.bottom))
+
+    def to_region(self, fx: float, fy: float) -> tuple[float, float]:
+        return (self.left + fx * (self.right - self.left), self.bottom + fy * (self.top - self.bottom))
+
+
+def pick(mouse, dots, rings, radius: float = PICK_RADIUS):
+    """Index of the pin whose dot (projection) or ring (target) is nearest the mouse within radius,
+    or None. dots and rings: per pin an (x, y) in region pixels, or None when not on screen."""
+    best, best_d = None, radius
+    for i, (dot, ring) in enumerate(zip(dots, rings, strict=True)):
+        for p in (dot, ring):
+            if p is None:
+                continue
+            d = math.hypot(p[0] - mouse[0], p[1] - mouse[1])
+            if d <= best_d:
+                best, best_d = i, d
+    return best
+
+
+@dataclass
+class Drag:
+    """One pin's target following the mouse. The target moves with the mouse from where it was
+    grabbed (no jump to the cursor); Shift scales the motion by FINE, re-anchored on each toggle
+    so switching never jumps either."""
+
+    start_target: tuple  # camera-frame coordinates
+    anchor_mouse: tuple  # region pixels
+    rect: FrameRect
+    fine: bool = False
+    anchor_target: tuple | None = None
+
+    def __post_init__(self):
+        if self.anchor_target is None:
+            self.anchor_target = tuple(self.start_target)
+
+    def target(self, mouse, fine: bool) -> tuple[float, float]:
+        if fine != self.fine:  # re-anchor where the target is now
+            self.anchor_target = self.target(mouse, self.fine)
+            self.anchor_mouse = tuple(mouse)
+            self.fine = fine
+        scale = FINE if self.fine else 1.0
+        ax, ay = self.rect.to_frame(*self.anchor_mouse)
+        mx, my = self.rect.to_frame(*mouse)
+        return (self.anchor_target[0] + scale * (mx - ax), self.anchor_target[1] + scale * (my - ay))
+
+
+# The modal operator's events -> what to do.
+UPDATE, CONFIRM, CANCEL, IGNORE = "UPDATE", "CONFIRM", "CANCEL", "IGNORE"
+_SHIFTS = {"LEFT_SHIFT", "RIGHT_SHIFT"}
+
+
+def step(event_type: str, event_value: str) -> str:
+    """The drag's state machine: release or Enter confirms, right-click or Esc cancels, mouse motion
+    and Shift (finer motion) update; anything else is ignored while dragging."""
+    if event_type in {"MOUSEMOVE", "INBETWEEN_MOUSEMOVE"} or event_type in _SHIFTS:
+        return UPDATE
+    if event_type == "LEFTMOUSE" and event_value == "RELEASE":
+        return CONFIRM
+    if event_type in {"RET", "NUMPAD_ENTER"} and event_value == "PRESS":
+        return CONFIRM
+    if event_type in {"RIGHTMOUSE", "ESC"} and event_value == "PRESS":
+        return CANCEL
+    return IGNORE
+
+
+def error_colour(error_px: float):
+    """RGBA by pin error: green on target (< 0.5 px), through yellow, to red at 10 px and beyond."""
+    if not math.isfinite(error_px):
+        return (1.0, 0.1, 0.1, 1.0)
+    t = min(max((error_px - 0.5) / 9.5, 0.0), 1.0)
+    return (min(1.0, 2.0 * t) * 0.9 + 0.1, 0.9 * min(1.0, 2.0 * (1.0 - t)) + 0.1, 0.15, 1.0)

@@ -1,0 +1,93 @@
+"""The pins drawn over the camera view while the Through-the-Lens tool is active: a dot where the
+pin projects, a ring at its target, a line between, coloured by its error."""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+
+from . import drag_state, viewport
+
+TOOL_ID = "tltc.pin_tool"
+_handle = None
+_shader = None
+_SEGMENTS = 20
+
+
+def _get_shader():
+    global _shader
+    if _shader is None:  # created on first draw: there is no GPU in background mode
+        import gpu
+
+        _shader = gpu.shader.from_builtin("UNIFORM_COLOR")
+    return _shader
+
+
+def tool_active(context) -> bool:
+    try:
+        tool = context.workspace.tools.from_space_view3d_mode(context.mode, create=False)
+    except (AttributeError, TypeError):
+        return False
+    return tool is not None and tool.idname == TOOL_ID
+
+
+def _circle(c, r):
+    return [
+        (c[0] + r * math.cos(2 * math.pi * k / _SEGMENTS), c[1] + r * math.sin(2 * math.pi * k / _SEGMENTS))
+        for k in range(_SEGMENTS)
+    ]
+
+
+def draw_pins():
+    context = bpy.context
+    view = viewport.camera_view(context)
+    if view is None or not tool_active(context):
+        return
+    scene, cam = context.scene, context.scene.camera
+    pins = [p for p in cam.tltc.pins if p.enabled]
+    if not pins:
+        return
+    region, rv3d = view
+    rect = viewport.frame_rect(scene, cam, region, rv3d)
+    if not rect.valid:
+        return
+    dots, rings, errors = viewport.pin_marks(scene, cam, context.evaluated_depsgraph_get(), rect, pins)
+    active = cam.tltc.pins[cam.tltc.active_pin_index] if cam.tltc.active_pin_index < len(cam.tltc.pins) else None
+
+    import gpu
+    from gpu_extras.batch import batch_for_shader
+
+    shader = _get_shader()
+    gpu.state.blend_set("ALPHA")
+    gpu.state.line_width_set(2.0)
+    for pin, dot, ring, err in zip(pins, dots, rings, errors, strict=True):
+        colour = drag_state.error_colour(err)
+        selected = pin == active
+        shader.bind()
+        if dot is not None:
+            shader.uniform_float("color", (1.0, 1.0, 1.0, 0.8))
+            batch_for_shader(shader, "LINES", {"pos": [dot, ring]}).draw(shader)
+            fan = [dot] + _circle(dot, 4.0 if not selected else 5.5)
+            tris = [v for k in range(1, len(fan)) for v in (fan[0], fan[k], fan[k % (len(fan) - 1) + 1])]
+            shader.uniform_float("color", colour)
+            batch_for_shader(shader, "TRIS", {"pos": tris}).draw(shader)
+        ring_pts = _circle(ring, 9.0 if not selected else 11.0)
+        loop = [p for k in range(len(ring_pts)) for p in (ring_pts[k], ring_pts[(k + 1) % len(ring_pts)])]
+        shader.uniform_float("color", (1.0, 1.0, 1.0, 1.0) if selected else colour)
+        batch_for_shader(shader, "LINES", {"pos": loop}).draw(shader)
+    gpu.state.line_width_set(1.0)
+    gpu.state.blend_set("NONE")
+
+
+def register():
+    global _handle
+    _handle = bpy.types.SpaceView3D.draw_handler_add(draw_pins, (), "WINDOW", "POST_PIXEL")
+
+
+def unregister():
+    global _handle, _shader
+    if _handle is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
+    _handle = None
+    _shader = None

@@ -1,0 +1,86 @@
+"""Where things are in a 3D viewport looking through the camera: the camera frame's rectangle,
+pins' dots and rings in region pixels, and the vertex under the mouse."""
+
+from __future__ import annotations
+
+from bpy_extras import view3d_utils
+from bpy_extras.object_utils import world_to_camera_view
+
+from . import bridge
+from .drag_state import FrameRect
+
+
+def camera_view(context):
+    """(region, rv3d) when the context is a 3D viewport looking through the scene camera, else None."""
+    area, region = context.area, context.region
+    if area is None or area.type != "VIEW_3D" or region is None or region.type != "WINDOW":
+        return None
+    rv3d = context.space_data.region_3d
+    cam = context.scene.camera
+    if rv3d is None or rv3d.view_perspective != "CAMERA" or cam is None or cam.type != "CAMERA":
+        return None
+    return region, rv3d
+
+
+def frame_rect(scene, cam, region, rv3d) -> FrameRect:
+    """The camera frame in region pixels (zoomed, panned camera views and the passepartout included)."""
+    corners = []
+    for corner in cam.data.view_frame(scene=scene):
+        p = view3d_utils.location_3d_to_region_2d(region, rv3d, cam.matrix_world @ corner)
+        if p is None:
+            return FrameRect(0.0, 0.0, 0.0, 0.0)
+        corners.append((p.x, p.y))
+    return FrameRect.from_corners(corners)
+
+
+def pin_marks(scene, cam, depsgraph, rect: FrameRect, pins):
+    """Per pin: its dot (where it projects now, region pixels, None when behind the camera or
+    unreadable), its ring (its target), and its error in render pixels (inf when unknown)."""
+    r = scene.render
+    s = r.resolution_percentage / 100.0
+    W, H = r.resolution_x * s, r.resolution_y * s
+    vertices = bridge.EvaluatedVertices(depsgraph)
+    dots, rings, errors = [], [], []
+    for pin in pins:
+        rings.append(rect.to_region(pin.target[0], pin.target[1]))
+        world = None
+        if pin.object is not None and (pin.vertex < 0 or pin.object.type == "MESH"):
+            world = vertices.position(pin.object, pin.vertex)
+        if world is None:
+            dots.append(None)
+            errors.append(float("inf"))
+            continue
+        v = world_to_camera_view(scene, cam, world)
+        if v.z <= 0.0:
+            dots.append(None)
+            errors.append(float("inf"))
+            continue
+        dots.append(rect.to_region(v.x, v.y))
+        errors.append(((v.x - pin.target[0]) ** 2 * W * W + (v.y - pin.target[1]) ** 2 * H * H) ** 0.5)
+    return dots, rings, errors
+
+
+def vertex_under_mouse(context, mouse, radius: float = 12.0):
+    """(object, vertex index) of the nearest vertex of the mesh face under the mouse, within radius
+    pixels, or None."""
+    region, rv3d = context.region, context.space_data.region_3d
+    origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, mouse)
+    direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, mouse)
+    depsgraph = context.evaluated_depsgraph_get()
+    hit, _loc, _normal, face, obj, matrix = context.scene.ray_cast(depsgraph, origin, direction)
+    if not hit or obj is None or obj.type != "MESH" or obj == context.scene.camera:
+        return None
+    obj = obj.original
+    ev = obj.evaluated_get(depsgraph)
+    mesh = ev.data
+    if face < 0 or face >= len(mesh.polygons) or len(mesh.vertices) != len(obj.data.vertices):
+        return None
+    best, best_d = None, radius
+    for index in mesh.polygons[face].vertices:
+        p = view3d_utils.location_3d_to_region_2d(region, rv3d, matrix @ mesh.vertices[index].co)
+        if p is None:
+            continue
+        d = ((p.x - mouse[0]) ** 2 + (p.y - mouse[1]) ** 2) ** 0.5
+        if d <= best_d:
+            best, best_d = index, d
+    return None if best is None else (obj, best)
