@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 BLENDER_EXT = $(shell $(PY) -c "import bpy, os; print(os.path.join(bpy.utils.system_resource('SCRIPTS'), 'addons_core', 'bl_pkg', 'cli', 'blender_ext.py'))" 2>/dev/null)
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 
-.PHONY: demo test test-core test-blender test-lts extension bench lint clean
+.PHONY: demo test test-core test-blender test-lts extension bench ui-test clean
 
 $(VENV)/.installed: requirements-test.txt
 	$(PYTHON) -m venv $(VENV)
@@ -48,6 +48,10 @@ extension: $(VENV)/.installed
 ## Timings side by side with OpenCV, scipy and the Gleicher-Witkin formulation (not part of make test)
 bench: $(VENV)/.bench-installed
 	PYTHONPATH=. $(PY) benchmarks/bench_solve.py
+
+## The viewport tool in a real Blender 4.3 window (Debian 13 in a cached folder, Xvfb); screenshots in out/ui/
+ui-test: extension
+	bash devtools/ui_test.sh
 
 clean:
 	rm -rf dist out .pytest_cache

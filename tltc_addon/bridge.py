@@ -278,3 +278,73 @@ def pin_errors(camera: core.Camera, points, targets) -> np.ndarray:
         d = camera.project(points[ok]) - targets[ok]
         err[ok] = np.hypot(d[:, 0], d[:, 1])
     return err
+
+
+def clip_frame(clip, scene_frame: int) -> int:
+    """The clip's own frame number (what its markers are stored at) for a scene frame: Blender's
+    BKE_movieclip_remap_scene_to_clip_frame."""
+    return int(scene_frame) - clip.frame_start + 1
+
+
+def clip_to_frame(scene, cam_data, clip, co) -> np.ndarray:
+    """Marker positions of `clip` ((m, 2), normalised in the clip's frame from its bottom-left) as
+    camera-frame coordinates of the render, for the same camera.
+
+    The footage is taken to be what this camera (its lens, sensor, fit and shift) sees at the
+    clip's own resolution and pixel aspect (`clip.tracking.camera.pixel_aspect`), so both frames
+    share the optical axis and a marker's ray is the same in both: a clip of another size, pixel
+    aspect or shape than the render lands where the render sees that ray (a 4:3 clip on a 16:9
+    render keeps its width and loses the top and bottom under AUTO/HORIZONTAL fit).
+    """
+    from types import SimpleNamespace
+
+    width, height = clip.size
+    if width <= 0 or height <= 0:
+        raise BridgeError(f"Movie clip '{clip.name}' has no frames Blender can read (size {width} x {height})")
+    # intrinsics() reads only scene.render: give it the clip's frame as a render.
+    render = SimpleNamespace(
+        resolution_x=width,
+        resolution_y=height,
+        resolution_percentage=100,
+        pixel_aspect_x=clip.tracking.camera.pixel_aspect,
+        pixel_aspect_y=1.0,
+    )
+    src = intrinsics(SimpleNamespace(render=render), cam_data)
+    dst = intrinsics(scene, cam_data)
+    uv = frame_to_pixels(src, co)
+    rx = (uv[:, 0] - src.principal_point[0]) / src.focal
+    ry = (uv[:, 1] - src.principal_point[1]) / (src.focal * src.aspect)
+    out = np.stack(
+        [dst.principal_point[0] + dst.focal * rx, dst.principal_point[1] + dst.focal * dst.aspect * ry], axis=1
+    )
+    return pixels_to_frame(dst, out)
+
+
+def animation_channels(cam_obj, camera: core.Camera, intr: Intrinsics, compat) -> dict:
+    """lens, location and the rotation channel (of the camera's rotation mode) that put the object
+    at the core camera's world pose in the scene as evaluated now (parent, delta transforms), the
+    rotation continuous with `compat`, the previous value of that channel (Euler angles as
+    Euler.make_compatible keeps them, quaternions and axis-angles on the same side of the sphere).
+    Values are tuples of floats; keys: "lens", "location" and rotation_path(cam_obj)."""
+    parent_space = cam_obj.matrix_world @ cam_obj.matrix_basis.inverted_safe()
+    basis = parent_space.inverted_safe() @ world_matrix(cam_obj, camera)
+    loc = basis.translation - cam_obj.delta_location
+    rot3 = _rotation_matrix(cam_obj, delta=True).transposed() @ basis.to_3x3().normalized()
+    mode = cam_obj.rotation_mode
+    out = {"lens": intr.lens(camera.focal), "location": tuple(loc)}
+    if mode in ("QUATERNION", "AXIS_ANGLE"):
+        if mode == "QUATERNION":
+            previous = Quaternion(compat)
+        else:
+            previous = Quaternion(compat[1:4], compat[0])
+        q = rot3.to_quaternion()
+        if q.dot(previous) < 0.0:
+            q.negate()
+        if mode == "QUATERNION":
+            out["rotation_quaternion"] = tuple(q)
+        else:
+            axis, angle = q.to_axis_angle()
+            out["rotation_axis_angle"] = (angle, axis.x, axis.y, axis.z)
+    else:
+        out["rotation_euler"] = tuple(rot3.to_euler(mode, Euler(compat, mode)))
+    return out

@@ -2,7 +2,18 @@
 
 from __future__ import annotations
 
+import bpy
+import numpy as np
+
 from . import bridge
+
+try:  # Blender 4.4+: layered actions, one slot per animated ID
+    from bpy_extras.anim_utils import action_ensure_channelbag_for_slot
+except ImportError:  # Blender 4.2/4.3: the action holds its F-curves itself
+    action_ensure_channelbag_for_slot = None
+
+GROUP = "Object Transforms"
+_EPS = 1e-4  # frames: a key this close to the range's ends counts as inside
 
 
 def key_camera(cam_obj, frame: float):
@@ -10,3 +21,119 @@ def key_camera(cam_obj, frame: float):
     cam_obj.keyframe_insert("location", frame=frame, group="Object Transforms")
     cam_obj.keyframe_insert(bridge.rotation_path(cam_obj), frame=frame, group="Object Transforms")
     cam_obj.data.keyframe_insert("lens", frame=frame)
+
+
+def key_camera_range(cam_obj, frames, channels: dict, frame_range):
+    """Key the camera on every frame of `frames` in bulk, replacing its keys of those channels
+    inside frame_range (inclusive) and leaving the keys outside it alone.
+
+    channels: data path -> (n,) or (n, k) values, one row per frame; "lens" goes to the camera
+    data, the others ("location", "rotation_euler", ...) to the object."""
+    for path, values in channels.items():
+        values = np.asarray(values, dtype=float)
+        values = values.reshape(len(values), -1)
+        if path == "lens":
+            replace_keys(cam_obj.data, path, frames, values, frame_range, partner=cam_obj)
+        else:
+            replace_keys(cam_obj, path, frames, values, frame_range, group=GROUP, partner=cam_obj.data)
+
+
+def replace_keys(id_data, data_path, frames, values, frame_range, *, group="", partner=None):
+    """values (n, k): F-curve `data_path`[i] of id_data gets a key (frames[j], values[j, i]) for
+    every j, after its keys inside frame_range are removed (keyframe_points.add + foreach_set,
+    not one keyframe_insert per key). New keys take the interpolation and handle type of
+    Preferences > Animation, like keyframe_insert."""
+    frames = np.asarray(frames, dtype=float)
+    values = np.asarray(values, dtype=float).reshape(len(frames), -1)
+    if not np.all(np.isfinite(values)) or not np.all(np.isfinite(frames)):
+        raise ValueError(f"refusing to key {data_path} with values that are not finite")
+    lo, hi = float(frame_range[0]) - _EPS, float(frame_range[1]) + _EPS
+    fcurves = _fcurves(id_data, partner)
+    edit = bpy.context.preferences.edit
+    for index in range(values.shape[1]):
+        fc = fcurves.find(data_path, index=index)
+        if fc is None:
+            fc = _new_fcurve(fcurves, data_path, index, group)
+        points = fc.keyframe_points
+        co = _get(points, "co")
+        inside = np.flatnonzero((co[:, 0] >= lo) & (co[:, 0] <= hi))
+        for i in inside[::-1]:
+            points.remove(points[int(i)], fast=True)
+        kept = len(points)
+        n = len(frames)
+        points.add(n)
+        new = np.stack([frames, values[:, index]], axis=1)
+        third = np.array([1.0 / 3.0, 0.0])
+        for attr, offset in (("co", 0.0), ("handle_left", -third), ("handle_right", third)):
+            arr = _get(points, attr)
+            arr[kept:] = new + offset
+            points.foreach_set(attr, arr.ravel())
+        if edit.keyframe_new_interpolation_type != "BEZIER" or edit.keyframe_new_handle_type != "AUTO_CLAMPED":
+            for j in range(kept, kept + n):
+                kp = points[j]
+                kp.interpolation = edit.keyframe_new_interpolation_type
+                kp.handle_left_type = kp.handle_right_type = edit.keyframe_new_handle_type
+        fc.update()  # sorts the keys and recomputes the automatic handles
+
+
+def locked_channels(cam_obj, paths) -> list:
+    """The existing F-curves of the camera's `paths` that are locked (keyframe_insert refuses those)."""
+    out = []
+    for id_data, wanted in ((cam_obj, set(paths) - {"lens"}), (cam_obj.data, set(paths) & {"lens"})):
+        out += [f"{fc.data_path}[{fc.array_index}]" for fc in _existing_fcurves(id_data) if fc.lock and fc.data_path in wanted]
+    return out
+
+
+def _get(points, attr) -> np.ndarray:
+    arr = np.empty(2 * len(points))
+    points.foreach_get(attr, arr)
+    return arr.reshape(-1, 2)
+
+
+def _new_fcurve(fcurves, data_path, index, group):
+    if action_ensure_channelbag_for_slot is None:
+        fc = fcurves.new(data_path, index=index, action_group=group)
+    else:
+        fc = fcurves.new(data_path, index=index, group_name=group)
+    if data_path in ("location", "rotation_euler") and bpy.context.preferences.edit.use_insertkey_xyz_to_rgb:
+        fc.color_mode = "AUTO_RGB"  # as keyframe_insert colours X, Y, Z
+    return fc
+
+
+def _existing_fcurves(id_data):
+    ad = id_data.animation_data
+    if ad is None or ad.action is None:
+        return []
+    if action_ensure_channelbag_for_slot is None:
+        return list(ad.action.fcurves)
+    if ad.action_slot is None:
+        return []
+    return list(action_ensure_channelbag_for_slot(ad.action, ad.action_slot).fcurves)
+
+
+def _fcurves(id_data, partner):
+    """The F-curves that keys of id_data go to, set up as keyframe_insert does: on Blender 4.4+ the
+    object and its data share one action, each with its own slot; on 4.2 each has its own action."""
+    ad = id_data.animation_data or id_data.animation_data_create()
+    layered = action_ensure_channelbag_for_slot is not None
+    if ad.action is None:
+        shared = None
+        if layered and partner is not None and partner.animation_data is not None:
+            shared = partner.animation_data.action
+        ad.action = shared or bpy.data.actions.new(f"{id_data.name}Action")
+    if not layered:
+        return ad.action.fcurves
+    if ad.action_slot is None:
+        action = ad.action
+        slot = next(
+            (
+                s
+                for s in action.slots
+                if s.identifier == ad.last_slot_identifier and s.target_id_type in (id_data.id_type, "UNSPECIFIED")
+            ),
+            None,
+        )
+        if slot is None:
+            slot = action.slots.new(id_type=id_data.id_type, name=id_data.name)
+        ad.action_slot = slot
+    return action_ensure_channelbag_for_slot(ad.action, ad.action_slot).fcurves

@@ -4,6 +4,7 @@ import bpy
 from bpy.props import (
     BoolProperty,
     CollectionProperty,
+    EnumProperty,
     FloatProperty,
     FloatVectorProperty,
     IntProperty,
@@ -43,6 +44,31 @@ class TLTC_Pin(bpy.types.PropertyGroup):
         default=-1.0,
         description="Distance in pixels between the pin's projection and its target after the last solve (-1: unknown)",
     )
+    track: StringProperty(
+        name="Track",
+        default="",
+        description="A track of the scene's active movie clip: when animating, its marker at each frame is the target "
+        "(a frame without an enabled marker leaves the pin out)",
+    )
+    use_interval: BoolProperty(
+        name="Active Interval",
+        default=False,
+        description="When animating, the pin counts only between Start and End, fading in and out over Ramp frames",
+    )
+    interval_start: IntProperty(
+        name="Start", default=1, description="First frame of the pin's active interval (its weight is 0 there)"
+    )
+    interval_end: IntProperty(
+        name="End", default=250, description="Last frame of the pin's active interval (its weight is 0 there)"
+    )
+    ramp: FloatProperty(
+        name="Ramp",
+        default=5.0,
+        min=0.0,
+        soft_max=100.0,
+        description="Frames over which the pin's weight rises from 0 after Start and falls to 0 before End "
+        "(0: switch it on and off at once)",
+    )
 
 
 class TLTC_CameraSettings(bpy.types.PropertyGroup):
@@ -77,6 +103,20 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     last_rms: FloatProperty(name="RMS", default=-1.0, description="RMS pin error of the last solve, in pixels")
     last_iterations: IntProperty(name="Iterations", default=0, description="Newton iterations of the last solve")
     last_message: StringProperty(name="Last Solve", default="")
+    animation_targets: EnumProperty(
+        name="Targets",
+        items=(
+            ("KEYED", "Keyed", "Each pin's target as keyed (or set) at each frame"),
+            (
+                "INTERPOLATE",
+                "Interpolate",
+                "From where each pin projects at the first frame to its target at the last frame, linearly",
+            ),
+        ),
+        default="KEYED",
+        description="Where Solve Animation takes the pins' targets from at each frame (pins with a Track follow "
+        "their track either way)",
+    )
 
 
 classes = (TLTC_Pin, TLTC_CameraSettings)

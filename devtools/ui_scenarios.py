@@ -1,0 +1,254 @@
+"""Real-window scenarios for the Through-the-Lens tool, run inside a real Blender under Xvfb:
+
+    xvfb-run blender --factory-startup --enable-event-simulate --python ui_scenarios.py -- ZIP OUT
+
+Installs the extension zip, looks through the camera, activates the tool and feeds the window
+simulated mouse and keys (window.event_simulate), checking after each scenario what the scene
+holds. Writes OUT/results.json and screenshots OUT/*.png; exits non-zero when a check fails.
+"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+import traceback
+
+import bpy
+from bpy_extras import view3d_utils
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
+
+ZIP, OUT = sys.argv[sys.argv.index("--") + 1 :][:2]
+os.makedirs(OUT, exist_ok=True)
+results = {"checks": [], "failed": 0}
+
+
+def check(name, ok, detail=""):
+    results["checks"].append({"name": name, "ok": bool(ok), "detail": detail})
+    if not ok:
+        results["failed"] += 1
+    print(("PASS " if ok else "FAIL ") + name + (f": {detail}" if detail else ""), flush=True)
+
+
+def view3d():
+    win = bpy.context.window_manager.windows[0]
+    area = max((a for a in win.screen.areas if a.type == "VIEW_3D"), key=lambda a: a.width * a.height)
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    return win, area, region
+
+
+def screenshot(name):
+    path = os.path.join(OUT, name)
+    subprocess.run(["import", "-window", "root", path], check=True)
+    return path
+
+
+def setup():
+    bpy.ops.extensions.package_install_files(filepath=ZIP, repo="user_default", enable_on_install=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 1280, 720
+    cube = bpy.data.objects["Cube"]
+    cam = scene.camera
+    cam.location = (6.5, -5.5, 4.2)
+    cam.rotation_euler = (math.radians(63), 0.0, math.radians(50))
+    cam.data.lens = 40.0
+    bpy.context.view_layer.update()
+    for i in (0, 4, 6):  # three pins: fewer than it takes to fix the camera
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"Cube:{i}", cube, i
+        v = world_to_camera_view(scene, cam, cube.matrix_world @ cube.data.vertices[i].co)
+        pin.target = (v.x, v.y)
+    win, area, region = view3d()
+    space = area.spaces.active
+    space.region_3d.view_perspective = "CAMERA"
+    space.shading.type = "SOLID"
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.view3d.view_center_camera()
+        bpy.ops.wm.tool_set_by_id(name="tltc.pin_tool")
+        bpy.ops.ed.undo_push(message="Scenario set-up")
+    return scene, cam, cube
+
+
+def region_of_world(region, rv3d, world):
+    p = view3d_utils.location_3d_to_region_2d(region, rv3d, world)
+    return None if p is None else (p.x, p.y)
+
+
+def pin_region_position(scene, cam, pin):
+    """Where the pin's vertex projects now, in region pixels."""
+    win, area, region = view3d()
+    world = pin.object.matrix_world @ pin.object.data.vertices[pin.vertex].co
+    return region_of_world(region, area.spaces.active.region_3d, world)
+
+
+def camera_bits(cam):
+    return (tuple(cam.location), tuple(cam.rotation_euler), cam.data.lens)
+
+
+def frame_errors_px(scene, cam):
+    out = []
+    for pin in cam.tltc.pins:
+        world = pin.object.matrix_world @ pin.object.data.vertices[pin.vertex].co
+        v = world_to_camera_view(scene, cam, world)
+        out.append(math.hypot((v.x - pin.target[0]) * 1280, (v.y - pin.target[1]) * 720))
+    return out
+
+
+def scenarios():
+    """A generator: each yield is the seconds to wait for Blender to process what was sent."""
+    win, area, region = view3d()
+    yield 1.0
+    win.event_simulate(type="ESC", value="PRESS")  # close the splash screen
+    win.event_simulate(type="ESC", value="RELEASE")
+    yield 0.5
+    scene, cam, cube = setup()
+    yield 1.0
+    win, area, region = view3d()
+    rv3d = area.spaces.active.region_3d
+    tool = bpy.context.workspace.tools.from_space_view3d_mode("OBJECT", create=False)
+    check("tool active", tool is not None and tool.idname == "tltc.pin_tool", tool.idname if tool else "none")
+    screenshot("01_tool_active.png")
+
+    def to_window(p):
+        return int(round(region.x + p[0])), int(round(region.y + p[1]))
+
+    def move(p):
+        x, y = to_window(p)
+        win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+
+    # --- the overlay: pixels of the pin colour at a pin's ring ---------------------------------
+    pin0 = cam.tltc.pins[0]
+    p0 = pin_region_position(scene, cam, pin0)
+    move((p0[0] + 60, p0[1] + 60))
+    yield 0.5
+    shot = screenshot("02_overlay.png")
+    img = bpy.data.images.load(shot)
+    w, h = img.size
+    px = img.pixels[:]
+    wx, wy = to_window(p0)
+    # The screenshot's rows are bottom-up in Blender's pixel buffer, window y is bottom-up too.
+    greenish = 0
+    for dy in range(-12, 13):
+        for dx in range(-12, 13):
+            x, y = wx + dx, wy + dy
+            if 0 <= x < w and 0 <= y < h:
+                k = 4 * (y * w + x)
+                r, g, b = px[k], px[k + 1], px[k + 2]
+                greenish += g > 0.6 and r < 0.5 and b < 0.5
+    bpy.data.images.remove(img)
+    check("overlay drawn at the pin", greenish >= 10, f"{greenish} green pixels within 12 px of the pin")
+
+    # --- drag a pin: it ends under the mouse, the others hold ----------------------------------
+    before = camera_bits(cam)
+    start = pin_region_position(scene, cam, pin0)
+    move(start)
+    yield 0.2
+    x, y = to_window(start)
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    yield 0.2
+    end = (start[0] + 70.0, start[1] - 40.0)
+    for k in range(1, 11):
+        move((start[0] + 7.0 * k, start[1] - 4.0 * k))
+        yield 0.05
+    screenshot("03_dragging.png")
+    x, y = to_window(end)
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    yield 0.5
+    bpy.context.view_layer.update()
+    now = pin_region_position(scene, cam, pin0)
+    off = math.hypot(now[0] - to_window(end)[0] + region.x, now[1] - to_window(end)[1] + region.y)
+    check("dragged pin ends under the mouse (within 1 px)", off <= 1.0, f"{off:.3f} px")
+    errs = frame_errors_px(scene, cam)
+    check("other pins hold", max(errs[1:]) < 0.05, f"errors {['%.4f' % e for e in errs]}")
+    check("camera moved", camera_bits(cam) != before)
+    screenshot("04_after_drag.png")
+    after_drag = camera_bits(cam)
+
+    # --- undo the confirmed drag ---------------------------------------------------------------
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.undo()
+    yield 0.5
+    cam = bpy.context.scene.camera
+    scene = bpy.context.scene
+    undone = camera_bits(cam)
+    close = all(abs(a - b) < 1e-6 for a, b in zip(sum(map(list, undone[:2]), []) + [undone[2]],
+                                                   sum(map(list, before[:2]), []) + [before[2]]))
+    check("undo after a confirmed drag restores the camera", close, f"{undone} vs {before}")
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.redo()
+    yield 0.5
+    cam = bpy.context.scene.camera
+    scene = bpy.context.scene
+    check("redo puts the drag back", all(abs(a - b) < 1e-6 for a, b in zip(cam.location, after_drag[0])))
+
+    # --- cancel with Esc: bit for bit ----------------------------------------------------------
+    win, area, region = view3d()
+    pin1 = cam.tltc.pins[1]
+    before = camera_bits(cam)
+    target_before = tuple(pin1.target)
+    start = pin_region_position(scene, cam, pin1)
+    move(start)
+    yield 0.2
+    x, y = to_window(start)
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    yield 0.2
+    for k in range(1, 6):
+        move((start[0] - 9.0 * k, start[1] + 5.0 * k))
+        yield 0.05
+    moved = camera_bits(cam) != before
+    win.event_simulate(type="ESC", value="PRESS")
+    yield 0.1
+    win.event_simulate(type="ESC", value="RELEASE")
+    x, y = to_window((start[0] - 45.0, start[1] + 25.0))
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    yield 0.5
+    check("the drag moved the camera before Esc", moved)
+    check("Esc restores the camera bit for bit", camera_bits(cam) == before, f"{camera_bits(cam)} vs {before}")
+    check("Esc restores the target", tuple(pin1.target) == target_before)
+
+    # --- click a vertex with no pin: a pin is added there, the camera does not move ------------
+    n = len(cam.tltc.pins)
+    before = camera_bits(cam)
+    free_vertex = 2
+    p = region_of_world(region, area.spaces.active.region_3d, cube.matrix_world @ cube.data.vertices[free_vertex].co)
+    move(p)
+    yield 0.2
+    x, y = to_window(p)
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    yield 0.5
+    added = len(cam.tltc.pins) == n + 1
+    check("a click on a vertex adds a pin", added, f"{len(cam.tltc.pins)} pins")
+    if added:
+        new = cam.tltc.pins[-1]
+        check("the new pin is that vertex", new.object == cube and new.vertex == free_vertex, f"{new.name}")
+        check("adding a pin does not move the camera", camera_bits(cam) == before)
+    screenshot("05_pin_added.png")
+
+
+def main():
+    gen = scenarios()
+
+    def tick():
+        try:
+            return next(gen)
+        except StopIteration:
+            finish(0)
+        except Exception:
+            traceback.print_exc()
+            check("scenario ran to the end", False, traceback.format_exc().splitlines()[-1])
+            finish(1)
+        return None
+
+    bpy.app.timers.register(tick, first_interval=1.0)
+
+
+def finish(code):
+    with open(os.path.join(OUT, "results.json"), "w") as f:
+        json.dump(results, f, indent=2)
+    print(f"ui scenarios: {len(results['checks']) - results['failed']} passed, {results['failed']} failed", flush=True)
+    os._exit(1 if results["failed"] or code else 0)
+
+
+main()
