@@ -1,0 +1,94 @@
+"""Benchmark: one through-the-lens drag step (re-solve from the previous mouse move's camera and
+write the camera into the scene) with 20 pins, the latency the viewport tool adds per mouse move.
+
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_drag.py
+
+Target: at most 2 ms a step, so dragging stays smooth at 60 Hz. Reported next to the solve alone
+(core.solve on the same arrays) so the Blender-side cost is visible.
+"""
+
+import importlib
+import math
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from devtools import blender_extension  # noqa: E402
+
+blender_extension.isolate_user_folder()
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
+
+PINS = 20
+STEPS = 400
+
+
+def scene_with_pins(n):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    rng = np.random.default_rng(7)
+    mesh = bpy.data.meshes.new("Points")
+    mesh.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (n, 3)) * (3, 3, 1.5)], [], [])
+    obj = bpy.data.objects.new("Points", mesh)
+    scene.collection.objects.link(obj)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.location = (9.0, -8.0, 5.0)
+    cam.rotation_euler = (Vector((0, 0, 0)) - cam.location).to_track_quat("-Z", "Y").to_euler()
+    bpy.context.view_layer.update()
+    for i in range(n):
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"P{i}", obj, i
+        v = world_to_camera_view(scene, cam, obj.matrix_world @ mesh.vertices[i].co)
+        pin.target = (v.x, v.y)
+    return scene, cam
+
+
+def main():
+    blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
+    drag = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.drag")
+    core = importlib.import_module("bl_ext.user_default.tltc.core")  # the installed copy the add-on uses
+    scene, cam = scene_with_pins(PINS)
+    session = drag.DragSession(scene, bpy.context.evaluated_depsgraph_get(), cam, cam.tltc.pins[0])
+    start = tuple(cam.tltc.pins[0].target)
+    # A mouse path: a small circle traced in 1-3 pixel steps, as a 60 Hz drag would send.
+    path = [
+        (start[0] + 0.04 * math.sin(2 * math.pi * k / STEPS), start[1] + 0.03 * (1 - math.cos(2 * math.pi * k / STEPS)))
+        for k in range(1, STEPS + 1)
+    ]
+    step_ms, solve_ms = [], []
+    for target in path:
+        t0 = time.perf_counter()
+        sol = session.move_to(target)
+        step_ms.append((time.perf_counter() - t0) * 1e3)
+        t0 = time.perf_counter()
+        core.solve(session.points, session.targets, session.camera, weights=session.weights, max_iterations=30)
+        solve_ms.append((time.perf_counter() - t0) * 1e3)
+    iters = sol.iterations
+    p = lambda xs, q: float(np.percentile(xs, q))  # noqa: E731
+    print(f"drag step with {PINS} pins over {STEPS} mouse moves (bpy {bpy.app.version_string})")
+    print("| | median ms | p95 ms | max ms |")
+    print("|---|---:|---:|---:|")
+    print(
+        f"| drag step (solve + write camera) | {statistics.median(step_ms):.3f} | {p(step_ms, 95):.3f} | {max(step_ms):.3f} |"
+    )
+    print(
+        f"| core.solve alone (warm start) | {statistics.median(solve_ms):.3f} | {p(solve_ms, 95):.3f} | {max(solve_ms):.3f} |"
+    )
+    print(f"last step: {iters} iterations, rms {session.rms:.2e} px")
+    ok = p(step_ms, 95) <= 2.0
+    print(("PASS" if ok else "FAIL") + f"  drag step p95 <= 2 ms: {p(step_ms, 95):.3f} ms")
+
+
+if __name__ == "__main__":
+    main()
