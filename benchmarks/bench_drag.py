@@ -26,7 +26,6 @@ import numpy as np  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
-
 PINS = 20
 STEPS = 400
 
@@ -79,12 +78,8 @@ def main():
     print(f"drag step with {PINS} pins over {STEPS} mouse moves (bpy {bpy.app.version_string})")
     print("| | median ms | p95 ms | max ms |")
     print("|---|---:|---:|---:|")
-    print(
-        f"| drag step (solve + write camera) | {statistics.median(step_ms):.3f} | {p(step_ms, 95):.3f} | {max(step_ms):.3f} |"
-    )
-    print(
-        f"| core.solve alone (warm start) | {statistics.median(solve_ms):.3f} | {p(solve_ms, 95):.3f} | {max(solve_ms):.3f} |"
-    )
+    for label, xs in (("drag step (solve + write camera)", step_ms), ("core.solve alone (warm start)", solve_ms)):
+        print(f"| {label} | {statistics.median(xs):.3f} | {p(xs, 95):.3f} | {max(xs):.3f} |")
     print(f"last step: {iters} iterations, rms {session.rms:.2e} px")
     ok = p(step_ms, 95) <= 2.0
     print(("PASS" if ok else "FAIL") + f"  drag step p95 <= 2 ms: {p(step_ms, 95):.3f} ms")
