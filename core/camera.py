@@ -1,9 +1,11 @@
-"""The pinhole camera in the computer-vision frame: x right, y down, z forward.
+"""The camera in the computer-vision frame: x right, y down, z forward.
 
 Pixel origin is the image's top-left corner. A point P in the world is seen at
 X = R (P - C) in the camera frame (R: the world-to-camera rotation of `rotation`,
 C: `position`, the camera centre in the world) and at pixel
-(f X/Z + cx, a f Y/Z + cy), where a = `aspect` (1 for square pixels).
+(f X/Z + cx, a f Y/Z + cy) for a perspective camera, where a = `aspect` (1 for square
+pixels), or (f X + cx, a f Y + cy) for an orthographic one, whose `focal` is then its scale
+in pixels per world unit.
 """
 
 from __future__ import annotations
@@ -15,17 +17,21 @@ import numpy as np
 
 from . import quaternion
 
+PROJECTIONS = ("perspective", "orthographic")
+
 
 @dataclass(frozen=True)
 class Camera:
-    """focal (pixels), principal_point (cx, cy pixels), rotation (w, x, y, z world to camera),
-    position (camera centre in world coordinates), aspect (fy / fx)."""
+    """focal (pixels; pixels per world unit when orthographic), principal_point (cx, cy pixels),
+    rotation (w, x, y, z world to camera), position (camera centre in world coordinates),
+    aspect (fy / fx), projection ("perspective" or "orthographic")."""
 
     focal: float
     principal_point: tuple = (0.0, 0.0)
     rotation: tuple = (1.0, 0.0, 0.0, 0.0)
     position: tuple = (0.0, 0.0, 0.0)
     aspect: float = 1.0
+    projection: str = "perspective"
     _matrix: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -35,6 +41,8 @@ class Camera:
         aspect = float(self.aspect)
         if not math.isfinite(aspect) or aspect <= 0.0:
             raise ValueError(f"aspect must be positive and finite, got {self.aspect!r}")
+        if self.projection not in PROJECTIONS:
+            raise ValueError(f"projection must be one of {PROJECTIONS}, got {self.projection!r}")
         pp = _finite_vector(self.principal_point, 2, "principal_point")
         pos = _finite_vector(self.position, 3, "position")
         q = _finite_vector(self.rotation, 4, "rotation (a quaternion w, x, y, z)")
@@ -55,12 +63,16 @@ class Camera:
         """(m, 3) world points in the camera frame: X = R (P - C)."""
         return (np.asarray(points, dtype=float) - self.position) @ self._matrix.T
 
+    @property
+    def orthographic(self) -> bool:
+        return self.projection == "orthographic"
+
     def project(self, points) -> np.ndarray:
         """(m, 2) pixel positions of (m, 3) world points (Sec. 3.2, P_f . Q_q . T_t)."""
         x = self.to_camera(points)
-        z = x[:, 2]
-        u = self.focal * x[:, 0] / z + self.principal_point[0]
-        v = self.aspect * self.focal * x[:, 1] / z + self.principal_point[1]
+        scale = self.focal if self.orthographic else self.focal / x[:, 2]
+        u = scale * x[:, 0] + self.principal_point[0]
+        v = self.aspect * scale * x[:, 1] + self.principal_point[1]
         return np.stack([u, v], axis=1)
 
     def replace(self, **changes) -> "Camera":
@@ -71,6 +83,7 @@ class Camera:
             rotation=self.rotation,
             position=self.position,
             aspect=self.aspect,
+            projection=self.projection,
         )
         kw.update(changes)
         return Camera(**kw)

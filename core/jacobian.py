@@ -87,18 +87,59 @@ def jacobian(camera_points: np.ndarray, rotation_matrix: np.ndarray, focal: floa
     return (F @ _coefficients(rotation_matrix, focal, aspect)).reshape(2 * len(F), 7)
 
 
-def normal_equations(camera_points, rotation_matrix, focal, aspect, residuals, weights=None):
+def normal_equations(camera_points, rotation_matrix, focal, aspect, residuals, weights=None, principal_point=False):
     """(J^T W^2 J, J^T W^2 r) without forming J: with J_u = F M_u and J_v = F M_v,
     J^T J = M_u^T (F^T F) M_u + M_v^T (F^T F) M_v, so only the 12 x 12 F^T F is O(m)
-    (the 7 x 7 system of Sec. 5.1's projection method; residuals (m, 2), weights (m,) row weights)."""
+    (the 7 x 7 system of Sec. 5.1's projection method; residuals (m, 2), weights (m,) row weights).
+    principal_point: 9 x 9, with the columns d u / d cx = 1 and d v / d cy = 1 appended."""
     F = _monomials(camera_points, focal)
     M = _coefficients(rotation_matrix, focal, aspect)
+    w = np.ones(len(F)) if weights is None else weights
     if weights is not None:
         F = F * weights[:, None]
         residuals = residuals * weights[:, None]
     G = F.T @ F
     Fr = F.T @ residuals  # (12, 2)
     GM = G @ M
-    A = M[:, :7].T @ GM[:, :7] + M[:, 7:].T @ GM[:, 7:]
-    g = M[:, :7].T @ Fr[:, 0] + M[:, 7:].T @ Fr[:, 1]
-    return A, g
+    Mu, Mv = M[:, :7], M[:, 7:]
+    A = Mu.T @ GM[:, :7] + Mv.T @ GM[:, 7:]
+    g = Mu.T @ Fr[:, 0] + Mv.T @ Fr[:, 1]
+    if not principal_point:
+        return A, g
+    sF = F.T @ w  # sum of w^2 F_i
+    A9 = np.zeros((9, 9))
+    A9[:7, :7] = A
+    A9[7, :7] = A9[:7, 7] = sF @ Mu
+    A9[8, :7] = A9[:7, 8] = sF @ Mv
+    A9[7, 7] = A9[8, 8] = float(w @ w)
+    g9 = np.concatenate([g, w @ residuals])
+    return A9, g9
+
+
+def principal_point_columns(m: int) -> np.ndarray:
+    """(2m, 2) d(u, v)/d(cx, cy): u moves with cx and v with cy, one pixel per pixel."""
+    J = np.zeros((m, 2, 2))
+    J[:, 0, 0] = 1.0
+    J[:, 1, 1] = 1.0
+    return J.reshape(2 * m, 2)
+
+
+def jacobian_orthographic(camera_points, rotation_matrix, scale: float, aspect: float = 1.0) -> np.ndarray:
+    """(2m, 7) of the orthographic camera u = s X + cx, v = a s Y + cy over (s, C, omega): the
+    paper's Sec. 3.2 chain rule with the perspective division left out. The columns for C have no
+    component along the view axis: an orthographic image cannot see the distance."""
+    m = camera_points.shape[0]
+    X, Y, Z = camera_points.T
+    R0, R1, _ = rotation_matrix
+    J = np.zeros((m, 2, 7))
+    J[:, 0, 0] = X  # d u / d s
+    J[:, 1, 0] = Y
+    J[:, 0, 1:4] = -scale * R0  # d X / d C = -r_1
+    J[:, 1, 1:4] = -scale * R1
+    # d p_hat / d t = omega x p_hat (Sec. 3.1): dX = Z w_y - Y w_z, dY = X w_z - Z w_x
+    J[:, 0, 5] = scale * Z
+    J[:, 0, 6] = -scale * Y
+    J[:, 1, 4] = -scale * Z
+    J[:, 1, 6] = scale * X
+    J[:, 1, :] *= aspect
+    return J.reshape(2 * m, 7)

@@ -136,7 +136,7 @@ def test_locks_hold_exactly(rng):
     start = perturbed(rng, truth, 5, 0.1, 0.05, DIST)
     for lock in [("focal",), ("position",), ("rotation",), ("focal", "position"), ("position", "rotation")]:
         sol = core.solve(points, targets, start, lock=lock)
-        assert sol.rms < core.solve(points, targets, start, max_iterations=0).rms
+        assert sol.rms < core.solve(points, targets, start, max_iterations=0, restart=False).rms
         if "focal" in lock:
             assert sol.camera.focal == start.focal
         if "position" in lock:
@@ -242,9 +242,9 @@ def test_no_convergence_returns_the_best_iterate_not_nan(rng):
     points, truth = random_scene(rng, 20)
     targets = truth.project(points) + rng.normal(size=(20, 2))
     start = perturbed(rng, truth, 30, 0.3, 0.2, DIST)
-    first = core.solve(points, targets, start, max_iterations=1)
+    first = core.solve(points, targets, start, max_iterations=1, restart=False)
     assert not first.converged and first.iterations == 1
-    assert first.rms < core.solve(points, targets, start, max_iterations=0).rms
+    assert first.rms < core.solve(points, targets, start, max_iterations=0, restart=False).rms
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -263,5 +263,5 @@ def test_never_nan_and_never_worse_than_the_start(seed, m, noise, degrees):
     assert np.all(np.isfinite(sol.residuals)) and math.isfinite(sol.rms)
     assert np.all(np.isfinite(sol.camera.position)) and sol.camera.focal > 0
     if np.all(start.to_camera(points)[:, 2] > 0):
-        before = core.solve(points, targets, start, max_iterations=0).rms
+        before = core.solve(points, targets, start, max_iterations=0, restart=False).rms
         assert sol.rms <= before * (1 + 1e-12)

@@ -1,0 +1,69 @@
+"""Warnings for pin sets that cannot determine what is being solved, each with a stable code
+and a plain sentence."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+COLLINEAR = "collinear"
+TOO_FEW_POINTS = "too_few_points"
+FOCAL_DEPTH_AMBIGUITY = "focal_depth_ambiguity"
+OUTLIERS = "outliers"
+
+_LINE = 1e-3  # second / first spread of the points below which they count as one line
+_DEPTH = 0.03  # depth spread / mean depth below which focal length and distance trade off
+
+
+@dataclass(frozen=True)
+class Warning:
+    code: str
+    message: str
+
+
+def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_point=False) -> list[Warning]:
+    """What the active pins cannot determine, for a solve of the unlocked parameters at `camera`
+    (the same lock and solve_principal_point as core.solve)."""
+    from .solver import _COLUMNS, PARAMETERS
+
+    P = np.asarray(points, dtype=float)
+    w = np.ones(len(P)) if weights is None else np.asarray(weights, dtype=float)
+    P = P[w > 0.0]
+    locked = {lock} if isinstance(lock, str) else set(lock)
+    if not solve_principal_point:
+        locked.add("principal_point")
+    n_free = sum(len(_COLUMNS[k]) for k in PARAMETERS if k not in locked)
+    out = []
+    m = len(P)
+    if 2 * m < n_free:
+        out.append(
+            Warning(
+                TOO_FEW_POINTS,
+                f"{m} pin{'s' * (m != 1)} give{'s' * (m == 1)} {2 * m} equations for {n_free} free parameters: the "
+                "camera is not determined and moves as little as it can; add pins or lock what you know",
+            )
+        )
+    if m >= 3:
+        s = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+        if s[0] > 0 and s[1] <= _LINE * s[0]:
+            out.append(
+                Warning(
+                    COLLINEAR,
+                    "the pins lie on one line in the scene, which leaves the camera free to turn about it: "
+                    "pin a point off that line",
+                )
+            )
+    if "focal" not in locked and m >= 2 and not camera.orthographic:
+        z = camera.to_camera(P)[:, 2]
+        if np.all(z > 0):
+            spread = (float(z.max()) - float(z.min())) / float(z.mean())
+            if spread < _DEPTH:
+                out.append(
+                    Warning(
+                        FOCAL_DEPTH_AMBIGUITY,
+                        f"all pins are at nearly one depth (within {100 * spread:.1f}%), so focal length and "
+                        "distance trade off: pin points nearer and farther, or lock the focal length",
+                    )
+                )
+    return out

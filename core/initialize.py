@@ -1,0 +1,148 @@
+"""A camera from 2D-3D correspondences alone, to start core.solve from nothing.
+
+Calibration notes ("Compute P: Linear Method", "Data Normalization", "Compute Camera Parameters
+from P", "Calibration with Planar Object"): the DLT with Hartley's normalization for 6 or more
+non-coplanar points; for 4 or more coplanar points a homography with the focal length from the
+orthogonality of its first two columns; the projection matrix decomposed by RQ into focal,
+rotation and position, the rotation made orthonormal by the SVD.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import quaternion
+from .camera import Camera
+
+PLANAR = 1e-6  # smallest / largest spread of the points below which they count as coplanar
+
+
+def initialize(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None) -> Camera:
+    """A Camera that roughly sees `points` at `targets` (pixels), with the given principal point
+    and pixel aspect. focal: known focal length in pixels (also the fallback when a plane seen
+    face-on leaves it undetermined). Raises ValueError when the points cannot fix a camera."""
+    P = np.asarray(points, dtype=float)
+    T = np.asarray(targets, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or T.shape != (len(P), 2):
+        raise ValueError("initialize needs (m, 3) points and (m, 2) targets")
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(T))):
+        raise ValueError("initialize needs finite points and targets")
+    # Square, centred image coordinates: x = K0^-1 u with K0 = [[1, 0, cx], [0, a, cy], [0, 0, 1]].
+    x = np.column_stack([T[:, 0] - principal_point[0], (T[:, 1] - principal_point[1]) / aspect])
+    centred = P - P.mean(axis=0)
+    _, spread, Vt = np.linalg.svd(centred, full_matrices=False)
+    if len(P) < 4 or spread[0] == 0.0 or spread[1] <= PLANAR * spread[0]:
+        raise ValueError("initialize needs at least 4 points that are not all on one line")
+    if spread[-1] <= PLANAR * spread[0] or len(P) < 6:
+        if spread[-1] > 1e-2 * spread[0]:
+            raise ValueError("initialize needs 6 points, or 4 on one plane")
+        f, R, C = _from_homography(P, x, Vt, focal)
+    else:
+        f, R, C = _from_dlt(P, x)
+        if focal is not None:
+            f = float(focal)
+    return Camera(f, tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect)
+
+
+def _similarity(pts):
+    """Hartley's normalization: move the centroid to 0, scale the mean distance to sqrt(dim)."""
+    c = pts.mean(axis=0)
+    d = np.sqrt(((pts - c) ** 2).sum(axis=1)).mean()
+    s = np.sqrt(pts.shape[1]) / d if d > 0 else 1.0
+    N = np.eye(pts.shape[1] + 1)
+    N[:-1, :-1] *= s
+    N[:-1, -1] = -s * c
+    return N
+
+
+def _homogeneous(pts):
+    return np.column_stack([pts, np.ones(len(pts))])
+
+
+def _null_vector(A):
+    return np.linalg.svd(A)[2][-1]
+
+
+def rq(M):
+    """M = K Q with K upper triangular (positive diagonal) and Q orthogonal (the notes' RQ)."""
+    flip = np.eye(3)[::-1]
+    Q, R = np.linalg.qr((flip @ M).T)
+    K = flip @ R.T @ flip
+    Q = flip @ Q.T
+    S = np.diag(np.sign(np.diag(K)) + (np.diag(K) == 0))
+    return K @ S, S @ Q
+
+
+def orthonormal(M):
+    """The rotation nearest to M (the notes' "imposing orthonormality": U V^T of its SVD)."""
+    U, _, Vt = np.linalg.svd(M)
+    R = U @ Vt
+    if np.linalg.det(R) < 0:
+        R = U @ np.diag([1.0, 1.0, -1.0]) @ Vt
+    return R
+
+
+def _from_dlt(P, x):
+    """Camera from the 3 x 4 projection matrix of the normalized DLT ("Compute P: Linear Method")."""
+    N3, N2 = _similarity(P), _similarity(x)
+    Pn = (N3 @ _homogeneous(P).T).T
+    xn = (N2 @ _homogeneous(x).T).T
+    m = len(P)
+    A = np.zeros((2 * m, 12))
+    # M^T p_1 + p_14 - u M^T p_3 - u p_34 = 0 and the same for v (one pair of rows per point).
+    A[0::2, 0:4] = Pn
+    A[0::2, 8:12] = -xn[:, 0:1] * Pn
+    A[1::2, 4:8] = Pn
+    A[1::2, 8:12] = -xn[:, 1:2] * Pn
+    Pm = np.linalg.inv(N2) @ _null_vector(A).reshape(3, 4) @ N3
+    M = Pm[:, :3]
+    if np.linalg.det(M) < 0:
+        Pm, M = -Pm, -M
+    K, R = rq(M)
+    K = K / K[2, 2]
+    C = -np.linalg.solve(M, Pm[:, 3])
+    f = 0.5 * (K[0, 0] + K[1, 1])  # square pixels were asked for: the mean of the two
+    R = orthonormal(R)
+    if np.mean((P - C) @ R[2]) < 0:  # the points are in front of the camera
+        raise ValueError("initialize: the DLT put the points behind the camera (degenerate set)")
+    return f, R, C
+
+
+def _from_homography(P, x, Vt, focal):
+    """Camera from the plane-to-image homography H = K [r1 r2 t] ("Calibration with Planar Object")."""
+    c = P.mean(axis=0)
+    e1, e2 = Vt[0], Vt[1]
+    E = np.stack([e1, e2, np.cross(e1, e2)])  # world -> plane frame, a rotation
+    ab = (P - c) @ E[:2].T
+    N3, N2 = _similarity(ab), _similarity(x)
+    abn = (N3 @ _homogeneous(ab).T).T
+    xn = (N2 @ _homogeneous(x).T).T
+    m = len(P)
+    A = np.zeros((2 * m, 9))
+    A[0::2, 0:3] = abn
+    A[0::2, 6:9] = -xn[:, 0:1] * abn
+    A[1::2, 3:6] = abn
+    A[1::2, 6:9] = -xn[:, 1:2] * abn
+    H = np.linalg.inv(N2) @ _null_vector(A).reshape(3, 3) @ N3
+    h1, h2 = H[:, 0], H[:, 1]
+    if focal is None:
+        # r1 . r2 = 0 and |r1| = |r2| with K = diag(f, f, 1): two linear equations in z = 1/f^2.
+        a = np.array([h1[0] * h2[0] + h1[1] * h2[1], h1[0] ** 2 + h1[1] ** 2 - h2[0] ** 2 - h2[1] ** 2])
+        b = np.array([h1[2] * h2[2], h1[2] ** 2 - h2[2] ** 2])
+        z = -float(a @ b) / float(a @ a) if a @ a > 0 else 0.0
+        scale = max(np.abs(x).max(), 1.0)
+        if not z > 1.0 / (1e4 * scale) ** 2:
+            raise ValueError(
+                "initialize: the plane is seen face-on, which leaves the focal length undetermined: give a focal length"
+            )
+        focal = 1.0 / np.sqrt(z)
+    Kinv = np.diag([1.0 / focal, 1.0 / focal, 1.0])
+    B = Kinv @ H
+    lam = 2.0 / (np.linalg.norm(B[:, 0]) + np.linalg.norm(B[:, 1]))
+    if B[2, 2] * lam < 0:  # the plane's centre is in front of the camera
+        lam = -lam
+    r1, r2, t = lam * B[:, 0], lam * B[:, 1], lam * B[:, 2]
+    Rp = orthonormal(np.column_stack([r1, r2, np.cross(r1, r2)]))
+    R = Rp @ E
+    C = c - R.T @ t
+    return float(focal), R, C

@@ -1,0 +1,53 @@
+"""How well the pins determine the solved camera: standard deviations from the residuals and
+(J^T W J)^-1, the covariance of a weighted least-squares estimate (Sec. 5.2's weighting)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Sigma:
+    """Standard deviations: focal (pixels, or pixels per unit when orthographic), position (3,
+    world units), rotation (degrees, the rms angle about all three axes), principal point (2,
+    pixels). Locked parameters have 0."""
+
+    focal: float
+    position: np.ndarray
+    rotation: float
+    principal_point: np.ndarray
+    dof: int  # equations minus free parameters: the redundancy the estimate rests on
+
+
+def sigma(camera, P, T, w, locked) -> Sigma | None:
+    """The parameters' standard deviations at `camera`, or None without redundancy (2m <= n)."""
+    from .solver import _COLUMNS, PARAMETERS, full_jacobian
+
+    free = [c for name in PARAMETERS if name not in locked for c in _COLUMNS[name]]
+    active = w > 0.0
+    m = int(np.count_nonzero(active))
+    dof = 2 * m - len(free)
+    if dof <= 0 or not free:
+        return None
+    Pa, Ta, wa = P[active], T[active], w[active]
+    X = camera.to_camera(Pa)
+    if not camera.orthographic and np.any(X[:, 2] <= 0):
+        return None
+    J = full_jacobian(X, camera.rotation_matrix, camera.focal, camera.aspect, camera.orthographic, 9)[:, free]
+    rw = np.repeat(wa, 2)
+    r = (camera.project(Pa) - Ta).reshape(-1) * rw
+    Jw = J * rw[:, None]
+    s2 = float(r @ r) / dof  # the residual variance per weighted coordinate
+    # Covariance of the estimate: s^2 (J^T W^2 J)^-1, through the SVD for a rank-deficient J.
+    U, s, Vt = np.linalg.svd(Jw, full_matrices=False)
+    if s[-1] <= 1e-12 * s[0]:
+        return None
+    cov = (Vt.T / (s * s)) @ Vt * s2
+    var = np.zeros(9)
+    var[free] = np.clip(np.diag(cov), 0.0, None)
+    sd = np.sqrt(var)
+    rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
+    return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof)

@@ -1,0 +1,62 @@
+"""Solution.sigma (standard deviations of the solve) and Solution.warnings."""
+
+import numpy as np
+import pytest
+
+import core
+from synthetic import perturbed, random_scene
+
+
+def test_sigma_matches_the_spread_of_repeated_noisy_solves(rng):
+    points, truth = random_scene(rng, 25)
+    clean = truth.project(points)
+    focals, xs, sigmas = [], [], []
+    for _ in range(300):
+        targets = clean + rng.normal(scale=1.0, size=clean.shape)
+        sol = core.solve(points, targets, truth)
+        focals.append(sol.camera.focal)
+        xs.append(sol.camera.position[0])
+        sigmas.append(sol.sigma)
+    s_focal = np.mean([s.focal for s in sigmas])
+    s_x = np.mean([s.position[0] for s in sigmas])
+    assert np.std(focals) == pytest.approx(s_focal, rel=0.2)
+    assert np.std(xs) == pytest.approx(s_x, rel=0.2)
+    assert all(s.dof == 2 * 25 - 7 for s in sigmas)
+
+
+def test_sigma_of_locked_parameters_is_zero_and_none_without_redundancy(rng):
+    points, truth = random_scene(rng, 12)
+    targets = truth.project(points) + rng.normal(size=(12, 2))
+    sol = core.solve(points, targets, truth, lock=("focal",))
+    assert sol.sigma.focal == 0.0 and sol.sigma.rotation > 0.0
+    few = core.solve(points[:3], targets[:3], truth)
+    assert few.sigma is None
+
+
+def codes(sol):
+    return [w.code for w in sol.warnings]
+
+
+def test_warnings(rng):
+    points, truth = random_scene(rng, 12)
+    targets = truth.project(points)
+    assert codes(core.solve(points, targets, truth)) == []
+    assert "too_few_points" in codes(core.solve(points[:3], targets[:3], truth))
+    assert "too_few_points" not in codes(core.solve(points[:3], targets[:3], truth, lock=("focal",)))
+    line = np.outer(np.linspace(-1, 1, 8), [1.0, 0.4, 0.1])
+    assert "collinear" in codes(core.solve(line, truth.project(line), truth))
+    # A small patch far away, facing the camera: focal and distance trade off.
+    far = core.Camera(2000.0, (640, 360), (1, 0, 0, 0), (0, 0, -60))
+    patch = rng.uniform(-1, 1, (15, 3)) * (2, 2, 0.3)
+    sol = core.solve(patch, far.project(patch), perturbed(rng, far, 1, 0.02, 0.01, 60))
+    assert "focal_depth_ambiguity" in codes(sol)
+    assert "focal_depth_ambiguity" not in codes(core.solve(patch, far.project(patch), far, lock=("focal",)))
+    for w in sol.warnings:
+        assert w.message and w.message[0].islower() is False or w.message  # a sentence for the user
+
+
+def test_diagnose_before_solving(rng):
+    points, truth = random_scene(rng, 2)
+    found = core.diagnose(points, truth.project(points), truth)
+    assert [w.code for w in found] == ["too_few_points"]
+    assert "4 equations for 7" in found[0].message

@@ -1,0 +1,60 @@
+"""Robust solving: outlier pins are found, flagged and left out."""
+
+import numpy as np
+import pytest
+
+import core
+from core import quaternion
+from synthetic import perturbed, random_scene
+
+
+def corrupt(rng, targets, fraction):
+    m = len(targets)
+    bad = rng.choice(m, int(round(fraction * m)), replace=False)
+    out = targets.copy()
+    angle = rng.uniform(0, 2 * np.pi, len(bad))
+    out[bad] += np.column_stack([np.cos(angle), np.sin(angle)]) * rng.uniform(40, 300, (len(bad), 1))
+    mask = np.ones(m, bool)
+    mask[bad] = False
+    return out, mask
+
+
+@pytest.mark.parametrize("planar", [False, True])
+def test_outliers_are_found_and_the_camera_comes_from_the_inliers(rng, planar):
+    for _ in range(8):
+        points, truth = random_scene(rng, 50)
+        if planar:
+            points[:, 2] = 0.0
+        clean = truth.project(points) + rng.normal(scale=0.5, size=(50, 2))
+        targets, truly_in = corrupt(rng, clean, 0.3)
+        start = perturbed(rng, truth, 10, 0.1, 0.05, 8.0)
+        sol = core.solve(points, targets, start, robust=True, threshold=8.0)
+        assert np.array_equal(sol.inliers, truly_in)
+        ref = core.solve(points[truly_in], targets[truly_in], truth)
+        assert sol.rms == pytest.approx(ref.rms, rel=1e-6)
+        assert quaternion.angle_between(sol.camera.rotation, ref.camera.rotation) < 1e-6
+        codes = [w.code for w in sol.warnings]
+        assert "outliers" in codes
+        plain = core.solve(points, targets, start)
+        assert plain.rms > 5 * sol.rms  # least squares alone is dragged off by the outliers
+
+
+def test_no_outliers_no_flags(rng):
+    points, truth = random_scene(rng, 30)
+    targets = truth.project(points) + rng.normal(scale=0.5, size=(30, 2))
+    sol = core.solve(points, targets, truth, robust=True)
+    assert sol.inliers.all() and "outliers" not in [w.code for w in sol.warnings]
+
+
+def test_too_few_pins_to_tell(rng):
+    points, truth = random_scene(rng, 6)
+    targets = truth.project(points)
+    targets[0] += 100
+    sol = core.solve(points, targets, truth, robust=True)
+    assert sol.inliers.all()  # six pins cannot outvote one
+
+
+def test_threshold_must_be_positive(rng):
+    points, truth = random_scene(rng, 10)
+    with pytest.raises(ValueError, match="threshold"):
+        core.solve(points, truth.project(points), truth, robust=True, threshold=0)
