@@ -48,6 +48,7 @@ extension: $(VENV)/.installed
 ## Timings side by side with OpenCV, scipy and the Gleicher-Witkin formulation (not part of make test)
 bench: $(VENV)/.bench-installed
 	PYTHONPATH=. $(PY) benchmarks/bench_solve.py
+	PYTHONPATH=. $(PY) benchmarks/bench_robust.py
 	PYTHONPATH=. $(PY) benchmarks/bench_drag.py
 
 ## The viewport tool in a real Blender 4.3 window (Debian 13 in a cached folder, Xvfb); screenshots in out/ui/

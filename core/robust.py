@@ -49,7 +49,7 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
         if start is None:
             continue
         # The linear start ignores the known principal point: a few Newton steps on the sample fix that.
-        start = refine(Pa[sample], Ta[sample], start, ones, locked, stiff, 8, 1e-10).camera
+        start = refine(Pa[sample], Ta[sample], start, ones, locked, stiff, 3, 1e-8).camera
         inl, cost = score(start)
         if cost < best_cost:
             best_inl, best_cost = inl, cost
