@@ -50,6 +50,7 @@ bench: $(VENV)/.bench-installed
 	PYTHONPATH=. $(PY) benchmarks/bench_solve.py
 	PYTHONPATH=. $(PY) benchmarks/bench_robust.py
 	PYTHONPATH=. $(PY) benchmarks/bench_drag.py
+	PYTHONPATH=. $(PY) benchmarks/bench_animation.py
 
 ## The viewport tool in a real Blender 4.3 window (Debian 13 in a cached folder, Xvfb); screenshots in out/ui/
 ui-test: extension

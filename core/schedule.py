@@ -9,7 +9,8 @@ import numpy as np
 def smootherstep(x):
     """6x^5 - 15x^4 + 10x^3 on [0, 1], 0 below and 1 above: value, slope and curvature continuous."""
     x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
-    return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
+    # (clipped again: near x = 1 the polynomial rounds to a few ulps above 1)
+    return np.minimum(x * x * x * (x * (6.0 * x - 15.0) + 10.0), 1.0)
 
 
 def interval_weight(frame, start, end, ramp):

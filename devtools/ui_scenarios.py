@@ -17,7 +17,6 @@ import traceback
 import bpy
 from bpy_extras import view3d_utils
 from bpy_extras.object_utils import world_to_camera_view
-from mathutils import Vector
 
 ZIP, OUT = sys.argv[sys.argv.index("--") + 1 :][:2]
 os.makedirs(OUT, exist_ok=True)
@@ -105,7 +104,6 @@ def scenarios():
     scene, cam, cube = setup()
     yield 1.0
     win, area, region = view3d()
-    rv3d = area.spaces.active.region_3d
     tool = bpy.context.workspace.tools.from_space_view3d_mode("OBJECT", create=False)
     check("tool active", tool is not None and tool.idname == "tltc.pin_tool", tool.idname if tool else "none")
     screenshot("01_tool_active.png")
@@ -173,14 +171,14 @@ def scenarios():
     scene = bpy.context.scene
     undone = camera_bits(cam)
     close = all(abs(a - b) < 1e-6 for a, b in zip(sum(map(list, undone[:2]), []) + [undone[2]],
-                                                   sum(map(list, before[:2]), []) + [before[2]]))
+                                                   sum(map(list, before[:2]), []) + [before[2]], strict=False))
     check("undo after a confirmed drag restores the camera", close, f"{undone} vs {before}")
     with bpy.context.temp_override(window=win, area=area, region=region):
         bpy.ops.ed.redo()
     yield 0.5
     cam = bpy.context.scene.camera
     scene = bpy.context.scene
-    check("redo puts the drag back", all(abs(a - b) < 1e-6 for a, b in zip(cam.location, after_drag[0])))
+    check("redo puts the drag back", all(abs(a - b) < 1e-6 for a, b in zip(cam.location, after_drag[0], strict=False)))
 
     # --- cancel with Esc: bit for bit ----------------------------------------------------------
     win, area, region = view3d()

@@ -332,19 +332,35 @@ def animation_channels(cam_obj, camera: core.Camera, intr: Intrinsics, compat) -
     rot3 = _rotation_matrix(cam_obj, delta=True).transposed() @ basis.to_3x3().normalized()
     mode = cam_obj.rotation_mode
     out = {"lens": intr.lens(camera.focal), "location": tuple(loc)}
-    if mode in ("QUATERNION", "AXIS_ANGLE"):
-        if mode == "QUATERNION":
-            previous = Quaternion(compat)
-        else:
-            previous = Quaternion(compat[1:4], compat[0])
+    if mode == "QUATERNION":
         q = rot3.to_quaternion()
-        if q.dot(previous) < 0.0:
+        if q.dot(Quaternion(compat)) < 0.0:
             q.negate()
-        if mode == "QUATERNION":
-            out["rotation_quaternion"] = tuple(q)
-        else:
-            axis, angle = q.to_axis_angle()
-            out["rotation_axis_angle"] = (angle, axis.x, axis.y, axis.z)
+        out["rotation_quaternion"] = tuple(q)
+    elif mode == "AXIS_ANGLE":
+        out["rotation_axis_angle"] = _compatible_axis_angle(rot3.to_quaternion(), compat)
     else:
         out["rotation_euler"] = tuple(rot3.to_euler(mode, Euler(compat, mode)))
     return out
+
+
+def _compatible_axis_angle(q: Quaternion, compat) -> tuple:
+    """(angle, x, y, z) of q nearest to compat among its equivalents (angle + 2 pi k about n, or
+    -angle + 2 pi k about -n), so keyed axis-angles never jump (Quaternion.to_axis_angle wraps
+    the angle to [-pi, pi], which flips at half a turn)."""
+    w, x, y, z = q
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    angle = 2.0 * math.atan2(s, w)  # [0, pi]
+    angle0, axis0 = compat[0], np.asarray(compat[1:4], dtype=float)
+    axis = np.array([x, y, z]) / s if s > 1e-12 else axis0
+    best = None
+    for sign in (1.0, -1.0):
+        a, n = sign * angle, sign * axis
+        a += 2.0 * math.pi * round((angle0 - a) / (2.0 * math.pi))
+        score = (a - angle0) ** 2 + float(np.sum((n - axis0) ** 2))
+        if best is None or score < best[0]:
+            best = (score, a, n)
+    _, a, n = best
+    return (a, float(n[0]), float(n[1]), float(n[2]))

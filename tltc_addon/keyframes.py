@@ -80,8 +80,19 @@ def locked_channels(cam_obj, paths) -> list:
     """The existing F-curves of the camera's `paths` that are locked (keyframe_insert refuses those)."""
     out = []
     for id_data, wanted in ((cam_obj, set(paths) - {"lens"}), (cam_obj.data, set(paths) & {"lens"})):
-        out += [f"{fc.data_path}[{fc.array_index}]" for fc in _existing_fcurves(id_data) if fc.lock and fc.data_path in wanted]
+        out += [
+            f"{fc.data_path}[{fc.array_index}]"
+            for fc in _existing_fcurves(id_data)
+            if fc.lock and fc.data_path in wanted
+        ]
     return out
+
+
+def animated_paths(id_data) -> set:
+    """The data paths of id_data that its action or its drivers set."""
+    ad = id_data.animation_data
+    drivers = {d.data_path for d in ad.drivers} if ad is not None else set()
+    return drivers | {fc.data_path for fc in _existing_fcurves(id_data)}
 
 
 def _get(points, attr) -> np.ndarray:

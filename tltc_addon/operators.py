@@ -1,9 +1,11 @@
 """Operators: each runs an action and turns its outcome into a report."""
 
-import bpy
-from bpy.props import BoolProperty
+import time
 
-from . import actions
+import bpy
+from bpy.props import BoolProperty, EnumProperty, IntProperty
+
+from . import actions, animation, bridge
 
 
 def _has_camera(context):
@@ -112,4 +114,115 @@ class TLTC_OT_solve(bpy.types.Operator):
         return _report(self, actions.solve_camera(context, keyframe=keyframe))
 
 
-classes = (TLTC_OT_pin_add, TLTC_OT_pin_remove, TLTC_OT_pin_clear, TLTC_OT_solve)
+class TLTC_OT_solve_animation(bpy.types.Operator):
+    """Solve and key the active camera on every frame of a range so its pins land on their targets \
+(keyed targets, interpolated targets or movie clip tracks). Esc stops and keeps the frames solved"""
+
+    bl_idname = "tltc.solve_animation"
+    bl_label = "Solve Animation"
+    bl_options = {"REGISTER", "UNDO"}
+
+    frame_start: IntProperty(
+        name="Start", description="First frame to solve (default: the scene's start)", options={"SKIP_SAVE"}
+    )
+    frame_end: IntProperty(
+        name="End", description="Last frame to solve (default: the scene's end)", options={"SKIP_SAVE"}
+    )
+    mode: EnumProperty(
+        name="Targets",
+        items=(
+            ("KEYED", "Keyed", "Each pin's target as keyed at each frame"),
+            ("INTERPOLATE", "Interpolate", "From each pin's projection at Start to its target at End, linearly"),
+        ),
+        description="Where the targets come from (default: the camera's Targets setting); pins with a track follow it",
+        options={"SKIP_SAVE"},
+    )
+
+    _STEP_SECONDS = 0.05  # solving between two events, so the window stays responsive
+
+    @classmethod
+    def poll(cls, context):
+        if not _has_camera(context):
+            cls.poll_message_set("The scene needs an active camera")
+            return False
+        return True
+
+    def _arguments(self, context):
+        scene = context.scene
+        props = self.properties
+        if not props.is_property_set("frame_start"):
+            self.frame_start = scene.frame_start
+        if not props.is_property_set("frame_end"):
+            self.frame_end = scene.frame_end
+        if not props.is_property_set("mode"):
+            self.mode = scene.camera.tltc.animation_targets
+        return dict(frame_start=self.frame_start, frame_end=self.frame_end, mode=self.mode)
+
+    def execute(self, context):
+        wm = context.window_manager
+        background = bpy.app.background
+        n = max(1, self._arguments(context)["frame_end"] - self.frame_start + 1)
+        if not background:
+            wm.progress_begin(0, n)
+
+        def progress(run):
+            if background:
+                if run.index % animation.PROGRESS_EVERY == 0 or run.done:
+                    print(run.progress_line(), flush=True)
+            else:
+                wm.progress_update(run.index)
+
+        try:
+            outcome = animation.solve_animation(context, progress=progress, **self._arguments(context))
+        finally:
+            if not background:
+                wm.progress_end()
+        return _report(self, outcome)
+
+    def invoke(self, context, event):
+        try:
+            self._run = animation.AnimationRun.prepare(context, **self._arguments(context))
+        except bridge.BridgeError as e:
+            return _report(self, actions.Outcome.error(str(e)))
+        wm = context.window_manager
+        wm.progress_begin(0, len(self._run.frames))
+        self._timer = wm.event_timer_add(0.001, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            return self._end(context, stopped=True)
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}  # the scene must not change under the run
+        run = self._run
+        deadline = time.perf_counter() + self._STEP_SECONDS
+        try:
+            while run.step(context) and time.perf_counter() < deadline:
+                pass
+        except Exception:
+            self._stop_events(context)  # a bug, not bad input: leave the window as it was, then raise
+            raise
+        context.window_manager.progress_update(run.index)
+        if run.done:
+            return self._end(context, stopped=False)
+        return {"RUNNING_MODAL"}
+
+    def _stop_events(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+
+    def _end(self, context, *, stopped):
+        self._stop_events(context)
+        outcome = self._run.finish(stopped=stopped)
+        self._run = None
+        return _report(self, outcome)
+
+    def cancel(self, context):
+        # Blender ended the operator (file load, window closed): keep what was solved, as Esc does.
+        if getattr(self, "_run", None) is not None:
+            self._end(context, stopped=True)
+
+
+classes = (TLTC_OT_pin_add, TLTC_OT_pin_remove, TLTC_OT_pin_clear, TLTC_OT_solve, TLTC_OT_solve_animation)

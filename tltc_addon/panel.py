@@ -75,4 +75,47 @@ class TLTC_PT_solve_settings(bpy.types.Panel):
             sub.prop(settings, f"stiffness_{what}", text="Stiffness")
 
 
-classes = (TLTC_UL_pins, TLTC_PT_camera, TLTC_PT_solve_settings)
+class TLTC_PT_animation(bpy.types.Panel):
+    bl_label = "Animation"
+    bl_parent_id = "TLTC_PT_camera"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "TTL Camera"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        cam = context.scene.camera
+        return cam is not None and cam.type == "CAMERA"
+
+    def draw(self, context):
+        layout = self.layout
+        scene = context.scene
+        settings = scene.camera.tltc
+        layout.prop(settings, "animation_targets", expand=True)
+        op = layout.operator("tltc.solve_animation", icon="RENDER_ANIMATION")
+        op.frame_start, op.frame_end = scene.frame_start, scene.frame_end
+        layout.label(text=f"Frames {scene.frame_start}-{scene.frame_end} (Esc stops, keeping the frames solved)")
+        if not settings.pins or settings.active_pin_index >= len(settings.pins):
+            return
+        pin = settings.pins[settings.active_pin_index]
+        box = layout.box()
+        box.label(text=pin.name, icon="PINNED")
+        clip = scene.active_clip
+        if clip is not None:
+            box.prop_search(pin, "track", clip.tracking, "tracks", icon="TRACKER")
+        else:
+            row = box.row()
+            row.prop(pin, "track", icon="TRACKER")
+            if pin.track:
+                row.label(text="no active clip", icon="ERROR")
+        box.prop(pin, "use_interval")
+        col = box.column(align=True)
+        col.active = pin.use_interval
+        row = col.row(align=True)
+        row.prop(pin, "interval_start")
+        row.prop(pin, "interval_end")
+        col.prop(pin, "ramp")
+
+
+classes = (TLTC_UL_pins, TLTC_PT_camera, TLTC_PT_solve_settings, TLTC_PT_animation)

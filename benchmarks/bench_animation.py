@@ -1,0 +1,175 @@
+"""Benchmark: tltc.solve_animation against the bare frame loop it cannot avoid.
+
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_animation.py
+
+One scene, 20 pins on moving and deforming geometry (object animation, an animated shape key and
+an animated Simple Deform modifier), their targets keyed on every frame from a ground-truth
+camera whose lens, location and rotation are animated. Timed in the same run, taking turns:
+
+    frame loop   for each frame: scene.frame_set, then the 20 pinned vertices' evaluated world
+                 positions (bridge.pin_world_positions), which any per-frame solve must do
+    solve        bpy.ops.tltc.solve_animation over the same frames: the loop above plus reading
+                 targets and weights, the warm-started solve, the channel conversion, and the
+                 bulk key write at the end
+
+Each is the best of ROUNDS runs (time.perf_counter). The added cost per frame is
+(solve - frame loop) / frames. Target: at most 1 ms per frame with 20 pins.
+"""
+
+import contextlib
+import importlib
+import io
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from devtools import blender_extension  # noqa: E402
+
+blender_extension.isolate_user_folder()
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
+from mathutils import Euler, Vector  # noqa: E402
+
+PINS = 20
+FRAMES = 250
+ROUNDS = 5
+TARGET_MS = 1.0
+
+
+def truth(frame):
+    s = (frame - 1) / (FRAMES - 1)
+    lens = 30.0 + 15.0 * s
+    loc = Vector((3.0 * math.sin(2.0 * s), -12.0 + 3.0 * s, 2.0 + 1.5 * s))
+    rot = Euler((1.35 + 0.1 * s, 0.05 * math.sin(5.0 * s), 0.25 * math.sin(2.0 * s)), "XYZ")
+    return lens, loc, rot
+
+
+def build_scene():
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    scene.frame_start, scene.frame_end = 1, FRAMES
+    rng = np.random.default_rng(3)
+    mesh = bpy.data.meshes.new("Set")
+    mesh.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (PINS, 3)) * (3, 3, 1.5)], [], [])
+    obj = bpy.data.objects.new("Set", mesh)
+    scene.collection.objects.link(obj)
+    obj.keyframe_insert("location", frame=1)
+    obj.keyframe_insert("rotation_euler", frame=1)
+    obj.location, obj.rotation_euler = (0.5, 0.8, 0.3), (0.2, -0.1, 0.6)
+    obj.keyframe_insert("location", frame=FRAMES)
+    obj.keyframe_insert("rotation_euler", frame=FRAMES)
+    obj.shape_key_add(name="Basis")
+    lift = obj.shape_key_add(name="Lift")
+    for v in lift.data:
+        v.co = v.co + Vector((0.3, -0.2, 0.7))
+    lift.value = 0.0
+    lift.keyframe_insert("value", frame=1)
+    lift.value = 1.0
+    lift.keyframe_insert("value", frame=FRAMES)
+    twist = obj.modifiers.new("Twist", "SIMPLE_DEFORM")
+    twist.deform_method = "TWIST"
+    twist.angle = 0.0
+    twist.keyframe_insert("angle", frame=1)
+    twist.angle = 0.8
+    twist.keyframe_insert("angle", frame=FRAMES)
+
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    for i in range(PINS):
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"Set:{i}", obj, i
+    for f in range(1, FRAMES + 1):
+        scene.frame_set(f)
+        set_camera(cam, *truth(f))
+        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        for pin in cam.tltc.pins:
+            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
+            pin.target = (v.x, v.y)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    set_camera(cam, *truth(1))
+    return scene, cam
+
+
+def set_camera(cam, lens, loc, rot):
+    cam.data.lens = lens
+    cam.location = loc
+    cam.rotation_euler = rot
+    bpy.context.view_layer.update()
+
+
+def frame_loop(scene, pins, bridge):
+    t0 = time.perf_counter()
+    for f in range(1, FRAMES + 1):
+        scene.frame_set(f)
+        bridge.pin_world_positions(bpy.context.evaluated_depsgraph_get(), pins)
+    return time.perf_counter() - t0
+
+
+def solve_run():
+    with contextlib.redirect_stdout(io.StringIO()):  # its background progress lines
+        t0 = time.perf_counter()
+        result = bpy.ops.tltc.solve_animation(frame_start=1, frame_end=FRAMES)
+        elapsed = time.perf_counter() - t0
+    assert result == {"FINISHED"}, result
+    return elapsed
+
+
+def phases(scene, animation):
+    """prepare / the per-frame steps / finish (bulk keys) of one run, in seconds."""
+    ctx = bpy.context
+    t0 = time.perf_counter()
+    run = animation.AnimationRun.prepare(ctx, frame_start=1, frame_end=FRAMES, mode="KEYED")
+    t1 = time.perf_counter()
+    while run.step(ctx):
+        pass
+    t2 = time.perf_counter()
+    outcome = run.finish()
+    t3 = time.perf_counter()
+    return t1 - t0, t2 - t1, t3 - t2, run.iterations / FRAMES, outcome
+
+
+def main():
+    blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
+    bridge = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.bridge")
+    animation = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.animation")
+    scene, cam = build_scene()
+    pins = list(cam.tltc.pins)
+    solve_run()  # once, so every timed run sees the same scene (the camera keyed over the range)
+    loops, solves = [], []
+    for _ in range(ROUNDS):
+        loops.append(frame_loop(scene, pins, bridge))
+        scene.frame_set(1)
+        set_camera(cam, *truth(1))
+        solves.append(solve_run())
+    loop_s, solve_s = min(loops), min(solves)
+    prepare_s, steps_s, finish_s, iterations, outcome = phases(scene, animation)
+    worst = 0.0
+    for f in range(1, FRAMES + 1, 7):
+        scene.frame_set(f)
+        worst = max(worst, (cam.location - truth(f)[1]).length)
+    added_ms = (solve_s - loop_s) / FRAMES * 1e3
+    print(f"solve_animation, {PINS} pins, {FRAMES} frames (bpy {bpy.app.version_string}, best of {ROUNDS})")
+    print("| | s | frames/s | ms/frame |")
+    print("|---|---:|---:|---:|")
+    for label, s in (("frame loop (frame_set + pinned vertices)", loop_s), ("solve_animation (operator)", solve_s)):
+        print(f"| {label} | {s:.3f} | {FRAMES / s:.0f} | {s / FRAMES * 1e3:.3f} |")
+    print(
+        f"one run in phases: prepare {prepare_s * 1e3:.1f} ms, frames {steps_s * 1e3:.1f} ms, "
+        f"bulk keys {finish_s * 1e3:.1f} ms; {iterations:.1f} Newton iterations a frame; "
+        f"worst camera position error {worst:.2e}; {outcome.message}"
+    )
+    ok = added_ms <= TARGET_MS
+    print(("PASS" if ok else "FAIL") + f"  the solver adds {added_ms:.3f} ms per frame (target <= {TARGET_MS} ms)")
+
+
+if __name__ == "__main__":
+    main()
