@@ -11,8 +11,8 @@ from .diagnostics import OUTLIERS, Warning
 from .initialize import PLANAR
 
 
-def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance, *, confidence=0.99,
-           max_samples=300, seed=0):  # fmt: skip
+def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance, *, initialize=False,
+           confidence=0.99, max_samples=300, seed=0):  # fmt: skip
     """solve() with robust=True (arguments already checked)."""
     from .solver import _initialized, _with, refine, solve_checked
 
@@ -23,7 +23,7 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
     Pa, Ta = P[active], T[active]
     spread = np.linalg.svd(Pa - Pa.mean(axis=0), compute_uv=False) if m >= 3 else np.zeros(3)
     size = 4 if spread[-1] <= 1e-2 * max(spread[0], 1e-300) else 6  # a plane needs 4, space 6
-    plain = solve_checked(P, T, camera, w, locked, stiff, max_iterations, tolerance)
+    plain = solve_checked(P, T, camera, w, locked, stiff, max_iterations, tolerance, initialize=initialize)
     if m < size + 2 or camera.orthographic:  # too few pins to tell an outlier from the rest
         return _with(plain, inliers=w > 0.0)
 
@@ -39,6 +39,7 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
         return inl, float(np.minimum(err2, threshold * threshold).sum())
 
     best_inl, best_cost = score(plain.camera)
+    best_from = plain.start  # which start the winning hypothesis came from
     rng = np.random.default_rng(seed)
     ones = np.ones(size)
     needed, k = max_samples, 0
@@ -52,7 +53,7 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
         start = refine(Pa[sample], Ta[sample], start, ones, locked, stiff, 3, 1e-8).camera
         inl, cost = score(start)
         if cost < best_cost:
-            best_inl, best_cost = inl, cost
+            best_inl, best_cost, best_from = inl, cost, "initialize"
             ratio = max(np.count_nonzero(inl) / m, 1e-3)
             good = ratio**size
             needed = math.ceil(math.log(1 - confidence) / math.log(1 - good)) if good < 1 else 1
@@ -82,7 +83,7 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
                 "check their targets (they were left out of the solve)",
             )
         )
-    return _with(sol, inliers=mask, _extra_warnings=tuple(warnings))
+    return _with(sol, inliers=mask, _extra_warnings=tuple(warnings), start=best_from)
 
 
 def _start_for(sol, inliers, Pa, Ta, camera, locked):

@@ -129,7 +129,8 @@ def solve(
     if robust:
         from .robust import ransac
 
-        return ransac(P, T, camera, w, locked, stiff, float(threshold), max_iterations, tolerance)
+        args = (P, T, camera, w, locked, stiff, float(threshold), max_iterations, tolerance)
+        return ransac(*args, initialize=initialize)
     return solve_checked(
         P, T, camera, w, locked, stiff, max_iterations, tolerance, initialize=initialize,
         restart=restart, restart_rms=restart_rms,

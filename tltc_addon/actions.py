@@ -110,13 +110,16 @@ def solve_options(settings):
         "focal": settings.stiffness_focal,
         "position": settings.stiffness_location,
         "rotation": settings.stiffness_rotation,
+        "principal_point": settings.stiffness_shift,
     }
+    solved["shift"] = settings.solve_shift
     return lock, stiffness, solved
 
 
-def solve_camera(context, *, keyframe: bool) -> Outcome:
+def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcome:
     """Solve the scene's active camera at the current frame so its enabled pins land on their
-    targets; on any failure the scene is left exactly as it was."""
+    targets; on any failure the scene is left exactly as it was. initialize: start from the pins
+    alone (core.initialize), not from the camera as it is."""
     scene = context.scene
     try:
         cam = active_camera(scene)
@@ -125,7 +128,7 @@ def solve_camera(context, *, keyframe: bool) -> Outcome:
         if not pins:
             raise bridge.BridgeError(f"Camera '{cam.name}' has no enabled pins: add pins (Add Pins) or enable some")
         lock, stiffness, solved = solve_options(settings)
-        bridge.check_writable(cam, settings.solve_focal)
+        bridge.check_writable(cam, settings.solve_focal, settings.solve_shift)
         for obj in {p.object for p in pins if p.object is not None and p.object.mode == "EDIT"}:
             obj.update_from_editmode()
         depsgraph = context.evaluated_depsgraph_get()
@@ -136,23 +139,89 @@ def solve_camera(context, *, keyframe: bool) -> Outcome:
         return Outcome.error(str(e))
     weights = np.array([p.weight for p in pins])
     try:
-        sol = core.solve(points, targets, start, weights=weights, lock=lock, stiffness=stiffness)
+        sol = core.solve(
+            points,
+            targets,
+            start,
+            weights=weights,
+            lock=lock,
+            stiffness=stiffness,
+            solve_principal_point=settings.solve_shift,
+            initialize=initialize,
+            robust=settings.robust,
+            threshold=settings.outlier_threshold,
+        )
     except ValueError as e:
         return Outcome.error(f"Cannot solve: {e}")
     if not sol.converged:
         return Outcome.error(
             f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
-            "Check the pins' targets, or start the camera nearer the shot"
+            "Check the pins' targets, or start the camera nearer the shot (or Solve from Nothing)"
         )
     bridge.write_camera(cam, sol.camera, intr, **solved)
     if keyframe:
-        keyframes.key_camera(cam, scene.frame_current)
-    for pin, err in zip(pins, sol.errors, strict=False):
+        keyframes.key_camera(cam, scene.frame_current, shift=settings.solve_shift)
+    outliers = []
+    inliers = sol.inliers if sol.inliers is not None else np.ones(len(pins), bool)
+    for pin, err, inl in zip(pins, sol.errors, inliers, strict=True):
         pin.error = float(err)
+        pin.is_outlier = not bool(inl)
+        if not inl:
+            outliers.append(pin.name)
+    for pin in settings.pins:
+        if pin not in pins:
+            pin.is_outlier = False
+    record(settings, sol, intr)
+    keyed = ", keyed" if keyframe else ""
+    start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
+    message = (
+        f"Solved '{cam.name}'{start_note}: rms {sol.rms:.3g} px over {len(pins) - len(outliers)} pins, "
+        f"{sol.iterations} iterations{keyed}"
+    )
+    if outliers:
+        shown = ", ".join(outliers[:6]) + (" …" if len(outliers) > 6 else "")
+        message += f"; {len(outliers)} outlier pin{'s' * (len(outliers) != 1)} left out: {shown}"
+    level = "WARNING" if outliers or sol.warnings else "INFO"
+    if sol.warnings and not outliers:
+        message += f"; {sol.warnings[0].message}"
+    return Outcome(True, message, level)
+
+
+def preview_warnings(context, cam) -> list[str]:
+    """Sentences for what the enabled pins cannot determine, before solving (or what stops a solve)."""
+    settings = cam.tltc
+    pins = [p for p in settings.pins if p.enabled and p.weight > 0.0]
+    if not pins:
+        return []
+    try:
+        lock, _stiffness, solved = solve_options(settings)
+        points = bridge.pin_world_positions(context.evaluated_depsgraph_get(), pins)
+        camera, intr = bridge.core_camera(context.scene, cam)
+        targets = bridge.pin_targets(intr, pins)
+    except bridge.BridgeError as e:
+        return [str(e)]
+    weights = np.array([p.weight for p in pins])
+    found = core.diagnose(points, targets, camera, weights=weights, lock=lock, solve_principal_point=solved["shift"])
+    return [w.message[0].upper() + w.message[1:] for w in found]
+
+
+def record(settings, sol, intr):
+    """The solve's figures on cam.tltc for the panel: rms, iterations, start, sigmas, warnings."""
     settings.last_rms = sol.rms
     settings.last_iterations = sol.iterations
     settings.last_message = sol.message
-    keyed = ", keyed" if keyframe else ""
-    return Outcome(
-        True, f"Solved '{cam.name}': rms {sol.rms:.3g} px over {len(pins)} pins, {sol.iterations} iterations{keyed}"
-    )
+    settings.last_start = sol.start
+    sigma = sol.sigma
+    if sigma is None:
+        settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
+    else:
+        if intr.orthographic:  # d(ortho_scale) = viewfac / s^2 ds
+            settings.last_sigma_lens = intr.viewfac / sol.camera.focal**2 * sigma.focal
+        else:
+            settings.last_sigma_lens = intr.lens(sigma.focal)
+        settings.last_sigma_location = float(np.sqrt(np.sum(sigma.position**2)))
+        settings.last_sigma_rotation = sigma.rotation
+    settings.warnings.clear()
+    for w in sol.warnings:
+        item = settings.warnings.add()
+        item.code, item.message = w.code, w.message

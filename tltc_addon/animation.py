@@ -142,6 +142,11 @@ class AnimationRun:
         lock, stiffness, channels = solve_options(settings)
         solved = {"focal": channels["focal"], "position": channels["location"], "rotation": channels["rotation"]}
         bridge.check_writable(cam, settings.solve_focal)
+        if cam.data.type == "ORTHO":
+            raise bridge.BridgeError(
+                f"Camera '{cam.name}' is orthographic: solve it a frame at a time (Solve Camera); "
+                "animation solving needs a perspective camera"
+            )
         path = bridge.rotation_path(cam)
         paths = [p for p, on in (("location", solved["position"]), (path, solved["rotation"])) if on]
         paths += ["lens"] if solved["focal"] else []
@@ -261,7 +266,9 @@ class AnimationRun:
             intr = bridge.intrinsics(self.scene, self.cam.data)
             start = prev.replace(principal_point=intr.principal_point, aspect=intr.aspect)
         targets = bridge.frame_to_pixels(intr, xy[active])
-        sol = core.solve(points[active], targets, start, weights=w[active], lock=self.lock, stiffness=self.stiffness)
+        sol = core.solve(
+            points[active], targets, start, weights=w[active], lock=self.lock, stiffness=self.stiffness, restart=False
+        )
         if not (sol.converged or sol.rms <= ON_TARGET_PX):
             raise bridge.BridgeError(f"the solve did not converge ({sol.message}; rms {sol.rms:.3g} px)")
         values = bridge.animation_channels(self.cam, sol.camera, intr, self.compat)

@@ -39,10 +39,21 @@ class Intrinsics:
     principal_point: tuple
     viewfac: float
     sensor: float
+    ycor: float = 1.0
+    orthographic: bool = False  # then focal is pixels per scene unit
 
     def lens(self, focal_px: float) -> float:
         """Focal length in millimetres for a focal length in pixels (the inverse of fx)."""
         return focal_px * self.sensor / self.viewfac
+
+    def ortho_scale(self, scale_px: float) -> float:
+        """Orthographic scale (scene units across the fitted side) for pixels per scene unit."""
+        return self.viewfac / scale_px
+
+    def shift(self, principal_point) -> tuple[float, float]:
+        """(shift_x, shift_y) for a principal point in pixels (the inverse of cx, cy)."""
+        cx, cy = principal_point
+        return ((self.width / 2.0 - cx) / self.viewfac, (cy - self.height / 2.0) * self.ycor / self.viewfac)
 
 
 def intrinsics(scene, cam_data) -> Intrinsics:
@@ -60,10 +71,12 @@ def intrinsics(scene, cam_data) -> Intrinsics:
     else:
         sensor, fit = cam_data.sensor_height, "V"
     viewfac = W if fit == "H" else ycor * H
-    fx = cam_data.lens / sensor * viewfac
+    ortho = cam_data.type == "ORTHO"
+    # Perspective: pixels per unit of X/Z; orthographic: pixels per scene unit of X.
+    fx = viewfac / cam_data.ortho_scale if ortho else cam_data.lens / sensor * viewfac
     cx = W / 2.0 - cam_data.shift_x * viewfac
     cy = H / 2.0 + cam_data.shift_y * viewfac / ycor
-    return Intrinsics(W, H, fx, 1.0 / ycor, (cx, cy), viewfac, sensor)
+    return Intrinsics(W, H, fx, 1.0 / ycor, (cx, cy), viewfac, sensor, ycor, ortho)
 
 
 def frame_to_pixels(intr: Intrinsics, xy) -> np.ndarray:
@@ -78,17 +91,22 @@ def pixels_to_frame(intr: Intrinsics, uv) -> np.ndarray:
 
 
 def core_camera(scene, cam_obj) -> tuple[core.Camera, Intrinsics]:
-    """The Blender camera object as a core.Camera (its world pose, lens, sensor, shift, aspect)."""
+    """The Blender camera object as a core.Camera (its world pose, lens or orthographic scale,
+    sensor, shift, aspect)."""
     if cam_obj is None or cam_obj.type != "CAMERA":
         raise BridgeError("The scene has no active camera: set one in Scene Properties > Camera")
-    if cam_obj.data.type != "PERSP":
+    if cam_obj.data.type not in ("PERSP", "ORTHO"):
         raise BridgeError(
-            f"Camera '{cam_obj.name}' is {cam_obj.data.type.title()}: only perspective cameras can be solved"
+            f"Camera '{cam_obj.name}' is {cam_obj.data.type.title()}: "
+            "only perspective and orthographic cameras can be solved"
         )
     intr = intrinsics(scene, cam_obj.data)
     M = cam_obj.matrix_world.normalized()
     R_cv = _FLIP_NP @ np.array(M.to_3x3()).T
-    camera = core.Camera(intr.focal, intr.principal_point, cq.from_matrix(R_cv), tuple(M.translation), intr.aspect)
+    projection = "orthographic" if intr.orthographic else "perspective"
+    camera = core.Camera(
+        intr.focal, intr.principal_point, cq.from_matrix(R_cv), tuple(M.translation), intr.aspect, projection
+    )
     return camera, intr
 
 
@@ -158,7 +176,7 @@ def pin_targets(intr: Intrinsics, pins) -> np.ndarray:
     return frame_to_pixels(intr, xy)
 
 
-def check_writable(cam_obj, solve_focal: bool):
+def check_writable(cam_obj, solve_focal: bool, solve_shift: bool = False):
     """Refuse cameras whose solved channels something else sets (constraints, drivers)."""
     active = [c for c in cam_obj.constraints if c.enabled and c.influence > 0.0]
     if active:
@@ -166,7 +184,8 @@ def check_writable(cam_obj, solve_focal: bool):
             f"Camera '{cam_obj.name}' has constraints ({', '.join(c.name for c in active)}) that set its transform: "
             "disable them (or apply them) before solving"
         )
-    for owner, paths in ((cam_obj, _TRANSFORM_PATHS), (cam_obj.data, ("lens",) if solve_focal else ())):
+    data_paths = (("lens", "ortho_scale") if solve_focal else ()) + (("shift_x", "shift_y") if solve_shift else ())
+    for owner, paths in ((cam_obj, _TRANSFORM_PATHS), (cam_obj.data, data_paths)):
         ad = owner.animation_data
         if ad is None:
             continue
@@ -185,15 +204,29 @@ def world_matrix(cam_obj, camera: core.Camera) -> Matrix:
 
 
 def write_camera(
-    cam_obj, camera: core.Camera, intr: Intrinsics, *, focal=True, location=True, rotation=True, parent_space=None
+    cam_obj,
+    camera: core.Camera,
+    intr: Intrinsics,
+    *,
+    focal=True,
+    location=True,
+    rotation=True,
+    shift=False,
+    parent_space=None,
 ):
-    """Set lens, location and rotation so the object sits at the core camera's world pose. The
-    pose is written through the parent (and delta transforms): a parented camera stays parented.
-    Only the channels asked for are touched. parent_space: from parent_space(), taken before a
-    series of writes (matrix_world is stale until the depsgraph runs again)."""
+    """Set lens (or orthographic scale), location, rotation and lens shift so the object sits at
+    the core camera's world pose. The pose is written through the parent (and delta transforms):
+    a parented camera stays parented. Only the channels asked for are touched. parent_space: from
+    parent_space(), taken before a series of writes (matrix_world is stale until the depsgraph
+    runs again)."""
     values = basis_values(cam_obj, camera, parent_space)
     if focal:
-        cam_obj.data.lens = intr.lens(camera.focal)
+        if intr.orthographic:
+            cam_obj.data.ortho_scale = intr.ortho_scale(camera.focal)
+        else:
+            cam_obj.data.lens = intr.lens(camera.focal)
+    if shift:
+        cam_obj.data.shift_x, cam_obj.data.shift_y = intr.shift(camera.principal_point)
     if location:
         cam_obj.location = values["location"]
     if rotation:
@@ -236,17 +269,19 @@ def basis_values(cam_obj, camera: core.Camera, space=None) -> dict:
 def camera_channels(cam_obj) -> dict:
     """The exact values a solve may write (to put back bit for bit on cancel)."""
     path = rotation_path(cam_obj)
+    data = cam_obj.data
     return {
         "location": tuple(cam_obj.location),
         path: tuple(getattr(cam_obj, path)),
-        "lens": cam_obj.data.lens,
+        "data": {"lens": data.lens, "ortho_scale": data.ortho_scale, "shift_x": data.shift_x, "shift_y": data.shift_y},
     }
 
 
 def restore_channels(cam_obj, saved: dict):
     for key, value in saved.items():
-        if key == "lens":
-            cam_obj.data.lens = value
+        if key == "data":
+            for name, v in value.items():
+                setattr(cam_obj.data, name, v)
         else:
             setattr(cam_obj, key, value)
 

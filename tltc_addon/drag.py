@@ -26,7 +26,7 @@ class DragSession:
             raise bridge.BridgeError(f"Pin '{pin.name}' is disabled or has no weight: enable it to drag it")
         self.index = self.pins.index(pin)
         self.lock, self.stiffness, self.solved = actions.solve_options(settings)
-        bridge.check_writable(cam, settings.solve_focal)
+        bridge.check_writable(cam, settings.solve_focal, settings.solve_shift)
         self.points = bridge.pin_world_positions(depsgraph, self.pins)
         self.camera, self.intr = bridge.core_camera(scene, cam)
         self.targets = bridge.pin_targets(self.intr, self.pins)
@@ -49,6 +49,8 @@ class DragSession:
             weights=self.weights,
             lock=self.lock,
             stiffness=self.stiffness,
+            solve_principal_point=self.solved["shift"],
+            restart=False,  # a drag moves on from the last camera: never jump to a fresh start
             max_iterations=30,
         )
         if np.all(np.isfinite(sol.residuals)) and math.isfinite(sol.rms) and "behind" not in sol.message:
@@ -64,7 +66,7 @@ class DragSession:
         settings = self.cam.tltc
         settings.last_rms = self.rms if math.isfinite(self.rms) else settings.last_rms
         if keyframe:
-            keyframes.key_camera(self.cam, self.scene.frame_current)
+            keyframes.key_camera(self.cam, self.scene.frame_current, shift=self.solved["shift"])
 
     def cancel(self):
         bridge.restore_channels(self.cam, self.saved)

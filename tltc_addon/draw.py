@@ -13,6 +13,7 @@ TOOL_ID = "tltc.pin_tool"
 _handle = None
 _shader = None
 _SEGMENTS = 20
+OUTLIER = (0.7, 0.45, 1.0, 1.0)  # violet: not an error colour, a pin the solve left out
 
 
 def _get_shader():
@@ -62,9 +63,15 @@ def draw_pins():
     gpu.state.blend_set("ALPHA")
     gpu.state.line_width_set(2.0)
     for pin, dot, ring, err in zip(pins, dots, rings, errors, strict=True):
-        colour = drag_state.error_colour(err)
+        colour = OUTLIER if pin.is_outlier else drag_state.error_colour(err)
         selected = pin == active
         shader.bind()
+        if pin.is_outlier:  # a cross through its ring: left out of the last solve
+            r = 7.0
+            cross = [(ring[0] - r, ring[1] - r), (ring[0] + r, ring[1] + r), (ring[0] - r, ring[1] + r),
+                     (ring[0] + r, ring[1] - r)]  # fmt: skip
+            shader.uniform_float("color", colour)
+            batch_for_shader(shader, "LINES", {"pos": cross}).draw(shader)
         if dot is not None:
             shader.uniform_float("color", (1.0, 1.0, 1.0, 0.8))
             batch_for_shader(shader, "LINES", {"pos": [dot, ring]}).draw(shader)

@@ -16,11 +16,15 @@ GROUP = "Object Transforms"
 _EPS = 1e-4  # frames: a key this close to the range's ends counts as inside
 
 
-def key_camera(cam_obj, frame: float):
-    """Key lens, location and rotation (the property that matches rotation_mode) at `frame`."""
+def key_camera(cam_obj, frame: float, shift: bool = False):
+    """Key lens (orthographic scale for an orthographic camera), location and rotation (the
+    property that matches rotation_mode) at `frame`; the lens shift too when it was solved."""
     cam_obj.keyframe_insert("location", frame=frame, group="Object Transforms")
     cam_obj.keyframe_insert(bridge.rotation_path(cam_obj), frame=frame, group="Object Transforms")
-    cam_obj.data.keyframe_insert("lens", frame=frame)
+    cam_obj.data.keyframe_insert("ortho_scale" if cam_obj.data.type == "ORTHO" else "lens", frame=frame)
+    if shift:
+        cam_obj.data.keyframe_insert("shift_x", frame=frame)
+        cam_obj.data.keyframe_insert("shift_y", frame=frame)
 
 
 def key_camera_range(cam_obj, frames, channels: dict, frame_range):

@@ -98,6 +98,12 @@ class TLTC_OT_solve(bpy.types.Operator):
         description="Key lens, location and rotation at the current frame (default: the scene's auto-keying)",
         options={"SKIP_SAVE"},
     )
+    initialize: BoolProperty(
+        name="From Nothing",
+        description="Start from the pins alone instead of the camera as it is (needs 6 pins, or 4 on one plane)",
+        default=False,
+        options={"SKIP_SAVE"},
+    )
 
     @classmethod
     def poll(cls, context):
@@ -111,7 +117,7 @@ class TLTC_OT_solve(bpy.types.Operator):
             keyframe = self.keyframe
         else:
             keyframe = context.scene.tool_settings.use_keyframe_insert_auto
-        return _report(self, actions.solve_camera(context, keyframe=keyframe))
+        return _report(self, actions.solve_camera(context, keyframe=keyframe, initialize=self.initialize))
 
 
 class TLTC_OT_solve_animation(bpy.types.Operator):

@@ -10,6 +10,8 @@ class TLTC_UL_pins(bpy.types.UIList):
         row.prop(pin, "name", text="", emboss=False, icon="PINNED" if pin.vertex >= 0 else "OBJECT_ORIGIN")
         if pin.object is None:
             row.label(text="missing", icon="ERROR")
+        elif pin.is_outlier:
+            row.label(text=f"{pin.error:.1f} px", icon="UNLINKED")
         elif pin.error >= 0.0:
             row.label(text=f"{pin.error:.2f} px")
         else:
@@ -45,9 +47,49 @@ class TLTC_PT_camera(bpy.types.Panel):
             box.prop(pin, "vertex")
             box.prop(pin, "target")
             box.prop(pin, "weight")
-        layout.operator("tltc.solve", icon="VIEW_CAMERA")
+        row = layout.row(align=True)
+        row.operator("tltc.solve", icon="VIEW_CAMERA")
+        row.operator("tltc.solve", icon="ORIENTATION_VIEW", text="From Nothing").initialize = True
         if settings.last_rms >= 0.0:
-            layout.label(text=f"Last solve: {settings.last_rms:.3g} px rms, {settings.last_iterations} iterations")
+            col = layout.column(align=True)
+            start = " (from the pins alone)" if settings.last_start == "initialize" else ""
+            col.label(text=f"Last solve: {settings.last_rms:.3g} px rms, {settings.last_iterations} iterations{start}")
+            if settings.last_sigma_lens >= 0.0:
+                data = cam.data
+                if data.type == "ORTHO":
+                    col.label(text=f"Scale {data.ortho_scale:.3f} ± {settings.last_sigma_lens:.2g}")
+                else:
+                    col.label(text=f"Focal {data.lens:.1f} ± {settings.last_sigma_lens:.2g} mm")
+                loc, rot = settings.last_sigma_location, settings.last_sigma_rotation
+                col.label(text=f"Location ± {loc:.2g}, rotation ± {rot:.2g}°")
+        _draw_warnings(layout, context, cam)
+
+
+def _draw_warnings(layout, context, cam):
+    """What the pins cannot determine (checked live, before solving) and the last solve's outliers."""
+    from . import actions
+
+    notes = actions.preview_warnings(context, cam)
+    notes += [w.message for w in cam.tltc.warnings if w.code == "outliers"]
+    if not notes:
+        return
+    box = layout.box()
+    for text in notes:
+        col = box.column(align=True)
+        col.scale_y = 0.8
+        for k, line in enumerate(_wrap(text, 42)):
+            col.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
+
+
+def _wrap(text, width):
+    lines, line = [], ""
+    for word in text.split():
+        if line and len(line) + 1 + len(word) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = f"{line} {word}" if line else word
+    return lines + ([line] if line else [])
 
 
 class TLTC_PT_solve_settings(bpy.types.Panel):
@@ -67,12 +109,18 @@ class TLTC_PT_solve_settings(bpy.types.Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         settings = context.scene.camera.tltc
-        for what in ("focal", "location", "rotation"):
-            row = layout.row(align=True, heading="Focal Length" if what == "focal" else what.title())
+        headings = {"focal": "Focal Length", "location": "Location", "rotation": "Rotation", "shift": "Lens Shift"}
+        for what, heading in headings.items():
+            row = layout.row(align=True, heading=heading)
             row.prop(settings, f"solve_{what}", text="")
             sub = row.row(align=True)
             sub.active = getattr(settings, f"solve_{what}")
             sub.prop(settings, f"stiffness_{what}", text="Stiffness")
+        row = layout.row(align=True, heading="Robust")
+        row.prop(settings, "robust", text="")
+        sub = row.row(align=True)
+        sub.active = settings.robust
+        sub.prop(settings, "outlier_threshold", text="Threshold")
 
 
 class TLTC_PT_animation(bpy.types.Panel):

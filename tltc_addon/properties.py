@@ -44,6 +44,11 @@ class TLTC_Pin(bpy.types.PropertyGroup):
         default=-1.0,
         description="Distance in pixels between the pin's projection and its target after the last solve (-1: unknown)",
     )
+    is_outlier: BoolProperty(
+        name="Outlier",
+        default=False,
+        description="The last robust solve found this pin far off the camera the other pins agree on, and left it out",
+    )
     track: StringProperty(
         name="Track",
         default="",
@@ -69,6 +74,13 @@ class TLTC_Pin(bpy.types.PropertyGroup):
         description="Frames over which the pin's weight rises from 0 after Start and falls to 0 before End "
         "(0: switch it on and off at once)",
     )
+
+
+class TLTC_Warning(bpy.types.PropertyGroup):
+    """A warning of the last solve: a stable code and a sentence for the artist."""
+
+    code: StringProperty(name="Code")
+    message: StringProperty(name="Message")
 
 
 class TLTC_CameraSettings(bpy.types.PropertyGroup):
@@ -100,7 +112,43 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         soft_max=100.0,
         description="Higher: the rotation changes less when pins do not fix the camera",
     )
+    solve_shift: BoolProperty(
+        name="Lens Shift", default=False, description="Also solve the lens shift (the principal point)"
+    )
+    stiffness_shift: FloatProperty(
+        name="Shift Stiffness",
+        default=1.0,
+        min=1e-3,
+        soft_max=100.0,
+        description="Higher: the lens shift changes less when pins do not fix the camera",
+    )
+    robust: BoolProperty(
+        name="Robust",
+        default=True,
+        description="Find pins far off the camera the others agree on (RANSAC) and leave them out of the solve",
+    )
+    outlier_threshold: FloatProperty(
+        name="Outlier Threshold",
+        default=8.0,
+        min=0.01,
+        soft_max=100.0,
+        subtype="PIXEL",
+        description="A pin farther than this from where the solved camera sees it counts as an outlier (pixels)",
+    )
     last_rms: FloatProperty(name="RMS", default=-1.0, description="RMS pin error of the last solve, in pixels")
+    last_start: StringProperty(name="Start", default="", description="Which start won the last solve")
+    last_sigma_lens: FloatProperty(
+        name="Lens σ", default=-1.0, description="Standard deviation of the solved lens (mm)"
+    )
+    last_sigma_location: FloatProperty(
+        name="Location σ",
+        default=-1.0,
+        description="Standard deviation of the solved location (scene units, rms of axes)",
+    )
+    last_sigma_rotation: FloatProperty(
+        name="Rotation σ", default=-1.0, description="Standard deviation of the solved rotation (degrees)"
+    )
+    warnings: CollectionProperty(type=TLTC_Warning, name="Warnings")
     last_iterations: IntProperty(name="Iterations", default=0, description="Newton iterations of the last solve")
     last_message: StringProperty(name="Last Solve", default="")
     animation_targets: EnumProperty(
@@ -119,7 +167,7 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     )
 
 
-classes = (TLTC_Pin, TLTC_CameraSettings)
+classes = (TLTC_Pin, TLTC_Warning, TLTC_CameraSettings)
 
 
 def register():

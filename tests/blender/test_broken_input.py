@@ -104,7 +104,7 @@ def test_driven_camera_is_refused(rig):
     refused(cam, "driver")
 
 
-def test_orthographic_camera_is_refused(rig):
+def test_panoramic_camera_is_refused(rig):
     scene, obj, cam = rig
-    cam.data.type = "ORTHO"
-    refused(cam, "Ortho")
+    cam.data.type = "PANO"
+    refused(cam, "Pano")
