@@ -17,6 +17,7 @@ import traceback
 import bpy
 from bpy_extras import view3d_utils
 from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
 
 ZIP, OUT = sys.argv[sys.argv.index("--") + 1 :][:2]
 os.makedirs(OUT, exist_ok=True)
@@ -223,6 +224,106 @@ def scenarios():
         check("the new pin is that vertex", new.object == cube and new.vertex == free_vertex, f"{new.name}")
         check("adding a pin does not move the camera", camera_bits(cam) == before)
     screenshot("05_pin_added.png")
+
+    # --- the panel, then the animation solve's modal run: Esc keeps the frames solved so far ------
+    yield from panel_screenshot()
+    yield from animation_scenario()
+
+
+def panel_screenshot():
+    win, area, region = view3d()
+    space = area.spaces.active
+    space.show_region_ui = True
+    yield 0.3
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve(keyframe=False)
+    sidebar = next(r for r in area.regions if r.type == "UI")
+    try:  # Blender 4.2+: pick the tab
+        sidebar.active_panel_category = "TTL Camera"
+    except (AttributeError, TypeError):
+        pass
+    yield 0.5
+    screenshot("06_panel.png")
+
+
+N_FRAMES = 240
+
+
+def animation_scenario():
+    scene = bpy.context.scene
+    win, area, region = view3d()
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    cam.tltc.pins.clear()
+    scene.frame_start, scene.frame_end = 1, N_FRAMES
+
+    def truth(f):
+        s = (f - 1) / (N_FRAMES - 1)
+        return 35 + 10 * s, Vector((6.5 + s, -5.5 + 2 * s, 4.2)), (math.radians(63), 0.0, math.radians(50) + 0.3 * s)
+
+    def set_cam(lens, loc, rot):
+        cam.data.lens, cam.location, cam.rotation_euler = lens, loc, rot
+        bpy.context.view_layer.update()
+
+    for i in range(8):
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"Cube:{i}", cube, i
+    for f in range(1, N_FRAMES + 1):
+        set_cam(*truth(f))
+        for pin in cam.tltc.pins:
+            v = world_to_camera_view(scene, cam, cube.matrix_world @ cube.data.vertices[pin.vertex].co)
+            pin.target = (v.x, v.y)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    set_cam(*truth(1))
+    bpy.types.TLTC_OT_solve_animation._STEP_SECONDS = 0.02
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.undo_push(message="Animation set-up")
+        result = bpy.ops.tltc.solve_animation("INVOKE_DEFAULT")
+    check("the animation solve runs modal", result == {"RUNNING_MODAL"}, str(result))
+    yield 0.3
+    win.event_simulate(type="ESC", value="PRESS")
+    win.event_simulate(type="ESC", value="RELEASE")
+    yield 0.5
+    keys = location_keys(cam)
+    message = cam.tltc.last_message
+    check(
+        "Esc stops the run and keeps the frames solved so far",
+        0 < len(keys) < N_FRAMES and keys == [float(f) for f in range(1, len(keys) + 1)],
+        f"{len(keys)} frames keyed; {message}",
+    )
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve_animation("INVOKE_DEFAULT")
+    for _ in range(300):
+        yield 0.1
+        if len(location_keys(cam)) == N_FRAMES and not cam.tltc.last_message.startswith("Stopped"):
+            break
+    yield 0.3
+    check("a full modal run keys every frame", len(location_keys(cam)) == N_FRAMES, cam.tltc.last_message)
+    scene.frame_set(N_FRAMES // 2)
+    lens, loc, _rot = truth(N_FRAMES // 2)
+    check(
+        "and recovers the true camera",
+        (cam.location - loc).length < 1e-3 and abs(cam.data.lens - lens) < 1e-2,
+        f"{(cam.location - loc).length:.2e} from the true location, lens {cam.data.lens:.4f} vs {lens:.4f}",
+    )
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.undo()
+    yield 0.5
+    cam = bpy.context.scene.camera
+    check("undo takes the run back", len(location_keys(cam)) < N_FRAMES, f"{len(location_keys(cam))} keys")
+
+
+def location_keys(cam):
+    ad = cam.animation_data
+    if ad is None or ad.action is None:
+        return []
+    fcurves = getattr(ad.action, "fcurves", None)
+    if fcurves is None:  # Blender 4.4+: layered actions
+        from bpy_extras.anim_utils import action_get_channelbag_for_slot
+
+        fcurves = action_get_channelbag_for_slot(ad.action, ad.action_slot).fcurves
+    fc = fcurves.find("location", index=0)
+    return [] if fc is None else [k.co[0] for k in fc.keyframe_points]
 
 
 def main():

@@ -30,7 +30,8 @@ class DragSession:
         self.points = bridge.pin_world_positions(depsgraph, self.pins)
         self.camera, self.intr = bridge.core_camera(scene, cam)
         self.targets = bridge.pin_targets(self.intr, self.pins)
-        self.weights = np.array([p.weight for p in self.pins])
+        # Pins the last robust solve left out stay out, unless it is the one being dragged.
+        self.weights = np.array([0.0 if p.is_outlier and p != pin else p.weight for p in self.pins])
         self.weights[self.index] *= DRAGGED_WEIGHT
         self.space = bridge.parent_space(cam)
         self.saved = bridge.camera_channels(cam)
@@ -63,6 +64,7 @@ class DragSession:
         return sol
 
     def confirm(self, keyframe: bool):
+        self.pin.is_outlier = False  # placed by hand now
         settings = self.cam.tltc
         settings.last_rms = self.rms if math.isfinite(self.rms) else settings.last_rms
         if keyframe:

@@ -120,7 +120,7 @@ class TLTC_PT_solve_settings(bpy.types.Panel):
         row.prop(settings, "robust", text="")
         sub = row.row(align=True)
         sub.active = settings.robust
-        sub.prop(settings, "outlier_threshold", text="Threshold")
+        sub.prop(settings, "outlier_threshold", text="")
 
 
 class TLTC_PT_animation(bpy.types.Panel):
