@@ -71,7 +71,8 @@ def main():
         sol = session.move_to(target)
         step_ms.append((time.perf_counter() - t0) * 1e3)
         t0 = time.perf_counter()
-        core.solve(session.points, session.targets, session.camera, weights=session.weights, max_iterations=30)
+        core.solve(session.points, session.targets, session.camera, weights=session.weights, lock=session.lock,
+                   stiffness=session.stiffness, restart=False, max_iterations=30)  # fmt: skip
         solve_ms.append((time.perf_counter() - t0) * 1e3)
     iters = sol.iterations
     p = lambda xs, q: float(np.percentile(xs, q))  # noqa: E731

@@ -94,7 +94,6 @@ def normal_equations(camera_points, rotation_matrix, focal, aspect, residuals, w
     principal_point: 9 x 9, with the columns d u / d cx = 1 and d v / d cy = 1 appended."""
     F = _monomials(camera_points, focal)
     M = _coefficients(rotation_matrix, focal, aspect)
-    w = np.ones(len(F)) if weights is None else weights
     if weights is not None:
         F = F * weights[:, None]
         residuals = residuals * weights[:, None]
@@ -106,6 +105,7 @@ def normal_equations(camera_points, rotation_matrix, focal, aspect, residuals, w
     g = Mu.T @ Fr[:, 0] + Mv.T @ Fr[:, 1]
     if not principal_point:
         return A, g
+    w = np.ones(len(F)) if weights is None else weights
     sF = F.T @ w  # sum of w^2 F_i
     A9 = np.zeros((9, 9))
     A9[:7, :7] = A

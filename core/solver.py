@@ -209,6 +209,8 @@ def refine(P, T, camera, w, locked, stiff, max_iterations, tolerance, start_name
     rows_w = None if np.all(w == w[0]) else np.repeat(w, 2)
     everyone = bool(np.all(active))
     ratio = np.array([1.0, a])
+    pp0 = pp
+    offset = pp0 - T  # principal point minus targets, while the principal point is not solved
 
     def evaluate(f, R, C, pp):
         """F(x) = V_P(x) - H_0 (Sec. 4.2) as (m, 2) pixels, the camera-frame points, and how many
@@ -225,7 +227,7 @@ def refine(P, T, camera, w, locked, stiff, max_iterations, tolerance, start_name
             h = X[:, :2] * (f / z)[:, None]
         if a != 1.0:
             h *= ratio
-        h += pp - T
+        h += offset if pp is pp0 else pp - T
         return h, X, behind
 
     def weighted(h):
@@ -286,15 +288,18 @@ def refine(P, T, camera, w, locked, stiff, max_iterations, tolerance, start_name
         accepted = False
         while True:
             zeta = -c / (s2 + lam)  # damped step in the singular basis; minimum norm (Sec. 5.1)
-            dx = np.zeros(9)
-            dx[free] = step_basis @ zeta
+            if n_params == 7 and len(free) == 7:
+                dx = step_basis @ zeta
+            else:
+                dx = np.zeros(9)
+                dx[free] = step_basis @ zeta
             f_new = f + float(dx[0])
             if f_new > 0.0 and math.isfinite(f_new):
                 # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
                 q_new = quaternion.unit(quaternion.multiply(quaternion.exp_map(dx[4:7].tolist()), q))
                 R_new = quaternion.to_matrix(q_new)
                 C_new = C + dx[1:4]
-                pp_new = pp + dx[7:9]
+                pp_new = pp + dx[7:9] if n_params == 9 else pp
                 h_new, X_new, behind_new = evaluate(f_new, R_new, C_new, pp_new)
                 r_new = weighted(h_new)
                 cost_new = _sq(r_new)
@@ -309,7 +314,7 @@ def refine(P, T, camera, w, locked, stiff, max_iterations, tolerance, start_name
                 rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
                 # A full Newton step that the linear model predicted to gain almost nothing, and
                 # that gained what it predicted: what is left is of second order in that (Sec. 4.1).
-                settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= 1e-9 * cost
+                settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= 1e-8 * cost
                 if better:
                     f, q, R, C, pp = f_new, q_new, R_new, C_new, pp_new
                     h, r, X, behind, cost = h_new, r_new, X_new, behind_new, cost_new
