@@ -240,29 +240,31 @@ def parent_space(cam_obj) -> Matrix:
     return cam_obj.matrix_world @ cam_obj.matrix_basis.inverted_safe()
 
 
-def basis_values(cam_obj, camera: core.Camera, space=None) -> dict:
-    """Location and rotation channel values (in the camera's rotation mode, Euler angles kept
-    continuous with the current ones) that put the object at the core camera's world pose.
-    space: the parent_space() to write through (default: the current one)."""
+def basis_values(cam_obj, camera: core.Camera, space=None, compat=None) -> dict:
+    """Location and rotation channel values (in the camera's rotation mode) that put the object at
+    the core camera's world pose, through the parent and delta transforms. The rotation stays
+    continuous with `compat`, a previous value of that channel (default: the current one): Euler
+    angles as Euler.make_compatible keeps them, quaternions and axis-angles on the same side of
+    the sphere. space: the parent_space() to write through (default: the current one).
+    Keys: "location" and rotation_path(cam_obj); values are tuples of floats."""
     space = parent_space(cam_obj) if space is None else space
     basis = space.inverted_safe() @ world_matrix(cam_obj, camera)
     # basis = T(loc + dloc) @ R(drot) @ R(rot) @ S (Blender's object transform).
     loc = basis.translation - cam_obj.delta_location
-    rot3 = basis.to_3x3().normalized()
-    drot = _rotation_matrix(cam_obj, delta=True)
-    rot3 = drot.transposed() @ rot3
+    rot3 = _rotation_matrix(cam_obj, delta=True).transposed() @ basis.to_3x3().normalized()
     mode = cam_obj.rotation_mode
-    out = {"location": loc}
+    path = rotation_path(cam_obj)
+    compat = tuple(getattr(cam_obj, path)) if compat is None else tuple(compat)
+    out = {"location": tuple(loc)}
     if mode == "QUATERNION":
         q = rot3.to_quaternion()
-        if q.dot(cam_obj.rotation_quaternion) < 0.0:
+        if q.dot(Quaternion(compat)) < 0.0:
             q.negate()
-        out["rotation_quaternion"] = q
+        out[path] = tuple(q)
     elif mode == "AXIS_ANGLE":
-        axis, angle = rot3.to_quaternion().to_axis_angle()
-        out["rotation_axis_angle"] = (angle, axis.x, axis.y, axis.z)
+        out[path] = _compatible_axis_angle(rot3.to_quaternion(), compat)
     else:
-        out["rotation_euler"] = rot3.to_euler(mode, cam_obj.rotation_euler)
+        out[path] = tuple(rot3.to_euler(mode, Euler(compat, mode)))
     return out
 
 
@@ -356,26 +358,10 @@ def clip_to_frame(scene, cam_data, clip, co) -> np.ndarray:
 
 
 def animation_channels(cam_obj, camera: core.Camera, intr: Intrinsics, compat) -> dict:
-    """lens, location and the rotation channel (of the camera's rotation mode) that put the object
-    at the core camera's world pose in the scene as evaluated now (parent, delta transforms), the
-    rotation continuous with `compat`, the previous value of that channel (Euler angles as
-    Euler.make_compatible keeps them, quaternions and axis-angles on the same side of the sphere).
-    Values are tuples of floats; keys: "lens", "location" and rotation_path(cam_obj)."""
-    parent_space = cam_obj.matrix_world @ cam_obj.matrix_basis.inverted_safe()
-    basis = parent_space.inverted_safe() @ world_matrix(cam_obj, camera)
-    loc = basis.translation - cam_obj.delta_location
-    rot3 = _rotation_matrix(cam_obj, delta=True).transposed() @ basis.to_3x3().normalized()
-    mode = cam_obj.rotation_mode
-    out = {"lens": intr.lens(camera.focal), "location": tuple(loc)}
-    if mode == "QUATERNION":
-        q = rot3.to_quaternion()
-        if q.dot(Quaternion(compat)) < 0.0:
-            q.negate()
-        out["rotation_quaternion"] = tuple(q)
-    elif mode == "AXIS_ANGLE":
-        out["rotation_axis_angle"] = _compatible_axis_angle(rot3.to_quaternion(), compat)
-    else:
-        out["rotation_euler"] = tuple(rot3.to_euler(mode, Euler(compat, mode)))
+    """basis_values() plus "lens", for keying a frame of an animation solve: the pose in the scene
+    as evaluated now (parent, delta transforms), the rotation continuous with `compat`."""
+    out = basis_values(cam_obj, camera, compat=compat)
+    out["lens"] = intr.lens(camera.focal)
     return out
 
 
