@@ -1,18 +1,21 @@
 """Readers for the real calibration data in ../shared/external and the published lens
 distortion removed from the measured image points, so they fit a pinhole camera."""
 
+import os
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "external"
+# The data sets live in the team's shared folder beside the checkout (../shared/external), or
+# wherever TLTC_EXTERNAL_DATA points; they are not copied into this repository.
+EXTERNAL = Path(os.environ.get("TLTC_EXTERNAL_DATA", Path(__file__).resolve().parents[2] / "shared" / "external"))
 
 
 def _find(name):
-    for base in (EXTERNAL, Path(__file__).resolve().parents[1] / ".." / "shared" / "external"):
-        if (base / name).exists():
-            return base / name
-    raise FileNotFoundError(f"shared/external/{name} is missing")
+    if (EXTERNAL / name).exists():
+        return EXTERNAL / name
+    pytest.skip(f"real data {name} not found in {EXTERNAL} (set TLTC_EXTERNAL_DATA to the shared/external folder)")
 
 
 def _undistort(xd, yd, radial, tangential=(0.0, 0.0), iterations=50):
