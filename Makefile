@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 BLENDER_EXT = $(shell $(PY) -c "import bpy, os; print(os.path.join(bpy.utils.system_resource('SCRIPTS'), 'addons_core', 'bl_pkg', 'cli', 'blender_ext.py'))" 2>/dev/null)
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 
-.PHONY: demo test test-core test-blender test-lts extension bench ui-test clean
+.PHONY: lint demo test test-core test-blender test-lts extension bench ui-test clean
 
 $(VENV)/.installed: requirements-test.txt
 	$(PYTHON) -m venv $(VENV)
@@ -27,7 +27,10 @@ demo: $(VENV)/.installed
 	$(PY) demo/demo.py
 
 ## Everything: the numpy core and the extension on Blender 5.0, then the extension on Blender 4.2 LTS
-test: test-core test-blender test-lts
+test: lint test-core test-blender test-lts
+
+lint: $(VENV)/.installed
+	$(VENV)/bin/ruff check .
 
 test-core: $(VENV)/.installed
 	$(PY) -m pytest tests --ignore=tests/blender

@@ -153,3 +153,43 @@ def test_tool_and_operator_are_registered(installed):
     assert "UNDO" in bpy.types.TLTC_OT_drag.bl_options
     # INVOKE only: without a camera view there is nothing to drag.
     assert not bpy.ops.tltc.drag.poll()
+
+
+def test_confirm_keys_the_frame_only_when_asked(drag, empty_scene, rng):
+    from scenes import keyed_value
+
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(3))
+    scene.frame_set(4)
+    s = session(drag, scene, cam, 0)
+    s.move_to((cam.tltc.pins[0].target[0] + 0.02, cam.tltc.pins[0].target[1]))
+    s.confirm(keyframe=False)
+    assert cam.animation_data is None or cam.animation_data.action is None
+    s = session(drag, scene, cam, 1)
+    s.move_to((cam.tltc.pins[1].target[0], cam.tltc.pins[1].target[1] + 0.02))
+    s.confirm(keyframe=True)
+    assert keyed_value(cam, "location", 0, 4) == pytest.approx(cam.location[0])
+    assert keyed_value(cam.data, "lens", 0, 4) == pytest.approx(cam.data.lens)
+
+
+def test_outlier_pins_stay_out_of_a_drag_unless_dragged(drag, empty_scene, rng):
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(4))
+    bad = cam.tltc.pins[3]
+    bad.target = (bad.target[0] + 0.2, bad.target[1])
+    bad.is_outlier = True
+    s = session(drag, scene, cam, 0)
+    assert s.weights[3] == 0.0
+    s.move_to((cam.tltc.pins[0].target[0] + 0.01, cam.tltc.pins[0].target[1]))
+    bpy.context.view_layer.update()
+    assert pin_pixel_errors(scene, cam)[:3].max() < 0.01  # the outlier does not pull the others
+    s = session(drag, scene, cam, 3)
+    assert s.weights[3] > 0.0
+    s.confirm(keyframe=False)
+    assert not bad.is_outlier  # placed by hand now
