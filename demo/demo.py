@@ -69,6 +69,7 @@ def build_scene():
     scene.cycles.use_denoising = False
     scene.render.resolution_x, scene.render.resolution_y = 960, 540
     scene.render.film_transparent = False
+    scene.view_settings.view_transform = "Standard"  # saturated colours, not a film look
     scene.frame_start, scene.frame_end = 1, 1
     world = bpy.data.worlds.new("Sky")
     if not world.use_nodes:  # Blender < 5 starts worlds without nodes
