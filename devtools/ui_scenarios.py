@@ -228,6 +228,56 @@ def scenarios():
     # --- the panel, then the animation solve's modal run: Esc keeps the frames solved so far ------
     yield from panel_screenshot()
     yield from animation_scenario()
+    yield from edit_mode_scenario()
+
+
+def edit_mode_scenario():
+    """The tool in Edit Mode: a click pins a vertex, a drag moves the camera."""
+    scene = bpy.context.scene
+    win, area, region = view3d()
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    if cam.animation_data:
+        cam.animation_data_clear()  # the animation run's keys would fight the drag
+    cam.tltc.pins.clear()
+    scene.frame_set(1)
+    bpy.context.view_layer.objects.active = cube
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.object.mode_set(mode="EDIT")
+        bpy.ops.wm.tool_set_by_id(name="tltc.pin_tool")
+    yield 0.5
+    tool = bpy.context.workspace.tools.from_space_view3d_mode("EDIT_MESH", create=False)
+    check("tool active in Edit Mode", tool is not None and tool.idname == "tltc.pin_tool")
+    rv3d = area.spaces.active.region_3d
+
+    def to_window(p):
+        return int(round(region.x + p[0])), int(round(region.y + p[1]))
+
+    p = region_of_world(region, rv3d, cube.matrix_world @ cube.data.vertices[6].co)
+    x, y = to_window(p)
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    yield 0.2
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    yield 0.5
+    pins = cam.tltc.pins
+    check("a click in Edit Mode pins the vertex", len(pins) == 1 and pins[0].vertex == 6, f"{[q.name for q in pins]}")
+    if len(pins) != 1:
+        return
+    before = camera_bits(cam)
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    yield 0.2
+    for k in range(1, 6):
+        win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x + 6 * k, y=y + 3 * k)
+        yield 0.05
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x + 30, y=y + 15)
+    yield 0.5
+    now = region_of_world(region, rv3d, cube.matrix_world @ cube.data.vertices[6].co)
+    off = math.hypot(region.x + now[0] - (x + 30), region.y + now[1] - (y + 15))
+    check("a drag in Edit Mode moves the camera", camera_bits(cam) != before)
+    check("and the pin ends under the mouse (within 1 px)", off <= 1.0, f"{off:.3f} px")
+    screenshot("07_edit_mode.png")
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.object.mode_set(mode="OBJECT")
 
 
 def panel_screenshot():

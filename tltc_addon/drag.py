@@ -37,6 +37,7 @@ class DragSession:
         self.saved = bridge.camera_channels(cam)
         self.saved_target = tuple(pin.target)
         self.rms = float("nan")
+        self.solution = None
 
     def move_to(self, target_frame) -> core.Solution:
         """Put the dragged pin's target at target_frame (camera-frame coordinates) and re-solve from
@@ -61,12 +62,14 @@ class DragSession:
             for p, e in zip(self.pins, errors, strict=True):
                 p.error = float(e)
             self.rms = float(np.sqrt(np.mean(errors**2)))
+            self.solution = sol
         return sol
 
     def confirm(self, keyframe: bool):
         self.pin.is_outlier = False  # placed by hand now
-        settings = self.cam.tltc
-        settings.last_rms = self.rms if math.isfinite(self.rms) else settings.last_rms
+        if self.solution is not None:
+            actions.record(self.cam.tltc, self.solution, self.intr)
+            self.cam.tltc.last_rms = self.rms  # unweighted: the dragged pin counts as one
         if keyframe:
             keyframes.key_camera(self.cam, self.scene.frame_current, shift=self.solved["shift"])
 

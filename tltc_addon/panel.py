@@ -74,10 +74,11 @@ def _draw_warnings(layout, context, cam):
     if not notes:
         return
     box = layout.box()
+    width = max(16, int(context.region.width / (7.5 * context.preferences.system.ui_scale)) - 8)
     for text in notes:
         col = box.column(align=True)
         col.scale_y = 0.8
-        for k, line in enumerate(_wrap(text, 42)):
+        for k, line in enumerate(_wrap(text, width)):
             col.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
 
 

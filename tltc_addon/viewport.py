@@ -64,6 +64,8 @@ def vertex_under_mouse(context, mouse, radius: float = 12.0):
     """(object, vertex index) of the nearest vertex of the mesh face under the mouse, within radius
     pixels, or None."""
     region, rv3d = context.region, context.space_data.region_3d
+    if context.mode == "EDIT_MESH":  # scene.ray_cast skips meshes in Edit Mode
+        return _edit_vertex_near(context, region, rv3d, mouse, radius)
     origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, mouse)
     direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, mouse)
     depsgraph = context.evaluated_depsgraph_get()
@@ -71,16 +73,59 @@ def vertex_under_mouse(context, mouse, radius: float = 12.0):
     if not hit or obj is None or obj.type != "MESH" or obj == context.scene.camera:
         return None
     obj = obj.original
-    ev = obj.evaluated_get(depsgraph)
-    mesh = ev.data
-    if face < 0 or face >= len(mesh.polygons) or len(mesh.vertices) != len(obj.data.vertices):
+    corners = _face_corners(obj, obj.evaluated_get(depsgraph), face)
+    if corners is None:
         return None
     best, best_d = None, radius
-    for index in mesh.polygons[face].vertices:
-        p = view3d_utils.location_3d_to_region_2d(region, rv3d, matrix @ mesh.vertices[index].co)
+    for index, co in corners:
+        p = view3d_utils.location_3d_to_region_2d(region, rv3d, matrix @ co)
         if p is None:
             continue
         d = ((p.x - mouse[0]) ** 2 + (p.y - mouse[1]) ** 2) ** 0.5
         if d <= best_d:
             best, best_d = index, d
     return None if best is None else (obj, best)
+
+
+def _face_corners(obj, ev, face):
+    """[(vertex index, local position)] of a face the ray hit, or None when the index does not
+    name a face of the mesh as pinned (modifiers that change the topology)."""
+    if obj.mode == "EDIT":  # the evaluated edit mesh holds no arrays: read the BMesh
+        import bmesh
+
+        bm = bmesh.from_edit_mesh(obj.data)
+        bm.faces.ensure_lookup_table()
+        if not 0 <= face < len(bm.faces):
+            return None
+        return [(v.index, v.co.copy()) for v in bm.faces[face].verts]
+    mesh = ev.data
+    if not 0 <= face < len(mesh.polygons) or len(mesh.vertices) != len(obj.data.vertices):
+        return None
+    return [(i, mesh.vertices[i].co) for i in mesh.polygons[face].vertices]
+
+
+def _edit_vertex_near(context, region, rv3d, mouse, radius):
+    """The vertex of a mesh in Edit Mode nearest the mouse within radius pixels (the nearest to the
+    eye among equals), or None."""
+    import bmesh
+
+    eye = view3d_utils.region_2d_to_origin_3d(region, rv3d, mouse)
+    best, best_key = None, None
+    for obj in context.objects_in_mode:
+        if obj.type != "MESH":
+            continue
+        mw = obj.matrix_world
+        for v in bmesh.from_edit_mesh(obj.data).verts:
+            if v.hide:
+                continue
+            world = mw @ v.co
+            p = view3d_utils.location_3d_to_region_2d(region, rv3d, world)
+            if p is None:
+                continue
+            d = ((p.x - mouse[0]) ** 2 + (p.y - mouse[1]) ** 2) ** 0.5
+            if d > radius:
+                continue
+            key = (round(d), (world - eye).length)
+            if best_key is None or key < best_key:
+                best, best_key = (obj, v.index), key
+    return best
