@@ -15,6 +15,8 @@ from . import quaternion
 from .camera import Camera
 
 PLANAR = 1e-6  # smallest / largest spread of the points below which they count as coplanar
+NEAR_PLANAR = 1e-2  # below this a plane fits them well enough to start from with 4 or 5 points
+AMBIGUOUS = 1e-1  # below this both the DLT and a plane are tried, the better one kept
 
 
 def initialize(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None) -> Camera:
@@ -33,15 +35,30 @@ def initialize(points, targets, principal_point, aspect: float = 1.0, focal: flo
     _, spread, Vt = np.linalg.svd(centred, full_matrices=False)
     if len(P) < 4 or spread[0] == 0.0 or spread[1] <= PLANAR * spread[0]:
         raise ValueError("initialize needs at least 4 points that are not all on one line")
-    if spread[-1] <= PLANAR * spread[0] or len(P) < 6:
-        if spread[-1] > 1e-2 * spread[0]:
-            raise ValueError("initialize needs 6 points, or 4 on one plane")
-        f, R, C = _from_homography(P, x, Vt, focal)
-    else:
-        f, R, C = _from_dlt(P, x)
-        if focal is not None:
-            f = float(focal)
-    return Camera(f, tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect)
+    flatness = spread[-1] / spread[0]
+    if len(P) < 6 and flatness > NEAR_PLANAR:
+        raise ValueError("initialize needs 6 points, or 4 on one plane")
+    # Nearly flat sets (a floor with some relief) condition the DLT badly and a plane fits them
+    # only roughly: between the two, try both and keep the one that reprojects better.
+    candidates, errors = [], []
+    for method in (_from_dlt, _from_homography):
+        if method is _from_dlt and (len(P) < 6 or flatness <= PLANAR):
+            continue
+        if method is _from_homography and flatness > AMBIGUOUS:
+            continue
+        try:
+            f, R, C = method(P, x, Vt, focal)
+        except (ValueError, np.linalg.LinAlgError) as e:
+            errors.append(e)
+            continue
+        cam = Camera(f, tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect)
+        X = cam.to_camera(P)
+        if np.all(X[:, 2] > 0):
+            d = cam.project(P) - T
+            candidates.append((float(np.mean(np.sum(d * d, axis=1))), cam))
+    if not candidates:
+        raise errors[-1] if errors else ValueError("initialize: no camera puts these points in front of it")
+    return min(candidates, key=lambda c: c[0])[1]
 
 
 def _similarity(pts):
@@ -82,7 +99,7 @@ def orthonormal(M):
     return R
 
 
-def _from_dlt(P, x):
+def _from_dlt(P, x, _Vt=None, focal=None):
     """Camera from the 3 x 4 projection matrix of the normalized DLT ("Compute P: Linear Method")."""
     N3, N2 = _similarity(P), _similarity(x)
     Pn = (N3 @ _homogeneous(P).T).T
@@ -105,7 +122,7 @@ def _from_dlt(P, x):
     R = orthonormal(R)
     if np.mean((P - C) @ R[2]) < 0:  # the points are in front of the camera
         raise ValueError("initialize: the DLT put the points behind the camera (degenerate set)")
-    return f, R, C
+    return (f if focal is None else float(focal)), R, C
 
 
 def _from_homography(P, x, Vt, focal):

@@ -11,21 +11,24 @@ from .diagnostics import OUTLIERS, Warning
 from .initialize import PLANAR
 
 
-def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance, *, initialize=False,
-           confidence=0.99, max_samples=300, seed=0):  # fmt: skip
+def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance, *, initialize=False, restart=True,
+           restart_rms=4.0, confidence=0.99, max_samples=300, seed=0):  # fmt: skip
     """solve() with robust=True (arguments already checked)."""
     from .solver import _initialized, _with, refine, solve_checked
 
     if not threshold > 0.0:
         raise ValueError(f"threshold must be a positive number of pixels, got {threshold!r}")
+    options = dict(restart=restart, restart_rms=restart_rms)
     active = np.flatnonzero(w > 0.0)
     m = len(active)
     Pa, Ta = P[active], T[active]
     spread = np.linalg.svd(Pa - Pa.mean(axis=0), compute_uv=False) if m >= 3 else np.zeros(3)
-    size = 4 if spread[-1] <= 1e-2 * max(spread[0], 1e-300) else 6  # a plane needs 4, space 6
-    plain = solve_checked(P, T, camera, w, locked, stiff, max_iterations, tolerance, initialize=initialize)
-    if m < size + 2 or camera.orthographic:  # too few pins to tell an outlier from the rest
+    # A minimal-ish set: a plane needs 4 pins, space 6; an orthographic view (6 unknowns) 4.
+    size = 4 if camera.orthographic or spread[-1] <= 1e-2 * max(spread[0], 1e-300) else 6
+    plain = solve_checked(P, T, camera, w, locked, stiff, max_iterations, tolerance, initialize=initialize, **options)
+    if m < size + 2:  # too few pins to tell an outlier from the rest
         return _with(plain, inliers=w > 0.0)
+    cap = threshold * threshold
 
     def score(cam):
         """MSAC: inliers and the sum of errors^2 capped at threshold^2 (lower is better)."""
@@ -35,45 +38,57 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
         if np.any(ok):
             d = cam.project(Pa[ok]) - Ta[ok]
             err2[ok] = np.einsum("ij,ij->i", d, d)
-        inl = err2 < threshold * threshold
-        return inl, float(np.minimum(err2, threshold * threshold).sum())
+        return err2 < cap, float(np.minimum(err2, cap).sum())
 
     best_inl, best_cost = score(plain.camera)
     best_from = plain.start  # which start the winning hypothesis came from
+    fresh = None
     rng = np.random.default_rng(seed)
     ones = np.ones(size)
     needed, k = max_samples, 0
     while k < min(needed, max_samples):
         k += 1
         sample = rng.choice(m, size, replace=False)
-        start = _initialized(Pa[sample], Ta[sample], camera, locked)
-        if start is None:
-            continue
-        # The linear start ignores the known principal point: a few Newton steps on the sample fix that.
-        start = refine(Pa[sample], Ta[sample], start, ones, locked, stiff, 3, 1e-8).camera
+        if camera.orthographic:  # no linear start for an orthographic view: Newton from the given camera
+            start = refine(Pa[sample], Ta[sample], camera, ones, locked, stiff, 10, 1e-10).camera
+        else:
+            start = _initialized(Pa[sample], Ta[sample], camera, locked)
+            if start is None:
+                continue
+            # The linear start ignores the known principal point: a few Newton steps on the sample fix that.
+            start = refine(Pa[sample], Ta[sample], start, ones, locked, stiff, 3, 1e-8).camera
         inl, cost = score(start)
         if cost < best_cost:
-            best_inl, best_cost, best_from = inl, cost, "initialize"
-            ratio = max(np.count_nonzero(inl) / m, 1e-3)
-            good = ratio**size
-            needed = math.ceil(math.log(1 - confidence) / math.log(1 - good)) if good < 1 else 1
+            best_inl, best_cost = inl, cost
+            best_from = "given" if camera.orthographic else "initialize"
+            fresh = start if camera.orthographic else None
+            good = max(np.count_nonzero(inl) / m, 1e-3) ** size
+            # Samples for `confidence` of drawing one all-inlier set (log1p: good can be ~1e-18).
+            needed = math.ceil(math.log(1 - confidence) / math.log1p(-good)) if 0 < good < 1 else 1
+    if best_from == "initialize":
+        fresh = _initialized(Pa[best_inl], Ta[best_inl], camera, locked)
     if np.count_nonzero(best_inl) < size:
         return _with(plain, inliers=w > 0.0)
     # Refine on the inliers, re-classify, and repeat while the inlier set changes.
-    inliers = best_inl
-    sol = plain
+    inliers, sol = best_inl, None
     for _ in range(4):
         wi = np.zeros_like(w)
         wi[active[inliers]] = w[active[inliers]]
-        start = _start_for(sol, best_inl, Pa, Ta, camera, locked) if inliers is best_inl else sol.camera
-        sol = solve_checked(P, T, start, wi, locked, stiff, max_iterations, tolerance)
+        starts = [plain.camera] if sol is None else [sol.camera]
+        if sol is None and fresh is not None:
+            starts.append(fresh)
+        tries = [solve_checked(P, T, c, wi, locked, stiff, max_iterations, tolerance, **options) for c in starts]
+        sol = min(tries, key=lambda t: (not t.converged, t.rms))
+        used = inliers
         new = sol.errors[active] < threshold
         if np.array_equal(new, inliers) or np.count_nonzero(new) < size:
             break
         inliers = new
+    if score(sol.camera)[1] >= score(plain.camera)[1] and plain.converged:
+        return _with(plain, inliers=w > 0.0)  # leaving pins out did not help: nothing is an outlier
     mask = np.zeros(len(P), bool)
-    mask[active[inliers]] = True
-    outliers = m - int(np.count_nonzero(inliers))
+    mask[active[used]] = True
+    outliers = m - int(np.count_nonzero(used))
     warnings = []
     if outliers:
         warnings.append(
@@ -84,15 +99,6 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
             )
         )
     return _with(sol, inliers=mask, _extra_warnings=tuple(warnings), start=best_from)
-
-
-def _start_for(sol, inliers, Pa, Ta, camera, locked):
-    """The better start for the first refinement on the inliers: the plain solve's camera, or a
-    fresh initialization from the inliers alone."""
-    from .solver import _initialized
-
-    fresh = _initialized(Pa[inliers], Ta[inliers], camera, locked)
-    return sol.camera if fresh is None else fresh
 
 
 __all__ = ["ransac", "PLANAR"]

@@ -130,7 +130,7 @@ def solve(
         from .robust import ransac
 
         args = (P, T, camera, w, locked, stiff, float(threshold), max_iterations, tolerance)
-        return ransac(*args, initialize=initialize)
+        return ransac(*args, initialize=initialize, restart=restart, restart_rms=restart_rms)
     return solve_checked(
         P, T, camera, w, locked, stiff, max_iterations, tolerance, initialize=initialize,
         restart=restart, restart_rms=restart_rms,

@@ -12,8 +12,8 @@ import numpy as np
 @dataclass(frozen=True)
 class Sigma:
     """Standard deviations: focal (pixels, or pixels per unit when orthographic), position (3,
-    world units), rotation (degrees, the rms angle about all three axes), principal point (2,
-    pixels). Locked parameters have 0."""
+    world units, per axis), rotation (degrees, the root-sum-square over the three axes),
+    principal point (2, pixels). Locked parameters have 0."""
 
     focal: float
     position: np.ndarray
@@ -43,9 +43,12 @@ def sigma(camera, P, T, w, locked) -> Sigma | None:
     s2 = float(r @ r) / dof  # the residual variance per weighted coordinate
     # Covariance of the estimate: s^2 (J^T W^2 J)^-1, through the SVD for a rank-deficient J.
     U, s, Vt = np.linalg.svd(Jw, full_matrices=False)
-    if s[-1] <= 1e-12 * s[0]:
+    keep = s > 1e-10 * s[0]
+    if not np.all(keep) and not camera.orthographic:
         return None
-    cov = (Vt.T / (s * s)) @ Vt * s2
+    # An orthographic view cannot see the distance along its axis: that direction is left out
+    # (the pseudo-inverse), so the position's standard deviation is the one across the view.
+    cov = (Vt[keep].T / (s[keep] ** 2)) @ Vt[keep] * s2
     var = np.zeros(9)
     var[free] = np.clip(np.diag(cov), 0.0, None)
     sd = np.sqrt(var)

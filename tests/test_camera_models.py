@@ -79,3 +79,15 @@ def test_orthographic_solve_keeps_the_unseen_distance(rng):
 def test_camera_rejects_unknown_projection():
     with pytest.raises(ValueError, match="projection"):
         core.Camera(1.0, projection="fisheye")
+
+
+def test_orthographic_sigma_and_robust_solve(rng):
+    points, cam = ortho_scene(rng)
+    targets = cam.project(points) + rng.normal(scale=0.5, size=(20, 2))
+    sol = core.solve(points, targets, cam)
+    assert sol.sigma is not None and sol.sigma.focal > 0 and np.all(sol.sigma.position > 0)
+    bad = rng.choice(20, 5, replace=False)
+    targets[bad] += rng.uniform(40, 200, (5, 2))
+    robust = core.solve(points, targets, cam, robust=True)
+    assert sorted(np.flatnonzero(~robust.inliers)) == sorted(bad)
+    assert robust.rms < 1.5 and "outliers" in [w.code for w in robust.warnings]

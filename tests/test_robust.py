@@ -58,3 +58,25 @@ def test_threshold_must_be_positive(rng):
     points, truth = random_scene(rng, 10)
     with pytest.raises(ValueError, match="threshold"):
         core.solve(points, truth.project(points), truth, robust=True, threshold=0)
+
+
+def test_nearly_flat_pin_sets_are_not_worse_robust_or_from_nothing(rng):
+    """A floor with a little relief: the DLT is ill-conditioned there, a plane only fits roughly."""
+    for thickness in (1e-4, 1e-3, 1e-2, 3e-2):
+        for _ in range(6):
+            points, truth = random_scene(rng, 20)
+            points[:, 2] *= thickness
+            targets = truth.project(points) + rng.normal(scale=0.5, size=(20, 2))
+            start = perturbed(rng, truth, 5, 0.05, 0.05, 8.0)
+            plain = core.solve(points, targets, start)
+            robust = core.solve(points, targets, start, robust=True)
+            fresh = core.solve(points, targets, start, initialize=True)
+            assert robust.rms <= plain.rms * (1 + 1e-6) and robust.inliers.all()
+            assert fresh.converged and fresh.rms <= plain.rms * (1 + 1e-6)
+
+
+def test_hopeless_pin_sets_do_not_crash(rng):
+    points, truth = random_scene(rng, 400)
+    targets = rng.uniform(0, 1280, (400, 2))  # nothing agrees with anything
+    sol = core.solve(points, targets, truth, robust=True)
+    assert np.isfinite(sol.rms) and sol.inliers.shape == (400,)
