@@ -18,10 +18,6 @@ from __future__ import annotations
 
 import numpy as np
 
-FOCAL = slice(0, 1)
-POSITION = slice(1, 4)
-ROTATION = slice(4, 7)
-
 # Per-point monomials F, 12 columns: u = (x, y, 1), then (f/Z) u, x u, y u.
 _X, _Y, _ONE, _FZX, _FZY, _FZ, _XX, _XY = 0, 1, 2, 3, 4, 5, 6, 7
 _YY = 10

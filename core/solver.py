@@ -12,6 +12,7 @@ fails, the solve restarts from `initialize` (a camera from the correspondences a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Mapping
@@ -25,7 +26,6 @@ from .jacobian import jacobian, jacobian_orthographic, normal_equations, princip
 
 PARAMETERS = ("focal", "position", "rotation", "principal_point")
 _COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6), "principal_point": (7, 8)}
-STARTS = ("given", "initialize")
 
 
 @dataclass(frozen=True)
@@ -148,6 +148,8 @@ def solve_checked(P, T, camera, w, locked, stiff, max_iterations, tolerance, *, 
     if initialize or (restart and _failed(sol, restart_rms) and 2 * np.count_nonzero(active) > n_free):
         start = _initialized(P[active], T[active], camera, locked)
         if start is None and sol is None:
+            if camera.orthographic:
+                raise ValueError("an orthographic camera cannot start from nothing: place it roughly first")
             raise ValueError("cannot start from nothing: initialize needs 6 pins, or 4 on one plane")
         if start is not None:
             other = refine(P, T, start, w, locked, stiff, max_iterations, tolerance, start_name="initialize")
@@ -168,10 +170,8 @@ def _better(a, b) -> bool:
 
 
 def _with(sol, **changes):
-    kw = {k: getattr(sol, k) for k in ("camera", "rms", "iterations", "converged", "residuals", "message", "start",
-                                        "inliers", "_extra_warnings", "_problem")}  # fmt: skip
-    kw.update(changes)
-    return Solution(**kw)
+    """A copy of sol with some fields changed (and its own cache of sigma and warnings)."""
+    return dataclasses.replace(sol, _cache={}, **changes)
 
 
 def _initialized(P, T, camera, locked):
@@ -430,7 +430,7 @@ def _check_lock(lock):
     locked = set(lock)
     unknown = locked - set(PARAMETERS)
     if unknown:
-        raise ValueError(f"lock takes {PARAMETERS[:3]}, got {sorted(unknown)}")
+        raise ValueError(f"lock takes {PARAMETERS}, got {sorted(unknown)}")
     return locked
 
 

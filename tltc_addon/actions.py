@@ -116,6 +116,13 @@ def solve_options(settings):
     return lock, stiffness, solved
 
 
+def check_keyable(cam, shift: bool):
+    """Refuse before anything moves when keying would fail on locked F-curves."""
+    locked = keyframes.locked_channels(cam, keyframes.key_paths(cam, shift))
+    if locked:
+        raise bridge.BridgeError(f"Camera '{cam.name}': its F-curves {', '.join(locked)} are locked: unlock them")
+
+
 def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcome:
     """Solve the scene's active camera at the current frame so its enabled pins land on their
     targets; on any failure the scene is left exactly as it was. initialize: start from the pins
@@ -129,11 +136,17 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
             raise bridge.BridgeError(f"Camera '{cam.name}' has no enabled pins: add pins (Add Pins) or enable some")
         lock, stiffness, solved = solve_options(settings)
         bridge.check_writable(cam, settings.solve_focal, settings.solve_shift)
+        if keyframe:
+            check_keyable(cam, settings.solve_shift)
         for obj in {p.object for p in pins if p.object is not None and p.object.mode == "EDIT"}:
             obj.update_from_editmode()
         depsgraph = context.evaluated_depsgraph_get()
-        points = bridge.pin_world_positions(depsgraph, pins)
+        points = bridge.pin_world_positions(depsgraph, pins, cam)
         start, intr = bridge.core_camera(scene, cam)
+        if intr.orthographic and settings.solve_shift and settings.solve_location:
+            raise bridge.BridgeError(
+                "An orthographic camera's lens shift and location both slide the view: solve one of them"
+            )
         targets = bridge.pin_targets(intr, pins)
     except bridge.BridgeError as e:
         return Outcome.error(str(e))
@@ -158,6 +171,10 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
             f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
             "Check the pins' targets, or start the camera nearer the shot (or Solve from Nothing)"
         )
+    try:
+        bridge.check_values(cam, sol.camera, intr, focal=solved["focal"], shift=solved["shift"])
+    except bridge.BridgeError as e:
+        return Outcome.error(str(e))
     bridge.write_camera(cam, sol.camera, intr, **solved)
     if keyframe:
         keyframes.key_camera(cam, scene.frame_current, shift=settings.solve_shift)
@@ -184,6 +201,9 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     level = "WARNING" if outliers or sol.warnings else "INFO"
     if sol.warnings and not outliers:
         message += f"; {sol.warnings[0].message}"
+    if cam.data.users > 1 and (solved["focal"] or solved["shift"]):
+        message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
+        level = "WARNING"
     return Outcome(True, message, level)
 
 
@@ -195,7 +215,7 @@ def preview_warnings(context, cam) -> list[str]:
         return []
     try:
         lock, _stiffness, solved = solve_options(settings)
-        points = bridge.pin_world_positions(context.evaluated_depsgraph_get(), pins)
+        points = bridge.pin_world_positions(context.evaluated_depsgraph_get(), pins, cam)
         camera, intr = bridge.core_camera(context.scene, cam)
         targets = bridge.pin_targets(intr, pins)
     except bridge.BridgeError as e:

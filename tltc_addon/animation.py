@@ -181,7 +181,7 @@ class AnimationRun:
         self.targets = Targets(scene, cam, rows, mode, clip)
         try:
             scene.frame_set(frame_start)
-            points = bridge.pin_world_positions(context.evaluated_depsgraph_get(), pins)  # every pin readable
+            points = bridge.pin_world_positions(context.evaluated_depsgraph_get(), pins, cam)  # every pin readable
             self.camera, intr = bridge.core_camera(scene, cam)
             self.compat = tuple(getattr(cam, path))
             self.previous = {"lens": cam.data.lens, "location": tuple(cam.location), path: self.compat}
@@ -244,7 +244,7 @@ class AnimationRun:
 
     def _solve(self, context, frame) -> dict:
         pins = self.pins
-        points = bridge.pin_world_positions(context.evaluated_depsgraph_get(), pins)
+        points = bridge.pin_world_positions(context.evaluated_depsgraph_get(), pins, self.cam)
         xy, present = self.targets.at(frame)
         w = pin_weights(self.settings.pins, self.rows, frame)
         w[~present] = 0.0
@@ -339,6 +339,10 @@ class AnimationRun:
         total = int(self.seen.sum())
         settings.last_rms = math.sqrt(float(self.err2.sum()) / total) if total else -1.0
         settings.last_iterations = self.iterations
+        # The single-frame figures (start, sigmas, warnings) do not describe a run: clear them.
+        settings.last_start = ""
+        settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
+        settings.warnings.clear()
         self._restore_frame()
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
         if stopped:

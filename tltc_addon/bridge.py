@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import bmesh
 import numpy as np
 from mathutils import Euler, Matrix, Quaternion, Vector
 
@@ -102,12 +103,48 @@ def core_camera(scene, cam_obj) -> tuple[core.Camera, Intrinsics]:
         )
     intr = intrinsics(scene, cam_obj.data)
     M = cam_obj.matrix_world.normalized()
+    _check_rigid(cam_obj, M.to_3x3())
     R_cv = _FLIP_NP @ np.array(M.to_3x3()).T
     projection = "orthographic" if intr.orthographic else "perspective"
     camera = core.Camera(
         intr.focal, intr.principal_point, cq.from_matrix(R_cv), tuple(M.translation), intr.aspect, projection
     )
     return camera, intr
+
+
+def _check_rigid(cam_obj, m3):
+    """Refuse a camera whose world matrix is sheared or mirrored (a parent rotated and scaled
+    unevenly, or a negative scale): no rotation can be written back through it."""
+    cols = [m3.col[k] for k in range(3)]
+    skew = max(abs(cols[a].dot(cols[b])) for a, b in ((0, 1), (0, 2), (1, 2)))
+    if skew > 1e-4:
+        raise BridgeError(
+            f"Camera '{cam_obj.name}' is sheared by its parents (a parent rotated and scaled unevenly): "
+            "give the parents uniform scale, or unparent the camera keeping its transform"
+        )
+    if m3.determinant() < 0.0:
+        raise BridgeError(f"Camera '{cam_obj.name}' is mirrored (a negative scale): make its scale positive")
+
+
+def check_values(cam_obj, camera: core.Camera, intr: Intrinsics, focal=True, shift=False):
+    """Refuse a solved camera Blender cannot hold (a lens, orthographic scale or shift outside the
+    property's range would be clamped, and the pins would miss their targets)."""
+    data = cam_obj.data
+    wanted = {}
+    if focal:
+        if intr.orthographic:
+            wanted["ortho_scale"] = intr.ortho_scale(camera.focal)
+        else:
+            wanted["lens"] = intr.lens(camera.focal)
+    if shift:
+        wanted["shift_x"], wanted["shift_y"] = intr.shift(camera.principal_point)
+    for name, value in wanted.items():
+        prop = data.bl_rna.properties[name]
+        if not (math.isfinite(value) and prop.hard_min <= value <= prop.hard_max):
+            raise BridgeError(
+                f"The pins ask for a {prop.name.lower()} of {value:.4g}, outside what Blender allows "
+                f"({prop.hard_min:g} to {prop.hard_max:g}): check their targets, or lock it"
+            )
 
 
 class EvaluatedVertices:
@@ -140,21 +177,27 @@ class EvaluatedVertices:
         return ev.matrix_world @ co
 
 
-def pin_world_positions(depsgraph, pins) -> np.ndarray:
+def pin_world_positions(depsgraph, pins, camera_object=None) -> np.ndarray:
     """(m, 3) world positions of the pins in the evaluated scene. Raises BridgeError naming the
-    first pin that cannot be read."""
+    first pin that cannot be read, or that moves with the camera being solved."""
     out = np.empty((len(pins), 3))
     vertices = EvaluatedVertices(depsgraph)
     for i, pin in enumerate(pins):
         obj = pin.object
         if obj is None:
             raise BridgeError(f"Pin '{pin.name}' has no object (was it deleted?): remove the pin or set its object")
+        if camera_object is not None and _moves_with(obj, camera_object):
+            raise BridgeError(
+                f"Pin '{pin.name}' is on '{obj.name}', which moves with camera '{camera_object.name}': "
+                "pin points of the scene, not of the camera"
+            )
         if pin.vertex >= 0:
             if obj.type != "MESH":
                 raise BridgeError(f"Pin '{pin.name}' names vertex {pin.vertex} of '{obj.name}', which is not a mesh")
-            if pin.vertex >= len(obj.data.vertices):
+            count = len(bmesh.from_edit_mesh(obj.data).verts) if obj.mode == "EDIT" else len(obj.data.vertices)
+            if pin.vertex >= count:
                 raise BridgeError(
-                    f"Pin '{pin.name}': '{obj.name}' has {len(obj.data.vertices)} vertices, no vertex {pin.vertex} "
+                    f"Pin '{pin.name}': '{obj.name}' has {count} vertices, no vertex {pin.vertex} "
                     "(was the mesh edited after pinning?): re-pin it"
                 )
         world = vertices.position(obj, pin.vertex)
@@ -165,6 +208,15 @@ def pin_world_positions(depsgraph, pins) -> np.ndarray:
             )
         out[i] = world
     return out
+
+
+def _moves_with(obj, camera_object) -> bool:
+    """Is obj the camera itself or parented (at any depth) under it?"""
+    while obj is not None:
+        if obj == camera_object:
+            return True
+        obj = obj.parent
+    return False
 
 
 def pin_targets(intr: Intrinsics, pins) -> np.ndarray:
@@ -304,17 +356,6 @@ def _rotation_matrix(obj, delta: bool) -> Matrix:
         return Matrix.Identity(3)
     e = obj.delta_rotation_euler if delta else obj.rotation_euler
     return Euler(e, mode).to_matrix()
-
-
-def pin_errors(camera: core.Camera, points, targets) -> np.ndarray:
-    """Pixel distance between each point's projection and its target; NaN-free (inf behind the camera)."""
-    X = camera.to_camera(points)
-    ok = X[:, 2] > 0.0
-    err = np.full(len(points), math.inf)
-    if np.any(ok):
-        d = camera.project(points[ok]) - targets[ok]
-        err[ok] = np.hypot(d[:, 0], d[:, 1])
-    return err
 
 
 def clip_frame(clip, scene_frame: int) -> int:

@@ -27,7 +27,9 @@ class DragSession:
         self.index = self.pins.index(pin)
         self.lock, self.stiffness, self.solved = actions.solve_options(settings)
         bridge.check_writable(cam, settings.solve_focal, settings.solve_shift)
-        self.points = bridge.pin_world_positions(depsgraph, self.pins)
+        if scene.tool_settings.use_keyframe_insert_auto:
+            actions.check_keyable(cam, settings.solve_shift)
+        self.points = bridge.pin_world_positions(depsgraph, self.pins, cam)
         self.camera, self.intr = bridge.core_camera(scene, cam)
         self.targets = bridge.pin_targets(self.intr, self.pins)
         # Pins the last robust solve left out stay out, unless it is the one being dragged.
@@ -36,6 +38,7 @@ class DragSession:
         self.space = bridge.parent_space(cam)
         self.saved = bridge.camera_channels(cam)
         self.saved_target = tuple(pin.target)
+        self.saved_errors = [p.error for p in settings.pins]
         self.rms = float("nan")
         self.solution = None
 
@@ -55,7 +58,12 @@ class DragSession:
             restart=False,  # a drag moves on from the last camera: never jump to a fresh start
             max_iterations=30,
         )
-        if np.all(np.isfinite(sol.residuals)) and math.isfinite(sol.rms) and "behind" not in sol.message:
+        try:
+            bridge.check_values(self.cam, sol.camera, self.intr, focal=self.solved["focal"], shift=self.solved["shift"])
+            writable = True
+        except bridge.BridgeError:
+            writable = False  # the pins ask for a lens Blender cannot hold: stay at the last camera
+        if writable and np.all(np.isfinite(sol.residuals)) and math.isfinite(sol.rms) and "behind" not in sol.message:
             self.camera = sol.camera
             bridge.write_camera(self.cam, sol.camera, self.intr, parent_space=self.space, **self.solved)
             errors = sol.errors
@@ -76,6 +84,8 @@ class DragSession:
     def cancel(self):
         bridge.restore_channels(self.cam, self.saved)
         self.pin.target = self.saved_target
+        for p, e in zip(self.cam.tltc.pins, self.saved_errors, strict=True):
+            p.error = e
 
 
 STATUS = "Through-the-Lens: rms {rms} px   Release / Enter: confirm   Esc / Right-click: cancel   Shift: fine"

@@ -13,14 +13,15 @@ except ImportError:  # Blender 4.2/4.3: the action holds its F-curves itself
     action_ensure_channelbag_for_slot = None
 
 GROUP = "Object Transforms"
+_DATA_PATHS = {"lens", "ortho_scale", "shift_x", "shift_y"}  # on the camera data, not the object
 _EPS = 1e-4  # frames: a key this close to the range's ends counts as inside
 
 
 def key_camera(cam_obj, frame: float, shift: bool = False):
     """Key lens (orthographic scale for an orthographic camera), location and rotation (the
     property that matches rotation_mode) at `frame`; the lens shift too when it was solved."""
-    cam_obj.keyframe_insert("location", frame=frame, group="Object Transforms")
-    cam_obj.keyframe_insert(bridge.rotation_path(cam_obj), frame=frame, group="Object Transforms")
+    cam_obj.keyframe_insert("location", frame=frame, group=GROUP)
+    cam_obj.keyframe_insert(bridge.rotation_path(cam_obj), frame=frame, group=GROUP)
     cam_obj.data.keyframe_insert("ortho_scale" if cam_obj.data.type == "ORTHO" else "lens", frame=frame)
     if shift:
         cam_obj.data.keyframe_insert("shift_x", frame=frame)
@@ -80,10 +81,17 @@ def replace_keys(id_data, data_path, frames, values, frame_range, *, group="", p
         fc.update()  # sorts the keys and recomputes the automatic handles
 
 
+def key_paths(cam_obj, shift: bool = False) -> list:
+    """The data paths key_camera keys (on the object, then on its camera data)."""
+    lens = "ortho_scale" if cam_obj.data.type == "ORTHO" else "lens"
+    return ["location", bridge.rotation_path(cam_obj), lens] + (["shift_x", "shift_y"] if shift else [])
+
+
 def locked_channels(cam_obj, paths) -> list:
     """The existing F-curves of the camera's `paths` that are locked (keyframe_insert refuses those)."""
     out = []
-    for id_data, wanted in ((cam_obj, set(paths) - {"lens"}), (cam_obj.data, set(paths) & {"lens"})):
+    on_data = set(paths) & _DATA_PATHS
+    for id_data, wanted in ((cam_obj, set(paths) - on_data), (cam_obj.data, on_data)):
         out += [
             f"{fc.data_path}[{fc.array_index}]"
             for fc in _existing_fcurves(id_data)

@@ -108,3 +108,59 @@ def test_panoramic_camera_is_refused(rig):
     scene, obj, cam = rig
     cam.data.type = "PANO"
     refused(cam, "Pano")
+
+
+def test_sheared_or_mirrored_camera_is_refused(rig):
+    scene, obj, cam = rig
+    parent = bpy.data.objects.new("Rig", None)
+    scene.collection.objects.link(parent)
+    parent.rotation_euler = (0.3, 0.2, 0.5)
+    parent.scale = (1.0, 3.0, 1.0)
+    cam.parent = parent
+    bpy.context.view_layer.update()
+    refused(cam, "sheared")
+    cam.parent = None
+    cam.scale = (-1.0, 1.0, 1.0)
+    bpy.context.view_layer.update()
+    refused(cam, "mirrored")
+
+
+def test_locked_fcurve_with_keying_is_refused_before_anything_moves(rig):
+    scene, obj, cam = rig
+    cam.keyframe_insert("location", frame=1)
+    from scenes import fcurves
+
+    for fc in fcurves(cam):
+        if fc.data_path == "location" and fc.array_index == 0:
+            fc.lock = True
+    refused(cam, "locked")  # keyframe=True in refused()
+    assert bpy.ops.tltc.solve(keyframe=False) == {"FINISHED"}  # without keys it may solve
+
+
+def test_lens_blender_cannot_hold_is_refused(rig):
+    scene, obj, cam = rig
+    # Squeeze the targets to the frame's centre: only a lens of a fraction of a millimetre fits.
+    for pin in cam.tltc.pins:
+        pin.target = (0.5 + 0.01 * (pin.target[0] - 0.5), 0.5 + 0.01 * (pin.target[1] - 0.5))
+    cam.tltc.solve_location = cam.tltc.solve_rotation = False
+    cam.tltc.robust = False
+    refused(cam, "outside what Blender allows")
+
+
+def test_pins_that_move_with_the_camera_are_refused(rig):
+    scene, obj, cam = rig
+    cam.tltc.pins[0].object, cam.tltc.pins[0].vertex = cam, -1
+    refused(cam, "moves with camera")
+    child = bpy.data.objects.new("Child", None)
+    scene.collection.objects.link(child)
+    child.parent = cam
+    cam.tltc.pins[0].object = child
+    refused(cam, "moves with camera")
+
+
+def test_shared_camera_data_is_reported(rig):
+    scene, obj, cam = rig
+    twin = bpy.data.objects.new("Twin", cam.data)
+    scene.collection.objects.link(twin)
+    bpy.ops.tltc.solve(keyframe=False)
+    assert twin.data.lens == cam.data.lens  # it is the same data: the report says so

@@ -124,6 +124,7 @@ def test_cancel_restores_bit_for_bit(drag, empty_scene, rng):
     pin_vertices(cam, obj, range(4))
     before = camera_state(cam)[:6]
     target = tuple(cam.tltc.pins[1].target)
+    errors = [p.error for p in cam.tltc.pins]
     s = session(drag, scene, cam, 1)
     s.move_to((0.3, 0.3))
     s.move_to((0.35, 0.32))
@@ -131,6 +132,7 @@ def test_cancel_restores_bit_for_bit(drag, empty_scene, rng):
     s.cancel()
     assert camera_state(cam)[:6] == before
     assert tuple(cam.tltc.pins[1].target) == target
+    assert [p.error for p in cam.tltc.pins] == errors
 
 
 def test_tripod_pan_with_everything_but_rotation_locked(drag, empty_scene, rng):
@@ -193,3 +195,26 @@ def test_outlier_pins_stay_out_of_a_drag_unless_dragged(drag, empty_scene, rng):
     assert s.weights[3] > 0.0
     s.confirm(keyframe=False)
     assert not bad.is_outlier  # placed by hand now
+
+
+def test_a_vertex_added_in_edit_mode_can_be_pinned_and_dragged(drag, empty_scene, rng, installed):
+    import bmesh
+
+    actions = importlib.import_module(PKG + ".actions")
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(2))
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    bm = bmesh.from_edit_mesh(obj.data)
+    bm.verts.new((0.3, 0.2, 0.4))
+    bmesh.update_edit_mesh(obj.data)
+    assert actions.add_pin(bpy.context, obj, 12).ok
+    assert not any("no vertex" in w for w in actions.preview_warnings(bpy.context, cam))
+    s = session(drag, scene, cam, 2)  # the new vertex, not yet in obj.data.vertices
+    s.move_to((cam.tltc.pins[2].target[0] + 0.01, cam.tltc.pins[2].target[1]))
+    bpy.ops.object.mode_set(mode="OBJECT")
+    bpy.context.view_layer.update()
+    assert pin_pixel_errors(scene, cam).max() < 0.01
