@@ -14,6 +14,7 @@ OUTLIERS = "outliers"
 
 _LINE = 1e-3  # second / first spread of the points below which they count as one line
 _DEPTH = 0.03  # depth spread / mean depth below which focal length and distance trade off
+_CORRELATION = 0.9999  # |correlation| of focal and distance along the view above which they do
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,7 @@ def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_
 
     P = np.asarray(points, dtype=float)
     w = np.ones(len(P)) if weights is None else np.asarray(weights, dtype=float)
-    P = P[w > 0.0]
+    P = np.unique(P[w > 0.0], axis=0)  # pins on one point count once
     locked = {lock} if isinstance(lock, str) else set(lock)
     if not solve_principal_point:
         locked.add("principal_point")
@@ -54,11 +55,11 @@ def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_
                     "pin a point off that line",
                 )
             )
-    if "focal" not in locked and m >= 2 and not camera.orthographic:
+    if "focal" not in locked and "position" not in locked and m >= 2 and not camera.orthographic:
         z = camera.to_camera(P)[:, 2]
         if np.all(z > 0):
             spread = (float(z.max()) - float(z.min())) / float(z.mean())
-            if spread < _DEPTH:
+            if spread < _DEPTH or _focal_distance_correlation(P, camera) > _CORRELATION:
                 out.append(
                     Warning(
                         FOCAL_DEPTH_AMBIGUITY,
@@ -67,3 +68,21 @@ def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_
                     )
                 )
     return out
+
+
+def _focal_distance_correlation(P, camera) -> float:
+    """|correlation| of the focal length and the camera's distance along its view axis in
+    (J^T J)^-1 at `camera`: near 1, the pins cannot tell a longer lens from a nearer camera."""
+    from .solver import full_jacobian
+
+    if len(P) < 4:
+        return 0.0
+    X = camera.to_camera(P)
+    J = full_jacobian(X, camera.rotation_matrix, camera.focal, camera.aspect, False, 7)
+    try:
+        cov = np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return 1.0
+    axis = camera.rotation_matrix[2]
+    var_f, var_d, c = cov[0, 0], axis @ cov[1:4, 1:4] @ axis, cov[0, 1:4] @ axis
+    return float(abs(c) / np.sqrt(var_f * var_d)) if var_f > 0 and var_d > 0 else 1.0

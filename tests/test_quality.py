@@ -60,3 +60,19 @@ def test_diagnose_before_solving(rng):
     found = core.diagnose(points, truth.project(points), truth)
     assert [w.code for w in found] == ["too_few_points"]
     assert "4 equations for 7" in found[0].message
+
+
+def test_focal_depth_ambiguity_from_far_away_and_not_when_the_distance_is_known(rng):
+    points, far = random_scene(rng, 20, distance=80.0)
+    targets = far.project(points)
+    assert "focal_depth_ambiguity" in codes(core.solve(points, targets, far))
+    assert "focal_depth_ambiguity" not in codes(core.solve(points, targets, far, lock=("position",)))
+    points, near = random_scene(rng, 20, distance=8.0)
+    assert "focal_depth_ambiguity" not in codes(core.solve(points, near.project(points), near))
+
+
+def test_pins_on_one_point_count_once(rng):
+    points, truth = random_scene(rng, 1)
+    many = np.repeat(points, 10, axis=0)
+    found = core.diagnose(many, truth.project(many), truth)
+    assert "too_few_points" in [w.code for w in found]
