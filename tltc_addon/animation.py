@@ -142,14 +142,10 @@ class AnimationRun:
         lock, stiffness, channels = solve_options(settings)
         solved = {"focal": channels["focal"], "position": channels["location"], "rotation": channels["rotation"]}
         bridge.check_writable(cam, settings.solve_focal)
-        if cam.data.type == "ORTHO":
-            raise bridge.BridgeError(
-                f"Camera '{cam.name}' is orthographic: solve it a frame at a time (Solve Camera); "
-                "animation solving needs a perspective camera"
-            )
         path = bridge.rotation_path(cam)
         paths = [p for p, on in (("location", solved["position"]), (path, solved["rotation"])) if on]
-        paths += ["lens"] if solved["focal"] else []
+        lens = bridge.lens_path(cam.data)
+        paths += [lens] if solved["focal"] else []
         locked = keyframes.locked_channels(cam, paths)
         if locked:
             raise bridge.BridgeError(f"Camera '{cam.name}': its F-curves {', '.join(locked)} are locked: unlock them")
@@ -184,14 +180,15 @@ class AnimationRun:
             points = bridge.pin_world_positions(context.evaluated_depsgraph_get(), pins, cam)  # every pin readable
             self.camera, intr = bridge.core_camera(scene, cam)
             self.compat = tuple(getattr(cam, path))
-            self.previous = {"lens": cam.data.lens, "location": tuple(cam.location), path: self.compat}
+            lens = bridge.lens_path(cam.data)
+            self.previous = {lens: getattr(cam.data, lens), "location": tuple(cam.location), path: self.compat}
             if mode == INTERPOLATE and self.targets.untracked:
                 self.targets.schedule = self._schedule(points, intr)
         except bridge.BridgeError:
             self._restore_frame()
             raise
         n = len(self.frames)
-        self.values = {p: np.empty((n, len(self.previous[p]) if p != "lens" else 1)) for p in paths}
+        self.values = {p: np.empty((n, 1 if p == lens else len(self.previous[p]))) for p in paths}
         self.index = 0
         self.before, self.last_ok = None, False
         self.failures = []

@@ -398,11 +398,17 @@ def clip_to_frame(scene, cam_data, clip, co) -> np.ndarray:
     return pixels_to_frame(dst, out)
 
 
+def lens_path(cam_data) -> str:
+    """The camera data property a solved focal length goes to."""
+    return "ortho_scale" if cam_data.type == "ORTHO" else "lens"
+
+
 def animation_channels(cam_obj, camera: core.Camera, intr: Intrinsics, compat) -> dict:
-    """basis_values() plus "lens", for keying a frame of an animation solve: the pose in the scene
-    as evaluated now (parent, delta transforms), the rotation continuous with `compat`."""
+    """basis_values() plus the lens (or orthographic scale), for keying a frame of an animation
+    solve: the pose in the scene as evaluated now (parent, delta transforms), the rotation
+    continuous with `compat`."""
     out = basis_values(cam_obj, camera, compat=compat)
-    out["lens"] = intr.lens(camera.focal)
+    out[lens_path(cam_obj.data)] = intr.ortho_scale(camera.focal) if intr.orthographic else intr.lens(camera.focal)
     return out
 
 

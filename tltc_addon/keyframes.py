@@ -32,12 +32,12 @@ def key_camera_range(cam_obj, frames, channels: dict, frame_range):
     """Key the camera on every frame of `frames` in bulk, replacing its keys of those channels
     inside frame_range (inclusive) and leaving the keys outside it alone.
 
-    channels: data path -> (n,) or (n, k) values, one row per frame; "lens" goes to the camera
-    data, the others ("location", "rotation_euler", ...) to the object."""
+    channels: data path -> (n,) or (n, k) values, one row per frame; "lens" and "ortho_scale" go
+    to the camera data, the others ("location", "rotation_euler", ...) to the object."""
     for path, values in channels.items():
         values = np.asarray(values, dtype=float)
         values = values.reshape(len(values), -1)
-        if path == "lens":
+        if path in _DATA_PATHS:
             replace_keys(cam_obj.data, path, frames, values, frame_range, partner=cam_obj)
         else:
             replace_keys(cam_obj, path, frames, values, frame_range, group=GROUP, partner=cam_obj.data)

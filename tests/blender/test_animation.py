@@ -10,7 +10,7 @@ import pytest
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Euler, Matrix, Vector
 
-from scenes import add_camera, add_mesh, camera_state, fcurves, keyed_value
+from scenes import add_camera, add_mesh, camera_state, fcurves, keyed_value, pin_pixel_errors
 
 FRAMES = (1, 24)
 POSE_TOL = 2e-4  # world matrix entries; Blender keeps single precision
@@ -528,3 +528,39 @@ def test_operator_is_undoable_and_modal(installed):
     cls = bpy.types.TLTC_OT_solve_animation
     assert {"REGISTER", "UNDO"} <= cls.bl_options
     assert callable(getattr(cls, "modal", None)) and callable(getattr(cls, "invoke", None))
+
+
+def test_orthographic_camera_animation(empty_scene, rng):
+    """An orthographic camera panning and zooming (ortho_scale) over a mesh: recovered and keyed."""
+    scene = empty_scene
+    obj = add_mesh("Points", rng.uniform(-1, 1, (12, 3)) * (2, 2, 1))
+    cam = add_camera()
+    cam.data.type = "ORTHO"
+    add_pins(cam, obj, range(12))
+
+    def ortho_truth(frame):
+        s = (frame - 1) / 23.0
+        return 8.0 + 3.0 * s, Vector((7.0 + s, -6.0, 4.0 + 0.5 * s)), Euler((1.1, 0.0, 0.85 + 0.2 * s))
+
+    def set_ortho(scale, loc, rot):
+        cam.data.ortho_scale, cam.location, cam.rotation_euler = scale, loc, rot
+        bpy.context.view_layer.update()
+
+    for f in range(FRAMES[0], FRAMES[1] + 1):
+        scene.frame_set(f)
+        set_ortho(*ortho_truth(f))
+        for pin in cam.tltc.pins:
+            v = world_to_camera_view(scene, cam, evaluated_world(pin.object, pin.vertex))
+            pin.target = (v.x, v.y)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    set_ortho(*ortho_truth(1))
+    assert run(frame_start=FRAMES[0], frame_end=FRAMES[1]) == {"FINISHED"}
+    for f in (6, 12, 24):
+        scene.frame_set(f)
+        scale, loc, rot = ortho_truth(f)
+        assert cam.data.ortho_scale == pytest.approx(scale, rel=1e-5)
+        assert keyed_value(cam.data, "ortho_scale", 0, f) == pytest.approx(scale, rel=1e-5)
+        # The view direction and the position across it are recovered; along it nothing changes.
+        assert Vector(cam.rotation_euler).to_tuple(4) == pytest.approx(tuple(rot), abs=1e-4)
+        assert pin_pixel_errors(scene, cam).max() < 0.01
