@@ -140,12 +140,18 @@ class AnimationRun:
         if not pins:
             raise bridge.BridgeError(f"Camera '{cam.name}' has no enabled pins: add pins (Add Pins) or enable some")
         lock, stiffness, channels = solve_options(settings)
-        solved = {"focal": channels["focal"], "position": channels["location"], "rotation": channels["rotation"]}
-        bridge.check_writable(cam, settings.solve_focal)
+        solved = {"focal": channels["focal"], "position": channels["location"], "rotation": channels["rotation"],
+                  "shift": channels["shift"]}  # fmt: skip
+        bridge.check_writable(cam, settings.solve_focal, settings.solve_shift)
+        if cam.data.type == "ORTHO" and solved["shift"] and solved["position"]:
+            raise bridge.BridgeError(
+                "An orthographic camera's lens shift and location both slide the view: solve one of them"
+            )
         path = bridge.rotation_path(cam)
         paths = [p for p, on in (("location", solved["position"]), (path, solved["rotation"])) if on]
         lens = bridge.lens_path(cam.data)
         paths += [lens] if solved["focal"] else []
+        paths += ["shift_x", "shift_y"] if solved["shift"] else []
         locked = keyframes.locked_channels(cam, paths)
         if locked:
             raise bridge.BridgeError(f"Camera '{cam.name}': its F-curves {', '.join(locked)} are locked: unlock them")
@@ -181,14 +187,16 @@ class AnimationRun:
             self.camera, intr = bridge.core_camera(scene, cam)
             self.compat = tuple(getattr(cam, path))
             lens = bridge.lens_path(cam.data)
-            self.previous = {lens: getattr(cam.data, lens), "location": tuple(cam.location), path: self.compat}
+            self.previous = {lens: getattr(cam.data, lens), "location": tuple(cam.location), path: self.compat,
+                             "shift_x": cam.data.shift_x, "shift_y": cam.data.shift_y}  # fmt: skip
             if mode == INTERPOLATE and self.targets.untracked:
                 self.targets.schedule = self._schedule(points, intr)
         except bridge.BridgeError:
             self._restore_frame()
             raise
         n = len(self.frames)
-        self.values = {p: np.empty((n, 1 if p == lens else len(self.previous[p]))) for p in paths}
+        scalar = {lens, "shift_x", "shift_y"}
+        self.values = {p: np.empty((n, 1 if p in scalar else len(self.previous[p]))) for p in paths}
         self.index = 0
         self.before, self.last_ok = None, False
         self.failures = []
@@ -258,13 +266,22 @@ class AnimationRun:
                 focal=prev.focal if self.solved["focal"] else here.focal,
                 position=prev.position if self.solved["position"] else here.position,
                 rotation=prev.rotation if self.solved["rotation"] else here.rotation,
+                principal_point=prev.principal_point if self.solved["shift"] else here.principal_point,
             )
         else:
             intr = bridge.intrinsics(self.scene, self.cam.data)
-            start = prev.replace(principal_point=intr.principal_point, aspect=intr.aspect)
+            pp = prev.principal_point if self.solved["shift"] else intr.principal_point
+            start = prev.replace(principal_point=pp, aspect=intr.aspect)
         targets = bridge.frame_to_pixels(intr, xy[active])
         sol = core.solve(
-            points[active], targets, start, weights=w[active], lock=self.lock, stiffness=self.stiffness, restart=False
+            points[active],
+            targets,
+            start,
+            weights=w[active],
+            lock=self.lock,
+            stiffness=self.stiffness,
+            solve_principal_point=self.solved["shift"],
+            restart=False,
         )
         if not (sol.converged or sol.rms <= ON_TARGET_PX):
             raise bridge.BridgeError(f"the solve did not converge ({sol.message}; rms {sol.rms:.3g} px)")

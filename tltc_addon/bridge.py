@@ -409,6 +409,7 @@ def animation_channels(cam_obj, camera: core.Camera, intr: Intrinsics, compat) -
     continuous with `compat`."""
     out = basis_values(cam_obj, camera, compat=compat)
     out[lens_path(cam_obj.data)] = intr.ortho_scale(camera.focal) if intr.orthographic else intr.lens(camera.focal)
+    out["shift_x"], out["shift_y"] = intr.shift(camera.principal_point)
     return out
 
 

@@ -564,3 +564,36 @@ def test_orthographic_camera_animation(empty_scene, rng):
         # The view direction and the position across it are recovered; along it nothing changes.
         assert Vector(cam.rotation_euler).to_tuple(4) == pytest.approx(tuple(rot), abs=1e-4)
         assert pin_pixel_errors(scene, cam).max() < 0.01
+
+
+def test_animated_lens_shift_is_solved_when_asked(empty_scene, rng):
+    scene = empty_scene
+    obj = add_mesh("Points", rng.uniform(-1, 1, (20, 3)) * (2, 2, 1))
+    cam = add_camera()
+    add_pins(cam, obj, range(20))
+    cam.tltc.solve_shift = True
+
+    def with_shift(frame):
+        lens, loc, rot = truth(frame)
+        return lens, loc, rot, 0.1 * (frame - 1) / 23.0
+
+    def set_all(lens, loc, rot, shift):
+        set_camera(cam, lens, loc, rot)
+        cam.data.shift_x = shift
+        bpy.context.view_layer.update()
+
+    for f in range(FRAMES[0], FRAMES[1] + 1):
+        scene.frame_set(f)
+        set_all(*with_shift(f))
+        for pin in cam.tltc.pins:
+            v = world_to_camera_view(scene, cam, evaluated_world(pin.object, pin.vertex))
+            pin.target = (v.x, v.y)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    set_all(*with_shift(1))
+    assert run(frame_start=FRAMES[0], frame_end=FRAMES[1]) == {"FINISHED"}
+    for f in (8, 24):
+        scene.frame_set(f)
+        assert cam.data.shift_x == pytest.approx(with_shift(f)[3], abs=1e-4)
+        assert keyed_value(cam.data, "shift_x", 0, f) == pytest.approx(cam.data.shift_x)
+        assert pin_pixel_errors(scene, cam).max() < 0.01
