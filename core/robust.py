@@ -70,7 +70,7 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
     if np.count_nonzero(best_inl) < size:
         return _with(plain, inliers=w > 0.0)
     # Refine on the inliers, re-classify, and repeat while the inlier set changes.
-    inliers, sol = best_inl, None
+    inliers, sol, refined = best_inl, None, 0
     for _ in range(4):
         wi = np.zeros_like(w)
         wi[active[inliers]] = w[active[inliers]]
@@ -79,6 +79,7 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
             starts.append(fresh)
         tries = [solve_checked(P, T, c, wi, locked, stiff, max_iterations, tolerance, **options) for c in starts]
         sol = min(tries, key=lambda t: (not t.converged, t.rms))
+        refined += sol.iterations
         used = inliers
         new = sol.errors[active] < threshold
         if np.array_equal(new, inliers) or np.count_nonzero(new) < size:
@@ -98,7 +99,9 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
                 "check their targets (they were left out of the solve)",
             )
         )
-    return _with(sol, inliers=mask, _extra_warnings=tuple(warnings), start=best_from)
+    # iterations: the Newton iterations of the plain solve and of the refinements on the inliers.
+    total = plain.iterations + refined
+    return _with(sol, inliers=mask, _extra_warnings=tuple(warnings), start=best_from, iterations=total)
 
 
 __all__ = ["ransac", "PLANAR"]

@@ -163,7 +163,7 @@ def main():
     for p, b, a in zip(pins, before_err, after_err, strict=False):
         print(f"{p.name:<16}{b:12.2f}{a:12.4f}")
     print(
-        f"solved in {cam.tltc.last_iterations} iterations: rms {cam.tltc.last_rms:.4f} px; "
+        f"solved ({cam.tltc.last_message}; start: {cam.tltc.last_start}): rms {cam.tltc.last_rms:.2g} px; "
         f"lens {cam.data.lens:.3f} mm (true {truth.data.lens:.3f}); "
         f"location error {(cam.matrix_world.translation - truth.matrix_world.translation).length:.2e}"
     )

@@ -193,7 +193,7 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
     message = (
         f"Solved '{cam.name}'{start_note}: rms {sol.rms:.3g} px over {len(pins) - len(outliers)} pins, "
-        f"{sol.iterations} iterations{keyed}"
+        f"{sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
     )
     if outliers:
         shown = ", ".join(outliers[:6]) + (" …" if len(outliers) > 6 else "")
