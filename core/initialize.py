@@ -99,19 +99,25 @@ def orthonormal(M):
     return R
 
 
+def _linear_map(src, x):
+    """The 3 x k matrix G (k = src's dimension + 1) with x ~ G [src; 1], by the normalized DLT:
+    for each point, M^T g_1 - u M^T g_3 = 0 and M^T g_2 - v M^T g_3 = 0 (one pair of rows), the
+    null vector of the stacked rows by the SVD, and the normalizations undone."""
+    Ns, Nx = _similarity(src), _similarity(x)
+    sn = (Ns @ _homogeneous(src).T).T
+    xn = (Nx @ _homogeneous(x).T).T
+    m, k = sn.shape
+    A = np.zeros((2 * m, 3 * k))
+    A[0::2, 0:k] = sn
+    A[0::2, 2 * k :] = -xn[:, 0:1] * sn
+    A[1::2, k : 2 * k] = sn
+    A[1::2, 2 * k :] = -xn[:, 1:2] * sn
+    return np.linalg.inv(Nx) @ _null_vector(A).reshape(3, k) @ Ns
+
+
 def _from_dlt(P, x, _Vt=None, focal=None):
     """Camera from the 3 x 4 projection matrix of the normalized DLT ("Compute P: Linear Method")."""
-    N3, N2 = _similarity(P), _similarity(x)
-    Pn = (N3 @ _homogeneous(P).T).T
-    xn = (N2 @ _homogeneous(x).T).T
-    m = len(P)
-    A = np.zeros((2 * m, 12))
-    # M^T p_1 + p_14 - u M^T p_3 - u p_34 = 0 and the same for v (one pair of rows per point).
-    A[0::2, 0:4] = Pn
-    A[0::2, 8:12] = -xn[:, 0:1] * Pn
-    A[1::2, 4:8] = Pn
-    A[1::2, 8:12] = -xn[:, 1:2] * Pn
-    Pm = np.linalg.inv(N2) @ _null_vector(A).reshape(3, 4) @ N3
+    Pm = _linear_map(P, x)
     M = Pm[:, :3]
     if np.linalg.det(M) < 0:
         Pm, M = -Pm, -M
@@ -131,16 +137,7 @@ def _from_homography(P, x, Vt, focal):
     e1, e2 = Vt[0], Vt[1]
     E = np.stack([e1, e2, np.cross(e1, e2)])  # world -> plane frame, a rotation
     ab = (P - c) @ E[:2].T
-    N3, N2 = _similarity(ab), _similarity(x)
-    abn = (N3 @ _homogeneous(ab).T).T
-    xn = (N2 @ _homogeneous(x).T).T
-    m = len(P)
-    A = np.zeros((2 * m, 9))
-    A[0::2, 0:3] = abn
-    A[0::2, 6:9] = -xn[:, 0:1] * abn
-    A[1::2, 3:6] = abn
-    A[1::2, 6:9] = -xn[:, 1:2] * abn
-    H = np.linalg.inv(N2) @ _null_vector(A).reshape(3, 3) @ N3
+    H = _linear_map(ab, x)
     h1, h2 = H[:, 0], H[:, 1]
     if focal is None:
         # r1 . r2 = 0 and |r1| = |r2| with K = diag(f, f, 1): two linear equations in z = 1/f^2.

@@ -13,6 +13,13 @@ def _has_camera(context):
     return cam is not None and cam.type == "CAMERA"
 
 
+def _poll_pins(cls, context):
+    if not _has_camera(context) or not context.scene.camera.tltc.pins:
+        cls.poll_message_set("The active camera has no pins")
+        return False
+    return True
+
+
 def _report(op, outcome):
     op.report({outcome.level}, outcome.message)
     return {"FINISHED"} if outcome.ok else {"CANCELLED"}
@@ -45,10 +52,7 @@ class TLTC_OT_pin_remove(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _has_camera(context) or not context.scene.camera.tltc.pins:
-            cls.poll_message_set("The active camera has no pins")
-            return False
-        return True
+        return _poll_pins(cls, context)
 
     def execute(self, context):
         settings = context.scene.camera.tltc
@@ -69,10 +73,7 @@ class TLTC_OT_pin_clear(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _has_camera(context) or not context.scene.camera.tltc.pins:
-            cls.poll_message_set("The active camera has no pins")
-            return False
-        return True
+        return _poll_pins(cls, context)
 
     def invoke(self, context, event):
         return context.window_manager.invoke_confirm(self, event)
