@@ -93,8 +93,9 @@ def _wrap(text, width):
     return lines + ([line] if line else [])
 
 
-class TLTC_PT_solve_settings(bpy.types.Panel):
-    bl_label = "Solve"
+class _SubPanel:
+    """Shared by the sub-panels of the TTL Camera tab: shown when the scene has a camera."""
+
     bl_parent_id = "TLTC_PT_camera"
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
@@ -104,6 +105,10 @@ class TLTC_PT_solve_settings(bpy.types.Panel):
     def poll(cls, context):
         cam = context.scene.camera
         return cam is not None and cam.type == "CAMERA"
+
+
+class TLTC_PT_solve_settings(_SubPanel, bpy.types.Panel):
+    bl_label = "Solve"
 
     def draw(self, context):
         layout = self.layout
@@ -124,18 +129,9 @@ class TLTC_PT_solve_settings(bpy.types.Panel):
         sub.prop(settings, "outlier_threshold", text="")
 
 
-class TLTC_PT_animation(bpy.types.Panel):
+class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
     bl_label = "Animation"
-    bl_parent_id = "TLTC_PT_camera"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "TTL Camera"
     bl_options = {"DEFAULT_CLOSED"}
-
-    @classmethod
-    def poll(cls, context):
-        cam = context.scene.camera
-        return cam is not None and cam.type == "CAMERA"
 
     def draw(self, context):
         layout = self.layout

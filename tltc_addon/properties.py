@@ -83,6 +83,17 @@ class TLTC_Warning(bpy.types.PropertyGroup):
     message: StringProperty(name="Message")
 
 
+def _stiffness(label, what):
+    """A column weight of Sec. 5.2 for one solved parameter."""
+    return FloatProperty(
+        name=f"{label} Stiffness",
+        default=1.0,
+        min=1e-3,
+        soft_max=100.0,
+        description=f"Higher: the {what} changes less when pins do not fix the camera",
+    )
+
+
 class TLTC_CameraSettings(bpy.types.PropertyGroup):
     """Per-camera pins and what a solve may change."""
 
@@ -91,37 +102,13 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     solve_focal: BoolProperty(name="Focal Length", default=True, description="Solve the lens focal length")
     solve_location: BoolProperty(name="Location", default=True, description="Solve the camera location")
     solve_rotation: BoolProperty(name="Rotation", default=True, description="Solve the camera rotation")
-    stiffness_focal: FloatProperty(
-        name="Focal Stiffness",
-        default=1.0,
-        min=1e-3,
-        soft_max=100.0,
-        description="Higher: the focal length changes less when pins do not fix the camera",
-    )
-    stiffness_location: FloatProperty(
-        name="Location Stiffness",
-        default=1.0,
-        min=1e-3,
-        soft_max=100.0,
-        description="Higher: the location changes less when pins do not fix the camera",
-    )
-    stiffness_rotation: FloatProperty(
-        name="Rotation Stiffness",
-        default=1.0,
-        min=1e-3,
-        soft_max=100.0,
-        description="Higher: the rotation changes less when pins do not fix the camera",
-    )
+    stiffness_focal: _stiffness("Focal", "focal length")
+    stiffness_location: _stiffness("Location", "location")
+    stiffness_rotation: _stiffness("Rotation", "rotation")
     solve_shift: BoolProperty(
         name="Lens Shift", default=False, description="Also solve the lens shift (the principal point)"
     )
-    stiffness_shift: FloatProperty(
-        name="Shift Stiffness",
-        default=1.0,
-        min=1e-3,
-        soft_max=100.0,
-        description="Higher: the lens shift changes less when pins do not fix the camera",
-    )
+    stiffness_shift: _stiffness("Shift", "lens shift")
     robust: BoolProperty(
         name="Robust",
         default=True,
