@@ -44,3 +44,22 @@ def linear_targets(start_targets, end_targets, frame_start, frame_end, frame):
         raise ValueError(f"the schedule needs frame_end > frame_start, got {frame_start}..{frame_end}")
     # Sec. 6: dH = (H_fe - H_fs) / (fe - fs), H_j = H_{j-1} + dH
     return h0 + (float(frame) - float(frame_start)) / span * (h1 - h0)
+
+
+def interval_weights(frame, start, end, ramp):
+    """interval_weight for many control points at one frame: start, end and ramp are (n,) arrays
+    (Sec. 5.2, the smooth w_i(t)); returns (n,)."""
+    t = float(frame)
+    start, end, ramp = (np.asarray(a, dtype=float) for a in (start, end, ramp))
+    if not (np.all(np.isfinite(start)) and np.all(np.isfinite(end)) and np.all(np.isfinite(ramp))) or np.any(ramp < 0):
+        raise ValueError("intervals need finite starts, ends and ramps >= 0")
+    hard = ((t >= start) & (t <= end)).astype(float)  # Sec. 5.2: A(t) = {p_i | t in [s_i, e_i]}
+    soft = ramp > 0.0
+    out = np.where(soft, 0.0, hard)
+    if np.any(soft):
+        r = ramp[soft]
+        with np.errstate(over="ignore", divide="ignore"):
+            # Sec. 5.2: w_i(t) >= 0 smooth, w_i(t) = 0 for t <= s_i or t >= e_i
+            out[soft] = smootherstep((t - start[soft]) / r) * smootherstep((end[soft] - t) / r)
+    out[end < start] = 0.0
+    return out

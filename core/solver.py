@@ -43,6 +43,8 @@ class Solution:
     message: str = ""
     start: str = "given"
     inliers: np.ndarray | None = None
+    behind: int = 0
+    degenerate: object = None
     _extra_warnings: tuple = field(default=(), repr=False)
     _problem: tuple | None = field(default=None, repr=False, compare=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)

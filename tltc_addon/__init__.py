@@ -1,23 +1,42 @@
-"""Blender glue: properties, operators, the viewport tool and the panel around the numpy core."""
+"""Blender glue: properties, operators, the viewport tool and the panel around the numpy core.
 
-import bpy
+Nothing is imported here at module level, so the modules that need no Blender (bridge,
+drag_state) import and are tested without it; register() brings in the rest.
+"""
 
-from . import drag, draw, operators, panel, properties, tool
 
-_classes = properties.classes + operators.classes + drag.classes + panel.classes
+def _modules():
+    from . import actions, drag, draw, operators, panel, properties, tool
+
+    return actions, drag, draw, operators, panel, properties, tool
+
+
+_HANDLERS = ("depsgraph_update_post", "frame_change_post", "undo_post", "redo_post", "load_post")
 
 
 def register():
-    for cls in _classes:
+    import bpy
+
+    actions, drag, draw, operators, panel, properties, tool = _modules()
+    for cls in properties.classes + operators.classes + drag.classes + panel.classes:
         bpy.utils.register_class(cls)
     properties.register()
     tool.register()
     draw.register()
+    for name in _HANDLERS:  # the panel's warnings are recomputed after any of these
+        getattr(bpy.app.handlers, name).append(actions.invalidate_preview)
 
 
 def unregister():
+    import bpy
+
+    actions, drag, draw, operators, panel, properties, tool = _modules()
+    for name in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if actions.invalidate_preview in handlers:
+            handlers.remove(actions.invalidate_preview)
     draw.unregister()
     tool.unregister()
     properties.unregister()
-    for cls in reversed(_classes):
+    for cls in reversed(properties.classes + operators.classes + drag.classes + panel.classes):
         bpy.utils.unregister_class(cls)

@@ -2,14 +2,26 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import bmesh
 import numpy as np
+from bpy.app.handlers import persistent
 from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
 
 from .. import core
-from . import bridge, keyframes
+from . import bridge, channels, keyframes, pins, refusals, solve_setup
+from .refusals import Refusal
+
+# A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
+# by hand or tracked sit within a pixel or two of where they belong, so 3 px is past their noise.
+POOR_FIT_PX = 3.0
+# The camera as written (through Blender's float32 matrices and properties) may miss the pins by
+# this much more than the solve did before it counts as a different camera.
+WRITE_TOLERANCE_PX = 0.05
+WORST_SHOWN = 3
 
 
 @dataclass
@@ -17,27 +29,24 @@ class Outcome:
     ok: bool
     message: str
     level: str = "INFO"  # a Blender report type
+    code: str = ""  # a refusal's stable code, or what went wrong ("" when solved)
 
     @classmethod
-    def error(cls, message):
-        return cls(False, message, "ERROR")
+    def error(cls, message, code="error"):
+        return cls(False, message, "ERROR", code)
 
-
-def active_camera(scene):
-    cam = scene.camera
-    if cam is None or cam.type != "CAMERA":
-        raise bridge.BridgeError("The scene has no active camera: set one in Scene Properties > Camera")
-    return cam
+    @classmethod
+    def refused(cls, refusal: Refusal):
+        return cls(False, refusal.message, "ERROR", refusal.code)
 
 
 def add_pins(context) -> Outcome:
     """One pin per selected vertex (Edit Mode) or per selected object's origin (Object Mode), its
     target where it projects now, so adding pins never moves the camera."""
-    scene = context.scene
     try:
-        cam = active_camera(scene)
-    except bridge.BridgeError as e:
-        return Outcome.error(str(e))
+        cam = refusals.active_camera(context.scene)
+    except Refusal as e:
+        return Outcome.refused(e)
     candidates = []  # (object, vertex index)
     if context.mode == "EDIT_MESH":
         for obj in context.objects_in_mode:
@@ -50,24 +59,24 @@ def add_pins(context) -> Outcome:
         candidates = [(obj, -1) for obj in context.selected_objects if obj != cam]
     if not candidates:
         what = "vertices" if context.mode == "EDIT_MESH" else "objects (other than the camera)"
-        return Outcome.error(f"Nothing to pin: select some {what} first")
+        return Outcome.error(f"Nothing to pin: select some {what} first", "nothing_selected")
     return _add(context, cam, candidates)
 
 
 def add_pin(context, obj, index: int) -> Outcome:
     """Pin one vertex (-1: the origin) of obj where it projects now (a click with the tool)."""
     try:
-        cam = active_camera(context.scene)
-    except bridge.BridgeError as e:
-        return Outcome.error(str(e))
+        cam = refusals.active_camera(context.scene)
+    except Refusal as e:
+        return Outcome.refused(e)
     return _add(context, cam, [(obj, index)])
 
 
 def _add(context, cam, candidates) -> Outcome:
     scene = context.scene
-    vertices = bridge.EvaluatedVertices(context.evaluated_depsgraph_get())
-    pins = cam.tltc.pins
-    existing = {(p.object.name_full if p.object else None, p.vertex) for p in pins}
+    vertices = pins.EvaluatedVertices(context.evaluated_depsgraph_get())
+    collection = cam.tltc.pins
+    existing = {(p.object.name_full if p.object else None, p.vertex) for p in collection}
     added = skipped_behind = duplicates = 0
     for obj, index in candidates:
         if (obj.name_full, index) in existing:
@@ -76,18 +85,18 @@ def _add(context, cam, candidates) -> Outcome:
         world = vertices.position(obj, index)
         if world is None:
             continue
-        view = world_to_camera_view(scene, cam, world)
+        view = world_to_camera_view(scene, cam, Vector(tuple(world)))
         if view.z <= 0.0:
             skipped_behind += 1
             continue
-        pin = pins.add()
+        pin = collection.add()
         pin.name = obj.name if index < 0 else f"{obj.name}:{index}"
         pin.object = obj
         pin.vertex = index
         pin.target = (view.x, view.y)
         pin.error = 0.0
         added += 1
-    cam.tltc.active_pin_index = max(0, len(pins) - 1)
+    cam.tltc.active_pin_index = max(0, len(collection) - 1)
     notes = []
     if skipped_behind:
         notes.append(f"{skipped_behind} behind the camera skipped")
@@ -95,139 +104,227 @@ def _add(context, cam, candidates) -> Outcome:
         notes.append(f"{duplicates} already pinned")
     tail = f" ({', '.join(notes)})" if notes else ""
     if not added:
-        return Outcome.error(f"No pins added{tail}")
+        return Outcome.error(f"No pins added{tail}", "no_pins_added")
     return Outcome(True, f"Added {added} pin{'s' * (added != 1)} to '{cam.name}'{tail}")
 
 
-def solve_options(settings):
-    """(lock, stiffness, solved channels) for core.solve and bridge.write_camera from cam.tltc."""
-    solved = dict(focal=settings.solve_focal, location=settings.solve_location, rotation=settings.solve_rotation)
-    core_names = {"focal": "focal", "location": "position", "rotation": "rotation"}
-    lock = [core_names[key] for key, on in solved.items() if not on]
-    if len(lock) == 3:
-        raise bridge.BridgeError("Nothing to solve: enable Focal Length, Location or Rotation")
-    stiffness = {
-        "focal": settings.stiffness_focal,
-        "position": settings.stiffness_location,
-        "rotation": settings.stiffness_rotation,
-        "principal_point": settings.stiffness_shift,
-    }
-    solved["shift"] = settings.solve_shift
-    return lock, stiffness, solved
+def worst_pins(setup, errors, count=WORST_SHOWN) -> str:
+    """'Pin 'a' 12.3 px, Pin 'b' 8.1 px' for the pins with the largest errors."""
+    errors = np.asarray(errors, dtype=float)
+    order = np.argsort(-np.where(np.isfinite(errors), errors, np.inf))[:count]
+    return ", ".join(f"{setup.pins.label(int(k))} {_px(errors[k])}" for k in order)
 
 
-def check_keyable(cam, shift: bool):
-    """Refuse before anything moves when keying would fail on locked F-curves."""
-    locked = keyframes.locked_channels(cam, keyframes.key_paths(cam, shift))
-    if locked:
-        raise bridge.BridgeError(f"Camera '{cam.name}': its F-curves {', '.join(locked)} are locked: unlock them")
+def _px(value) -> str:
+    return f"{value:.3g} px" if math.isfinite(value) else "behind the camera"
+
+
+def failure(setup, sol) -> Outcome | None:
+    """An error outcome for a solution that must not be written (no convergence, a degenerate
+    optimum, points behind the camera), naming the pins that disagree most; None when it may be."""
+    if sol.degenerate is not None:
+        # Against the camera as it is: the pins whose targets are farthest from where they are now.
+        start = setup.start
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = start.project(setup.points) - setup.targets
+        far = np.hypot(d[:, 0], d[:, 1])
+        if not start.orthographic:
+            far[start.to_camera(setup.points)[:, 2] <= 0] = np.inf
+        return Outcome.error(
+            f"The solve went astray ({sol.degenerate.message}): the camera is unchanged. The pins farthest from "
+            f"where they are now: {worst_pins(setup, far)}; check their targets, or start the camera nearer the shot",
+            sol.degenerate.code,
+        )
+    if not sol.converged or sol.behind:
+        return Outcome.error(
+            f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
+            f"Largest errors: {worst_pins(setup, sol.errors)}. Check the pins' targets, or start the camera nearer "
+            "the shot (or Solve from Nothing)",
+            "not_converged",
+        )
+    return None
+
+
+def measure_written(setup) -> np.ndarray:
+    """(m,) each pin's error in pixels through the camera as written into Blender: its evaluated
+    world matrix and camera data, read back (inf for a pin behind it)."""
+    cam = setup.cam
+    written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(setup.scene.render, cam.data))
+    X = written.to_camera(setup.points)
+    d = written.project(setup.points) - setup.targets
+    err = np.hypot(d[:, 0], d[:, 1])
+    if not written.orthographic:
+        err[X[:, 2] <= 0] = np.inf
+    return err
+
+
+def write_checked(context, setup, sol, saved) -> np.ndarray:
+    """Write the solved channels, evaluate the scene and measure the pins through the camera as
+    written. When it differs from the solve (a constraint that binds now, a value Blender rounds
+    away), put everything back and raise Refusal. Returns the measured errors."""
+    cam = setup.cam
+    wanted = refusals.blender_values(cam, sol.camera, setup.intr, setup.solved)
+    values = setup.channel_values(sol.camera)
+    values.update(wanted)
+    channels.write(cam, values, setup.paths)
+    context.view_layer.update()
+    errors = measure_written(setup)
+    active = setup.weights > 0.0
+    if sol.inliers is not None:
+        active = active & sol.inliers
+    gap = np.abs(errors - sol.errors)[active]
+    if not np.all(np.isfinite(errors[active])) or (gap.size and float(gap.max()) > WRITE_TOLERANCE_PX):
+        channels.restore(cam, saved)
+        context.view_layer.update()
+        worst = float(np.max(np.where(np.isfinite(gap), gap, np.inf))) if gap.size else math.inf
+        why = []
+        if any(c.enabled and c.influence > 0.0 for c in cam.constraints):
+            why.append("its constraints change it")
+        raise Refusal(
+            "written_differs",
+            f"Camera '{cam.name}' as written into Blender misses the pins by {_px(worst)} more than the solve"
+            f"{' (' + ', '.join(why) + ')' if why else ''}: the camera is unchanged. Disable what moves it, or "
+            "lock what it sets",
+        )
+    return errors
 
 
 def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcome:
     """Solve the scene's active camera at the current frame so its enabled pins land on their
     targets; on any failure the scene is left exactly as it was. initialize: start from the pins
     alone (core.initialize), not from the camera as it is."""
-    scene = context.scene
     try:
-        cam = active_camera(scene)
-        settings = cam.tltc
-        pins = [p for p in settings.pins if p.enabled and p.weight > 0.0]
-        if not pins:
-            raise bridge.BridgeError(f"Camera '{cam.name}' has no enabled pins: add pins (Add Pins) or enable some")
-        lock, stiffness, solved = solve_options(settings)
-        bridge.check_writable(cam, settings.solve_focal, settings.solve_shift)
-        if keyframe:
-            check_keyable(cam, settings.solve_shift)
-        for obj in {p.object for p in pins if p.object is not None and p.object.mode == "EDIT"}:
-            obj.update_from_editmode()
-        depsgraph = context.evaluated_depsgraph_get()
-        points = bridge.pin_world_positions(depsgraph, pins, cam)
-        start, intr = bridge.core_camera(scene, cam)
-        if intr.orthographic and settings.solve_shift and settings.solve_location:
-            raise bridge.BridgeError(
-                "An orthographic camera's lens shift and location both slide the view: solve one of them"
-            )
-        targets = bridge.pin_targets(intr, pins)
-    except bridge.BridgeError as e:
-        return Outcome.error(str(e))
-    weights = np.array([p.weight for p in pins])
+        setup = solve_setup.build(context, keyframe=keyframe)
+    except Refusal as e:
+        return Outcome.refused(e)
+    cam, settings = setup.cam, setup.settings
     try:
-        sol = core.solve(
-            points,
-            targets,
-            start,
-            weights=weights,
-            lock=lock,
-            stiffness=stiffness,
-            solve_principal_point=settings.solve_shift,
-            initialize=initialize,
-            robust=settings.robust,
-            threshold=settings.outlier_threshold,
-        )
+        sol = setup.solve(initialize=initialize, robust=settings.robust, threshold=settings.outlier_threshold)
     except ValueError as e:
-        return Outcome.error(f"Cannot solve: {e}")
-    if not sol.converged:
-        return Outcome.error(
-            f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
-            "Check the pins' targets, or start the camera nearer the shot (or Solve from Nothing)"
-        )
+        return Outcome.error(f"Cannot solve: {e}", "cannot_solve")
+    failed = failure(setup, sol)
+    if failed is not None:
+        return failed
+    saved = channels.snapshot(cam)
     try:
-        bridge.check_values(cam, sol.camera, intr, focal=solved["focal"], shift=solved["shift"])
-    except bridge.BridgeError as e:
-        return Outcome.error(str(e))
-    bridge.write_camera(cam, sol.camera, intr, **solved)
+        errors = write_checked(context, setup, sol, saved)
+    except Refusal as e:
+        return Outcome.refused(e)
     if keyframe:
-        keyframes.key_camera(cam, scene.frame_current, shift=settings.solve_shift)
-    outliers = []
-    inliers = sol.inliers if sol.inliers is not None else np.ones(len(pins), bool)
-    for pin, err, inl in zip(pins, sol.errors, inliers, strict=True):
-        pin.error = float(err)
-        pin.is_outlier = not bool(inl)
-        if not inl:
-            outliers.append(pin.name)
-    for pin in settings.pins:
-        if pin not in pins:
-            pin.is_outlier = False
-    record(settings, sol, intr)
+        keyframes.key_camera(cam, setup.scene.frame_current, setup.paths)
+    inliers = sol.inliers if sol.inliers is not None else np.ones(len(setup.pins), bool)
+    set_pin_errors(setup, errors, inliers)
+    used = inliers & (setup.weights > 0.0)
+    rms = float(np.sqrt(np.mean(errors[used] ** 2))) if np.any(used) else 0.0
+    record(settings, sol, setup.intr, rms)
+    outliers = [setup.pins.label(int(k)) for k in np.flatnonzero(~inliers)]
     keyed = ", keyed" if keyframe else ""
     start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
-    message = (
-        f"Solved '{cam.name}'{start_note}: rms {sol.rms:.3g} px over {len(pins) - len(outliers)} pins, "
-        f"{sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
+    n_used = int(np.count_nonzero(used))
+    figures = (
+        f"rms {rms:.3g} px over {n_used} pins, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
     )
+    level = "INFO"
+    if rms > POOR_FIT_PX:
+        message = (
+            f"The pins cannot all be matched: '{cam.name}' is at the best fit{start_note}, {figures}; "
+            f"largest errors: {worst_pins(setup, np.where(used, errors, 0.0))}. Check those pins' targets and points"
+        )
+        level = "WARNING"
+    else:
+        message = f"Solved '{cam.name}'{start_note}: {figures}"
     if outliers:
         shown = ", ".join(outliers[:6]) + (" …" if len(outliers) > 6 else "")
         message += f"; {len(outliers)} outlier pin{'s' * (len(outliers) != 1)} left out: {shown}"
-    level = "WARNING" if outliers or sol.warnings else "INFO"
-    if sol.warnings and not outliers:
+        level = "WARNING"
+    elif sol.warnings:
         message += f"; {sol.warnings[0].message}"
-    if cam.data.users > 1 and (solved["focal"] or solved["shift"]):
+        level = "WARNING"
+    if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
         message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
         level = "WARNING"
-    return Outcome(True, message, level)
+    settings.last_message = message
+    return Outcome(True, message, level, "poor_fit" if rms > POOR_FIT_PX else "")
+
+
+def set_pin_errors(setup, errors, inliers) -> None:
+    """Each pin's error and outlier flag after a solve; pins that did not take part are cleared."""
+    collection = setup.pins.collection
+    n = len(collection)
+    err = pins.column(collection, "error")
+    outlier = np.zeros(n, dtype=bool)
+    err[setup.pins.rows] = errors
+    outlier[setup.pins.rows] = ~np.asarray(inliers, dtype=bool)
+    collection.foreach_set("error", np.where(np.isfinite(err), err, -1.0))
+    collection.foreach_set("is_outlier", outlier)
+
+
+# The panel's warnings, computed once per change of the scene (handlers bump the generation).
+_generation = [0]
+_preview_cache: dict = {}
+
+
+@persistent
+def invalidate_preview(*_args) -> None:
+    _generation[0] += 1
 
 
 def preview_warnings(context, cam) -> list[str]:
-    """Sentences for what the enabled pins cannot determine, before solving (or what stops a solve)."""
+    """Sentences for what the enabled pins cannot determine, before solving (or what stops a solve),
+    recomputed only after the scene changed (a pin, a target, the camera, the frame)."""
+    key = _preview_key(context.scene, cam)
+    hit = _preview_cache.get(cam.name_full)
+    if hit is not None and hit[0] == key:
+        return list(hit[1])
+    notes = _preview(context, cam)
+    _preview_cache[cam.name_full] = (key, tuple(notes))
+    return notes
+
+
+def _preview_key(scene, cam) -> tuple:
+    """What the warnings depend on, cheaply: the scene's updates (geometry, transforms, undo, frame),
+    and the pins' and camera's own values, which a script or the panel sets without an update."""
+    collection = cam.tltc.pins
+    arrays = [pins.column(collection, "enabled", dtype=bool), pins.column(collection, "weight"),
+              pins.column(collection, "target", 2), pins.column(collection, "vertex", dtype=np.int64)]  # fmt: skip
     settings = cam.tltc
-    pins = [p for p in settings.pins if p.enabled and p.weight > 0.0]
-    if not pins:
+    data, render = cam.data, scene.render
+    values = (
+        tuple(map(tuple, cam.matrix_world)), data.type, data.lens, data.ortho_scale, data.shift_x, data.shift_y,
+        data.sensor_width, data.sensor_height, data.sensor_fit, render.resolution_x, render.resolution_y,
+        render.resolution_percentage, render.pixel_aspect_x, render.pixel_aspect_y, settings.solve_focal,
+        settings.solve_location, settings.solve_rotation, settings.solve_shift,
+    )  # fmt: skip
+    digest = hash((values, *(a.tobytes() for a in arrays)))
+    return (_generation[0], scene.name_full, scene.frame_current, scene.tool_settings.use_keyframe_insert_auto, digest)
+
+
+def _preview(context, cam) -> list[str]:
+    if not len(pins.enabled_rows(cam.tltc.pins)):
+        return []
+    if context.scene.camera != cam:
         return []
     try:
-        lock, _stiffness, solved = solve_options(settings)
-        points = bridge.pin_world_positions(context.evaluated_depsgraph_get(), pins, cam)
-        camera, intr = bridge.core_camera(context.scene, cam)
-        targets = bridge.pin_targets(intr, pins)
-    except bridge.BridgeError as e:
-        return [str(e)]
-    weights = np.array([p.weight for p in pins])
-    found = core.diagnose(points, targets, camera, weights=weights, lock=lock, solve_principal_point=solved["shift"])
+        setup = solve_setup.build(
+            context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, sync=False
+        )
+    except Refusal as e:
+        return [e.message]
+    options = setup.solved.core_options()
+    found = core.diagnose(
+        setup.points,
+        setup.targets,
+        setup.start,
+        weights=setup.weights,
+        lock=options["lock"],
+        solve_principal_point=options["solve_principal_point"],
+    )
     return [w.message[0].upper() + w.message[1:] for w in found]
 
 
-def record(settings, sol, intr):
+def record(settings, sol, intr, rms=None) -> None:
     """The solve's figures on cam.tltc for the panel: rms, iterations, start, sigmas, warnings."""
-    settings.last_rms = sol.rms
+    settings.last_rms = sol.rms if rms is None else rms
     settings.last_iterations = sol.iterations
     settings.last_message = sol.message
     settings.last_start = sol.start
@@ -235,10 +332,7 @@ def record(settings, sol, intr):
     if sigma is None:
         settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
     else:
-        if intr.orthographic:  # d(ortho_scale) = viewfac / s^2 ds
-            settings.last_sigma_lens = intr.viewfac / sol.camera.focal**2 * sigma.focal
-        else:
-            settings.last_sigma_lens = intr.lens(sigma.focal)
+        settings.last_sigma_lens = intr.focal_sigma_to_blender(sigma.focal, sol.camera.focal)
         settings.last_sigma_location = float(np.sqrt(np.sum(sigma.position**2)))
         settings.last_sigma_rotation = sigma.rotation
     settings.warnings.clear()

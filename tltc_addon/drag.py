@@ -8,84 +8,99 @@ import bpy
 import numpy as np
 
 from .. import core
-from . import actions, bridge, drag_state, keyframes, viewport
+from . import actions, bridge, channels, drag_state, keyframes, pins, refusals, solve_setup, viewport
+from .refusals import Refusal
 
 DRAGGED_WEIGHT = 100.0  # the dragged pin counts this much more, so it stays under the mouse
 
 
 class DragSession:
-    """A drag's state in the scene: the pins' 3D positions and the camera at the start (the scene
-    does not change while dragging, so they are read once), the camera of the last mouse move
-    (each solve starts from it), and the exact values to restore on cancel."""
+    """A drag's state in the scene: the solve set up once at the start (the scene does not change
+    while dragging), the camera of the last mouse move (each solve starts from it), and the exact
+    values to restore on cancel."""
 
-    def __init__(self, scene, depsgraph, cam, pin):
+    def __init__(self, context, pin):
+        cam = refusals.active_camera(context.scene)
         settings = cam.tltc
-        self.scene, self.cam, self.pin = scene, cam, pin
-        self.pins = [p for p in settings.pins if p.enabled and p.weight > 0.0]
-        if pin not in self.pins:
-            raise bridge.BridgeError(f"Pin '{pin.name}' is disabled or has no weight: enable it to drag it")
-        self.index = self.pins.index(pin)
-        self.lock, self.stiffness, self.solved = actions.solve_options(settings)
-        bridge.check_writable(cam, settings.solve_focal, settings.solve_shift)
-        if scene.tool_settings.use_keyframe_insert_auto:
-            actions.check_keyable(cam, settings.solve_shift)
-        self.points = bridge.pin_world_positions(depsgraph, self.pins, cam)
-        self.camera, self.intr = bridge.core_camera(scene, cam)
-        self.targets = bridge.pin_targets(self.intr, self.pins)
+        collection = settings.pins
+        rows = pins.enabled_rows(collection)
+        index = list(collection).index(pin)
+        where = np.flatnonzero(rows == index)
+        if len(where) == 0:
+            raise Refusal(
+                "pin_disabled", f"{pins.label(pin, index)} is disabled or has no weight: enable it to drag it"
+            )
+        self.setup = solve_setup.build(
+            context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, rows=rows
+        )
+        self.scene, self.cam, self.pin, self.index = context.scene, cam, pin, int(where[0])
+        self.camera = self.setup.start
         # Pins the last robust solve left out stay out, unless it is the one being dragged.
-        self.weights = np.array([0.0 if p.is_outlier and p != pin else p.weight for p in self.pins])
+        outlier = self.setup.pins.column("is_outlier", dtype=bool)
+        outlier[self.index] = False
+        self.weights = np.where(outlier, 0.0, self.setup.weights)
         self.weights[self.index] *= DRAGGED_WEIGHT
-        self.space = bridge.parent_space(cam)
-        self.saved = bridge.camera_channels(cam)
+        self.targets = self.setup.targets.copy()
+        self.saved = channels.snapshot(cam)
         self.saved_target = tuple(pin.target)
-        self.saved_errors = [p.error for p in settings.pins]
+        self.saved_errors = pins.column(collection, "error")
         self.rms = float("nan")
         self.solution = None
 
     def move_to(self, target_frame) -> core.Solution:
         """Put the dragged pin's target at target_frame (camera-frame coordinates) and re-solve from
         the last camera. A solve that fails leaves the camera where it was."""
+        setup = self.setup
         self.pin.target = target_frame
-        self.targets[self.index] = bridge.frame_to_pixels(self.intr, target_frame)[0]
-        sol = core.solve(
-            self.points,
-            self.targets,
-            self.camera,
+        self.targets[self.index] = bridge.frame_to_pixels(setup.intr, target_frame)[0]
+        sol = setup.solve(
+            targets=self.targets,
+            start=self.camera,
             weights=self.weights,
-            lock=self.lock,
-            stiffness=self.stiffness,
-            solve_principal_point=self.solved["shift"],
             restart=False,  # a drag moves on from the last camera: never jump to a fresh start
             max_iterations=30,
         )
+        finite = math.isfinite(sol.rms) and np.all(np.isfinite(sol.residuals))
+        if sol.behind or sol.degenerate is not None or not finite:
+            return sol  # stay at the last camera
         try:
-            bridge.check_values(self.cam, sol.camera, self.intr, focal=self.solved["focal"], shift=self.solved["shift"])
-            writable = True
-        except bridge.BridgeError:
-            writable = False  # the pins ask for a lens Blender cannot hold: stay at the last camera
-        if writable and np.all(np.isfinite(sol.residuals)) and math.isfinite(sol.rms) and "behind" not in sol.message:
-            self.camera = sol.camera
-            bridge.write_camera(self.cam, sol.camera, self.intr, parent_space=self.space, **self.solved)
-            errors = sol.errors
-            for p, e in zip(self.pins, errors, strict=True):
-                p.error = float(e)
-            self.rms = float(np.sqrt(np.mean(errors**2)))
-            self.solution = sol
+            wanted = refusals.blender_values(self.cam, sol.camera, setup.intr, setup.solved)
+        except Refusal:
+            return sol  # the pins ask for a lens Blender cannot hold: stay at the last camera
+        values = setup.channel_values(sol.camera)
+        values.update(wanted)
+        channels.write(self.cam, values, setup.paths)
+        self.camera = sol.camera
+        errors = sol.errors
+        setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
+        self.rms = float(np.sqrt(np.mean(errors**2)))
+        self.solution = sol
         return sol
 
-    def confirm(self, keyframe: bool):
+    def confirm(self, context, keyframe: bool):
+        """Keep the camera: its errors measured as written into Blender, the solve recorded, keyed
+        when asked."""
         self.pin.is_outlier = False  # placed by hand now
+        setup = self.setup
         if self.solution is not None:
-            actions.record(self.cam.tltc, self.solution, self.intr)
-            self.cam.tltc.last_rms = self.rms  # unweighted: the dragged pin counts as one
+            context.view_layer.update()
+            errors = actions.measure_written(setup)
+            setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
+            self.rms = float(np.sqrt(np.mean(errors**2)))
+            actions.record(self.cam.tltc, self.solution, setup.intr, self.rms)  # unweighted: the dragged pin as one
         if keyframe:
-            keyframes.key_camera(self.cam, self.scene.frame_current, shift=self.solved["shift"])
+            keyframes.key_camera(self.cam, self.scene.frame_current, setup.paths)
 
     def cancel(self):
-        bridge.restore_channels(self.cam, self.saved)
+        channels.restore(self.cam, self.saved)
         self.pin.target = self.saved_target
-        for p, e in zip(self.cam.tltc.pins, self.saved_errors, strict=True):
-            p.error = e
+        self.setup.pins.collection.foreach_set("error", self.saved_errors)
+
+
+def _errors_with(saved, rows, errors) -> np.ndarray:
+    out = np.array(saved, dtype=float)
+    out[rows] = np.where(np.isfinite(errors), errors, -1.0)
+    return out
 
 
 STATUS = "Through-the-Lens: rms {rms} px   Release / Enter: confirm   Esc / Right-click: cancel   Shift: fine"
@@ -116,16 +131,16 @@ class TLTC_OT_drag(bpy.types.Operator):
         if not rect.valid:
             return {"PASS_THROUGH"}
         mouse = (event.mouse_region_x, event.mouse_region_y)
-        pins = [p for p in cam.tltc.pins if p.enabled]
+        shown = [p for p in cam.tltc.pins if p.enabled]
         depsgraph = context.evaluated_depsgraph_get()
-        dots, rings, _errors = viewport.pin_marks(scene, cam, depsgraph, rect, pins)
+        dots, rings, _errors = viewport.pin_marks(scene, cam, depsgraph, rect, shown)
         hit = drag_state.pick(mouse, dots, rings)
         if hit is None:
             return self.add_pin_at(context, mouse)
-        pin = pins[hit]
+        pin = shown[hit]
         try:
-            self.session = DragSession(scene, depsgraph, cam, pin)
-        except bridge.BridgeError as e:
+            self.session = DragSession(context, pin)
+        except Refusal as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         cam.tltc.active_pin_index = list(cam.tltc.pins).index(pin)
@@ -143,7 +158,7 @@ class TLTC_OT_drag(bpy.types.Operator):
             context.area.tag_redraw()
             return {"RUNNING_MODAL"}
         if action == drag_state.CONFIRM:
-            self.session.confirm(keyframe=context.scene.tool_settings.use_keyframe_insert_auto)
+            self.session.confirm(context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto)
             self.finish(context)
             return {"FINISHED"}
         if action == drag_state.CANCEL:

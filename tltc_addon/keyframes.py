@@ -1,11 +1,11 @@
-"""Keyframes of the solved camera channels: lens, location, and the rotation of its mode."""
+"""Keyframes of the solved camera channels: one frame as keyframe_insert keys it, or a range in bulk."""
 
 from __future__ import annotations
 
 import bpy
 import numpy as np
 
-from . import bridge
+from .channels import DATA_PATHS
 
 try:  # Blender 4.4+: layered actions, one slot per animated ID
     from bpy_extras.anim_utils import action_ensure_channelbag_for_slot
@@ -13,19 +13,18 @@ except ImportError:  # Blender 4.2/4.3: the action holds its F-curves itself
     action_ensure_channelbag_for_slot = None
 
 GROUP = "Object Transforms"
-_DATA_PATHS = {"lens", "ortho_scale", "shift_x", "shift_y"}  # on the camera data, not the object
+_DATA_PATHS = set(DATA_PATHS)  # on the camera data, not the object
 _EPS = 1e-4  # frames: a key this close to the range's ends counts as inside
 
 
-def key_camera(cam_obj, frame: float, shift: bool = False):
-    """Key lens (orthographic scale for an orthographic camera), location and rotation (the
-    property that matches rotation_mode) at `frame`; the lens shift too when it was solved."""
-    cam_obj.keyframe_insert("location", frame=frame, group=GROUP)
-    cam_obj.keyframe_insert(bridge.rotation_path(cam_obj), frame=frame, group=GROUP)
-    cam_obj.data.keyframe_insert("ortho_scale" if cam_obj.data.type == "ORTHO" else "lens", frame=frame)
-    if shift:
-        cam_obj.data.keyframe_insert("shift_x", frame=frame)
-        cam_obj.data.keyframe_insert("shift_y", frame=frame)
+def key_camera(cam_obj, frame: float, paths):
+    """Key the solved channels `paths` (channels.solved_paths()) at `frame`, as keyframe_insert does
+    (object channels in the Object Transforms group)."""
+    for path in paths:
+        if path in _DATA_PATHS:
+            cam_obj.data.keyframe_insert(path, frame=frame)
+        else:
+            cam_obj.keyframe_insert(path, frame=frame, group=GROUP)
 
 
 def key_camera_range(cam_obj, frames, channels: dict, frame_range):
@@ -79,12 +78,6 @@ def replace_keys(id_data, data_path, frames, values, frame_range, *, group="", p
                 kp.interpolation = edit.keyframe_new_interpolation_type
                 kp.handle_left_type = kp.handle_right_type = edit.keyframe_new_handle_type
         fc.update()  # sorts the keys and recomputes the automatic handles
-
-
-def key_paths(cam_obj, shift: bool = False) -> list:
-    """The data paths key_camera keys (on the object, then on its camera data)."""
-    lens = "ortho_scale" if cam_obj.data.type == "ORTHO" else "lens"
-    return ["location", bridge.rotation_path(cam_obj), lens] + (["shift_x", "shift_y"] if shift else [])
 
 
 def locked_channels(cam_obj, paths) -> list:

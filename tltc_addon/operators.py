@@ -5,7 +5,8 @@ import time
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty
 
-from . import actions, animation, bridge
+from . import actions, animation
+from .refusals import Refusal
 
 
 def _has_camera(context):
@@ -137,10 +138,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
     )
     mode: EnumProperty(
         name="Targets",
-        items=(
-            ("KEYED", "Keyed", "Each pin's target as keyed at each frame"),
-            ("INTERPOLATE", "Interpolate", "From each pin's projection at Start to its target at End, linearly"),
-        ),
+        items=animation.TARGET_ITEMS,
         description="Where the targets come from (default: the camera's Targets setting); pins with a track follow it",
         options={"SKIP_SAVE"},
     )
@@ -154,21 +152,22 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
             return False
         return True
 
-    def _arguments(self, context):
+    def _arguments(self, context) -> dict:
+        """The run's range and target mode: what was set, else the scene's range and the camera's
+        Targets setting (read, never written back into the operator's properties)."""
         scene = context.scene
         props = self.properties
-        if not props.is_property_set("frame_start"):
-            self.frame_start = scene.frame_start
-        if not props.is_property_set("frame_end"):
-            self.frame_end = scene.frame_end
-        if not props.is_property_set("mode"):
-            self.mode = scene.camera.tltc.animation_targets
-        return dict(frame_start=self.frame_start, frame_end=self.frame_end, mode=self.mode)
+        return dict(
+            frame_start=self.frame_start if props.is_property_set("frame_start") else scene.frame_start,
+            frame_end=self.frame_end if props.is_property_set("frame_end") else scene.frame_end,
+            mode=self.mode if props.is_property_set("mode") else scene.camera.tltc.animation_targets,
+        )
 
     def execute(self, context):
         wm = context.window_manager
         background = bpy.app.background
-        n = max(1, self._arguments(context)["frame_end"] - self.frame_start + 1)
+        arguments = self._arguments(context)
+        n = max(1, arguments["frame_end"] - arguments["frame_start"] + 1)
         if not background:
             wm.progress_begin(0, n)
 
@@ -180,7 +179,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
                 wm.progress_update(run.index)
 
         try:
-            outcome = animation.solve_animation(context, progress=progress, **self._arguments(context))
+            outcome = animation.solve_animation(context, progress=progress, **arguments)
         finally:
             if not background:
                 wm.progress_end()
@@ -189,8 +188,8 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
     def invoke(self, context, event):
         try:
             self._run = animation.AnimationRun.prepare(context, **self._arguments(context))
-        except bridge.BridgeError as e:
-            return _report(self, actions.Outcome.error(str(e)))
+        except Refusal as e:
+            return _report(self, actions.Outcome.refused(e))
         wm = context.window_manager
         wm.progress_begin(0, len(self._run.frames))
         self._timer = wm.event_timer_add(0.001, window=context.window)

@@ -2,6 +2,8 @@
 
 import bpy
 
+from . import actions
+
 
 class TLTC_UL_pins(bpy.types.UIList):
     def draw_item(self, context, layout, data, pin, icon, active_data, active_prop, index):
@@ -67,8 +69,6 @@ class TLTC_PT_camera(bpy.types.Panel):
 
 def _draw_warnings(layout, context, cam):
     """What the pins cannot determine (checked live, before solving) and the last solve's outliers."""
-    from . import actions
-
     notes = actions.preview_warnings(context, cam)
     notes += [w.message for w in cam.tltc.warnings if w.code == "outliers"]
     if not notes:

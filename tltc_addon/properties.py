@@ -12,6 +12,8 @@ from bpy.props import (
     StringProperty,
 )
 
+from .animation import TARGET_ITEMS
+
 
 class TLTC_Pin(bpy.types.PropertyGroup):
     """A scene point and where it should appear in the camera's view."""
@@ -140,14 +142,7 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     last_message: StringProperty(name="Last Solve", default="")
     animation_targets: EnumProperty(
         name="Targets",
-        items=(
-            ("KEYED", "Keyed", "Each pin's target as keyed (or set) at each frame"),
-            (
-                "INTERPOLATE",
-                "Interpolate",
-                "From where each pin projects at the first frame to its target at the last frame, linearly",
-            ),
-        ),
+        items=TARGET_ITEMS,
         default="KEYED",
         description="Where Solve Animation takes the pins' targets from at each frame (pins with a Track follow "
         "their track either way)",

@@ -5,8 +5,9 @@ from __future__ import annotations
 
 from bpy_extras import view3d_utils
 from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
 
-from . import bridge
+from . import bridge, pins
 from .drag_state import FrameRect
 
 
@@ -33,24 +34,20 @@ def frame_rect(scene, cam, region, rv3d) -> FrameRect:
     return FrameRect.from_corners(corners)
 
 
-def pin_marks(scene, cam, depsgraph, rect: FrameRect, pins):
+def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
     """Per pin: its dot (where it projects now, region pixels, None when behind the camera or
     unreadable), its ring (its target), and its error in render pixels (inf when unknown)."""
-    r = scene.render
-    s = r.resolution_percentage / 100.0
-    W, H = r.resolution_x * s, r.resolution_y * s
-    vertices = bridge.EvaluatedVertices(depsgraph)
+    W, H = bridge.render_to_frame_size(scene.render)
+    vertices = pins.EvaluatedVertices(depsgraph)
     dots, rings, errors = [], [], []
-    for pin in pins:
+    for pin in shown:
         rings.append(rect.to_region(pin.target[0], pin.target[1]))
-        world = None
-        if pin.object is not None and (pin.vertex < 0 or pin.object.type == "MESH"):
-            world = vertices.position(pin.object, pin.vertex)
+        world = None if pin.object is None else vertices.position(pin.object, pin.vertex)
         if world is None:
             dots.append(None)
             errors.append(float("inf"))
             continue
-        v = world_to_camera_view(scene, cam, world)
+        v = world_to_camera_view(scene, cam, Vector(tuple(world)))
         if v.z <= 0.0:
             dots.append(None)
             errors.append(float("inf"))

@@ -81,8 +81,7 @@ def test_error_colours(ds):
 
 
 def session(drag, scene, cam, index):
-    dg = bpy.context.evaluated_depsgraph_get()
-    return drag.DragSession(scene, dg, cam, cam.tltc.pins[index])
+    return drag.DragSession(bpy.context, cam.tltc.pins[index])
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
@@ -168,11 +167,11 @@ def test_confirm_keys_the_frame_only_when_asked(drag, empty_scene, rng):
     scene.frame_set(4)
     s = session(drag, scene, cam, 0)
     s.move_to((cam.tltc.pins[0].target[0] + 0.02, cam.tltc.pins[0].target[1]))
-    s.confirm(keyframe=False)
+    s.confirm(bpy.context, keyframe=False)
     assert cam.animation_data is None or cam.animation_data.action is None
     s = session(drag, scene, cam, 1)
     s.move_to((cam.tltc.pins[1].target[0], cam.tltc.pins[1].target[1] + 0.02))
-    s.confirm(keyframe=True)
+    s.confirm(bpy.context, keyframe=True)
     assert keyed_value(cam, "location", 0, 4) == pytest.approx(cam.location[0])
     assert keyed_value(cam.data, "lens", 0, 4) == pytest.approx(cam.data.lens)
 
@@ -193,7 +192,7 @@ def test_outlier_pins_stay_out_of_a_drag_unless_dragged(drag, empty_scene, rng):
     assert pin_pixel_errors(scene, cam)[:3].max() < 0.01  # the outlier does not pull the others
     s = session(drag, scene, cam, 3)
     assert s.weights[3] > 0.0
-    s.confirm(keyframe=False)
+    s.confirm(bpy.context, keyframe=False)
     assert not bad.is_outlier  # placed by hand now
 
 

@@ -51,7 +51,8 @@ def test_orthographic_projection_matches_blender(empty_scene, rng, bridge, fit, 
     cam.data.sensor_fit = fit
     cam.data.shift_x, cam.data.shift_y = shift
     bpy.context.view_layer.update()
-    camera, intr = bridge.core_camera(scene, cam)
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    camera = bridge.world_to_core(cam.matrix_world, intr)
     assert camera.orthographic
     points = np.array([tuple(obj.matrix_world @ v.co) for v in obj.data.vertices])
     ours = camera.project(points)

@@ -1,0 +1,164 @@
+"""The camera's channels a solve writes: which paths they are, the space they are written through
+(parent and delta transforms, in float64), their values for a solved camera (continuous with the
+previous ones), writing them, and a snapshot to put them back bit for bit."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from mathutils import Euler, Matrix
+
+from .. import core
+from ..core import quaternion as cq
+from . import bridge
+
+ROTATION_PATHS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
+DATA_PATHS = ("lens", "ortho_scale", "shift_x", "shift_y")  # on the camera data, not the object
+_SNAPSHOT_DATA = DATA_PATHS
+
+
+@dataclass(frozen=True)
+class Solved:
+    """What a solve may change, in Blender's words (focal, location, rotation, shift) and core's
+    (lock, stiffness, solve_principal_point)."""
+
+    focal: bool
+    location: bool
+    rotation: bool
+    shift: bool
+    stiffness: tuple = (1.0, 1.0, 1.0, 1.0)  # focal, location, rotation, shift
+
+    @property
+    def lock(self) -> tuple:
+        names = (("focal", self.focal), ("position", self.location), ("rotation", self.rotation))
+        return tuple(name for name, on in names if not on)
+
+    def core_options(self) -> dict:
+        """The keyword arguments of core.solve for what is solved."""
+        f, loc, rot, shift = self.stiffness
+        return {
+            "lock": self.lock,
+            "stiffness": {"focal": f, "position": loc, "rotation": rot, "principal_point": shift},
+            "solve_principal_point": self.shift,
+        }
+
+
+def rotation_path(cam) -> str:
+    """The object channel of the camera's rotation mode."""
+    return ROTATION_PATHS.get(cam.rotation_mode, "rotation_euler")
+
+
+def solved_paths(cam, solved: Solved) -> list:
+    """The data paths of the channels a solve writes and keys (object channels, then camera data)."""
+    paths = []
+    if solved.location:
+        paths.append("location")
+    if solved.rotation:
+        paths.append(rotation_path(cam))
+    if solved.focal:
+        paths.append(bridge.lens_path(cam.data))
+    if solved.shift:
+        paths += ["shift_x", "shift_y"]
+    return paths
+
+
+def snapshot(cam) -> dict:
+    """The exact values a solve may write (to put back bit for bit)."""
+    path = rotation_path(cam)
+    return {
+        "location": tuple(cam.location),
+        path: tuple(getattr(cam, path)),
+        "data": {name: getattr(cam.data, name) for name in _SNAPSHOT_DATA},
+    }
+
+
+def restore(cam, saved: dict) -> None:
+    for key, value in saved.items():
+        if key == "data":
+            for name, v in value.items():
+                if getattr(cam.data, name) != v:
+                    setattr(cam.data, name, v)
+        elif tuple(getattr(cam, key)) != tuple(value):
+            setattr(cam, key, value)
+
+
+def _matrix(m) -> np.ndarray:
+    return np.array(m, dtype=float)
+
+
+def delta_rotation(cam) -> np.ndarray:
+    """(3, 3) the camera's delta rotation in its rotation mode (Python exposes no delta axis-angle:
+    Blender's is no rotation)."""
+    mode = cam.rotation_mode
+    if mode == "QUATERNION":
+        return _matrix(cam.delta_rotation_quaternion.normalized().to_matrix())
+    if mode == "AXIS_ANGLE":
+        return np.eye(3)
+    return _matrix(Euler(cam.delta_rotation_euler, mode).to_matrix())
+
+
+def parent_space(cam) -> np.ndarray:
+    """(4, 4) float64 S with world = S @ basis: the parent chain's matrix times the parent inverse,
+    read from the parent, so it does not depend on where the camera is now (the world matrix of a
+    camera 1e5 units away carries 1e-2 units of float32 round-off). Parent types other than an
+    object (bones, vertices) are taken from the camera's own matrices."""
+    parent = cam.parent
+    if parent is None:
+        return np.eye(4)
+    if cam.parent_type == "OBJECT":
+        return _matrix(parent.matrix_world) @ _matrix(cam.matrix_parent_inverse)
+    return _matrix(cam.matrix_world) @ np.linalg.inv(_matrix(cam.matrix_basis))
+
+
+def is_constrained(cam, space=None) -> bool:
+    """Do the camera's constraints change its world matrix now (compared with what its channels and
+    parent make it)? Muted ones, ones of zero influence and ones that do not bind do not."""
+    if not any(c.enabled and c.influence > 0.0 for c in cam.constraints):
+        return False
+    if cam.parent is not None and cam.parent_type != "OBJECT":
+        return True  # the parent space is read through the constrained matrix: cannot tell
+    space = parent_space(cam) if space is None else space
+    unconstrained = space @ _matrix(cam.matrix_basis)
+    world = _matrix(cam.matrix_world)
+    tol = 1e-5 * max(1.0, float(np.abs(world[:3, 3]).max()))
+    return not np.allclose(unconstrained, world, rtol=0.0, atol=tol)
+
+
+def values(cam, camera: core.Camera, space, compat=None) -> dict:
+    """Location and rotation channel values (in the camera's rotation mode) that put the object at
+    the core camera's world pose through `space` (parent_space()) and the delta transforms. The
+    rotation stays continuous with `compat`, a previous value of that channel (default: the current
+    one): Euler angles as Euler.make_compatible keeps them, quaternions and axis-angles on the same
+    side. Keys: "location" and rotation_path(cam); values are tuples of floats."""
+    world = bridge.core_to_world(camera)
+    location, rot3 = bridge.world_to_basis(world, space, tuple(cam.delta_location), delta_rotation(cam))
+    path = rotation_path(cam)
+    compat = tuple(getattr(cam, path)) if compat is None else tuple(compat)
+    out = {"location": tuple(float(c) for c in location)}
+    mode = cam.rotation_mode
+    if mode == "QUATERNION":
+        out[path] = bridge.quaternion_near(cq.from_matrix(rot3), compat)
+    elif mode == "AXIS_ANGLE":
+        out[path] = bridge.quaternion_to_axis_angle(cq.from_matrix(rot3), compat)
+    else:
+        out[path] = tuple(Matrix(rot3.tolist()).to_euler(mode, Euler(compat, mode)))
+    return out
+
+
+def all_values(cam, camera: core.Camera, intr: bridge.Intrinsics, space, compat=None) -> dict:
+    """values() plus the lens (or orthographic scale) and shift of the camera data."""
+    out = values(cam, camera, space, compat)
+    out[bridge.lens_path(cam.data)] = intr.focal_to_blender(camera.focal)
+    out["shift_x"], out["shift_y"] = intr.principal_point_to_shift(camera.principal_point)
+    return out
+
+
+def write(cam, channel_values: dict, paths) -> None:
+    """Set the channels `paths` (solved_paths()) to channel_values."""
+    for path in paths:
+        value = channel_values[path]
+        if path in DATA_PATHS:
+            setattr(cam.data, path, value)
+        else:
+            setattr(cam, path, value)

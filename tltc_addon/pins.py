@@ -1,0 +1,224 @@
+"""Reading pins: which take part in a solve, where their points are in the evaluated scene, their
+targets and weights, and how a report names them. Every per-pin property is read in one
+foreach_get and every pinned mesh once, so the cost is linear in the number of pins."""
+
+from __future__ import annotations
+
+import bmesh
+import numpy as np
+
+from . import bridge
+from .refusals import Refusal
+
+# A target this many frame widths off the frame is a typing error (or inf stored as FLT_MAX).
+_FAR_TARGET = 1e3
+
+
+def label(pin, index: int) -> str:
+    """How a report names a pin: 'Pin 'House:5'' when it has a name, else by its place in the list
+    (counted from 1, as the list shows them) and what it pins."""
+    if pin.name:
+        return f"Pin '{pin.name}'"
+    obj = pin.object
+    what = "no object" if obj is None else f"'{obj.name}', " + ("origin" if pin.vertex < 0 else f"vertex {pin.vertex}")
+    return f"Pin {index + 1} ({what})"
+
+
+def column(collection, attr, width=1, dtype=float) -> np.ndarray:
+    """A property of every item of a collection as an array, read in one foreach_get ((n,) or (n, width))."""
+    buf = np.empty(len(collection) * width, dtype=dtype)
+    collection.foreach_get(attr, buf)
+    return buf if width == 1 else buf.reshape(-1, width)
+
+
+class PinSet:
+    """Some pins of a camera, in the order of `rows` (their indices in cam.tltc.pins)."""
+
+    def __init__(self, collection, rows):
+        self.collection = collection
+        self.rows = np.asarray(rows, dtype=int)
+        everyone = list(collection)  # one pass: indexing an RNA collection by number walks it
+        self.items = [everyone[i] for i in self.rows]
+        self._groups = None
+
+    def groups(self) -> list:
+        """[(object, (k,) positions in the set, (k,) vertex indices)] per pinned object, read once
+        (pins keep their object and vertex while a solve or a run goes on); Refusal for a pin with
+        no object."""
+        if self._groups is None:
+            vertices = self.column("vertex", dtype=np.int64) if len(self) else np.zeros(0, dtype=np.int64)
+            found = {}
+            for k, pin in enumerate(self.items):
+                obj = pin.object
+                if obj is None:
+                    raise Refusal(
+                        "pin_without_object",
+                        f"{self.label(k)} has no object (was it deleted?): remove the pin or set its object",
+                    )
+                found.setdefault(obj.name_full, (obj, []))[1].append(k)
+            self._groups = [(obj, np.asarray(ks), vertices[ks]) for obj, ks in found.values()]
+        return self._groups
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def label(self, k: int) -> str:
+        """The report's name of the k-th pin of the set."""
+        return label(self.items[k], int(self.rows[k]))
+
+    def column(self, attr, width=1, dtype=float) -> np.ndarray:
+        return column(self.collection, attr, width, dtype)[self.rows]
+
+    def weights(self) -> np.ndarray:
+        """(m,) each pin's Weight; Refusal for one that is not a number."""
+        w = self.column("weight")
+        bad = ~np.isfinite(w)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise Refusal("weight_not_finite", f"{self.label(k)} has a weight that is not a number: set its weight")
+        return w
+
+    def targets(self, intr: bridge.Intrinsics, xy=None) -> np.ndarray:
+        """(m, 2) core pixels of the pins' targets (or of `xy`, frame coordinates per pin); Refusal
+        for a target that is not a number or lies absurdly far off the frame."""
+        xy = self.column("target", 2) if xy is None else np.asarray(xy, dtype=float)
+        check_targets(self, xy)
+        return bridge.frame_to_pixels(intr, xy)
+
+
+def check_targets(pinset, xy, rows=None) -> None:
+    """Refusal for the first pin (of `rows`, default all) whose target is not a number or far off the frame."""
+    ks = np.arange(len(xy)) if rows is None else np.asarray(rows, dtype=int)
+    sub = xy[ks]
+    bad = ~np.all(np.isfinite(sub), axis=1)
+    if np.any(bad):
+        k = int(ks[np.argmax(bad)])
+        raise Refusal("target_not_finite", f"{pinset.label(k)} has a target that is not a number: set its target")
+    far = np.any(np.abs(sub - 0.5) > _FAR_TARGET, axis=1)
+    if np.any(far):
+        k = int(ks[np.argmax(far)])
+        x, y = xy[k]
+        raise Refusal(
+            "target_far_off",
+            f"{pinset.label(k)} has its target at ({x:.3g}, {y:.3g}), thousands of frames off the frame "
+            "(frame coordinates run from 0 to 1): set its target",
+        )
+
+
+def enabled_rows(collection) -> np.ndarray:
+    """Indices of the pins that are enabled and have a weight other than 0 (a weight that is not a
+    number counts: it is refused by name later, never silently left out)."""
+    w = column(collection, "weight")
+    on = column(collection, "enabled", dtype=bool)
+    return np.flatnonzero(on & ~(w == 0.0))
+
+
+def _moves_with(obj, camera_object) -> bool:
+    """Is obj the camera itself or parented (at any depth) under it?"""
+    while obj is not None:
+        if obj == camera_object:
+            return True
+        obj = obj.parent
+    return False
+
+
+def _vertex_count(obj) -> int:
+    return len(bmesh.from_edit_mesh(obj.data).verts) if obj.mode == "EDIT" else len(obj.data.vertices)
+
+
+def _evaluated_coordinates(ev, obj) -> np.ndarray:
+    """(n, 3) local vertex positions of the evaluated mesh (Edit Mode meshes through a temporary mesh,
+    as their evaluated data holds no vertex array)."""
+    if obj.mode == "EDIT":
+        mesh = ev.to_mesh()
+        try:
+            co = column(mesh.vertices, "co", 3)
+        finally:
+            ev.to_mesh_clear()
+        return co
+    return column(ev.data.vertices, "co", 3)
+
+
+def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray:
+    """(m, 3) world positions of the pins' points in the evaluated scene, float64. Refusal naming
+    the first pin that cannot be read: no object, a vertex that is not there, an object Blender does
+    not evaluate (disabled in viewports, or in an excluded collection: its data would be stale), or
+    one that moves with the camera being solved."""
+    out = np.empty((len(pinset), 3))
+    for obj, ks, idx in pinset.groups():
+        first = pinset.label(int(ks[0]))
+        if camera_object is not None and _moves_with(obj, camera_object):
+            raise Refusal(
+                "pin_moves_with_camera",
+                f"{first} is on '{obj.name}', which moves with camera '{camera_object.name}': "
+                "pin points of the scene, not of the camera",
+            )
+        ev = obj.evaluated_get(depsgraph)
+        if not ev.is_evaluated:
+            raise Refusal(
+                "pin_not_evaluated",
+                f"{first} is on '{obj.name}', which Blender does not evaluate (it is disabled in viewports, or in an "
+                "excluded collection), so where it is now cannot be read: enable it in viewports, or disable the pin",
+            )
+        M = np.array(ev.matrix_world, dtype=float)
+        on_vertex = idx >= 0
+        out[ks[~on_vertex]] = M[:3, 3]
+        if not np.any(on_vertex):
+            continue
+        if obj.type != "MESH":
+            j = int(np.argmax(on_vertex))
+            k, v = int(ks[j]), int(idx[j])
+            raise Refusal(
+                "pin_not_on_mesh",
+                f"{pinset.label(k)} names vertex {v} of '{obj.name}', which is not a mesh",
+            )
+        count = _vertex_count(obj)
+        over = on_vertex & (idx >= count)
+        if np.any(over):
+            j = int(np.argmax(over))
+            k, v = int(ks[j]), int(idx[j])
+            raise Refusal(
+                "pin_vertex_missing",
+                f"{pinset.label(k)}: '{obj.name}' has {count} vertices, no vertex {v} "
+                "(was the mesh edited after pinning?): re-pin it",
+            )
+        co = _evaluated_coordinates(ev, obj)
+        gone = on_vertex & (idx >= len(co))
+        if np.any(gone):
+            j = int(np.argmax(gone))
+            k, v = int(ks[j]), int(idx[j])
+            raise Refusal(
+                "pin_vertex_removed",
+                f"{pinset.label(k)}: the modifiers of '{obj.name}' leave no vertex {v}: "
+                "pin a vertex that survives them",
+            )
+        local = co[idx[on_vertex]]
+        out[ks[on_vertex]] = local @ M[:3, :3].T + M[:3, 3]
+    return out
+
+
+class EvaluatedVertices:
+    """World positions of single vertices of evaluated objects, each mesh read once (for adding
+    pins and drawing them)."""
+
+    def __init__(self, depsgraph):
+        self.depsgraph = depsgraph
+        self._co = {}
+
+    def position(self, obj, index: int):
+        """(3,) world position of vertex `index` of obj (-1: its origin), or None when it cannot be
+        read (no such vertex in the evaluated mesh, or an object Blender does not evaluate)."""
+        ev = obj.evaluated_get(self.depsgraph)
+        if not ev.is_evaluated:
+            return None
+        M = np.array(ev.matrix_world, dtype=float)
+        if index < 0:
+            return M[:3, 3]
+        if obj.type != "MESH":
+            return None
+        co = self._co.get(obj.name_full)
+        if co is None:
+            co = self._co[obj.name_full] = _evaluated_coordinates(ev, obj)
+        if index >= len(co):
+            return None
+        return M[:3, :3] @ co[index] + M[:3, 3]

@@ -1,0 +1,187 @@
+"""Why a solve cannot be done: each check raises a Refusal with a stable code and a sentence that
+says what to fix, before anything in the scene changes. The rule: refuse what would make the
+camera written into Blender differ from the one solved (and check that again after writing),
+nothing else."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import bridge
+from .channels import rotation_path
+
+# Drivers on these object channels change the camera's pose; scale does not (it is kept).
+_DELTA_LOCATION = ("delta_location",)
+_DELTA_ROTATION = ("delta_rotation_euler", "delta_rotation_quaternion")
+# How far (relative) a solved value may sit outside a property's range and still be its bound:
+# the lens goes through float32 and back, so a lens of exactly 1 mm reads as 0.99999994.
+_RANGE_SLACK = 1e-6
+
+
+class Refusal(Exception):
+    """A set-up the user can fix: `code` is stable (tests and callers read it), the message says how."""
+
+    def __init__(self, code: str, message: str):
+        super().__init__(message)
+        self.code = code
+
+    @property
+    def message(self) -> str:
+        return str(self)
+
+
+def active_camera(scene):
+    cam = scene.camera
+    if cam is None or cam.type != "CAMERA":
+        raise Refusal("no_camera", "The scene has no active camera: set one in Scene Properties > Camera")
+    return cam
+
+
+def check_camera(cam, solved) -> None:
+    """The camera object itself: its type, that it can be saved, and a transform a pose can be
+    written through."""
+    if cam.data.type not in ("PERSP", "ORTHO"):
+        raise Refusal(
+            "camera_type",
+            f"Camera '{cam.name}' is {cam.data.type.title()}: only perspective and orthographic cameras can be solved",
+        )
+    if cam.library is not None or (cam.override_library is None and not cam.is_editable):
+        raise Refusal(
+            "linked_camera",
+            f"Camera '{cam.name}' is linked from library '{_library_name(cam)}', so a solve would be lost on save: "
+            "make it local (Object > Relations > Make Local) or add a library override",
+        )
+    data = cam.data
+    if (solved.focal or solved.shift) and data.library is not None:
+        raise Refusal(
+            "linked_camera_data",
+            f"Camera '{cam.name}' uses camera data '{data.name}' linked from library '{_library_name(data)}', so a "
+            "solved lens would revert on reload: make the camera data local (Object > Relations > Make Local > "
+            "Object and Data) or lock Focal Length and Lens Shift",
+        )
+    values = [*cam.location, *cam.scale, *cam.delta_location, *cam.delta_scale, *_rotation_values(cam)]
+    if not all(math.isfinite(v) for v in values):
+        raise Refusal(
+            "transform_not_finite",
+            f"Camera '{cam.name}' has a location, rotation or scale that is not a number: set it in its "
+            "Object Properties > Transform",
+        )
+    M = np.array(cam.matrix_world, dtype=float)
+    if not np.all(np.isfinite(M)):
+        raise Refusal(
+            "transform_not_finite",
+            f"Camera '{cam.name}' has a world transform that is not a number (a parent's or a constraint's): fix it",
+        )
+    m3 = M[:3, :3]
+    norms = np.linalg.norm(m3, axis=0)
+    if np.any(norms <= 1e-6 * max(float(norms.max()), 1e-30)) or norms.max() == 0.0:
+        raise Refusal(
+            "zero_scale",
+            f"Camera '{cam.name}' has a scale of 0 (its own or a parent's), so it has no orientation: give it a "
+            "non-zero scale",
+        )
+    cols = m3 / norms
+    skew = max(abs(float(cols[:, a] @ cols[:, b])) for a, b in ((0, 1), (0, 2), (1, 2)))
+    if skew > 1e-4:
+        raise Refusal(
+            "sheared",
+            f"Camera '{cam.name}' is sheared by its parents (a parent rotated and scaled unevenly): give the parents "
+            "uniform scale, or unparent the camera keeping its transform",
+        )
+    if np.linalg.det(m3) < 0.0:
+        raise Refusal("mirrored", f"Camera '{cam.name}' is mirrored (a negative scale): make its scale positive")
+
+
+def check_solved(cam, solved, intr) -> None:
+    """What is asked to be solved makes sense for this camera."""
+    if not (solved.focal or solved.location or solved.rotation):
+        raise Refusal("nothing_to_solve", "Nothing to solve: enable Focal Length, Location or Rotation")
+    if intr.orthographic and solved.shift and solved.location:
+        raise Refusal(
+            "ortho_shift_and_location",
+            "An orthographic camera's lens shift and location both slide the view: solve one of them",
+        )
+
+
+def check_writable(cam, solved, constrained: bool) -> None:
+    """Refuse drivers on the channels a solve writes, and constraints that change the camera now
+    (`constrained`: its world matrix is not what its channels and parent make it)."""
+    if constrained:
+        active = [c.name for c in cam.constraints if c.enabled and c.influence > 0.0]
+        raise Refusal(
+            "constrained",
+            f"Camera '{cam.name}' has constraints ({', '.join(active) or 'none listed'}) that change its transform: "
+            "disable them (or apply them) before solving",
+        )
+    object_paths = set()
+    if solved.location:
+        object_paths |= {"location", *_DELTA_LOCATION}
+    if solved.rotation:
+        object_paths |= {rotation_path(cam), *_DELTA_ROTATION}
+    data_paths = set()
+    if solved.focal:
+        data_paths.add(bridge.lens_path(cam.data))
+    if solved.shift:
+        data_paths |= {"shift_x", "shift_y"}
+    for owner, paths in ((cam, object_paths), (cam.data, data_paths)):
+        ad = owner.animation_data
+        if ad is None:
+            continue
+        for d in ad.drivers:
+            if d.data_path in paths and not d.mute:
+                raise Refusal(
+                    "driven",
+                    f"Camera '{cam.name}': its {d.data_path} is driven by a driver, which would undo the solve: "
+                    "remove the driver, or lock what it drives",
+                )
+
+
+def check_keyable(cam, locked_paths) -> None:
+    """Refuse before anything moves when keying would fail on locked F-curves."""
+    if locked_paths:
+        raise Refusal(
+            "locked_fcurves",
+            f"Camera '{cam.name}': its F-curves {', '.join(locked_paths)} are locked: unlock them",
+        )
+
+
+def blender_values(cam, camera, intr, solved) -> dict:
+    """The camera data values a solved camera asks for, checked against what Blender can hold
+    (a lens, orthographic scale or shift outside the property's range would be clamped, and the pins
+    would miss their targets). Values within float32 round-off of a bound are set to the bound."""
+    data = cam.data
+    wanted = {}
+    if solved.focal:
+        wanted[bridge.lens_path(data)] = intr.focal_to_blender(camera.focal)
+    if solved.shift:
+        wanted["shift_x"], wanted["shift_y"] = intr.principal_point_to_shift(camera.principal_point)
+    for name, value in wanted.items():
+        prop = data.bl_rna.properties[name]
+        lo, hi = prop.hard_min, prop.hard_max
+        slack = _RANGE_SLACK * max(abs(lo), abs(hi) if math.isfinite(hi) and abs(hi) < 1e30 else 0.0, 1.0)
+        if not math.isfinite(value) or value < lo - slack or value > hi + slack:
+            raise Refusal(
+                "out_of_range",
+                f"The pins ask for a {prop.name.lower()} of {value:.4g}, outside what Blender allows "
+                f"({lo:g} to {hi:g}): check their targets, or lock it",
+            )
+        wanted[name] = min(max(value, lo), hi)
+    return wanted
+
+
+def _rotation_values(cam):
+    mode = cam.rotation_mode
+    if mode == "QUATERNION":
+        return [*cam.rotation_quaternion, *cam.delta_rotation_quaternion]
+    if mode == "AXIS_ANGLE":
+        return list(cam.rotation_axis_angle)
+    return [*cam.rotation_euler, *cam.delta_rotation_euler]
+
+
+def _library_name(id_data) -> str:
+    lib = id_data.library
+    if lib is None and id_data.override_library is not None:
+        lib = id_data.override_library.reference.library
+    return lib.filepath if lib is not None else "?"

@@ -1,0 +1,108 @@
+"""The one place a solve is set up: from the scene, the camera, its pins and whether it will be
+keyed, to what is solved, the start camera, the points, targets and weights, and the key paths of
+the solved channels, or a Refusal with its sentence. Solve Camera, the panel's warnings, the drag
+and the animation run all start here, so they refuse the same things in the same words."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import core
+from . import bridge, channels, keyframes, pins, refusals
+from .channels import Solved
+from .refusals import Refusal
+
+
+def solved_from(settings) -> Solved:
+    """What cam.tltc lets a solve change, and how stiffly."""
+    return Solved(
+        focal=settings.solve_focal,
+        location=settings.solve_location,
+        rotation=settings.solve_rotation,
+        shift=settings.solve_shift,
+        stiffness=(
+            settings.stiffness_focal,
+            settings.stiffness_location,
+            settings.stiffness_rotation,
+            settings.stiffness_shift,
+        ),
+    )
+
+
+@dataclass
+class SolveSetup:
+    """A solve, ready to run: `solve()` calls core.solve with everything it needs."""
+
+    scene: object
+    cam: object
+    pins: pins.PinSet
+    solved: Solved
+    paths: list  # data paths of the solved channels: what is written, and keyed
+    intr: bridge.Intrinsics
+    start: core.Camera
+    space: np.ndarray  # parent_space(): world = space @ basis
+    points: np.ndarray  # (m, 3) world
+    weights: np.ndarray  # (m,)
+    targets: np.ndarray | None  # (m, 2) core pixels, None when each frame brings its own
+    keyframe: bool
+
+    @property
+    def settings(self):
+        return self.cam.tltc
+
+    def solve(self, targets=None, start=None, weights=None, points=None, **options) -> core.Solution:
+        """core.solve on this set-up (any of its arrays or the start replaced); options: initialize,
+        restart, robust, threshold, max_iterations."""
+        return core.solve(
+            self.points if points is None else points,
+            self.targets if targets is None else targets,
+            self.start if start is None else start,
+            weights=self.weights if weights is None else weights,
+            **self.solved.core_options(),
+            **options,
+        )
+
+    def channel_values(self, camera: core.Camera, compat=None) -> dict:
+        """Every channel's value for a solved camera (the solved ones are those in `paths`)."""
+        return channels.all_values(self.cam, camera, self.intr, self.space, compat)
+
+
+def sync_edit_meshes(pinset) -> None:
+    """Meshes in Edit Mode keep their edits in a BMesh: bring them into the mesh before reading."""
+    for obj in {p.object for p in pinset.items if p.object is not None and p.object.mode == "EDIT"}:
+        obj.update_from_editmode()
+
+
+def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync: bool = True) -> SolveSetup:
+    """Check everything and read the scene for a solve of the scene's active camera at the current
+    frame. rows: the pins taking part (indices in cam.tltc.pins; default the enabled ones with a
+    weight); read_targets: False when the targets come from elsewhere (animation frames); sync: bring
+    Edit Mode meshes up to date first (not from a draw callback). Raises Refusal."""
+    scene = context.scene
+    cam = refusals.active_camera(scene)
+    settings = cam.tltc
+    collection = settings.pins
+    rows = pins.enabled_rows(collection) if rows is None else np.asarray(rows, dtype=int)
+    if len(rows) == 0:
+        raise Refusal(
+            "no_pins", f"Camera '{cam.name}' has no enabled pins: add pins (Add Pins) or enable some"
+        )
+    solved = solved_from(settings)
+    refusals.check_camera(cam, solved)
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    refusals.check_solved(cam, solved, intr)
+    space = channels.parent_space(cam)
+    refusals.check_writable(cam, solved, channels.is_constrained(cam, space))
+    paths = channels.solved_paths(cam, solved)
+    if keyframe:
+        refusals.check_keyable(cam, keyframes.locked_channels(cam, paths))
+    pinset = pins.PinSet(collection, rows)
+    weights = pinset.weights()
+    if sync:
+        sync_edit_meshes(pinset)
+    points = pins.world_positions(context.evaluated_depsgraph_get(), pinset, cam)
+    start = bridge.world_to_core(cam.matrix_world, intr)
+    targets = pinset.targets(intr) if read_targets else None
+    return SolveSetup(scene, cam, pinset, solved, paths, intr, start, space, points, weights, targets, keyframe)
