@@ -50,10 +50,10 @@ extension: $(VENV)/.installed
 
 ## Timings side by side with OpenCV, scipy and the Gleicher-Witkin formulation (not part of make test)
 bench: $(VENV)/.bench-installed
-	PYTHONPATH=. $(PY) benchmarks/bench_solve.py
-	PYTHONPATH=. $(PY) benchmarks/bench_robust.py
-	PYTHONPATH=. $(PY) benchmarks/bench_drag.py
-	PYTHONPATH=. $(PY) benchmarks/bench_animation.py
+	$(PY) -m benchmarks.bench_solve
+	$(PY) -m benchmarks.bench_robust
+	$(PY) -m benchmarks.bench_drag
+	$(PY) -m benchmarks.bench_animation
 
 ## The viewport tool in a real Blender 4.3 window (Debian 13 in a cached folder, Xvfb); screenshots in out/ui/
 ui-test: extension

@@ -1,6 +1,6 @@
 """Benchmark: tltc.solve_animation against the bare frame loop it cannot avoid.
 
-    PYTHONPATH=. .venv/bin/python benchmarks/bench_animation.py
+    .venv/bin/python -m benchmarks.bench_animation
 
 One scene, 20 pins on moving and deforming geometry (object animation, an animated shape key and
 an animated Simple Deform modifier), their targets keyed on every frame from a ground-truth
@@ -20,14 +20,11 @@ import contextlib
 import importlib
 import io
 import math
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from devtools import blender_extension  # noqa: E402
+from devtools import blender_extension
 
 blender_extension.isolate_user_folder()
 

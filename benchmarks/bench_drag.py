@@ -1,7 +1,7 @@
 """Benchmark: one through-the-lens drag step (re-solve from the previous mouse move's camera and
 write the camera into the scene) with 20 pins, the latency the viewport tool adds per mouse move.
 
-    PYTHONPATH=. .venv/bin/python benchmarks/bench_drag.py
+    .venv/bin/python -m benchmarks.bench_drag
 
 Target: at most 2 ms a step, so dragging stays smooth at 60 Hz. Reported next to the solve alone
 (core.solve on the same arrays) so the Blender-side cost is visible.
@@ -10,14 +10,11 @@ Target: at most 2 ms a step, so dragging stays smooth at 60 Hz. Reported next to
 import importlib
 import math
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from devtools import blender_extension  # noqa: E402
+from devtools import blender_extension
 
 blender_extension.isolate_user_folder()
 

@@ -1,6 +1,6 @@
 """Benchmark: starting from nothing and surviving bad pins, side by side with OpenCV.
 
-    PYTHONPATH=. .venv/bin/python benchmarks/bench_robust.py
+    .venv/bin/python -m benchmarks.bench_robust
 
 1. From nothing, 10 pins (noisy, 1 px): core.initialize + core.solve (7 DOF: focal too, and 6 DOF
    with the focal known) against OpenCV's solvePnP started by EPnP and by SQPnP and refined by
@@ -15,17 +15,14 @@ from __future__ import annotations
 
 import math
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import bench_solve as bs  # noqa: E402  (the same scenes and conversions)
-
-import core  # noqa: E402
+import core
+from benchmarks import scenes
+from benchmarks.peers.opencv import intrinsics
 
 SCENES = 20
 REPEATS = 5
@@ -56,9 +53,9 @@ def camera_from_cv(rvec, tvec, K):
 def from_nothing(rng):
     rows = {k: ([], []) for k in ("core7", "core6", "epnp+lm", "sqpnp+lm")}
     for _ in range(SCENES):
-        truth, _ = bs.cameras(rng)
+        truth, _ = scenes.cameras(rng)
         points = rng.uniform(-1.0, 1.0, (10, 3)) * (2.0, 2.0, 1.0)
-        targets = truth.project(points) + rng.normal(scale=bs.NOISE, size=(10, 2))
+        targets = truth.project(points) + rng.normal(scale=scenes.NOISE, size=(10, 2))
         guess = truth.replace(focal=truth.focal)  # only its principal point (and, for 6 DOF, focal) is used
 
         def core7():
@@ -67,7 +64,7 @@ def from_nothing(rng):
         def core6():
             return core.solve(points, targets, guess, initialize=True, lock=("focal",)).camera
 
-        K = bs._intrinsics(truth)
+        K = intrinsics(truth)
         obj = points.reshape(-1, 1, 3).astype(np.float64)
         img = targets.reshape(-1, 1, 2).astype(np.float64)
 
@@ -90,16 +87,16 @@ def from_nothing(rng):
 def with_outliers(rng):
     rows = {k: ([], [], []) for k in ("core7 robust", "core6 robust", "solvePnPRansac")}
     for _ in range(SCENES):
-        truth, start = bs.cameras(rng)
+        truth, start = scenes.cameras(rng)
         m = 50
         points = rng.uniform(-1.0, 1.0, (m, 3)) * (2.0, 2.0, 1.0)
-        targets = truth.project(points) + rng.normal(scale=bs.NOISE, size=(m, 2))
+        targets = truth.project(points) + rng.normal(scale=scenes.NOISE, size=(m, 2))
         bad = rng.choice(m, 15, replace=False)
         angle = rng.uniform(0, 2 * math.pi, 15)
         targets[bad] += np.column_stack([np.cos(angle), np.sin(angle)]) * rng.uniform(40, 300, (15, 1))
         truly = np.ones(m, bool)
         truly[bad] = False
-        K = bs._intrinsics(truth)
+        K = intrinsics(truth)
         obj = points.reshape(-1, 1, 3).astype(np.float64)
         img = targets.reshape(-1, 1, 2).astype(np.float64)
 
@@ -129,7 +126,7 @@ def with_outliers(rng):
 
 
 def main():
-    rng = np.random.default_rng(bs.SEED)
+    rng = np.random.default_rng(scenes.SEED)
     t0 = time.perf_counter()
     a = from_nothing(rng)
     print(f"From nothing, 10 pins, {SCENES} scenes (median):")
