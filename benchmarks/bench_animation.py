@@ -7,7 +7,7 @@ an animated Simple Deform modifier), their targets keyed on every frame from a g
 camera whose lens, location and rotation are animated. Timed in the same run, taking turns:
 
     frame loop   for each frame: scene.frame_set, then the 20 pinned vertices' evaluated world
-                 positions (bridge.pin_world_positions), which any per-frame solve must do
+                 positions (pins.world_positions), which any per-frame solve must do
     solve        bpy.ops.tltc.solve_animation over the same frames: the loop above plus reading
                  targets and weights, the warm-started solve, the channel conversion, and the
                  bulk key write at the end
@@ -103,11 +103,11 @@ def set_camera(cam, lens, loc, rot):
     bpy.context.view_layer.update()
 
 
-def frame_loop(scene, pins, bridge):
+def frame_loop(scene, pinset, reader):
     t0 = time.perf_counter()
     for f in range(1, FRAMES + 1):
         scene.frame_set(f)
-        bridge.pin_world_positions(bpy.context.evaluated_depsgraph_get(), pins)
+        reader.world_positions(bpy.context.evaluated_depsgraph_get(), pinset)
     return time.perf_counter() - t0
 
 
@@ -131,19 +131,19 @@ def phases(scene, animation):
     t2 = time.perf_counter()
     outcome = run.finish()
     t3 = time.perf_counter()
-    return t1 - t0, t2 - t1, t3 - t2, run.iterations / FRAMES, outcome
+    return t1 - t0, t2 - t1, t3 - t2, run.tally.iterations / FRAMES, outcome
 
 
 def main():
     blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
-    bridge = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.bridge")
+    reader = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.pins")
     animation = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.animation")
     scene, cam = build_scene()
-    pins = list(cam.tltc.pins)
+    pinset = reader.PinSet(cam.tltc.pins, range(len(cam.tltc.pins)))
     solve_run()  # once, so every timed run sees the same scene (the camera keyed over the range)
     loops, solves = [], []
     for _ in range(ROUNDS):
-        loops.append(frame_loop(scene, pins, bridge))
+        loops.append(frame_loop(scene, pinset, reader))
         scene.frame_set(1)
         set_camera(cam, *truth(1))
         solves.append(solve_run())

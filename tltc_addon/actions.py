@@ -300,8 +300,6 @@ def _preview_key(scene, cam) -> tuple:
 
 
 def _preview(context, cam) -> list[str]:
-    if not len(pins.enabled_rows(cam.tltc.pins)):
-        return []
     if context.scene.camera != cam:
         return []
     try:

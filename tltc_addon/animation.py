@@ -278,6 +278,8 @@ class AnimationRun:
             self.setup = solve_setup.build(context, keyframe=True, rows=rows, read_targets=False)
             clip = _check_clip(scene, self.setup.pins)
             self.targets = Targets(scene, cam, self.setup.pins, mode, clip)
+            if mode == KEYED and self.targets.untracked:  # as a single solve at the first frame would
+                pins.check_targets(self.setup.pins, self.targets.keyed(), self.targets.untracked)
             if mode == INTERPOLATE and self.targets.untracked:
                 self.targets.schedule = self._schedule()
         except Refusal:

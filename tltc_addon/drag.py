@@ -24,15 +24,15 @@ class DragSession:
         settings = cam.tltc
         collection = settings.pins
         rows = pins.enabled_rows(collection)
+        self.setup = solve_setup.build(
+            context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, rows=rows
+        )
         index = list(collection).index(pin)
         where = np.flatnonzero(rows == index)
         if len(where) == 0:
             raise Refusal(
                 "pin_disabled", f"{pins.label(pin, index)} is disabled or has no weight: enable it to drag it"
             )
-        self.setup = solve_setup.build(
-            context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, rows=rows
-        )
         self.scene, self.cam, self.pin, self.index = context.scene, cam, pin, int(where[0])
         self.camera = self.setup.start
         # Pins the last robust solve left out stay out, unless it is the one being dragged.

@@ -122,6 +122,22 @@ def _moves_with(obj, camera_object) -> bool:
     return False
 
 
+def enabled_in_viewport(obj, view_layer) -> bool:
+    """Does Blender evaluate obj in this view layer, so its evaluated data is where the frame puts
+    it? Not when it, or every collection path to it, is disabled in viewports or excluded (its
+    evaluated copy is then stale). Hidden (the eye) objects are evaluated."""
+    if obj.hide_viewport or view_layer.objects.get(obj.name) != obj:
+        return False
+
+    def walk(layer, path_enabled):
+        enabled = path_enabled and not layer.exclude and not layer.collection.hide_viewport
+        if enabled and obj.name in layer.collection.objects and layer.collection.objects[obj.name] == obj:
+            return True
+        return any(walk(child, enabled) for child in layer.children)
+
+    return walk(view_layer.layer_collection, True)
+
+
 def _vertex_count(obj) -> int:
     return len(bmesh.from_edit_mesh(obj.data).verts) if obj.mode == "EDIT" else len(obj.data.vertices)
 
@@ -154,7 +170,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
                 "pin points of the scene, not of the camera",
             )
         ev = obj.evaluated_get(depsgraph)
-        if not ev.is_evaluated:
+        if not ev.is_evaluated or not enabled_in_viewport(obj, depsgraph.view_layer):
             raise Refusal(
                 "pin_not_evaluated",
                 f"{first} is on '{obj.name}', which Blender does not evaluate (it is disabled in viewports, or in an "
