@@ -119,20 +119,25 @@ def _px(value) -> str:
     return f"{value:.3g} px" if math.isfinite(value) else "behind the camera"
 
 
+def disagreeing(setup) -> str:
+    """'The pins farthest from where they are now: ...': against the camera as it is, for a solve
+    whose own residuals say nothing (it went astray)."""
+    start = setup.start
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        d = start.project(setup.points) - setup.targets
+    far = np.hypot(d[:, 0], d[:, 1])
+    if not start.orthographic:
+        far[start.to_camera(setup.points)[:, 2] <= 0] = np.inf
+    return f"The pins farthest from where they are now: {worst_pins(setup, far)}"
+
+
 def failure(setup, sol) -> Outcome | None:
     """An error outcome for a solution that must not be written (no convergence, a degenerate
     optimum, points behind the camera), naming the pins that disagree most; None when it may be."""
     if sol.degenerate is not None:
-        # Against the camera as it is: the pins whose targets are farthest from where they are now.
-        start = setup.start
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d = start.project(setup.points) - setup.targets
-        far = np.hypot(d[:, 0], d[:, 1])
-        if not start.orthographic:
-            far[start.to_camera(setup.points)[:, 2] <= 0] = np.inf
         return Outcome.error(
-            f"The solve went astray ({sol.degenerate.message}): the camera is unchanged. The pins farthest from "
-            f"where they are now: {worst_pins(setup, far)}; check their targets, or start the camera nearer the shot",
+            f"The solve went astray ({sol.degenerate.message}): the camera is unchanged. {disagreeing(setup)}; "
+            "check their targets, or start the camera nearer the shot",
             sol.degenerate.code,
         )
     if not sol.converged or sol.behind:
@@ -209,6 +214,8 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     try:
         errors = write_checked(context, setup, sol, saved)
     except Refusal as e:
+        if e.code == "out_of_range":
+            return Outcome.error(f"{e.message}. {disagreeing(setup)}", e.code)
         return Outcome.refused(e)
     if keyframe:
         keyframes.key_camera(cam, setup.scene.frame_current, setup.paths)

@@ -15,9 +15,10 @@ from .channels import rotation_path
 # Drivers on these object channels change the camera's pose; scale does not (it is kept).
 _DELTA_LOCATION = ("delta_location",)
 _DELTA_ROTATION = ("delta_rotation_euler", "delta_rotation_quaternion")
-# How far (relative) a solved value may sit outside a property's range and still be its bound:
-# the lens goes through float32 and back, so a lens of exactly 1 mm reads as 0.99999994.
-_RANGE_SLACK = 1e-6
+# How far (relative) a solved value may sit outside a property's range and still be set to its
+# bound: a lens of exactly 1 mm comes back from float32 targets as 0.99999 mm. What the clamp
+# changes is measured after writing like everything else.
+_RANGE_SLACK = 1e-4
 
 
 class Refusal(Exception):
@@ -160,8 +161,8 @@ def blender_values(cam, camera, intr, solved) -> dict:
     for name, value in wanted.items():
         prop = data.bl_rna.properties[name]
         lo, hi = prop.hard_min, prop.hard_max
-        slack = _RANGE_SLACK * max(abs(lo), abs(hi) if math.isfinite(hi) and abs(hi) < 1e30 else 0.0, 1.0)
-        if not math.isfinite(value) or value < lo - slack or value > hi + slack:
+        below, above = lo - _RANGE_SLACK * max(abs(lo), 1e-6), hi + _RANGE_SLACK * max(abs(hi), 1e-6)
+        if not math.isfinite(value) or value < below or value > above:
             raise Refusal(
                 "out_of_range",
                 f"The pins ask for a {prop.name.lower()} of {value:.4g}, outside what Blender allows "
