@@ -54,6 +54,7 @@ bench: $(VENV)/.bench-installed
 	$(PY) -m benchmarks.bench_robust
 	$(PY) -m benchmarks.bench_drag
 	$(PY) -m benchmarks.bench_animation
+	$(PY) -m benchmarks.bench_addon
 
 ## The viewport tool in a real Blender 4.3 window (Debian 13 in a cached folder, Xvfb); screenshots in out/ui/
 ui-test: extension

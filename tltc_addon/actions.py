@@ -289,21 +289,16 @@ def preview_warnings(context, cam) -> list[str]:
 
 
 def _preview_key(scene, cam) -> tuple:
-    """What the warnings depend on, cheaply: the scene's updates (geometry, transforms, undo, frame),
-    and the pins' and camera's own values, which a script or the panel sets without an update."""
-    collection = cam.tltc.pins
-    arrays = [pins.column(collection, "enabled", dtype=bool), pins.column(collection, "weight"),
-              pins.column(collection, "target", 2), pins.column(collection, "vertex", dtype=np.int64)]  # fmt: skip
-    settings = cam.tltc
+    """What the warnings depend on, cheaply: the scene's updates (geometry, transforms, undo, frame)
+    and changes of the pins' and settings' values (their update callbacks bump the generation), and
+    the camera's own values, which a script may set without an update."""
     data, render = cam.data, scene.render
-    values = (
-        tuple(map(tuple, cam.matrix_world)), data.type, data.lens, data.ortho_scale, data.shift_x, data.shift_y,
-        data.sensor_width, data.sensor_height, data.sensor_fit, render.resolution_x, render.resolution_y,
-        render.resolution_percentage, render.pixel_aspect_x, render.pixel_aspect_y, settings.solve_focal,
-        settings.solve_location, settings.solve_rotation, settings.solve_shift,
+    return (
+        _generation[0], scene.name_full, scene.frame_current, scene.tool_settings.use_keyframe_insert_auto,
+        len(cam.tltc.pins), tuple(map(tuple, cam.matrix_world)), data.type, data.lens, data.ortho_scale,
+        data.shift_x, data.shift_y, data.sensor_width, data.sensor_height, data.sensor_fit, render.resolution_x,
+        render.resolution_y, render.resolution_percentage, render.pixel_aspect_x, render.pixel_aspect_y,
     )  # fmt: skip
-    digest = hash((values, *(a.tobytes() for a in arrays)))
-    return (_generation[0], scene.name_full, scene.frame_current, scene.tool_settings.use_keyframe_insert_auto, digest)
 
 
 def _preview(context, cam) -> list[str]:

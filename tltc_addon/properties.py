@@ -12,19 +12,28 @@ from bpy.props import (
     StringProperty,
 )
 
+from .actions import invalidate_preview
 from .animation import TARGET_ITEMS
+
+
+def _changed(self, context):
+    """A value the panel's warnings depend on changed: recompute them on the next redraw."""
+    invalidate_preview()
 
 
 class TLTC_Pin(bpy.types.PropertyGroup):
     """A scene point and where it should appear in the camera's view."""
 
     # `name` comes with PropertyGroup.
-    object: PointerProperty(type=bpy.types.Object, name="Object", description="The object holding the pinned point")
+    object: PointerProperty(
+        type=bpy.types.Object, name="Object", description="The object holding the pinned point", update=_changed
+    )
     vertex: IntProperty(
         name="Vertex",
         default=-1,
         min=-1,
         description="Index of the pinned vertex in the object's mesh; -1 pins the object's origin",
+        update=_changed,
     )
     target: FloatVectorProperty(
         name="Target",
@@ -32,6 +41,7 @@ class TLTC_Pin(bpy.types.PropertyGroup):
         default=(0.5, 0.5),
         subtype="XYZ",
         description="Where the point should appear: camera frame coordinates, (0, 0) bottom-left to (1, 1) top-right",
+        update=_changed,
     )
     weight: FloatProperty(
         name="Weight",
@@ -39,8 +49,9 @@ class TLTC_Pin(bpy.types.PropertyGroup):
         min=0.0,
         soft_max=10.0,
         description="How much this pin counts in the solve (0: not at all)",
+        update=_changed,
     )
-    enabled: BoolProperty(name="Enabled", default=True, description="Use this pin when solving")
+    enabled: BoolProperty(name="Enabled", default=True, description="Use this pin when solving", update=_changed)
     error: FloatProperty(
         name="Error",
         default=-1.0,
@@ -101,14 +112,20 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
 
     pins: CollectionProperty(type=TLTC_Pin, name="Pins")
     active_pin_index: IntProperty(name="Active Pin", default=0, min=0)
-    solve_focal: BoolProperty(name="Focal Length", default=True, description="Solve the lens focal length")
-    solve_location: BoolProperty(name="Location", default=True, description="Solve the camera location")
-    solve_rotation: BoolProperty(name="Rotation", default=True, description="Solve the camera rotation")
+    solve_focal: BoolProperty(
+        name="Focal Length", default=True, description="Solve the lens focal length",
+        update=_changed)
+    solve_location: BoolProperty(
+        name="Location", default=True, description="Solve the camera location",
+        update=_changed)
+    solve_rotation: BoolProperty(
+        name="Rotation", default=True, description="Solve the camera rotation",
+        update=_changed)
     stiffness_focal: _stiffness("Focal", "focal length")
     stiffness_location: _stiffness("Location", "location")
     stiffness_rotation: _stiffness("Rotation", "rotation")
     solve_shift: BoolProperty(
-        name="Lens Shift", default=False, description="Also solve the lens shift (the principal point)"
+        name="Lens Shift", default=False, description="Also solve the lens shift (the principal point)", update=_changed
     )
     stiffness_shift: _stiffness("Shift", "lens shift")
     robust: BoolProperty(

@@ -1,0 +1,144 @@
+"""Benchmark: what the add-on adds around the core with 10,000 pins, the cost that grows with the
+pin count (reading pins, checks, writing, measuring after writing), each next to the core solve on
+the same arrays in the same run.
+
+    .venv/bin/python -m benchmarks.bench_addon
+
+Targets (issue "Trust"): Solve Camera at most 100 ms over the core solve; an animation run's set-up
+at most 50 ms and at most 10 ms a frame; a panel redraw (its warnings, cached) at most 1 ms.
+"""
+
+import contextlib
+import importlib
+import io
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from devtools import blender_extension
+
+blender_extension.isolate_user_folder()
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
+
+PINS = 10_000
+FRAMES = 10
+ROUNDS = 5
+PKG = "bl_ext.user_default.tltc.tltc_addon."
+
+
+def scene_with_pins(n):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    scene.frame_start, scene.frame_end = 1, FRAMES
+    rng = np.random.default_rng(11)
+    mesh = bpy.data.meshes.new("Points")
+    mesh.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (n, 3)) * (3, 3, 1.5)], [], [])
+    obj = bpy.data.objects.new("Points", mesh)
+    scene.collection.objects.link(obj)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.location = (9.0, -8.0, 5.0)
+    cam.rotation_euler = (1.1, 0.0, 0.85)
+    bpy.context.view_layer.update()
+    pins = cam.tltc.pins
+    for i, v in enumerate(mesh.vertices):
+        p = pins.add()
+        p.name, p.object, p.vertex = f"Points:{i}", obj, i
+        view = world_to_camera_view(scene, cam, obj.matrix_world @ v.co)
+        p.target = (view.x + rng.normal() * 0.5 / 1920, view.y + rng.normal() * 0.5 / 1080)
+    cam.location.x += 0.2
+    cam.data.lens *= 1.05
+    bpy.context.view_layer.update()
+    return scene, cam
+
+
+def best(fn, rounds=ROUNDS):
+    times = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), statistics.median(times)
+
+
+def main():
+    blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
+    actions = importlib.import_module(PKG + "actions")
+    animation = importlib.import_module(PKG + "animation")
+    solve_setup = importlib.import_module(PKG + "solve_setup")
+    channels = importlib.import_module(PKG + "channels")
+    core = importlib.import_module("bl_ext.user_default.tltc.core")  # the add-on's own copy
+    scene, cam = scene_with_pins(PINS)
+    start_state = channels.snapshot(cam)
+    rows = []
+
+    for robust in (False, True):
+        cam.tltc.robust = robust
+
+        def solve_op():
+            channels.restore(cam, start_state)
+            bpy.context.view_layer.update()
+            with contextlib.redirect_stdout(io.StringIO()):
+                assert bpy.ops.tltc.solve(keyframe=False) == {"FINISHED"}
+
+        def core_only():
+            channels.restore(cam, start_state)
+            bpy.context.view_layer.update()
+            setup = solve_setup.build(bpy.context, keyframe=False)
+            t0 = time.perf_counter()
+            setup.solve(robust=robust, threshold=cam.tltc.outlier_threshold)
+            return time.perf_counter() - t0
+
+        op_s, _ = best(solve_op)
+        core_s = min(core_only() for _ in range(ROUNDS))
+        rows.append((f"Solve Camera{' (robust)' if robust else ''}", op_s, core_s, 0.100))
+
+    cam.tltc.robust = False
+    channels.restore(cam, start_state)
+    bpy.context.view_layer.update()
+    prep_s, _ = best(lambda: animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=FRAMES))
+    run = animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=FRAMES)
+    t0 = time.perf_counter()
+    while run.step(bpy.context):
+        pass
+    frame_s = (time.perf_counter() - t0) / FRAMES
+    run.finish()
+    setup = run.setup
+    targets = setup.pins.targets(setup.intr)
+    core_frame = best(lambda: core.solve(setup.points, targets, setup.start, restart=False))[0]
+
+    actions.preview_warnings(bpy.context, cam)  # fill the cache
+    panel_s, panel_median = best(lambda: actions.preview_warnings(bpy.context, cam), rounds=50)
+    actions.invalidate_preview()
+    fresh_s, _ = best(lambda: (actions.invalidate_preview(), actions.preview_warnings(bpy.context, cam)), rounds=5)
+
+    print(f"add-on overhead with {PINS} pins (bpy {bpy.app.version_string}, best of {ROUNDS})")
+    print("| what | add-on total ms | core solve ms | over the core ms | target |")
+    print("|---|---:|---:|---:|---|")
+    checks = []
+    for label, total, core_s, limit in rows:
+        over = total - core_s
+        print(f"| {label} | {total * 1e3:.1f} | {core_s * 1e3:.1f} | {over * 1e3:.1f} | ≤ {limit * 1e3:.0f} ms over |")
+        checks.append((f"{label}: {over * 1e3:.1f} ms over the core solve", over <= limit))
+    print(f"| animation set-up (prepare) | {prep_s * 1e3:.1f} | — | {prep_s * 1e3:.1f} | ≤ 50 ms |")
+    print(f"| animation, a frame | {frame_s * 1e3:.1f} | {core_frame * 1e3:.1f} | {(frame_s - core_frame) * 1e3:.1f} "
+          "| ≤ 10 ms a frame |")  # fmt: skip
+    print(f"| panel redraw, warnings cached | {panel_s * 1e3:.3f} (median {panel_median * 1e3:.3f}) | — | — | ≤ 1 ms |")
+    print(f"| panel warnings after a change | {fresh_s * 1e3:.1f} | — | — | (once per change) |")
+    checks += [
+        (f"animation set-up {prep_s * 1e3:.1f} ms", prep_s <= 0.050),
+        (f"animation {frame_s * 1e3:.1f} ms a frame", frame_s <= 0.010),
+        (f"panel redraw {panel_median * 1e3:.3f} ms (median, cached)", panel_median <= 0.001),
+    ]
+    for text, ok in checks:
+        print(f"{'PASS' if ok else 'FAIL'}  {text}")
+
+
+if __name__ == "__main__":
+    main()
