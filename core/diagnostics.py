@@ -7,6 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .jacobian import full_jacobian
+from .problem import Problem
+
 COLLINEAR = "collinear"
 TOO_FEW_POINTS = "too_few_points"
 FOCAL_DEPTH_AMBIGUITY = "focal_depth_ambiguity"
@@ -26,15 +29,19 @@ class Warning:
 def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_point=False) -> list[Warning]:
     """What the active pins cannot determine, for a solve of the unlocked parameters at `camera`
     (the same lock and solve_principal_point as core.solve)."""
-    from .solver import _COLUMNS, PARAMETERS
-
     P = np.asarray(points, dtype=float)
     w = np.ones(len(P)) if weights is None else np.asarray(weights, dtype=float)
-    P = np.unique(P[w > 0.0], axis=0)  # pins on one point count once
     locked = {lock} if isinstance(lock, str) else set(lock)
     if not solve_principal_point:
         locked.add("principal_point")
-    n_free = sum(len(_COLUMNS[k]) for k in PARAMETERS if k not in locked)
+    return diagnose_problem(Problem(P, np.asarray(targets, dtype=float), w, frozenset(locked)), camera)
+
+
+def diagnose_problem(problem: Problem, camera) -> list[Warning]:
+    """diagnose() for a Problem."""
+    P = np.unique(problem.points[problem.active], axis=0)  # pins on one point count once
+    locked = problem.locked
+    n_free = len(problem.free)
     out = []
     m = len(P)
     if 2 * m < n_free:
@@ -73,8 +80,6 @@ def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_
 def _focal_distance_correlation(P, camera) -> float:
     """|correlation| of the focal length and the camera's distance along its view axis in
     (J^T J)^-1 at `camera`: near 1, the pins cannot tell a longer lens from a nearer camera."""
-    from .solver import full_jacobian
-
     if len(P) < 4:
         return 0.0
     X = camera.to_camera(P)

@@ -112,6 +112,14 @@ def normal_equations(camera_points, rotation_matrix, focal, aspect, residuals, w
     return A9, g9
 
 
+def full_jacobian(X, R, f, a, ortho, n_params) -> np.ndarray:
+    """(2m, 7 or 9) Jacobian over (f, C, omega[, cx, cy]) at camera-frame points X (Sec. 3.2)."""
+    J = jacobian_orthographic(X, R, f, a) if ortho else jacobian(X, R, f, a)
+    if n_params == 9:
+        J = np.hstack([J, principal_point_columns(len(X))])
+    return J
+
+
 def principal_point_columns(m: int) -> np.ndarray:
     """(2m, 2) d(u, v)/d(cx, cy): u moves with cx and v with cy, one pixel per pixel."""
     J = np.zeros((m, 2, 2))

@@ -1,5 +1,6 @@
 """Robust solving: RANSAC over minimal sets, then refinement on the inliers (calibration notes,
-"Robust Linear Method with RANSAC"). Pins whose error stays above the threshold are outliers."""
+"Robust Linear Method with RANSAC"). Pins whose error stays above the threshold are outliers.
+Depends on the solvers (start, refine, restart); nothing depends on it but solve()."""
 
 from __future__ import annotations
 
@@ -7,27 +8,32 @@ import math
 
 import numpy as np
 
+from .camera import Camera
 from .diagnostics import OUTLIERS, Warning
-from .initialize import PLANAR
+from .problem import Problem
+from .refine import refine
+from .restart import solve_problem
+from .solution import Solution
+from .start import initial_camera
 
 
-def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance, *, initialize=False, restart=True,
-           restart_rms=4.0, confidence=0.99, max_samples=300, seed=0):  # fmt: skip
-    """solve() with robust=True (arguments already checked)."""
-    from .solver import _initialized, _with, refine, solve_checked
-
+def ransac(problem: Problem, camera: Camera, threshold: float, *, initialize=False, restart=True, restart_rms=4.0,
+           max_iterations=100, tolerance=1e-12, confidence=0.99, max_samples=300, seed=0) -> Solution:  # fmt: skip
+    """solve() with robust=True."""
     if not threshold > 0.0:
         raise ValueError(f"threshold must be a positive number of pixels, got {threshold!r}")
-    options = dict(restart=restart, restart_rms=restart_rms)
-    active = np.flatnonzero(w > 0.0)
+    options = dict(restart=restart, restart_rms=restart_rms, max_iterations=max_iterations, tolerance=tolerance)
+    P, w = problem.points, problem.weights
+    active = np.flatnonzero(problem.active)
     m = len(active)
-    Pa, Ta = P[active], T[active]
+    inside = problem.subset(active)
+    Pa, Ta = inside.points, inside.targets
     spread = np.linalg.svd(Pa - Pa.mean(axis=0), compute_uv=False) if m >= 3 else np.zeros(3)
     # A minimal-ish set: a plane needs 4 pins, space 6; an orthographic view (6 unknowns) 4.
     size = 4 if camera.orthographic or spread[-1] <= 1e-2 * max(spread[0], 1e-300) else 6
-    plain = solve_checked(P, T, camera, w, locked, stiff, max_iterations, tolerance, initialize=initialize, **options)
+    plain = solve_problem(problem, camera, initialize=initialize, **options)
     if m < size + 2:  # too few pins to tell an outlier from the rest
-        return _with(plain, inliers=w > 0.0)
+        return plain.replace(inliers=w > 0.0)
     cap = threshold * threshold
 
     def score(cam):
@@ -44,19 +50,18 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
     best_from = plain.start  # which start the winning hypothesis came from
     fresh = None
     rng = np.random.default_rng(seed)
-    ones = np.ones(size)
     needed, k = max_samples, 0
     while k < min(needed, max_samples):
         k += 1
-        sample = rng.choice(m, size, replace=False)
+        sample = inside.subset(rng.choice(m, size, replace=False)).with_weights(np.ones(size))
         if camera.orthographic:  # no linear start for an orthographic view: Newton from the given camera
-            start = refine(Pa[sample], Ta[sample], camera, ones, locked, stiff, 10, 1e-10).camera
+            start = refine(sample, camera, 10, 1e-10).camera
         else:
-            start = _initialized(Pa[sample], Ta[sample], camera, locked)
+            start = initial_camera(sample, camera)
             if start is None:
                 continue
             # The linear start ignores the known principal point: a few Newton steps on the sample fix that.
-            start = refine(Pa[sample], Ta[sample], start, ones, locked, stiff, 3, 1e-8).camera
+            start = refine(sample, start, 3, 1e-8).camera
         inl, cost = score(start)
         if cost < best_cost:
             best_inl, best_cost = inl, cost
@@ -66,18 +71,19 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
             # Samples for `confidence` of drawing one all-inlier set (log1p: good can be ~1e-18).
             needed = math.ceil(math.log(1 - confidence) / math.log1p(-good)) if 0 < good < 1 else 1
     if best_from == "initialize":
-        fresh = _initialized(Pa[best_inl], Ta[best_inl], camera, locked)
+        fresh = initial_camera(inside.subset(best_inl), camera)
     if np.count_nonzero(best_inl) < size:
-        return _with(plain, inliers=w > 0.0)
+        return plain.replace(inliers=w > 0.0)
     # Refine on the inliers, re-classify, and repeat while the inlier set changes.
     inliers, sol, refined = best_inl, None, 0
     for _ in range(4):
         wi = np.zeros_like(w)
         wi[active[inliers]] = w[active[inliers]]
+        kept = problem.with_weights(wi)
         starts = [plain.camera] if sol is None else [sol.camera]
         if sol is None and fresh is not None:
             starts.append(fresh)
-        tries = [solve_checked(P, T, c, wi, locked, stiff, max_iterations, tolerance, **options) for c in starts]
+        tries = [solve_problem(kept, c, **options) for c in starts]
         sol = min(tries, key=lambda t: (not t.converged, t.rms))
         refined += sol.iterations
         used = inliers
@@ -86,7 +92,7 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
             break
         inliers = new
     if score(sol.camera)[1] >= score(plain.camera)[1] and plain.converged:
-        return _with(plain, inliers=w > 0.0)  # leaving pins out did not help: nothing is an outlier
+        return plain.replace(inliers=w > 0.0)  # leaving pins out did not help: nothing is an outlier
     mask = np.zeros(len(P), bool)
     mask[active[used]] = True
     outliers = m - int(np.count_nonzero(used))
@@ -101,7 +107,4 @@ def ransac(P, T, camera, w, locked, stiff, threshold, max_iterations, tolerance,
         )
     # iterations: the Newton iterations of the plain solve and of the refinements on the inliers.
     total = plain.iterations + refined
-    return _with(sol, inliers=mask, _extra_warnings=tuple(warnings), start=best_from, iterations=total)
-
-
-__all__ = ["ransac", "PLANAR"]
+    return sol.replace(inliers=mask, outliers=tuple(warnings), start=best_from, iterations=total)

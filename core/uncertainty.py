@@ -8,6 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .jacobian import full_jacobian
+from .problem import Problem
+
 
 @dataclass(frozen=True)
 class Sigma:
@@ -22,17 +25,14 @@ class Sigma:
     dof: int  # equations minus free parameters: the redundancy the estimate rests on
 
 
-def sigma(camera, P, T, w, locked) -> Sigma | None:
+def sigma(camera, problem: Problem) -> Sigma | None:
     """The parameters' standard deviations at `camera`, or None without redundancy (2m <= n)."""
-    from .solver import _COLUMNS, PARAMETERS, full_jacobian
-
-    free = [c for name in PARAMETERS if name not in locked for c in _COLUMNS[name]]
-    active = w > 0.0
-    m = int(np.count_nonzero(active))
-    dof = 2 * m - len(free)
+    free = list(problem.free)
+    dof = problem.redundancy
     if dof <= 0 or not free:
         return None
-    Pa, Ta, wa = P[active], T[active], w[active]
+    active = problem.active
+    Pa, Ta, wa = problem.points[active], problem.targets[active], problem.weights[active]
     X = camera.to_camera(Pa)
     if not camera.orthographic and np.any(X[:, 2] <= 0):
         return None

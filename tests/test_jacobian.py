@@ -5,7 +5,7 @@ import pytest
 
 import core
 from core import quaternion
-from core.jacobian import jacobian
+from core.jacobian import jacobian, normal_equations
 
 
 def numeric_jacobian(camera, points, h=1e-6):
@@ -51,8 +51,6 @@ def test_rows_are_u_v_interleaved(rng):
 
 @pytest.mark.parametrize("weighted", [False, True])
 def test_normal_equations_match_the_explicit_jacobian(rng, weighted):
-    from core.jacobian import normal_equations
-
     points = rng.uniform(-2, 2, (30, 3))
     q = quaternion.normalize(rng.normal(size=4))
     R = quaternion.to_matrix(q)

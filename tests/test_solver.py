@@ -229,7 +229,10 @@ def test_points_behind_the_start_camera_are_handled(rng):
     assert np.all(start.to_camera(points)[:, 2] < 0)
     sol = core.solve(points, targets, start)
     assert np.all(np.isfinite(sol.residuals)) and math.isfinite(sol.rms)
-    assert sol.converged and sol.rms < 1e-6
+    assert sol.converged and sol.rms < 1e-6 and sol.behind == 0
+    # Only the focal free: nothing can bring the points round to the front, and it says so.
+    fixed = core.solve(points, targets, start, lock=("position", "rotation"))
+    assert not fixed.converged and fixed.behind == 12
     # With rotation locked it cannot turn round: it says so instead of returning garbage.
     stuck = core.solve(points, targets, start, lock=("rotation",))
     assert np.all(np.isfinite(stuck.residuals)) and math.isfinite(stuck.rms)

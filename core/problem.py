@@ -1,0 +1,131 @@
+"""The problem every solving step works on: the pins (points, targets, weights), what is locked,
+the stiffness of what is free, and the free columns of the Jacobian. Plain data, no solving.
+
+Columns of the full Jacobian (Sec. 3.2, with the principal point appended): 0 focal, 1-3 the
+camera position, 4-6 the angular velocity, 7-8 the principal point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+PARAMETERS = ("focal", "position", "rotation", "principal_point")
+COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6), "principal_point": (7, 8)}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """points (m, 3) world; targets (m, 2) pixels; weights (m,) row weights >= 0 (Sec. 5.2), the
+    pins with weight 0 are left out; locked: the names of PARAMETERS held exactly; stiffness: the
+    column weight of each of PARAMETERS (Sec. 5.2). free and active are derived."""
+
+    points: np.ndarray
+    targets: np.ndarray
+    weights: np.ndarray
+    locked: frozenset = frozenset({"principal_point"})
+    stiffness: Mapping = field(default_factory=lambda: dict.fromkeys(PARAMETERS, 1.0))
+    free: tuple = field(init=False)
+    active: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "locked", frozenset(self.locked))
+        object.__setattr__(self, "free", tuple(c for k in PARAMETERS if k not in self.locked for c in COLUMNS[k]))
+        object.__setattr__(self, "active", self.weights > 0.0)
+
+    @property
+    def m(self) -> int:
+        """How many pins count (weight > 0)."""
+        return int(np.count_nonzero(self.active))
+
+    @property
+    def redundancy(self) -> int:
+        """Equations minus free parameters: 2m - n (Sec. 5.1; <= 0 is under- or exactly determined)."""
+        return 2 * self.m - len(self.free)
+
+    def with_weights(self, weights) -> Problem:
+        """The same problem with other row weights (e.g. 0 for the pins left out)."""
+        return Problem(self.points, self.targets, np.asarray(weights, dtype=float), self.locked, self.stiffness)
+
+    def subset(self, index) -> Problem:
+        """The problem on some of the pins (an index or a mask into them)."""
+        return Problem(self.points[index], self.targets[index], self.weights[index], self.locked, self.stiffness)
+
+
+def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_principal_point=False) -> Problem:
+    """A Problem from solve()'s arguments, checked: raises ValueError saying what is wrong."""
+    P, T, w = _check_arrays(points, targets, weights)
+    locked = _check_lock(lock)
+    if not solve_principal_point:
+        locked.add("principal_point")
+    return Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness))
+
+
+def _check_arrays(points, targets, weights):
+    P = _as_array(points, "points", 3)
+    T = _as_array(targets, "targets", 2)
+    if len(P) != len(T):
+        raise ValueError(f"points and targets must match: {len(P)} points but {len(T)} targets")
+    if weights is None:
+        w = np.ones(len(P))
+    else:
+        w = np.asarray(weights, dtype=float).reshape(-1)
+        if w.shape != (len(P),):
+            raise ValueError(f"weights must hold one number per point ({len(P)}), got {w.size}")
+        if not np.all(np.isfinite(w)):
+            raise ValueError("weights must be finite")
+        if np.any(w < 0):
+            raise ValueError("weights must be >= 0")
+    if not np.any(w > 0.0):
+        raise ValueError("all weights are zero: at least one point must count")
+    return P, T, w
+
+
+def _as_array(value, name, n):
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an (m, {n}) array of numbers") from None
+    if arr.ndim != 2 or arr.shape[1] != n:
+        raise ValueError(f"{name} must be an (m, {n}) array, got shape {arr.shape}")
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name} is empty: at least one point is needed")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.argmax(~np.all(np.isfinite(arr), axis=1)))
+        raise ValueError(f"{name} must be finite: row {bad} is {arr[bad].tolist()}")
+    return arr
+
+
+def _check_lock(lock):
+    if isinstance(lock, str):
+        lock = (lock,)
+    locked = set(lock)
+    unknown = locked - set(PARAMETERS)
+    if unknown:
+        raise ValueError(f"lock takes {PARAMETERS}, got {sorted(unknown)}")
+    return locked
+
+
+def _check_stiffness(stiffness):
+    out = dict.fromkeys(PARAMETERS, 1.0)
+    if stiffness is None:
+        return out
+    if isinstance(stiffness, Mapping):
+        unknown = set(stiffness) - set(PARAMETERS)
+        if unknown:
+            raise ValueError(f"stiffness takes {PARAMETERS}, got {sorted(unknown)}")
+        out.update(stiffness)
+    else:
+        values = list(stiffness)
+        if len(values) not in (3, 4):
+            raise ValueError("stiffness must be a mapping or 3 or 4 numbers in the order of PARAMETERS")
+        out.update(zip(PARAMETERS, values, strict=False))
+    for k, v in out.items():
+        v = float(v)
+        if not math.isfinite(v) or v <= 0.0:
+            raise ValueError(f"stiffness of {k} must be positive and finite, got {v!r}")
+        out[k] = v
+    return out

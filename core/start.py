@@ -1,0 +1,32 @@
+"""The start from the pins alone: core.initialize on the active pins, keeping what is locked."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import Camera
+from .initialize import initialize
+from .problem import Problem
+
+
+def initial_camera(problem: Problem, camera: Camera) -> Camera | None:
+    """A start from the correspondences alone (calibration notes, "Compute P: Linear Method" and
+    "Calibration with Planar Object"), with the locked parameters, principal point, aspect and
+    projection of `camera`; None when the pins cannot fix one."""
+    active = problem.active
+    P, T, locked = problem.points[active], problem.targets[active], problem.locked
+    if camera.orthographic:
+        return None
+    try:
+        known = camera.focal if "focal" in locked else None
+        start = initialize(P, T, camera.principal_point, camera.aspect, focal=known)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    keep = {}
+    if "position" in locked:
+        keep["position"] = camera.position
+    if "rotation" in locked:
+        keep["rotation"] = camera.rotation
+    if "focal" in locked:
+        keep["focal"] = camera.focal
+    return start.replace(**keep) if keep else start
