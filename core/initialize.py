@@ -77,7 +77,8 @@ def _homogeneous(pts):
 
 
 def _null_vector(A):
-    return np.linalg.svd(A)[2][-1]
+    # The thin SVD when A is tall (2m x 12 at m = 10^5 must not form U), the full one when not.
+    return np.linalg.svd(A, full_matrices=A.shape[0] < A.shape[1])[2][-1]
 
 
 def rq(M):

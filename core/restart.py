@@ -1,6 +1,14 @@
-"""The restart policy: which starts a solve refines from, and which result it keeps."""
+"""The restart policy: which starts a solve refines from, and which result it keeps.
+
+A small rms is no proof of the right optimum (a facade of 4 pins seen from a start facing away
+ends at 0.1 px with the focal length far off), so a one-off solve always also refines from the
+start computed from the pins alone and keeps the better of the two. A warm start (a drag's
+steps, an animation's later frames) refines from the given camera only: it must never jump.
+"""
 
 from __future__ import annotations
+
+import math
 
 from .camera import Camera
 from .problem import Problem
@@ -8,15 +16,19 @@ from .refine import refine
 from .solution import Solution
 from .start import initial_camera
 
+_EXACT = 1e-9  # rms per pixel of the image's extent below which a fit is exact to the arithmetic
+
 
 def solve_problem(problem: Problem, camera: Camera, *, initialize=False, restart=True, restart_rms=4.0,
                   max_iterations=100, tolerance=1e-12) -> Solution:  # fmt: skip
-    """Refine from the given camera (or, with initialize, from the pins alone); when the given
-    start fails and restart is on, also from the pins alone, and keep the better optimum."""
+    """Refine from the given camera (or, with initialize, from the pins alone only). restart (a
+    one-off solve): also refine from the pins alone whenever they allow a start (enough pins for
+    core.initialize and more equations than free parameters) and keep the better optimum.
+    restart_rms is no longer used: every one-off solve tries both starts."""
     sol = None
     if not initialize:
         sol = refine(problem, camera, max_iterations, tolerance)
-    if initialize or (restart and failed(sol, restart_rms) and problem.redundancy > 0):
+    if initialize or (restart and problem.redundancy > 0):
         start = initial_camera(problem, camera)
         if start is None and sol is None:
             if camera.orthographic:
@@ -24,17 +36,27 @@ def solve_problem(problem: Problem, camera: Camera, *, initialize=False, restart
             raise ValueError("cannot start from nothing: initialize needs 6 pins, or 4 on one plane")
         if start is not None:
             other = refine(problem, start, max_iterations, tolerance, start_name="initialize")
-            if sol is None or better(other, sol):
+            if sol is None:
                 sol = other
+            else:
+                iterations = sol.iterations + other.iterations  # the work of both starts
+                sol = (other if better(other, sol, problem) else sol).replace(iterations=iterations)
     return sol
 
 
-def failed(sol: Solution, restart_rms: float) -> bool:
-    return (not sol.converged) or sol.rms > restart_rms
-
-
-def better(a: Solution, b: Solution) -> bool:
-    """Is solution a better than b: converged beats not converged, then the lower rms."""
+def better(a: Solution, b: Solution, problem: Problem) -> bool:
+    """Is solution a better than b: converged beats not converged, then the lower rms. When both
+    fit exactly (rms at round-off level) neither is better: b, the given start's, stays, so an
+    exactly determined solve moves the camera as little as it can."""
     if a.converged != b.converged:
         return a.converged
+    exact = _EXACT * (1.0 + extent(problem))
+    if a.rms <= exact and b.rms <= exact:
+        return False
     return a.rms < b.rms * (1.0 - 1e-9)
+
+
+def extent(problem: Problem) -> float:
+    """The largest absolute target coordinate, pixels: the scale of the image's round-off."""
+    T = problem.targets[problem.active]
+    return float(abs(T).max()) if T.size and math.isfinite(float(abs(T).max())) else 0.0

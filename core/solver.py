@@ -47,8 +47,11 @@ def solve(
         0.1 rad alike.
     solve_principal_point: also solve the principal point (cx, cy).
     initialize: start from `core.initialize` (the correspondences alone), not from camera.
-    restart: when the given start fails (points stay behind it, no convergence, or an rms above
-        restart_rms pixels), also try a start from `initialize` and keep the better optimum.
+    restart: a one-off solve (the default): also refine from the start computed from the pins
+        alone (`initialize`) whenever they allow one (enough pins for it and more equations than
+        free parameters) and keep the better optimum (when both fit exactly, the given start's);
+        Solution.start says which won. False: a warm start (a drag's steps, an animation's later
+        frames), refined from `camera` only. restart_rms is accepted and no longer used.
     robust: RANSAC over minimal sets, then refinement on the inliers (errors below threshold px).
     Raises ValueError for bad input. Never returns NaN: when it cannot converge it returns its
     best iterate with converged=False.
