@@ -89,6 +89,23 @@ class Camera:
         return Camera(**kw)
 
 
+def trusted_camera(focal, principal_point, rotation, position, aspect, projection, matrix) -> Camera:
+    """A Camera from values already checked (floats, a unit quaternion and its rotation matrix):
+    the solver's hot path, without __post_init__'s validation."""
+    cam = object.__new__(Camera)
+    for name, value in (
+        ("focal", float(focal)),
+        ("principal_point", tuple(principal_point)),
+        ("rotation", tuple(rotation)),
+        ("position", tuple(position)),
+        ("aspect", aspect),
+        ("projection", projection),
+        ("_matrix", matrix),
+    ):
+        object.__setattr__(cam, name, value)
+    return cam
+
+
 def _finite_vector(value, n, name) -> tuple:
     try:
         out = tuple(float(c) for c in value)

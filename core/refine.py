@@ -5,6 +5,13 @@ map (Sec. 4.1). Added: Levenberg-Marquardt damping with step acceptance (a step 
 when it lowers the weighted error), so over-constrained systems descend to the optimum; the damped
 step comes from the eigen- or singular-value basis so that a rank-deficient (under-constrained)
 system takes the minimum-norm step of Sec. 5.1 and the camera moves as little as it can.
+
+Speed: with m pins an iteration is a fixed number of numpy calls. The perspective Jacobian is
+F(points) @ M(f, R) (core.jacobian's factoring, here with the column scaling, the pixel aspect,
+the free columns and the principal point folded into the constant selector once per solve), F
+built from the projected points themselves; the 3 x 3 and quaternion algebra is done on Python
+floats. Up to _DIRECT pins the scaled J is formed and J^T J taken from it; above, only the 12 x 12
+moments F^T F are O(m) (Sec. 5.1's projection method).
 """
 
 from __future__ import annotations
@@ -15,83 +22,164 @@ import numpy as np
 
 from . import quaternion
 from .alignment import align_rotation, target_rays
-from .camera import Camera
-from .jacobian import full_jacobian, normal_equations
+from .camera import Camera, trusted_camera
+from .jacobian import jacobian_orthographic
 from .problem import Problem
 from .solution import Solution
+
+_DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
+_SEVEN = (0, 1, 2, 3, 4, 5, 6)  # focal, position, rotation
+
+
+def _selector() -> np.ndarray:
+    """S with M = S @ p, p = (f, r_11 ... r_33, 1): the (12, 2, 9) coefficients of the (du, dv)
+    rows over (f, C, omega, cx, cy) on the monomials F = (1, y, x, f/Z) (x) (x, y, 1) (Sec. 3.2)."""
+    S = np.zeros((4, 3, 2, 9, 11))
+    one, y_, x_, fz = 0, 1, 2, 3  # factors of the first kind
+    X, Y, ONE = 0, 1, 2  # factors of the second kind
+    p_f, p_one = 0, 10
+
+    def r(i, j):
+        return 1 + 3 * i + j
+
+    S[one, X, 0, 0, p_one] = 1.0  # du/df = x
+    S[one, Y, 1, 0, p_one] = 1.0  # dv/df = y
+    for j in range(3):  # d/dC_j = f/Z (x r_3j - r_1j), f/Z (y r_3j - r_2j)
+        S[fz, X, 0, 1 + j, r(2, j)] = 1.0
+        S[fz, ONE, 0, 1 + j, r(0, j)] = -1.0
+        S[fz, Y, 1, 1 + j, r(2, j)] = 1.0
+        S[fz, ONE, 1, 1 + j, r(1, j)] = -1.0
+    S[x_, Y, 0, 4, p_f] = -1.0  # du/domega = (-f x y, f (1 + x^2), -f y)
+    S[one, ONE, 0, 5, p_f] = 1.0
+    S[x_, X, 0, 5, p_f] = 1.0
+    S[one, Y, 0, 6, p_f] = -1.0
+    S[one, ONE, 1, 4, p_f] = -1.0  # dv/domega = (-f (1 + y^2), f x y, f x)
+    S[y_, Y, 1, 4, p_f] = -1.0
+    S[x_, Y, 1, 5, p_f] = 1.0
+    S[one, X, 1, 6, p_f] = 1.0
+    S[one, ONE, 0, 7, p_one] = 1.0  # du/dcx = 1
+    S[one, ONE, 1, 8, p_one] = 1.0  # dv/dcy = 1
+    return S.reshape(12, 2, 9, 11)
+
+
+_S = _selector()
+_SELECTORS: dict = {}
+
+# numpy's own gufunc behind linalg.eigh, without the wrapper's checks (a few us per call);
+# linalg.eigh itself where a numpy has it elsewhere.
+_eigh = getattr(getattr(np.linalg, "_umath_linalg", None), "eigh_lo", None) or np.linalg.eigh
+
+
+def _selector_for(free, aspect) -> np.ndarray:
+    """(12 * 2 * n, 11) selector of the free columns, the pixel aspect on the v rows (not on cy's)."""
+    key = (free, aspect)
+    S = _SELECTORS.get(key)
+    if S is None:
+        uv = np.ones((2, 9))
+        uv[1, :7] = aspect
+        S = (_S[:, :, list(free), :] * uv[None, :, list(free), None]).reshape(-1, 11)
+        if len(_SELECTORS) > 64:
+            _SELECTORS.clear()
+        _SELECTORS[key] = S
+    return S
+
+
+def _rotation(q) -> list:
+    """The 9 entries of R(q), row by row, as Python floats (Sec. 2.1)."""
+    w, x, y, z = q
+    return [
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    ]  # fmt: skip
 
 
 def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12, start_name="given") -> Solution:
     """The damped Newton iteration from `camera` on `problem`."""
     P, T, w, locked, stiff = problem.points, problem.targets, problem.weights, problem.locked, problem.stiffness
-    free = list(problem.free)
+    free = problem.free
+    n = len(free)
     active = problem.active
     ortho = camera.orthographic
     f = camera.focal
     q = camera.rotation
-    C = np.array(camera.position)
+    C = camera.position
     a = camera.aspect
-    pp = np.array(camera.principal_point)
+    pp = camera.principal_point
+    pp_free = 7 in free
+    m = len(P)
     # Equal weights do not change the least-squares solution: skip the row scaling then.
-    rows_w = None if np.all(w == w[0]) else np.repeat(w, 2)
-    everyone = bool(np.all(active))
-    ratio = np.array([1.0, a])
+    w_pts = None if bool((w == w[0]).all()) else w
+    rows_w = None if w_pts is None else np.repeat(w, 2)
+    everyone = w_pts is None or bool(active.all())
+    offset0 = np.subtract(pp, T)  # principal point minus targets
     pp0 = pp
-    offset = pp0 - T  # principal point minus targets, while the principal point is not solved
+    P1 = np.empty((m, 4))  # homogeneous points: X = [P 1] [R^T; -(R C)^T] = R (P - C)
+    P1[:, :3] = P
+    P1[:, 3] = 1.0
 
-    def evaluate(f, R, C, pp):
-        """F(x) = V_P(x) - H_0 (Sec. 4.2) as (m, 2) pixels, the camera-frame points, and how many
-        active points are at or behind the lens (their depth is clamped, never divided by)."""
-        X = (P - C) @ R.T
+    def evaluate(f, rot, C, pp):
+        """F(x) = V_P(x) - H_0 (Sec. 4.2) as (m, 2) pixels, the camera-frame points divided by
+        their depth (x, y, 1; for an orthographic camera X itself), their depth, and how many
+        active points are at or behind the lens (their depth is clamped, never divided by).
+        rot: R's 9 entries row by row."""
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+        c0, c1, c2 = C
+        X = P1 @ np.array(
+            [
+                [r00, r10, r20],
+                [r01, r11, r21],
+                [r02, r12, r22],
+                [
+                    -(r00 * c0 + r01 * c1 + r02 * c2),
+                    -(r10 * c0 + r11 * c1 + r12 * c2),
+                    -(r20 * c0 + r21 * c1 + r22 * c2),
+                ],
+            ]
+        )  # fmt: skip
+        off = offset0 if pp is pp0 else offset0 + (pp[0] - pp0[0], pp[1] - pp0[1])
+        fa = np.array((f, a * f))
         if ortho:
-            h = X[:, :2] * f
-            behind = 0
-        else:
-            z = X[:, 2]
+            return X[:, :2] * fa + off, X, None, 0
+        z = X[:, 2]
+        behind = 0
+        if z.min() <= floor:
             behind = int(np.count_nonzero((z if everyone else z[active]) <= floor))
-            if behind:
-                X[:, 2] = z = np.maximum(z, floor)
-            h = X[:, :2] * (f / z)[:, None]
-        if a != 1.0:
-            h *= ratio
-        h += offset if pp is pp0 else pp - T
-        return h, X, behind
+            np.maximum(z, floor, out=z)
+        U = X / X[:, 2:3]
+        return U[:, :2] * fa + off, U, z, behind
 
     def weighted(h):
         r = h.reshape(-1)
         return r if rows_w is None else r * rows_w
 
-    R = quaternion.to_matrix(q)
-    X0 = P[active] - C
+    X0 = P - C if everyone else P[active] - C
     scale = math.sqrt(float(np.einsum("ij,ij->", X0, X0)) / len(X0)) or 1.0  # rms distance to the points
     if ortho:
         spread = P[active] - P[active].mean(axis=0)
         scale = math.sqrt(float(np.einsum("ij,ij->", spread, spread)) / len(X0)) or scale
     floor = 1e-9 * scale  # a depth below this counts as behind the camera
-    h, X, behind = evaluate(f, R, C, pp)
+    rot = _rotation(q)
+    h, U, z, behind = evaluate(f, rot, C, pp)
     message = ""
     if behind and "rotation" not in locked:
         # Points behind the start camera: re-aim it first (closed form), then iterate.
         R_try = align_rotation(P[active], C, target_rays(T[active], f, pp, a), w[active])
         if R_try is not None:
             q_try = quaternion.from_matrix(R_try)
-            R_try = quaternion.to_matrix(q_try)
-            h_try, X_try, behind_try = evaluate(f, R_try, C, pp)
+            rot_try = _rotation(q_try)
+            h_try, U_try, z_try, behind_try = evaluate(f, rot_try, C, pp)
             if behind_try < behind or (behind_try == behind and _sq(weighted(h_try)) < _sq(weighted(h))):
-                q, R, h, X, behind = q_try, R_try, h_try, X_try, behind_try
+                q, rot, h, U, z, behind = q_try, rot_try, h_try, U_try, z_try, behind_try
                 message = "re-aimed the start camera (points were behind it); "
 
     # Column weights (Sec. 5.2): scaled unknowns y = D dx, so J_s = J D^-1.
-    D = np.array(
-        [stiff["focal"] / f]
-        + [stiff["position"] / scale] * 3
-        + [stiff["rotation"]] * 3
-        + [stiff["principal_point"] / (f * (scale if ortho else 1.0))] * 2
-    )
-    inv_d = 1.0 / D[free]
-    d_scale = np.outer(inv_d, inv_d)
-    w_rows = None if rows_w is None else w
-    n_params = 9 if 7 in free else 7
+    d_pp = stiff["principal_point"] / (f * (scale if ortho else 1.0))
+    D = (stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3, d_pp, d_pp)
+    inv_d = np.array([1.0 / D[k] for k in free])
+    inv_d2 = np.concatenate([inv_d, inv_d])  # on the (du, dv) columns of M
+    S = None if ortho else _selector_for(free, a)
+    direct = m <= _DIRECT or m < n
     r = weighted(h)
     cost = _sq(r)
     # A cost this small is zero to the arithmetic: pixels carry ~1e-16 relative round-off.
@@ -104,32 +192,36 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         converged, message = True, message + "everything is locked"
     elif cost <= exact:
         converged, message = True, message + "already on target"
+    exp_map, multiply, unit, eigh = quaternion.exp_map, quaternion.multiply, quaternion.unit, _eigh
 
     while not converged and iterations < max_iterations:
         iterations += 1
-        basis, s2, c, A, g = _linear_system(X, R, f, a, ortho, h, r, w_rows, free, n_params, inv_d, d_scale)
+        if ortho:
+            basis, s2, c, A, g = _orthographic_system(U, rot, f, a, r, rows_w, free, inv_d)
+        else:
+            M = (S @ np.array((f, *rot, 1.0))).reshape(12, 2 * n)
+            M *= inv_d2
+            basis, s2, c, A, g = _linear_system(U, z, f, M, h, r, w_pts, rows_w, n, direct, eigh)
         s2max = float(s2[-1]) if s2.size else 1.0
         step_basis = inv_d[:, None] * basis
+        neg_c = -c
         if lam is None:
             lam = 1e-8 * s2max  # start as the paper's undamped Newton step; damp only when it fails
         accepted = False
         while True:
-            zeta = -c / (s2 + lam)  # damped step in the singular basis; minimum norm (Sec. 5.1)
-            if n_params == 7 and len(free) == 7:
-                dx = step_basis @ zeta
-            else:
-                dx = np.zeros(9)
-                dx[free] = step_basis @ zeta
-            f_new = f + float(dx[0])
+            zeta = neg_c / (s2 + lam)  # damped step in the singular basis; minimum norm (Sec. 5.1)
+            step = (step_basis @ zeta).tolist()
+            dx = step if n == 9 else step + [0.0, 0.0] if free == _SEVEN else _spread(step, free)
+            f_new = f + dx[0]
             if f_new > 0.0 and math.isfinite(f_new):
                 # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
-                q_new = quaternion.unit(quaternion.multiply(quaternion.exp_map(dx[4:7].tolist()), q))
-                R_new = quaternion.to_matrix(q_new)
-                C_new = C + dx[1:4]
-                pp_new = pp + dx[7:9] if n_params == 9 else pp
-                h_new, X_new, behind_new = evaluate(f_new, R_new, C_new, pp_new)
-                r_new = weighted(h_new)
-                cost_new = _sq(r_new)
+                q_new = unit(multiply(exp_map(dx[4:7]), q))
+                rot_new = _rotation(q_new)
+                C_new = (C[0] + dx[1], C[1] + dx[2], C[2] + dx[3])
+                pp_new = (pp[0] + dx[7], pp[1] + dx[8]) if pp_free else pp
+                h_new, U_new, z_new, behind_new = evaluate(f_new, rot_new, C_new, pp_new)
+                r_new = h_new.reshape(-1) if rows_w is None else h_new.reshape(-1) * rows_w
+                cost_new = float(r_new @ r_new)
                 finite = math.isfinite(cost_new)
                 better = behind_new < behind or (behind_new == behind and cost_new < cost)
                 # The paper's stop (Sec. 6, step 6): the error no longer changes.
@@ -137,14 +229,14 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             else:
                 finite = better = still = False
             if finite and (better or still):
-                predicted = -float(np.dot(2.0 * c + s2 * zeta, zeta))
+                predicted = -float((c + c + s2 * zeta) @ zeta)
                 rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
                 # A full Newton step that the linear model predicted to gain almost nothing, and
                 # that gained what it predicted: what is left is of second order in that (Sec. 4.1).
                 settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= 1e-8 * cost
                 if better:
-                    f, q, R, C, pp = f_new, q_new, R_new, C_new, pp_new
-                    h, r, X, behind, cost = h_new, r_new, X_new, behind_new, cost_new
+                    f, q, rot, C, pp = f_new, q_new, rot_new, C_new, pp_new
+                    h, r, U, z, behind, cost = h_new, r_new, U_new, z_new, behind_new, cost_new
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
                 accepted = True
@@ -169,35 +261,80 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     if behind:
         converged = False
         message += f"; {behind} point(s) still behind the camera"
+    R = np.array(rot).reshape(3, 3)
     if ortho:
         # An orthographic image cannot see the distance along the view axis: keep it as it was.
-        moved = C - np.asarray(camera.position)
-        C = C - (moved @ R[2]) * R[2]
+        axis = R[2]
+        along = float(np.subtract(C, camera.position) @ axis)
+        C = tuple((np.asarray(C) - along * axis).tolist())
     err2 = np.einsum("ij,ij->i", h, h)
-    rms = math.sqrt(float(err2[active].mean()) if not everyone else float(err2.mean()))
-    result = Camera(f, (float(pp[0]), float(pp[1])), q, (float(C[0]), float(C[1]), float(C[2])), a, camera.projection)
+    rms = math.sqrt(float(err2.mean()) if everyone else float(err2[active].mean()))
+    result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R)
     return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
 
 
-def _linear_system(X, R, f, a, ortho, h, r, weights, free, n_params, inv_d, scale):
+def _spread(step, free) -> list:
+    """The 9 parameter changes from the free ones (the locked ones 0)."""
+    dx = [0.0] * 9
+    for k, v in zip(free, step, strict=True):
+        dx[k] = v
+    return dx
+
+
+def _linear_system(U, z, f, M, h, r, w_pts, rows_w, n, direct, eigh):
     """The scaled system J_s y = -r of Sec. 5.1 as (V, s^2, V^T g, A, g), with A = J_s^T J_s and
-    g = J_s^T r. Over-constrained and well conditioned: from the 7 x 7 normal equations, O(m)
-    without forming J (the paper's projection method). Otherwise (fewer equations than unknowns,
-    or J^T J numerically singular): from the SVD of J_s itself, for the minimum-norm step."""
-    n = len(free)
-    if len(r) >= 2 * n and not ortho:
-        A, g = normal_equations(X, R, f, a, h, weights, principal_point=n_params == 9)
-        if n != n_params:
-            A, g = A[np.ix_(free, free)], g[free]
-        A = A * scale
-        g = g * inv_d
-        s2, V = np.linalg.eigh(A)
+    g = J_s^T r. J_s = F @ M per point (rows u, v), F = (1, y, x, f/Z) (x) (x, y, 1).
+    At least as many pins as unknowns and well conditioned: from the n x n normal equations (J_s formed when m is
+    small, else only F^T F, O(m)). Otherwise (fewer equations than unknowns, or J^T J numerically
+    singular): from the SVD of J_s itself, for the minimum-norm step."""
+    m = len(U)
+    K = np.empty((m, 4))
+    K[:, :3] = U[:, ::-1]
+    np.divide(f, z, out=K[:, 3])
+    F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)
+    Js = None
+    if direct:
+        Js = (F @ M).reshape(2 * m, n)
+        if rows_w is not None:
+            Js *= rows_w[:, None]
+        if m >= n:
+            JsT = Js.T
+            A = JsT @ Js
+            g = JsT @ r
+    else:
+        if w_pts is not None:
+            F = F * w_pts[:, None]
+            hw = h * w_pts[:, None]
+        else:
+            hw = h
+        G = F.T @ F
+        Fr = F.T @ hw  # (12, 2)
+        GM = G @ M
+        Mu, Mv = M[:, :n], M[:, n:]
+        A = Mu.T @ GM[:, :n] + Mv.T @ GM[:, n:]
+        g = Mu.T @ Fr[:, 0] + Mv.T @ Fr[:, 1]
+    if m >= n:
+        s2, V = eigh(A)
         if s2[0] > 1e-11 * s2[-1]:
             return V, s2, V.T @ g, A, g
-    J = full_jacobian(X, R, f, a, ortho, n_params)
-    if n != n_params:
-        J = J[:, free]
-    Js = J * inv_d if weights is None else J * np.repeat(weights, 2)[:, None] * inv_d
+    if Js is None:
+        Js = (F @ M).reshape(2 * m, n)  # F carries the row weights here already
+    return _svd_system(Js, r)
+
+
+def _orthographic_system(X, rot, f, a, r, rows_w, free, inv_d):
+    """The scaled system of the orthographic camera, from the SVD of J_s (Sec. 3.2 without the
+    perspective division; the distance along the view is not seen, so J_s is rank-deficient)."""
+    J = jacobian_orthographic(X, np.array(rot).reshape(3, 3), f, a)
+    if 7 in free:
+        J = np.hstack([J, np.tile(np.eye(2), (len(X), 1))])  # d(u, v)/d(cx, cy)
+    J = J[:, list(free)] * inv_d
+    if rows_w is not None:
+        J *= rows_w[:, None]
+    return _svd_system(J, r)
+
+
+def _svd_system(Js, r):
     g = Js.T @ r
     A = Js.T @ Js
     U, s, Vt = np.linalg.svd(Js, full_matrices=False)

@@ -17,7 +17,7 @@ def module_imports():
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):
                 if node.level == 0:
-                    if node.module not in ("__future__", "typing", "dataclasses"):
+                    if node.module not in ("__future__", "typing", "dataclasses", "functools"):
                         absolute.append((name, node.module))
                 elif node.module:
                     deps.add(node.module.split(".")[0])
