@@ -17,6 +17,20 @@ PARAMETERS = ("focal", "position", "rotation", "principal_point")
 COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6), "principal_point": (7, 8)}
 
 
+class _lazy:
+    """A value computed from a frozen instance on first use and kept in its __dict__ (like
+    functools.cached_property, without its lock: a problem is not shared between threads)."""
+
+    def __init__(self, fn):
+        self.fn, self.name, self.__doc__ = fn, fn.__name__, fn.__doc__
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
+
+
 @dataclass(frozen=True)
 class Problem:
     """points (m, 3) world; targets (m, 2) pixels; weights (m,) row weights >= 0 (Sec. 5.2), the
@@ -36,7 +50,7 @@ class Problem:
         object.__setattr__(self, "free", tuple(c for k in PARAMETERS if k not in self.locked for c in COLUMNS[k]))
         object.__setattr__(self, "active", self.weights > 0.0)
 
-    @property
+    @_lazy
     def m(self) -> int:
         """How many pins count (weight > 0)."""
         return int(np.count_nonzero(self.active))
@@ -45,6 +59,47 @@ class Problem:
     def redundancy(self) -> int:
         """Equations minus free parameters: 2m - n (Sec. 5.1; <= 0 is under- or exactly determined)."""
         return 2 * self.m - len(self.free)
+
+    # What every refinement of this problem reuses, computed on first use.
+
+    @_lazy
+    def uniform(self) -> bool:
+        """All weights equal (then they do not change the least-squares solution)."""
+        w = self.weights
+        return bool((w == w[0]).all())
+
+    @_lazy
+    def homogeneous(self) -> np.ndarray:
+        """(m, 4) the points with a 1 appended."""
+        P1 = np.empty((len(self.points), 4))
+        P1[:, :3] = self.points
+        P1[:, 3] = 1.0
+        return P1
+
+    @_lazy
+    def extent(self) -> float:
+        """The largest absolute target coordinate, pixels (the scale of the image's round-off)."""
+        return float(abs(self.targets).max())
+
+    @_lazy
+    def largest_weight(self) -> float:
+        return float(self.weights.max())
+
+    @_lazy
+    def spread(self) -> float:
+        """rms distance of the active points from their centroid."""
+        Pa = self.points[self.active]
+        d = (Pa - Pa.mean(axis=0)).reshape(-1)
+        return math.sqrt(float(d @ d) / len(Pa))
+
+    def rms_distance(self, position) -> float:
+        """rms distance of the active points from `position` (1 when they are all on it)."""
+        d = (self.points - position if self.m == len(self.points) else self.points[self.active] - position).reshape(-1)
+        return math.sqrt(float(d @ d) / (len(d) // 3)) or 1.0
+
+    def offset(self, principal_point) -> np.ndarray:
+        """(m, 2) the principal point minus the targets."""
+        return np.subtract(principal_point, self.targets)
 
     def with_weights(self, weights) -> Problem:
         """The same problem with other row weights (e.g. 0 for the pins left out)."""
@@ -75,12 +130,12 @@ def _check_arrays(points, targets, weights):
         w = np.asarray(weights, dtype=float).reshape(-1)
         if w.shape != (len(P),):
             raise ValueError(f"weights must hold one number per point ({len(P)}), got {w.size}")
-        if not np.all(np.isfinite(w)):
+        if not np.isfinite(w).all():
             raise ValueError("weights must be finite")
-        if np.any(w < 0):
+        if (w < 0).any():
             raise ValueError("weights must be >= 0")
-    if not np.any(w > 0.0):
-        raise ValueError("all weights are zero: at least one point must count")
+        if not (w > 0.0).any():
+            raise ValueError("all weights are zero: at least one point must count")
     return P, T, w
 
 
@@ -93,7 +148,7 @@ def _as_array(value, name, n):
         raise ValueError(f"{name} must be an (m, {n}) array, got shape {arr.shape}")
     if arr.shape[0] == 0:
         raise ValueError(f"{name} is empty: at least one point is needed")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         bad = int(np.argmax(~np.all(np.isfinite(arr), axis=1)))
         raise ValueError(f"{name} must be finite: row {bad} is {arr[bad].tolist()}")
     return arr

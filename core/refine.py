@@ -29,13 +29,15 @@ from .solution import Solution
 
 _DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
 _SEVEN = (0, 1, 2, 3, 4, 5, 6)  # focal, position, rotation
+_H = 9  # the selector's extra column: the projection itself, f x and a f y
 
 
 def _selector() -> np.ndarray:
-    """S with M = S @ p, p = (f, r_11 ... r_33, 1): the (12, 2, 9) coefficients of the (du, dv)
-    rows over (f, C, omega, cx, cy) on the monomials F = (1, y, x, f/Z) (x) (x, y, 1) (Sec. 3.2)."""
-    S = np.zeros((4, 3, 2, 9, 11))
-    one, y_, x_, fz = 0, 1, 2, 3  # factors of the first kind
+    """S with M = S @ p, p = (f, r_11 ... r_33, 1): the (12, 2, 10) coefficients of the (du, dv)
+    rows over (f, C, omega, cx, cy) on the monomials F = (x, y, 1, f/Z) (x) (x, y, 1) (Sec. 3.2),
+    and in column _H the projection (f x, f y) itself (Sec. 3.2's P_f)."""
+    S = np.zeros((4, 3, 2, 10, 11))
+    x_, y_, one, fz = 0, 1, 2, 3  # factors of the first kind
     X, Y, ONE = 0, 1, 2  # factors of the second kind
     p_f, p_one = 0, 10
 
@@ -59,26 +61,32 @@ def _selector() -> np.ndarray:
     S[one, X, 1, 6, p_f] = 1.0
     S[one, ONE, 0, 7, p_one] = 1.0  # du/dcx = 1
     S[one, ONE, 1, 8, p_one] = 1.0  # dv/dcy = 1
-    return S.reshape(12, 2, 9, 11)
+    S[one, X, 0, _H, p_f] = 1.0  # u = f x (+ cx)
+    S[one, Y, 1, _H, p_f] = 1.0  # v = f y (+ cy, times the aspect)
+    return S.reshape(12, 2, 10, 11)
 
 
 _S = _selector()
-_SELECTORS: dict = {}
 
 # numpy's own gufunc behind linalg.eigh, without the wrapper's checks (a few us per call);
 # linalg.eigh itself where a numpy has it elsewhere.
 _eigh = getattr(getattr(np.linalg, "_umath_linalg", None), "eigh_lo", None) or np.linalg.eigh
 
 
-def _selector_for(free, aspect) -> np.ndarray:
-    """(12 * 2 * n, 11) selector of the free columns, the pixel aspect on the v rows (not on cy's)."""
-    key = (free, aspect)
+_SELECTORS: dict = {}
+
+
+def _selector_for(columns: tuple, aspect: float) -> np.ndarray:
+    """(12 * 2 * k, 11) selector of `columns`, the pixel aspect on the v rows (not on cy's);
+    cached, as a drag or an animation asks for the same one at every step."""
+    key = (columns, aspect)
     S = _SELECTORS.get(key)
     if S is None:
-        uv = np.ones((2, 9))
+        uv = np.ones((2, 10))
         uv[1, :7] = aspect
-        S = (_S[:, :, list(free), :] * uv[None, :, list(free), None]).reshape(-1, 11)
-        if len(_SELECTORS) > 64:
+        uv[1, _H] = aspect
+        S = (_S[:, :, list(columns), :] * uv[None, :, list(columns), None]).reshape(-1, 11)
+        if len(_SELECTORS) >= 64:
             _SELECTORS.clear()
         _SELECTORS[key] = S
     return S
@@ -92,6 +100,23 @@ def _rotation(q) -> list:
         2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
         2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
     ]  # fmt: skip
+
+
+def _parameters(f, rot, C) -> tuple:
+    """p = (f, R, 1) for the selector and the (4, 4) map [[R^T, 0], [-(R C)^T, f]], so that
+    [P 1] @ it = (R (P - C), f) (Sec. 3.2's T_t then Q_q), from one array."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+    c0, c1, c2 = C
+    v = np.array(
+        [
+            f, r00, r01, r02, r10, r11, r12, r20, r21, r22, 1.0,
+            r00, r10, r20, 0.0,
+            r01, r11, r21, 0.0,
+            r02, r12, r22, 0.0,
+            -(r00 * c0 + r01 * c1 + r02 * c2), -(r10 * c0 + r11 * c1 + r12 * c2), -(r20 * c0 + r21 * c1 + r22 * c2), f,
+        ]
+    )  # fmt: skip
+    return v[:11], v[11:].reshape(4, 4)
 
 
 def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12, start_name="given") -> Solution:
@@ -109,58 +134,100 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     pp_free = 7 in free
     m = len(P)
     # Equal weights do not change the least-squares solution: skip the row scaling then.
-    w_pts = None if bool((w == w[0]).all()) else w
-    rows_w = None if w_pts is None else np.repeat(w, 2)
-    everyone = w_pts is None or bool(active.all())
-    offset0 = np.subtract(pp, T)  # principal point minus targets
+    uniform = problem.uniform
+    w_pts = None if uniform else w
+    rows_w = None if uniform else np.repeat(w, 2)
+    everyone = uniform or problem.m == m
+    offset0 = problem.offset(pp)  # principal point minus targets
     pp0 = pp
-    P1 = np.empty((m, 4))  # homogeneous points: X = [P 1] [R^T; -(R C)^T] = R (P - C)
-    P1[:, :3] = P
-    P1[:, 3] = 1.0
+    P1 = problem.homogeneous
+    scale = problem.rms_distance(C)  # rms distance to the points
+    if ortho:
+        scale = problem.spread or scale
+    floor = 1e-9 * scale  # a depth below this counts as behind the camera
+    # Column weights (Sec. 5.2): scaled unknowns y = D dx, so J_s = J D^-1.
+    d_pp = stiff["principal_point"] / (f * (scale if ortho else 1.0))
+    D = (stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3, d_pp, d_pp)
+    inv_l = [1.0 / D[k] for k in free]
+    inv_d = np.array(inv_l)
+    direct = m <= _DIRECT or m < n
+    if not ortho:
+        S = _selector_for(free + (_H,) if direct else free, a)
+        # the column weights on M's (du, dv) columns; the projection's column is not scaled
+        m_scale = np.array(inv_l + [1.0] + inv_l + [1.0] if direct else inv_l + inv_l)
 
-    def evaluate(f, rot, C, pp):
-        """F(x) = V_P(x) - H_0 (Sec. 4.2) as (m, 2) pixels, the camera-frame points divided by
-        their depth (x, y, 1; for an orthographic camera X itself), their depth, and how many
-        active points are at or behind the lens (their depth is clamped, never divided by).
-        rot: R's 9 entries row by row."""
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
-        c0, c1, c2 = C
-        X = P1 @ np.array(
-            [
-                [r00, r10, r20],
-                [r01, r11, r21],
-                [r02, r12, r22],
-                [
-                    -(r00 * c0 + r01 * c1 + r02 * c2),
-                    -(r10 * c0 + r11 * c1 + r12 * c2),
-                    -(r20 * c0 + r21 * c1 + r22 * c2),
-                ],
-            ]
-        )  # fmt: skip
+    def trial(f, rot, C, pp):
+        """The cost at (f, R, C, pp), how many active points are at or behind the lens (their depth
+        is clamped, never divided by), and what the linear system there is built from; its first
+        item is F(x) = V_P(x) - H_0 (Sec. 4.2), the (m, 2) residuals in pixels."""
+        p, H = _parameters(f, rot, C)
+        X = P1 @ H  # (R (P - C), f)
         off = offset0 if pp is pp0 else offset0 + (pp[0] - pp0[0], pp[1] - pp0[1])
-        fa = np.array((f, a * f))
         if ortho:
-            return X[:, :2] * fa + off, X, None, 0
+            X = X[:, :3]
+            h = X[:, :2] * np.array((f, a * f)) + off
+            r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
+            return float(r @ r), 0, (h, X, r)
         z = X[:, 2]
         behind = 0
         if z.min() <= floor:
             behind = int(np.count_nonzero((z if everyone else z[active]) <= floor))
             np.maximum(z, floor, out=z)
-        U = X / X[:, 2:3]
-        return U[:, :2] * fa + off, U, z, behind
+        K = X / X[:, 2:3]  # (x, y, 1, f/Z)
+        U = K[:, :3]
+        F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
+        if direct:
+            # [J_s r] in one product: the scaled Jacobian rows (u, v per point) and the residual.
+            M = (S @ p).reshape(12, 2 * n + 2)
+            M *= m_scale
+            Jr = (F @ M).reshape(2 * m, n + 1)
+            Jr[:, n] += off.reshape(-1)
+            h = Jr[:, n].reshape(m, 2)
+            if rows_w is not None:
+                h = h.copy()
+                Jr *= rows_w[:, None]
+            G = Jr.T @ Jr  # [[J_s^T J_s, J_s^T r], [r^T J_s, r^T r]]
+            return float(G[n, n]), behind, (h, G, Jr)
+        h = U[:, :2] * np.array((f, a * f)) + off
+        r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
+        return float(r @ r), behind, (h, F, p, r)
 
-    def weighted(h):
-        r = h.reshape(-1)
-        return r if rows_w is None else r * rows_w
+    def system(state, f):
+        """The scaled system J_s y = -r of Sec. 5.1 as (V, s^2, V^T g, A, g), A = J_s^T J_s and
+        g = J_s^T r. With at least as many pins as unknowns and well conditioned: from the n x n
+        normal equations (from J_s when m is small, else from the 12 x 12 moments F^T F, O(m)).
+        Otherwise (fewer equations than unknowns, or J^T J numerically singular): from the SVD of
+        J_s itself, for the minimum-norm step."""
+        if ortho:
+            h, X, r = state
+            return _orthographic_system(X, rot, f, a, r, rows_w, free, inv_d)
+        if direct:
+            h, G, Jr = state
+            if m >= n:
+                A, g = G[:n, :n], G[:n, n]
+                s2, V = _eigh(A)
+                if s2[0] > 1e-11 * s2[-1]:
+                    return V, s2, V.T @ g, A, g
+            return _svd_system(Jr[:, :n], Jr[:, n])
+        h, F, p, r = state
+        M = (S @ p).reshape(12, 2 * n)
+        M *= m_scale
+        if w_pts is not None:
+            F = F * w_pts[:, None]
+            h = h * w_pts[:, None]
+        G = F.T @ F
+        Fr = F.T @ h  # (12, 2)
+        GM = G @ M
+        Mu, Mv = M[:, :n], M[:, n:]
+        A = Mu.T @ GM[:, :n] + Mv.T @ GM[:, n:]
+        g = Mu.T @ Fr[:, 0] + Mv.T @ Fr[:, 1]
+        s2, V = _eigh(A)
+        if s2[0] > 1e-11 * s2[-1]:
+            return V, s2, V.T @ g, A, g
+        return _svd_system((F @ M).reshape(2 * m, n), r)  # F carries the row weights here already
 
-    X0 = P - C if everyone else P[active] - C
-    scale = math.sqrt(float(np.einsum("ij,ij->", X0, X0)) / len(X0)) or 1.0  # rms distance to the points
-    if ortho:
-        spread = P[active] - P[active].mean(axis=0)
-        scale = math.sqrt(float(np.einsum("ij,ij->", spread, spread)) / len(X0)) or scale
-    floor = 1e-9 * scale  # a depth below this counts as behind the camera
     rot = _rotation(q)
-    h, U, z, behind = evaluate(f, rot, C, pp)
+    cost, behind, state = trial(f, rot, C, pp)
     message = ""
     if behind and "rotation" not in locked:
         # Points behind the start camera: re-aim it first (closed form), then iterate.
@@ -168,22 +235,13 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         if R_try is not None:
             q_try = quaternion.from_matrix(R_try)
             rot_try = _rotation(q_try)
-            h_try, U_try, z_try, behind_try = evaluate(f, rot_try, C, pp)
-            if behind_try < behind or (behind_try == behind and _sq(weighted(h_try)) < _sq(weighted(h))):
-                q, rot, h, U, z, behind = q_try, rot_try, h_try, U_try, z_try, behind_try
+            cost_try, behind_try, state_try = trial(f, rot_try, C, pp)
+            if behind_try < behind or (behind_try == behind and cost_try < cost):
+                q, rot, cost, behind, state = q_try, rot_try, cost_try, behind_try, state_try
                 message = "re-aimed the start camera (points were behind it); "
 
-    # Column weights (Sec. 5.2): scaled unknowns y = D dx, so J_s = J D^-1.
-    d_pp = stiff["principal_point"] / (f * (scale if ortho else 1.0))
-    D = (stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3, d_pp, d_pp)
-    inv_d = np.array([1.0 / D[k] for k in free])
-    inv_d2 = np.concatenate([inv_d, inv_d])  # on the (du, dv) columns of M
-    S = None if ortho else _selector_for(free, a)
-    direct = m <= _DIRECT or m < n
-    r = weighted(h)
-    cost = _sq(r)
     # A cost this small is zero to the arithmetic: pixels carry ~1e-16 relative round-off.
-    exact = len(r) * (1e-13 * (f * (scale if ortho else 1.0) + float(np.max(np.abs(T)))) * float(w.max())) ** 2
+    exact = 2 * m * (1e-13 * (f * (scale if ortho else 1.0) + problem.extent) * problem.largest_weight) ** 2
     lam = None
     nu = 2.0
     iterations = 0
@@ -192,25 +250,20 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         converged, message = True, message + "everything is locked"
     elif cost <= exact:
         converged, message = True, message + "already on target"
-    exp_map, multiply, unit, eigh = quaternion.exp_map, quaternion.multiply, quaternion.unit, _eigh
+    exp_map, multiply, unit = quaternion.exp_map, quaternion.multiply, quaternion.unit
 
     while not converged and iterations < max_iterations:
         iterations += 1
-        if ortho:
-            basis, s2, c, A, g = _orthographic_system(U, rot, f, a, r, rows_w, free, inv_d)
-        else:
-            M = (S @ np.array((f, *rot, 1.0))).reshape(12, 2 * n)
-            M *= inv_d2
-            basis, s2, c, A, g = _linear_system(U, z, f, M, h, r, w_pts, rows_w, n, direct, eigh)
-        s2max = float(s2[-1]) if s2.size else 1.0
+        basis, s2, c, A, g = system(state, f)
         step_basis = inv_d[:, None] * basis
-        neg_c = -c
+        s2, c = s2.tolist(), c.tolist()
+        s2max = s2[-1] if s2 else 1.0
         if lam is None:
             lam = 1e-8 * s2max  # start as the paper's undamped Newton step; damp only when it fails
         accepted = False
         while True:
-            zeta = neg_c / (s2 + lam)  # damped step in the singular basis; minimum norm (Sec. 5.1)
-            step = (step_basis @ zeta).tolist()
+            zeta = [-ci / (si + lam) for ci, si in zip(c, s2, strict=True)]  # damped; minimum norm (Sec. 5.1)
+            step = (step_basis @ zeta).tolist() if zeta else [0.0] * n
             dx = step if n == 9 else step + [0.0, 0.0] if free == _SEVEN else _spread(step, free)
             f_new = f + dx[0]
             if f_new > 0.0 and math.isfinite(f_new):
@@ -219,9 +272,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                 rot_new = _rotation(q_new)
                 C_new = (C[0] + dx[1], C[1] + dx[2], C[2] + dx[3])
                 pp_new = (pp[0] + dx[7], pp[1] + dx[8]) if pp_free else pp
-                h_new, U_new, z_new, behind_new = evaluate(f_new, rot_new, C_new, pp_new)
-                r_new = h_new.reshape(-1) if rows_w is None else h_new.reshape(-1) * rows_w
-                cost_new = float(r_new @ r_new)
+                cost_new, behind_new, state_new = trial(f_new, rot_new, C_new, pp_new)
                 finite = math.isfinite(cost_new)
                 better = behind_new < behind or (behind_new == behind and cost_new < cost)
                 # The paper's stop (Sec. 6, step 6): the error no longer changes.
@@ -229,14 +280,14 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             else:
                 finite = better = still = False
             if finite and (better or still):
-                predicted = -float((c + c + s2 * zeta) @ zeta)
+                predicted = -sum((ci + ci + si * zi) * zi for ci, si, zi in zip(c, s2, zeta, strict=True))
                 rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
                 # A full Newton step that the linear model predicted to gain almost nothing, and
                 # that gained what it predicted: what is left is of second order in that (Sec. 4.1).
                 settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= 1e-8 * cost
                 if better:
                     f, q, rot, C, pp = f_new, q_new, rot_new, C_new, pp_new
-                    h, r, U, z, behind, cost = h_new, r_new, U_new, z_new, behind_new, cost_new
+                    cost, behind, state = cost_new, behind_new, state_new
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
                 accepted = True
@@ -267,8 +318,12 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         axis = R[2]
         along = float(np.subtract(C, camera.position) @ axis)
         C = tuple((np.asarray(C) - along * axis).tolist())
-    err2 = np.einsum("ij,ij->i", h, h)
-    rms = math.sqrt(float(err2.mean()) if everyone else float(err2[active].mean()))
+    h = state[0]
+    if uniform:  # the cost is the plain sum of squares then
+        rms = math.sqrt(cost / m)
+    else:
+        err2 = np.einsum("ij,ij->i", h, h)
+        rms = math.sqrt(float(err2.mean()) if everyone else float(err2[active].mean()))
     result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R)
     return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
 
@@ -279,47 +334,6 @@ def _spread(step, free) -> list:
     for k, v in zip(free, step, strict=True):
         dx[k] = v
     return dx
-
-
-def _linear_system(U, z, f, M, h, r, w_pts, rows_w, n, direct, eigh):
-    """The scaled system J_s y = -r of Sec. 5.1 as (V, s^2, V^T g, A, g), with A = J_s^T J_s and
-    g = J_s^T r. J_s = F @ M per point (rows u, v), F = (1, y, x, f/Z) (x) (x, y, 1).
-    At least as many pins as unknowns and well conditioned: from the n x n normal equations (J_s formed when m is
-    small, else only F^T F, O(m)). Otherwise (fewer equations than unknowns, or J^T J numerically
-    singular): from the SVD of J_s itself, for the minimum-norm step."""
-    m = len(U)
-    K = np.empty((m, 4))
-    K[:, :3] = U[:, ::-1]
-    np.divide(f, z, out=K[:, 3])
-    F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)
-    Js = None
-    if direct:
-        Js = (F @ M).reshape(2 * m, n)
-        if rows_w is not None:
-            Js *= rows_w[:, None]
-        if m >= n:
-            JsT = Js.T
-            A = JsT @ Js
-            g = JsT @ r
-    else:
-        if w_pts is not None:
-            F = F * w_pts[:, None]
-            hw = h * w_pts[:, None]
-        else:
-            hw = h
-        G = F.T @ F
-        Fr = F.T @ hw  # (12, 2)
-        GM = G @ M
-        Mu, Mv = M[:, :n], M[:, n:]
-        A = Mu.T @ GM[:, :n] + Mv.T @ GM[:, n:]
-        g = Mu.T @ Fr[:, 0] + Mv.T @ Fr[:, 1]
-    if m >= n:
-        s2, V = eigh(A)
-        if s2[0] > 1e-11 * s2[-1]:
-            return V, s2, V.T @ g, A, g
-    if Js is None:
-        Js = (F @ M).reshape(2 * m, n)  # F carries the row weights here already
-    return _svd_system(Js, r)
 
 
 def _orthographic_system(X, rot, f, a, r, rows_w, free, inv_d):
