@@ -116,7 +116,10 @@ def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_p
     locked = _check_lock(lock)
     if not solve_principal_point:
         locked.add("principal_point")
-    return Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness))
+    problem = Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness))
+    if weights is None:  # known without looking: every pin counts, with weight 1
+        problem.__dict__.update(uniform=True, largest_weight=1.0, m=len(P))
+    return problem
 
 
 def _check_arrays(points, targets, weights):

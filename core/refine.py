@@ -29,6 +29,7 @@ from .solution import Solution
 
 _DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
 _SEVEN = (0, 1, 2, 3, 4, 5, 6)  # focal, position, rotation
+_EYE = [np.eye(k) for k in range(10)]
 _H = 9  # the selector's extra column: the projection itself, f x and a f y
 
 
@@ -70,7 +71,9 @@ _S = _selector()
 
 # numpy's own gufunc behind linalg.eigh, without the wrapper's checks (a few us per call);
 # linalg.eigh itself where a numpy has it elsewhere.
-_eigh = getattr(getattr(np.linalg, "_umath_linalg", None), "eigh_lo", None) or np.linalg.eigh
+_LINALG = getattr(np.linalg, "_umath_linalg", None)
+_eigh = getattr(_LINALG, "eigh_lo", None) or np.linalg.eigh
+_solve = getattr(_LINALG, "solve1", None) or np.linalg.solve
 
 
 _SELECTORS: dict = {}
@@ -156,10 +159,10 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         # the column weights on M's (du, dv) columns; the projection's column is not scaled
         m_scale = np.array(inv_l + [1.0] + inv_l + [1.0] if direct else inv_l + inv_l)
 
-    def trial(f, rot, C, pp):
+    def trial(f, rot, C, pp, linear=True):
         """The cost at (f, R, C, pp), how many active points are at or behind the lens (their depth
-        is clamped, never divided by), and what the linear system there is built from; its first
-        item is F(x) = V_P(x) - H_0 (Sec. 4.2), the (m, 2) residuals in pixels."""
+        is clamped, never divided by), and what the linear system there is built from (None when
+        not `linear`); its first item is F(x) = V_P(x) - H_0 (Sec. 4.2), the (m, 2) residuals."""
         p, H = _parameters(f, rot, C)
         X = P1 @ H  # (R (P - C), f)
         off = offset0 if pp is pp0 else offset0 + (pp[0] - pp0[0], pp[1] - pp0[1])
@@ -167,7 +170,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             X = X[:, :3]
             h = X[:, :2] * np.array((f, a * f)) + off
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
-            return float(r @ r), 0, (h, X, r)
+            return float(r @ r), 0, (h, X, r), h
         z = X[:, 2]
         behind = 0
         if z.min() <= floor:
@@ -175,6 +178,10 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             np.maximum(z, floor, out=z)
         K = X / X[:, 2:3]  # (x, y, 1, f/Z)
         U = K[:, :3]
+        if not linear:  # the cost alone (a step expected to end the iteration)
+            h = U[:, :2] * np.array((f, a * f)) + off
+            r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
+            return float(r @ r), behind, None, h
         F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
         if direct:
             # [J_s r] in one product: the scaled Jacobian rows (u, v per point) and the residual.
@@ -187,10 +194,10 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                 h = h.copy()
                 Jr *= rows_w[:, None]
             G = Jr.T @ Jr  # [[J_s^T J_s, J_s^T r], [r^T J_s, r^T r]]
-            return float(G[n, n]), behind, (h, G, Jr)
+            return float(G[n, n]), behind, (G, Jr), h
         h = U[:, :2] * np.array((f, a * f)) + off
         r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
-        return float(r @ r), behind, (h, F, p, r)
+        return float(r @ r), behind, (h, F, p, r), h
 
     def system(state, f):
         """The scaled system J_s y = -r of Sec. 5.1 as (V, s^2, V^T g, A, g), A = J_s^T J_s and
@@ -202,7 +209,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             h, X, r = state
             return _orthographic_system(X, rot, f, a, r, rows_w, free, inv_d)
         if direct:
-            h, G, Jr = state
+            G, Jr = state
             if m >= n:
                 A, g = G[:n, :n], G[:n, n]
                 s2, V = _eigh(A)
@@ -227,7 +234,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         return _svd_system((F @ M).reshape(2 * m, n), r)  # F carries the row weights here already
 
     rot = _rotation(q)
-    cost, behind, state = trial(f, rot, C, pp)
+    cost, behind, state, h = trial(f, rot, C, pp)
     message = ""
     if behind and "rotation" not in locked:
         # Points behind the start camera: re-aim it first (closed form), then iterate.
@@ -235,9 +242,9 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         if R_try is not None:
             q_try = quaternion.from_matrix(R_try)
             rot_try = _rotation(q_try)
-            cost_try, behind_try, state_try = trial(f, rot_try, C, pp)
+            cost_try, behind_try, state_try, h_try = trial(f, rot_try, C, pp)
             if behind_try < behind or (behind_try == behind and cost_try < cost):
-                q, rot, cost, behind, state = q_try, rot_try, cost_try, behind_try, state_try
+                q, rot, cost, behind, state, h = q_try, rot_try, cost_try, behind_try, state_try, h_try
                 message = "re-aimed the start camera (points were behind it); "
 
     # A cost this small is zero to the arithmetic: pixels carry ~1e-16 relative round-off.
@@ -252,27 +259,47 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         converged, message = True, message + "already on target"
     exp_map, multiply, unit = quaternion.exp_map, quaternion.multiply, quaternion.unit
 
+    # After a well-conditioned first iteration, a step is first tried from the damped normal
+    # equations (A + lam I) y = -g by one solve; the eigen-basis is computed only when that step
+    # fails and the damping must grow (the same step: V diag(1 / (s^2 + lam)) V^T g).
+    quick = False
     while not converged and iterations < max_iterations:
         iterations += 1
-        basis, s2, c, A, g = system(state, f)
-        step_basis = inv_d[:, None] * basis
-        s2, c = s2.tolist(), c.tolist()
-        s2max = s2[-1] if s2 else 1.0
+        if state is None:  # the point was reached by a step expected to be the last: its system now
+            cost, behind, state, h = trial(f, rot, C, pp)
+        eigen = None
+        if quick:
+            A, g = state[0][:n, :n], state[0][:n, n]
+        else:
+            eigen = system(state, f)
+            basis, s2, c, A, g = eigen
+            s2max = float(s2[-1]) if s2.size else 1.0
+            quick = not ortho and m >= n and s2.size == n and float(s2[0]) > 1e-8 * s2max and direct
         if lam is None:
             lam = 1e-8 * s2max  # start as the paper's undamped Newton step; damp only when it fails
         accepted = False
         while True:
-            zeta = [-ci / (si + lam) for ci, si in zip(c, s2, strict=True)]  # damped; minimum norm (Sec. 5.1)
-            step = (step_basis @ zeta).tolist() if zeta else [0.0] * n
+            if eigen is None:
+                # the damped step y = -(A + lam I)^-1 g (Sec. 5.1, with LM damping), its sign flipped
+                yl, gl = _solve(A + lam * _EYE[n], g).tolist(), g.tolist()
+                step = [-yi * di for yi, di in zip(yl, inv_l, strict=True)]
+                gy = sum(gi * yi for gi, yi in zip(gl, yl, strict=True))
+                predicted = lam * sum(yi * yi for yi in yl) + gy  # -(2 g.y + y.A.y)
+            else:
+                zeta = -c / (s2 + lam)  # damped step in the singular basis; minimum norm (Sec. 5.1)
+                step = (inv_d * (basis @ zeta)).tolist() if zeta.size else [0.0] * n
+                predicted = -float((c + c + s2 * zeta) @ zeta)
             dx = step if n == 9 else step + [0.0, 0.0] if free == _SEVEN else _spread(step, free)
             f_new = f + dx[0]
-            if f_new > 0.0 and math.isfinite(f_new):
+            if f_new > 0.0 and math.isfinite(f_new) and math.isfinite(predicted):
                 # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
                 q_new = unit(multiply(exp_map(dx[4:7]), q))
                 rot_new = _rotation(q_new)
                 C_new = (C[0] + dx[1], C[1] + dx[2], C[2] + dx[3])
                 pp_new = (pp[0] + dx[7], pp[1] + dx[8]) if pp_free else pp
-                cost_new, behind_new, state_new = trial(f_new, rot_new, C_new, pp_new)
+                # A step predicted to gain almost nothing is likely the last: its cost alone first.
+                last = not ortho and 0.0 < predicted <= 1e-8 * cost
+                cost_new, behind_new, state_new, h_new = trial(f_new, rot_new, C_new, pp_new, not last)
                 finite = math.isfinite(cost_new)
                 better = behind_new < behind or (behind_new == behind and cost_new < cost)
                 # The paper's stop (Sec. 6, step 6): the error no longer changes.
@@ -280,20 +307,23 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             else:
                 finite = better = still = False
             if finite and (better or still):
-                predicted = -sum((ci + ci + si * zi) * zi for ci, si, zi in zip(c, s2, zeta, strict=True))
                 rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
                 # A full Newton step that the linear model predicted to gain almost nothing, and
                 # that gained what it predicted: what is left is of second order in that (Sec. 4.1).
                 settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= 1e-8 * cost
                 if better:
                     f, q, rot, C, pp = f_new, q_new, rot_new, C_new, pp_new
-                    cost, behind, state = cost_new, behind_new, state_new
+                    cost, behind, state, h = cost_new, behind_new, state_new, h_new
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
                 accepted = True
                 if still or settled or (behind == 0 and cost <= exact):
                     converged, message = True, message + "converged"
                 break
+            if eigen is None:  # the quick step failed: damp on in the eigen-basis of this system
+                eigen = system(state, f)
+                basis, s2, c, A, g = eigen
+                s2max = float(s2[-1]) if s2.size else 1.0
             lam = max(lam * nu, 1e-4 * s2max)
             nu *= 2.0
             if lam > 1e30 * s2max:
@@ -318,7 +348,6 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         axis = R[2]
         along = float(np.subtract(C, camera.position) @ axis)
         C = tuple((np.asarray(C) - along * axis).tolist())
-    h = state[0]
     if uniform:  # the cost is the plain sum of squares then
         rms = math.sqrt(cost / m)
     else:
