@@ -94,7 +94,7 @@ class Problem:
 
     def rms_distance(self, position) -> float:
         """rms distance of the active points from `position` (1 when they are all on it)."""
-        d = (self.points - position if self.m == len(self.points) else self.points[self.active] - position).reshape(-1)
+        d = (self.points - position if self.m == len(self.points) else self.points[self.active] - position).ravel()
         return math.sqrt(float(d @ d) / (len(d) // 3)) or 1.0
 
     def offset(self, principal_point) -> np.ndarray:

@@ -105,6 +105,12 @@ def _rotation(q) -> list:
     ]  # fmt: skip
 
 
+def _turned(q, omega) -> tuple:
+    """exp(omega / 2) . q (Sec. 4.1's update), normalized, and its rotation's 9 entries."""
+    q = quaternion.unit(quaternion.multiply(quaternion.exp_map(omega), q))
+    return q, _rotation(q)
+
+
 def _parameters(f, rot, C) -> tuple:
     """p = (f, R, 1) for the selector and the (4, 4) map [[R^T, 0], [-(R C)^T, f]], so that
     [P 1] @ it = (R (P - C), f) (Sec. 3.2's T_t then Q_q), from one array."""
@@ -155,9 +161,10 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     inv_d = np.array(inv_l)
     direct = m <= _DIRECT or m < n
     if not ortho:
-        S = _selector_for(free + (_H,) if direct else free, a)
-        # the column weights on M's (du, dv) columns; the projection's column is not scaled
+        # the selector with the column weights on M's (du, dv) columns (not on the projection's)
         m_scale = np.array(inv_l + [1.0] + inv_l + [1.0] if direct else inv_l + inv_l)
+        S = _selector_for(free + (_H,) if direct else free, a).reshape(12, len(m_scale), 11)
+        S = (S * m_scale[:, None]).reshape(-1, 11)
 
     def trial(f, rot, C, pp, linear=True):
         """The cost at (f, R, C, pp), how many active points are at or behind the lens (their depth
@@ -185,9 +192,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
         if direct:
             # [J_s r] in one product: the scaled Jacobian rows (u, v per point) and the residual.
-            M = (S @ p).reshape(12, 2 * n + 2)
-            M *= m_scale
-            Jr = (F @ M).reshape(2 * m, n + 1)
+            Jr = (F @ (S @ p).reshape(12, 2 * n + 2)).reshape(2 * m, n + 1)
             Jr[:, n] += off.reshape(-1)
             h = Jr[:, n].reshape(m, 2)
             if rows_w is not None:
@@ -218,7 +223,6 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             return _svd_system(Jr[:, :n], Jr[:, n])
         h, F, p, r = state
         M = (S @ p).reshape(12, 2 * n)
-        M *= m_scale
         if w_pts is not None:
             F = F * w_pts[:, None]
             h = h * w_pts[:, None]
@@ -257,7 +261,6 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         converged, message = True, message + "everything is locked"
     elif cost <= exact:
         converged, message = True, message + "already on target"
-    exp_map, multiply, unit = quaternion.exp_map, quaternion.multiply, quaternion.unit
 
     # After a well-conditioned first iteration, a step is first tried from the damped normal
     # equations (A + lam I) y = -g by one solve; the eigen-basis is computed only when that step
@@ -293,8 +296,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             f_new = f + dx[0]
             if f_new > 0.0 and math.isfinite(f_new) and math.isfinite(predicted):
                 # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
-                q_new = unit(multiply(exp_map(dx[4:7]), q))
-                rot_new = _rotation(q_new)
+                q_new, rot_new = _turned(q, dx[4:7])
                 C_new = (C[0] + dx[1], C[1] + dx[2], C[2] + dx[3])
                 pp_new = (pp[0] + dx[7], pp[1] + dx[8]) if pp_free else pp
                 # A step predicted to gain almost nothing is likely the last: its cost alone first.
