@@ -22,8 +22,12 @@ _CORRELATION = 0.9999  # |correlation| of focal and distance along the view abov
 
 @dataclass(frozen=True)
 class Warning:
+    """code: stable, for code to test; message: a sentence for people; pins: the indices of the
+    pins it is about, when it is about some (e.g. those that disagree most)."""
+
     code: str
     message: str
+    pins: tuple = ()
 
 
 def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_point=False) -> list[Warning]:

@@ -161,3 +161,50 @@ def _from_homography(P, x, Vt, focal):
     R = Rp @ E
     C = c - R.T @ t
     return float(focal), R, C
+
+
+def initialize_orthographic(points, targets, principal_point, aspect: float = 1.0, position=None) -> Camera:
+    """An orthographic Camera that sees `points` at `targets` (pixels), from the correspondences
+    alone (calibration notes, "Camera Calibration under Weak Perspective Projection"): in
+    coordinates relative to the centroids, the image is M (P - P_bar) with M = s [r1; r2], 2 x 3,
+    found by linear least squares; s = |m_i| and r_i = m_i / |m_i|, the rotation made orthonormal.
+    For points on one plane M is known only in it: the components along the normal follow from
+    r1 . r2 = 0 and |r1| = |r2| (of the two mirror solutions, which an orthographic image cannot
+    tell apart, the first). The distance along the view, which the image cannot see, is taken
+    from `position` (default: 10 spreads in front of the points). Raises ValueError when the
+    points cannot fix a camera (fewer than 3, or all on one line)."""
+    P = np.asarray(points, dtype=float)
+    T = np.asarray(targets, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or T.shape != (len(P), 2) or len(P) < 3:
+        raise ValueError("initialize_orthographic needs 3 or more (m, 3) points and (m, 2) targets")
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(T))):
+        raise ValueError("initialize_orthographic needs finite points and targets")
+    x = np.column_stack([T[:, 0], T[:, 1] / aspect])  # s (X, Y) + offset, square pixels
+    p_bar, x_bar = P.mean(axis=0), x.mean(axis=0)
+    Pc, xc = P - p_bar, x - x_bar  # relative coordinates (notes)
+    _, spread, Vt = np.linalg.svd(Pc, full_matrices=False)
+    if spread[0] == 0.0 or spread[1] <= PLANAR * spread[0]:
+        raise ValueError("initialize_orthographic needs points that are not all on one line")
+    if len(P) >= 4 and spread[2] > NEAR_PLANAR * spread[0]:
+        M = np.linalg.lstsq(Pc, xc, rcond=None)[0].T  # (2, 3): x' = M P'
+    else:
+        E = Vt[:2]  # the plane's axes
+        normal = np.cross(E[0], E[1])
+        (p1, q1), (p2, q2) = np.linalg.lstsq(Pc @ E.T, xc, rcond=None)[0].T
+        # |m1| = |m2| and m1 . m2 = 0 with m_i = (p_i, q_i, k_i) in (e1, e2, n): k1^2 - k2^2 = d, k1 k2 = -c
+        c, d = p1 * p2 + q1 * q2, (p2 * p2 + q2 * q2) - (p1 * p1 + q1 * q1)
+        k1 = np.sqrt(max(0.5 * (d + np.hypot(d, 2.0 * c)), 0.0))
+        k2 = -c / k1 if k1 > 1e-12 * (abs(d) + abs(c) + 1e-300) else np.sqrt(max(-d, 0.0))
+        M = np.array([p1 * E[0] + q1 * E[1] + k1 * normal, p2 * E[0] + q2 * E[1] + k2 * normal])
+    n1, n2 = np.linalg.norm(M, axis=1)
+    if not (n1 > 0.0 and n2 > 0.0):
+        raise ValueError("initialize_orthographic: the targets do not spread: no scale fits them")
+    s = 0.5 * (n1 + n2)
+    r1, r2 = M[0] / n1, M[1] / n2
+    R = orthonormal(np.stack([r1, r2, np.cross(r1, r2)]))
+    # At the centroid: x_bar = s R_12 (p_bar - C) + pp, so R_12 C = R_12 p_bar - (x_bar - pp) / s.
+    pp = np.array([principal_point[0], principal_point[1] / aspect])
+    across = R[:2] @ p_bar - (x_bar - pp) / s
+    along = R[2] @ p_bar - 10.0 * spread[0] / np.sqrt(len(P)) if position is None else R[2] @ np.asarray(position)
+    C = R.T @ np.array([across[0], across[1], along])
+    return Camera(float(s), tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect, "orthographic")

@@ -92,6 +92,25 @@ class Problem:
         d = (Pa - Pa.mean(axis=0)).reshape(-1)
         return math.sqrt(float(d @ d) / len(Pa))
 
+    @_lazy
+    def extent_3d(self) -> tuple:
+        """(the diagonal of the active points' bounding box, its centre): their extent."""
+        Pa = self.points if self.m == len(self.points) else self.points[self.active]
+        hi, lo = np.maximum.reduce(Pa, axis=0), np.minimum.reduce(Pa, axis=0)
+        d = hi - lo
+        return math.sqrt(float(d @ d)), tuple((0.5 * (hi + lo)).tolist())
+
+    @_lazy
+    def target_spread(self) -> float:
+        """rms distance of the active targets from their centroid, pixels."""
+        Ta = self.targets if self.m == len(self.targets) else self.targets[self.active]
+        n = len(Ta)
+        c = np.add.reduce(Ta, axis=0) / n
+        d = (Ta - c).ravel()
+        with np.errstate(over="ignore", invalid="ignore"):
+            v = float(d @ d) / n
+        return math.sqrt(v) if math.isfinite(v) else math.inf
+
     def rms_distance(self, position) -> float:
         """rms distance of the active points from `position` (1 when they are all on it)."""
         d = (self.points - position if self.m == len(self.points) else self.points[self.active] - position).ravel()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from . import envelope
 from .camera import Camera
 from .problem import Problem
 from .refine import refine
@@ -27,15 +28,15 @@ def solve_problem(problem: Problem, camera: Camera, *, initialize=False, restart
     restart_rms is no longer used: every one-off solve tries both starts."""
     sol = None
     if not initialize:
-        sol = refine(problem, camera, max_iterations, tolerance)
+        sol = judged(problem, refine(problem, camera, max_iterations, tolerance))
     if initialize or (restart and problem.redundancy > 0):
         start = initial_camera(problem, camera)
         if start is None and sol is None:
             if camera.orthographic:
-                raise ValueError("an orthographic camera cannot start from nothing: place it roughly first")
+                raise ValueError("an orthographic camera cannot start from nothing with these pins: it needs 3")
             raise ValueError("cannot start from nothing: initialize needs 6 pins, or 4 on one plane")
         if start is not None:
-            other = refine(problem, start, max_iterations, tolerance, start_name="initialize")
+            other = judged(problem, refine(problem, start, max_iterations, tolerance, start_name="initialize"))
             if sol is None:
                 sol = other
             else:
@@ -44,10 +45,21 @@ def solve_problem(problem: Problem, camera: Camera, *, initialize=False, restart
     return sol
 
 
+def judged(problem: Problem, sol: Solution) -> Solution:
+    """sol, or when it leaves the sane envelope (core.envelope) sol marked degenerate: not converged."""
+    bad = envelope.check(problem, sol.camera, sol.residuals, sol.rms)
+    if bad is None:
+        return sol
+    return sol.replace(degenerate=bad, converged=False, message=f"{sol.message}; {bad.message}")
+
+
 def better(a: Solution, b: Solution, problem: Problem) -> bool:
-    """Is solution a better than b: converged beats not converged, then the lower rms. When both
-    fit exactly (rms at round-off level) neither is better: b, the given start's, stays, so an
-    exactly determined solve moves the camera as little as it can."""
+    """Is solution a better than b: a sane result beats a degenerate one, converged beats not
+    converged, then the lower rms. When both fit exactly (rms at round-off level) neither is
+    better: b, the given start's, stays, so an exactly determined solve moves the camera as
+    little as it can."""
+    if (a.degenerate is None) != (b.degenerate is None):
+        return a.degenerate is None
     if a.converged != b.converged:
         return a.converged
     exact = _EXACT * (1.0 + extent(problem))

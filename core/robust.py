@@ -54,19 +54,15 @@ def ransac(problem: Problem, camera: Camera, threshold: float, *, initialize=Fal
     while k < min(needed, max_samples):
         k += 1
         sample = inside.subset(rng.choice(m, size, replace=False)).with_weights(np.ones(size))
-        if camera.orthographic:  # no linear start for an orthographic view: Newton from the given camera
-            start = refine(sample, camera, 10, 1e-10).camera
-        else:
-            start = initial_camera(sample, camera)
-            if start is None:
-                continue
-            # The linear start ignores the known principal point: a few Newton steps on the sample fix that.
-            start = refine(sample, start, 3, 1e-8).camera
+        start = initial_camera(sample, camera)
+        if start is None:
+            continue
+        # The linear start ignores the known principal point: a few Newton steps on the sample fix that.
+        start = refine(sample, start, 3, 1e-8).camera
         inl, cost = score(start)
         if cost < best_cost:
             best_inl, best_cost = inl, cost
-            best_from = "given" if camera.orthographic else "initialize"
-            fresh = start if camera.orthographic else None
+            best_from = "initialize"
             good = max(np.count_nonzero(inl) / m, 1e-3) ** size
             # Samples for `confidence` of drawing one all-inlier set (log1p: good can be ~1e-18).
             needed = math.ceil(math.log(1 - confidence) / math.log1p(-good)) if 0 < good < 1 else 1

@@ -5,21 +5,23 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
-from .initialize import initialize
+from .initialize import initialize, initialize_orthographic
 from .problem import Problem
 
 
 def initial_camera(problem: Problem, camera: Camera) -> Camera | None:
     """A start from the correspondences alone (calibration notes, "Compute P: Linear Method" and
-    "Calibration with Planar Object"), with the locked parameters, principal point, aspect and
-    projection of `camera`; None when the pins cannot fix one."""
+    "Calibration with Planar Object"; for an orthographic camera "Camera Calibration under Weak
+    Perspective Projection"), with the locked parameters, principal point, aspect and projection
+    of `camera`; None when the pins cannot fix one."""
     active = problem.active
     P, T, locked = problem.points[active], problem.targets[active], problem.locked
-    if camera.orthographic:
-        return None
     try:
-        known = camera.focal if "focal" in locked else None
-        start = initialize(P, T, camera.principal_point, camera.aspect, focal=known)
+        if camera.orthographic:
+            start = initialize_orthographic(P, T, camera.principal_point, camera.aspect, position=camera.position)
+        else:
+            known = camera.focal if "focal" in locked else None
+            start = initialize(P, T, camera.principal_point, camera.aspect, focal=known)
     except (ValueError, np.linalg.LinAlgError):
         return None
     keep = {}

@@ -5,7 +5,7 @@ import pytest
 
 import core
 from core import quaternion
-from core.initialize import orthonormal, rq
+from core.initialize import initialize_orthographic, orthonormal, rq
 from synthetic import perturbed, random_scene
 
 DIST = 8.0
@@ -119,3 +119,22 @@ def test_forcing_initialize_needs_enough_pins(rng):
     points, truth = random_scene(rng, 3)
     with pytest.raises(ValueError, match="from nothing"):
         core.solve(points, truth.project(points), truth, initialize=True)
+
+
+@pytest.mark.parametrize("planar", [False, True])
+def test_orthographic_cameras_from_correspondences_alone(rng, planar):
+    for _ in range(10):
+        points, persp = random_scene(rng, 12)
+        if planar:
+            points[:, 2] = 0.3 * points[:, 0] - 0.1
+        truth = persp.replace(focal=80.0, projection="orthographic", aspect=0.9)
+        targets = truth.project(points)
+        cam = initialize_orthographic(points, targets, truth.principal_point, 0.9, position=truth.position)
+        assert cam.orthographic and cam.aspect == 0.9
+        assert abs(cam.focal / truth.focal - 1) < 1e-6
+        assert np.abs(cam.project(points) - targets).max() < 1e-5  # planar: either mirror image fits
+        if not planar:
+            assert quaternion.angle_between(cam.rotation, truth.rotation) < 1e-6
+    with pytest.raises(ValueError, match="line"):
+        line = np.outer(np.linspace(-1, 1, 5), [1.0, 0.5, 0.2])
+        initialize_orthographic(line, truth.project(line), truth.principal_point)
