@@ -30,29 +30,35 @@ def check(problem: Problem, camera: Camera, residuals: np.ndarray, rms: float) -
     """Warning(code, sentence, pins) when the solved `camera` leaves the sane envelope of
     `problem` (its residuals (m, 2) and rms as the solve found them), else None. pins: the
     indices of the pins that disagree most (largest errors first)."""
-    if not (math.isfinite(rms) and math.isfinite(camera.focal) and all(map(math.isfinite, camera.position))):
+    focal, position = camera.focal, camera.position
+    if not (math.isfinite(rms) and math.isfinite(focal) and all(map(math.isfinite, position))):
         return _warning(problem, residuals, NOT_FINITE, "the solve ran off to numbers that are not finite")
-    extent, centroid = problem.extent_3d
-    spread_t = problem.target_spread
-    offset = np.subtract(camera.position, centroid)
-    if camera.orthographic:
-        axis = camera.rotation_matrix[2]
-        offset = offset - (offset @ axis) * axis  # the distance along the view is not seen
-    distance = float(np.sqrt(offset @ offset))
+    extent, centre = problem.extent_3d
+    spread_t = problem.target_box[0]
+    offset = [a - b for a, b in zip(position, centre, strict=True)]
+    if camera.orthographic:  # the distance along the view is not seen
+        axis = camera.rotation_matrix[2].tolist()
+        along = sum(o * x for o, x in zip(offset, axis, strict=True))
+        offset = [o - along * x for o, x in zip(offset, axis, strict=True)]
+    distance = math.sqrt(sum(o * o for o in offset))
     if extent > 0.0 and distance > FAR * extent:
         return _warning(
             problem, residuals, CAMERA_TOO_FAR,
             f"the solved camera is {distance:.3g} away from the pins, {distance / extent:.3g} times their extent",
         )  # fmt: skip
     if not camera.orthographic and spread_t > 0.0:
-        ratio = camera.focal / spread_t
+        ratio = focal / spread_t
         if ratio > LONG_LENS or ratio < WIDE_LENS:
             return _warning(
                 problem, residuals, FOCAL_OUT_OF_RANGE,
-                f"the solved focal length is {camera.focal:.3g} px, {ratio:.3g} times the pins' spread on the image",
+                f"the solved focal length is {focal:.3g} px, {ratio:.3g} times the pins' spread on the image",
             )  # fmt: skip
-    # Collapse (or explosion) shows in the rms: it is at least |spread of targets - of projections|.
-    if spread_t > FEW_PIXELS and (rms >= (1.0 - COLLAPSED) * spread_t or (camera.orthographic and rms > spread_t)):
+    # Collapse (or explosion) shows in the rms, at least |spread of the targets - of the projections|:
+    # only then are the spreads compared (the box's half-diagonal is at most sqrt(2 m) rms spreads).
+    if spread_t > FEW_PIXELS and rms * math.sqrt(2 * problem.m) >= (1.0 - COLLAPSED) * spread_t:
+        spread_t = problem.target_spread
+        if rms < (1.0 - COLLAPSED) * spread_t and not (camera.orthographic and rms > spread_t):
+            return None
         active = problem.active
         projected = problem.targets[active] + residuals[active]
         d = (projected - projected.mean(axis=0)).ravel()

@@ -76,10 +76,10 @@ class Problem:
         P1[:, 3] = 1.0
         return P1
 
-    @_lazy
+    @property
     def extent(self) -> float:
-        """The largest absolute target coordinate, pixels (the scale of the image's round-off)."""
-        return float(abs(self.targets).max())
+        """The largest absolute coordinate of an active target, pixels (the scale of the image's round-off)."""
+        return self.target_box[1]
 
     @_lazy
     def largest_weight(self) -> float:
@@ -96,17 +96,24 @@ class Problem:
     def extent_3d(self) -> tuple:
         """(the diagonal of the active points' bounding box, its centre): their extent."""
         Pa = self.points if self.m == len(self.points) else self.points[self.active]
-        hi, lo = np.maximum.reduce(Pa, axis=0), np.minimum.reduce(Pa, axis=0)
-        d = hi - lo
-        return math.sqrt(float(d @ d)), tuple((0.5 * (hi + lo)).tolist())
+        (x1, y1, z1), (x0, y0, z0) = _column_range(Pa)
+        diagonal = math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2)
+        return diagonal, (0.5 * (x1 + x0), 0.5 * (y1 + y0), 0.5 * (z1 + z0))
+
+    @_lazy
+    def target_box(self) -> tuple:
+        """(half the diagonal of the active targets' bounding box: their spread, pixels; the
+        largest absolute coordinate among them)."""
+        Ta = self.targets if self.m == len(self.targets) else self.targets[self.active]
+        (u1, v1), (u0, v0) = _column_range(Ta)
+        return 0.5 * math.hypot(u1 - u0, v1 - v0), max(u1, v1, -u0, -v0)
 
     @_lazy
     def target_spread(self) -> float:
         """rms distance of the active targets from their centroid, pixels."""
         Ta = self.targets if self.m == len(self.targets) else self.targets[self.active]
         n = len(Ta)
-        c = np.add.reduce(Ta, axis=0) / n
-        d = (Ta - c).ravel()
+        d = (Ta - (np.ones(n) @ Ta) / n).ravel()
         with np.errstate(over="ignore", invalid="ignore"):
             v = float(d @ d) / n
         return math.sqrt(v) if math.isfinite(v) else math.inf
@@ -127,6 +134,15 @@ class Problem:
     def subset(self, index) -> Problem:
         """The problem on some of the pins (an index or a mask into them)."""
         return Problem(self.points[index], self.targets[index], self.weights[index], self.locked, self.stiffness)
+
+
+def _column_range(A) -> tuple:
+    """(the largest, the smallest) value of each column of A, as lists (column by column for a
+    tall A: numpy's reduction over axis 0 of a narrow array is slow)."""
+    if len(A) <= 64:
+        return np.maximum.reduce(A, axis=0).tolist(), np.minimum.reduce(A, axis=0).tolist()
+    columns = A.T
+    return [float(c.max()) for c in columns], [float(c.min()) for c in columns]
 
 
 def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_principal_point=False) -> Problem:

@@ -8,8 +8,6 @@ steps, an animation's later frames) refines from the given camera only: it must 
 
 from __future__ import annotations
 
-import math
-
 from . import envelope
 from .camera import Camera
 from .problem import Problem
@@ -62,13 +60,7 @@ def better(a: Solution, b: Solution, problem: Problem) -> bool:
         return a.degenerate is None
     if a.converged != b.converged:
         return a.converged
-    exact = _EXACT * (1.0 + extent(problem))
+    exact = _EXACT * (1.0 + problem.extent)
     if a.rms <= exact and b.rms <= exact:
         return False
     return a.rms < b.rms * (1.0 - 1e-9)
-
-
-def extent(problem: Problem) -> float:
-    """The largest absolute target coordinate, pixels: the scale of the image's round-off."""
-    T = problem.targets[problem.active]
-    return float(abs(T).max()) if T.size and math.isfinite(float(abs(T).max())) else 0.0
