@@ -27,11 +27,11 @@ def initialize(points, targets, principal_point, aspect: float = 1.0, focal: flo
     T = np.asarray(targets, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or T.shape != (len(P), 2):
         raise ValueError("initialize needs (m, 3) points and (m, 2) targets")
-    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(T))):
+    if not (np.isfinite(P).all() and np.isfinite(T).all()):
         raise ValueError("initialize needs finite points and targets")
     # Square, centred image coordinates: x = K0^-1 u with K0 = [[1, 0, cx], [0, a, cy], [0, 0, 1]].
-    x = np.column_stack([T[:, 0] - principal_point[0], (T[:, 1] - principal_point[1]) / aspect])
-    centred = P - P.mean(axis=0)
+    x = (T - principal_point) / (1.0, aspect)
+    centred = P - np.ones(len(P)) @ P / len(P)
     _, spread, Vt = np.linalg.svd(centred, full_matrices=False)
     if len(P) < 4 or spread[0] == 0.0 or spread[1] <= PLANAR * spread[0]:
         raise ValueError("initialize needs at least 4 points that are not all on one line")
@@ -51,29 +51,44 @@ def initialize(points, targets, principal_point, aspect: float = 1.0, focal: flo
         except (ValueError, np.linalg.LinAlgError) as e:
             errors.append(e)
             continue
-        cam = Camera(f, tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect)
-        X = cam.to_camera(P)
-        if np.all(X[:, 2] > 0):
-            d = cam.project(P) - T
-            candidates.append((float(np.mean(np.sum(d * d, axis=1))), cam))
+        X = (P - C) @ R.T
+        if (X[:, 2] > 0).all():
+            d = ((X[:, :2] / X[:, 2:3] * f - x) * (1.0, aspect)).ravel()  # reprojection errors, pixels
+            candidates.append((float(d @ d), f, R, C))
     if not candidates:
         raise errors[-1] if errors else ValueError("initialize: no camera puts these points in front of it")
-    return min(candidates, key=lambda c: c[0])[1]
+    _, f, R, C = min(candidates, key=lambda c: c[0])
+    return Camera(f, tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect)
+
+
+def dlt_camera(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None) -> Camera:
+    """The normalized DLT alone ("Compute P: Linear Method"), for 6 or more points known not to be
+    on one plane (RANSAC's samples: no test of the set, no other method tried). Raises ValueError
+    (or LinAlgError) when they fix no camera with the points in front."""
+    P = np.asarray(points, dtype=float)
+    x = (np.asarray(targets, dtype=float) - principal_point) / (1.0, aspect)
+    f, R, C = _from_dlt(P, x, None, focal)
+    if not ((P - C) @ R[2] > 0).all():
+        raise ValueError("initialize: no camera puts these points in front of it")
+    return Camera(f, tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect)
 
 
 def _similarity(pts):
-    """Hartley's normalization: move the centroid to 0, scale the mean distance to sqrt(dim)."""
-    c = pts.mean(axis=0)
-    d = np.sqrt(((pts - c) ** 2).sum(axis=1)).mean()
-    s = np.sqrt(pts.shape[1]) / d if d > 0 else 1.0
-    N = np.eye(pts.shape[1] + 1)
-    N[:-1, :-1] *= s
-    N[:-1, -1] = -s * c
-    return N
-
-
-def _homogeneous(pts):
-    return np.column_stack([pts, np.ones(len(pts))])
+    """Hartley's normalization: move the centroid to 0, scale the mean distance to sqrt(dim).
+    Returns (N, its inverse, the normalized points with a 1 appended)."""
+    n, k = pts.shape
+    c = np.ones(n) @ pts / n
+    d = pts - c
+    mean = float(np.sqrt(np.einsum("ij,ij->i", d, d)).sum()) / n
+    s = np.sqrt(k) / mean if mean > 0 else 1.0
+    N = np.diag([s] * k + [1.0])
+    N[:k, k] = -s * c
+    inv = np.diag([1.0 / s] * k + [1.0])
+    inv[:k, k] = c
+    out = np.empty((n, k + 1))
+    np.multiply(d, s, out=out[:, :k])
+    out[:, k] = 1.0
+    return N, inv, out
 
 
 def _null_vector(A):
@@ -83,12 +98,12 @@ def _null_vector(A):
 
 def rq(M):
     """M = K Q with K upper triangular (positive diagonal) and Q orthogonal (the notes' RQ)."""
-    flip = np.eye(3)[::-1]
-    Q, R = np.linalg.qr((flip @ M).T)
-    K = flip @ R.T @ flip
-    Q = flip @ Q.T
-    S = np.diag(np.sign(np.diag(K)) + (np.diag(K) == 0))
-    return K @ S, S @ Q
+    Q, R = np.linalg.qr(M[::-1].T)  # the QR of the row-reversed transpose, reversed back
+    K = R.T[::-1, ::-1]
+    Q = Q.T[::-1]
+    d = np.diag(K)
+    S = np.sign(d) + (d == 0)
+    return K * S, Q * S[:, None]
 
 
 def orthonormal(M):
@@ -104,16 +119,14 @@ def _linear_map(src, x):
     """The 3 x k matrix G (k = src's dimension + 1) with x ~ G [src; 1], by the normalized DLT:
     for each point, M^T g_1 - u M^T g_3 = 0 and M^T g_2 - v M^T g_3 = 0 (one pair of rows), the
     null vector of the stacked rows by the SVD, and the normalizations undone."""
-    Ns, Nx = _similarity(src), _similarity(x)
-    sn = (Ns @ _homogeneous(src).T).T
-    xn = (Nx @ _homogeneous(x).T).T
+    (Ns, _, sn), (_, Nx_inv, xn) = _similarity(src), _similarity(x)
     m, k = sn.shape
     A = np.zeros((2 * m, 3 * k))
     A[0::2, 0:k] = sn
     A[0::2, 2 * k :] = -xn[:, 0:1] * sn
     A[1::2, k : 2 * k] = sn
     A[1::2, 2 * k :] = -xn[:, 1:2] * sn
-    return np.linalg.inv(Nx) @ _null_vector(A).reshape(3, k) @ Ns
+    return Nx_inv @ _null_vector(A).reshape(3, k) @ Ns
 
 
 def _from_dlt(P, x, _Vt=None, focal=None):
@@ -126,7 +139,7 @@ def _from_dlt(P, x, _Vt=None, focal=None):
     K = K / K[2, 2]
     C = -np.linalg.solve(M, Pm[:, 3])
     f = 0.5 * (K[0, 0] + K[1, 1])  # square pixels were asked for: the mean of the two
-    R = orthonormal(R)
+    # R is the orthogonal factor of the RQ, a rotation: det M > 0 and K's diagonal is positive.
     if np.mean((P - C) @ R[2]) < 0:  # the points are in front of the camera
         raise ValueError("initialize: the DLT put the points behind the camera (degenerate set)")
     return (f if focal is None else float(focal)), R, C

@@ -14,7 +14,9 @@ from .problem import Problem
 from .refine import refine
 from .restart import solve_problem
 from .solution import Solution
-from .start import initial_camera
+from .start import sample_camera
+
+SAMPLE_STEPS = 1  # Newton steps that fit a sample's linear start to the known principal point
 
 
 def ransac(problem: Problem, camera: Camera, threshold: float, *, initialize=False, restart=True, restart_rms=4.0,
@@ -23,6 +25,7 @@ def ransac(problem: Problem, camera: Camera, threshold: float, *, initialize=Fal
     if not threshold > 0.0:
         raise ValueError(f"threshold must be a positive number of pixels, got {threshold!r}")
     options = dict(restart=restart, restart_rms=restart_rms, max_iterations=max_iterations, tolerance=tolerance)
+    warm = dict(options, restart=False)  # the refinements on the inliers have their starts
     P, w = problem.points, problem.weights
     active = np.flatnonzero(problem.active)
     m = len(active)
@@ -47,27 +50,38 @@ def ransac(problem: Problem, camera: Camera, threshold: float, *, initialize=Fal
         return err2 < cap, float(np.minimum(err2, cap).sum())
 
     best_inl, best_cost = score(plain.camera)
+    if plain.degenerate is None and best_inl.all():
+        return plain.replace(inliers=w > 0.0)  # every pin within the threshold: nothing is an outlier
     best_from = plain.start  # which start the winning hypothesis came from
     fresh = None
     rng = np.random.default_rng(seed)
-    needed, k = max_samples, 0
+
+    def samples_for(inliers) -> int:
+        """Samples for `confidence` of drawing one all-inlier set at this inlier ratio (the
+        standard adaptive count; log1p: the chance of one all-inlier sample can be ~1e-18)."""
+        good = max(np.count_nonzero(inliers) / m, 1e-3) ** size
+        return math.ceil(math.log(1 - confidence) / math.log1p(-good)) if 0 < good < 1 else 1
+
+    needed, k = samples_for(best_inl), 0
     while k < min(needed, max_samples):
         k += 1
         sample = inside.subset(rng.choice(m, size, replace=False)).with_weights(np.ones(size))
-        start = initial_camera(sample, camera)
+        start = sample_camera(sample, camera, planar=size == 4)
         if start is None:
             continue
-        # The linear start ignores the known principal point: a few Newton steps on the sample fix that.
-        start = refine(sample, start, 3, 1e-8).camera
+        # The linear start ignores the known principal point: Newton steps on the sample fix that.
+        start = refine(sample, start, SAMPLE_STEPS, 1e-8).camera
         inl, cost = score(start)
         if cost < best_cost:
-            best_inl, best_cost = inl, cost
+            if np.count_nonzero(inl) >= size:
+                # Local optimization (LO-RANSAC): refine the hypothesis on its inliers, score again.
+                better = refine(inside.with_weights(inl * inside.weights), start, 10, 1e-10).camera
+                inl_lo, cost_lo = score(better)
+                if cost_lo < cost:
+                    start, inl, cost = better, inl_lo, cost_lo
+            best_inl, best_cost, fresh = inl, cost, start
             best_from = "initialize"
-            good = max(np.count_nonzero(inl) / m, 1e-3) ** size
-            # Samples for `confidence` of drawing one all-inlier set (log1p: good can be ~1e-18).
-            needed = math.ceil(math.log(1 - confidence) / math.log1p(-good)) if 0 < good < 1 else 1
-    if best_from == "initialize":
-        fresh = initial_camera(inside.subset(best_inl), camera)
+            needed = samples_for(inl)
     if np.count_nonzero(best_inl) < size:
         return plain.replace(inliers=w > 0.0)
     # Refine on the inliers, re-classify, and repeat while the inlier set changes.
@@ -79,7 +93,7 @@ def ransac(problem: Problem, camera: Camera, threshold: float, *, initialize=Fal
         starts = [plain.camera] if sol is None else [sol.camera]
         if sol is None and fresh is not None:
             starts.append(fresh)
-        tries = [solve_problem(kept, c, **options) for c in starts]
+        tries = [solve_problem(kept, c, **warm) for c in starts]
         sol = min(tries, key=lambda t: (not t.converged, t.rms))
         refined += sol.iterations
         used = inliers

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
-from .initialize import initialize, initialize_orthographic
+from .initialize import dlt_camera, initialize, initialize_orthographic
 from .problem import Problem
 
 
@@ -24,6 +24,11 @@ def initial_camera(problem: Problem, camera: Camera) -> Camera | None:
             start = initialize(P, T, camera.principal_point, camera.aspect, focal=known)
     except (ValueError, np.linalg.LinAlgError):
         return None
+    return _keep_locked(start, camera, locked)
+
+
+def _keep_locked(start: Camera, camera: Camera, locked) -> Camera:
+    """start with the locked parameters taken from camera."""
     keep = {}
     if "position" in locked:
         keep["position"] = camera.position
@@ -32,3 +37,16 @@ def initial_camera(problem: Problem, camera: Camera) -> Camera | None:
     if "focal" in locked:
         keep["focal"] = camera.focal
     return start.replace(**keep) if keep else start
+
+
+def sample_camera(sample: Problem, camera: Camera, planar: bool) -> Camera | None:
+    """A start from a RANSAC sample (all its pins count): the DLT alone for a sample in space,
+    else as initial_camera; the locked parameters of `camera` kept."""
+    if camera.orthographic or planar or len(sample.points) < 6:
+        return initial_camera(sample, camera)
+    try:
+        known = camera.focal if "focal" in sample.locked else None
+        start = dlt_camera(sample.points, sample.targets, camera.principal_point, camera.aspect, focal=known)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    return _keep_locked(start, camera, sample.locked)

@@ -80,3 +80,14 @@ def test_hopeless_pin_sets_do_not_crash(rng):
     targets = rng.uniform(0, 1280, (400, 2))  # nothing agrees with anything
     sol = core.solve(points, targets, truth, robust=True)
     assert np.isfinite(sol.rms) and sol.inliers.shape == (400,)
+
+
+def test_clean_pins_stop_at_the_plain_solve(rng):
+    """Every residual of the plain solve under the threshold: nothing to sample, the plain solve it is."""
+    for m in (8, 30, 300):
+        points, truth = random_scene(rng, m)
+        targets = truth.project(points) + rng.normal(scale=0.5, size=(m, 2))
+        start = perturbed(rng, truth, 10, 0.1, 0.05, 8.0)
+        plain = core.solve(points, targets, start)
+        robust = core.solve(points, targets, start, robust=True)
+        assert robust.inliers.all() and robust.camera == plain.camera and robust.iterations == plain.iterations
