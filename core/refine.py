@@ -29,6 +29,7 @@ from .solution import Solution
 
 _DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
 _SEVEN = (0, 1, 2, 3, 4, 5, 6)  # focal, position, rotation
+_min = np.minimum.reduce
 _EYE = [np.eye(k) for k in range(10)]
 _H = 9  # the selector's extra column: the projection itself, f x and a f y
 
@@ -180,7 +181,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             return float(r @ r), 0, (h, X, r), h
         z = X[:, 2]
         behind = 0
-        if z.min() <= floor:
+        if _min(z) <= floor:
             behind = int(np.count_nonzero((z if everyone else z[active]) <= floor))
             np.maximum(z, floor, out=z)
         K = X / X[:, 2:3]  # (x, y, 1, f/Z)
@@ -262,10 +263,11 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     elif cost <= exact:
         converged, message = True, message + "already on target"
 
-    # After a well-conditioned first iteration, a step is first tried from the damped normal
-    # equations (A + lam I) y = -g by one solve; the eigen-basis is computed only when that step
-    # fails and the damping must grow (the same step: V diag(1 / (s^2 + lam)) V^T g).
-    quick = False
+    # With J_s formed and at least as many pins as unknowns, a step is first tried from the damped
+    # normal equations (A + lam I) y = -g by one solve; the eigen- (or singular-value) basis is
+    # computed only when that step fails and the damping must grow (the same step: V diag(1 /
+    # (s^2 + lam)) V^T g; the damping keeps a rank-deficient A's step to the minimum norm).
+    quick = direct and not ortho and m >= n
     while not converged and iterations < max_iterations:
         iterations += 1
         if state is None:  # the point was reached by a step expected to be the last: its system now
@@ -273,11 +275,12 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         eigen = None
         if quick:
             A, g = state[0][:n, :n], state[0][:n, n]
+            if lam is None:
+                s2max = float(A.diagonal().max())  # between s^2_max / n and s^2_max
         else:
             eigen = system(state, f)
             basis, s2, c, A, g = eigen
             s2max = float(s2[-1]) if s2.size else 1.0
-            quick = not ortho and m >= n and s2.size == n and float(s2[0]) > 1e-8 * s2max and direct
         if lam is None:
             lam = 1e-8 * s2max  # start as the paper's undamped Newton step; damp only when it fails
         accepted = False
