@@ -28,7 +28,6 @@ from .problem import Problem
 from .solution import Solution
 
 _DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
-_SEVEN = (0, 1, 2, 3, 4, 5, 6)  # focal, position, rotation
 _min = np.minimum.reduce
 _EYE = [np.eye(k) for k in range(10)]
 _H = 9  # the selector's extra column: the projection itself, f x and a f y
@@ -107,8 +106,20 @@ def _rotation(q) -> list:
 
 
 def _turned(q, omega) -> tuple:
-    """exp(omega / 2) . q (Sec. 4.1's update), normalized, and its rotation's 9 entries."""
-    q = quaternion.unit(quaternion.multiply(quaternion.exp_map(omega), q))
+    """exp(omega / 2) . q (Sec. 4.1's update; quaternion.exp_map, multiply, unit in one), and the
+    9 entries of its rotation."""
+    ox, oy, oz = omega
+    angle = math.sqrt(ox * ox + oy * oy + oz * oz)
+    half = 0.5 * angle
+    k = math.sin(half) / angle if angle > 1e-8 else 0.5 - angle * angle / 48.0
+    aw, ax, ay, az = math.cos(half), ox * k, oy * k, oz * k
+    bw, bx, by, bz = q
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    q = (w / norm, x / norm, y / norm, z / norm)
     return q, _rotation(q)
 
 
@@ -160,6 +171,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     D = (stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3, d_pp, d_pp)
     inv_l = [1.0 / D[k] for k in free]
     inv_d = np.array(inv_l)
+    scatter = np.zeros((9, n))  # the scaled free changes -> minus the 9 parameter changes
+    scatter[list(free), range(n)] = [-v for v in inv_l]
     direct = m <= _DIRECT or m < n
     if not ortho:
         # the selector with the column weights on M's (du, dv) columns (not on the projection's)
@@ -287,15 +300,14 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         while True:
             if eigen is None:
                 # the damped step y = -(A + lam I)^-1 g (Sec. 5.1, with LM damping), its sign flipped
-                yl, gl = _solve(A + lam * _EYE[n], g).tolist(), g.tolist()
-                step = [-yi * di for yi, di in zip(yl, inv_l, strict=True)]
-                gy = sum(gi * yi for gi, yi in zip(gl, yl, strict=True))
-                predicted = lam * sum(yi * yi for yi in yl) + gy  # -(2 g.y + y.A.y)
+                y = _solve(A + lam * _EYE[n], g)
+                dx = (scatter @ y).tolist()  # the 9 parameter changes, unscaled
+                predicted = lam * float(y @ y) + float(g @ y)  # -(2 g.y + y.A.y)
             else:
                 zeta = -c / (s2 + lam)  # damped step in the singular basis; minimum norm (Sec. 5.1)
-                step = (inv_d * (basis @ zeta)).tolist() if zeta.size else [0.0] * n
+                dx = (scatter @ (basis @ zeta)).tolist() if zeta.size else [0.0] * 9
+                dx = [-v for v in dx]
                 predicted = -float((c + c + s2 * zeta) @ zeta)
-            dx = step if n == 9 else step + [0.0, 0.0] if free == _SEVEN else _spread(step, free)
             f_new = f + dx[0]
             if f_new > 0.0 and math.isfinite(f_new) and math.isfinite(predicted):
                 # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
@@ -360,14 +372,6 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         rms = math.sqrt(float(err2.mean()) if everyone else float(err2[active].mean()))
     result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R)
     return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
-
-
-def _spread(step, free) -> list:
-    """The 9 parameter changes from the free ones (the locked ones 0)."""
-    dx = [0.0] * 9
-    for k, v in zip(free, step, strict=True):
-        dx[k] = v
-    return dx
 
 
 def _orthographic_system(X, rot, f, a, r, rows_w, free, inv_d):
