@@ -32,7 +32,7 @@ def initialize(points, targets, principal_point, aspect: float = 1.0, focal: flo
     # Square, centred image coordinates: x = K0^-1 u with K0 = [[1, 0, cx], [0, a, cy], [0, 0, 1]].
     x = (T - principal_point) / (1.0, aspect)
     centred = P - np.ones(len(P)) @ P / len(P)
-    _, spread, Vt = np.linalg.svd(centred, full_matrices=False)
+    spread, Vt = _principal_axes(centred)
     if len(P) < 4 or spread[0] == 0.0 or spread[1] <= PLANAR * spread[0]:
         raise ValueError("initialize needs at least 4 points that are not all on one line")
     flatness = spread[-1] / spread[0]
@@ -92,8 +92,22 @@ def _similarity(pts):
 
 
 def _null_vector(A):
-    # The thin SVD when A is tall (2m x 12 at m = 10^5 must not form U), the full one when not.
+    """The unit vector x minimising |A x|: the last right singular vector of A; for a tall A (many
+    points), the eigenvector of A^T A with the smallest eigenvalue, the same vector without the
+    2m x 2m work (the normalization keeps A^T A well scaled)."""
+    if A.shape[0] > 64 * A.shape[1]:
+        return np.linalg.eigh(A.T @ A)[1][:, 0]
     return np.linalg.svd(A, full_matrices=A.shape[0] < A.shape[1])[2][-1]
+
+
+def _principal_axes(centred):
+    """(spreads, axes as rows) of centred points, largest first: the SVD; for many points the
+    eigen-decomposition of the 3 x 3 scatter matrix."""
+    if len(centred) > 1000:
+        values, vectors = np.linalg.eigh(centred.T @ centred)
+        return np.sqrt(np.clip(values[::-1], 0.0, None)), vectors[:, ::-1].T
+    _, spread, Vt = np.linalg.svd(centred, full_matrices=False)
+    return spread, Vt
 
 
 def rq(M):
@@ -195,7 +209,7 @@ def initialize_orthographic(points, targets, principal_point, aspect: float = 1.
     x = np.column_stack([T[:, 0], T[:, 1] / aspect])  # s (X, Y) + offset, square pixels
     p_bar, x_bar = P.mean(axis=0), x.mean(axis=0)
     Pc, xc = P - p_bar, x - x_bar  # relative coordinates (notes)
-    _, spread, Vt = np.linalg.svd(Pc, full_matrices=False)
+    spread, Vt = _principal_axes(Pc)
     if spread[0] == 0.0 or spread[1] <= PLANAR * spread[0]:
         raise ValueError("initialize_orthographic needs points that are not all on one line")
     if len(P) >= 4 and spread[2] > NEAR_PLANAR * spread[0]:
