@@ -10,8 +10,10 @@ Speed: with m pins an iteration is a fixed number of numpy calls. The perspectiv
 F(points) @ M(f, R) (core.jacobian's factoring, here with the column scaling, the pixel aspect,
 the free columns and the principal point folded into the constant selector once per solve), F
 built from the projected points themselves; the 3 x 3 and quaternion algebra is done on Python
-floats. Up to _DIRECT pins the scaled J is formed and J^T J taken from it; above, only the 12 x 12
-moments F^T F are O(m) (Sec. 5.1's projection method).
+floats. Up to _DIRECT pins [J_s r] is formed (the projection is one more column of the selector)
+and one Gram product gives J^T J, J^T r and the cost; above, only the 12 x 12 moments F^T F are
+O(m) (Sec. 5.1's projection method). A step is one solve of the damped normal equations; the
+eigen- or singular-value basis is computed only when a step fails and the damping must grow.
 """
 
 from __future__ import annotations
