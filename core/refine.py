@@ -10,8 +10,10 @@ Speed: with m pins an iteration is a fixed number of numpy calls. The perspectiv
 F(points) @ M(f, R) (core.jacobian's factoring, here with the column scaling, the pixel aspect,
 the free columns and the principal point folded into the constant selector once per solve), F
 built from the projected points themselves; the 3 x 3 and quaternion algebra is done on Python
-floats. Up to _DIRECT pins the scaled J is formed and J^T J taken from it; above, only the 12 x 12
-moments F^T F are O(m) (Sec. 5.1's projection method).
+floats. Up to _DIRECT pins [J_s r] is formed (the projection is one more column of the selector)
+and one Gram product gives J^T J, J^T r and the cost; above, only the 12 x 12 moments F^T F are
+O(m) (Sec. 5.1's projection method). A step is one solve of the damped normal equations; the
+eigen- or singular-value basis is computed only when a step fails and the damping must grow.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from .problem import Problem
 from .solution import Solution
 
 _DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
-_SEVEN = (0, 1, 2, 3, 4, 5, 6)  # focal, position, rotation
+_min = np.minimum.reduce
 _EYE = [np.eye(k) for k in range(10)]
 _H = 9  # the selector's extra column: the projection itself, f x and a f y
 
@@ -105,6 +107,24 @@ def _rotation(q) -> list:
     ]  # fmt: skip
 
 
+def _turned(q, omega) -> tuple:
+    """exp(omega / 2) . q (Sec. 4.1's update; quaternion.exp_map, multiply, unit in one), and the
+    9 entries of its rotation."""
+    ox, oy, oz = omega
+    angle = math.sqrt(ox * ox + oy * oy + oz * oz)
+    half = 0.5 * angle
+    k = math.sin(half) / angle if angle > 1e-8 else 0.5 - angle * angle / 48.0
+    aw, ax, ay, az = math.cos(half), ox * k, oy * k, oz * k
+    bw, bx, by, bz = q
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    q = (w / norm, x / norm, y / norm, z / norm)
+    return q, _rotation(q)
+
+
 def _parameters(f, rot, C) -> tuple:
     """p = (f, R, 1) for the selector and the (4, 4) map [[R^T, 0], [-(R C)^T, f]], so that
     [P 1] @ it = (R (P - C), f) (Sec. 3.2's T_t then Q_q), from one array."""
@@ -153,11 +173,14 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     D = (stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3, d_pp, d_pp)
     inv_l = [1.0 / D[k] for k in free]
     inv_d = np.array(inv_l)
+    scatter = np.zeros((9, n))  # the scaled free changes -> minus the 9 parameter changes
+    scatter[list(free), range(n)] = [-v for v in inv_l]
     direct = m <= _DIRECT or m < n
     if not ortho:
-        S = _selector_for(free + (_H,) if direct else free, a)
-        # the column weights on M's (du, dv) columns; the projection's column is not scaled
+        # the selector with the column weights on M's (du, dv) columns (not on the projection's)
         m_scale = np.array(inv_l + [1.0] + inv_l + [1.0] if direct else inv_l + inv_l)
+        S = _selector_for(free + (_H,) if direct else free, a).reshape(12, len(m_scale), 11)
+        S = (S * m_scale[:, None]).reshape(-1, 11)
 
     def trial(f, rot, C, pp, linear=True):
         """The cost at (f, R, C, pp), how many active points are at or behind the lens (their depth
@@ -173,7 +196,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             return float(r @ r), 0, (h, X, r), h
         z = X[:, 2]
         behind = 0
-        if z.min() <= floor:
+        if _min(z) <= floor:
             behind = int(np.count_nonzero((z if everyone else z[active]) <= floor))
             np.maximum(z, floor, out=z)
         K = X / X[:, 2:3]  # (x, y, 1, f/Z)
@@ -185,9 +208,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
         if direct:
             # [J_s r] in one product: the scaled Jacobian rows (u, v per point) and the residual.
-            M = (S @ p).reshape(12, 2 * n + 2)
-            M *= m_scale
-            Jr = (F @ M).reshape(2 * m, n + 1)
+            Jr = (F @ (S @ p).reshape(12, 2 * n + 2)).reshape(2 * m, n + 1)
             Jr[:, n] += off.reshape(-1)
             h = Jr[:, n].reshape(m, 2)
             if rows_w is not None:
@@ -218,7 +239,6 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             return _svd_system(Jr[:, :n], Jr[:, n])
         h, F, p, r = state
         M = (S @ p).reshape(12, 2 * n)
-        M *= m_scale
         if w_pts is not None:
             F = F * w_pts[:, None]
             h = h * w_pts[:, None]
@@ -257,12 +277,12 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         converged, message = True, message + "everything is locked"
     elif cost <= exact:
         converged, message = True, message + "already on target"
-    exp_map, multiply, unit = quaternion.exp_map, quaternion.multiply, quaternion.unit
 
-    # After a well-conditioned first iteration, a step is first tried from the damped normal
-    # equations (A + lam I) y = -g by one solve; the eigen-basis is computed only when that step
-    # fails and the damping must grow (the same step: V diag(1 / (s^2 + lam)) V^T g).
-    quick = False
+    # With J_s formed and at least as many pins as unknowns, a step is first tried from the damped
+    # normal equations (A + lam I) y = -g by one solve; the eigen- (or singular-value) basis is
+    # computed only when that step fails and the damping must grow (the same step: V diag(1 /
+    # (s^2 + lam)) V^T g; the damping keeps a rank-deficient A's step to the minimum norm).
+    quick = direct and not ortho and m >= n
     while not converged and iterations < max_iterations:
         iterations += 1
         if state is None:  # the point was reached by a step expected to be the last: its system now
@@ -270,31 +290,30 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         eigen = None
         if quick:
             A, g = state[0][:n, :n], state[0][:n, n]
+            if lam is None:
+                s2max = float(A.diagonal().max())  # between s^2_max / n and s^2_max
         else:
             eigen = system(state, f)
             basis, s2, c, A, g = eigen
             s2max = float(s2[-1]) if s2.size else 1.0
-            quick = not ortho and m >= n and s2.size == n and float(s2[0]) > 1e-8 * s2max and direct
         if lam is None:
             lam = 1e-8 * s2max  # start as the paper's undamped Newton step; damp only when it fails
         accepted = False
         while True:
             if eigen is None:
                 # the damped step y = -(A + lam I)^-1 g (Sec. 5.1, with LM damping), its sign flipped
-                yl, gl = _solve(A + lam * _EYE[n], g).tolist(), g.tolist()
-                step = [-yi * di for yi, di in zip(yl, inv_l, strict=True)]
-                gy = sum(gi * yi for gi, yi in zip(gl, yl, strict=True))
-                predicted = lam * sum(yi * yi for yi in yl) + gy  # -(2 g.y + y.A.y)
+                y = _solve(A + lam * _EYE[n], g)
+                dx = (scatter @ y).tolist()  # the 9 parameter changes, unscaled
+                predicted = lam * float(y @ y) + float(g @ y)  # -(2 g.y + y.A.y)
             else:
                 zeta = -c / (s2 + lam)  # damped step in the singular basis; minimum norm (Sec. 5.1)
-                step = (inv_d * (basis @ zeta)).tolist() if zeta.size else [0.0] * n
+                dx = (scatter @ (basis @ zeta)).tolist() if zeta.size else [0.0] * 9
+                dx = [-v for v in dx]
                 predicted = -float((c + c + s2 * zeta) @ zeta)
-            dx = step if n == 9 else step + [0.0, 0.0] if free == _SEVEN else _spread(step, free)
             f_new = f + dx[0]
             if f_new > 0.0 and math.isfinite(f_new) and math.isfinite(predicted):
                 # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
-                q_new = unit(multiply(exp_map(dx[4:7]), q))
-                rot_new = _rotation(q_new)
+                q_new, rot_new = _turned(q, dx[4:7])
                 C_new = (C[0] + dx[1], C[1] + dx[2], C[2] + dx[3])
                 pp_new = (pp[0] + dx[7], pp[1] + dx[8]) if pp_free else pp
                 # A step predicted to gain almost nothing is likely the last: its cost alone first.
@@ -355,14 +374,6 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         rms = math.sqrt(float(err2.mean()) if everyone else float(err2[active].mean()))
     result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R)
     return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
-
-
-def _spread(step, free) -> list:
-    """The 9 parameter changes from the free ones (the locked ones 0)."""
-    dx = [0.0] * 9
-    for k, v in zip(free, step, strict=True):
-        dx[k] = v
-    return dx
 
 
 def _orthographic_system(X, rot, f, a, r, rows_w, free, inv_d):

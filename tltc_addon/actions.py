@@ -119,27 +119,29 @@ def _px(value) -> str:
     return f"{value:.3g} px" if math.isfinite(value) else "behind the camera"
 
 
-def disagreeing(setup) -> str:
-    """'The pins farthest from where they are now: ...': against the camera as it is, for a solve
-    whose own residuals say nothing (it went astray)."""
-    start = setup.start
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        d = start.project(setup.points) - setup.targets
-    far = np.hypot(d[:, 0], d[:, 1])
-    if not start.orthographic:
-        far[start.to_camera(setup.points)[:, 2] <= 0] = np.inf
-    return f"The pins farthest from where they are now: {worst_pins(setup, far)}"
+# What a result that left core's envelope means, by its code (core.envelope).
+ASTRAY = {
+    "camera_too_far": "the camera ended thousands of times farther away than the pins are across",
+    "focal_out_of_range": "it asks for a focal length (or orthographic scale) the pins' spread cannot mean",
+    "pins_collapsed": "every pin would land on nearly one spot of the frame",
+    "not_finite": "its numbers are not finite",
+}
+
+
+def astray(setup, degenerate) -> str:
+    """The report's sentence for a solve whose result left core's envelope: what went wrong, and
+    the pins core found to disagree most (named as the panel lists them)."""
+    what = ASTRAY.get(degenerate.code, "the result is degenerate")
+    named = ", ".join(setup.pins.label(int(k)) for k in degenerate.pins)
+    tail = f"; the pins that disagree most: {named}, check their targets" if named else "; check the pins' targets"
+    return f"The solve went astray ({what}): the camera is unchanged{tail}, or start the camera nearer the shot"
 
 
 def failure(setup, sol) -> Outcome | None:
     """An error outcome for a solution that must not be written (no convergence, a degenerate
     optimum, points behind the camera), naming the pins that disagree most; None when it may be."""
     if sol.degenerate is not None:
-        return Outcome.error(
-            f"The solve went astray ({sol.degenerate.message}): the camera is unchanged. {disagreeing(setup)}; "
-            "check their targets, or start the camera nearer the shot",
-            sol.degenerate.code,
-        )
+        return Outcome.error(astray(setup, sol.degenerate), sol.degenerate.code)
     if not sol.converged or sol.behind:
         return Outcome.error(
             f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
@@ -215,7 +217,8 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         errors = write_checked(context, setup, sol, saved)
     except Refusal as e:
         if e.code == "out_of_range":
-            return Outcome.error(f"{e.message}. {disagreeing(setup)}", e.code)
+            worst = worst_pins(setup, sol.errors)
+            return Outcome.error(f"{e.message}. The pins with the largest errors: {worst}", e.code)
         return Outcome.refused(e)
     if keyframe:
         keyframes.key_camera(cam, setup.scene.frame_current, setup.paths)

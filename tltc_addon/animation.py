@@ -27,7 +27,7 @@ import numpy as np
 from .. import core
 from ..core import quaternion as cq
 from ..core import schedule
-from . import bridge, channels, keyframes, pins, refusals, solve_setup
+from . import actions, bridge, channels, keyframes, pins, refusals, solve_setup
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -370,7 +370,8 @@ class AnimationRun:
             points=points[active], targets=targets, start=start, weights=w[active], restart=not self.warm.warm
         )
         if sol.degenerate is not None:
-            raise FrameFailure(f"the solve went astray ({sol.degenerate.message})")
+            what = actions.ASTRAY.get(sol.degenerate.code, sol.degenerate.code)
+            raise FrameFailure(f"the solve went astray ({what})")
         if sol.behind or not (sol.converged or sol.rms <= ON_TARGET_PX):
             raise FrameFailure(f"the solve did not converge ({sol.message}; rms {sol.rms:.3g} px)")
         space = channels.parent_space(self.cam)

@@ -79,7 +79,7 @@ def test_no_convergence_keeps_the_camera(rig):
     cam.tltc.solve_location = cam.tltc.solve_rotation = False
     cam.rotation_euler.z += 3.0
     bpy.context.view_layer.update()
-    refused(cam, "did not converge")
+    refused(cam, "did not converge|went astray")
 
 
 def test_nothing_to_solve(rig):
