@@ -167,3 +167,58 @@ def test_linked_cameras_are_refused(rig, tmp_path):
     override.tltc.solve_focal = False  # then nothing goes into the linked data
     outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
     assert outcome.code != "linked_camera_data", outcome.message
+
+
+@pytest.mark.parametrize("robust", [False, True])
+def test_an_orthographic_camera_started_170_degrees_off_is_solved(empty_scene, rng, robust):
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 16))
+    cam = add_camera()
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 9.0
+    aim(cam, (7.0, -6.0, 4.0), roll=0.2)
+    pin_vertices(cam, obj, range(16))
+    true_scale = cam.data.ortho_scale
+    cam.rotation_euler.z += math.radians(170.0)
+    cam.data.ortho_scale = 2.0
+    cam.tltc.robust = robust
+    bpy.context.view_layer.update()
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.ok and outcome.level == "INFO", outcome.message
+    assert not any(p.is_outlier for p in cam.tltc.pins)
+    assert pin_pixel_errors(scene, cam).max() < 1e-2
+    assert cam.data.ortho_scale == pytest.approx(true_scale, rel=1e-4)
+
+
+def test_the_old_readme_example_is_not_reported_as_solved(installed):
+    """The README's former example: four targets a 2 m cube cannot fit (lens 1520 mm, 195 units
+    away, rms 167 px before, reported silently)."""
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+    scene = bpy.context.scene
+    cam = scene.camera
+    house = bpy.data.objects["Cube"]
+    house.name = "House"
+    for index, target in [(0, (0.20, 0.15)), (3, (0.80, 0.18)), (5, (0.75, 0.70)), (6, (0.25, 0.72))]:
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex, pin.target = f"House:{index}", house, index, target
+    before = repr(camera_state(cam))
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.level != "INFO" and not outcome.message.startswith("Solved"), outcome.message
+    if outcome.ok:
+        assert outcome.code == "poor_fit" and "cannot all be matched" in outcome.message
+        assert pin_pixel_errors(scene, cam).max() > 3.0  # honest: the errors are what the report says
+    else:
+        assert repr(camera_state(cam)) == before
+
+
+def test_pins_in_an_excluded_collection_are_refused(rig):
+    scene, obj, cam = rig
+    collection = bpy.data.collections.new("Hidden")
+    scene.collection.children.link(collection)
+    collection.objects.link(obj)
+    scene.collection.objects.unlink(obj)
+    bpy.context.view_layer.layer_collection.children["Hidden"].exclude = True
+    bpy.context.view_layer.update()
+    outcome = refused(cam, "pin_not_evaluated")
+    assert "excluded collection" in outcome.message
+    with pytest.raises(RuntimeError, match="does not evaluate"):
+        bpy.ops.tltc.solve_animation(frame_start=1, frame_end=3)
