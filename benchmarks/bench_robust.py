@@ -6,7 +6,9 @@
    with the focal known) against OpenCV's solvePnP started by EPnP and by SQPnP and refined by
    its iterative LM (6 DOF: OpenCV's PnP needs the focal length). Target: under 2 ms.
 2. RANSAC, 50 pins of which 30% are outliers (40-300 px off): core.solve(robust=True) against
-   cv2.solvePnPRansac (6 DOF). Target: under 50 ms. Also how many outliers each finds.
+   cv2.solvePnPRansac (6 DOF). Target: at most 10 ms. Also how many outliers each finds.
+3. Robust on clean data (no outliers, 1 px noise), 8, 20 and 10,000 pins: core.solve(robust=True)
+   against the plain core.solve on the same data. Target: at most 2x the plain solve.
 
 Times are the median of repeated runs over 20 random scenes (time.perf_counter).
 """
@@ -125,6 +127,23 @@ def with_outliers(rng):
     return rows
 
 
+def clean(rng):
+    """(m, plain ms, robust ms, robust flagged pins) on outlier-free scenes."""
+    out = []
+    for m in (8, 20, 10_000):
+        plain_ms, robust_ms, flagged = [], [], 0
+        for _ in range(SCENES if m < 1000 else 3):
+            truth, start = scenes.cameras(rng)
+            points = rng.uniform(-1.0, 1.0, (m, 3)) * (2.0, 2.0, 1.0)
+            targets = truth.project(points) + rng.normal(scale=scenes.NOISE, size=(m, 2))
+            plain_ms.append(timed(lambda: core.solve(points, targets, start))[0])
+            ms, sol = timed(lambda: core.solve(points, targets, start, robust=True, threshold=THRESHOLD))
+            robust_ms.append(ms)
+            flagged += int(np.count_nonzero(~sol.inliers))
+        out.append((m, statistics.median(plain_ms), statistics.median(robust_ms), flagged))
+    return out
+
+
 def main():
     rng = np.random.default_rng(scenes.SEED)
     t0 = time.perf_counter()
@@ -142,12 +161,23 @@ def main():
     for name, (ms, rms, wrong) in b.items():
         dof = 7 if name.startswith("core7") else 6
         print(f"| {name} | {dof} | {statistics.median(ms):.3f} | {statistics.median(rms):.3f} | {sum(wrong)} |")
+    c = clean(rng)
+    print("\nRobust on clean data (no outliers), 7 DOF (median):")
+    print("| pins | plain ms | robust ms | robust / plain | pins flagged (total) |")
+    print("|---:|---:|---:|---:|---:|")
+    for m, p_ms, r_ms, flagged in c:
+        print(f"| {m} | {p_ms:.3f} | {r_ms:.3f} | {r_ms / p_ms:.2f} | {flagged} |")
     init_ms = statistics.median(a["core7"][0])
     ransac_ms = statistics.median(b["core7 robust"][0])
     print()
     print(("PASS" if init_ms < 2.0 else "FAIL") + f"  initialize + refine, 10 pins, under 2 ms: {init_ms:.3f} ms")
-    verdict = "PASS" if ransac_ms < 50.0 else "FAIL"
-    print(f"{verdict}  RANSAC, 50 pins, 30% outliers, under 50 ms: {ransac_ms:.3f} ms")
+    ransac6_ms = statistics.median(b["core6 robust"][0])
+    verdict = "PASS" if max(ransac_ms, ransac6_ms) <= 10.0 else "FAIL"
+    both = f"7 DOF {ransac_ms:.3f} ms, 6 DOF {ransac6_ms:.3f} ms"
+    print(f"{verdict}  RANSAC, 50 pins, 30% outliers, at most 10 ms: {both}")
+    worst = max(r_ms / p_ms for _, p_ms, r_ms, _ in c)
+    ratios = ", ".join(f"{m}: {r_ms / p_ms:.2f}" for m, p_ms, r_ms, _ in c)
+    print(("PASS" if worst <= 2.0 else "FAIL") + f"  robust on clean data at most 2x the plain solve: {ratios}")
     print(f"total {time.perf_counter() - t0:.1f} s")
 
 
