@@ -53,9 +53,8 @@ def scene_with_pins(n):
 def main():
     blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
     drag = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.drag")
-    core = importlib.import_module("bl_ext.user_default.tltc.core")  # the installed copy the add-on uses
     scene, cam = scene_with_pins(PINS)
-    session = drag.DragSession(scene, bpy.context.evaluated_depsgraph_get(), cam, cam.tltc.pins[0])
+    session = drag.DragSession(bpy.context, cam.tltc.pins[0])
     start = tuple(cam.tltc.pins[0].target)
     # A mouse path: a small circle traced in 1-3 pixel steps, as a 60 Hz drag would send.
     path = [
@@ -68,8 +67,8 @@ def main():
         sol = session.move_to(target)
         step_ms.append((time.perf_counter() - t0) * 1e3)
         t0 = time.perf_counter()
-        core.solve(session.points, session.targets, session.camera, weights=session.weights, lock=session.lock,
-                   stiffness=session.stiffness, restart=False, max_iterations=30)  # fmt: skip
+        session.setup.solve(targets=session.targets, start=session.camera, weights=session.weights, restart=False,
+                            max_iterations=30)  # fmt: skip
         solve_ms.append((time.perf_counter() - t0) * 1e3)
     iters = sol.iterations
     p = lambda xs, q: float(np.percentile(xs, q))  # noqa: E731
