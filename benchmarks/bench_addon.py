@@ -21,8 +21,8 @@ from devtools import blender_extension
 blender_extension.isolate_user_folder()
 
 import bpy  # noqa: E402
-import numpy as np  # noqa: E402
-from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
+
+from benchmarks import blender_scenes  # noqa: E402
 
 PINS = 10_000
 FRAMES = 10
@@ -31,27 +31,9 @@ PKG = "bl_ext.user_default.tltc.tltc_addon."
 
 
 def scene_with_pins(n):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    """The shared scene with half a pixel of noise on the targets, the camera then moved off its shot."""
+    scene, cam = blender_scenes.scene_with_pins(n, seed=11, noise_px=0.5, name=lambda i: f"Points:{i}")
     scene.frame_start, scene.frame_end = 1, FRAMES
-    rng = np.random.default_rng(11)
-    mesh = bpy.data.meshes.new("Points")
-    mesh.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (n, 3)) * (3, 3, 1.5)], [], [])
-    obj = bpy.data.objects.new("Points", mesh)
-    scene.collection.objects.link(obj)
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    cam.location = (9.0, -8.0, 5.0)
-    cam.rotation_euler = (1.1, 0.0, 0.85)
-    bpy.context.view_layer.update()
-    pins = cam.tltc.pins
-    for i, v in enumerate(mesh.vertices):
-        p = pins.add()
-        p.name, p.object, p.vertex = f"Points:{i}", obj, i
-        view = world_to_camera_view(scene, cam, obj.matrix_world @ v.co)
-        p.target = (view.x + rng.normal() * 0.5 / 1920, view.y + rng.normal() * 0.5 / 1080)
     cam.location.x += 0.2
     cam.data.lens *= 1.05
     bpy.context.view_layer.update()

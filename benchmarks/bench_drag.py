@@ -20,40 +20,17 @@ blender_extension.isolate_user_folder()
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
-from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
-from mathutils import Vector  # noqa: E402
+
+from benchmarks import blender_scenes  # noqa: E402
 
 PINS = 20
 STEPS = 400
 
 
-def scene_with_pins(n):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
-    rng = np.random.default_rng(7)
-    mesh = bpy.data.meshes.new("Points")
-    mesh.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (n, 3)) * (3, 3, 1.5)], [], [])
-    obj = bpy.data.objects.new("Points", mesh)
-    scene.collection.objects.link(obj)
-    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    cam.location = (9.0, -8.0, 5.0)
-    cam.rotation_euler = (Vector((0, 0, 0)) - cam.location).to_track_quat("-Z", "Y").to_euler()
-    bpy.context.view_layer.update()
-    for i in range(n):
-        pin = cam.tltc.pins.add()
-        pin.name, pin.object, pin.vertex = f"P{i}", obj, i
-        v = world_to_camera_view(scene, cam, obj.matrix_world @ mesh.vertices[i].co)
-        pin.target = (v.x, v.y)
-    return scene, cam
-
-
 def main():
     blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
     drag = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.drag")
-    scene, cam = scene_with_pins(PINS)
+    scene, cam = blender_scenes.scene_with_pins(PINS)
     session = drag.DragSession(bpy.context, cam.tltc.pins[0])
     start = tuple(cam.tltc.pins[0].target)
     # A mouse path: a small circle traced in 1-3 pixel steps, as a 60 Hz drag would send.

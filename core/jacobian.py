@@ -93,12 +93,8 @@ def normal_equations(camera_points, rotation_matrix, focal, aspect, residuals, w
     if weights is not None:
         F = F * weights[:, None]
         residuals = residuals * weights[:, None]
-    G = F.T @ F
-    Fr = F.T @ residuals  # (12, 2)
-    GM = G @ M
+    A, g = moment_normal_equations(F, M, residuals)
     Mu, Mv = M[:, :7], M[:, 7:]
-    A = Mu.T @ GM[:, :7] + Mv.T @ GM[:, 7:]
-    g = Mu.T @ Fr[:, 0] + Mv.T @ Fr[:, 1]
     if not principal_point:
         return A, g
     w = np.ones(len(F)) if weights is None else weights
@@ -110,6 +106,18 @@ def normal_equations(camera_points, rotation_matrix, focal, aspect, residuals, w
     A9[7, 7] = A9[8, 8] = float(w @ w)
     g9 = np.concatenate([g, w @ residuals])
     return A9, g9
+
+
+def moment_normal_equations(F, M, residuals):
+    """(J^T J, J^T r) for J_u = F M_u, J_v = F M_v (Sec. 5.1's projection method): from the 12 x 12
+    moments F^T F, O(m) without forming J. F (m, 12) per-point monomials (row weights applied),
+    M (12, 2n) their coefficients (du columns, then dv), residuals (m, 2) (row weights applied)."""
+    n = M.shape[1] // 2
+    G = F.T @ F
+    Fr = F.T @ residuals  # (12, 2)
+    GM = G @ M
+    Mu, Mv = M[:, :n], M[:, n:]
+    return Mu.T @ GM[:, :n] + Mv.T @ GM[:, n:], Mu.T @ Fr[:, 0] + Mv.T @ Fr[:, 1]
 
 
 def full_jacobian(X, R, f, a, ortho, n_params) -> np.ndarray:

@@ -25,7 +25,7 @@ import numpy as np
 from . import quaternion
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
-from .jacobian import jacobian_orthographic
+from .jacobian import jacobian_orthographic, moment_normal_equations
 from .problem import Problem
 from .solution import Solution
 
@@ -242,12 +242,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         if w_pts is not None:
             F = F * w_pts[:, None]
             h = h * w_pts[:, None]
-        G = F.T @ F
-        Fr = F.T @ h  # (12, 2)
-        GM = G @ M
-        Mu, Mv = M[:, :n], M[:, n:]
-        A = Mu.T @ GM[:, :n] + Mv.T @ GM[:, n:]
-        g = Mu.T @ Fr[:, 0] + Mv.T @ Fr[:, 1]
+        A, g = moment_normal_equations(F, M, h)
         s2, V = _eigh(A)
         if s2[0] > 1e-11 * s2[-1]:
             return V, s2, V.T @ g, A, g

@@ -135,3 +135,20 @@ def keyed_value(id_data, path, index, frame):
                 if abs(kp.co[0] - frame) < 1e-6:
                     return kp.co[1]
     return None
+
+
+def addon(name):
+    """A module of the installed extension, e.g. addon("actions")."""
+    import importlib
+
+    return importlib.import_module(f"bl_ext.user_default.tltc.tltc_addon.{name}")
+
+
+def pinned_rig(rng, n):
+    """n box points, a camera aimed at them with a pin on each, then pushed off its shot."""
+    obj = add_mesh("Points", box_points(rng, n))
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(n))
+    nudge_camera(cam)
+    return obj, cam

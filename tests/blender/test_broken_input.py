@@ -3,16 +3,12 @@
 import bpy
 import pytest
 
-from scenes import add_camera, add_mesh, aim, box_points, camera_state, nudge_camera, pin_vertices
+from scenes import camera_state, pinned_rig
 
 
 @pytest.fixture
 def rig(empty_scene, rng):
-    obj = add_mesh("Points", box_points(rng, 8))
-    cam = add_camera()
-    aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(8))
-    nudge_camera(cam)
+    obj, cam = pinned_rig(rng, 8)
     return empty_scene, obj, cam
 
 

@@ -2,31 +2,19 @@
 warnings, the drag and an animation run, with the same code and the same sentence, and the camera
 is left bit for bit as it was."""
 
-import importlib
-
 import bpy
 import pytest
 
-from scenes import add_camera, add_mesh, aim, box_points, camera_state, nudge_camera, pin_vertices
-
-PKG = "bl_ext.user_default.tltc.tltc_addon."
+from scenes import addon, camera_state, pinned_rig
 
 
 def state(cam):
     return repr(camera_state(cam))  # a NaN the set-up put there compares equal to itself
 
 
-def addon(name):
-    return importlib.import_module(PKG + name)
-
-
 @pytest.fixture
 def rig(empty_scene, rng):
-    obj = add_mesh("Points", box_points(rng, 8))
-    cam = add_camera()
-    aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(8))
-    nudge_camera(cam)
+    obj, cam = pinned_rig(rng, 8)
     empty_scene.tool_settings.use_keyframe_insert_auto = True  # every path keys: the drag as auto-keying says
     return empty_scene, obj, cam
 

@@ -2,7 +2,6 @@
 what cannot be solved right is refused with the camera as it was; only what changes the written
 camera is refused."""
 
-import importlib
 import math
 
 import bpy
@@ -10,22 +9,22 @@ import numpy as np
 import pytest
 from mathutils import Vector
 
-from scenes import add_camera, add_mesh, aim, box_points, camera_state, nudge_camera, pin_pixel_errors, pin_vertices
-
-PKG = "bl_ext.user_default.tltc.tltc_addon."
-
-
-def addon(name):
-    return importlib.import_module(PKG + name)
+from scenes import (
+    add_camera,
+    add_mesh,
+    addon,
+    aim,
+    box_points,
+    camera_state,
+    pin_pixel_errors,
+    pin_vertices,
+    pinned_rig,
+)
 
 
 @pytest.fixture
 def rig(empty_scene, rng):
-    obj = add_mesh("Points", box_points(rng, 10))
-    cam = add_camera()
-    aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(10))
-    nudge_camera(cam)
+    obj, cam = pinned_rig(rng, 10)
     return empty_scene, obj, cam
 
 
