@@ -287,10 +287,7 @@ class AnimationRun:
             raise
         setup = self.setup
         self.warm = WarmStart(setup.start)
-        first = setup.channel_values(setup.start)
-        first.update(channels.snapshot(cam))
-        first.update(channels.snapshot(cam)["data"])
-        self.keys = KeyBuffer(setup.paths, self.frames, first)
+        self.keys = KeyBuffer(setup.paths, self.frames, channels.snapshot(cam))
         self.compat = tuple(getattr(cam, channels.rotation_path(cam)))
         self.tally = Tally(len(setup.pins))
         self.index = 0
@@ -353,9 +350,8 @@ class AnimationRun:
         if np.any(np.isnan(w)):
             raise FrameFailure(f"{pinset.label(int(np.argmax(np.isnan(w))))} has a weight that is not a number")
         pins.check_targets(pinset, xy, np.flatnonzero(active))
-        here = bridge.world_to_core(self.cam.matrix_world, bridge.camera_data_to_intrinsics(self.scene.render,
-                                                                                              self.cam.data))
         intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+        here = bridge.world_to_core(self.cam.matrix_world, intr)
         prev = self.warm.predicted()
         solved = setup.solved
         # In what is solved the start is carried on from the previous frames; the rest is the scene's.

@@ -15,7 +15,6 @@ from . import bridge
 
 ROTATION_PATHS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
 DATA_PATHS = ("lens", "ortho_scale", "shift_x", "shift_y")  # on the camera data, not the object
-_SNAPSHOT_DATA = DATA_PATHS
 
 
 @dataclass(frozen=True)
@@ -64,23 +63,21 @@ def solved_paths(cam, solved: Solved) -> list:
 
 
 def snapshot(cam) -> dict:
-    """The exact values a solve may write (to put back bit for bit)."""
+    """The exact values of every channel a solve may write, by data path (to put back bit for bit,
+    or to hold when a frame cannot be solved)."""
     path = rotation_path(cam)
-    return {
-        "location": tuple(cam.location),
-        path: tuple(getattr(cam, path)),
-        "data": {name: getattr(cam.data, name) for name in _SNAPSHOT_DATA},
-    }
+    saved = {"location": tuple(cam.location), path: tuple(getattr(cam, path))}
+    saved.update((name, getattr(cam.data, name)) for name in DATA_PATHS)
+    return saved
 
 
 def restore(cam, saved: dict) -> None:
-    for key, value in saved.items():
-        if key == "data":
-            for name, v in value.items():
-                if getattr(cam.data, name) != v:
-                    setattr(cam.data, name, v)
-        elif tuple(getattr(cam, key)) != tuple(value):
-            setattr(cam, key, value)
+    """Put back a snapshot(), setting only the channels that changed."""
+    for path, value in saved.items():
+        owner = cam.data if path in DATA_PATHS else cam
+        now = getattr(owner, path)
+        if (tuple(now) if isinstance(value, tuple) else now) != value:
+            setattr(owner, path, value)
 
 
 def _matrix(m) -> np.ndarray:

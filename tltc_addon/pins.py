@@ -155,6 +155,12 @@ def _evaluated_coordinates(ev, obj) -> np.ndarray:
     return column(ev.data.vertices, "co", 3)
 
 
+def _first(mask, ks, idx) -> tuple[int, int]:
+    """(place in the set, vertex index) of the first of an object's pins that mask selects."""
+    j = int(np.argmax(mask))
+    return int(ks[j]), int(idx[j])
+
+
 def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray:
     """(m, 3) world positions of the pins' points in the evaluated scene, float64. Refusal naming
     the first pin that cannot be read: no object, a vertex that is not there, an object Blender does
@@ -177,13 +183,13 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
                 "excluded collection), so where it is now cannot be read: enable it in viewports, or disable the pin",
             )
         M = np.array(ev.matrix_world, dtype=float)
+
         on_vertex = idx >= 0
         out[ks[~on_vertex]] = M[:3, 3]
         if not np.any(on_vertex):
             continue
         if obj.type != "MESH":
-            j = int(np.argmax(on_vertex))
-            k, v = int(ks[j]), int(idx[j])
+            k, v = _first(on_vertex, ks, idx)
             raise Refusal(
                 "pin_not_on_mesh",
                 f"{pinset.label(k)} names vertex {v} of '{obj.name}', which is not a mesh",
@@ -191,8 +197,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
         count = _vertex_count(obj)
         over = on_vertex & (idx >= count)
         if np.any(over):
-            j = int(np.argmax(over))
-            k, v = int(ks[j]), int(idx[j])
+            k, v = _first(over, ks, idx)
             raise Refusal(
                 "pin_vertex_missing",
                 f"{pinset.label(k)}: '{obj.name}' has {count} vertices, no vertex {v} "
@@ -201,8 +206,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
         co = _evaluated_coordinates(ev, obj)
         gone = on_vertex & (idx >= len(co))
         if np.any(gone):
-            j = int(np.argmax(gone))
-            k, v = int(ks[j]), int(idx[j])
+            k, v = _first(gone, ks, idx)
             raise Refusal(
                 "pin_vertex_removed",
                 f"{pinset.label(k)}: the modifiers of '{obj.name}' leave no vertex {v}: "
