@@ -344,11 +344,11 @@ class AnimationRun:
         xy, present = self.targets.at(frame)
         w = pin_weights(pinset, frame)
         w[~present] = 0.0
+        if np.any(np.isnan(w)):  # before the active set, which a NaN would silently leave
+            raise FrameFailure(f"{pinset.label(int(np.argmax(np.isnan(w))))} has a weight that is not a number")
         active = w > 0.0
         if not np.any(active):
             raise FrameFailure("no pin active (intervals, disabled pins, zero weights or missing markers)")
-        if np.any(np.isnan(w)):
-            raise FrameFailure(f"{pinset.label(int(np.argmax(np.isnan(w))))} has a weight that is not a number")
         pins.check_targets(pinset, xy, np.flatnonzero(active))
         intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
         here = bridge.world_to_core(self.cam.matrix_world, intr)
