@@ -111,6 +111,24 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     """Per-camera pins and what a solve may change."""
 
     pins: CollectionProperty(type=TLTC_Pin, name="Pins")
+    clip: PointerProperty(
+        type=bpy.types.MovieClip,
+        name="Clip",
+        description="The photo or footage this camera's pins are placed on: its lens distortion is part of the "
+        "camera, pin targets are positions in it as it is (distorted), and pins' tracks are its tracks",
+        update=_changed,
+    )
+    solve_distortion: EnumProperty(
+        name="Distortion",
+        items=(
+            ("NONE", "None", "Keep the clip's lens distortion as it is"),
+            ("K1", "K1", "Solve the first radial coefficient of the clip's distortion model"),
+            ("K1_K2", "K1 and K2", "Solve the first two radial coefficients of the clip's distortion model"),
+        ),
+        default="NONE",
+        description="Which coefficients of the clip's lens distortion a solve changes",
+        update=_changed,
+    )
     active_pin_index: IntProperty(name="Active Pin", default=0, min=0)
     solve_focal: BoolProperty(
         name="Focal Length", default=True, description="Solve the lens focal length",
