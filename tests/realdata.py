@@ -78,3 +78,38 @@ def calib1():
         images.append(np.column_stack([fx * x + cx, fy * y + cy]))
     intrinsics = dict(focal=fx, aspect=fy / fx, principal_point=(cx, cy))
     return objects, images, intrinsics, list(zip(rotations, translations, strict=True))
+
+
+def zhang_raw():
+    """Zhang 1998 as measured: (model points (256, 3) on Z = 0, [raw pixels (256, 2) per image],
+    the published intrinsics dict(alpha, gamma, beta, u0, v0, k1, k2), [(R, t) per image] with
+    X_cam = R X + t), nothing undistorted."""
+    d = _find("zhang1998-msr-calib")
+    model = np.loadtxt(d / "Model.txt").reshape(-1, 2)
+    model = np.column_stack([model, np.zeros(len(model))])
+    nums = np.array((d / "calibration-result-zhang-withdistortion.txt").read_text().split(), dtype=float)
+    published = dict(zip(("alpha", "gamma", "beta", "u0", "v0", "k1", "k2"), nums[:7].tolist(), strict=True))
+    poses = []
+    for k in range(5):
+        block = nums[7 + 12 * k : 7 + 12 * (k + 1)]
+        poses.append((block[:9].reshape(3, 3), block[9:12]))
+    images = [np.loadtxt(d / f"data{k}.txt").reshape(-1, 2) for k in range(1, 6)]
+    return model, images, published, poses
+
+
+def calib1_raw():
+    """calib1 as measured: (object points per view, raw pixels per view, the reference dict(fx, fy,
+    cx, cy, k1, k2, p1, p2) in Bouguet's / OpenCV's convention, [(R, t) per view] with
+    X_cam = R X + t, the image size (w, h))."""
+    nums = (_find("opencv-calib1-bouguet") / "calib1.dat").read_text().split()
+    it = iter(nums)
+    take = lambda n: np.array([float(next(it)) for _ in range(n)])  # noqa: E731
+    w, h, cols, rows, views, _flags, _fixed = take(7)
+    n = int(cols * rows)
+    views = int(views)
+    objects = [take(3 * n).reshape(n, 3) for _ in range(views)]
+    pixels = [take(2 * n).reshape(n, 2) for _ in range(views)]
+    reference = dict(zip(("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"), take(8).tolist(), strict=True))
+    rotations = [take(9).reshape(3, 3).T for _ in range(views)]  # stored transposed
+    translations = [take(3) for _ in range(views)]
+    return objects, pixels, reference, list(zip(rotations, translations, strict=True)), (int(w), int(h))
