@@ -5,7 +5,8 @@ X = R (P - C) in the camera frame (R: the world-to-camera rotation of `rotation`
 C: `position`, the camera centre in the world) and at pixel
 (f X/Z + cx, a f Y/Z + cy) for a perspective camera, where a = `aspect` (1 for square
 pixels), or (f X + cx, a f Y + cy) for an orthographic one, whose `focal` is then its scale
-in pixels per world unit.
+in pixels per world unit. With a lens `distortion` (core.distortion, perspective only) the
+normalised point (X/Z, Y/Z) is distorted before it is scaled to pixels.
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ PROJECTIONS = ("perspective", "orthographic")
 class Camera:
     """focal (pixels; pixels per world unit when orthographic), principal_point (cx, cy pixels),
     rotation (w, x, y, z world to camera), position (camera centre in world coordinates),
-    aspect (fy / fx), projection ("perspective" or "orthographic")."""
+    aspect (fy / fx), projection ("perspective" or "orthographic"), distortion (a
+    core.Distortion, or None for an ideal pinhole)."""
 
     focal: float
     principal_point: tuple = (0.0, 0.0)
@@ -32,6 +34,7 @@ class Camera:
     position: tuple = (0.0, 0.0, 0.0)
     aspect: float = 1.0
     projection: str = "perspective"
+    distortion: object = None
     _matrix: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -53,6 +56,11 @@ class Camera:
         object.__setattr__(self, "position", pos)
         object.__setattr__(self, "rotation", q)
         object.__setattr__(self, "_matrix", quaternion.to_matrix(q))
+        if self.distortion is not None:
+            if not callable(getattr(self.distortion, "apply_derivatives", None)):
+                raise ValueError(f"distortion must be a core.Distortion or None, got {self.distortion!r}")
+            if self.projection != "perspective":
+                raise ValueError("lens distortion needs a perspective camera")
 
     @property
     def rotation_matrix(self) -> np.ndarray:
@@ -70,10 +78,20 @@ class Camera:
     def project(self, points) -> np.ndarray:
         """(m, 2) pixel positions of (m, 3) world points (Sec. 3.2, P_f . Q_q . T_t)."""
         x = self.to_camera(points)
-        scale = self.focal if self.orthographic else self.focal / x[:, 2]
-        u = scale * x[:, 0] + self.principal_point[0]
-        v = self.aspect * scale * x[:, 1] + self.principal_point[1]
+        if self.orthographic:
+            xy = x[:, :2]
+        else:
+            xy = x[:, :2] / x[:, 2:3]
+            if self.distortion is not None and not self.distortion.identity:
+                xy = self.distortion.apply(xy, self.focal, self.aspect)  # through the lens (core.distortion)
+        u = self.focal * xy[:, 0] + self.principal_point[0]
+        v = self.aspect * self.focal * xy[:, 1] + self.principal_point[1]
         return np.stack([u, v], axis=1)
+
+    @property
+    def distorted(self) -> bool:
+        """Does a lens distortion (not the identity) bend what this camera sees."""
+        return self.distortion is not None and not self.distortion.identity
 
     def replace(self, **changes) -> "Camera":
         """A copy with some fields changed."""
@@ -84,12 +102,13 @@ class Camera:
             position=self.position,
             aspect=self.aspect,
             projection=self.projection,
+            distortion=self.distortion,
         )
         kw.update(changes)
         return Camera(**kw)
 
 
-def trusted_camera(focal, principal_point, rotation, position, aspect, projection, matrix) -> Camera:
+def trusted_camera(focal, principal_point, rotation, position, aspect, projection, matrix, distortion=None) -> Camera:
     """A Camera from values already checked (floats, a unit quaternion and its rotation matrix):
     the solver's hot path, without __post_init__'s validation."""
     cam = object.__new__(Camera)
@@ -100,6 +119,7 @@ def trusted_camera(focal, principal_point, rotation, position, aspect, projectio
         ("position", tuple(position)),
         ("aspect", aspect),
         ("projection", projection),
+        ("distortion", distortion),
         ("_matrix", matrix),
     ):
         object.__setattr__(cam, name, value)

@@ -2,19 +2,22 @@
 the stiffness of what is free, and the free columns of the Jacobian. Plain data, no solving.
 
 Columns of the full Jacobian (Sec. 3.2, with the principal point appended): 0 focal, 1-3 the
-camera position, 4-6 the angular velocity, 7-8 the principal point.
+camera position, 4-6 the angular velocity, 7-8 the principal point, 9.. the coefficients of the
+camera's lens distortion (core.residuals' layout), of which `distortion_columns` are solved.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
 
-PARAMETERS = ("focal", "position", "rotation", "principal_point")
+PARAMETERS = ("focal", "position", "rotation", "principal_point", "distortion")
 COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6), "principal_point": (7, 8)}
+DISTORTION = 9  # the first distortion coefficient's column
 
 
 class _lazy:
@@ -35,25 +38,36 @@ class _lazy:
 class Problem:
     """points (m, 3) world; targets (m, 2) pixels; weights (m,) row weights >= 0 (Sec. 5.2), the
     pins with weight 0 are left out; locked: the names of PARAMETERS held exactly; stiffness: the
-    column weight of each of PARAMETERS (Sec. 5.2). free and active are derived."""
+    column weight of each of PARAMETERS (Sec. 5.2); distortion_columns: which coefficients of the
+    camera's distortion model are solved (indices in the model's order). free and active are
+    derived."""
 
     points: np.ndarray
     targets: np.ndarray
     weights: np.ndarray
     locked: frozenset = frozenset({"principal_point"})
     stiffness: Mapping = field(default_factory=lambda: dict.fromkeys(PARAMETERS, 1.0))
+    distortion_columns: tuple = ()
     free: tuple = field(init=False)
     active: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "locked", frozenset(self.locked))
-        object.__setattr__(self, "free", tuple(c for k in PARAMETERS if k not in self.locked for c in COLUMNS[k]))
+        free = tuple(c for k in PARAMETERS if k not in self.locked for c in COLUMNS.get(k, ()))
+        if "distortion" not in self.locked:
+            free += tuple(DISTORTION + i for i in self.distortion_columns)
+        object.__setattr__(self, "free", free)
         object.__setattr__(self, "active", self.weights > 0.0)
 
     @_lazy
     def m(self) -> int:
         """How many pins count (weight > 0)."""
         return int(np.count_nonzero(self.active))
+
+    @property
+    def general(self) -> bool:
+        """Does the problem need the general refinement (core.newton): lens coefficients solved."""
+        return any(c >= DISTORTION for c in self.free)
 
     @property
     def redundancy(self) -> int:
@@ -129,11 +143,13 @@ class Problem:
 
     def with_weights(self, weights) -> Problem:
         """The same problem with other row weights (e.g. 0 for the pins left out)."""
-        return Problem(self.points, self.targets, np.asarray(weights, dtype=float), self.locked, self.stiffness)
+        return dataclasses.replace(self, weights=np.asarray(weights, dtype=float))
 
     def subset(self, index) -> Problem:
         """The problem on some of the pins (an index or a mask into them)."""
-        return Problem(self.points[index], self.targets[index], self.weights[index], self.locked, self.stiffness)
+        return dataclasses.replace(
+            self, points=self.points[index], targets=self.targets[index], weights=self.weights[index]
+        )
 
 
 def _column_range(A) -> tuple:
@@ -145,13 +161,17 @@ def _column_range(A) -> tuple:
     return [float(c.max()) for c in columns], [float(c.min()) for c in columns]
 
 
-def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_principal_point=False) -> Problem:
-    """A Problem from solve()'s arguments, checked: raises ValueError saying what is wrong."""
+def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_principal_point=False,
+                 solve_distortion=(), distortion_names=()) -> Problem:  # fmt: skip
+    """A Problem from solve()'s arguments, checked: raises ValueError saying what is wrong.
+    solve_distortion: names of the coefficients to solve among distortion_names, the camera's
+    model's (core.distortion.MODELS)."""
     P, T, w = _check_arrays(points, targets, weights)
     locked = _check_lock(lock)
     if not solve_principal_point:
         locked.add("principal_point")
-    problem = Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness))
+    columns = _check_distortion(solve_distortion, distortion_names)
+    problem = Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness), columns)
     if weights is None:  # known without looking: every pin counts, with weight 1
         problem.__dict__.update(uniform=True, largest_weight=1.0, m=len(P))
     return problem
@@ -192,6 +212,20 @@ def _as_array(value, name, n):
     return arr
 
 
+def _check_distortion(solve_distortion, names) -> tuple:
+    if isinstance(solve_distortion, str):
+        solve_distortion = (solve_distortion,)
+    wanted = tuple(solve_distortion or ())
+    if not wanted:
+        return ()
+    if not names:
+        raise ValueError("solve_distortion needs a camera with a lens distortion (core.Camera(distortion=...))")
+    unknown = [k for k in wanted if k not in names]
+    if unknown:
+        raise ValueError(f"solve_distortion takes coefficients of the camera's model {tuple(names)}, got {unknown}")
+    return tuple(sorted({names.index(k) for k in wanted}))
+
+
 def _check_lock(lock):
     if isinstance(lock, str):
         lock = (lock,)
@@ -213,8 +247,8 @@ def _check_stiffness(stiffness):
         out.update(stiffness)
     else:
         values = list(stiffness)
-        if len(values) not in (3, 4):
-            raise ValueError("stiffness must be a mapping or 3 or 4 numbers in the order of PARAMETERS")
+        if len(values) not in (3, 4, 5):
+            raise ValueError("stiffness must be a mapping or 3 to 5 numbers in the order of PARAMETERS")
         out.update(zip(PARAMETERS, values, strict=False))
     for k, v in out.items():
         v = float(v)

@@ -26,6 +26,7 @@ from . import quaternion
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
 from .jacobian import jacobian_orthographic, moment_normal_equations
+from .newton import refine_general
 from .problem import Problem
 from .solution import Solution
 
@@ -143,7 +144,10 @@ def _parameters(f, rot, C) -> tuple:
 
 
 def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12, start_name="given") -> Solution:
-    """The damped Newton iteration from `camera` on `problem`."""
+    """The damped Newton iteration from `camera` on `problem` (through the lens, and with lens
+    coefficients solved, core.newton's general path)."""
+    if problem.general or camera.distorted:
+        return refine_general(problem, camera, max_iterations, tolerance, start_name)
     P, T, w, locked, stiff = problem.points, problem.targets, problem.weights, problem.locked, problem.stiffness
     free = problem.free
     n = len(free)
@@ -367,7 +371,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     else:
         err2 = np.einsum("ij,ij->i", h, h)
         rms = math.sqrt(float(err2.mean()) if everyone else float(err2[active].mean()))
-    result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R)
+    result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R, camera.distortion)
     return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
 
 

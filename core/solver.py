@@ -2,7 +2,7 @@
 Problem and hands it to the restart policy (core.restart) or to RANSAC (core.robust).
 
 Import graph (one way): problem, camera, quaternion, jacobian, alignment, initialize ->
-diagnostics, uncertainty -> solution -> refine -> start -> restart -> robust -> solver.
+diagnostics, uncertainty -> solution -> newton -> refine -> start -> restart -> robust -> solver.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ def solve(
     lock=(),
     stiffness=None,
     solve_principal_point: bool = False,
+    solve_distortion=(),
     initialize: bool = False,
     restart: bool = True,
     restart_rms: float = 4.0,
@@ -46,6 +47,11 @@ def solve(
         points, rotation in radians, so stiffness 1 treats 10% of focal, 10% of distance and
         0.1 rad alike.
     solve_principal_point: also solve the principal point (cx, cy).
+    solve_distortion: names of coefficients of the camera's lens distortion model to solve with
+        the rest, e.g. ("k1",) or ("k1", "k2") (core.distortion.MODELS); the others stay as the
+        camera has them. lock "distortion" holds every coefficient; stiffness "distortion" weighs
+        them (a change of 0.1 in a coefficient counts like 10% of focal). Pins are always fitted
+        through the camera's distortion: targets are positions in the image as the lens made it.
     initialize: start from `core.initialize` (the correspondences alone), not from camera.
     restart: a one-off solve (the default): also refine from the start computed from the pins
         alone (`initialize`) whenever they allow one (enough pins for it and more equations than
@@ -56,9 +62,10 @@ def solve(
     Raises ValueError for bad input. Never returns NaN: when it cannot converge it returns its
     best iterate with converged=False.
     """
-    problem = make_problem(points, targets, weights, lock, stiffness, solve_principal_point)
     if not isinstance(camera, Camera):
         raise ValueError("camera must be a core.Camera")
+    names = camera.distortion.names if camera.distortion is not None else ()
+    problem = make_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion, names)
     max_iterations = int(max_iterations)
     if max_iterations < 0:
         raise ValueError("max_iterations must be >= 0")

@@ -9,20 +9,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from .jacobian import full_jacobian
-from .problem import Problem
+from .problem import DISTORTION, Problem
+from .residuals import project_points
 
 
 @dataclass(frozen=True)
 class Sigma:
     """Standard deviations: focal (pixels, or pixels per unit when orthographic), position (3,
     world units, per axis), rotation (degrees, the root-sum-square over the three axes),
-    principal point (2, pixels). Locked parameters have 0."""
+    principal point (2, pixels), distortion (coefficient name -> standard deviation, for the
+    solved ones). Locked parameters have 0."""
 
     focal: float
     position: np.ndarray
     rotation: float
     principal_point: np.ndarray
     dof: int  # equations minus free parameters: the redundancy the estimate rests on
+    distortion: dict = None
 
 
 def sigma(camera, problem: Problem) -> Sigma | None:
@@ -36,7 +39,13 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     X = camera.to_camera(Pa)
     if not camera.orthographic and np.any(X[:, 2] <= 0):
         return None
-    J = full_jacobian(X, camera.rotation_matrix, camera.focal, camera.aspect, camera.orthographic, 9)[:, free]
+    if camera.orthographic:
+        J = full_jacobian(X, camera.rotation_matrix, camera.focal, camera.aspect, True, 9)
+    else:  # through the lens, with the distortion's columns (core.residuals)
+        pr = project_points(Pa, camera.rotation_matrix, camera.position, camera.focal, camera.principal_point,
+                            camera.aspect, camera.distortion, jacobian=True)  # fmt: skip
+        J = pr.J.reshape(2 * len(Pa), -1)
+    J = J[:, free]
     rw = np.repeat(wa, 2)
     r = (camera.project(Pa) - Ta).reshape(-1) * rw
     Jw = J * rw[:, None]
@@ -49,8 +58,10 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     # An orthographic view cannot see the distance along its axis: that direction is left out
     # (the pseudo-inverse), so the position's standard deviation is the one across the view.
     cov = (Vt[keep].T / (s[keep] ** 2)) @ Vt[keep] * s2
-    var = np.zeros(9)
+    names = camera.distortion.names if camera.distortion is not None else ()
+    var = np.zeros(DISTORTION + len(names))
     var[free] = np.clip(np.diag(cov), 0.0, None)
     sd = np.sqrt(var)
     rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
-    return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof)
+    solved = {names[c - DISTORTION]: float(sd[c]) for c in free if c >= DISTORTION}
+    return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof, solved)

@@ -1,0 +1,174 @@
+"""The general damped Newton refinement: one dense least-squares system over stacked residual
+blocks, for what core.refine's fast pinhole path does not model (lens distortion, solved or held).
+
+The same iteration as core.refine (Sec. 4-6 of the paper made dependable): J dx = -F solved in the
+least-squares sense with Levenberg-Marquardt damping and step acceptance, the rotation integrated
+with the exponential map (Sec. 4.1), the columns weighted by their stiffness (Sec. 5.2) and the
+step taken in the eigenbasis of the scaled normal equations so that a rank-deficient system takes
+the minimum-norm step of Sec. 5.1. The blocks are evaluated by `residual_blocks`: the point pins
+through the lens (core.residuals) now; further kinds of pin stack their rows there.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .alignment import align_rotation, target_rays
+from .camera import Camera, trusted_camera
+from .problem import Problem
+from .quaternion import exp_map, from_matrix, multiply, normalize, to_matrix
+from .residuals import BASE, project_points
+from .solution import Solution
+
+
+def distortion_with(distortion, coefficients):
+    """The same lens model with other coefficients (None stays None)."""
+    if distortion is None:
+        return None
+    return type(distortion)(distortion.model, tuple(float(c) for c in coefficients), distortion.image_size)
+
+
+def residual_blocks(problem: Problem, f, R, C, pp, aspect, distortion, floor, jacobian):
+    """(h, J, behind): the point pins' residuals h (m, 2), projected minus target, pixels; J
+    (2m, 9 + K) their Jacobian in core.residuals' layout (None unless asked); how many active
+    pins are at or behind the camera."""
+    pr = project_points(problem.points, R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
+    h = pr.pixels - problem.targets  # F(x) = V_P(x) - H_0 (Sec. 4.2)
+    behind = int(np.count_nonzero(pr.depth[problem.active] <= floor))
+    J = None if pr.J is None else pr.J.reshape(2 * len(h), -1)
+    return h, J, behind
+
+
+def refine_general(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12,
+                   start_name="given") -> Solution:  # fmt: skip
+    """The damped Newton iteration from `camera` on `problem`, with dense J (perspective only)."""
+    if camera.orthographic:
+        raise ValueError("the general refinement needs a perspective camera")
+    P, T, w, stiff = problem.points, problem.targets, problem.weights, problem.stiffness
+    free = list(problem.free)
+    n = len(free)
+    active = problem.active
+    a = camera.aspect
+    dist = camera.distortion
+    K = 0 if dist is None else len(dist.names)
+    f = camera.focal
+    q = np.asarray(camera.rotation, dtype=float)
+    C = np.asarray(camera.position, dtype=float)
+    pp = np.asarray(camera.principal_point, dtype=float)
+    k = np.asarray(dist.coefficients if dist is not None else (), dtype=float)
+    m = problem.m
+    rows_w = np.repeat(w, 2)
+    scale = problem.rms_distance(C)
+    floor = 1e-9 * scale  # a depth below this counts as behind the camera
+    # Column weights (Sec. 5.2): scaled unknowns y = D dx; distortion coefficients as they are.
+    D = np.array(
+        [stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3,
+         *[stiff["principal_point"] / f] * 2, *[stiff["distortion"]] * K]
+    )  # fmt: skip
+    inv_d = 1.0 / D[free]
+
+    def trial(f, q, C, pp, k, linear=True):
+        R = to_matrix(q)
+        h, J, behind = residual_blocks(problem, f, R, C, pp, a, distortion_with(dist, k), floor, linear)
+        r = h.reshape(-1) * rows_w
+        Js = None if J is None else J[:, free] * rows_w[:, None] * inv_d
+        return float(r @ r), behind, (r, Js), h
+
+    cost, behind, state, h = trial(f, q, C, pp, k)
+    message = ""
+    if behind and "rotation" not in problem.locked:
+        # Points behind the start camera: re-aim it first (closed form), then iterate.
+        Tu = T
+        if camera.distorted:
+            try:
+                Tu = dist.undistort(T, f, pp, a)
+            except ValueError:
+                pass
+        R_try = align_rotation(P[active], C, target_rays(Tu[active], f, pp, a), w[active])
+        if R_try is not None:
+            q_try = np.asarray(from_matrix(R_try), dtype=float)
+            tried = trial(f, q_try, C, pp, k)
+            if tried[1] < behind or (tried[1] == behind and tried[0] < cost):
+                q = q_try
+                cost, behind, state, h = tried
+                message = "re-aimed the start camera (points were behind it); "
+
+    extent = problem.extent
+    exact = 2 * m * (1e-13 * (f + extent) * problem.largest_weight) ** 2
+    lam = None
+    nu = 2.0
+    iterations = 0
+    converged = False
+    if not free:
+        converged, message = True, message + "everything is locked"
+    elif cost <= exact:
+        converged, message = True, message + "already on target"
+    while not converged and iterations < max_iterations:
+        iterations += 1
+        r, Js = state
+        A = Js.T @ Js
+        g = Js.T @ r
+        s2, V = np.linalg.eigh(A)
+        s2max = float(s2[-1]) if s2.size and s2[-1] > 0 else 1.0
+        keep = s2 > 1e-20 * s2max  # directions the pins do not see take no step (Sec. 5.1's minimum norm)
+        c = V.T @ g
+        if lam is None:
+            lam = 1e-8 * s2max  # start as the paper's undamped Newton step; damp only when it fails
+        accepted = False
+        while True:
+            zeta = np.where(keep, -c / (s2 + lam), 0.0)
+            y = V @ zeta
+            predicted = -float((c + c + s2 * zeta) @ zeta)  # cost drop of the linear model
+            dx = np.zeros(BASE + K)
+            dx[free] = y * inv_d
+            f_new = f + dx[0]
+            finite = better = still = False
+            if f_new > 0.0 and math.isfinite(f_new) and math.isfinite(predicted):
+                # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
+                q_new = normalize(multiply(exp_map(dx[4:7]), q))
+                C_new, pp_new, k_new = C + dx[1:4], pp + dx[7:9], k + dx[BASE:]
+                try:
+                    tried = trial(f_new, q_new, C_new, pp_new, k_new)
+                except ValueError:  # e.g. a lens model pushed where it cannot be evaluated
+                    tried = (math.inf, behind, None, h)
+                cost_new, behind_new = tried[0], tried[1]
+                finite = math.isfinite(cost_new)
+                better = finite and (behind_new < behind or (behind_new == behind and cost_new < cost))
+                # The paper's stop (Sec. 6, step 6): the error no longer changes.
+                still = finite and behind_new == behind == 0 and abs(cost - cost_new) <= tolerance * cost
+            if finite and (better or still):
+                rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
+                settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= 1e-8 * cost
+                if better:
+                    f, q, C, pp, k = f_new, q_new, C_new, pp_new, k_new
+                    cost, behind, state, h = tried
+                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                nu = 2.0
+                accepted = True
+                if still or settled or (behind == 0 and cost <= exact):
+                    converged, message = True, message + "converged"
+                break
+            lam = max(lam * nu, 1e-4 * s2max)
+            nu *= 2.0
+            if lam > 1e30 * s2max:
+                break
+        if not accepted:
+            # No step lowers the error: a stationary point (MINPACK's gtol), or as close as arithmetic allows.
+            gcos = float(np.max(np.abs(g) / np.sqrt(A.diagonal() * cost + 1e-300))) if n else 0.0
+            converged = behind == 0 and (gcos <= 1e-6 or cost <= exact)
+            message += "converged (no further decrease)" if converged else "stalled before the optimum"
+            break
+    else:
+        if not converged:
+            message += f"stopped after {iterations} iterations"
+    if behind:
+        converged = False
+        message += f"; {behind} point(s) still behind the camera"
+    err2 = np.einsum("ij,ij->i", h, h)
+    rms = math.sqrt(float(err2[active].mean()))
+    q = tuple(float(c) for c in q)
+    result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, tuple(C.tolist()), a, camera.projection,
+                            to_matrix(q), distortion_with(dist, k))  # fmt: skip
+    return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
