@@ -11,6 +11,7 @@ from .initialize import initialize
 from .jacobian import jacobian
 from .solver import PARAMETERS, Solution, solve
 from .uncertainty import Sigma
+from .views import ViewsSolution, solve_views
 
 __all__ = ["Camera", "PROJECTIONS", "Solution", "Sigma", "Warning", "solve", "initialize", "diagnose", "jacobian",
-           "PARAMETERS"]  # fmt: skip
+           "PARAMETERS", "solve_views", "ViewsSolution"]  # fmt: skip

@@ -1,0 +1,683 @@
+"""One lens for many views: the frames of one shot, or several photos of one set taken with one
+camera, solved as one joint least-squares problem (the calibration notes' "Calibration with Planar
+Object": several views sharing one set of intrinsics, refined jointly as Zhang does).
+
+Each view keeps its own position and rotation (and its own focal length or principal point when
+those are not shared); the shared block (focal, principal point, distortion coefficients) is one
+set of unknowns for all views. The iteration is the damped Newton of core.refine (Levenberg-
+Marquardt with step acceptance, Sec. 4-6 of the paper made dependable) on the stacked pixel
+residuals of every view (core.residuals.project_points, vectorised over points and cameras) and,
+for frames of a shot, on second differences of position, rotation and focal from frame to frame.
+The normal equations are block-arrowhead and solved by core.arrowhead, O(F) in the views.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from .arrowhead import schur_complement, solve_arrowhead
+from .camera import Camera, trusted_camera
+from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
+from .problem import PARAMETERS, _check_arrays
+from .residuals import project_points
+
+SHARED = ("focal", "principal_point", "distortion")
+LOCKABLE = PARAMETERS + ("distortion",)
+NOT_CONVERGED = "not_converged"
+BEHIND_CAMERA = "behind_camera"
+_SMOOTH = 1e-3  # the second difference that weighs as a 1 px residual at smoothing 1 (issue 11)
+
+
+@dataclass(frozen=True)
+class ViewsSolution:
+    """cameras: one solved core.Camera per view; rms (pixels, over every pin that counts) and
+    rms_views (F,) per view; residuals: per view (m_i, 2) projected minus target, pixels; sigma:
+    standard deviations of the solved shared parameters, {"focal": px, "principal_point": (2,) px,
+    "distortion": {name: sd}} (only those solved), None without redundancy; warnings:
+    core.diagnostics.Warning items; inliers: per view (m_i,) bool when robust, else None;
+    converged, iterations (of the joint iteration, all rounds), message (for people)."""
+
+    cameras: tuple
+    rms: float
+    rms_views: np.ndarray
+    residuals: tuple
+    sigma: dict | None
+    warnings: tuple
+    inliers: tuple | None
+    converged: bool
+    iterations: int
+    message: str = ""
+
+
+def solve_views(
+    points,
+    targets,
+    cameras,
+    *,
+    shared=("focal",),
+    solve_distortion=(),
+    solve_principal_point: bool = False,
+    weights=None,
+    lock=(),
+    stiffness=None,
+    smoothing: float = 0.0,
+    focal_smoothing: float = 0.0,
+    robust: bool = False,
+    threshold: float = 8.0,
+    max_iterations: int = 100,
+    tolerance: float = 1e-12,
+) -> ViewsSolution:
+    """Solve every view's pose and the lens they share so each view's points project onto its targets.
+
+    points[i] (m_i, 3) world, targets[i] (m_i, 2) pixels and cameras[i] (a core.Camera, the start)
+        for each view i; all views share one pixel aspect and one distortion model (the cameras'
+        `distortion`, a core.Distortion, or None for a pinhole).
+    shared: what all views have in common, from "focal", "principal_point" and "distortion":
+        a shared focal starts at the median of the cameras' focals, a shared principal point at
+        their mean. What is not shared is each view's own (solved per view when free).
+    solve_distortion: names of the distortion model's coefficients to solve (one set for all
+        views: one lens; the first camera's coefficients are the start), as in core.solve.
+    solve_principal_point: also solve the principal point (shared when named in `shared`).
+    weights: per view (m_i,) row weights >= 0, or None; lock: any of "focal", "position",
+        "rotation", "principal_point", "distortion", held at each camera's values; stiffness:
+        column weights as in core.solve, a mapping that may also name "distortion" (the
+        coefficients in their own units).
+    smoothing: for views that are frames of one shot, in order: weighs the second differences
+        of position, s x d2 position / (0.001 x the distance to the pins) and of rotation,
+        s x d2 rotation / (0.001 rad), as residuals of 1 px. focal_smoothing: the same for
+        d2 focal / (0.001 focal) when focal is not shared (a zoom).
+    robust: per view RANSAC (core.solve's) finds each view's inliers, the joint solve runs on
+        them, and every pin is classified again against the joint result (errors < threshold px).
+    Raises ValueError for bad input. Never returns NaN: when the iteration cannot converge it
+    returns its best iterate with converged False.
+    """
+    setup = _Setup(points, targets, cameras, shared, solve_distortion, solve_principal_point, weights, lock,
+                   stiffness, smoothing, focal_smoothing, int(max_iterations), float(tolerance))  # fmt: skip
+    if not robust:
+        state = _iterate(setup, setup.start(), setup.weights)
+        return setup.solution(state, setup.weights, None)
+    if not float(threshold) > 0.0:
+        raise ValueError(f"threshold must be a positive number of pixels, got {threshold!r}")
+    return _robust(setup, float(threshold))
+
+
+class _Setup:
+    """The checked problem in a padded (F, M) layout: every view's pins in one row of M (short
+    views padded with copies of their first pin at weight 0), the parameter blocks and their
+    column scaling (Sec. 5.2's column weights)."""
+
+    def __init__(self, points, targets, cameras, shared, solve_distortion, solve_pp, weights, lock, stiffness,
+                 smoothing, focal_smoothing, max_iterations, tolerance):  # fmt: skip
+        cameras = list(cameras)
+        F = len(cameras)
+        if F == 0:
+            raise ValueError("solve_views needs at least one view")
+        points, targets = list(points), list(targets)
+        if len(points) != F or len(targets) != F:
+            raise ValueError(f"one points and one targets array per view: {F} cameras, {len(points)} points, "
+                             f"{len(targets)} targets")  # fmt: skip
+        if weights is not None:
+            weights = list(weights)
+            if len(weights) != F:
+                raise ValueError(f"weights must hold one array per view ({F}), got {len(weights)}")
+        for c in cameras:
+            if not isinstance(c, Camera):
+                raise ValueError("cameras must be core.Camera objects")
+            if c.orthographic:
+                raise ValueError("solve_views solves perspective cameras only")
+        first = cameras[0]
+        if any(c.aspect != first.aspect for c in cameras):
+            raise ValueError("all views must have one pixel aspect (one camera)")
+        dist = first.distortion
+        if any((c.distortion is None) != (dist is None) for c in cameras) or (
+            dist is not None and any(c.distortion.model != dist.model for c in cameras)
+        ):
+            raise ValueError("all views must have one lens distortion model (one lens)")
+        shared = {shared} if isinstance(shared, str) else set(shared)
+        if shared - set(SHARED):
+            raise ValueError(f"shared takes {SHARED}, got {sorted(shared - set(SHARED))}")
+        locked = {lock} if isinstance(lock, str) else set(lock)
+        if locked - set(LOCKABLE):
+            raise ValueError(f"lock takes {LOCKABLE}, got {sorted(locked - set(LOCKABLE))}")
+        names = (solve_distortion,) if isinstance(solve_distortion, str) else tuple(solve_distortion)
+        if names and dist is None:
+            raise ValueError("solve_distortion needs the cameras' distortion model (Camera(distortion=...))")
+        if dist is not None and set(names) - set(dist.names):
+            raise ValueError(f"the {dist.model} model has {dist.names}, got {sorted(set(names) - set(dist.names))}")
+        if "distortion" in locked:
+            names = ()
+        if dist is not None and not names and any(c.distortion != dist for c in cameras):
+            raise ValueError("the views' distortion differs: one lens has one distortion (solve or set it)")
+        self.stiff = _check_stiffness(stiffness)
+        for name, value in (("smoothing", smoothing), ("focal_smoothing", focal_smoothing)):
+            if not (math.isfinite(float(value)) and float(value) >= 0.0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if max_iterations < 0:
+            raise ValueError("max_iterations must be >= 0")
+
+        arrays = [_check_arrays(p, t, None if weights is None else weights[i])
+                  for i, (p, t) in enumerate(zip(points, targets, strict=True))]  # fmt: skip
+        sizes = np.array([len(a[0]) for a in arrays])
+        M = int(sizes.max())
+        self.F, self.M, self.sizes = F, M, sizes
+        P = np.empty((F, M, 3))
+        T = np.empty((F, M, 2))
+        w = np.zeros((F, M))
+        for i, (p, t, wi) in enumerate(arrays):  # once, before the iteration
+            m = len(p)
+            P[i, :m], T[i, :m], w[i, :m] = p, t, wi
+            P[i, m:], T[i, m:] = p[0], t[0]
+        self.real = np.arange(M)[None, :] < sizes[:, None]
+        self.P, self.T, self.weights = P.reshape(-1, 3), T.reshape(-1, 2), w
+        self.view = np.repeat(np.arange(F), M)
+        self.cameras, self.dist, self.aspect = cameras, dist, first.aspect
+        self.names, self.locked = names, locked
+        self.max_iterations, self.tolerance = max_iterations, tolerance
+
+        # the parameter blocks: columns of project_points' J (0 f, 1-3 C, 4-6 omega, 7-8 pp, 9.. k)
+        focal_free = "focal" not in locked
+        pp_free = bool(solve_pp) and "principal_point" not in locked
+        self.focal_shared = focal_free and "focal" in shared
+        self.pp_shared = pp_free and "principal_point" in shared
+        view_cols = []
+        if "position" not in locked:
+            view_cols += [1, 2, 3]
+        if "rotation" not in locked:
+            view_cols += [4, 5, 6]
+        if focal_free and not self.focal_shared:
+            view_cols += [0]
+        if pp_free and not self.pp_shared:
+            view_cols += [7, 8]
+        shared_cols = ([0] if self.focal_shared else []) + ([7, 8] if self.pp_shared else [])
+        if dist is not None:
+            shared_cols += [9 + dist.names.index(n) for n in names]
+        self.view_cols, self.shared_cols = view_cols, shared_cols
+        self.b, self.k = len(view_cols), len(shared_cols)
+
+        # start values
+        self.f0 = np.array([c.focal for c in cameras])
+        self.C0 = np.array([c.position for c in cameras])
+        Pv = P.reshape(F, M, 3)
+        d2 = ((Pv - self.C0[:, None, :]) ** 2).sum(axis=2)
+        active = w > 0.0
+        count = np.maximum(active.sum(axis=1), 1)
+        self.distance = np.sqrt((d2 * active).sum(axis=1) / count)  # rms distance to the pins, per view
+        self.distance[self.distance == 0.0] = 1.0
+        self.floor = 1e-9 * float(self.distance.min())
+
+        # column weights (Sec. 5.2), the scaled unknowns y = D dx: D^-1 per view (F, b) and shared (k,)
+        f_ref = float(np.median(self.f0))
+        col = {0: self.stiff["focal"] / self.f0, 7: self.stiff["principal_point"] / self.f0}
+        col[8] = col[7]
+        for j in (1, 2, 3):
+            col[j] = self.stiff["position"] / self.distance
+        for j in (4, 5, 6):
+            col[j] = np.full(F, self.stiff["rotation"])
+        self.inv_view = np.stack([1.0 / col[j] for j in view_cols], axis=1) if view_cols else np.zeros((F, 0))
+        shared_scale = {0: self.stiff["focal"] / f_ref, 7: self.stiff["principal_point"] / f_ref}
+        shared_scale[8] = shared_scale[7]
+        self.inv_shared = np.array([1.0 / shared_scale.get(j, self.stiff["distortion"]) for j in shared_cols])
+
+        # smoothing of frames (issue 11's units): rows on the second differences at views 1 .. F - 2
+        s, sf = float(smoothing), float(focal_smoothing)
+        self.smooth = F >= 3 and (s > 0.0 or (sf > 0.0 and 0 in view_cols))
+        self.k_position = s / (_SMOOTH * self.distance[1:-1])
+        self.k_rotation = s / _SMOOTH
+        self.k_focal = sf / (_SMOOTH * self.f0[1:-1])
+        self.smooth_position = s > 0.0
+        self.smooth_focal = sf > 0.0 and not self.focal_shared and focal_free
+
+    def start(self) -> dict:
+        c = self.cameras
+        f = self.f0.copy()
+        if self.focal_shared:
+            f[:] = float(np.median(f))
+        pp = np.array([cam.principal_point for cam in c])
+        if self.pp_shared:
+            pp[:] = pp.mean(axis=0)
+        q = np.array([cam.rotation for cam in c])
+        coefficients = np.array(self.dist.coefficients if self.dist is not None else ())
+        return dict(f=f, pp=pp, q=q, C=self.C0.copy(), coefficients=coefficients)
+
+    def distortion(self, coefficients):
+        if self.dist is None:
+            return None
+        if not self.names:
+            return self.dist
+        return type(self.dist)(self.dist.model, tuple(coefficients.tolist()), self.dist.image_size)
+
+    def solution(self, state, weights, inliers, iterations=None, extra_warnings=()) -> ViewsSolution:
+        """The ViewsSolution at the final state of _iterate."""
+        x, e = state["x"], state["eval"]
+        F, M = self.F, self.M
+        dist = self.distortion(x["coefficients"])
+        R = _matrices(x["q"])
+        cams = tuple(
+            trusted_camera(float(x["f"][i]), tuple(x["pp"][i].tolist()), tuple(x["q"][i].tolist()),
+                           tuple(x["C"][i].tolist()), self.aspect, "perspective", R[i], distortion=dist)
+            for i in range(F)
+        )  # fmt: skip
+        h = e["h"].reshape(F, M, 2)
+        active = weights > 0.0
+        err2 = (h * h).sum(axis=2)
+        count = active.sum(axis=1)
+        rms_views = np.sqrt((err2 * active).sum(axis=1) / np.maximum(count, 1))
+        rms = math.sqrt(float((err2 * active).sum()) / max(int(count.sum()), 1))
+        residuals = tuple(h[i, : self.sizes[i]].copy() for i in range(F))
+        warnings = list(extra_warnings)
+        few = np.flatnonzero(2 * count < self.b)
+        if len(few):
+            text = f"{len(few)} view(s) have fewer pins than their pose needs (3): their cameras are not determined"
+            warnings.append(Warning(TOO_FEW_POINTS, text, tuple(few.tolist())))
+        if state["behind"]:
+            warnings.append(Warning(BEHIND_CAMERA, f"{state['behind']} pin(s) are at or behind their view's camera"))
+        if not state["converged"]:
+            warnings.append(Warning(NOT_CONVERGED, f"the joint solve did not converge: {state['message']}"))
+        return ViewsSolution(
+            cameras=cams, rms=rms, rms_views=rms_views, residuals=residuals, sigma=_sigma(self, state, weights),
+            warnings=tuple(warnings), inliers=inliers, converged=bool(state["converged"]),
+            iterations=state["iterations"] if iterations is None else iterations, message=state["message"],
+        )  # fmt: skip
+
+
+def _check_stiffness(stiffness):
+    out = dict.fromkeys(LOCKABLE, 1.0)
+    if stiffness is None:
+        return out
+    if not isinstance(stiffness, Mapping):
+        raise ValueError(f"stiffness must be a mapping with keys from {LOCKABLE}")
+    unknown = set(stiffness) - set(LOCKABLE)
+    if unknown:
+        raise ValueError(f"stiffness takes {LOCKABLE}, got {sorted(unknown)}")
+    for key, value in stiffness.items():
+        value = float(value)
+        if not math.isfinite(value) or value <= 0.0:
+            raise ValueError(f"stiffness of {key} must be positive and finite, got {value!r}")
+        out[key] = value
+    return out
+
+
+# Batched rotations of the F views (the paper's Sec. 2.1 and 3.1, on (F, 4) quaternion stacks).
+
+
+def _matrices(q):
+    """(F, 3, 3) R(q) of (F, 4) unit quaternions (w, x, y, z), world to camera (Sec. 2.1)."""
+    w, x, y, z = q.T
+    R = np.empty((len(q), 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - w * z)
+    R[:, 0, 2] = 2 * (x * z + w * y)
+    R[:, 1, 0] = 2 * (x * y + w * z)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - w * x)
+    R[:, 2, 0] = 2 * (x * z - w * y)
+    R[:, 2, 1] = 2 * (y * z + w * x)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def _multiply(a, b):
+    """Hamilton products a . b of (F, 4) stacks."""
+    aw, ax, ay, az = a.T
+    bw, bx, by, bz = b.T
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=1)  # fmt: skip
+
+
+def _turned(q, omega):
+    """exp(omega / 2) . q for (F, 3) omega in the camera frame, normalised (Sec. 4.1's update)."""
+    angle = np.sqrt((omega * omega).sum(axis=1))
+    half = 0.5 * angle
+    small = angle <= 1e-8
+    k = np.where(small, 0.5 - angle * angle / 48.0, np.sin(half) / np.where(small, 1.0, angle))
+    e = np.concatenate([np.cos(half)[:, None], omega * k[:, None]], axis=1)
+    out = _multiply(e, q)
+    return out / np.sqrt((out * out).sum(axis=1))[:, None]
+
+
+def _log(q):
+    """(F, 3) rotation vectors (angle x axis, angle in [0, pi]) of (F, 4) unit quaternions (Sec. 3.1's log)."""
+    q = np.where(q[:, :1] < 0.0, -q, q)
+    v = q[:, 1:]
+    s = np.sqrt((v * v).sum(axis=1))
+    angle = 2.0 * np.arctan2(s, q[:, 0])
+    factor = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
+    return v * factor[:, None]
+
+
+def _skew(v):
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
+
+
+def _left_jacobian_inverse(phi):
+    """(n, 3, 3) J_l^-1(phi) of SO(3): log(exp(a) exp(phi)) = phi + J_l^-1(phi) a + O(a^2)
+    (Barfoot, "State Estimation for Robotics", Sec. 7.1.5); J_r^-1(phi) is its transpose."""
+    theta = np.sqrt((phi * phi).sum(axis=1))
+    small = theta < 1e-4
+    t = np.where(small, 1.0, theta)
+    c = np.where(small, 1.0 / 12.0 + theta * theta / 720.0, 1.0 / (t * t) - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t)))
+    S = _skew(phi)
+    return np.eye(3) - 0.5 * S + c[:, None, None] * (S @ S)
+
+
+# The joint iteration.
+
+
+def _evaluate(setup: _Setup, x, weights, jacobian: bool):
+    """The cost at x (pins and smoothing), how many pins that count are at or behind their camera,
+    and with `jacobian` the scaled normal equations: D (F, b, b), E1, E2 (the smoothing's bands,
+    or None), W (F, b, k), Hss (k, k), gv (F, b), gs (k,)."""
+    F, M, b, k = setup.F, setup.M, setup.b, setup.k
+    R = _matrices(x["q"])
+    view = setup.view
+    dist = setup.distortion(x["coefficients"])
+    pr = project_points(setup.P, R[view], x["C"][view], x["f"][view], x["pp"][view], setup.aspect, dist,
+                        jacobian=jacobian, floor=setup.floor)  # fmt: skip
+    h = pr.pixels - setup.T  # F(x) = V_P(x) - H_0 (Sec. 4.2), per pin
+    wf = weights.reshape(-1)
+    r = h * wf[:, None]
+    cost = float((r * r).sum())
+    behind = int(np.count_nonzero((pr.depth <= setup.floor) & (wf > 0.0)))
+    smooth = _smoothing(setup, x, jacobian) if setup.smooth else None
+    if smooth is not None:
+        cost += smooth[0]
+    out = dict(cost=cost, behind=behind, h=h)
+    if not jacobian:
+        return out
+    J = pr.J * wf[:, None, None]  # rows scaled by the weight (Sec. 5.2)
+    n1 = b + k + 1
+    G = np.empty((F * M, 2, n1))
+    G[:, :, :b] = J[:, :, setup.view_cols] * setup.inv_view[view][:, None, :]
+    G[:, :, b : b + k] = J[:, :, setup.shared_cols] * setup.inv_shared
+    G[:, :, b + k] = r
+    Gv = G.reshape(F, 2 * M, n1)
+    O = np.swapaxes(Gv, 1, 2) @ Gv  # per view [[J_v^T J_v, J_v^T J_s, J_v^T r], ...], one batched product
+    D = O[:, :b, :b].copy()
+    W = O[:, :b, b : b + k].copy()
+    gv = O[:, :b, b + k].copy()
+    tail = O[:, b:, b:].sum(axis=0)
+    Hss, gs = tail[:k, :k], tail[:k, k]
+    E1 = E2 = None
+    if smooth is not None:
+        _, (Ja, Jb, Jc, e) = smooth
+        D[:-2] += np.swapaxes(Ja, 1, 2) @ Ja
+        D[1:-1] += np.swapaxes(Jb, 1, 2) @ Jb
+        D[2:] += np.swapaxes(Jc, 1, 2) @ Jc
+        E1 = np.zeros((F - 1, b, b))
+        E1[:-1] += np.swapaxes(Ja, 1, 2) @ Jb  # H[i - 1, i]
+        E1[1:] += np.swapaxes(Jb, 1, 2) @ Jc  # H[i, i + 1]
+        E2 = np.swapaxes(Ja, 1, 2) @ Jc  # H[i - 1, i + 1]
+        gv[:-2] += np.einsum("nrb,nr->nb", Ja, e)
+        gv[1:-1] += np.einsum("nrb,nr->nb", Jb, e)
+        gv[2:] += np.einsum("nrb,nr->nb", Jc, e)
+    out.update(D=D, W=W, Hss=Hss, gv=gv, gs=gs, E1=E1, E2=E2)
+    return out
+
+
+def _smoothing(setup: _Setup, x, jacobian: bool):
+    """The smoothing cost and, with `jacobian`, its rows: (cost, (Ja, Jb, Jc, e)), e (F - 2, 7) the
+    second differences at views 1 .. F - 2 (position 3, rotation 3, focal 1, in issue 11's units)
+    and Ja, Jb, Jc (F - 2, 7, b) their derivatives over views i - 1, i, i + 1 (scaled columns)."""
+    C, q, f = x["C"], x["q"], x["f"]
+    n = setup.F - 2
+    e = np.zeros((n, 7))
+    if setup.smooth_position:
+        e[:, :3] = setup.k_position[:, None] * (C[:-2] - 2.0 * C[1:-1] + C[2:])
+        # phi_j = log(R_{j+1} R_j^T), the turn from view j to j + 1; d2 rotation = phi_i - phi_{i-1}
+        phi = _log(_multiply(q[1:], q[:-1] * np.array([1.0, -1.0, -1.0, -1.0])))
+        e[:, 3:6] = setup.k_rotation * (phi[1:] - phi[:-1])
+    if setup.smooth_focal:
+        e[:, 6] = setup.k_focal * (f[:-2] - 2.0 * f[1:-1] + f[2:])
+    cost = float((e * e).sum())
+    if not jacobian:
+        return cost, None
+    b = setup.b
+    cols = {c: j for j, c in enumerate(setup.view_cols)}
+    Ja, Jb, Jc = (np.zeros((n, 7, b)) for _ in range(3))
+    inv = setup.inv_view
+    if setup.smooth_position:
+        if 1 in cols:
+            for a in range(3):  # a loop over the three axes, not over views
+                j = cols[1 + a]
+                Ja[:, a, j] = setup.k_position * inv[:-2, j]
+                Jb[:, a, j] = -2.0 * setup.k_position * inv[1:-1, j]
+                Jc[:, a, j] = setup.k_position * inv[2:, j]
+        if 4 in cols:
+            # log(exp(a) D exp(-c)) = phi + J_l^-1 a - J_r^-1 c: view j + 1 turns D_j on the left, view j on the right
+            L = _left_jacobian_inverse(phi)
+            Lt = np.swapaxes(L, 1, 2)
+            j = cols[4]
+            kr = setup.k_rotation
+            # e_i = phi_i - phi_{i-1}; phi_i depends on views i (right) and i + 1 (left)
+            Jc[:, 3:6, j : j + 3] = kr * L[1:] * inv[2:, None, j : j + 3]
+            Jb[:, 3:6, j : j + 3] = -kr * (Lt[1:] + L[:-1]) * inv[1:-1, None, j : j + 3]
+            Ja[:, 3:6, j : j + 3] = kr * Lt[:-1] * inv[:-2, None, j : j + 3]
+    if setup.smooth_focal:
+        j = cols[0]
+        Ja[:, 6, j] = setup.k_focal * inv[:-2, j]
+        Jb[:, 6, j] = -2.0 * setup.k_focal * inv[1:-1, j]
+        Jc[:, 6, j] = setup.k_focal * inv[2:, j]
+    return cost, (Ja, Jb, Jc, e)
+
+
+def _step(setup: _Setup, x, y_view, y_shared):
+    """x moved by the scaled step (y_view (F, b), y_shared (k,)): position added, rotation turned
+    by exp(omega / 2) (Sec. 4.1), focal, principal point and coefficients added; None when the
+    step leaves the finite, positive-focal domain."""
+    dv = y_view * setup.inv_view
+    ds = y_shared * setup.inv_shared
+    if not (np.isfinite(dv).all() and np.isfinite(ds).all()):
+        return None
+    cols = {c: j for j, c in enumerate(setup.view_cols)}
+    scols = {c: j for j, c in enumerate(setup.shared_cols)}
+    new = {key: value.copy() for key, value in x.items()}
+    if 1 in cols:
+        new["C"] += dv[:, cols[1] : cols[1] + 3]
+    if 4 in cols:
+        new["q"] = _turned(x["q"], dv[:, cols[4] : cols[4] + 3])
+    if 0 in cols:
+        new["f"] += dv[:, cols[0]]
+    elif 0 in scols:
+        new["f"] += ds[scols[0]]
+    if 7 in cols:
+        new["pp"] += dv[:, cols[7] : cols[7] + 2]
+    elif 7 in scols:
+        new["pp"] += ds[scols[7] : scols[7] + 2]
+    for c, j in scols.items():
+        if c >= 9:
+            new["coefficients"][c - 9] += ds[j]
+    if not (new["f"] > 0.0).all():
+        return None
+    return new
+
+
+def _iterate(setup: _Setup, x, weights) -> dict:
+    """Levenberg-Marquardt with step acceptance (core.refine's iteration, on the joint problem):
+    a step is taken only when it lowers the cost (or the number of pins behind the cameras)."""
+    b, k = setup.b, setup.k
+    ev = _evaluate(setup, x, weights, True)
+    n_pins = int(np.count_nonzero(weights > 0.0))
+    extent = float(np.abs(setup.T).max()) + float(np.median(setup.f0))
+    exact = 2 * n_pins * (1e-13 * extent * float(weights.max())) ** 2  # a cost this small is zero to the arithmetic
+    lam, nu = None, 2.0
+    iterations, converged, message = 0, False, ""
+    if b + k == 0:
+        converged, message = True, "everything is locked"
+    elif ev["cost"] <= exact:
+        converged, message = True, "already on target"
+    eye_v, eye_s = np.eye(b), np.eye(k)
+    while not converged and iterations < setup.max_iterations:
+        iterations += 1
+        if "D" not in ev:
+            ev = _evaluate(setup, x, weights, True)
+        D, W, Hss, gv, gs, E1, E2 = (ev[key] for key in ("D", "W", "Hss", "gv", "gs", "E1", "E2"))
+        diag_max = max(float(D.diagonal(axis1=1, axis2=2).max()) if b else 0.0,
+                       float(Hss.diagonal().max()) if k else 0.0, 1e-300)  # fmt: skip
+        if lam is None:
+            lam = 1e-8 * diag_max  # start as the paper's undamped Newton step; damp only when it fails
+        accepted = False
+        while True:
+            try:
+                # the damped step y = -(A + lam I)^-1 g (Sec. 5.1 with LM damping), A block-arrowhead
+                yv, ys = solve_arrowhead(D + lam * eye_v, W, Hss + lam * eye_s, -gv, -gs, E1, E2)
+            except np.linalg.LinAlgError:
+                yv = ys = None
+            new = None
+            if yv is not None:
+                predicted = -float((gv * yv).sum() + gs @ ys) + lam * float((yv * yv).sum() + ys @ ys)
+                new = _step(setup, x, yv, ys) if math.isfinite(predicted) else None
+            if new is not None:
+                last = 0.0 < predicted <= 1e-8 * ev["cost"]  # likely the last: its cost alone first
+                ev_new = _evaluate(setup, new, weights, not last)
+                cost, cost_new = ev["cost"], ev_new["cost"]
+                finite = math.isfinite(cost_new)
+                better = ev_new["behind"] < ev["behind"] or (ev_new["behind"] == ev["behind"] and cost_new < cost)
+                still = ev_new["behind"] == ev["behind"] == 0 and abs(cost - cost_new) <= setup.tolerance * cost
+                if finite and (better or still):
+                    rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
+                    settled = better and ev_new["behind"] == 0 and rho > 0.5 and predicted <= 1e-8 * cost
+                    if better:
+                        x, ev = new, ev_new
+                    lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+                    nu = 2.0
+                    accepted = True
+                    if still or settled or (ev["behind"] == 0 and ev["cost"] <= exact):
+                        converged, message = True, "converged"
+                    break
+            lam = max(lam * nu, 1e-4 * diag_max)
+            nu *= 2.0
+            if lam > 1e30 * diag_max:
+                break
+        if not accepted:
+            # no step lowers the cost: a stationary point when the gradient's cosine with every column vanishes
+            cost = ev["cost"]
+            dv, ds = D.diagonal(axis1=1, axis2=2), Hss.diagonal()
+            gcos = max(float(np.max(np.abs(gv) / np.sqrt(dv * cost + 1e-300))) if b else 0.0,
+                       float(np.max(np.abs(gs) / np.sqrt(ds * cost + 1e-300))) if k else 0.0)  # fmt: skip
+            converged = ev["behind"] == 0 and (gcos <= 1e-6 or ev["cost"] <= exact)
+            message = "converged (no further decrease)" if converged else "stalled before the optimum"
+            break
+    else:
+        if not converged:
+            message = f"stopped after {iterations} iterations"
+    if converged and b + k and ev["behind"] == 0:
+        x, ev = _polish(setup, x, ev, weights)
+    if ev["behind"]:
+        converged = False
+        message += f"; {ev['behind']} pin(s) behind their camera"
+    return dict(x=x, eval=ev, converged=converged, iterations=iterations, message=message, behind=ev["behind"])
+
+
+def _polish(setup: _Setup, x, ev, weights, steps=8):
+    """Gauss-Newton steps, (almost) undamped, from a converged point, while each step is at most
+    half the one before and the cost does not rise beyond round-off. Along a weakly determined
+    direction (a lens's k1 against k2) Gauss-Newton converges only linearly, the second-order
+    terms the Gauss-Newton matrix leaves out being of the size of its smallest eigenvalue there;
+    the cost can no longer tell those last digits apart, the shrinking steps can."""
+    previous = math.inf
+    for _ in range(steps):
+        if "D" not in ev:
+            ev = _evaluate(setup, x, weights, True)
+        D, W, Hss, gv, gs, E1, E2 = (ev[key] for key in ("D", "W", "Hss", "gv", "gs", "E1", "E2"))
+        tiny = 1e-14 * max(float(D.diagonal(axis1=1, axis2=2).max()) if setup.b else 0.0,
+                           float(Hss.diagonal().max()) if setup.k else 0.0, 1e-300)  # fmt: skip
+        try:
+            yv, ys = solve_arrowhead(D + tiny * np.eye(setup.b), W, Hss + tiny * np.eye(setup.k), -gv, -gs, E1, E2)
+        except np.linalg.LinAlgError:
+            break
+        size = math.sqrt(float((yv * yv).sum() + ys @ ys))
+        if not size <= 0.5 * previous:
+            break
+        new = _step(setup, x, yv, ys)
+        if new is None:
+            break
+        ev_new = _evaluate(setup, new, weights, True)
+        if not (ev_new["behind"] == 0 and ev_new["cost"] <= ev["cost"] * (1.0 + 1e-14)):
+            break
+        x, ev, previous = new, ev_new, size
+    return x, ev
+
+
+def _sigma(setup: _Setup, state, weights) -> dict | None:
+    """Standard deviations of the solved shared parameters: s^2 S^-1, S the Schur complement of the
+    views' blocks in J^T W^2 J (the shared block of (J^T W^2 J)^-1), s^2 the residual variance."""
+    if setup.k == 0:
+        return None
+    ev = state["eval"]
+    n_pins = int(np.count_nonzero(weights > 0.0))
+    dof = 2 * n_pins - setup.F * setup.b - setup.k
+    if dof <= 0:
+        return None
+    if "D" not in ev:
+        ev = _evaluate(setup, state["x"], weights, True)
+    try:
+        S = schur_complement(ev["D"], ev["W"], ev["Hss"], ev["E1"], ev["E2"])
+        cov = np.linalg.inv(S)
+    except np.linalg.LinAlgError:
+        return None
+    h = ev["h"] * weights.reshape(-1)[:, None]
+    s2 = float((h * h).sum()) / dof
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * setup.inv_shared
+    out, cols = {}, setup.shared_cols
+    if 0 in cols:
+        out["focal"] = float(sd[cols.index(0)])
+    if 7 in cols:
+        out["principal_point"] = sd[cols.index(7) : cols.index(7) + 2].copy()
+    names = [setup.dist.names[c - 9] for c in cols if c >= 9]
+    if names:
+        out["distortion"] = {n: float(sd[cols.index(9 + setup.dist.names.index(n))]) for n in names}
+    return out
+
+
+def _robust(setup: _Setup, threshold: float) -> ViewsSolution:
+    """Per view RANSAC (core.solve's robust machinery, on the targets undistorted by the start
+    lens) for the inlier sets, the joint solve on the inliers, then every pin classified again
+    against the joint result while that changes the sets (at most 4 rounds)."""
+    from .solver import solve  # the per-view robust solve; imported here (solver imports nothing of this)
+
+    F, M = setup.F, setup.M
+    x = setup.start()
+    w0 = setup.weights
+    inl = np.zeros((F, M), bool)
+    dist = setup.distortion(x["coefficients"])
+    lock = [name for name in ("focal", "position", "rotation") if name in setup.locked]
+    for i, cam in enumerate(setup.cameras):  # once per view, before the joint iteration
+        m = setup.sizes[i]
+        Pi, Ti, wi = setup.P[i * M : i * M + m], setup.T[i * M : i * M + m], w0[i, :m]
+        if dist is not None and not dist.identity:
+            Ti = dist.undistort(Ti, cam.focal, cam.principal_point, setup.aspect)
+        pinhole = cam.replace(distortion=None) if cam.distortion is not None else cam
+        try:
+            sol = solve(Pi, Ti, pinhole, weights=wi, lock=lock, robust=True, threshold=threshold, restart=False)
+            inl[i, :m] = sol.inliers if sol.inliers is not None else wi > 0.0
+        except ValueError:
+            inl[i, :m] = wi > 0.0
+    total = 0
+    state = None
+    for _ in range(4):
+        w = np.where(inl, w0, 0.0)
+        state = _iterate(setup, x if state is None else state["x"], w)
+        total += state["iterations"]
+        h = state["eval"]["h"].reshape(F, M, 2)
+        new = (np.hypot(h[:, :, 0], h[:, :, 1]) < threshold) & (w0 > 0.0)
+        if np.array_equal(new, inl):
+            break
+        inl = new
+    inl = w > 0.0  # the sets the last joint solve ran on
+    out_count = int(np.count_nonzero((w0 > 0.0) & ~inl))
+    warnings = []
+    if out_count:
+        bad_views = np.flatnonzero(((w0 > 0.0) & ~inl).any(axis=1))
+        text = (f"{out_count} pins in {len(bad_views)} view(s) are more than {threshold:g} px off the cameras the "
+                "others agree on: check their targets (they were left out)")  # fmt: skip
+        warnings.append(Warning(OUTLIERS, text, tuple(bad_views.tolist())))
+    inliers = tuple(inl[i, : setup.sizes[i]].copy() for i in range(F))
+    return setup.solution(state, w, inliers, iterations=total, extra_warnings=warnings)

@@ -1,0 +1,392 @@
+"""core.solve_views: many views, one lens, one joint least-squares problem.
+
+On truth nobody here wrote: Zhang's five views and calib1's seven (their published calibrations),
+each optimum checked against scipy's least_squares on residuals written here independently of
+core (OpenCV's / Bouguet's formulas); and a synthetic shot against per-frame core.solve.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import core
+from core import quaternion
+from core.distortion import Distortion
+from tests import realdata
+from tests.synthetic import look_at
+
+# Independent residuals (scipy's Rotation, OpenCV's formulas), for the optimum checks.
+
+
+def _rotvec(R):
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_rotvec()
+
+
+def _rodrigues(rv):
+    """R of a rotation vector (Rodrigues' formula), in plain arithmetic so that a complex step
+    differentiates it exactly."""
+    theta = np.sqrt(rv @ rv)
+    K = np.array([[0, -rv[2], rv[1]], [rv[2], 0, -rv[0]], [-rv[1], rv[0], 0]])
+    return np.eye(3) + np.sin(theta) / theta * K + (1 - np.cos(theta)) / (theta * theta) * (K @ K)
+
+
+def _independent_residuals(params, objects, images, n_shared, aspect, lens):
+    """Pixels minus targets of every view: params = (f, cx, cy, coefficients..., then per view
+    rotation vector and t with X_cam = R X + t). lens(x, y, coefficients) -> (xd, yd)."""
+    f, cx, cy = params[:3]
+    coefficients = params[3:n_shared]
+    out = []
+    for i, (X, uv) in enumerate(zip(objects, images, strict=True)):
+        rv, t = params[n_shared + 6 * i : n_shared + 6 * i + 3], params[n_shared + 6 * i + 3 : n_shared + 6 * i + 6]
+        Xc = X @ _rodrigues(rv).T + t
+        x, y = Xc[:, 0] / Xc[:, 2], Xc[:, 1] / Xc[:, 2]
+        xd, yd = lens(x, y, coefficients)
+        out.append(np.column_stack([f * xd + cx, aspect * f * yd + cy]) - uv)
+    return np.concatenate(out).ravel()
+
+
+def _radial(x, y, k):
+    """Zhang's (and OpenCV's) radial model: (x, y) (1 + k1 r^2 + k2 r^4)."""
+    r2 = x * x + y * y
+    g = 1.0 + k[0] * r2 + k[1] * r2 * r2
+    return x * g, y * g
+
+
+def _brown_opencv(x, y, k):
+    """Bouguet's / OpenCV's k1, k2, p1, p2 (y down):
+    (x g + 2 p1 x y + p2 (r^2 + 2 x^2), y g + p1 (r^2 + 2 y^2) + 2 p2 x y)."""
+    k1, k2, p1, p2 = k
+    r2 = x * x + y * y
+    g = 1.0 + k1 * r2 + k2 * r2 * r2
+    return x * g + 2 * p1 * x * y + p2 * (r2 + 2 * x * x), y * g + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+
+
+def _params(cameras, coefficients):
+    c = cameras[0]
+    out = [c.focal, *c.principal_point, *coefficients]
+    for cam in cameras:
+        R = cam.rotation_matrix
+        out += [*_rotvec(R), *(-R @ np.asarray(cam.position))]
+    return np.array(out)
+
+
+def _least_squares_optimum(start, objects, images, n_shared, aspect, lens):
+    scipy_optimize = pytest.importorskip("scipy.optimize", reason="scipy (a bench peer) is not installed")
+    args = (objects, images, n_shared, aspect, lens)
+    fit = scipy_optimize.least_squares(_independent_residuals, start, args=args, method="lm", xtol=1e-15, ftol=1e-15,
+                                       gtol=1e-15, max_nfev=20000)  # fmt: skip
+    # MINPACK stops on a small damped step, ~1e-6 short along the weakest direction (k2 here):
+    # Gauss-Newton steps finish it, by least squares (no normal equations) on the Jacobian from
+    # complex steps (exact to round-off, unlike differences, whose error shifts a weak optimum).
+    x = fit.x
+    for _ in range(8):  # linear convergence along the weak direction: a factor of ~5 per step
+        r = _independent_residuals(x, *args)
+        J = np.empty((len(r), len(x)))
+        for j in range(len(x)):
+            e = np.zeros(len(x), complex)
+            e[j] = 1e-30j
+            J[:, j] = _independent_residuals(x + e, *args).imag / 1e-30
+        scale = np.sqrt((J * J).sum(axis=0))  # unit columns: lstsq's cut-off must not drop a weak direction
+        x = x + np.linalg.lstsq(J / scale, -r, rcond=None)[0] / scale
+    return x
+
+
+def _pose(cam):
+    R = cam.rotation_matrix
+    return R, -R @ np.asarray(cam.position)
+
+
+def _check_optimum(ours, theirs, n_shared, F):
+    """Every parameter equal to 1e-6 relative: the shared ones each to its own size, a view's
+    rotation vector and translation each to its norm."""
+    for j in range(n_shared):
+        assert abs(ours[j] - theirs[j]) <= 1e-6 * abs(theirs[j]), (j, ours[j], theirs[j])
+    for i in range(F):
+        for part in (slice(0, 3), slice(3, 6)):
+            a = ours[n_shared + 6 * i :][part]
+            b = theirs[n_shared + 6 * i :][part]
+            assert np.linalg.norm(a - b) <= 1e-6 * np.linalg.norm(b), (i, a, b)
+
+
+# Zhang's five views.
+
+
+def _zhang_solution():
+    model, images, published, poses = realdata.zhang_raw()
+    lens = Distortion("POLYNOMIAL", (0.0, 0.0, 0.0))
+    starts = [core.initialize(model, uv, (320.0, 240.0)).replace(distortion=lens) for uv in images]
+    sol = core.solve_views(
+        [model] * 5, images, starts, shared=("focal", "principal_point", "distortion"), solve_distortion=("k1", "k2"),
+        solve_principal_point=True,
+    )  # fmt: skip
+    return sol, starts, model, images, published, poses
+
+
+def test_zhang_five_views_reach_the_published_calibration():
+    sol, _, _, _, published, poses = _zhang_solution()
+    assert sol.converged, sol.message
+    cam = sol.cameras[0]
+    assert all(c.focal == cam.focal and c.principal_point == cam.principal_point for c in sol.cameras)
+    assert abs(cam.focal - 832.5) <= 1e-3 * 832.5
+    k1, k2, k3 = cam.distortion.coefficients
+    assert k3 == 0.0
+    assert abs(k1 - published["k1"]) <= 0.05 * abs(published["k1"])
+    assert abs(k2 - published["k2"]) <= 0.05 * abs(published["k2"])
+    for c, (R, t) in zip(sol.cameras, poses, strict=True):
+        angle = math.degrees(quaternion.angle_between(c.rotation, quaternion.from_matrix(R)))
+        assert angle <= 0.1
+        Rs, ts = _pose(c)
+        assert np.linalg.norm(ts - t) <= 0.01 * np.linalg.norm(t)
+    # without skew the fit is OpenCV's (SOURCE.md: rms 0.33689 px per point), a hair above Zhang's 0.3364
+    assert sol.rms == pytest.approx(0.3369, abs=2e-4)
+    assert sol.rms_views.shape == (5,)
+    assert set(sol.sigma) == {"focal", "principal_point", "distortion"}
+    assert 0.0 < sol.sigma["focal"] < 5.0
+
+
+def test_zhang_five_views_are_the_joint_least_squares_optimum():
+    sol, starts, model, images, _, _ = _zhang_solution()
+    start = _params(starts, (0.0, 0.0))
+    theirs = _least_squares_optimum(start, [model] * 5, images, 5, 1.0, _radial)
+    ours = _params(sol.cameras, sol.cameras[0].distortion.coefficients[:2])
+    _check_optimum(ours, theirs, 5, 5)
+
+
+# calib1's seven views (Bouguet's toolbox reference, non-square pixels).
+
+CALIB1_ASPECT = 0.9958
+
+
+def _calib1_solution():
+    objects, pixels, reference, poses, (w, h) = realdata.calib1_raw()
+    lens = Distortion("BROWN", (0.0,) * 6)
+    centre = ((w - 1) / 2, (h - 1) / 2)
+    starts = [core.initialize(o, uv, centre, aspect=CALIB1_ASPECT).replace(distortion=lens)
+              for o, uv in zip(objects, pixels, strict=True)]  # fmt: skip
+    sol = core.solve_views(
+        objects, pixels, starts, shared=("focal", "principal_point", "distortion"),
+        solve_distortion=("k1", "k2", "p1", "p2"), solve_principal_point=True,
+    )  # fmt: skip
+    return sol, starts, objects, pixels, reference, poses
+
+
+def _opencv_tangential(cam):
+    """core's BROWN (libmv's, in core's y-down frame) p1, p2 as OpenCV's / Bouguet's: libmv's p1
+    is OpenCV's p2, and its p2 acts with the other sign on a y-down image (core.distortion)."""
+    k1, k2, _, _, p1, p2 = cam.distortion.coefficients
+    return k1, k2, -p2, p1
+
+
+def test_calib1_seven_views_reach_the_toolbox_calibration():
+    sol, _, _, _, ref, poses = _calib1_solution()
+    assert sol.converged, sol.message
+    cam = sol.cameras[0]
+    assert cam.aspect == CALIB1_ASPECT
+    # OpenCV's own regression tolerances for this file: 0.1 on fx, fy, cx, cy, distortion and t,
+    # 0.05 on R (max-norm)
+    fx, fy = cam.focal, cam.focal * cam.aspect
+    for ours, theirs in zip((fx, fy, *cam.principal_point), (ref["fx"], ref["fy"], ref["cx"], ref["cy"]), strict=True):
+        assert abs(ours - theirs) <= 0.1
+    k1, k2, p1, p2 = _opencv_tangential(cam)
+    for ours, theirs in zip((k1, k2, p1, p2), (ref["k1"], ref["k2"], ref["p1"], ref["p2"]), strict=True):
+        assert abs(ours - theirs) <= 0.01 * max(abs(theirs), 0.01) + 1e-3
+    for c, (R, t) in zip(sol.cameras, poses, strict=True):
+        Rs, ts = _pose(c)
+        assert np.abs(Rs - R).max() <= 0.05
+        assert np.abs(ts - t).max() <= 0.1
+    # Bouguet's err = [0.10179 0.09492] per axis; OpenCV's rms 0.13889 px per point
+    assert sol.rms == pytest.approx(0.13889, abs=2e-4)
+
+
+def test_calib1_seven_views_are_the_joint_least_squares_optimum():
+    sol, starts, objects, pixels, _, _ = _calib1_solution()
+    start = _params(starts, (0.0, 0.0, 0.0, 0.0))
+    theirs = _least_squares_optimum(start, objects, pixels, 7, CALIB1_ASPECT, _brown_opencv)
+    ours = _params(sol.cameras, _opencv_tangential(sol.cameras[0]))
+    _check_optimum(ours, theirs, 7, 7)
+
+
+# A synthetic shot: one fixed lens, noisy tracks, three glitching.
+
+FOCAL = 1500.0
+SIZE = (1920, 1080)
+
+
+def _shot(rng, frames=200, tracks=30, noise=0.5):
+    points = rng.uniform(-1.0, 1.0, (tracks, 3)) * (3.0, 3.0, 1.5)
+    cameras, targets = [], []
+    for i in range(frames):
+        s = i / (frames - 1)
+        eye = np.array([10.0 * math.cos(0.6 * s), 10.0 * math.sin(0.6 * s), 2.0 + 1.0 * s])  # a dolly arc
+        cam = core.Camera(FOCAL, (SIZE[0] / 2, SIZE[1] / 2), look_at(eye, (0.2 * s, 0.0, 0.0)), eye)
+        cameras.append(cam)
+        targets.append(cam.project(points) + rng.normal(0.0, noise, (tracks, 2)))
+    glitches = {}
+    for track, first in ((3, 20), (11, 90), (25, 150)):  # 3 tracks, 5 frames each, 30 px off
+        for i in range(first, first + 5):
+            d = rng.normal(size=2)
+            targets[i][track] += 30.0 * d / np.linalg.norm(d)
+            glitches.setdefault(i, []).append(track)
+    return points, targets, cameras, glitches
+
+
+def _jitter(cameras):
+    C = np.array([c.position for c in cameras])
+    d2 = C[:-2] - 2.0 * C[1:-1] + C[2:]
+    return math.sqrt(float((d2 * d2).sum(axis=1).mean()))
+
+
+def test_fixed_lens_shot_beats_per_frame_on_focal_jitter_and_finds_glitches(rng):
+    points, targets, truth, glitches = _shot(rng)
+    start = truth[0].replace(focal=1300.0, position=np.asarray(truth[0].position) * 1.1)
+    per_frame, cam = [], start
+    for T in targets:  # the paper's animation: each frame solved on its own, warm from the last
+        cam = core.solve(points, T, cam, robust=True, restart=False).camera
+        per_frame.append(cam)
+    focal_error_per_frame = float(np.median([abs(c.focal - FOCAL) for c in per_frame]))
+    fixed = core.solve_views([points] * len(targets), targets, per_frame, shared=("focal",), smoothing=1.0,
+                             robust=True)  # fmt: skip
+    assert fixed.converged, fixed.message
+    focal_error = abs(fixed.cameras[0].focal - FOCAL)
+    assert all(c.focal == fixed.cameras[0].focal for c in fixed.cameras)
+    assert focal_error * 5.0 <= focal_error_per_frame, (focal_error, focal_error_per_frame)
+    assert _jitter(fixed.cameras) * 3.0 <= _jitter(per_frame), (_jitter(fixed.cameras), _jitter(per_frame))
+    # every glitch is found, and nothing else
+    found = {i: sorted(np.flatnonzero(~inl).tolist()) for i, inl in enumerate(fixed.inliers) if not inl.all()}
+    assert found == {i: sorted(t) for i, t in glitches.items()}
+    assert any(w.code == "outliers" for w in fixed.warnings)
+    assert fixed.rms < 0.8
+
+
+# The joint problem itself: what it reduces to, what it holds, what it refuses.
+
+
+def _views(rng, frames, sizes=None, focal=1200.0, lens=None, noise=0.3):
+    points, targets, cameras = [], [], []
+    for i in range(frames):
+        m = 20 if sizes is None else sizes[i]
+        P = rng.uniform(-1.0, 1.0, (m, 3)) * (2.0, 2.0, 1.0)
+        eye = np.array([8.0 * math.cos(0.05 * i), 8.0 * math.sin(0.05 * i), 3.0])
+        cam = core.Camera(focal, (640.0, 360.0), look_at(eye, (0.0, 0.0, 0.0)), eye, distortion=lens)
+        points.append(P)
+        targets.append(cam.project(P) + rng.normal(0.0, noise, (m, 2)))
+        cameras.append(cam)
+    return points, targets, cameras
+
+
+def _nudged(cam, rng, focal=1.03):
+    q = quaternion.multiply(quaternion.exp_map(rng.normal(size=3) * 0.01), cam.rotation)
+    position = np.asarray(cam.position) + rng.normal(size=3) * 0.1
+    return cam.replace(focal=cam.focal * focal, rotation=q, position=position)
+
+
+def test_nothing_shared_is_each_view_solved_alone(rng):
+    points, targets, truth = _views(rng, 6, sizes=[7, 20, 12, 30, 9, 15])
+    starts = [_nudged(c, rng) for c in truth]
+    joint = core.solve_views(points, targets, starts, shared=())
+    assert joint.converged
+    for P, T, s, c in zip(points, targets, starts, joint.cameras, strict=True):
+        alone = core.solve(P, T, s, restart=False).camera
+        assert c.focal == pytest.approx(alone.focal, rel=1e-7)
+        np.testing.assert_allclose(c.position, alone.position, rtol=1e-7, atol=1e-9)
+        assert quaternion.angle_between(c.rotation, alone.rotation) < 1e-8
+    assert [len(r) for r in joint.residuals] == [7, 20, 12, 30, 9, 15]
+    assert joint.sigma is None  # nothing shared
+
+
+def test_shared_focal_with_distortion_recovers_the_lens(rng):
+    lens = Distortion("POLYNOMIAL", (-0.08, 0.0, 0.0))
+    points, targets, truth = _views(rng, 40, lens=lens, noise=0.0)
+    starts = [_nudged(c, rng).replace(distortion=Distortion("POLYNOMIAL", (0.0, 0.0, 0.0))) for c in truth]
+    sol = core.solve_views(points, targets, starts, solve_distortion=("k1",))
+    assert sol.converged
+    assert sol.cameras[0].focal == pytest.approx(1200.0, rel=1e-9)
+    assert sol.cameras[0].distortion.coefficients[0] == pytest.approx(-0.08, rel=1e-8)
+    assert sol.rms < 1e-6
+
+
+def test_locks_hold_and_pixel_aspect_is_kept(rng):
+    points, targets, truth = _views(rng, 8)
+    truth = [c.replace(aspect=1.1) for c in truth]
+    targets = [c.project(P) for c, P in zip(truth, points, strict=True)]
+    starts = [_nudged(c, rng, focal=1.0) for c in truth]
+    sol = core.solve_views(points, targets, starts, lock=("position",))
+    assert sol.converged
+    for s, c in zip(starts, sol.cameras, strict=True):
+        assert c.position == s.position
+        assert c.aspect == 1.1
+    locked_focal = core.solve_views(points, targets, starts, lock=("focal",))
+    assert [c.focal for c in locked_focal.cameras] == [s.focal for s in starts]
+
+
+def _smoothing_residuals(cams, s, sf, distances, f0):
+    """Issue 11's second differences, written here with scipy's rotations."""
+    from scipy.spatial.transform import Rotation
+
+    C = np.array([c.position for c in cams])
+    Rm = [Rotation.from_matrix(c.rotation_matrix) for c in cams]
+    phi = np.array([(Rm[j + 1] * Rm[j].inv()).as_rotvec() for j in range(len(cams) - 1)])
+    f = np.array([c.focal for c in cams])
+    pos = s * (C[:-2] - 2 * C[1:-1] + C[2:]) / (1e-3 * distances[1:-1, None])
+    rot = s * (phi[1:] - phi[:-1]) / 1e-3
+    foc = sf * (f[:-2] - 2 * f[1:-1] + f[2:]) / (1e-3 * f0[1:-1])
+    return np.concatenate([pos.ravel(), rot.ravel(), foc])
+
+
+def test_smoothing_is_the_optimum_of_its_stated_cost(rng):
+    """With smoothing (and focal smoothing of a zoom), the result is a stationary point of the
+    pixel residuals plus issue 11's second differences, checked by scipy from the result."""
+    from_scipy = pytest.importorskip("scipy.optimize", reason="scipy (a bench peer) is not installed")
+    from scipy.spatial.transform import Rotation
+
+    points, targets, truth = _views(rng, 9, noise=1.0)
+    starts = [_nudged(c, rng) for c in truth]
+    s, sf = 2.0, 0.5
+    sol = core.solve_views(points, targets, starts, shared=(), smoothing=s, focal_smoothing=sf)
+    assert sol.converged
+    distances = np.array([np.sqrt(((P - c.position) ** 2).sum(axis=1).mean())
+                          for P, c in zip(points, starts, strict=True)])  # fmt: skip
+    f0 = np.array([c.focal for c in starts])
+
+    def cams_of(x):
+        out = []
+        for i, c in enumerate(starts):
+            f, rv, C = x[7 * i], x[7 * i + 1 : 7 * i + 4], x[7 * i + 4 : 7 * i + 7]
+            q = quaternion.from_matrix(Rotation.from_rotvec(rv).as_matrix())
+            out.append(core.Camera(f, c.principal_point, q, C))
+        return out
+
+    def residuals(x):
+        cams = cams_of(x)
+        pix = [c.project(P) - T for c, P, T in zip(cams, points, targets, strict=True)]
+        return np.concatenate([np.concatenate(pix).ravel(), _smoothing_residuals(cams, s, sf, distances, f0)])
+
+    x = np.concatenate([[c.focal, *_rotvec(c.rotation_matrix), *c.position] for c in sol.cameras])
+    fit = from_scipy.least_squares(residuals, x, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    np.testing.assert_allclose(fit.x, x, rtol=1e-6, atol=1e-6)
+    ours = residuals(x)
+    assert ours @ ours <= fit.cost * 2 * (1 + 1e-9)
+    # and smoothing made the path smoother than without it
+    rough = core.solve_views(points, targets, starts, shared=())
+    assert _jitter(sol.cameras) < _jitter(rough.cameras)
+
+
+def test_bad_input_is_refused(rng):
+    points, targets, cams = _views(rng, 3)
+    with pytest.raises(ValueError, match="shared"):
+        core.solve_views(points, targets, cams, shared=("lens",))
+    with pytest.raises(ValueError, match="lock"):
+        core.solve_views(points, targets, cams, lock=("zoom",))
+    with pytest.raises(ValueError, match="one points and one targets"):
+        core.solve_views(points[:2], targets, cams)
+    with pytest.raises(ValueError, match="aspect"):
+        core.solve_views(points, targets, [cams[0], cams[1].replace(aspect=2.0), cams[2]])
+    with pytest.raises(ValueError, match="distortion model"):
+        core.solve_views(points, targets, cams, solve_distortion=("k1",))
+    with pytest.raises(ValueError, match="smoothing"):
+        core.solve_views(points, targets, cams, smoothing=-1.0)
+    with pytest.raises(ValueError, match="at least one view"):
+        core.solve_views([], [], [])
