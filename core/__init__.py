@@ -7,10 +7,11 @@ to camera, position is the camera centre in world coordinates.
 
 from .camera import PROJECTIONS, Camera
 from .diagnostics import Warning, diagnose
+from .distortion import MODELS, Distortion
 from .initialize import initialize
 from .jacobian import jacobian
 from .solver import PARAMETERS, Solution, solve
 from .uncertainty import Sigma
 
 __all__ = ["Camera", "PROJECTIONS", "Solution", "Sigma", "Warning", "solve", "initialize", "diagnose", "jacobian",
-           "PARAMETERS"]  # fmt: skip
+           "PARAMETERS", "Distortion", "MODELS"]  # fmt: skip
