@@ -8,16 +8,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from .jacobian import full_jacobian
-from .problem import Problem
+from .problem import DISTORTION, Problem
+from .residuals import project_points
 
 COLLINEAR = "collinear"
 TOO_FEW_POINTS = "too_few_points"
 FOCAL_DEPTH_AMBIGUITY = "focal_depth_ambiguity"
 OUTLIERS = "outliers"
+DISTORTION_UNCONSTRAINED = "distortion_unconstrained"
 
 _LINE = 1e-3  # second / first spread of the points below which they count as one line
 _DEPTH = 0.03  # depth spread / mean depth below which focal length and distance trade off
 _CORRELATION = 0.9999  # |correlation| of focal and distance along the view above which they do
+_BEND = 5.0  # px: uncertainty of the lens's bend at the image corner, at 1 px pin noise, above which it is unseen
 
 
 @dataclass(frozen=True)
@@ -78,7 +81,48 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                         "distance trade off: pin points nearer and farther, or lock the focal length",
                     )
                 )
+    solved = [c for c in problem.free if c >= DISTORTION]
+    if solved and not camera.orthographic and camera.distortion is not None:
+        bend = _corner_bend_sigma(problem, camera, solved)
+        if bend > _BEND:
+            names = ", ".join(camera.distortion.names[c - DISTORTION] for c in solved)
+            shown = "beyond measure" if not np.isfinite(bend) else f"by {bend:.0f} px"
+            out.append(
+                Warning(
+                    DISTORTION_UNCONSTRAINED,
+                    f"the pins cannot tell the lens distortion ({names}) apart from the focal length and pose: at 1 px "
+                    f"of pin noise its bend at the image corner is uncertain {shown}. Pin points nearer the edges "
+                    "and corners of the image, or solve fewer coefficients",
+                )
+            )
     return out
+
+
+def _corner_bend_sigma(problem: Problem, camera, solved) -> float:
+    """The standard deviation, in pixels, of the distortion's displacement at the image corner due
+    to the solved coefficients, for pins with 1 px of noise ((J^T J)^-1, Sec. 5.1's system)."""
+    active = problem.active
+    P = problem.points[active]
+    pr = project_points(P, camera.rotation_matrix, camera.position, camera.focal, camera.principal_point,
+                        camera.aspect, camera.distortion, jacobian=True)  # fmt: skip
+    if not np.all(pr.depth > 0):
+        return 0.0  # behind the camera: other warnings and the envelope speak
+    w = np.repeat(problem.weights[active], 2)
+    J = pr.J.reshape(2 * len(P), -1)[:, list(problem.free)] * w[:, None]
+    norms = np.linalg.norm(J, axis=0)
+    norms[norms == 0.0] = 1.0
+    s, Vt = np.linalg.svd(J / norms, full_matrices=False)[1:]
+    if s[-1] <= 1e-12 * s[0]:
+        return np.inf
+    cov = (Vt.T / s**2) @ Vt / np.outer(norms, norms)
+    size = camera.distortion.image_size
+    half = (0.5 * size[0], 0.5 * size[1]) if size else tuple(abs(c) for c in camera.principal_point)
+    corner = np.array([[half[0] / camera.focal, half[1] / (camera.focal * camera.aspect)]])
+    _, _, Dk, _ = camera.distortion.apply_derivatives(corner, camera.focal, camera.aspect)
+    where = [list(problem.free).index(c) for c in solved]
+    G = Dk[0][:, [c - DISTORTION for c in solved]] * camera.focal  # pixels per unit of each coefficient
+    var = G @ cov[np.ix_(where, where)] @ G.T
+    return float(np.sqrt(max(np.trace(var), 0.0)))
 
 
 def _focal_distance_correlation(P, camera) -> float:

@@ -19,16 +19,24 @@ NEAR_PLANAR = 1e-2  # below this a plane fits them well enough to start from wit
 AMBIGUOUS = 1e-1  # below this both the DLT and a plane are tried, the better one kept
 
 
-def initialize(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None) -> Camera:
+def initialize(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None, *,
+               distortion=None, focal_guess: float | None = None) -> Camera:  # fmt: skip
     """A Camera that roughly sees `points` at `targets` (pixels), with the given principal point
     and pixel aspect. focal: known focal length in pixels (also the fallback when a plane seen
-    face-on leaves it undetermined). Raises ValueError when the points cannot fix a camera."""
+    face-on leaves it undetermined). distortion: the lens the targets were seen through
+    (core.Distortion): they are undistorted first, normalised with `focal` or else `focal_guess`;
+    where that inverse does not exist (a strong lens, a guess far off) the targets are taken as
+    they are and the refinement that follows finishes the job. The camera returned carries the
+    distortion. Raises ValueError when the points cannot fix a camera."""
     P = np.asarray(points, dtype=float)
     T = np.asarray(targets, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or T.shape != (len(P), 2):
         raise ValueError("initialize needs (m, 3) points and (m, 2) targets")
     if not (np.isfinite(P).all() and np.isfinite(T).all()):
         raise ValueError("initialize needs finite points and targets")
+    if distortion is not None:
+        T = undistorted_targets(T, distortion, focal or focal_guess, principal_point, aspect)
+        return initialize(P, T, principal_point, aspect, focal).replace(distortion=distortion)
     # Square, centred image coordinates: x = K0^-1 u with K0 = [[1, 0, cx], [0, a, cy], [0, 0, 1]].
     x = (T - principal_point) / (1.0, aspect)
     centred = P - np.ones(len(P)) @ P / len(P)
@@ -59,6 +67,19 @@ def initialize(points, targets, principal_point, aspect: float = 1.0, focal: flo
         raise errors[-1] if errors else ValueError("initialize: no camera puts these points in front of it")
     _, f, R, C = min(candidates, key=lambda c: c[0])
     return Camera(f, tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect)
+
+
+def undistorted_targets(targets, distortion, focal, principal_point, aspect=1.0) -> np.ndarray:
+    """The targets as a pinhole would have seen them (the lens undone, core.distortion), or as
+    they are when the lens is the identity, no focal length is known to normalise by, or the
+    inverse does not exist there."""
+    if distortion is None or distortion.identity or not focal or focal <= 0.0:
+        return targets
+    try:
+        T = distortion.undistort(targets, focal, principal_point, aspect)
+    except ValueError:
+        return targets
+    return T if np.isfinite(T).all() else targets
 
 
 def dlt_camera(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None) -> Camera:

@@ -140,7 +140,11 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 still = finite and behind_new == behind == 0 and abs(cost - cost_new) <= tolerance * cost
             if finite and (better or still):
                 rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
-                settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= 1e-8 * cost
+                # Stop on the step, not on the cost alone: a lens coefficient moves the cost by 1e-12
+                # of itself where it is still 1e-6 of itself from the optimum.
+                small = float(y @ y) <= 1e-20 * (1.0 + n)
+                settled = better and behind_new == behind == 0 and rho > 0.5 and small
+                still = still and float(y @ y) <= 1e-12
                 if better:
                     f, q, C, pp, k = f_new, q_new, C_new, pp_new, k_new
                     cost, behind, state, h = tried

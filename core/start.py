@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
-from .initialize import dlt_camera, initialize, initialize_orthographic
+from .initialize import dlt_camera, initialize, initialize_orthographic, undistorted_targets
 from .problem import Problem
 
 # A start is rough and the refinement that follows uses every pin: the linear solve of a large
@@ -20,6 +20,7 @@ def initial_camera(problem: Problem, camera: Camera) -> Camera | None:
     of `camera`; None when the pins cannot fix one."""
     active = problem.active
     P, T, locked = problem.points[active], problem.targets[active], problem.locked
+    T = undistorted_targets(T, camera.distortion, camera.focal, camera.principal_point, camera.aspect)
     try:
         if camera.orthographic:
             start = initialize_orthographic(P, T, camera.principal_point, camera.aspect, position=camera.position)
@@ -43,8 +44,8 @@ def _perspective_start(P, T, camera: Camera, locked) -> Camera:
 
 
 def _keep_locked(start: Camera, camera: Camera, locked) -> Camera:
-    """start with the locked parameters taken from camera."""
-    keep = {}
+    """start with the locked parameters (and the lens distortion) taken from camera."""
+    keep = {} if camera.distortion is None else {"distortion": camera.distortion}
     if "position" in locked:
         keep["position"] = camera.position
     if "rotation" in locked:
@@ -61,7 +62,8 @@ def sample_camera(sample: Problem, camera: Camera, planar: bool) -> Camera | Non
         return initial_camera(sample, camera)
     try:
         known = camera.focal if "focal" in sample.locked else None
-        start = dlt_camera(sample.points, sample.targets, camera.principal_point, camera.aspect, focal=known)
+        T = undistorted_targets(sample.targets, camera.distortion, camera.focal, camera.principal_point, camera.aspect)
+        start = dlt_camera(sample.points, T, camera.principal_point, camera.aspect, focal=known)
     except (ValueError, np.linalg.LinAlgError):
         return None
     return _keep_locked(start, camera, sample.locked)
