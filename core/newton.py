@@ -22,12 +22,22 @@ from .quaternion import exp_map, from_matrix, multiply, normalize, to_matrix
 from .residuals import BASE, project_points
 from .solution import Solution
 
+# numpy's own gufunc behind linalg.solve, without the wrapper's checks (as core.refine uses it)
+_LINALG = getattr(np.linalg, "_umath_linalg", None)
+_solve = getattr(_LINALG, "solve1", None) or np.linalg.solve
+_EYE = [np.eye(k) for k in range(32)]
+
 
 def distortion_with(distortion, coefficients):
-    """The same lens model with other coefficients (None stays None)."""
+    """The same lens model with other (finite) coefficients (None stays None), without checking
+    again what the model's constructor checked: the solver's hot path."""
     if distortion is None:
         return None
-    return type(distortion)(distortion.model, tuple(float(c) for c in coefficients), distortion.image_size)
+    lens = object.__new__(type(distortion))
+    object.__setattr__(lens, "model", distortion.model)
+    object.__setattr__(lens, "coefficients", tuple(coefficients.tolist()))
+    object.__setattr__(lens, "image_size", distortion.image_size)
+    return lens
 
 
 def residual_blocks(problem: Problem, f, R, C, pp, aspect, distortion, floor, jacobian):
@@ -110,17 +120,20 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
         r, Js = state
         A = Js.T @ Js
         g = Js.T @ r
-        s2, V = np.linalg.eigh(A)
-        s2max = float(s2[-1]) if s2.size and s2[-1] > 0 else 1.0
-        keep = s2 > 1e-20 * s2max  # directions the pins do not see take no step (Sec. 5.1's minimum norm)
-        c = V.T @ g
+        s2max = float(A.diagonal().max()) if n else 1.0  # between s^2_max / n and s^2_max
+        if not s2max > 0.0:
+            s2max = 1.0
         if lam is None:
             lam = 1e-8 * s2max  # start as the paper's undamped Newton step; damp only when it fails
         accepted = False
         while True:
-            zeta = np.where(keep, -c / (s2 + lam), 0.0)
-            y = V @ zeta
-            predicted = -float((c + c + s2 * zeta) @ zeta)  # cost drop of the linear model
+            # the damped step (A + lam I) y = -g (Sec. 5.1 with LM damping): the damping keeps a
+            # rank-deficient system's step in the directions the pins see (the minimum norm)
+            try:
+                y = -_solve(A + lam * _EYE[n], g)
+            except np.linalg.LinAlgError:
+                y = np.full(n, np.nan)
+            predicted = lam * float(y @ y) - float(g @ y)  # the linear model's drop of the cost
             dx = np.zeros(BASE + K)
             dx[free] = y * inv_d
             f_new = f + dx[0]
@@ -129,6 +142,8 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
                 q_new = normalize(multiply(exp_map(dx[4:7]), q))
                 C_new, pp_new, k_new = C + dx[1:4], pp + dx[7:9], k + dx[BASE:]
+                if not np.isfinite(k_new).all():
+                    k_new = k
                 try:
                     tried = trial(f_new, q_new, C_new, pp_new, k_new)
                 except ValueError:  # e.g. a lens model pushed where it cannot be evaluated

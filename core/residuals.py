@@ -62,29 +62,26 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
 
     n = len(P)
     K = len(distortion.names) if distortion is not None else 0
-    J = np.zeros((n, 2, BASE + K))
-    # d(x, y)/dX = [[1/Z, 0, -x/Z], [0, 1/Z, -y/Z]] (the division's derivative)
-    G = np.zeros((n, 2, 3))
-    G[:, 0, 0] = iz
-    G[:, 1, 1] = iz
-    G[:, :, 2] = -xy * iz[:, None]
-    # dX/dC = -R; dX/domega = omega x X = -[X]x omega (Sec. 3.1, the rotation turned in the camera frame)
-    dC = -(G @ R)
-    cross = np.zeros((n, 3, 3))
-    cross[:, 0, 1], cross[:, 0, 2] = X[:, 2], -X[:, 1]
-    cross[:, 1, 0], cross[:, 1, 2] = -X[:, 2], X[:, 0]
-    cross[:, 2, 0], cross[:, 2, 1] = X[:, 1], -X[:, 0]
-    dW = G @ cross  # -[X]x = [[0, Z, -Y], [-Z, 0, X], [Y, -X, 0]]
-    pix = scale * (fcol if f.ndim else f)  # (N, 2) or (2,): f and a f
+    J = np.empty((n, 2, BASE + K))
+    x, y = xy[:, 0], xy[:, 1]
+    # d(x, y)/dC = -(1/Z) (r_1 - x r_3, r_2 - y r_3), r_i the rows of R (Sec. 3.2, d/dC = -d/dt)
+    R0, R1, R2 = (R[..., i, :] for i in range(3))
+    izc = iz[:, None]
+    J[:, 0, 1:4] = izc * (x[:, None] * R2 - R0)
+    J[:, 1, 1:4] = izc * (y[:, None] * R2 - R1)
+    # d(x, y)/domega = (-x y, 1 + x^2, -y), (-(1 + y^2), x y, x)  (Sec. 3.2, divided by f)
+    xy_ = x * y
+    J[:, 0, 4], J[:, 0, 5], J[:, 0, 6] = -xy_, 1.0 + x * x, -y
+    J[:, 1, 4], J[:, 1, 5], J[:, 1, 6] = -(1.0 + y * y), xy_, x
     if lens:
-        dC = Dxy @ dC
-        dW = Dxy @ dW
-        J[:, :, 0] = xd * scale + (Df * pix if Df is not None else 0.0)  # d/df (NUKE's normalisation moves with f)
-        J[:, :, BASE:] = Dk * pix[..., None]
+        J[:, :, 1:7] = Dxy @ J[:, :, 1:7]  # through the lens: d xd/d(x, y) . d(x, y)/d(C, omega)
+        J[:, :, BASE:] = Dk * fcol[..., None] if f.ndim else Dk * f
+        J[:, :, 0] = xd + (0.0 if Df is None else Df * fcol)  # d(f xd)/df; NUKE's normalisation moves with f
     else:
-        J[:, :, 0] = xy * scale  # du/df = x, dv/df = a y  (Sec. 3.2)
-    J[:, :, 1:4] = dC * pix[..., None]
-    J[:, :, 4:7] = dW * pix[..., None]
+        J[:, :, 0] = xy  # du/df = x, dv/df = a y (the aspect below)  (Sec. 3.2)
+    J[:, :, 1:7] *= fcol[..., None] if f.ndim else f
+    J[:, 1, :] *= aspect  # v = a f yd + cy
+    J[:, :, 7:9] = 0.0
     J[:, 0, 7] = 1.0
     J[:, 1, 8] = 1.0
     return Projection(pixels, depth, J)

@@ -184,7 +184,7 @@ def _zhang():
     return P, views
 
 
-def _optimum_by_gauss_newton(P, T, camera, names):
+def _optimum_by_gauss_newton(P, T, camera, names, aspect=1.0):
     """An independent optimum of the same residuals: Gauss-Newton on a finite-difference Jacobian
     over (f, rotation vector, C, coefficients), for the test only."""
     lens = camera.distortion
@@ -203,7 +203,7 @@ def _optimum_by_gauss_newton(P, T, camera, names):
 
     def residual(x):
         f, R, C, d = unpack(x)
-        return (project_points(P, R, C, f, camera.principal_point, 1.0, d).pixels - T).ravel()
+        return (project_points(P, R, C, f, camera.principal_point, aspect, d).pixels - T).ravel()
 
     x = np.concatenate([[camera.focal], [0, 0, 0], camera.position, [lens.coefficients[i] for i in idx]])
     for _ in range(30):
@@ -222,6 +222,20 @@ def _optimum_by_gauss_newton(P, T, camera, names):
     return f, C, d, float(np.sqrt(np.mean(residual(x) ** 2)))
 
 
+def _same_lens(a, b, camera, tol=1e-5):
+    """Do two lenses bend the image the same, to `tol` px at the frame's corners and edges? (A
+    flat optimum fixes a small coefficient only to ~1e-8 of itself: the cost then changes by 1e-15.)"""
+    w, h = a.image_size
+    edge = np.array([[0, 0], [w, 0], [0, h], [w, h], [w / 2, 0], [0, h / 2]], dtype=float)
+    return (
+        np.abs(
+            camera.replace(distortion=a).distortion.distort(edge, camera.focal, camera.principal_point, camera.aspect)
+            - b.distort(edge, camera.focal, camera.principal_point, camera.aspect)
+        ).max()
+        <= tol
+    )
+
+
 @pytest.mark.parametrize("pp", [(320.0, 240.0), (303.959, 206.585)], ids=["image-centre", "published-centre"])
 def test_zhangs_images_each_solved_from_nothing_through_a_polynomial_lens_reach_the_optimum(pp):
     P, views = _zhang()
@@ -234,9 +248,8 @@ def test_zhangs_images_each_solved_from_nothing_through_a_polynomial_lens_reach_
         f, C, d, rms = _optimum_by_gauss_newton(P, T, sol.camera, ("k1", "k2"))
         assert sol.camera.focal == pytest.approx(f, rel=1e-6)
         assert np.allclose(sol.camera.position, C, rtol=1e-6, atol=1e-6 * np.linalg.norm(C))
-        for i in (0, 1):
-            assert sol.camera.distortion.coefficients[i] == pytest.approx(d.coefficients[i], rel=1e-6, abs=1e-9)
-        assert sol.rms == pytest.approx(math.sqrt(2) * rms, rel=1e-6)  # rms per pin = sqrt(2) x per coordinate
+        assert _same_lens(sol.camera.distortion, d, sol.camera)
+        assert sol.rms / math.sqrt(2) <= rms * (1 + 1e-12)  # rms per pin = sqrt(2) x per coordinate
         found.append((sol.camera.focal, *sol.camera.distortion.coefficients[:2]))
     found = np.array(found)
     assert np.all(found[:, 1] < -0.1)  # a barrel lens, seen in every view
@@ -245,3 +258,49 @@ def test_zhangs_images_each_solved_from_nothing_through_a_polynomial_lens_reach_
         # k1 -0.228601): measured 825-843 and -0.223 to -0.233. k2 scatters more (0.135-0.203).
         assert np.all(np.abs(found[:, 0] / 832.5 - 1) < 0.015)
         assert np.all(np.abs(found[:, 1] / -0.228601 - 1) < 0.03)
+
+
+# OpenCV's calib1 (../shared/external/opencv-calib1-bouguet): seven views of a 7 x 5 target, BROWN k1 alone.
+
+
+def _calib1():
+    path = EXTERNAL / "opencv-calib1-bouguet" / "calib1.dat"
+    if not path.exists():
+        pytest.skip(f"OpenCV's calib1 data is not at {path}")
+    words = path.read_text().split()
+    numbers = []
+    for word in words:
+        try:
+            numbers.append(float(word))
+        except ValueError:
+            break  # the toolbox's log begins
+    v = np.array(numbers)
+    n_views, n_points = int(v[4]), int(v[2] * v[3])
+    at = 7
+    P = v[at : at + 3 * n_views * n_points].reshape(n_views, n_points, 3)
+    at += 3 * n_views * n_points
+    T = v[at : at + 2 * n_views * n_points].reshape(n_views, n_points, 2)
+    at += 2 * n_views * n_points
+    fx, fy, cx, cy = v[at : at + 4]
+    kc = v[at + 4 : at + 8]
+    return P, T, (fx, fy, cx, cy), kc
+
+
+def test_calib1_views_each_solved_from_nothing_through_brown_k1_reach_the_optimum():
+    P, views, (fx, fy, cx, cy), kc = _calib1()
+    lens = Distortion("BROWN", (0.0,) * 6, image_size=(640, 480))
+    found = []
+    for Pv, T in zip(P, views, strict=True):
+        start = Camera(800.0, (cx, cy), aspect=fy / fx, distortion=lens)
+        sol = solve(Pv, T, start, initialize=True, solve_distortion=("k1",))
+        assert sol.converged, sol.message
+        f, C, d, rms = _optimum_by_gauss_newton(Pv, T, sol.camera.replace(aspect=fy / fx), ("k1",), fy / fx)
+        assert sol.camera.focal == pytest.approx(f, rel=1e-6)
+        assert _same_lens(sol.camera.distortion, d, sol.camera)
+        assert sol.rms / math.sqrt(2) <= rms * (1 + 1e-12)
+        found.append((sol.camera.focal, sol.camera.distortion.coefficients[0]))
+    found = np.array(found)
+    # Bouguet's joint result: fc = (809.95, 806.56), k1 = -0.128 (with k2 = -0.394): one view of 35
+    # corners alone lands within a few percent of fx, and k1 takes up what k2 cannot say.
+    assert np.all(np.abs(found[:, 0] / fx - 1) < 0.05)
+    assert np.all(found[:, 1] < 0.0)
