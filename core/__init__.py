@@ -7,6 +7,7 @@ to camera, position is the camera centre in world coordinates.
 
 from .camera import PROJECTIONS, Camera
 from .diagnostics import Warning, diagnose
+from .distortion import MODELS, Distortion
 from .initialize import initialize
 from .jacobian import jacobian
 from .solver import PARAMETERS, Solution, solve
@@ -14,4 +15,4 @@ from .uncertainty import Sigma
 from .views import ViewsSolution, solve_views
 
 __all__ = ["Camera", "PROJECTIONS", "Solution", "Sigma", "Warning", "solve", "initialize", "diagnose", "jacobian",
-           "PARAMETERS", "solve_views", "ViewsSolution"]  # fmt: skip
+           "PARAMETERS", "Distortion", "MODELS", "solve_views", "ViewsSolution"]  # fmt: skip
