@@ -24,6 +24,7 @@ from .camera import Camera, trusted_camera
 from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
 from .problem import PARAMETERS, _check_arrays
 from .residuals import project_points
+from .solver import solve
 
 SHARED = ("focal", "principal_point", "distortion")
 LOCKABLE = PARAMETERS + ("distortion",)
@@ -641,8 +642,6 @@ def _robust(setup: _Setup, threshold: float) -> ViewsSolution:
     """Per view RANSAC (core.solve's robust machinery, on the targets undistorted by the start
     lens) for the inlier sets, the joint solve on the inliers, then every pin classified again
     against the joint result while that changes the sets (at most 4 rounds)."""
-    from .solver import solve  # the per-view robust solve; imported here (solver imports nothing of this)
-
     F, M = setup.F, setup.M
     x = setup.start()
     w0 = setup.weights
