@@ -515,6 +515,7 @@ def _iterate(setup: _Setup, x, weights) -> dict:
     elif ev["cost"] <= exact:
         converged, message = True, "already on target"
     eye_v, eye_s = np.eye(b), np.eye(k)
+    taken = math.inf  # the scaled size of the last step taken
     while not converged and iterations < setup.max_iterations:
         iterations += 1
         if "D" not in ev:
@@ -547,6 +548,7 @@ def _iterate(setup: _Setup, x, weights) -> dict:
                     settled = better and ev_new["behind"] == 0 and rho > 0.5 and predicted <= 1e-8 * cost
                     if better:
                         x, ev = new, ev_new
+                        taken = math.sqrt(float((yv * yv).sum() + ys @ ys))
                     lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                     nu = 2.0
                     accepted = True
@@ -570,20 +572,25 @@ def _iterate(setup: _Setup, x, weights) -> dict:
         if not converged:
             message = f"stopped after {iterations} iterations"
     if converged and b + k and ev["behind"] == 0:
-        x, ev = _polish(setup, x, ev, weights)
+        x, ev = _polish(setup, x, ev, weights, taken)
     if ev["behind"]:
         converged = False
         message += f"; {ev['behind']} pin(s) behind their camera"
     return dict(x=x, eval=ev, converged=converged, iterations=iterations, message=message, behind=ev["behind"])
 
 
-def _polish(setup: _Setup, x, ev, weights, steps=8):
+def _polish(setup: _Setup, x, ev, weights, previous, steps=8):
     """Gauss-Newton steps, (almost) undamped, from a converged point, while each step is at most
-    half the one before and the cost does not rise beyond round-off. Along a weakly determined
-    direction (a lens's k1 against k2) Gauss-Newton converges only linearly, the second-order
-    terms the Gauss-Newton matrix leaves out being of the size of its smallest eigenvalue there;
-    the cost can no longer tell those last digits apart, the shrinking steps can."""
-    previous = math.inf
+    half the one before (`previous`: the scaled size of the last step taken) and the cost does
+    not rise beyond round-off. Along a weakly determined direction (a lens's k1 against k2)
+    Gauss-Newton converges only linearly, the second-order terms the Gauss-Newton matrix leaves
+    out being of the size of its smallest eigenvalue there; the cost can no longer tell those
+    last digits apart, the shrinking steps can. A step a thousand times smaller than the one
+    before shows quadratic convergence, and one of 1e-10 per unknown (scaled: of the focal, of the
+    distance, a radian) is below anything that matters: either is the last."""
+    floor = 1e-10 * math.sqrt(setup.F * setup.b + setup.k)
+    if previous <= floor:
+        return x, ev
     for _ in range(steps):
         if "D" not in ev:
             ev = _evaluate(setup, x, weights, True)
@@ -600,10 +607,16 @@ def _polish(setup: _Setup, x, ev, weights, steps=8):
         new = _step(setup, x, yv, ys)
         if new is None:
             break
-        ev_new = _evaluate(setup, new, weights, True)
+        # the last: quadratic convergence, or a step of 1e-10 per unknown (of the focal, the distance, a radian)
+        quadratic = size <= 1e-3 * previous or size <= floor
+        ev_new = _evaluate(setup, new, weights, not quadratic)
         if not (ev_new["behind"] == 0 and ev_new["cost"] <= ev["cost"] * (1.0 + 1e-14)):
             break
+        if quadratic:
+            ev_new["normal"] = ev  # the normal equations a step away, for sigma
         x, ev, previous = new, ev_new, size
+        if quadratic:
+            break
     return x, ev
 
 
@@ -618,13 +631,14 @@ def _sigma(setup: _Setup, state, weights) -> dict | None:
     if dof <= 0:
         return None
     if "D" not in ev:
-        ev = _evaluate(setup, state["x"], weights, True)
+        # the normal equations of the last polishing step's start (a step below round-off away) or fresh ones
+        ev = ev.get("normal") or _evaluate(setup, state["x"], weights, True)
     try:
         S = schur_complement(ev["D"], ev["W"], ev["Hss"], ev["E1"], ev["E2"])
         cov = np.linalg.inv(S)
     except np.linalg.LinAlgError:
         return None
-    h = ev["h"] * weights.reshape(-1)[:, None]
+    h = state["eval"]["h"] * weights.reshape(-1)[:, None]
     s2 = float((h * h).sum()) / dof
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * setup.inv_shared
     out, cols = {}, setup.shared_cols
