@@ -322,6 +322,10 @@ def markdown(shot_rows, times, zhang, elapsed, versions):
             "- scipy: least_squares(method='trf', tr_solver='lsmr', x_scale='jac', tolerances 1e-12), Jacobian by "
             "differences over jac_sparsity (each view's rows touch its 6 columns and the 2 shared ones); F = 1,000 "
             "only; fev = function evaluations.",
+            "- OpenCV: 5.x's calibrateCamera grows about linearly in the views; 4.x's (opencv-python-headless "
+            "4.10, the pin in requirements-bench.txt) is dense in them: measured here, 100 frames 2.5 s (core 9.4 ms), "
+            "200 frames 40 s, so with 4.x it runs at 100 frames only. OpenCV 5 wants numpy >= 2, the project's .venv "
+            "has numpy 1.26 (for bpy): this table, if it says opencv 5, came from a separate venv.",
             "- rms: sqrt(mean over points of the squared pixel distance), one formula (benchmarks.bench_views."
             "rms_of) for every solver's result.",
             "- Zhang: core from core.initialize's per-view starts (principal point (320, 240)); 'core+init' times "
