@@ -63,3 +63,15 @@ def test_no_shared_block(rng):
     dv, ds = solve_arrowhead(D, W, Hss, g.reshape(5, 6), np.zeros(0))
     assert ds.shape == (0,)
     np.testing.assert_allclose(dv.ravel(), np.linalg.solve(H, g), rtol=1e-9)
+
+
+def test_spd_solve_matches_lapack_and_refuses_an_indefinite_block(rng):
+    from core.arrowhead import spd_solve
+
+    A = rng.normal(size=(50, 7, 7))
+    A = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(7)
+    B = rng.normal(size=(50, 7, 3))
+    np.testing.assert_allclose(spd_solve(A, B), np.linalg.solve(A, B), rtol=1e-9, atol=1e-12)
+    A[17] = -np.eye(7)
+    with pytest.raises(np.linalg.LinAlgError):
+        spd_solve(A, B)

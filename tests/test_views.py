@@ -390,3 +390,35 @@ def test_bad_input_is_refused(rng):
         core.solve_views(points, targets, cams, smoothing=-1.0)
     with pytest.raises(ValueError, match="at least one view"):
         core.solve_views([], [], [])
+
+
+def test_weights_zero_leave_pins_out_and_stiffness_keeps_the_optimum(rng):
+    points, targets, truth = _views(rng, 5, sizes=[12, 15, 20, 9, 14])
+    starts = [_nudged(c, rng) for c in truth]
+    weights = [np.ones(len(P)) for P in points]
+    weights[2][:6] = 0.0
+    targets[2][:6] += 80.0  # far off, but weighed 0
+    weighed = core.solve_views(points, targets, starts, weights=weights, stiffness={"focal": 10.0, "rotation": 0.1})
+    removed = core.solve_views([P if i != 2 else P[6:] for i, P in enumerate(points)],
+                               [T if i != 2 else T[6:] for i, T in enumerate(targets)], starts)  # fmt: skip
+    assert weighed.converged and removed.converged
+    assert weighed.cameras[0].focal == pytest.approx(removed.cameras[0].focal, rel=1e-9)
+    for a, b in zip(weighed.cameras, removed.cameras, strict=True):
+        np.testing.assert_allclose(a.position, b.position, rtol=1e-8, atol=1e-10)
+    assert weighed.residuals[2].shape == (20, 2)  # every pin's residual, counted or not
+    assert weighed.rms_views[2] == pytest.approx(removed.rms_views[2], rel=1e-9)
+
+
+def test_robust_through_a_lens_finds_the_bad_pins(rng):
+    lens = Distortion("BROWN", (-0.1, 0.02, 0.0, 0.0, 0.001, -0.002))
+    points, targets, truth = _views(rng, 12, lens=lens, noise=0.3)
+    bad = {(1, 4), (5, 0), (5, 7), (9, 13)}
+    for i, j in bad:
+        targets[i][j] += (25.0, -20.0)
+    starts = [_nudged(c, rng, focal=1.01).replace(distortion=Distortion("BROWN", (0.0,) * 6)) for c in truth]
+    sol = core.solve_views(points, targets, starts, solve_distortion=("k1", "k2", "p1", "p2"), robust=True)
+    assert sol.converged
+    found = {(i, int(j)) for i, inl in enumerate(sol.inliers) for j in np.flatnonzero(~inl)}
+    assert found == bad
+    assert sol.cameras[0].focal == pytest.approx(1200.0, rel=2e-3)
+    assert sol.rms < 0.6
