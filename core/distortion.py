@@ -238,30 +238,30 @@ class Distortion:
             Dk = -xd[:, :, None] * (inv[:, None] * np.stack([t, t * t], axis=1))[:, None, :]
             return xd, J, Dk
         ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]
-        powers = [t**i for i in range(1, len(ks) + 1)]
-        radial = 1.0 + sum(ki * p for ki, p in zip(ks, powers, strict=True))
-        xd_ = x * radial
-        yd_ = y * radial
+        radial = ks[-1]  # Horner: 1 + k1 t + k2 t^2 + ..., and its derivative in t
+        dradial = len(ks) * ks[-1]
+        for i in range(len(ks) - 1, 0, -1):
+            radial = radial * t + ks[i - 1]
+            dradial = dradial * t + i * ks[i - 1]
+        radial = radial * t + 1.0
+        u = np.stack([x, y], axis=1) if self.model == "BROWN" else xy  # the formula's frame
+        xd = u * radial[:, None]
         if self.model == "BROWN":
             p1, p2 = k[4], k[5]
-            xd_ = xd_ + p1 * (t + 2.0 * x * x) + 2.0 * p2 * x * y
-            yd_ = yd_ + p2 * (t + 2.0 * y * y) + 2.0 * p1 * x * y
-            yd_ = -yd_  # back to core's y down
-        xd = np.stack([xd_, yd_], axis=1)
+            xy2 = 2.0 * x * y
+            xd[:, 0] += p1 * (t + 2.0 * x * x) + p2 * xy2
+            xd[:, 1] += p2 * (t + 2.0 * y * y) + p1 * xy2
+            xd[:, 1] *= -1.0  # back to core's y down
         if not derivatives:
             return (xd,)
-        # dR/dt, with x, y in the formula's frame
-        dradial = sum(i * ki * t ** (i - 1) for i, ki in enumerate(ks, start=1)) if ks else 0.0
-        J = np.empty((m, 2, 2))
-        J[:, 0, 0] = radial + 2.0 * x * x * dradial
-        J[:, 0, 1] = 2.0 * x * y * dradial
-        J[:, 1, 0] = J[:, 0, 1]
-        J[:, 1, 1] = radial + 2.0 * y * y * dradial
+        # d xd / d xy = radial I + 2 dradial/dt (x, y)(x, y)^T, in the formula's frame
+        J = (2.0 * dradial)[:, None, None] * (u[:, :, None] * u[:, None, :])
+        J[:, 0, 0] += radial
+        J[:, 1, 1] += radial
         K = len(self.names)
-        Dk = np.zeros((m, 2, K))
-        for i, p in enumerate(powers):
-            Dk[:, 0, i] = x * p
-            Dk[:, 1, i] = y * p
+        powers = t[:, None] ** np.arange(1, len(ks) + 1)  # t, t^2, ...
+        Dk = np.zeros((m, 2, K)) if K > len(ks) else np.empty((m, 2, K))
+        Dk[:, :, : len(ks)] = u[:, :, None] * powers[:, None, :]
         if self.model == "BROWN":
             p1, p2 = k[4], k[5]
             J[:, 0, 0] += 6.0 * p1 * x + 2.0 * p2 * y

@@ -304,3 +304,17 @@ def test_calib1_views_each_solved_from_nothing_through_brown_k1_reach_the_optimu
     # corners alone lands within a few percent of fx, and k1 takes up what k2 cannot say.
     assert np.all(np.abs(found[:, 0] / fx - 1) < 0.05)
     assert np.all(found[:, 1] < 0.0)
+
+
+def test_robust_solves_through_the_lens_find_the_pins_that_are_off():
+    rng = np.random.default_rng(21)
+    truth, P, T = _scene(rng, "BROWN", 40)
+    T = T + rng.normal(0.0, 0.3, T.shape)
+    bad = [3, 17, 29]
+    T[bad] += (40.0, -35.0)
+    sol = solve(P, T, _off(truth, 0.1), solve_distortion=("k1", "k2", "p1", "p2"), robust=True, threshold=3.0)
+    assert sol.converged
+    assert sorted(np.flatnonzero(~sol.inliers).tolist()) == bad
+    assert sol.camera.focal == pytest.approx(truth.focal, rel=0.01)
+    k1 = sol.camera.distortion.coefficients[0]
+    assert k1 == pytest.approx(LENSES["BROWN"][0], abs=0.01)
