@@ -14,6 +14,10 @@ COLLINEAR = "collinear"
 TOO_FEW_POINTS = "too_few_points"
 FOCAL_DEPTH_AMBIGUITY = "focal_depth_ambiguity"
 OUTLIERS = "outliers"
+PARALLEL_LINES = "parallel_lines"  # the segments of a direction pin are parallel in the image
+DIRECTION_SIGN_AMBIGUOUS = "direction_sign_ambiguous"  # lines fit several rotations (half turns)
+POSITION_UNCONSTRAINED = "position_unconstrained"  # only direction pins: the position cannot be seen
+FOCAL_UNDETERMINED = "focal_undetermined"  # the lines leave the focal length undetermined
 
 _LINE = 1e-3  # second / first spread of the points below which they count as one line
 _DEPTH = 0.03  # depth spread / mean depth below which focal length and distance trade off

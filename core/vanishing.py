@@ -1,0 +1,387 @@
+"""Closed-form starts from direction pins: vanishing points, focal length, principal point and
+rotation from image segments that run along known world directions, and the choice among the
+rotations that fit them equally well.
+
+Calibration notes, "Image Center using Vanishing Points" and "Estimating Scale Factor using
+Vanishing Points"; lines as in "Line Basics" (l = p1 x p2, the intersection of lines their
+cross product). Vanishing points are homogeneous throughout (v ~ K R d), so one at infinity (the
+segments parallel in the image) needs no special case: it still fixes the rotation, only not the
+focal length.
+
+A segment does not say which way its direction runs, so directions alone fit a rotation up to
+half turns about the axes (four rotations). The choice (issue 12): first the rotations that keep
+the point and edge pins in front of the camera (and fit them); then the one with the world's up
+(+Z) pointing up in the image; then the one nearest the start; else the warning
+`direction_sign_ambiguous`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .diagnostics import DIRECTION_SIGN_AMBIGUOUS, PARALLEL_LINES, Warning
+
+PARALLEL = 1e-3  # |w| of a unit vanishing point in normalized coordinates below which it is at infinity
+ORTHOGONAL = 1e-3  # |cos| between two world directions below which they count as orthogonal
+UPRIGHT = 1e-3  # camera-frame y of the world's up below which (negative: up) it points up in the image
+NEAREST = math.radians(5.0)  # how much nearer to the start one rotation must be than the next
+FIT_PX = 1.0  # a rotation fits the pins when its rms is within twice the best plus this, pixels
+
+
+@dataclass(frozen=True)
+class Vanishing:
+    """One direction pin group: direction (3,) unit world vector (sign canonical), point (3,)
+    its vanishing point in homogeneous pixels (unit length; point[2] == 0 at infinity), parallel
+    (its segments are parallel in the image), rows (indices of its segments), weight (their sum)."""
+
+    direction: np.ndarray
+    point: np.ndarray
+    parallel: bool
+    rows: np.ndarray
+    weight: float
+
+
+@dataclass(frozen=True)
+class DirectionStart:
+    """What the closed form found: focal (px), principal_point (cx, cy), rotation (3, 3) world to
+    camera, position (3,), warnings (Warning items), candidates (how many rotations were left
+    when the choice was made: 1 unless ambiguous)."""
+
+    focal: float
+    principal_point: tuple
+    rotation: np.ndarray
+    position: np.ndarray
+    warnings: tuple
+    candidates: int
+
+
+def segment_lines(segments) -> np.ndarray:
+    """(n, 3) image lines l through each segment's endpoints (notes, "Line Basics": l = p1 x p2),
+    scaled so (l0, l1) is a unit normal: l . (u, v, 1) is the signed distance in pixels."""
+    S = np.asarray(segments, dtype=float)
+    p, d = S[:, 0], S[:, 1] - S[:, 0]
+    length = np.hypot(d[:, 0], d[:, 1])
+    a, b = -d[:, 1] / length, d[:, 0] / length
+    return np.stack([a, b, -(a * p[:, 0] + b * p[:, 1])], axis=1)
+
+
+def group_directions(dirs) -> list:
+    """The rows of `dirs` (j, 3) grouped by direction up to sign: [(unit direction, rows)], the
+    sign made canonical (its largest component positive), in the order of first appearance."""
+    D = np.asarray(dirs, dtype=float)
+    U = D / np.linalg.norm(D, axis=1, keepdims=True)
+    big = np.argmax(np.abs(U), axis=1)
+    U = U * np.sign(U[np.arange(len(U)), big])[:, None]
+    keys = np.round(U, 9)
+    groups: dict = {}
+    for i, key in enumerate(map(tuple, keys)):
+        groups.setdefault(key, []).append(i)
+    return [(U[rows[0]], np.array(rows)) for rows in groups.values()]
+
+
+def vanishing_point(segments, weights=None):
+    """(v, parallel) for segments (n, 2, 2) along one direction: v (3,) the homogeneous point
+    nearest all their lines in the least-squares sense (notes, "Image Center using Vanishing
+    Points": the common intersection of the image lines; "Line Basics": a point on l has
+    l . p = 0), unit length; parallel: it is at infinity. None when the segments leave it
+    undetermined (one segment, or all on one line)."""
+    S = np.asarray(segments, dtype=float)
+    if len(S) < 2:
+        return None
+    pts = S.reshape(-1, 2)
+    c = pts.mean(axis=0)
+    d = pts - c
+    s = math.sqrt(2.0) / max(float(np.mean(np.hypot(d[:, 0], d[:, 1]))), 1e-300)  # Hartley's normalization
+    L = segment_lines((S - c) * s)
+    w = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
+    values, vectors = np.linalg.eigh((L * w[:, None]).T @ L)  # min sum w (l . v)^2 over |v| = 1
+    if not values[1] > 1e-12 * values[2]:
+        return None
+    x, y, z = vectors[:, 0]
+    parallel = abs(z) < PARALLEL
+    if parallel:
+        z = 0.0
+    v = np.array([x / s + c[0] * z, y / s + c[1] * z, z])  # the normalization undone
+    return v / np.linalg.norm(v), parallel
+
+
+def vanishing_points(dirs, segments, weights=None) -> tuple:
+    """(Vanishing per direction group whose segments fix a vanishing point, Warning items):
+    `parallel_lines` for each group whose segments are parallel in the image."""
+    S = np.asarray(segments, dtype=float)
+    w = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
+    out, warnings = [], []
+    for direction, rows in group_directions(dirs):
+        rows = rows[w[rows] > 0.0]
+        found = vanishing_point(S[rows], w[rows])
+        if found is None:
+            continue
+        v, parallel = found
+        out.append(Vanishing(direction, v, parallel, rows, float(w[rows].sum())))
+        if parallel:
+            warnings.append(
+                Warning(
+                    PARALLEL_LINES,
+                    f"the {len(rows)} segments along direction {_name(direction)} are parallel in the image: "
+                    "their vanishing point is at infinity and says nothing about the focal length",
+                    tuple(int(r) for r in rows),
+                )
+            )
+    return out, warnings
+
+
+def _name(direction) -> str:
+    for k, axis in enumerate("XYZ"):
+        if abs(direction[k]) > 1.0 - 1e-12:
+            return axis
+    return "(" + ", ".join(f"{c:.3g}" for c in direction) + ")"
+
+
+def _square(v, principal_point, aspect):
+    """(3,) a homogeneous pixel point in centred, square-pixel coordinates: K0^-1 v with
+    K0 = [[1, 0, cx], [0, a, cy], [0, 0, 1]], unit length."""
+    x = np.array([v[0] - principal_point[0] * v[2], (v[1] - principal_point[1] * v[2]) / aspect, v[2]])
+    return x / np.linalg.norm(x)
+
+
+def _orthogonal_pairs(vps) -> list:
+    """Index pairs of finite vanishing points whose world directions are orthogonal."""
+    return [
+        (i, j)
+        for i in range(len(vps))
+        for j in range(i + 1, len(vps))
+        if not vps[i].parallel and not vps[j].parallel and abs(vps[i].direction @ vps[j].direction) < ORTHOGONAL
+    ]
+
+
+def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
+    """The focal length (px) from the pairs of orthogonal directions with finite vanishing points,
+    the principal point known (notes, "Estimating Scale Factor using Vanishing Points": for
+    centred points, (f s)^2 = -((c1 - c0)(c2 - c0) + (r1 - r0)(r2 - r0)) -- the notes drop the
+    minus sign that N1 . N2 = 0 gives), homogeneous: (x_i . x_j) + f^2 w_i w_j = 0, least squares
+    over the pairs. None when no pair fixes it (or they ask for f^2 <= 0)."""
+    pairs = _orthogonal_pairs(vps)
+    if not pairs:
+        return None
+    X = [_square(v.point, principal_point, aspect) for v in vps]
+    a = np.array([X[i][0] * X[j][0] + X[i][1] * X[j][1] for i, j in pairs])
+    b = np.array([X[i][2] * X[j][2] for i, j in pairs])
+    f2 = -float(a @ b) / float(b @ b)
+    return math.sqrt(f2) if f2 > 0.0 and math.isfinite(f2) else None
+
+
+def orthocentre(a, b, c) -> np.ndarray:
+    """The orthocentre of the triangle (a, b, c), 2D points: where its altitudes meet (notes,
+    "Image Center using Vanishing Points": the principal point for the vanishing points of three
+    mutually orthogonal directions, square pixels). (H - a) . (b - c) = 0, (H - b) . (a - c) = 0."""
+    a, b, c = (np.asarray(p, dtype=float) for p in (a, b, c))
+    A = np.array([b - c, a - c])
+    return np.linalg.solve(A, np.array([a @ (b - c), b @ (a - c)]))
+
+
+def focal_and_centre(vps, aspect=1.0):
+    """(focal, principal point) from three or more orthogonal pairs among finite vanishing points
+    (notes, "Image Center using Vanishing Points" and "Estimating Scale Factor ..."): each pair
+    gives (v_i - c) . (v_j - c) + f^2 = 0 in square pixels, linear in (c, t = |c|^2 + f^2):
+    v_i . v_j - c . (v_i + v_j) + t = 0; for three mutually orthogonal directions exactly the
+    orthocentre of their triangle. None when they do not fix both (or ask for f^2 <= 0)."""
+    pairs = _orthogonal_pairs(vps)
+    if len(pairs) < 3:
+        return None
+    p = [np.array([v.point[0] / v.point[2], v.point[1] / (v.point[2] * aspect)]) for v in vps]
+    A = np.array([[-(p[i][0] + p[j][0]), -(p[i][1] + p[j][1]), 1.0] for i, j in pairs])
+    rhs = np.array([-(p[i] @ p[j]) for i, j in pairs])
+    sol, _, rank, _ = np.linalg.lstsq(A, rhs, rcond=None)
+    if rank < 3:
+        return None
+    c = sol[:2]
+    f2 = float(sol[2] - c @ c)
+    if not (f2 > 0.0 and math.isfinite(f2)):
+        return None
+    return math.sqrt(f2), (float(c[0]), float(c[1] * aspect))
+
+
+def _rays(vps, focal, principal_point, aspect) -> np.ndarray:
+    """(k, 3) unit camera-frame directions K^-1 v of the vanishing points (sign arbitrary)."""
+    out = []
+    for v in vps:
+        x = _square(v.point, principal_point, aspect)
+        r = np.array([x[0] / focal, x[1] / focal, x[2]])
+        out.append(r / np.linalg.norm(r))
+    return np.array(out)
+
+
+def _kabsch(D, U, w) -> np.ndarray:
+    """The rotation R maximising sum w_i U_i . R D_i (Wahba's problem, one SVD)."""
+    M = (U * w[:, None]).T @ D
+    Us, _, Vt = np.linalg.svd(M)
+    d = 1.0 if np.linalg.det(Us @ Vt) > 0 else -1.0
+    return Us @ np.diag([1.0, 1.0, d]) @ Vt
+
+
+def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
+    """The four world-to-camera rotations that take each direction onto its vanishing point's ray
+    (R d_i ~ K^-1 v_i, notes "Image Center using Vanishing Points": v = (n_x / n_z, n_y / n_z)),
+    differing by half turns about the axes: the signs of the two most nearly orthogonal directions
+    enumerated, every other direction's sign taken from each, then all of them fitted by Kabsch.
+    [] with fewer than two directions that are not parallel in the world."""
+    if len(vps) < 2:
+        return []
+    D = np.array([v.direction for v in vps])
+    U = _rays(vps, focal, principal_point, aspect)
+    w = np.array([v.weight for v in vps])
+    best, pair = 0.0, None
+    for i in range(len(vps)):
+        for j in range(i + 1, len(vps)):
+            s = float(np.linalg.norm(np.cross(D[i], D[j])))
+            if s > best + 1e-12:
+                best, pair = s, (i, j)
+    if pair is None or best < 1e-6:
+        return []
+    i, j = pair
+    out = []
+    for si, sj in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
+        R = _kabsch(D[[i, j]], U[[i, j]] * np.array([[si], [sj]]), np.ones(2))
+        signs = np.sign(np.einsum("ij,ij->i", D @ R.T, U))
+        signs[signs == 0] = 1.0
+        signs[i], signs[j] = si, sj
+        out.append(_kabsch(D, U * signs[:, None], w))
+    return out
+
+
+def position_for_rotation(R, focal, principal_point, aspect, points, targets, edges, start):
+    """(C, rank): the camera centre that best puts the point pins on their targets' rays and the
+    edge pins' endpoints on their image lines with R and the intrinsics held (linear least squares:
+    a point gives (r_1 - x r_3) . (P - C) = 0 and (r_2 - y r_3) . (P - C) = 0 with (x, y) its
+    normalized target; an endpoint X on line l gives l^T K R (X - C) = 0, notes "Camera
+    Calibration using Lines" eq. 1); what they leave free (rank < 3) kept at `start`."""
+    rows, rhs = [], []
+    if len(points):
+        x = (targets[:, 0] - principal_point[0]) / focal
+        y = (targets[:, 1] - principal_point[1]) / (aspect * focal)
+        for n_ in (R[0] - x[:, None] * R[2], R[1] - y[:, None] * R[2]):
+            rows.append(n_)
+            rhs.append(np.einsum("ij,ij->i", n_, points))
+    if edges is not None and len(edges[0]):
+        ends, lines = edges
+        L = segment_lines(lines)
+        Kl = np.stack([L[:, 0], aspect * L[:, 1], (L @ (principal_point[0], principal_point[1], 1.0)) / focal], axis=1)
+        n_ = Kl @ R  # (K^T l / f)^T R, one row per edge
+        for e in (0, 1):
+            rows.append(n_)
+            rhs.append(np.einsum("ij,ij->i", n_, ends[:, e]))
+    start = np.asarray(start, dtype=float)
+    if not rows:
+        return start.copy(), 0
+    A, b = np.concatenate(rows), np.concatenate(rhs)
+    delta, _, rank, _ = np.linalg.lstsq(A, b - A @ start, rcond=1e-10)  # minimum norm: free parts stay
+    return start + delta, int(rank)
+
+
+def _fit(R, C, focal, principal_point, aspect, points, targets, edges):
+    """(how many pins are at or behind the camera, rms pixel error of the point and edge pins)."""
+    behind, err2, n = 0, 0.0, 0
+    K = np.array([[focal, 0.0, principal_point[0]], [0.0, aspect * focal, principal_point[1]], [0.0, 0.0, 1.0]])
+    if len(points):
+        X = (points - C) @ R.T
+        behind += int(np.count_nonzero(X[:, 2] <= 0.0))
+        z = np.where(X[:, 2] > 0.0, X[:, 2], 1.0)
+        h = (X @ K.T)[:, :2] / z[:, None] - targets
+        err2 += float(np.einsum("ij,ij->", h, h))
+        n += len(points)
+    if edges is not None and len(edges[0]):
+        ends, lines = edges
+        L = segment_lines(lines)
+        for e in (0, 1):
+            X = (ends[:, e] - C) @ R.T
+            behind += int(np.count_nonzero(X[:, 2] <= 0.0))
+            z = np.where(X[:, 2] > 0.0, X[:, 2], 1.0)
+            uv = (X @ K.T)[:, :2] / z[:, None]
+            d = np.einsum("ij,ij->i", L[:, :2], uv) + L[:, 2]
+            err2 += float(d @ d)
+            n += len(d)
+    return behind, math.sqrt(err2 / n) if n else 0.0
+
+
+def choose_rotation(candidates, focal, principal_point, aspect, points, targets, edges, start_rotation, start_position):
+    """(R, C, warnings, how many were left) by the rule of issue 12: the candidates that keep the
+    pins in front (and fit them: rms within twice the best + FIT_PX); of those the ones with the
+    world's up (+Z) pointing up in the image (its camera-frame y negative, y down); then the one
+    nearest `start_rotation` (a 3 x 3, or None) by more than NEAREST; else the first, with
+    `direction_sign_ambiguous`."""
+    scored = []
+    for R in candidates:
+        C, _ = position_for_rotation(R, focal, principal_point, aspect, points, targets, edges, start_position)
+        behind, rms = _fit(R, C, focal, principal_point, aspect, points, targets, edges)
+        scored.append((behind, rms, R, C))
+    fewest = min(s[0] for s in scored)
+    kept = [s for s in scored if s[0] == fewest]
+    best = min(s[1] for s in kept)
+    kept = [s for s in kept if s[1] <= 2.0 * best + FIT_PX]
+    upright = [s for s in kept if s[2][1, 2] < -UPRIGHT]
+    if upright:
+        kept = upright
+    if len(kept) > 1 and start_rotation is not None:
+        angles = [_angle(s[2], start_rotation) for s in kept]
+        order = np.argsort(angles)
+        if angles[order[1]] - angles[order[0]] > NEAREST:
+            kept = [kept[order[0]]]
+    warnings = []
+    if len(kept) > 1:
+        warnings.append(
+            Warning(
+                DIRECTION_SIGN_AMBIGUOUS,
+                f"the lines fit {len(kept)} rotations equally well (half turns about the axes): pin a point "
+                "off the axes, or start the camera near the one you mean",
+            )
+        )
+    _, _, R, C = kept[0]
+    return R, C, tuple(warnings), len(kept)
+
+
+def _angle(A, B) -> float:
+    """The angle (radians) of the rotation between two rotation matrices."""
+    c = 0.5 * (float(np.trace(A @ B.T)) - 1.0)
+    return math.acos(max(-1.0, min(1.0, c)))
+
+
+def start_from_directions(dirs, segments, principal_point, aspect=1.0, *, weights=None, focal=None,
+                          solve_principal_point=False, points=None, targets=None, edges=None,
+                          start=None) -> DirectionStart:  # fmt: skip
+    """The closed-form camera from direction pins (dirs (j, 3), segments (j, 2, 2) pixels, one
+    row per segment): the vanishing points, the focal length (given as `focal`, else from two
+    orthogonal directions), with solve_principal_point and three orthogonal directions the
+    principal point too, the rotation (four candidates, chosen by choose_rotation), and the
+    position from the point pins (points (m, 3), targets (m, 2)) and edge pins (ends (k, 2, 3),
+    lines (k, 2, 2)) with the rotation held, or kept at the start's (start: a Camera, or None for
+    the origin). Raises ValueError when the directions cannot fix a rotation or a focal length."""
+    points = np.zeros((0, 3)) if points is None else np.asarray(points, dtype=float)
+    targets = np.zeros((0, 2)) if targets is None else np.asarray(targets, dtype=float)
+    vps, warnings = vanishing_points(dirs, segments, weights)
+    pp = (float(principal_point[0]), float(principal_point[1]))
+    f = None if focal is None else float(focal)
+    if solve_principal_point:
+        found = focal_and_centre(vps, aspect)
+        if found is not None:
+            f_found, pp = found
+            f = f if f is not None else f_found
+    if f is None:
+        f = focal_from_vanishing_points(vps, pp, aspect)
+    if f is None and start is not None:
+        f = start.focal
+    if f is None:
+        raise ValueError(
+            "the direction pins do not fix the focal length: two orthogonal directions need segments that "
+            "meet in the image (not parallel), or give a focal length"
+        )
+    candidates = candidate_rotations(vps, f, pp, aspect)
+    if not candidates:
+        raise ValueError("the direction pins need two directions (with two segments each) to fix a rotation")
+    start_rotation = None if start is None else start.rotation_matrix
+    start_position = np.zeros(3) if start is None else np.asarray(start.position, dtype=float)
+    R, C, chosen, left = choose_rotation(candidates, f, pp, aspect, points, targets, edges, start_rotation,
+                                         start_position)  # fmt: skip
+    return DirectionStart(f, pp, R, C, tuple(warnings) + chosen, left)
