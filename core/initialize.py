@@ -11,18 +11,27 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import lines as line_pins
 from . import quaternion
 from .camera import Camera
+from .diagnostics import PARALLEL_LINES
+from .vanishing import start_from_directions
 
 PLANAR = 1e-6  # smallest / largest spread of the points below which they count as coplanar
 NEAR_PLANAR = 1e-2  # below this a plane fits them well enough to start from with 4 or 5 points
 AMBIGUOUS = 1e-1  # below this both the DLT and a plane are tried, the better one kept
 
 
-def initialize(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None) -> Camera:
+def initialize(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None, *, edges=None,
+               directions=None) -> Camera:  # fmt: skip
     """A Camera that roughly sees `points` at `targets` (pixels), with the given principal point
     and pixel aspect. focal: known focal length in pixels (also the fallback when a plane seen
-    face-on leaves it undetermined). Raises ValueError when the points cannot fix a camera."""
+    face-on leaves it undetermined). edges (ends (k, 2, 3), lines (k, 2, 2)) and directions
+    (dirs (j, 3), segments (j, 2, 2)): line pins too (see initialize_lines; points may then be
+    empty, and principal_point None to take it from three directions). Raises ValueError when the
+    pins cannot fix a camera."""
+    if edges is not None or directions is not None:
+        return initialize_lines(points, targets, principal_point, aspect, focal, edges=edges, directions=directions)[0]
     P = np.asarray(points, dtype=float)
     T = np.asarray(targets, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or T.shape != (len(P), 2):
@@ -235,3 +244,145 @@ def initialize_orthographic(points, targets, principal_point, aspect: float = 1.
     along = R[2] @ p_bar - 10.0 * spread[0] / np.sqrt(len(P)) if position is None else R[2] @ np.asarray(position)
     C = R.T @ np.array([across[0], across[1], along])
     return Camera(float(s), tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect, "orthographic")
+
+
+def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *, edges=None, directions=None,
+                     edge_weights=None, direction_weights=None, start=None) -> tuple:  # fmt: skip
+    """(Camera, warnings) from point, edge and direction pins together: every start the pins
+    allow -- the DLT over point and edge pins (_from_dlt_lines), the points' own initialize, the
+    closed form from the directions with the position from the points and edges
+    (core.vanishing) -- and the one whose point, edge and direction residuals are smallest.
+    principal_point None: from three orthogonal directions (the orthocentre), else required.
+    start: a Camera the direction sign rule measures "nearest" against and whose position stays
+    when nothing sees it (default: none, the origin). warnings: Warning items of the start used
+    (parallel_lines, direction_sign_ambiguous). Raises ValueError when no start is possible."""
+    P = np.zeros((0, 3)) if points is None else np.asarray(points, dtype=float).reshape(-1, 3)
+    T = np.zeros((0, 2)) if targets is None else np.asarray(targets, dtype=float).reshape(-1, 2)
+    E = None if edges is None else _pairs(edges, 3, "edges")
+    D = None if directions is None else _pairs(directions, 2, "directions", first=3)
+    if len(P) != len(T) or not (np.isfinite(P).all() and np.isfinite(T).all()):
+        raise ValueError("initialize needs (m, 3) finite points and (m, 2) finite targets")
+    pp = principal_point
+    if pp is None and D is None:
+        raise ValueError("initialize needs a principal point (or three directions to find it)")
+    candidates, errors, warnings = [], [], []
+    from_directions = False
+    if D is not None:
+        try:
+            s = start_from_directions(
+                D[0], D[1], (0.0, 0.0) if pp is None else pp, aspect, weights=direction_weights, focal=focal,
+                solve_principal_point=pp is None, points=P, targets=T, edges=E, start=start,
+            )  # fmt: skip
+            candidates.append(Camera(s.focal, s.principal_point, quaternion.from_matrix(s.rotation), tuple(s.position),
+                                     aspect))  # fmt: skip
+            warnings.append(s.warnings)
+            from_directions = True
+            if pp is None:
+                pp = s.principal_point
+        except ValueError as e:
+            errors.append(e)
+    if pp is None:
+        raise errors[-1] if errors else ValueError("initialize: the directions do not fix the principal point")
+    if E is not None:
+        try:
+            f, R, C = _from_dlt_lines(P, T, E, pp, aspect, focal)
+            candidates.append(Camera(f, tuple(pp), quaternion.from_matrix(R), tuple(C), aspect))
+            warnings.append(())
+        except (ValueError, np.linalg.LinAlgError) as e:
+            errors.append(e)
+    elif len(P):
+        try:
+            candidates.append(initialize(P, T, pp, aspect, focal))
+            warnings.append(())
+        except (ValueError, np.linalg.LinAlgError) as e:
+            errors.append(e)
+    if not candidates:
+        raise errors[-1] if errors else ValueError("initialize: these pins fix no camera")
+    costs = [_line_cost(c, P, T, E, D) for c in candidates]
+    best = int(np.argmin(costs))
+    found = list(warnings[best])
+    if best != 0 and from_directions:  # what the lines themselves show holds for any start
+        found += [w for w in warnings[0] if w.code == PARALLEL_LINES]
+    return candidates[best], tuple(found)
+
+
+def _pairs(value, n, name, first=None):
+    """(A, B) of a pin pair argument: A (k, 2, first or n) or (k, first), B (k, 2, 2), finite."""
+    try:
+        A, B = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (3D part, image segments)") from None
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float).reshape(-1, 2, 2)
+    A = A.reshape(-1, first) if first else A.reshape(-1, 2, n)
+    if len(A) != len(B) or not (np.isfinite(A).all() and np.isfinite(B).all()):
+        raise ValueError(f"{name}: the two parts must match row for row and be finite")
+    return A, B
+
+
+def _line_cost(camera, P, T, E, D) -> float:
+    """The sum of squared pixel residuals of the point, edge and direction pins at `camera`
+    (inf when a point or an edge endpoint is at or behind it)."""
+    cost = 0.0
+    for X in ([P] if len(P) else []) + ([E[0].reshape(-1, 3)] if E is not None else []):
+        if not (camera.to_camera(X)[:, 2] > 0).all():
+            return np.inf
+    if len(P):
+        d = (camera.project(P) - T).ravel()
+        cost += float(d @ d)
+    if E is not None:
+        d = line_pins.edge_distances(camera, *E).ravel()
+        cost += float(d @ d)
+    if D is not None:
+        d = line_pins.direction_distances(camera, *D).ravel()
+        cost += float(d @ d)
+    return cost
+
+
+def _from_dlt_lines(P, T, edges, principal_point, aspect=1.0, focal=None):
+    """(f, R, C) from the normalized DLT over point pins and edge pins together: a point gives the
+    two rows of "Compute P: Linear Method", an endpoint X of an edge on image line l the one row
+    l^T P X = 0 ("Camera Calibration using Lines", eq. 1), so 11 equations or more fix P; Hartley's
+    normalization ("Data Normalization") of the 3D points and of the image points and lines (l'
+    = N^-T l); then RQ as in _from_dlt. The 3D points must not all lie on one plane."""
+    ends, lines = edges
+    X3 = np.vstack([P, ends.reshape(-1, 3)])
+    pp, scale = np.asarray(principal_point, dtype=float), np.array([1.0, aspect])
+    x = (T - pp) / scale  # square, centred image coordinates
+    xl = (lines.reshape(-1, 2) - pp) / scale
+    if 2 * len(P) + 2 * len(ends) < 11:
+        raise ValueError("initialize needs 11 equations: point pins give 2 each, edge pins 2 each")
+    spread = np.linalg.svd(X3 - X3.mean(axis=0), compute_uv=False)
+    if not spread[-1] > PLANAR * spread[0]:
+        raise ValueError("initialize: the DLT needs points and edges that are not all on one plane")
+    Ns, _, Xn = _similarity(X3)
+    Nx, Nx_inv, _ = _similarity(np.vstack([x, xl]))
+    xn = x @ Nx[:2, :2].T + Nx[:2, 2]
+    ln = (xl @ Nx[:2, :2].T + Nx[:2, 2]).reshape(-1, 2, 2)
+    L = line_pins.image_lines(ln)
+    m, k = len(P), len(ends)
+    A = np.zeros((2 * m + 2 * k, 12))
+    Xp = Xn[:m]
+    A[0 : 2 * m : 2, 0:4] = Xp
+    A[0 : 2 * m : 2, 8:12] = -xn[:, 0:1] * Xp
+    A[1 : 2 * m : 2, 4:8] = Xp
+    A[1 : 2 * m : 2, 8:12] = -xn[:, 1:2] * Xp
+    Xe = Xn[m:].reshape(k, 2, 4)
+    for e in (0, 1):  # l^T P X = sum_i l_i (p_i . X)
+        rows = A[2 * m + e :: 2]
+        for i in range(3):
+            rows[:, 4 * i : 4 * i + 4] = L[:, i : i + 1] * Xe[:, e]
+    Pm = Nx_inv @ _null_vector(A).reshape(3, 4) @ Ns
+    M = Pm[:, :3]
+    if np.linalg.det(M) < 0:
+        Pm, M = -Pm, -M
+    K, R = rq(M)
+    C = -np.linalg.solve(M, Pm[:, 3])
+    f = 0.5 * (K[0, 0] + K[1, 1]) / K[2, 2]
+    f = f if focal is None else float(focal)
+    # The principal point is known (0 here): the rotation nearest K0^-1 M with K0 = diag(f, f, 1)
+    # rather than RQ's, which absorbs the DLT's own principal point ("imposing orthonormality").
+    R = orthonormal(np.diag([1.0 / f, 1.0 / f, 1.0]) @ M / K[2, 2])
+    if np.mean((X3 - C) @ R[2]) < 0:
+        raise ValueError("initialize: the DLT put the pins behind the camera (degenerate set)")
+    return f, R, C
