@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
+from .residuals import BASE, project_points
 
 
 def _unit_lines(a, b) -> np.ndarray:
@@ -34,23 +35,98 @@ def image_lines(lines) -> np.ndarray:
 
 def edge_distances(camera: Camera, ends, lines) -> np.ndarray:
     """(k, 2) signed pixel distances of the projected endpoints of each edge pin from its image line."""
-    E = np.asarray(ends, dtype=float)
-    L = image_lines(lines)
-    uv = camera.project(E.reshape(-1, 3)).reshape(-1, 2, 2)
-    return np.einsum("kj,kej->ke", L[:, :2], uv) + L[:, 2:3]
-
-
-def vanishing_points(camera: Camera, dirs) -> np.ndarray:
-    """(j, 3) homogeneous vanishing points K R d of world directions (pinhole, no distortion)."""
-    f, (cx, cy), a = camera.focal, camera.principal_point, camera.aspect
-    K = np.array([[f, 0.0, cx], [0.0, a * f, cy], [0.0, 0.0, 1.0]])
-    return np.asarray(dirs, dtype=float) @ (K @ camera.rotation_matrix).T
+    return edge_residuals(camera, ends, lines, jacobian=False)[0]
 
 
 def direction_distances(camera: Camera, dirs, segments) -> np.ndarray:
     """(j, 2) signed pixel distances of each segment's endpoints from the line through its midpoint
     and its direction's vanishing point (0 for both when the vanishing point is the midpoint)."""
+    return direction_residuals(camera, dirs, segments, jacobian=False)[0]
+
+
+# The residuals with their Jacobian, in core.residuals' column layout: 0 focal, 1-3 C, 4-6 omega,
+# 7-8 (cx, cy), 9.. the distortion coefficients.
+
+
+def edge_block(ends, L, R, C, f, pp, aspect, distortion, floor=0.0, jacobian=True):
+    """(r (k, 2), J (k, 2, 9 + K) or None, depth (k, 2)) of edge pins with unit-normal image lines
+    L (k, 3): r = n . uv + c for the projected endpoints uv (core.residuals.project_points, through
+    the lens when there is one), so J = n^T d(uv)/d(parameters) (the chain rule). The image line is
+    straight in the photo: with a strong lens, give its two points near the segment's ends."""
+    k = len(L)
+    pr = project_points(ends.reshape(-1, 3), R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
+    n = np.repeat(L[:, :2], 2, axis=0)  # each endpoint's row takes its edge's normal
+    r = (np.einsum("ij,ij->i", n, pr.pixels) + np.repeat(L[:, 2], 2)).reshape(k, 2)
+    J = None if pr.J is None else np.einsum("ij,ijp->ip", n, pr.J).reshape(k, 2, -1)
+    return r, J, pr.depth.reshape(k, 2)
+
+
+def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
+    """(r (j, 2), J (j, 2, n_params) or None) of direction pins with pinhole segments S (j, 2, 2):
+    v = K R d (notes, "Image Center using Vanishing Points"), l = m x v through the midpoint m
+    ("Line Basics"), r_e = l . p_e / |l_12|. dv/df = (u_1, a u_2, 0), dv/dc = (u_3, 0, 0) and
+    (0, u_3, 0), dv/domega_i = K (e_i x u) with u = R d (Sec. 3.1's update); dl = m x dv;
+    dr = dl . p / n - r (l_1 dl_1 + l_2 dl_2) / n^2. No position and no distortion columns."""
+    D = np.asarray(dirs, dtype=float)
+    j = len(D)
+    u = D @ R.T  # R d, camera frame
+    a = aspect
+    v = np.stack([f * u[:, 0] + pp[0] * u[:, 2], a * f * u[:, 1] + pp[1] * u[:, 2], u[:, 2]], axis=1)
+    mid = np.empty((j, 3))
+    mid[:, :2] = 0.5 * (S[:, 0] + S[:, 1])
+    mid[:, 2] = 1.0
+    line = np.cross(mid, v)
+    norm = np.maximum(np.hypot(line[:, 0], line[:, 1]), 1e-300)
+    ph = np.concatenate([S, np.ones((j, 2, 1))], axis=2)  # (j, 2, 3) homogeneous endpoints
+    r = np.einsum("jk,jek->je", line, ph) / norm[:, None]
+    if not jacobian:
+        return r, None
+    dv = np.zeros((j, 3, n_params))
+    dv[:, 0, 0], dv[:, 1, 0] = u[:, 0], a * u[:, 1]
+    dv[:, 0, 7], dv[:, 1, 8] = u[:, 2], u[:, 2]
+    for i in range(3):
+        du = np.cross(np.eye(3)[i], u)  # e_i x u
+        dv[:, 0, 4 + i] = f * du[:, 0] + pp[0] * du[:, 2]
+        dv[:, 1, 4 + i] = a * f * du[:, 1] + pp[1] * du[:, 2]
+        dv[:, 2, 4 + i] = du[:, 2]
+    dl = np.cross(mid[:, :, None], dv, axis=1)  # (j, 3, P): m x dv, column by column
+    dn = (line[:, 0, None] * dl[:, 0] + line[:, 1, None] * dl[:, 1]) / norm[:, None]
+    J = np.einsum("jek,jkp->jep", ph, dl) / norm[:, None, None] - r[:, :, None] * (dn / norm[:, None])[:, None, :]
+    return r, J
+
+
+def pinhole_segments(camera: Camera, segments) -> np.ndarray:
+    """(j, 2, 2) segment endpoints with the camera's lens distortion taken out (held fixed as data
+    while a refinement runs: the direction residuals have no distortion columns)."""
     S = np.asarray(segments, dtype=float)
-    mid = np.hstack([0.5 * (S[:, 0] + S[:, 1]), np.ones((len(S), 1))])
-    L = _unit_lines(mid, vanishing_points(camera, dirs))
-    return np.einsum("kj,kej->ke", L[:, :2], S) + L[:, 2:3]
+    if not camera.distorted:
+        return S
+    flat = camera.distortion.undistort(S.reshape(-1, 2), camera.focal, camera.principal_point, camera.aspect)
+    return flat.reshape(S.shape)
+
+
+def _n_params(camera: Camera) -> int:
+    return BASE + (0 if camera.distortion is None else len(camera.distortion.names))
+
+
+def edge_residuals(camera: Camera, ends, lines, jacobian=True):
+    """(r (k, 2), J (k, 2, 9 + K)): the signed perpendicular pixel distances of each edge pin's
+    projected endpoints (ends (k, 2, 3) world) from its infinite image line (lines (k, 2, 2), two
+    pixel points on it), and their Jacobian in core.residuals' layout (None unless `jacobian`)."""
+    E = np.asarray(ends, dtype=float)
+    r, J, _ = edge_block(E, image_lines(lines), camera.rotation_matrix, np.asarray(camera.position),
+                         camera.focal, camera.principal_point, camera.aspect, camera.distortion,
+                         jacobian=jacobian)  # fmt: skip
+    return r, J
+
+
+def direction_residuals(camera: Camera, dirs, segments, jacobian=True):
+    """(r (j, 2), J (j, 2, 9 + K)): the signed pixel distances of each segment's endpoints
+    (segments (j, 2, 2)) from the line through its midpoint and the vanishing point of its world
+    direction (dirs (j, 3)), homogeneous so that a vanishing point at infinity needs no special
+    case; and their Jacobian (None unless `jacobian`). With a lens distortion the segment
+    endpoints are first undistorted with the camera's distortion and held fixed: the position and
+    distortion columns are zero."""
+    S = pinhole_segments(camera, segments)
+    return direction_block(dirs, S, camera.rotation_matrix, camera.focal, camera.principal_point, camera.aspect,
+                           _n_params(camera), jacobian)  # fmt: skip
