@@ -80,6 +80,8 @@ def _warning(problem, residuals, code, what) -> Warning:
     """The Warning with the (up to 3) active pins that disagree most: those whose targets lie far
     from all the others' when some do (a target typed wrong), else those with the largest error."""
     active = np.flatnonzero(problem.active)
+    if not len(active):  # line pins alone (core.lines): no point pin to name
+        return Warning(code, f"{what}: the result is degenerate and was not taken: check the line pins")
     with np.errstate(over="ignore", invalid="ignore"):
         T = problem.targets[active]
         far = np.hypot(*(T - np.median(T, axis=0)).T)

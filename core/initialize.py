@@ -247,12 +247,14 @@ def initialize_orthographic(points, targets, principal_point, aspect: float = 1.
 
 
 def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *, edges=None, directions=None,
-                     edge_weights=None, direction_weights=None, start=None) -> tuple:  # fmt: skip
+                     edge_weights=None, direction_weights=None, start=None,
+                     solve_principal_point=False) -> tuple:  # fmt: skip
     """(Camera, warnings) from point, edge and direction pins together: every start the pins
     allow -- the DLT over point and edge pins (_from_dlt_lines), the points' own initialize, the
     closed form from the directions with the position from the points and edges
     (core.vanishing) -- and the one whose point, edge and direction residuals are smallest.
-    principal_point None: from three orthogonal directions (the orthocentre), else required.
+    principal_point None, or solve_principal_point: from three orthogonal directions (the
+    orthocentre) when they fix it (else the given one; None is then an error).
     start: a Camera the direction sign rule measures "nearest" against and whose position stays
     when nothing sees it (default: none, the origin). warnings: Warning items of the start used
     (parallel_lines, direction_sign_ambiguous). Raises ValueError when no start is possible."""
@@ -263,6 +265,8 @@ def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *
     if len(P) != len(T) or not (np.isfinite(P).all() and np.isfinite(T).all()):
         raise ValueError("initialize needs (m, 3) finite points and (m, 2) finite targets")
     pp = principal_point
+    E = _active(E, edge_weights)
+    D, direction_weights = _active(D, direction_weights), _active_weights(direction_weights)
     if pp is None and D is None:
         raise ValueError("initialize needs a principal point (or three directions to find it)")
     candidates, errors, warnings = [], [], []
@@ -270,15 +274,14 @@ def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *
     if D is not None:
         try:
             s = start_from_directions(
-                D[0], D[1], (0.0, 0.0) if pp is None else pp, aspect, weights=direction_weights, focal=focal,
-                solve_principal_point=pp is None, points=P, targets=T, edges=E, start=start,
+                D[0], D[1], pp, aspect, weights=direction_weights, focal=focal,
+                solve_principal_point=solve_principal_point, points=P, targets=T, edges=E, start=start,
             )  # fmt: skip
             candidates.append(Camera(s.focal, s.principal_point, quaternion.from_matrix(s.rotation), tuple(s.position),
                                      aspect))  # fmt: skip
             warnings.append(s.warnings)
             from_directions = True
-            if pp is None:
-                pp = s.principal_point
+            pp = s.principal_point
         except ValueError as e:
             errors.append(e)
     if pp is None:
@@ -304,6 +307,21 @@ def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *
     if best != 0 and from_directions:  # what the lines themselves show holds for any start
         found += [w for w in warnings[0] if w.code == PARALLEL_LINES]
     return candidates[best], tuple(found)
+
+
+def _active(pins, weights):
+    """The rows of a pin pair with a weight above 0 (all of them without weights); None for none."""
+    if pins is None or weights is None:
+        return pins
+    on = np.asarray(weights, dtype=float) > 0.0
+    return (pins[0][on], pins[1][on]) if on.any() else None
+
+
+def _active_weights(weights):
+    if weights is None:
+        return None
+    w = np.asarray(weights, dtype=float)
+    return w[w > 0.0]
 
 
 def _pairs(value, n, name, first=None):

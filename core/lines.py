@@ -130,3 +130,107 @@ def direction_residuals(camera: Camera, dirs, segments, jacobian=True):
     S = pinhole_segments(camera, segments)
     return direction_block(dirs, S, camera.rotation_matrix, camera.focal, camera.principal_point, camera.aspect,
                            _n_params(camera), jacobian)  # fmt: skip
+
+
+# The blocks core.newton stacks after the points' rows.
+
+
+def held_segments(problem, camera: Camera):
+    """The direction pins' segments with `camera`'s lens taken out, held through a refinement
+    ((0, 2, 2) when the problem has none); None when the problem has no line pins at all. Where
+    the lens cannot be inverted the segments are taken as they are."""
+    if not problem.lined:
+        return None
+    if not problem.directions:
+        return np.zeros((0, 2, 2))
+    try:
+        return pinhole_segments(camera, problem.directions[1])
+    except ValueError:
+        return np.asarray(problem.directions[1], dtype=float)
+
+
+def line_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, held):
+    """(r (2k + 2j,), J (2k + 2j, 9 + K) or None, how many active edge endpoints are at or behind
+    the camera): the edge pins' rows, then the direction pins', unweighted."""
+    n_params = BASE + (0 if distortion is None else len(distortion.names))
+    rs, Js, behind = [], [], 0
+    if problem.edges:
+        ends, lines, w = problem.edges
+        r, J, depth = edge_block(ends, _lines_of(problem), R, C, f, pp, aspect, distortion, floor, jacobian)
+        behind += int(np.count_nonzero(depth[w > 0.0] <= floor))
+        rs.append(r.reshape(-1))
+        Js.append(None if J is None else J.reshape(-1, n_params))
+    if problem.directions:
+        r, J = direction_block(problem.directions[0], held, R, f, pp, aspect, n_params, jacobian)
+        rs.append(r.reshape(-1))
+        Js.append(None if J is None else J.reshape(-1, n_params))
+    r = np.concatenate(rs) if rs else np.zeros(0)
+    J = np.vstack(Js) if jacobian and Js else (np.zeros((0, n_params)) if jacobian else None)
+    return r, J, behind
+
+
+def _lines_of(problem) -> np.ndarray:
+    """The problem's edge pins' unit-normal image lines, computed once per problem."""
+    cached = problem.__dict__.get("_edge_lines")
+    if cached is None:
+        cached = problem.__dict__["_edge_lines"] = image_lines(problem.edges[1])
+    return cached
+
+
+def final_residuals(problem, camera: Camera, held, point_err2) -> tuple:
+    """(edge residuals (k, 2), direction residuals (j, 2), rms): the line pins' residuals in
+    pixels at the solved camera, and the rms over every active pin: points (|residual|^2), edge
+    pins and direction segments (d_1^2 + d_2^2 each)."""
+    R, C = camera.rotation_matrix, np.asarray(camera.position)
+    f, pp, a = camera.focal, camera.principal_point, camera.aspect
+    total, count = float(point_err2.sum()), len(point_err2)
+    edge_r = direction_r = np.zeros((0, 2))
+    if problem.edges:
+        edge_r = edge_block(problem.edges[0], _lines_of(problem), R, C, f, pp, a, camera.distortion,
+                            jacobian=False)[0]  # fmt: skip
+        on = problem.edges[2] > 0.0
+        total += float(np.einsum("ij,ij->", edge_r[on], edge_r[on]))
+        count += int(np.count_nonzero(on))
+    if problem.directions:
+        direction_r = direction_block(problem.directions[0], held, R, f, pp, a, BASE, jacobian=False)[0]
+        on = problem.directions[2] > 0.0
+        total += float(np.einsum("ij,ij->", direction_r[on], direction_r[on]))
+        count += int(np.count_nonzero(on))
+    return edge_r, direction_r, (total / count) ** 0.5 if count else 0.0
+
+
+def stacked_system(problem, camera: Camera) -> tuple:
+    """(J (rows, 9 + K), r (rows,), equations) at `camera` for every active pin, rows weighted:
+    the points' (core.residuals), the edge pins', the direction pins' (the segments undistorted
+    with this camera's lens); equations counts 2 per point and edge pin, 1 per direction
+    segment. (None, None, 0) when an active point or edge endpoint is at or behind the camera."""
+    R, C = camera.rotation_matrix, np.asarray(camera.position)
+    f, pp, a, lens = camera.focal, camera.principal_point, camera.aspect, camera.distortion
+    on = problem.active
+    pr = project_points(problem.points[on], R, C, f, pp, a, lens, jacobian=True)
+    if (pr.depth <= 0.0).any():
+        return None, None, 0
+    n_params = pr.J.shape[2]
+    w = np.repeat(problem.weights[on], 2)
+    Js = [pr.J.reshape(-1, n_params) * w[:, None]]
+    rs = [(pr.pixels - problem.targets[on]).reshape(-1) * w]
+    equations = len(w)
+    if problem.edges:
+        ends, _, we = problem.edges
+        r, J, depth = edge_block(ends, _lines_of(problem), R, C, f, pp, a, lens)
+        keep = we > 0.0
+        if (depth[keep] <= 0.0).any():
+            return None, None, 0
+        wk = np.repeat(we[keep], 2)
+        Js.append(J[keep].reshape(-1, n_params) * wk[:, None])
+        rs.append(r[keep].reshape(-1) * wk)
+        equations += len(wk)
+    if problem.directions:
+        dirs, _, wd = problem.directions
+        keep = wd > 0.0
+        r, J = direction_block(dirs[keep], held_segments(problem, camera)[keep], R, f, pp, a, n_params)
+        wk = np.repeat(wd[keep], 2)
+        Js.append(J.reshape(-1, n_params) * wk[:, None])
+        rs.append(r.reshape(-1) * wk)
+        equations += int(np.count_nonzero(keep))
+    return np.vstack(Js), np.concatenate(rs), equations

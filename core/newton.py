@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from . import lines
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
 from .problem import Problem
@@ -37,7 +38,7 @@ def residual_blocks(problem: Problem, f, R, C, pp, aspect, distortion, floor, ja
     pr = project_points(problem.points, R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
     h = pr.pixels - problem.targets  # F(x) = V_P(x) - H_0 (Sec. 4.2)
     behind = int(np.count_nonzero(pr.depth[problem.active] <= floor))
-    J = None if pr.J is None else pr.J.reshape(2 * len(h), -1)
+    J = None if pr.J is None else pr.J.reshape(2 * len(h), pr.J.shape[2])  # (points may be empty)
     return h, J, behind
 
 
@@ -59,7 +60,9 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     pp = np.asarray(camera.principal_point, dtype=float)
     k = np.asarray(dist.coefficients if dist is not None else (), dtype=float)
     m = problem.m
-    rows_w = np.repeat(w, 2)
+    rows_w = problem.row_weights if problem.lined else np.repeat(w, 2)
+    # Direction pins: their segments with this start's lens taken out, held through the iteration.
+    held = lines.held_segments(problem, camera)
     scale = problem.rms_distance(C)
     floor = 1e-9 * scale  # a depth below this counts as behind the camera
     # Column weights (Sec. 5.2): scaled unknowns y = D dx; distortion coefficients as they are.
@@ -71,8 +74,15 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
 
     def trial(f, q, C, pp, k, linear=True):
         R = to_matrix(q)
-        h, J, behind = residual_blocks(problem, f, R, C, pp, a, distortion_with(dist, k), floor, linear)
-        r = h.reshape(-1) * rows_w
+        lens = distortion_with(dist, k)
+        h, J, behind = residual_blocks(problem, f, R, C, pp, a, lens, floor, linear)
+        r = h.reshape(-1)
+        if held is not None:  # the line pins' rows (core.lines), stacked after the points'
+            r_lines, J_lines, behind_lines = lines.line_blocks(problem, f, R, C, pp, a, lens, floor, linear, held)
+            r = np.concatenate([r, r_lines])
+            J = None if J is None else np.vstack([J, J_lines])
+            behind += behind_lines
+        r = r * rows_w
         Js = None if J is None else J[:, free] * rows_w[:, None] * inv_d
         return float(r @ r), behind, (r, Js), h
 
@@ -96,7 +106,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 message = "re-aimed the start camera (points were behind it); "
 
     extent = problem.extent
-    exact = 2 * m * (1e-13 * (f + extent) * problem.largest_weight) ** 2
+    exact = (len(rows_w) if held is not None else 2 * m) * (1e-13 * (f + extent) * problem.largest_weight) ** 2
     lam = None
     nu = 2.0
     iterations = 0
@@ -167,8 +177,13 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
         converged = False
         message += f"; {behind} point(s) still behind the camera"
     err2 = np.einsum("ij,ij->i", h, h)
-    rms = math.sqrt(float(err2[active].mean()))
     q = tuple(float(c) for c in q)
     result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, tuple(C.tolist()), a, camera.projection,
                             to_matrix(q), distortion_with(dist, k))  # fmt: skip
-    return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
+    if held is None:
+        rms = math.sqrt(float(err2[active].mean()))
+        return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind,
+                        problem=problem)  # fmt: skip
+    edge_r, direction_r, rms = lines.final_residuals(problem, result, held, err2[active])
+    return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem,
+                    edge_residuals=edge_r, direction_residuals=direction_r)  # fmt: skip

@@ -39,8 +39,10 @@ class Problem:
     """points (m, 3) world; targets (m, 2) pixels; weights (m,) row weights >= 0 (Sec. 5.2), the
     pins with weight 0 are left out; locked: the names of PARAMETERS held exactly; stiffness: the
     column weight of each of PARAMETERS (Sec. 5.2); distortion_columns: which coefficients of the
-    camera's distortion model are solved (indices in the model's order). free and active are
-    derived."""
+    camera's distortion model are solved (indices in the model's order); edges: () or (ends
+    (k, 2, 3) world, lines (k, 2, 2) two pixel points on each image line, weights (k,)) and
+    directions: () or (dirs (j, 3) world, segments (j, 2, 2) pixels, weights (j,)), the line pins
+    of issue 12 (core.lines; points may then be empty). free and active are derived."""
 
     points: np.ndarray
     targets: np.ndarray
@@ -48,6 +50,8 @@ class Problem:
     locked: frozenset = frozenset({"principal_point"})
     stiffness: Mapping = field(default_factory=lambda: dict.fromkeys(PARAMETERS, 1.0))
     distortion_columns: tuple = ()
+    edges: tuple = ()
+    directions: tuple = ()
     free: tuple = field(init=False)
     active: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -66,13 +70,47 @@ class Problem:
 
     @property
     def general(self) -> bool:
-        """Does the problem need the general refinement (core.newton): lens coefficients solved."""
-        return any(c >= DISTORTION for c in self.free)
+        """Does the problem need the general refinement (core.newton): lens coefficients solved, or line pins."""
+        return self.lined or any(c >= DISTORTION for c in self.free)
+
+    @property
+    def lined(self) -> bool:
+        """Has the problem edge or direction pins."""
+        return bool(self.edges) or bool(self.directions)
+
+    @_lazy
+    def line_counts(self) -> tuple:
+        """(edge pins, direction segments) that count (weight > 0)."""
+        k = int(np.count_nonzero(self.edges[2] > 0.0)) if self.edges else 0
+        j = int(np.count_nonzero(self.directions[2] > 0.0)) if self.directions else 0
+        return k, j
 
     @property
     def redundancy(self) -> int:
-        """Equations minus free parameters: 2m - n (Sec. 5.1; <= 0 is under- or exactly determined)."""
-        return 2 * self.m - len(self.free)
+        """Equations minus free parameters: 2m - n (Sec. 5.1; <= 0 is under- or exactly determined);
+        an edge pin adds 2 equations, a direction segment 1 (its two residuals are opposite)."""
+        if not self.lined:
+            return 2 * self.m - len(self.free)
+        k, j = self.line_counts
+        return 2 * self.m + 2 * k + j - len(self.free)
+
+    @_lazy
+    def world_points(self) -> np.ndarray:
+        """(n, 3) the active points and the active edge pins' endpoints: what the camera sees in 3D."""
+        Pa = self.points[self.active]
+        if not self.edges:
+            return Pa
+        ends, _, w = self.edges
+        return np.vstack([Pa, ends[w > 0.0].reshape(-1, 3)])
+
+    @_lazy
+    def image_points(self) -> np.ndarray:
+        """(n, 2) the active targets and the pixel points of the active line pins."""
+        parts = [self.targets[self.active]]
+        for pins in (self.edges, self.directions):
+            if pins:
+                parts.append(pins[1][pins[2] > 0.0].reshape(-1, 2))
+        return np.vstack(parts)
 
     # What every refinement of this problem reuses, computed on first use.
 
@@ -80,7 +118,19 @@ class Problem:
     def uniform(self) -> bool:
         """All weights equal (then they do not change the least-squares solution)."""
         w = self.weights
+        if self.lined:
+            w = np.concatenate([w] + [pins[2] for pins in (self.edges, self.directions) if pins])
         return bool((w == w[0]).all())
+
+    @_lazy
+    def row_weights(self) -> np.ndarray:
+        """The weight of every residual row: u, v of each point, then the two of each edge pin,
+        then the two of each direction segment."""
+        parts = [np.repeat(self.weights, 2)]
+        for pins in (self.edges, self.directions):
+            if pins:
+                parts.append(np.repeat(pins[2], 2))
+        return np.concatenate(parts)
 
     @_lazy
     def homogeneous(self) -> np.ndarray:
@@ -97,7 +147,7 @@ class Problem:
 
     @_lazy
     def largest_weight(self) -> float:
-        return float(self.weights.max())
+        return float(self.row_weights.max()) if self.lined else float(self.weights.max())
 
     @_lazy
     def spread(self) -> float:
@@ -108,8 +158,13 @@ class Problem:
 
     @_lazy
     def extent_3d(self) -> tuple:
-        """(the diagonal of the active points' bounding box, its centre): their extent."""
+        """(the diagonal of the active points' bounding box, its centre): their extent (with line
+        pins, of the edges' endpoints too; (0, origin) when nothing in 3D is pinned)."""
         Pa = self.points if self.m == len(self.points) else self.points[self.active]
+        if self.lined:
+            Pa = self.world_points
+            if not len(Pa):
+                return 0.0, (0.0, 0.0, 0.0)
         (x1, y1, z1), (x0, y0, z0) = _column_range(Pa)
         diagonal = math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2 + (z1 - z0) ** 2)
         return diagonal, (0.5 * (x1 + x0), 0.5 * (y1 + y0), 0.5 * (z1 + z0))
@@ -119,6 +174,8 @@ class Problem:
         """(half the diagonal of the active targets' bounding box: their spread, pixels; the
         largest absolute coordinate among them)."""
         Ta = self.targets if self.m == len(self.targets) else self.targets[self.active]
+        if self.lined:
+            Ta = self.image_points
         (u1, v1), (u0, v0) = _column_range(Ta)
         return 0.5 * math.hypot(u1 - u0, v1 - v0), max(u1, v1, -u0, -v0)
 
@@ -126,6 +183,8 @@ class Problem:
     def target_spread(self) -> float:
         """rms distance of the active targets from their centroid, pixels."""
         Ta = self.targets if self.m == len(self.targets) else self.targets[self.active]
+        if self.lined:
+            Ta = self.image_points
         n = len(Ta)
         d = (Ta - (np.ones(n) @ Ta) / n).ravel()
         with np.errstate(over="ignore", invalid="ignore"):
@@ -133,7 +192,11 @@ class Problem:
         return math.sqrt(v) if math.isfinite(v) else math.inf
 
     def rms_distance(self, position) -> float:
-        """rms distance of the active points from `position` (1 when they are all on it)."""
+        """rms distance of the active points from `position` (1 when they are all on it; with line
+        pins, of the edges' endpoints too, and 1 when nothing in 3D is pinned)."""
+        if self.lined:
+            d = (self.world_points - position).ravel()
+            return math.sqrt(float(d @ d) / max(len(d) // 3, 1)) or 1.0
         d = (self.points - position if self.m == len(self.points) else self.points[self.active] - position).ravel()
         return math.sqrt(float(d @ d) / (len(d) // 3)) or 1.0
 
@@ -144,6 +207,15 @@ class Problem:
     def with_weights(self, weights) -> Problem:
         """The same problem with other row weights (e.g. 0 for the pins left out)."""
         return dataclasses.replace(self, weights=np.asarray(weights, dtype=float))
+
+    def with_line_weights(self, edge_weights=None, direction_weights=None) -> Problem:
+        """The same problem with other weights on its edge and direction pins (None: as they are)."""
+        edges, directions = self.edges, self.directions
+        if edge_weights is not None and edges:
+            edges = (edges[0], edges[1], np.asarray(edge_weights, dtype=float))
+        if direction_weights is not None and directions:
+            directions = (directions[0], directions[1], np.asarray(direction_weights, dtype=float))
+        return dataclasses.replace(self, edges=edges, directions=directions)
 
     def subset(self, index) -> Problem:
         """The problem on some of the pins (an index or a mask into them)."""
@@ -162,10 +234,15 @@ def _column_range(A) -> tuple:
 
 
 def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_principal_point=False,
-                 solve_distortion=(), distortion_names=()) -> Problem:  # fmt: skip
+                 solve_distortion=(), distortion_names=(), edges=None, directions=None, edge_weights=None,
+                 direction_weights=None) -> Problem:  # fmt: skip
     """A Problem from solve()'s arguments, checked: raises ValueError saying what is wrong.
     solve_distortion: names of the coefficients to solve among distortion_names, the camera's
-    model's (core.distortion.MODELS)."""
+    model's (core.distortion.MODELS). edges (ends, lines), directions (dirs, segments) and their
+    weights: the line pins (points may then be empty)."""
+    if edges is not None or directions is not None:
+        return _lined_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion,
+                              distortion_names, edges, directions, edge_weights, direction_weights)  # fmt: skip
     P, T, w = _check_arrays(points, targets, weights)
     locked = _check_lock(lock)
     if not solve_principal_point:
@@ -175,6 +252,64 @@ def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_p
     if weights is None:  # known without looking: every pin counts, with weight 1
         problem.__dict__.update(uniform=True, largest_weight=1.0, m=len(P))
     return problem
+
+
+def _lined_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion,
+                   distortion_names, edges, directions, edge_weights, direction_weights) -> Problem:  # fmt: skip
+    """make_problem with line pins: every kind may be empty, but something must count."""
+    P = np.zeros((0, 3)) if points is None or len(points) == 0 else _as_array(points, "points", 3)
+    T = np.zeros((0, 2)) if targets is None or len(targets) == 0 else _as_array(targets, "targets", 2)
+    if len(P) != len(T):
+        raise ValueError(f"points and targets must match: {len(P)} points but {len(T)} targets")
+    w = _check_weights(weights, len(P), "weights", "point")
+    E = () if edges is None else _line_pins(edges, edge_weights, "edges", (2, 3))
+    D = () if directions is None else _line_pins(directions, direction_weights, "directions", (3,))
+    if not ((w > 0).any() or (E and (E[2] > 0).any()) or (D and (D[2] > 0).any())):
+        raise ValueError("nothing counts: at least one point, edge or direction pin must have a weight above 0")
+    locked = _check_lock(lock)
+    if not solve_principal_point:
+        locked.add("principal_point")
+    columns = _check_distortion(solve_distortion, distortion_names)
+    return Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness), columns, E, D)
+
+
+def _line_pins(value, weights, name, shape) -> tuple:
+    """(3D part, (n, 2, 2) pixel segments, (n,) weights) of an edges or directions argument, checked."""
+    try:
+        A, S = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair ({'ends, lines' if name == 'edges' else 'dirs, segments'})") from None
+    try:
+        A, S = np.asarray(A, dtype=float), np.asarray(S, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must hold numbers") from None
+    if A.ndim != 1 + len(shape) or A.shape[1:] != shape or S.shape != (len(A), 2, 2):
+        raise ValueError(
+            f"{name}: the 3D part must be (n, {', '.join(map(str, shape))}) and the segments (n, 2, 2), got "
+            f"{A.shape} and {S.shape}"
+        )
+    if not (np.isfinite(A).all() and np.isfinite(S).all()):
+        raise ValueError(f"{name} must be finite")
+    seg = S[:, 1] - S[:, 0]
+    if not (np.hypot(seg[:, 0], seg[:, 1]) > 0.0).all():
+        bad = int(np.argmin(np.abs(seg).sum(axis=1)))
+        raise ValueError(f"{name}: the two pixel points of a row must differ (row {bad})")
+    if name == "directions" and not (np.linalg.norm(A, axis=1) > 0.0).all():
+        raise ValueError("directions: a direction must not be zero")
+    return A, S, _check_weights(weights, len(A), f"{name[:-1]}_weights", name[:-1])
+
+
+def _check_weights(weights, n, name, what) -> np.ndarray:
+    if weights is None:
+        return np.ones(n)
+    w = np.asarray(weights, dtype=float).reshape(-1)
+    if w.shape != (n,):
+        raise ValueError(f"{name} must hold one number per {what} ({n}), got {w.size}")
+    if not np.isfinite(w).all():
+        raise ValueError(f"{name} must be finite")
+    if (w < 0).any():
+        raise ValueError(f"{name} must be >= 0")
+    return w
 
 
 def _check_arrays(points, targets, weights):

@@ -13,7 +13,7 @@ from .camera import Camera
 from .problem import Problem
 from .refine import refine
 from .solution import Solution
-from .start import initial_camera
+from .start import initial_camera, line_start
 
 _EXACT = 1e-9  # rms per pixel of the image's extent below which a fit is exact to the arithmetic
 
@@ -27,9 +27,18 @@ def solve_problem(problem: Problem, camera: Camera, *, initialize=False, restart
     sol = None
     if not initialize:
         sol = judged(problem, refine(problem, camera, max_iterations, tolerance))
-    if initialize or (restart and problem.redundancy > 0):
-        start = initial_camera(problem, camera)
+    # With line pins a one-off solve always tries the start from the pins alone: three directions
+    # of two segments each are exactly determined, and a local solve from a poor start can run
+    # off to a focal length of 0 or infinity.
+    if initialize or (restart and (problem.redundancy > 0 or problem.lined)):
+        notes = ()
+        if problem.lined:
+            start, notes = line_start(problem, camera)
+        else:
+            start = initial_camera(problem, camera)
         if start is None and sol is None:
+            if problem.lined:
+                raise ValueError("cannot start from nothing: these point, edge and direction pins fix no camera")
             if camera.orthographic:
                 raise ValueError("an orthographic camera cannot start from nothing with these pins: it needs 3")
             raise ValueError("cannot start from nothing: initialize needs 6 pins, or 4 on one plane")
@@ -40,6 +49,8 @@ def solve_problem(problem: Problem, camera: Camera, *, initialize=False, restart
             else:
                 iterations = sol.iterations + other.iterations  # the work of both starts
                 sol = (other if better(other, sol, problem) else sol).replace(iterations=iterations)
+        if notes:
+            sol = sol.replace(notes=notes)
     return sol
 
 

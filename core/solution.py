@@ -9,6 +9,7 @@ import numpy as np
 
 from .camera import Camera
 from .diagnostics import Warning, diagnose_problem
+from .line_diagnostics import diagnose_lines
 from .problem import Problem
 from .uncertainty import Sigma, sigma
 
@@ -23,7 +24,12 @@ class Solution:
     behind: how many pins that count ended at or behind the camera (0 for a good perspective
     solve); degenerate: a Warning when the result leaves the sane envelope (core.envelope: the
     solve then counts as failed, converged is False), else None; outliers: the robust solve's
-    Warning items; problem: what was solved (for warnings and sigma)."""
+    Warning items; problem: what was solved (for warnings and sigma).
+
+    With line pins (issue 12): edge_residuals (k, 2) and direction_residuals (j, 2), the signed
+    pixel distances of core.lines (None without line pins), rms over points, edge pins and
+    direction segments alike; notes: Warning items of the start the solve came from (a direction
+    pin's sign left ambiguous)."""
 
     camera: Camera
     rms: float
@@ -37,6 +43,9 @@ class Solution:
     degenerate: Warning | None = None
     outliers: tuple[Warning, ...] = ()
     problem: Problem | None = field(default=None, repr=False, compare=False)
+    edge_residuals: np.ndarray | None = None
+    direction_residuals: np.ndarray | None = None
+    notes: tuple[Warning, ...] = ()
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def replace(self, **changes) -> Solution:
@@ -53,7 +62,13 @@ class Solution:
         """core.diagnostics.Warning items: what the pins cannot determine, outliers found, and
         the envelope the result left (computed on first use)."""
         if "warnings" not in self._cache:
-            found = [] if self.problem is None else diagnose_problem(self.problem, self.camera)
+            if self.problem is None:
+                found = []
+            elif self.problem.lined:
+                found = diagnose_lines(self.problem, self.camera)
+            else:
+                found = diagnose_problem(self.problem, self.camera)
+            found += [w for w in self.notes if w.code not in {f.code for f in found}]
             found += list(self.outliers)
             if self.degenerate is not None:
                 found.append(self.degenerate)

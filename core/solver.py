@@ -26,6 +26,10 @@ def solve(
     stiffness=None,
     solve_principal_point: bool = False,
     solve_distortion=(),
+    edges=None,
+    directions=None,
+    edge_weights=None,
+    direction_weights=None,
     initialize: bool = False,
     restart: bool = True,
     restart_rms: float = 4.0,
@@ -52,6 +56,15 @@ def solve(
         camera has them. lock "distortion" holds every coefficient; stiffness "distortion" weighs
         them (a change of 0.1 in a coefficient counts like 10% of focal). Pins are always fitted
         through the camera's distortion: targets are positions in the image as the lens made it.
+    edges: edge pins (issue 12), a pair (ends (k, 2, 3) world endpoints, lines (k, 2, 2) two pixel
+        points on each image line): each projected endpoint's distance from its infinite image
+        line is a residual (core.lines). directions: direction pins, a pair (dirs (j, 3) world
+        directions, segments (j, 2, 2) pixel endpoints, one row per segment, the direction repeated
+        for segments along one axis): each endpoint's distance from the line through its segment's
+        midpoint and the direction's vanishing point. edge_weights (k,), direction_weights (j,):
+        their row weights, as `weights` for points. With line pins `points` may be empty; they are
+        solved with the point pins in one least-squares problem (core.newton); Solution then has
+        edge_residuals and direction_residuals. Perspective cameras only.
     initialize: start from `core.initialize` (the correspondences alone), not from camera.
     restart: a one-off solve (the default): also refine from the start computed from the pins
         alone (`initialize`) whenever they allow one (enough pins for it and more equations than
@@ -65,7 +78,10 @@ def solve(
     if not isinstance(camera, Camera):
         raise ValueError("camera must be a core.Camera")
     names = camera.distortion.names if camera.distortion is not None else ()
-    problem = make_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion, names)
+    problem = make_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion, names,
+                           edges, directions, edge_weights, direction_weights)  # fmt: skip
+    if problem.lined and camera.orthographic:
+        raise ValueError("edge and direction pins need a perspective camera")
     max_iterations = int(max_iterations)
     if max_iterations < 0:
         raise ValueError("max_iterations must be >= 0")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
-from .initialize import dlt_camera, initialize, initialize_orthographic
+from .initialize import dlt_camera, initialize, initialize_lines, initialize_orthographic
 from .problem import Problem
 
 # A start is rough and the refinement that follows uses every pin: the linear solve of a large
@@ -28,6 +28,42 @@ def initial_camera(problem: Problem, camera: Camera) -> Camera | None:
     except (ValueError, np.linalg.LinAlgError):
         return None
     return _keep_locked(start, camera, locked)
+
+
+def line_start(problem: Problem, camera: Camera) -> tuple:
+    """(a start from the point, edge and direction pins alone, or None; the Warning items it
+    found, e.g. direction_sign_ambiguous): core.initialize's initialize_lines on the active pins,
+    `camera` the start the direction sign rule measures against, its locked parameters kept."""
+    active, locked = problem.active, problem.locked
+    E = None if not problem.edges else problem.edges
+    D = None if not problem.directions else problem.directions
+    T = problem.targets[active]
+    if camera.distorted:  # the closed forms are pinhole: the lens taken out of every pixel first
+        try:
+            T = _pinhole(camera, T)
+            E = None if E is None else (E[0], _pinhole(camera, E[1]), E[2])
+            D = None if D is None else (D[0], _pinhole(camera, D[1]), D[2])
+        except ValueError:
+            return None, ()
+    try:
+        start, notes = initialize_lines(
+            problem.points[active], T, camera.principal_point, camera.aspect,
+            camera.focal if "focal" in locked else None,
+            edges=None if E is None else E[:2], directions=None if D is None else D[:2],
+            edge_weights=None if E is None else E[2], direction_weights=None if D is None else D[2],
+            start=camera, solve_principal_point="principal_point" not in locked,
+        )  # fmt: skip
+    except (ValueError, np.linalg.LinAlgError):
+        return None, ()
+    return _keep_locked(start.replace(distortion=camera.distortion), camera, locked), notes
+
+
+def _pinhole(camera: Camera, pixels) -> np.ndarray:
+    """Pixels (..., 2) with the camera's lens distortion taken out."""
+    P = np.asarray(pixels, dtype=float)
+    return camera.distortion.undistort(P.reshape(-1, 2), camera.focal, camera.principal_point, camera.aspect).reshape(
+        P.shape
+    )
 
 
 def _perspective_start(P, T, camera: Camera, locked) -> Camera:

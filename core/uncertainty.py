@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .jacobian import full_jacobian
+from .lines import stacked_system
 from .problem import DISTORTION, Problem
 from .residuals import project_points
 
@@ -31,6 +32,8 @@ class Sigma:
 def sigma(camera, problem: Problem) -> Sigma | None:
     """The parameters' standard deviations at `camera`, or None without redundancy (2m <= n)."""
     free = list(problem.free)
+    if problem.lined:
+        return _sigma_lines(camera, problem)
     dof = problem.redundancy
     if dof <= 0 or not free:
         return None
@@ -61,6 +64,34 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     names = camera.distortion.names if camera.distortion is not None else ()
     var = np.zeros(DISTORTION + len(names))
     var[free] = np.clip(np.diag(cov), 0.0, None)
+    sd = np.sqrt(var)
+    rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
+    solved = {names[c - DISTORTION]: float(sd[c]) for c in free if c >= DISTORTION}
+    return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof, solved)
+
+
+def _sigma_lines(camera, problem: Problem) -> Sigma | None:
+    """sigma() with line pins (core.lines): J and r stacked over points, edges and directions.
+    A free parameter no pin sees (the position, with direction pins alone) has an infinite
+    standard deviation and takes no degree of freedom."""
+    J, r, equations = stacked_system(problem, camera)
+    if J is None:
+        return None
+    free = list(problem.free)
+    J = J[:, free]
+    seen = np.abs(J).max(axis=0) > 0.0
+    dof = equations - int(np.count_nonzero(seen))
+    if dof <= 0 or not seen.any():
+        return None
+    U, s, Vt = np.linalg.svd(J[:, seen], full_matrices=False)
+    if not np.all(s > 1e-10 * s[0]):
+        return None
+    cov = (Vt.T / s**2) @ Vt * (float(r @ r) / dof)
+    names = camera.distortion.names if camera.distortion is not None else ()
+    var = np.zeros(DISTORTION + len(names))
+    cols = np.array(free)
+    var[cols[seen]] = np.clip(np.diag(cov), 0.0, None)
+    var[cols[~seen]] = np.inf
     sd = np.sqrt(var)
     rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
     solved = {names[c - DISTORTION]: float(sd[c]) for c in free if c >= DISTORTION}

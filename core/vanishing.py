@@ -354,20 +354,26 @@ def start_from_directions(dirs, segments, principal_point, aspect=1.0, *, weight
     """The closed-form camera from direction pins (dirs (j, 3), segments (j, 2, 2) pixels, one
     row per segment): the vanishing points, the focal length (given as `focal`, else from two
     orthogonal directions), with solve_principal_point and three orthogonal directions the
-    principal point too, the rotation (four candidates, chosen by choose_rotation), and the
-    position from the point pins (points (m, 3), targets (m, 2)) and edge pins (ends (k, 2, 3),
-    lines (k, 2, 2)) with the rotation held, or kept at the start's (start: a Camera, or None for
-    the origin). Raises ValueError when the directions cannot fix a rotation or a focal length."""
+    principal point too (principal_point None: it must come from them), the rotation (four
+    candidates, chosen by choose_rotation), and the position from the point pins (points (m, 3),
+    targets (m, 2)) and edge pins (ends (k, 2, 3), lines (k, 2, 2)) with the rotation held, or
+    kept at the start's (start: a Camera, or None for the origin). Raises ValueError when the
+    directions cannot fix a rotation or a focal length."""
     points = np.zeros((0, 3)) if points is None else np.asarray(points, dtype=float)
     targets = np.zeros((0, 2)) if targets is None else np.asarray(targets, dtype=float)
     vps, warnings = vanishing_points(dirs, segments, weights)
-    pp = (float(principal_point[0]), float(principal_point[1]))
+    pp = None if principal_point is None else (float(principal_point[0]), float(principal_point[1]))
     f = None if focal is None else float(focal)
-    if solve_principal_point:
+    if solve_principal_point or pp is None:
         found = focal_and_centre(vps, aspect)
         if found is not None:
             f_found, pp = found
             f = f if f is not None else f_found
+    if pp is None:
+        raise ValueError(
+            "the direction pins do not fix the principal point: that needs three orthogonal directions whose "
+            "segments meet in the image; give the principal point"
+        )
     if f is None:
         f = focal_from_vanishing_points(vps, pp, aspect)
     if f is None and start is not None:

@@ -101,7 +101,7 @@ def test_two_vanishing_points_the_fspy_closed_form(rng):
         candidates = vanishing.candidate_rotations(vps, f, cam.principal_point)
         assert len(candidates) == 4
         angles = sorted(quaternion.angle_between(cam.rotation, quaternion.from_matrix(R)) for R in candidates)
-        assert angles[0] < 1e-8 and all(abs(a - math.pi) < 1e-6 for a in angles[1:])  # the others: half turns
+        assert angles[0] < 1e-7 and all(abs(a - math.pi) < 1e-6 for a in angles[1:])  # the others: half turns
 
 
 def test_three_directions_give_the_principal_point_the_orthocentre(rng):

@@ -1,0 +1,75 @@
+"""Warnings for pin sets with line pins (issue 12): what edge and direction pins, with the point
+pins, cannot determine. The point-pin checks of core.diagnostics, counted over every kind of pin,
+and the line pins' own: parallel_lines, position_unconstrained, focal_undetermined."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .diagnostics import (
+    _LINE,
+    COLLINEAR,
+    FOCAL_UNDETERMINED,
+    POSITION_UNCONSTRAINED,
+    TOO_FEW_POINTS,
+    Warning,
+)
+from .problem import Problem
+from .vanishing import focal_and_centre, focal_from_vanishing_points, vanishing_points
+
+
+def diagnose_lines(problem: Problem, camera) -> list[Warning]:
+    """diagnose_problem for a Problem with line pins."""
+    out = []
+    locked = problem.locked
+    m = len(np.unique(problem.points[problem.active], axis=0))
+    k, j = problem.line_counts
+    seen_in_3d = m + k > 0
+    free = len(problem.free) - (3 if not seen_in_3d and "position" not in locked else 0)
+    equations = 2 * m + 2 * k + j
+    if equations < free:
+        out.append(
+            Warning(
+                TOO_FEW_POINTS,
+                f"the pins give {equations} equations for {free} free parameters: the camera is not determined "
+                "and moves as little as it can; add pins or lines, or lock what you know",
+            )
+        )
+    if not seen_in_3d and "position" not in locked:
+        out.append(
+            Warning(
+                POSITION_UNCONSTRAINED,
+                "only direction pins: they fix the rotation and the lens, not where the camera is, so its "
+                "position stays where it was; pin a point (two for the scale) or an edge",
+            )
+        )
+    W = problem.world_points
+    if len(W) >= 3:
+        s = np.linalg.svd(W - W.mean(axis=0), compute_uv=False)
+        if s[0] > 0 and s[1] <= _LINE * s[0]:
+            out.append(
+                Warning(
+                    COLLINEAR,
+                    "the pinned points and edges lie on one line in the scene, which leaves the camera free to "
+                    "turn about it: pin something off that line",
+                )
+            )
+    if problem.directions:
+        dirs, segments, w = problem.directions
+        vps, parallel = vanishing_points(dirs, segments, w)
+        out += parallel
+        if not seen_in_3d and "focal" not in locked:
+            if "principal_point" in locked:
+                found = focal_from_vanishing_points(vps, camera.principal_point, camera.aspect)
+            else:
+                found = focal_and_centre(vps, camera.aspect)
+            if found is None:
+                out.append(
+                    Warning(
+                        FOCAL_UNDETERMINED,
+                        "the direction pins leave the focal length undetermined (they need two orthogonal "
+                        "directions whose segments meet in the image, three with the principal point free): it "
+                        "stays near the start; lock it or add lines",
+                    )
+                )
+    return out
