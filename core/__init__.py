@@ -12,6 +12,7 @@ from .initialize import initialize
 from .jacobian import jacobian
 from .solver import PARAMETERS, Solution, solve
 from .uncertainty import Sigma
+from .views import ViewsSolution, solve_views
 
 __all__ = ["Camera", "PROJECTIONS", "Solution", "Sigma", "Warning", "solve", "initialize", "diagnose", "jacobian",
-           "PARAMETERS", "Distortion", "MODELS"]  # fmt: skip
+           "PARAMETERS", "Distortion", "MODELS", "solve_views", "ViewsSolution"]  # fmt: skip
