@@ -12,7 +12,7 @@ from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
 from .. import core
-from . import bridge, channels, keyframes, pins, refusals, solve_setup
+from . import bridge, channels, keyframes, pins, plate, refusals, solve_setup
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
@@ -154,9 +154,10 @@ def failure(setup, sol) -> Outcome | None:
 
 def measure_written(setup) -> np.ndarray:
     """(m,) each pin's error in pixels through the camera as written into Blender: its evaluated
-    world matrix and camera data, read back (inf for a pin behind it)."""
+    world matrix and camera data, and its clip's lens distortion, read back (inf for a pin behind it)."""
     cam = setup.cam
     written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(setup.scene.render, cam.data))
+    written = bridge.with_distortion(written, plate.distortion(setup.scene, cam) if setup.solved.lens else None)
     X = written.to_camera(setup.points)
     d = written.project(setup.points) - setup.targets
     err = np.hypot(d[:, 0], d[:, 1])
@@ -171,9 +172,13 @@ def write_checked(context, setup, sol, saved) -> np.ndarray:
     away), put everything back and raise Refusal. Returns the measured errors."""
     cam = setup.cam
     wanted = refusals.blender_values(cam, sol.camera, setup.intr, setup.solved)
+    lens = refusals.clip_values(cam, sol.camera, setup.solved)
     values = setup.channel_values(sol.camera)
     values.update(wanted)
     channels.write(cam, values, setup.paths)
+    if setup.solved.lens:  # the clip's tracking camera: the solved coefficients, and agreeing with the camera
+        plate.write(cam.tltc.clip, lens)
+        plate.agree(setup.scene, cam)
     context.view_layer.update()
     errors = measure_written(setup)
     active = setup.weights > 0.0

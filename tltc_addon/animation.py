@@ -27,7 +27,7 @@ import numpy as np
 from .. import core
 from ..core import quaternion as cq
 from ..core import schedule
-from . import actions, bridge, channels, keyframes, pins, refusals, solve_setup
+from . import actions, bridge, channels, keyframes, pins, plate, refusals, solve_setup
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -227,18 +227,20 @@ def _pin_rows(settings) -> np.ndarray:
     return np.flatnonzero(on)
 
 
-def _check_clip(scene, pinset):
-    """The active clip, when pins follow its tracks (Refusal when it or a track is missing)."""
+def _check_clip(scene, cam, pinset):
+    """The clip whose tracks pins follow (the camera's Clip, else the scene's active clip), when
+    some do (Refusal when it or a track is missing)."""
     tracked = [k for k, p in enumerate(pinset.items) if p.track]
     if not tracked:
         return None
-    clip = scene.active_clip
+    clip = plate.tracks_clip(scene, cam)
     first = pinset.items[tracked[0]]
     if clip is None:
         raise Refusal(
             "no_clip",
-            f"{pinset.label(tracked[0])} follows track '{first.track}' but the scene has no active movie clip: "
-            "set one in Scene Properties > Scene",
+            f"{pinset.label(tracked[0])} follows track '{first.track}' but camera '{cam.name}' has no Clip and the "
+            "scene has no active movie clip: set the camera's Clip (TTL Camera > Solve), or the scene's in Scene "
+            "Properties > Scene",
         )
     for k in tracked:
         name = pinset.items[k].track
@@ -276,7 +278,16 @@ class AnimationRun:
         try:
             scene.frame_set(frame_start)
             self.setup = solve_setup.build(context, keyframe=True, rows=rows, read_targets=False)
-            clip = _check_clip(scene, self.setup.pins)
+            if self.setup.solved.distortion:
+                # One lens for the whole run needs one solve over all its frames (a joint solve,
+                # core.solve_views): until then a run holds the clip's distortion as it is.
+                raise Refusal(
+                    "animation_distortion",
+                    "Solve Animation cannot solve lens distortion yet: the lens is one for every frame, which needs "
+                    f"one solve over all of them. Set the Distortion of camera '{cam.name}' to None (solve it on one "
+                    "frame with Solve Camera: the run then undistorts through it on every frame)",
+                )
+            clip = _check_clip(scene, cam, self.setup.pins)
             self.targets = Targets(scene, cam, self.setup.pins, mode, clip)
             if mode == KEYED and self.targets.untracked:  # as a single solve at the first frame would
                 pins.check_targets(self.setup.pins, self.targets.keyed(), self.targets.untracked)
@@ -351,7 +362,8 @@ class AnimationRun:
             raise FrameFailure("no pin active (intervals, disabled pins, zero weights or missing markers)")
         pins.check_targets(pinset, xy, np.flatnonzero(active))
         intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
-        here = bridge.world_to_core(self.cam.matrix_world, intr)
+        # The clip's lens is the same on every frame: the start of every frame carries it.
+        here = bridge.with_distortion(bridge.world_to_core(self.cam.matrix_world, intr), setup.distortion)
         prev = self.warm.predicted()
         solved = setup.solved
         # In what is solved the start is carried on from the previous frames; the rest is the scene's.
@@ -421,6 +433,8 @@ class AnimationRun:
         settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
         settings.warnings.clear()
         self._restore_frame()
+        if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
+            plate.agree(self.scene, cam)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
         if stopped:
             text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]

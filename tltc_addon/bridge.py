@@ -184,6 +184,49 @@ def axis_angle_to_matrix(axis_angle) -> np.ndarray:
     return cq.to_matrix((math.cos(half), x * s, y * s, z * s))
 
 
+def clip_intrinsics(cam_data, clip_size, clip_pixel_aspect=1.0) -> Intrinsics:
+    """The camera seen at the clip's own resolution and pixel aspect (what clip_to_frame takes the
+    footage to be), in the clip's pixels."""
+    return camera_data_to_intrinsics(_ClipRender(int(clip_size[0]), int(clip_size[1]), clip_pixel_aspect), cam_data)
+
+
+def intrinsics_to_clip_camera(clip_intr: Intrinsics) -> tuple[float, tuple[float, float]]:
+    """(focal_length_pixels, principal_point_pixels) of a tracking camera that agrees with the camera
+    in the clip's pixels (clip_intrinsics): Blender counts the principal point from the clip's
+    bottom-left, y up; core from its top-left, y down."""
+    cx, cy = clip_intr.principal_point
+    return float(clip_intr.focal), (float(cx), float(clip_intr.height - cy))
+
+
+def clip_size_in_render(render, cam_data, clip_size, clip_pixel_aspect=1.0) -> tuple[float, float]:
+    """The clip's (width, height) in render pixels: the footage scaled by the ratio of the two
+    frames' focal lengths in pixels (clip_to_frame's mapping), which does not depend on the lens.
+    A lens model normalised by the image size (NUKE) takes this size, so it bends rays the same
+    in the render's pixels as in the clip's."""
+    src = clip_intrinsics(cam_data, clip_size, clip_pixel_aspect)
+    dst = camera_data_to_intrinsics(render, cam_data)
+    scale = dst.viewfac / src.viewfac
+    return float(clip_size[0]) * scale, float(clip_size[1]) * scale
+
+
+def with_distortion(camera: core.Camera, distortion) -> core.Camera:
+    """The camera with a lens distortion (a core.Distortion), or as it is for None."""
+    return camera if distortion is None else camera.replace(distortion=distortion)
+
+
+def frame_through_lens(intr: Intrinsics, camera: core.Camera, xy, undistort: bool = False) -> np.ndarray:
+    """Camera-frame coordinates ((m, 2), (0, 0) bottom-left) moved through the core camera's lens
+    distortion: where a pinhole would put them to where the lens does (distort), or back
+    (undistort; ValueError where the lens cannot be inverted). As they are without a distortion."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    lens = getattr(camera, "distortion", None)
+    if lens is None:
+        return xy
+    move = lens.undistort if undistort else lens.distort
+    uv = move(frame_to_pixels(intr, xy), camera.focal, camera.principal_point, camera.aspect)
+    return pixels_to_frame(intr, uv)
+
+
 def clip_frame(clip_frame_start: int, scene_frame: int) -> int:
     """The clip's own frame number (what its markers are stored at) for a scene frame: Blender's
     BKE_movieclip_remap_scene_to_clip_frame."""

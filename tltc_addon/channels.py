@@ -11,10 +11,11 @@ from mathutils import Euler, Matrix
 
 from .. import core
 from ..core import quaternion as cq
-from . import bridge
+from . import bridge, plate
 
 ROTATION_PATHS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
 DATA_PATHS = ("lens", "ortho_scale", "shift_x", "shift_y")  # on the camera data, not the object
+CLIP = "clip"  # snapshot(): the clip's tracking camera, not a channel of the camera
 
 
 @dataclass(frozen=True)
@@ -27,20 +28,26 @@ class Solved:
     rotation: bool
     shift: bool
     stiffness: tuple = (1.0, 1.0, 1.0, 1.0)  # focal, location, rotation, shift
+    distortion: tuple = ()  # the coefficients of the clip's lens solved, in core's names ("k1", "k2")
+    lens: bool = False  # the start camera carries the clip's distortion
 
     @property
     def lock(self) -> tuple:
-        names = (("focal", self.focal), ("position", self.location), ("rotation", self.rotation))
+        names = (("focal", self.focal), ("position", self.location), ("rotation", self.rotation),
+                 ("distortion", not self.lens or bool(self.distortion)))  # fmt: skip
         return tuple(name for name, on in names if not on)
 
     def core_options(self) -> dict:
         """The keyword arguments of core.solve for what is solved."""
         f, loc, rot, shift = self.stiffness
-        return {
+        options = {
             "lock": self.lock,
             "stiffness": {"focal": f, "position": loc, "rotation": rot, "principal_point": shift},
             "solve_principal_point": self.shift,
         }
+        if self.distortion:
+            options["solve_distortion"] = tuple(self.distortion)
+        return options
 
 
 def rotation_path(cam) -> str:
@@ -64,16 +71,23 @@ def solved_paths(cam, solved: Solved) -> list:
 
 def snapshot(cam) -> dict:
     """The exact values of every channel a solve may write, by data path (to put back bit for bit,
-    or to hold when a frame cannot be solved)."""
+    or to hold when a frame cannot be solved), and under CLIP the camera's clip with the values of
+    its tracking camera a solve may write."""
     path = rotation_path(cam)
     saved = {"location": tuple(cam.location), path: tuple(getattr(cam, path))}
     saved.update((name, getattr(cam.data, name)) for name in DATA_PATHS)
+    clip = cam.tltc.clip
+    if plate.readable(clip):
+        saved[CLIP] = (clip, plate.snapshot(clip))
     return saved
 
 
 def restore(cam, saved: dict) -> None:
     """Put back a snapshot(), setting only the channels that changed."""
     for path, value in saved.items():
+        if path == CLIP:
+            plate.restore(*value)
+            continue
         owner = cam.data if path in DATA_PATHS else cam
         now = getattr(owner, path)
         if (tuple(now) if isinstance(value, tuple) else now) != value:

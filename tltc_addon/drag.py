@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 
 from .. import core
-from . import actions, bridge, channels, drag_state, keyframes, pins, refusals, solve_setup, viewport
+from . import actions, bridge, channels, drag_state, keyframes, pins, plate, refusals, solve_setup, viewport
 from .refusals import Refusal
 
 DRAGGED_WEIGHT = 100.0  # the dragged pin counts this much more, so it stays under the mouse
@@ -41,11 +41,31 @@ class DragSession:
         self.weights = np.where(outlier, 0.0, self.setup.weights)
         self.weights[self.index] *= DRAGGED_WEIGHT
         self.targets = self.setup.targets.copy()
+        # The overlay shows the pins undistorted when the background shows the clip so: the mouse
+        # is then on the undistorted plate, and a target is put back through the lens.
+        self.undistorted = self.setup.distortion is not None and plate.shows_undistorted(context.scene, cam)
         self.saved = channels.snapshot(cam)
         self.saved_target = tuple(pin.target)
         self.saved_errors = pins.column(collection, "error")
         self.rms = float("nan")
         self.solution = None
+
+    def to_display(self, target_frame) -> tuple:
+        """A target (camera-frame coordinates on the plate as it is) where the overlay draws it."""
+        if not self.undistorted:
+            return tuple(target_frame)
+        try:
+            xy = bridge.frame_through_lens(self.setup.intr, self.camera, target_frame, undistort=True)
+        except ValueError:
+            return tuple(target_frame)
+        return tuple(float(c) for c in xy[0])
+
+    def from_display(self, display_frame) -> tuple:
+        """The target on the plate as it is for a point of the overlay (the inverse of to_display)."""
+        if not self.undistorted:
+            return tuple(display_frame)
+        xy = bridge.frame_through_lens(self.setup.intr, self.camera, display_frame)
+        return tuple(float(c) for c in xy[0])
 
     def move_to(self, target_frame) -> core.Solution:
         """Put the dragged pin's target at target_frame (camera-frame coordinates) and re-solve from
@@ -65,11 +85,14 @@ class DragSession:
             return sol  # stay at the last camera
         try:
             wanted = refusals.blender_values(self.cam, sol.camera, setup.intr, setup.solved)
+            lens = refusals.clip_values(self.cam, sol.camera, setup.solved)
         except Refusal:
             return sol  # the pins ask for a lens Blender cannot hold: stay at the last camera
         values = setup.channel_values(sol.camera)
         values.update(wanted)
         channels.write(self.cam, values, setup.paths)
+        if lens:
+            plate.write(self.cam.tltc.clip, lens)
         self.camera = sol.camera
         errors = sol.errors
         setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
@@ -83,6 +106,8 @@ class DragSession:
         self.pin.is_outlier = False  # placed by hand now
         setup = self.setup
         if self.solution is not None:
+            if setup.solved.lens:
+                plate.agree(self.scene, self.cam)
             context.view_layer.update()
             errors = actions.measure_written(setup)
             setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
@@ -144,7 +169,7 @@ class TLTC_OT_drag(bpy.types.Operator):
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         cam.tltc.active_pin_index = list(cam.tltc.pins).index(pin)
-        self.drag = drag_state.Drag(tuple(pin.target), mouse, rect, fine=event.shift)
+        self.drag = drag_state.Drag(self.session.to_display(pin.target), mouse, rect, fine=event.shift)
         self.status(context)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
@@ -153,7 +178,7 @@ class TLTC_OT_drag(bpy.types.Operator):
         action = drag_state.step(event.type, event.value)
         if action == drag_state.UPDATE:
             target = self.drag.target((event.mouse_region_x, event.mouse_region_y), event.shift)
-            self.session.move_to(target)
+            self.session.move_to(self.session.from_display(target))
             self.status(context)
             context.area.tag_redraw()
             return {"RUNNING_MODAL"}

@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import actions
+from . import actions, plate
 
 
 class TLTC_UL_pins(bpy.types.UIList):
@@ -127,6 +127,26 @@ class TLTC_PT_solve_settings(_SubPanel, bpy.types.Panel):
         sub = row.row(align=True)
         sub.active = settings.robust
         sub.prop(settings, "outlier_threshold", text="")
+        _draw_lens(layout, settings)
+
+
+def _draw_lens(layout, settings):
+    """The clip the pins are on, what of its lens is solved, and its lens as it is (read-only: it is
+    edited in the Movie Clip Editor, or solved here)."""
+    layout.separator()
+    layout.prop(settings, "clip")
+    clip = settings.clip
+    row = layout.row()
+    row.active = clip is not None
+    row.prop(settings, "solve_distortion")
+    if clip is None:
+        return
+    tc = clip.tracking.camera
+    col = layout.column(align=True)
+    col.enabled = False  # shown, not edited here
+    col.prop(tc, "distortion_model", text="Model")
+    for name in plate.coefficient_names(tc.distortion_model):
+        col.prop(tc, name)
 
 
 class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
@@ -146,14 +166,14 @@ class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
         pin = settings.pins[settings.active_pin_index]
         box = layout.box()
         box.label(text=pin.name, icon="PINNED")
-        clip = scene.active_clip
+        clip = plate.tracks_clip(scene, scene.camera)
         if clip is not None:
             box.prop_search(pin, "track", clip.tracking, "tracks", icon="TRACKER")
         else:
             row = box.row()
             row.prop(pin, "track", icon="TRACKER")
             if pin.track:
-                row.label(text="no active clip", icon="ERROR")
+                row.label(text="no clip", icon="ERROR")
         box.prop(pin, "use_interval")
         col = box.column(align=True)
         col.active = pin.use_interval

@@ -65,7 +65,8 @@ class TLTC_Pin(bpy.types.PropertyGroup):
     track: StringProperty(
         name="Track",
         default="",
-        description="A track of the scene's active movie clip: when animating, its marker at each frame is the target "
+        description="A track of the camera's Clip (or, without one, of the scene's active movie clip): when "
+        "animating, its marker at each frame is the target "
         "(a frame without an enabled marker leaves the pin out)",
     )
     use_interval: BoolProperty(

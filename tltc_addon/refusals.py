@@ -106,6 +106,38 @@ def check_solved(cam, solved, intr) -> None:
         )
 
 
+def check_clip(cam, solved, intr) -> None:
+    """The camera's clip, for its lens: solving distortion needs one; it must have frames (its size
+    scales the lens and the tracking camera written), and a lens an orthographic camera cannot
+    have, or coefficients that are not numbers, cannot be solved through."""
+    clip = cam.tltc.clip
+    if clip is None:
+        if solved.distortion:
+            raise Refusal(
+                "distortion_without_clip",
+                f"Camera '{cam.name}' is set to solve lens distortion but has no Clip to take the lens from and "
+                "write it to: set its Clip (TTL Camera > Solve) to the photo or footage its pins are on, or set "
+                "Distortion to None",
+            )
+        return
+    if clip.size[0] <= 0 or clip.size[1] <= 0:
+        raise Refusal("clip_unreadable", f"Movie clip '{clip.name}' has no frames Blender can read")
+    tc = clip.tracking.camera
+    values = [float(getattr(tc, name)) for name in bridge.CLIP_COEFFICIENTS[tc.distortion_model]]
+    if not all(math.isfinite(v) for v in values):
+        raise Refusal(
+            "distortion_not_finite",
+            f"Movie clip '{clip.name}' has lens distortion coefficients that are not numbers: set them in the "
+            "Movie Clip Editor (Track > Camera > Lens)",
+        )
+    if intr.orthographic and (solved.distortion or any(v != 0.0 for v in values)):
+        raise Refusal(
+            "distortion_orthographic",
+            f"Camera '{cam.name}' is orthographic, which has no lens to distort, but its Clip '{clip.name}' has "
+            "lens distortion: make the camera perspective, or clear the Clip",
+        )
+
+
 def check_writable(cam, solved, constrained: bool) -> None:
     """Refuse drivers on the channels a solve writes, and constraints that change the camera now
     (`constrained`: its world matrix is not what its channels and parent make it)."""
@@ -170,6 +202,21 @@ def blender_values(cam, camera, intr, solved) -> dict:
             )
         wanted[name] = min(max(value, lo), hi)
     return wanted
+
+
+def clip_values(cam, camera, solved) -> dict:
+    """The clip's tracking camera values a solved camera asks for ({} when no coefficient is
+    solved): Refusal for coefficients that are not numbers, which would leave the clip unusable."""
+    if not solved.distortion or getattr(camera, "distortion", None) is None:
+        return {}
+    values = dict(bridge.distortion_to_clip_values(camera.distortion))
+    if not all(math.isfinite(float(v)) for v in values.values()):
+        raise Refusal(
+            "distortion_not_finite",
+            f"The pins ask camera '{cam.name}' for lens distortion coefficients that are not numbers: check their "
+            "targets, or set Distortion to None",
+        )
+    return values
 
 
 def _rotation_values(cam):

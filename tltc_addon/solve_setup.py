@@ -5,14 +5,18 @@ and the animation run all start here, so they refuse the same things in the same
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import core
-from . import bridge, channels, keyframes, pins, refusals
+from . import bridge, channels, keyframes, pins, plate, refusals
 from .channels import Solved
 from .refusals import Refusal
+
+# cam.tltc.solve_distortion -> the coefficients core solves (core's names, in the model's order).
+DISTORTION = {"NONE": (), "K1": ("k1",), "K1_K2": ("k1", "k2")}
 
 
 def solved_from(settings) -> Solved:
@@ -28,6 +32,7 @@ def solved_from(settings) -> Solved:
             settings.stiffness_rotation,
             settings.stiffness_shift,
         ),
+        distortion=DISTORTION[settings.solve_distortion],
     )
 
 
@@ -41,7 +46,7 @@ class SolveSetup:
     solved: Solved
     paths: list  # data paths of the solved channels: what is written, and keyed
     intr: bridge.Intrinsics
-    start: core.Camera
+    start: core.Camera  # with the clip's lens distortion, when the camera has a clip
     space: np.ndarray  # parent_space(): world = space @ basis
     points: np.ndarray  # (m, 3) world
     weights: np.ndarray  # (m,)
@@ -51,6 +56,11 @@ class SolveSetup:
     @property
     def settings(self):
         return self.cam.tltc
+
+    @property
+    def distortion(self):
+        """The clip's lens distortion (a core.Distortion, in render pixels), or None."""
+        return getattr(self.start, "distortion", None)
 
     def solve(self, targets=None, start=None, weights=None, points=None, **options) -> core.Solution:
         """core.solve on this set-up (any of its arrays or the start replaced); options: initialize,
@@ -93,6 +103,9 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     refusals.check_camera(cam, solved)
     intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
     refusals.check_solved(cam, solved, intr)
+    refusals.check_clip(cam, solved, intr)
+    distortion = plate.distortion(scene, cam)
+    solved = dataclasses.replace(solved, lens=distortion is not None)
     space = channels.parent_space(cam)
     refusals.check_writable(cam, solved, channels.is_constrained(cam, space))
     paths = channels.solved_paths(cam, solved)
@@ -103,6 +116,6 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     if sync:
         sync_edit_meshes(pinset)
     points = pins.world_positions(context.evaluated_depsgraph_get(), pinset, cam)
-    start = bridge.world_to_core(cam.matrix_world, intr)
+    start = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
     targets = pinset.targets(intr) if read_targets else None
     return SolveSetup(scene, cam, pinset, solved, paths, intr, start, space, points, weights, targets, keyframe)

@@ -3,11 +3,12 @@ pins' dots and rings in region pixels, and the vertex under the mouse."""
 
 from __future__ import annotations
 
+import numpy as np
 from bpy_extras import view3d_utils
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
-from . import bridge, pins
+from . import bridge, pins, plate
 from .drag_state import FrameRect
 
 
@@ -36,9 +37,15 @@ def frame_rect(scene, cam, region, rv3d) -> FrameRect:
 
 def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
     """Per pin: its dot (where it projects now, region pixels, None when behind the camera or
-    unreadable), its ring (its target), and its error in render pixels (inf when unknown)."""
+    unreadable), its ring (its target), and its error in render pixels (inf when unknown). With the
+    camera's clip, the dot is where the pin projects through the clip's lens, on the plate as it is;
+    when the background shows the clip undistorted, dots and rings are drawn undistorted instead
+    (the error is the same either way: measured on the plate)."""
     W, H = bridge.render_to_frame_size(scene.render)
     vertices = pins.EvaluatedVertices(depsgraph)
+    lens = plate.distortion(scene, cam)
+    if lens is not None:
+        return _marks_through_lens(scene, cam, vertices, rect, shown, lens)
     dots, rings, errors = [], [], []
     for pin in shown:
         rings.append(rect.to_region(pin.target[0], pin.target[1]))
@@ -54,6 +61,34 @@ def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
             continue
         dots.append(rect.to_region(v.x, v.y))
         errors.append(((v.x - pin.target[0]) ** 2 * W * W + (v.y - pin.target[1]) ** 2 * H * H) ** 0.5)
+    return dots, rings, errors
+
+
+def _marks_through_lens(scene, cam, vertices, rect, shown, lens):
+    """pin_marks() for a camera whose clip has a lens distortion."""
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
+    undistorted = plate.shows_undistorted(scene, cam)
+    dots, rings, errors = [], [], []
+    for pin in shown:
+        target = tuple(pin.target)
+        ring = target
+        if undistorted:
+            try:
+                ring = tuple(bridge.frame_through_lens(intr, camera, target, undistort=True)[0])
+            except ValueError:  # outside where the lens can be inverted: drawn where it is on the plate
+                pass
+        rings.append(rect.to_region(*ring))
+        world = None if pin.object is None else vertices.position(pin.object, pin.vertex)
+        v = None if world is None else world_to_camera_view(scene, cam, Vector(tuple(world)))
+        if v is None or v.z <= 0.0:
+            dots.append(None)
+            errors.append(float("inf"))
+            continue
+        on_plate = bridge.frame_through_lens(intr, camera, (v.x, v.y))[0]
+        dots.append(rect.to_region(v.x, v.y) if undistorted else rect.to_region(*on_plate))
+        du, dv = (on_plate - target) * (intr.width, intr.height)
+        errors.append(float(np.hypot(du, dv)))
     return dots, rings, errors
 
 

@@ -103,6 +103,7 @@ BAD = {
     "pin_moves_with_camera": _pin_on_camera,
     "ortho_shift_and_location": _ortho_shift_and_location,
     "pin_not_evaluated": _hidden,
+    "distortion_without_clip": _setattr("settings.solve_distortion", "K1"),
 }  # fmt: skip
 
 
