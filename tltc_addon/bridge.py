@@ -262,3 +262,23 @@ def clip_to_frame(render, cam_data, clip_size, clip_pixel_aspect, co) -> np.ndar
         [dst.principal_point[0] + dst.focal * rx, dst.principal_point[1] + dst.focal * dst.aspect * ry], axis=1
     )
     return pixels_to_frame(dst, out)
+
+
+# -- Lens: a stand-in for helper "lens"'s section (same names), until it lands ------------------------
+
+CLIP_COEFFICIENTS = {
+    "POLYNOMIAL": ("k1", "k2", "k3"),
+    "DIVISION": ("division_k1", "division_k2"),
+    "NUKE": ("nuke_k1", "nuke_k2"),
+    "BROWN": ("brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2"),
+}
+
+
+def clip_camera_to_distortion(model, values, clip_size):
+    """core.Distortion of a tracking camera's model and coefficients ({property: value})."""
+    return core.Distortion(model, tuple(float(values[n]) for n in CLIP_COEFFICIENTS[model]), tuple(clip_size))
+
+
+def distortion_to_clip_values(distortion) -> dict:
+    """{tracking camera property: value} of a core.Distortion."""
+    return dict(zip(CLIP_COEFFICIENTS[distortion.model], distortion.coefficients, strict=True))

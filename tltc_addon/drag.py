@@ -109,7 +109,7 @@ class DragSession:
             if setup.solved.lens:
                 plate.agree(self.scene, self.cam)
             context.view_layer.update()
-            errors = actions.measure_written(setup)
+            errors = actions.measure_written(setup, self.targets)  # the dragged pin's target as it is now
             setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
             self.rms = float(np.sqrt(np.mean(errors**2)))
             actions.record(self.cam.tltc, self.solution, setup.intr, self.rms)  # unweighted: the dragged pin as one
