@@ -173,7 +173,7 @@ def write_checked(context, setup, sol, saved) -> np.ndarray:
     away), put everything back and raise Refusal. Returns the measured errors."""
     cam = setup.cam
     wanted = refusals.blender_values(cam, sol.camera, setup.intr, setup.solved)
-    lens = refusals.clip_values(cam, sol.camera, setup.solved)
+    lens = refusals.clip_values(cam, sol.camera, setup.solved, setup.targets)
     values = setup.channel_values(sol.camera)
     values.update(wanted)
     channels.write(cam, values, setup.paths)
@@ -307,6 +307,7 @@ def _preview_key(scene, cam) -> tuple:
         len(cam.tltc.pins), tuple(map(tuple, cam.matrix_world)), data.type, data.lens, data.ortho_scale,
         data.shift_x, data.shift_y, data.sensor_width, data.sensor_height, data.sensor_fit, render.resolution_x,
         render.resolution_y, render.resolution_percentage, render.pixel_aspect_x, render.pixel_aspect_y,
+        plate.key(cam),
     )  # fmt: skip
 
 

@@ -64,7 +64,10 @@ class DragSession:
         """The target on the plate as it is for a point of the overlay (the inverse of to_display)."""
         if not self.undistorted:
             return tuple(display_frame)
-        xy = bridge.frame_through_lens(self.setup.intr, self.camera, display_frame)
+        try:
+            xy = bridge.frame_through_lens(self.setup.intr, self.camera, display_frame)
+        except ValueError:  # past where the lens folds: the target stays where the mouse is
+            return tuple(display_frame)
         return tuple(float(c) for c in xy[0])
 
     def move_to(self, target_frame) -> core.Solution:
@@ -85,7 +88,7 @@ class DragSession:
             return sol  # stay at the last camera
         try:
             wanted = refusals.blender_values(self.cam, sol.camera, setup.intr, setup.solved)
-            lens = refusals.clip_values(self.cam, sol.camera, setup.solved)
+            lens = refusals.clip_values(self.cam, sol.camera, setup.solved, self.targets)
         except Refusal:
             return sol  # the pins ask for a lens Blender cannot hold: stay at the last camera
         values = setup.channel_values(sol.camera)

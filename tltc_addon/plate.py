@@ -48,6 +48,15 @@ def distortion(scene, cam):
     return bridge.clip_camera_to_distortion(tc.distortion_model, coefficients(clip), size)
 
 
+def key(cam) -> tuple:
+    """What a solve reads of the camera's clip, cheaply (for the panel's preview cache)."""
+    clip = cam.tltc.clip
+    if clip is None:
+        return ()
+    tc = clip.tracking.camera
+    return (clip.name_full, tuple(clip.size), tc.distortion_model, tc.pixel_aspect, *coefficients(clip).values())
+
+
 def shows_undistorted(scene, cam) -> bool:
     """Does the camera's background show its clip undistorted (a Movie Clip background with Render
     Undistorted), so the overlay draws the pins undistorted too?"""

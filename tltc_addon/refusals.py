@@ -204,18 +204,30 @@ def blender_values(cam, camera, intr, solved) -> dict:
     return wanted
 
 
-def clip_values(cam, camera, solved) -> dict:
+def clip_values(cam, camera, solved, targets) -> dict:
     """The clip's tracking camera values a solved camera asks for ({} when no coefficient is
-    solved): Refusal for coefficients that are not numbers, which would leave the clip unusable."""
-    if not solved.distortion or getattr(camera, "distortion", None) is None:
+    solved): Refusal for coefficients that are not numbers, or for a lens that folds over inside
+    the clip or at the pins' targets (core pixels), which no compositor or tracker can undo."""
+    lens = getattr(camera, "distortion", None)
+    if not solved.distortion or lens is None:
         return {}
-    values = dict(bridge.distortion_to_clip_values(camera.distortion))
+    values = dict(bridge.distortion_to_clip_values(lens))
     if not all(math.isfinite(float(v)) for v in values.values()):
         raise Refusal(
             "distortion_not_finite",
             f"The pins ask camera '{cam.name}' for lens distortion coefficients that are not numbers: check their "
             "targets, or set Distortion to None",
         )
+    try:
+        lens.undistort(targets, camera.focal, camera.principal_point, camera.aspect)
+    except ValueError:
+        shown = ", ".join(f"{n} {v:.4g}" for n, v in values.items() if v)
+        raise Refusal(
+            "distortion_folds",
+            f"The pins ask camera '{cam.name}' for a lens ({shown}) that folds over inside the image (its curve turns "
+            "back before the frame's edge), so no compositor or tracker could undo it: solve K1 only, add pins nearer "
+            "the frame's edges, or set Distortion to None",
+        ) from None
     return values
 
 

@@ -43,7 +43,10 @@ def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
     (the error is the same either way: measured on the plate)."""
     W, H = bridge.render_to_frame_size(scene.render)
     vertices = pins.EvaluatedVertices(depsgraph)
-    lens = plate.distortion(scene, cam)
+    try:
+        lens = plate.distortion(scene, cam)
+    except ValueError:  # coefficients that are not numbers: a solve refuses them; drawn as a pinhole
+        lens = None
     if lens is not None:
         return _marks_through_lens(scene, cam, vertices, rect, shown, lens)
     dots, rings, errors = [], [], []
@@ -85,7 +88,12 @@ def _marks_through_lens(scene, cam, vertices, rect, shown, lens):
             dots.append(None)
             errors.append(float("inf"))
             continue
-        on_plate = bridge.frame_through_lens(intr, camera, (v.x, v.y))[0]
+        try:
+            on_plate = bridge.frame_through_lens(intr, camera, (v.x, v.y))[0]
+        except ValueError:  # past where the lens folds: nowhere on the plate
+            dots.append(None)
+            errors.append(float("inf"))
+            continue
         dots.append(rect.to_region(v.x, v.y) if undistorted else rect.to_region(*on_plate))
         du, dv = (on_plate - target) * (intr.width, intr.height)
         errors.append(float(np.hypot(du, dv)))

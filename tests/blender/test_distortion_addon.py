@@ -241,6 +241,33 @@ def test_refusals(empty_scene, tmp_path):
     assert repr(camera_state(cam)) == before and scene.frame_current == frame
 
 
+def test_a_lens_that_folds_inside_the_frame_is_not_written(empty_scene, tmp_path):
+    scene = empty_scene
+    cam, clip, obj, _ = lens_rig(scene, tmp_path, "POLYNOMIAL")
+    cam.tltc.solve_distortion = "K1"
+    setup = addon("solve_setup").build(bpy.context, keyframe=False)
+    folding = setup.start.replace(distortion=setup.distortion.with_values({"k1": -1.5}))  # turns back at r = 0.47
+    with pytest.raises(addon("refusals").Refusal) as refused:
+        addon("refusals").clip_values(cam, folding, setup.solved, setup.targets)
+    assert refused.value.code == "distortion_folds" and "k1 -1.5" in refused.value.message
+    fine = setup.start.replace(distortion=setup.distortion.with_values({"k1": -0.2}))
+    assert addon("refusals").clip_values(cam, fine, setup.solved, setup.targets)["k1"] == -0.2
+
+
+def test_robust_solve_through_the_lens_finds_the_outlier(empty_scene, tmp_path):
+    scene = empty_scene
+    cam, clip, obj, (lens, world) = lens_rig(scene, tmp_path, "DIVISION")
+    cam.tltc.solve_distortion = "K1"
+    assert cam.tltc.robust
+    bad = cam.tltc.pins[7]
+    bad.target = (bad.target[0] + 40.0 / 1280.0, bad.target[1])
+    nudge_camera(cam, degrees=3.0, move=0.3, lens_factor=1.2)
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.ok and [p.name for p in cam.tltc.pins if p.is_outlier] == [bad.name], outcome.message
+    assert cam.data.lens == pytest.approx(lens, rel=1e-4)
+    assert lens_values(clip)[0] == pytest.approx(LENSES["DIVISION"][0], rel=1e-3)
+
+
 def test_undo_takes_back_camera_and_clip_in_one_step(empty_scene, tmp_path):
     scene = empty_scene
     cam, clip, obj, _ = lens_rig(scene, tmp_path, "POLYNOMIAL")
