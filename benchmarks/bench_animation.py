@@ -14,6 +14,10 @@ camera whose lens, location and rotation are animated. Timed in the same run, ta
 
 Each is the best of ROUNDS runs (time.perf_counter). The added cost per frame is
 (solve - frame loop) / frames. Target: at most 1 ms per frame with 20 pins.
+
+Then the same with a lens: the camera's Clip (a one-frame plate) has a POLYNOMIAL distortion
+(k1 -0.1, k2 0.02) and the keyed targets are where that lens puts the pins, so every frame is
+solved through the lens (core's general Newton path).
 """
 
 import contextlib
@@ -47,7 +51,35 @@ def truth(frame):
     return lens, loc, rot
 
 
-def build_scene():
+LENS = ("POLYNOMIAL", {"k1": -0.1, "k2": 0.02})
+
+
+def add_plate(scene, cam):
+    """A one-frame clip of the render's size with LENS, as the camera's Clip."""
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    img = bpy.data.images.new("Plate", w // 8, h // 8)
+    img.pixels.foreach_set(np.ones((h // 8) * (w // 8) * 4, dtype=np.float32))
+    img.filepath_raw = str(Path(tempfile.mkdtemp()) / "plate.png")
+    img.file_format = "PNG"
+    img.save()
+    clip = bpy.data.movieclips.load(img.filepath_raw)
+    model, values = LENS
+    clip.tracking.camera.distortion_model = model
+    for name, value in values.items():
+        setattr(clip.tracking.camera, name, value)
+    cam.tltc.clip = clip
+
+
+def plate_xy(scene, cam, world):
+    """Camera-frame coordinates where the camera, through its clip's lens, puts the world points."""
+    bridge = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.bridge")
+    plate = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.plate")
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), plate.distortion(scene, cam))
+    return bridge.pixels_to_frame(intr, camera.project(np.asarray(world, dtype=float)))
+
+
+def build_scene(lens=False):
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
@@ -83,13 +115,19 @@ def build_scene():
     for i in range(PINS):
         pin = cam.tltc.pins.add()
         pin.name, pin.object, pin.vertex = f"Set:{i}", obj, i
+    if lens:
+        add_plate(scene, cam)
     for f in range(1, FRAMES + 1):
         scene.frame_set(f)
         set_camera(cam, *truth(f))
         ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
-        for pin in cam.tltc.pins:
-            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
-            pin.target = (v.x, v.y)
+        world = [ev.matrix_world @ ev.data.vertices[pin.vertex].co for pin in cam.tltc.pins]
+        if lens:
+            xy = plate_xy(scene, cam, [tuple(p) for p in world])
+        else:
+            xy = [tuple(world_to_camera_view(scene, cam, p))[:2] for p in world]
+        for pin, target in zip(cam.tltc.pins, xy, strict=True):
+            pin.target = tuple(target)
             pin.keyframe_insert("target", frame=f)
     scene.frame_set(1)
     set_camera(cam, *truth(1))
@@ -136,9 +174,14 @@ def phases(scene, animation):
 
 def main():
     blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
+    for lens in (False, True):
+        bench(lens)
+
+
+def bench(lens):
     reader = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.pins")
     animation = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.animation")
-    scene, cam = build_scene()
+    scene, cam = build_scene(lens)
     pinset = reader.PinSet(cam.tltc.pins, range(len(cam.tltc.pins)))
     solve_run()  # once, so every timed run sees the same scene (the camera keyed over the range)
     loops, solves = [], []
@@ -154,7 +197,8 @@ def main():
         scene.frame_set(f)
         worst = max(worst, (cam.location - truth(f)[1]).length)
     added_ms = (solve_s - loop_s) / FRAMES * 1e3
-    print(f"solve_animation, {PINS} pins, {FRAMES} frames (bpy {bpy.app.version_string}, best of {ROUNDS})")
+    through = f", through a {LENS[0]} lens (the camera's Clip)" if lens else ""
+    print(f"\nsolve_animation, {PINS} pins, {FRAMES} frames{through} (bpy {bpy.app.version_string}, best of {ROUNDS})")
     print("| | s | frames/s | ms/frame |")
     print("|---|---:|---:|---:|")
     for label, s in (("frame loop (frame_set + pinned vertices)", loop_s), ("solve_animation (operator)", solve_s)):
