@@ -8,6 +8,8 @@ FocalLengthIn35mmFilm."""
 import struct
 from fractions import Fraction
 
+import numpy as np
+
 ASCII, SHORT, LONG, RATIONAL = 2, 3, 4, 5
 _SIZES = {ASCII: 1, SHORT: 2, LONG: 4, RATIONAL: 8}
 
@@ -75,3 +77,24 @@ def with_exif(jpeg: bytes, **tags) -> bytes:
 
 # A JPEG's markers without any image (SOI, EOI): enough for metadata, nothing for a decoder.
 HEADERS_ONLY = b"\xff\xd8\xff\xd9"
+
+
+def stored_from_upright(U, orientation):
+    """The pixels a camera stores for the upright picture U under an EXIF orientation, from the
+    tag's definition (where the stored 0th row and 0th column are in the visual image), index by index."""
+    H, W = U.shape[:2]
+    if orientation in (1, 2, 3, 4):
+        S = np.empty_like(U)
+        for i in range(H):
+            for j in range(W):
+                r = i if orientation in (1, 2) else H - 1 - i  # 0th row is the top (1, 2) or the bottom (3, 4)
+                c = j if orientation in (1, 4) else W - 1 - j  # 0th column is the left (1, 4) or the right (2, 3)
+                S[i, j] = U[r, c]
+        return S
+    S = np.empty((W, H) + U.shape[2:], U.dtype)
+    for i in range(W):
+        for j in range(H):
+            c = i if orientation in (5, 8) else W - 1 - i  # 0th row is the left (5, 8) or the right (6, 7) side
+            r = j if orientation in (5, 6) else H - 1 - j  # 0th column is the top (5, 6) or the bottom (7, 8)
+            S[i, j] = U[r, c]
+    return S

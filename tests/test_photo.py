@@ -9,7 +9,7 @@ import zipfile
 import numpy as np
 import pytest
 from addon import ROOT, module
-from exif_writer import HEADERS_ONLY, with_exif
+from exif_writer import HEADERS_ONLY, stored_from_upright, with_exif
 
 from realdata import EXTERNAL
 
@@ -24,27 +24,6 @@ def write(tmp_path, name, data):
 
 
 # --- orientation -------------------------------------------------------------------------------
-
-
-def stored_from_upright(U, orientation):
-    """The pixels a camera stores for the upright picture U under an EXIF orientation, from the
-    tag's definition (where the stored 0th row and 0th column are in the visual image), index by index."""
-    H, W = U.shape[:2]
-    if orientation in (1, 2, 3, 4):
-        S = np.empty_like(U)
-        for i in range(H):
-            for j in range(W):
-                r = i if orientation in (1, 2) else H - 1 - i  # 0th row is the top (1, 2) or the bottom (3, 4)
-                c = j if orientation in (1, 4) else W - 1 - j  # 0th column is the left (1, 4) or the right (2, 3)
-                S[i, j] = U[r, c]
-        return S
-    S = np.empty((W, H) + U.shape[2:], U.dtype)
-    for i in range(W):
-        for j in range(H):
-            c = i if orientation in (5, 8) else W - 1 - i  # 0th row is the left (5, 8) or the right (6, 7) side
-            r = j if orientation in (5, 6) else H - 1 - j  # 0th column is the top (5, 6) or the bottom (7, 8)
-            S[i, j] = U[r, c]
-    return S
 
 
 @pytest.mark.parametrize("orientation", range(1, 9))

@@ -21,6 +21,9 @@ def register():
     for cls in properties.classes + operators.classes + drag.classes + panel.classes:
         bpy.utils.register_class(cls)
     properties.register()
+    from . import match_photo
+
+    match_photo.register()
     tool.register()
     draw.register()
     for name in _HANDLERS:  # the panel's warnings are recomputed after any of these
@@ -37,6 +40,9 @@ def unregister():
             handlers.remove(actions.invalidate_preview)
     draw.unregister()
     tool.unregister()
+    from . import match_photo
+
+    match_photo.unregister()
     properties.unregister()
     for cls in reversed(properties.classes + operators.classes + drag.classes + panel.classes):
         bpy.utils.unregister_class(cls)

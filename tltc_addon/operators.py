@@ -3,9 +3,9 @@
 import time
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from . import actions, animation
+from . import actions, animation, match_photo
 from .refusals import Refusal
 
 
@@ -231,4 +231,50 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
             self._end(context, stopped=True)
 
 
-classes = (TLTC_OT_pin_add, TLTC_OT_pin_remove, TLTC_OT_pin_clear, TLTC_OT_solve, TLTC_OT_solve_animation)
+class TLTC_OT_match_photo(bpy.types.Operator):
+    """Load a photo as the active camera's clip and background, and set the render size, lens and sensor from it"""
+
+    bl_idname = "tltc.match_photo"
+    bl_label = "Match Photo"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(name="Photo", subtype="FILE_PATH", options={"SKIP_SAVE"})
+    new_camera: BoolProperty(
+        name="New Camera", description="Match the photo to a new camera (made the scene's camera)", default=False,
+        options={"SKIP_SAVE"},
+    )
+    filter_image: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+    filter_folder: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        return _report(self, match_photo.match(context, self.filepath, new_camera=self.new_camera))
+
+
+class TLTC_OT_make_active(bpy.types.Operator):
+    """Make this camera the scene's camera and set the render resolution to its matched photo's"""
+
+    bl_idname = "tltc.make_active"
+    bl_label = "Make Active"
+    bl_options = {"REGISTER", "UNDO"}
+
+    camera: StringProperty(name="Camera", description="The camera object (default: the active object)")
+
+    def execute(self, context):
+        name = self.camera
+        cam = bpy.data.objects.get(name) if name else context.active_object
+        return _report(self, match_photo.make_active(context, cam))
+
+
+classes = (
+    TLTC_OT_pin_add,
+    TLTC_OT_pin_remove,
+    TLTC_OT_pin_clear,
+    TLTC_OT_solve,
+    TLTC_OT_solve_animation,
+    TLTC_OT_match_photo,
+    TLTC_OT_make_active,
+)

@@ -30,6 +30,7 @@ class TLTC_PT_camera(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         cam = context.scene.camera
+        _draw_match_photo(layout, context, cam)
         if cam is None or cam.type != "CAMERA":
             layout.label(text="No active camera", icon="ERROR")
             return
@@ -65,6 +66,22 @@ class TLTC_PT_camera(bpy.types.Panel):
                 loc, rot = settings.last_sigma_location, settings.last_sigma_rotation
                 col.label(text=f"Location ± {loc:.2g}, rotation ± {rot:.2g}°")
         _draw_warnings(layout, context, cam)
+
+
+def _draw_match_photo(layout, context, cam):
+    """Match Photo (on the scene's camera, or a new one), and Make Active for a selected other camera."""
+    row = layout.row(align=True)
+    has_camera = cam is not None and cam.type == "CAMERA"
+    if has_camera:
+        row.operator("tltc.match_photo", icon="IMAGE_BACKGROUND")
+    row.operator("tltc.match_photo", icon="ADD", text="New Camera" if has_camera else "Match Photo (New Camera)"
+                 ).new_camera = True
+    obj = context.active_object
+    if obj is not None and obj.type == "CAMERA" and obj != cam:
+        size = obj.tltc.photo_resolution
+        tail = f" ({size[0]}×{size[1]})" if min(size) > 0 else ""
+        op = layout.operator("tltc.make_active", icon="VIEW_CAMERA", text=f"Make '{obj.name}' Active{tail}")
+        op.camera = obj.name
 
 
 def _draw_warnings(layout, context, cam):
@@ -163,4 +180,30 @@ class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
         col.prop(pin, "ramp")
 
 
-classes = (TLTC_UL_pins, TLTC_PT_camera, TLTC_PT_solve_settings, TLTC_PT_animation)
+class TLTC_PT_photos(_SubPanel, bpy.types.Panel):
+    """The scene's matched cameras: Make Active switches the scene's camera and its photo's resolution."""
+
+    bl_label = "Photos"
+
+    @classmethod
+    def poll(cls, context):
+        return any(o.type == "CAMERA" and min(o.tltc.photo_resolution) > 0 for o in context.scene.objects)
+
+    def draw(self, context):
+        layout = self.layout
+        scene = context.scene
+        for obj in scene.objects:
+            if obj.type != "CAMERA" or min(obj.tltc.photo_resolution) <= 0:
+                continue
+            w, h = obj.tltc.photo_resolution
+            row = layout.row(align=True)
+            active = obj == scene.camera
+            clip = obj.tltc.clip
+            row.label(text=f"{obj.name}: {clip.name if clip else '(no clip)'} {w}×{h}",
+                      icon="CHECKMARK" if active else "CAMERA_DATA")
+            sub = row.row(align=True)
+            sub.enabled = not active
+            sub.operator("tltc.make_active", text="Make Active").camera = obj.name
+
+
+classes = (TLTC_UL_pins, TLTC_PT_camera, TLTC_PT_solve_settings, TLTC_PT_animation, TLTC_PT_photos)

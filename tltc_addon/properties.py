@@ -8,6 +8,7 @@ from bpy.props import (
     FloatProperty,
     FloatVectorProperty,
     IntProperty,
+    IntVectorProperty,
     PointerProperty,
     StringProperty,
 )
@@ -117,6 +118,24 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         description="The photo or footage this camera's pins are placed on: its lens distortion is part of the "
         "camera, pin targets are positions in it as it is (distorted), and pins' tracks are its tracks",
         update=_changed,
+    )
+    photo_resolution: IntVectorProperty(
+        name="Photo Size",
+        size=2,
+        default=(0, 0),
+        min=0,
+        description="The matched photo's upright size in pixels: making this camera the scene's camera sets the "
+        "render resolution to it (0: no photo matched)",
+    )
+    photo_pixel_aspect: FloatVectorProperty(
+        name="Photo Pixel Aspect",
+        size=2,
+        default=(1.0, 1.0),
+        min=1.0,
+        description="The matched photo's pixel aspect, set with its resolution",
+    )
+    photo_filepath: StringProperty(
+        name="Photo", subtype="FILE_PATH", default="", description="The photo Match Photo matched this camera to"
     )
     solve_distortion: EnumProperty(
         name="Distortion",
