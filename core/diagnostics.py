@@ -3,11 +3,13 @@ and a plain sentence."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .jacobian import full_jacobian
+from .priors import DISAGREES, deviations
 from .problem import DISTORTION, Problem
 from .residuals import project_points
 
@@ -55,7 +57,7 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
     n_free = len(problem.free)
     out = []
     m = len(P)
-    if 2 * m < n_free:
+    if 2 * m + len(problem.priors) < n_free:
         out.append(
             Warning(
                 TOO_FEW_POINTS,
@@ -73,7 +75,8 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                     "pin a point off that line",
                 )
             )
-    if "focal" not in locked and "position" not in locked and m >= 2 and not camera.orthographic:
+    known_focal = "focal" in problem.priors  # a focal prior settles the trade-off
+    if "focal" not in locked and "position" not in locked and m >= 2 and not camera.orthographic and not known_focal:
         z = camera.to_camera(P)[:, 2]
         if np.all(z > 0):
             spread = (float(z.max()) - float(z.min())) / float(z.mean())
@@ -99,6 +102,20 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                     "and corners of the image, or solve fewer coefficients",
                 )
             )
+    if problem.priors:
+        for name, z in deviations(problem.priors, camera).items():
+            if abs(z) > DISAGREES:
+                value, sd = problem.priors[name]
+                what = "focal length" if name == "focal" else "roll"
+                if name == "roll":  # shown in degrees
+                    value, sd = math.degrees(value), math.degrees(sd)
+                out.append(
+                    Warning(
+                        f"{name}_prior_disagrees",
+                        f"the pins pull the {what} {abs(z):.1f} sigma away from its prior ({value:.4g} +- {sd:.3g}): "
+                        f"check the prior, or the pins",
+                    )
+                )
     return out
 
 

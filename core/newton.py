@@ -18,6 +18,7 @@ import numpy as np
 from . import lines
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
+from .priors import prior_rows
 from .problem import Problem
 from .quaternion import exp_map, from_matrix, multiply, normalize, to_matrix
 from .residuals import BASE, project_points
@@ -94,6 +95,10 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
             behind += behind_lines
         r = r * rows_w
         Js = None if J is None else J[:, free] * rows_w[:, None] * inv_d
+        if problem.priors:  # the priors' rows, in sigmas, weighed like pixels (core.priors)
+            r_p, J_p = prior_rows(problem.priors, f, R, BASE + K, linear)
+            r = np.concatenate([r, r_p])
+            Js = None if Js is None else np.vstack([Js, J_p[:, free] * inv_d])
         return float(r @ r), behind, (r, Js), h
 
     cost, behind, state, h = trial(f, q, C, pp, k)

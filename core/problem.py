@@ -15,6 +15,8 @@ from typing import Mapping
 
 import numpy as np
 
+from .priors import check_priors
+
 PARAMETERS = ("focal", "position", "rotation", "principal_point", "distortion")
 COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6), "principal_point": (7, 8)}
 DISTORTION = 9  # the first distortion coefficient's column
@@ -42,7 +44,8 @@ class Problem:
     camera's distortion model are solved (indices in the model's order); edges: () or (ends
     (k, 2, 3) world, lines (k, 2, 2) two pixel points on each image line, weights (k,)) and
     directions: () or (dirs (j, 3) world, segments (j, 2, 2) pixels, weights (j,)), the line pins
-    of issue 12 (core.lines; points may then be empty). free and active are derived."""
+    of issue 12 (core.lines; points may then be empty); priors: {name: (value, sigma)}, soft
+    constraints (core.priors). free and active are derived."""
 
     points: np.ndarray
     targets: np.ndarray
@@ -52,6 +55,7 @@ class Problem:
     distortion_columns: tuple = ()
     edges: tuple = ()
     directions: tuple = ()
+    priors: Mapping = field(default_factory=dict)
     free: tuple = field(init=False)
     active: np.ndarray = field(init=False, repr=False, compare=False)
 
@@ -71,7 +75,7 @@ class Problem:
     @property
     def general(self) -> bool:
         """Does the problem need the general refinement (core.newton): lens coefficients solved, or line pins."""
-        return self.lined or any(c >= DISTORTION for c in self.free)
+        return self.lined or bool(self.priors) or any(c >= DISTORTION for c in self.free)
 
     @property
     def lined(self) -> bool:
@@ -90,9 +94,9 @@ class Problem:
         """Equations minus free parameters: 2m - n (Sec. 5.1; <= 0 is under- or exactly determined);
         an edge pin adds 2 equations, a direction segment 1 (its two residuals are opposite)."""
         if not self.lined:
-            return 2 * self.m - len(self.free)
+            return 2 * self.m + len(self.priors) - len(self.free)
         k, j = self.line_counts
-        return 2 * self.m + 2 * k + j - len(self.free)
+        return 2 * self.m + 2 * k + j + len(self.priors) - len(self.free)
 
     @_lazy
     def world_points(self) -> np.ndarray:
@@ -235,20 +239,21 @@ def _column_range(A) -> tuple:
 
 def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_principal_point=False,
                  solve_distortion=(), distortion_names=(), edges=None, directions=None, edge_weights=None,
-                 direction_weights=None) -> Problem:  # fmt: skip
+                 direction_weights=None, priors=None) -> Problem:  # fmt: skip
     """A Problem from solve()'s arguments, checked: raises ValueError saying what is wrong.
     solve_distortion: names of the coefficients to solve among distortion_names, the camera's
     model's (core.distortion.MODELS). edges (ends, lines), directions (dirs, segments) and their
-    weights: the line pins (points may then be empty)."""
+    weights: the line pins (points may then be empty). priors: core.priors."""
     if edges is not None or directions is not None:
-        return _lined_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion,
-                              distortion_names, edges, directions, edge_weights, direction_weights)  # fmt: skip
+        problem = _lined_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion,
+                                 distortion_names, edges, directions, edge_weights, direction_weights)  # fmt: skip
+        return dataclasses.replace(problem, priors=check_priors(priors)) if priors else problem
     P, T, w = _check_arrays(points, targets, weights)
     locked = _check_lock(lock)
     if not solve_principal_point:
         locked.add("principal_point")
     columns = _check_distortion(solve_distortion, distortion_names)
-    problem = Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness), columns)
+    problem = Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness), columns, priors=check_priors(priors))
     if weights is None:  # known without looking: every pin counts, with weight 1
         problem.__dict__.update(uniform=True, largest_weight=1.0, m=len(P))
     return problem

@@ -30,6 +30,7 @@ def solve(
     directions=None,
     edge_weights=None,
     direction_weights=None,
+    priors=None,
     initialize: bool = False,
     restart: bool = True,
     restart_rms: float = 4.0,
@@ -65,6 +66,10 @@ def solve(
         their row weights, as `weights` for points. With line pins `points` may be empty; they are
         solved with the point pins in one least-squares problem (core.newton); Solution then has
         edge_residuals and direction_residuals. Perspective cameras only.
+    priors: what is known of the camera, softly (core.priors): {"focal": (f0 px, sigma px),
+        "roll": (roll0 rad, sigma rad)}, each a residual (value - prior) / sigma weighed like a
+        pin's pixel of 1 px standard deviation. rms and residuals stay the pins' own; a prior the
+        solve leaves by more than 3 of its sigma is a warning (focal_prior_disagrees, ...).
     initialize: start from `core.initialize` (the correspondences alone), not from camera.
     restart: a one-off solve (the default): also refine from the start computed from the pins
         alone (`initialize`) whenever they allow one (enough pins for it and more equations than
@@ -79,9 +84,11 @@ def solve(
         raise ValueError("camera must be a core.Camera")
     names = camera.distortion.names if camera.distortion is not None else ()
     problem = make_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion, names,
-                           edges, directions, edge_weights, direction_weights)  # fmt: skip
+                           edges, directions, edge_weights, direction_weights, priors)  # fmt: skip
     if problem.lined and camera.orthographic:
         raise ValueError("edge and direction pins need a perspective camera")
+    if problem.priors and camera.orthographic:
+        raise ValueError("priors need a perspective camera")
     max_iterations = int(max_iterations)
     if max_iterations < 0:
         raise ValueError("max_iterations must be >= 0")

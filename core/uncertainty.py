@@ -10,6 +10,7 @@ import numpy as np
 
 from .jacobian import full_jacobian
 from .lines import stacked_system
+from .priors import prior_rows
 from .problem import DISTORTION, Problem
 from .residuals import project_points
 
@@ -52,6 +53,9 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     rw = np.repeat(wa, 2)
     r = (camera.project(Pa) - Ta).reshape(-1) * rw
     Jw = J * rw[:, None]
+    if problem.priors:  # their rows are in sigmas already (core.priors)
+        r_p, J_p = prior_rows(problem.priors, camera.focal, camera.rotation_matrix, J_p_width(camera))
+        r, Jw = np.concatenate([r, r_p]), np.vstack([Jw, J_p[:, free]])
     s2 = float(r @ r) / dof  # the residual variance per weighted coordinate
     # Covariance of the estimate: s^2 (J^T W^2 J)^-1, through the SVD for a rank-deficient J.
     U, s, Vt = np.linalg.svd(Jw, full_matrices=False)
@@ -70,6 +74,11 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof, solved)
 
 
+def J_p_width(camera) -> int:
+    """Columns of core.residuals' layout for this camera: 9 and its lens's coefficients."""
+    return DISTORTION + (0 if camera.distortion is None else len(camera.distortion.names))
+
+
 def _sigma_lines(camera, problem: Problem) -> Sigma | None:
     """sigma() with line pins (core.lines): J and r stacked over points, edges and directions.
     A free parameter no pin sees (the position, with direction pins alone) has an infinite
@@ -77,6 +86,9 @@ def _sigma_lines(camera, problem: Problem) -> Sigma | None:
     J, r, equations = stacked_system(problem, camera)
     if J is None:
         return None
+    if problem.priors:
+        r_p, J_p = prior_rows(problem.priors, camera.focal, camera.rotation_matrix, J.shape[1])
+        J, r, equations = np.vstack([J, J_p]), np.concatenate([r, r_p]), equations + len(r_p)
     free = list(problem.free)
     J = J[:, free]
     seen = np.abs(J).max(axis=0) > 0.0
