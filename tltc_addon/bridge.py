@@ -219,3 +219,53 @@ def clip_to_frame(render, cam_data, clip_size, clip_pixel_aspect, co) -> np.ndar
         [dst.principal_point[0] + dst.focal * rx, dst.principal_point[1] + dst.focal * dst.aspect * ry], axis=1
     )
     return pixels_to_frame(dst, out)
+
+
+# Lens distortion: the clip's tracking camera <-> core.Distortion
+#
+# A movie clip's tracking camera (clip.tracking.camera) keeps its lens as `distortion_model` and one
+# attribute per coefficient, named per model (CLIP_COEFFICIENTS, in core.distortion.MODELS' order).
+# Its principal point is `principal_point_pixels` (4.2 and 5.0 alike; `principal_point` is the same
+# point normalised to -1..1 from the image centre), in Blender's image frame: x right, y up from the
+# image's bottom-left corner, continuous, so pixel i's centre is at i + 0.5 as in core's frame. The
+# compositor's Movie Distortion node on 4.2 matches core.Distortion to 0.05 px in exactly this
+# frame (tests/blender/test_distortion_compositor.py). Blender's pixel_aspect is core's aspect.
+
+CLIP_COEFFICIENTS = {
+    "POLYNOMIAL": ("k1", "k2", "k3"),
+    "DIVISION": ("division_k1", "division_k2"),
+    "NUKE": ("nuke_k1", "nuke_k2"),
+    "BROWN": ("brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2"),
+}
+
+
+def clip_camera_to_distortion(model, values, clip_size) -> core.Distortion:
+    """core.Distortion of a tracking camera's `distortion_model` and its coefficient attributes
+    (`values`: Blender attribute name -> value, e.g. the camera itself read by name) for a clip of
+    `clip_size` (w, h) pixels."""
+    if model not in CLIP_COEFFICIENTS:
+        raise ValueError(f"unknown distortion model {model!r}; Blender's are {tuple(CLIP_COEFFICIENTS)}")
+    names = CLIP_COEFFICIENTS[model]
+    get = values.get if hasattr(values, "get") else lambda n: getattr(values, n)
+    return core.Distortion(model, tuple(float(get(n)) for n in names), tuple(float(v) for v in clip_size))
+
+
+def distortion_to_clip_values(distortion: core.Distortion) -> dict:
+    """{Blender attribute name: value} of a core.Distortion, `distortion_model` included."""
+    out = dict(zip(CLIP_COEFFICIENTS[distortion.model], distortion.coefficients, strict=True))
+    out["distortion_model"] = distortion.model
+    return out
+
+
+def clip_principal_point_to_core(principal_point_pixels, clip_size) -> tuple[float, float]:
+    """A tracking camera's principal_point_pixels (y up from the bottom-left) as core pixels (y down
+    from the top-left); the same continuous coordinates otherwise."""
+    x, y = (float(v) for v in principal_point_pixels)
+    return (x, float(clip_size[1]) - y)
+
+
+def core_principal_point_to_clip(principal_point, clip_size) -> tuple[float, float]:
+    """core pixels (y down) as a tracking camera's principal_point_pixels (y up): the inverse of
+    clip_principal_point_to_core (the same reflection)."""
+    x, y = (float(v) for v in principal_point)
+    return (x, float(clip_size[1]) - y)
