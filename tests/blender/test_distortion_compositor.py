@@ -1,0 +1,181 @@
+"""core.Distortion against Blender's own implementation: a grid of small dots rendered through the
+compositor's Movie Distortion node (Distort and Undistort), each of the four models, a principal
+point off centre, a 3:2 image. Each dot's centroid must land where core puts it.
+
+Blender 5.0.1 translates the node's output by whole pixels (4.2 does not). The translation is the
+same for every dot of a render (checked here to 0.05 px), (-1, -1) px in Blender's y-up frame for a
+lens of zero coefficients, and otherwise depends on the lens and the principal point (measured
+below, up to 5 px). On 5.0 the positions are checked after removing that one translation per
+render; on 4.2 as they are.
+"""
+
+import os
+import tempfile
+
+import bpy
+import numpy as np
+import pytest
+
+from core.distortion import Distortion
+
+W, H = 240, 160
+FOCAL = 200.0
+PP_BLENDER = (131.0, 77.0)  # principal_point_pixels: y up from the bottom-left
+PP_CORE = (PP_BLENDER[0], H - PP_BLENDER[1])
+SIGMA = 1.4  # px, each dot a sampled Gaussian
+TOL = 0.05  # px
+NEW = bpy.app.version >= (5, 0, 0)
+
+LENSES = {
+    "POLYNOMIAL": {"k1": -0.15, "k2": 0.03, "k3": -0.004},
+    "DIVISION": {"division_k1": -0.08, "division_k2": 0.01},
+    "NUKE": {"nuke_k1": 0.06, "nuke_k2": 0.01},
+    "BROWN": {"brown_k1": -0.12, "brown_k2": 0.02, "brown_k3": 0.003, "brown_k4": -0.0005, "brown_p1": 0.01,
+              "brown_p2": -0.015},  # fmt: skip
+}
+ORDER = {
+    "POLYNOMIAL": ("k1", "k2", "k3"),
+    "DIVISION": ("division_k1", "division_k2"),
+    "NUKE": ("nuke_k1", "nuke_k2"),
+    "BROWN": ("brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2"),
+}
+SHIFTS = {}  # (model, mode) -> the whole-pixel translation measured on this Blender, y up
+
+
+def dots():
+    gx, gy = np.meshgrid(np.linspace(16.3, W - 15.8, 9), np.linspace(14.6, H - 13.9, 6))
+    return np.column_stack([gx.ravel(), gy.ravel()])  # core pixels, y down, pixel i's centre at i + 0.5
+
+
+def dot_image(points):
+    """(H, W) top-down image: a sampled Gaussian at each core pixel position."""
+    xs, ys = np.arange(W) + 0.5, np.arange(H) + 0.5
+    img = np.zeros((H, W))
+    for x, y in points:
+        img += np.outer(np.exp(-0.5 * ((ys - y) / SIGMA) ** 2), np.exp(-0.5 * ((xs - x) / SIGMA) ** 2))
+    return img
+
+
+def render_through_the_node(points, model, values, mode):
+    """The dots through Movie Distortion (mode 'DISTORT' or 'UNDISTORT'), as a top-down array."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    folder = tempfile.mkdtemp()
+    rgba = np.zeros((H, W, 4), np.float32)
+    rgba[..., 3] = 1.0
+    rgba[..., :3] = dot_image(points)[::-1, :, None]  # Blender's rows run bottom-up
+    image = bpy.data.images.new("dots", W, H, float_buffer=True)
+    image.pixels.foreach_set(rgba.ravel())
+    image.filepath_raw = os.path.join(folder, "dots.exr")
+    image.file_format = "OPEN_EXR"
+    image.save()
+    clip = bpy.data.movieclips.load(image.filepath_raw)
+    cam = clip.tracking.camera
+    cam.units = "PIXELS"
+    cam.focal_length_pixels = FOCAL  # after the clip's size is known
+    cam.principal_point_pixels = PP_BLENDER
+    cam.distortion_model = model
+    for name, value in values.items():
+        setattr(cam, name, value)
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = W, H, 100
+    scene.render.engine = "BLENDER_WORKBENCH"
+    if NEW:
+        tree = bpy.data.node_groups.new("Compositor", "CompositorNodeTree")
+        scene.compositing_node_group = tree
+        tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+        out = tree.nodes.new("NodeGroupOutput")
+    else:
+        scene.use_nodes = True
+        tree = scene.node_tree
+        tree.nodes.clear()
+        out = tree.nodes.new("CompositorNodeComposite")
+    source = tree.nodes.new("CompositorNodeMovieClip")
+    source.clip = clip
+    node = tree.nodes.new("CompositorNodeMovieDistortion")
+    node.clip = clip
+    if NEW:
+        node.inputs["Type"].default_value = "Distort" if mode == "DISTORT" else "Undistort"
+    else:
+        node.distortion_type = mode
+    tree.links.new(source.outputs["Image"], node.inputs["Image"])
+    tree.links.new(node.outputs["Image"], out.inputs[0])
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.filepath = os.path.join(folder, "out.exr")
+    bpy.ops.render.render(write_still=True)
+    result = bpy.data.images.load(scene.render.filepath)
+    pixels = np.empty(W * H * 4, np.float32)
+    result.pixels.foreach_get(pixels)
+    return pixels.reshape(H, W, 4)[::-1, :, 0].astype(float)
+
+
+def centroid(img, guess, search=8, radius=6):
+    """The intensity centroid (core pixels) of the dot nearest `guess`: its brightest pixel within
+    `search` px, then the centroid of the window `radius` px around it."""
+    x0, y0 = int(np.floor(guess[0])), int(np.floor(guess[1]))
+    sub = img[y0 - search : y0 + search + 1, x0 - search : x0 + search + 1]
+    j, i = np.unravel_index(np.argmax(sub), sub.shape)
+    yc, xc = y0 - search + j, x0 - search + i
+    win = np.clip(img[yc - radius : yc + radius + 1, xc - radius : xc + radius + 1], 0.0, None)
+    yy, xx = np.mgrid[yc - radius : yc + radius + 1, xc - radius : xc + radius + 1]
+    return np.array([(win * (xx + 0.5)).sum() / win.sum(), (win * (yy + 0.5)).sum() / win.sum()])
+
+
+def measure(model, values, mode, lens):
+    """(predicted, measured) core pixels of the dots that land well inside the frame."""
+    points = dots()
+    predicted = (lens.distort if mode == "DISTORT" else lens.undistort)(points, FOCAL, PP_CORE)
+    img = render_through_the_node(points, model, values, mode)
+    inside = np.all((predicted > 16.0) & (predicted < np.array([W, H]) - 16.0), axis=1)
+    assert inside.sum() >= 20
+    measured = np.array([centroid(img, p) for p in predicted[inside]])
+    return points[inside], predicted[inside], measured
+
+
+def whole_pixel_shift(residual):
+    """The translation in Blender's y-up frame, rounded to whole pixels, and what it leaves."""
+    shift = np.round(residual.mean(axis=0))
+    return (int(shift[0]), int(-shift[1])), residual - shift
+
+
+@pytest.mark.parametrize("mode", ["DISTORT", "UNDISTORT"])
+@pytest.mark.parametrize("model", list(LENSES))
+def test_each_dot_lands_where_core_puts_it(model, mode):
+    values = LENSES[model]
+    lens = Distortion(model, tuple(values[n] for n in ORDER[model]), (W, H))
+    points, predicted, measured = measure(model, values, mode, lens)
+    assert np.abs(predicted - points).max() > 1.0  # the lens moves the dots
+    shift, left = whole_pixel_shift(measured - predicted)
+    SHIFTS[(model, mode)] = shift
+    print(f"Blender {bpy.app.version_string} {model} {mode}: whole-pixel shift {shift} (y up); "
+          f"worst residual after it {np.abs(left).max():.3f} px")  # fmt: skip
+    if not NEW:
+        assert shift == (0, 0)
+    assert np.abs(left).max() < TOL, (model, mode, np.abs(left).max())
+    # ... and each comes back through the inverse
+    seen = measured - (measured - predicted - left)  # the measured positions, the shift removed
+    back = (lens.undistort if mode == "DISTORT" else lens.distort)(seen, FOCAL, PP_CORE)
+    assert np.abs(back - points).max() < 1.5 * TOL
+
+
+def test_browns_tangential_terms_act_in_blenders_y_up_frame():
+    """Applied literally in core's y-down frame (p2 with the other sign), BROWN misses Blender's
+    render by more than half a pixel: the test above can tell the two apart."""
+    values = LENSES["BROWN"]
+    lens = Distortion("BROWN", tuple(values[n] for n in ORDER["BROWN"]), (W, H))
+    literal = lens.with_values({"p2": -values["brown_p2"]})
+    points, predicted, measured = measure("BROWN", values, "DISTORT", lens)
+    _, left = whole_pixel_shift(measured - predicted)
+    wrong = literal.distort(points, FOCAL, PP_CORE)
+    _, left_wrong = whole_pixel_shift(measured - wrong)
+    assert np.abs(left).max() < TOL
+    assert np.abs(left_wrong).max() > 0.5
+
+
+def test_with_zero_coefficients_the_node_shifts_by_one_pixel_on_5_0_only():
+    lens = Distortion("POLYNOMIAL", (0.0, 0.0, 0.0))
+    points = dots()
+    img = render_through_the_node(points, "POLYNOMIAL", {"k1": 0.0, "k2": 0.0, "k3": 0.0}, "DISTORT")
+    measured = np.array([centroid(img, p) for p in lens.distort(points, FOCAL, PP_CORE)])
+    shift, left = whole_pixel_shift(measured - points)
+    assert np.abs(left).max() < TOL
+    assert shift == ((-1, -1) if NEW else (0, 0))
