@@ -212,7 +212,7 @@ def clip_values(cam, camera, solved, targets) -> dict:
     if not solved.distortion or lens is None:
         return {}
     values = dict(bridge.distortion_to_clip_values(lens))
-    if not all(math.isfinite(float(v)) for v in values.values()):
+    if not all(math.isfinite(float(v)) for k, v in values.items() if k != "distortion_model"):
         raise Refusal(
             "distortion_not_finite",
             f"The pins ask camera '{cam.name}' for lens distortion coefficients that are not numbers: check their "
@@ -221,7 +221,7 @@ def clip_values(cam, camera, solved, targets) -> dict:
     try:
         lens.undistort(targets, camera.focal, camera.principal_point, camera.aspect)
     except ValueError:
-        shown = ", ".join(f"{n} {v:.4g}" for n, v in values.items() if v)
+        shown = ", ".join(f"{n} {v:.4g}" for n, v in values.items() if n != "distortion_model" and v)
         raise Refusal(
             "distortion_folds",
             f"The pins ask camera '{cam.name}' for a lens ({shown}) that folds over inside the image (its curve turns "
