@@ -77,6 +77,7 @@ def _add(context, cam, candidates) -> Outcome:
     vertices = pins.EvaluatedVertices(context.evaluated_depsgraph_get())
     collection = cam.tltc.pins
     existing = {(p.object.name_full if p.object else None, p.vertex) for p in collection}
+    lens = _lens_now(scene, cam)
     added = skipped_behind = duplicates = 0
     for obj, index in candidates:
         if (obj.name_full, index) in existing:
@@ -93,7 +94,13 @@ def _add(context, cam, candidates) -> Outcome:
         pin.name = obj.name if index < 0 else f"{obj.name}:{index}"
         pin.object = obj
         pin.vertex = index
-        pin.target = (view.x, view.y)
+        target = (view.x, view.y)
+        if lens is not None:  # where the clip's lens puts it, on the plate as it is
+            try:
+                target = tuple(float(c) for c in bridge.frame_through_lens(lens[0], lens[1], target)[0])
+            except ValueError:
+                pass  # past where the lens folds: where a pinhole puts it
+        pin.target = target
         pin.error = 0.0
         added += 1
     cam.tltc.active_pin_index = max(0, len(collection) - 1)
@@ -106,6 +113,18 @@ def _add(context, cam, candidates) -> Outcome:
     if not added:
         return Outcome.error(f"No pins added{tail}", "no_pins_added")
     return Outcome(True, f"Added {added} pin{'s' * (added != 1)} to '{cam.name}'{tail}")
+
+
+def _lens_now(scene, cam):
+    """(intrinsics, core camera with the clip's lens) of the camera as it is, or None without a lens."""
+    try:
+        distortion = plate.distortion(scene, cam)
+    except ValueError:  # coefficients that are not numbers: a solve refuses them
+        return None
+    if distortion is None:
+        return None
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
 
 
 def worst_pins(setup, errors, count=WORST_SHOWN) -> str:

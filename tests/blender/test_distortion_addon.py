@@ -268,6 +268,25 @@ def test_robust_solve_through_the_lens_finds_the_outlier(empty_scene, tmp_path):
     assert lens_values(clip)[0] == pytest.approx(LENSES["DIVISION"][0], rel=1e-3)
 
 
+def test_pins_added_with_a_lens_start_on_the_plate(empty_scene, tmp_path):
+    """Add Pins puts each target where the lens puts the point, so adding pins never moves the camera."""
+    scene = empty_scene
+    cam, clip, obj, (lens, world) = lens_rig(scene, tmp_path, "BROWN")
+    expected = np.array([p.target for p in cam.tltc.pins])
+    cam.tltc.pins.clear()
+    for v in obj.data.vertices:
+        v.select = True
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    assert bpy.ops.tltc.pin_add() == {"FINISHED"}
+    bpy.ops.object.mode_set(mode="OBJECT")
+    targets = np.array([p.target for p in cam.tltc.pins])
+    assert np.abs((targets - expected) * (1280, 720)).max() < 1e-3
+    cam.tltc.robust = False
+    assert bpy.ops.tltc.solve(keyframe=False) == {"FINISHED"}
+    assert cam.data.lens == pytest.approx(lens, rel=1e-6) and np.abs(np.array(cam.matrix_world) - world).max() < 1e-5
+
+
 def test_undo_takes_back_camera_and_clip_in_one_step(empty_scene, tmp_path):
     scene = empty_scene
     cam, clip, obj, _ = lens_rig(scene, tmp_path, "POLYNOMIAL")
