@@ -358,6 +358,8 @@ def record(settings, sol, intr, rms=None) -> None:
     settings.last_message = sol.message
     settings.last_start = sol.start
     sigma = sol.sigma
+    lens_sigma = (getattr(sigma, "distortion", None) or {}) if sigma is not None else {}
+    settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
     if sigma is None:
         settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
     else:

@@ -431,6 +431,7 @@ class AnimationRun:
         # The single-frame figures (start, sigmas, warnings) do not describe a run: clear them.
         settings.last_start = ""
         settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
+        settings.last_sigma_distortion = (-1.0, -1.0)
         settings.warnings.clear()
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown

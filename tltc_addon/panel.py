@@ -64,6 +64,12 @@ class TLTC_PT_camera(bpy.types.Panel):
                     col.label(text=f"Focal {data.lens:.1f} ± {settings.last_sigma_lens:.2g} mm")
                 loc, rot = settings.last_sigma_location, settings.last_sigma_rotation
                 col.label(text=f"Location ± {loc:.2g}, rotation ± {rot:.2g}°")
+                clip = settings.clip
+                if clip is not None and settings.last_sigma_distortion[0] >= 0.0:
+                    values = list(plate.coefficients(clip).values())
+                    shown = [f"k{k + 1} {values[k]:.4g} ± {sd:.2g}"
+                             for k, sd in enumerate(settings.last_sigma_distortion) if sd >= 0.0 and k < len(values)]
+                    col.label(text=", ".join(shown))
         _draw_warnings(layout, context, cam)
 
 

@@ -173,6 +173,12 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     last_sigma_rotation: FloatProperty(
         name="Rotation σ", default=-1.0, description="Standard deviation of the solved rotation (degrees)"
     )
+    last_sigma_distortion: FloatVectorProperty(
+        name="Distortion σ",
+        size=2,
+        default=(-1.0, -1.0),
+        description="Standard deviations of the solved k1 and k2 of the clip's lens (-1: not solved)",
+    )
     warnings: CollectionProperty(type=TLTC_Warning, name="Warnings")
     last_iterations: IntProperty(name="Iterations", default=0, description="Newton iterations of the last solve")
     last_message: StringProperty(name="Last Solve", default="")

@@ -136,6 +136,8 @@ def test_solve_camera_recovers_camera_and_lens(empty_scene, tmp_path, model, sol
     assert lens_values(clip) == pytest.approx(true_lens, rel=1e-3, abs=1e-6)
     assert pin_errors(cam).max() < 1e-2 and cam.tltc.last_rms < 1e-2
     assert_clip_agrees(cam, clip)
+    solved_sigma = tuple(cam.tltc.last_sigma_distortion)
+    assert (min(solved_sigma) >= 0.0) if solve_distortion == "K1_K2" else solved_sigma == (-1.0, -1.0)
 
 
 def test_without_the_lens_the_same_pins_miss(empty_scene, tmp_path):
