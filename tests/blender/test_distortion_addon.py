@@ -136,6 +136,8 @@ def test_solve_camera_recovers_camera_and_lens(empty_scene, tmp_path, model, sol
     assert lens_values(clip) == pytest.approx(true_lens, rel=1e-3, abs=1e-6)
     assert pin_errors(cam).max() < 1e-2 and cam.tltc.last_rms < 1e-2
     assert_clip_agrees(cam, clip)
+    solved_sigma = tuple(cam.tltc.last_sigma_distortion)
+    assert (min(solved_sigma) >= 0.0) if solve_distortion == "K1_K2" else solved_sigma == (-1.0, -1.0)
 
 
 def test_without_the_lens_the_same_pins_miss(empty_scene, tmp_path):
@@ -266,6 +268,25 @@ def test_robust_solve_through_the_lens_finds_the_outlier(empty_scene, tmp_path):
     assert outcome.ok and [p.name for p in cam.tltc.pins if p.is_outlier] == [bad.name], outcome.message
     assert cam.data.lens == pytest.approx(lens, rel=1e-4)
     assert lens_values(clip)[0] == pytest.approx(LENSES["DIVISION"][0], rel=1e-3)
+
+
+def test_pins_added_with_a_lens_start_on_the_plate(empty_scene, tmp_path):
+    """Add Pins puts each target where the lens puts the point, so adding pins never moves the camera."""
+    scene = empty_scene
+    cam, clip, obj, (lens, world) = lens_rig(scene, tmp_path, "BROWN")
+    expected = np.array([p.target for p in cam.tltc.pins])
+    cam.tltc.pins.clear()
+    for v in obj.data.vertices:
+        v.select = True
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    assert bpy.ops.tltc.pin_add() == {"FINISHED"}
+    bpy.ops.object.mode_set(mode="OBJECT")
+    targets = np.array([p.target for p in cam.tltc.pins])
+    assert np.abs((targets - expected) * (1280, 720)).max() < 1e-3
+    cam.tltc.robust = False
+    assert bpy.ops.tltc.solve(keyframe=False) == {"FINISHED"}
+    assert cam.data.lens == pytest.approx(lens, rel=1e-6) and np.abs(np.array(cam.matrix_world) - world).max() < 1e-5
 
 
 def test_undo_takes_back_camera_and_clip_in_one_step(empty_scene, tmp_path):
