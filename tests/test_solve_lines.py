@@ -1,0 +1,188 @@
+"""core.solve with edge and direction pins, alone and mixed with point pins (issue 12)."""
+
+import math
+
+import numpy as np
+import pytest
+from lines_scenes import (
+    PHOTO_DIRS,
+    PHOTO_POINTS,
+    PHOTO_SEGMENTS_3D,
+    axis_segments,
+    camera_at,
+    project_segments,
+    random_edges,
+)
+
+import core
+from core import quaternion
+from core.diagnostics import FOCAL_UNDETERMINED, PARALLEL_LINES, POSITION_UNCONSTRAINED
+from core.distortion import Distortion
+from synthetic import perturbed, random_scene
+
+NONE = (np.zeros((0, 3)), np.zeros((0, 2)))
+
+
+def errors(a, b, distance=8.0):
+    return (
+        abs(a.focal / b.focal - 1),
+        np.linalg.norm(np.subtract(a.position, b.position)) / distance,
+        quaternion.angle_between(a.rotation, b.rotation),
+    )
+
+
+def test_edge_pins_alone_from_nothing(rng):
+    for _ in range(5):
+        _, truth = random_scene(rng, 1)
+        ends, lines = random_edges(rng, 12)
+        sol = core.solve(*NONE, core.Camera(1000.0, truth.principal_point), edges=(ends, lines(truth)))
+        assert sol.converged and sol.rms < 1e-8 and max(errors(sol.camera, truth)) < 1e-9
+        assert sol.edge_residuals.shape == (12, 2) and sol.direction_residuals.shape == (0, 2)
+        assert np.abs(sol.edge_residuals).max() < 1e-8 and sol.residuals.shape == (0, 2)
+        assert not sol.warnings
+
+
+def test_points_and_edges_noisy_reach_the_optimum(rng):
+    """Mixed, with noise: the solve from nothing ends where the solve from the truth ends, at a
+    stationary point of the stacked cost."""
+    for _ in range(5):
+        points, truth = random_scene(rng, 10)
+        ends, lines = random_edges(rng, 30)
+        targets = truth.project(points) + rng.normal(scale=0.5, size=(10, 2))
+        L = lines(truth) + rng.normal(scale=0.5, size=(30, 2, 2))
+        sol = core.solve(points, targets, core.Camera(800.0, truth.principal_point), edges=(ends, L))
+        ref = core.solve(points, targets, truth, edges=(ends, L), restart=False)
+        assert sol.converged and ref.converged
+        assert sol.rms == pytest.approx(ref.rms, rel=1e-8)
+        assert max(errors(sol.camera, truth)) < 0.03
+        J, r, _ = core.lines.stacked_system(sol.problem, sol.camera)
+        g = J[:, list(sol.problem.free)].T @ r
+        assert np.abs(g).max() < 1e-6 * np.linalg.norm(J) * np.linalg.norm(r)
+        e = np.hypot(*sol.residuals.T) ** 2
+        assert sol.rms == pytest.approx(math.sqrt((e.sum() + (sol.edge_residuals**2).sum()) / 40))
+
+
+def test_photo_only_workflow():
+    truth = camera_at((6.0, -8.0, 3.0))
+    segs = project_segments(truth, PHOTO_SEGMENTS_3D)
+    for start in (
+        core.Camera(800.0, truth.principal_point),
+        core.Camera(3000.0, truth.principal_point, position=(0, 0, 5)),
+    ):
+        sol = core.solve(PHOTO_POINTS, truth.project(PHOTO_POINTS), start, directions=(PHOTO_DIRS, segs))
+        assert sol.converged and max(errors(sol.camera, truth)) < 1e-9 and not sol.warnings
+        assert sol.direction_residuals.shape == (6, 2)
+    # the segments a few pixels off, as a user draws them: still the upright camera
+    noisy = segs + np.random.default_rng(3).normal(scale=1.0, size=segs.shape)
+    sol = core.solve(PHOTO_POINTS, truth.project(PHOTO_POINTS), core.Camera(800.0, truth.principal_point),
+                     directions=(PHOTO_DIRS, noisy))  # fmt: skip
+    f, d, angle = errors(sol.camera, truth)
+    assert f < 0.15 and d < 0.15 and angle < 0.03  # two segments a direction: little redundancy
+
+
+def test_directions_alone_keep_the_position_and_say_so():
+    truth = camera_at((6.0, -8.0, 3.0))
+    segs = project_segments(truth, PHOTO_SEGMENTS_3D)
+    start = core.Camera(900.0, truth.principal_point, quaternion.multiply(quaternion.exp_map((0.1, 0.2, 0.0)),
+                        truth.rotation), position=(1.0, 2.0, 3.0))  # fmt: skip
+    sol = core.solve(*NONE, start, directions=(PHOTO_DIRS, segs))
+    assert sol.converged and np.allclose(sol.camera.position, start.position, atol=1e-8)
+    assert sol.camera.focal == pytest.approx(truth.focal, rel=1e-9)
+    assert quaternion.angle_between(sol.camera.rotation, truth.rotation) < 1e-9
+    assert [w.code for w in sol.warnings] == [POSITION_UNCONSTRAINED]
+    assert sol.sigma is not None and np.isinf(sol.sigma.position).all() and 0 <= sol.sigma.focal < 1e-6
+
+
+def test_three_directions_two_segments_each_principal_point_free_is_guarded(rng):
+    """Exactly determined: the closed form starts it, the focal stays positive and finite."""
+    for _ in range(5):
+        eye = np.array([rng.uniform(5, 9), rng.uniform(-9, -5), rng.uniform(2, 6)])
+        truth = camera_at(eye, focal=rng.uniform(600, 2000))
+        dirs, segs = axis_segments(rng, 2, box=1.5)
+        px = project_segments(truth, segs)
+        for start_focal in (20.0, 1e5):
+            start = core.Camera(start_focal, (600.0, 400.0), position=tuple(truth.position))
+            sol = core.solve(*NONE, start, directions=(dirs, px), solve_principal_point=True)
+            assert sol.converged and math.isfinite(sol.camera.focal) and sol.camera.focal > 0
+            assert sol.camera.focal == pytest.approx(truth.focal, rel=1e-6)
+            assert np.allclose(sol.camera.principal_point, truth.principal_point, atol=1e-3)
+
+
+def test_directions_that_leave_the_focal_undetermined_are_reported():
+    truth = camera_at((8.0, -6.0, 0.5), target=(1.0, 1.5, 0.5))  # level: Z parallel in the image
+    segs = project_segments(truth, PHOTO_SEGMENTS_3D)
+    only_x_and_z = [0, 1, 4, 5]
+    start = truth.replace(focal=700.0)
+    sol = core.solve(*NONE, start, directions=(PHOTO_DIRS[only_x_and_z], segs[only_x_and_z]), restart=False)
+    codes = [w.code for w in sol.warnings]
+    assert PARALLEL_LINES in codes and FOCAL_UNDETERMINED in codes and POSITION_UNCONSTRAINED in codes
+    assert math.isfinite(sol.camera.focal) and sol.camera.focal > 0
+    # with all three directions, the focal comes from X and Y: only the parallel verticals are named
+    sol = core.solve(PHOTO_POINTS, truth.project(PHOTO_POINTS), start, directions=(PHOTO_DIRS, segs))
+    assert [w.code for w in sol.warnings] == [PARALLEL_LINES] and max(errors(sol.camera, truth)) < 1e-8
+
+
+def test_weights_locks_and_stiffness(rng):
+    points, truth = random_scene(rng, 3)
+    ends, lines = random_edges(rng, 8)
+    L = lines(truth)
+    L[0] += 40.0  # a wrong line, weighted 0
+    w = np.ones(8)
+    w[0] = 0.0
+    sol = core.solve(points, truth.project(points), truth.replace(focal=1100.0), edges=(ends, L), edge_weights=w)
+    assert max(errors(sol.camera, truth)) < 1e-9 and abs(sol.edge_residuals[0]).max() > 1.0
+    sol = core.solve(points, truth.project(points), truth.replace(focal=1100.0), edges=(ends, L), lock="focal",
+                     edge_weights=w)  # fmt: skip
+    assert sol.camera.focal == 1100.0 and sol.converged
+    stiff = core.solve(points, truth.project(points), truth.replace(focal=1100.0), edges=(ends, L), edge_weights=w,
+                       stiffness={"focal": 1e6}, restart=False, max_iterations=1)  # fmt: skip
+    assert abs(stiff.camera.focal - 1100.0) < abs(sol.camera.focal - truth.focal)
+    # direction weights scale rows: a wrong segment weighted 0 is ignored
+    dirs, segs = axis_segments(rng, 3)
+    px = project_segments(truth, segs)
+    px[0, 1] += 30.0
+    wd = np.ones(9)
+    wd[0] = 0.0
+    sol = core.solve(points, truth.project(points), truth.replace(focal=1100.0), directions=(dirs, px),
+                     direction_weights=wd)  # fmt: skip
+    assert max(errors(sol.camera, truth)) < 1e-8
+
+
+def test_through_a_lens(rng):
+    lens = Distortion("POLYNOMIAL", (-0.1, 0.03, 0.0))
+    truth = camera_at((7.0, -5.0, 3.0), focal=900.0).replace(distortion=lens)
+    points = rng.uniform(-2, 2, (6, 3))
+    ends = rng.uniform(-2, 2, (10, 2, 3))
+    lines = project_segments(truth, ends)  # the endpoints themselves, through the lens
+    dirs, segs = axis_segments(rng, 3)
+    px = project_segments(truth, segs)
+    start = perturbed(rng, truth, 3.0, 0.05, 0.05, 9.0)
+    sol = core.solve(points, truth.project(points), start, edges=(ends, lines), directions=(dirs, px))
+    assert sol.converged and max(errors(sol.camera, truth)) < 1e-6 and sol.camera.distortion == lens
+    sol = core.solve(points, truth.project(points), start.replace(distortion=lens.with_values({"k1": 0.0})),
+                     edges=(ends, lines), directions=(dirs, px), solve_distortion=("k1",))  # fmt: skip
+    assert sol.camera.distortion.coefficients[0] == pytest.approx(-0.1, abs=1e-3)
+
+
+def test_warm_steps_move_little(rng):
+    points, truth = random_scene(rng, 4)
+    ends, lines = random_edges(rng, 10)
+    L = lines(truth)
+    L[3] += (2.0, -1.0)
+    sol = core.solve(points, truth.project(points), truth, edges=(ends, L), restart=False)
+    assert sol.converged and sol.start == "given" and max(errors(sol.camera, truth)) < 0.05
+
+
+def test_bad_line_input_is_refused():
+    cam = core.Camera(1000.0)
+    seg = np.array([[[0.0, 0.0], [1.0, 1.0]]] * 6)
+    with pytest.raises(ValueError, match="perspective"):
+        core.solve(*NONE, cam.replace(projection="orthographic"), edges=(np.zeros((6, 2, 3)), seg))
+    with pytest.raises(ValueError, match="segments"):
+        core.solve(*NONE, cam, directions=(np.eye(3), np.zeros((2, 2, 2))))
+    with pytest.raises(ValueError, match="differ"):
+        core.solve(*NONE, cam, directions=(np.eye(3), np.zeros((3, 2, 2))))
+    with pytest.raises(ValueError, match="finite"):
+        core.solve(*NONE, cam, edges=(np.full((1, 2, 3), np.nan), seg[:1]))
+    with pytest.raises(ValueError, match="nothing counts"):
+        core.solve(*NONE, cam, directions=(np.eye(3), seg[:3]), direction_weights=np.zeros(3))
