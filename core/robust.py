@@ -13,6 +13,7 @@ from .diagnostics import OUTLIERS, Warning
 from .problem import Problem
 from .refine import refine
 from .restart import solve_problem
+from .robust_lines import ransac_lines
 from .solution import Solution
 from .start import sample_camera
 
@@ -24,6 +25,10 @@ def ransac(problem: Problem, camera: Camera, threshold: float, *, initialize=Fal
     """solve() with robust=True."""
     if not threshold > 0.0:
         raise ValueError(f"threshold must be a positive number of pixels, got {threshold!r}")
+    if problem.lined:  # RANSAC over the line pins too (core.robust_lines)
+        return ransac_lines(problem, camera, threshold, initialize=initialize, restart=restart,
+                            restart_rms=restart_rms, max_iterations=max_iterations, tolerance=tolerance,
+                            confidence=confidence, max_samples=max_samples, seed=seed)  # fmt: skip
     options = dict(restart=restart, restart_rms=restart_rms, max_iterations=max_iterations, tolerance=tolerance)
     warm = dict(options, restart=False)  # the refinements on the inliers have their starts
     P, w = problem.points, problem.weights

@@ -29,7 +29,8 @@ class Solution:
     With line pins (issue 12): edge_residuals (k, 2) and direction_residuals (j, 2), the signed
     pixel distances of core.lines (None without line pins), rms over points, edge pins and
     direction segments alike; notes: Warning items of the start the solve came from (a direction
-    pin's sign left ambiguous)."""
+    pin's sign left ambiguous); edge_inliers (k,) and direction_inliers (j,) bool when solved
+    robustly."""
 
     camera: Camera
     rms: float
@@ -46,6 +47,8 @@ class Solution:
     edge_residuals: np.ndarray | None = None
     direction_residuals: np.ndarray | None = None
     notes: tuple[Warning, ...] = ()
+    edge_inliers: np.ndarray | None = None
+    direction_inliers: np.ndarray | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def replace(self, **changes) -> Solution:

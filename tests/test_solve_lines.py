@@ -186,3 +186,39 @@ def test_bad_line_input_is_refused():
         core.solve(*NONE, cam, edges=(np.full((1, 2, 3), np.nan), seg[:1]))
     with pytest.raises(ValueError, match="nothing counts"):
         core.solve(*NONE, cam, directions=(np.eye(3), seg[:3]), direction_weights=np.zeros(3))
+
+
+def test_robust_finds_bad_lines_and_points(rng):
+    for _ in range(3):
+        points, truth = random_scene(rng, 10)
+        ends, lines = random_edges(rng, 60, slide=0.0)
+        L = lines(truth)
+        longest = np.argsort(-np.hypot(*(L[:, 1] - L[:, 0]).T))[:30]  # short segments give poor lines
+        ends, L = ends[longest], L[longest] + rng.normal(scale=0.3, size=(30, 2, 2))
+        bad = rng.choice(30, 6, replace=False)
+        d = L[bad, 1] - L[bad, 0]
+        across = np.stack([-d[:, 1], d[:, 0]], axis=1) / np.hypot(*d.T)[:, None]
+        L[bad, 1] += across * rng.choice([-1.0, 1.0], size=(6, 1)) * rng.uniform(25.0, 60.0, size=(6, 1))
+        T = truth.project(points) + rng.normal(scale=0.3, size=(10, 2))
+        T[0] += 50.0
+        dirs, segs = axis_segments(rng, 4)
+        px = project_segments(truth, segs) + rng.normal(scale=0.3, size=(12, 2, 2))
+        d = px[5, 1] - px[5, 0]
+        px[5, 0] += 60.0 * np.array([-d[1], d[0]]) / np.hypot(*d)  # one end 60 px across: not along its axis
+        sol = core.solve(points, T, core.Camera(1000.0, truth.principal_point), edges=(ends, L),
+                         directions=(dirs, px), robust=True)  # fmt: skip
+        assert sol.converged and [w.code for w in sol.outliers] == ["outliers"]
+        assert set(np.flatnonzero(~sol.edge_inliers)) == set(bad)
+        assert list(np.flatnonzero(~sol.inliers)) == [0] and list(np.flatnonzero(~sol.direction_inliers)) == [5]
+        assert max(errors(sol.camera, truth)) < 0.01
+        clean = core.solve(points[1:], T[1:], truth, edges=(ends[sol.edge_inliers], L[sol.edge_inliers]),
+                           directions=(dirs[sol.direction_inliers], px[sol.direction_inliers]))  # fmt: skip
+        assert sol.rms == pytest.approx(clean.rms, rel=1e-6)
+
+
+def test_robust_on_clean_lines_changes_nothing(rng):
+    points, truth = random_scene(rng, 6)
+    ends, lines = random_edges(rng, 10)
+    sol = core.solve(points, truth.project(points), truth.replace(focal=1000.0), edges=(ends, lines(truth)),
+                     robust=True)  # fmt: skip
+    assert sol.edge_inliers.all() and sol.inliers.all() and not sol.outliers and max(errors(sol.camera, truth)) < 1e-9
