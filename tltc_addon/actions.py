@@ -12,6 +12,7 @@ from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
 from .. import core
+from ..core import priors as core_priors
 from . import bridge, channels, keyframes, pins, plate, refusals, solve_setup
 from .refusals import Refusal
 
@@ -366,6 +367,9 @@ def record(settings, sol, intr, rms=None) -> None:
         settings.last_sigma_lens = intr.focal_sigma_to_blender(sigma.focal, sol.camera.focal)
         settings.last_sigma_location = float(np.sqrt(np.sum(sigma.position**2)))
         settings.last_sigma_rotation = sigma.rotation
+    priors = sol.problem.priors if sol.problem is not None else {}
+    deviation = core_priors.deviations(priors, sol.camera) if priors else {}
+    settings.last_prior_deviation = (deviation.get("focal", 0.0), deviation.get("roll", 0.0))
     settings.warnings.clear()
     for w in sol.warnings:
         item = settings.warnings.add()

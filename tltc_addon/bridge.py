@@ -44,6 +44,10 @@ class Intrinsics:
     ycor: float = 1.0
     orthographic: bool = False
 
+    def lens_to_focal(self, lens_mm: float) -> float:
+        """Focal length in pixels for a focal length in millimetres on this sensor (fx)."""
+        return lens_mm / self.sensor * self.viewfac
+
     def focal_to_lens(self, focal_px: float) -> float:
         """Focal length in millimetres for a focal length in pixels (the inverse of fx)."""
         return focal_px * self.sensor / self.viewfac

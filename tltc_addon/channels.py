@@ -30,11 +30,13 @@ class Solved:
     stiffness: tuple = (1.0, 1.0, 1.0, 1.0)  # focal, location, rotation, shift
     distortion: tuple = ()  # the coefficients of the clip's lens solved, in core's names ("k1", "k2")
     lens: bool = False  # the start camera carries the clip's distortion
+    hold_focal: bool = False  # written at the start's focal length (a focal prior of sigma 0), not solved
+    priors: tuple = ()  # core.priors as ((name, value, sigma), ...) in core's units (pixels, radians)
 
     @property
     def lock(self) -> tuple:
-        names = (("focal", self.focal), ("position", self.location), ("rotation", self.rotation),
-                 ("distortion", not self.lens or bool(self.distortion)))  # fmt: skip
+        names = (("focal", self.focal and not self.hold_focal), ("position", self.location),
+                 ("rotation", self.rotation), ("distortion", not self.lens or bool(self.distortion)))  # fmt: skip
         return tuple(name for name, on in names if not on)
 
     def core_options(self) -> dict:
@@ -47,6 +49,8 @@ class Solved:
         }
         if self.distortion:
             options["solve_distortion"] = tuple(self.distortion)
+        if self.priors:
+            options["priors"] = {name: (value, sd) for name, value, sd in self.priors}
         return options
 
 

@@ -224,6 +224,10 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
     data = cam.data
     if plan.lens is not None:
         data.lens = plan.lens
+        # what the photo says of its lens, softly: solves stay near it unless the pins disagree
+        cam.tltc.use_focal_prior = True
+        cam.tltc.focal_prior = plan.lens
+        cam.tltc.focal_prior_sigma = photo.focal_prior_sigma(plan.lens)
     if plan.sensor is not None:
         data.sensor_width = plan.sensor
         data.sensor_fit = "AUTO"

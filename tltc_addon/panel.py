@@ -71,6 +71,11 @@ class TLTC_PT_camera(bpy.types.Panel):
                     shown = [f"k{k + 1} {values[k]:.4g} ± {sd:.2g}"
                              for k, sd in enumerate(settings.last_sigma_distortion) if sd >= 0.0 and k < len(values)]
                     col.label(text=", ".join(shown))
+            if settings.use_focal_prior or settings.roll_prior:
+                dev = settings.last_prior_deviation
+                shown = ([f"focal {dev[0]:+.1f}σ"] if settings.use_focal_prior else []) + (
+                    [f"roll {dev[1]:+.1f}σ"] if settings.roll_prior else [])
+                col.label(text="From the priors: " + ", ".join(shown))
         _draw_warnings(layout, context, cam)
 
 
@@ -150,7 +155,24 @@ class TLTC_PT_solve_settings(_SubPanel, bpy.types.Panel):
         sub = row.row(align=True)
         sub.active = settings.robust
         sub.prop(settings, "outlier_threshold", text="")
+        _draw_priors(layout, settings)
         _draw_lens(layout, settings)
+
+
+def _draw_priors(layout, settings):
+    """What the artist knows of the camera, softly: a focal length and a level horizon."""
+    layout.separator()
+    row = layout.row(align=True, heading="Focal Prior")
+    row.prop(settings, "use_focal_prior", text="")
+    sub = row.row(align=True)
+    sub.active = settings.use_focal_prior
+    sub.prop(settings, "focal_prior", text="")
+    sub.prop(settings, "focal_prior_sigma", text="σ")
+    row = layout.row(align=True, heading="Level Horizon")
+    row.prop(settings, "roll_prior", text="")
+    sub = row.row(align=True)
+    sub.active = settings.roll_prior
+    sub.prop(settings, "roll_prior_sigma", text="σ°")
 
 
 def _draw_lens(layout, settings):

@@ -248,6 +248,17 @@ def _mm(value: float) -> str:
     return f"{value:.4g} mm"
 
 
+# A photo's focal length is rounded (to 1 mm, or 0.1 mm) and its lens breathes with focus (a few
+# percent at close focus): the focal prior's sigma allows for both.
+FOCAL_PRIOR_SPREAD = 0.04  # of the focal length
+FOCAL_PRIOR_ROUNDING = 0.5  # mm
+
+
+def focal_prior_sigma(lens_mm: float) -> float:
+    """The sigma (mm) of the focal prior Match Photo sets from a photo's focal length."""
+    return float(np.hypot(FOCAL_PRIOR_SPREAD * lens_mm, FOCAL_PRIOR_ROUNDING))
+
+
 def plan(meta: Metadata, stored_width: int, stored_height: int, bodies: dict | None = None) -> Plan:
     """What to set for a photo of this stored size and metadata (the module docstring's rules)."""
     width, height = upright_size(stored_width, stored_height, meta.orientation)

@@ -166,6 +166,53 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         name="Lens Shift", default=False, description="Also solve the lens shift (the principal point)", update=_changed
     )
     stiffness_shift: _stiffness("Shift", "lens shift")
+    use_focal_prior: BoolProperty(
+        name="Focal Prior",
+        default=False,
+        description="Pull the solved focal length softly toward a known one (from the photo's metadata, or a lens "
+        "you know): the pins still win where they clearly disagree",
+        update=_changed,
+    )
+    focal_prior: FloatProperty(
+        name="Prior",
+        default=50.0,
+        min=0.01,
+        soft_max=5000.0,
+        subtype="DISTANCE_CAMERA",
+        description="The focal length the solve is pulled toward (millimetres, on this camera's sensor)",
+        update=_changed,
+    )
+    focal_prior_sigma: FloatProperty(
+        name="Sigma",
+        default=2.0,
+        min=0.0,
+        soft_max=50.0,
+        subtype="DISTANCE_CAMERA",
+        description="How far the focal length may stray from the prior, as one standard deviation (millimetres; "
+        "0 holds it exactly, as a lock)",
+        update=_changed,
+    )
+    roll_prior: BoolProperty(
+        name="Level Horizon",
+        default=False,
+        description="Pull the camera's roll softly toward zero: its x axis level with the world's ground (+Z up), "
+        "for photos taken without tilting the camera",
+        update=_changed,
+    )
+    roll_prior_sigma: FloatProperty(
+        name="Sigma",
+        default=1.0,
+        min=0.001,
+        soft_max=30.0,
+        description="How far the roll may stray from level, as one standard deviation (degrees)",
+        update=_changed,
+    )
+    last_prior_deviation: FloatVectorProperty(
+        name="Prior Deviation",
+        size=2,
+        default=(0.0, 0.0),
+        description="How far the last solve left the focal and roll priors, in their standard deviations",
+    )
     robust: BoolProperty(
         name="Robust",
         default=True,

@@ -6,6 +6,7 @@ and the animation run all start here, so they refuse the same things in the same
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,6 +80,30 @@ class SolveSetup:
         return channels.all_values(self.cam, camera, self.intr, self.space, compat)
 
 
+def with_priors(cam, solved: Solved, intr) -> tuple:
+    """(solved with cam.tltc's priors in core's units, the focal length in pixels to hold exactly
+    when the focal prior's sigma is 0, else None): Refusal for a prior an orthographic camera has
+    no use for."""
+    settings = cam.tltc
+    priors, held = [], None
+    if settings.use_focal_prior and solved.focal:
+        if intr.orthographic:
+            raise Refusal(
+                "prior_orthographic",
+                f"Camera '{cam.name}' is orthographic: it has no focal length for the Focal Prior; turn the prior off",
+            )
+        f0 = intr.lens_to_focal(settings.focal_prior)
+        sd = intr.lens_to_focal(settings.focal_prior_sigma)
+        if sd > 0.0:
+            priors.append(("focal", f0, sd))
+        else:
+            held = f0
+            solved = dataclasses.replace(solved, hold_focal=True)
+    if settings.roll_prior and solved.rotation and not intr.orthographic:
+        priors.append(("roll", 0.0, math.radians(settings.roll_prior_sigma)))
+    return dataclasses.replace(solved, priors=tuple(priors)), held
+
+
 def sync_edit_meshes(pinset) -> None:
     """Meshes in Edit Mode keep their edits in a BMesh: bring them into the mesh before reading."""
     for obj in {p.object for p in pinset.items if p.object is not None and p.object.mode == "EDIT"}:
@@ -104,6 +129,7 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
     refusals.check_solved(cam, solved, intr)
     refusals.check_clip(cam, solved, intr)
+    solved, focal_held = with_priors(cam, solved, intr)
     distortion = plate.distortion(scene, cam)
     solved = dataclasses.replace(solved, lens=distortion is not None)
     space = channels.parent_space(cam)
@@ -117,5 +143,7 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
         sync_edit_meshes(pinset)
     points = pins.world_positions(context.evaluated_depsgraph_get(), pinset, cam)
     start = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
+    if focal_held is not None:  # a focal prior with sigma 0: the prior's focal, locked
+        start = start.replace(focal=focal_held)
     targets = pinset.targets(intr) if read_targets else None
     return SolveSetup(scene, cam, pinset, solved, paths, intr, start, space, points, weights, targets, keyframe)

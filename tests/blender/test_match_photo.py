@@ -87,11 +87,17 @@ def match(path, **kw):
     return bpy.ops.tltc.match_photo(filepath=str(path), **kw)
 
 
-def check_matched(scene, cam, width, height, lens, sensor):
+def check_matched(scene, cam, width, height, lens, sensor, prior=None):
     r = scene.render
     assert (r.resolution_x, r.resolution_y, r.pixel_aspect_x, r.pixel_aspect_y) == (width, height, 1.0, 1.0)
     assert cam.data.lens == pytest.approx(lens, rel=1e-6)
     assert cam.data.sensor_width == pytest.approx(sensor, rel=1e-6)
+    # the photo's focal length becomes a soft focal prior: 4% (focus breathing) and 0.5 mm (rounding)
+    if prior is not None:
+        assert cam.tltc.use_focal_prior == prior
+    if cam.tltc.use_focal_prior:
+        assert cam.tltc.focal_prior == pytest.approx(lens, rel=1e-6)
+        assert cam.tltc.focal_prior_sigma == pytest.approx(math.hypot(0.04 * lens, 0.5), rel=1e-6)
     clip = cam.tltc.clip
     assert clip is not None and tuple(clip.size) == (width, height) and clip.frame_duration == 1
     (bg,) = [b for b in cam.data.background_images if b.source == "MOVIE_CLIP"]
@@ -121,7 +127,7 @@ def test_focal_length_without_35mm_from_the_body_table(scene, tmp_path):
     path = jpeg(tmp_path / "canon.jpg", picture(120, 80), focal=135, make="Canon", model="Canon EOS 40D")
     outcome = addon("match_photo").match(bpy.context, path)
     assert outcome.ok and outcome.level == "INFO"
-    check_matched(scene, scene.camera, 120, 80, 135.0, 22.2)
+    check_matched(scene, scene.camera, 120, 80, 135.0, 22.2, prior=True)
     assert "Guessed or left: sensor 22.2 mm across from the table of common bodies for the Canon EOS 40D" in (
         outcome.message
     )
@@ -138,7 +144,7 @@ def test_focal_length_of_an_unknown_body_leaves_the_sensor(scene, tmp_path):
 def test_no_metadata_sets_the_size_and_leaves_the_lens(scene, tmp_path):
     path = jpeg(tmp_path / "plain.jpg", picture(100, 60))
     assert match(path) == {"FINISHED"}
-    check_matched(scene, scene.camera, 100, 60, 50.0, 36.0)
+    check_matched(scene, scene.camera, 100, 60, 50.0, 36.0, prior=False)
 
 
 def test_portrait_photo(scene, tmp_path):
