@@ -74,4 +74,6 @@ def better(a: Solution, b: Solution, problem: Problem) -> bool:
     exact = _EXACT * (1.0 + problem.extent)
     if a.rms <= exact and b.rms <= exact:
         return False
-    return a.rms < b.rms * (1.0 - 1e-9)
+    # Line pins: directions fit half-turned cameras equally well, so optima within the iteration's
+    # tolerance of each other are one fit, and the given start's stays.
+    return a.rms < b.rms * (1.0 - (1e-6 if problem.lined else 1e-9))

@@ -136,7 +136,9 @@ def ransac_lines(problem: Problem, camera: Camera, threshold: float, *, initiali
         if sum(int(np.count_nonzero(i)) for i in new) < SAMPLE:
             break
         inliers = new
-    if sol is None or (score(sol.camera)[1] >= score(plain.camera)[1] and plain.converged):
+    # Leaving pins out must not make the capped cost worse (by more than its round-off and noise:
+    # 1%; at equal cost the solve without the pins beyond the threshold is the unbiased one).
+    if sol is None or (score(sol.camera)[1] > 1.01 * score(plain.camera)[1] and plain.converged):
         return _with_inliers(plain, all_in)
     outliers = total - sum(int(np.count_nonzero(u)) for u in used)
     warnings = []

@@ -25,7 +25,9 @@ import numpy as np
 from .diagnostics import DIRECTION_SIGN_AMBIGUOUS, PARALLEL_LINES, Warning
 
 PARALLEL = 1e-3  # |w| of a unit vanishing point in normalized coordinates below which it is at infinity
-ORTHOGONAL = 1e-3  # |cos| between two world directions below which they count as orthogonal
+# |cos| between two world directions below which they count as orthogonal for the closed forms
+# (within 3 degrees: measured directions are rarely exact; the refinement then uses them as given)
+ORTHOGONAL = 0.05
 UPRIGHT = 1e-3  # camera-frame y of the world's up below which (negative: up) it points up in the image
 NEAREST = math.radians(5.0)  # how much nearer to the start one rotation must be than the next
 FIT_PX = 1.0  # a rotation fits the pins when its rms is within twice the best plus this, pixels
