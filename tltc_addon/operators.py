@@ -5,7 +5,7 @@ import time
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty
 
-from . import actions, animation
+from . import actions, animation, compositing
 from .refusals import Refusal
 
 
@@ -231,4 +231,45 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
             self._end(context, stopped=True)
 
 
-classes = (TLTC_OT_pin_add, TLTC_OT_pin_remove, TLTC_OT_pin_clear, TLTC_OT_solve, TLTC_OT_solve_animation)
+class TLTC_OT_setup_compositing(bpy.types.Operator):
+    """Composite the render over the camera's clip, through the clip's lens, so the two line up"""
+
+    bl_idname = "tltc.setup_compositing"
+    bl_label = "Composite Over the Plate"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if not _has_camera(context):
+            cls.poll_message_set("The scene needs an active camera")
+            return False
+        return True
+
+    def execute(self, context):
+        scene = context.scene
+        clip = scene.camera.tltc.clip
+        if clip is None:
+            self.report({"ERROR"}, f"Camera '{scene.camera.name}' has no clip: set the photo or footage its pins "
+                        "are on (Clip in the Through-the-Lens panel) first")  # fmt: skip
+            return {"CANCELLED"}
+        if clip.size[0] <= 0 or clip.size[1] <= 0:
+            self.report({"ERROR"}, f"Clip '{clip.name}' has no image to composite over")
+            return {"CANCELLED"}
+        shift = compositing.build(scene, clip)
+        w, h = compositing.frame_size(scene)
+        message = f"Compositor: the render through the lens of '{clip.name}', over it"
+        level = "INFO"
+        if shift is None:
+            level, message = "WARNING", message + "; Movie Distortion's pixel shift could not be measured (the " \
+                "principal point is too near the frame's edge), not taken back"  # fmt: skip
+        elif shift != (0, 0):
+            message += f"; Movie Distortion's shift of {shift[0]}, {shift[1]} px taken back (Translate node)"
+        if abs(w * clip.size[1] - h * clip.size[0]) > max(w, h) * 0.5:
+            level = "WARNING"
+            message += f"; the render ({w}x{h}) is not the clip's shape ({clip.size[0]}x{clip.size[1]})"
+        self.report({level}, message)
+        return {"FINISHED"}
+
+
+classes = (TLTC_OT_pin_add, TLTC_OT_pin_remove, TLTC_OT_pin_clear, TLTC_OT_solve, TLTC_OT_solve_animation,
+           TLTC_OT_setup_compositing)  # fmt: skip
