@@ -158,10 +158,10 @@ class Distortion:
         """(g(r), g'(r)): undistorted radius -> distorted radius (not NUKE)."""
         k = self.coefficients
         t = r * r
-        if self.model == "DIVISION":
+        if self.model == "DIVISION":  # libmv distortion_models.h, ApplyDivisionDistortionModel, radially
             den = 1.0 + t * (k[0] + t * k[1])
             return r / den, (1.0 - t * (k[0] + 3.0 * t * k[1])) / (den * den)
-        ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]
+        ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]  # libmv Apply{Polynomial,Brown}: radial part
         poly, dpoly = 0.0, 0.0
         for i in range(len(ks), 0, -1):  # Horner: sum k_i t^i and sum (2i + 1) k_i t^i
             poly = (poly + ks[i - 1]) * t
@@ -172,7 +172,7 @@ class Distortion:
         """(h(D), h'(D)) in NUKE's units: distorted radius -> undistorted radius."""
         k1, k2 = self.coefficients
         t = d * d
-        den = 1.0 + t * (k1 + t * k2)
+        den = 1.0 + t * (k1 + t * k2)  # libmv distortion_models.h, InvertNukeDistortionModel, radially
         return d / den, (1.0 - t * (k1 + 3.0 * t * k2)) / (den * den)
 
     def _fold(self) -> float:
@@ -224,7 +224,7 @@ class Distortion:
             y = -y  # Blender's frame, y up
         t = x * x + y * y
         if self.model == "DIVISION":
-            den = 1.0 + t * (k[0] + t * k[1])
+            den = 1.0 + t * (k[0] + t * k[1])  # libmv distortion_models.h, ApplyDivisionDistortionModel
             xd = xy / den[:, None]
             if not derivatives:
                 return (xd,)
@@ -239,12 +239,12 @@ class Distortion:
             return xd, J, Dk
         ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]
         powers = [t**i for i in range(1, len(ks) + 1)]
-        radial = 1.0 + sum(ki * p for ki, p in zip(ks, powers, strict=True))
+        radial = 1.0 + sum(ki * p for ki, p in zip(ks, powers, strict=True))  # libmv Apply{Polynomial,Brown}
         xd_ = x * radial
         yd_ = y * radial
         if self.model == "BROWN":
             p1, p2 = k[4], k[5]
-            xd_ = xd_ + p1 * (t + 2.0 * x * x) + 2.0 * p2 * x * y
+            xd_ = xd_ + p1 * (t + 2.0 * x * x) + 2.0 * p2 * x * y  # libmv ApplyBrownDistortionModel
             yd_ = yd_ + p2 * (t + 2.0 * y * y) + 2.0 * p1 * x * y
             yd_ = -yd_  # back to core's y down
         xd = np.stack([xd_, yd_], axis=1)
