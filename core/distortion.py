@@ -55,9 +55,12 @@ def _solve_increasing(fun, target, hi, model):
     target = np.asarray(target, dtype=float)
     hi = np.broadcast_to(np.asarray(hi, dtype=float), target.shape)
     tol = 1e-14 * np.maximum(target, 1e-300)
-    r = np.minimum(target, 0.5 * hi)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        g = fun(np.minimum(target, 0.5 * hi))[0]
+        r = np.where(g > 0.0, target * target / g, target)  # start: one fixed-point step, r = rd / (g(rd) / rd)
+    r = np.minimum(r, 0.5 * hi)
     bounded = bool(np.isfinite(hi).any())
-    big = 1e-15 * float(target.max(initial=0.0))
+    big = 1e-9 * float(target.max(initial=0.0))  # Newton: what is left after a step is of the order of step^2
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for _ in range(30):
             value, slope = fun(r)
@@ -330,7 +333,7 @@ class Distortion:
         t = u * u + v * v  # start: one fixed-point step of the radial part
         start = 1.0 / (1.0 + t * (k1 + t * (k2 + t * (k3 + t * k4))))
         x, y = u * start, v * start
-        tol = 1e-11 * max(1.0, float(np.abs(xd).max(initial=0.0)))
+        tol = 1e-9 * max(1.0, float(np.abs(xd).max(initial=0.0)))
         c2, c3, c4 = 2.0 * k2, 3.0 * k3, 4.0 * k4
         q1, q2 = 2.0 * p1, 2.0 * p2
         converged = False
