@@ -179,3 +179,23 @@ def test_with_zero_coefficients_the_node_shifts_by_one_pixel_on_5_0_only():
     shift, left = whole_pixel_shift(measured - points)
     assert np.abs(left).max() < TOL
     assert shift == ((-1, -1) if NEW else (0, 0))
+
+
+@pytest.mark.parametrize("aspect", [1.25, 0.8])
+@pytest.mark.parametrize("model", ["POLYNOMIAL", "NUKE", "BROWN"])
+def test_pixel_aspect_is_cores_aspect(model, aspect):
+    """The tracking camera's pixel_aspect a is core's aspect (fy = a f; NUKE's half side from
+    int(h / a)). 4.2 agrees to 0.06 px. 5.0.1 does not: 1-2 px off, and no translation, not even an
+    affine map, takes it back (measured here: worst 1.4-2.3 px), so it is left as it is."""
+    if NEW:
+        pytest.xfail("Blender 5.0.1's Movie Distortion does not follow pixel_aspect as 4.2 and libmv do")
+    values = dict(LENSES[model], pixel_aspect=aspect)
+    lens = Distortion(model, tuple(LENSES[model][n] for n in ORDER[model]), (W, H))
+    points = dots()
+    img = render_through_the_node(points, model, values, "DISTORT")
+    predicted = lens.distort(points, FOCAL, PP_CORE, aspect)
+    inside = np.all((predicted > 16.0) & (predicted < np.array([W, H]) - 16.0), axis=1)
+    measured = np.array([centroid(img, p) for p in predicted[inside]])
+    assert np.abs(measured - predicted[inside]).max() < 0.06  # the dots resampled onto a stretched grid
+    square = lens.distort(points, FOCAL, PP_CORE)[inside]  # the same lens with square pixels is off
+    assert np.abs(measured - square).max() > 0.25
