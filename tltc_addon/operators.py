@@ -264,6 +264,10 @@ class TLTC_OT_setup_compositing(bpy.types.Operator):
                 "principal point is too near the frame's edge), not taken back"  # fmt: skip
         elif shift != (0, 0):
             message += f"; Movie Distortion's shift of {shift[0]}, {shift[1]} px taken back (Translate node)"
+        aspect = clip.tracking.camera.pixel_aspect
+        if compositing.NEW_COMPOSITOR and abs(aspect - 1.0) > 1e-6:
+            level = "WARNING"
+            message += f"; Blender 5.0's Movie Distortion does not follow a pixel aspect of {aspect:g} (1-2 px off)"
         if abs(w * clip.size[1] - h * clip.size[0]) > max(w, h) * 0.5:
             level = "WARNING"
             message += f"; the render ({w}x{h}) is not the clip's shape ({clip.size[0]}x{clip.size[1]})"
