@@ -334,30 +334,32 @@ class Distortion:
         start = 1.0 / (1.0 + t * (k1 + t * (k2 + t * (k3 + t * k4))))
         x, y = u * start, v * start
         tol = 1e-9 * max(1.0, float(np.abs(xd).max(initial=0.0)))
-        c2, c3, c4 = 2.0 * k2, 3.0 * k3, 4.0 * k4
-        q1, q2 = 2.0 * p1, 2.0 * p2
+        # d(x, y) = (x, y) (R + 2 (p . (x, y))) + p t, p = (p1, p2): libmv's tangential terms regrouped
+        c1, c2, c3, c4 = 2.0 * k1, 4.0 * k2, 6.0 * k3, 8.0 * k4
+        q1, q2, h1, h2 = 2.0 * p1, 2.0 * p2, 4.0 * p1, 4.0 * p2
         converged = False
         with np.errstate(all="ignore"):
             for _ in range(40):
-                x2, y2, xy = x * x, y * y, x * y
+                x2, y2 = x * x, y * y
                 t = x2 + y2
                 radial = 1.0 + t * (k1 + t * (k2 + t * (k3 + t * k4)))
-                dradial = 2.0 * (k1 + t * (c2 + t * (c3 + t * c4)))  # 2 dR/dt
-                shared = q1 * y + q2 * x
-                ex = x * radial + p1 * (t + 2.0 * x2) + q2 * xy - u
-                ey = y * radial + p2 * (t + 2.0 * y2) + q1 * xy - v
-                a = radial + x2 * dradial + 3.0 * q1 * x + q2 * y
-                b = xy * dradial + shared
-                d = radial + y2 * dradial + 3.0 * q2 * y + q1 * x
-                det = a * d - b * b
-                sx = (d * ex - b * ey) / det
-                sy = (a * ey - b * ex) / det
+                dradial = c1 + t * (c2 + t * (c3 + t * c4))  # 2 dR/dt
+                m = radial + (q1 * x + q2 * y)
+                ex = x * m + p1 * t - u
+                ey = y * m + p2 * t - v
+                a = m + x2 * dradial + h1 * x
+                d = m + y2 * dradial + h2 * y
+                b = x * y * dradial + (q2 * x + q1 * y)
+                inv = 1.0 / (a * d - b * b)
+                sx = (d * ex - b * ey) * inv
+                sy = (a * ey - b * ex) * inv
                 x -= sx
                 y -= sy
                 step = max(np.abs(sx).max(initial=0.0), np.abs(sy).max(initial=0.0))
                 if step <= tol:  # Newton: the error left is of the order of step^2
                     converged = True
                     break
+        det = 1.0 / inv
         bad = ~(det > 0.0) | ~(np.maximum(np.abs(sx), np.abs(sy)) <= tol)
         if not converged or bad.any():
             raise ValueError(f"BROWN distortion {self.coefficients}: the inversion did not converge on a "
