@@ -84,10 +84,11 @@ def frame_size(scene) -> tuple[int, int]:
     return int(round(w)), int(round(h))
 
 
-def node_shift(clip, size) -> tuple[int, int] | None:
+def node_shift(clip, size, like=None) -> tuple[int, int] | None:
     """The whole-pixel translation (x, y up) Movie Distortion (Distort) adds on this Blender to an
-    image of `size` through `clip`'s lens, or None where it cannot be measured (the principal
-    point too near the frame's edge). 0 on 4.2, which adds none."""
+    image of `size` through `clip`'s lens (with the compositor settings of scene `like`), or None
+    where it cannot be measured (the principal point too near the frame's edge). 0 on 4.2, which
+    adds none."""
     if not NEW_COMPOSITOR:
         return (0, 0)
     w, h = size
@@ -100,6 +101,9 @@ def node_shift(clip, size) -> tuple[int, int] | None:
     folder = tempfile.mkdtemp(prefix="tltc-probe-")
     scene = bpy.data.scenes.new("TLTC lens probe")
     image = bpy.data.images.new("TLTC lens probe", w, h, float_buffer=True, alpha=True)
+    for name in ("compositor_device", "compositor_precision"):  # the same compositor as the render's
+        if like is not None and hasattr(scene.render, name):
+            setattr(scene.render, name, getattr(like.render, name))
     result = None
     try:
         xs, ys = np.arange(w) + 0.5, np.arange(h) + 0.5  # pixel centres; rows bottom-up as Blender stores them
@@ -150,7 +154,7 @@ def build(scene, clip) -> tuple[int, int] | None:
     """Replace the scene's compositor with the render distorted by `clip`'s lens over `clip`; the
     translation that takes 5.0.1's shift back (x, y up, pixels), or None when it could not be
     measured (then the nodes are built without it)."""
-    shift = node_shift(clip, frame_size(scene))
+    shift = node_shift(clip, frame_size(scene), like=scene)
     tree, out = _new_tree(scene)
     render = tree.nodes.new("CompositorNodeRLayers")
     render.scene = scene
