@@ -95,7 +95,7 @@ def node_shift(clip, size, like=None) -> tuple[int, int] | None:
     cw, ch = clip.size
     cx, cy = clip.tracking.camera.principal_point_pixels
     px, py = cx * w / cw, cy * h / ch  # the principal point in this image, y up (Blender's frame)
-    margin = 8.0 * SIGMA
+    margin = 8.0 * SIGMA + 12.0  # the dot, and room for a shift of up to 12 px
     if not (margin < px < w - margin and margin < py < h - margin):
         return None
     folder = tempfile.mkdtemp(prefix="tltc-probe-")
