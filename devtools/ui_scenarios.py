@@ -229,6 +229,7 @@ def scenarios():
     yield from panel_screenshot()
     yield from animation_scenario()
     yield from edit_mode_scenario()
+    yield from lens_scenario()
 
 
 def edit_mode_scenario():
@@ -361,6 +362,174 @@ def animation_scenario():
     yield 0.5
     cam = bpy.context.scene.camera
     check("undo takes the run back", len(location_keys(cam)) < N_FRAMES, f"{len(location_keys(cam))} keys")
+
+
+LENS = ("POLYNOMIAL", (-0.15, 0.04, 0.0))
+MAGENTA = (1.0, 0.0, 1.0)
+
+
+def plate_image(path, marks_px, core, distortion, focal, principal, size=(1280, 720)):
+    """A plate as the lens made it: a grid of straight (pinhole) lines every 80 px, bent by the
+    lens, and a magenta disc at each mark (core pixels, where the lens puts the marks)."""
+    import numpy as np
+
+    w, h = size
+    u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    plate = np.stack([u.ravel(), v.ravel()], axis=1)
+    straight = distortion.undistort(plate, focal, principal)
+    near = np.min(np.abs((straight + 40.0) % 80.0 - 40.0), axis=1) < 1.2
+    rgb = np.full((h * w, 3), 0.18)
+    rgb[near] = 0.55
+    for m in marks_px:
+        rgb[np.hypot(*(plate - m).T) < 16.0] = MAGENTA
+    img = np.ones((h, w, 4), dtype=np.float32)
+    img[..., :3] = rgb.reshape(h, w, 3)[::-1]  # Blender's rows run bottom-up
+    image = bpy.data.images.new("Plate", w, h)
+    image.pixels.foreach_set(img.ravel())
+    image.filepath_raw = path
+    image.file_format = "PNG"
+    image.save()
+    bpy.data.images.remove(image)
+
+
+def magenta_centroids(shot, points, radius=20):
+    """Per region point (window pixels), the centroid of the magenta pixels within radius."""
+    img = bpy.data.images.load(shot)
+    w, h = img.size
+    import numpy as np
+
+    px = np.array(img.pixels[:], dtype=np.float32).reshape(h, w, 4)
+    bpy.data.images.remove(img)
+    out = []
+    for x, y in points:
+        xi, yi = int(round(x)), int(round(y))
+        patch = px[max(0, yi - radius) : yi + radius + 1, max(0, xi - radius) : xi + radius + 1]
+        mask = (patch[..., 0] > 0.6) & (patch[..., 2] > 0.6) & (patch[..., 1] < 0.3)
+        if mask.sum() < 20:
+            out.append(None)
+            continue
+        ys, xs = np.nonzero(mask)
+        out.append((max(0, xi - radius) + xs.mean(), max(0, yi - radius) + ys.mean()))
+    return out
+
+
+def lens_scenario():
+    """A photo through a lens: the camera's Clip with a POLYNOMIAL lens, a plate whose marks are
+    where the lens put them. After Solve Camera the overlay's dots sit on the marks; with the
+    background undistorted (Blender's own undistortion, through the clip camera the solve wrote)
+    the dots, drawn undistorted, sit on the undistorted marks."""
+    import importlib
+
+    import numpy as np
+
+    core = importlib.import_module("bl_ext.user_default.tltc.core")
+    bridge = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.bridge")
+    viewport = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.viewport")
+    scene = bpy.context.scene
+    scene.view_settings.view_transform = "Standard"
+    win, area, region = view3d()
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    if cam.animation_data:
+        cam.animation_data_clear()
+    if cam.data.animation_data:
+        cam.data.animation_data_clear()
+    cam.tltc.pins.clear()
+    scene.frame_set(1)
+    cube.hide_set(True)
+    cam.location, cam.rotation_euler, cam.data.lens = (6.5, -5.5, 4.2), (math.radians(63), 0.0, math.radians(50)), 30.0
+    bpy.context.view_layer.update()
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    truth = bridge.world_to_core(cam.matrix_world, intr)
+    u, v = np.meshgrid(np.linspace(0.07, 0.93, 6) * intr.width, np.linspace(0.1, 0.9, 4) * intr.height)
+    uv = np.stack([u.ravel(), v.ravel()], axis=1)
+    depth = np.linspace(6.0, 11.0, len(uv))
+    x_cv = np.stack([(uv[:, 0] - intr.principal_point[0]) / intr.focal * depth,
+                     (uv[:, 1] - intr.principal_point[1]) / intr.focal * depth, depth], axis=1)  # fmt: skip
+    M = np.array(cam.matrix_world)
+    world = (x_cv * (1.0, -1.0, -1.0)) @ M[:3, :3].T + M[:3, 3]
+    mesh = bpy.data.meshes.new("Marks")
+    mesh.from_pydata([tuple(p) for p in world], [], [])
+    marks = bpy.data.objects.new("Marks", mesh)
+    scene.collection.objects.link(marks)
+    lens = core.Distortion(LENS[0], LENS[1], (intr.width, intr.height))
+    on_plate = truth.replace(distortion=lens).project(world)
+    path = os.path.join(OUT, "plate.png")
+    plate_image(path, on_plate, core, lens, intr.focal, intr.principal_point)
+    clip = bpy.data.movieclips.load(path)
+    clip.tracking.camera.distortion_model = LENS[0]
+    for name, value in zip(("k1", "k2", "k3"), LENS[1], strict=True):
+        setattr(clip.tracking.camera, name, value)
+    cam.tltc.clip = clip
+    cam.data.show_background_images = True
+    bg = cam.data.background_images.new()
+    bg.source, bg.clip, bg.alpha = "MOVIE_CLIP", clip, 1.0
+    bg.frame_method = "STRETCH"
+    xy = bridge.pixels_to_frame(intr, on_plate)
+    for i, t in enumerate(xy):
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex, pin.target = f"Mark {i}", marks, i, tuple(t)
+    cam.data.lens = 34.0  # off: the solve puts it back
+    cam.rotation_euler.z += math.radians(2.0)
+    cam.tltc.solve_distortion, cam.tltc.robust = "NONE", False
+    bpy.context.view_layer.update()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve(keyframe=False)
+    yield 0.8
+    check("lens: Solve Camera through the clip's lens finds the lens", abs(cam.data.lens - 30.0) < 1e-3,
+          f"{cam.data.lens:.5f} mm; {cam.tltc.last_message}")  # fmt: skip
+    tc = clip.tracking.camera
+    check("lens: the clip camera agrees in pixels",
+          abs(tc.focal_length_pixels - 30.0 / 36.0 * 1280.0) < 1e-2 and
+          abs(tc.principal_point_pixels[0] - 640.0) < 1e-3 and abs(tc.principal_point_pixels[1] - 360.0) < 1e-3,
+          f"{tc.focal_length_pixels:.3f} px, {tuple(tc.principal_point_pixels)}")  # fmt: skip
+
+    area.spaces.active.show_region_ui = False  # the sidebar would cover part of the frame
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.view3d.view_center_camera()
+    yield 0.5
+
+    def plate_only(show):
+        """Hide (show=False) the tool's overlay, Blender's overlays and gizmos, to see the plate alone."""
+        win, area, region = view3d()
+        space = area.spaces.active
+        space.show_gizmo = show  # Blender's overlays stay on: the camera background is one of them
+        for name in ("show_text", "show_floor", "show_axis_x", "show_axis_y", "show_cursor"):
+            setattr(space.overlay, name, show)
+        with bpy.context.temp_override(window=win, area=area, region=region):
+            bpy.ops.wm.tool_set_by_id(name="tltc.pin_tool" if show else "builtin.select_box")
+
+    def dots_and_marks(name):
+        """(gaps, rect): the screen distance from each overlay dot to its mark's centroid on the plate
+        as Blender draws it (a screenshot of the plate alone), then a screenshot with the overlay."""
+        win, area, region = view3d()
+        rv3d = area.spaces.active.region_3d
+        rect = viewport.frame_rect(scene, cam, region, rv3d)
+        dots, _rings, _errors = viewport.pin_marks(scene, cam, bpy.context.evaluated_depsgraph_get(), rect,
+                                                   list(cam.tltc.pins))  # fmt: skip
+        at = [(region.x + d[0], region.y + d[1]) for d in dots]
+        found = magenta_centroids(screenshot("plate_" + name), at)
+        gaps = [math.hypot(a[0] - f[0], a[1] - f[1]) for a, f in zip(at, found, strict=True) if f]
+        return gaps or [math.inf], rect
+
+    plate_only(False)
+    yield 0.5
+    gaps, rect = dots_and_marks("08_lens_plate.png")
+    plate_only(True)
+    yield 0.5
+    screenshot("08_lens_plate.png")
+    scale = (rect.right - rect.left) / 1280.0
+    check("lens: the overlay's dots sit on the plate's marks (within 1.5 px of the screen)",
+          max(gaps) <= 1.5 and len(gaps) == 24,
+          f"{len(gaps)} of 24 marks seen, worst {max(gaps):.2f} px, {scale:.2f} screen px per image px")  # fmt: skip
+    bg.clip_user.use_render_undistorted = True
+    plate_only(False)
+    yield 0.8
+    gaps, _ = dots_and_marks("09_lens_undistorted.png")
+    plate_only(True)
+    yield 0.5
+    screenshot("09_lens_undistorted.png")
+    check("lens: undistorted background, undistorted dots on its marks (Blender's own undistortion)",
+          max(gaps) <= 1.5 and len(gaps) == 24, f"{len(gaps)} of 24 marks seen, worst {max(gaps):.2f} px")  # fmt: skip
 
 
 def location_keys(cam):
