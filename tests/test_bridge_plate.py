@@ -23,10 +23,11 @@ def camera_data(lens=50.0, fit="AUTO", shift=(0.0, 0.0)):
 
 
 def test_clip_camera_worked_by_hand(bridge):
-    focal, (px, py) = bridge.intrinsics_to_clip_camera(
-        bridge.clip_intrinsics(camera_data(50.0, shift=(0.1, -0.2)), (1920, 1080))
-    )
+    intr = bridge.clip_intrinsics(camera_data(50.0, shift=(0.1, -0.2)), (1920, 1080))
+    values = bridge.intrinsics_to_clip_camera(intr)
+    focal, (px, py) = values["focal_length_pixels"], values["principal_point_pixels"]
     assert focal == pytest.approx(50.0 / 36.0 * 1920.0)
+    assert focal * values["sensor_width"] / 1920.0 == pytest.approx(50.0)  # the clip's focal length in mm
     # Blender counts the principal point from the bottom-left; its shift is (W/2 - px) / W, (H/2 - py) / W
     # (BKE_tracking_camera_shift_get): 0.1 and -0.2 back.
     assert (px, py) == pytest.approx((960.0 - 192.0, 540.0 + 384.0))
@@ -34,11 +35,13 @@ def test_clip_camera_worked_by_hand(bridge):
 
 
 def test_a_portrait_clip_fits_its_height(bridge):
-    focal, principal = bridge.intrinsics_to_clip_camera(bridge.clip_intrinsics(camera_data(35.0), (1080, 1920)))
-    assert focal == pytest.approx(35.0 / 36.0 * 1920.0) and principal == pytest.approx((540.0, 960.0))
+    values = bridge.intrinsics_to_clip_camera(bridge.clip_intrinsics(camera_data(35.0), (1080, 1920)))
+    assert values["focal_length_pixels"] == pytest.approx(35.0 / 36.0 * 1920.0)
+    assert values["principal_point_pixels"] == pytest.approx((540.0, 960.0))
+    assert values["focal_length_pixels"] * values["sensor_width"] / 1080.0 == pytest.approx(35.0)
     # Horizontal fit on the same clip: the sensor across the width.
-    focal, _ = bridge.intrinsics_to_clip_camera(bridge.clip_intrinsics(camera_data(35.0, "HORIZONTAL"), (1080, 1920)))
-    assert focal == pytest.approx(35.0 / 36.0 * 1080.0)
+    values = bridge.intrinsics_to_clip_camera(bridge.clip_intrinsics(camera_data(35.0, "HORIZONTAL"), (1080, 1920)))
+    assert values["focal_length_pixels"] == pytest.approx(35.0 / 36.0 * 1080.0)
 
 
 @pytest.mark.parametrize(

@@ -194,11 +194,17 @@ def clip_intrinsics(cam_data, clip_size, clip_pixel_aspect=1.0) -> Intrinsics:
     return camera_data_to_intrinsics(_ClipRender(int(clip_size[0]), int(clip_size[1]), clip_pixel_aspect), cam_data)
 
 
-def intrinsics_to_clip_camera(clip_intr: Intrinsics) -> tuple[float, tuple[float, float]]:
-    """(focal_length_pixels, principal_point_pixels) of a tracking camera that agrees with the camera
-    in the clip's pixels (clip_intrinsics): Blender counts the principal point from the clip's
-    bottom-left, y up; core from its top-left, y down."""
-    return float(clip_intr.focal), core_principal_point_to_clip(clip_intr.principal_point, (0.0, clip_intr.height))
+def intrinsics_to_clip_camera(clip_intr: Intrinsics) -> dict:
+    """The tracking camera values ({property: value}, in the order to set them) that agree with the
+    camera in the clip's pixels (clip_intrinsics): a sensor_width that makes the tracking camera's
+    focal length in mm (focal_length_pixels sensor_width / clip width) the camera's lens,
+    focal_length_pixels (set once the clip's size is known, or Blender reads it as mm) and
+    principal_point_pixels (y up from the clip's bottom-left: core_principal_point_to_clip)."""
+    return {
+        "sensor_width": float(clip_intr.sensor * clip_intr.width / clip_intr.viewfac),
+        "focal_length_pixels": float(clip_intr.focal),
+        "principal_point_pixels": core_principal_point_to_clip(clip_intr.principal_point, (0.0, clip_intr.height)),
+    }
 
 
 def clip_size_in_render(render, cam_data, clip_size, clip_pixel_aspect=1.0) -> tuple[float, float]:

@@ -8,9 +8,6 @@ from __future__ import annotations
 
 from . import bridge
 
-# What a solve may change on the clip's tracking camera: put back bit for bit by restore().
-AGREEMENT = ("focal_length_pixels", "principal_point")
-
 
 def tracks_clip(scene, cam):
     """The clip whose tracks the pins' `track` names: the camera's Clip, else the scene's active clip."""
@@ -76,6 +73,7 @@ def snapshot(clip) -> dict:
     """The exact values of the tracking camera a solve may write, by property name."""
     tc = clip.tracking.camera
     saved = {name: getattr(tc, name) for name in _all_coefficient_names()}
+    saved["sensor_width"] = tc.sensor_width
     saved["focal_length_pixels"] = tc.focal_length_pixels
     saved["principal_point"] = tuple(tc.principal_point)
     return saved
@@ -92,13 +90,10 @@ def restore(clip, saved: dict) -> None:
 
 def agreement(scene, cam) -> dict:
     """The tracking camera values that agree with the Blender camera as it is now, in the clip's
-    pixels: focal_length_pixels and principal_point_pixels."""
+    pixels (bridge.intrinsics_to_clip_camera)."""
     clip = cam.tltc.clip
-    tc = clip.tracking.camera
-    focal, principal = bridge.intrinsics_to_clip_camera(
-        bridge.clip_intrinsics(cam.data, tuple(clip.size), tc.pixel_aspect)
-    )
-    return {"focal_length_pixels": focal, "principal_point_pixels": principal}
+    intr = bridge.clip_intrinsics(cam.data, tuple(clip.size), clip.tracking.camera.pixel_aspect)
+    return bridge.intrinsics_to_clip_camera(intr)
 
 
 def write(clip, values: dict) -> None:

@@ -54,8 +54,8 @@ def lens_values(clip):
 
 def clip_state(clip):
     tc = clip.tracking.camera
-    names = ("focal_length_pixels", "k1", "k2", "k3", "division_k1", "division_k2", "nuke_k1", "nuke_k2",
-             "brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2")  # fmt: skip
+    names = ("sensor_width", "focal_length_pixels", "k1", "k2", "k3", "division_k1", "division_k2", "nuke_k1",
+             "nuke_k2", "brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2")  # fmt: skip
     return repr((tuple(getattr(tc, n) for n in names), tuple(tc.principal_point), tc.distortion_model))
 
 
@@ -111,6 +111,7 @@ def assert_clip_agrees(cam, clip):
     assert cam.data.shift_x == 0.0 and cam.data.shift_y == 0.0 and cam.data.sensor_fit == "AUTO"
     assert tc.focal_length_pixels == pytest.approx(cam.data.lens / cam.data.sensor_width * max(w, h), rel=1e-6)
     assert tuple(tc.principal_point_pixels) == pytest.approx((w / 2.0, h / 2.0), abs=1e-3)
+    assert tc.focal_length == pytest.approx(cam.data.lens, rel=1e-5)  # the Movie Clip Editor shows the lens in mm
 
 
 def pin_errors(cam):
