@@ -37,6 +37,8 @@ import numpy as np  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Euler, Vector  # noqa: E402
 
+from benchmarks import blender_scenes  # noqa: E402
+
 PINS = 20
 FRAMES = 250
 ROUNDS = 5
@@ -49,34 +51,6 @@ def truth(frame):
     loc = Vector((3.0 * math.sin(2.0 * s), -12.0 + 3.0 * s, 2.0 + 1.5 * s))
     rot = Euler((1.35 + 0.1 * s, 0.05 * math.sin(5.0 * s), 0.25 * math.sin(2.0 * s)), "XYZ")
     return lens, loc, rot
-
-
-LENS = ("POLYNOMIAL", {"k1": -0.1, "k2": 0.02})
-
-
-def add_plate(scene, cam):
-    """A one-frame clip of the render's size with LENS, as the camera's Clip."""
-    w, h = scene.render.resolution_x, scene.render.resolution_y
-    img = bpy.data.images.new("Plate", w // 8, h // 8)
-    img.pixels.foreach_set(np.ones((h // 8) * (w // 8) * 4, dtype=np.float32))
-    img.filepath_raw = str(Path(tempfile.mkdtemp()) / "plate.png")
-    img.file_format = "PNG"
-    img.save()
-    clip = bpy.data.movieclips.load(img.filepath_raw)
-    model, values = LENS
-    clip.tracking.camera.distortion_model = model
-    for name, value in values.items():
-        setattr(clip.tracking.camera, name, value)
-    cam.tltc.clip = clip
-
-
-def plate_xy(scene, cam, world):
-    """Camera-frame coordinates where the camera, through its clip's lens, puts the world points."""
-    bridge = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.bridge")
-    plate = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.plate")
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-    camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), plate.distortion(scene, cam))
-    return bridge.pixels_to_frame(intr, camera.project(np.asarray(world, dtype=float)))
 
 
 def build_scene(lens=False):
@@ -116,14 +90,14 @@ def build_scene(lens=False):
         pin = cam.tltc.pins.add()
         pin.name, pin.object, pin.vertex = f"Set:{i}", obj, i
     if lens:
-        add_plate(scene, cam)
+        blender_scenes.add_plate(scene, cam)
     for f in range(1, FRAMES + 1):
         scene.frame_set(f)
         set_camera(cam, *truth(f))
         ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
         world = [ev.matrix_world @ ev.data.vertices[pin.vertex].co for pin in cam.tltc.pins]
         if lens:
-            xy = plate_xy(scene, cam, [tuple(p) for p in world])
+            xy = blender_scenes.plate_xy(scene, cam, [tuple(p) for p in world])
         else:
             xy = [tuple(world_to_camera_view(scene, cam, p))[:2] for p in world]
         for pin, target in zip(cam.tltc.pins, xy, strict=True):
@@ -197,7 +171,7 @@ def bench(lens):
         scene.frame_set(f)
         worst = max(worst, (cam.location - truth(f)[1]).length)
     added_ms = (solve_s - loop_s) / FRAMES * 1e3
-    through = f", through a {LENS[0]} lens (the camera's Clip)" if lens else ""
+    through = f", through a {blender_scenes.LENS[0]} lens (the camera's Clip)" if lens else ""
     print(f"\nsolve_animation, {PINS} pins, {FRAMES} frames{through} (bpy {bpy.app.version_string}, best of {ROUNDS})")
     print("| | s | frames/s | ms/frame |")
     print("|---|---:|---:|---:|")

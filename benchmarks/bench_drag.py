@@ -4,7 +4,9 @@ write the camera into the scene) with 20 pins, the latency the viewport tool add
     .venv/bin/python -m benchmarks.bench_drag
 
 Target: at most 2 ms a step, so dragging stays smooth at 60 Hz. Reported next to the solve alone
-(core.solve on the same arrays) so the Blender-side cost is visible.
+(core.solve on the same arrays) so the Blender-side cost is visible. Then the same through a lens
+(the camera's Clip with a POLYNOMIAL distortion, targets where it puts the pins): the lens held,
+and its k1 solved with every step (written into the clip too).
 """
 
 import importlib
@@ -29,8 +31,17 @@ STEPS = 400
 
 def main():
     blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
+    for lens in ("", "NONE", "K1"):
+        bench(lens)
+
+
+def bench(lens):
     drag = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.drag")
     scene, cam = blender_scenes.scene_with_pins(PINS)
+    if lens:
+        blender_scenes.add_plate(scene, cam)
+        blender_scenes.lens_targets(scene, cam)
+        cam.tltc.solve_distortion = lens
     session = drag.DragSession(bpy.context, cam.tltc.pins[0])
     start = tuple(cam.tltc.pins[0].target)
     # A mouse path: a small circle traced in 1-3 pixel steps, as a 60 Hz drag would send.
@@ -49,7 +60,8 @@ def main():
         solve_ms.append((time.perf_counter() - t0) * 1e3)
     iters = sol.iterations
     p = lambda xs, q: float(np.percentile(xs, q))  # noqa: E731
-    print(f"drag step with {PINS} pins over {STEPS} mouse moves (bpy {bpy.app.version_string})")
+    through = {"": "", "NONE": ", through a lens", "K1": ", through a lens, its k1 solved"}[lens]
+    print(f"\ndrag step with {PINS} pins over {STEPS} mouse moves{through} (bpy {bpy.app.version_string})")
     print("| | median ms | p95 ms | max ms |")
     print("|---|---:|---:|---:|")
     for label, xs in (("drag step (solve + write camera)", step_ms), ("core.solve alone (warm start)", solve_ms)):

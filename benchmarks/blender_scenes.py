@@ -1,5 +1,10 @@
 """Blender scenes for the benchmarks that drive the add-on: n pins on the vertices of one mesh,
-seen by the scene's camera, each target where its vertex projects (plus optional noise)."""
+seen by the scene's camera, each target where its vertex projects (plus optional noise); a plate
+with a lens as the camera's Clip, and where that lens puts points."""
+
+import importlib
+import tempfile
+from pathlib import Path
 
 import bpy
 import numpy as np
@@ -31,3 +36,39 @@ def scene_with_pins(n, *, seed=7, noise_px=0.0, name=lambda i: f"P{i}"):
         view = world_to_camera_view(scene, cam, obj.matrix_world @ v.co)
         pin.target = (view.x + offsets[i, 0], view.y + offsets[i, 1])
     return scene, cam
+
+
+LENS = ("POLYNOMIAL", {"k1": -0.1, "k2": 0.02})
+
+
+def add_plate(scene, cam):
+    """A one-frame clip of the render's size with LENS, as the camera's Clip."""
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    img = bpy.data.images.new("Plate", w // 8, h // 8)
+    img.pixels.foreach_set(np.ones((h // 8) * (w // 8) * 4, dtype=np.float32))
+    img.filepath_raw = str(Path(tempfile.mkdtemp()) / "plate.png")
+    img.file_format = "PNG"
+    img.save()
+    clip = bpy.data.movieclips.load(img.filepath_raw)
+    model, values = LENS
+    clip.tracking.camera.distortion_model = model
+    for name, value in values.items():
+        setattr(clip.tracking.camera, name, value)
+    cam.tltc.clip = clip
+
+
+def lens_targets(scene, cam):
+    """Put every pin's target where the camera's Clip's lens puts its vertex."""
+    pins = cam.tltc.pins
+    world = [tuple(p.object.matrix_world @ p.object.data.vertices[p.vertex].co) for p in pins]
+    for pin, xy in zip(pins, plate_xy(scene, cam, world), strict=True):
+        pin.target = tuple(xy)
+
+
+def plate_xy(scene, cam, world):
+    """Camera-frame coordinates where the camera, through its clip's lens, puts the world points."""
+    bridge = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.bridge")
+    plate = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.plate")
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), plate.distortion(scene, cam))
+    return bridge.pixels_to_frame(intr, camera.project(np.asarray(world, dtype=float)))
