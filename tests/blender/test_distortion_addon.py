@@ -290,6 +290,23 @@ def test_pins_added_with_a_lens_start_on_the_plate(empty_scene, tmp_path):
     assert cam.data.lens == pytest.approx(lens, rel=1e-6) and np.abs(np.array(cam.matrix_world) - world).max() < 1e-5
 
 
+def test_what_core_is_asked_to_solve(empty_scene, tmp_path):
+    """Distortion None holds the clip's lens (lock "distortion"); K1 / K1 and K2 name the coefficients;
+    without a Clip the options are today's."""
+    scene = empty_scene
+    cam, clip, obj, _ = lens_rig(scene, tmp_path, "NUKE")
+    build = addon("solve_setup").build
+    expected = {"NONE": ((), True), "K1": (("k1",), False), "K1_K2": (("k1", "k2"), False)}
+    for setting, (names, locked) in expected.items():
+        cam.tltc.solve_distortion = setting
+        options = build(bpy.context, keyframe=False).solved.core_options()
+        assert options.get("solve_distortion", ()) == names and ("distortion" in options["lock"]) == locked
+    cam.tltc.clip, cam.tltc.solve_distortion = None, "NONE"
+    setup = build(bpy.context, keyframe=False)
+    assert setup.distortion is None and "distortion" not in setup.solved.lock
+    assert "solve_distortion" not in setup.solved.core_options()
+
+
 def test_undo_takes_back_camera_and_clip_in_one_step(empty_scene, tmp_path):
     scene = empty_scene
     cam, clip, obj, _ = lens_rig(scene, tmp_path, "POLYNOMIAL")
