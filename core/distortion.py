@@ -55,9 +55,12 @@ def _solve_increasing(fun, target, hi, model):
     target = np.asarray(target, dtype=float)
     hi = np.broadcast_to(np.asarray(hi, dtype=float), target.shape)
     tol = 1e-14 * np.maximum(target, 1e-300)
-    r = np.minimum(target, 0.5 * hi)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        g = fun(np.minimum(target, 0.5 * hi))[0]
+        r = np.where(g > 0.0, target * target / g, target)  # start: one fixed-point step, r = rd / (g(rd) / rd)
+    r = np.minimum(r, 0.5 * hi)
     bounded = bool(np.isfinite(hi).any())
-    big = 1e-15 * float(target.max(initial=0.0))
+    big = 1e-9 * float(target.max(initial=0.0))  # Newton: what is left after a step is of the order of step^2
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for _ in range(30):
             value, slope = fun(r)
@@ -158,10 +161,10 @@ class Distortion:
         """(g(r), g'(r)): undistorted radius -> distorted radius (not NUKE)."""
         k = self.coefficients
         t = r * r
-        if self.model == "DIVISION":
+        if self.model == "DIVISION":  # libmv distortion_models.h, ApplyDivisionDistortionModel, radially
             den = 1.0 + t * (k[0] + t * k[1])
             return r / den, (1.0 - t * (k[0] + 3.0 * t * k[1])) / (den * den)
-        ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]
+        ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]  # libmv Apply{Polynomial,Brown}: radial part
         poly, dpoly = 0.0, 0.0
         for i in range(len(ks), 0, -1):  # Horner: sum k_i t^i and sum (2i + 1) k_i t^i
             poly = (poly + ks[i - 1]) * t
@@ -172,7 +175,7 @@ class Distortion:
         """(h(D), h'(D)) in NUKE's units: distorted radius -> undistorted radius."""
         k1, k2 = self.coefficients
         t = d * d
-        den = 1.0 + t * (k1 + t * k2)
+        den = 1.0 + t * (k1 + t * k2)  # libmv distortion_models.h, InvertNukeDistortionModel, radially
         return d / den, (1.0 - t * (k1 + 3.0 * t * k2)) / (den * den)
 
     def _fold(self) -> float:
@@ -224,7 +227,7 @@ class Distortion:
             y = -y  # Blender's frame, y up
         t = x * x + y * y
         if self.model == "DIVISION":
-            den = 1.0 + t * (k[0] + t * k[1])
+            den = 1.0 + t * (k[0] + t * k[1])  # libmv distortion_models.h, ApplyDivisionDistortionModel
             xd = xy / den[:, None]
             if not derivatives:
                 return (xd,)
@@ -243,13 +246,13 @@ class Distortion:
         for i in range(len(ks) - 1, 0, -1):
             radial = radial * t + ks[i - 1]
             dradial = dradial * t + i * ks[i - 1]
-        radial = radial * t + 1.0
+        radial = radial * t + 1.0  # libmv Apply{Polynomial,Brown}DistortionModel's radial term
         u = np.stack([x, y], axis=1) if self.model == "BROWN" else xy  # the formula's frame
         xd = u * radial[:, None]
         if self.model == "BROWN":
             p1, p2 = k[4], k[5]
             xy2 = 2.0 * x * y
-            xd[:, 0] += p1 * (t + 2.0 * x * x) + p2 * xy2
+            xd[:, 0] += p1 * (t + 2.0 * x * x) + p2 * xy2  # libmv ApplyBrownDistortionModel
             xd[:, 1] += p2 * (t + 2.0 * y * y) + p1 * xy2
             xd[:, 1] *= -1.0  # back to core's y down
         if not derivatives:
@@ -330,7 +333,7 @@ class Distortion:
         t = u * u + v * v  # start: one fixed-point step of the radial part
         start = 1.0 / (1.0 + t * (k1 + t * (k2 + t * (k3 + t * k4))))
         x, y = u * start, v * start
-        tol = 1e-11 * max(1.0, float(np.abs(xd).max(initial=0.0)))
+        tol = 1e-9 * max(1.0, float(np.abs(xd).max(initial=0.0)))
         c2, c3, c4 = 2.0 * k2, 3.0 * k3, 4.0 * k4
         q1, q2 = 2.0 * p1, 2.0 * p2
         converged = False
