@@ -530,6 +530,21 @@ def lens_scenario():
     screenshot("09_lens_undistorted.png")
     check("lens: undistorted background, undistorted dots on its marks (Blender's own undistortion)",
           max(gaps) <= 1.5 and len(gaps) == 24, f"{len(gaps)} of 24 marks seen, worst {max(gaps):.2f} px")  # fmt: skip
+    # The panel with the clip's lens shown under Solve, after a solve of k1.
+    win, area, region = view3d()
+    cam.tltc.solve_distortion = "K1"
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve(keyframe=False)
+    area.spaces.active.show_region_ui = True
+    yield 0.5
+    sidebar = next(r for r in area.regions if r.type == "UI")
+    with bpy.context.temp_override(window=win, area=area, region=sidebar):
+        for _ in range(3):
+            bpy.ops.view2d.scroll_down(page=True)  # down to Solve: Clip, Distortion and the clip's lens
+    yield 0.8
+    screenshot("10_lens_panel.png")
+    check("lens: solving k1 keeps the lens", abs(clip.tracking.camera.k1 - LENS[1][0]) < 1e-4,
+          f"k1 {clip.tracking.camera.k1:.6f}, σ {tuple(cam.tltc.last_sigma_distortion)}")  # fmt: skip
 
 
 def location_keys(cam):
