@@ -141,6 +141,66 @@ def test_solve_camera_recovers_camera_and_lens(empty_scene, tmp_path, model, sol
     assert (min(solved_sigma) >= 0.0) if solve_distortion == "K1_K2" else solved_sigma == (-1.0, -1.0)
 
 
+def test_lens_shift_and_k1_together_and_the_clip_follows_the_principal_point(empty_scene, tmp_path):
+    """An off-centre principal point (lens shift) is the lens's centre: solved with k1, and written
+    into the clip camera (by hand, as BKE_tracking_camera_shift_get has it under horizontal fit:
+    shift_x = (w/2 - cx) / w, shift_y = (h/2 - cy_up) / w)."""
+    scene = empty_scene
+    scene.render.resolution_x, scene.render.resolution_y = 1280, 720
+    clip = make_plate(tmp_path / "plate.png", (640, 360))
+    cam = add_camera(lens=LENS_MM)
+    aim(cam, (7.0, -6.0, 4.0), roll=0.1)
+    cam.data.shift_x, cam.data.shift_y = 0.04, -0.03
+    bpy.context.view_layer.update()
+    cam.tltc.clip = clip
+    set_lens(clip, "BROWN", LENSES["BROWN"])
+    world = grid_points(scene, cam)
+    obj = add_mesh("Points", world)
+    for i, xy in enumerate(plate_targets(scene, cam, world)):
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex, pin.target = f"P{i}", obj, i, tuple(xy)
+    truth = np.array(cam.matrix_world)
+    cam.data.shift_x = cam.data.shift_y = 0.0
+    set_lens(clip, "BROWN", [v * 0.8 if k == 0 else v for k, v in enumerate(LENSES["BROWN"])])
+    cam.tltc.solve_shift, cam.tltc.solve_distortion, cam.tltc.robust = True, "K1", False
+    nudge_camera(cam, degrees=1.0, move=0.1, lens_factor=1.1)
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.ok and outcome.level == "INFO", outcome.message
+    assert (cam.data.shift_x, cam.data.shift_y) == pytest.approx((0.04, -0.03), abs=1e-5)
+    assert cam.data.lens == pytest.approx(LENS_MM, rel=1e-4) and np.abs(np.array(cam.matrix_world) - truth).max() < 1e-4
+    assert lens_values(clip)[0] == pytest.approx(LENSES["BROWN"][0], rel=1e-3)
+    pp = tuple(clip.tracking.camera.principal_point_pixels)
+    assert pp == pytest.approx((320.0 - cam.data.shift_x * 640.0, 180.0 - cam.data.shift_y * 640.0), abs=1e-3)
+
+
+def test_a_4_3_clip_on_a_16_9_render(empty_scene, tmp_path):
+    """The clip keeps its width and loses the top and bottom (clip_to_frame's mapping): the lens acts
+    in the clip's own pixels, and the clip camera agrees in them."""
+    scene = empty_scene
+    cam, clip, obj, (lens, world) = lens_rig(scene, tmp_path, "NUKE", render=(1280, 720), clip_size=(640, 480))
+    cam.tltc.solve_distortion, cam.tltc.robust = "K1_K2", False
+    true_lens = lens_values(clip)
+    set_lens(clip, "NUKE", [0.8 * v for v in true_lens])
+    nudge_camera(cam, degrees=2.0, move=0.2, lens_factor=1.2)
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.ok and outcome.level == "INFO", outcome.message
+    assert cam.data.lens == pytest.approx(lens, rel=1e-4)
+    assert lens_values(clip) == pytest.approx(true_lens, rel=1e-3)
+    assert_clip_agrees(cam, clip)
+
+
+def test_an_orthographic_camera_with_a_clip_without_a_lens_solves_as_today(empty_scene, tmp_path):
+    scene = empty_scene
+    cam, clip, obj, _ = lens_rig(scene, tmp_path, "POLYNOMIAL")
+    set_lens(clip, "POLYNOMIAL", (0.0, 0.0, 0.0))
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 9.0
+    bpy.context.view_layer.update()
+    for pin, xy in zip(cam.tltc.pins, plate_targets(scene, cam, grid_points(scene, cam)), strict=True):
+        pin.target = tuple(xy)
+    setup = addon("solve_setup").build(bpy.context, keyframe=False)
+    assert setup.distortion is None and "distortion" not in setup.solved.lock
+
+
 def test_without_the_lens_the_same_pins_miss(empty_scene, tmp_path):
     """The plate is bent: the same pins solved as a pinhole (no Clip) fit far worse."""
     scene = empty_scene
