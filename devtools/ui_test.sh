@@ -15,8 +15,25 @@ timeout 300 chroot "$ROOT_DIR" /usr/bin/env BLENDER_USER_RESOURCES=/tmp/tltc-ui/
   xvfb-run -a -s "-screen 0 1280x800x24" \
   blender --factory-startup --enable-event-simulate --python /tmp/tltc-ui/ui_scenarios.py \
   -- /tmp/tltc-ui/tltc.zip /tmp/tltc-ui/out > "$WORK/log.txt" 2>&1 || status=$?
+# Match Photo in the window: two of the real sample photos, copied (never written to where they live).
+SAMPLES="${TLTC_EXTERNAL_DATA:-$(cd .. && pwd)/shared/external}/exif-samples"
+photo_status=0
+if [ -f "$SAMPLES/gps_DSCN0021.jpg" ] && [ -f "$SAMPLES/hdr_canon_hdr_NO.jpg" ]; then
+  mkdir -p "$WORK/photos" "$WORK/user-photo"
+  cp "$SAMPLES/gps_DSCN0021.jpg" "$SAMPLES/hdr_canon_hdr_NO.jpg" "$WORK/photos/"
+  cp devtools/ui_photo.py "$WORK/"
+  timeout 300 chroot "$ROOT_DIR" /usr/bin/env BLENDER_USER_RESOURCES=/tmp/tltc-ui/user-photo HOME=/tmp/tltc-ui \
+    xvfb-run -a -s "-screen 0 1280x800x24" \
+    blender --factory-startup --enable-event-simulate --python /tmp/tltc-ui/ui_photo.py \
+    -- /tmp/tltc-ui/tltc.zip /tmp/tltc-ui/out /tmp/tltc-ui/photos > "$WORK/log-photo.txt" 2>&1 || photo_status=$?
+else
+  echo "ui photo: skipped, the sample photos are not in $SAMPLES" > "$WORK/log-photo.txt"
+fi
 mkdir -p out/ui
 cp "$WORK"/out/* out/ui/ 2>/dev/null || true
 cp "$WORK/log.txt" out/ui/log.txt
+cp "$WORK/log-photo.txt" out/ui/log-photo.txt
 grep -E "^(PASS|FAIL)|ui scenarios:" "$WORK/log.txt" || tail -n 30 "$WORK/log.txt"
-exit $status
+grep -E "^(PASS|FAIL)|ui photo" "$WORK/log-photo.txt" || tail -n 30 "$WORK/log-photo.txt"
+[ "$status" -ne 0 ] && exit $status
+exit $photo_status

@@ -261,8 +261,8 @@ _seen: dict = {}
 
 @persistent
 def follow_scene_camera(scene, depsgraph=None):
-    """depsgraph_update_post / frame_change_post: when the scene's camera is another one than last
-    time and it is a matched camera, set the render to its photo."""
+    """depsgraph_update_post: when the scene's camera is another one than last time and it is a
+    matched camera, set the render to its photo."""
     cam = scene.camera
     key = scene.as_pointer()
     now = cam.as_pointer() if cam is not None else 0
@@ -279,8 +279,9 @@ def _forget(*args):
     _seen.clear()
 
 
-HANDLERS = (("depsgraph_update_post", follow_scene_camera), ("frame_change_post", follow_scene_camera),
-            ("load_post", _forget))
+# Not frame_change_post: camera markers switch cameras while rendering, and the render's size must
+# not change under a render job.
+HANDLERS = (("depsgraph_update_post", follow_scene_camera), ("load_post", _forget))
 
 
 def register():

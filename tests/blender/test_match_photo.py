@@ -167,6 +167,19 @@ def test_png_tiff_and_exr(scene, tmp_path):
         check_matched(scene, scene.camera, *size, 50.0, 36.0)
 
 
+def test_a_tiff_stored_sideways_comes_out_upright(scene, tmp_path):
+    Image = pytest.importorskip("PIL.Image")  # a TIFF writer that takes EXIF tags (not in the 4.2 venv)
+    stored = (stored_from_upright(picture(60, 40), 6) * 255).astype(np.uint8)
+    im = Image.fromarray(stored)
+    exif = im.getexif()
+    exif[0x0112] = 6
+    path = str(tmp_path / "scan.tif")
+    im.save(path, exif=exif.tobytes())
+    assert match(path) == {"FINISHED"}
+    check_matched(scene, scene.camera, 60, 40, 50.0, 36.0)
+    assert_upright(scene.camera.tltc.clip.filepath, 60, 40)
+
+
 def test_a_new_camera(scene, tmp_path):
     old = scene.camera
     path = jpeg(tmp_path / "street.jpg", picture(80, 60), focal=35, focal35=35)
