@@ -230,12 +230,16 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
     remember(cam, plan, clip, path)
     scene.render.resolution_x, scene.render.resolution_y = plan.width, plan.height
     scene.render.pixel_aspect_x, scene.render.pixel_aspect_y = plan.pixel_aspect
-    clip_tracking_camera(clip, data)
+    if data.type == "PERSP":
+        clip_tracking_camera(clip, data)
     if scene.active_clip is None:
         scene.active_clip = clip
     _seen[scene.as_pointer()] = cam.as_pointer()
     copy = os.path.basename(source) if source != path else ""
     message = photo.report(plan, cam.name, os.path.basename(path), copy=copy, copy_reason=copy_reason)
+    if data.type != "PERSP":
+        kind = data.type.lower()
+        message += f". '{cam.name}' is {kind}, not perspective: the clip's tracking camera is left as it is"
     level = "WARNING" if plan.lens is None or plan.sensor is None else "INFO"
     return Outcome(True, message, level)
 

@@ -180,6 +180,22 @@ def test_a_tiff_stored_sideways_comes_out_upright(scene, tmp_path):
     assert_upright(scene.camera.tltc.clip.filepath, 60, 40)
 
 
+def test_an_orthographic_camera_keeps_its_clip_tracking_camera(scene, tmp_path):
+    scene.camera.data.type = "ORTHO"
+    outcome = addon("match_photo").match(bpy.context, jpeg(tmp_path / "a.jpg", picture(80, 60), focal=35))
+    assert outcome.ok and "not perspective" in outcome.message
+    tracking = scene.camera.tltc.clip.tracking.camera
+    assert (tracking.focal_length, tracking.sensor_width) == (24.0, 35.0)  # Blender's defaults, not written
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (80, 60)
+
+
+def test_the_clip_starts_at_the_frame_it_is_matched_at(scene, tmp_path):
+    scene.frame_set(12)
+    assert match(jpeg(tmp_path / "DSC_0100.jpg", picture(40, 30))) == {"FINISHED"}
+    clip = scene.camera.tltc.clip
+    assert clip.frame_start == 12 and clip.frame_duration == 1
+
+
 def test_a_new_camera(scene, tmp_path):
     old = scene.camera
     path = jpeg(tmp_path / "street.jpg", picture(80, 60), focal=35, focal35=35)
