@@ -422,3 +422,19 @@ def test_real_rotated_photos_come_out_the_right_way_up(scene, tmp_path):
     stored_3 = read_top_down(SAMPLES / "orientation_landscape_3.jpg")
     assert np.abs(a - b).mean() < 0.02
     assert np.abs(a - stored_3).mean() > 5 * np.abs(a - b).mean()
+
+
+@pytest.mark.parametrize(
+    "name", ["hdr_canon_hdr_NO.jpg", "orientation_landscape_3.jpg", "orientation_landscape_8.jpg",
+             "orientation_portrait_5.jpg"],
+)
+def test_real_rotated_photos_agree_with_pillows_exif_transpose(scene, tmp_path, name):
+    Image = pytest.importorskip("PIL.Image")  # an independent reader of the orientation (not in the 4.2 venv)
+    ImageOps = pytest.importorskip("PIL.ImageOps")
+    assert match(real(name, tmp_path)) == {"FINISHED"}
+    ours = read_top_down(scene.camera.tltc.clip.filepath)
+    with Image.open(SAMPLES / name) as im:
+        theirs = np.asarray(ImageOps.exif_transpose(im).convert("RGB"), dtype=np.float32) / 255.0
+    assert ours.shape == theirs.shape
+    # two JPEG decoders differ by a level or two; a wrong turn differs by far more
+    assert np.abs(ours - theirs).mean() < 0.01
