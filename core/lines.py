@@ -13,6 +13,8 @@ case: the line then runs along the projected direction.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .camera import Camera
@@ -64,34 +66,36 @@ def edge_block(ends, L, R, C, f, pp, aspect, distortion, floor=0.0, jacobian=Tru
 def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
     """(r (j, 2), J (j, 2, n_params) or None) of direction pins with pinhole segments S (j, 2, 2):
     v = K R d (notes, "Image Center using Vanishing Points"), l = m x v through the midpoint m
-    ("Line Basics"), r_e = l . p_e / |l_12|. dv/df = (u_1, a u_2, 0), dv/dc = (u_3, 0, 0) and
-    (0, u_3, 0), dv/domega_i = K (e_i x u) with u = R d (Sec. 3.1's update); dl = m x dv;
-    dr = dl . p / n - r (l_1 dl_1 + l_2 dl_2) / n^2. No position and no distortion columns."""
+    ("Line Basics"), r_e = l . p_e / |l_12|. As l . p_e = v . (p_e x m) = v . q_e and p_2 - m =
+    m - p_1, r_2 = -r_1: one row is computed. With dl = m x dv, dr = g . dv for
+    g = (q - (r / n) (l_2, -l_1, m_y l_1 - m_x l_2)) / n, n = |l_12|; dv/df = (u_1, a u_2, 0),
+    dv/dc = (u_3, 0, 0) and (0, u_3, 0) with u = R d, and dv/domega_i = K (e_i x u) (Sec. 3.1's
+    update), so dr/domega = u x K^T g. No position and no distortion columns."""
     D = np.asarray(dirs, dtype=float)
-    j = len(D)
-    u = D @ R.T  # R d, camera frame
+    u0, u1, u2 = (D @ np.asarray(R).T).T  # R d, camera frame
     a = aspect
-    v = np.stack([f * u[:, 0] + pp[0] * u[:, 2], a * f * u[:, 1] + pp[1] * u[:, 2], u[:, 2]], axis=1)
-    mid = np.empty((j, 3))
-    mid[:, :2] = 0.5 * (S[:, 0] + S[:, 1])
-    mid[:, 2] = 1.0
-    line = np.cross(mid, v)
-    norm = np.maximum(np.hypot(line[:, 0], line[:, 1]), 1e-300)
-    ph = np.concatenate([S, np.ones((j, 2, 1))], axis=2)  # (j, 2, 3) homogeneous endpoints
-    r = np.einsum("jk,jek->je", line, ph) / norm[:, None]
+    cx, cy = pp
+    v0, v1, v2 = f * u0 + cx * u2, a * f * u1 + cy * u2, u2
+    x1, y1 = S[:, 0, 0], S[:, 0, 1]
+    mx, my = 0.5 * (x1 + S[:, 1, 0]), 0.5 * (y1 + S[:, 1, 1])
+    l0, l1 = my * v2 - v1, v0 - mx * v2  # the first two of m x v, m = (mx, my, 1)
+    n = np.maximum(np.sqrt(l0 * l0 + l1 * l1), 1e-300)
+    q0, q1, q2 = y1 - my, mx - x1, x1 * my - y1 * mx  # p_1 x m
+    r1 = (v0 * q0 + v1 * q1 + v2 * q2) / n
+    r = np.stack([r1, -r1], axis=1)
     if not jacobian:
         return r, None
-    dv = np.zeros((j, 3, n_params))
-    dv[:, 0, 0], dv[:, 1, 0] = u[:, 0], a * u[:, 1]
-    dv[:, 0, 7], dv[:, 1, 8] = u[:, 2], u[:, 2]
-    for i in range(3):
-        du = np.cross(np.eye(3)[i], u)  # e_i x u
-        dv[:, 0, 4 + i] = f * du[:, 0] + pp[0] * du[:, 2]
-        dv[:, 1, 4 + i] = a * f * du[:, 1] + pp[1] * du[:, 2]
-        dv[:, 2, 4 + i] = du[:, 2]
-    dl = np.cross(mid[:, :, None], dv, axis=1)  # (j, 3, P): m x dv, column by column
-    dn = (line[:, 0, None] * dl[:, 0] + line[:, 1, None] * dl[:, 1]) / norm[:, None]
-    J = np.einsum("jek,jkp->jep", ph, dl) / norm[:, None, None] - r[:, :, None] * (dn / norm[:, None])[:, None, :]
+    k = r1 / n
+    g0, g1, g2 = (q0 - k * l1) / n, (q1 + k * l0) / n, (q2 - k * (my * l0 - mx * l1)) / n
+    h0, h1, h2 = f * g0, a * f * g1, cx * g0 + cy * g1 + g2  # K^T g
+    J = np.zeros((len(D), 2, n_params))
+    J[:, 0, 0] = g0 * u0 + a * g1 * u1
+    J[:, 0, 4] = u1 * h2 - u2 * h1  # u x K^T g
+    J[:, 0, 5] = u2 * h0 - u0 * h2
+    J[:, 0, 6] = u0 * h1 - u1 * h0
+    J[:, 0, 7] = g0 * u2
+    J[:, 0, 8] = g1 * u2
+    J[:, 1] = -J[:, 0]
     return r, J
 
 
@@ -149,24 +153,39 @@ def held_segments(problem, camera: Camera):
         return np.asarray(problem.directions[1], dtype=float)
 
 
-def line_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, held):
-    """(r (2k + 2j,), J (2k + 2j, 9 + K) or None, how many active edge endpoints are at or behind
-    the camera): the edge pins' rows, then the direction pins', unweighted."""
+def stacked_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, held):
+    """(h (m, 2) the points' residuals, r (2m + 2k + 2j,) every row unweighted, J (rows, 9 + K) or
+    None, how many active points and edge endpoints are at or behind the camera): the point pins'
+    rows (core.residuals), then the edge pins', then the direction pins' (held: their segments
+    with the lens taken out). The points and the edges' endpoints go through one projection."""
+    m = len(problem.points)
+    pr = project_points(_projected(problem), R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
     n_params = BASE + (0 if distortion is None else len(distortion.names))
-    rs, Js, behind = [], [], 0
+    h = pr.pixels[:m] - problem.targets  # F(x) = V_P(x) - H_0 (Sec. 4.2)
+    behind = int(np.count_nonzero(pr.depth[:m][problem.active] <= floor))
+    rs, Js = [h.reshape(-1)], [None if pr.J is None else pr.J[:m].reshape(-1, n_params)]
     if problem.edges:
-        ends, lines, w = problem.edges
-        r, J, depth = edge_block(ends, _lines_of(problem), R, C, f, pp, aspect, distortion, floor, jacobian)
-        behind += int(np.count_nonzero(depth[w > 0.0] <= floor))
-        rs.append(r.reshape(-1))
-        Js.append(None if J is None else J.reshape(-1, n_params))
+        L, w = _lines_of(problem), problem.edges[2]
+        k = len(L)
+        n = np.repeat(L[:, :2], 2, axis=0)  # each endpoint's row takes its edge's normal (the chain rule)
+        rs.append(np.einsum("ij,ij->i", n, pr.pixels[m:]) + np.repeat(L[:, 2], 2))
+        if pr.J is not None:
+            Js.append(np.einsum("ij,ijp->ip", n, pr.J[m:]))
+        behind += int(np.count_nonzero(pr.depth[m:].reshape(k, 2)[w > 0.0] <= floor))
     if problem.directions:
         r, J = direction_block(problem.directions[0], held, R, f, pp, aspect, n_params, jacobian)
         rs.append(r.reshape(-1))
         Js.append(None if J is None else J.reshape(-1, n_params))
-    r = np.concatenate(rs) if rs else np.zeros(0)
-    J = np.vstack(Js) if jacobian and Js else (np.zeros((0, n_params)) if jacobian else None)
-    return r, J, behind
+    return h, np.concatenate(rs), (np.vstack(Js) if jacobian else None), behind
+
+
+def _projected(problem) -> np.ndarray:
+    """The points and the edge pins' endpoints, stacked once per problem."""
+    cached = problem.__dict__.get("_projected")
+    if cached is None:
+        parts = [problem.points] + ([problem.edges[0].reshape(-1, 3)] if problem.edges else [])
+        cached = problem.__dict__["_projected"] = np.vstack(parts)
+    return cached
 
 
 def _lines_of(problem) -> np.ndarray:
@@ -177,26 +196,19 @@ def _lines_of(problem) -> np.ndarray:
     return cached
 
 
-def final_residuals(problem, camera: Camera, held, point_err2) -> tuple:
-    """(edge residuals (k, 2), direction residuals (j, 2), rms): the line pins' residuals in
-    pixels at the solved camera, and the rms over every active pin: points (|residual|^2), edge
-    pins and direction segments (d_1^2 + d_2^2 each)."""
-    R, C = camera.rotation_matrix, np.asarray(camera.position)
-    f, pp, a = camera.focal, camera.principal_point, camera.aspect
+def final_residuals(problem, line_r, point_err2) -> tuple:
+    """(edge residuals (k, 2), direction residuals (j, 2), rms) from the line pins' rows at the
+    solved camera (line_r, unweighted, edges first), and the rms over every active pin: points
+    (|residual|^2), edge pins and direction segments (d_1^2 + d_2^2 each)."""
+    k = len(problem.edges[0]) if problem.edges else 0
+    edge_r, direction_r = line_r[: 2 * k].reshape(-1, 2), line_r[2 * k :].reshape(-1, 2)
     total, count = float(point_err2.sum()), len(point_err2)
-    edge_r = direction_r = np.zeros((0, 2))
-    if problem.edges:
-        edge_r = edge_block(problem.edges[0], _lines_of(problem), R, C, f, pp, a, camera.distortion,
-                            jacobian=False)[0]  # fmt: skip
-        on = problem.edges[2] > 0.0
-        total += float(np.einsum("ij,ij->", edge_r[on], edge_r[on]))
-        count += int(np.count_nonzero(on))
-    if problem.directions:
-        direction_r = direction_block(problem.directions[0], held, R, f, pp, a, BASE, jacobian=False)[0]
-        on = problem.directions[2] > 0.0
-        total += float(np.einsum("ij,ij->", direction_r[on], direction_r[on]))
-        count += int(np.count_nonzero(on))
-    return edge_r, direction_r, (total / count) ** 0.5 if count else 0.0
+    for r, pins in ((edge_r, problem.edges), (direction_r, problem.directions)):
+        if pins:
+            on = pins[2] > 0.0
+            total += float(np.einsum("ij,ij->", r[on], r[on]))
+            count += int(np.count_nonzero(on))
+    return edge_r, direction_r, math.sqrt(total / count) if count else 0.0
 
 
 def stacked_system(problem, camera: Camera) -> tuple:

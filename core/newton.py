@@ -75,13 +75,12 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     def trial(f, q, C, pp, k, linear=True):
         R = to_matrix(q)
         lens = distortion_with(dist, k)
-        h, J, behind = residual_blocks(problem, f, R, C, pp, a, lens, floor, linear)
-        r = h.reshape(-1)
-        if held is not None:  # the line pins' rows (core.lines), stacked after the points'
-            r_lines, J_lines, behind_lines = lines.line_blocks(problem, f, R, C, pp, a, lens, floor, linear, held)
-            r = np.concatenate([r, r_lines])
-            J = None if J is None else np.vstack([J, J_lines])
-            behind += behind_lines
+        if held is None:
+            h, J, behind = residual_blocks(problem, f, R, C, pp, a, lens, floor, linear)
+            r = h.reshape(-1)
+        else:  # with the line pins' rows (core.lines) stacked after the points'
+            h, r, J, behind = lines.stacked_blocks(problem, f, R, C, pp, a, lens, floor, linear, held)
+            h = (h, r[2 * len(h) :])  # the points' residuals, and the lines' (unweighted)
         r = r * rows_w
         Js = None if J is None else J[:, free] * rows_w[:, None] * inv_d
         return float(r @ r), behind, (r, Js), h
@@ -176,6 +175,8 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     if behind:
         converged = False
         message += f"; {behind} point(s) still behind the camera"
+    if held is not None:
+        h, line_r = h
     err2 = np.einsum("ij,ij->i", h, h)
     q = tuple(float(c) for c in q)
     result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, tuple(C.tolist()), a, camera.projection,
@@ -184,6 +185,6 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
         rms = math.sqrt(float(err2[active].mean()))
         return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind,
                         problem=problem)  # fmt: skip
-    edge_r, direction_r, rms = lines.final_residuals(problem, result, held, err2[active])
+    edge_r, direction_r, rms = lines.final_residuals(problem, line_r, err2[active])
     return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem,
                     edge_residuals=edge_r, direction_residuals=direction_r)  # fmt: skip
