@@ -216,12 +216,12 @@ def _rays(vps, focal, principal_point, aspect) -> np.ndarray:
     return np.array(out)
 
 
-def _kabsch(D, U, w) -> np.ndarray:
-    """The rotation R maximising sum w_i U_i . R D_i (Wahba's problem, one SVD)."""
-    M = (U * w[:, None]).T @ D
+def _kabsch(M) -> np.ndarray:
+    """The rotations R maximising trace(R^T M) for a stack of 3 x 3 M = sum w_i U_i D_i^T
+    (Wahba's problem: U diag(1, 1, det) V^T of each one's SVD, all in one call)."""
     Us, _, Vt = np.linalg.svd(M)
-    d = 1.0 if np.linalg.det(Us @ Vt) > 0 else -1.0
-    return Us @ np.diag([1.0, 1.0, d]) @ Vt
+    Us[:, :, 2] *= np.where(np.linalg.det(Us @ Vt) < 0.0, -1.0, 1.0)[:, None]
+    return Us @ Vt
 
 
 def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
@@ -244,68 +244,85 @@ def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     if pair is None or best < 1e-6:
         return []
     i, j = pair
-    out = []
-    for si, sj in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
-        R = _kabsch(D[[i, j]], U[[i, j]] * np.array([[si], [sj]]), np.ones(2))
-        signs = np.sign(np.einsum("ij,ij->i", D @ R.T, U))
-        signs[signs == 0] = 1.0
-        signs[i], signs[j] = si, sj
-        out.append(_kabsch(D, U * signs[:, None], w))
-    return out
+    pair_signs = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
+    Ui, Uj = np.outer(U[i], D[i]), np.outer(U[j], D[j])
+    R0 = _kabsch(pair_signs[:, 0, None, None] * Ui + pair_signs[:, 1, None, None] * Uj)  # (4, 3, 3)
+    signs = np.sign(np.einsum("ka,cab,kb->ck", U, R0, D))  # U_k . R D_k: each direction's sign per candidate
+    signs[signs == 0] = 1.0
+    signs[:, i], signs[:, j] = pair_signs[:, 0], pair_signs[:, 1]
+    M = np.einsum("ck,ka,kb->cab", signs * w, U, D)
+    return list(_kabsch(M))
 
 
 def position_for_rotation(R, focal, principal_point, aspect, points, targets, edges, start):
-    """(C, rank): the camera centre that best puts the point pins on their targets' rays and the
-    edge pins' endpoints on their image lines with R and the intrinsics held (linear least squares:
-    a point gives (r_1 - x r_3) . (P - C) = 0 and (r_2 - y r_3) . (P - C) = 0 with (x, y) its
-    normalized target; an endpoint X on line l gives l^T K R (X - C) = 0, notes "Camera
-    Calibration using Lines" eq. 1); what they leave free (rank < 3) kept at `start`."""
+    """C (3,), or (c, 3) for a stack of rotations R (c, 3, 3): the camera centre that best puts the
+    point pins on their targets' rays and the edge pins' endpoints on their image lines with R and
+    the intrinsics held (linear least squares: a point gives (r_1 - x r_3) . (P - C) = 0 and
+    (r_2 - y r_3) . (P - C) = 0 with (x, y) its normalized target; an endpoint X on line l gives
+    l^T K R (X - C) = 0, notes "Camera Calibration using Lines" eq. 1); what they leave free kept
+    at `start` (the minimum-norm change, from the normal equations' eigenvectors)."""
+    Rs = np.asarray(R, dtype=float)
+    single = Rs.ndim == 2
+    Rs = Rs[None] if single else Rs
+    start = np.asarray(start, dtype=float)
     rows, rhs = [], []
     if len(points):
         x = (targets[:, 0] - principal_point[0]) / focal
         y = (targets[:, 1] - principal_point[1]) / (aspect * focal)
-        for n_ in (R[0] - x[:, None] * R[2], R[1] - y[:, None] * R[2]):
+        for t, axis in ((x, 0), (y, 1)):
+            n_ = Rs[:, None, axis] - t[None, :, None] * Rs[:, None, 2]  # (c, m, 3)
             rows.append(n_)
-            rhs.append(np.einsum("ij,ij->i", n_, points))
+            rhs.append(np.einsum("cij,ij->ci", n_, points))
     if edges is not None and len(edges[0]):
         ends, lines = edges
         L = segment_lines(lines)
         Kl = np.stack([L[:, 0], aspect * L[:, 1], (L @ (principal_point[0], principal_point[1], 1.0)) / focal], axis=1)
-        n_ = Kl @ R  # (K^T l / f)^T R, one row per edge
+        n_ = np.einsum("ka,cab->ckb", Kl, Rs)  # (K^T l / f)^T R, one row per edge
         for e in (0, 1):
             rows.append(n_)
-            rhs.append(np.einsum("ij,ij->i", n_, ends[:, e]))
-    start = np.asarray(start, dtype=float)
+            rhs.append(np.einsum("ckj,kj->ck", n_, ends[:, e]))
     if not rows:
-        return start.copy(), 0
-    A, b = np.concatenate(rows), np.concatenate(rhs)
-    delta, _, rank, _ = np.linalg.lstsq(A, b - A @ start, rcond=1e-10)  # minimum norm: free parts stay
-    return start + delta, int(rank)
+        C = np.repeat(start[None], len(Rs), axis=0)
+        return C[0] if single else C
+    A, b = np.concatenate(rows, axis=1), np.concatenate(rhs, axis=1)
+    b = b - A @ start
+    values, vectors = np.linalg.eigh(np.einsum("cni,cnj->cij", A, A))
+    g = np.einsum("cni,cn->ci", A, b)
+    keep = values > 1e-12 * values[:, -1:]
+    coef = np.where(keep, np.einsum("cij,ci->cj", vectors, g) / np.where(keep, values, 1.0), 0.0)
+    C = start + np.einsum("cij,cj->ci", vectors, coef)
+    return C[0] if single else C
 
 
-def _fit(R, C, focal, principal_point, aspect, points, targets, edges):
-    """(how many pins are at or behind the camera, rms pixel error of the point and edge pins)."""
-    behind, err2, n = 0, 0.0, 0
-    K = np.array([[focal, 0.0, principal_point[0]], [0.0, aspect * focal, principal_point[1]], [0.0, 0.0, 1.0]])
+def _fit(Rs, Cs, focal, principal_point, aspect, points, targets, edges):
+    """(how many pins are at or behind each camera (c,), their rms pixel error (c,)) for rotations
+    Rs (c, 3, 3) and centres Cs (c, 3), the point and edge pins."""
+    c = len(Rs)
+    behind, err2, n = np.zeros(c, int), np.zeros(c), 0
+    pp = np.asarray(principal_point, dtype=float)
+    scale = np.array([focal, aspect * focal])
+
+    def project(X3):
+        X = np.einsum("cab,cnb->cna", Rs, X3[None] - Cs[:, None])
+        z = X[:, :, 2]
+        ahead = z > 0.0
+        uv = X[:, :, :2] / np.where(ahead, z, 1.0)[:, :, None] * scale + pp
+        return uv, np.count_nonzero(~ahead, axis=1)
+
     if len(points):
-        X = (points - C) @ R.T
-        behind += int(np.count_nonzero(X[:, 2] <= 0.0))
-        z = np.where(X[:, 2] > 0.0, X[:, 2], 1.0)
-        h = (X @ K.T)[:, :2] / z[:, None] - targets
-        err2 += float(np.einsum("ij,ij->", h, h))
+        uv, b = project(points)
+        behind += b
+        err2 += np.einsum("cnj,cnj->c", uv - targets, uv - targets)
         n += len(points)
     if edges is not None and len(edges[0]):
         ends, lines = edges
         L = segment_lines(lines)
-        for e in (0, 1):
-            X = (ends[:, e] - C) @ R.T
-            behind += int(np.count_nonzero(X[:, 2] <= 0.0))
-            z = np.where(X[:, 2] > 0.0, X[:, 2], 1.0)
-            uv = (X @ K.T)[:, :2] / z[:, None]
-            d = np.einsum("ij,ij->i", L[:, :2], uv) + L[:, 2]
-            err2 += float(d @ d)
-            n += len(d)
-    return behind, math.sqrt(err2 / n) if n else 0.0
+        uv, b = project(ends.reshape(-1, 3))
+        behind += b
+        d = np.einsum("nj,cnj->cn", np.repeat(L[:, :2], 2, axis=0), uv) + np.repeat(L[:, 2], 2)
+        err2 += np.einsum("cn,cn->c", d, d)
+        n += d.shape[1]
+    return behind, np.sqrt(err2 / n) if n else np.zeros(c)
 
 
 def choose_rotation(candidates, focal, principal_point, aspect, points, targets, edges, start_rotation, start_position):
@@ -314,11 +331,10 @@ def choose_rotation(candidates, focal, principal_point, aspect, points, targets,
     world's up (+Z) pointing up in the image (its camera-frame y negative, y down); then the one
     nearest `start_rotation` (a 3 x 3, or None) by more than NEAREST; else the first, with
     `direction_sign_ambiguous`."""
-    scored = []
-    for R in candidates:
-        C, _ = position_for_rotation(R, focal, principal_point, aspect, points, targets, edges, start_position)
-        behind, rms = _fit(R, C, focal, principal_point, aspect, points, targets, edges)
-        scored.append((behind, rms, R, C))
+    Rs = np.asarray(candidates)
+    Cs = position_for_rotation(Rs, focal, principal_point, aspect, points, targets, edges, start_position)
+    behind, rms = _fit(Rs, Cs, focal, principal_point, aspect, points, targets, edges)
+    scored = list(zip(behind.tolist(), rms.tolist(), Rs, Cs, strict=True))
     fewest = min(s[0] for s in scored)
     kept = [s for s in scored if s[0] == fewest]
     best = min(s[1] for s in kept)
