@@ -112,17 +112,39 @@ def vanishing_point(segments, weights=None):
 
 def vanishing_points(dirs, segments, weights=None) -> tuple:
     """(Vanishing per direction group whose segments fix a vanishing point, Warning items):
-    `parallel_lines` for each group whose segments are parallel in the image."""
+    `parallel_lines` for each group whose segments are parallel in the image. vanishing_point for
+    every group at once (one batched eigen-decomposition)."""
     S = np.asarray(segments, dtype=float)
     w = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
+    groups = [(d, rows[w[rows] > 0.0]) for d, rows in group_directions(dirs)]
+    groups = [(d, rows) for d, rows in groups if len(rows) >= 2]
+    if not groups:
+        return [], []
+    G = len(groups)
+    label = np.full(len(S), -1)
+    for g, (_, rows) in enumerate(groups):
+        label[rows] = g
+    on = label >= 0
+    Sg, lg, wg = S[on], label[on], w[on]
+    count = np.bincount(lg, minlength=G) * 2.0
+    c = np.stack([np.bincount(lg, Sg[:, :, k].sum(axis=1), G) for k in (0, 1)], axis=1) / count[:, None]
+    d = Sg - c[lg][:, None, :]
+    spread = np.bincount(lg, np.hypot(d[..., 0], d[..., 1]).sum(axis=1), G) / count
+    s = math.sqrt(2.0) / np.maximum(spread, 1e-300)  # Hartley's normalization, per group
+    L = segment_lines(d * s[lg][:, None, None])
+    M = np.zeros((G, 3, 3))
+    np.add.at(M, lg, np.einsum("n,ni,nj->nij", wg, L, L))  # min sum w (l . v)^2 over |v| = 1
+    values, vectors = np.linalg.eigh(M)
     out, warnings = [], []
-    for direction, rows in group_directions(dirs):
-        rows = rows[w[rows] > 0.0]
-        found = vanishing_point(S[rows], w[rows])
-        if found is None:
-            continue
-        v, parallel = found
-        out.append(Vanishing(direction, v, parallel, rows, float(w[rows].sum())))
+    for g, (direction, rows) in enumerate(groups):
+        if not values[g, 1] > 1e-12 * values[g, 2]:
+            continue  # all on one line: no vanishing point
+        x, y, z = vectors[g, :, 0]
+        parallel = abs(z) < PARALLEL
+        if parallel:
+            z = 0.0
+        v = np.array([x / s[g] + c[g, 0] * z, y / s[g] + c[g, 1] * z, z])  # the normalization undone
+        out.append(Vanishing(direction, v / np.linalg.norm(v), parallel, rows, float(w[rows].sum())))
         if parallel:
             warnings.append(
                 Warning(
@@ -208,12 +230,10 @@ def focal_and_centre(vps, aspect=1.0):
 
 def _rays(vps, focal, principal_point, aspect) -> np.ndarray:
     """(k, 3) unit camera-frame directions K^-1 v of the vanishing points (sign arbitrary)."""
-    out = []
-    for v in vps:
-        x = _square(v.point, principal_point, aspect)
-        r = np.array([x[0] / focal, x[1] / focal, x[2]])
-        out.append(r / np.linalg.norm(r))
-    return np.array(out)
+    V = np.array([v.point for v in vps])
+    r = np.stack([(V[:, 0] - principal_point[0] * V[:, 2]) / focal,
+                  (V[:, 1] - principal_point[1] * V[:, 2]) / (aspect * focal), V[:, 2]], axis=1)  # fmt: skip
+    return r / np.linalg.norm(r, axis=1, keepdims=True)
 
 
 def _kabsch(M) -> np.ndarray:
@@ -235,15 +255,11 @@ def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     D = np.array([v.direction for v in vps])
     U = _rays(vps, focal, principal_point, aspect)
     w = np.array([v.weight for v in vps])
-    best, pair = 0.0, None
-    for i in range(len(vps)):
-        for j in range(i + 1, len(vps)):
-            s = float(np.linalg.norm(np.cross(D[i], D[j])))
-            if s > best + 1e-12:
-                best, pair = s, (i, j)
-    if pair is None or best < 1e-6:
+    sin2 = 1.0 - (D @ D.T) ** 2  # |d_i x d_j|^2 for unit directions
+    sin2[np.tril_indices(len(D))] = -1.0
+    i, j = np.unravel_index(int(np.argmax(sin2)), sin2.shape)
+    if sin2[i, j] < 1e-12:
         return []
-    i, j = pair
     pair_signs = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
     Ui, Uj = np.outer(U[i], D[i]), np.outer(U[j], D[j])
     R0 = _kabsch(pair_signs[:, 0, None, None] * Ui + pair_signs[:, 1, None, None] * Uj)  # (4, 3, 3)
