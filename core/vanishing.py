@@ -132,8 +132,8 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     spread = np.bincount(lg, np.hypot(d[..., 0], d[..., 1]).sum(axis=1), G) / count
     s = math.sqrt(2.0) / np.maximum(spread, 1e-300)  # Hartley's normalization, per group
     L = segment_lines(d * s[lg][:, None, None])
-    M = np.zeros((G, 3, 3))
-    np.add.at(M, lg, np.einsum("n,ni,nj->nij", wg, L, L))  # min sum w (l . v)^2 over |v| = 1
+    onehot = (lg[None, :] == np.arange(G)[:, None]) * wg  # (G, n): each group's rows and weights
+    M = np.einsum("gn,ni,nj->gij", onehot, L, L)  # min sum w (l . v)^2 over |v| = 1, per group
     values, vectors = np.linalg.eigh(M)
     out, warnings = [], []
     for g, (direction, rows) in enumerate(groups):
@@ -190,9 +190,13 @@ def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
     pairs = _orthogonal_pairs(vps)
     if not pairs:
         return None
-    X = [_square(v.point, principal_point, aspect) for v in vps]
-    a = np.array([X[i][0] * X[j][0] + X[i][1] * X[j][1] for i, j in pairs])
-    b = np.array([X[i][2] * X[j][2] for i, j in pairs])
+    V = np.array([v.point for v in vps])
+    cx, cy = principal_point
+    X = np.stack([V[:, 0] - cx * V[:, 2], (V[:, 1] - cy * V[:, 2]) / aspect, V[:, 2]], axis=1)
+    X /= np.linalg.norm(X, axis=1, keepdims=True)  # K0^-1 v: centred, square pixels
+    i, j = np.array(pairs).T
+    a = X[i, 0] * X[j, 0] + X[i, 1] * X[j, 1]
+    b = X[i, 2] * X[j, 2]
     f2 = -float(a @ b) / float(b @ b)
     return math.sqrt(f2) if f2 > 0.0 and math.isfinite(f2) else None
 
