@@ -244,7 +244,7 @@ def _kabsch(M) -> np.ndarray:
     """The rotations R maximising trace(R^T M) for a stack of 3 x 3 M = sum w_i U_i D_i^T
     (Wahba's problem: U diag(1, 1, det) V^T of each one's SVD, all in one call)."""
     Us, _, Vt = np.linalg.svd(M)
-    Us[:, :, 2] *= np.where(np.linalg.det(Us @ Vt) < 0.0, -1.0, 1.0)[:, None]
+    Us[:, :, 2] *= np.sign(np.linalg.det(Us) * np.linalg.det(Vt))[:, None]  # det(U V^T) is +-1
     return Us @ Vt
 
 
@@ -259,8 +259,7 @@ def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     D = np.array([v.direction for v in vps])
     U = _rays(vps, focal, principal_point, aspect)
     w = np.array([v.weight for v in vps])
-    sin2 = 1.0 - (D @ D.T) ** 2  # |d_i x d_j|^2 for unit directions
-    sin2[np.tril_indices(len(D))] = -1.0
+    sin2 = np.triu(1.0 - (D @ D.T) ** 2, 1)  # |d_i x d_j|^2 for unit directions, each pair once
     i, j = np.unravel_index(int(np.argmax(sin2)), sin2.shape)
     if sin2[i, j] < 1e-12:
         return []
