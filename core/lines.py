@@ -76,11 +76,9 @@ def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
     a = aspect
     cx, cy = pp
     v0, v1, v2 = f * u0 + cx * u2, a * f * u1 + cy * u2, u2
-    x1, y1 = S[:, 0, 0], S[:, 0, 1]
-    mx, my = 0.5 * (x1 + S[:, 1, 0]), 0.5 * (y1 + S[:, 1, 1])
+    mx, my, q0, q1, q2 = S if isinstance(S, tuple) else segment_constants(S)
     l0, l1 = my * v2 - v1, v0 - mx * v2  # the first two of m x v, m = (mx, my, 1)
     n = np.maximum(np.sqrt(l0 * l0 + l1 * l1), 1e-300)
-    q0, q1, q2 = y1 - my, mx - x1, x1 * my - y1 * mx  # p_1 x m
     r1 = (v0 * q0 + v1 * q1 + v2 * q2) / n
     r = np.stack([r1, -r1], axis=1)
     if not jacobian:
@@ -88,7 +86,9 @@ def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
     k = r1 / n
     g0, g1, g2 = (q0 - k * l1) / n, (q1 + k * l0) / n, (q2 - k * (my * l0 - mx * l1)) / n
     h0, h1, h2 = f * g0, a * f * g1, cx * g0 + cy * g1 + g2  # K^T g
-    J = np.zeros((len(D), 2, n_params))
+    J = np.empty((len(D), 2, n_params))
+    J[:, 0, 1:4] = 0.0
+    J[:, 0, 9:] = 0.0
     J[:, 0, 0] = g0 * u0 + a * g1 * u1
     J[:, 0, 4] = u1 * h2 - u2 * h1  # u x K^T g
     J[:, 0, 5] = u2 * h0 - u0 * h2
@@ -97,6 +97,14 @@ def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
     J[:, 0, 8] = g1 * u2
     J[:, 1] = -J[:, 0]
     return r, J
+
+
+def segment_constants(S) -> tuple:
+    """(m_x, m_y, q_0, q_1, q_2): the midpoints of segments S (j, 2, 2) and p_1 x m, what
+    direction_block needs of them (held segments: computed once per refinement)."""
+    x1, y1 = S[:, 0, 0], S[:, 0, 1]
+    mx, my = 0.5 * (x1 + S[:, 1, 0]), 0.5 * (y1 + S[:, 1, 1])
+    return mx, my, y1 - my, mx - x1, x1 * my - y1 * mx  # p_1 x m, m = (m_x, m_y, 1)
 
 
 def pinhole_segments(camera: Camera, segments) -> np.ndarray:
@@ -140,17 +148,17 @@ def direction_residuals(camera: Camera, dirs, segments, jacobian=True):
 
 
 def held_segments(problem, camera: Camera):
-    """The direction pins' segments with `camera`'s lens taken out, held through a refinement
-    ((0, 2, 2) when the problem has none); None when the problem has no line pins at all. Where
-    the lens cannot be inverted the segments are taken as they are."""
+    """The direction pins' segments with `camera`'s lens taken out, held through a refinement, as
+    segment_constants (empty when the problem has none); None when the problem has no line pins
+    at all. Where the lens cannot be inverted the segments are taken as they are."""
     if not problem.lined:
         return None
     if not problem.directions:
-        return np.zeros((0, 2, 2))
+        return segment_constants(np.zeros((0, 2, 2)))
     try:
-        return pinhole_segments(camera, problem.directions[1])
+        return segment_constants(pinhole_segments(camera, problem.directions[1]))
     except ValueError:
-        return np.asarray(problem.directions[1], dtype=float)
+        return segment_constants(np.asarray(problem.directions[1], dtype=float))
 
 
 def stacked_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, held):
@@ -165,18 +173,26 @@ def stacked_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, he
     behind = int(np.count_nonzero(pr.depth[:m][problem.active] <= floor))
     rs, Js = [h.reshape(-1)], [None if pr.J is None else pr.J[:m].reshape(-1, n_params)]
     if problem.edges:
-        L, w = _lines_of(problem), problem.edges[2]
-        k = len(L)
-        n = np.repeat(L[:, :2], 2, axis=0)  # each endpoint's row takes its edge's normal (the chain rule)
-        rs.append(np.einsum("ij,ij->i", n, pr.pixels[m:]) + np.repeat(L[:, 2], 2))
+        n, c, on = _edge_rows(problem)  # each endpoint's row takes its edge's normal (the chain rule)
+        rs.append(np.einsum("ij,ij->i", n, pr.pixels[m:]) + c)
         if pr.J is not None:
             Js.append(np.einsum("ij,ijp->ip", n, pr.J[m:]))
-        behind += int(np.count_nonzero(pr.depth[m:].reshape(k, 2)[w > 0.0] <= floor))
+        behind += int(np.count_nonzero(pr.depth[m:][on] <= floor))
     if problem.directions:
         r, J = direction_block(problem.directions[0], held, R, f, pp, aspect, n_params, jacobian)
         rs.append(r.reshape(-1))
         Js.append(None if J is None else J.reshape(-1, n_params))
     return h, np.concatenate(rs), (np.vstack(Js) if jacobian else None), behind
+
+
+def _edge_rows(problem) -> tuple:
+    """(normals (2k, 2), offsets (2k,), active (2k,)) of the edge pins' rows, once per problem."""
+    cached = problem.__dict__.get("_edge_rows")
+    if cached is None:
+        L = _lines_of(problem)
+        on = np.repeat(problem.edges[2] > 0.0, 2)
+        cached = problem.__dict__["_edge_rows"] = (np.repeat(L[:, :2], 2, axis=0), np.repeat(L[:, 2], 2), on)
+    return cached
 
 
 def _projected(problem) -> np.ndarray:
@@ -240,7 +256,8 @@ def stacked_system(problem, camera: Camera) -> tuple:
     if problem.directions:
         dirs, _, wd = problem.directions
         keep = wd > 0.0
-        r, J = direction_block(dirs[keep], held_segments(problem, camera)[keep], R, f, pp, a, n_params)
+        held = tuple(c[keep] for c in held_segments(problem, camera))
+        r, J = direction_block(dirs[keep], held, R, f, pp, a, n_params)
         wk = np.repeat(wd[keep], 2)
         Js.append(J.reshape(-1, n_params) * wk[:, None])
         rs.append(r.reshape(-1) * wk)
