@@ -10,6 +10,8 @@ Rows:
   <= 0.6 ms.
 - one-off: the same pins solved from nothing (the closed forms and the DLT with edge pins, then
   both refinements; the default one-off solve).
+- reference: 20 point pins refined on the fast pinhole path (bench_solve's row, 0.157 ms in the
+  README's table): the machine's pace, to scale the others by when it is loaded.
 - closed form: core.vanishing.start_from_directions from three directions of two segments each
   (focal, rotation, the sign rule; the position from two point pins). Target <= 0.2 ms.
 """
@@ -86,9 +88,14 @@ def main():
         peer, residual = scipy_peer(points, targets, edges, directions, start)
     except ImportError:  # the peer is optional
         pass
+    # The machine's pace: the 20-point warm refinement of bench_solve (README: 0.157 ms on the
+    # machine its table was measured on), on the fast pinhole path.
+    ref_points = rng.uniform(-2, 2, (20, 3))
+    ref_targets = truth.project(ref_points) + rng.normal(scale=0.5, size=(20, 2))
     runs = {
         "core refine": lambda: core.solve(points, targets, start, restart=False, **kw),
         "core one-off": lambda: core.solve(points, targets, start, **kw),
+        "reference: 20 points refined": lambda: core.solve(ref_points, ref_targets, start, restart=False),
     }
     if peer is not None:
         runs["scipy lm"] = peer
@@ -101,6 +108,9 @@ def main():
     failed = []
     for name, t in times.items():
         out = t.output
+        if name.startswith("reference"):
+            print(f"| {name} (pinhole fast path) | {t.best * 1e3:.3f} | {t.median * 1e3:.3f} | | | {out.converged} |")
+            continue
         if name.startswith("core"):
             rms, ok = out.rms, out.converged
         else:

@@ -24,6 +24,18 @@ import numpy as np
 
 from .diagnostics import DIRECTION_SIGN_AMBIGUOUS, PARALLEL_LINES, Warning
 
+# numpy's own gufuncs behind linalg.svd and det, without the wrappers' checks (as core.refine
+# does for eigh); the public functions where a numpy has them elsewhere.
+_LINALG = getattr(np.linalg, "_umath_linalg", None)
+_svd = getattr(_LINALG, "svd_n_f", None) or np.linalg.svd
+_det = getattr(_LINALG, "det", None) or np.linalg.det
+_eigh = getattr(_LINALG, "eigh_lo", None) or np.linalg.eigh
+
+
+def _unit_rows(X) -> np.ndarray:
+    """The rows of X scaled to unit length."""
+    return X / np.sqrt(np.einsum("ij,ij->i", X, X))[:, None]
+
 PARALLEL = 1e-3  # |w| of a unit vanishing point in normalized coordinates below which it is at infinity
 # |cos| between two world directions below which they count as orthogonal for the closed forms
 # (within 3 degrees: measured directions are rarely exact; the refinement then uses them as given)
@@ -74,13 +86,13 @@ def group_directions(dirs) -> list:
     """The rows of `dirs` (j, 3) grouped by direction up to sign: [(unit direction, rows)], the
     sign made canonical (its largest component positive), in the order of first appearance."""
     D = np.asarray(dirs, dtype=float)
-    U = D / np.linalg.norm(D, axis=1, keepdims=True)
+    U = _unit_rows(D)
     big = np.argmax(np.abs(U), axis=1)
     U = U * np.sign(U[np.arange(len(U)), big])[:, None]
-    keys = np.round(U, 9)
+    keys = np.round(U, 9).tolist()
     groups: dict = {}
-    for i, key in enumerate(map(tuple, keys)):
-        groups.setdefault(key, []).append(i)
+    for i, key in enumerate(keys):
+        groups.setdefault(tuple(key), []).append(i)
     return [(U[rows[0]], np.array(rows)) for rows in groups.values()]
 
 
@@ -134,18 +146,20 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     L = segment_lines(d * s[lg][:, None, None])
     onehot = (lg[None, :] == np.arange(G)[:, None]) * wg  # (G, n): each group's rows and weights
     M = np.einsum("gn,ni,nj->gij", onehot, L, L)  # min sum w (l . v)^2 over |v| = 1, per group
-    values, vectors = np.linalg.eigh(M)
+    values, vectors = _eigh(M)
+    V = np.stack([vectors[:, 0, 0] / s + c[:, 0] * vectors[:, 2, 0], vectors[:, 1, 0] / s + c[:, 1] * vectors[:, 2, 0],
+                  vectors[:, 2, 0]], axis=1)  # the normalization undone  # fmt: skip
+    parallel = np.abs(vectors[:, 2, 0]) < PARALLEL
+    V[parallel, 2] = 0.0
+    V[parallel, :2] = vectors[parallel, :2, 0] / s[parallel, None]
+    V = _unit_rows(V)
+    determined = (values[:, 1] > 1e-12 * values[:, 2]).tolist()
     out, warnings = [], []
     for g, (direction, rows) in enumerate(groups):
-        if not values[g, 1] > 1e-12 * values[g, 2]:
+        if not determined[g]:
             continue  # all on one line: no vanishing point
-        x, y, z = vectors[g, :, 0]
-        parallel = abs(z) < PARALLEL
-        if parallel:
-            z = 0.0
-        v = np.array([x / s[g] + c[g, 0] * z, y / s[g] + c[g, 1] * z, z])  # the normalization undone
-        out.append(Vanishing(direction, v / np.linalg.norm(v), parallel, rows, float(w[rows].sum())))
-        if parallel:
+        out.append(Vanishing(direction, V[g], bool(parallel[g]), rows, float(w[rows].sum())))
+        if parallel[g]:
             warnings.append(
                 Warning(
                     PARALLEL_LINES,
@@ -173,12 +187,12 @@ def _square(v, principal_point, aspect):
 
 def _orthogonal_pairs(vps) -> list:
     """Index pairs of finite vanishing points whose world directions are orthogonal."""
-    return [
-        (i, j)
-        for i in range(len(vps))
-        for j in range(i + 1, len(vps))
-        if not vps[i].parallel and not vps[j].parallel and abs(vps[i].direction @ vps[j].direction) < ORTHOGONAL
-    ]
+    if len(vps) < 2:
+        return []
+    D = np.array([v.direction for v in vps])
+    finite = np.array([not v.parallel for v in vps])
+    ok = np.triu((np.abs(D @ D.T) < ORTHOGONAL) & finite[:, None] & finite[None, :], 1)
+    return list(zip(*np.nonzero(ok), strict=True))
 
 
 def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
@@ -193,7 +207,7 @@ def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
     V = np.array([v.point for v in vps])
     cx, cy = principal_point
     X = np.stack([V[:, 0] - cx * V[:, 2], (V[:, 1] - cy * V[:, 2]) / aspect, V[:, 2]], axis=1)
-    X /= np.linalg.norm(X, axis=1, keepdims=True)  # K0^-1 v: centred, square pixels
+    X = _unit_rows(X)  # K0^-1 v: centred, square pixels
     i, j = np.array(pairs).T
     a = X[i, 0] * X[j, 0] + X[i, 1] * X[j, 1]
     b = X[i, 2] * X[j, 2]
@@ -237,14 +251,14 @@ def _rays(vps, focal, principal_point, aspect) -> np.ndarray:
     V = np.array([v.point for v in vps])
     r = np.stack([(V[:, 0] - principal_point[0] * V[:, 2]) / focal,
                   (V[:, 1] - principal_point[1] * V[:, 2]) / (aspect * focal), V[:, 2]], axis=1)  # fmt: skip
-    return r / np.linalg.norm(r, axis=1, keepdims=True)
+    return _unit_rows(r)
 
 
 def _kabsch(M) -> np.ndarray:
     """The rotations R maximising trace(R^T M) for a stack of 3 x 3 M = sum w_i U_i D_i^T
     (Wahba's problem: U diag(1, 1, det) V^T of each one's SVD, all in one call)."""
-    Us, _, Vt = np.linalg.svd(M)
-    Us[:, :, 2] *= np.sign(np.linalg.det(Us) * np.linalg.det(Vt))[:, None]  # det(U V^T) is +-1
+    Us, _, Vt = _svd(M)
+    Us[:, :, 2] *= np.sign(_det(Us) * _det(Vt))[:, None]  # det(U V^T) is +-1
     return Us @ Vt
 
 
