@@ -144,7 +144,7 @@ def main():
     print("|---|---:|---:|---:|")
     for name, t in ct.items():
         print(f"| {name} | {t.best * 1e3:.3f} | {t.median * 1e3:.3f} | {abs(t.output.focal / cam.focal - 1):.1e} |")
-    if ct["closed form + 2 point pins"].best * 1e3 > CLOSED_FORM_MS:
+    if ct["closed form (3 directions)"].best * 1e3 > CLOSED_FORM_MS:
         failed.append("closed form")
     print(f"\n{'FAIL' if failed else 'PASS'}  refine <= {REFINE_MS} ms, closed form <= {CLOSED_FORM_MS} ms"
           + (f" (failed: {', '.join(failed)})" if failed else ""))  # fmt: skip

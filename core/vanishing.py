@@ -32,6 +32,17 @@ _det = getattr(_LINALG, "det", None) or np.linalg.det
 _eigh = getattr(_LINALG, "eigh_lo", None) or np.linalg.eigh
 
 
+def _upper(k) -> np.ndarray:
+    """(k, k) bool, True above the diagonal: each pair (i < j) once."""
+    r = np.arange(k)
+    return r[:, None] < r[None, :]
+
+
+def _columns(*cols) -> np.ndarray:
+    """(n, len(cols)) from equal-length columns (np.stack(axis=1) without its overhead)."""
+    return np.array(cols).T
+
+
 def _unit_rows(X) -> np.ndarray:
     """The rows of X scaled to unit length."""
     return X / np.sqrt(np.einsum("ij,ij->i", X, X))[:, None]
@@ -79,7 +90,7 @@ def segment_lines(segments) -> np.ndarray:
     p, d = S[:, 0], S[:, 1] - S[:, 0]
     length = np.hypot(d[:, 0], d[:, 1])
     a, b = -d[:, 1] / length, d[:, 0] / length
-    return np.stack([a, b, -(a * p[:, 0] + b * p[:, 1])], axis=1)
+    return _columns(a, b, -(a * p[:, 0] + b * p[:, 1]))
 
 
 def group_directions(dirs) -> list:
@@ -139,7 +150,7 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     on = label >= 0
     Sg, lg, wg = S[on], label[on], w[on]
     count = np.bincount(lg, minlength=G) * 2.0
-    c = np.stack([np.bincount(lg, Sg[:, :, k].sum(axis=1), G) for k in (0, 1)], axis=1) / count[:, None]
+    c = _columns(*(np.bincount(lg, Sg[:, :, k].sum(axis=1), G) for k in (0, 1))) / count[:, None]
     d = Sg - c[lg][:, None, :]
     spread = np.bincount(lg, np.hypot(d[..., 0], d[..., 1]).sum(axis=1), G) / count
     s = math.sqrt(2.0) / np.maximum(spread, 1e-300)  # Hartley's normalization, per group
@@ -147,8 +158,8 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     onehot = (lg[None, :] == np.arange(G)[:, None]) * wg  # (G, n): each group's rows and weights
     M = np.einsum("gn,ni,nj->gij", onehot, L, L)  # min sum w (l . v)^2 over |v| = 1, per group
     values, vectors = _eigh(M)
-    V = np.stack([vectors[:, 0, 0] / s + c[:, 0] * vectors[:, 2, 0], vectors[:, 1, 0] / s + c[:, 1] * vectors[:, 2, 0],
-                  vectors[:, 2, 0]], axis=1)  # the normalization undone  # fmt: skip
+    x, y, z = vectors[:, :, 0].T
+    V = _columns(x / s + c[:, 0] * z, y / s + c[:, 1] * z, z)  # the normalization undone
     parallel = np.abs(vectors[:, 2, 0]) < PARALLEL
     V[parallel, 2] = 0.0
     V[parallel, :2] = vectors[parallel, :2, 0] / s[parallel, None]
@@ -191,7 +202,7 @@ def _orthogonal_pairs(vps) -> list:
         return []
     D = np.array([v.direction for v in vps])
     finite = np.array([not v.parallel for v in vps])
-    ok = np.triu((np.abs(D @ D.T) < ORTHOGONAL) & finite[:, None] & finite[None, :], 1)
+    ok = (np.abs(D @ D.T) < ORTHOGONAL) & finite[:, None] & finite[None, :] & _upper(len(D))
     return list(zip(*np.nonzero(ok), strict=True))
 
 
@@ -206,7 +217,7 @@ def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
         return None
     V = np.array([v.point for v in vps])
     cx, cy = principal_point
-    X = np.stack([V[:, 0] - cx * V[:, 2], (V[:, 1] - cy * V[:, 2]) / aspect, V[:, 2]], axis=1)
+    X = _columns(V[:, 0] - cx * V[:, 2], (V[:, 1] - cy * V[:, 2]) / aspect, V[:, 2])
     X = _unit_rows(X)  # K0^-1 v: centred, square pixels
     i, j = np.array(pairs).T
     a = X[i, 0] * X[j, 0] + X[i, 1] * X[j, 1]
@@ -249,8 +260,8 @@ def focal_and_centre(vps, aspect=1.0):
 def _rays(vps, focal, principal_point, aspect) -> np.ndarray:
     """(k, 3) unit camera-frame directions K^-1 v of the vanishing points (sign arbitrary)."""
     V = np.array([v.point for v in vps])
-    r = np.stack([(V[:, 0] - principal_point[0] * V[:, 2]) / focal,
-                  (V[:, 1] - principal_point[1] * V[:, 2]) / (aspect * focal), V[:, 2]], axis=1)  # fmt: skip
+    cx, cy = principal_point
+    r = _columns((V[:, 0] - cx * V[:, 2]) / focal, (V[:, 1] - cy * V[:, 2]) / (aspect * focal), V[:, 2])
     return _unit_rows(r)
 
 
@@ -273,7 +284,7 @@ def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     D = np.array([v.direction for v in vps])
     U = _rays(vps, focal, principal_point, aspect)
     w = np.array([v.weight for v in vps])
-    sin2 = np.triu(1.0 - (D @ D.T) ** 2, 1)  # |d_i x d_j|^2 for unit directions, each pair once
+    sin2 = np.where(_upper(len(D)), 1.0 - (D @ D.T) ** 2, 0.0)  # |d_i x d_j|^2 of unit directions, each pair once
     i, j = np.unravel_index(int(np.argmax(sin2)), sin2.shape)
     if sin2[i, j] < 1e-12:
         return []
