@@ -8,6 +8,8 @@ Rows:
 - refine: 20 edge pins + 10 direction segments (three axes) + 10 point pins, 0.5 px noise, refined
   from a camera 1 degree, 2% focal and 2% distance off (a warm solve, restart=False). Target
   <= 0.6 ms.
+- drag step: one edge pin's image point moved 5 px, solved warm from the solution (issue 12's
+  "a drag step with lines": at most 2 ms).
 - one-off: the same pins solved from nothing (the closed forms and the DLT with edge pins, then
   both refinements; the default one-off solve).
 - reference: 20 point pins refined on the fast pinhole path (bench_solve's row, 0.157 ms in the
@@ -28,6 +30,7 @@ from benchmarks.harness import time_interleaved
 from core import lines, quaternion, vanishing
 
 REFINE_MS = 0.6
+DRAG_MS = 2.0
 CLOSED_FORM_MS = 0.2
 
 
@@ -92,8 +95,13 @@ def main():
     # machine its table was measured on), on the fast pinhole path.
     ref_points = rng.uniform(-2, 2, (20, 3))
     ref_targets = truth.project(ref_points) + rng.normal(scale=0.5, size=(20, 2))
+    # A drag step: one edge pin's image point moved 5 px, solved warm from the last solution.
+    dragged = (edges[0], edges[1].copy())
+    dragged[1][3, 1] += (3.0, 4.0)
+    drag_kw = dict(edges=dragged, directions=directions)
     runs = {
         "core refine": lambda: core.solve(points, targets, start, restart=False, **kw),
+        "core drag step": lambda: core.solve(points, targets, ref.camera, restart=False, **drag_kw),
         "core one-off": lambda: core.solve(points, targets, start, **kw),
         "reference: 20 points refined": lambda: core.solve(ref_points, ref_targets, start, restart=False),
     }
@@ -111,6 +119,9 @@ def main():
         if name.startswith("reference"):
             print(f"| {name} (pinhole fast path) | {t.best * 1e3:.3f} | {t.median * 1e3:.3f} | | | {out.converged} |")
             continue
+        if name == "core drag step":
+            print(f"| {name} | {t.best * 1e3:.3f} | {t.median * 1e3:.3f} | {out.rms:.6f} | | {out.converged} |")
+            continue
         if name.startswith("core"):
             rms, ok = out.rms, out.converged
         else:
@@ -119,6 +130,8 @@ def main():
         print(f"| {name} | {t.best * 1e3:.3f} | {t.median * 1e3:.3f} | {rms:.6f} | {rms - ref.rms:.1e} | {ok} |")
     if times["core refine"].best * 1e3 > REFINE_MS:
         failed.append("refine")
+    if times["core drag step"].best * 1e3 > DRAG_MS:
+        failed.append("drag step")
 
     # The closed form from three directions, two segments each, and two point pins for the position.
     eye = np.array([6.0, -8.0, 3.0])
@@ -146,7 +159,8 @@ def main():
         print(f"| {name} | {t.best * 1e3:.3f} | {t.median * 1e3:.3f} | {abs(t.output.focal / cam.focal - 1):.1e} |")
     if ct["closed form (3 directions)"].best * 1e3 > CLOSED_FORM_MS:
         failed.append("closed form")
-    print(f"\n{'FAIL' if failed else 'PASS'}  refine <= {REFINE_MS} ms, closed form <= {CLOSED_FORM_MS} ms"
+    print(f"\n{'FAIL' if failed else 'PASS'}  refine <= {REFINE_MS} ms, drag step <= {DRAG_MS} ms, closed form <= "
+          f"{CLOSED_FORM_MS} ms"
           + (f" (failed: {', '.join(failed)})" if failed else ""))  # fmt: skip
     return 1 if failed else 0
 
