@@ -222,3 +222,26 @@ def test_robust_on_clean_lines_changes_nothing(rng):
     sol = core.solve(points, truth.project(points), truth.replace(focal=1000.0), edges=(ends, lines(truth)),
                      robust=True)  # fmt: skip
     assert sol.edge_inliers.all() and sol.inliers.all() and not sol.outliers and max(errors(sol.camera, truth)) < 1e-9
+
+
+def test_sigma_with_lines_matches_the_scatter_of_noisy_solves(rng):
+    """The standard deviations from (J^T J)^-1 and the residuals over every kind of pin are those
+    of the solved parameters across noise draws (within the sampling error of 60 draws)."""
+    points, truth = random_scene(rng, 4)
+    ends = random_edges(rng, 15)[0]
+    dirs, segs = axis_segments(rng, 3)
+    # the image lines through the projected endpoints themselves: noise alike on every residual
+    clean_L, clean_S, clean_T = project_segments(truth, ends), project_segments(truth, segs), truth.project(points)
+    focals, xs, sds = [], [], []
+    for _ in range(60):
+        sol = core.solve(points, clean_T + rng.normal(scale=0.5, size=clean_T.shape), truth,
+                         edges=(ends, clean_L + rng.normal(scale=0.5, size=clean_L.shape)),
+                         directions=(dirs, clean_S + rng.normal(scale=0.5, size=clean_S.shape)),
+                         restart=False)  # fmt: skip
+        focals.append(sol.camera.focal)
+        xs.append(sol.camera.position[0])
+        sds.append((sol.sigma.focal, sol.sigma.position[0]))
+    sd_f, sd_x = np.median(sds, axis=0)
+    assert 0.7 < np.std(focals) / sd_f < 1.4
+    assert 0.7 < np.std(xs) / sd_x < 1.4
+    assert sol.sigma.dof == 2 * 4 + 2 * 15 + 9 - 7
