@@ -22,14 +22,22 @@ NEAR_PLANAR = 1e-2  # below this a plane fits them well enough to start from wit
 AMBIGUOUS = 1e-1  # below this both the DLT and a plane are tried, the better one kept
 
 
-def initialize(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None, *, edges=None,
-               directions=None) -> Camera:  # fmt: skip
+def initialize(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None, *,
+               distortion=None, focal_guess: float | None = None, edges=None, directions=None) -> Camera:  # fmt: skip
     """A Camera that roughly sees `points` at `targets` (pixels), with the given principal point
     and pixel aspect. focal: known focal length in pixels (also the fallback when a plane seen
-    face-on leaves it undetermined). edges (ends (k, 2, 3), lines (k, 2, 2)) and directions
-    (dirs (j, 3), segments (j, 2, 2)): line pins too (see initialize_lines; points may then be
-    empty, and principal_point None to take it from three directions). Raises ValueError when the
-    pins cannot fix a camera."""
+    face-on leaves it undetermined). distortion: the lens the targets were seen through
+    (core.Distortion): they are undistorted first, normalised with `focal` or else `focal_guess`;
+    where that inverse does not exist (a strong lens, a guess far off) the targets are taken as
+    they are and the refinement that follows finishes the job. The camera returned carries the
+    distortion. edges (ends (k, 2, 3), lines (k, 2, 2)) and directions (dirs (j, 3), segments
+    (j, 2, 2)): line pins too (see initialize_lines; points may then be empty, and principal_point
+    None to take it from three directions). Raises ValueError when the pins cannot fix a camera."""
+    if distortion is not None:
+        T = undistorted_targets(np.asarray(targets, dtype=float), distortion, focal or focal_guess, principal_point,
+                                aspect)  # fmt: skip
+        cam = initialize(points, T, principal_point, aspect, focal, edges=edges, directions=directions)
+        return cam.replace(distortion=distortion)
     if edges is not None or directions is not None:
         return initialize_lines(points, targets, principal_point, aspect, focal, edges=edges, directions=directions)[0]
     P = np.asarray(points, dtype=float)
@@ -68,6 +76,19 @@ def initialize(points, targets, principal_point, aspect: float = 1.0, focal: flo
         raise errors[-1] if errors else ValueError("initialize: no camera puts these points in front of it")
     _, f, R, C = min(candidates, key=lambda c: c[0])
     return Camera(f, tuple(principal_point), quaternion.from_matrix(R), tuple(C), aspect)
+
+
+def undistorted_targets(targets, distortion, focal, principal_point, aspect=1.0) -> np.ndarray:
+    """The targets as a pinhole would have seen them (the lens undone, core.distortion), or as
+    they are when the lens is the identity, no focal length is known to normalise by, or the
+    inverse does not exist there."""
+    if distortion is None or distortion.identity or not focal or focal <= 0.0:
+        return targets
+    try:
+        T = distortion.undistort(targets, focal, principal_point, aspect)
+    except ValueError:
+        return targets
+    return T if np.isfinite(T).all() else targets
 
 
 def dlt_camera(points, targets, principal_point, aspect: float = 1.0, focal: float | None = None) -> Camera:

@@ -8,6 +8,7 @@ from bpy.props import (
     FloatProperty,
     FloatVectorProperty,
     IntProperty,
+    IntVectorProperty,
     PointerProperty,
     StringProperty,
 )
@@ -65,7 +66,8 @@ class TLTC_Pin(bpy.types.PropertyGroup):
     track: StringProperty(
         name="Track",
         default="",
-        description="A track of the scene's active movie clip: when animating, its marker at each frame is the target "
+        description="A track of the camera's Clip (or, without one, of the scene's active movie clip): when "
+        "animating, its marker at each frame is the target "
         "(a frame without an enabled marker leaves the pin out)",
     )
     use_interval: BoolProperty(
@@ -118,6 +120,24 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         "camera, pin targets are positions in it as it is (distorted), and pins' tracks are its tracks",
         update=_changed,
     )
+    photo_resolution: IntVectorProperty(
+        name="Photo Size",
+        size=2,
+        default=(0, 0),
+        min=0,
+        description="The matched photo's upright size in pixels: making this camera the scene's camera sets the "
+        "render resolution to it (0: no photo matched)",
+    )
+    photo_pixel_aspect: FloatVectorProperty(
+        name="Photo Pixel Aspect",
+        size=2,
+        default=(1.0, 1.0),
+        min=1.0,
+        description="The matched photo's pixel aspect, set with its resolution",
+    )
+    photo_filepath: StringProperty(
+        name="Photo", subtype="FILE_PATH", default="", description="The photo Match Photo matched this camera to"
+    )
     solve_distortion: EnumProperty(
         name="Distortion",
         items=(
@@ -146,6 +166,53 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         name="Lens Shift", default=False, description="Also solve the lens shift (the principal point)", update=_changed
     )
     stiffness_shift: _stiffness("Shift", "lens shift")
+    use_focal_prior: BoolProperty(
+        name="Focal Prior",
+        default=False,
+        description="Pull the solved focal length softly toward a known one (from the photo's metadata, or a lens "
+        "you know): the pins still win where they clearly disagree",
+        update=_changed,
+    )
+    focal_prior: FloatProperty(
+        name="Prior",
+        default=50.0,
+        min=0.01,
+        soft_max=5000.0,
+        subtype="DISTANCE_CAMERA",
+        description="The focal length the solve is pulled toward (millimetres, on this camera's sensor)",
+        update=_changed,
+    )
+    focal_prior_sigma: FloatProperty(
+        name="Sigma",
+        default=2.0,
+        min=0.0,
+        soft_max=50.0,
+        subtype="DISTANCE_CAMERA",
+        description="How far the focal length may stray from the prior, as one standard deviation (millimetres; "
+        "0 holds it exactly, as a lock)",
+        update=_changed,
+    )
+    roll_prior: BoolProperty(
+        name="Level Horizon",
+        default=False,
+        description="Pull the camera's roll softly toward zero: its x axis level with the world's ground (+Z up), "
+        "for photos taken without tilting the camera",
+        update=_changed,
+    )
+    roll_prior_sigma: FloatProperty(
+        name="Sigma",
+        default=1.0,
+        min=0.001,
+        soft_max=30.0,
+        description="How far the roll may stray from level, as one standard deviation (degrees)",
+        update=_changed,
+    )
+    last_prior_deviation: FloatVectorProperty(
+        name="Prior Deviation",
+        size=2,
+        default=(0.0, 0.0),
+        description="How far the last solve left the focal and roll priors, in their standard deviations",
+    )
     robust: BoolProperty(
         name="Robust",
         default=True,
@@ -171,6 +238,12 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     )
     last_sigma_rotation: FloatProperty(
         name="Rotation σ", default=-1.0, description="Standard deviation of the solved rotation (degrees)"
+    )
+    last_sigma_distortion: FloatVectorProperty(
+        name="Distortion σ",
+        size=2,
+        default=(-1.0, -1.0),
+        description="Standard deviations of the solved k1 and k2 of the clip's lens (-1: not solved)",
     )
     warnings: CollectionProperty(type=TLTC_Warning, name="Warnings")
     last_iterations: IntProperty(name="Iterations", default=0, description="Newton iterations of the last solve")
