@@ -102,20 +102,25 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                     "and corners of the image, or solve fewer coefficients",
                 )
             )
-    if problem.priors:
-        for name, z in deviations(problem.priors, camera).items():
-            if abs(z) > DISAGREES:
-                value, sd = problem.priors[name]
-                what = "focal length" if name == "focal" else "roll"
-                if name == "roll":  # shown in degrees
-                    value, sd = math.degrees(value), math.degrees(sd)
-                out.append(
-                    Warning(
-                        f"{name}_prior_disagrees",
-                        f"the pins pull the {what} {abs(z):.1f} sigma away from its prior ({value:.4g} +- {sd:.3g}): "
-                        f"check the prior, or the pins",
-                    )
+    return out + prior_warnings(problem, camera)
+
+
+def prior_warnings(problem: Problem, camera) -> list[Warning]:
+    """`<name>_prior_disagrees` for each prior the solved camera leaves by more than DISAGREES sigma."""
+    out = []
+    for name, z in deviations(problem.priors, camera).items() if problem.priors else ():
+        if abs(z) > DISAGREES:
+            value, sd = problem.priors[name]
+            what = "focal length" if name == "focal" else "roll"
+            if name == "roll":  # shown in degrees
+                value, sd = math.degrees(value), math.degrees(sd)
+            out.append(
+                Warning(
+                    f"{name}_prior_disagrees",
+                    f"the pins pull the {what} {abs(z):.1f} sigma away from its prior ({value:.4g} +- {sd:.3g}): "
+                    f"check the prior, or the pins",
                 )
+            )
     return out
 
 

@@ -13,6 +13,7 @@ from .diagnostics import (
     POSITION_UNCONSTRAINED,
     TOO_FEW_POINTS,
     Warning,
+    prior_warnings,
 )
 from .problem import Problem
 from .vanishing import focal_and_centre, focal_from_vanishing_points, vanishing_points
@@ -26,7 +27,7 @@ def diagnose_lines(problem: Problem, camera) -> list[Warning]:
     k, j = problem.line_counts
     seen_in_3d = m + k > 0
     free = len(problem.free) - (3 if not seen_in_3d and "position" not in locked else 0)
-    equations = 2 * m + 2 * k + j
+    equations = 2 * m + 2 * k + j + len(problem.priors)
     if equations < free:
         out.append(
             Warning(
@@ -58,7 +59,7 @@ def diagnose_lines(problem: Problem, camera) -> list[Warning]:
         dirs, segments, w = problem.directions
         vps, parallel = vanishing_points(dirs, segments, w)
         out += parallel
-        if not seen_in_3d and "focal" not in locked:
+        if not seen_in_3d and "focal" not in locked and "focal" not in problem.priors:
             if "principal_point" in locked:
                 found = focal_from_vanishing_points(vps, camera.principal_point, camera.aspect)
             else:
@@ -72,4 +73,4 @@ def diagnose_lines(problem: Problem, camera) -> list[Warning]:
                         "stays near the start; lock it or add lines",
                     )
                 )
-    return out
+    return out + prior_warnings(problem, camera)

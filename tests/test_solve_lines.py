@@ -245,3 +245,21 @@ def test_sigma_with_lines_matches_the_scatter_of_noisy_solves(rng):
     assert 0.7 < np.std(focals) / sd_f < 1.4
     assert 0.7 < np.std(xs) / sd_x < 1.4
     assert sol.sigma.dof == 2 * 4 + 2 * 15 + 9 - 7
+
+
+def test_lines_with_a_focal_prior(rng):
+    """Directions that leave the focal undetermined, and a focal prior: the prior holds it (no
+    focal_undetermined); a prior far from what the lines say is reported."""
+    truth = camera_at((8.0, -6.0, 0.5), target=(1.0, 1.5, 0.5))  # level: Z parallel in the image
+    segs = project_segments(truth, PHOTO_SEGMENTS_3D)
+    x_and_z = [0, 1, 4, 5]
+    start = truth.replace(focal=900.0)
+    sol = core.solve(*NONE, start, directions=(PHOTO_DIRS[x_and_z], segs[x_and_z]), priors={"focal": (1000.0, 5.0)},
+                     restart=False)  # fmt: skip
+    codes = [w.code for w in sol.warnings]
+    assert FOCAL_UNDETERMINED not in codes and sol.camera.focal == pytest.approx(1000.0, rel=1e-6)
+    # edge pins fix the focal firmly (directions fix it only weakly in pixels): a far prior is named
+    _, truth = random_scene(rng, 1)
+    ends, lines = random_edges(rng, 20)
+    sol = core.solve(*NONE, truth, edges=(ends, lines(truth)), priors={"focal": (1500.0, 20.0)})
+    assert "focal_prior_disagrees" in [w.code for w in sol.warnings]
