@@ -24,6 +24,29 @@ import numpy as np
 
 from .diagnostics import DIRECTION_SIGN_AMBIGUOUS, PARALLEL_LINES, Warning
 
+# numpy's own gufuncs behind linalg.svd and det, without the wrappers' checks (as core.refine
+# does for eigh); the public functions where a numpy has them elsewhere.
+_LINALG = getattr(np.linalg, "_umath_linalg", None)
+_svd = getattr(_LINALG, "svd_n_f", None) or np.linalg.svd
+_det = getattr(_LINALG, "det", None) or np.linalg.det
+_eigh = getattr(_LINALG, "eigh_lo", None) or np.linalg.eigh
+
+
+def _upper(k) -> np.ndarray:
+    """(k, k) bool, True above the diagonal: each pair (i < j) once."""
+    r = np.arange(k)
+    return r[:, None] < r[None, :]
+
+
+def _columns(*cols) -> np.ndarray:
+    """(n, len(cols)) from equal-length columns (np.stack(axis=1) without its overhead)."""
+    return np.array(cols).T
+
+
+def _unit_rows(X) -> np.ndarray:
+    """The rows of X scaled to unit length."""
+    return X / np.sqrt(np.einsum("ij,ij->i", X, X))[:, None]
+
 PARALLEL = 1e-3  # |w| of a unit vanishing point in normalized coordinates below which it is at infinity
 # |cos| between two world directions below which they count as orthogonal for the closed forms
 # (within 3 degrees: measured directions are rarely exact; the refinement then uses them as given)
@@ -67,20 +90,20 @@ def segment_lines(segments) -> np.ndarray:
     p, d = S[:, 0], S[:, 1] - S[:, 0]
     length = np.hypot(d[:, 0], d[:, 1])
     a, b = -d[:, 1] / length, d[:, 0] / length
-    return np.stack([a, b, -(a * p[:, 0] + b * p[:, 1])], axis=1)
+    return _columns(a, b, -(a * p[:, 0] + b * p[:, 1]))
 
 
 def group_directions(dirs) -> list:
     """The rows of `dirs` (j, 3) grouped by direction up to sign: [(unit direction, rows)], the
     sign made canonical (its largest component positive), in the order of first appearance."""
     D = np.asarray(dirs, dtype=float)
-    U = D / np.linalg.norm(D, axis=1, keepdims=True)
+    U = _unit_rows(D)
     big = np.argmax(np.abs(U), axis=1)
     U = U * np.sign(U[np.arange(len(U)), big])[:, None]
-    keys = np.round(U, 9)
+    keys = np.round(U, 9).tolist()
     groups: dict = {}
-    for i, key in enumerate(map(tuple, keys)):
-        groups.setdefault(key, []).append(i)
+    for i, key in enumerate(keys):
+        groups.setdefault(tuple(key), []).append(i)
     return [(U[rows[0]], np.array(rows)) for rows in groups.values()]
 
 
@@ -112,18 +135,42 @@ def vanishing_point(segments, weights=None):
 
 def vanishing_points(dirs, segments, weights=None) -> tuple:
     """(Vanishing per direction group whose segments fix a vanishing point, Warning items):
-    `parallel_lines` for each group whose segments are parallel in the image."""
+    `parallel_lines` for each group whose segments are parallel in the image. vanishing_point for
+    every group at once (one batched eigen-decomposition)."""
     S = np.asarray(segments, dtype=float)
     w = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
+    groups = [(d, rows[w[rows] > 0.0]) for d, rows in group_directions(dirs)]
+    groups = [(d, rows) for d, rows in groups if len(rows) >= 2]
+    if not groups:
+        return [], []
+    G = len(groups)
+    label = np.full(len(S), -1)
+    for g, (_, rows) in enumerate(groups):
+        label[rows] = g
+    on = label >= 0
+    Sg, lg, wg = S[on], label[on], w[on]
+    count = np.bincount(lg, minlength=G) * 2.0
+    c = _columns(*(np.bincount(lg, Sg[:, :, k].sum(axis=1), G) for k in (0, 1))) / count[:, None]
+    d = Sg - c[lg][:, None, :]
+    spread = np.bincount(lg, np.hypot(d[..., 0], d[..., 1]).sum(axis=1), G) / count
+    s = math.sqrt(2.0) / np.maximum(spread, 1e-300)  # Hartley's normalization, per group
+    L = segment_lines(d * s[lg][:, None, None])
+    onehot = (lg[None, :] == np.arange(G)[:, None]) * wg  # (G, n): each group's rows and weights
+    M = np.einsum("gn,ni,nj->gij", onehot, L, L)  # min sum w (l . v)^2 over |v| = 1, per group
+    values, vectors = _eigh(M)
+    x, y, z = vectors[:, :, 0].T
+    V = _columns(x / s + c[:, 0] * z, y / s + c[:, 1] * z, z)  # the normalization undone
+    parallel = np.abs(vectors[:, 2, 0]) < PARALLEL
+    V[parallel, 2] = 0.0
+    V[parallel, :2] = vectors[parallel, :2, 0] / s[parallel, None]
+    V = _unit_rows(V)
+    determined = (values[:, 1] > 1e-12 * values[:, 2]).tolist()
     out, warnings = [], []
-    for direction, rows in group_directions(dirs):
-        rows = rows[w[rows] > 0.0]
-        found = vanishing_point(S[rows], w[rows])
-        if found is None:
-            continue
-        v, parallel = found
-        out.append(Vanishing(direction, v, parallel, rows, float(w[rows].sum())))
-        if parallel:
+    for g, (direction, rows) in enumerate(groups):
+        if not determined[g]:
+            continue  # all on one line: no vanishing point
+        out.append(Vanishing(direction, V[g], bool(parallel[g]), rows, float(w[rows].sum())))
+        if parallel[g]:
             warnings.append(
                 Warning(
                     PARALLEL_LINES,
@@ -151,12 +198,12 @@ def _square(v, principal_point, aspect):
 
 def _orthogonal_pairs(vps) -> list:
     """Index pairs of finite vanishing points whose world directions are orthogonal."""
-    return [
-        (i, j)
-        for i in range(len(vps))
-        for j in range(i + 1, len(vps))
-        if not vps[i].parallel and not vps[j].parallel and abs(vps[i].direction @ vps[j].direction) < ORTHOGONAL
-    ]
+    if len(vps) < 2:
+        return []
+    D = np.array([v.direction for v in vps])
+    finite = np.array([not v.parallel for v in vps])
+    ok = (np.abs(D @ D.T) < ORTHOGONAL) & finite[:, None] & finite[None, :] & _upper(len(D))
+    return list(zip(*np.nonzero(ok), strict=True))
 
 
 def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
@@ -168,9 +215,13 @@ def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
     pairs = _orthogonal_pairs(vps)
     if not pairs:
         return None
-    X = [_square(v.point, principal_point, aspect) for v in vps]
-    a = np.array([X[i][0] * X[j][0] + X[i][1] * X[j][1] for i, j in pairs])
-    b = np.array([X[i][2] * X[j][2] for i, j in pairs])
+    V = np.array([v.point for v in vps])
+    cx, cy = principal_point
+    X = _columns(V[:, 0] - cx * V[:, 2], (V[:, 1] - cy * V[:, 2]) / aspect, V[:, 2])
+    X = _unit_rows(X)  # K0^-1 v: centred, square pixels
+    i, j = np.array(pairs).T
+    a = X[i, 0] * X[j, 0] + X[i, 1] * X[j, 1]
+    b = X[i, 2] * X[j, 2]
     f2 = -float(a @ b) / float(b @ b)
     return math.sqrt(f2) if f2 > 0.0 and math.isfinite(f2) else None
 
@@ -208,20 +259,18 @@ def focal_and_centre(vps, aspect=1.0):
 
 def _rays(vps, focal, principal_point, aspect) -> np.ndarray:
     """(k, 3) unit camera-frame directions K^-1 v of the vanishing points (sign arbitrary)."""
-    out = []
-    for v in vps:
-        x = _square(v.point, principal_point, aspect)
-        r = np.array([x[0] / focal, x[1] / focal, x[2]])
-        out.append(r / np.linalg.norm(r))
-    return np.array(out)
+    V = np.array([v.point for v in vps])
+    cx, cy = principal_point
+    r = _columns((V[:, 0] - cx * V[:, 2]) / focal, (V[:, 1] - cy * V[:, 2]) / (aspect * focal), V[:, 2])
+    return _unit_rows(r)
 
 
-def _kabsch(D, U, w) -> np.ndarray:
-    """The rotation R maximising sum w_i U_i . R D_i (Wahba's problem, one SVD)."""
-    M = (U * w[:, None]).T @ D
-    Us, _, Vt = np.linalg.svd(M)
-    d = 1.0 if np.linalg.det(Us @ Vt) > 0 else -1.0
-    return Us @ np.diag([1.0, 1.0, d]) @ Vt
+def _kabsch(M) -> np.ndarray:
+    """The rotations R maximising trace(R^T M) for a stack of 3 x 3 M = sum w_i U_i D_i^T
+    (Wahba's problem: U diag(1, 1, det) V^T of each one's SVD, all in one call)."""
+    Us, _, Vt = _svd(M)
+    Us[:, :, 2] *= np.sign(_det(Us) * _det(Vt))[:, None]  # det(U V^T) is +-1
+    return Us @ Vt
 
 
 def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
@@ -235,77 +284,89 @@ def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     D = np.array([v.direction for v in vps])
     U = _rays(vps, focal, principal_point, aspect)
     w = np.array([v.weight for v in vps])
-    best, pair = 0.0, None
-    for i in range(len(vps)):
-        for j in range(i + 1, len(vps)):
-            s = float(np.linalg.norm(np.cross(D[i], D[j])))
-            if s > best + 1e-12:
-                best, pair = s, (i, j)
-    if pair is None or best < 1e-6:
+    sin2 = np.where(_upper(len(D)), 1.0 - (D @ D.T) ** 2, 0.0)  # |d_i x d_j|^2 of unit directions, each pair once
+    i, j = np.unravel_index(int(np.argmax(sin2)), sin2.shape)
+    if sin2[i, j] < 1e-12:
         return []
-    i, j = pair
-    out = []
-    for si, sj in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
-        R = _kabsch(D[[i, j]], U[[i, j]] * np.array([[si], [sj]]), np.ones(2))
-        signs = np.sign(np.einsum("ij,ij->i", D @ R.T, U))
-        signs[signs == 0] = 1.0
-        signs[i], signs[j] = si, sj
-        out.append(_kabsch(D, U * signs[:, None], w))
-    return out
+    pair_signs = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
+    Ui, Uj = np.outer(U[i], D[i]), np.outer(U[j], D[j])
+    R0 = _kabsch(pair_signs[:, 0, None, None] * Ui + pair_signs[:, 1, None, None] * Uj)  # (4, 3, 3)
+    signs = np.sign(np.einsum("ka,cab,kb->ck", U, R0, D))  # U_k . R D_k: each direction's sign per candidate
+    signs[signs == 0] = 1.0
+    signs[:, i], signs[:, j] = pair_signs[:, 0], pair_signs[:, 1]
+    M = np.einsum("ck,ka,kb->cab", signs * w, U, D)
+    return list(_kabsch(M))
 
 
 def position_for_rotation(R, focal, principal_point, aspect, points, targets, edges, start):
-    """(C, rank): the camera centre that best puts the point pins on their targets' rays and the
-    edge pins' endpoints on their image lines with R and the intrinsics held (linear least squares:
-    a point gives (r_1 - x r_3) . (P - C) = 0 and (r_2 - y r_3) . (P - C) = 0 with (x, y) its
-    normalized target; an endpoint X on line l gives l^T K R (X - C) = 0, notes "Camera
-    Calibration using Lines" eq. 1); what they leave free (rank < 3) kept at `start`."""
+    """C (3,), or (c, 3) for a stack of rotations R (c, 3, 3): the camera centre that best puts the
+    point pins on their targets' rays and the edge pins' endpoints on their image lines with R and
+    the intrinsics held (linear least squares: a point gives (r_1 - x r_3) . (P - C) = 0 and
+    (r_2 - y r_3) . (P - C) = 0 with (x, y) its normalized target; an endpoint X on line l gives
+    l^T K R (X - C) = 0, notes "Camera Calibration using Lines" eq. 1); what they leave free kept
+    at `start` (the minimum-norm change, from the normal equations' eigenvectors)."""
+    Rs = np.asarray(R, dtype=float)
+    single = Rs.ndim == 2
+    Rs = Rs[None] if single else Rs
+    start = np.asarray(start, dtype=float)
     rows, rhs = [], []
     if len(points):
         x = (targets[:, 0] - principal_point[0]) / focal
         y = (targets[:, 1] - principal_point[1]) / (aspect * focal)
-        for n_ in (R[0] - x[:, None] * R[2], R[1] - y[:, None] * R[2]):
+        for t, axis in ((x, 0), (y, 1)):
+            n_ = Rs[:, None, axis] - t[None, :, None] * Rs[:, None, 2]  # (c, m, 3)
             rows.append(n_)
-            rhs.append(np.einsum("ij,ij->i", n_, points))
+            rhs.append(np.einsum("cij,ij->ci", n_, points))
     if edges is not None and len(edges[0]):
         ends, lines = edges
         L = segment_lines(lines)
         Kl = np.stack([L[:, 0], aspect * L[:, 1], (L @ (principal_point[0], principal_point[1], 1.0)) / focal], axis=1)
-        n_ = Kl @ R  # (K^T l / f)^T R, one row per edge
+        n_ = np.einsum("ka,cab->ckb", Kl, Rs)  # (K^T l / f)^T R, one row per edge
         for e in (0, 1):
             rows.append(n_)
-            rhs.append(np.einsum("ij,ij->i", n_, ends[:, e]))
-    start = np.asarray(start, dtype=float)
+            rhs.append(np.einsum("ckj,kj->ck", n_, ends[:, e]))
     if not rows:
-        return start.copy(), 0
-    A, b = np.concatenate(rows), np.concatenate(rhs)
-    delta, _, rank, _ = np.linalg.lstsq(A, b - A @ start, rcond=1e-10)  # minimum norm: free parts stay
-    return start + delta, int(rank)
+        C = np.repeat(start[None], len(Rs), axis=0)
+        return C[0] if single else C
+    A, b = np.concatenate(rows, axis=1), np.concatenate(rhs, axis=1)
+    b = b - A @ start
+    values, vectors = np.linalg.eigh(np.einsum("cni,cnj->cij", A, A))
+    g = np.einsum("cni,cn->ci", A, b)
+    keep = values > 1e-12 * values[:, -1:]
+    coef = np.where(keep, np.einsum("cij,ci->cj", vectors, g) / np.where(keep, values, 1.0), 0.0)
+    C = start + np.einsum("cij,cj->ci", vectors, coef)
+    return C[0] if single else C
 
 
-def _fit(R, C, focal, principal_point, aspect, points, targets, edges):
-    """(how many pins are at or behind the camera, rms pixel error of the point and edge pins)."""
-    behind, err2, n = 0, 0.0, 0
-    K = np.array([[focal, 0.0, principal_point[0]], [0.0, aspect * focal, principal_point[1]], [0.0, 0.0, 1.0]])
+def _fit(Rs, Cs, focal, principal_point, aspect, points, targets, edges):
+    """(how many pins are at or behind each camera (c,), their rms pixel error (c,)) for rotations
+    Rs (c, 3, 3) and centres Cs (c, 3), the point and edge pins."""
+    c = len(Rs)
+    behind, err2, n = np.zeros(c, int), np.zeros(c), 0
+    pp = np.asarray(principal_point, dtype=float)
+    scale = np.array([focal, aspect * focal])
+
+    def project(X3):
+        X = np.einsum("cab,cnb->cna", Rs, X3[None] - Cs[:, None])
+        z = X[:, :, 2]
+        ahead = z > 0.0
+        uv = X[:, :, :2] / np.where(ahead, z, 1.0)[:, :, None] * scale + pp
+        return uv, np.count_nonzero(~ahead, axis=1)
+
     if len(points):
-        X = (points - C) @ R.T
-        behind += int(np.count_nonzero(X[:, 2] <= 0.0))
-        z = np.where(X[:, 2] > 0.0, X[:, 2], 1.0)
-        h = (X @ K.T)[:, :2] / z[:, None] - targets
-        err2 += float(np.einsum("ij,ij->", h, h))
+        uv, b = project(points)
+        behind += b
+        err2 += np.einsum("cnj,cnj->c", uv - targets, uv - targets)
         n += len(points)
     if edges is not None and len(edges[0]):
         ends, lines = edges
         L = segment_lines(lines)
-        for e in (0, 1):
-            X = (ends[:, e] - C) @ R.T
-            behind += int(np.count_nonzero(X[:, 2] <= 0.0))
-            z = np.where(X[:, 2] > 0.0, X[:, 2], 1.0)
-            uv = (X @ K.T)[:, :2] / z[:, None]
-            d = np.einsum("ij,ij->i", L[:, :2], uv) + L[:, 2]
-            err2 += float(d @ d)
-            n += len(d)
-    return behind, math.sqrt(err2 / n) if n else 0.0
+        uv, b = project(ends.reshape(-1, 3))
+        behind += b
+        d = np.einsum("nj,cnj->cn", np.repeat(L[:, :2], 2, axis=0), uv) + np.repeat(L[:, 2], 2)
+        err2 += np.einsum("cn,cn->c", d, d)
+        n += d.shape[1]
+    return behind, np.sqrt(err2 / n) if n else np.zeros(c)
 
 
 def choose_rotation(candidates, focal, principal_point, aspect, points, targets, edges, start_rotation, start_position):
@@ -314,11 +375,10 @@ def choose_rotation(candidates, focal, principal_point, aspect, points, targets,
     world's up (+Z) pointing up in the image (its camera-frame y negative, y down); then the one
     nearest `start_rotation` (a 3 x 3, or None) by more than NEAREST; else the first, with
     `direction_sign_ambiguous`."""
-    scored = []
-    for R in candidates:
-        C, _ = position_for_rotation(R, focal, principal_point, aspect, points, targets, edges, start_position)
-        behind, rms = _fit(R, C, focal, principal_point, aspect, points, targets, edges)
-        scored.append((behind, rms, R, C))
+    Rs = np.asarray(candidates)
+    Cs = position_for_rotation(Rs, focal, principal_point, aspect, points, targets, edges, start_position)
+    behind, rms = _fit(Rs, Cs, focal, principal_point, aspect, points, targets, edges)
+    scored = list(zip(behind.tolist(), rms.tolist(), Rs, Cs, strict=True))
     fewest = min(s[0] for s in scored)
     kept = [s for s in scored if s[0] == fewest]
     best = min(s[1] for s in kept)
