@@ -44,6 +44,34 @@ def _decode(path: str, fmt: str):
     return image
 
 
+def _upright_name(image, path: str) -> tuple[str, str]:
+    """The upright copy's file name and format: PNG for 8-bit photos (lossless), OpenEXR for float ones."""
+    ext, file_format = (".exr", "OPEN_EXR") if image.is_float else (".png", "PNG")
+    return photo.derived_name(path, "upright", ext), file_format
+
+
+def _current_copy(image, plan, path: str, blend: str) -> str:
+    """An upright copy written before for this photo, when one is still current: not older than the
+    photo and of the photo's upright size ("" when there is none)."""
+    name, _ = _upright_name(image, path)
+    for folder in photo.copy_folders(path, blend):
+        target = os.path.join(folder, name)
+        try:
+            if os.path.getmtime(target) < os.path.getmtime(path):
+                continue
+        except OSError:
+            continue
+        try:
+            copy = _decode(target, "PNG")
+        except photo.Refused:
+            continue
+        size = tuple(copy.size)
+        bpy.data.images.remove(copy)
+        if size == (plan.width, plan.height):
+            return target
+    return ""
+
+
 def _write_upright(image, plan, path: str, blend: str) -> str:
     """Write the decoded photo turned upright beside the photo (or beside the .blend file when that
     folder cannot be written) and return its path."""
@@ -52,10 +80,8 @@ def _write_upright(image, plan, path: str, blend: str) -> str:
     image.pixels.foreach_get(stored)
     # Blender's rows run bottom-up, EXIF's top-down.
     upright = photo.orient(stored.reshape(height, width, 4)[::-1], plan.orientation)[::-1]
-    is_float = image.is_float
-    ext, file_format = (".exr", "OPEN_EXR") if is_float else (".png", "PNG")
-    name = photo.derived_name(path, "upright", ext)
-    out = bpy.data.images.new(name, plan.width, plan.height, alpha=True, float_buffer=is_float)
+    name, file_format = _upright_name(image, path)
+    out = bpy.data.images.new(name, plan.width, plan.height, alpha=True, float_buffer=image.is_float)
     try:
         out.pixels.foreach_set(np.ascontiguousarray(upright).ravel())
         out.file_format = file_format
@@ -188,11 +214,14 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
         meta = photo.read_metadata(path)
         plan = photo.plan(meta, *image.size)
         copy_reason = ""
+        rewritten = False  # a copy written now: a clip of that file loaded before holds the old pixels
         if plan.rotated:
-            source = _write_upright(image, plan, path, blend)
+            source = _current_copy(image, plan, path, blend)
+            if not source:
+                source, rewritten = _write_upright(image, plan, path, blend), True
             copy_reason = f"the photo is {photo.ORIENTATIONS[plan.orientation]} (EXIF orientation {plan.orientation})"
         elif photo.starts_a_sequence(path):
-            source = _write_still(path, blend)
+            source, rewritten = _write_still(path, blend), True
             copy_reason = "the photo's name numbers it in a sequence with the file after it"
         else:
             source = path
@@ -203,7 +232,7 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
 
     existing = set(bpy.data.movieclips)
     try:
-        clip = bpy.data.movieclips.load(source, check_existing=True)
+        clip = bpy.data.movieclips.load(source, check_existing=not rewritten)
     except RuntimeError as e:
         return Outcome.error(f"Blender could not load '{os.path.basename(source)}' as a clip: {e}", "clip_not_loaded")
     if tuple(clip.size) != (plan.width, plan.height):

@@ -160,6 +160,22 @@ def test_each_exif_orientation_comes_out_upright(scene, tmp_path, orientation):
     assert_upright(clip.filepath, 96, 64)
 
 
+def test_a_current_upright_copy_is_used_again_and_a_stale_one_rewritten(scene, tmp_path):
+    path = jpeg(tmp_path / "turned.jpg", picture(96, 64), orientation=8)
+    copy = tmp_path / "turned.upright.png"
+    assert match(path) == {"FINISHED"}
+    written = copy.stat().st_mtime_ns
+    assert match(path, new_camera=True) == {"FINISHED"}
+    assert copy.stat().st_mtime_ns == written  # current: not written again
+    save(copy, picture(10, 10), "PNG")  # another size: not this photo's copy
+    assert match(path, new_camera=True) == {"FINISHED"}
+    assert_upright(copy, 96, 64)
+    os.utime(copy, ns=(0, 0))  # older than the photo (edited since): written again
+    assert match(path, new_camera=True) == {"FINISHED"}
+    assert copy.stat().st_mtime_ns > 0
+    assert_upright(copy, 96, 64)
+
+
 def test_png_tiff_and_exr(scene, tmp_path):
     for name, fmt, size in (("a.png", "PNG", (64, 48)), ("b.tif", "TIFF", (40, 50)), ("c.exr", "OPEN_EXR", (32, 20))):
         path = save(tmp_path / name, picture(*size), fmt)
