@@ -12,13 +12,12 @@ from __future__ import annotations
 import math
 import os
 import shutil
-from types import SimpleNamespace
 
 import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from . import bridge, photo
+from . import photo, plate
 from .actions import Outcome
 
 
@@ -157,20 +156,11 @@ def _background(cam, old_clip, clip):
     return bg
 
 
-def clip_tracking_camera(clip, cam_data):
-    """Make the clip's tracking camera agree with the Blender camera: the same focal length in the
-    clip's pixels (the photo and the render are the same frame), square pixels, principal point at the
-    centre. (Until the shared bridge function for this exists.)"""
-    width, height = clip.size
-    frame = SimpleNamespace(
-        resolution_x=width, resolution_y=height, resolution_percentage=100, pixel_aspect_x=1.0, pixel_aspect_y=1.0
-    )
-    focal_px = bridge.camera_data_to_intrinsics(frame, cam_data).focal
-    tracking = clip.tracking.camera
-    tracking.pixel_aspect = 1.0
-    tracking.sensor_width = cam_data.lens * width / focal_px  # so its focal length in mm is the lens
-    tracking.focal_length_pixels = focal_px  # only once the clip's size is known: otherwise mm are read as px
-    tracking.principal_point = (0.0, 0.0)
+def clip_tracking_camera(scene, cam):
+    """Make the clip's tracking camera agree with the Blender camera, square pixels (a photo's EXIF
+    resolution is a print size, not a pixel shape): as every solve keeps it (plate.agree)."""
+    cam.tltc.clip.tracking.camera.pixel_aspect = 1.0
+    plate.agree(scene, cam)
 
 
 def remember(cam, plan, clip, source: str):
@@ -264,7 +254,7 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
     scene.render.resolution_x, scene.render.resolution_y = plan.width, plan.height
     scene.render.pixel_aspect_x, scene.render.pixel_aspect_y = plan.pixel_aspect
     if data.type == "PERSP":
-        clip_tracking_camera(clip, data)
+        clip_tracking_camera(scene, cam)
     if scene.active_clip is None:
         scene.active_clip = clip
     _seen[scene.as_pointer()] = cam.as_pointer()
