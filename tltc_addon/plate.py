@@ -81,14 +81,10 @@ def snapshot(clip) -> dict:
 
 def restore(clip, saved: dict) -> None:
     """Put back a snapshot(), setting only what changed."""
-    tc = clip.tracking.camera
-    for name, value in saved.items():
-        now = getattr(tc, name)
-        if (tuple(now) if isinstance(value, tuple) else now) != value:
-            setattr(tc, name, value)
+    write(clip, saved)
 
 
-def agreement(scene, cam) -> dict:
+def agreement(cam) -> dict:
     """The tracking camera values that agree with the Blender camera as it is now, in the clip's
     pixels (bridge.intrinsics_to_clip_camera)."""
     clip = cam.tltc.clip
@@ -107,8 +103,8 @@ def write(clip, values: dict) -> None:
             setattr(tc, name, value)
 
 
-def agree(scene, cam) -> None:
+def agree(cam) -> None:
     """Write the agreement of the tracking camera with the Blender camera (nothing without a clip)."""
     clip = cam.tltc.clip
     if readable(clip):
-        write(clip, agreement(scene, cam))
+        write(clip, agreement(cam))
