@@ -199,7 +199,7 @@ def write_checked(context, setup, sol, saved) -> np.ndarray:
     channels.write(cam, values, setup.paths)
     if setup.solved.lens:  # the clip's tracking camera: the solved coefficients, and agreeing with the camera
         plate.write(cam.tltc.clip, lens)
-        plate.agree(cam)
+        plate.agree(setup.scene, cam)
     context.view_layer.update()
     errors = measure_written(setup)
     active = setup.weights > 0.0

@@ -435,7 +435,7 @@ class AnimationRun:
         settings.warnings.clear()
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
-            plate.agree(cam)
+            plate.agree(self.scene, cam)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
         if stopped:
             text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]

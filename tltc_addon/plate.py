@@ -84,9 +84,9 @@ def restore(clip, saved: dict) -> None:
     write(clip, saved)
 
 
-def agreement(cam) -> dict:
+def agreement(scene, cam) -> dict:
     """The tracking camera values that agree with the Blender camera as it is now, in the clip's
-    pixels (bridge.intrinsics_to_clip_camera)."""
+    pixels (bridge.intrinsics_to_clip_camera). `scene` is not read: the clip's own size is the frame."""
     clip = cam.tltc.clip
     intr = bridge.clip_intrinsics(cam.data, tuple(clip.size), clip.tracking.camera.pixel_aspect)
     return bridge.intrinsics_to_clip_camera(intr)
@@ -103,8 +103,8 @@ def write(clip, values: dict) -> None:
             setattr(tc, name, value)
 
 
-def agree(cam) -> None:
+def agree(scene, cam) -> None:
     """Write the agreement of the tracking camera with the Blender camera (nothing without a clip)."""
     clip = cam.tltc.clip
     if readable(clip):
-        write(clip, agreement(cam))
+        write(clip, agreement(scene, cam))
