@@ -234,12 +234,16 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
     remember(cam, plan, clip, path)
     scene.render.resolution_x, scene.render.resolution_y = plan.width, plan.height
     scene.render.pixel_aspect_x, scene.render.pixel_aspect_y = plan.pixel_aspect
-    clip_tracking_camera(clip, data)
+    if data.type == "PERSP":
+        clip_tracking_camera(clip, data)
     if scene.active_clip is None:
         scene.active_clip = clip
     _seen[scene.as_pointer()] = cam.as_pointer()
     copy = os.path.basename(source) if source != path else ""
     message = photo.report(plan, cam.name, os.path.basename(path), copy=copy, copy_reason=copy_reason)
+    if data.type != "PERSP":
+        kind = data.type.lower()
+        message += f". '{cam.name}' is {kind}, not perspective: the clip's tracking camera is left as it is"
     level = "WARNING" if plan.lens is None or plan.sensor is None else "INFO"
     return Outcome(True, message, level)
 
@@ -265,8 +269,8 @@ _seen: dict = {}
 
 @persistent
 def follow_scene_camera(scene, depsgraph=None):
-    """depsgraph_update_post / frame_change_post: when the scene's camera is another one than last
-    time and it is a matched camera, set the render to its photo."""
+    """depsgraph_update_post: when the scene's camera is another one than last time and it is a
+    matched camera, set the render to its photo."""
     cam = scene.camera
     key = scene.as_pointer()
     now = cam.as_pointer() if cam is not None else 0
@@ -283,8 +287,9 @@ def _forget(*args):
     _seen.clear()
 
 
-HANDLERS = (("depsgraph_update_post", follow_scene_camera), ("frame_change_post", follow_scene_camera),
-            ("load_post", _forget))
+# Not frame_change_post: camera markers switch cameras while rendering, and the render's size must
+# not change under a render job.
+HANDLERS = (("depsgraph_update_post", follow_scene_camera), ("load_post", _forget))
 
 
 def register():
