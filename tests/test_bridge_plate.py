@@ -54,3 +54,9 @@ def test_clip_size_in_render_pixels(bridge, clip_size, expected):
     assert bridge.clip_size_in_render(r, camera_data(), clip_size) == pytest.approx(expected)
     # The same for any lens: it scales both frames alike.
     assert bridge.clip_size_in_render(r, camera_data(12.0), clip_size) == pytest.approx(expected)
+
+def test_an_anamorphic_clip_in_render_pixels(bridge):
+    """An anamorphic clip (pixel aspect 2) of a 4:3 picture is that picture's size in square render
+    pixels: its rows count half a square row (Blender's tracker divides them by the pixel aspect)."""
+    anamorphic = bridge.clip_size_in_render(render(128, 72), camera_data(), (48, 72), 2.0)
+    assert anamorphic == pytest.approx((128.0, 96.0))

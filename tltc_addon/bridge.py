@@ -208,14 +208,16 @@ def intrinsics_to_clip_camera(clip_intr: Intrinsics) -> dict:
 
 
 def clip_size_in_render(render, cam_data, clip_size, clip_pixel_aspect=1.0) -> tuple[float, float]:
-    """The clip's (width, height) in render pixels: the footage scaled by the ratio of the two
-    frames' focal lengths in pixels (clip_to_frame's mapping), which does not depend on the lens.
-    A lens model normalised by the image size (NUKE) takes this size, so it bends rays the same
-    in the render's pixels as in the clip's."""
+    """The clip's (width, height) in render pixels (columns, rows): the footage scaled by the ratio
+    of the two frames' focal lengths in pixels across and down (clip_to_frame's mapping), which
+    does not depend on the lens. A lens model normalised by the image size (NUKE) takes this size,
+    so it bends rays the same in the render's pixels as in the clip's (an anamorphic clip's rows
+    count 1 / pixel_aspect of a square row, as Blender's tracker has it)."""
     src = clip_intrinsics(cam_data, clip_size, clip_pixel_aspect)
     dst = camera_data_to_intrinsics(render, cam_data)
-    scale = dst.viewfac / src.viewfac
-    return float(clip_size[0]) * scale, float(clip_size[1]) * scale
+    across = dst.focal / src.focal
+    down = dst.focal * dst.aspect / (src.focal * src.aspect)
+    return float(clip_size[0]) * across, float(clip_size[1]) * down
 
 
 def with_distortion(camera: core.Camera, distortion) -> core.Camera:
