@@ -201,6 +201,20 @@ def test_an_orthographic_camera_with_a_clip_without_a_lens_solves_as_today(empty
     assert setup.distortion is None and "distortion" not in setup.solved.lock
 
 
+def test_priors_and_the_lens_together(empty_scene, tmp_path):
+    """A focal prior at the true lens and a level horizon do not stop k1 being solved through the lens."""
+    scene = empty_scene
+    cam, clip, obj, (lens, world) = lens_rig(scene, tmp_path, "DIVISION")
+    cam.tltc.solve_distortion, cam.tltc.robust = "K1", False
+    cam.tltc.use_focal_prior, cam.tltc.focal_prior, cam.tltc.focal_prior_sigma = True, LENS_MM, 1.0
+    true_k1 = lens_values(clip)[0]
+    set_lens(clip, "DIVISION", (0.8 * true_k1, LENSES["DIVISION"][1]))
+    nudge_camera(cam, degrees=2.0, move=0.2, lens_factor=1.2)
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.ok, outcome.message
+    assert cam.data.lens == pytest.approx(lens, rel=1e-4) and lens_values(clip)[0] == pytest.approx(true_k1, rel=1e-3)
+
+
 def test_without_the_lens_the_same_pins_miss(empty_scene, tmp_path):
     """The plate is bent: the same pins solved as a pinhole (no Clip) fit far worse."""
     scene = empty_scene
