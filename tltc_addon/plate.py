@@ -81,16 +81,12 @@ def snapshot(clip) -> dict:
 
 def restore(clip, saved: dict) -> None:
     """Put back a snapshot(), setting only what changed."""
-    tc = clip.tracking.camera
-    for name, value in saved.items():
-        now = getattr(tc, name)
-        if (tuple(now) if isinstance(value, tuple) else now) != value:
-            setattr(tc, name, value)
+    write(clip, saved)
 
 
 def agreement(scene, cam) -> dict:
     """The tracking camera values that agree with the Blender camera as it is now, in the clip's
-    pixels (bridge.intrinsics_to_clip_camera)."""
+    pixels (bridge.intrinsics_to_clip_camera). `scene` is not read: the clip's own size is the frame."""
     clip = cam.tltc.clip
     intr = bridge.clip_intrinsics(cam.data, tuple(clip.size), clip.tracking.camera.pixel_aspect)
     return bridge.intrinsics_to_clip_camera(intr)
