@@ -179,6 +179,7 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         min=0.01,
         soft_max=5000.0,
         subtype="DISTANCE_CAMERA",
+        unit="CAMERA",
         description="The focal length the solve is pulled toward (millimetres, on this camera's sensor)",
         update=_changed,
     )
@@ -188,6 +189,7 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         min=0.0,
         soft_max=50.0,
         subtype="DISTANCE_CAMERA",
+        unit="CAMERA",
         description="How far the focal length may stray from the prior, as one standard deviation (millimetres; "
         "0 holds it exactly, as a lock)",
         update=_changed,
