@@ -14,6 +14,10 @@ camera whose lens, location and rotation are animated. Timed in the same run, ta
 
 Each is the best of ROUNDS runs (time.perf_counter). The added cost per frame is
 (solve - frame loop) / frames. Target: at most 1 ms per frame with 20 pins.
+
+Then the same with a lens: the camera's Clip (a one-frame plate) has a POLYNOMIAL distortion
+(k1 -0.1, k2 0.02) and the keyed targets are where that lens puts the pins, so every frame is
+solved through the lens (core's general Newton path).
 """
 
 import contextlib
@@ -33,6 +37,8 @@ import numpy as np  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Euler, Vector  # noqa: E402
 
+from benchmarks import blender_scenes  # noqa: E402
+
 PINS = 20
 FRAMES = 250
 ROUNDS = 5
@@ -47,7 +53,7 @@ def truth(frame):
     return lens, loc, rot
 
 
-def build_scene():
+def build_scene(lens=False):
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
@@ -83,13 +89,19 @@ def build_scene():
     for i in range(PINS):
         pin = cam.tltc.pins.add()
         pin.name, pin.object, pin.vertex = f"Set:{i}", obj, i
+    if lens:
+        blender_scenes.add_plate(scene, cam)
     for f in range(1, FRAMES + 1):
         scene.frame_set(f)
         set_camera(cam, *truth(f))
         ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
-        for pin in cam.tltc.pins:
-            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
-            pin.target = (v.x, v.y)
+        world = [ev.matrix_world @ ev.data.vertices[pin.vertex].co for pin in cam.tltc.pins]
+        if lens:
+            xy = blender_scenes.plate_xy(scene, cam, [tuple(p) for p in world])
+        else:
+            xy = [tuple(world_to_camera_view(scene, cam, p))[:2] for p in world]
+        for pin, target in zip(cam.tltc.pins, xy, strict=True):
+            pin.target = tuple(target)
             pin.keyframe_insert("target", frame=f)
     scene.frame_set(1)
     set_camera(cam, *truth(1))
@@ -136,9 +148,14 @@ def phases(scene, animation):
 
 def main():
     blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
+    for lens in (False, True):
+        bench(lens)
+
+
+def bench(lens):
     reader = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.pins")
     animation = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.animation")
-    scene, cam = build_scene()
+    scene, cam = build_scene(lens)
     pinset = reader.PinSet(cam.tltc.pins, range(len(cam.tltc.pins)))
     solve_run()  # once, so every timed run sees the same scene (the camera keyed over the range)
     loops, solves = [], []
@@ -154,7 +171,8 @@ def main():
         scene.frame_set(f)
         worst = max(worst, (cam.location - truth(f)[1]).length)
     added_ms = (solve_s - loop_s) / FRAMES * 1e3
-    print(f"solve_animation, {PINS} pins, {FRAMES} frames (bpy {bpy.app.version_string}, best of {ROUNDS})")
+    through = f", through a {blender_scenes.LENS[0]} lens (the camera's Clip)" if lens else ""
+    print(f"\nsolve_animation, {PINS} pins, {FRAMES} frames{through} (bpy {bpy.app.version_string}, best of {ROUNDS})")
     print("| | s | frames/s | ms/frame |")
     print("|---|---:|---:|---:|")
     for label, s in (("frame loop (frame_set + pinned vertices)", loop_s), ("solve_animation (operator)", solve_s)):

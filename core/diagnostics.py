@@ -3,11 +3,13 @@ and a plain sentence."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .jacobian import full_jacobian
+from .priors import DISAGREES, deviations
 from .problem import DISTORTION, Problem
 from .residuals import project_points
 
@@ -16,6 +18,10 @@ TOO_FEW_POINTS = "too_few_points"
 FOCAL_DEPTH_AMBIGUITY = "focal_depth_ambiguity"
 OUTLIERS = "outliers"
 DISTORTION_UNCONSTRAINED = "distortion_unconstrained"
+PARALLEL_LINES = "parallel_lines"  # the segments of a direction pin are parallel in the image
+DIRECTION_SIGN_AMBIGUOUS = "direction_sign_ambiguous"  # lines fit several rotations (half turns)
+POSITION_UNCONSTRAINED = "position_unconstrained"  # only direction pins: the position cannot be seen
+FOCAL_UNDETERMINED = "focal_undetermined"  # the lines leave the focal length undetermined
 
 _LINE = 1e-3  # second / first spread of the points below which they count as one line
 _DEPTH = 0.03  # depth spread / mean depth below which focal length and distance trade off
@@ -51,7 +57,7 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
     n_free = len(problem.free)
     out = []
     m = len(P)
-    if 2 * m < n_free:
+    if 2 * m + len(problem.priors) < n_free:
         out.append(
             Warning(
                 TOO_FEW_POINTS,
@@ -69,7 +75,8 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                     "pin a point off that line",
                 )
             )
-    if "focal" not in locked and "position" not in locked and m >= 2 and not camera.orthographic:
+    known_focal = "focal" in problem.priors  # a focal prior settles the trade-off
+    if "focal" not in locked and "position" not in locked and m >= 2 and not camera.orthographic and not known_focal:
         z = camera.to_camera(P)[:, 2]
         if np.all(z > 0):
             spread = (float(z.max()) - float(z.min())) / float(z.mean())
@@ -93,6 +100,25 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                     f"the pins cannot tell the lens distortion ({names}) apart from the focal length and pose: at 1 px "
                     f"of pin noise its bend at the image corner is uncertain {shown}. Pin points nearer the edges "
                     "and corners of the image, or solve fewer coefficients",
+                )
+            )
+    return out + prior_warnings(problem, camera)
+
+
+def prior_warnings(problem: Problem, camera) -> list[Warning]:
+    """`<name>_prior_disagrees` for each prior the solved camera leaves by more than DISAGREES sigma."""
+    out = []
+    for name, z in deviations(problem.priors, camera).items() if problem.priors else ():
+        if abs(z) > DISAGREES:
+            value, sd = problem.priors[name]
+            what = "focal length" if name == "focal" else "roll"
+            if name == "roll":  # shown in degrees
+                value, sd = math.degrees(value), math.degrees(sd)
+            out.append(
+                Warning(
+                    f"{name}_prior_disagrees",
+                    f"the pins pull the {what} {abs(z):.1f} sigma away from its prior ({value:.4g} +- {sd:.3g}): "
+                    f"check the prior, or the pins",
                 )
             )
     return out

@@ -55,9 +55,12 @@ def _solve_increasing(fun, target, hi, model):
     target = np.asarray(target, dtype=float)
     hi = np.broadcast_to(np.asarray(hi, dtype=float), target.shape)
     tol = 1e-14 * np.maximum(target, 1e-300)
-    r = np.minimum(target, 0.5 * hi)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        g = fun(np.minimum(target, 0.5 * hi))[0]
+        r = np.where(g > 0.0, target * target / g, target)  # start: one fixed-point step, r = rd / (g(rd) / rd)
+    r = np.minimum(r, 0.5 * hi)
     bounded = bool(np.isfinite(hi).any())
-    big = 1e-15 * float(target.max(initial=0.0))
+    big = 1e-9 * float(target.max(initial=0.0))  # Newton: what is left after a step is of the order of step^2
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for _ in range(30):
             value, slope = fun(r)
@@ -158,10 +161,10 @@ class Distortion:
         """(g(r), g'(r)): undistorted radius -> distorted radius (not NUKE)."""
         k = self.coefficients
         t = r * r
-        if self.model == "DIVISION":
+        if self.model == "DIVISION":  # libmv distortion_models.h, ApplyDivisionDistortionModel, radially
             den = 1.0 + t * (k[0] + t * k[1])
             return r / den, (1.0 - t * (k[0] + 3.0 * t * k[1])) / (den * den)
-        ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]
+        ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]  # libmv Apply{Polynomial,Brown}: radial part
         poly, dpoly = 0.0, 0.0
         for i in range(len(ks), 0, -1):  # Horner: sum k_i t^i and sum (2i + 1) k_i t^i
             poly = (poly + ks[i - 1]) * t
@@ -172,7 +175,7 @@ class Distortion:
         """(h(D), h'(D)) in NUKE's units: distorted radius -> undistorted radius."""
         k1, k2 = self.coefficients
         t = d * d
-        den = 1.0 + t * (k1 + t * k2)
+        den = 1.0 + t * (k1 + t * k2)  # libmv distortion_models.h, InvertNukeDistortionModel, radially
         return d / den, (1.0 - t * (k1 + 3.0 * t * k2)) / (den * den)
 
     def _fold(self) -> float:
@@ -224,7 +227,7 @@ class Distortion:
             y = -y  # Blender's frame, y up
         t = x * x + y * y
         if self.model == "DIVISION":
-            den = 1.0 + t * (k[0] + t * k[1])
+            den = 1.0 + t * (k[0] + t * k[1])  # libmv distortion_models.h, ApplyDivisionDistortionModel
             xd = xy / den[:, None]
             if not derivatives:
                 return (xd,)
@@ -238,30 +241,30 @@ class Distortion:
             Dk = -xd[:, :, None] * (inv[:, None] * np.stack([t, t * t], axis=1))[:, None, :]
             return xd, J, Dk
         ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]
-        powers = [t**i for i in range(1, len(ks) + 1)]
-        radial = 1.0 + sum(ki * p for ki, p in zip(ks, powers, strict=True))
-        xd_ = x * radial
-        yd_ = y * radial
+        radial = ks[-1]  # Horner: 1 + k1 t + k2 t^2 + ..., and its derivative in t
+        dradial = len(ks) * ks[-1]
+        for i in range(len(ks) - 1, 0, -1):
+            radial = radial * t + ks[i - 1]
+            dradial = dradial * t + i * ks[i - 1]
+        radial = radial * t + 1.0  # libmv Apply{Polynomial,Brown}DistortionModel's radial term
+        u = np.stack([x, y], axis=1) if self.model == "BROWN" else xy  # the formula's frame
+        xd = u * radial[:, None]
         if self.model == "BROWN":
             p1, p2 = k[4], k[5]
-            xd_ = xd_ + p1 * (t + 2.0 * x * x) + 2.0 * p2 * x * y
-            yd_ = yd_ + p2 * (t + 2.0 * y * y) + 2.0 * p1 * x * y
-            yd_ = -yd_  # back to core's y down
-        xd = np.stack([xd_, yd_], axis=1)
+            xy2 = 2.0 * x * y
+            xd[:, 0] += p1 * (t + 2.0 * x * x) + p2 * xy2  # libmv ApplyBrownDistortionModel
+            xd[:, 1] += p2 * (t + 2.0 * y * y) + p1 * xy2
+            xd[:, 1] *= -1.0  # back to core's y down
         if not derivatives:
             return (xd,)
-        # dR/dt, with x, y in the formula's frame
-        dradial = sum(i * ki * t ** (i - 1) for i, ki in enumerate(ks, start=1)) if ks else 0.0
-        J = np.empty((m, 2, 2))
-        J[:, 0, 0] = radial + 2.0 * x * x * dradial
-        J[:, 0, 1] = 2.0 * x * y * dradial
-        J[:, 1, 0] = J[:, 0, 1]
-        J[:, 1, 1] = radial + 2.0 * y * y * dradial
+        # d xd / d xy = radial I + 2 dradial/dt (x, y)(x, y)^T, in the formula's frame
+        J = (2.0 * dradial)[:, None, None] * (u[:, :, None] * u[:, None, :])
+        J[:, 0, 0] += radial
+        J[:, 1, 1] += radial
         K = len(self.names)
-        Dk = np.zeros((m, 2, K))
-        for i, p in enumerate(powers):
-            Dk[:, 0, i] = x * p
-            Dk[:, 1, i] = y * p
+        powers = t[:, None] ** np.arange(1, len(ks) + 1)  # t, t^2, ...
+        Dk = np.zeros((m, 2, K)) if K > len(ks) else np.empty((m, 2, K))
+        Dk[:, :, : len(ks)] = u[:, :, None] * powers[:, None, :]
         if self.model == "BROWN":
             p1, p2 = k[4], k[5]
             J[:, 0, 0] += 6.0 * p1 * x + 2.0 * p2 * y
@@ -330,31 +333,33 @@ class Distortion:
         t = u * u + v * v  # start: one fixed-point step of the radial part
         start = 1.0 / (1.0 + t * (k1 + t * (k2 + t * (k3 + t * k4))))
         x, y = u * start, v * start
-        tol = 1e-11 * max(1.0, float(np.abs(xd).max(initial=0.0)))
-        c2, c3, c4 = 2.0 * k2, 3.0 * k3, 4.0 * k4
-        q1, q2 = 2.0 * p1, 2.0 * p2
+        tol = 1e-9 * max(1.0, float(np.abs(xd).max(initial=0.0)))
+        # d(x, y) = (x, y) (R + 2 (p . (x, y))) + p t, p = (p1, p2): libmv's tangential terms regrouped
+        c1, c2, c3, c4 = 2.0 * k1, 4.0 * k2, 6.0 * k3, 8.0 * k4
+        q1, q2, h1, h2 = 2.0 * p1, 2.0 * p2, 4.0 * p1, 4.0 * p2
         converged = False
         with np.errstate(all="ignore"):
             for _ in range(40):
-                x2, y2, xy = x * x, y * y, x * y
+                x2, y2 = x * x, y * y
                 t = x2 + y2
                 radial = 1.0 + t * (k1 + t * (k2 + t * (k3 + t * k4)))
-                dradial = 2.0 * (k1 + t * (c2 + t * (c3 + t * c4)))  # 2 dR/dt
-                shared = q1 * y + q2 * x
-                ex = x * radial + p1 * (t + 2.0 * x2) + q2 * xy - u
-                ey = y * radial + p2 * (t + 2.0 * y2) + q1 * xy - v
-                a = radial + x2 * dradial + 3.0 * q1 * x + q2 * y
-                b = xy * dradial + shared
-                d = radial + y2 * dradial + 3.0 * q2 * y + q1 * x
-                det = a * d - b * b
-                sx = (d * ex - b * ey) / det
-                sy = (a * ey - b * ex) / det
+                dradial = c1 + t * (c2 + t * (c3 + t * c4))  # 2 dR/dt
+                m = radial + (q1 * x + q2 * y)
+                ex = x * m + p1 * t - u
+                ey = y * m + p2 * t - v
+                a = m + x2 * dradial + h1 * x
+                d = m + y2 * dradial + h2 * y
+                b = x * y * dradial + (q2 * x + q1 * y)
+                inv = 1.0 / (a * d - b * b)
+                sx = (d * ex - b * ey) * inv
+                sy = (a * ey - b * ex) * inv
                 x -= sx
                 y -= sy
                 step = max(np.abs(sx).max(initial=0.0), np.abs(sy).max(initial=0.0))
                 if step <= tol:  # Newton: the error left is of the order of step^2
                     converged = True
                     break
+        det = 1.0 / inv
         bad = ~(det > 0.0) | ~(np.maximum(np.abs(sx), np.abs(sy)) <= tol)
         if not converged or bad.any():
             raise ValueError(f"BROWN distortion {self.coefficients}: the inversion did not converge on a "

@@ -12,7 +12,8 @@ from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
 from .. import core
-from . import bridge, channels, keyframes, pins, refusals, solve_setup
+from ..core import priors as core_priors
+from . import bridge, channels, keyframes, pins, plate, refusals, solve_setup
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
@@ -77,6 +78,7 @@ def _add(context, cam, candidates) -> Outcome:
     vertices = pins.EvaluatedVertices(context.evaluated_depsgraph_get())
     collection = cam.tltc.pins
     existing = {(p.object.name_full if p.object else None, p.vertex) for p in collection}
+    lens = _lens_now(scene, cam)
     added = skipped_behind = duplicates = 0
     for obj, index in candidates:
         if (obj.name_full, index) in existing:
@@ -93,7 +95,13 @@ def _add(context, cam, candidates) -> Outcome:
         pin.name = obj.name if index < 0 else f"{obj.name}:{index}"
         pin.object = obj
         pin.vertex = index
-        pin.target = (view.x, view.y)
+        target = (view.x, view.y)
+        if lens is not None:  # where the clip's lens puts it, on the plate as it is
+            try:
+                target = tuple(float(c) for c in bridge.frame_through_lens(lens[0], lens[1], target)[0])
+            except ValueError:
+                pass  # past where the lens folds: where a pinhole puts it
+        pin.target = target
         pin.error = 0.0
         added += 1
     cam.tltc.active_pin_index = max(0, len(collection) - 1)
@@ -106,6 +114,18 @@ def _add(context, cam, candidates) -> Outcome:
     if not added:
         return Outcome.error(f"No pins added{tail}", "no_pins_added")
     return Outcome(True, f"Added {added} pin{'s' * (added != 1)} to '{cam.name}'{tail}")
+
+
+def _lens_now(scene, cam):
+    """(intrinsics, core camera with the clip's lens) of the camera as it is, or None without a lens."""
+    try:
+        distortion = plate.distortion(scene, cam)
+    except ValueError:  # coefficients that are not numbers: a solve refuses them
+        return None
+    if distortion is None:
+        return None
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
 
 
 def worst_pins(setup, errors, count=WORST_SHOWN) -> str:
@@ -152,13 +172,15 @@ def failure(setup, sol) -> Outcome | None:
     return None
 
 
-def measure_written(setup) -> np.ndarray:
+def measure_written(setup, targets=None) -> np.ndarray:
     """(m,) each pin's error in pixels through the camera as written into Blender: its evaluated
-    world matrix and camera data, read back (inf for a pin behind it)."""
+    world matrix and camera data, and its clip's lens distortion, read back (inf for a pin behind
+    it); from its target in the set-up, or in `targets` (core pixels: a drag's, as moved)."""
     cam = setup.cam
     written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(setup.scene.render, cam.data))
+    written = bridge.with_distortion(written, plate.distortion(setup.scene, cam) if setup.solved.lens else None)
     X = written.to_camera(setup.points)
-    d = written.project(setup.points) - setup.targets
+    d = written.project(setup.points) - (setup.targets if targets is None else targets)
     err = np.hypot(d[:, 0], d[:, 1])
     if not written.orthographic:
         err[X[:, 2] <= 0] = np.inf
@@ -171,9 +193,13 @@ def write_checked(context, setup, sol, saved) -> np.ndarray:
     away), put everything back and raise Refusal. Returns the measured errors."""
     cam = setup.cam
     wanted = refusals.blender_values(cam, sol.camera, setup.intr, setup.solved)
+    lens = refusals.clip_values(cam, sol.camera, setup.solved, setup.targets)
     values = setup.channel_values(sol.camera)
     values.update(wanted)
     channels.write(cam, values, setup.paths)
+    if setup.solved.lens:  # the clip's tracking camera: the solved coefficients, and agreeing with the camera
+        plate.write(cam.tltc.clip, lens)
+        plate.agree(setup.scene, cam)
     context.view_layer.update()
     errors = measure_written(setup)
     active = setup.weights > 0.0
@@ -301,6 +327,7 @@ def _preview_key(scene, cam) -> tuple:
         len(cam.tltc.pins), tuple(map(tuple, cam.matrix_world)), data.type, data.lens, data.ortho_scale,
         data.shift_x, data.shift_y, data.sensor_width, data.sensor_height, data.sensor_fit, render.resolution_x,
         render.resolution_y, render.resolution_percentage, render.pixel_aspect_x, render.pixel_aspect_y,
+        plate.key(cam),
     )  # fmt: skip
 
 
@@ -332,12 +359,17 @@ def record(settings, sol, intr, rms=None) -> None:
     settings.last_message = sol.message
     settings.last_start = sol.start
     sigma = sol.sigma
+    lens_sigma = (getattr(sigma, "distortion", None) or {}) if sigma is not None else {}
+    settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
     if sigma is None:
         settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
     else:
         settings.last_sigma_lens = intr.focal_sigma_to_blender(sigma.focal, sol.camera.focal)
         settings.last_sigma_location = float(np.sqrt(np.sum(sigma.position**2)))
         settings.last_sigma_rotation = sigma.rotation
+    priors = sol.problem.priors if sol.problem is not None else {}
+    deviation = core_priors.deviations(priors, sol.camera) if priors else {}
+    settings.last_prior_deviation = (deviation.get("focal", 0.0), deviation.get("roll", 0.0))
     settings.warnings.clear()
     for w in sol.warnings:
         item = settings.warnings.add()

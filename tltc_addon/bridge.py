@@ -44,6 +44,10 @@ class Intrinsics:
     ycor: float = 1.0
     orthographic: bool = False
 
+    def lens_to_focal(self, lens_mm: float) -> float:
+        """Focal length in pixels for a focal length in millimetres on this sensor (fx)."""
+        return lens_mm / self.sensor * self.viewfac
+
     def focal_to_lens(self, focal_px: float) -> float:
         """Focal length in millimetres for a focal length in pixels (the inverse of fx)."""
         return focal_px * self.sensor / self.viewfac
@@ -184,6 +188,56 @@ def axis_angle_to_matrix(axis_angle) -> np.ndarray:
     return cq.to_matrix((math.cos(half), x * s, y * s, z * s))
 
 
+def clip_intrinsics(cam_data, clip_size, clip_pixel_aspect=1.0) -> Intrinsics:
+    """The camera seen at the clip's own resolution and pixel aspect (what clip_to_frame takes the
+    footage to be), in the clip's pixels."""
+    return camera_data_to_intrinsics(_ClipRender(int(clip_size[0]), int(clip_size[1]), clip_pixel_aspect), cam_data)
+
+
+def intrinsics_to_clip_camera(clip_intr: Intrinsics) -> dict:
+    """The tracking camera values ({property: value}, in the order to set them) that agree with the
+    camera in the clip's pixels (clip_intrinsics): a sensor_width that makes the tracking camera's
+    focal length in mm (focal_length_pixels sensor_width / clip width) the camera's lens,
+    focal_length_pixels (set once the clip's size is known, or Blender reads it as mm) and
+    principal_point_pixels (y up from the clip's bottom-left: core_principal_point_to_clip)."""
+    return {
+        "sensor_width": float(clip_intr.sensor * clip_intr.width / clip_intr.viewfac),
+        "focal_length_pixels": float(clip_intr.focal),
+        "principal_point_pixels": core_principal_point_to_clip(clip_intr.principal_point, (0.0, clip_intr.height)),
+    }
+
+
+def clip_size_in_render(render, cam_data, clip_size, clip_pixel_aspect=1.0) -> tuple[float, float]:
+    """The clip's (width, height) in render pixels (columns, rows): the footage scaled by the ratio
+    of the two frames' focal lengths in pixels across and down (clip_to_frame's mapping), which
+    does not depend on the lens. A lens model normalised by the image size (NUKE) takes this size,
+    so it bends rays the same in the render's pixels as in the clip's (an anamorphic clip's rows
+    count 1 / pixel_aspect of a square row, as Blender's tracker has it)."""
+    src = clip_intrinsics(cam_data, clip_size, clip_pixel_aspect)
+    dst = camera_data_to_intrinsics(render, cam_data)
+    across = dst.focal / src.focal
+    down = dst.focal * dst.aspect / (src.focal * src.aspect)
+    return float(clip_size[0]) * across, float(clip_size[1]) * down
+
+
+def with_distortion(camera: core.Camera, distortion) -> core.Camera:
+    """The camera with a lens distortion (a core.Distortion), or as it is for None."""
+    return camera if distortion is None else camera.replace(distortion=distortion)
+
+
+def frame_through_lens(intr: Intrinsics, camera: core.Camera, xy, undistort: bool = False) -> np.ndarray:
+    """Camera-frame coordinates ((m, 2), (0, 0) bottom-left) moved through the core camera's lens
+    distortion: where a pinhole would put them to where the lens does (distort), or back
+    (undistort; ValueError where the lens cannot be inverted). As they are without a distortion."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    lens = getattr(camera, "distortion", None)
+    if lens is None:
+        return xy
+    move = lens.undistort if undistort else lens.distort
+    uv = move(frame_to_pixels(intr, xy), camera.focal, camera.principal_point, camera.aspect)
+    return pixels_to_frame(intr, uv)
+
+
 def clip_frame(clip_frame_start: int, scene_frame: int) -> int:
     """The clip's own frame number (what its markers are stored at) for a scene frame: Blender's
     BKE_movieclip_remap_scene_to_clip_frame."""
@@ -219,3 +273,53 @@ def clip_to_frame(render, cam_data, clip_size, clip_pixel_aspect, co) -> np.ndar
         [dst.principal_point[0] + dst.focal * rx, dst.principal_point[1] + dst.focal * dst.aspect * ry], axis=1
     )
     return pixels_to_frame(dst, out)
+
+
+# Lens distortion: the clip's tracking camera <-> core.Distortion
+#
+# A movie clip's tracking camera (clip.tracking.camera) keeps its lens as `distortion_model` and one
+# attribute per coefficient, named per model (CLIP_COEFFICIENTS, in core.distortion.MODELS' order).
+# Its principal point is `principal_point_pixels` (4.2 and 5.0 alike; `principal_point` is the same
+# point normalised to -1..1 from the image centre), in Blender's image frame: x right, y up from the
+# image's bottom-left corner, continuous, so pixel i's centre is at i + 0.5 as in core's frame. The
+# compositor's Movie Distortion node on 4.2 matches core.Distortion to 0.05 px in exactly this
+# frame (tests/blender/test_distortion_compositor.py). Blender's pixel_aspect is core's aspect.
+
+CLIP_COEFFICIENTS = {
+    "POLYNOMIAL": ("k1", "k2", "k3"),
+    "DIVISION": ("division_k1", "division_k2"),
+    "NUKE": ("nuke_k1", "nuke_k2"),
+    "BROWN": ("brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2"),
+}
+
+
+def clip_camera_to_distortion(model, values, clip_size) -> core.Distortion:
+    """core.Distortion of a tracking camera's `distortion_model` and its coefficient attributes
+    (`values`: Blender attribute name -> value, e.g. the camera itself read by name) for a clip of
+    `clip_size` (w, h) pixels."""
+    if model not in CLIP_COEFFICIENTS:
+        raise ValueError(f"unknown distortion model {model!r}; Blender's are {tuple(CLIP_COEFFICIENTS)}")
+    names = CLIP_COEFFICIENTS[model]
+    get = values.get if hasattr(values, "get") else lambda n: getattr(values, n)
+    return core.Distortion(model, tuple(float(get(n)) for n in names), tuple(float(v) for v in clip_size))
+
+
+def distortion_to_clip_values(distortion: core.Distortion) -> dict:
+    """{Blender attribute name: value} of a core.Distortion, `distortion_model` included."""
+    out = dict(zip(CLIP_COEFFICIENTS[distortion.model], distortion.coefficients, strict=True))
+    out["distortion_model"] = distortion.model
+    return out
+
+
+def clip_principal_point_to_core(principal_point_pixels, clip_size) -> tuple[float, float]:
+    """A tracking camera's principal_point_pixels (y up from the bottom-left) as core pixels (y down
+    from the top-left); the same continuous coordinates otherwise."""
+    x, y = (float(v) for v in principal_point_pixels)
+    return (x, float(clip_size[1]) - y)
+
+
+def core_principal_point_to_clip(principal_point, clip_size) -> tuple[float, float]:
+    """core pixels (y down) as a tracking camera's principal_point_pixels (y up): the inverse of
+    clip_principal_point_to_core (the same reflection)."""
+    x, y = (float(v) for v in principal_point)
+    return (x, float(clip_size[1]) - y)

@@ -3,9 +3,9 @@
 import time
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from . import actions, animation
+from . import actions, animation, compositing, match_photo
 from .refusals import Refusal
 
 
@@ -231,4 +231,95 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
             self._end(context, stopped=True)
 
 
-classes = (TLTC_OT_pin_add, TLTC_OT_pin_remove, TLTC_OT_pin_clear, TLTC_OT_solve, TLTC_OT_solve_animation)
+class TLTC_OT_match_photo(bpy.types.Operator):
+    """Load a photo as the active camera's clip and background, and set the render size, lens and sensor from it"""
+
+    bl_idname = "tltc.match_photo"
+    bl_label = "Match Photo"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(name="Photo", subtype="FILE_PATH", options={"SKIP_SAVE"})
+    new_camera: BoolProperty(
+        name="New Camera", description="Match the photo to a new camera (made the scene's camera)", default=False,
+        options={"SKIP_SAVE"},
+    )
+    filter_image: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+    filter_folder: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        return _report(self, match_photo.match(context, self.filepath, new_camera=self.new_camera))
+
+
+class TLTC_OT_make_active(bpy.types.Operator):
+    """Make this camera the scene's camera and set the render resolution to its matched photo's"""
+
+    bl_idname = "tltc.make_active"
+    bl_label = "Make Active"
+    bl_options = {"REGISTER", "UNDO"}
+
+    camera: StringProperty(name="Camera", description="The camera object (default: the active object)")
+
+    def execute(self, context):
+        name = self.camera
+        cam = bpy.data.objects.get(name) if name else context.active_object
+        return _report(self, match_photo.make_active(context, cam))
+
+
+class TLTC_OT_setup_compositing(bpy.types.Operator):
+    """Composite the render over the camera's clip, through the clip's lens, so the two line up"""
+
+    bl_idname = "tltc.setup_compositing"
+    bl_label = "Composite Over the Plate"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if not _has_camera(context):
+            cls.poll_message_set("The scene needs an active camera")
+            return False
+        return True
+
+    def execute(self, context):
+        scene = context.scene
+        clip = scene.camera.tltc.clip
+        if clip is None:
+            self.report({"ERROR"}, f"Camera '{scene.camera.name}' has no clip: set the photo or footage its pins "
+                        "are on (Clip in the Through-the-Lens panel) first")  # fmt: skip
+            return {"CANCELLED"}
+        if clip.size[0] <= 0 or clip.size[1] <= 0:
+            self.report({"ERROR"}, f"Clip '{clip.name}' has no image to composite over")
+            return {"CANCELLED"}
+        shift = compositing.build(scene, clip)
+        w, h = compositing.frame_size(scene)
+        message = f"Compositor: the render through the lens of '{clip.name}', over it"
+        level = "INFO"
+        if shift is None:
+            level, message = "WARNING", message + "; Movie Distortion's pixel shift could not be measured (the " \
+                "principal point is too near the frame's edge), not taken back"  # fmt: skip
+        elif shift != (0, 0):
+            message += f"; Movie Distortion's shift of {shift[0]}, {shift[1]} px taken back (Translate node)"
+        aspect = clip.tracking.camera.pixel_aspect
+        if compositing.NEW_COMPOSITOR and abs(aspect - 1.0) > 1e-6:
+            level = "WARNING"
+            message += f"; Blender 5.0's Movie Distortion does not follow a pixel aspect of {aspect:g} (1-2 px off)"
+        if abs(w * clip.size[1] - h * clip.size[0]) > max(w, h) * 0.5:
+            level = "WARNING"
+            message += f"; the render ({w}x{h}) is not the clip's shape ({clip.size[0]}x{clip.size[1]})"
+        self.report({level}, message)
+        return {"FINISHED"}
+
+
+classes = (
+    TLTC_OT_pin_add,
+    TLTC_OT_pin_remove,
+    TLTC_OT_pin_clear,
+    TLTC_OT_solve,
+    TLTC_OT_solve_animation,
+    TLTC_OT_match_photo,
+    TLTC_OT_make_active,
+    TLTC_OT_setup_compositing,
+)

@@ -5,14 +5,19 @@ and the animation run all start here, so they refuse the same things in the same
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .. import core
-from . import bridge, channels, keyframes, pins, refusals
+from . import bridge, channels, keyframes, pins, plate, refusals
 from .channels import Solved
 from .refusals import Refusal
+
+# cam.tltc.solve_distortion -> the coefficients core solves (core's names, in the model's order).
+DISTORTION = {"NONE": (), "K1": ("k1",), "K1_K2": ("k1", "k2")}
 
 
 def solved_from(settings) -> Solved:
@@ -28,6 +33,7 @@ def solved_from(settings) -> Solved:
             settings.stiffness_rotation,
             settings.stiffness_shift,
         ),
+        distortion=DISTORTION[settings.solve_distortion],
     )
 
 
@@ -41,7 +47,7 @@ class SolveSetup:
     solved: Solved
     paths: list  # data paths of the solved channels: what is written, and keyed
     intr: bridge.Intrinsics
-    start: core.Camera
+    start: core.Camera  # with the clip's lens distortion, when the camera has a clip
     space: np.ndarray  # parent_space(): world = space @ basis
     points: np.ndarray  # (m, 3) world
     weights: np.ndarray  # (m,)
@@ -51,6 +57,11 @@ class SolveSetup:
     @property
     def settings(self):
         return self.cam.tltc
+
+    @property
+    def distortion(self):
+        """The clip's lens distortion (a core.Distortion, in render pixels), or None."""
+        return getattr(self.start, "distortion", None)
 
     def solve(self, targets=None, start=None, weights=None, points=None, **options) -> core.Solution:
         """core.solve on this set-up (any of its arrays or the start replaced); options: initialize,
@@ -67,6 +78,30 @@ class SolveSetup:
     def channel_values(self, camera: core.Camera, compat=None) -> dict:
         """Every channel's value for a solved camera (the solved ones are those in `paths`)."""
         return channels.all_values(self.cam, camera, self.intr, self.space, compat)
+
+
+def with_priors(cam, solved: Solved, intr) -> tuple:
+    """(solved with cam.tltc's priors in core's units, the focal length in pixels to hold exactly
+    when the focal prior's sigma is 0, else None): Refusal for a prior an orthographic camera has
+    no use for."""
+    settings = cam.tltc
+    priors, held = [], None
+    if settings.use_focal_prior and solved.focal:
+        if intr.orthographic:
+            raise Refusal(
+                "prior_orthographic",
+                f"Camera '{cam.name}' is orthographic: it has no focal length for the Focal Prior; turn the prior off",
+            )
+        f0 = intr.lens_to_focal(settings.focal_prior)
+        sd = intr.lens_to_focal(settings.focal_prior_sigma)
+        if sd > 0.0:
+            priors.append(("focal", f0, sd))
+        else:
+            held = f0
+            solved = dataclasses.replace(solved, hold_focal=True)
+    if settings.roll_prior and solved.rotation and not intr.orthographic:
+        priors.append(("roll", 0.0, math.radians(settings.roll_prior_sigma)))
+    return dataclasses.replace(solved, priors=tuple(priors)), held
 
 
 def sync_edit_meshes(pinset) -> None:
@@ -93,6 +128,10 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     refusals.check_camera(cam, solved)
     intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
     refusals.check_solved(cam, solved, intr)
+    refusals.check_clip(cam, solved, intr)
+    solved, focal_held = with_priors(cam, solved, intr)
+    distortion = plate.distortion(scene, cam)
+    solved = dataclasses.replace(solved, lens=distortion is not None)
     space = channels.parent_space(cam)
     refusals.check_writable(cam, solved, channels.is_constrained(cam, space))
     paths = channels.solved_paths(cam, solved)
@@ -103,6 +142,8 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     if sync:
         sync_edit_meshes(pinset)
     points = pins.world_positions(context.evaluated_depsgraph_get(), pinset, cam)
-    start = bridge.world_to_core(cam.matrix_world, intr)
+    start = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
+    if focal_held is not None:  # a focal prior with sigma 0: the prior's focal, locked
+        start = start.replace(focal=focal_held)
     targets = pinset.targets(intr) if read_targets else None
     return SolveSetup(scene, cam, pinset, solved, paths, intr, start, space, points, weights, targets, keyframe)

@@ -1,0 +1,265 @@
+"""Lines as pins (issue 12): the residuals of edge pins and direction pins, in pixels.
+
+Edge pin: a 3D segment (ends (k, 2, 3)) and an image line through two pixel points (lines (k, 2, 2));
+the residuals are the signed perpendicular distances of the two projected endpoints from the
+infinite image line (notes, "Line Basics": l = p1 x p2, l . p the distance for a unit normal).
+
+Direction pin: a world direction (dirs (j, 3)) and an image segment along it (segments (j, 2, 2));
+the residuals are the signed distances of the segment's two endpoints from the line through its
+midpoint and the direction's vanishing point v = K R d (notes, "Image Center using Vanishing
+Points"), taken homogeneous, l = m x v, so a vanishing point at infinity (v_3 = 0) is no special
+case: the line then runs along the projected direction.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .camera import Camera
+from .residuals import BASE, project_points
+
+
+def _unit_lines(a, b) -> np.ndarray:
+    """(n, 3) lines through homogeneous points a x b (notes, "Line Basics"), scaled to a unit normal."""
+    L = np.cross(a, b)
+    n = np.hypot(L[:, 0], L[:, 1])
+    return L / np.where(n > 0.0, n, 1.0)[:, None]
+
+
+def image_lines(lines) -> np.ndarray:
+    """(k, 3) unit-normal image lines through the two pixel points of each row of lines (k, 2, 2)."""
+    Lp = np.asarray(lines, dtype=float)
+    ones = np.ones((len(Lp), 1))
+    return _unit_lines(np.hstack([Lp[:, 0], ones]), np.hstack([Lp[:, 1], ones]))
+
+
+def edge_distances(camera: Camera, ends, lines) -> np.ndarray:
+    """(k, 2) signed pixel distances of the projected endpoints of each edge pin from its image line."""
+    return edge_residuals(camera, ends, lines, jacobian=False)[0]
+
+
+def direction_distances(camera: Camera, dirs, segments) -> np.ndarray:
+    """(j, 2) signed pixel distances of each segment's endpoints from the line through its midpoint
+    and its direction's vanishing point (0 for both when the vanishing point is the midpoint)."""
+    return direction_residuals(camera, dirs, segments, jacobian=False)[0]
+
+
+# The residuals with their Jacobian, in core.residuals' column layout: 0 focal, 1-3 C, 4-6 omega,
+# 7-8 (cx, cy), 9.. the distortion coefficients.
+
+
+def edge_block(ends, L, R, C, f, pp, aspect, distortion, floor=0.0, jacobian=True):
+    """(r (k, 2), J (k, 2, 9 + K) or None, depth (k, 2)) of edge pins with unit-normal image lines
+    L (k, 3): r = n . uv + c for the projected endpoints uv (core.residuals.project_points, through
+    the lens when there is one), so J = n^T d(uv)/d(parameters) (the chain rule). The image line is
+    straight in the photo: with a strong lens, give its two points near the segment's ends."""
+    k = len(L)
+    pr = project_points(ends.reshape(-1, 3), R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
+    n = np.repeat(L[:, :2], 2, axis=0)  # each endpoint's row takes its edge's normal
+    r = (np.einsum("ij,ij->i", n, pr.pixels) + np.repeat(L[:, 2], 2)).reshape(k, 2)
+    J = None if pr.J is None else np.einsum("ij,ijp->ip", n, pr.J).reshape(k, 2, -1)
+    return r, J, pr.depth.reshape(k, 2)
+
+
+def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
+    """(r (j, 2), J (j, 2, n_params) or None) of direction pins with pinhole segments S (j, 2, 2):
+    v = K R d (notes, "Image Center using Vanishing Points"), l = m x v through the midpoint m
+    ("Line Basics"), r_e = l . p_e / |l_12|. As l . p_e = v . (p_e x m) = v . q_e and p_2 - m =
+    m - p_1, r_2 = -r_1: one row is computed. With dl = m x dv, dr = g . dv for
+    g = (q - (r / n) (l_2, -l_1, m_y l_1 - m_x l_2)) / n, n = |l_12|; dv/df = (u_1, a u_2, 0),
+    dv/dc = (u_3, 0, 0) and (0, u_3, 0) with u = R d, and dv/domega_i = K (e_i x u) (Sec. 3.1's
+    update), so dr/domega = u x K^T g. No position and no distortion columns."""
+    D = np.asarray(dirs, dtype=float)
+    u0, u1, u2 = (D @ np.asarray(R).T).T  # R d, camera frame
+    a = aspect
+    cx, cy = pp
+    v0, v1, v2 = f * u0 + cx * u2, a * f * u1 + cy * u2, u2
+    mx, my, q0, q1, q2 = S if isinstance(S, tuple) else segment_constants(S)
+    l0, l1 = my * v2 - v1, v0 - mx * v2  # the first two of m x v, m = (mx, my, 1)
+    n = np.maximum(np.sqrt(l0 * l0 + l1 * l1), 1e-300)
+    r1 = (v0 * q0 + v1 * q1 + v2 * q2) / n
+    r = np.stack([r1, -r1], axis=1)
+    if not jacobian:
+        return r, None
+    k = r1 / n
+    g0, g1, g2 = (q0 - k * l1) / n, (q1 + k * l0) / n, (q2 - k * (my * l0 - mx * l1)) / n
+    h0, h1, h2 = f * g0, a * f * g1, cx * g0 + cy * g1 + g2  # K^T g
+    J = np.empty((len(D), 2, n_params))
+    J[:, 0, 1:4] = 0.0
+    J[:, 0, 9:] = 0.0
+    J[:, 0, 0] = g0 * u0 + a * g1 * u1
+    J[:, 0, 4] = u1 * h2 - u2 * h1  # u x K^T g
+    J[:, 0, 5] = u2 * h0 - u0 * h2
+    J[:, 0, 6] = u0 * h1 - u1 * h0
+    J[:, 0, 7] = g0 * u2
+    J[:, 0, 8] = g1 * u2
+    J[:, 1] = -J[:, 0]
+    return r, J
+
+
+def segment_constants(S) -> tuple:
+    """(m_x, m_y, q_0, q_1, q_2): the midpoints of segments S (j, 2, 2) and p_1 x m, what
+    direction_block needs of them (held segments: computed once per refinement)."""
+    x1, y1 = S[:, 0, 0], S[:, 0, 1]
+    mx, my = 0.5 * (x1 + S[:, 1, 0]), 0.5 * (y1 + S[:, 1, 1])
+    return mx, my, y1 - my, mx - x1, x1 * my - y1 * mx  # p_1 x m, m = (m_x, m_y, 1)
+
+
+def pinhole_segments(camera: Camera, segments) -> np.ndarray:
+    """(j, 2, 2) segment endpoints with the camera's lens distortion taken out (held fixed as data
+    while a refinement runs: the direction residuals have no distortion columns)."""
+    S = np.asarray(segments, dtype=float)
+    if not camera.distorted:
+        return S
+    flat = camera.distortion.undistort(S.reshape(-1, 2), camera.focal, camera.principal_point, camera.aspect)
+    return flat.reshape(S.shape)
+
+
+def _n_params(camera: Camera) -> int:
+    return BASE + (0 if camera.distortion is None else len(camera.distortion.names))
+
+
+def edge_residuals(camera: Camera, ends, lines, jacobian=True):
+    """(r (k, 2), J (k, 2, 9 + K)): the signed perpendicular pixel distances of each edge pin's
+    projected endpoints (ends (k, 2, 3) world) from its infinite image line (lines (k, 2, 2), two
+    pixel points on it), and their Jacobian in core.residuals' layout (None unless `jacobian`)."""
+    E = np.asarray(ends, dtype=float)
+    r, J, _ = edge_block(E, image_lines(lines), camera.rotation_matrix, np.asarray(camera.position),
+                         camera.focal, camera.principal_point, camera.aspect, camera.distortion,
+                         jacobian=jacobian)  # fmt: skip
+    return r, J
+
+
+def direction_residuals(camera: Camera, dirs, segments, jacobian=True):
+    """(r (j, 2), J (j, 2, 9 + K)): the signed pixel distances of each segment's endpoints
+    (segments (j, 2, 2)) from the line through its midpoint and the vanishing point of its world
+    direction (dirs (j, 3)), homogeneous so that a vanishing point at infinity needs no special
+    case; and their Jacobian (None unless `jacobian`). With a lens distortion the segment
+    endpoints are first undistorted with the camera's distortion and held fixed: the position and
+    distortion columns are zero."""
+    S = pinhole_segments(camera, segments)
+    return direction_block(dirs, S, camera.rotation_matrix, camera.focal, camera.principal_point, camera.aspect,
+                           _n_params(camera), jacobian)  # fmt: skip
+
+
+# The blocks core.newton stacks after the points' rows.
+
+
+def held_segments(problem, camera: Camera):
+    """The direction pins' segments with `camera`'s lens taken out, held through a refinement, as
+    segment_constants (empty when the problem has none); None when the problem has no line pins
+    at all. Where the lens cannot be inverted the segments are taken as they are."""
+    if not problem.lined:
+        return None
+    if not problem.directions:
+        return segment_constants(np.zeros((0, 2, 2)))
+    try:
+        return segment_constants(pinhole_segments(camera, problem.directions[1]))
+    except ValueError:
+        return segment_constants(np.asarray(problem.directions[1], dtype=float))
+
+
+def stacked_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, held):
+    """(h (m, 2) the points' residuals, r (2m + 2k + 2j,) every row unweighted, J (rows, 9 + K) or
+    None, how many active points and edge endpoints are at or behind the camera): the point pins'
+    rows (core.residuals), then the edge pins', then the direction pins' (held: their segments
+    with the lens taken out). The points and the edges' endpoints go through one projection."""
+    m = len(problem.points)
+    pr = project_points(_projected(problem), R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
+    n_params = BASE + (0 if distortion is None else len(distortion.names))
+    h = pr.pixels[:m] - problem.targets  # F(x) = V_P(x) - H_0 (Sec. 4.2)
+    behind = int(np.count_nonzero(pr.depth[:m][problem.active] <= floor))
+    rs, Js = [h.reshape(-1)], [None if pr.J is None else pr.J[:m].reshape(-1, n_params)]
+    if problem.edges:
+        n, c, on = _edge_rows(problem)  # each endpoint's row takes its edge's normal (the chain rule)
+        rs.append(np.einsum("ij,ij->i", n, pr.pixels[m:]) + c)
+        if pr.J is not None:
+            Js.append(np.einsum("ij,ijp->ip", n, pr.J[m:]))
+        behind += int(np.count_nonzero(pr.depth[m:][on] <= floor))
+    if problem.directions:
+        r, J = direction_block(problem.directions[0], held, R, f, pp, aspect, n_params, jacobian)
+        rs.append(r.reshape(-1))
+        Js.append(None if J is None else J.reshape(-1, n_params))
+    return h, np.concatenate(rs), (np.vstack(Js) if jacobian else None), behind
+
+
+def _edge_rows(problem) -> tuple:
+    """(normals (2k, 2), offsets (2k,), active (2k,)) of the edge pins' rows, once per problem."""
+    cached = problem.__dict__.get("_edge_rows")
+    if cached is None:
+        L = _lines_of(problem)
+        on = np.repeat(problem.edges[2] > 0.0, 2)
+        cached = problem.__dict__["_edge_rows"] = (np.repeat(L[:, :2], 2, axis=0), np.repeat(L[:, 2], 2), on)
+    return cached
+
+
+def _projected(problem) -> np.ndarray:
+    """The points and the edge pins' endpoints, stacked once per problem."""
+    cached = problem.__dict__.get("_projected")
+    if cached is None:
+        parts = [problem.points] + ([problem.edges[0].reshape(-1, 3)] if problem.edges else [])
+        cached = problem.__dict__["_projected"] = np.vstack(parts)
+    return cached
+
+
+def _lines_of(problem) -> np.ndarray:
+    """The problem's edge pins' unit-normal image lines, computed once per problem."""
+    cached = problem.__dict__.get("_edge_lines")
+    if cached is None:
+        cached = problem.__dict__["_edge_lines"] = image_lines(problem.edges[1])
+    return cached
+
+
+def final_residuals(problem, line_r, point_err2) -> tuple:
+    """(edge residuals (k, 2), direction residuals (j, 2), rms) from the line pins' rows at the
+    solved camera (line_r, unweighted, edges first), and the rms over every active pin: points
+    (|residual|^2), edge pins and direction segments (d_1^2 + d_2^2 each)."""
+    k = len(problem.edges[0]) if problem.edges else 0
+    edge_r, direction_r = line_r[: 2 * k].reshape(-1, 2), line_r[2 * k :].reshape(-1, 2)
+    total, count = float(point_err2.sum()), len(point_err2)
+    for r, pins in ((edge_r, problem.edges), (direction_r, problem.directions)):
+        if pins:
+            on = pins[2] > 0.0
+            total += float(np.einsum("ij,ij->", r[on], r[on]))
+            count += int(np.count_nonzero(on))
+    return edge_r, direction_r, math.sqrt(total / count) if count else 0.0
+
+
+def stacked_system(problem, camera: Camera) -> tuple:
+    """(J (rows, 9 + K), r (rows,), equations) at `camera` for every active pin, rows weighted:
+    the points' (core.residuals), the edge pins', the direction pins' (the segments undistorted
+    with this camera's lens); equations counts 2 per point and edge pin, 1 per direction
+    segment. (None, None, 0) when an active point or edge endpoint is at or behind the camera."""
+    R, C = camera.rotation_matrix, np.asarray(camera.position)
+    f, pp, a, lens = camera.focal, camera.principal_point, camera.aspect, camera.distortion
+    on = problem.active
+    pr = project_points(problem.points[on], R, C, f, pp, a, lens, jacobian=True)
+    if (pr.depth <= 0.0).any():
+        return None, None, 0
+    n_params = pr.J.shape[2]
+    w = np.repeat(problem.weights[on], 2)
+    Js = [pr.J.reshape(-1, n_params) * w[:, None]]
+    rs = [(pr.pixels - problem.targets[on]).reshape(-1) * w]
+    equations = len(w)
+    if problem.edges:
+        ends, _, we = problem.edges
+        r, J, depth = edge_block(ends, _lines_of(problem), R, C, f, pp, a, lens)
+        keep = we > 0.0
+        if (depth[keep] <= 0.0).any():
+            return None, None, 0
+        wk = np.repeat(we[keep], 2)
+        Js.append(J[keep].reshape(-1, n_params) * wk[:, None])
+        rs.append(r[keep].reshape(-1) * wk)
+        equations += len(wk)
+    if problem.directions:
+        dirs, _, wd = problem.directions
+        keep = wd > 0.0
+        held = tuple(c[keep] for c in held_segments(problem, camera))
+        r, J = direction_block(dirs[keep], held, R, f, pp, a, n_params)
+        wk = np.repeat(wd[keep], 2)
+        Js.append(J.reshape(-1, n_params) * wk[:, None])
+        rs.append(r.reshape(-1) * wk)
+        equations += int(np.count_nonzero(keep))
+    return np.vstack(Js), np.concatenate(rs), equations
