@@ -272,7 +272,8 @@ class _Setup:
         warnings = list(extra_warnings)
         few = np.flatnonzero(2 * count < self.b)
         if len(few):
-            text = f"{len(few)} view(s) have fewer pins than their pose needs (3): their cameras are not determined"
+            text = (f"{len(few)} view(s) have fewer pins than their own unknowns need ({(self.b + 1) // 2}): their "
+                    "cameras are not determined and move as little as they can")  # fmt: skip
             warnings.append(Warning(TOO_FEW_POINTS, text, tuple(few.tolist())))
         if state["behind"]:
             warnings.append(Warning(BEHIND_CAMERA, f"{state['behind']} pin(s) are at or behind their view's camera"))

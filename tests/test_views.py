@@ -422,3 +422,14 @@ def test_robust_through_a_lens_finds_the_bad_pins(rng):
     assert found == bad
     assert sol.cameras[0].focal == pytest.approx(1200.0, rel=2e-3)
     assert sol.rms < 0.6
+
+
+def test_a_view_with_too_few_pins_is_named_and_does_not_stop_the_others(rng):
+    points, targets, truth = _views(rng, 6, sizes=[20, 20, 2, 20, 20, 20])
+    starts = [_nudged(c, rng) for c in truth]
+    sol = core.solve_views(points, targets, starts)
+    assert sol.converged
+    (few,) = [w for w in sol.warnings if w.code == "too_few_points"]
+    assert few.pins == (2,)
+    assert sol.cameras[0].focal == pytest.approx(1200.0, rel=5e-3)
+    assert np.isfinite(np.array([c.position for c in sol.cameras])).all()
