@@ -15,19 +15,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
 from .arrowhead import schur_complement, solve_arrowhead
 from .camera import Camera, trusted_camera
 from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
-from .problem import PARAMETERS, _check_arrays
+from .priors import DISAGREES, check_priors, roll_of
+from .problem import PARAMETERS, _check_arrays, _check_stiffness
 from .residuals import project_points
 from .solver import solve
 
 SHARED = ("focal", "principal_point", "distortion")
-LOCKABLE = PARAMETERS + ("distortion",)
+LOCKABLE = PARAMETERS  # focal, position, rotation, principal_point, distortion
 NOT_CONVERGED = "not_converged"
 BEHIND_CAMERA = "behind_camera"
 _SMOOTH = 1e-3  # the second difference that weighs as a 1 px residual at smoothing 1 (issue 11)
@@ -69,6 +69,7 @@ def solve_views(
     focal_smoothing: float = 0.0,
     robust: bool = False,
     threshold: float = 8.0,
+    priors=None,
     max_iterations: int = 100,
     tolerance: float = 1e-12,
 ) -> ViewsSolution:
@@ -93,11 +94,14 @@ def solve_views(
         d2 focal / (0.001 focal) when focal is not shared (a zoom).
     robust: per view RANSAC (core.solve's) finds each view's inliers, the joint solve runs on
         them, and every pin is classified again against the joint result (errors < threshold px).
+    priors: as core.solve's (core.priors), {"focal": (f0, sigma px), "roll": (radians, sigma)}: one
+        residual on the shared focal (on each view's focal when not shared) and one on each view's
+        roll, weighed like a pin's pixel residual of 1 px.
     Raises ValueError for bad input. Never returns NaN: when the iteration cannot converge it
     returns its best iterate with converged False.
     """
     setup = _Setup(points, targets, cameras, shared, solve_distortion, solve_principal_point, weights, lock,
-                   stiffness, smoothing, focal_smoothing, int(max_iterations), float(tolerance))  # fmt: skip
+                   stiffness, smoothing, focal_smoothing, int(max_iterations), float(tolerance), priors)  # fmt: skip
     if not robust:
         state = _iterate(setup, setup.start(), setup.weights)
         return setup.solution(state, setup.weights, None)
@@ -112,7 +116,7 @@ class _Setup:
     column scaling (Sec. 5.2's column weights)."""
 
     def __init__(self, points, targets, cameras, shared, solve_distortion, solve_pp, weights, lock, stiffness,
-                 smoothing, focal_smoothing, max_iterations, tolerance):  # fmt: skip
+                 smoothing, focal_smoothing, max_iterations, tolerance, priors=None):  # fmt: skip
         cameras = list(cameras)
         F = len(cameras)
         if F == 0:
@@ -154,6 +158,7 @@ class _Setup:
         if dist is not None and not names and any(c.distortion != dist for c in cameras):
             raise ValueError("the views' distortion differs: one lens has one distortion (solve or set it)")
         self.stiff = _check_stiffness(stiffness)
+        self.priors = check_priors(priors)
         for name, value in (("smoothing", smoothing), ("focal_smoothing", focal_smoothing)):
             if not (math.isfinite(float(value)) and float(value) >= 0.0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -277,6 +282,14 @@ class _Setup:
             warnings.append(Warning(TOO_FEW_POINTS, text, tuple(few.tolist())))
         if state["behind"]:
             warnings.append(Warning(BEHIND_CAMERA, f"{state['behind']} pin(s) are at or behind their view's camera"))
+        for name, (value, sd) in self.priors.items():
+            solved = [c.focal if name == "focal" else roll_of(c.rotation_matrix) for c in cams]
+            off = np.flatnonzero(np.abs((np.array(solved) - value) / sd) > DISAGREES)
+            if len(off):
+                what, shown = ("focal length", (value, sd)) if name == "focal" else ("roll", np.degrees((value, sd)))
+                text = (f"in {len(off)} view(s) the pins pull the {what} more than {DISAGREES:g} sigma away from its "
+                        f"prior ({shown[0]:.4g} +- {shown[1]:.3g}): check the prior, or the pins")  # fmt: skip
+                warnings.append(Warning(f"{name}_prior_disagrees", text, tuple(off.tolist())))
         if not state["converged"]:
             warnings.append(Warning(NOT_CONVERGED, f"the joint solve did not converge: {state['message']}"))
         return ViewsSolution(
@@ -284,23 +297,6 @@ class _Setup:
             warnings=tuple(warnings), inliers=inliers, converged=bool(state["converged"]),
             iterations=state["iterations"] if iterations is None else iterations, message=state["message"],
         )  # fmt: skip
-
-
-def _check_stiffness(stiffness):
-    out = dict.fromkeys(LOCKABLE, 1.0)
-    if stiffness is None:
-        return out
-    if not isinstance(stiffness, Mapping):
-        raise ValueError(f"stiffness must be a mapping with keys from {LOCKABLE}")
-    unknown = set(stiffness) - set(LOCKABLE)
-    if unknown:
-        raise ValueError(f"stiffness takes {LOCKABLE}, got {sorted(unknown)}")
-    for key, value in stiffness.items():
-        value = float(value)
-        if not math.isfinite(value) or value <= 0.0:
-            raise ValueError(f"stiffness of {key} must be positive and finite, got {value!r}")
-        out[key] = value
-    return out
 
 
 # Batched rotations of the F views (the paper's Sec. 2.1 and 3.1, on (F, 4) quaternion stacks).
@@ -391,6 +387,9 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     smooth = _smoothing(setup, x, jacobian) if setup.smooth else None
     if smooth is not None:
         cost += smooth[0]
+    prior = _prior_rows(setup, x, R, jacobian) if setup.priors else None
+    if prior is not None:
+        cost += prior[0]
     out = dict(cost=cost, behind=behind, h=h)
     if not jacobian:
         return out
@@ -420,8 +419,60 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
         gv[:-2] += np.einsum("nrb,nr->nb", Ja, e)
         gv[1:-1] += np.einsum("nrb,nr->nb", Jb, e)
         gv[2:] += np.einsum("nrb,nr->nb", Jc, e)
+    if prior is not None:
+        for rows in prior[1]:  # a loop over the (at most two) priors, each batched over the views
+            rows(D, gv, Hss, gs)
     out.update(D=D, W=W, Hss=Hss, gv=gv, gs=gs, E1=E1, E2=E2)
     return out
+
+
+def _prior_rows(setup: _Setup, x, R, jacobian: bool):
+    """The priors' cost and, with `jacobian`, functions adding their rows to the normal equations
+    (core.priors: r = (parameter - value) / sigma, weighed like a pixel; the roll's derivative from
+    d r_13 = omega_y r_33 - omega_z r_23 under R <- (I + [omega]x) R, Sec. 3.1)."""
+    cost, adders = 0.0, []
+    vcols = {c: j for j, c in enumerate(setup.view_cols)}
+    scols = {c: j for j, c in enumerate(setup.shared_cols)}
+    for name, (value, sd) in setup.priors.items():
+        if name == "focal":
+            if 0 in scols:  # one lens: one residual on the shared focal
+                j = scols[0]
+                r = (float(x["f"][0]) - value) / sd
+                cost += r * r
+                d = setup.inv_shared[j] / sd
+
+                def add(D, gv, Hss, gs, j=j, r=r, d=d):
+                    Hss[j, j] += d * d
+                    gs[j] += r * d
+            else:  # each view's own focal (held when locked: its rows carry no derivative)
+                r = (x["f"] - value) / sd
+                cost += float(r @ r)
+                if 0 not in vcols:
+                    continue
+                j = vcols[0]
+                d = setup.inv_view[:, j] / sd
+
+                def add(D, gv, Hss, gs, j=j, r=r, d=d):
+                    D[:, j, j] += d * d
+                    gv[:, j] += r * d
+        else:  # roll, of each view: asin(r_13)
+            s13 = np.clip(R[:, 0, 2], -1.0, 1.0)
+            r = (np.arcsin(s13) - value) / sd
+            cost += float(r @ r)
+            if 4 not in vcols:
+                continue
+            o = vcols[4]
+            c = np.maximum(np.sqrt(1.0 - s13 * s13), 1e-12)
+            row = np.zeros((setup.F, 3))
+            row[:, 1] = R[:, 2, 2] / (c * sd)
+            row[:, 2] = -R[:, 1, 2] / (c * sd)
+            row *= setup.inv_view[:, o : o + 3]
+
+            def add(D, gv, Hss, gs, o=o, r=r, row=row):
+                D[:, o : o + 3, o : o + 3] += row[:, :, None] * row[:, None, :]
+                gv[:, o : o + 3] += r[:, None] * row
+        adders.append(add)
+    return cost, adders
 
 
 def _smoothing(setup: _Setup, x, jacobian: bool):
@@ -670,7 +721,8 @@ def _robust(setup: _Setup, threshold: float) -> ViewsSolution:
             Ti = dist.undistort(Ti, cam.focal, cam.principal_point, setup.aspect)
         pinhole = cam.replace(distortion=None) if cam.distortion is not None else cam
         try:
-            sol = solve(Pi, Ti, pinhole, weights=wi, lock=lock, robust=True, threshold=threshold, restart=False)
+            sol = solve(Pi, Ti, pinhole, weights=wi, lock=lock, robust=True, threshold=threshold, restart=False,
+                        priors=setup.priors or None)  # fmt: skip
             inl[i, :m] = sol.inliers if sol.inliers is not None else wi > 0.0
         except ValueError:
             inl[i, :m] = wi > 0.0

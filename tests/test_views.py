@@ -433,3 +433,26 @@ def test_a_view_with_too_few_pins_is_named_and_does_not_stop_the_others(rng):
     assert few.pins == (2,)
     assert sol.cameras[0].focal == pytest.approx(1200.0, rel=5e-3)
     assert np.isfinite(np.array([c.position for c in sol.cameras])).all()
+
+
+def test_priors_as_in_core_solve(rng):
+    """Nothing shared: each view with its focal and roll priors is core.solve's problem with the
+    same priors (its general refinement), view by view; a shared focal takes one focal prior."""
+    points, targets, truth = _views(rng, 4, noise=1.0)
+    starts = [_nudged(c, rng) for c in truth]
+    priors = {"focal": (1180.0, 5.0), "roll": (0.02, 0.01)}
+    joint = core.solve_views(points, targets, starts, shared=(), priors=priors)
+    assert joint.converged
+    for P, T, s, c in zip(points, targets, starts, joint.cameras, strict=True):
+        alone = core.solve(P, T, s, restart=False, priors=priors).camera
+        assert c.focal == pytest.approx(alone.focal, rel=1e-7)
+        np.testing.assert_allclose(c.position, alone.position, rtol=1e-7, atol=1e-9)
+        assert quaternion.angle_between(c.rotation, alone.rotation) < 1e-8
+    tight = core.solve_views(points, targets, starts, priors={"focal": (1190.0, 1e-3)})
+    assert tight.converged
+    assert tight.cameras[0].focal == pytest.approx(1190.0, abs=0.01)
+    assert all(c.focal == tight.cameras[0].focal for c in tight.cameras)
+    wrong = core.solve_views(points, targets, starts, priors={"focal": (1100.0, 2.0)})
+    assert 1100.0 < wrong.cameras[0].focal < 1200.0
+    (warning,) = [w for w in wrong.warnings if w.code == "focal_prior_disagrees"]
+    assert warning.pins == (0, 1, 2, 3)
