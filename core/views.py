@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import quaternion
+from .alignment import align_rotation, target_rays
 from .arrowhead import schur_complement, solve_arrowhead
 from .camera import Camera, trusted_camera
 from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
@@ -248,6 +250,31 @@ class _Setup:
         q = np.array([cam.rotation for cam in c])
         coefficients = np.array(self.dist.coefficients if self.dist is not None else ())
         return dict(f=f, pp=pp, q=q, C=self.C0.copy(), coefficients=coefficients)
+
+    def reaimed(self, x, weights) -> tuple:
+        """x with each view that sees pins that count at or behind its start camera re-aimed
+        (core.alignment's closed form, the rotation about the held centre that best points the
+        rays at the targets) when that leaves fewer of them behind (core.refine does the same for
+        one camera), and how many views were re-aimed. A loop over those views only, once."""
+        if "rotation" in self.locked:
+            return x, 0
+        F, M = self.F, self.M
+        R = _matrices(x["q"])
+        P = self.P.reshape(F, M, 3)
+        depth = np.einsum("fmj,fj->fm", P - x["C"][:, None, :], R[:, 2])
+        behind = ((depth <= self.floor) & (weights > 0.0)).sum(axis=1)
+        turned = 0
+        q = x["q"].copy()
+        for i in np.flatnonzero(behind):
+            on = weights[i] > 0.0
+            Pi, Ti = P[i][on], self.T.reshape(F, M, 2)[i][on]
+            R_try = align_rotation(Pi, x["C"][i], target_rays(Ti, x["f"][i], x["pp"][i], self.aspect), weights[i][on])
+            if R_try is None:
+                continue
+            if np.count_nonzero((Pi - x["C"][i]) @ R_try[2] <= self.floor) < behind[i]:
+                q[i] = quaternion.from_matrix(R_try)
+                turned += 1
+        return (dict(x, q=q) if turned else x), turned
 
     def distortion(self, coefficients):
         if self.dist is None:
@@ -556,6 +583,7 @@ def _iterate(setup: _Setup, x, weights) -> dict:
     """Levenberg-Marquardt with step acceptance (core.refine's iteration, on the joint problem):
     a step is taken only when it lowers the cost (or the number of pins behind the cameras)."""
     b, k = setup.b, setup.k
+    x, turned = setup.reaimed(x, weights)
     ev = _evaluate(setup, x, weights, True)
     n_pins = int(np.count_nonzero(weights > 0.0))
     extent = float(np.abs(setup.T).max()) + float(np.median(setup.f0))
@@ -625,6 +653,8 @@ def _iterate(setup: _Setup, x, weights) -> dict:
             message = f"stopped after {iterations} iterations"
     if converged and b + k and ev["behind"] == 0:
         x, ev = _polish(setup, x, ev, weights, taken)
+    if turned:
+        message = f"re-aimed {turned} start camera(s) (pins were behind them); " + message
     if ev["behind"]:
         converged = False
         message += f"; {ev['behind']} pin(s) behind their camera"

@@ -456,3 +456,15 @@ def test_priors_as_in_core_solve(rng):
     assert 1100.0 < wrong.cameras[0].focal < 1200.0
     (warning,) = [w for w in wrong.warnings if w.code == "focal_prior_disagrees"]
     assert warning.pins == (0, 1, 2, 3)
+
+
+def test_a_view_started_facing_away_is_reaimed(rng):
+    points, targets, truth = _views(rng, 5)
+    starts = [_nudged(c, rng) for c in truth]
+    starts[2] = starts[2].replace(rotation=quaternion.multiply(quaternion.exp_map((0.0, math.pi, 0.0)),
+                                                              starts[2].rotation))  # fmt: skip
+    sol = core.solve_views(points, targets, starts)
+    assert sol.converged, sol.message
+    assert "re-aimed 1" in sol.message
+    assert quaternion.angle_between(sol.cameras[2].rotation, truth[2].rotation) < 0.01
+    assert sol.rms < 0.5
