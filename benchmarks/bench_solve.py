@@ -70,8 +70,8 @@ def main() -> int:
     print()
     for n in report.notes():
         print("note:", n)
-    (HERE / "results.md").write_text(report.markdown(main_table, refine_table, conv_table, checks, elapsed),
-                                     encoding="utf-8")  # fmt: skip
+    report.write_section(HERE / "results.md", "bench_solve",
+                         report.markdown(main_table, refine_table, conv_table, checks, elapsed))  # fmt: skip
     report.plot(results, main_solvers, HERE / "solve_time.png")
     print(f"\nwrote {HERE / 'results.md'} and {HERE / 'solve_time.png'}; total {time.perf_counter() - t_start:.1f} s")
     return 0

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import core
+from benchmarks import report
 from benchmarks.harness import time_interleaved
 from core import quaternion
 from core.distortion import Distortion
@@ -336,14 +337,7 @@ def markdown(shot_rows, times, zhang, elapsed, versions):
 
 
 def write_section(text):
-    path = HERE / "results.md"
-    old = path.read_text(encoding="utf-8") if path.exists() else ""
-    if BEGIN in old and END in old:
-        head, rest = old.split(BEGIN, 1)
-        new = head + text.rstrip("\n") + rest.split(END, 1)[1]
-    else:
-        new = old.rstrip("\n") + ("\n\n" if old else "") + text
-    path.write_text(new, encoding="utf-8")
+    report.write_section(HERE / "results.md", "bench_views", text)
 
 
 def main() -> int:
