@@ -18,6 +18,13 @@ $(LTS)/.installed: requirements-lts.txt
 	$(LTS)/bin/pip install --quiet --disable-pip-version-check -r requirements-lts.txt
 	touch $@
 
+BENCH_VIEWS := .venv-bench-views
+
+$(BENCH_VIEWS)/.installed: requirements-bench-views.txt
+	$(PYTHON) -m venv $(BENCH_VIEWS)
+	$(BENCH_VIEWS)/bin/pip install --quiet --disable-pip-version-check -r requirements-bench-views.txt
+	touch $@
+
 $(VENV)/.bench-installed: $(VENV)/.installed requirements-bench.txt
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r requirements-bench.txt
 	touch $@
@@ -49,12 +56,17 @@ extension: $(VENV)/.installed
 	@echo "built dist/tltc-$(VERSION).zip"
 
 ## Timings side by side with OpenCV, scipy and the Gleicher-Witkin formulation (not part of make test)
-bench: $(VENV)/.bench-installed
+bench: $(VENV)/.bench-installed $(BENCH_VIEWS)/.installed
 	$(PY) -m benchmarks.bench_solve
 	$(PY) -m benchmarks.bench_robust
 	$(PY) -m benchmarks.bench_drag
 	$(PY) -m benchmarks.bench_animation
 	$(PY) -m benchmarks.bench_addon
+	$(PY) -m benchmarks.bench_distortion
+	$(PY) -m benchmarks.bench_lens_solve
+	$(PY) -m benchmarks.bench_lines
+	$(PY) -m benchmarks.bench_match_photo
+	$(BENCH_VIEWS)/bin/python -m benchmarks.bench_views
 
 ## The viewport tool in a real Blender 4.3 window (Debian 13 in a cached folder, Xvfb); screenshots in out/ui/
 ui-test: extension

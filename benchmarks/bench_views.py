@@ -2,7 +2,8 @@
 calibrateCamera (the same joint problem: focal, k1 and every pose) and scipy's least_squares
 given the sparse Jacobian structure, in one run.
 
-    .venv/bin/python -m benchmarks.bench_views
+    .venv-bench-views/bin/python -m benchmarks.bench_views   (make bench: OpenCV 5 on numpy 2)
+    .venv/bin/python -m benchmarks.bench_views               (OpenCV 4.10: calibrateCamera at 100 frames only)
 
 1. A shot of F frames x 20 tracks (F = 500, 1000, 2000), FIXED lens with k1 (POLYNOMIAL k1 =
    OpenCV's k1), 0.5 px noise: time (best of repeats, interleaved), rms reached, log-log slope in
