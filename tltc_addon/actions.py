@@ -13,7 +13,7 @@ from mathutils import Vector
 
 from .. import core
 from ..core import priors as core_priors
-from . import bridge, channels, keyframes, pins, plate, refusals, solve_setup
+from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
@@ -128,11 +128,21 @@ def _lens_now(scene, cam):
     return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
 
 
-def worst_pins(setup, errors, count=WORST_SHOWN) -> str:
-    """'Pin 'a' 12.3 px, Pin 'b' 8.1 px' for the pins with the largest errors."""
+def worst_pins(setup, errors, count=WORST_SHOWN, line_errors=None) -> str:
+    """'Pin 'a' 12.3 px, Line 'b' 8.1 px' for the pins (and lines, with their errors) with the largest errors."""
     errors = np.asarray(errors, dtype=float)
+    labels = [setup.pins.label(k) for k in range(len(errors))]
+    if line_errors is not None and len(line_errors):
+        errors = np.concatenate([errors, np.asarray(line_errors, dtype=float)])
+        labels += [setup.lines.label(k) for k in range(len(line_errors))]
     order = np.argsort(-np.where(np.isfinite(errors), errors, np.inf))[:count]
-    return ", ".join(f"{setup.pins.label(int(k))} {_px(errors[k])}" for k in order)
+    return ", ".join(f"{labels[int(k)]} {_px(errors[k])}" for k in order)
+
+
+def _line_errors(setup, sol):
+    """(n,) the lines' errors in a solution, or None without lines."""
+    lines = setup.line_arrays
+    return lines.errors(sol) if lines is not None and len(lines) else None
 
 
 def _px(value) -> str:
@@ -165,11 +175,29 @@ def failure(setup, sol) -> Outcome | None:
     if not sol.converged or sol.behind:
         return Outcome.error(
             f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
-            f"Largest errors: {worst_pins(setup, sol.errors)}. Check the pins' targets, or start the camera nearer "
+            f"Largest errors: {worst_pins(setup, sol.errors, line_errors=_line_errors(setup, sol))}. Check the pins' "
+            "targets, or start the camera nearer "
             "the shot (or Solve from Nothing)",
             "not_converged",
         )
     return None
+
+
+def written_camera(setup) -> core.Camera:
+    """The core camera of the camera as written into Blender: its evaluated world matrix and camera
+    data, and its clip's lens distortion, read back."""
+    cam = setup.cam
+    written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(setup.scene.render, cam.data))
+    return bridge.with_distortion(written, plate.distortion(setup.scene, cam) if setup.solved.lens else None)
+
+
+def measure_written_lines(setup, lines=None) -> np.ndarray:
+    """(n,) each line's error in pixels through the camera as written into Blender (as
+    measure_written measures pins), for the set-up's lines or `lines` (a drag's, as moved)."""
+    lines = setup.line_arrays if lines is None else lines
+    if lines is None or not len(lines):
+        return np.zeros(0)
+    return lines.measure(written_camera(setup))
 
 
 def measure_written(setup, targets=None) -> np.ndarray:
@@ -206,7 +234,15 @@ def write_checked(context, setup, sol, saved) -> np.ndarray:
     if sol.inliers is not None:
         active = active & sol.inliers
     gap = np.abs(errors - sol.errors)[active]
-    if not np.all(np.isfinite(errors[active])) or (gap.size and float(gap.max()) > WRITE_TOLERANCE_PX):
+    lines = setup.line_arrays
+    if lines is not None and len(lines):  # the lines, measured the same way
+        line_errors = measure_written_lines(setup)
+        on = (lines.weights() > 0.0) & lines.inliers(sol)
+        errors_all = np.concatenate([errors[active], line_errors[on]])
+        gap = np.concatenate([gap, np.abs(line_errors - lines.errors(sol))[on]])
+    else:
+        errors_all = errors[active]
+    if not np.all(np.isfinite(errors_all)) or (gap.size and float(gap.max()) > WRITE_TOLERANCE_PX):
         channels.restore(cam, saved)
         context.view_layer.update()
         worst = float(np.max(np.where(np.isfinite(gap), gap, np.inf))) if gap.size else math.inf
@@ -251,20 +287,31 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     inliers = sol.inliers if sol.inliers is not None else np.ones(len(setup.pins), bool)
     set_pin_errors(setup, errors, inliers)
     used = inliers & (setup.weights > 0.0)
-    rms = float(np.sqrt(np.mean(errors[used] ** 2))) if np.any(used) else 0.0
+    counted = errors[used]
+    lines, n_lines, line_outliers, shown_line_errors = setup.line_arrays, 0, [], None
+    if lines is not None and len(lines):
+        line_errors = measure_written_lines(setup)
+        line_inliers = lines.inliers(sol)
+        line_pins.set_errors(setup.lines, line_errors, line_inliers)
+        on = line_inliers & (lines.weights() > 0.0)
+        n_lines = int(np.count_nonzero(on))
+        counted = np.concatenate([counted, line_errors[on]])
+        line_outliers = [setup.lines.label(int(k)) for k in np.flatnonzero(~line_inliers)]
+        shown_line_errors = np.where(on, line_errors, 0.0)
+    rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
     record(settings, sol, setup.intr, rms)
-    outliers = [setup.pins.label(int(k)) for k in np.flatnonzero(~inliers)]
+    outliers = [setup.pins.label(int(k)) for k in np.flatnonzero(~inliers)] + line_outliers
     keyed = ", keyed" if keyframe else ""
     start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
     n_used = int(np.count_nonzero(used))
-    figures = (
-        f"rms {rms:.3g} px over {n_used} pins, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
-    )
+    over = f"{n_used} pins" + (f" and {n_lines} line{'s' * (n_lines != 1)}" if n_lines else "")
+    figures = f"rms {rms:.3g} px over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
     level = "INFO"
     if rms > POOR_FIT_PX:
         message = (
             f"The pins cannot all be matched: '{cam.name}' is at the best fit{start_note}, {figures}; "
-            f"largest errors: {worst_pins(setup, np.where(used, errors, 0.0))}. Check those pins' targets and points"
+            f"largest errors: {worst_pins(setup, np.where(used, errors, 0.0), line_errors=shown_line_errors)}. "
+            "Check those pins' targets and points"
         )
         level = "WARNING"
     else:
@@ -341,15 +388,36 @@ def _preview(context, cam) -> list[str]:
     except Refusal as e:
         return [e.message]
     options = setup.solved.core_options()
-    found = core.diagnose(
-        setup.points,
-        setup.targets,
-        setup.start,
-        weights=setup.weights,
-        lock=options["lock"],
-        solve_principal_point=options["solve_principal_point"],
-    )
+    lines = setup.line_arrays
+    if lines is not None and len(lines):
+        found = _diagnose_lines(setup, options)
+    else:
+        found = core.diagnose(
+            setup.points,
+            setup.targets,
+            setup.start,
+            weights=setup.weights,
+            lock=options["lock"],
+            solve_principal_point=options["solve_principal_point"],
+        )
     return [w.message[0].upper() + w.message[1:] for w in found]
+
+
+def _diagnose_lines(setup, options) -> list:
+    """core's warnings for a pin set with lines (what lines can and cannot determine: parallel_lines,
+    position_unconstrained, focal_undetermined, ...), before solving. core.diagnose takes no lines,
+    so the problem is made as core.solve makes it."""
+    from ..core.line_diagnostics import diagnose_lines
+    from ..core.problem import make_problem
+
+    try:
+        problem = make_problem(
+            setup.points, setup.targets, setup.weights, options["lock"], None, options["solve_principal_point"],
+            **setup.line_arrays.options(),
+        )  # fmt: skip
+    except ValueError as e:
+        return [core.Warning("cannot_solve", f"cannot solve: {e}")]
+    return diagnose_lines(problem, setup.start)
 
 
 def record(settings, sol, intr, rms=None) -> None:

@@ -27,7 +27,7 @@ import numpy as np
 from .. import core
 from ..core import quaternion as cq
 from ..core import schedule
-from . import actions, bridge, channels, keyframes, pins, plate, refusals, solve_setup
+from . import actions, bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -301,6 +301,7 @@ class AnimationRun:
         self.keys = KeyBuffer(setup.paths, self.frames, channels.snapshot(cam))
         self.compat = tuple(getattr(cam, channels.rotation_path(cam)))
         self.tally = Tally(len(setup.pins))
+        self.line_tally = line_pins.LineTally(len(setup.lines))
         self.index = 0
         return self
 
@@ -358,7 +359,8 @@ class AnimationRun:
         if np.any(np.isnan(w)):  # before the active set, which a NaN would silently leave
             raise FrameFailure(f"{pinset.label(int(np.argmax(np.isnan(w))))} has a weight that is not a number")
         active = w > 0.0
-        if not np.any(active):
+        lines = setup.read_lines(context) if len(setup.lines) else None  # their ends and segments at this frame
+        if not np.any(active) and not (lines is not None and lines.counts()):
             raise FrameFailure("no pin active (intervals, disabled pins, zero weights or missing markers)")
         pins.check_targets(pinset, xy, np.flatnonzero(active))
         intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
@@ -375,7 +377,8 @@ class AnimationRun:
         )
         targets = bridge.frame_to_pixels(intr, xy[active])
         sol = setup.solve(
-            points=points[active], targets=targets, start=start, weights=w[active], restart=not self.warm.warm
+            points=points[active], targets=targets, start=start, weights=w[active], restart=not self.warm.warm,
+            lines=lines,
         )
         if sol.degenerate is not None:
             what = actions.ASTRAY.get(sol.degenerate.code, sol.degenerate.code)
@@ -389,6 +392,8 @@ class AnimationRun:
             raise FrameFailure("the solved camera has channels that are not numbers")
         self.warm.solved(sol.camera)
         self.tally.solved(active, sol.errors, sol.iterations)
+        if lines is not None:
+            self.line_tally.solved(lines, sol)
         return values
 
     def _hold(self) -> dict:
@@ -428,6 +433,7 @@ class AnimationRun:
         last = int(self.frames[done - 1])
         self.keys.write(cam, done, (self.frame_start, last))
         tally.write_errors(self.setup.pins, settings)
+        self.line_tally.write(self.setup.lines)
         # The single-frame figures (start, sigmas, warnings) do not describe a run: clear them.
         settings.last_start = ""
         settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0

@@ -315,3 +315,24 @@ def core_principal_point_to_clip(principal_point, clip_size) -> tuple[float, flo
     clip_principal_point_to_core (the same reflection)."""
     x, y = (float(v) for v in principal_point)
     return (x, float(clip_size[1]) - y)
+
+
+# Lines as pins (issue 12): where a world direction vanishes in core's image.
+
+
+def direction_to_vanishing(camera: core.Camera, direction) -> np.ndarray:
+    """(3,) the homogeneous vanishing point K R d of a world direction in core pixels (its third
+    coordinate 0 when the direction is parallel to the image: the point at infinity along it)."""
+    u = camera.rotation_matrix @ np.asarray(direction, dtype=float)
+    f, (cx, cy), a = camera.focal, camera.principal_point, camera.aspect
+    return np.array([f * u[0] + cx * u[2], a * f * u[1] + cy * u[2], u[2]])
+
+
+def image_direction_through(vanishing, point) -> np.ndarray:
+    """(2,) unit direction in core pixels of the image line through `point` (pixels) and a
+    homogeneous vanishing point; (0, 0) when the point is the vanishing point."""
+    v = np.asarray(vanishing, dtype=float)
+    p = np.asarray(point, dtype=float)
+    d = v[:2] - p * v[2]
+    n = float(np.hypot(d[0], d[1]))
+    return d / n if n > 1e-12 * max(1.0, float(np.abs(v).max())) else np.zeros(2)

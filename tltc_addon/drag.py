@@ -8,7 +8,19 @@ import bpy
 import numpy as np
 
 from .. import core
-from . import actions, bridge, channels, drag_state, keyframes, pins, plate, refusals, solve_setup, viewport
+from . import (
+    actions,
+    bridge,
+    channels,
+    drag_state,
+    keyframes,
+    line_pins,
+    pins,
+    plate,
+    refusals,
+    solve_setup,  # fmt: skip
+    viewport,
+)
 from .refusals import Refusal
 
 DRAGGED_WEIGHT = 100.0  # the dragged pin counts this much more, so it stays under the mouse
@@ -19,7 +31,8 @@ class DragSession:
     while dragging), the camera of the last mouse move (each solve starts from it), and the exact
     values to restore on cancel."""
 
-    def __init__(self, context, pin):
+    def __init__(self, context, pin, end=None):
+        """pin: the pin dragged, or with `end` (0 its start, 1 its end) a line of cam.tltc.lines."""
         cam = refusals.active_camera(context.scene)
         settings = cam.tltc
         collection = settings.pins
@@ -27,28 +40,64 @@ class DragSession:
         self.setup = solve_setup.build(
             context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, rows=rows
         )
-        index = list(collection).index(pin)
-        where = np.flatnonzero(rows == index)
-        if len(where) == 0:
-            raise Refusal(
-                "pin_disabled", f"{pins.label(pin, index)} is disabled or has no weight: enable it to drag it"
-            )
-        self.scene, self.cam, self.pin, self.index = context.scene, cam, pin, int(where[0])
+        self.end = end
+        self.line_index = None
+        if end is None:
+            index = list(collection).index(pin)
+            where = np.flatnonzero(rows == index)
+            if len(where) == 0:
+                raise Refusal(
+                    "pin_disabled", f"{pins.label(pin, index)} is disabled or has no weight: enable it to drag it"
+                )
+            self.index = int(where[0])
+        else:
+            index = list(settings.lines).index(pin)
+            where = np.flatnonzero(self.setup.lines.rows == index)
+            if len(where) == 0:
+                raise Refusal(
+                    "line_disabled",
+                    f"{line_pins.label(pin, index)} is disabled or has no weight: enable it to drag it",
+                )
+            self.index, self.line_index = None, int(where[0])
+        self.scene, self.cam, self.pin = context.scene, cam, pin
         self.camera = self.setup.start
         # Pins the last robust solve left out stay out, unless it is the one being dragged.
         outlier = self.setup.pins.column("is_outlier", dtype=bool)
-        outlier[self.index] = False
+        if self.index is not None:
+            outlier[self.index] = False
         self.weights = np.where(outlier, 0.0, self.setup.weights)
-        self.weights[self.index] *= DRAGGED_WEIGHT
+        if self.index is not None:
+            self.weights[self.index] *= DRAGGED_WEIGHT
+        self.lines = self.setup.line_arrays
+        if len(self.lines):  # lines too: outliers stay out, the dragged one counts more
+            line_out = self.setup.lines.column("is_outlier", dtype=bool)
+            w = self.lines.weights()
+            if self.line_index is not None:
+                line_out[self.line_index] = False
+            w = np.where(line_out, 0.0, w)
+            if self.line_index is not None:
+                w[self.line_index] *= DRAGGED_WEIGHT
+            self.lines = self.lines.with_weights(w)
         self.targets = self.setup.targets.copy()
         # The overlay shows the pins undistorted when the background shows the clip so: the mouse
         # is then on the undistorted plate, and a target is put back through the lens.
         self.undistorted = self.setup.distortion is not None and plate.shows_undistorted(context.scene, cam)
         self.saved = channels.snapshot(cam)
-        self.saved_target = tuple(pin.target)
+        self.saved_target = tuple(pin.target) if end is None else tuple(pin.end if end else pin.start)
         self.saved_errors = pins.column(collection, "error")
+        self.saved_line_errors = pins.column(settings.lines, "error") if len(settings.lines) else np.zeros(0)
         self.rms = float("nan")
         self.solution = None
+
+    @property
+    def name(self) -> str:
+        return self.pin.name
+
+    def grabbed(self) -> tuple:
+        """Where the dragged pin's target (or line's end) is now, in frame coordinates on the plate."""
+        if self.end is None:
+            return tuple(self.pin.target)
+        return tuple(self.pin.end if self.end else self.pin.start)
 
     def to_display(self, target_frame) -> tuple:
         """A target (camera-frame coordinates on the plate as it is) where the overlay draws it."""
@@ -74,12 +123,24 @@ class DragSession:
         """Put the dragged pin's target at target_frame (camera-frame coordinates) and re-solve from
         the last camera. A solve that fails leaves the camera where it was."""
         setup = self.setup
-        self.pin.target = target_frame
-        self.targets[self.index] = bridge.frame_to_pixels(setup.intr, target_frame)[0]
+        if self.end is None:
+            self.pin.target = target_frame
+            self.targets[self.index] = bridge.frame_to_pixels(setup.intr, target_frame)[0]
+        else:
+            line = self.pin
+            if self.end:
+                line.end = target_frame
+            else:
+                line.start = target_frame
+            px = bridge.frame_to_pixels(setup.intr, [tuple(line.start), tuple(line.end)])
+            if np.hypot(*(px[1] - px[0])) < 1e-6:  # both ends on one spot: no line, no solve
+                return None
+            self.lines = self.lines.with_segment(self.line_index, px)
         sol = setup.solve(
             targets=self.targets,
             start=self.camera,
             weights=self.weights,
+            lines=self.lines,
             restart=False,  # a drag moves on from the last camera: never jump to a fresh start
             max_iterations=30,
         )
@@ -99,7 +160,14 @@ class DragSession:
         self.camera = sol.camera
         errors = sol.errors
         setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
-        self.rms = float(np.sqrt(np.mean(errors**2)))
+        counted = errors
+        if len(self.lines):
+            line_errors = self.lines.errors(sol)
+            setup.lines.collection.foreach_set(
+                "error", _errors_with(self.saved_line_errors, setup.lines.rows, line_errors)
+            )
+            counted = np.concatenate([errors, line_errors])
+        self.rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
         self.solution = sol
         return sol
 
@@ -114,15 +182,29 @@ class DragSession:
             context.view_layer.update()
             errors = actions.measure_written(setup, self.targets)  # the dragged pin's target as it is now
             setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
-            self.rms = float(np.sqrt(np.mean(errors**2)))
+            counted = errors
+            if len(self.lines):
+                line_errors = actions.measure_written_lines(setup, self.lines)
+                setup.lines.collection.foreach_set(
+                    "error", _errors_with(self.saved_line_errors, setup.lines.rows, line_errors)
+                )
+                counted = np.concatenate([errors, line_errors])
+            self.rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
             actions.record(self.cam.tltc, self.solution, setup.intr, self.rms)  # unweighted: the dragged pin as one
         if keyframe:
             keyframes.key_camera(self.cam, self.scene.frame_current, setup.paths)
 
     def cancel(self):
         channels.restore(self.cam, self.saved)
-        self.pin.target = self.saved_target
+        if self.end is None:
+            self.pin.target = self.saved_target
+        elif self.end:
+            self.pin.end = self.saved_target
+        else:
+            self.pin.start = self.saved_target
         self.setup.pins.collection.foreach_set("error", self.saved_errors)
+        if len(self.saved_line_errors):
+            self.setup.lines.collection.foreach_set("error", self.saved_line_errors)
 
 
 def _errors_with(saved, rows, errors) -> np.ndarray:

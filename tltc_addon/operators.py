@@ -5,7 +5,7 @@ import time
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from . import actions, animation, compositing, match_photo
+from . import actions, animation, compositing, line_actions, match_photo
 from .refusals import Refusal
 
 
@@ -309,6 +309,68 @@ class TLTC_OT_setup_compositing(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class TLTC_OT_line_add_edge(bpy.types.Operator):
+    """Add an edge line for each selected edge (Edit Mode): the edge should lie on a line of the photo"""
+
+    bl_idname = "tltc.line_add_edge"
+    bl_label = "Add Edge Lines"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if not _has_camera(context):
+            cls.poll_message_set("The scene needs an active camera")
+            return False
+        return True
+
+    def execute(self, context):
+        return _report(self, line_actions.add_edge_lines(context))
+
+
+class TLTC_OT_line_add_direction(bpy.types.Operator):
+    """Add a direction line: a segment of the photo that runs along a world axis (no model needed)"""
+
+    bl_idname = "tltc.line_add_direction"
+    bl_label = "Add Direction Line"
+    bl_options = {"REGISTER", "UNDO"}
+
+    axis: EnumProperty(
+        name="Axis", items=(("X", "X", "The world's X axis"), ("Y", "Y", "The world's Y axis"),
+                            ("Z", "Z", "The world's Z axis (up)")),
+        description="The world axis the segment runs along (default: the camera's Direction setting)",
+        options={"SKIP_SAVE"},
+    )  # fmt: skip
+
+    @classmethod
+    def poll(cls, context):
+        if not _has_camera(context):
+            cls.poll_message_set("The scene needs an active camera")
+            return False
+        return True
+
+    def execute(self, context):
+        axis = self.axis if self.properties.is_property_set("axis") else None
+        return _report(self, line_actions.add_direction_line(context, axis))
+
+
+class TLTC_OT_line_remove(bpy.types.Operator):
+    """Remove the active line of the active camera"""
+
+    bl_idname = "tltc.line_remove"
+    bl_label = "Remove Line"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if not _has_camera(context) or not context.scene.camera.tltc.lines:
+            cls.poll_message_set("The active camera has no lines")
+            return False
+        return True
+
+    def execute(self, context):
+        return _report(self, line_actions.remove_line(context))
+
+
 classes = (
     TLTC_OT_pin_add,
     TLTC_OT_pin_remove,
@@ -318,4 +380,7 @@ classes = (
     TLTC_OT_match_photo,
     TLTC_OT_make_active,
     TLTC_OT_setup_compositing,
+    TLTC_OT_line_add_edge,
+    TLTC_OT_line_add_direction,
+    TLTC_OT_line_remove,
 )

@@ -91,6 +91,63 @@ class TLTC_Pin(bpy.types.PropertyGroup):
     )
 
 
+LINE_KINDS = (
+    ("EDGE", "Edge", "An edge of the model (two vertices of a mesh) and a line of the photo it lies on"),
+    ("DIRECTION", "Direction", "A segment of the photo along a world direction (no model needed)"),
+)
+LINE_AXES = (
+    ("X", "X", "The world's X axis"),
+    ("Y", "Y", "The world's Y axis"),
+    ("Z", "Z", "The world's Z axis (up)"),
+    ("EDGE", "Edge", "The direction of an edge of a mesh (Object, Vertex A to Vertex B)"),
+)
+
+
+class TLTC_Line(bpy.types.PropertyGroup):
+    """A line as a pin (issue 12): an edge of the model on a line of the photo, or a segment of the
+    photo along a world direction. Direction items with the same axis form one direction."""
+
+    # `name` comes with PropertyGroup.
+    kind: EnumProperty(name="Kind", items=LINE_KINDS, default="DIRECTION", update=_changed)
+    axis: EnumProperty(
+        name="Axis", items=LINE_AXES, default="X", description="The world direction the segment runs along",
+        update=_changed,
+    )  # fmt: skip
+    object: PointerProperty(
+        type=bpy.types.Object, name="Object", description="The mesh holding the edge", update=_changed
+    )
+    vertex_a: IntProperty(
+        name="Vertex A", default=0, min=-1, description="One end of the edge (index in the mesh; -1: the origin)",
+        update=_changed,
+    )  # fmt: skip
+    vertex_b: IntProperty(
+        name="Vertex B", default=1, min=-1, description="The other end of the edge (index in the mesh; -1: the origin)",
+        update=_changed,
+    )  # fmt: skip
+    start: FloatVectorProperty(
+        name="Start", size=2, default=(0.4, 0.5), subtype="XYZ",
+        description="One point of the line in the photo: camera frame coordinates, (0, 0) bottom-left to (1, 1) "
+        "top-right", update=_changed,
+    )  # fmt: skip
+    end: FloatVectorProperty(
+        name="End", size=2, default=(0.6, 0.5), subtype="XYZ",
+        description="Another point of the line in the photo (camera frame coordinates)", update=_changed,
+    )  # fmt: skip
+    weight: FloatProperty(
+        name="Weight", default=1.0, min=0.0, soft_max=10.0, description="How much this line counts in the solve",
+        update=_changed,
+    )  # fmt: skip
+    enabled: BoolProperty(name="Enabled", default=True, description="Use this line when solving", update=_changed)
+    error: FloatProperty(
+        name="Error", default=-1.0,
+        description="Distance in pixels of the line's two residuals (each end from its line) after the last solve "
+        "(-1: unknown)",
+    )  # fmt: skip
+    is_outlier: BoolProperty(
+        name="Outlier", default=False, description="The last robust solve found this line far off and left it out"
+    )
+
+
 class TLTC_Warning(bpy.types.PropertyGroup):
     """A warning of the last solve: a stable code and a sentence for the artist."""
 
@@ -113,6 +170,12 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     """Per-camera pins and what a solve may change."""
 
     pins: CollectionProperty(type=TLTC_Pin, name="Pins")
+    lines: CollectionProperty(type=TLTC_Line, name="Lines")
+    active_line_index: IntProperty(name="Active Line", default=0, min=0)
+    line_axis: EnumProperty(
+        name="Direction", items=LINE_AXES[:3], default="X",
+        description="The axis a new direction line runs along (Add Direction Line, Ctrl-drag with the tool)",
+    )  # fmt: skip
     clip: PointerProperty(
         type=bpy.types.MovieClip,
         name="Clip",
@@ -257,7 +320,7 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     )
 
 
-classes = (TLTC_Pin, TLTC_Warning, TLTC_CameraSettings)
+classes = (TLTC_Pin, TLTC_Line, TLTC_Warning, TLTC_CameraSettings)
 
 
 def register():

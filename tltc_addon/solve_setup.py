@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import core
-from . import bridge, channels, keyframes, pins, plate, refusals
+from . import bridge, channels, keyframes, line_pins, pins, plate, refusals
 from .channels import Solved
 from .refusals import Refusal
 
@@ -53,6 +53,8 @@ class SolveSetup:
     weights: np.ndarray  # (m,)
     targets: np.ndarray | None  # (m, 2) core pixels, None when each frame brings its own
     keyframe: bool
+    lines: line_pins.LineSet = None  # the lines taking part (cam.tltc.lines)
+    line_arrays: line_pins.LineArrays = None  # their edges and directions as core takes them
 
     @property
     def settings(self):
@@ -63,17 +65,24 @@ class SolveSetup:
         """The clip's lens distortion (a core.Distortion, in render pixels), or None."""
         return getattr(self.start, "distortion", None)
 
-    def solve(self, targets=None, start=None, weights=None, points=None, **options) -> core.Solution:
-        """core.solve on this set-up (any of its arrays or the start replaced); options: initialize,
-        restart, robust, threshold, max_iterations."""
+    def solve(self, targets=None, start=None, weights=None, points=None, lines=None, **options) -> core.Solution:
+        """core.solve on this set-up (any of its arrays, its lines (a line_pins.LineArrays) or the
+        start replaced); options: initialize, restart, robust, threshold, max_iterations."""
+        lines = self.line_arrays if lines is None else lines
         return core.solve(
             self.points if points is None else points,
             self.targets if targets is None else targets,
             self.start if start is None else start,
             weights=self.weights if weights is None else weights,
             **self.solved.core_options(),
+            **(lines.options() if lines is not None else {}),
             **options,
         )
+
+    def read_lines(self, context, xy=None, weights=None) -> line_pins.LineArrays:
+        """The set-up's lines read again from the scene as it is now (an animation's frame): their
+        ends where the frame puts them, their start and end (or `xy`) as keyed there."""
+        return line_pins.read(context.evaluated_depsgraph_get(), self.lines, self.intr, self.cam, xy, weights)
 
     def channel_values(self, camera: core.Camera, compat=None) -> dict:
         """Every channel's value for a solved camera (the solved ones are those in `paths`)."""
@@ -104,15 +113,27 @@ def with_priors(cam, solved: Solved, intr) -> tuple:
     return dataclasses.replace(solved, priors=tuple(priors)), held
 
 
+def check_lines(cam, intr, lineset) -> None:
+    """Lines need a perspective camera: an orthographic view has no vanishing points."""
+    if len(lineset) and intr.orthographic:
+        raise Refusal(
+            "lines_orthographic",
+            f"Camera '{cam.name}' is orthographic, which has no vanishing points or perspective for lines to fix: "
+            "disable its lines, or make it perspective",
+        )
+
+
 def sync_edit_meshes(pinset) -> None:
     """Meshes in Edit Mode keep their edits in a BMesh: bring them into the mesh before reading."""
     for obj in {p.object for p in pinset.items if p.object is not None and p.object.mode == "EDIT"}:
         obj.update_from_editmode()
 
 
-def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync: bool = True) -> SolveSetup:
+def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync: bool = True,
+          line_rows=None) -> SolveSetup:  # fmt: skip
     """Check everything and read the scene for a solve of the scene's active camera at the current
     frame. rows: the pins taking part (indices in cam.tltc.pins; default the enabled ones with a
+    weight); line_rows: the lines taking part (in cam.tltc.lines; default the enabled ones with a
     weight); read_targets: False when the targets come from elsewhere (animation frames); sync: bring
     Edit Mode meshes up to date first (not from a draw callback). Raises Refusal."""
     scene = context.scene
@@ -120,7 +141,8 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     settings = cam.tltc
     collection = settings.pins
     rows = pins.enabled_rows(collection) if rows is None else np.asarray(rows, dtype=int)
-    if len(rows) == 0:
+    line_rows = line_pins.enabled_rows(settings.lines) if line_rows is None else np.asarray(line_rows, dtype=int)
+    if len(rows) == 0 and len(line_rows) == 0:
         raise Refusal(
             "no_pins", f"Camera '{cam.name}' has no enabled pins: add pins (Add Pins) or enable some"
         )
@@ -137,13 +159,19 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     paths = channels.solved_paths(cam, solved)
     if keyframe:
         refusals.check_keyable(cam, keyframes.locked_channels(cam, paths))
+    lineset = line_pins.LineSet(settings.lines, line_rows)
+    check_lines(cam, intr, lineset)
     pinset = pins.PinSet(collection, rows)
     weights = pinset.weights()
     if sync:
         sync_edit_meshes(pinset)
-    points = pins.world_positions(context.evaluated_depsgraph_get(), pinset, cam)
+        lineset.sync_edit_meshes()
+    depsgraph = context.evaluated_depsgraph_get()
+    points = pins.world_positions(depsgraph, pinset, cam)
+    line_arrays = line_pins.read(depsgraph, lineset, intr, cam)
     start = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
     if focal_held is not None:  # a focal prior with sigma 0: the prior's focal, locked
         start = start.replace(focal=focal_held)
     targets = pinset.targets(intr) if read_targets else None
-    return SolveSetup(scene, cam, pinset, solved, paths, intr, start, space, points, weights, targets, keyframe)
+    return SolveSetup(scene, cam, pinset, solved, paths, intr, start, space, points, weights, targets, keyframe,
+                      lineset, line_arrays)  # fmt: skip
