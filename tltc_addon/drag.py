@@ -14,11 +14,13 @@ from . import (
     channels,
     drag_state,
     keyframes,
+    line_actions,
     line_pins,
+    line_view,
     pins,
     plate,
     refusals,
-    solve_setup,  # fmt: skip
+    solve_setup,
     viewport,
 )
 from .refusals import Refusal
@@ -213,12 +215,37 @@ def _errors_with(saved, rows, errors) -> np.ndarray:
     return out
 
 
+class _SegmentPlate:
+    """Where a point of the overlay is on the plate as it is: through the clip's lens when the
+    background shows the clip undistorted (as a dragged target is), else as it is."""
+
+    def __init__(self, scene, cam):
+        self.intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+        try:
+            lens = plate.distortion(scene, cam)
+        except ValueError:
+            lens = None
+        self.camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, self.intr), lens)
+        self.through = lens is not None and plate.shows_undistorted(scene, cam)
+
+    def to_plate(self, xy) -> tuple:
+        if not self.through:
+            return tuple(xy)
+        try:
+            return tuple(float(c) for c in bridge.frame_through_lens(self.intr, self.camera, xy)[0])
+        except ValueError:
+            return tuple(xy)
+
+
+MIN_SEGMENT_PX = 5.0  # a Ctrl-drag shorter than this is a click: no segment
+SEGMENT_STATUS = "Through-the-Lens: drawing a segment along {axis}   Release: add it   Esc / Right-click: cancel"
 STATUS = "Through-the-Lens: rms {rms} px   Release / Enter: confirm   Esc / Right-click: cancel   Shift: fine"
 
 
 class TLTC_OT_drag(bpy.types.Operator):
-    """Drag a pin in the camera view: the camera follows so the pin stays under the mouse. Click a
-    vertex where there is no pin to pin it"""
+    """Drag a pin or a line's end in the camera view: the camera follows so it stays under the mouse.
+    Click a vertex where there is no pin to pin it; Ctrl-drag in empty space draws a segment for the
+    active direction"""
 
     bl_idname = "tltc.drag"
     bl_label = "Through-the-Lens Drag"
@@ -245,21 +272,72 @@ class TLTC_OT_drag(bpy.types.Operator):
         depsgraph = context.evaluated_depsgraph_get()
         dots, rings, _errors = viewport.pin_marks(scene, cam, depsgraph, rect, shown)
         hit = drag_state.pick(mouse, dots, rings)
-        if hit is None:
-            return self.add_pin_at(context, mouse)
-        pin = shown[hit]
+        self.drawing = None
+        if hit is not None:
+            pin, end = shown[hit], None
+        else:
+            lines = [ln for ln in cam.tltc.lines if ln.enabled]
+            marks = line_view.line_marks(scene, cam, depsgraph, rect, lines)
+            grabbed = line_view.pick_end(mouse, marks, drag_state.PICK_RADIUS)
+            if grabbed is None:
+                if event.ctrl:
+                    return self.start_segment(context, rect, mouse)
+                return self.add_pin_at(context, mouse)
+            pin, end = lines[grabbed[0]], grabbed[1]
         try:
-            self.session = DragSession(context, pin)
+            self.session = DragSession(context, pin, end)
         except Refusal as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        cam.tltc.active_pin_index = list(cam.tltc.pins).index(pin)
-        self.drag = drag_state.Drag(self.session.to_display(pin.target), mouse, rect, fine=event.shift)
+        if end is None:
+            cam.tltc.active_pin_index = list(cam.tltc.pins).index(pin)
+        else:
+            cam.tltc.active_line_index = list(cam.tltc.lines).index(pin)
+        self.drag = drag_state.Drag(self.session.to_display(self.session.grabbed()), mouse, rect, fine=event.shift)
         self.status(context)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
+    def start_segment(self, context, rect, mouse):
+        """Ctrl-drag in empty space: a new segment for the active direction, from where the mouse was
+        pressed to where it is released (on the plate as it is, through the clip's lens when the
+        background shows the clip undistorted)."""
+        scene, cam = context.scene, context.scene.camera
+        if cam.data.type != "PERSP":
+            self.report({"ERROR"}, f"Camera '{cam.name}' is orthographic: lines need a perspective camera")
+            return {"CANCELLED"}
+        axis = line_actions.active_axis(cam.tltc)
+        here = _SegmentPlate(scene, cam)
+        xy = here.to_plate(rect.to_frame(*mouse))
+        line_actions.add_segment(context, axis, xy, xy)
+        self.drawing = (cam.tltc.lines[-1], rect, here, mouse)
+        context.workspace.status_text_set(SEGMENT_STATUS.format(axis=axis))
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal_segment(self, context, event):
+        line, rect, here, pressed = self.drawing
+        action = drag_state.step(event.type, event.value)
+        if action == drag_state.UPDATE:
+            line.end = here.to_plate(rect.to_frame(event.mouse_region_x, event.mouse_region_y))
+            context.area.tag_redraw()
+            return {"RUNNING_MODAL"}
+        if action == drag_state.IGNORE:
+            return {"RUNNING_MODAL"}
+        moved = math.hypot(event.mouse_region_x - pressed[0], event.mouse_region_y - pressed[1])
+        settings = context.scene.camera.tltc
+        if action == drag_state.CANCEL or moved < MIN_SEGMENT_PX:
+            settings.lines.remove(len(settings.lines) - 1)
+            settings.active_line_index = max(0, len(settings.lines) - 1)
+            self.finish(context)
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Added direction line '{line.name}' along {line.axis}: drag its ends, or Solve Camera")
+        self.finish(context)
+        return {"FINISHED"}
+
     def modal(self, context, event):
+        if self.drawing is not None:
+            return self.modal_segment(context, event)
         action = drag_state.step(event.type, event.value)
         if action == drag_state.UPDATE:
             target = self.drag.target((event.mouse_region_x, event.mouse_region_y), event.shift)
@@ -281,7 +359,7 @@ class TLTC_OT_drag(bpy.types.Operator):
         rms = self.session.rms
         text = STATUS.format(rms=f"{rms:.2f}" if math.isfinite(rms) else "—")
         context.workspace.status_text_set(text)
-        context.area.header_text_set(f"Dragging '{self.session.pin.name}': rms {rms:.2f} px")
+        context.area.header_text_set(f"Dragging '{self.session.name}': rms {rms:.2f} px")
 
     def finish(self, context):
         context.workspace.status_text_set(None)

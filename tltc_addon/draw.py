@@ -7,7 +7,7 @@ import math
 
 import bpy
 
-from . import drag_state, viewport
+from . import drag_state, line_view, viewport
 
 TOOL_ID = "tltc.pin_tool"
 _handle = None
@@ -47,11 +47,16 @@ def draw_pins():
         return
     scene, cam = context.scene, context.scene.camera
     pins = [p for p in cam.tltc.pins if p.enabled]
-    if not pins:
+    lines = [ln for ln in cam.tltc.lines if ln.enabled]
+    if not pins and not lines:
         return
     region, rv3d = view
     rect = viewport.frame_rect(scene, cam, region, rv3d)
     if not rect.valid:
+        return
+    if lines:
+        _draw_lines(context, scene, cam, region, rect, lines)
+    if not pins:
         return
     dots, rings, errors = viewport.pin_marks(scene, cam, context.evaluated_depsgraph_get(), rect, pins)
     active = cam.tltc.pins[cam.tltc.active_pin_index] if cam.tltc.active_pin_index < len(cam.tltc.pins) else None
@@ -84,6 +89,18 @@ def draw_pins():
         shader.uniform_float("color", (1.0, 1.0, 1.0, 1.0) if selected else colour)
         batch_for_shader(shader, "LINES", {"pos": loop}).draw(shader)
     gpu.state.line_width_set(1.0)
+    gpu.state.blend_set("NONE")
+
+
+def _draw_lines(context, scene, cam, region, rect, lines):
+    """The camera's lines, coloured by axis (line_view)."""
+    import gpu
+
+    marks = line_view.line_marks(scene, cam, context.evaluated_depsgraph_get(), rect, lines)
+    settings = cam.tltc
+    active = settings.lines[settings.active_line_index] if settings.active_line_index < len(settings.lines) else None
+    gpu.state.blend_set("ALPHA")
+    line_view.draw(_get_shader(), marks, region, active)
     gpu.state.blend_set("NONE")
 
 

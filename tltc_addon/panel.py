@@ -20,6 +20,54 @@ class TLTC_UL_pins(bpy.types.UIList):
             row.label(text="—")
 
 
+_AXIS_ICONS = {"X": "EVENT_X", "Y": "EVENT_Y", "Z": "EVENT_Z", "EDGE": "EDGESEL"}
+
+
+class TLTC_UL_lines(bpy.types.UIList):
+    def draw_item(self, context, layout, data, line, icon, active_data, active_prop, index):
+        row = layout.row(align=True)
+        row.prop(line, "enabled", text="")
+        shown = "EDGESEL" if line.kind == "EDGE" else _AXIS_ICONS.get(line.axis, "EMPTY_ARROWS")
+        row.prop(line, "name", text="", emboss=False, icon=shown)
+        if (line.kind == "EDGE" or line.axis == "EDGE") and line.object is None:
+            row.label(text="missing", icon="ERROR")
+        elif line.is_outlier:
+            row.label(text=f"{line.error:.1f} px", icon="UNLINKED")
+        elif line.error >= 0.0:
+            row.label(text=f"{line.error:.2f} px")
+        else:
+            row.label(text="—")
+
+
+def _draw_lines(layout, settings):
+    """The camera's lines (issue 12): edges of the model on lines of the photo, and segments along
+    world axes; add, remove, and the active one's settings."""
+    layout.label(text="Lines", icon="IPO_LINEAR")
+    row = layout.row()
+    row.template_list("TLTC_UL_lines", "", settings, "lines", settings, "active_line_index", rows=3)
+    col = row.column(align=True)
+    col.operator("tltc.line_add_direction", icon="ADD", text="")
+    col.operator("tltc.line_add_edge", icon="EDGESEL", text="")
+    col.operator("tltc.line_remove", icon="REMOVE", text="")
+    row = layout.row(align=True)
+    row.prop(settings, "line_axis", expand=True)
+    row.operator("tltc.line_add_direction", text="Add Direction").axis = settings.line_axis
+    if settings.lines and settings.active_line_index < len(settings.lines):
+        line = settings.lines[settings.active_line_index]
+        box = layout.box()
+        box.prop(line, "kind")
+        if line.kind == "DIRECTION":
+            box.prop(line, "axis")
+        if line.kind == "EDGE" or line.axis == "EDGE":
+            box.prop(line, "object")
+            row = box.row(align=True)
+            row.prop(line, "vertex_a")
+            row.prop(line, "vertex_b")
+        box.prop(line, "start")
+        box.prop(line, "end")
+        box.prop(line, "weight")
+
+
 class TLTC_PT_camera(bpy.types.Panel):
     bl_label = "Through-the-Lens"
     bl_idname = "TLTC_PT_camera"
@@ -50,6 +98,7 @@ class TLTC_PT_camera(bpy.types.Panel):
             box.prop(pin, "vertex")
             box.prop(pin, "target")
             box.prop(pin, "weight")
+        _draw_lines(layout, settings)
         row = layout.row(align=True)
         row.operator("tltc.solve", icon="VIEW_CAMERA")
         row.operator("tltc.solve", icon="ORIENTATION_VIEW", text="From Nothing").initialize = True
@@ -98,7 +147,7 @@ def _draw_match_photo(layout, context, cam):
 def _draw_warnings(layout, context, cam):
     """What the pins cannot determine (checked live, before solving) and the last solve's outliers."""
     notes = actions.preview_warnings(context, cam)
-    notes += [w.message for w in cam.tltc.warnings if w.code == "outliers"]
+    notes += [w.message for w in cam.tltc.warnings if w.code in ("outliers", "direction_sign_ambiguous")]
     if not notes:
         return
     box = layout.box()
@@ -254,4 +303,4 @@ class TLTC_PT_photos(_SubPanel, bpy.types.Panel):
             sub.operator("tltc.make_active", text="Make Active").camera = obj.name
 
 
-classes = (TLTC_UL_pins, TLTC_PT_camera, TLTC_PT_solve_settings, TLTC_PT_animation, TLTC_PT_photos)
+classes = (TLTC_UL_pins, TLTC_UL_lines, TLTC_PT_camera, TLTC_PT_solve_settings, TLTC_PT_animation, TLTC_PT_photos)

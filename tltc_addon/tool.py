@@ -7,6 +7,7 @@ from .draw import TOOL_ID
 _KEYMAP = (
     ("tltc.drag", {"type": "LEFTMOUSE", "value": "PRESS"}, None),
     ("tltc.drag", {"type": "LEFTMOUSE", "value": "PRESS", "shift": True}, None),
+    ("tltc.drag", {"type": "LEFTMOUSE", "value": "PRESS", "ctrl": True}, None),
 )
 
 
@@ -16,7 +17,7 @@ class _Tool:
     bl_label = "Through-the-Lens"
     bl_description = (
         "Looking through the active camera: drag a pin and the camera follows so it stays under the mouse; "
-        "click a vertex to pin it"
+        "click a vertex to pin it; Ctrl-drag draws a segment for the active direction"
     )
     bl_icon = "ops.transform.transform"
     bl_keymap = _KEYMAP

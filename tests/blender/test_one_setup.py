@@ -82,6 +82,22 @@ def _setattr(path, value):
     return change
 
 
+def _line(**values):
+    """A line added to the rig with some of its values set (a bad set-up of lines)."""
+
+    def change(scene, obj, cam):
+        line = cam.tltc.lines.add()
+        line.kind, line.object, line.vertex_a, line.vertex_b = "EDGE", obj, 0, 1
+        line.start, line.end = (0.3, 0.4), (0.6, 0.5)
+        for name, value in values.items():
+            if name == "data_type":
+                cam.data.type = value
+            else:
+                setattr(line, name, value)
+
+    return change
+
+
 BAD = {
     "no_pins": _disable_all,
     "pin_without_object": _delete_object,
@@ -104,6 +120,13 @@ BAD = {
     "ortho_shift_and_location": _ortho_shift_and_location,
     "pin_not_evaluated": _hidden,
     "distortion_without_clip": _setattr("settings.solve_distortion", "K1"),
+    "line_without_object": _line(object=None),
+    "line_vertex_missing": _line(vertex_b=99),
+    "line_not_finite": _line(start=(float("nan"), 0.5)),
+    "line_degenerate": _line(end=(0.3, 0.4)),
+    "line_weight_not_finite": _line(weight=float("nan")),
+    "line_direction_zero": _line(kind="DIRECTION", axis="EDGE", vertex_b=0),
+    "lines_orthographic": _line(data_type="ORTHO"),
 }  # fmt: skip
 
 
