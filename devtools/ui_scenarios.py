@@ -104,6 +104,9 @@ def scenarios():
     yield 0.5
     scene, cam, cube = setup()
     yield 1.0
+    if os.environ.get("TLTC_UI_ONLY") == "lines":  # TLTC_UI_ONLY=lines make ui-test: only the lines scenario
+        yield from lines_scenario()
+        return
     win, area, region = view3d()
     tool = bpy.context.workspace.tools.from_space_view3d_mode("OBJECT", create=False)
     check("tool active", tool is not None and tool.idname == "tltc.pin_tool", tool.idname if tool else "none")
@@ -229,6 +232,7 @@ def scenarios():
     yield from panel_screenshot()
     yield from animation_scenario()
     yield from edit_mode_scenario()
+    yield from lines_scenario()
 
 
 def edit_mode_scenario():
@@ -361,6 +365,254 @@ def animation_scenario():
     yield 0.5
     cam = bpy.context.scene.camera
     check("undo takes the run back", len(location_keys(cam)) < N_FRAMES, f"{len(location_keys(cam))} keys")
+
+
+# --- Lines as pins (issue 12): the photo-only workflow on a synthetic photo -------------------------
+
+PHOTO_EYE, PHOTO_AIM, PHOTO_LENS = (5.5, -6.0, 3.2), (1.0, 1.0, 0.8), 22.0
+# Segments along visible edges of a 2 m box from the origin (inset from its corners), by axis.
+PHOTO_LINES = {
+    "X": [((0.2, 0, 2), (1.8, 0, 2)), ((0.2, 0, 0), (1.8, 0, 0))],
+    "Y": [((2, 0.2, 2), (2, 1.8, 2)), ((2, 0.2, 0), (2, 1.8, 0))],
+    "Z": [((0, 0, 0.2), (0, 0, 1.8)), ((2, 2, 0.2), (2, 2, 1.8))],
+}
+PHOTO_CTRL_DRAG = ((0.5, -1, 0), (3.5, -1, 0))  # a floor tile's edge along X, drawn with Ctrl-drag
+
+
+def _aim(cam, eye, target, roll=0.0):
+    from mathutils import Matrix
+
+    direction = Vector(target) - Vector(eye)
+    rot = direction.to_track_quat("-Z", "Y").to_matrix().to_4x4() @ Matrix.Rotation(roll, 4, "Z")
+    cam.matrix_world = Matrix.Translation(eye) @ rot
+    bpy.context.view_layer.update()
+
+
+def paint_photo(scene, cam, path):
+    """A synthetic photo of a 2 m box on a tiled floor, as `cam` sees it (flat-shaded polygons
+    painted with numpy, far to near), saved as a PNG."""
+    import numpy as np
+
+    W, H = scene.render.resolution_x, scene.render.resolution_y
+    img = np.empty((H, W, 3))
+    img[:] = (0.62, 0.72, 0.85)  # sky
+    ys, xs = np.mgrid[0:H, 0:W] + 0.5
+
+    def fill(corners, colour):
+        pts = []
+        for p in corners:
+            v = world_to_camera_view(scene, cam, Vector(p))
+            if v.z <= 0.0:
+                return
+            pts.append((v.x * W, (1.0 - v.y) * H))
+        pts = np.array(pts)
+        inside = np.ones((H, W), bool)
+        area = 0.0
+        for k in range(len(pts)):
+            a, b = pts[k], pts[(k + 1) % len(pts)]
+            area += a[0] * b[1] - b[0] * a[1]
+        sign = 1.0 if area > 0 else -1.0
+        for k in range(len(pts)):
+            a, b = pts[k], pts[(k + 1) % len(pts)]
+            inside &= sign * ((b[0] - a[0]) * (ys - a[1]) - (b[1] - a[1]) * (xs - a[0])) >= 0.0
+        img[inside] = colour
+
+    for i in range(-4, 7):
+        for j in range(-4, 7):
+            tone = 0.55 if (i + j) % 2 else 0.42
+            fill([(i, j, 0), (i + 1, j, 0), (i + 1, j + 1, 0), (i, j + 1, 0)], (tone, tone * 0.97, tone * 0.9))
+    fill([(0, 0, 0), (2, 0, 0), (2, 0, 2), (0, 0, 2)], (0.78, 0.42, 0.30))  # y = 0, facing the camera
+    fill([(2, 0, 0), (2, 2, 0), (2, 2, 2), (2, 0, 2)], (0.62, 0.32, 0.24))  # x = 2
+    fill([(0, 0, 2), (2, 0, 2), (2, 2, 2), (0, 2, 2)], (0.92, 0.62, 0.48))  # the top
+    image = bpy.data.images.new("photo", W, H)
+    rgba = np.concatenate([img[::-1], np.ones((H, W, 1))], axis=2).astype(np.float32)
+    image.pixels.foreach_set(rgba.ravel())
+    image.filepath_raw = path
+    image.file_format = "PNG"
+    image.save()
+    bpy.data.images.remove(image)
+    return path
+
+
+def lines_scenario():
+    """The photo-only workflow in the window: a photo of a box as the camera's clip and background,
+    three direction lines of two segments each along its edges, pins on two empties (the origin and
+    2 m along X); a Ctrl-drag draws a third vertical, Solve Camera recovers the photo's camera, a
+    line's end is dragged (the camera follows) and Esc puts it back."""
+    import importlib
+
+    viewport = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.viewport")
+    scene = bpy.context.scene
+    win, area, region = view3d()
+    if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
+        with bpy.context.temp_override(window=win, area=area, region=region):
+            bpy.ops.object.mode_set(mode="OBJECT")
+    cam = scene.camera
+    if cam.animation_data:
+        cam.animation_data_clear()
+    if cam.data.animation_data:
+        cam.data.animation_data_clear()
+    scene.frame_set(1)
+    for name in ("Cube",):  # no model: only the photo
+        if name in bpy.data.objects:
+            bpy.data.objects.remove(bpy.data.objects[name])
+    cam.tltc.pins.clear()
+    cam.tltc.lines.clear()
+    cam.data.lens = PHOTO_LENS
+    cam.data.sensor_fit = "AUTO"
+    _aim(cam, PHOTO_EYE, PHOTO_AIM)
+    truth = (cam.matrix_world.copy(), cam.data.lens)
+    path = paint_photo(scene, cam, os.path.join(OUT, "box_photo.png"))
+    clip = bpy.data.movieclips.load(path)
+    cam.tltc.clip = clip
+    cam.data.show_background_images = True
+    bg = cam.data.background_images.new()
+    bg.source, bg.clip, bg.use_camera_clip, bg.alpha = "MOVIE_CLIP", clip, False, 1.0
+
+    def frame_xy(p):
+        v = world_to_camera_view(scene, cam, Vector(p))
+        return (v.x, v.y)
+
+    for axis, segments in PHOTO_LINES.items():
+        for k, (a, b) in enumerate(segments):
+            line = cam.tltc.lines.add()
+            line.kind, line.axis, line.name = "DIRECTION", axis, f"{axis}.{k + 1}"
+            line.start, line.end = frame_xy(a), frame_xy(b)
+    ctrl_drag = [frame_xy(p) for p in PHOTO_CTRL_DRAG]
+    for name, where in (("Origin", (0, 0, 0)), ("Scale", (2, 0, 0))):
+        empty = bpy.data.objects.new(name, None)
+        empty.location = where
+        empty.empty_display_size = 0.2
+        scene.collection.objects.link(empty)
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex, pin.target = name, empty, -1, frame_xy(where)
+    # The camera before solving: 5 degrees off, a metre away and a longer lens.
+    _aim(cam, (6.3, -5.4, 3.6), (1.2, 0.8, 1.0), roll=math.radians(3))
+    cam.data.lens = PHOTO_LENS * 1.15
+    space = area.spaces.active
+    space.show_region_ui = True
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.view3d.view_center_camera()
+        bpy.ops.wm.tool_set_by_id(name="tltc.pin_tool")
+        bpy.ops.ed.undo_push(message="Lines set-up")
+    yield 0.5
+    sidebar = next(r for r in area.regions if r.type == "UI")
+    try:  # Blender 4.2+: pick the tab
+        sidebar.active_panel_category = "TTL Camera"
+    except (AttributeError, TypeError):
+        pass
+    rv3d = space.region_3d
+    rv3d.view_camera_zoom = float(os.environ.get("TLTC_UI_ZOOM", "10"))
+    rv3d.view_camera_offset = (float(os.environ.get("TLTC_UI_OFFSET", "0.1")), 0.0)
+    yield 1.0
+    win, area, region = view3d()
+    rv3d = area.spaces.active.region_3d
+    rect = viewport.frame_rect(scene, scene.camera, region, rv3d)
+    print(f"lines scenario: region {region.width}x{region.height}, frame {rect}", flush=True)
+    screenshot("08_lines_before.png")
+
+    def to_window(xy):
+        rect = viewport.frame_rect(scene, scene.camera, region, rv3d)
+        p = rect.to_region(*xy)
+        return int(round(region.x + p[0])), int(round(region.y + p[1]))
+
+    # --- Solve Camera: the photo's camera, from three directions and two points ----------------------
+    def recovered():
+        cam = scene.camera
+        R = truth[0].to_3x3().transposed() @ cam.matrix_world.to_3x3()
+        angle = math.degrees(R.to_quaternion().angle)
+        angle = min(angle, 360.0 - angle)
+        dist = (cam.matrix_world.translation - truth[0].translation).length / truth[0].translation.length
+        return angle, abs(cam.data.lens / truth[1] - 1), dist, (
+            f"{angle:.4f} deg, lens {cam.data.lens:.3f} vs {truth[1]:.3f}, position {dist:.2e}; "
+            f"{cam.tltc.last_message}")  # fmt: skip
+
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve()
+    yield 0.5
+    cam = scene.camera
+    angle, lens_off, dist, detail = recovered()
+    check("Solve Camera recovers the photo's camera from lines and two points (0.1 deg, 0.5%)",
+          angle < 0.1 and lens_off < 0.005 and dist < 0.005, detail)  # fmt: skip
+
+    # --- Ctrl-drag in empty space: a new segment for the active direction (an X line is active) -----
+    cam.tltc.active_line_index = 0
+    n = len(cam.tltc.lines)
+    (x0, y0), (x1, y1) = to_window(ctrl_drag[0]), to_window(ctrl_drag[1])
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x0, y=y0)
+    yield 0.2
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x0, y=y0, ctrl=True)
+    yield 0.2
+    for k in range(1, 9):
+        win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x0 + (x1 - x0) * k // 8, y=y0 + (y1 - y0) * k // 8)
+        yield 0.05
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x1, y=y1)
+    yield 0.5
+    added = len(cam.tltc.lines) == n + 1
+    check("Ctrl-drag draws a segment for the active direction", added and cam.tltc.lines[-1].axis == "X",
+          f"{len(cam.tltc.lines)} lines")  # fmt: skip
+    if added:
+        new = cam.tltc.lines[-1]
+        gap = max(math.hypot((a - b[0]) * 1280, (c - b[1]) * 720)
+                  for (a, c), b in ((tuple(new.start), ctrl_drag[0]), (tuple(new.end), ctrl_drag[1])))  # fmt: skip
+        check("its ends where the mouse pressed and let go (within 2 px)", gap < 2.0, f"{gap:.2f} px")
+
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve()
+    yield 0.5
+    cam = scene.camera
+    angle, lens_off, dist, detail = recovered()
+    # The Ctrl-drawn segment's ends are on whole mouse pixels (about 2 render pixels each here).
+    check("and again with the Ctrl-drawn segment (whole mouse pixels: 0.3 deg, 2%)",
+          angle < 0.3 and lens_off < 0.02 and dist < 0.02, detail)  # fmt: skip
+    check("each line's error after the solve is below 0.5 px",
+          all(0.0 <= ln.error < 0.5 for ln in cam.tltc.lines),
+          f"{[round(ln.error, 3) for ln in cam.tltc.lines]}")  # fmt: skip
+    yield 0.5
+    shot = screenshot("09_lines.png")
+    img = bpy.data.images.load(shot)
+    w, h = img.size
+    px = img.pixels[:]
+    red = 0
+    sx, sy = to_window(tuple(cam.tltc.lines[0].start))
+    ex, ey = to_window(tuple(cam.tltc.lines[0].end))
+    for k in range(10, 91, 5):  # along the first X segment: Blender's X red
+        x, y = sx + (ex - sx) * k // 100, sy + (ey - sy) * k // 100
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                i = ((y + dy) * w + (x + dx)) * 4
+                r, g, b = px[i], px[i + 1], px[i + 2]
+                if r > 0.8 and g < 0.45 and b < 0.5:
+                    red += 1
+                    break
+            else:
+                continue
+            break
+    check("the X segments are drawn red over the photo", red >= 12, f"{red} of 17 samples red")
+
+    # --- drag a line's end: the camera follows; Esc puts it back bit for bit ---------------------------
+    before = camera_bits(cam)
+    line = cam.tltc.lines[2]  # Y.1
+    n_pins = len(cam.tltc.pins)
+    end_before = tuple(line.end)
+    x, y = to_window(end_before)
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
+    yield 0.2
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    yield 0.2
+    for k in range(1, 6):
+        win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y + 6 * k)
+        yield 0.05
+    moved = camera_bits(cam) != before
+    end_moved = tuple(line.end) != end_before
+    win.event_simulate(type="ESC", value="PRESS")
+    yield 0.1
+    win.event_simulate(type="ESC", value="RELEASE")
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y + 30)
+    yield 0.5
+    check("dragging a line's end moves it and the camera follows", moved and end_moved and len(cam.tltc.pins) == n_pins)
+    check("Esc puts the camera and the line back bit for bit",
+          camera_bits(cam) == before and tuple(line.end) == end_before)  # fmt: skip
 
 
 def location_keys(cam):

@@ -4,19 +4,21 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT_DIR="$(bash devtools/ui_root.sh | tail -n 1)"
 ZIP="$(ls -t dist/tltc-*.zip | head -n 1)"
-WORK="$ROOT_DIR/tmp/tltc-ui"
+NAME="tltc-ui-$$"  # one folder per run: runs from several checkouts may share the cached root
+WORK="$ROOT_DIR/tmp/$NAME"
 rm -rf "$WORK"
 mkdir -p "$WORK/out" "$WORK/user"
 cp "$ZIP" "$WORK/tltc.zip"
 cp devtools/ui_scenarios.py "$WORK/"
 mountpoint -q "$ROOT_DIR/proc" || mount -t proc proc "$ROOT_DIR/proc"
 status=0
-timeout 300 chroot "$ROOT_DIR" /usr/bin/env BLENDER_USER_RESOURCES=/tmp/tltc-ui/user HOME=/tmp/tltc-ui \
-  xvfb-run -a -s "-screen 0 1280x800x24" \
-  blender --factory-startup --enable-event-simulate --python /tmp/tltc-ui/ui_scenarios.py \
-  -- /tmp/tltc-ui/tltc.zip /tmp/tltc-ui/out > "$WORK/log.txt" 2>&1 || status=$?
+timeout 300 chroot "$ROOT_DIR" /usr/bin/env BLENDER_USER_RESOURCES=/tmp/$NAME/user HOME=/tmp/$NAME \
+  TLTC_UI_ONLY="${TLTC_UI_ONLY:-}" xvfb-run -a -s "-screen 0 1280x800x24" \
+  blender --factory-startup --enable-event-simulate --python /tmp/$NAME/ui_scenarios.py \
+  -- /tmp/$NAME/tltc.zip /tmp/$NAME/out > "$WORK/log.txt" 2>&1 || status=$?
 mkdir -p out/ui
 cp "$WORK"/out/* out/ui/ 2>/dev/null || true
 cp "$WORK/log.txt" out/ui/log.txt
 grep -E "^(PASS|FAIL)|ui scenarios:" "$WORK/log.txt" || tail -n 30 "$WORK/log.txt"
+rm -rf "$WORK"
 exit $status
