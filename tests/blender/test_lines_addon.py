@@ -268,3 +268,23 @@ def test_every_path_refuses_bad_lines_the_same_way(empty_scene, code):
         animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=3)
     assert refused.value.code == code and refused.value.message == sentence
     assert repr(camera_state(cam)) == before
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.03, 0.3])
+def test_a_stray_segment_never_gives_a_wrong_camera_reported_as_solved(empty_scene, tilt):
+    """A seventh X segment far off every X edge: core's RANSAC over these pins keeps a consensus that
+    fits some camera exactly (no redundancy, or no point left to see the position) and calls both
+    point pins outliers. Such a consensus means nothing: the solve counts every pin and line
+    instead, and says so, and a camera off the truth is never reported as solved."""
+    cam, truth = photo_only(empty_scene)
+    line = cam.tltc.lines.add()
+    line.kind, line.axis = "DIRECTION", "X"
+    line.start, line.end = (0.2, 0.2), (0.5, 0.2 + tilt)
+    before = repr(camera_state(cam))
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert not (outcome.ok and outcome.level == "INFO"), outcome.message
+    assert not any(p.is_outlier for p in cam.tltc.pins), outcome.message
+    if outcome.ok:
+        assert "cannot all be matched" in outcome.message and "Robust could not tell" in outcome.message
+    else:
+        assert repr(camera_state(cam)) == before
