@@ -50,7 +50,7 @@ def photo_only(scene):
         empty = add_empty(scene, name, where)
         pin = cam.tltc.pins.add()
         pin.name, pin.object, pin.vertex, pin.target = name, empty, -1, frame_xy(scene, cam, where)
-    # Moved off the shot: 8 degrees, a metre and a 20% longer lens.
+    # Moved off the shot: 9.7 degrees, 13% of the distance and a 20% longer lens.
     aim(cam, (7.3, -6.2, 4.8), (1.3, 0.7, 1.0), roll=math.radians(4))
     cam.data.lens = TRUE_LENS * 1.2
     bpy.context.view_layer.update()
