@@ -4,7 +4,8 @@ write the camera into the scene) with 20 pins, the latency the viewport tool add
     .venv/bin/python -m benchmarks.bench_drag
 
 Target: at most 2 ms a step, so dragging stays smooth at 60 Hz. Reported next to the solve alone
-(core.solve on the same arrays) so the Blender-side cost is visible.
+(core.solve on the same arrays) so the Blender-side cost is visible. Then the same with lines (issue
+12): 10 pins, 15 edge lines and 15 direction segments, dragging a line's end.
 """
 
 import importlib
@@ -25,6 +26,7 @@ from benchmarks import blender_scenes  # noqa: E402
 
 PINS = 20
 STEPS = 400
+LINE_PINS, EDGES, SEGMENTS = 10, 15, 15
 
 
 def main():
@@ -57,6 +59,57 @@ def main():
     print(f"last step: {iters} iterations, rms {session.rms:.2e} px")
     ok = p(step_ms, 95) <= 2.0
     print(("PASS" if ok else "FAIL") + f"  drag step p95 <= 2 ms: {p(step_ms, 95):.3f} ms")
+    lines_drag(drag)
+
+
+def lines_scene():
+    """scene_with_pins with LINE_PINS pins kept, EDGES edge lines between further vertices and
+    SEGMENTS direction segments along X, Y and Z, each where the camera sees it."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    scene, cam = blender_scenes.scene_with_pins(LINE_PINS + 2 * EDGES)
+    obj = cam.tltc.pins[0].object
+    while len(cam.tltc.pins) > LINE_PINS:
+        cam.tltc.pins.remove(len(cam.tltc.pins) - 1)
+
+    def xy(p):
+        v = world_to_camera_view(scene, cam, Vector(tuple(p)))
+        return (v.x, v.y)
+
+    co = [np.array(v.co) for v in obj.data.vertices]
+    for i in range(EDGES):
+        a, b = LINE_PINS + 2 * i, LINE_PINS + 2 * i + 1
+        line = cam.tltc.lines.add()
+        line.kind, line.object, line.vertex_a, line.vertex_b = "EDGE", obj, a, b
+        line.start, line.end = xy(co[a] + 0.3 * (co[b] - co[a])), xy(co[a] + 0.7 * (co[b] - co[a]))
+    rng = np.random.default_rng(3)
+    for i in range(SEGMENTS):
+        axis = "XYZ"[i % 3]
+        p = rng.uniform(-1, 1, 3) * (3, 3, 1.5)
+        line = cam.tltc.lines.add()
+        line.kind, line.axis = "DIRECTION", axis
+        line.start, line.end = xy(p), xy(p + 1.5 * np.eye(3)["XYZ".index(axis)])
+    return scene, cam
+
+
+def lines_drag(drag):
+    scene, cam = lines_scene()
+    line = cam.tltc.lines[EDGES]  # a direction segment's end
+    session = drag.DragSession(bpy.context, line, end=1)
+    start = tuple(line.end)
+    turn = [2 * math.pi * k / STEPS for k in range(1, STEPS + 1)]
+    path = [(start[0] + 0.01 * math.sin(t), start[1] + 0.008 * (1 - math.cos(t))) for t in turn]
+    step_ms = []
+    for target in path:
+        t0 = time.perf_counter()
+        sol = session.move_to(target)
+        step_ms.append((time.perf_counter() - t0) * 1e3)
+    p95 = float(np.percentile(step_ms, 95))
+    print(f"drag step with {LINE_PINS} pins, {EDGES} edge lines and {SEGMENTS} direction segments, dragging a line's "
+          f"end: median {statistics.median(step_ms):.3f} ms, p95 {p95:.3f} ms, max {max(step_ms):.3f} ms; last step "
+          f"{sol.iterations} iterations, rms {session.rms:.2e} px")  # fmt: skip
+    print(("PASS" if p95 <= 2.0 else "FAIL") + f"  drag step with lines p95 <= 2 ms: {p95:.3f} ms")
 
 
 if __name__ == "__main__":
