@@ -369,7 +369,7 @@ def animation_scenario():
 
 # --- Lines as pins (issue 12): the photo-only workflow on a synthetic photo -------------------------
 
-PHOTO_EYE, PHOTO_AIM, PHOTO_LENS = (5.5, -6.0, 3.2), (1.0, 1.0, 0.8), 22.0
+PHOTO_EYE, PHOTO_AIM, PHOTO_LENS = (4.2, -4.6, 2.7), (1.0, 1.0, 0.8), 22.0
 # Segments along visible edges of a 2 m box from the origin (inset from its corners), by axis.
 PHOTO_LINES = {
     "X": [((0.2, 0, 2), (1.8, 0, 2)), ((0.2, 0, 0), (1.8, 0, 0))],
@@ -487,7 +487,7 @@ def lines_scenario():
         pin = cam.tltc.pins.add()
         pin.name, pin.object, pin.vertex, pin.target = name, empty, -1, frame_xy(where)
     # The camera before solving: 5 degrees off, a metre away and a longer lens.
-    _aim(cam, (6.3, -5.4, 3.6), (1.2, 0.8, 1.0), roll=math.radians(3))
+    _aim(cam, (4.9, -4.1, 3.1), (1.2, 0.8, 1.0), roll=math.radians(3))
     cam.data.lens = PHOTO_LENS * 1.15
     space = area.spaces.active
     space.show_region_ui = True
@@ -556,6 +556,17 @@ def lines_scenario():
         gap = max(math.hypot((a - b[0]) * 1280, (c - b[1]) * 720)
                   for (a, c), b in ((tuple(new.start), ctrl_drag[0]), (tuple(new.end), ctrl_drag[1])))  # fmt: skip
         check("its ends where the mouse pressed and let go (within 2 px)", gap < 2.0, f"{gap:.2f} px")
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.undo()
+    yield 0.5
+    undone = len(bpy.context.scene.camera.tltc.lines)
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.redo()
+    yield 0.5
+    scene = bpy.context.scene
+    cam = scene.camera
+    check("undo takes the drawn segment back, redo puts it back (one step)",
+          undone == n and len(cam.tltc.lines) == n + 1, f"{undone} then {len(cam.tltc.lines)} lines")  # fmt: skip
 
     with bpy.context.temp_override(window=win, area=area, region=region):
         bpy.ops.tltc.solve()

@@ -403,7 +403,8 @@ def _preview_key(scene, cam) -> tuple:
     data, render = cam.data, scene.render
     return (
         _generation[0], scene.name_full, scene.frame_current, scene.tool_settings.use_keyframe_insert_auto,
-        len(cam.tltc.pins), tuple(map(tuple, cam.matrix_world)), data.type, data.lens, data.ortho_scale,
+        len(cam.tltc.pins), len(cam.tltc.lines), tuple(map(tuple, cam.matrix_world)), data.type, data.lens,
+        data.ortho_scale,
         data.shift_x, data.shift_y, data.sensor_width, data.sensor_height, data.sensor_fit, render.resolution_x,
         render.resolution_y, render.resolution_percentage, render.pixel_aspect_x, render.pixel_aspect_y,
         plate.key(cam),

@@ -54,6 +54,18 @@ def pick(mouse, dots, rings, radius: float = PICK_RADIUS):
     return best
 
 
+def pick_end(mouse, segments, radius: float = PICK_RADIUS):
+    """(index, 0 for its start or 1 for its end) of the line end nearest the mouse within radius, or
+    None. segments: per line its two ends ((x, y), (x, y)) in region pixels."""
+    best, best_d = None, radius
+    for i, ends in enumerate(segments):
+        for end, p in enumerate(ends):
+            d = math.hypot(p[0] - mouse[0], p[1] - mouse[1])
+            if d <= best_d:
+                best, best_d = (i, end), d
+    return best
+
+
 @dataclass
 class Drag:
     """One pin's target following the mouse. The target moves with the mouse from where it was

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import lines as core_lines
-from . import bridge, line_pins, pins, plate
+from . import bridge, drag_state, line_pins, pins, plate
 
 
 @dataclass
@@ -124,14 +124,8 @@ def line_marks(scene, cam, depsgraph, rect, shown) -> list:
 
 def pick_end(mouse, marks, radius: float):
     """(mark index, 0 for its start or 1 for its end) of the line end nearest the mouse within
-    radius, or None."""
-    best, best_d = None, radius
-    for i, mark in enumerate(marks):
-        for end, p in enumerate(mark.ends):
-            d = math.hypot(p[0] - mouse[0], p[1] - mouse[1])
-            if d <= best_d:
-                best, best_d = (i, end), d
-    return best
+    radius, or None (drag_state.pick_end on the marks' ends)."""
+    return drag_state.pick_end(mouse, [mark.ends for mark in marks], radius)
 
 
 def draw(shader, marks, region, active_line) -> None:

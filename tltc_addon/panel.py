@@ -147,7 +147,8 @@ def _draw_match_photo(layout, context, cam):
 def _draw_warnings(layout, context, cam):
     """What the pins cannot determine (checked live, before solving) and the last solve's outliers."""
     notes = actions.preview_warnings(context, cam)
-    notes += [w.message for w in cam.tltc.warnings if w.code in ("outliers", "direction_sign_ambiguous")]
+    notes += [w.message for w in cam.tltc.warnings if w.code == "outliers"]
+    notes += [w.message[:1].upper() + w.message[1:] for w in cam.tltc.warnings if w.code == "direction_sign_ambiguous"]
     if not notes:
         return
     box = layout.box()
