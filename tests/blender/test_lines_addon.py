@@ -34,13 +34,27 @@ def add_empty(scene, name, location):
     return empty
 
 
-def photo_only(scene):
+def plate_xy(scene, cam, p):
+    """Where the camera puts a world point through its clip's lens: frame coordinates on the plate."""
+    bridge, plate = addon("bridge"), addon("plate")
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), plate.distortion(scene, cam))
+    return tuple(bridge.pixels_to_frame(intr, camera.project(np.array([p], dtype=float)))[0])
+
+
+def photo_only(scene, clip=None):
     """The photo-only workflow from a synthetic camera: three direction pins of two segments each,
     one point pin on an empty at the origin and one on an empty 2 m along X, every target and
-    segment where the true camera sees it; then the camera moved off. Returns (cam, truth)."""
+    segment where the true camera sees it (through the clip's lens, on the plate, with a clip);
+    then the camera moved off. Returns (cam, truth)."""
     cam = add_camera(lens=TRUE_LENS)
     aim(cam, TRUE_EYE, (1.0, 1.0, 0.8))
     truth = (np.array(cam.matrix_world), cam.data.lens)
+    if clip is not None:
+        cam.tltc.clip = clip
+        frame_xy = plate_xy  # noqa: F811 (through the lens)
+    else:
+        frame_xy = globals()["frame_xy"]
     for axis, segments in BOX_LINES.items():
         for a, b in segments:
             line = cam.tltc.lines.add()
@@ -79,6 +93,22 @@ def test_photo_only_workflow_recovers_the_camera(empty_scene):
     assert all(0.0 <= e < 0.05 for e in errors), errors
     assert all(0.0 <= p.error < 0.05 for p in cam.tltc.pins)
     assert "6 lines" in cam.tltc.last_message
+
+
+def test_photo_only_through_the_clips_lens(empty_scene, tmp_path):
+    """With a clip whose lens bends lines (k1 = -0.08), the segments and targets are on the plate as it
+    is: the solve takes them through the lens and recovers the camera, and the clip's lens is kept."""
+    from test_distortion_addon import make_plate
+
+    clip = make_plate(tmp_path / "plate.png", (1280, 720))
+    clip.tracking.camera.distortion_model = "POLYNOMIAL"
+    clip.tracking.camera.k1 = -0.08
+    cam, truth = photo_only(empty_scene, clip)
+    assert bpy.ops.tltc.solve() == {"FINISHED"}
+    assert_recovered(cam, truth)
+    assert all(0.0 <= line.error < 0.05 for line in cam.tltc.lines)
+    assert clip.tracking.camera.k1 == pytest.approx(-0.08)
+    assert addon("solve_setup").build(bpy.context, keyframe=False).solved.lens  # solved through it
 
 
 def test_photo_only_from_nothing_and_without_robust(empty_scene):
