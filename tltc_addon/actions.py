@@ -284,7 +284,7 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         errors = write_checked(context, setup, sol, saved)
     except Refusal as e:
         if e.code == "out_of_range":
-            worst = worst_pins(setup, sol.errors)
+            worst = worst_pins(setup, sol.errors, line_errors=_line_errors(setup, sol))
             return Outcome.error(f"{e.message}. The pins with the largest errors: {worst}", e.code)
         return Outcome.refused(e)
     if keyframe:

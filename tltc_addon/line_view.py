@@ -13,6 +13,8 @@ import numpy as np
 from ..core import lines as core_lines
 from . import bridge, drag_state, line_pins, pins, plate
 
+OUTLIER = (0.7, 0.45, 1.0, 1.0)  # violet, as draw.py's outlier pins: a line the last solve left out
+
 
 @dataclass
 class LineMark:
@@ -118,6 +120,10 @@ def line_marks(scene, cam, depsgraph, rect, shown) -> list:
                         seen_vanishing.add(key)
                         vp = pinhole_to_region((v[:2] / v[2])[None])
                         vanishing = vp[0] if vp is not None else None
+        if line.kind == "EDGE":  # edges in the pins' colours: by error
+            colour = drag_state.error_colour(error)
+        if line.is_outlier:
+            colour = OUTLIER
         marks.append(LineMark(line, ends, projected, along, error, colour, vanishing))
     return marks
 

@@ -256,6 +256,20 @@ def test_animation_runs_take_lines(empty_scene):
     assert all(0.0 <= line.error < 0.05 for line in cam.tltc.lines)
 
 
+def test_animation_runs_with_lines_alone(empty_scene):
+    """No point pin at all: each frame is solved from the direction lines, the rotation and lens
+    recovered, the position kept (the lines cannot see it)."""
+    cam, truth = photo_only(empty_scene)
+    for p in cam.tltc.pins:
+        p.enabled = False
+    before = np.array(cam.matrix_world)[:3, 3].copy()
+    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=2)
+    assert outcome.ok and not outcome.failures, outcome.message
+    W = np.array(cam.matrix_world)
+    assert rotation_angle_deg(W, truth[0]) < 0.1 and abs(cam.data.lens / truth[1] - 1.0) < 0.005
+    assert np.allclose(W[:3, 3], before, atol=1e-4)
+
+
 def _line_on_deleted(scene, cam, box):
     other = add_mesh("Other", [(0, 0, 0), (1, 0, 0)])
     cam.tltc.lines[0].object = other
