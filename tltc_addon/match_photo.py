@@ -12,13 +12,12 @@ from __future__ import annotations
 import math
 import os
 import shutil
-from types import SimpleNamespace
 
 import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from . import bridge, photo
+from . import photo, plate
 from .actions import Outcome
 
 
@@ -44,6 +43,34 @@ def _decode(path: str, fmt: str):
     return image
 
 
+def _upright_name(image, path: str) -> tuple[str, str]:
+    """The upright copy's file name and format: PNG for 8-bit photos (lossless), OpenEXR for float ones."""
+    ext, file_format = (".exr", "OPEN_EXR") if image.is_float else (".png", "PNG")
+    return photo.derived_name(path, "upright", ext), file_format
+
+
+def _current_copy(image, plan, path: str, blend: str) -> str:
+    """An upright copy written before for this photo, when one is still current: not older than the
+    photo and of the photo's upright size ("" when there is none)."""
+    name, _ = _upright_name(image, path)
+    for folder in photo.copy_folders(path, blend):
+        target = os.path.join(folder, name)
+        try:
+            if os.path.getmtime(target) < os.path.getmtime(path):
+                continue
+        except OSError:
+            continue
+        try:
+            copy = _decode(target, "PNG")
+        except photo.Refused:
+            continue
+        size = tuple(copy.size)
+        bpy.data.images.remove(copy)
+        if size == (plan.width, plan.height):
+            return target
+    return ""
+
+
 def _write_upright(image, plan, path: str, blend: str) -> str:
     """Write the decoded photo turned upright beside the photo (or beside the .blend file when that
     folder cannot be written) and return its path."""
@@ -52,10 +79,8 @@ def _write_upright(image, plan, path: str, blend: str) -> str:
     image.pixels.foreach_get(stored)
     # Blender's rows run bottom-up, EXIF's top-down.
     upright = photo.orient(stored.reshape(height, width, 4)[::-1], plan.orientation)[::-1]
-    is_float = image.is_float
-    ext, file_format = (".exr", "OPEN_EXR") if is_float else (".png", "PNG")
-    name = photo.derived_name(path, "upright", ext)
-    out = bpy.data.images.new(name, plan.width, plan.height, alpha=True, float_buffer=is_float)
+    name, file_format = _upright_name(image, path)
+    out = bpy.data.images.new(name, plan.width, plan.height, alpha=True, float_buffer=image.is_float)
     try:
         out.pixels.foreach_set(np.ascontiguousarray(upright).ravel())
         out.file_format = file_format
@@ -131,20 +156,11 @@ def _background(cam, old_clip, clip):
     return bg
 
 
-def clip_tracking_camera(clip, cam_data):
-    """Make the clip's tracking camera agree with the Blender camera: the same focal length in the
-    clip's pixels (the photo and the render are the same frame), square pixels, principal point at the
-    centre. (Until the shared bridge function for this exists.)"""
-    width, height = clip.size
-    frame = SimpleNamespace(
-        resolution_x=width, resolution_y=height, resolution_percentage=100, pixel_aspect_x=1.0, pixel_aspect_y=1.0
-    )
-    focal_px = bridge.camera_data_to_intrinsics(frame, cam_data).focal
-    tracking = clip.tracking.camera
-    tracking.pixel_aspect = 1.0
-    tracking.sensor_width = cam_data.lens * width / focal_px  # so its focal length in mm is the lens
-    tracking.focal_length_pixels = focal_px  # only once the clip's size is known: otherwise mm are read as px
-    tracking.principal_point = (0.0, 0.0)
+def clip_tracking_camera(scene, cam):
+    """Make the clip's tracking camera agree with the Blender camera, square pixels (a photo's EXIF
+    resolution is a print size, not a pixel shape): as every solve keeps it (plate.agree)."""
+    cam.tltc.clip.tracking.camera.pixel_aspect = 1.0
+    plate.agree(scene, cam)
 
 
 def remember(cam, plan, clip, source: str):
@@ -188,11 +204,14 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
         meta = photo.read_metadata(path)
         plan = photo.plan(meta, *image.size)
         copy_reason = ""
+        rewritten = False  # a copy written now: a clip of that file loaded before holds the old pixels
         if plan.rotated:
-            source = _write_upright(image, plan, path, blend)
+            source = _current_copy(image, plan, path, blend)
+            if not source:
+                source, rewritten = _write_upright(image, plan, path, blend), True
             copy_reason = f"the photo is {photo.ORIENTATIONS[plan.orientation]} (EXIF orientation {plan.orientation})"
         elif photo.starts_a_sequence(path):
-            source = _write_still(path, blend)
+            source, rewritten = _write_still(path, blend), True
             copy_reason = "the photo's name numbers it in a sequence with the file after it"
         else:
             source = path
@@ -203,7 +222,7 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
 
     existing = set(bpy.data.movieclips)
     try:
-        clip = bpy.data.movieclips.load(source, check_existing=True)
+        clip = bpy.data.movieclips.load(source, check_existing=not rewritten)
     except RuntimeError as e:
         return Outcome.error(f"Blender could not load '{os.path.basename(source)}' as a clip: {e}", "clip_not_loaded")
     if tuple(clip.size) != (plan.width, plan.height):
@@ -234,12 +253,16 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
     remember(cam, plan, clip, path)
     scene.render.resolution_x, scene.render.resolution_y = plan.width, plan.height
     scene.render.pixel_aspect_x, scene.render.pixel_aspect_y = plan.pixel_aspect
-    clip_tracking_camera(clip, data)
+    if data.type == "PERSP":
+        clip_tracking_camera(scene, cam)
     if scene.active_clip is None:
         scene.active_clip = clip
     _seen[scene.as_pointer()] = cam.as_pointer()
     copy = os.path.basename(source) if source != path else ""
     message = photo.report(plan, cam.name, os.path.basename(path), copy=copy, copy_reason=copy_reason)
+    if data.type != "PERSP":
+        kind = data.type.lower()
+        message += f". '{cam.name}' is {kind}, not perspective: the clip's tracking camera is left as it is"
     level = "WARNING" if plan.lens is None or plan.sensor is None else "INFO"
     return Outcome(True, message, level)
 
@@ -265,8 +288,8 @@ _seen: dict = {}
 
 @persistent
 def follow_scene_camera(scene, depsgraph=None):
-    """depsgraph_update_post / frame_change_post: when the scene's camera is another one than last
-    time and it is a matched camera, set the render to its photo."""
+    """depsgraph_update_post: when the scene's camera is another one than last time and it is a
+    matched camera, set the render to its photo."""
     cam = scene.camera
     key = scene.as_pointer()
     now = cam.as_pointer() if cam is not None else 0
@@ -283,8 +306,9 @@ def _forget(*args):
     _seen.clear()
 
 
-HANDLERS = (("depsgraph_update_post", follow_scene_camera), ("frame_change_post", follow_scene_camera),
-            ("load_post", _forget))
+# Not frame_change_post: camera markers switch cameras while rendering, and the render's size must
+# not change under a render job.
+HANDLERS = (("depsgraph_update_post", follow_scene_camera), ("load_post", _forget))
 
 
 def register():

@@ -166,11 +166,56 @@ def test_each_exif_orientation_comes_out_upright(scene, tmp_path, orientation):
     assert_upright(clip.filepath, 96, 64)
 
 
+def test_a_current_upright_copy_is_used_again_and_a_stale_one_rewritten(scene, tmp_path):
+    path = jpeg(tmp_path / "turned.jpg", picture(96, 64), orientation=8)
+    copy = tmp_path / "turned.upright.png"
+    assert match(path) == {"FINISHED"}
+    written = copy.stat().st_mtime_ns
+    assert match(path, new_camera=True) == {"FINISHED"}
+    assert copy.stat().st_mtime_ns == written  # current: not written again
+    save(copy, picture(10, 10), "PNG")  # another size: not this photo's copy
+    assert match(path, new_camera=True) == {"FINISHED"}
+    assert_upright(copy, 96, 64)
+    os.utime(copy, ns=(0, 0))  # older than the photo (edited since): written again
+    assert match(path, new_camera=True) == {"FINISHED"}
+    assert copy.stat().st_mtime_ns > 0
+    assert_upright(copy, 96, 64)
+
+
 def test_png_tiff_and_exr(scene, tmp_path):
     for name, fmt, size in (("a.png", "PNG", (64, 48)), ("b.tif", "TIFF", (40, 50)), ("c.exr", "OPEN_EXR", (32, 20))):
         path = save(tmp_path / name, picture(*size), fmt)
         assert match(path) == {"FINISHED"}, name
         check_matched(scene, scene.camera, *size, 50.0, 36.0)
+
+
+def test_a_tiff_stored_sideways_comes_out_upright(scene, tmp_path):
+    Image = pytest.importorskip("PIL.Image")  # a TIFF writer that takes EXIF tags (not in the 4.2 venv)
+    stored = (stored_from_upright(picture(60, 40), 6) * 255).astype(np.uint8)
+    im = Image.fromarray(stored)
+    exif = im.getexif()
+    exif[0x0112] = 6
+    path = str(tmp_path / "scan.tif")
+    im.save(path, exif=exif.tobytes())
+    assert match(path) == {"FINISHED"}
+    check_matched(scene, scene.camera, 60, 40, 50.0, 36.0)
+    assert_upright(scene.camera.tltc.clip.filepath, 60, 40)
+
+
+def test_an_orthographic_camera_keeps_its_clip_tracking_camera(scene, tmp_path):
+    scene.camera.data.type = "ORTHO"
+    outcome = addon("match_photo").match(bpy.context, jpeg(tmp_path / "a.jpg", picture(80, 60), focal=35))
+    assert outcome.ok and "not perspective" in outcome.message
+    tracking = scene.camera.tltc.clip.tracking.camera
+    assert (tracking.focal_length, tracking.sensor_width) == (24.0, 35.0)  # Blender's defaults, not written
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (80, 60)
+
+
+def test_the_clip_starts_at_the_frame_it_is_matched_at(scene, tmp_path):
+    scene.frame_set(12)
+    assert match(jpeg(tmp_path / "DSC_0100.jpg", picture(40, 30))) == {"FINISHED"}
+    clip = scene.camera.tltc.clip
+    assert clip.frame_start == 12 and clip.frame_duration == 1
 
 
 def test_a_new_camera(scene, tmp_path):
@@ -399,3 +444,19 @@ def test_real_rotated_photos_come_out_the_right_way_up(scene, tmp_path):
     stored_3 = read_top_down(SAMPLES / "orientation_landscape_3.jpg")
     assert np.abs(a - b).mean() < 0.02
     assert np.abs(a - stored_3).mean() > 5 * np.abs(a - b).mean()
+
+
+@pytest.mark.parametrize(
+    "name", ["hdr_canon_hdr_NO.jpg", "orientation_landscape_3.jpg", "orientation_landscape_8.jpg",
+             "orientation_portrait_5.jpg"],
+)
+def test_real_rotated_photos_agree_with_pillows_exif_transpose(scene, tmp_path, name):
+    Image = pytest.importorskip("PIL.Image")  # an independent reader of the orientation (not in the 4.2 venv)
+    ImageOps = pytest.importorskip("PIL.ImageOps")
+    assert match(real(name, tmp_path)) == {"FINISHED"}
+    ours = read_top_down(scene.camera.tltc.clip.filepath)
+    with Image.open(SAMPLES / name) as im:
+        theirs = np.asarray(ImageOps.exif_transpose(im).convert("RGB"), dtype=np.float32) / 255.0
+    assert ours.shape == theirs.shape
+    # two JPEG decoders differ by a level or two; a wrong turn differs by far more
+    assert np.abs(ours - theirs).mean() < 0.01
