@@ -8,7 +8,21 @@ import bpy
 import numpy as np
 
 from .. import core
-from . import actions, bridge, channels, drag_state, keyframes, pins, plate, refusals, solve_setup, viewport
+from . import (
+    actions,
+    bridge,
+    channels,
+    drag_state,
+    keyframes,
+    line_actions,
+    line_pins,
+    line_view,
+    pins,
+    plate,
+    refusals,
+    solve_setup,
+    viewport,
+)
 from .refusals import Refusal
 
 DRAGGED_WEIGHT = 100.0  # the dragged pin counts this much more, so it stays under the mouse
@@ -19,7 +33,8 @@ class DragSession:
     while dragging), the camera of the last mouse move (each solve starts from it), and the exact
     values to restore on cancel."""
 
-    def __init__(self, context, pin):
+    def __init__(self, context, pin, end=None):
+        """pin: the pin dragged, or with `end` (0 its start, 1 its end) a line of cam.tltc.lines."""
         cam = refusals.active_camera(context.scene)
         settings = cam.tltc
         collection = settings.pins
@@ -27,28 +42,64 @@ class DragSession:
         self.setup = solve_setup.build(
             context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, rows=rows
         )
-        index = list(collection).index(pin)
-        where = np.flatnonzero(rows == index)
-        if len(where) == 0:
-            raise Refusal(
-                "pin_disabled", f"{pins.label(pin, index)} is disabled or has no weight: enable it to drag it"
-            )
-        self.scene, self.cam, self.pin, self.index = context.scene, cam, pin, int(where[0])
+        self.end = end
+        self.line_index = None
+        if end is None:
+            index = list(collection).index(pin)
+            where = np.flatnonzero(rows == index)
+            if len(where) == 0:
+                raise Refusal(
+                    "pin_disabled", f"{pins.label(pin, index)} is disabled or has no weight: enable it to drag it"
+                )
+            self.index = int(where[0])
+        else:
+            index = list(settings.lines).index(pin)
+            where = np.flatnonzero(self.setup.lines.rows == index)
+            if len(where) == 0:
+                raise Refusal(
+                    "line_disabled",
+                    f"{line_pins.label(pin, index)} is disabled or has no weight: enable it to drag it",
+                )
+            self.index, self.line_index = None, int(where[0])
+        self.scene, self.cam, self.pin = context.scene, cam, pin
         self.camera = self.setup.start
         # Pins the last robust solve left out stay out, unless it is the one being dragged.
         outlier = self.setup.pins.column("is_outlier", dtype=bool)
-        outlier[self.index] = False
+        if self.index is not None:
+            outlier[self.index] = False
         self.weights = np.where(outlier, 0.0, self.setup.weights)
-        self.weights[self.index] *= DRAGGED_WEIGHT
+        if self.index is not None:
+            self.weights[self.index] *= DRAGGED_WEIGHT
+        self.lines = self.setup.line_arrays
+        if len(self.lines):  # lines too: outliers stay out, the dragged one counts more
+            line_out = self.setup.lines.column("is_outlier", dtype=bool)
+            w = self.lines.weights()
+            if self.line_index is not None:
+                line_out[self.line_index] = False
+            w = np.where(line_out, 0.0, w)
+            if self.line_index is not None:
+                w[self.line_index] *= DRAGGED_WEIGHT
+            self.lines = self.lines.with_weights(w)
         self.targets = self.setup.targets.copy()
         # The overlay shows the pins undistorted when the background shows the clip so: the mouse
         # is then on the undistorted plate, and a target is put back through the lens.
         self.undistorted = self.setup.distortion is not None and plate.shows_undistorted(context.scene, cam)
         self.saved = channels.snapshot(cam)
-        self.saved_target = tuple(pin.target)
+        self.saved_target = tuple(pin.target) if end is None else tuple(pin.end if end else pin.start)
         self.saved_errors = pins.column(collection, "error")
+        self.saved_line_errors = pins.column(settings.lines, "error") if len(settings.lines) else np.zeros(0)
         self.rms = float("nan")
         self.solution = None
+
+    @property
+    def name(self) -> str:
+        return self.pin.name
+
+    def grabbed(self) -> tuple:
+        """Where the dragged pin's target (or line's end) is now, in frame coordinates on the plate."""
+        if self.end is None:
+            return tuple(self.pin.target)
+        return tuple(self.pin.end if self.end else self.pin.start)
 
     def to_display(self, target_frame) -> tuple:
         """A target (camera-frame coordinates on the plate as it is) where the overlay draws it."""
@@ -74,12 +125,24 @@ class DragSession:
         """Put the dragged pin's target at target_frame (camera-frame coordinates) and re-solve from
         the last camera. A solve that fails leaves the camera where it was."""
         setup = self.setup
-        self.pin.target = target_frame
-        self.targets[self.index] = bridge.frame_to_pixels(setup.intr, target_frame)[0]
+        if self.end is None:
+            self.pin.target = target_frame
+            self.targets[self.index] = bridge.frame_to_pixels(setup.intr, target_frame)[0]
+        else:
+            line = self.pin
+            if self.end:
+                line.end = target_frame
+            else:
+                line.start = target_frame
+            px = bridge.frame_to_pixels(setup.intr, [tuple(line.start), tuple(line.end)])
+            if np.hypot(*(px[1] - px[0])) < 1e-6:  # both ends on one spot: no line, no solve
+                return None
+            self.lines = self.lines.with_segment(self.line_index, px)
         sol = setup.solve(
             targets=self.targets,
             start=self.camera,
             weights=self.weights,
+            lines=self.lines,
             restart=False,  # a drag moves on from the last camera: never jump to a fresh start
             max_iterations=30,
         )
@@ -99,7 +162,14 @@ class DragSession:
         self.camera = sol.camera
         errors = sol.errors
         setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
-        self.rms = float(np.sqrt(np.mean(errors**2)))
+        counted = errors
+        if len(self.lines):
+            line_errors = self.lines.errors(sol)
+            setup.lines.collection.foreach_set(
+                "error", _errors_with(self.saved_line_errors, setup.lines.rows, line_errors)
+            )
+            counted = np.concatenate([errors, line_errors])
+        self.rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
         self.solution = sol
         return sol
 
@@ -114,15 +184,29 @@ class DragSession:
             context.view_layer.update()
             errors = actions.measure_written(setup, self.targets)  # the dragged pin's target as it is now
             setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
-            self.rms = float(np.sqrt(np.mean(errors**2)))
+            counted = errors
+            if len(self.lines):
+                line_errors = actions.measure_written_lines(setup, self.lines)
+                setup.lines.collection.foreach_set(
+                    "error", _errors_with(self.saved_line_errors, setup.lines.rows, line_errors)
+                )
+                counted = np.concatenate([errors, line_errors])
+            self.rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
             actions.record(self.cam.tltc, self.solution, setup.intr, self.rms)  # unweighted: the dragged pin as one
         if keyframe:
             keyframes.key_camera(self.cam, self.scene.frame_current, setup.paths)
 
     def cancel(self):
         channels.restore(self.cam, self.saved)
-        self.pin.target = self.saved_target
+        if self.end is None:
+            self.pin.target = self.saved_target
+        elif self.end:
+            self.pin.end = self.saved_target
+        else:
+            self.pin.start = self.saved_target
         self.setup.pins.collection.foreach_set("error", self.saved_errors)
+        if len(self.saved_line_errors):
+            self.setup.lines.collection.foreach_set("error", self.saved_line_errors)
 
 
 def _errors_with(saved, rows, errors) -> np.ndarray:
@@ -131,12 +215,37 @@ def _errors_with(saved, rows, errors) -> np.ndarray:
     return out
 
 
+class _SegmentPlate:
+    """Where a point of the overlay is on the plate as it is: through the clip's lens when the
+    background shows the clip undistorted (as a dragged target is), else as it is."""
+
+    def __init__(self, scene, cam):
+        self.intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+        try:
+            lens = plate.distortion(scene, cam)
+        except ValueError:
+            lens = None
+        self.camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, self.intr), lens)
+        self.through = lens is not None and plate.shows_undistorted(scene, cam)
+
+    def to_plate(self, xy) -> tuple:
+        if not self.through:
+            return tuple(xy)
+        try:
+            return tuple(float(c) for c in bridge.frame_through_lens(self.intr, self.camera, xy)[0])
+        except ValueError:
+            return tuple(xy)
+
+
+MIN_SEGMENT_PX = 5.0  # a Ctrl-drag shorter than this is a click: no segment
+SEGMENT_STATUS = "Through-the-Lens: drawing a segment along {axis}   Release: add it   Esc / Right-click: cancel"
 STATUS = "Through-the-Lens: rms {rms} px   Release / Enter: confirm   Esc / Right-click: cancel   Shift: fine"
 
 
 class TLTC_OT_drag(bpy.types.Operator):
-    """Drag a pin in the camera view: the camera follows so the pin stays under the mouse. Click a
-    vertex where there is no pin to pin it"""
+    """Drag a pin or a line's end in the camera view: the camera follows so it stays under the mouse.
+    Click a vertex where there is no pin to pin it; Ctrl-drag in empty space draws a segment for the
+    active direction"""
 
     bl_idname = "tltc.drag"
     bl_label = "Through-the-Lens Drag"
@@ -163,21 +272,72 @@ class TLTC_OT_drag(bpy.types.Operator):
         depsgraph = context.evaluated_depsgraph_get()
         dots, rings, _errors = viewport.pin_marks(scene, cam, depsgraph, rect, shown)
         hit = drag_state.pick(mouse, dots, rings)
-        if hit is None:
-            return self.add_pin_at(context, mouse)
-        pin = shown[hit]
+        self.drawing = None
+        if hit is not None:
+            pin, end = shown[hit], None
+        else:
+            lines = [ln for ln in cam.tltc.lines if ln.enabled]
+            marks = line_view.line_marks(scene, cam, depsgraph, rect, lines)
+            grabbed = line_view.pick_end(mouse, marks, drag_state.PICK_RADIUS)
+            if grabbed is None:
+                if event.ctrl:
+                    return self.start_segment(context, rect, mouse)
+                return self.add_pin_at(context, mouse)
+            pin, end = lines[grabbed[0]], grabbed[1]
         try:
-            self.session = DragSession(context, pin)
+            self.session = DragSession(context, pin, end)
         except Refusal as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        cam.tltc.active_pin_index = list(cam.tltc.pins).index(pin)
-        self.drag = drag_state.Drag(self.session.to_display(pin.target), mouse, rect, fine=event.shift)
+        if end is None:
+            cam.tltc.active_pin_index = list(cam.tltc.pins).index(pin)
+        else:
+            cam.tltc.active_line_index = list(cam.tltc.lines).index(pin)
+        self.drag = drag_state.Drag(self.session.to_display(self.session.grabbed()), mouse, rect, fine=event.shift)
         self.status(context)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
+    def start_segment(self, context, rect, mouse):
+        """Ctrl-drag in empty space: a new segment for the active direction, from where the mouse was
+        pressed to where it is released (on the plate as it is, through the clip's lens when the
+        background shows the clip undistorted)."""
+        scene, cam = context.scene, context.scene.camera
+        if cam.data.type != "PERSP":
+            self.report({"ERROR"}, f"Camera '{cam.name}' is orthographic: lines need a perspective camera")
+            return {"CANCELLED"}
+        axis = line_actions.active_axis(cam.tltc)
+        here = _SegmentPlate(scene, cam)
+        xy = here.to_plate(rect.to_frame(*mouse))
+        line_actions.add_segment(context, axis, xy, xy)
+        self.drawing = (cam.tltc.lines[-1], rect, here, mouse)
+        context.workspace.status_text_set(SEGMENT_STATUS.format(axis=axis))
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal_segment(self, context, event):
+        line, rect, here, pressed = self.drawing
+        action = drag_state.step(event.type, event.value)
+        if action == drag_state.UPDATE:
+            line.end = here.to_plate(rect.to_frame(event.mouse_region_x, event.mouse_region_y))
+            context.area.tag_redraw()
+            return {"RUNNING_MODAL"}
+        if action == drag_state.IGNORE:
+            return {"RUNNING_MODAL"}
+        moved = math.hypot(event.mouse_region_x - pressed[0], event.mouse_region_y - pressed[1])
+        settings = context.scene.camera.tltc
+        if action == drag_state.CANCEL or moved < MIN_SEGMENT_PX:
+            settings.lines.remove(len(settings.lines) - 1)
+            settings.active_line_index = max(0, len(settings.lines) - 1)
+            self.finish(context)
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Added direction line '{line.name}' along {line.axis}: drag its ends, or Solve Camera")
+        self.finish(context)
+        return {"FINISHED"}
+
     def modal(self, context, event):
+        if self.drawing is not None:
+            return self.modal_segment(context, event)
         action = drag_state.step(event.type, event.value)
         if action == drag_state.UPDATE:
             target = self.drag.target((event.mouse_region_x, event.mouse_region_y), event.shift)
@@ -199,7 +359,7 @@ class TLTC_OT_drag(bpy.types.Operator):
         rms = self.session.rms
         text = STATUS.format(rms=f"{rms:.2f}" if math.isfinite(rms) else "—")
         context.workspace.status_text_set(text)
-        context.area.header_text_set(f"Dragging '{self.session.pin.name}': rms {rms:.2f} px")
+        context.area.header_text_set(f"Dragging '{self.session.name}': rms {rms:.2f} px")
 
     def finish(self, context):
         context.workspace.status_text_set(None)
