@@ -314,7 +314,7 @@ def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *
             warnings.append(())
         except (ValueError, np.linalg.LinAlgError) as e:
             errors.append(e)
-    elif len(P):
+    if len(P) >= 4:  # the points' own start (a plane among them too), the edges then only score it
         try:
             candidates.append(initialize(P, T, pp, aspect, focal))
             warnings.append(())

@@ -110,3 +110,13 @@ def test_bad_line_arguments_are_refused():
         core.initialize(np.zeros((0, 3)), np.zeros((0, 2)), (0, 0), edges=np.zeros((3, 2, 3)))
     with pytest.raises(ValueError, match="directions"):
         core.initialize(np.zeros((0, 3)), np.zeros((0, 2)), (0, 0), directions=(np.zeros((2, 3)), np.zeros((3, 2, 2))))
+
+
+def test_planar_points_with_planar_edges_start_from_the_points(rng):
+    """Everything on one facade: no DLT, but the points' homography start, scored with the edges."""
+    points, truth = random_scene(rng, 6)
+    points[:, 2] = 0.0
+    ends, lines = random_edges(rng, 8)
+    ends[..., 2] = 0.0
+    cam = core.initialize(points, truth.project(points), truth.principal_point, edges=(ends, lines(truth)))
+    assert max(errors(cam, truth)) < 1e-6
