@@ -6,10 +6,11 @@ to camera, position is the camera centre in world coordinates.
 """
 
 from .camera import PROJECTIONS, Camera
-from .diagnostics import Warning, diagnose
+from .diagnostics import Warning
 from .distortion import MODELS, Distortion
 from .initialize import initialize
 from .jacobian import jacobian
+from .line_diagnostics import diagnose  # core.diagnostics.diagnose, with line pins too
 from .solver import PARAMETERS, Solution, solve
 from .uncertainty import Sigma
 from .views import ViewsSolution, solve_views

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import diagnostics
 from .diagnostics import (
     _LINE,
     COLLINEAR,
@@ -15,7 +16,7 @@ from .diagnostics import (
     Warning,
     prior_warnings,
 )
-from .problem import Problem
+from .problem import Problem, make_problem
 from .vanishing import focal_and_centre, focal_from_vanishing_points, vanishing_points
 
 
@@ -74,3 +75,17 @@ def diagnose_lines(problem: Problem, camera) -> list[Warning]:
                     )
                 )
     return out + prior_warnings(problem, camera)
+
+
+def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_point=False, edges=None,
+             directions=None, edge_weights=None, direction_weights=None) -> list[Warning]:  # fmt: skip
+    """core.diagnose with line pins too (edges, directions and their weights as core.solve takes
+    them): what the active pins cannot determine, before a solve. Without line pins it is
+    core.diagnostics.diagnose."""
+    if edges is None and directions is None:
+        return diagnostics.diagnose(points, targets, camera, weights=weights, lock=lock,
+                                    solve_principal_point=solve_principal_point)  # fmt: skip
+    problem = make_problem(points, targets, weights, lock, None, solve_principal_point, edges=edges,
+                           directions=directions, edge_weights=edge_weights,
+                           direction_weights=direction_weights)  # fmt: skip
+    return diagnose_lines(problem, camera)

@@ -263,3 +263,14 @@ def test_lines_with_a_focal_prior(rng):
     ends, lines = random_edges(rng, 20)
     sol = core.solve(*NONE, truth, edges=(ends, lines(truth)), priors={"focal": (1500.0, 20.0)})
     assert "focal_prior_disagrees" in [w.code for w in sol.warnings]
+
+
+def test_diagnose_before_a_solve_with_lines():
+    truth = camera_at((8.0, -6.0, 0.5), target=(1.0, 1.5, 0.5))
+    segs = project_segments(truth, PHOTO_SEGMENTS_3D)
+    codes = [w.code for w in core.diagnose(*NONE, truth, directions=(PHOTO_DIRS, segs))]
+    assert codes == [POSITION_UNCONSTRAINED, PARALLEL_LINES]
+    codes = [w.code for w in core.diagnose(PHOTO_POINTS, truth.project(PHOTO_POINTS), truth,
+                                           directions=(PHOTO_DIRS, segs))]  # fmt: skip
+    assert codes == [PARALLEL_LINES]
+    assert core.diagnose(PHOTO_POINTS, truth.project(PHOTO_POINTS), truth)[0].code == "too_few_points"
