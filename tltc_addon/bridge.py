@@ -194,22 +194,30 @@ def clip_intrinsics(cam_data, clip_size, clip_pixel_aspect=1.0) -> Intrinsics:
     return camera_data_to_intrinsics(_ClipRender(int(clip_size[0]), int(clip_size[1]), clip_pixel_aspect), cam_data)
 
 
-def intrinsics_to_clip_camera(clip_intr: Intrinsics) -> tuple[float, tuple[float, float]]:
-    """(focal_length_pixels, principal_point_pixels) of a tracking camera that agrees with the camera
-    in the clip's pixels (clip_intrinsics): Blender counts the principal point from the clip's
-    bottom-left, y up; core from its top-left, y down."""
-    return float(clip_intr.focal), core_principal_point_to_clip(clip_intr.principal_point, (0.0, clip_intr.height))
+def intrinsics_to_clip_camera(clip_intr: Intrinsics) -> dict:
+    """The tracking camera values ({property: value}, in the order to set them) that agree with the
+    camera in the clip's pixels (clip_intrinsics): a sensor_width that makes the tracking camera's
+    focal length in mm (focal_length_pixels sensor_width / clip width) the camera's lens,
+    focal_length_pixels (set once the clip's size is known, or Blender reads it as mm) and
+    principal_point_pixels (y up from the clip's bottom-left: core_principal_point_to_clip)."""
+    return {
+        "sensor_width": float(clip_intr.sensor * clip_intr.width / clip_intr.viewfac),
+        "focal_length_pixels": float(clip_intr.focal),
+        "principal_point_pixels": core_principal_point_to_clip(clip_intr.principal_point, (0.0, clip_intr.height)),
+    }
 
 
 def clip_size_in_render(render, cam_data, clip_size, clip_pixel_aspect=1.0) -> tuple[float, float]:
-    """The clip's (width, height) in render pixels: the footage scaled by the ratio of the two
-    frames' focal lengths in pixels (clip_to_frame's mapping), which does not depend on the lens.
-    A lens model normalised by the image size (NUKE) takes this size, so it bends rays the same
-    in the render's pixels as in the clip's."""
+    """The clip's (width, height) in render pixels (columns, rows): the footage scaled by the ratio
+    of the two frames' focal lengths in pixels across and down (clip_to_frame's mapping), which
+    does not depend on the lens. A lens model normalised by the image size (NUKE) takes this size,
+    so it bends rays the same in the render's pixels as in the clip's (an anamorphic clip's rows
+    count 1 / pixel_aspect of a square row, as Blender's tracker has it)."""
     src = clip_intrinsics(cam_data, clip_size, clip_pixel_aspect)
     dst = camera_data_to_intrinsics(render, cam_data)
-    scale = dst.viewfac / src.viewfac
-    return float(clip_size[0]) * scale, float(clip_size[1]) * scale
+    across = dst.focal / src.focal
+    down = dst.focal * dst.aspect / (src.focal * src.aspect)
+    return float(clip_size[0]) * across, float(clip_size[1]) * down
 
 
 def with_distortion(camera: core.Camera, distortion) -> core.Camera:
