@@ -72,39 +72,40 @@ def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
     dv/dc = (u_3, 0, 0) and (0, u_3, 0) with u = R d, and dv/domega_i = K (e_i x u) (Sec. 3.1's
     update), so dr/domega = u x K^T g. No position and no distortion columns."""
     D = np.asarray(dirs, dtype=float)
-    u0, u1, u2 = (D @ np.asarray(R).T).T  # R d, camera frame
     a = aspect
     cx, cy = pp
-    v0, v1, v2 = f * u0 + cx * u2, a * f * u1 + cy * u2, u2
-    mx, my, q0, q1, q2 = S if isinstance(S, tuple) else segment_constants(S)
-    l0, l1 = my * v2 - v1, v0 - mx * v2  # the first two of m x v, m = (mx, my, 1)
-    n = np.maximum(np.sqrt(l0 * l0 + l1 * l1), 1e-300)
-    r1 = (v0 * q0 + v1 * q1 + v2 * q2) / n
-    r = np.stack([r1, -r1], axis=1)
+    K = np.array([[f, 0.0, cx], [0.0, a * f, cy], [0.0, 0.0, 1.0]])
+    U = np.asarray(R) @ D.T  # (3, j): R d, camera frame
+    V = K @ U  # the vanishing points, homogeneous
+    mx, my, Q = S if isinstance(S, tuple) else segment_constants(S)
+    l0 = my * V[2] - V[1]  # the first two of m x v, m = (mx, my, 1)
+    l1 = V[0] - mx * V[2]
+    n = np.maximum(np.hypot(l0, l1), 1e-300)
+    r1 = np.einsum("ij,ij->j", Q, V) / n
     if not jacobian:
-        return r, None
+        return np.array([r1, -r1]).T, None
     k = r1 / n
-    g0, g1, g2 = (q0 - k * l1) / n, (q1 + k * l0) / n, (q2 - k * (my * l0 - mx * l1)) / n
-    h0, h1, h2 = f * g0, a * f * g1, cx * g0 + cy * g1 + g2  # K^T g
+    G = (Q - k * np.array([l1, -l0, my * l0 - mx * l1])) / n  # (3, j): g of each segment
+    H = K.T @ G  # K^T g
+    Jt = np.zeros((n_params, len(D)))
+    Jt[0] = G[0] * U[0] + a * G[1] * U[1]
+    Jt[4:7] = U[_NEXT] * H[_PREV] - U[_PREV] * H[_NEXT]  # u x K^T g
+    Jt[7:9] = G[:2] * U[2]
     J = np.empty((len(D), 2, n_params))
-    J[:, 0, 1:4] = 0.0
-    J[:, 0, 9:] = 0.0
-    J[:, 0, 0] = g0 * u0 + a * g1 * u1
-    J[:, 0, 4] = u1 * h2 - u2 * h1  # u x K^T g
-    J[:, 0, 5] = u2 * h0 - u0 * h2
-    J[:, 0, 6] = u0 * h1 - u1 * h0
-    J[:, 0, 7] = g0 * u2
-    J[:, 0, 8] = g1 * u2
-    J[:, 1] = -J[:, 0]
-    return r, J
+    J[:, 0] = Jt.T
+    np.negative(Jt.T, out=J[:, 1])
+    return np.array([r1, -r1]).T, J
+
+
+_NEXT, _PREV = [1, 2, 0], [2, 0, 1]  # the cross product's index cycles
 
 
 def segment_constants(S) -> tuple:
-    """(m_x, m_y, q_0, q_1, q_2): the midpoints of segments S (j, 2, 2) and p_1 x m, what
+    """(m_x, m_y, q (3, j)): the midpoints of segments S (j, 2, 2) and q = p_1 x m, what
     direction_block needs of them (held segments: computed once per refinement)."""
     x1, y1 = S[:, 0, 0], S[:, 0, 1]
     mx, my = 0.5 * (x1 + S[:, 1, 0]), 0.5 * (y1 + S[:, 1, 1])
-    return mx, my, y1 - my, mx - x1, x1 * my - y1 * mx  # p_1 x m, m = (m_x, m_y, 1)
+    return mx, my, np.array([y1 - my, mx - x1, x1 * my - y1 * mx])  # p_1 x m, m = (m_x, m_y, 1)
 
 
 def pinhole_segments(camera: Camera, segments) -> np.ndarray:
@@ -165,24 +166,38 @@ def stacked_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, he
     """(h (m, 2) the points' residuals, r (2m + 2k + 2j,) every row unweighted, J (rows, 9 + K) or
     None, how many active points and edge endpoints are at or behind the camera): the point pins'
     rows (core.residuals), then the edge pins', then the direction pins' (held: their segments
-    with the lens taken out). The points and the edges' endpoints go through one projection."""
+    with the lens taken out). The points and the edges' endpoints go through one projection, and
+    every block is written into one r and one J."""
     m = len(problem.points)
     pr = project_points(_projected(problem), R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
-    n_params = BASE + (0 if distortion is None else len(distortion.names))
+    n_params = pr.J.shape[2] if jacobian else BASE + (0 if distortion is None else len(distortion.names))
+    k2 = 2 * len(problem.edges[0]) if problem.edges else 0
+    j = len(problem.directions[0]) if problem.directions else 0
+    e0, e1 = 2 * m, 2 * m + k2  # the first edge row and the first direction row
+    rows = e1 + 2 * j
+    r = np.empty(rows)
+    J = np.empty((rows, n_params)) if jacobian else None
     h = pr.pixels[:m] - problem.targets  # F(x) = V_P(x) - H_0 (Sec. 4.2)
-    behind = int(np.count_nonzero(pr.depth[:m][problem.active] <= floor))
-    rs, Js = [h.reshape(-1)], [None if pr.J is None else pr.J[:m].reshape(-1, n_params)]
-    if problem.edges:
-        n, c, on = _edge_rows(problem)  # each endpoint's row takes its edge's normal (the chain rule)
-        rs.append(np.einsum("ij,ij->i", n, pr.pixels[m:]) + c)
-        if pr.J is not None:
-            Js.append(np.einsum("ij,ijp->ip", n, pr.J[m:]))
-        behind += int(np.count_nonzero(pr.depth[m:][on] <= floor))
-    if problem.directions:
-        r, J = direction_block(problem.directions[0], held, R, f, pp, aspect, n_params, jacobian)
-        rs.append(r.reshape(-1))
-        Js.append(None if J is None else J.reshape(-1, n_params))
-    return h, np.concatenate(rs), (np.vstack(Js) if jacobian else None), behind
+    r[:e0] = h.reshape(-1)
+    if jacobian:
+        J[:e0] = pr.J[:m].reshape(-1, n_params)
+    behind = 0
+    if len(pr.depth) and pr.depth.min() <= floor:  # rare: count the active ones
+        behind = int(np.count_nonzero(pr.depth[:m][problem.active] <= floor))
+        if k2:
+            behind += int(np.count_nonzero(pr.depth[m:][_edge_rows(problem)[2]] <= floor))
+    if k2:
+        n, c, _ = _edge_rows(problem)  # each endpoint's row takes its edge's normal (the chain rule)
+        np.einsum("ij,ij->i", n, pr.pixels[m:], out=r[e0:e1])
+        r[e0:e1] += c
+        if jacobian:
+            np.einsum("ij,ijp->ip", n, pr.J[m:], out=J[e0:e1])
+    if j:
+        rd, Jd = direction_block(problem.directions[0], held, R, f, pp, aspect, n_params, jacobian)
+        r[e1:] = rd.reshape(-1)
+        if jacobian:
+            J[e1:] = Jd.reshape(-1, n_params)
+    return h, r, J, behind
 
 
 def _edge_rows(problem) -> tuple:
@@ -256,7 +271,8 @@ def stacked_system(problem, camera: Camera) -> tuple:
     if problem.directions:
         dirs, _, wd = problem.directions
         keep = wd > 0.0
-        held = tuple(c[keep] for c in held_segments(problem, camera))
+        mx, my, q = held_segments(problem, camera)
+        held = (mx[keep], my[keep], q[:, keep])
         r, J = direction_block(dirs[keep], held, R, f, pp, a, n_params)
         wk = np.repeat(wd[keep], 2)
         Js.append(J.reshape(-1, n_params) * wk[:, None])
