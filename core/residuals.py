@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .jacobian import jacobian as pinhole_jacobian
+
 BASE = 9  # columns before the distortion coefficients
 
 
@@ -50,6 +52,7 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     fcol = f[:, None] if f.ndim else f
     scale = np.array([1.0, aspect])
     lens = distortion is not None and (jacobian or not distortion.identity)
+    Dxy = Dk = Df = None
     if lens and jacobian:
         xd, Dxy, Dk, Df = distortion.apply_derivatives(xy, f, aspect)
     elif lens:
@@ -63,6 +66,20 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     n = len(P)
     K = len(distortion.names) if distortion is not None else 0
     J = np.empty((n, 2, BASE + K))
+    if R.ndim == 2 and f.ndim == 0 and not lens:
+        # one pinhole camera: the paper's rows in pixels from core.jacobian's factoring (Sec. 3.2)
+        Xc = X if Z is depth else np.column_stack([X[:, :2], Z])
+        J[:, :, :7] = pinhole_jacobian(Xc, R, float(f), aspect).reshape(n, 2, 7)
+    else:
+        _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df)
+    J[:, :, 7:9] = 0.0
+    J[:, 0, 7] = 1.0
+    J[:, 1, 8] = 1.0
+    return Projection(pixels, depth, J)
+
+
+def _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df) -> None:
+    """The Jacobian's focal, position, rotation and lens columns into J, for per-point cameras."""
     x, y = xy[:, 0], xy[:, 1]
     # d(x, y)/dC = -(1/Z) (r_1 - x r_3, r_2 - y r_3), r_i the rows of R (Sec. 3.2, d/dC = -d/dt)
     R0, R1, R2 = (R[..., i, :] for i in range(3))
@@ -81,7 +98,3 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
         J[:, :, 0] = xy  # du/df = x, dv/df = a y (the aspect below)  (Sec. 3.2)
     J[:, :, 1:7] *= fcol[..., None] if f.ndim else f
     J[:, 1, :] *= aspect  # v = a f yd + cy
-    J[:, :, 7:9] = 0.0
-    J[:, 0, 7] = 1.0
-    J[:, 1, 8] = 1.0
-    return Projection(pixels, depth, J)
