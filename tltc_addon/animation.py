@@ -38,6 +38,16 @@ TARGET_ITEMS = (
     (KEYED, "Keyed", "Each pin's target as keyed (or set) at each frame"),
     (INTERPOLATE, "Interpolate", "From where each pin projects at the first frame to its target at the last, linearly"),
 )
+AUTO, FIXED, ZOOM, PER_FRAME = "AUTO", "FIXED", "ZOOM", "PER_FRAME"
+LENS_MODES = (AUTO, FIXED, ZOOM, PER_FRAME)
+JOINT = (FIXED, ZOOM)  # solved over the whole range as one problem (core.solve_views)
+LENS_MODE_ITEMS = (
+    (AUTO, "Auto", "Fixed when a pin follows a clip track (footage), Per Frame otherwise"),
+    (FIXED, "Fixed", "One focal length (and lens distortion, and shift when solved) for the whole run"),
+    (ZOOM, "Zoom", "A focal length on every frame, solved together with the others and kept smooth by Focal "
+     "Smoothing"),
+    (PER_FRAME, "Per Frame", "Every frame solved on its own, with its own focal length"),
+)
 PROGRESS_EVERY = 10  # frames between two progress lines in background mode
 # A solve that stops short of its convergence test with the pins this close to their targets
 # (rms, pixels) is taken: targets are stored in single precision (1e-7 of the frame, 1e-4 px on
@@ -256,11 +266,16 @@ class AnimationRun:
     `step` solves the next frame, `finish` keys the frames done and reports."""
 
     @classmethod
-    def prepare(cls, context, *, frame_start: int, frame_end: int, mode: str = KEYED) -> AnimationRun:
-        """Raises Refusal, with the scene as it was, for anything the user must fix."""
-        self = cls()
+    def prepare(cls, context, *, frame_start: int, frame_end: int, mode: str = KEYED, lens_mode=None) -> AnimationRun:
+        """Raises Refusal, with the scene as it was, for anything the user must fix. lens_mode: one
+        of LENS_MODES (default the camera's Lens setting); a Fixed or Zoom lens (AUTO with a pin
+        following a track) makes a shot.ShotRun, which reads every frame first and solves them as
+        one problem."""
         scene = context.scene
         cam = refusals.active_camera(scene)
+        lens_mode = cam.tltc.lens_mode if lens_mode is None else lens_mode
+        if lens_mode not in LENS_MODES:
+            raise Refusal("unknown_lens_mode", f"Unknown lens mode {lens_mode!r}: use one of {', '.join(LENS_MODES)}")
         if mode not in MODES:
             raise Refusal("unknown_mode", f"Unknown target mode {mode!r}: use one of {', '.join(MODES)}")
         frame_start, frame_end = int(frame_start), int(frame_end)
@@ -270,23 +285,28 @@ class AnimationRun:
             )
         if mode == INTERPOLATE and frame_end == frame_start:
             raise Refusal("one_frame", "Interpolating targets needs at least two frames: End must be after Start")
-        self.scene, self.cam, self.mode = scene, cam, mode
-        self.frame_start, self.frame_end = frame_start, frame_end
-        self.frames = np.arange(frame_start, frame_end + 1)
-        self.original_frame = (scene.frame_current, scene.frame_subframe)
+        original_frame = (scene.frame_current, scene.frame_subframe)
         rows = _pin_rows(cam.tltc)
         try:
             scene.frame_set(frame_start)
-            self.setup = solve_setup.build(context, keyframe=True, rows=rows, read_targets=False)
-            if self.setup.solved.distortion:
-                # One lens for the whole run needs one solve over all its frames (a joint solve,
-                # core.solve_views): until then a run holds the clip's distortion as it is.
-                raise Refusal(
-                    "animation_distortion",
-                    "Solve Animation cannot solve lens distortion yet: the lens is one for every frame, which needs "
-                    f"one solve over all of them. Set the Distortion of camera '{cam.name}' to None (solve it on one "
-                    "frame with Solve Camera: the run then undistorts through it on every frame)",
-                )
+            setup = solve_setup.build(context, keyframe=True, rows=rows, read_targets=False)
+            lens_mode = resolve_lens_mode(lens_mode, setup)
+            refusals.check_lens_mode(cam, lens_mode, setup.solved, setup.intr)
+        except Refusal:
+            scene.frame_set(original_frame[0], subframe=original_frame[1])
+            raise
+        if lens_mode in JOINT:
+            from .shot import ShotRun  # the joint run builds on this one
+
+            self = ShotRun()
+        else:
+            self = cls()
+        self.lens_mode = lens_mode
+        self.scene, self.cam, self.mode, self.setup = scene, cam, mode, setup
+        self.frame_start, self.frame_end = frame_start, frame_end
+        self.frames = np.arange(frame_start, frame_end + 1)
+        self.original_frame = original_frame
+        try:
             clip = _check_clip(scene, cam, self.setup.pins)
             self.targets = Targets(scene, cam, self.setup.pins, mode, clip)
             if mode == KEYED and self.targets.untracked:  # as a single solve at the first frame would
@@ -302,7 +322,11 @@ class AnimationRun:
         self.compat = tuple(getattr(cam, channels.rotation_path(cam)))
         self.tally = Tally(len(setup.pins))
         self.index = 0
+        self._begin()
         return self
+
+    def _begin(self) -> None:
+        """What a run of this kind holds besides the common parts (ShotRun: every frame's views)."""
 
     def _schedule(self):
         """Sec. 6: from H_fs, where the start camera projects the pins, to H_fe, their targets at frame_end."""
@@ -350,6 +374,27 @@ class AnimationRun:
 
     def _solve(self, context, frame) -> dict:
         setup = self.setup
+        active, points, targets, weights, intr, start = self._frame_problem(context, frame)
+        sol = setup.solve(points=points, targets=targets, start=start, weights=weights, restart=not self.warm.warm)
+        if sol.degenerate is not None:
+            what = actions.ASTRAY.get(sol.degenerate.code, sol.degenerate.code)
+            raise FrameFailure(f"the solve went astray ({what})")
+        if sol.behind or not (sol.converged or sol.rms <= ON_TARGET_PX):
+            raise FrameFailure(f"the solve did not converge ({sol.message}; rms {sol.rms:.3g} px)")
+        space = channels.parent_space(self.cam)
+        values = channels.all_values(self.cam, sol.camera, intr, space, self.compat)
+        values.update(refusals.blender_values(self.cam, sol.camera, intr, setup.solved))
+        if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):
+            raise FrameFailure("the solved camera has channels that are not numbers")
+        self.warm.solved(sol.camera)
+        self.tally.solved(active, sol.errors, sol.iterations)
+        return values
+
+    def _frame_problem(self, context, frame) -> tuple:
+        """The frame's solve, read from the scene at the frame: (active (k,) places in the pin set,
+        their points (k, 3), targets (k, 2) core pixels and weights (k,), the intrinsics, the start
+        camera). Raises FrameFailure (or Refusal) for a frame that cannot be solved."""
+        setup = self.setup
         pinset = setup.pins
         points = pins.world_positions(context.evaluated_depsgraph_get(), pinset, self.cam)
         xy, present = self.targets.at(frame)
@@ -374,22 +419,7 @@ class AnimationRun:
             principal_point=prev.principal_point if solved.shift else here.principal_point,
         )
         targets = bridge.frame_to_pixels(intr, xy[active])
-        sol = setup.solve(
-            points=points[active], targets=targets, start=start, weights=w[active], restart=not self.warm.warm
-        )
-        if sol.degenerate is not None:
-            what = actions.ASTRAY.get(sol.degenerate.code, sol.degenerate.code)
-            raise FrameFailure(f"the solve went astray ({what})")
-        if sol.behind or not (sol.converged or sol.rms <= ON_TARGET_PX):
-            raise FrameFailure(f"the solve did not converge ({sol.message}; rms {sol.rms:.3g} px)")
-        space = channels.parent_space(self.cam)
-        values = channels.all_values(self.cam, sol.camera, intr, space, self.compat)
-        values.update(refusals.blender_values(self.cam, sol.camera, intr, solved))
-        if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):
-            raise FrameFailure("the solved camera has channels that are not numbers")
-        self.warm.solved(sol.camera)
-        self.tally.solved(active, sol.errors, sol.iterations)
-        return values
+        return np.flatnonzero(active), points[active], targets, w[active], intr, start
 
     def _hold(self) -> dict:
         """The previous frame's camera (its world pose, through this frame's parent) as channel values."""
@@ -428,6 +458,7 @@ class AnimationRun:
         last = int(self.frames[done - 1])
         self.keys.write(cam, done, (self.frame_start, last))
         tally.write_errors(self.setup.pins, settings)
+        clear_outlier_frames(self.setup.pins)
         # The single-frame figures (start, sigmas, warnings) do not describe a run: clear them.
         settings.last_start = ""
         settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
@@ -449,10 +480,30 @@ class AnimationRun:
         )
 
 
-def solve_animation(context, *, frame_start, frame_end, mode=KEYED, progress=None) -> AnimationOutcome:
+def resolve_lens_mode(lens_mode: str, setup) -> str:
+    """AUTO as what it means for this run: FIXED when any pin taking part follows a clip track
+    (footage: one lens filmed it) on a perspective camera, PER_FRAME otherwise (a camera animated
+    through keyed targets keeps the paper's focal length solved on every frame)."""
+    if lens_mode != AUTO:
+        return lens_mode
+    tracked = any(p.track for p in setup.pins.items)
+    return FIXED if tracked and not setup.intr.orthographic else PER_FRAME
+
+
+def clear_outlier_frames(pinset) -> None:
+    """No pin was left out on any frame (a run that does not classify pins per frame)."""
+    collection = pinset.collection
+    collection.foreach_set("outlier_frames", np.zeros(len(collection), dtype=np.int32))
+    for pin in pinset.items:
+        if pin.outlier_frame_list:
+            pin.outlier_frame_list = ""
+
+
+def solve_animation(context, *, frame_start, frame_end, mode=KEYED, lens_mode=None, progress=None) -> AnimationOutcome:
     """The whole run at once (background scripts, execute()): progress(run) after every frame."""
     try:
-        run = AnimationRun.prepare(context, frame_start=frame_start, frame_end=frame_end, mode=mode)
+        run = AnimationRun.prepare(context, frame_start=frame_start, frame_end=frame_end, mode=mode,
+                                   lens_mode=lens_mode)  # fmt: skip
     except Refusal as e:
         outcome = AnimationOutcome.error(e.message, e.code)
         return outcome

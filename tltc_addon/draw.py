@@ -8,6 +8,7 @@ import math
 import bpy
 
 from . import drag_state, viewport
+from . import pins as pin_data
 
 TOOL_ID = "tltc.pin_tool"
 _handle = None
@@ -62,11 +63,13 @@ def draw_pins():
     shader = _get_shader()
     gpu.state.blend_set("ALPHA")
     gpu.state.line_width_set(2.0)
+    frame = scene.frame_current
     for pin, dot, ring, err in zip(pins, dots, rings, errors, strict=True):
-        colour = OUTLIER if pin.is_outlier else drag_state.error_colour(err)
+        outlier = pin_data.outlier_at(pin, frame)  # left out by the last solve, or at this frame by the last run
+        colour = OUTLIER if outlier else drag_state.error_colour(err)
         selected = pin == active
         shader.bind()
-        if pin.is_outlier:  # a cross through its ring: left out of the last solve
+        if outlier:  # a cross through its ring: left out of the last solve
             r = 7.0
             cross = [(ring[0] - r, ring[1] - r), (ring[0] + r, ring[1] + r), (ring[0] - r, ring[1] + r),
                      (ring[0] + r, ring[1] - r)]  # fmt: skip

@@ -4,6 +4,8 @@ foreach_get and every pinned mesh once, so the cost is linear in the number of p
 
 from __future__ import annotations
 
+import re
+
 import bmesh
 import numpy as np
 
@@ -12,6 +14,7 @@ from .refusals import Refusal
 
 # A target this many frame widths off the frame is a typing error (or inf stored as FLT_MAX).
 _FAR_TARGET = 1e3
+_RANGE = re.compile(r"^(-?\d+)(?:-(-?\d+))?$")  # '12', '12-16', '-3--1'
 
 
 def label(pin, index: int) -> str:
@@ -242,3 +245,36 @@ class EvaluatedVertices:
         if index >= len(co):
             return None
         return M[:3, :3] @ co[index] + M[:3, 3]
+
+
+def frames_to_text(frames) -> str:
+    """Frame numbers as ranges: [3, 4, 5, 9] -> '3-5, 9' (pin.outlier_frame_list)."""
+    frames = sorted({int(f) for f in frames})
+    parts, k = [], 0
+    while k < len(frames):
+        j = k
+        while j + 1 < len(frames) and frames[j + 1] == frames[j] + 1:
+            j += 1
+        parts.append(str(frames[k]) if j == k else f"{frames[k]}-{frames[j]}")
+        k = j + 1
+    return ", ".join(parts)
+
+
+def text_to_frames(text: str) -> list:
+    """The frames of frames_to_text()'s ranges (what cannot be read is skipped)."""
+    out = []
+    for part in text.split(","):
+        found = _RANGE.match(part.strip())
+        if found:
+            lo = int(found.group(1))
+            hi = int(found.group(2)) if found.group(2) else lo
+            out.extend(range(lo, hi + 1))
+    return out
+
+
+def outlier_at(pin, frame: int) -> bool:
+    """Was the pin left out as an outlier at `frame` by the last robust animation run, or by the
+    last single solve?"""
+    if pin.is_outlier:
+        return True
+    return bool(pin.outlier_frames) and int(frame) in text_to_frames(pin.outlier_frame_list)

@@ -14,7 +14,7 @@ from bpy.props import (
 )
 
 from .actions import invalidate_preview
-from .animation import TARGET_ITEMS
+from .animation import LENS_MODE_ITEMS, TARGET_ITEMS
 
 
 def _changed(self, context):
@@ -62,6 +62,18 @@ class TLTC_Pin(bpy.types.PropertyGroup):
         name="Outlier",
         default=False,
         description="The last robust solve found this pin far off the camera the other pins agree on, and left it out",
+    )
+    outlier_frames: IntProperty(
+        name="Outlier Frames",
+        default=0,
+        min=0,
+        description="On how many frames the last robust animation run (Fixed or Zoom lens) found this pin far off "
+        "the camera the other pins agree on, and left it out there",
+    )
+    outlier_frame_list: StringProperty(
+        name="Outlier Frame List",
+        default="",
+        description="The frames of Outlier Frames, as ranges ('12-16, 40')",
     )
     track: StringProperty(
         name="Track",
@@ -254,6 +266,32 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         default="KEYED",
         description="Where Solve Animation takes the pins' targets from at each frame (pins with a Track follow "
         "their track either way)",
+    )
+    lens_mode: EnumProperty(
+        name="Lens",
+        items=LENS_MODE_ITEMS,
+        default="AUTO",
+        description="How Solve Animation treats the focal length over the run: one for the whole shot, a zoom, or "
+        "solved on every frame on its own",
+        update=_changed,
+    )
+    smoothing: FloatProperty(
+        name="Smoothing",
+        default=0.0,
+        min=0.0,
+        soft_max=100.0,
+        description="Fixed and Zoom lens: how much the camera's motion is kept smooth from frame to frame. 1 weighs a "
+        "kink of 0.1% of the distance to the pins (or 1 mrad) per frame squared like a pin 1 px off (0: none)",
+        update=_changed,
+    )
+    focal_smoothing: FloatProperty(
+        name="Focal Smoothing",
+        default=0.0,
+        min=0.0,
+        soft_max=100.0,
+        description="Zoom lens: how much the focal length is kept smooth from frame to frame. 1 weighs a kink of "
+        "0.1% of the focal length per frame squared like a pin 1 px off (0: none)",
+        update=_changed,
     )
 
 

@@ -231,6 +231,40 @@ def clip_values(cam, camera, solved, targets) -> dict:
     return values
 
 
+def check_lens_mode(cam, lens_mode, solved, intr) -> None:
+    """What an animation run's lens mode (animation.PER_FRAME, FIXED or ZOOM, resolved from AUTO)
+    can solve: lens distortion is one for the whole run, so only a Fixed lens solves it; a joint
+    run (Fixed or Zoom) is perspective only and takes no soft priors yet."""
+    if lens_mode == "PER_FRAME":
+        if solved.distortion:
+            raise Refusal(
+                "animation_distortion",
+                "Solve Animation cannot solve lens distortion frame by frame: the lens is one for every frame, which "
+                f"needs one solve over all of them. Set the Lens of camera '{cam.name}' (TTL Camera > Animation) to "
+                "Fixed, or its Distortion to None (the run then undistorts through the clip's lens on every frame)",
+            )
+        return
+    if intr.orthographic:
+        raise Refusal(
+            "joint_orthographic",
+            f"Camera '{cam.name}' is orthographic: a Fixed or Zoom lens is for perspective cameras; set its Lens "
+            "(TTL Camera > Animation) to Per Frame",
+        )
+    if lens_mode == "ZOOM" and solved.distortion:
+        raise Refusal(
+            "zoom_distortion",
+            f"A Zoom lens cannot solve lens distortion: camera '{cam.name}''s clip holds one focal length and its "
+            "distortion is normalised by it, so it is shared with a Fixed lens only. Set the Lens to Fixed, or the "
+            "Distortion to None",
+        )
+    if solved.priors:
+        raise Refusal(
+            "joint_priors",
+            f"A Fixed or Zoom lens run does not take camera '{cam.name}''s Focal Prior (with a sigma other than 0) "
+            "or Level Horizon yet: turn them off, or set the Lens (TTL Camera > Animation) to Per Frame",
+        )
+
+
 def _rotation_values(cam):
     mode = cam.rotation_mode
     if mode == "QUATERNION":

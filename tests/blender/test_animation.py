@@ -394,8 +394,10 @@ def make_clip(tmp_path, size, frames):
     [((96, 72), 1.0), ((48, 72), 2.0), ((256, 144), 1.0)],
     ids=["4:3 clip on a 16:9 render", "anamorphic 4:3 clip (pixel aspect 2)", "same shape, twice the size"],
 )
-def test_match_move_from_tracks(empty_scene, rng, tmp_path, clip_size, clip_aspect):
-    """Known 3D points plus 2D tracks of footage: the camera that filmed it, frame by frame."""
+@pytest.mark.parametrize("lens_mode", ["PER_FRAME", "ZOOM"])
+def test_match_move_from_tracks(empty_scene, rng, tmp_path, clip_size, clip_aspect, lens_mode):
+    """Known 3D points plus 2D tracks of footage: the camera that filmed it, frame by frame, its
+    lens zooming (solved on every frame on its own, or as a zoom with the other frames)."""
     scene = empty_scene
     scene.render.resolution_x, scene.render.resolution_y = RENDER
     first, n = 5, 24  # the clip starts at scene frame 5: markers are stored at clip frames 1..24
@@ -406,6 +408,7 @@ def test_match_move_from_tracks(empty_scene, rng, tmp_path, clip_size, clip_aspe
     scene.active_clip = clip
     obj = add_mesh("Survey", rng.uniform(-1, 1, (10, 3)) * (2.5, 2.5, 1.2))
     cam = add_camera()
+    cam.tltc.lens_mode = lens_mode  # AUTO would take footage as one fixed lens
     add_pins(cam, obj, range(10))
     tracks = []
     for pin in cam.tltc.pins:

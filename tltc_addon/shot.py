@@ -1,0 +1,265 @@
+"""A run with one lens for the whole shot (cam.tltc.lens_mode FIXED, or AUTO on footage) or a zoom
+(ZOOM): tltc.solve_animation solving the range as one problem (core.solve_views).
+
+It goes in three parts, so nothing is keyed half-way:
+1. `step` reads one frame after the other (frame_set, the pins' points, targets and weights, as a
+   per-frame run does) with a start camera from a warm-started per-frame solve (a one-off from the
+   pins alone, core.initialize, where the warm chain breaks); progress shows and Esc stops here,
+   leaving the scene as it was;
+2. `finish` solves every frame read as one joint least-squares problem: with a FIXED lens one focal
+   length, and the clip's distortion coefficients and the lens shift when they are solved, shared
+   by every frame; with a ZOOM a focal length per frame kept smooth by cam.tltc.focal_smoothing;
+   camera motion smoothed by cam.tltc.smoothing (both in core.solve_views' units); with
+   cam.tltc.robust, each frame's outlying pins (a track that jumps there) left out on that frame;
+3. then keys every frame at once (KeyBuffer), writes the solved distortion into the clip's tracking
+   camera and each pin's outlier frames, in the one undo step of the operator.
+A frame that cannot be read (no pin active, too few pins for a pose, a vertex a modifier removes)
+keeps the previous frame's camera and is reported, as in a per-frame run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import core
+from . import bridge, channels, pins, plate, refusals
+from .animation import (
+    FIXED,
+    ON_TARGET_PX,
+    ZOOM,
+    AnimationOutcome,
+    AnimationRun,
+    FrameFailure,
+)
+from .refusals import Refusal
+
+MODE_NAMES = {FIXED: "Fixed", ZOOM: "Zoom"}
+OUTLIERS_SHOWN = 6
+
+
+@dataclass
+class View:
+    """One frame read for the joint solve: its place in the run's frames, the pins active there
+    (places in the pin set), their points (k, 3), targets (k, 2 core pixels) and weights, and the
+    frame's start camera."""
+
+    index: int
+    active: np.ndarray
+    points: np.ndarray
+    targets: np.ndarray
+    weights: np.ndarray
+    start: core.Camera
+
+
+class ShotRun(AnimationRun):
+    """AnimationRun's contract (prepare, step, done, finish, progress_line) for a joint run."""
+
+    def _begin(self) -> None:
+        solved = self.setup.solved
+        zoom = self.lens_mode == ZOOM
+        # the unknowns of each frame's own: its pose, and with a zoom its focal (and shift)
+        self.own = 3 * solved.location + 3 * solved.rotation + (zoom and solved.focal) + 2 * (zoom and solved.shift)
+        self.views: list[View] = []
+        n = len(self.frames)
+        self.spaces = [None] * n  # parent_space() at each frame: its camera is written through it
+        self.intrs = [None] * n
+
+    def step(self, context) -> bool:
+        """Read the next frame (and solve its start camera); True while frames remain."""
+        frame = int(self.frames[self.index])
+        self.scene.frame_set(frame)
+        try:
+            self.spaces[self.index] = channels.parent_space(self.cam)
+            self.intrs[self.index] = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+            self.views.append(self._read(context, frame))
+        except (FrameFailure, Refusal, ValueError) as e:
+            self.tally.failed(frame, str(e))
+            self.warm.failed()
+        self.index += 1
+        return not self.done
+
+    def _read(self, context, frame) -> View:
+        active, points, targets, weights, intr, start = self._frame_problem(context, frame)
+        if 2 * len(active) < self.own:
+            need = (self.own + 1) // 2
+            raise FrameFailure(f"{len(active)} pin{'s' * (len(active) != 1)} active, a frame's pose needs {need}")
+        setup = self.setup
+        try:
+            sol = setup.solve(points=points, targets=targets, start=start, weights=weights, restart=not self.warm.warm)
+        except ValueError:
+            sol = None
+        if sol is not None and sol.degenerate is None and not sol.behind and (sol.converged or sol.rms <= ON_TARGET_PX):
+            self.warm.solved(sol.camera)
+            start = sol.camera
+        # else: the frame on its own cannot settle the camera (the lens shared with the others may):
+        # it starts where the previous frames carry it
+        return View(self.index, active, points, targets, weights, start)
+
+    def progress_line(self) -> str:
+        done = self.index
+        return f"tltc: read frame {int(self.frames[done - 1])} ({done}/{len(self.frames)})"
+
+    def finish(self, *, stopped: bool = False) -> AnimationOutcome:
+        """Solve every frame read as one problem and key them all; stopped: key nothing."""
+        cam, settings, tally = self.cam, self.cam.tltc, self.tally
+        name = MODE_NAMES[self.lens_mode]
+        if stopped:
+            self._restore_frame()
+            where = int(self.frames[self.index - 1]) if self.index else self.frame_start
+            text = (
+                f"Stopped at frame {where} while reading frames {self.frame_start}-{self.frame_end}: nothing keyed, "
+                f"the camera is unchanged (a {name} lens is solved over the whole range at once)"
+            )
+            outcome = AnimationOutcome(False, text, "WARNING", "stopped", stopped=True)
+            outcome.failures = list(tally.failures)
+            return outcome
+        if not self.views:
+            return self._error("Solve Animation solved no frame: the camera is unchanged" + tally.failure_text(),
+                               "no_frame_solved")  # fmt: skip
+        try:
+            sol = self._solve_joint()
+        except ValueError as e:
+            return self._error(f"Cannot solve the frames together: {e}; the camera is unchanged", "cannot_solve")
+        if not sol.converged:
+            return self._error(
+                f"The joint solve of frames {self.frame_start}-{self.frame_end} did not converge ({sol.message}; rms "
+                f"{sol.rms:.3g} px): the camera is unchanged. Check the pins' targets, or set the Lens to Per Frame",
+                "not_converged",
+            )
+        try:
+            lens = refusals.clip_values(cam, sol.cameras[0], self.setup.solved,
+                                        np.concatenate([v.targets for v in self.views]))  # fmt: skip
+            self._key_values(sol)
+        except (Refusal, FrameFailure) as e:
+            return self._error(str(e), getattr(e, "code", "not_finite"))
+        # Everything checked: write it.
+        self.keys.write(cam, len(self.frames), (self.frame_start, self.frame_end))
+        if lens:
+            plate.write(settings.clip, lens)
+        outliers = self._tally(sol)
+        tally.write_errors(self.setup.pins, settings)
+        settings.last_iterations = sol.iterations
+        self._record(sol)
+        self._restore_frame()
+        if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
+            plate.agree(self.scene, cam)
+        text = (f"Solved '{cam.name}' on {len(self.views)} of frames {self.frame_start}-{self.frame_end} with a "
+                f"{name} lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
+        text += outliers + tally.failure_text()
+        settings.last_message = text
+        level = "WARNING" if (tally.failures or outliers) else "INFO"
+        return AnimationOutcome(
+            True, text, level, frames=(self.frame_start, self.frame_end), failures=list(tally.failures)
+        )
+
+    def _error(self, text, code) -> AnimationOutcome:
+        self._restore_frame()
+        outcome = AnimationOutcome.error(text, code)
+        outcome.failures = list(self.tally.failures)
+        return outcome
+
+    def _solve_joint(self) -> core.ViewsSolution:
+        settings, solved = self.cam.tltc, self.setup.solved
+        options = solved.core_options()
+        options.pop("priors", None)  # refused before the run (refusals.check_lens_mode)
+        shared = ()
+        if self.lens_mode == FIXED:
+            shared = ("focal",) + ("principal_point",) * solved.shift + ("distortion",) * bool(solved.distortion)
+        views = self.views
+        return core.solve_views(
+            [v.points for v in views],
+            [v.targets for v in views],
+            [v.start for v in views],
+            shared=shared,
+            weights=[v.weights for v in views],
+            smoothing=settings.smoothing,
+            focal_smoothing=settings.focal_smoothing if self.lens_mode == ZOOM else 0.0,
+            robust=settings.robust,
+            threshold=settings.outlier_threshold,
+            **options,
+        )
+
+    def _key_values(self, sol) -> None:
+        """Every frame's channel values into the key buffer: a frame read gets its solved camera, one
+        that could not be read the previous frame's (through its own parent), or the camera as it
+        is before the first. Refusal for a lens Blender cannot hold."""
+        cam, setup = self.cam, self.setup
+        solved_at = {v.index: camera for v, camera in zip(self.views, sol.cameras, strict=True)}
+        path = channels.rotation_path(cam)
+        compat, previous = self.compat, None
+        for i in range(len(self.frames)):
+            camera = solved_at.get(i, previous)
+            intr, space = self.intrs[i], self.spaces[i]
+            if camera is None or intr is None or space is None:
+                values = self.keys.last
+            else:
+                values = channels.all_values(cam, camera, intr, space, compat)
+                if i in solved_at:
+                    values.update(refusals.blender_values(cam, camera, intr, setup.solved))
+                if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):
+                    raise FrameFailure(f"The solved camera has channels that are not numbers at frame "
+                                       f"{int(self.frames[i])}: the camera is unchanged")  # fmt: skip
+                previous = camera
+            self.keys.put(i, values)
+            compat = tuple(values[path])
+
+    def _tally(self, sol) -> str:
+        """Each pin's errors over the frames where it counted, and the frames it was left out on
+        (pin.outlier_frames, pin.outlier_frame_list); the report's sentence on those."""
+        pinset = self.setup.pins
+        m = len(pinset)
+        out_frames = [[] for _ in range(m)]
+        for k, (view, r) in enumerate(zip(self.views, sol.residuals, strict=True)):
+            errors = np.hypot(r[:, 0], r[:, 1])
+            inl = np.ones(len(errors), bool) if sol.inliers is None else np.asarray(sol.inliers[k], bool)
+            self.tally.solved(view.active[inl], errors[inl], 0)
+            frame = int(self.frames[view.index])
+            for j in view.active[~inl]:
+                out_frames[int(j)].append(frame)
+        collection = pinset.collection
+        counts = pins.column(collection, "outlier_frames", dtype=np.int32) * 0
+        counts[pinset.rows] = [len(f) for f in out_frames]
+        collection.foreach_set("outlier_frames", counts)
+        collection.foreach_set("is_outlier", np.zeros(len(collection), dtype=bool))
+        for pin, frames in zip(pinset.items, out_frames, strict=True):
+            text = pins.frames_to_text(frames)
+            if pin.outlier_frame_list != text:
+                pin.outlier_frame_list = text
+        left = [(k, len(f)) for k, f in enumerate(out_frames) if f]
+        if not left:
+            return ""
+        left.sort(key=lambda kn: -kn[1])
+        shown = ", ".join(f"{pinset.label(k)} on {n} frame{'s' * (n != 1)}" for k, n in left[:OUTLIERS_SHOWN])
+        more = " …" if len(left) > OUTLIERS_SHOWN else ""
+        n = len(left)
+        where = "they" if n != 1 else "it"
+        return f"; {n} pin{'s' * (n != 1)} left out as outliers on the frames where {where} jumped: {shown}{more}"
+
+    def _lens_text(self, sol) -> str:
+        """' (35.02 mm ± 0.013)' for a solved Fixed focal length, else ''."""
+        if self.lens_mode != FIXED or not self.setup.solved.focal:
+            return ""
+        intr = self.intrs[self.views[0].index]
+        lens = intr.focal_to_blender(sol.cameras[0].focal)
+        sd = (sol.sigma or {}).get("focal")
+        return f" ({lens:.4g} mm" + (f" ± {intr.focal_sigma_to_blender(sd, sol.cameras[0].focal):.2g})" if sd else ")")
+
+    def _record(self, sol) -> None:
+        """The run's figures on cam.tltc: the shared lens's sigmas (Fixed), its warnings."""
+        settings = self.cam.tltc
+        settings.last_start = ""
+        settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
+        settings.last_sigma_distortion = (-1.0, -1.0)
+        sigma = sol.sigma or {}
+        if "focal" in sigma:
+            intr = self.intrs[self.views[0].index]
+            settings.last_sigma_lens = intr.focal_sigma_to_blender(sigma["focal"], sol.cameras[0].focal)
+        lens_sigma = sigma.get("distortion") or {}
+        settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
+        settings.warnings.clear()
+        for w in sol.warnings:
+            item = settings.warnings.add()
+            item.code, item.message = w.code, w.message
