@@ -1,0 +1,263 @@
+"""One lens for the whole shot (cam.tltc.lens_mode) and for every photo of a set (tltc.solve(shared=True)):
+a noisy, glitching 200-frame shot solved Per Frame and with a Fixed lens; a Fixed lens keyed constant,
+its distortion solved once; a Zoom; refusals; stopping with nothing keyed; undo."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+from mathutils import Matrix, Vector
+
+from scenes import add_camera, add_mesh, addon, camera_state, fcurves
+
+RENDER = (1280, 720)
+LENS_MM = 35.0
+TRACKS = 16
+GLITCHED = (0, 1, 2)  # tracks that jump by GLITCH_PX on GLITCH_FRAMES frames each
+GLITCH_PX = 30.0
+GLITCH_FRAMES = 5
+NOISE_PX = 0.5
+
+
+def truth_matrix(t):
+    """The camera that filmed the shot at t in [0, 1]: a dolly round the set, looking at it."""
+    eye = Vector((9.0 * math.sin(0.2 + 0.7 * t), -9.0 * math.cos(0.2 + 0.7 * t), 3.0 + 1.2 * t))
+    look = Vector((0.3 * t, 0.0, 0.2))
+    rot = (look - eye).to_track_quat("-Z", "Y").to_matrix().to_4x4()
+    return Matrix.Translation(eye) @ rot
+
+
+def make_plate(tmp_path, size=(32, 18)):
+    """A one-frame clip the shape of the render (its tracks' markers are frame coordinates)."""
+    w, h = size
+    img = bpy.data.images.new("Plate", w, h)
+    img.pixels.foreach_set(np.ones(w * h * 4, dtype=np.float32))
+    img.filepath_raw = str(tmp_path / "plate.png")
+    img.file_format = "PNG"
+    img.save()
+    bpy.data.images.remove(img)
+    return bpy.data.movieclips.load(str(tmp_path / "plate.png"))
+
+
+def build_shot(scene, tmp_path, frames, *, noise=0.0, glitches=False, lens=None, zoom=None, seed=5):
+    """A camera whose pins follow tracks of its Clip: the markers are where the true camera (a fixed
+    35 mm lens, through the clip's `lens` (model, {name: value}) when given) sees the survey points,
+    plus noise and glitches; zoom(t): the lens in mm instead. Returns (camera, clip, truth matrices,
+    glitch frames per track)."""
+    scene.render.resolution_x, scene.render.resolution_y = RENDER
+    scene.frame_start, scene.frame_end = 1, frames
+    rng = np.random.default_rng(seed)
+    world = rng.uniform(-1.0, 1.0, (TRACKS, 3)) * (3.0, 3.0, 1.5)
+    obj = add_mesh("Survey", world)
+    cam = add_camera(lens=LENS_MM)
+    clip = make_plate(tmp_path)
+    cam.tltc.clip = clip
+    bridge, plate = addon("bridge"), addon("plate")
+    if lens is not None:
+        model, values = lens
+        clip.tracking.camera.distortion_model = model
+        for name, value in values.items():
+            setattr(clip.tracking.camera, name, value)
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    distortion = plate.distortion(scene, cam)
+    truths = [truth_matrix((f - 1) / max(frames - 1, 1)) for f in range(1, frames + 1)]
+    glitch_at = {}
+    if glitches:
+        glitch_at = {k: sorted(rng.choice(np.arange(3, frames - 3), GLITCH_FRAMES, replace=False)) for k in GLITCHED}
+    tracks = []
+    for k in range(TRACKS):
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex, pin.track = f"T{k}", obj, k, f"T{k}"
+        tracks.append(clip.tracking.tracks.new(name=pin.track, frame=1))
+    for f, M in enumerate(truths, start=1):
+        if zoom is not None:
+            cam.data.lens = zoom((f - 1) / max(frames - 1, 1))
+            intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+        camera = bridge.with_distortion(bridge.world_to_core(M, intr), distortion)
+        px = camera.project(world) + rng.normal(0.0, noise, (TRACKS, 2)) * (noise > 0)
+        if glitches:
+            for k, at in glitch_at.items():
+                if f in at:
+                    angle = rng.uniform(0, 2 * math.pi)
+                    px[k] += GLITCH_PX * np.array([math.cos(angle), math.sin(angle)])
+        xy = bridge.pixels_to_frame(intr, px)
+        for track, co in zip(tracks, xy, strict=True):
+            track.markers.insert_frame(f, co=tuple(co))
+    if lens is not None:  # the run starts from a pinhole clip: the lens is what it solves
+        for name in values:
+            setattr(clip.tracking.camera, name, 0.0)
+    # The camera starts off its first frame's pose and lens.
+    cam.matrix_world = Matrix.Translation((0.4, -0.3, 0.2)) @ truths[0]
+    cam.data.lens = LENS_MM * 1.1
+    bpy.context.view_layer.update()
+    return cam, clip, truths, (glitch_at if glitches else {})
+
+
+def keyed(id_data, path, index, frames):
+    """(n,) the values keyed on `path`[index] at `frames` (NaN where there is no key)."""
+    for fc in fcurves(id_data):
+        if fc.data_path == path and fc.array_index == index:
+            co = np.empty(2 * len(fc.keyframe_points))
+            fc.keyframe_points.foreach_get("co", co)
+            table = dict(zip(co[0::2].round(6), co[1::2], strict=True))
+            return np.array([table.get(float(f), np.nan) for f in frames])
+    return np.full(len(frames), np.nan)
+
+
+def keyed_positions(cam, frames):
+    return np.stack([keyed(cam, "location", i, frames) for i in range(3)], axis=1)
+
+
+def jitter(positions):
+    """The rms second difference of position from frame to frame."""
+    d2 = positions[:-2] - 2.0 * positions[1:-1] + positions[2:]
+    return float(np.sqrt(np.mean(np.sum(d2 * d2, axis=1))))
+
+
+def run(lens_mode, frames, **kw):
+    return addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=frames, lens_mode=lens_mode, **kw)
+
+
+def test_a_fixed_lens_beats_per_frame_on_a_noisy_glitching_shot(empty_scene, tmp_path):
+    scene = empty_scene
+    n = 200
+    cam, clip, truths, glitch_at = build_shot(scene, tmp_path, n, noise=NOISE_PX, glitches=True)
+    frames = np.arange(1, n + 1)
+    true_positions = np.array([tuple(M.translation) for M in truths])
+    assert cam.tltc.lens_mode == "AUTO" and cam.tltc.robust
+
+    per_frame = run("PER_FRAME", n)
+    assert per_frame.ok and not per_frame.failures, per_frame.message
+    lens_pf = keyed(cam.data, "lens", 0, frames)
+    jitter_pf = jitter(keyed_positions(cam, frames))
+    assert all(p.outlier_frames == 0 for p in cam.tltc.pins)
+
+    cam.tltc.smoothing = 1.0
+    fixed = run(None, n)  # AUTO: footage, so one Fixed lens
+    assert fixed.ok and not fixed.failures, fixed.message
+    assert "with a Fixed lens" in fixed.message
+    lens_fx = keyed(cam.data, "lens", 0, frames)
+    assert np.all(lens_fx == lens_fx[0])  # one focal length, keyed constant over the range
+    positions = keyed_positions(cam, frames)
+    jitter_fx = jitter(positions)
+
+    err_pf = float(np.median(np.abs(lens_pf - LENS_MM)))
+    err_fx = abs(float(lens_fx[0]) - LENS_MM)
+    print(f"focal error: per frame median {err_pf:.4f} mm, fixed {err_fx:.4f} mm; "
+          f"jitter: per frame {jitter_pf:.2e}, fixed {jitter_fx:.2e}, truth {jitter(true_positions):.2e}")  # fmt: skip
+    assert 5.0 * err_fx <= err_pf
+    assert 3.0 * jitter_fx <= jitter_pf
+    assert np.abs(positions - true_positions).max() < 0.05
+
+    # The glitches are found, on their frames only, reported and drawn there.
+    counts = {p.name: p.outlier_frames for p in cam.tltc.pins}
+    assert counts == {f"T{k}": (GLITCH_FRAMES if k in GLITCHED else 0) for k in range(TRACKS)}
+    pins = addon("pins")
+    for k, at in glitch_at.items():
+        pin = cam.tltc.pins[k]
+        assert pins.text_to_frames(pin.outlier_frame_list) == [int(f) for f in at]
+        free = next(f for f in range(1, n + 1) if f not in at)
+        assert pins.outlier_at(pin, int(at[0])) and not pins.outlier_at(pin, free)
+    assert "3 pins left out as outliers" in fixed.message and "Pin 'T0' on 5 frames" in fixed.message
+    assert all(0.0 < p.error < 2.0 for p in cam.tltc.pins)  # over the frames where each counted
+
+
+def test_fixed_lens_solves_the_distortion_once(empty_scene, tmp_path):
+    scene = empty_scene
+    n = 24
+    lens = ("POLYNOMIAL", {"k1": -0.08})
+    cam, clip, truths, _ = build_shot(scene, tmp_path, n, lens=lens)
+    cam.tltc.solve_distortion = "K1"
+    cam.tltc.robust = False
+    # Per Frame keeps refusing to solve the lens; a Zoom is refused with its own sentence.
+    before = repr(camera_state(cam)), clip.tracking.camera.k1
+    for mode, code in (("PER_FRAME", "animation_distortion"), ("ZOOM", "zoom_distortion")):
+        outcome = run(mode, n)
+        assert not outcome.ok and outcome.code == code, outcome.message
+        assert (repr(camera_state(cam)), clip.tracking.camera.k1) == before
+    cam.tltc.lens_mode = "ZOOM"
+    with pytest.raises(RuntimeError, match="A Zoom lens cannot solve lens distortion"):
+        bpy.ops.tltc.solve_animation(frame_start=1, frame_end=n)
+    cam.tltc.lens_mode = "FIXED"
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=n) == {"FINISHED"}, cam.tltc.last_message
+    assert clip.tracking.camera.k1 == pytest.approx(-0.08, rel=1e-4)
+    frames = np.arange(1, n + 1)
+    assert np.all(keyed(cam.data, "lens", 0, frames) == pytest.approx(LENS_MM, rel=1e-5))
+    for f in (1, 12, 24):
+        scene.frame_set(f)
+        assert np.abs(np.array(cam.matrix_world) - np.array(truths[f - 1])).max() < 1e-4
+    assert cam.tltc.last_rms < 1e-2
+    assert cam.tltc.last_sigma_distortion[0] >= 0.0
+
+
+def test_zoom_follows_a_zooming_lens_and_keys_outside_the_range_stay(empty_scene, tmp_path):
+    scene = empty_scene
+    n = 30
+
+    def zoom(t):
+        return 30.0 + 12.0 * t
+
+    cam, clip, truths, _ = build_shot(scene, tmp_path, n, zoom=zoom)
+    for f, x in ((0, 50.0), (40, 70.0)):
+        cam.data.lens = x
+        cam.data.keyframe_insert("lens", frame=f)
+    cam.tltc.lens_mode, cam.tltc.focal_smoothing = "ZOOM", 1.0
+    outcome = addon("animation").solve_animation(bpy.context, frame_start=2, frame_end=n - 1)
+    assert outcome.ok and "with a Zoom lens" in outcome.message, outcome.message
+    lens = keyed(cam.data, "lens", 0, np.arange(0, n + 11))
+    assert lens[0] == 50.0 and lens[40] == 70.0 and np.isnan(lens[1]) and np.isnan(lens[n])
+    want = [zoom((f - 1) / (n - 1)) for f in range(2, n)]
+    assert lens[2:n] == pytest.approx(want, rel=1e-4)  # a zoom at constant speed: no second difference to smooth
+    # A Fixed lens cannot follow it.
+    outcome = addon("animation").solve_animation(bpy.context, frame_start=2, frame_end=n - 1, lens_mode="FIXED")
+    assert outcome.ok and cam.tltc.last_rms > 1.0  # noise-free tracks: a lens that cannot zoom misses them
+
+
+def test_stop_keys_nothing_and_the_whole_run_is_one_undo_step(empty_scene, tmp_path):
+    scene = empty_scene
+    n = 20
+    cam, clip, truths, _ = build_shot(scene, tmp_path, n, noise=NOISE_PX)
+    scene.frame_set(7)
+    before = repr(camera_state(cam))
+    animation = addon("animation")
+    run_ = animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=n)
+    assert run_.lens_mode == "FIXED"
+    for _ in range(12):
+        assert run_.step(bpy.context)
+    assert run_.progress_line() == f"tltc: read frame 12 (12/{n})"
+    outcome = run_.finish(stopped=True)
+    assert not outcome.ok and outcome.stopped and outcome.code == "stopped"
+    assert "Stopped at frame 12" in outcome.message and "nothing keyed" in outcome.message
+    assert repr(camera_state(cam)) == before and scene.frame_current == 7
+    assert not fcurves(cam) and not fcurves(cam.data)
+
+    bpy.ops.ed.undo_push(message="before the run")
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=n) == {"FINISHED"}
+    assert fcurves(cam) and cam.data.lens == pytest.approx(LENS_MM, rel=2e-3)
+    bpy.ops.ed.undo_push(message="after the run")
+    bpy.ops.ed.undo()
+    cam = bpy.data.objects["Camera"]
+    assert not fcurves(cam) and not fcurves(cam.data)
+    assert cam.data.lens == pytest.approx(LENS_MM * 1.1)
+
+
+def test_joint_runs_refuse_what_they_cannot_do(empty_scene, tmp_path):
+    scene = empty_scene
+    cam, clip, truths, _ = build_shot(scene, tmp_path, 6)
+    cam.tltc.use_focal_prior = True
+    outcome = run("FIXED", 6)
+    assert not outcome.ok and outcome.code == "joint_priors", outcome.message
+    cam.tltc.use_focal_prior = False
+    cam.data.type = "ORTHO"
+    outcome = run("FIXED", 6)
+    assert not outcome.ok and outcome.code == "joint_orthographic", outcome.message
+    cam.data.type = "PERSP"
+    # A frame with too few pins for its pose keeps the previous frame's camera and is reported.
+    for track in clip.tracking.tracks[2:]:
+        track.markers.find_frame(4, exact=True).mute = True
+    outcome = run("FIXED", 6)
+    assert outcome.ok and [f for f, _ in outcome.failures] == [4], outcome.message
+    assert "frame 4: 2 pins active, a frame's pose needs 3" in outcome.message
+    loc = keyed_positions(cam, np.arange(1, 7))
+    assert loc[3] == pytest.approx(loc[2])
