@@ -5,7 +5,7 @@ import time
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from . import actions, animation, match_photo
+from . import actions, animation, match_photo, shared_lens
 from .refusals import Refusal
 
 
@@ -106,6 +106,13 @@ class TLTC_OT_solve(bpy.types.Operator):
         default=False,
         options={"SKIP_SAVE"},
     )
+    shared: BoolProperty(
+        name="Shared Lens",
+        description="Solve every camera that uses this camera's data (photos of one set) as one problem: one "
+        "focal length (and distortion) for all, each with its own pins and pose",
+        default=False,
+        options={"SKIP_SAVE"},
+    )
 
     @classmethod
     def poll(cls, context):
@@ -119,6 +126,8 @@ class TLTC_OT_solve(bpy.types.Operator):
             keyframe = self.keyframe
         else:
             keyframe = context.scene.tool_settings.use_keyframe_insert_auto
+        if self.shared:
+            return _report(self, shared_lens.solve_shared(context, keyframe=keyframe))
         return _report(self, actions.solve_camera(context, keyframe=keyframe, initialize=self.initialize))
 
 

@@ -265,6 +265,23 @@ def check_lens_mode(cam, lens_mode, solved, intr) -> None:
         )
 
 
+def check_shared(cam, solved, intr) -> None:
+    """A solve of every camera sharing cam's data (tltc.solve(shared=True)) is a joint solve:
+    perspective only, and no soft priors yet."""
+    if intr.orthographic:
+        raise Refusal(
+            "shared_orthographic",
+            f"Camera '{cam.name}' is orthographic: Solve Shared Lens is for perspective cameras; solve each camera "
+            "on its own",
+        )
+    if solved.priors:
+        raise Refusal(
+            "shared_priors",
+            f"Solve Shared Lens does not take camera '{cam.name}''s Focal Prior (with a sigma other than 0) or Level "
+            "Horizon yet: turn them off, or solve each camera on its own",
+        )
+
+
 def _rotation_values(cam):
     mode = cam.rotation_mode
     if mode == "QUATERNION":

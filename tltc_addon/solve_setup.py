@@ -110,13 +110,15 @@ def sync_edit_meshes(pinset) -> None:
         obj.update_from_editmode()
 
 
-def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync: bool = True) -> SolveSetup:
-    """Check everything and read the scene for a solve of the scene's active camera at the current
-    frame. rows: the pins taking part (indices in cam.tltc.pins; default the enabled ones with a
-    weight); read_targets: False when the targets come from elsewhere (animation frames); sync: bring
-    Edit Mode meshes up to date first (not from a draw callback). Raises Refusal."""
+def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync: bool = True,
+          camera=None) -> SolveSetup:  # fmt: skip
+    """Check everything and read the scene for a solve of the scene's active camera (or of the camera
+    object `camera`) at the current frame. rows: the pins taking part (indices in cam.tltc.pins;
+    default the enabled ones with a weight); read_targets: False when the targets come from
+    elsewhere (animation frames); sync: bring Edit Mode meshes up to date first (not from a draw
+    callback). Raises Refusal."""
     scene = context.scene
-    cam = refusals.active_camera(scene)
+    cam = refusals.active_camera(scene) if camera is None else camera
     settings = cam.tltc
     collection = settings.pins
     rows = pins.enabled_rows(collection) if rows is None else np.asarray(rows, dtype=int)

@@ -261,3 +261,101 @@ def test_joint_runs_refuse_what_they_cannot_do(empty_scene, tmp_path):
     assert "frame 4: 2 pins active, a frame's pose needs 3" in outcome.message
     loc = keyed_positions(cam, np.arange(1, 7))
     assert loc[3] == pytest.approx(loc[2])
+
+
+# -- Photos of one set: every camera using one camera data, one lens ----------------------------------
+
+SET_LENS = 42.0
+EYES = ((8.0, -6.0, 3.0), (-7.0, -7.5, 4.0), (2.0, -10.0, 1.5))
+
+
+def photo_set(scene, rng, noise=0.0):
+    """Three camera objects sharing one camera data (one lens, 42 mm), each with its own pins on the
+    set at their true projections (plus noise); all then pushed off their shots and the lens to 35 mm."""
+    from scenes import aim, nudge_camera, pin_vertices
+
+    scene.render.resolution_x, scene.render.resolution_y = RENDER
+    obj = add_mesh("Set", rng.uniform(-1.0, 1.0, (30, 3)) * (3.0, 3.0, 1.5))
+    first = add_camera(lens=SET_LENS)
+    cams = [first]
+    for k in range(1, len(EYES)):
+        other = bpy.data.objects.new(f"Photo{k}", first.data)
+        scene.collection.objects.link(other)
+        cams.append(other)
+    truths = []
+    for k, (cam, eye) in enumerate(zip(cams, EYES, strict=True)):
+        aim(cam, eye, roll=0.05 * k)
+        pin_vertices(cam, obj, range(10 * k, 10 * k + 10) if k else range(12))
+        for pin in cam.tltc.pins:
+            pin.target = tuple(np.array(pin.target) + rng.normal(0.0, noise, 2) / RENDER)
+        truths.append(np.array(cam.matrix_world))
+    for cam in cams:
+        scene.camera = cam
+        nudge_camera(cam, degrees=3.0, move=0.3, lens_factor=1.0)
+    first.data.lens = 35.0
+    scene.camera = first
+    bpy.context.view_layer.update()
+    return cams, truths
+
+
+def test_shared_lens_recovers_the_lens_and_every_pose(empty_scene, rng):
+    scene = empty_scene
+    cams, truths = photo_set(scene, rng)
+    assert cams[0].data.users == 3
+    names = [c.name for c in cams]
+    bpy.ops.ed.undo_push(message="before")
+    assert bpy.ops.tltc.solve(shared=True, keyframe=True) == {"FINISHED"}
+    cams = [bpy.data.objects[n] for n in names]
+    assert cams[0].data.lens == pytest.approx(SET_LENS, rel=1e-5)
+    for cam, truth in zip(cams, truths, strict=True):
+        assert np.abs(np.array(cam.matrix_world) - truth).max() < 1e-4, cam.name
+        assert all(0.0 <= p.error < 1e-2 for p in cam.tltc.pins)  # measured through each camera as written
+        assert fcurves(cam)  # each camera keyed
+    assert "Solved 3 cameras sharing 'Camera' with one lens 42 mm" in cams[0].tltc.last_message
+    bpy.ops.ed.undo_push(message="after")
+    bpy.ops.ed.undo()  # one step takes back every camera and the lens
+    cams = [bpy.data.objects[n] for n in names]
+    assert cams[0].data.lens == pytest.approx(35.0) and not any(fcurves(c) for c in cams)
+    assert all(np.abs(np.array(c.matrix_world) - t).max() > 0.1 for c, t in zip(cams, truths, strict=True))
+
+
+def test_shared_lens_on_noisy_photos_beats_each_alone(empty_scene, rng):
+    scene = empty_scene
+    cams, truths = photo_set(scene, rng, noise=1.0)
+    alone = []
+    for cam in cams:
+        scene.camera = cam
+        cam.data.lens = 35.0
+        assert bpy.ops.tltc.solve() == {"FINISHED"}
+        alone.append(cam.tltc.last_sigma_lens)
+    scene.camera = cams[0]
+    cams[0].data.lens = 35.0
+    assert bpy.ops.tltc.solve(shared=True) == {"FINISHED"}
+    sigma = cams[0].tltc.last_sigma_lens
+    assert all(c.tltc.last_sigma_lens == sigma for c in cams)
+    assert 0.0 < sigma < min(alone), (sigma, alone)  # the photos together know the lens better than any one
+    assert abs(cams[0].data.lens - SET_LENS) < 3.0 * sigma
+
+
+def test_shared_lens_puts_every_camera_back_when_one_is_written_wrong(empty_scene, rng):
+    scene = empty_scene
+    cams, truths = photo_set(scene, rng)
+    x = cams[2].matrix_world.translation.x
+    limit = cams[2].constraints.new("LIMIT_LOCATION")  # binds only where the solved camera goes
+    limit.use_min_x = limit.use_max_x = True
+    limit.min_x, limit.max_x = x - 1e-3, x + 1e-3
+    bpy.context.view_layer.update()
+    before = [repr(camera_state(c)) for c in cams]
+    outcome = addon("shared_lens").solve_shared(bpy.context, keyframe=False)
+    assert not outcome.ok and outcome.code == "written_differs" and "Photo2" in outcome.message, outcome.message
+    assert [repr(camera_state(c)) for c in cams] == before
+    # A camera of the set without pins keeps its pose and is named.
+    cams[2].constraints.remove(limit)
+    for pin in cams[2].tltc.pins:
+        pin.enabled = False
+    bpy.context.view_layer.update()
+    pose = np.array(cams[2].matrix_world)
+    outcome = addon("shared_lens").solve_shared(bpy.context, keyframe=False)
+    assert outcome.ok and "'Photo2' left as it is (no enabled pins)" in outcome.message, outcome.message
+    assert cams[0].data.lens == pytest.approx(SET_LENS, rel=1e-5)
+    assert np.abs(np.array(cams[2].matrix_world) - pose).max() == 0.0

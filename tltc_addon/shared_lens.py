@@ -1,0 +1,159 @@
+"""Photos of one set (tltc.solve(shared=True)): every camera object that uses the active camera's
+camera data shares its lens in Blender already (the data holds the focal length and the shift), so
+they are solved as one problem (core.solve_views): one focal length (and the lens shift, and the
+clips' distortion when solved) shared by all, each camera with its own pins (and its own Clip) and
+keeping its own pose. What is solved, and how, is the active camera's setting; each camera's own
+set-up is the one every solve goes through (solve_setup.build), so each refuses what it would refuse
+alone. Every camera is written, then measured as written (actions.write_checked): when one differs,
+all are put back."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from .. import core
+from . import actions, channels, keyframes, refusals, solve_setup
+from .actions import Outcome
+from .refusals import Refusal
+
+
+def set_cameras(scene, cam) -> list:
+    """The scene's camera objects that use cam's camera data, cam first."""
+    others = [o for o in scene.objects if o.type == "CAMERA" and o.data == cam.data and o != cam]
+    return [cam, *sorted(others, key=lambda o: o.name)]
+
+
+def _setups(context, cameras, keyframe):
+    """(set-ups, the cameras left out for having no enabled pins): each camera's own set-up with
+    the active camera's choice of what is solved. Raises Refusal."""
+    first = solve_setup.build(context, keyframe=keyframe)
+    solved = first.solved
+    refusals.check_shared(first.cam, solved, first.intr)
+    setups, skipped = [first], []
+    for cam in cameras[1:]:
+        try:
+            setup = solve_setup.build(context, keyframe=keyframe, camera=cam)
+        except Refusal as e:
+            if e.code == "no_pins":
+                skipped.append(cam.name)
+                continue
+            raise
+        mine = dataclasses.replace(solved, lens=setup.solved.lens)
+        refusals.check_camera(cam, mine)
+        refusals.check_writable(cam, mine, channels.is_constrained(cam, setup.space))
+        paths = channels.solved_paths(cam, mine)
+        if keyframe:
+            refusals.check_keyable(cam, keyframes.locked_channels(cam, paths))
+        setups.append(dataclasses.replace(setup, solved=mine, paths=paths))
+    return setups, skipped
+
+
+def solve_shared(context, *, keyframe: bool) -> Outcome:
+    """Solve every camera that uses the active camera's data as one problem; on any failure the
+    scene is left exactly as it was."""
+    try:
+        cam = refusals.active_camera(context.scene)
+        setups, skipped = _setups(context, set_cameras(context.scene, cam), keyframe)
+    except Refusal as e:
+        return Outcome.refused(e)
+    first = setups[0]
+    settings = first.settings
+    robust, threshold = settings.robust, settings.outlier_threshold
+    starts = []
+    for setup in setups:  # each camera from anywhere first (its own camera, or from its pins alone)
+        try:
+            sol = setup.solve(robust=robust, threshold=threshold)
+            good = sol.degenerate is None and sol.converged and not sol.behind
+        except ValueError:
+            good = False
+        starts.append(sol.camera if good else setup.start)
+    options = first.solved.core_options()
+    options.pop("priors", None)  # refused by check_shared
+    shared = ("focal",) + ("principal_point",) * first.solved.shift + ("distortion",) * bool(first.solved.distortion)
+    try:
+        sol = core.solve_views([s.points for s in setups], [s.targets for s in setups], starts, shared=shared,
+                               weights=[s.weights for s in setups], robust=robust, threshold=threshold,
+                               **options)  # fmt: skip
+    except ValueError as e:
+        return Outcome.error(f"Cannot solve the cameras of '{cam.data.name}' together: {e}", "cannot_solve")
+    if not sol.converged:
+        return Outcome.error(
+            f"The joint solve of the cameras of '{cam.data.name}' did not converge ({sol.message}; rms {sol.rms:.3g} "
+            "px): the cameras are unchanged. Check the pins' targets, or solve each camera on its own",
+            "not_converged",
+        )
+    saved = [channels.snapshot(s.cam) for s in setups]
+    measured = []
+    try:
+        for k, setup in enumerate(setups):
+            inliers = None if sol.inliers is None else np.asarray(sol.inliers[k], bool)
+            r = sol.residuals[k]
+            one = SimpleNamespace(camera=sol.cameras[k], errors=np.hypot(r[:, 0], r[:, 1]), inliers=inliers)
+            measured.append(actions.write_checked(context, setup, one, saved[k]))
+    except Refusal as e:
+        for setup, snap in reversed(list(zip(setups, saved, strict=True))):
+            channels.restore(setup.cam, snap)
+        context.view_layer.update()
+        return Outcome.refused(e)
+    frame = context.scene.frame_current
+    total2, count, outliers = 0.0, 0, []
+    for k, (setup, errors) in enumerate(zip(setups, measured, strict=True)):
+        if keyframe:
+            keyframes.key_camera(setup.cam, frame, setup.paths)
+        inliers = np.ones(len(errors), bool) if sol.inliers is None else np.asarray(sol.inliers[k], bool)
+        actions.set_pin_errors(setup, errors, inliers)
+        used = inliers & (setup.weights > 0.0)
+        total2 += float(np.sum(errors[used] ** 2))
+        count += int(np.count_nonzero(used))
+        rms = float(np.sqrt(np.mean(errors[used] ** 2))) if np.any(used) else 0.0
+        _record(setup, sol, rms)
+        outliers += [f"{setup.pins.label(int(j))} of '{setup.cam.name}'" for j in np.flatnonzero(~inliers)]
+    rms = math.sqrt(total2 / count) if count else 0.0
+    intr = first.intr
+    lens = ""
+    if first.solved.focal:
+        sd = (sol.sigma or {}).get("focal")
+        lens = f" {intr.focal_to_blender(sol.cameras[0].focal):.4g} mm"
+        lens += f" ± {intr.focal_sigma_to_blender(sd, sol.cameras[0].focal):.2g}" if sd else ""
+    n = len(setups)
+    message = (f"Solved {n} camera{'s' * (n != 1)} sharing '{cam.data.name}' with one lens{lens}: rms {rms:.3g} px "
+               f"over {count} pins, {sol.iterations} iterations{', keyed' if keyframe else ''}")  # fmt: skip
+    level = "INFO"
+    if skipped:
+        message += f"; {', '.join(repr(s) for s in skipped)} left as {'they are' if len(skipped) > 1 else 'it is'} "
+        message += "(no enabled pins)"
+        level = "WARNING"
+    if outliers:
+        shown = ", ".join(outliers[:6]) + (" …" if len(outliers) > 6 else "")
+        message += f"; {len(outliers)} outlier pin{'s' * (len(outliers) != 1)} left out: {shown}"
+        level = "WARNING"
+    if rms > actions.POOR_FIT_PX:
+        message = "The pins cannot all be matched: " + message
+        level = "WARNING"
+    for setup in setups:
+        setup.settings.last_message = message
+    return Outcome(True, message, level, "poor_fit" if rms > actions.POOR_FIT_PX else "")
+
+
+def _record(setup, sol, rms) -> None:
+    """A camera's figures after the joint solve: its rms as written, the shared lens's sigmas."""
+    settings = setup.settings
+    settings.last_rms = rms
+    settings.last_iterations = sol.iterations
+    settings.last_start = ""
+    sigma = sol.sigma or {}
+    camera = sol.cameras[0]
+    settings.last_sigma_lens = (setup.intr.focal_sigma_to_blender(sigma["focal"], camera.focal)
+                                if "focal" in sigma else -1.0)  # fmt: skip
+    settings.last_sigma_location = settings.last_sigma_rotation = -1.0
+    lens_sigma = sigma.get("distortion") or {}
+    settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
+    settings.last_prior_deviation = (0.0, 0.0)
+    settings.warnings.clear()
+    for w in sol.warnings:
+        item = settings.warnings.add()
+        item.code, item.message = w.code, w.message
