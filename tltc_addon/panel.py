@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import actions, plate
+from . import actions, pins, plate
 
 
 class TLTC_UL_pins(bpy.types.UIList):
@@ -12,7 +12,7 @@ class TLTC_UL_pins(bpy.types.UIList):
         row.prop(pin, "name", text="", emboss=False, icon="PINNED" if pin.vertex >= 0 else "OBJECT_ORIGIN")
         if pin.object is None:
             row.label(text="missing", icon="ERROR")
-        elif pin.is_outlier:
+        elif pin.is_outlier or (pin.outlier_frames and pins.outlier_at(pin, context.scene.frame_current)):
             row.label(text=f"{pin.error:.1f} px", icon="UNLINKED")
         elif pin.error >= 0.0:
             row.label(text=f"{pin.error:.2f} px")
@@ -53,6 +53,8 @@ class TLTC_PT_camera(bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("tltc.solve", icon="VIEW_CAMERA")
         row.operator("tltc.solve", icon="ORIENTATION_VIEW", text="From Nothing").initialize = True
+        if shares_lens(context.scene, cam):
+            layout.operator("tltc.solve", icon="LINKED", text="Solve Shared Lens").shared = True
         if settings.last_rms >= 0.0:
             col = layout.column(align=True)
             start = " (from the pins alone)" if settings.last_start == "initialize" else ""
@@ -203,14 +205,18 @@ class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
         scene = context.scene
         settings = scene.camera.tltc
         layout.prop(settings, "animation_targets", expand=True)
+        joint = _draw_lens_mode(layout, scene.camera)
         op = layout.operator("tltc.solve_animation", icon="RENDER_ANIMATION")
         op.frame_start, op.frame_end = scene.frame_start, scene.frame_end
-        layout.label(text=f"Frames {scene.frame_start}-{scene.frame_end} (Esc stops, keeping the frames solved)")
+        stop = "keying nothing" if joint else "keeping the frames solved"
+        layout.label(text=f"Frames {scene.frame_start}-{scene.frame_end} (Esc stops, {stop})")
         if not settings.pins or settings.active_pin_index >= len(settings.pins):
             return
         pin = settings.pins[settings.active_pin_index]
         box = layout.box()
         box.label(text=pin.name, icon="PINNED")
+        if pin.outlier_frames:
+            box.label(text=f"Left out on {pin.outlier_frames} frames: {pin.outlier_frame_list}", icon="UNLINKED")
         clip = plate.tracks_clip(scene, scene.camera)
         if clip is not None:
             box.prop_search(pin, "track", clip.tracking, "tracks", icon="TRACKER")
@@ -226,6 +232,33 @@ class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
         row.prop(pin, "interval_start")
         row.prop(pin, "interval_end")
         col.prop(pin, "ramp")
+
+
+def _draw_lens_mode(layout, cam) -> bool:
+    """The run's lens (Auto says what it resolves to) and its smoothing; True for a joint run."""
+    settings = cam.tltc
+    mode = settings.lens_mode
+    if mode == "AUTO":
+        tracked = any(p.enabled and p.track for p in settings.pins) and cam.data.type != "ORTHO"
+        mode = "FIXED" if tracked else "PER_FRAME"
+    col = layout.column()
+    col.use_property_split = True
+    col.use_property_decorate = False
+    col.prop(settings, "lens_mode")
+    if settings.lens_mode == "AUTO":
+        col.label(text="Fixed: pins follow tracks" if mode == "FIXED" else "Per Frame: no pin follows a track")
+    sub = col.column(align=True)
+    sub.active = mode in ("FIXED", "ZOOM")
+    sub.prop(settings, "smoothing")
+    row = sub.row(align=True)
+    row.active = mode == "ZOOM"
+    row.prop(settings, "focal_smoothing")
+    return mode in ("FIXED", "ZOOM")
+
+
+def shares_lens(scene, cam) -> bool:
+    """Do other camera objects of the scene use this camera's data (photos of one set)?"""
+    return cam.data.users > 1 and any(o.type == "CAMERA" and o.data == cam.data and o != cam for o in scene.objects)
 
 
 class TLTC_PT_photos(_SubPanel, bpy.types.Panel):

@@ -359,3 +359,23 @@ def test_shared_lens_puts_every_camera_back_when_one_is_written_wrong(empty_scen
     assert outcome.ok and "'Photo2' left as it is (no enabled pins)" in outcome.message, outcome.message
     assert cams[0].data.lens == pytest.approx(SET_LENS, rel=1e-5)
     assert np.abs(np.array(cams[2].matrix_world) - pose).max() == 0.0
+
+
+def test_panel_shows_the_lens_mode_and_the_shared_lens_button(empty_scene, rng, tmp_path):
+    from test_distortion_addon import Layout
+
+    scene = empty_scene
+    panel = addon("panel")
+    cams, _ = photo_set(scene, rng)
+    assert panel.shares_lens(scene, cams[0]) and panel.shares_lens(scene, cams[1])
+    layout = Layout()
+    assert not panel._draw_lens_mode(layout, cams[0])  # Auto without tracks: Per Frame
+    assert [name for name, _ in layout.log] == ["lens_mode", "smoothing", "focal_smoothing"]
+    cams[0].tltc.pins[0].track = "T0"
+    assert panel._draw_lens_mode(Layout(), cams[0])  # Auto with a track: Fixed
+    cams[0].tltc.lens_mode = "ZOOM"
+    assert panel._draw_lens_mode(Layout(), cams[0])
+    cams[0].tltc.lens_mode = "PER_FRAME"
+    assert not panel._draw_lens_mode(Layout(), cams[0])
+    lone = add_camera()
+    assert not panel.shares_lens(scene, lone)
