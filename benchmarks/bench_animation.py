@@ -18,6 +18,12 @@ Each is the best of ROUNDS runs (time.perf_counter). The added cost per frame is
 Then the same with a lens: the camera's Clip (a one-frame plate) has a POLYNOMIAL distortion
 (k1 -0.1, k2 0.02) and the keyed targets are where that lens puts the pins, so every frame is
 solved through the lens (core's general Newton path).
+
+Then with one lens for the whole run (cam.tltc.lens_mode FIXED, the truth's lens held at 35 mm):
+every frame read first with a warm-started start camera, then the 250 frames solved as one
+core.solve_views problem (one focal length, every pose) and keyed; robust (the default: per-frame
+RANSAC inside the joint solve) and not; and through the Clip's lens with k1 and k2 solved once for
+the whole run. Same floor, same target.
 """
 
 import contextlib
@@ -43,9 +49,9 @@ ROUNDS = 5
 TARGET_MS = 1.0
 
 
-def truth(frame):
+def truth(frame, zoom=True):
     s = (frame - 1) / (FRAMES - 1)
-    lens = 30.0 + 15.0 * s
+    lens = 30.0 + 15.0 * s if zoom else 35.0
     loc = Vector((3.0 * math.sin(2.0 * s), -12.0 + 3.0 * s, 2.0 + 1.5 * s))
     rot = Euler((1.35 + 0.1 * s, 0.05 * math.sin(5.0 * s), 0.25 * math.sin(2.0 * s)), "XYZ")
     return lens, loc, rot
@@ -79,7 +85,7 @@ def plate_xy(scene, cam, world):
     return bridge.pixels_to_frame(intr, camera.project(np.asarray(world, dtype=float)))
 
 
-def build_scene(lens=False):
+def build_scene(lens=False, zoom=True):
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
@@ -119,7 +125,7 @@ def build_scene(lens=False):
         add_plate(scene, cam)
     for f in range(1, FRAMES + 1):
         scene.frame_set(f)
-        set_camera(cam, *truth(f))
+        set_camera(cam, *truth(f, zoom))
         ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
         world = [ev.matrix_world @ ev.data.vertices[pin.vertex].co for pin in cam.tltc.pins]
         if lens:
@@ -130,7 +136,7 @@ def build_scene(lens=False):
             pin.target = tuple(target)
             pin.keyframe_insert("target", frame=f)
     scene.frame_set(1)
-    set_camera(cam, *truth(1))
+    set_camera(cam, *truth(1, zoom))
     return scene, cam
 
 
@@ -172,33 +178,51 @@ def phases(scene, animation):
     return t1 - t0, t2 - t1, t3 - t2, run.tally.iterations / FRAMES, outcome
 
 
+# (label, through the clip's lens, lens mode, Distortion solved, robust); a Fixed lens films a fixed lens
+RUNS = (
+    ("per frame", False, "PER_FRAME", "NONE", True),
+    ("per frame, through the lens", True, "PER_FRAME", "NONE", True),
+    ("Fixed lens, robust", False, "FIXED", "NONE", True),
+    ("Fixed lens, not robust", False, "FIXED", "NONE", False),
+    ("Fixed lens through the clip, k1 k2 solved, robust", True, "FIXED", "K1_K2", True),
+)
+
+
 def main():
     blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
-    for lens in (False, True):
-        bench(lens)
+    rows = [bench(*run) for run in RUNS]
+    print(f"\nsolve_animation, {PINS} pins, {FRAMES} frames, added ms per frame over the frame loop "
+          f"(bpy {bpy.app.version_string}, best of {ROUNDS})")  # fmt: skip
+    print("| run | frame loop ms/frame | solve ms/frame | added ms/frame | worst position error |")
+    print("|---|---:|---:|---:|---:|")
+    for label, loop_ms, solve_ms, added_ms, worst in rows:
+        print(f"| {label} | {loop_ms:.3f} | {solve_ms:.3f} | {added_ms:+.3f} | {worst:.1e} |")
 
 
-def bench(lens):
+def bench(label, lens, lens_mode="PER_FRAME", distortion="NONE", robust=True):
     reader = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.pins")
     animation = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.animation")
-    scene, cam = build_scene(lens)
+    zoom = lens_mode != "FIXED"
+    scene, cam = build_scene(lens, zoom)
+    cam.tltc.lens_mode, cam.tltc.solve_distortion, cam.tltc.robust = lens_mode, distortion, robust
     pinset = reader.PinSet(cam.tltc.pins, range(len(cam.tltc.pins)))
     solve_run()  # once, so every timed run sees the same scene (the camera keyed over the range)
     loops, solves = [], []
     for _ in range(ROUNDS):
         loops.append(frame_loop(scene, pinset, reader))
         scene.frame_set(1)
-        set_camera(cam, *truth(1))
+        set_camera(cam, *truth(1, zoom))
         solves.append(solve_run())
     loop_s, solve_s = min(loops), min(solves)
     prepare_s, steps_s, finish_s, iterations, outcome = phases(scene, animation)
     worst = 0.0
     for f in range(1, FRAMES + 1, 7):
         scene.frame_set(f)
-        worst = max(worst, (cam.location - truth(f)[1]).length)
+        worst = max(worst, (cam.location - truth(f, zoom)[1]).length)
     added_ms = (solve_s - loop_s) / FRAMES * 1e3
     through = f", through a {LENS[0]} lens (the camera's Clip)" if lens else ""
-    print(f"\nsolve_animation, {PINS} pins, {FRAMES} frames{through} (bpy {bpy.app.version_string}, best of {ROUNDS})")
+    print(f"\nsolve_animation, {label}: {PINS} pins, {FRAMES} frames{through} (bpy {bpy.app.version_string}, "
+          f"best of {ROUNDS})")  # fmt: skip
     print("| | s | frames/s | ms/frame |")
     print("|---|---:|---:|---:|")
     for label, s in (("frame loop (frame_set + pinned vertices)", loop_s), ("solve_animation (operator)", solve_s)):
@@ -210,6 +234,7 @@ def bench(lens):
     )
     ok = added_ms <= TARGET_MS
     print(("PASS" if ok else "FAIL") + f"  the solver adds {added_ms:.3f} ms per frame (target <= {TARGET_MS} ms)")
+    return label, loop_s / FRAMES * 1e3, solve_s / FRAMES * 1e3, added_ms, worst
 
 
 if __name__ == "__main__":

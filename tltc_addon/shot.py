@@ -86,17 +86,35 @@ class ShotRun(AnimationRun):
         if 2 * len(active) < self.own:
             need = (self.own + 1) // 2
             raise FrameFailure(f"{len(active)} pin{'s' * (len(active) != 1)} active, a frame's pose needs {need}")
-        setup = self.setup
         try:
-            sol = setup.solve(points=points, targets=targets, start=start, weights=weights, restart=not self.warm.warm)
+            sol = self._start_solve(points, targets, start, weights)
         except ValueError:
             sol = None
         if sol is not None and sol.degenerate is None and not sol.behind and (sol.converged or sol.rms <= ON_TARGET_PX):
             self.warm.solved(sol.camera)
-            start = sol.camera
+            start = sol.camera.replace(distortion=start.distortion)
         # else: the frame on its own cannot settle the camera (the lens shared with the others may):
         # it starts where the previous frames carry it
         return View(self.index, active, points, targets, weights, start)
+
+    def _start_solve(self, points, targets, start, weights) -> core.Solution:
+        """The frame solved on its own, for the joint solve's start: through the clip's lens, its
+        targets undistorted by the lens as it starts and solved as a pinhole (core's fast path; the
+        joint solve is the exact one through the lens)."""
+        setup, restart = self.setup, not self.warm.warm
+        lens = start.distortion
+        if lens is None or lens.identity:
+            return setup.solve(points=points, targets=targets, start=start, weights=weights, restart=restart)
+        pinhole = targets
+        try:
+            pinhole = lens.undistort(targets, start.focal, start.principal_point, start.aspect)
+        except ValueError:  # outside where the lens can be inverted: through the lens
+            return setup.solve(points=points, targets=targets, start=start, weights=weights, restart=restart)
+        options = setup.solved.core_options()
+        options.pop("solve_distortion", None)
+        options.pop("priors", None)
+        return core.solve(points, pinhole, start.replace(distortion=None), weights=weights, restart=restart,
+                          **options)  # fmt: skip
 
     def progress_line(self) -> str:
         done = self.index
@@ -140,8 +158,8 @@ class ShotRun(AnimationRun):
         if lens:
             plate.write(settings.clip, lens)
         outliers = self._tally(sol)
+        tally.iterations = sol.iterations  # of the joint solve
         tally.write_errors(self.setup.pins, settings)
-        settings.last_iterations = sol.iterations
         self._record(sol)
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown

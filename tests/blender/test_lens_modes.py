@@ -379,3 +379,33 @@ def test_panel_shows_the_lens_mode_and_the_shared_lens_button(empty_scene, rng, 
     assert not panel._draw_lens_mode(Layout(), cams[0])
     lone = add_camera()
     assert not panel.shares_lens(scene, lone)
+
+
+def test_joint_runs_and_the_shared_lens_refuse_what_every_solve_refuses(empty_scene, rng):
+    """The one set-up: a Fixed run and Solve Shared Lens refuse each bad set-up of test_one_setup
+    with Solve Camera's code and sentence, the camera left as it was."""
+    from test_one_setup import BAD
+
+    from scenes import pinned_rig
+
+    scene = empty_scene
+    actions, animation, refusals, shared_lens = (addon(n) for n in ("actions", "animation", "refusals",
+                                                                     "shared_lens"))  # fmt: skip
+    for code, make_bad in sorted(BAD.items()):
+        bpy.ops.wm.read_homefile(use_empty=True)
+        scene = bpy.context.scene
+        scene.render.resolution_x, scene.render.resolution_y = RENDER
+        obj, cam = pinned_rig(rng, 8)
+        scene.tool_settings.use_keyframe_insert_auto = True
+        make_bad(scene, obj, cam)
+        bpy.context.view_layer.update()
+        before = repr(camera_state(cam))
+        outcome = actions.solve_camera(bpy.context, keyframe=True)
+        assert not outcome.ok and outcome.code == code, (code, outcome.message)
+        for mode in ("FIXED", "ZOOM"):
+            with pytest.raises(refusals.Refusal) as refused:
+                animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=5, lens_mode=mode)
+            assert (refused.value.code, refused.value.message) == (code, outcome.message)
+        shared = shared_lens.solve_shared(bpy.context, keyframe=True)
+        assert (shared.ok, shared.code, shared.message) == (False, code, outcome.message)
+        assert repr(camera_state(cam)) == before, code
