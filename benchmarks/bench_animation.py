@@ -225,8 +225,8 @@ def bench(label, lens, lens_mode="PER_FRAME", distortion="NONE", robust=True):
           f"best of {ROUNDS})")  # fmt: skip
     print("| | s | frames/s | ms/frame |")
     print("|---|---:|---:|---:|")
-    for label, s in (("frame loop (frame_set + pinned vertices)", loop_s), ("solve_animation (operator)", solve_s)):
-        print(f"| {label} | {s:.3f} | {FRAMES / s:.0f} | {s / FRAMES * 1e3:.3f} |")
+    for what, s in (("frame loop (frame_set + pinned vertices)", loop_s), ("solve_animation (operator)", solve_s)):
+        print(f"| {what} | {s:.3f} | {FRAMES / s:.0f} | {s / FRAMES * 1e3:.3f} |")
     print(
         f"one run in phases: prepare {prepare_s * 1e3:.1f} ms, frames {steps_s * 1e3:.1f} ms, "
         f"bulk keys {finish_s * 1e3:.1f} ms; {iterations:.1f} Newton iterations a frame; "

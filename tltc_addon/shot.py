@@ -38,6 +38,7 @@ from .refusals import Refusal
 
 MODE_NAMES = {FIXED: "Fixed", ZOOM: "Zoom"}
 OUTLIERS_SHOWN = 6
+ROBUST_ROUNDS = 4  # joint solves at most, each on the pins the one before found within the threshold
 
 
 @dataclass
@@ -52,6 +53,7 @@ class View:
     targets: np.ndarray
     weights: np.ndarray
     start: core.Camera
+    inliers: np.ndarray  # (k,) bool: the pins the frame's own robust solve kept (all when not robust)
 
 
 class ShotRun(AnimationRun):
@@ -90,31 +92,34 @@ class ShotRun(AnimationRun):
             sol = self._start_solve(points, targets, start, weights)
         except ValueError:
             sol = None
+        inliers = np.ones(len(active), bool)
         if sol is not None and sol.degenerate is None and not sol.behind and (sol.converged or sol.rms <= ON_TARGET_PX):
             self.warm.solved(sol.camera)
             start = sol.camera.replace(distortion=start.distortion)
+            if sol.inliers is not None and 2 * int(np.count_nonzero(sol.inliers)) >= self.own:
+                inliers = np.asarray(sol.inliers, bool)
         # else: the frame on its own cannot settle the camera (the lens shared with the others may):
         # it starts where the previous frames carry it
-        return View(self.index, active, points, targets, weights, start)
+        return View(self.index, active, points, targets, weights, start, inliers)
 
     def _start_solve(self, points, targets, start, weights) -> core.Solution:
-        """The frame solved on its own, for the joint solve's start: through the clip's lens, its
-        targets undistorted by the lens as it starts and solved as a pinhole (core's fast path; the
-        joint solve is the exact one through the lens)."""
-        setup, restart = self.setup, not self.warm.warm
-        lens = start.distortion
-        if lens is None or lens.identity:
-            return setup.solve(points=points, targets=targets, start=start, weights=weights, restart=restart)
-        pinhole = targets
-        try:
-            pinhole = lens.undistort(targets, start.focal, start.principal_point, start.aspect)
-        except ValueError:  # outside where the lens can be inverted: through the lens
-            return setup.solve(points=points, targets=targets, start=start, weights=weights, restart=restart)
-        options = setup.solved.core_options()
+        """The frame solved on its own, for the joint solve's start, its lens held (the joint solve
+        solves it): through the clip's lens, the targets undistorted by the lens as it starts and
+        solved as a pinhole (core's fast path; the joint solve is the exact one through the lens)."""
+        options = self.setup.solved.core_options()
         options.pop("solve_distortion", None)
         options.pop("priors", None)
-        return core.solve(points, pinhole, start.replace(distortion=None), weights=weights, restart=restart,
-                          **options)  # fmt: skip
+        options["lock"] = tuple(dict.fromkeys((*options["lock"], "distortion")))
+        lens = start.distortion
+        if lens is not None and not lens.identity:
+            try:
+                targets = lens.undistort(targets, start.focal, start.principal_point, start.aspect)
+                start = start.replace(distortion=None)
+            except ValueError:  # outside where the lens can be inverted: through the lens
+                pass
+        settings = self.cam.tltc
+        return core.solve(points, targets, start, weights=weights, restart=not self.warm.warm,
+                          robust=settings.robust, threshold=settings.outlier_threshold, **options)  # fmt: skip
 
     def progress_line(self) -> str:
         done = self.index
@@ -138,7 +143,7 @@ class ShotRun(AnimationRun):
             return self._error("Solve Animation solved no frame: the camera is unchanged" + tally.failure_text(),
                                "no_frame_solved")  # fmt: skip
         try:
-            sol = self._solve_joint()
+            sol, inliers = self._solve_joint()
         except ValueError as e:
             return self._error(f"Cannot solve the frames together: {e}; the camera is unchanged", "cannot_solve")
         if not sol.converged:
@@ -157,7 +162,7 @@ class ShotRun(AnimationRun):
         self.keys.write(cam, len(self.frames), (self.frame_start, self.frame_end))
         if lens:
             plate.write(settings.clip, lens)
-        outliers = self._tally(sol)
+        outliers = self._tally(sol, inliers)
         tally.iterations = sol.iterations  # of the joint solve
         tally.write_errors(self.setup.pins, settings)
         self._record(sol)
@@ -179,7 +184,12 @@ class ShotRun(AnimationRun):
         outcome.failures = list(self.tally.failures)
         return outcome
 
-    def _solve_joint(self) -> core.ViewsSolution:
+    def _solve_joint(self) -> tuple:
+        """(core.ViewsSolution, per view (k,) bool inliers). Robust: each frame's own RANSAC (in
+        its start solve) gives its first inliers; the joint solve runs on them, then every pin is
+        classified again against the joint result while that changes the sets (at most
+        ROBUST_ROUNDS), as core.solve_views(robust=True) does, whose own per-frame RANSAC would
+        repeat the start solves'."""
         settings, solved = self.cam.tltc, self.setup.solved
         options = solved.core_options()
         options.pop("priors", None)  # refused before the run (refusals.check_lens_mode)
@@ -187,18 +197,29 @@ class ShotRun(AnimationRun):
         if self.lens_mode == FIXED:
             shared = ("focal",) + ("principal_point",) * solved.shift + ("distortion",) * bool(solved.distortion)
         views = self.views
-        return core.solve_views(
-            [v.points for v in views],
-            [v.targets for v in views],
-            [v.start for v in views],
-            shared=shared,
-            weights=[v.weights for v in views],
-            smoothing=settings.smoothing,
-            focal_smoothing=settings.focal_smoothing if self.lens_mode == ZOOM else 0.0,
-            robust=settings.robust,
-            threshold=settings.outlier_threshold,
-            **options,
-        )
+        points, targets = [v.points for v in views], [v.targets for v in views]
+        starts = [v.start for v in views]
+        inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
+        threshold = settings.outlier_threshold
+        sol = None
+        for _ in range(ROBUST_ROUNDS if settings.robust else 1):
+            sol = core.solve_views(
+                points, targets, starts, shared=shared,
+                weights=[np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)],
+                smoothing=settings.smoothing,
+                focal_smoothing=settings.focal_smoothing if self.lens_mode == ZOOM else 0.0,
+                **options,
+            )  # fmt: skip
+            if not settings.robust or not sol.converged:
+                break
+            again = []
+            for r, inl in zip(sol.residuals, inliers, strict=True):
+                new = np.hypot(r[:, 0], r[:, 1]) < threshold
+                again.append(new if 2 * int(np.count_nonzero(new)) >= self.own else inl)
+            if all(np.array_equal(a, b) for a, b in zip(again, inliers, strict=True)):
+                break
+            inliers, starts = again, list(sol.cameras)
+        return sol, inliers
 
     def _key_values(self, sol) -> None:
         """Every frame's channel values into the key buffer: a frame read gets its solved camera, one
@@ -224,15 +245,14 @@ class ShotRun(AnimationRun):
             self.keys.put(i, values)
             compat = tuple(values[path])
 
-    def _tally(self, sol) -> str:
+    def _tally(self, sol, inliers) -> str:
         """Each pin's errors over the frames where it counted, and the frames it was left out on
         (pin.outlier_frames, pin.outlier_frame_list); the report's sentence on those."""
         pinset = self.setup.pins
         m = len(pinset)
         out_frames = [[] for _ in range(m)]
-        for k, (view, r) in enumerate(zip(self.views, sol.residuals, strict=True)):
+        for view, r, inl in zip(self.views, sol.residuals, inliers, strict=True):
             errors = np.hypot(r[:, 0], r[:, 1])
-            inl = np.ones(len(errors), bool) if sol.inliers is None else np.asarray(sol.inliers[k], bool)
             self.tally.solved(view.active[inl], errors[inl], 0)
             frame = int(self.frames[view.index])
             for j in view.active[~inl]:
