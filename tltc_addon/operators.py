@@ -133,7 +133,8 @@ class TLTC_OT_solve(bpy.types.Operator):
 
 class TLTC_OT_solve_animation(bpy.types.Operator):
     """Solve and key the active camera on every frame of a range so its pins land on their targets \
-(keyed targets, interpolated targets or movie clip tracks). Esc stops and keeps the frames solved"""
+(keyed targets, interpolated targets or movie clip tracks), with one lens for the whole shot or per frame \
+(the camera's Lens). Esc stops: per frame it keeps the frames solved, with one lens it keys nothing"""
 
     bl_idname = "tltc.solve_animation"
     bl_label = "Solve Animation"

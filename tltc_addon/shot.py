@@ -201,8 +201,9 @@ class ShotRun(AnimationRun):
         starts = [v.start for v in views]
         inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
         threshold = settings.outlier_threshold
-        sol = None
+        sol, used = None, inliers
         for _ in range(ROBUST_ROUNDS if settings.robust else 1):
+            used = inliers  # the sets this joint solve runs on
             sol = core.solve_views(
                 points, targets, starts, shared=shared,
                 weights=[np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)],
@@ -219,7 +220,7 @@ class ShotRun(AnimationRun):
             if all(np.array_equal(a, b) for a, b in zip(again, inliers, strict=True)):
                 break
             inliers, starts = again, list(sol.cameras)
-        return sol, inliers
+        return sol, used
 
     def _key_values(self, sol) -> None:
         """Every frame's channel values into the key buffer: a frame read gets its solved camera, one
