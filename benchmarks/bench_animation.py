@@ -178,13 +178,15 @@ def phases(scene, animation):
     return t1 - t0, t2 - t1, t3 - t2, run.tally.iterations / FRAMES, outcome
 
 
-# (label, through the clip's lens, lens mode, Distortion solved, robust); a Fixed lens films a fixed lens
+# (label, through the clip's lens, lens mode, Distortion solved, robust, the truth zooms)
 RUNS = (
-    ("per frame", False, "PER_FRAME", "NONE", True),
-    ("per frame, through the lens", True, "PER_FRAME", "NONE", True),
-    ("Fixed lens, robust", False, "FIXED", "NONE", True),
-    ("Fixed lens, not robust", False, "FIXED", "NONE", False),
-    ("Fixed lens through the clip, k1 k2 solved, robust", True, "FIXED", "K1_K2", True),
+    ("per frame", False, "PER_FRAME", "NONE", True, True),
+    ("per frame, through the lens", True, "PER_FRAME", "NONE", True, True),
+    ("per frame, a fixed-lens shot", False, "PER_FRAME", "NONE", True, False),
+    ("Fixed lens, robust", False, "FIXED", "NONE", True, False),
+    ("Fixed lens, not robust", False, "FIXED", "NONE", False, False),
+    ("per frame, a fixed-lens shot through the lens", True, "PER_FRAME", "NONE", True, False),
+    ("Fixed lens through the clip, k1 k2 solved, robust", True, "FIXED", "K1_K2", True, False),
 )
 
 
@@ -199,10 +201,9 @@ def main():
         print(f"| {label} | {loop_ms:.3f} | {solve_ms:.3f} | {added_ms:+.3f} | {worst:.1e} |")
 
 
-def bench(label, lens, lens_mode="PER_FRAME", distortion="NONE", robust=True):
+def bench(label, lens, lens_mode="PER_FRAME", distortion="NONE", robust=True, zoom=True):
     reader = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.pins")
     animation = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.animation")
-    zoom = lens_mode != "FIXED"
     scene, cam = build_scene(lens, zoom)
     cam.tltc.lens_mode, cam.tltc.solve_distortion, cam.tltc.robust = lens_mode, distortion, robust
     pinset = reader.PinSet(cam.tltc.pins, range(len(cam.tltc.pins)))
