@@ -179,11 +179,14 @@ def test_fixed_lens_solves_the_distortion_once(empty_scene, tmp_path):
     cam.tltc.lens_mode = "ZOOM"
     with pytest.raises(RuntimeError, match="A Zoom lens cannot solve lens distortion"):
         bpy.ops.tltc.solve_animation(frame_start=1, frame_end=n)
-    cam.tltc.lens_mode = "FIXED"
+    cam.tltc.lens_mode, cam.tltc.solve_shift = "FIXED", True
     assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=n) == {"FINISHED"}, cam.tltc.last_message
     assert clip.tracking.camera.k1 == pytest.approx(-0.08, rel=1e-4)
     frames = np.arange(1, n + 1)
     assert np.all(keyed(cam.data, "lens", 0, frames) == pytest.approx(LENS_MM, rel=1e-5))
+    for axis in ("shift_x", "shift_y"):  # one principal point for the run too, keyed constant
+        shift = keyed(cam.data, axis, 0, frames)
+        assert np.all(shift == shift[0]) and abs(shift[0]) < 1e-5
     for f in (1, 12, 24):
         scene.frame_set(f)
         assert np.abs(np.array(cam.matrix_world) - np.array(truths[f - 1])).max() < 1e-4
