@@ -271,7 +271,7 @@ class ShotRun(AnimationRun):
         if not left:
             return ""
         left.sort(key=lambda kn: -kn[1])
-        shown = ", ".join(f"{pinset.label(k)} on {n} frame{'s' * (n != 1)}" for k, n in left[:OUTLIERS_SHOWN])
+        shown = ", ".join(f"{_named(pinset, k)} on {n} frame{'s' * (n != 1)}" for k, n in left[:OUTLIERS_SHOWN])
         more = " …" if len(left) > OUTLIERS_SHOWN else ""
         n = len(left)
         where = "they" if n != 1 else "it"
@@ -302,3 +302,10 @@ class ShotRun(AnimationRun):
         for w in sol.warnings:
             item = settings.warnings.add()
             item.code, item.message = w.code, w.message
+
+
+def _named(pinset, k) -> str:
+    """The report's name of a pin, with its track when the pin is named otherwise."""
+    pin = pinset.items[k]
+    track = f" (track '{pin.track}')" if pin.track and pin.track != pin.name else ""
+    return pinset.label(k) + track
