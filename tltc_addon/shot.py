@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import core
-from . import bridge, channels, pins, plate, refusals
+from . import actions, bridge, channels, pins, plate, refusals
 from .animation import (
     FIXED,
     ON_TARGET_PX,
@@ -172,10 +172,15 @@ class ShotRun(AnimationRun):
         text = (f"Solved '{cam.name}' on {len(self.views)} of frames {self.frame_start}-{self.frame_end} with a "
                 f"{name} lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
         text += outliers + tally.failure_text()
+        poor = settings.last_rms > actions.POOR_FIT_PX
+        if poor:  # keyed, as a single solve writes its best fit, but not called solved
+            zoom = " (a zooming lens? set the Lens to Zoom)" if self.lens_mode == FIXED else ""
+            text = f"The pins cannot all be matched{zoom}: " + text[0].lower() + text[1:]
         settings.last_message = text
-        level = "WARNING" if (tally.failures or outliers) else "INFO"
+        level = "WARNING" if (tally.failures or outliers or poor) else "INFO"
         return AnimationOutcome(
-            True, text, level, frames=(self.frame_start, self.frame_end), failures=list(tally.failures)
+            True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, self.frame_end),
+            failures=list(tally.failures),
         )
 
     def _error(self, text, code) -> AnimationOutcome:

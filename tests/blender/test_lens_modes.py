@@ -115,6 +115,10 @@ def jitter(positions):
     return float(np.sqrt(np.mean(np.sum(d2 * d2, axis=1))))
 
 
+def actions_poor_fit():
+    return addon("actions").POOR_FIT_PX
+
+
 def run(lens_mode, frames, **kw):
     return addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=frames, lens_mode=lens_mode, **kw)
 
@@ -213,8 +217,11 @@ def test_zoom_follows_a_zooming_lens_and_keys_outside_the_range_stay(empty_scene
     want = [zoom((f - 1) / (n - 1)) for f in range(2, n)]
     assert lens[2:n] == pytest.approx(want, rel=1e-4)  # a zoom at constant speed: no second difference to smooth
     # A Fixed lens cannot follow it.
+    cam.tltc.robust = False
     outcome = addon("animation").solve_animation(bpy.context, frame_start=2, frame_end=n - 1, lens_mode="FIXED")
-    assert outcome.ok and cam.tltc.last_rms > 1.0  # noise-free tracks: a lens that cannot zoom misses them
+    assert cam.tltc.last_rms > actions_poor_fit()  # noise-free tracks: a lens that cannot zoom misses them
+    assert outcome.ok and outcome.level == "WARNING" and outcome.code == "poor_fit"
+    assert outcome.message.startswith("The pins cannot all be matched (a zooming lens? set the Lens to Zoom)")
 
 
 def test_stop_keys_nothing_and_the_whole_run_is_one_undo_step(empty_scene, tmp_path):
