@@ -38,6 +38,7 @@ from .refusals import Refusal
 
 MODE_NAMES = {FIXED: "Fixed", ZOOM: "Zoom"}
 OUTLIERS_SHOWN = 6
+BATCH = 16  # frames read through a lens before their start solves: their targets undistorted in one call
 ROBUST_ROUNDS = 4  # joint solves at most, each on the pins the one before found within the threshold
 
 
@@ -64,23 +65,29 @@ class ShotRun(AnimationRun):
         zoom = self.lens_mode == ZOOM
         # the unknowns of each frame's own: its pose, and with a zoom its focal (and shift)
         self.own = 3 * solved.location + 3 * solved.rotation + (zoom and solved.focal) + 2 * (zoom and solved.shift)
-        self.views: list[View] = []
+        self.views: list[View] = []  # the frames read, with their start cameras
+        self.pending: list[View] = []  # read, their start cameras not yet solved
+        lens = self.setup.distortion
+        self.batch = BATCH if lens is not None and not lens.identity else 1
         n = len(self.frames)
         self.spaces = [None] * n  # parent_space() at each frame: its camera is written through it
         self.intrs = [None] * n
 
     def step(self, context) -> bool:
-        """Read the next frame (and solve its start camera); True while frames remain."""
+        """Read the next frame (and solve the start cameras of the frames read); True while frames remain."""
         frame = int(self.frames[self.index])
         self.scene.frame_set(frame)
         try:
             self.spaces[self.index] = channels.parent_space(self.cam)
             self.intrs[self.index] = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
-            self.views.append(self._read(context, frame))
+            self.pending.append(self._read(context, frame))
         except (FrameFailure, Refusal, ValueError) as e:
+            self._flush()  # the frames before this one carry the warm start up to it
             self.tally.failed(frame, str(e))
             self.warm.failed()
         self.index += 1
+        if len(self.pending) >= self.batch or self.done:
+            self._flush()
         return not self.done
 
     def _read(self, context, frame) -> View:
@@ -88,24 +95,55 @@ class ShotRun(AnimationRun):
         if 2 * len(active) < self.own:
             need = (self.own + 1) // 2
             raise FrameFailure(f"{len(active)} pin{'s' * (len(active) != 1)} active, a frame's pose needs {need}")
+        return View(self.index, active, points, targets, weights, start, np.ones(len(active), bool))
+
+    def _flush(self) -> None:
+        """Solve the start cameras of the frames read since the last flush, in order (through a
+        lens, their targets undistorted in one call: the lens is the same, and the focal length
+        it is normalised by barely moves over BATCH frames)."""
+        pending, self.pending = self.pending, []
+        if not pending:
+            return
+        lens, parts = self.setup.distortion, [None] * len(pending)
+        if lens is not None and not lens.identity:
+            prev = self.warm.predicted()
+            try:
+                pinhole = lens.undistort(np.concatenate([v.targets for v in pending]), prev.focal,
+                                         prev.principal_point, prev.aspect)  # fmt: skip
+                parts = np.split(pinhole, np.cumsum([len(v.targets) for v in pending])[:-1])
+            except ValueError:  # outside where the lens can be inverted: each frame on its own
+                pass
+        for view, pinhole in zip(pending, parts, strict=True):
+            self._start(view, pinhole)
+            self.views.append(view)
+
+    def _start(self, view: View, pinhole=None) -> None:
+        """The frame's start camera and first inliers, from its own solve warm-started by the frames
+        before (in what is solved; the rest is the scene's at the frame, as read)."""
+        prev, solved, read = self.warm.predicted(), self.setup.solved, view.start
+        start = read.replace(
+            focal=prev.focal if solved.focal else read.focal,
+            position=prev.position if solved.location else read.position,
+            rotation=prev.rotation if solved.rotation else read.rotation,
+            principal_point=prev.principal_point if solved.shift else read.principal_point,
+        )
         try:
-            sol = self._start_solve(points, targets, start, weights)
+            sol = self._start_solve(view.points, view.targets, start, view.weights, pinhole)
         except ValueError:
             sol = None
-        inliers = np.ones(len(active), bool)
+        view.start = start
         if sol is not None and sol.degenerate is None and not sol.behind and (sol.converged or sol.rms <= ON_TARGET_PX):
             self.warm.solved(sol.camera)
-            start = sol.camera.replace(distortion=start.distortion)
+            view.start = sol.camera.replace(distortion=start.distortion)
             if sol.inliers is not None and 2 * int(np.count_nonzero(sol.inliers)) >= self.own:
-                inliers = np.asarray(sol.inliers, bool)
-        # else: the frame on its own cannot settle the camera (the lens shared with the others may):
-        # it starts where the previous frames carry it
-        return View(self.index, active, points, targets, weights, start, inliers)
+                view.inliers = np.asarray(sol.inliers, bool)
+        else:  # the frame on its own cannot settle the camera (the lens shared with the others may):
+            self.warm.failed()  # it starts where the previous frames carry it, the next from anywhere
 
-    def _start_solve(self, points, targets, start, weights) -> core.Solution:
+    def _start_solve(self, points, targets, start, weights, pinhole=None) -> core.Solution:
         """The frame solved on its own, for the joint solve's start, its lens held (the joint solve
-        solves it): through the clip's lens, the targets undistorted by the lens as it starts and
-        solved as a pinhole (core's fast path; the joint solve is the exact one through the lens)."""
+        solves it): through the clip's lens, the targets undistorted by the lens (`pinhole`, or
+        here) and solved as a pinhole (core's fast path; the joint solve is the exact one)."""
         options = self.setup.solved.core_options()
         options.pop("solve_distortion", None)
         options.pop("priors", None)
@@ -113,8 +151,9 @@ class ShotRun(AnimationRun):
         lens = start.distortion
         if lens is not None and not lens.identity:
             try:
-                targets = lens.undistort(targets, start.focal, start.principal_point, start.aspect)
-                start = start.replace(distortion=None)
+                if pinhole is None:
+                    pinhole = lens.undistort(targets, start.focal, start.principal_point, start.aspect)
+                targets, start = pinhole, start.replace(distortion=None)
             except ValueError:  # outside where the lens can be inverted: through the lens
                 pass
         settings = self.cam.tltc
