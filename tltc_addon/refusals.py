@@ -231,6 +231,51 @@ def clip_values(cam, camera, solved, targets) -> dict:
     return values
 
 
+def check_lens_mode(cam, lens_mode, solved, intr, lines=0) -> None:
+    """What an animation run's lens mode (animation.PER_FRAME, FIXED or ZOOM, resolved from AUTO)
+    can solve: lens distortion is one for the whole run, so only a Fixed lens solves it; a joint
+    run (Fixed or Zoom) is perspective only and takes no lines yet (`lines`: how many take part)."""
+    if lens_mode == "PER_FRAME":
+        if solved.distortion:
+            raise Refusal(
+                "animation_distortion",
+                "Solve Animation cannot solve lens distortion frame by frame: the lens is one for every frame, which "
+                f"needs one solve over all of them. Set the Lens of camera '{cam.name}' (TTL Camera > Animation) to "
+                "Fixed, or its Distortion to None (the run then undistorts through the clip's lens on every frame)",
+            )
+        return
+    if intr.orthographic:
+        raise Refusal(
+            "joint_orthographic",
+            f"Camera '{cam.name}' is orthographic: a Fixed or Zoom lens is for perspective cameras; set its Lens "
+            "(TTL Camera > Animation) to Per Frame",
+        )
+    if lens_mode == "ZOOM" and solved.distortion:
+        raise Refusal(
+            "zoom_distortion",
+            f"A Zoom lens cannot solve lens distortion: camera '{cam.name}''s clip holds one focal length and its "
+            "distortion is normalised by it, so it is shared with a Fixed lens only. Set the Lens to Fixed, or the "
+            "Distortion to None",
+        )
+    if lines:
+        raise Refusal(
+            "joint_lines",
+            f"A Fixed or Zoom lens run does not take camera '{cam.name}''s lines yet, only its pins: set its Lens "
+            "(TTL Camera > Animation) to Per Frame, or disable the lines",
+        )
+
+
+def check_shared(cam, solved, intr) -> None:
+    """A solve of every camera sharing cam's data (tltc.solve(shared=True)) is a joint solve:
+    perspective only."""
+    if intr.orthographic:
+        raise Refusal(
+            "shared_orthographic",
+            f"Camera '{cam.name}' is orthographic: Solve Shared Lens is for perspective cameras; solve each camera "
+            "on its own",
+        )
+
+
 def _rotation_values(cam):
     mode = cam.rotation_mode
     if mode == "QUATERNION":

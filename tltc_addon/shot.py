@@ -1,0 +1,354 @@
+"""A run with one lens for the whole shot (cam.tltc.lens_mode FIXED, or AUTO on footage) or a zoom
+(ZOOM): tltc.solve_animation solving the range as one problem (core.solve_views).
+
+It goes in three parts, so nothing is keyed half-way:
+1. `step` reads one frame after the other (frame_set, the pins' points, targets and weights, as a
+   per-frame run does) with a start camera from a warm-started per-frame solve (a one-off from the
+   pins alone, core.initialize, where the warm chain breaks); progress shows and Esc stops here,
+   leaving the scene as it was;
+2. `finish` solves every frame read as one joint least-squares problem: with a FIXED lens one focal
+   length, and the clip's distortion coefficients and the lens shift when they are solved, shared
+   by every frame; with a ZOOM a focal length per frame kept smooth by cam.tltc.focal_smoothing;
+   camera motion smoothed by cam.tltc.smoothing (both in core.solve_views' units); with
+   cam.tltc.robust, each frame's outlying pins (a track that jumps there) left out on that frame;
+3. then keys every frame at once (KeyBuffer), writes the solved distortion into the clip's tracking
+   camera and each pin's outlier frames, in the one undo step of the operator.
+A frame that cannot be read (no pin active, too few pins for a pose, a vertex a modifier removes)
+keeps the previous frame's camera and is reported, as in a per-frame run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import core
+from . import actions, bridge, channels, pins, plate, refusals
+from .animation import (
+    FIXED,
+    ON_TARGET_PX,
+    ZOOM,
+    AnimationOutcome,
+    AnimationRun,
+    FrameFailure,
+)
+from .refusals import Refusal
+
+MODE_NAMES = {FIXED: "Fixed", ZOOM: "Zoom"}
+OUTLIERS_SHOWN = 6
+BATCH = 16  # frames read through a lens before their start solves: their targets undistorted in one call
+ROBUST_ROUNDS = 4  # joint solves at most, each on the pins the one before found within the threshold
+
+
+@dataclass
+class View:
+    """One frame read for the joint solve: its place in the run's frames, the pins active there
+    (places in the pin set), their points (k, 3), targets (k, 2 core pixels) and weights, and the
+    frame's start camera."""
+
+    index: int
+    active: np.ndarray
+    points: np.ndarray
+    targets: np.ndarray
+    weights: np.ndarray
+    start: core.Camera
+    inliers: np.ndarray  # (k,) bool: the pins the frame's own robust solve kept (all when not robust)
+
+
+class ShotRun(AnimationRun):
+    """AnimationRun's contract (prepare, step, done, finish, progress_line) for a joint run."""
+
+    def _begin(self) -> None:
+        solved = self.setup.solved
+        zoom = self.lens_mode == ZOOM
+        # the unknowns of each frame's own: its pose, and with a zoom its focal (and shift)
+        self.own = 3 * solved.location + 3 * solved.rotation + (zoom and solved.focal) + 2 * (zoom and solved.shift)
+        self.views: list[View] = []  # the frames read, with their start cameras
+        self.pending: list[View] = []  # read, their start cameras not yet solved
+        lens = self.setup.distortion
+        self.batch = BATCH if lens is not None and not lens.identity else 1
+        n = len(self.frames)
+        self.spaces = [None] * n  # parent_space() at each frame: its camera is written through it
+        self.intrs = [None] * n
+
+    def step(self, context) -> bool:
+        """Read the next frame (and solve the start cameras of the frames read); True while frames remain."""
+        frame = int(self.frames[self.index])
+        self.scene.frame_set(frame)
+        try:
+            self.spaces[self.index] = channels.parent_space(self.cam)
+            self.intrs[self.index] = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+            self.pending.append(self._read(context, frame))
+        except (FrameFailure, Refusal, ValueError) as e:
+            self._flush()  # the frames before this one carry the warm start up to it
+            self.tally.failed(frame, str(e))
+            self.warm.failed()
+        self.index += 1
+        if len(self.pending) >= self.batch or self.done:
+            self._flush()
+        return not self.done
+
+    def _read(self, context, frame) -> View:
+        active, points, targets, weights, intr, start = self._frame_problem(context, frame)
+        if 2 * len(active) < self.own:
+            need = (self.own + 1) // 2
+            raise FrameFailure(f"{len(active)} pin{'s' * (len(active) != 1)} active, a frame's pose needs {need}")
+        return View(self.index, active, points, targets, weights, start, np.ones(len(active), bool))
+
+    def _flush(self) -> None:
+        """Solve the start cameras of the frames read since the last flush, in order (through a
+        lens, their targets undistorted in one call: the lens is the same, and the focal length
+        it is normalised by barely moves over BATCH frames)."""
+        pending, self.pending = self.pending, []
+        if not pending:
+            return
+        lens, parts = self.setup.distortion, [None] * len(pending)
+        if lens is not None and not lens.identity:
+            prev = self.warm.predicted()
+            try:
+                pinhole = lens.undistort(np.concatenate([v.targets for v in pending]), prev.focal,
+                                         prev.principal_point, prev.aspect)  # fmt: skip
+                parts = np.split(pinhole, np.cumsum([len(v.targets) for v in pending])[:-1])
+            except ValueError:  # outside where the lens can be inverted: each frame on its own
+                pass
+        for view, pinhole in zip(pending, parts, strict=True):
+            self._start(view, pinhole)
+            self.views.append(view)
+
+    def _start(self, view: View, pinhole=None) -> None:
+        """The frame's start camera and first inliers, from its own solve warm-started by the frames
+        before (in what is solved; the rest is the scene's at the frame, as read)."""
+        prev, solved, read = self.warm.predicted(), self.setup.solved, view.start
+        start = read.replace(
+            focal=prev.focal if solved.focal else read.focal,
+            position=prev.position if solved.location else read.position,
+            rotation=prev.rotation if solved.rotation else read.rotation,
+            principal_point=prev.principal_point if solved.shift else read.principal_point,
+        )
+        try:
+            sol = self._start_solve(view.points, view.targets, start, view.weights, pinhole)
+        except ValueError:
+            sol = None
+        view.start = start
+        if sol is not None and sol.degenerate is None and not sol.behind and (sol.converged or sol.rms <= ON_TARGET_PX):
+            self.warm.solved(sol.camera)
+            view.start = sol.camera.replace(distortion=start.distortion)
+            if sol.inliers is not None and 2 * int(np.count_nonzero(sol.inliers)) >= self.own:
+                view.inliers = np.asarray(sol.inliers, bool)
+        else:  # the frame on its own cannot settle the camera (the lens shared with the others may):
+            self.warm.failed()  # it starts where the previous frames carry it, the next from anywhere
+
+    def _start_solve(self, points, targets, start, weights, pinhole=None) -> core.Solution:
+        """The frame solved on its own, for the joint solve's start, its lens held (the joint solve
+        solves it): through the clip's lens, the targets undistorted by the lens (`pinhole`, or
+        here) and solved as a pinhole (core's fast path; the joint solve is the exact one)."""
+        options = self.setup.solved.core_options()
+        options.pop("solve_distortion", None)
+        options.pop("priors", None)
+        options["lock"] = tuple(dict.fromkeys((*options["lock"], "distortion")))
+        lens = start.distortion
+        if lens is not None and not lens.identity:
+            try:
+                if pinhole is None:
+                    pinhole = lens.undistort(targets, start.focal, start.principal_point, start.aspect)
+                targets, start = pinhole, start.replace(distortion=None)
+            except ValueError:  # outside where the lens can be inverted: through the lens
+                pass
+        settings = self.cam.tltc
+        return core.solve(points, targets, start, weights=weights, restart=not self.warm.warm,
+                          robust=settings.robust, threshold=settings.outlier_threshold, **options)  # fmt: skip
+
+    def progress_line(self) -> str:
+        done = self.index
+        return f"tltc: read frame {int(self.frames[done - 1])} ({done}/{len(self.frames)})"
+
+    def finish(self, *, stopped: bool = False) -> AnimationOutcome:
+        """Solve every frame read as one problem and key them all; stopped: key nothing."""
+        cam, settings, tally = self.cam, self.cam.tltc, self.tally
+        name = MODE_NAMES[self.lens_mode]
+        if stopped:
+            self._restore_frame()
+            where = int(self.frames[self.index - 1]) if self.index else self.frame_start
+            text = (
+                f"Stopped at frame {where} while reading frames {self.frame_start}-{self.frame_end}: nothing keyed, "
+                f"the camera is unchanged (a {name} lens is solved over the whole range at once)"
+            )
+            outcome = AnimationOutcome(False, text, "WARNING", "stopped", stopped=True)
+            outcome.failures = list(tally.failures)
+            return outcome
+        if not self.views:
+            return self._error("Solve Animation solved no frame: the camera is unchanged" + tally.failure_text(),
+                               "no_frame_solved")  # fmt: skip
+        try:
+            sol, inliers = self._solve_joint()
+        except ValueError as e:
+            return self._error(f"Cannot solve the frames together: {e}; the camera is unchanged", "cannot_solve")
+        if not sol.converged:
+            return self._error(
+                f"The joint solve of frames {self.frame_start}-{self.frame_end} did not converge ({sol.message}; rms "
+                f"{sol.rms:.3g} px): the camera is unchanged. Check the pins' targets, or set the Lens to Per Frame",
+                "not_converged",
+            )
+        try:
+            lens = refusals.clip_values(cam, sol.cameras[0], self.setup.solved,
+                                        np.concatenate([v.targets for v in self.views]))  # fmt: skip
+            self._key_values(sol)
+        except (Refusal, FrameFailure) as e:
+            return self._error(str(e), getattr(e, "code", "not_finite"))
+        # Everything checked: write it.
+        self.keys.write(cam, len(self.frames), (self.frame_start, self.frame_end))
+        if lens:
+            plate.write(settings.clip, lens)
+        outliers = self._tally(sol, inliers)
+        tally.iterations = sol.iterations  # of the joint solve
+        tally.write_errors(self.setup.pins, settings)
+        self._record(sol)
+        self._restore_frame()
+        if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
+            plate.agree(self.scene, cam)
+        text = (f"Solved '{cam.name}' on {len(self.views)} of frames {self.frame_start}-{self.frame_end} with a "
+                f"{name} lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
+        text += outliers + tally.failure_text()
+        poor = settings.last_rms > actions.POOR_FIT_PX
+        if poor:  # keyed, as a single solve writes its best fit, but not called solved
+            zoom = " (a zooming lens? set the Lens to Zoom)" if self.lens_mode == FIXED else ""
+            text = f"The pins cannot all be matched{zoom}: " + text[0].lower() + text[1:]
+        settings.last_message = text
+        level = "WARNING" if (tally.failures or outliers or poor) else "INFO"
+        return AnimationOutcome(
+            True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, self.frame_end),
+            failures=list(tally.failures),
+        )
+
+    def _error(self, text, code) -> AnimationOutcome:
+        self._restore_frame()
+        outcome = AnimationOutcome.error(text, code)
+        outcome.failures = list(self.tally.failures)
+        return outcome
+
+    def _solve_joint(self) -> tuple:
+        """(core.ViewsSolution, per view (k,) bool inliers). Robust: each frame's own RANSAC (in
+        its start solve) gives its first inliers; the joint solve runs on them, then every pin is
+        classified again against the joint result while that changes the sets (at most
+        ROBUST_ROUNDS), as core.solve_views(robust=True) does, whose own per-frame RANSAC would
+        repeat the start solves'."""
+        settings, solved = self.cam.tltc, self.setup.solved
+        options = solved.core_options()
+        shared = ()
+        if self.lens_mode == FIXED:
+            shared = ("focal",) + ("principal_point",) * solved.shift + ("distortion",) * bool(solved.distortion)
+        views = self.views
+        points, targets = [v.points for v in views], [v.targets for v in views]
+        starts = [v.start for v in views]
+        inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
+        threshold = settings.outlier_threshold
+        sol, used = None, inliers
+        for _ in range(ROBUST_ROUNDS if settings.robust else 1):
+            used = inliers  # the sets this joint solve runs on
+            sol = core.solve_views(
+                points, targets, starts, shared=shared,
+                weights=[np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)],
+                smoothing=settings.smoothing,
+                focal_smoothing=settings.focal_smoothing if self.lens_mode == ZOOM else 0.0,
+                **options,
+            )  # fmt: skip
+            if not settings.robust or not sol.converged:
+                break
+            again = []
+            for r, inl in zip(sol.residuals, inliers, strict=True):
+                new = np.hypot(r[:, 0], r[:, 1]) < threshold
+                again.append(new if 2 * int(np.count_nonzero(new)) >= self.own else inl)
+            if all(np.array_equal(a, b) for a, b in zip(again, inliers, strict=True)):
+                break
+            inliers, starts = again, list(sol.cameras)
+        return sol, used
+
+    def _key_values(self, sol) -> None:
+        """Every frame's channel values into the key buffer: a frame read gets its solved camera, one
+        that could not be read the previous frame's (through its own parent), or the camera as it
+        is before the first. Refusal for a lens Blender cannot hold."""
+        cam, setup = self.cam, self.setup
+        solved_at = {v.index: camera for v, camera in zip(self.views, sol.cameras, strict=True)}
+        path = channels.rotation_path(cam)
+        compat, previous = self.compat, None
+        for i in range(len(self.frames)):
+            camera = solved_at.get(i, previous)
+            intr, space = self.intrs[i], self.spaces[i]
+            if camera is None or intr is None or space is None:
+                values = self.keys.last
+            else:
+                values = channels.all_values(cam, camera, intr, space, compat)
+                if i in solved_at:
+                    values.update(refusals.blender_values(cam, camera, intr, setup.solved))
+                if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):
+                    raise FrameFailure(f"The solved camera has channels that are not numbers at frame "
+                                       f"{int(self.frames[i])}: the camera is unchanged")  # fmt: skip
+                previous = camera
+            self.keys.put(i, values)
+            compat = tuple(values[path])
+
+    def _tally(self, sol, inliers) -> str:
+        """Each pin's errors over the frames where it counted, and the frames it was left out on
+        (pin.outlier_frames, pin.outlier_frame_list); the report's sentence on those."""
+        pinset = self.setup.pins
+        m = len(pinset)
+        out_frames = [[] for _ in range(m)]
+        for view, r, inl in zip(self.views, sol.residuals, inliers, strict=True):
+            errors = np.hypot(r[:, 0], r[:, 1])
+            self.tally.solved(view.active[inl], errors[inl], 0)
+            frame = int(self.frames[view.index])
+            for j in view.active[~inl]:
+                out_frames[int(j)].append(frame)
+        collection = pinset.collection
+        counts = pins.column(collection, "outlier_frames", dtype=np.int32) * 0
+        counts[pinset.rows] = [len(f) for f in out_frames]
+        collection.foreach_set("outlier_frames", counts)
+        collection.foreach_set("is_outlier", np.zeros(len(collection), dtype=bool))
+        for pin, frames in zip(pinset.items, out_frames, strict=True):
+            text = pins.frames_to_text(frames)
+            if pin.outlier_frame_list != text:
+                pin.outlier_frame_list = text
+        left = [(k, len(f)) for k, f in enumerate(out_frames) if f]
+        if not left:
+            return ""
+        left.sort(key=lambda kn: -kn[1])
+        shown = ", ".join(f"{_named(pinset, k)} on {n} frame{'s' * (n != 1)}" for k, n in left[:OUTLIERS_SHOWN])
+        more = " …" if len(left) > OUTLIERS_SHOWN else ""
+        n = len(left)
+        where = "they" if n != 1 else "it"
+        return f"; {n} pin{'s' * (n != 1)} left out as outliers on the frames where {where} jumped: {shown}{more}"
+
+    def _lens_text(self, sol) -> str:
+        """' (35.02 mm ± 0.013)' for a solved Fixed focal length, else ''."""
+        if self.lens_mode != FIXED or not self.setup.solved.focal:
+            return ""
+        intr = self.intrs[self.views[0].index]
+        lens = intr.focal_to_blender(sol.cameras[0].focal)
+        sd = (sol.sigma or {}).get("focal")
+        return f" ({lens:.4g} mm" + (f" ± {intr.focal_sigma_to_blender(sd, sol.cameras[0].focal):.2g})" if sd else ")")
+
+    def _record(self, sol) -> None:
+        """The run's figures on cam.tltc: the shared lens's sigmas (Fixed), its warnings."""
+        settings = self.cam.tltc
+        settings.last_start = ""
+        settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
+        settings.last_sigma_distortion = (-1.0, -1.0)
+        sigma = sol.sigma or {}
+        if "focal" in sigma:
+            intr = self.intrs[self.views[0].index]
+            settings.last_sigma_lens = intr.focal_sigma_to_blender(sigma["focal"], sol.cameras[0].focal)
+        lens_sigma = sigma.get("distortion") or {}
+        settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
+        settings.warnings.clear()
+        for w in sol.warnings:
+            item = settings.warnings.add()
+            item.code, item.message = w.code, w.message
+
+
+def _named(pinset, k) -> str:
+    """The report's name of a pin, with its track when the pin is named otherwise."""
+    pin = pinset.items[k]
+    track = f" (track '{pin.track}')" if pin.track and pin.track != pin.name else ""
+    return pinset.label(k) + track
