@@ -180,7 +180,13 @@ class Distortion:
 
     def _fold(self) -> float:
         """The radius (normalised; NUKE: distorted, in its own units) beyond which the map folds
-        back or meets a pole: the domain of the monotonic branch."""
+        back or meets a pole: the domain of the monotonic branch (computed once per lens)."""
+        cached = self.__dict__.get("_fold_radius")
+        if cached is None:
+            cached = self.__dict__["_fold_radius"] = self._fold_radius()
+        return cached
+
+    def _fold_radius(self) -> float:
         k = self.coefficients
         if self.model in ("DIVISION", "NUKE"):
             fold = _smallest_positive_root((1.0, -k[0], -3.0 * k[1]))  # (r / den)' = 0
