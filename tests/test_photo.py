@@ -165,14 +165,14 @@ def test_report_says_what_was_set_found_and_guessed():
     ],
 )
 def test_check_file_refuses_what_is_not_an_image(tmp_path, name, data, code):
-    with pytest.raises(photo.Refused) as e:
+    with pytest.raises(photo.Refusal) as e:
         photo.check_file(write(tmp_path, name, data))
     assert e.value.code == code and name in e.value.message
 
 
 def test_check_file_refuses_missing_paths_and_folders(tmp_path):
     for path, code in ((str(tmp_path / "nope.jpg"), "missing"), (str(tmp_path), "not_a_file"), ("", "no_file")):
-        with pytest.raises(photo.Refused) as e:
+        with pytest.raises(photo.Refusal) as e:
             photo.check_file(path)
         assert e.value.code == code
 
@@ -184,7 +184,7 @@ def test_check_file_refuses_an_unreadable_file(tmp_path, monkeypatch):
         raise PermissionError(13, "Permission denied")
 
     monkeypatch.setattr("builtins.open", denied)
-    with pytest.raises(photo.Refused) as e:
+    with pytest.raises(photo.Refusal) as e:
         photo.check_file(path)
     assert e.value.code == "unreadable" and "Permission denied" in e.value.message
 

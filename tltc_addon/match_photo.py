@@ -62,7 +62,7 @@ def _current_copy(image, plan, path: str, blend: str) -> str:
             continue
         try:
             copy = _decode(target, "PNG")
-        except photo.Refused:
+        except photo.Refusal:
             continue
         size = tuple(copy.size)
         bpy.data.images.remove(copy)
@@ -93,7 +93,7 @@ def _write_upright(image, plan, path: str, blend: str) -> str:
                 return target
             except (RuntimeError, OSError) as e:
                 reasons.append(f"{folder}: {e}")
-        raise _Undone(photo.Refused("copy_not_written", _no_copy_message(path, blend, "an upright copy", reasons)))
+        raise _Undone(photo.Refusal("copy_not_written", _no_copy_message(path, blend, "an upright copy", reasons)))
     finally:
         bpy.data.images.remove(out)
 
@@ -110,7 +110,7 @@ def _write_still(path: str, blend: str) -> str:
             return target
         except OSError as e:
             reasons.append(f"{folder}: {e.strerror or e}")
-    raise _Undone(photo.Refused("copy_not_written", _no_copy_message(path, blend, "a one-frame copy", reasons)))
+    raise _Undone(photo.Refusal("copy_not_written", _no_copy_message(path, blend, "a one-frame copy", reasons)))
 
 
 def _no_copy_message(path, blend, what, reasons) -> str:
@@ -132,9 +132,9 @@ def _camera(context, new_camera: bool, name: str):
         return cam
     cam = scene.camera
     if cam is None or cam.type != "CAMERA":
-        raise photo.Refused("no_camera", "The scene has no active camera: set one, or match the photo to a New Camera")
+        raise photo.Refusal("no_camera", "The scene has no active camera: set one, or match the photo to a New Camera")
     if cam.library is not None or cam.data.library is not None:
-        raise photo.Refused("linked_camera", f"Camera '{cam.name}' is linked from a library: make it local first")
+        raise photo.Refusal("linked_camera", f"Camera '{cam.name}' is linked from a library: make it local first")
     return cam
 
 
@@ -198,7 +198,7 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
         if not new_camera:
             _camera(context, False, "")  # refuse before decoding anything
         image = _decode(path, fmt)
-    except photo.Refused as e:
+    except photo.Refusal as e:
         return Outcome.refused(e)
     try:
         meta = photo.read_metadata(path)

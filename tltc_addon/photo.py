@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from . import bundled
+from .refusal import Refusal
 
 # The diagonal of the 36 x 24 mm frame the 35 mm-equivalent focal length refers to (CIPA DC-008, FocalLengthIn35mmFilm).
 FULL_FRAME_DIAGONAL = math.hypot(36.0, 24.0)  # 43.27 mm
@@ -53,48 +54,35 @@ ORIENTATIONS = {
 }
 
 
-class Refused(Exception):
-    """A photo Match Photo will not take: `code` is stable (tests and callers read it), the message
-    says what is wrong (the shape of refusals.Refusal, so actions.Outcome.refused takes it)."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = code
-
-    @property
-    def message(self) -> str:
-        return str(self)
-
-
 def check_file(path: str) -> str:
     """The file's format name (one of FORMATS) when it exists, can be read and starts like an image
-    Match Photo takes; raises Refused otherwise. Blender decodes it afterwards (a JPEG whose header
+    Match Photo takes; raises Refusal otherwise. Blender decodes it afterwards (a JPEG whose header
     is fine may still hold no image), but never a file that fails here."""
     if not path:
-        raise Refused("no_file", "No photo given: choose an image file")
+        raise Refusal("no_file", "No photo given: choose an image file")
     name = os.path.basename(path) or path
     if not os.path.exists(path):
-        raise Refused("missing", f"The photo '{path}' does not exist: check the path")
+        raise Refusal("missing", f"The photo '{path}' does not exist: check the path")
     if not os.path.isfile(path):
-        raise Refused("not_a_file", f"'{path}' is a folder, not a photo: choose an image file")
+        raise Refusal("not_a_file", f"'{path}' is a folder, not a photo: choose an image file")
     try:
         with open(path, "rb") as f:
             head = f.read(16)
     except OSError as e:
         reason = e.strerror or e
-        raise Refused("unreadable", f"The photo '{name}' cannot be read ({reason}): check its permissions") from None
+        raise Refusal("unreadable", f"The photo '{name}' cannot be read ({reason}): check its permissions") from None
     if not head:
-        raise Refused("empty", f"The photo '{name}' is an empty file")
+        raise Refusal("empty", f"The photo '{name}' is an empty file")
     for fmt, magics in FORMATS:
         if any(head.startswith(m) for m in magics):
             return fmt
-    raise Refused("not_an_image", f"'{name}' is not an image Match Photo reads (a {FORMAT_NAMES} file)")
+    raise Refusal("not_an_image", f"'{name}' is not an image Match Photo reads (a {FORMAT_NAMES} file)")
 
 
-def no_image_data(path: str, fmt: str) -> Refused:
+def no_image_data(path: str, fmt: str) -> Refusal:
     """The refusal for a file that starts like an image but that Blender decodes to nothing."""
     name = os.path.basename(path)
-    return Refused(
+    return Refusal(
         "no_image_data",
         f"'{name}' starts like a {fmt} file but holds no image Blender can decode (truncated or damaged)",
     )

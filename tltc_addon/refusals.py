@@ -11,6 +11,7 @@ import numpy as np
 
 from . import bridge
 from .channels import rotation_path
+from .refusal import Refusal
 
 # Drivers on these object channels change the camera's pose; scale does not (it is kept).
 _DELTA_LOCATION = ("delta_location",)
@@ -19,18 +20,6 @@ _DELTA_ROTATION = ("delta_rotation_euler", "delta_rotation_quaternion")
 # bound: a lens of exactly 1 mm comes back from float32 targets as 0.99999 mm. What the clamp
 # changes is measured after writing like everything else.
 _RANGE_SLACK = 1e-4
-
-
-class Refusal(Exception):
-    """A set-up the user can fix: `code` is stable (tests and callers read it), the message says how."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = code
-
-    @property
-    def message(self) -> str:
-        return str(self)
 
 
 def active_camera(scene):
