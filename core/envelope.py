@@ -17,6 +17,7 @@ CAMERA_TOO_FAR = "camera_too_far"
 FOCAL_OUT_OF_RANGE = "focal_out_of_range"
 PINS_COLLAPSED = "pins_collapsed"
 NOT_FINITE = "not_finite"
+CAMERA_ON_PIN = "camera_on_pin"
 
 FAR = 1e3  # camera distance / the pins' extent beyond which the pins cannot place the camera
 LONG_LENS = 1e4  # focal / the targets' spread beyond which no distance within FAR means it
@@ -24,6 +25,7 @@ WIDE_LENS = 1e-2  # focal / the targets' spread below which the pins would span 
 COLLAPSED = 0.05  # spread of the projections / spread of the targets below which the pins collapsed
 EXPLODED = 20.0  # ... above which the (orthographic) scale is beyond what the targets mean
 FEW_PIXELS = 5.0  # a target spread below this tells nothing about collapse
+ON_PIN = 1e-4  # camera distance from a pinned point / the pins' extent below which the camera sits on it
 
 
 def check(problem: Problem, camera: Camera, residuals: np.ndarray, rms: float) -> Warning | None:
@@ -53,6 +55,21 @@ def check(problem: Problem, camera: Camera, residuals: np.ndarray, rms: float) -
                 problem, residuals, FOCAL_OUT_OF_RANGE,
                 f"the solved focal length is {focal:.3g} px, {ratio:.3g} times the pins' spread on the image",
             )  # fmt: skip
+    if not camera.orthographic and extent > 0.0:
+        # A camera on a pinned point (depth ~0) projects it anywhere it likes: it "fits" any target.
+        W = problem.world_points if problem.lined else problem.points[problem.active]
+        d = W - np.asarray(position)
+        near = np.einsum("ij,ij->i", d, d)
+        i = int(np.argmin(near)) if len(near) else -1
+        if i >= 0 and math.sqrt(near[i]) < ON_PIN * extent:
+            pins = (int(np.flatnonzero(problem.active)[i]),) if i < problem.m else ()
+            what = f"pin {pins[0]}" if pins else "an edge pin's endpoint"
+            return Warning(
+                CAMERA_ON_PIN,
+                f"the solved camera sits on {what} ({math.sqrt(near[i]):.3g} away, the pins span {extent:.3g}), "
+                "where a pin fits any target: the result is degenerate and was not taken: check that pin's target",
+                pins,
+            )
     # Collapse (or explosion) shows in the rms, at least |spread of the targets - of the projections|:
     # only then are the spreads compared (the box's half-diagonal is at most sqrt(2 m) rms spreads).
     if spread_t > FEW_PIXELS and rms * math.sqrt(2 * problem.m) >= (1.0 - COLLAPSED) * spread_t:

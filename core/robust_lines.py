@@ -21,6 +21,8 @@ from .quaternion import from_matrix
 from .refine import refine
 from .restart import solve_problem
 from .solution import Solution
+from .start import _pinhole
+from .vanishing import group_directions, start_from_directions
 
 SAMPLE = 6  # pins (points or edges) a hypothesis is drawn from
 
@@ -81,41 +83,51 @@ def ransac_lines(problem: Problem, camera: Camera, threshold: float, *, initiali
     best_inl, best_cost = score(plain.camera)
     if plain.degenerate is None and all(np.array_equal(i, a) for i, a in zip(best_inl, active, strict=True)):
         return _with_inliers(plain, all_in)
+    if not sound(problem, best_inl, plain.camera):
+        best_cost = math.inf  # a consensus that fits anything (or sees less than all the pins) cannot win
     fresh = None
     pins = [("p", i) for i in np.flatnonzero(active[0])] + [("e", i) for i in np.flatnonzero(active[1])]
     n_pins = len(pins)
+    groups = _direction_groups(problem, active[2])
     rng = np.random.default_rng(seed)
+    pinhole = _pinhole_pins(problem, camera)
 
     def samples_for(inl) -> int:
-        good = sum(int(np.count_nonzero(i)) for i in inl[:2])  # point and edge inliers
-        ratio = max(good / max(n_pins, 1), 1e-3) ** SAMPLE
+        """Samples for `confidence` of one all-inlier sample at this consensus's inlier ratios."""
+        ratios = [max(int(np.count_nonzero(i & a)) / max(int(np.count_nonzero(a)), 1), 1e-3)
+                  for i, a in zip(inl, active, strict=True)]  # fmt: skip
+        good = max(sum(int(np.count_nonzero(i)) for i in inl[:2]) / max(n_pins, 1), 1e-3)
+        chances = []
+        if dlt:
+            chances.append(good**SAMPLE)
+        if groups:
+            chances.append(ratios[2] ** (2 * len(groups)) * good ** min(2, n_pins))
+        ratio = max(chances) if chances else 1.0
         return math.ceil(math.log(1 - confidence) / math.log1p(-ratio)) if 0 < ratio < 1 else 1
 
     focal = camera.focal if "focal" in problem.locked else None
-    if n_pins >= SAMPLE + 2:
-        needed, k = samples_for(best_inl), 0
-        while k < min(needed, max_samples):
-            k += 1
-            chosen = rng.choice(n_pins, SAMPLE, replace=False)
-            ip = np.array([pins[c][1] for c in chosen if pins[c][0] == "p"], dtype=int)
-            ie = np.array([pins[c][1] for c in chosen if pins[c][0] == "e"], dtype=int)
-            E = (problem.edges[0][ie], problem.edges[1][ie]) if len(ie) else (np.zeros((0, 2, 3)), np.zeros((0, 2, 2)))
-            try:
-                f, R, C = _from_dlt_lines(problem.points[ip], problem.targets[ip], E, camera.principal_point,
-                                          camera.aspect, focal)  # fmt: skip
-                start = Camera(f, camera.principal_point, from_matrix(R), tuple(C), camera.aspect,
-                               distortion=camera.distortion)  # fmt: skip
-            except (ValueError, np.linalg.LinAlgError):
-                continue
-            inl, cost = score(start)
-            if cost < best_cost:
-                if sum(int(np.count_nonzero(i)) for i in inl[:2]) >= SAMPLE:
-                    better = refine(kept(inl), start, 10, 1e-10).camera  # LO-RANSAC
-                    inl_lo, cost_lo = score(better)
-                    if cost_lo < cost:
-                        start, inl, cost = better, inl_lo, cost_lo
-                best_inl, best_cost, fresh = inl, cost, start
-                needed = samples_for(inl)
+    dlt = n_pins >= SAMPLE + 2
+    kinds = (["dlt"] if dlt else []) + (["directions"] if groups else [])
+    needed, k = samples_for(best_inl), 0
+    while kinds and k < min(needed, max_samples):
+        kind = kinds[k % len(kinds)]
+        k += 1
+        if kind == "dlt":
+            start = _dlt_hypothesis(problem, camera, pins, rng.choice(n_pins, SAMPLE, replace=False), focal)
+        else:
+            start = _direction_hypothesis(problem, camera, pinhole, groups, pins, rng, focal)
+        if start is None:
+            continue
+        inl, cost = score(start)
+        if cost < best_cost and sound(problem, inl, start):
+            better = refine(kept(inl), start, 10, 1e-10).camera  # LO-RANSAC
+            inl_lo, cost_lo = score(better)
+            if cost_lo < cost and sound(problem, inl_lo, better):
+                start, inl, cost = better, inl_lo, cost_lo
+            best_inl, best_cost, fresh = inl, cost, start
+            needed = samples_for(inl)
+    if not math.isfinite(best_cost):  # no consensus means anything: every pin counts
+        return _with_inliers(plain, all_in)
     inliers, sol, refined = best_inl, None, 0
     used = inliers
     for _ in range(4):
@@ -127,18 +139,20 @@ def ransac_lines(problem: Problem, camera: Camera, threshold: float, *, initiali
             tries = [solve_problem(problem_in, c, **warm) for c in starts]
         except ValueError:
             break
-        sol = min(tries, key=lambda t: (not t.converged, t.rms))
+        sol = min(tries, key=lambda t: (t.degenerate is not None, not t.converged, t.rms))
         refined += sol.iterations
         used = inliers
         new, _ = score(sol.camera)
         if all(np.array_equal(a, b) for a, b in zip(new, inliers, strict=True)):
             break
-        if sum(int(np.count_nonzero(i)) for i in new) < SAMPLE:
+        if not sound(problem, new, sol.camera):
             break
         inliers = new
     # Leaving pins out must not make the capped cost worse (by more than its round-off and noise:
     # 1%; at equal cost the solve without the pins beyond the threshold is the unbiased one).
-    if sol is None or (score(sol.camera)[1] > 1.01 * score(plain.camera)[1] and plain.converged):
+    if sol is None or sol.degenerate is not None or not sound(problem, used, sol.camera):
+        return _with_inliers(plain, all_in)
+    if plain.converged and (score(sol.camera)[1] > 1.01 * score(plain.camera)[1] or not sol.converged):
         return _with_inliers(plain, all_in)
     outliers = total - sum(int(np.count_nonzero(u)) for u in used)
     warnings = []
@@ -156,6 +170,108 @@ def ransac_lines(problem: Problem, camera: Camera, threshold: float, *, initiali
     full = sol.replace(problem=problem)
     return _with_inliers(full, used).replace(outliers=tuple(warnings), iterations=plain.iterations + refined,
                                              start="initialize" if fresh is not None else plain.start)  # fmt: skip
+
+
+def sound(problem: Problem, inliers, camera: Camera) -> bool:
+    """Can a consensus (inlier masks of the points, edges and direction segments) mean anything:
+    does it determine at `camera` every parameter that all the active pins determine (the rank of
+    its rows of the Jacobian, columns scaled as core.newton scales them, Sec. 5.2, equals that of
+    all the active pins' rows) with at least one equation to spare (Sec. 5.1's redundancy: 2 per
+    point and edge pin, 1 per direction segment)? A few segments that fit some camera exactly,
+    or segments alone where point pins see the position, fit whatever chance gave them."""
+    count = [int(np.count_nonzero(i)) for i in inliers]
+    equations = 2 * count[0] + 2 * count[1] + count[2]
+    free = list(problem.free)
+    if equations <= 0 or not free:
+        return bool(equations > 0)
+    f, C = camera.focal, np.asarray(camera.position, dtype=float)
+    held = line_pins.held_segments(problem, camera)
+    scale = problem.rms_distance(C)
+    _, _, J, _ = line_pins.stacked_blocks(problem, f, camera.rotation_matrix, C, camera.principal_point,
+                                          camera.aspect, camera.distortion, 1e-9 * scale, True, held)  # fmt: skip
+    if not np.isfinite(J).all():
+        return False
+    # Columns as core.newton scales them: focal and principal point relative to f, position to the distance.
+    D = np.array([f, scale, scale, scale, 1.0, 1.0, 1.0, f, f] + [1.0] * (J.shape[1] - 9))
+    Js = J[:, free] * D[free]
+    rows_all = np.concatenate([np.repeat(a, 2) for a in _masks(problem, None)])
+    rows_in = np.concatenate([np.repeat(a, 2) for a in _masks(problem, inliers)])
+    s_all = np.linalg.svd(Js[rows_all], compute_uv=False)
+    if not len(s_all) or not s_all[0] > 0.0:
+        return False
+    tol = 1e-8 * s_all[0]
+    rank_all = int(np.count_nonzero(s_all > tol))
+    rank_in = int(np.count_nonzero(np.linalg.svd(Js[rows_in], compute_uv=False) > tol)) if rows_in.any() else 0
+    return rank_in == rank_all and equations > rank_in
+
+
+def _masks(problem: Problem, inliers) -> list:
+    """The active pins of each kind (points, edges, direction segments), within `inliers` when given."""
+    out = [problem.weights > 0.0]
+    out.append(problem.edges[2] > 0.0 if problem.edges else np.zeros(0, bool))
+    out.append(problem.directions[2] > 0.0 if problem.directions else np.zeros(0, bool))
+    return out if inliers is None else [a & i for a, i in zip(out, inliers, strict=True)]
+
+
+def _direction_groups(problem: Problem, active) -> list:
+    """The active direction segments' rows grouped by direction, the groups with 2 or more (a
+    vanishing point each, core.vanishing), or [] when fewer than two such groups fix no rotation."""
+    if not problem.directions:
+        return []
+    rows = np.flatnonzero(active)
+    groups = [rows[g] for _, g in group_directions(problem.directions[0][rows])] if len(rows) else []
+    groups = [g for g in groups if len(g) >= 2]
+    return groups if len(groups) >= 2 else []
+
+
+def _pinhole_pins(problem: Problem, camera: Camera) -> tuple:
+    """(targets, edge lines, direction segments) in pixels with `camera`'s lens taken out (the
+    closed forms are pinhole), or as they are where the lens cannot be inverted."""
+    T = problem.targets
+    E = problem.edges[1] if problem.edges else None
+    S = problem.directions[1] if problem.directions else None
+    if camera.distorted:
+        try:
+            T = _pinhole(camera, T)
+            E = None if E is None else _pinhole(camera, E)
+            S = None if S is None else _pinhole(camera, S)
+        except ValueError:
+            pass
+    return T, E, S
+
+
+def _dlt_hypothesis(problem: Problem, camera: Camera, pins, chosen, focal) -> Camera | None:
+    """A camera from the DLT of 6 point and edge pins (core.initialize's _from_dlt_lines), or None."""
+    ip = np.array([pins[c][1] for c in chosen if pins[c][0] == "p"], dtype=int)
+    ie = np.array([pins[c][1] for c in chosen if pins[c][0] == "e"], dtype=int)
+    E = (problem.edges[0][ie], problem.edges[1][ie]) if len(ie) else (np.zeros((0, 2, 3)), np.zeros((0, 2, 2)))
+    try:
+        f, R, C = _from_dlt_lines(problem.points[ip], problem.targets[ip], E, camera.principal_point, camera.aspect,
+                                  focal)  # fmt: skip
+        return Camera(f, camera.principal_point, from_matrix(R), tuple(C), camera.aspect,
+                      distortion=camera.distortion)  # fmt: skip
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+
+
+def _direction_hypothesis(problem: Problem, camera: Camera, pinhole, groups, pins, rng, focal) -> Camera | None:
+    """A camera from two segments of each direction (their vanishing points: the focal length and
+    rotation in closed form, core.vanishing) and up to two point or edge pins for its position
+    (with the rotation held, position_for_rotation), or None when they fix none."""
+    T, E, S = pinhole
+    rows = np.concatenate([rng.choice(g, 2, replace=False) for g in groups])
+    chosen = rng.choice(len(pins), min(2, len(pins)), replace=False) if pins else []
+    ip = np.array([pins[c][1] for c in chosen if pins[c][0] == "p"], dtype=int)
+    ie = np.array([pins[c][1] for c in chosen if pins[c][0] == "e"], dtype=int)
+    edges = (problem.edges[0][ie], E[ie]) if len(ie) else None
+    try:
+        s = start_from_directions(problem.directions[0][rows], S[rows], camera.principal_point, camera.aspect,
+                                  focal=focal, solve_principal_point="principal_point" not in problem.locked,
+                                  points=problem.points[ip], targets=T[ip], edges=edges, start=camera)  # fmt: skip
+        return Camera(s.focal, s.principal_point, from_matrix(s.rotation), tuple(s.position), camera.aspect,
+                      distortion=camera.distortion)  # fmt: skip
+    except (ValueError, np.linalg.LinAlgError):
+        return None
 
 
 def _with_inliers(sol: Solution, masks) -> Solution:

@@ -438,19 +438,14 @@ def _preview(context, cam) -> list[str]:
 
 def _diagnose_lines(setup, options) -> list:
     """core's warnings for a pin set with lines (what lines can and cannot determine: parallel_lines,
-    position_unconstrained, focal_undetermined, ...), before solving. core.diagnose takes no lines,
-    so the problem is made as core.solve makes it."""
-    from ..core.line_diagnostics import diagnose_lines
-    from ..core.problem import make_problem
-
+    position_unconstrained, focal_undetermined, ...), before solving: core.diagnose with the lines."""
     try:
-        problem = make_problem(
-            setup.points, setup.targets, setup.weights, options["lock"], None, options["solve_principal_point"],
-            **setup.line_arrays.options(),
+        return core.diagnose(
+            setup.points, setup.targets, setup.start, weights=setup.weights, lock=options["lock"],
+            solve_principal_point=options["solve_principal_point"], **setup.line_arrays.options(),
         )  # fmt: skip
     except ValueError as e:
         return [core.Warning("cannot_solve", f"cannot solve: {e}")]
-    return diagnose_lines(problem, setup.start)
 
 
 def record(settings, sol, intr, rms=None) -> None:

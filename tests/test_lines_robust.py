@@ -1,0 +1,83 @@
+"""Robust solving, the sane envelope and core.diagnose with line pins (issue 12, the review of the
+Blender side): a stray segment in the photo-only workflow, a camera sitting on a pin."""
+
+import inspect
+
+import numpy as np
+import pytest
+from lines_scenes import PHOTO_POINTS, stray_segment_scene
+
+import core
+from core import envelope, quaternion, robust_lines
+from core.diagnostics import OUTLIERS
+from core.problem import make_problem
+
+
+def off(a, b):
+    return max(abs(a.focal / b.focal - 1), np.linalg.norm(np.subtract(a.position, b.position)),
+               quaternion.angle_between(a.rotation, b.rotation))  # fmt: skip
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.03, 0.3])
+def test_a_stray_segment_is_the_outlier_and_both_point_pins_stay(tilt):
+    """Line-only consensuses fit exactly and cannot see the position: they must not win over the one
+    that keeps the point pins. The seventh segment is the only outlier and the camera is the truth."""
+    points, targets, directions, truth, start = stray_segment_scene(tilt)
+    sol = core.solve(points, targets, start, directions=directions, robust=True)
+    assert sol.converged and sol.degenerate is None
+    assert sol.inliers.all()
+    assert sol.direction_inliers.tolist() == [True] * 6 + [False]
+    assert off(sol.camera, truth) < 1e-6
+    assert [w.code for w in sol.outliers] == [OUTLIERS] and sol.outliers[0].pins == ()
+
+
+def test_clean_photo_only_robust_keeps_everything():
+    points, targets, directions, truth, start = stray_segment_scene(None)
+    sol = core.solve(points, targets, start, directions=directions, robust=True)
+    assert sol.inliers.all() and sol.direction_inliers.all() and off(sol.camera, truth) < 1e-6
+
+
+def test_a_consensus_must_see_what_all_the_pins_see_with_an_equation_to_spare():
+    points, targets, directions, truth, _ = stray_segment_scene(0.0)
+    problem = make_problem(points, targets, directions=directions)
+    segs = np.array([True] * 6 + [False])
+    empty = np.zeros(0, bool)
+    assert robust_lines.sound(problem, (np.ones(2, bool), empty, segs), truth)
+    # the six segments alone fit the rotation and lens but leave the position unseen
+    assert not robust_lines.sound(problem, (np.zeros(2, bool), empty, segs), truth)
+    # one point: its depth along its ray is unseen
+    assert not robust_lines.sound(problem, (np.array([True, False]), empty, segs), truth)
+    # two segments a direction of two directions and the two points: 8 equations, 7 unknowns
+    assert robust_lines.sound(problem, (np.ones(2, bool), empty, np.array([1, 1, 1, 1, 0, 0, 0], bool)), truth)
+    # ... and with one segment fewer, exactly determined: it fits anything
+    assert not robust_lines.sound(problem, (np.ones(2, bool), empty, np.array([1, 1, 1, 0, 0, 0, 0], bool)), truth)
+    # with lines alone in the problem the position is no parameter anyone sees
+    lines_only = make_problem(np.zeros((0, 3)), np.zeros((0, 2)), directions=directions)
+    assert robust_lines.sound(lines_only, (empty, empty, segs), truth)
+
+
+def test_a_camera_on_a_pin_is_refused():
+    """The stray segment (tilt 0.1) and the Scale pin's target moved: the solve must not end with the
+    camera sitting on the Scale empty, where that pin fits any target."""
+    points, targets, directions, truth, start = stray_segment_scene(0.1, scale_offset=(0.1, -0.05))
+    problem = make_problem(points, targets, directions=directions)
+    on_pin = truth.replace(position=tuple(PHOTO_POINTS[1] + (1e-7, 2e-7, 1e-7)))
+    bad = envelope.check(problem, on_pin, np.zeros((2, 2)), 1.0)
+    assert bad is not None and bad.code == envelope.CAMERA_ON_PIN and bad.pins == (1,)
+    assert envelope.check(problem, truth, np.zeros((2, 2)), 1.0) is None
+    for robust in (False, True):
+        sol = core.solve(points, targets, start, directions=directions, robust=robust)
+        nearest = np.linalg.norm(PHOTO_POINTS - np.asarray(sol.camera.position), axis=1).min()
+        assert nearest > 0.1 or (sol.degenerate is not None and not sol.converged)
+
+
+def test_core_diagnose_takes_lines_and_their_weights():
+    params = inspect.signature(core.diagnose).parameters
+    assert list(params) == ["points", "targets", "camera", "weights", "lock", "solve_principal_point", "edges",
+                            "directions", "edge_weights", "direction_weights"]  # fmt: skip
+    points, targets, directions, truth, _ = stray_segment_scene(None)
+    found = core.diagnose(points, targets, truth, weights=[0.0, 0.0], directions=directions,
+                          direction_weights=np.ones(6))  # fmt: skip
+    assert "position_unconstrained" in [w.code for w in found]
+    found = core.diagnose(points, targets, truth, weights=[0.0, 0.0], lock=("position",), directions=directions)
+    assert "position_unconstrained" not in [w.code for w in found]
