@@ -28,6 +28,13 @@ from .solution import Solution
 _LINALG = getattr(np.linalg, "_umath_linalg", None)
 _solve = getattr(_LINALG, "solve1", None) or np.linalg.solve
 _EYE = [np.eye(k) for k in range(32)]
+# With line pins the fit can improve without end as the camera backs away with an ever longer lens
+# (toward a parallel projection: a stray segment's large residual then shrinks), by Gauss-Newton
+# steps of a few % of the distance (J^T J overstates the curvature where residuals are large), for
+# hundreds of iterations. RUN_STEPS accepted steps in a row that each grow the focal length and the
+# distance by 1% or more, alike, and gain less than RUN_GAIN of the cost, end the solve as stalled.
+RUN_STEPS = 10
+RUN_GAIN = 0.01
 
 
 def distortion_with(distortion, coefficients):
@@ -125,6 +132,9 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     nu = 2.0
     iterations = 0
     converged = False
+    # Line pins and something in 3D: watch for the camera running off (RUN_STEPS).
+    watch = held is not None and len(problem.world_points) > 0 and problem.extent_3d[0] > 0.0
+    distance, run, runaway = problem.rms_distance(C), 0, False
     if not free:
         converged, message = True, message + "everything is locked"
     elif cost <= exact:
@@ -175,8 +185,17 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 settled = better and behind_new == behind == 0 and rho > 0.5 and small
                 still = still and float(y @ y) <= 1e-12
                 if better:
+                    if watch:  # the dolly zoom: the camera backing away with a lens growing as fast
+                        d_new = problem.rms_distance(C_new)
+                        gf, gd = f_new / f - 1.0, d_new / distance - 1.0
+                        backing = gf > 0.01 and gd > 0.01 and 0.5 < math.log1p(gf) / math.log1p(gd) < 2.0
+                        run = run + 1 if backing and cost - cost_new < RUN_GAIN * cost else 0
+                        distance = d_new
                     f, q, C, pp, k = f_new, q_new, C_new, pp_new, k_new
                     cost, behind, state, h = tried
+                    if watch and run >= RUN_STEPS:
+                        runaway = accepted = True
+                        break
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
                 accepted = True
@@ -187,6 +206,11 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
             nu *= 2.0
             if lam > 1e30 * s2max:
                 break
+        if runaway:
+            message += (f"stalled: for {RUN_STEPS} iterations the camera only backed away with a longer lens, the fit "
+                        f"improving by less than {RUN_GAIN:.0%} a step (it runs off toward an infinitely distant "
+                        "camera): no best fit near here")  # fmt: skip
+            break
         if not accepted:
             # No step lowers the error: a stationary point (MINPACK's gtol), or as close as arithmetic allows.
             gcos = float(np.max(np.abs(g) / np.sqrt(A.diagonal() * cost + 1e-300))) if n else 0.0

@@ -5,7 +5,7 @@ import inspect
 
 import numpy as np
 import pytest
-from lines_scenes import PHOTO_POINTS, stray_segment_scene
+from lines_scenes import BOX_SEGMENTS_3D, PHOTO_POINTS, camera_at, project_segments, stray_segment_scene
 
 import core
 from core import envelope, quaternion, robust_lines
@@ -81,3 +81,36 @@ def test_core_diagnose_takes_lines_and_their_weights():
     assert "position_unconstrained" in [w.code for w in found]
     found = core.diagnose(points, targets, truth, weights=[0.0, 0.0], lock=("position",), directions=directions)
     assert "position_unconstrained" not in [w.code for w in found]
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.03, 0.3])
+def test_without_robust_a_stray_segment_ends_at_an_optimum_or_says_it_stalled_fast(tilt):
+    """The stray segment's large residual shrinks as the camera backs away with an ever longer lens:
+    Gauss-Newton creeps out a few % a step for hundreds of iterations. The solve must end at a
+    stationary point (converged) or stop early and say it stalled (not converged), never run its
+    100 iterations for nothing."""
+    points, targets, directions, truth, start = stray_segment_scene(tilt)
+    sol = core.solve(points, targets, start, directions=directions)
+    assert sol.iterations < 100  # both starts together
+    if sol.converged:
+        J, r, _ = core.lines.stacked_system(sol.problem, sol.camera)
+        g = J[:, list(sol.problem.free)].T @ r
+        assert np.abs(g).max() < 1e-6 * np.linalg.norm(J) * np.linalg.norm(r)
+    else:
+        assert "stalled" in sol.message and "backed away" in sol.message
+    if not sol.converged:  # the run-off is real: from where it stopped, the fit still improves farther out
+        on = core.solve(points, targets, sol.camera, directions=directions, restart=False)
+        assert on.rms < sol.rms and on.camera.focal > sol.camera.focal and "stalled" in on.message
+
+
+def test_distant_cameras_with_long_lenses_and_lines_still_converge():
+    rng = np.random.default_rng(1)
+    for distance, focal in [(30.0, 3000.0), (100.0, 10000.0), (400.0, 40000.0)]:
+        points, targets, directions, truth, start = stray_segment_scene(None)
+        axis = np.subtract(truth.position, (1.0, 1.0, 0.8))
+        eye = (1.0, 1.0, 0.8) + axis / np.linalg.norm(axis) * distance
+        far = camera_at(eye, target=(1.0, 1.0, 0.8), focal=focal)
+        segs = project_segments(far, BOX_SEGMENTS_3D) + rng.normal(scale=0.3, size=(6, 2, 2))
+        for restart in (True, False):
+            sol = core.solve(points, far.project(points), start, directions=(directions[0], segs), restart=restart)
+            assert sol.converged and sol.degenerate is None and sol.rms < 0.5
