@@ -267,13 +267,8 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     except Refusal as e:
         return Outcome.refused(e)
     cam, settings = setup.cam, setup.settings
-    robust_note = ""
     try:
         sol = setup.solve(initialize=initialize, robust=settings.robust, threshold=settings.outlier_threshold)
-        if robust_unsound(setup, sol):  # with lines: a consensus chance could give; every pin counts
-            sol = setup.solve(initialize=initialize)
-            robust_note = ("; Robust could not tell bad pins and lines from good ones here (the few it would keep "
-                           "fit any camera), so every pin and line counts")  # fmt: skip
     except ValueError as e:
         return Outcome.error(f"Cannot solve: {e}", "cannot_solve")
     failed = failure(setup, sol)
@@ -328,38 +323,11 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     elif sol.warnings:
         message += f"; {sol.warnings[0].message}"
         level = "WARNING"
-    if robust_note:
-        message += robust_note
-        level = "WARNING"
     if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
         message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
         level = "WARNING"
     settings.last_message = message
     return Outcome(True, message, level, "poor_fit" if rms > POOR_FIT_PX else "")
-
-
-def robust_unsound(setup, sol) -> bool:
-    """With lines: is a robust solve's consensus one that chance could give, so its outliers mean
-    nothing? When its inliers fit with no redundancy (any few segments fit some camera exactly), or
-    see nothing in 3D (no point or edge pin) while the set-up's pins do and the location is solved
-    (the position is then left where it started, and every point pin looks far off)."""
-    lines = setup.line_arrays
-    if sol.inliers is None or lines is None or not len(lines) or sol.problem is None:
-        return False
-    pin_w, line_w = setup.weights > 0.0, lines.weights() > 0.0
-    pin_in, line_in = sol.inliers & pin_w, lines.inliers(sol) & line_w
-    if np.array_equal(pin_in, pin_w) and np.array_equal(line_in, line_w):
-        return False  # nothing left out
-    m = int(np.count_nonzero(pin_in))
-    k = int(np.count_nonzero(line_in & lines.edge))
-    j = int(np.count_nonzero(line_in & ~lines.edge))
-    seen = m + k > 0
-    problem = sol.problem
-    free = len(problem.free) - (3 if not seen and "position" not in problem.locked else 0)
-    if 2 * m + 2 * k + j - free <= 0:
-        return True
-    had_3d = bool(np.any(pin_w) or np.any(lines.edge & line_w))
-    return had_3d and not seen and setup.solved.location
 
 
 def set_pin_errors(setup, errors, inliers) -> None:

@@ -316,19 +316,33 @@ def test_every_path_refuses_bad_lines_the_same_way(empty_scene, code):
 
 @pytest.mark.parametrize("tilt", [0.0, 0.03, 0.3])
 def test_a_stray_segment_never_gives_a_wrong_camera_reported_as_solved(empty_scene, tilt):
-    """A seventh X segment far off every X edge: core's RANSAC over these pins keeps a consensus that
-    fits some camera exactly (no redundancy, or no point left to see the position) and calls both
-    point pins outliers. Such a consensus means nothing: the solve counts every pin and line
-    instead, and says so, and a camera off the truth is never reported as solved."""
+    """A seventh X segment far off every X edge: core's RANSAC must not keep a consensus that fits
+    some camera exactly (no redundancy, or no point left to see the position) and call both point
+    pins outliers. The stray segment is the one outlier, the camera is recovered, and the report
+    says what was left out. Without Robust the solve is no camera reported as solved at the truth
+    either: a poor fit said as such, or no convergence with the camera unchanged."""
     cam, truth = photo_only(empty_scene)
+    line = cam.tltc.lines.add()
+    line.kind, line.axis = "DIRECTION", "X"
+    line.start, line.end = (0.2, 0.2), (0.5, 0.2 + tilt)
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.ok and outcome.level == "WARNING" and "1 outlier" in outcome.message, outcome.message
+    assert not any(p.is_outlier for p in cam.tltc.pins), outcome.message
+    assert [ln.is_outlier for ln in cam.tltc.lines] == [False] * 6 + [True]
+    assert_recovered(cam, truth)
+
+
+@pytest.mark.parametrize("tilt", [0.0, 0.03, 0.3])
+def test_a_stray_segment_without_robust_is_never_reported_as_solved(empty_scene, tilt):
+    cam, truth = photo_only(empty_scene)
+    cam.tltc.robust = False
     line = cam.tltc.lines.add()
     line.kind, line.axis = "DIRECTION", "X"
     line.start, line.end = (0.2, 0.2), (0.5, 0.2 + tilt)
     before = repr(camera_state(cam))
     outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
     assert not (outcome.ok and outcome.level == "INFO"), outcome.message
-    assert not any(p.is_outlier for p in cam.tltc.pins), outcome.message
     if outcome.ok:
-        assert "cannot all be matched" in outcome.message and "Robust could not tell" in outcome.message
+        assert "cannot all be matched" in outcome.message
     else:
-        assert repr(camera_state(cam)) == before
+        assert repr(camera_state(cam)) == before and outcome.code == "not_converged"
