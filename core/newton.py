@@ -134,7 +134,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     converged = False
     # Line pins and something in 3D: watch for the camera running off (RUN_STEPS).
     watch = held is not None and len(problem.world_points) > 0 and problem.extent_3d[0] > 0.0
-    distance, run, runaway = problem.rms_distance(C), 0, False
+    run, runaway = 0, False
     if not free:
         converged, message = True, message + "everything is locked"
     elif cost <= exact:
@@ -186,11 +186,13 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 still = still and float(y @ y) <= 1e-12
                 if better:
                     if watch:  # the dolly zoom: the camera backing away with a lens growing as fast
-                        d_new = problem.rms_distance(C_new)
-                        gf, gd = f_new / f - 1.0, d_new / distance - 1.0
-                        backing = gf > 0.01 and gd > 0.01 and 0.5 < math.log1p(gf) / math.log1p(gd) < 2.0
-                        run = run + 1 if backing and cost - cost_new < RUN_GAIN * cost else 0
-                        distance = d_new
+                        gf = f_new / f - 1.0
+                        if gf > 0.01 and cost - cost_new < RUN_GAIN * cost:
+                            d_new = problem.rms_distance(C_new)
+                            gd = d_new / problem.rms_distance(C) - 1.0
+                            run = run + 1 if gd > 0.01 and 0.5 < math.log1p(gf) / math.log1p(gd) < 2.0 else 0
+                        else:
+                            run = 0
                     f, q, C, pp, k = f_new, q_new, C_new, pp_new, k_new
                     cost, behind, state, h = tried
                     if watch and run >= RUN_STEPS:
