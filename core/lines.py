@@ -29,10 +29,16 @@ def _unit_lines(a, b) -> np.ndarray:
 
 
 def image_lines(lines) -> np.ndarray:
-    """(k, 3) unit-normal image lines through the two pixel points of each row of lines (k, 2, 2)."""
+    """(k, 3) unit-normal image lines through the two pixel points of each row of lines (k, 2, 2):
+    (x1, y1, 1) x (x2, y2, 1) = (y1 - y2, x2 - x1, x1 y2 - y1 x2) (notes, "Line Basics")."""
     Lp = np.asarray(lines, dtype=float)
-    ones = np.ones((len(Lp), 1))
-    return _unit_lines(np.hstack([Lp[:, 0], ones]), np.hstack([Lp[:, 1], ones]))
+    x1, y1, x2, y2 = Lp[:, 0, 0], Lp[:, 0, 1], Lp[:, 1, 0], Lp[:, 1, 1]
+    L = np.empty((len(Lp), 3))
+    np.subtract(y1, y2, out=L[:, 0])
+    np.subtract(x2, x1, out=L[:, 1])
+    np.subtract(x1 * y2, y1 * x2, out=L[:, 2])
+    n = np.hypot(L[:, 0], L[:, 1])
+    return L / np.where(n > 0.0, n, 1.0)[:, None]
 
 
 def edge_distances(camera: Camera, ends, lines) -> np.ndarray:

@@ -89,6 +89,9 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
          *[stiff["principal_point"] / f] * 2, *[stiff["distortion"]] * K]
     )  # fmt: skip
     inv_d = 1.0 / D[free]
+    # Without a lens the pixels are the same products with or without the Jacobian: a step likely
+    # to be the last is tried by its cost alone (its Jacobian is computed only if the iteration goes on).
+    cost_first = dist is None
 
     def trial(f, q, C, pp, k, linear=True):
         R = to_matrix(q)
@@ -100,7 +103,11 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
             h, r, J, behind = lines.stacked_blocks(problem, f, R, C, pp, a, lens, floor, linear, held)
             h = (h, r[2 * len(h) :])  # the points' residuals, and the lines' (unweighted)
         r = r * rows_w
-        Js = None if J is None else J[:, free] * rows_w[:, None] * inv_d
+        Js = None
+        if J is not None:  # the free columns (a copy), scaled in place: J[:, free] * w * (1 / D)
+            Js = J[:, free]
+            Js *= rows_w[:, None]
+            Js *= inv_d
         if problem.priors:  # the priors' rows, in sigmas, weighed like pixels (core.priors)
             r_p, J_p = prior_rows(problem.priors, f, R, BASE + K, linear)
             r = np.concatenate([r, r_p])
@@ -168,8 +175,9 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 C_new, pp_new, k_new = C + dx[1:4], pp + dx[7:9], k + dx[BASE:]
                 if not np.isfinite(k_new).all():
                     k_new = k
+                last = cost_first and 0.0 < predicted <= 10.0 * tolerance * cost and float(y @ y) <= 1e-12
                 try:
-                    tried = trial(f_new, q_new, C_new, pp_new, k_new)
+                    tried = trial(f_new, q_new, C_new, pp_new, k_new, not last)
                 except ValueError:  # e.g. a lens model pushed where it cannot be evaluated
                     tried = (math.inf, behind, None, h)
                 cost_new, behind_new = tried[0], tried[1]
@@ -203,6 +211,8 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 accepted = True
                 if still or settled or (behind == 0 and cost <= exact):
                     converged, message = True, message + "converged"
+                elif better and last:  # it was not the last: the system there after all
+                    cost, behind, state, h = trial(f, q, C, pp, k)
                 break
             lam = max(lam * nu, 1e-4 * s2max)
             nu *= 2.0
