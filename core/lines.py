@@ -95,15 +95,14 @@ def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
     H = K.T @ G  # K^T g
     Jt = np.zeros((n_params, len(D)))
     Jt[0] = G[0] * U[0] + a * G[1] * U[1]
-    Jt[4:7] = U[_NEXT] * H[_PREV] - U[_PREV] * H[_NEXT]  # u x K^T g
+    np.subtract(U[1] * H[2], U[2] * H[1], out=Jt[4])  # u x K^T g
+    np.subtract(U[2] * H[0], U[0] * H[2], out=Jt[5])
+    np.subtract(U[0] * H[1], U[1] * H[0], out=Jt[6])
     Jt[7:9] = G[:2] * U[2]
     J = np.empty((len(D), 2, n_params))
     J[:, 0] = Jt.T
     np.negative(Jt.T, out=J[:, 1])
     return np.array([r1, -r1]).T, J
-
-
-_NEXT, _PREV = [1, 2, 0], [2, 0, 1]  # the cross product's index cycles
 
 
 def segment_constants(S) -> tuple:
@@ -162,6 +161,11 @@ def held_segments(problem, camera: Camera):
         return None
     if not problem.directions:
         return segment_constants(np.zeros((0, 2, 2)))
+    if not camera.distorted:  # the segments as they are: once per problem
+        cached = problem.__dict__.get("_held")
+        if cached is None:
+            cached = problem.__dict__["_held"] = segment_constants(np.asarray(problem.directions[1], dtype=float))
+        return cached
     try:
         return segment_constants(pinhole_segments(camera, problem.directions[1]))
     except ValueError:
@@ -240,11 +244,13 @@ def final_residuals(problem, line_r, point_err2) -> tuple:
     k = len(problem.edges[0]) if problem.edges else 0
     edge_r, direction_r = line_r[: 2 * k].reshape(-1, 2), line_r[2 * k :].reshape(-1, 2)
     total, count = float(point_err2.sum()), len(point_err2)
-    for r, pins in ((edge_r, problem.edges), (direction_r, problem.directions)):
+    kinds = zip((edge_r, direction_r), (problem.edges, problem.directions), problem.line_counts, strict=True)
+    for r, pins, n_on in kinds:
         if pins:
-            on = pins[2] > 0.0
-            total += float(np.einsum("ij,ij->", r[on], r[on]))
-            count += int(np.count_nonzero(on))
+            if n_on < len(r):  # some left out (weight 0)
+                r = r[pins[2] > 0.0]
+            total += float(np.einsum("ij,ij->", r, r))
+            count += n_on
     return edge_r, direction_r, math.sqrt(total / count) if count else 0.0
 
 

@@ -73,7 +73,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     dist = camera.distortion
     K = 0 if dist is None else len(dist.names)
     f = camera.focal
-    q = np.asarray(camera.rotation, dtype=float)
+    q = tuple(float(c) for c in camera.rotation)  # Python floats: the quaternion algebra is scalar
     C = np.asarray(camera.position, dtype=float)
     pp = np.asarray(camera.principal_point, dtype=float)
     k = np.asarray(dist.coefficients if dist is not None else (), dtype=float)
@@ -126,7 +126,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 pass
         R_try = align_rotation(P[active], C, target_rays(Tu[active], f, pp, a), w[active])
         if R_try is not None:
-            q_try = np.asarray(from_matrix(R_try), dtype=float)
+            q_try = tuple(float(c) for c in from_matrix(R_try))
             tried = trial(f, q_try, C, pp, k)
             if tried[1] < behind or (tried[1] == behind and tried[0] < cost):
                 q = q_try
@@ -164,18 +164,20 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 y = -_solve(A + lam * _EYE[n], g)
             except np.linalg.LinAlgError:
                 y = np.full(n, np.nan)
-            predicted = lam * float(y @ y) - float(g @ y)  # the linear model's drop of the cost
+            yy = float(y @ y)
+            predicted = lam * yy - float(g @ y)  # the linear model's drop of the cost
             dx = np.zeros(BASE + K)
             dx[free] = y * inv_d
-            f_new = f + dx[0]
+            step = dx.tolist()
+            f_new = f + step[0]
             finite = better = still = False
             if f_new > 0.0 and math.isfinite(f_new) and math.isfinite(predicted):
                 # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
-                q_new = normalize(multiply(exp_map(dx[4:7]), q))
+                q_new = normalize(multiply(exp_map(step[4:7]), q))
                 C_new, pp_new, k_new = C + dx[1:4], pp + dx[7:9], k + dx[BASE:]
-                if not np.isfinite(k_new).all():
+                if K and not np.isfinite(k_new).all():
                     k_new = k
-                last = cost_first and 0.0 < predicted <= 10.0 * tolerance * cost and float(y @ y) <= 1e-12
+                last = cost_first and 0.0 < predicted <= 10.0 * tolerance * cost and yy <= 1e-12
                 try:
                     tried = trial(f_new, q_new, C_new, pp_new, k_new, not last)
                 except ValueError:  # e.g. a lens model pushed where it cannot be evaluated
@@ -189,9 +191,9 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
                 # Stop on the step, not on the cost alone: a lens coefficient moves the cost by 1e-12
                 # of itself where it is still 1e-6 of itself from the optimum.
-                small = float(y @ y) <= 1e-20 * (1.0 + n)
+                small = yy <= 1e-20 * (1.0 + n)
                 settled = better and behind_new == behind == 0 and rho > 0.5 and small
-                still = still and float(y @ y) <= 1e-12
+                still = still and yy <= 1e-12
                 if better:
                     if watch:  # the dolly zoom: the camera backing away with a lens growing as fast
                         gf = f_new / f - 1.0
