@@ -79,6 +79,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     k = np.asarray(dist.coefficients if dist is not None else (), dtype=float)
     m = problem.m
     rows_w = problem.row_weights if problem.lined else np.repeat(w, 2)
+    unit_rows = bool((rows_w == 1.0).all())
     # Direction pins: their segments with this start's lens taken out, held through the iteration.
     held = lines.held_segments(problem, camera)
     scale = problem.rms_distance(C)
@@ -102,11 +103,13 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
         else:  # with the line pins' rows (core.lines) stacked after the points'
             h, r, J, behind = lines.stacked_blocks(problem, f, R, C, pp, a, lens, floor, linear, held)
             h = (h, r[2 * len(h) :])  # the points' residuals, and the lines' (unweighted)
-        r = r * rows_w
+        if not unit_rows:  # (weights of exactly 1 leave every row as it is)
+            r = r * rows_w
         Js = None
         if J is not None:  # the free columns (a copy), scaled in place: J[:, free] * w * (1 / D)
             Js = J[:, free]
-            Js *= rows_w[:, None]
+            if not unit_rows:
+                Js *= rows_w[:, None]
             Js *= inv_d
         if problem.priors:  # the priors' rows, in sigmas, weighed like pixels (core.priors)
             r_p, J_p = prior_rows(problem.priors, f, R, BASE + K, linear)
