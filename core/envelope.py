@@ -55,9 +55,13 @@ def check(problem: Problem, camera: Camera, residuals: np.ndarray, rms: float) -
                 problem, residuals, FOCAL_OUT_OF_RANGE,
                 f"the solved focal length is {focal:.3g} px, {ratio:.3g} times the pins' spread on the image",
             )  # fmt: skip
-    if not camera.orthographic and extent > 0.0:
-        # A camera on a pinned point (depth ~0) projects it anywhere it likes: it "fits" any target.
-        W = problem.world_points if problem.lined else problem.points[problem.active]
+    # A camera on a pinned point (depth ~0) projects it anywhere it likes: it "fits" any target.
+    # (Only a camera within the pins' bounding sphere can be on one: the distances then.)
+    if not camera.orthographic and extent > 0.0 and distance < (0.5 + ON_PIN) * extent:
+        if problem.lined:
+            W = problem.world_points
+        else:
+            W = problem.points if problem.m == len(problem.points) else problem.points[problem.active]
         d = W - np.asarray(position)
         near = np.einsum("ij,ij->i", d, d)
         i = int(np.argmin(near)) if len(near) else -1

@@ -114,3 +114,16 @@ def test_distant_cameras_with_long_lenses_and_lines_still_converge():
         for restart in (True, False):
             sol = core.solve(points, far.project(points), start, directions=(directions[0], segs), restart=restart)
             assert sol.converged and sol.degenerate is None and sol.rms < 0.5
+
+
+def test_a_camera_on_a_point_pin_is_refused_without_lines_too(rng):
+    from synthetic import random_scene
+
+    points, truth = random_scene(rng, 12)
+    weights = np.ones(12)
+    weights[0] = 0.0  # a pin left out does not count, and is not named
+    problem = make_problem(points, truth.project(points), weights)
+    bad = envelope.check(problem, truth.replace(position=tuple(points[5] + 1e-9)), np.zeros((12, 2)), 1.0)
+    assert bad is not None and bad.code == envelope.CAMERA_ON_PIN and bad.pins == (5,)
+    assert envelope.check(problem, truth.replace(position=tuple(points[0])), np.zeros((12, 2)), 1.0) is None
+    assert envelope.check(problem, truth, np.zeros((12, 2)), 1.0) is None
