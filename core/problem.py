@@ -100,20 +100,22 @@ class Problem:
 
     @_lazy
     def world_points(self) -> np.ndarray:
-        """(n, 3) the active points and the active edge pins' endpoints: what the camera sees in 3D."""
-        Pa = self.points[self.active]
+        """(n, 3) the active points and the active edge pins' endpoints: what the camera sees in 3D
+        (read only: it may be the points array itself)."""
+        Pa = self.points if self.m == len(self.points) else self.points[self.active]
         if not self.edges:
             return Pa
         ends, _, w = self.edges
-        return np.vstack([Pa, ends[w > 0.0].reshape(-1, 3)])
+        ends = ends if self.line_counts[0] == len(ends) else ends[w > 0.0]
+        return np.vstack([Pa, ends.reshape(-1, 3)])
 
     @_lazy
     def image_points(self) -> np.ndarray:
         """(n, 2) the active targets and the pixel points of the active line pins."""
-        parts = [self.targets[self.active]]
-        for pins in (self.edges, self.directions):
+        parts = [self.targets if self.m == len(self.targets) else self.targets[self.active]]
+        for pins, on in zip((self.edges, self.directions), self.line_counts, strict=True):
             if pins:
-                parts.append(pins[1][pins[2] > 0.0].reshape(-1, 2))
+                parts.append((pins[1] if on == len(pins[1]) else pins[1][pins[2] > 0.0]).reshape(-1, 2))
         return np.vstack(parts)
 
     # What every refinement of this problem reuses, computed on first use.
