@@ -1,10 +1,15 @@
-"""Robust solving with line pins (issue 12): RANSAC over point and edge pins together, the
-direction pins scored with them (calibration notes, "Robust Linear Method with RANSAC"). A
-hypothesis is the DLT of 6 pins drawn from the points and edges (2 equations each, 12 >= 11:
-core.initialize's _from_dlt_lines); every pin is scored by its error in pixels (a point's
+"""Robust solving with line pins (issue 12): RANSAC over point, edge and direction pins together
+(calibration notes, "Robust Linear Method with RANSAC"). Hypotheses, taking turns: the DLT of 6
+pins drawn from the points and edges (2 equations each, 12 >= 11: core.initialize's
+_from_dlt_lines), and, with two or more directions, two segments of each direction (their
+vanishing points: the focal length and rotation in closed form, core.vanishing) with up to two
+point or edge pins for the position. Every pin is scored by its error in pixels (a point's
 distance from its target, an edge's or a direction segment's larger endpoint distance); MSAC
-keeps the best, LO-RANSAC refines it on its inliers, and the refinement on the inliers is repeated
-while the inlier set changes. Pins whose error stays above the threshold are outliers."""
+keeps the best sound consensus (one that determines everything all the pins determine, with an
+equation to spare: `sound`; a few segments fit any camera, and segments alone leave the
+position unseen, so neither may call the point pins outliers), LO-RANSAC refines it on its
+inliers, and the refinement on the inliers is repeated while the inlier set changes. Pins whose
+error stays above the threshold are outliers."""
 
 from __future__ import annotations
 
@@ -91,6 +96,7 @@ def ransac_lines(problem: Problem, camera: Camera, threshold: float, *, initiali
     groups = _direction_groups(problem, active[2])
     rng = np.random.default_rng(seed)
     pinhole = _pinhole_pins(problem, camera)
+    dlt = n_pins >= SAMPLE + 2
 
     def samples_for(inl) -> int:
         """Samples for `confidence` of one all-inlier sample at this consensus's inlier ratios."""
@@ -106,7 +112,6 @@ def ransac_lines(problem: Problem, camera: Camera, threshold: float, *, initiali
         return math.ceil(math.log(1 - confidence) / math.log1p(-ratio)) if 0 < ratio < 1 else 1
 
     focal = camera.focal if "focal" in problem.locked else None
-    dlt = n_pins >= SAMPLE + 2
     kinds = (["dlt"] if dlt else []) + (["directions"] if groups else [])
     needed, k = samples_for(best_inl), 0
     while kinds and k < min(needed, max_samples):
