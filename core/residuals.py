@@ -80,8 +80,7 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     else:
         J[:, :, 0] = xy  # du/df = x, dv/df = a y (the aspect below)  (Sec. 3.2)
     J[:, :, 1:7] *= fcol[..., None] if f.ndim else f
-    if aspect != 1.0:  # (times 1 is exact: skipped)
-        J[:, 1, :] *= aspect  # v = a f yd + cy
+    J[:, 1, :] *= aspect  # v = a f yd + cy
     J[:, :, 7:9] = 0.0
     J[:, 0, 7] = 1.0
     J[:, 1, 8] = 1.0
