@@ -28,6 +28,13 @@ from .solution import Solution
 _LINALG = getattr(np.linalg, "_umath_linalg", None)
 _solve = getattr(_LINALG, "solve1", None) or np.linalg.solve
 _EYE = [np.eye(k) for k in range(32)]
+# With line pins the fit can improve without end as the camera backs away with an ever longer lens
+# (toward a parallel projection: a stray segment's large residual then shrinks), by Gauss-Newton
+# steps of a few % of the distance (J^T J overstates the curvature where residuals are large), for
+# hundreds of iterations. RUN_STEPS accepted steps in a row that each grow the focal length and the
+# distance by 1% or more, alike, and gain less than RUN_GAIN of the cost, end the solve as stalled.
+RUN_STEPS = 10
+RUN_GAIN = 0.01
 
 
 def distortion_with(distortion, coefficients):
@@ -66,12 +73,13 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     dist = camera.distortion
     K = 0 if dist is None else len(dist.names)
     f = camera.focal
-    q = np.asarray(camera.rotation, dtype=float)
+    q = tuple(float(c) for c in camera.rotation)  # Python floats: the quaternion algebra is scalar
     C = np.asarray(camera.position, dtype=float)
     pp = np.asarray(camera.principal_point, dtype=float)
     k = np.asarray(dist.coefficients if dist is not None else (), dtype=float)
     m = problem.m
     rows_w = problem.row_weights if problem.lined else np.repeat(w, 2)
+    unit_rows = bool((rows_w == 1.0).all())
     # Direction pins: their segments with this start's lens taken out, held through the iteration.
     held = lines.held_segments(problem, camera)
     scale = problem.rms_distance(C)
@@ -82,6 +90,9 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
          *[stiff["principal_point"] / f] * 2, *[stiff["distortion"]] * K]
     )  # fmt: skip
     inv_d = 1.0 / D[free]
+    # Without a lens the pixels are the same products with or without the Jacobian: a step likely
+    # to be the last is tried by its cost alone (its Jacobian is computed only if the iteration goes on).
+    cost_first = dist is None
 
     def trial(f, q, C, pp, k, linear=True):
         R = to_matrix(q)
@@ -92,8 +103,14 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
         else:  # with the line pins' rows (core.lines) stacked after the points'
             h, r, J, behind = lines.stacked_blocks(problem, f, R, C, pp, a, lens, floor, linear, held)
             h = (h, r[2 * len(h) :])  # the points' residuals, and the lines' (unweighted)
-        r = r * rows_w
-        Js = None if J is None else J[:, free] * rows_w[:, None] * inv_d
+        if not unit_rows:  # (weights of exactly 1 leave every row as it is)
+            r = r * rows_w
+        Js = None
+        if J is not None:  # the free columns (a copy), scaled in place: J[:, free] * w * (1 / D)
+            Js = J[:, free]
+            if not unit_rows:
+                Js *= rows_w[:, None]
+            Js *= inv_d
         if problem.priors:  # the priors' rows, in sigmas, weighed like pixels (core.priors)
             r_p, J_p = prior_rows(problem.priors, f, R, BASE + K, linear)
             r = np.concatenate([r, r_p])
@@ -112,7 +129,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 pass
         R_try = align_rotation(P[active], C, target_rays(Tu[active], f, pp, a), w[active])
         if R_try is not None:
-            q_try = np.asarray(from_matrix(R_try), dtype=float)
+            q_try = tuple(float(c) for c in from_matrix(R_try))
             tried = trial(f, q_try, C, pp, k)
             if tried[1] < behind or (tried[1] == behind and tried[0] < cost):
                 q = q_try
@@ -125,6 +142,9 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     nu = 2.0
     iterations = 0
     converged = False
+    # Line pins and something in 3D: watch for the camera running off (RUN_STEPS).
+    watch = held is not None and len(problem.world_points) > 0 and problem.extent_3d[0] > 0.0
+    run, runaway = 0, False
     if not free:
         converged, message = True, message + "everything is locked"
     elif cost <= exact:
@@ -147,19 +167,22 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 y = -_solve(A + lam * _EYE[n], g)
             except np.linalg.LinAlgError:
                 y = np.full(n, np.nan)
-            predicted = lam * float(y @ y) - float(g @ y)  # the linear model's drop of the cost
+            yy = float(y @ y)
+            predicted = lam * yy - float(g @ y)  # the linear model's drop of the cost
             dx = np.zeros(BASE + K)
             dx[free] = y * inv_d
-            f_new = f + dx[0]
+            step = dx.tolist()
+            f_new = f + step[0]
             finite = better = still = False
             if f_new > 0.0 and math.isfinite(f_new) and math.isfinite(predicted):
                 # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
-                q_new = normalize(multiply(exp_map(dx[4:7]), q))
+                q_new = normalize(multiply(exp_map(step[4:7]), q))
                 C_new, pp_new, k_new = C + dx[1:4], pp + dx[7:9], k + dx[BASE:]
-                if not np.isfinite(k_new).all():
+                if K and not np.isfinite(k_new).all():
                     k_new = k
+                last = cost_first and 0.0 < predicted <= 10.0 * tolerance * cost and yy <= 1e-12
                 try:
-                    tried = trial(f_new, q_new, C_new, pp_new, k_new)
+                    tried = trial(f_new, q_new, C_new, pp_new, k_new, not last)
                 except ValueError:  # e.g. a lens model pushed where it cannot be evaluated
                     tried = (math.inf, behind, None, h)
                 cost_new, behind_new = tried[0], tried[1]
@@ -171,22 +194,40 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                 rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
                 # Stop on the step, not on the cost alone: a lens coefficient moves the cost by 1e-12
                 # of itself where it is still 1e-6 of itself from the optimum.
-                small = float(y @ y) <= 1e-20 * (1.0 + n)
+                small = yy <= 1e-20 * (1.0 + n)
                 settled = better and behind_new == behind == 0 and rho > 0.5 and small
-                still = still and float(y @ y) <= 1e-12
+                still = still and yy <= 1e-12
                 if better:
+                    if watch:  # the dolly zoom: the camera backing away with a lens growing as fast
+                        gf = f_new / f - 1.0
+                        if gf > 0.01 and cost - cost_new < RUN_GAIN * cost:
+                            d_new = problem.rms_distance(C_new)
+                            gd = d_new / problem.rms_distance(C) - 1.0
+                            run = run + 1 if gd > 0.01 and 0.5 < math.log1p(gf) / math.log1p(gd) < 2.0 else 0
+                        else:
+                            run = 0
                     f, q, C, pp, k = f_new, q_new, C_new, pp_new, k_new
                     cost, behind, state, h = tried
+                    if watch and run >= RUN_STEPS:
+                        runaway = accepted = True
+                        break
                 lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 nu = 2.0
                 accepted = True
                 if still or settled or (behind == 0 and cost <= exact):
                     converged, message = True, message + "converged"
+                elif better and last:  # it was not the last: the system there after all
+                    cost, behind, state, h = trial(f, q, C, pp, k)
                 break
             lam = max(lam * nu, 1e-4 * s2max)
             nu *= 2.0
             if lam > 1e30 * s2max:
                 break
+        if runaway:
+            message += (f"stalled: for {RUN_STEPS} iterations the camera only backed away with a longer lens, the fit "
+                        f"improving by less than {RUN_GAIN:.0%} a step (it runs off toward an infinitely distant "
+                        "camera): no best fit near here")  # fmt: skip
+            break
         if not accepted:
             # No step lowers the error: a stationary point (MINPACK's gtol), or as close as arithmetic allows.
             gcos = float(np.max(np.abs(g) / np.sqrt(A.diagonal() * cost + 1e-300))) if n else 0.0
