@@ -155,6 +155,7 @@ ASTRAY = {
     "focal_out_of_range": "it asks for a focal length (or orthographic scale) the pins' spread cannot mean",
     "pins_collapsed": "every pin would land on nearly one spot of the frame",
     "not_finite": "its numbers are not finite",
+    "camera_on_pin": "the camera ended on one of the pinned points, which it cannot see from there",
 }
 
 
