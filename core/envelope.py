@@ -18,6 +18,7 @@ FOCAL_OUT_OF_RANGE = "focal_out_of_range"
 PINS_COLLAPSED = "pins_collapsed"
 NOT_FINITE = "not_finite"
 CAMERA_ON_PIN = "camera_on_pin"
+CODES = (CAMERA_TOO_FAR, FOCAL_OUT_OF_RANGE, PINS_COLLAPSED, NOT_FINITE, CAMERA_ON_PIN)
 
 FAR = 1e3  # camera distance / the pins' extent beyond which the pins cannot place the camera
 LONG_LENS = 1e4  # focal / the targets' spread beyond which no distance within FAR means it

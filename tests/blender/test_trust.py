@@ -221,3 +221,10 @@ def test_pins_in_an_excluded_collection_are_refused(rig):
     assert "excluded collection" in outcome.message
     with pytest.raises(RuntimeError, match="does not evaluate"):
         bpy.ops.tltc.solve_animation(frame_start=1, frame_end=3)
+
+
+def test_every_way_a_solve_can_go_astray_has_its_sentence(installed):
+    import importlib
+
+    envelope = importlib.import_module("bl_ext.user_default.tltc.core.envelope")
+    assert set(envelope.CODES) <= set(addon("actions").ASTRAY)
