@@ -97,4 +97,5 @@ def _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df) -> None:
     else:
         J[:, :, 0] = xy  # du/df = x, dv/df = a y (the aspect below)  (Sec. 3.2)
     J[:, :, 1:7] *= fcol[..., None] if f.ndim else f
-    J[:, 1, :] *= aspect  # v = a f yd + cy
+    J[:, 1, :7] *= aspect  # v = a f yd + cy (columns 7-8, not yet written, are the principal point's)
+    J[:, 1, BASE:] *= aspect
