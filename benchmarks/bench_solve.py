@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks import harness, report, scenes, solvers
+from benchmarks import harness, report, scenes, sections, solvers
 from benchmarks.peers import gleicher_witkin
 
 HERE = Path(__file__).resolve().parent
@@ -70,7 +70,7 @@ def main() -> int:
     print()
     for n in report.notes():
         print("note:", n)
-    report.write_section(HERE / "results.md", "bench_solve",
+    sections.write_section(HERE / "results.md", "bench_solve",
                          report.markdown(main_table, refine_table, conv_table, checks, elapsed))  # fmt: skip
     report.plot(results, main_solvers, HERE / "solve_time.png")
     print(f"\nwrote {HERE / 'results.md'} and {HERE / 'solve_time.png'}; total {time.perf_counter() - t_start:.1f} s")

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import core
-from benchmarks import report
+from benchmarks import sections
 from benchmarks.harness import time_interleaved
 from core import quaternion
 from core.distortion import Distortion
@@ -338,7 +338,7 @@ def markdown(shot_rows, times, zhang, elapsed, versions):
 
 
 def write_section(text):
-    report.write_section(HERE / "results.md", "bench_views", text)
+    sections.write_section(HERE / "results.md", "bench_views", text)
 
 
 def main() -> int:
