@@ -16,13 +16,16 @@ from core.distortion import Distortion
 from tests import realdata
 from tests.synthetic import look_at
 
-# Independent residuals (scipy's Rotation, OpenCV's formulas), for the optimum checks.
+# Independent residuals (OpenCV's formulas, Rodrigues' rotation vectors), for the optimum checks.
 
 
 def _rotvec(R):
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(R).as_rotvec()
+    """The rotation vector of R (angle times unit axis; the rotations here are far from a half turn)."""
+    angle = math.acos(max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0)))
+    if angle < 1e-12:
+        return np.zeros(3)
+    skew = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return skew * (angle / (2.0 * math.sin(angle)))
 
 
 def _rodrigues(rv):
@@ -74,15 +77,19 @@ def _params(cameras, coefficients):
 
 
 def _least_squares_optimum(start, objects, images, n_shared, aspect, lens):
-    scipy_optimize = pytest.importorskip("scipy.optimize", reason="scipy (a bench peer) is not installed")
     args = (objects, images, n_shared, aspect, lens)
-    fit = scipy_optimize.least_squares(_independent_residuals, start, args=args, method="lm", xtol=1e-15, ftol=1e-15,
-                                       gtol=1e-15, max_nfev=20000)  # fmt: skip
+    try:  # scipy is a bench peer: where it is installed, MINPACK's LM first
+        from scipy.optimize import least_squares
+    except ImportError:
+        x = np.asarray(start, dtype=float)
+    else:
+        x = least_squares(_independent_residuals, start, args=args, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                          max_nfev=20000).x  # fmt: skip
     # MINPACK stops on a small damped step, ~1e-6 short along the weakest direction (k2 here):
-    # Gauss-Newton steps finish it, by least squares (no normal equations) on the Jacobian from
-    # complex steps (exact to round-off, unlike differences, whose error shifts a weak optimum).
-    x = fit.x
-    for _ in range(8):  # linear convergence along the weak direction: a factor of ~5 per step
+    # Gauss-Newton steps finish it (or, without scipy, find the optimum from the start given), by
+    # least squares (no normal equations) on the Jacobian from complex steps (exact to round-off,
+    # unlike differences, whose error shifts a weak optimum).
+    for _ in range(12):  # linear convergence along the weak direction: a factor of ~5 per step
         r = _independent_residuals(x, *args)
         J = np.empty((len(r), len(x)))
         for j in range(len(x)):
