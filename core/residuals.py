@@ -66,10 +66,18 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     n = len(P)
     K = len(distortion.names) if distortion is not None else 0
     J = np.empty((n, 2, BASE + K))
-    if R.ndim == 2 and f.ndim == 0 and not lens:
-        # one pinhole camera: the paper's rows in pixels from core.jacobian's factoring (Sec. 3.2)
+    if R.ndim == 2 and f.ndim == 0:
+        # one camera: the paper's rows from core.jacobian's factoring (Sec. 3.2)
         Xc = X if Z is depth else np.column_stack([X[:, :2], Z])
-        J[:, :, :7] = pinhole_jacobian(Xc, R, float(f), aspect).reshape(n, 2, 7)
+        if not lens:
+            J[:, :, :7] = pinhole_jacobian(Xc, R, float(f), aspect).reshape(n, 2, 7)
+        else:
+            # d(x, y)/d(C, omega) with f = 1, through the lens, then scaled to pixels (f, a f)
+            rows = pinhole_jacobian(Xc, R, 1.0, 1.0).reshape(n, 2, 7)[:, :, 1:]
+            to_pixels = np.array([[float(f)], [float(f) * aspect]])
+            J[:, :, 1:7] = (Dxy @ rows) * to_pixels
+            J[:, :, 0] = (xd + Df * f) * scale  # d(f xd)/df; NUKE's normalisation moves with f
+            J[:, :, BASE:] = Dk * to_pixels
     else:
         _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df)
     J[:, :, 7:9] = 0.0
