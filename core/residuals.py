@@ -44,7 +44,7 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     X = rel @ R.T if R.ndim == 2 else np.einsum("nij,nj->ni", R, rel)  # X = R (P - C)  (Sec. 3.2's T_t, Q_q)
     depth = X[:, 2]
     Z = depth
-    if floor > 0.0 or not np.all(Z > 0.0):
+    if not float(depth.min(initial=np.inf)) > floor:  # some at or behind the camera: clamped, never divided by
         Z = np.maximum(Z, floor if floor > 0.0 else 1e-300)
     iz = 1.0 / Z
     xy = X[:, :2] * iz[:, None]  # the normalised image point (Sec. 3.2's perspective division)
