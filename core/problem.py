@@ -212,7 +212,12 @@ class Problem:
 
     def with_weights(self, weights) -> Problem:
         """The same problem with other row weights (e.g. 0 for the pins left out)."""
-        return dataclasses.replace(self, weights=np.asarray(weights, dtype=float))
+        return self._with(self.points, self.targets, np.asarray(weights, dtype=float))
+
+    def _with(self, points, targets, weights) -> Problem:
+        """The same problem on other point pins (RANSAC's hot path: no dataclasses.replace)."""
+        return Problem(points, targets, weights, self.locked, self.stiffness, self.distortion_columns, self.edges,
+                       self.directions, self.priors)  # fmt: skip
 
     def with_line_weights(self, edge_weights=None, direction_weights=None) -> Problem:
         """The same problem with other weights on its edge and direction pins (None: as they are)."""
@@ -225,9 +230,7 @@ class Problem:
 
     def subset(self, index) -> Problem:
         """The problem on some of the pins (an index or a mask into them)."""
-        return dataclasses.replace(
-            self, points=self.points[index], targets=self.targets[index], weights=self.weights[index]
-        )
+        return self._with(self.points[index], self.targets[index], self.weights[index])
 
 
 def _column_range(A) -> tuple:
