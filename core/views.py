@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import quaternion
+from . import envelope, quaternion
 from .alignment import align_rotation, target_rays
 from .arrowhead import schur_complement, solve_arrowhead
 from .camera import Camera, trusted_camera
@@ -276,6 +276,50 @@ class _Setup:
                 turned += 1
         return (dict(x, q=q) if turned else x), turned
 
+    def astray(self, x, h, active) -> list:
+        """core.envelope's checks on every view at once: a Warning for each way some views left
+        the sane envelope (their indices in `pins`), the joint solve then counting as failed."""
+        F, M = self.F, self.M
+        P, T = self.P.reshape(F, M, 3), self.T.reshape(F, M, 2)
+        f, C = x["f"], x["C"]
+        seen = active.any(axis=1)
+        # views without a pin that counts take their first pin, so no box is empty (they are not judged)
+        used = np.where(seen[:, None], active, np.arange(M)[None, :] == 0)
+        on = used[..., None]
+
+        def box(A, on):  # per view: (the smallest, the largest) of the used rows
+            return np.where(on, A, np.inf).min(axis=1), np.where(on, A, -np.inf).max(axis=1)
+
+        lo, hi = box(P, on)
+        t_lo, t_hi = box(T, on)
+        p_lo, p_hi = box(T + h, on)
+        spread_t = 0.5 * np.hypot(*(t_hi - t_lo).T)
+        spread_p = 0.5 * np.hypot(*(p_hi - p_lo).T)
+        extent = np.linalg.norm(hi - lo, axis=1)
+        distance = np.linalg.norm(C - 0.5 * (hi + lo), axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(spread_t > 0.0, f / spread_t, 1.0)
+        nearest = np.sqrt(np.where(used, ((P - C[:, None, :]) ** 2).sum(axis=2), np.inf).min(axis=1))
+        checks = (
+            (envelope.NOT_FINITE, ~(np.isfinite(f) & np.isfinite(C).all(axis=1)),
+             "the joint solve ran off to numbers that are not finite"),
+            (envelope.CAMERA_TOO_FAR, distance > envelope.FAR * extent,
+             f"cameras ended more than {envelope.FAR:g} times the pins' extent away from them"),
+            (envelope.FOCAL_OUT_OF_RANGE, (ratio > envelope.LONG_LENS) | (ratio < envelope.WIDE_LENS),
+             "the focal length is one the pins' spread on the image cannot mean"),
+            (envelope.CAMERA_ON_PIN, nearest < envelope.ON_PIN * extent,
+             "cameras ended on one of their pinned points, where a pin fits any target"),
+            (envelope.PINS_COLLAPSED, (spread_t > envelope.FEW_PIXELS) & (spread_p < envelope.COLLAPSED * spread_t),
+             "every pin of the view would land on nearly one spot of its frame"),
+        )  # fmt: skip
+        out = []
+        for code, bad, what in checks:
+            views = np.flatnonzero(bad & seen)
+            if len(views):
+                out.append(Warning(code, f"{len(views)} view(s) went astray ({what}): the joint solve is not taken",
+                                   tuple(views.tolist())))  # fmt: skip
+        return out
+
     def distortion(self, coefficients):
         if self.dist is None:
             return None
@@ -317,12 +361,16 @@ class _Setup:
                 text = (f"in {len(off)} view(s) the pins pull the {what} more than {DISAGREES:g} sigma away from its "
                         f"prior ({shown[0]:.4g} +- {shown[1]:.3g}): check the prior, or the pins")  # fmt: skip
                 warnings.append(Warning(f"{name}_prior_disagrees", text, tuple(off.tolist())))
+        astray = self.astray(x, h, active)
+        warnings += astray
+        converged = bool(state["converged"]) and not astray
         if not state["converged"]:
             warnings.append(Warning(NOT_CONVERGED, f"the joint solve did not converge: {state['message']}"))
         return ViewsSolution(
             cameras=cams, rms=rms, rms_views=rms_views, residuals=residuals, sigma=_sigma(self, state, weights),
-            warnings=tuple(warnings), inliers=inliers, converged=bool(state["converged"]),
-            iterations=state["iterations"] if iterations is None else iterations, message=state["message"],
+            warnings=tuple(warnings), inliers=inliers, converged=converged,
+            iterations=state["iterations"] if iterations is None else iterations,
+            message="; ".join([state["message"], *(w.message for w in astray)]),
         )  # fmt: skip
 
 

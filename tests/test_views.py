@@ -475,3 +475,16 @@ def test_a_view_started_facing_away_is_reaimed(rng):
     assert "re-aimed 1" in sol.message
     assert quaternion.angle_between(sol.cameras[2].rotation, truth[2].rotation) < 0.01
     assert sol.rms < 0.5
+
+
+def test_views_that_leave_the_sane_envelope_fail_the_joint_solve(rng):
+    """core.envelope's checks on every view: a camera held 1e5 times the pins' extent away (its
+    position locked there) is not a camera the pins placed, and the joint solve is not taken."""
+    points, targets, truth = _views(rng, 4)
+    good = core.solve_views(points, targets, [_nudged(c, rng) for c in truth])
+    assert good.converged and not [w for w in good.warnings if w.code == "camera_too_far"]
+    far = [c.replace(position=np.asarray(c.position) * 1e5) if i == 2 else c for i, c in enumerate(truth)]
+    sol = core.solve_views(points, targets, far, lock=("position",))
+    (astray,) = [w for w in sol.warnings if w.code == "camera_too_far"]
+    assert astray.pins == (2,) and not sol.converged
+    assert "went astray" in sol.message  # said in the message the add-on's refusal quotes
