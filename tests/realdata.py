@@ -37,18 +37,10 @@ def zhang():
     """Zhang 1998: (model points (256, 3), [undistorted pixels (256, 2) per image], intrinsics,
     [(R, t) per image]) with X_cam = R X + t. Pixels are re-projected through the published
     intrinsics without skew: u = alpha x + u0, v = beta y + v0."""
-    d = _find("zhang1998-msr-calib")
-    model = np.loadtxt(d / "Model.txt").reshape(-1, 2)
-    model = np.column_stack([model, np.zeros(len(model))])
-    nums = np.array((d / "calibration-result-zhang-withdistortion.txt").read_text().split(), dtype=float)
-    alpha, gamma, beta, u0, v0, k1, k2 = nums[:7]
-    poses = []
-    for k in range(5):
-        block = nums[7 + 12 * k : 7 + 12 * (k + 1)]
-        poses.append((block[:9].reshape(3, 3), block[9:12]))
+    model, raw, published, poses = zhang_raw()
+    alpha, gamma, beta, u0, v0, k1, k2 = (published[k] for k in ("alpha", "gamma", "beta", "u0", "v0", "k1", "k2"))
     images = []
-    for k in range(1, 6):
-        uv = np.loadtxt(d / f"data{k}.txt").reshape(-1, 2)
+    for uv in raw:
         yd = (uv[:, 1] - v0) / beta
         xd = (uv[:, 0] - u0 - gamma * yd) / alpha
         x, y = _undistort(xd, yd, (k1, k2))
@@ -60,24 +52,14 @@ def zhang():
 def calib1():
     """OpenCV's calib1 (Bouguet toolbox reference): (object points per view, undistorted pixels per
     view, intrinsics, [(R, t) per view]) with X_cam = R X + t."""
-    nums = (_find("opencv-calib1-bouguet") / "calib1.dat").read_text().split()
-    it = iter(nums)
-    take = lambda n: np.array([float(next(it)) for _ in range(n)])  # noqa: E731
-    _w, _h, cols, rows, views, _flags, _fixed = take(7)
-    n = int(cols * rows)
-    views = int(views)
-    objects = [take(3 * n).reshape(n, 3) for _ in range(views)]
-    pixels = [take(2 * n).reshape(n, 2) for _ in range(views)]
-    fx, fy, cx, cy = take(4)
-    k1, k2, p1, p2 = take(4)
-    rotations = [take(9).reshape(3, 3).T for _ in range(views)]  # stored transposed
-    translations = [take(3) for _ in range(views)]
+    objects, pixels, reference, poses, _size = calib1_raw()
+    fx, fy, cx, cy, k1, k2, p1, p2 = (reference[k] for k in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2"))
     images = []
     for uv in pixels:
         x, y = _undistort((uv[:, 0] - cx) / fx, (uv[:, 1] - cy) / fy, (k1, k2), (p1, p2))
         images.append(np.column_stack([fx * x + cx, fy * y + cy]))
     intrinsics = dict(focal=fx, aspect=fy / fx, principal_point=(cx, cy))
-    return objects, images, intrinsics, list(zip(rotations, translations, strict=True))
+    return objects, images, intrinsics, poses
 
 
 def zhang_raw():

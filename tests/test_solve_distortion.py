@@ -3,7 +3,6 @@
 Bouguet's published images."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +12,8 @@ from core.diagnostics import DISTORTION_UNCONSTRAINED
 from core.initialize import initialize
 from core.quaternion import from_matrix
 from core.residuals import BASE, project_points
+from tests import realdata
 
-EXTERNAL = Path(__file__).resolve().parent.parent.parent / "shared" / "external"
 W, H = 1280, 720
 
 LENSES = {
@@ -174,16 +173,6 @@ def test_pins_near_the_centre_cannot_see_the_lens_and_say_so():
 # Zhang's five images (../shared/external/zhang1998-msr-calib), each solved alone from nothing.
 
 
-def _zhang():
-    root = EXTERNAL / "zhang1998-msr-calib"
-    if not (root / "Model.txt").exists():
-        pytest.skip(f"Zhang's published calibration data is not at {root}")
-    model = np.loadtxt(root / "Model.txt").reshape(-1, 2)
-    P = np.column_stack([model, np.zeros(len(model))])
-    views = [np.loadtxt(root / f"data{i}.txt").reshape(-1, 2) for i in range(1, 6)]
-    return P, views
-
-
 def _optimum_by_gauss_newton(P, T, camera, names, aspect=1.0):
     """An independent optimum of the same residuals: Gauss-Newton on a finite-difference Jacobian
     over (f, rotation vector, C, coefficients), for the test only."""
@@ -238,7 +227,7 @@ def _same_lens(a, b, camera, tol=1e-5):
 
 @pytest.mark.parametrize("pp", [(320.0, 240.0), (303.959, 206.585)], ids=["image-centre", "published-centre"])
 def test_zhangs_images_each_solved_from_nothing_through_a_polynomial_lens_reach_the_optimum(pp):
-    P, views = _zhang()
+    P, views, _, _ = realdata.zhang_raw()
     lens = Distortion("POLYNOMIAL", (0.0, 0.0, 0.0), image_size=(640, 480))
     found = []
     for T in views:
@@ -263,31 +252,9 @@ def test_zhangs_images_each_solved_from_nothing_through_a_polynomial_lens_reach_
 # OpenCV's calib1 (../shared/external/opencv-calib1-bouguet): seven views of a 7 x 5 target, BROWN k1 alone.
 
 
-def _calib1():
-    path = EXTERNAL / "opencv-calib1-bouguet" / "calib1.dat"
-    if not path.exists():
-        pytest.skip(f"OpenCV's calib1 data is not at {path}")
-    words = path.read_text().split()
-    numbers = []
-    for word in words:
-        try:
-            numbers.append(float(word))
-        except ValueError:
-            break  # the toolbox's log begins
-    v = np.array(numbers)
-    n_views, n_points = int(v[4]), int(v[2] * v[3])
-    at = 7
-    P = v[at : at + 3 * n_views * n_points].reshape(n_views, n_points, 3)
-    at += 3 * n_views * n_points
-    T = v[at : at + 2 * n_views * n_points].reshape(n_views, n_points, 2)
-    at += 2 * n_views * n_points
-    fx, fy, cx, cy = v[at : at + 4]
-    kc = v[at + 4 : at + 8]
-    return P, T, (fx, fy, cx, cy), kc
-
-
 def test_calib1_views_each_solved_from_nothing_through_brown_k1_reach_the_optimum():
-    P, views, (fx, fy, cx, cy), kc = _calib1()
+    P, views, ref, _, _ = realdata.calib1_raw()
+    fx, fy, cx, cy = ref["fx"], ref["fy"], ref["cx"], ref["cy"]
     lens = Distortion("BROWN", (0.0,) * 6, image_size=(640, 480))
     found = []
     for Pv, T in zip(P, views, strict=True):
