@@ -32,6 +32,15 @@ def random_scene(rng, m, focal=1200.0, distance=8.0, size=(1280, 720)):
     return points, camera
 
 
+def pose_errors(a, b, distance=8.0):
+    """How far camera a is from b: (relative focal, position over the scene's distance, rotation in radians)."""
+    return (
+        abs(a.focal / b.focal - 1),
+        np.linalg.norm(np.subtract(a.position, b.position)) / distance,
+        quaternion.angle_between(a.rotation, b.rotation),
+    )
+
+
 def perturbed(rng, camera, degrees, focal_fraction, distance_fraction, distance):
     axis = rng.normal(size=3)
     axis /= np.linalg.norm(axis)

@@ -7,16 +7,9 @@ import core
 from core import quaternion
 from core.initialize import initialize_orthographic, orthonormal, rq
 from synthetic import perturbed, random_scene
+from synthetic import pose_errors as errors
 
 DIST = 8.0
-
-
-def errors(a, b):
-    return (
-        abs(a.focal / b.focal - 1),
-        np.linalg.norm(np.subtract(a.position, b.position)) / DIST,
-        quaternion.angle_between(a.rotation, b.rotation),
-    )
 
 
 def test_rq_and_orthonormal(rng):

@@ -13,18 +13,10 @@ from lines_scenes import (
 )
 
 import core
-from core import quaternion
 from core.diagnostics import PARALLEL_LINES
 from core.initialize import initialize_lines
+from synthetic import pose_errors as errors
 from synthetic import random_scene
-
-
-def errors(a, b, distance=8.0):
-    return (
-        abs(a.focal / b.focal - 1),
-        np.linalg.norm(np.subtract(a.position, b.position)) / distance,
-        quaternion.angle_between(a.rotation, b.rotation),
-    )
 
 
 @pytest.mark.parametrize("k", [6, 10, 40])

@@ -19,16 +19,9 @@ from core import quaternion
 from core.diagnostics import FOCAL_UNDETERMINED, PARALLEL_LINES, POSITION_UNCONSTRAINED
 from core.distortion import Distortion
 from synthetic import perturbed, random_scene
+from synthetic import pose_errors as errors
 
 NONE = (np.zeros((0, 3)), np.zeros((0, 2)))
-
-
-def errors(a, b, distance=8.0):
-    return (
-        abs(a.focal / b.focal - 1),
-        np.linalg.norm(np.subtract(a.position, b.position)) / distance,
-        quaternion.angle_between(a.rotation, b.rotation),
-    )
 
 
 def test_edge_pins_alone_from_nothing(rng):
