@@ -57,9 +57,14 @@ def add_pins(cam, obj, indices):
 
 def key_targets_from(scene, cam, camera_at, frames):
     """Key each pin's target at every frame at its projection through camera_at(frame)."""
+    key_targets(scene, cam, frames, lambda f: set_camera(cam, *camera_at(f)))
+
+
+def key_targets(scene, cam, frames, pose):
+    """Key each pin's target at every frame at its projection once pose(frame) has set the camera."""
     for f in frames:
         scene.frame_set(f)
-        set_camera(cam, *camera_at(f))
+        pose(f)
         for pin in cam.tltc.pins:
             v = world_to_camera_view(scene, cam, evaluated_world(pin.object, pin.vertex))
             pin.target = (v.x, v.y)
@@ -342,15 +347,13 @@ def test_rotation_modes_through_an_animated_parent(empty_scene, rng, mode):
     add_pins(cam, obj, range(8))
     worlds = {}
     base = Matrix.LocRotScale(Vector((0.0, -8.0, 1.5)), Euler((1.45, 0.0, 0.0)).to_matrix(), Vector((1, 1, 1)))
-    for f in range(1, 13):  # the truth: orbiting the points, the camera turns 5 radians about Z
-        scene.frame_set(f)
+
+    def orbit(f):  # the truth: orbiting the points, the camera turns 5 radians about Z
         worlds[f] = Matrix.Rotation(5.0 * (f - 1) / 11, 4, "Z") @ base
         cam.matrix_world = worlds[f]
         bpy.context.view_layer.update()
-        for pin in cam.tltc.pins:
-            v = world_to_camera_view(scene, cam, evaluated_world(obj, pin.vertex))
-            pin.target = (v.x, v.y)
-            pin.keyframe_insert("target", frame=f)
+
+    key_targets(scene, cam, range(1, 13), orbit)
     scene.frame_set(1)
     cam.matrix_world = worlds[1]
     bpy.context.view_layer.update()
@@ -549,13 +552,7 @@ def test_orthographic_camera_animation(empty_scene, rng):
         cam.data.ortho_scale, cam.location, cam.rotation_euler = scale, loc, rot
         bpy.context.view_layer.update()
 
-    for f in range(FRAMES[0], FRAMES[1] + 1):
-        scene.frame_set(f)
-        set_ortho(*ortho_truth(f))
-        for pin in cam.tltc.pins:
-            v = world_to_camera_view(scene, cam, evaluated_world(pin.object, pin.vertex))
-            pin.target = (v.x, v.y)
-            pin.keyframe_insert("target", frame=f)
+    key_targets(scene, cam, range(FRAMES[0], FRAMES[1] + 1), lambda f: set_ortho(*ortho_truth(f)))
     scene.frame_set(1)
     set_ortho(*ortho_truth(1))
     assert run(frame_start=FRAMES[0], frame_end=FRAMES[1]) == {"FINISHED"}
@@ -585,13 +582,7 @@ def test_animated_lens_shift_is_solved_when_asked(empty_scene, rng):
         cam.data.shift_x = shift
         bpy.context.view_layer.update()
 
-    for f in range(FRAMES[0], FRAMES[1] + 1):
-        scene.frame_set(f)
-        set_all(*with_shift(f))
-        for pin in cam.tltc.pins:
-            v = world_to_camera_view(scene, cam, evaluated_world(pin.object, pin.vertex))
-            pin.target = (v.x, v.y)
-            pin.keyframe_insert("target", frame=f)
+    key_targets(scene, cam, range(FRAMES[0], FRAMES[1] + 1), lambda f: set_all(*with_shift(f)))
     scene.frame_set(1)
     set_all(*with_shift(1))
     assert run(frame_start=FRAMES[0], frame_end=FRAMES[1]) == {"FINISHED"}
