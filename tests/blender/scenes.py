@@ -152,3 +152,26 @@ def pinned_rig(rng, n):
     pin_vertices(cam, obj, range(n))
     nudge_camera(cam)
     return obj, cam
+
+
+def dot_image(points, size, sigma):
+    """(h, w) top-down image of a sampled Gaussian (sigma px) at each core pixel position (y down,
+    pixel i's centre at i + 0.5)."""
+    w, h = size
+    xs, ys = np.arange(w) + 0.5, np.arange(h) + 0.5
+    img = np.zeros((h, w))
+    for x, y in points:
+        img += np.outer(np.exp(-0.5 * ((ys - y) / sigma) ** 2), np.exp(-0.5 * ((xs - x) / sigma) ** 2))
+    return img
+
+
+def dot_centroid(img, guess, search, radius):
+    """The intensity centroid (core pixels) of the dot nearest `guess`: its brightest pixel within
+    `search` px, then the centroid of the window `radius` px around it."""
+    x0, y0 = int(np.floor(guess[0])), int(np.floor(guess[1]))
+    sub = img[y0 - search : y0 + search + 1, x0 - search : x0 + search + 1]
+    j, i = np.unravel_index(np.argmax(sub), sub.shape)
+    yc, xc = y0 - search + j, x0 - search + i
+    win = np.clip(img[yc - radius : yc + radius + 1, xc - radius : xc + radius + 1], 0.0, None)
+    yy, xx = np.mgrid[yc - radius : yc + radius + 1, xc - radius : xc + radius + 1]
+    return np.array([(win * (xx + 0.5)).sum() / win.sum(), (win * (yy + 0.5)).sum() / win.sum()])

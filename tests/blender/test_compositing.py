@@ -17,6 +17,8 @@ import pytest
 from addon import module
 from mathutils import Vector
 
+from scenes import dot_centroid, dot_image
+
 W, H = 360, 240
 FOCAL = 300.0
 PP_CORE = (196.0, 108.0)  # off centre, y down
@@ -36,28 +38,10 @@ CAMERA_POINTS = np.array([[x, y, 10.0] for x in (-4.6, -2.0, 0.0, 2.3, 4.5) for 
 PLATE_ONLY = np.array([[30.0, 25.0], [330.0, 215.0], [40.0, 210.0]])  # core pixels no sphere covers
 
 
-def gaussians(points):
-    xs, ys = np.arange(W) + 0.5, np.arange(H) + 0.5
-    img = np.zeros((H, W))
-    for x, y in points:
-        img += np.outer(np.exp(-0.5 * ((ys - y) / SIGMA) ** 2), np.exp(-0.5 * ((xs - x) / SIGMA) ** 2))
-    return img
-
-
-def centroid(img, guess, search=6, radius=5):
-    x0, y0 = int(np.floor(guess[0])), int(np.floor(guess[1]))
-    sub = img[y0 - search : y0 + search + 1, x0 - search : x0 + search + 1]
-    j, i = np.unravel_index(np.argmax(sub), sub.shape)
-    yc, xc = y0 - search + j, x0 - search + i
-    win = np.clip(img[yc - radius : yc + radius + 1, xc - radius : xc + radius + 1], 0.0, None)
-    yy, xx = np.mgrid[yc - radius : yc + radius + 1, xc - radius : xc + radius + 1]
-    return np.array([(win * (xx + 0.5)).sum() / win.sum(), (win * (yy + 0.5)).sum() / win.sum()])
-
-
 def plate_clip(tmp_path, dots, model, values):
     rgba = np.zeros((H, W, 4), np.float32)
     rgba[..., 3] = 1.0
-    rgba[..., 0] = gaussians(dots)[::-1]
+    rgba[..., 0] = dot_image(dots, (W, H), SIGMA)[::-1]
     rgba[..., 2] = 0.15  # a dim blue plate, so the composite shows where it is
     image = bpy.data.images.new("plate", W, H, float_buffer=True)
     image.pixels.foreach_set(rgba.ravel())
@@ -147,9 +131,9 @@ def test_the_render_lands_on_the_plate(shot_scene, tmp_path, model):
     assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
     out = render(scene, tmp_path / "composite.exr")
     green, red = out[..., 1], out[..., 0]
-    landed = np.array([centroid(green, p) for p in seen])
+    landed = np.array([dot_centroid(green, p, search=6, radius=5) for p in seen])
     miss = np.hypot(*(landed - seen).T)
-    plate = np.array([centroid(red, p) for p in PLATE_ONLY])
+    plate = np.array([dot_centroid(red, p, search=6, radius=5) for p in PLATE_ONLY])
     print(f"Blender {bpy.app.version_string} {model}: render vs plate worst {miss.max():.3f} px, "
           f"median {np.median(miss):.3f} px; plate moved {np.abs(plate - PLATE_ONLY).max():.3f} px")  # fmt: skip
     assert miss.max() < TOL_PX

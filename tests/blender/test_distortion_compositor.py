@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from core.distortion import Distortion
+from scenes import dot_centroid, dot_image
 
 W, H = 240, 160
 FOCAL = 200.0
@@ -47,15 +48,6 @@ def dots():
     return np.column_stack([gx.ravel(), gy.ravel()])  # core pixels, y down, pixel i's centre at i + 0.5
 
 
-def dot_image(points):
-    """(H, W) top-down image: a sampled Gaussian at each core pixel position."""
-    xs, ys = np.arange(W) + 0.5, np.arange(H) + 0.5
-    img = np.zeros((H, W))
-    for x, y in points:
-        img += np.outer(np.exp(-0.5 * ((ys - y) / SIGMA) ** 2), np.exp(-0.5 * ((xs - x) / SIGMA) ** 2))
-    return img
-
-
 def render_through_the_node(points, model, values, mode):
     """The dots through Movie Distortion (mode 'DISTORT' or 'UNDISTORT'), as a top-down array."""
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -63,7 +55,7 @@ def render_through_the_node(points, model, values, mode):
     folder = tempfile.mkdtemp()
     rgba = np.zeros((H, W, 4), np.float32)
     rgba[..., 3] = 1.0
-    rgba[..., :3] = dot_image(points)[::-1, :, None]  # Blender's rows run bottom-up
+    rgba[..., :3] = dot_image(points, (W, H), SIGMA)[::-1, :, None]  # Blender's rows run bottom-up
     image = bpy.data.images.new("dots", W, H, float_buffer=True)
     image.pixels.foreach_set(rgba.ravel())
     image.filepath_raw = os.path.join(folder, "dots.exr")
@@ -108,18 +100,6 @@ def render_through_the_node(points, model, values, mode):
     return pixels.reshape(H, W, 4)[::-1, :, 0].astype(float)
 
 
-def centroid(img, guess, search=8, radius=6):
-    """The intensity centroid (core pixels) of the dot nearest `guess`: its brightest pixel within
-    `search` px, then the centroid of the window `radius` px around it."""
-    x0, y0 = int(np.floor(guess[0])), int(np.floor(guess[1]))
-    sub = img[y0 - search : y0 + search + 1, x0 - search : x0 + search + 1]
-    j, i = np.unravel_index(np.argmax(sub), sub.shape)
-    yc, xc = y0 - search + j, x0 - search + i
-    win = np.clip(img[yc - radius : yc + radius + 1, xc - radius : xc + radius + 1], 0.0, None)
-    yy, xx = np.mgrid[yc - radius : yc + radius + 1, xc - radius : xc + radius + 1]
-    return np.array([(win * (xx + 0.5)).sum() / win.sum(), (win * (yy + 0.5)).sum() / win.sum()])
-
-
 def measure(model, values, mode, lens):
     """(predicted, measured) core pixels of the dots that land well inside the frame."""
     points = dots()
@@ -127,7 +107,7 @@ def measure(model, values, mode, lens):
     img = render_through_the_node(points, model, values, mode)
     inside = np.all((predicted > 16.0) & (predicted < np.array([W, H]) - 16.0), axis=1)
     assert inside.sum() >= 20
-    measured = np.array([centroid(img, p) for p in predicted[inside]])
+    measured = np.array([dot_centroid(img, p, search=8, radius=6) for p in predicted[inside]])
     return points[inside], predicted[inside], measured
 
 
@@ -175,7 +155,7 @@ def test_with_zero_coefficients_the_node_shifts_by_one_pixel_on_5_0_only():
     lens = Distortion("POLYNOMIAL", (0.0, 0.0, 0.0))
     points = dots()
     img = render_through_the_node(points, "POLYNOMIAL", {"k1": 0.0, "k2": 0.0, "k3": 0.0}, "DISTORT")
-    measured = np.array([centroid(img, p) for p in lens.distort(points, FOCAL, PP_CORE)])
+    measured = np.array([dot_centroid(img, p, search=8, radius=6) for p in lens.distort(points, FOCAL, PP_CORE)])
     shift, left = whole_pixel_shift(measured - points)
     assert np.abs(left).max() < TOL
     assert shift == ((-1, -1) if NEW else (0, 0))
@@ -195,7 +175,7 @@ def test_pixel_aspect_is_cores_aspect(model, aspect):
     img = render_through_the_node(points, model, values, "DISTORT")
     predicted = lens.distort(points, FOCAL, PP_CORE, aspect)
     inside = np.all((predicted > 16.0) & (predicted < np.array([W, H]) - 16.0), axis=1)
-    measured = np.array([centroid(img, p) for p in predicted[inside]])
+    measured = np.array([dot_centroid(img, p, search=8, radius=6) for p in predicted[inside]])
     assert np.abs(measured - predicted[inside]).max() < 0.06  # the dots resampled onto a stretched grid
     square = lens.distort(points, FOCAL, PP_CORE)[inside]  # the same lens with square pixels is off
     assert np.abs(measured - square).max() > 0.25
