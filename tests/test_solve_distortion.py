@@ -13,6 +13,7 @@ from core.initialize import initialize
 from core.quaternion import from_matrix
 from core.residuals import BASE, project_points
 from tests import realdata
+from tests.synthetic import look_at
 
 W, H = 1280, 720
 
@@ -27,7 +28,7 @@ LENSES = {
 def _scene(rng, model, m=40):
     """A camera with the given lens looking at points that fill its frame, and their distorted pixels."""
     lens = Distortion(model, LENSES[model], image_size=(W, H))
-    truth = Camera(1000.0, (650.0, 350.0), from_matrix(_look((0.3, -0.4, -9.0))), (0.3, -0.4, -9.0), 1.0,
+    truth = Camera(1000.0, (650.0, 350.0), look_at((0.3, -0.4, -9.0), (0.0, 0.0, 0.0)), (0.3, -0.4, -9.0), 1.0,
                    distortion=lens)  # fmt: skip
     # points spread over the whole frame, at depths 7 to 11
     uv = rng.uniform((40, 40), (W - 40, H - 40), (m, 2))
@@ -36,16 +37,6 @@ def _scene(rng, model, m=40):
     X = rays * depth[:, None]
     P = X @ truth.rotation_matrix + np.asarray(truth.position)
     return truth, P, truth.project(P)
-
-
-def _look(eye, target=(0.0, 0.0, 0.0)):
-    """World-to-camera rotation of a camera at eye looking at target, world +Z up (image y down)."""
-    z = np.subtract(target, eye)
-    z /= np.linalg.norm(z)
-    x = np.cross(z, (0.0, 0.0, 1.0))
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return np.array([x, y, z])
 
 
 def _off(camera, frac=0.2):
