@@ -144,12 +144,19 @@ def addon(name):
     return importlib.import_module(f"bl_ext.user_default.tltc.tltc_addon.{name}")
 
 
-def pinned_rig(rng, n):
-    """n box points, a camera aimed at them with a pin on each, then pushed off its shot."""
+def aimed_rig(rng, pins, n=12):
+    """(mesh, camera): n box points, a camera aimed at them from (7, -6, 4), pins on the vertices
+    `pins` with their targets where they project."""
     obj = add_mesh("Points", box_points(rng, n))
     cam = add_camera()
     aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(n))
+    pin_vertices(cam, obj, pins)
+    return obj, cam
+
+
+def pinned_rig(rng, n):
+    """n box points, a camera aimed at them with a pin on each, then pushed off its shot."""
+    obj, cam = aimed_rig(rng, range(n), n)
     nudge_camera(cam)
     return obj, cam
 

@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 import pytest
 
-from scenes import add_camera, add_mesh, aim, box_points, camera_state, pin_pixel_errors, pin_vertices
+from scenes import add_camera, add_mesh, aim, aimed_rig, box_points, camera_state, pin_pixel_errors, pin_vertices
 
 PKG = "bl_ext.user_default.tltc.tltc_addon"
 
@@ -25,10 +25,7 @@ def session(drag, scene, cam, index):
 @pytest.mark.parametrize("n", [1, 2, 3])
 def test_few_pins_land_exactly_and_the_others_hold(drag, empty_scene, rng, n):
     scene = empty_scene
-    obj = add_mesh("Points", box_points(rng, 12))
-    cam = add_camera()
-    aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(n))
+    _, cam = aimed_rig(rng, range(n))
     s = session(drag, scene, cam, 0)
     start = tuple(cam.tltc.pins[0].target)
     for k in range(1, 11):  # a drag of ten mouse moves
@@ -39,10 +36,7 @@ def test_few_pins_land_exactly_and_the_others_hold(drag, empty_scene, rng, n):
 
 def test_many_pins_the_dragged_one_follows(drag, empty_scene, rng):
     scene = empty_scene
-    obj = add_mesh("Points", box_points(rng, 12))
-    cam = add_camera()
-    aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(12))
+    _, cam = aimed_rig(rng, range(12))
     s = session(drag, scene, cam, 3)
     target = (cam.tltc.pins[3].target[0] + 0.03, cam.tltc.pins[3].target[1])
     s.move_to(target)
@@ -74,10 +68,7 @@ def test_cancel_restores_bit_for_bit(drag, empty_scene, rng):
 
 def test_tripod_pan_with_everything_but_rotation_locked(drag, empty_scene, rng):
     scene = empty_scene
-    obj = add_mesh("Points", box_points(rng, 12))
-    cam = add_camera()
-    aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(3))
+    _, cam = aimed_rig(rng, range(3))
     cam.tltc.solve_focal = cam.tltc.solve_location = False
     loc, lens = tuple(cam.location), cam.data.lens
     s = session(drag, scene, cam, 0)
@@ -98,10 +89,7 @@ def test_confirm_keys_the_frame_only_when_asked(drag, empty_scene, rng):
     from scenes import keyed_value
 
     scene = empty_scene
-    obj = add_mesh("Points", box_points(rng, 12))
-    cam = add_camera()
-    aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(3))
+    _, cam = aimed_rig(rng, range(3))
     scene.frame_set(4)
     s = session(drag, scene, cam, 0)
     s.move_to((cam.tltc.pins[0].target[0] + 0.02, cam.tltc.pins[0].target[1]))
@@ -116,10 +104,7 @@ def test_confirm_keys_the_frame_only_when_asked(drag, empty_scene, rng):
 
 def test_outlier_pins_stay_out_of_a_drag_unless_dragged(drag, empty_scene, rng):
     scene = empty_scene
-    obj = add_mesh("Points", box_points(rng, 12))
-    cam = add_camera()
-    aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(4))
+    _, cam = aimed_rig(rng, range(4))
     bad = cam.tltc.pins[3]
     bad.target = (bad.target[0] + 0.2, bad.target[1])
     bad.is_outlier = True
@@ -139,10 +124,7 @@ def test_a_vertex_added_in_edit_mode_can_be_pinned_and_dragged(drag, empty_scene
 
     actions = importlib.import_module(PKG + ".actions")
     scene = empty_scene
-    obj = add_mesh("Points", box_points(rng, 12))
-    cam = add_camera()
-    aim(cam, (7.0, -6.0, 4.0))
-    pin_vertices(cam, obj, range(2))
+    obj, cam = aimed_rig(rng, range(2))
     bpy.context.view_layer.objects.active = obj
     bpy.ops.object.mode_set(mode="EDIT")
     bm = bmesh.from_edit_mesh(obj.data)
