@@ -27,19 +27,12 @@ import numpy as np
 
 import core
 from benchmarks.harness import time_interleaved
+from benchmarks.scenes import camera_rotation as look_at
 from core import lines, quaternion, vanishing
 
 REFINE_MS = 0.6
 DRAG_MS = 2.0
 CLOSED_FORM_MS = 0.2
-
-
-def look_at(eye, target):
-    z = np.subtract(target, eye)
-    z = z / np.linalg.norm(z)
-    x = np.cross(z, (0.0, 0.0, 1.0))
-    x /= np.linalg.norm(x)
-    return quaternion.from_matrix(np.stack([x, np.cross(z, x), z]))
 
 
 def scene(rng):

@@ -28,6 +28,7 @@ import numpy as np
 import core
 from benchmarks import sections
 from benchmarks.harness import time_interleaved
+from benchmarks.scenes import camera_rotation as look_at
 from core import quaternion
 from core.distortion import Distortion
 
@@ -43,14 +44,6 @@ BEGIN, END = "<!-- bench_views -->", "<!-- /bench_views -->"
 REPEATS = {100: 3, 500: 9, 1000: 7, 2000: 5}
 DENSE_OPENCV_FRAMES = 100
 TARGET_S = 0.2
-
-
-def look_at(eye, target):
-    z = np.asarray(target, float) - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, (0.0, 0.0, 1.0))
-    x /= np.linalg.norm(x)
-    return quaternion.from_matrix(np.stack([x, np.cross(z, x), z]))
 
 
 def shot(frames, rng):

@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import core  # noqa: E402
-from benchmarks.bench_views import look_at  # noqa: E402
+from benchmarks.scenes import camera_rotation as look_at  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 FOCAL = 1500.0

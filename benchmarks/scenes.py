@@ -34,6 +34,11 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     return np.stack([x, y, z])
 
 
+def camera_rotation(eye, target) -> np.ndarray:
+    """World-to-camera quaternion of a CV camera at eye facing target (look_at's rotation)."""
+    return quaternion.from_matrix(look_at(eye, target))
+
+
 def cameras(rng) -> tuple[core.Camera, core.Camera]:
     """The true camera (DISTANCE from the origin, looking at it, a little from above) and the
     start: rotated START_DEGREES about a random axis, focal off by START_FOCAL, moved by
@@ -42,7 +47,7 @@ def cameras(rng) -> tuple[core.Camera, core.Camera]:
     direction[2] = abs(direction[2]) + 0.3
     eye = direction / np.linalg.norm(direction) * DISTANCE
     principal = (IMAGE[0] / 2.0, IMAGE[1] / 2.0)
-    truth = core.Camera(FOCAL, principal, quaternion.from_matrix(look_at(eye, (0.0, 0.0, 0.0))), eye)
+    truth = core.Camera(FOCAL, principal, camera_rotation(eye, (0.0, 0.0, 0.0)), eye)
     axis = rng.normal(size=3)
     axis /= np.linalg.norm(axis)
     turn = quaternion.exp_map(axis * math.radians(START_DEGREES))
