@@ -12,7 +12,6 @@ benchmarks/views_shot.png and prints the numbers under it.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import matplotlib
@@ -22,27 +21,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import core  # noqa: E402
-from benchmarks.scenes import camera_rotation as look_at  # noqa: E402
+from tests.synthetic import glitching_shot, jitter  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 FOCAL = 1500.0
 SIZE = (1920, 1080)
-
-
-def noisy_shot(rng, frames=200, tracks=30, noise=0.5):
-    points = rng.uniform(-1.0, 1.0, (tracks, 3)) * (3.0, 3.0, 1.5)
-    truth, targets = [], []
-    for i in range(frames):
-        s = i / (frames - 1)
-        eye = np.array([10.0 * math.cos(0.6 * s), 10.0 * math.sin(0.6 * s), 2.0 + s])
-        cam = core.Camera(FOCAL, (SIZE[0] / 2, SIZE[1] / 2), look_at(eye, (0.2 * s, 0.0, 0.0)), eye)
-        truth.append(cam)
-        targets.append(cam.project(points) + rng.normal(0.0, noise, (tracks, 2)))
-    for track, first in ((3, 20), (11, 90), (25, 150)):
-        for i in range(first, first + 5):
-            d = rng.normal(size=2)
-            targets[i][track] += 30.0 * d / np.linalg.norm(d)
-    return points, targets, truth
 
 
 def depth(cam, points):
@@ -52,7 +35,7 @@ def depth(cam, points):
 
 def main():
     rng = np.random.default_rng(12345)
-    points, targets, truth = noisy_shot(rng)
+    points, targets, truth, _ = glitching_shot(rng, FOCAL, SIZE)
     cam = truth[0].replace(focal=1300.0, position=np.asarray(truth[0].position) * 1.1)
     per_frame = []
     for T in targets:
@@ -78,11 +61,6 @@ def main():
     path = HERE / "views_shot.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-    def jitter(cams):
-        C = np.array([c.position for c in cams])
-        d2 = C[:-2] - 2.0 * C[1:-1] + C[2:]
-        return math.sqrt(float((d2 * d2).sum(axis=1).mean()))
 
     pf = [abs(c.focal - FOCAL) for c in per_frame]
     print(f"PER_FRAME: median |focal error| {np.median(pf):.2f} px, jitter {jitter(per_frame):.5f}")

@@ -53,3 +53,30 @@ def perturbed(rng, camera, degrees, focal_fraction, distance_fraction, distance)
         rotation=q,
         position=np.asarray(camera.position) + d * distance_fraction * distance,
     )
+
+
+def glitching_shot(rng, focal=1500.0, size=(1920, 1080), frames=200, tracks=30, noise=0.5):
+    """(points, targets per frame, true cameras, {frame: glitched tracks}): a dolly arc round
+    `tracks` points, one lens, `noise` px on the tracks, 3 tracks 30 px off on 5 frames each."""
+    points = rng.uniform(-1.0, 1.0, (tracks, 3)) * (3.0, 3.0, 1.5)
+    cameras, targets = [], []
+    for i in range(frames):
+        s = i / (frames - 1)
+        eye = np.array([10.0 * math.cos(0.6 * s), 10.0 * math.sin(0.6 * s), 2.0 + 1.0 * s])  # a dolly arc
+        cam = core.Camera(focal, (size[0] / 2, size[1] / 2), look_at(eye, (0.2 * s, 0.0, 0.0)), eye)
+        cameras.append(cam)
+        targets.append(cam.project(points) + rng.normal(0.0, noise, (tracks, 2)))
+    glitches = {}
+    for track, first in ((3, 20), (11, 90), (25, 150)):  # 3 tracks, 5 frames each, 30 px off
+        for i in range(first, first + 5):
+            d = rng.normal(size=2)
+            targets[i][track] += 30.0 * d / np.linalg.norm(d)
+            glitches.setdefault(i, []).append(track)
+    return points, targets, cameras, glitches
+
+
+def jitter(cameras):
+    """RMS of the camera path's second differences (its frame-to-frame shake)."""
+    C = np.array([c.position for c in cameras])
+    d2 = C[:-2] - 2.0 * C[1:-1] + C[2:]
+    return math.sqrt(float((d2 * d2).sum(axis=1).mean()))

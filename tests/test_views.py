@@ -14,7 +14,7 @@ import core
 from core import quaternion
 from core.distortion import Distortion
 from tests import realdata
-from tests.synthetic import look_at
+from tests.synthetic import glitching_shot, jitter, look_at
 
 # Independent residuals (OpenCV's formulas, Rodrigues' rotation vectors), for the optimum checks.
 
@@ -219,35 +219,10 @@ def test_calib1_seven_views_are_the_joint_least_squares_optimum():
 # A synthetic shot: one fixed lens, noisy tracks, three glitching.
 
 FOCAL = 1500.0
-SIZE = (1920, 1080)
-
-
-def _shot(rng, frames=200, tracks=30, noise=0.5):
-    points = rng.uniform(-1.0, 1.0, (tracks, 3)) * (3.0, 3.0, 1.5)
-    cameras, targets = [], []
-    for i in range(frames):
-        s = i / (frames - 1)
-        eye = np.array([10.0 * math.cos(0.6 * s), 10.0 * math.sin(0.6 * s), 2.0 + 1.0 * s])  # a dolly arc
-        cam = core.Camera(FOCAL, (SIZE[0] / 2, SIZE[1] / 2), look_at(eye, (0.2 * s, 0.0, 0.0)), eye)
-        cameras.append(cam)
-        targets.append(cam.project(points) + rng.normal(0.0, noise, (tracks, 2)))
-    glitches = {}
-    for track, first in ((3, 20), (11, 90), (25, 150)):  # 3 tracks, 5 frames each, 30 px off
-        for i in range(first, first + 5):
-            d = rng.normal(size=2)
-            targets[i][track] += 30.0 * d / np.linalg.norm(d)
-            glitches.setdefault(i, []).append(track)
-    return points, targets, cameras, glitches
-
-
-def _jitter(cameras):
-    C = np.array([c.position for c in cameras])
-    d2 = C[:-2] - 2.0 * C[1:-1] + C[2:]
-    return math.sqrt(float((d2 * d2).sum(axis=1).mean()))
 
 
 def test_fixed_lens_shot_beats_per_frame_on_focal_jitter_and_finds_glitches(rng):
-    points, targets, truth, glitches = _shot(rng)
+    points, targets, truth, glitches = glitching_shot(rng, FOCAL)
     start = truth[0].replace(focal=1300.0, position=np.asarray(truth[0].position) * 1.1)
     per_frame, cam = [], start
     for T in targets:  # the paper's animation: each frame solved on its own, warm from the last
@@ -260,7 +235,7 @@ def test_fixed_lens_shot_beats_per_frame_on_focal_jitter_and_finds_glitches(rng)
     focal_error = abs(fixed.cameras[0].focal - FOCAL)
     assert all(c.focal == fixed.cameras[0].focal for c in fixed.cameras)
     assert focal_error * 5.0 <= focal_error_per_frame, (focal_error, focal_error_per_frame)
-    assert _jitter(fixed.cameras) * 3.0 <= _jitter(per_frame), (_jitter(fixed.cameras), _jitter(per_frame))
+    assert jitter(fixed.cameras) * 3.0 <= jitter(per_frame), (jitter(fixed.cameras), jitter(per_frame))
     # every glitch is found, and nothing else
     found = {i: sorted(np.flatnonzero(~inl).tolist()) for i, inl in enumerate(fixed.inliers) if not inl.all()}
     assert found == {i: sorted(t) for i, t in glitches.items()}
@@ -378,7 +353,7 @@ def test_smoothing_is_the_optimum_of_its_stated_cost(rng):
     assert ours @ ours <= fit.cost * 2 * (1 + 1e-9)
     # and smoothing made the path smoother than without it
     rough = core.solve_views(points, targets, starts, shared=())
-    assert _jitter(sol.cameras) < _jitter(rough.cameras)
+    assert jitter(sol.cameras) < jitter(rough.cameras)
 
 
 def test_bad_input_is_refused(rng):
