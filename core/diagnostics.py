@@ -65,16 +65,14 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                 "camera is not determined and moves as little as it can; add pins or lock what you know",
             )
         )
-    if m >= 3:
-        s = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
-        if s[0] > 0 and s[1] <= _LINE * s[0]:
-            out.append(
-                Warning(
-                    COLLINEAR,
-                    "the pins lie on one line in the scene, which leaves the camera free to turn about it: "
-                    "pin a point off that line",
-                )
+    if on_one_line(P):
+        out.append(
+            Warning(
+                COLLINEAR,
+                "the pins lie on one line in the scene, which leaves the camera free to turn about it: "
+                "pin a point off that line",
             )
+        )
     known_focal = "focal" in problem.priors  # a focal prior settles the trade-off
     if "focal" not in locked and "position" not in locked and m >= 2 and not camera.orthographic and not known_focal:
         z = camera.to_camera(P)[:, 2]
@@ -103,6 +101,14 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                 )
             )
     return out + prior_warnings(problem, camera)
+
+
+def on_one_line(P) -> bool:
+    """True for three or more points whose second spread is below _LINE of their first (collinear)."""
+    if len(P) < 3:
+        return False
+    s = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+    return bool(s[0] > 0 and s[1] <= _LINE * s[0])
 
 
 def prior_warnings(problem: Problem, camera) -> list[Warning]:

@@ -8,12 +8,12 @@ import numpy as np
 
 from . import diagnostics
 from .diagnostics import (
-    _LINE,
     COLLINEAR,
     FOCAL_UNDETERMINED,
     POSITION_UNCONSTRAINED,
     TOO_FEW_POINTS,
     Warning,
+    on_one_line,
     prior_warnings,
 )
 from .problem import Problem, make_problem
@@ -45,17 +45,14 @@ def diagnose_lines(problem: Problem, camera) -> list[Warning]:
                 "position stays where it was; pin a point (two for the scale) or an edge",
             )
         )
-    W = problem.world_points
-    if len(W) >= 3:
-        s = np.linalg.svd(W - W.mean(axis=0), compute_uv=False)
-        if s[0] > 0 and s[1] <= _LINE * s[0]:
-            out.append(
-                Warning(
-                    COLLINEAR,
-                    "the pinned points and edges lie on one line in the scene, which leaves the camera free to "
-                    "turn about it: pin something off that line",
-                )
+    if on_one_line(problem.world_points):
+        out.append(
+            Warning(
+                COLLINEAR,
+                "the pinned points and edges lie on one line in the scene, which leaves the camera free to "
+                "turn about it: pin something off that line",
             )
+        )
     if problem.directions:
         dirs, segments, w = problem.directions
         vps, parallel = vanishing_points(dirs, segments, w)
