@@ -442,3 +442,15 @@ class Distortion:
         if not self.identity:
             self._check_image(focal, principal_point, aspect)
         return self.invert(xd, focal, aspect) * scale + np.asarray(principal_point, dtype=float)
+
+
+def trusted_distortion(distortion, coefficients):
+    """The same lens model with other (finite) coefficients, an array (None stays None), without
+    checking again what the constructor checked: the solvers' hot path (cf. core.camera.trusted_camera)."""
+    if distortion is None:
+        return None
+    lens = object.__new__(type(distortion))
+    object.__setattr__(lens, "model", distortion.model)
+    object.__setattr__(lens, "coefficients", tuple(coefficients.tolist()))
+    object.__setattr__(lens, "image_size", distortion.image_size)
+    return lens

@@ -18,6 +18,7 @@ import numpy as np
 from . import lines
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
+from .distortion import trusted_distortion
 from .priors import prior_rows
 from .problem import Problem
 from .quaternion import exp_map, from_matrix, multiply, normalize, to_matrix
@@ -35,18 +36,6 @@ _EYE = [np.eye(k) for k in range(32)]
 # distance by 1% or more, alike, and gain less than RUN_GAIN of the cost, end the solve as stalled.
 RUN_STEPS = 10
 RUN_GAIN = 0.01
-
-
-def distortion_with(distortion, coefficients):
-    """The same lens model with other (finite) coefficients (None stays None), without checking
-    again what the model's constructor checked: the solver's hot path."""
-    if distortion is None:
-        return None
-    lens = object.__new__(type(distortion))
-    object.__setattr__(lens, "model", distortion.model)
-    object.__setattr__(lens, "coefficients", tuple(coefficients.tolist()))
-    object.__setattr__(lens, "image_size", distortion.image_size)
-    return lens
 
 
 def residual_blocks(problem: Problem, f, R, C, pp, aspect, distortion, floor, jacobian):
@@ -96,7 +85,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
 
     def trial(f, q, C, pp, k, linear=True):
         R = to_matrix(q)
-        lens = distortion_with(dist, k)
+        lens = trusted_distortion(dist, k)
         if held is None:
             h, J, behind = residual_blocks(problem, f, R, C, pp, a, lens, floor, linear)
             r = h.reshape(-1)
@@ -245,7 +234,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     err2 = np.einsum("ij,ij->i", h, h)
     q = tuple(float(c) for c in q)
     result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, tuple(C.tolist()), a, camera.projection,
-                            to_matrix(q), distortion_with(dist, k))  # fmt: skip
+                            to_matrix(q), trusted_distortion(dist, k))  # fmt: skip
     if held is None:
         rms = math.sqrt(float(err2[active].mean()))
         return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind,

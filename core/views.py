@@ -23,6 +23,7 @@ from .alignment import align_rotation, target_rays
 from .arrowhead import schur_complement, solve_arrowhead
 from .camera import Camera, trusted_camera
 from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
+from .distortion import trusted_distortion
 from .priors import DISAGREES, check_priors, roll_of
 from .problem import PARAMETERS, _check_arrays, _check_stiffness
 from .residuals import project_points
@@ -325,7 +326,9 @@ class _Setup:
             return None
         if not self.names:
             return self.dist
-        return type(self.dist)(self.dist.model, tuple(coefficients.tolist()), self.dist.image_size)
+        if not np.isfinite(coefficients).all():  # the constructor's own refusal
+            return type(self.dist)(self.dist.model, tuple(coefficients.tolist()), self.dist.image_size)
+        return trusted_distortion(self.dist, coefficients)  # per trial: not validated again
 
     def solution(self, state, weights, inliers, iterations=None, extra_warnings=()) -> ViewsSolution:
         """The ViewsSolution at the final state of _iterate."""
