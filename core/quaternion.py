@@ -96,3 +96,51 @@ def angle_between(a, b) -> float:
     """The angle in radians of the rotation that takes unit quaternion a to b."""
     d = abs(sum(x * y for x, y in zip(normalize(a), normalize(b), strict=False)))
     return 2.0 * math.acos(min(1.0, d))
+
+
+# The same on (F, 4) stacks of quaternions (core.views' F cameras at once).
+
+
+def to_matrices(q):
+    """(F, 3, 3) R(q) of (F, 4) unit quaternions (w, x, y, z), world to camera (Sec. 2.1)."""
+    w, x, y, z = q.T
+    R = np.empty((len(q), 3, 3))
+    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    R[:, 0, 1] = 2 * (x * y - w * z)
+    R[:, 0, 2] = 2 * (x * z + w * y)
+    R[:, 1, 0] = 2 * (x * y + w * z)
+    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    R[:, 1, 2] = 2 * (y * z - w * x)
+    R[:, 2, 0] = 2 * (x * z - w * y)
+    R[:, 2, 1] = 2 * (y * z + w * x)
+    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
+
+
+def multiply_stacks(a, b):
+    """Hamilton products a . b of (F, 4) stacks."""
+    aw, ax, ay, az = a.T
+    bw, bx, by, bz = b.T
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=1)  # fmt: skip
+
+
+def turned_stacks(q, omega):
+    """exp(omega / 2) . q for (F, 3) omega in the camera frame, normalised (Sec. 4.1's update)."""
+    angle = np.sqrt((omega * omega).sum(axis=1))
+    half = 0.5 * angle
+    small = angle <= 1e-8
+    k = np.where(small, 0.5 - angle * angle / 48.0, np.sin(half) / np.where(small, 1.0, angle))
+    e = np.concatenate([np.cos(half)[:, None], omega * k[:, None]], axis=1)
+    out = multiply_stacks(e, q)
+    return out / np.sqrt((out * out).sum(axis=1))[:, None]
+
+
+def log_stacks(q):
+    """(F, 3) rotation vectors (angle x axis, angle in [0, pi]) of (F, 4) unit quaternions (Sec. 3.1's log)."""
+    q = np.where(q[:, :1] < 0.0, -q, q)
+    v = q[:, 1:]
+    s = np.sqrt((v * v).sum(axis=1))
+    angle = 2.0 * np.arctan2(s, q[:, 0])
+    factor = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
+    return v * factor[:, None]

@@ -260,7 +260,7 @@ class _Setup:
         if "rotation" in self.locked:
             return x, 0
         F, M = self.F, self.M
-        R = _matrices(x["q"])
+        R = quaternion.to_matrices(x["q"])
         P = self.P.reshape(F, M, 3)
         depth = np.einsum("fmj,fj->fm", P - x["C"][:, None, :], R[:, 2])
         behind = ((depth <= self.floor) & (weights > 0.0)).sum(axis=1)
@@ -335,7 +335,7 @@ class _Setup:
         x, e = state["x"], state["eval"]
         F, M = self.F, self.M
         dist = self.distortion(x["coefficients"])
-        R = _matrices(x["q"])
+        R = quaternion.to_matrices(x["q"])
         cams = tuple(
             trusted_camera(float(x["f"][i]), tuple(x["pp"][i].tolist()), tuple(x["q"][i].tolist()),
                            tuple(x["C"][i].tolist()), self.aspect, "perspective", R[i], distortion=dist)
@@ -377,54 +377,6 @@ class _Setup:
         )  # fmt: skip
 
 
-# Batched rotations of the F views (the paper's Sec. 2.1 and 3.1, on (F, 4) quaternion stacks).
-
-
-def _matrices(q):
-    """(F, 3, 3) R(q) of (F, 4) unit quaternions (w, x, y, z), world to camera (Sec. 2.1)."""
-    w, x, y, z = q.T
-    R = np.empty((len(q), 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - w * z)
-    R[:, 0, 2] = 2 * (x * z + w * y)
-    R[:, 1, 0] = 2 * (x * y + w * z)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - w * x)
-    R[:, 2, 0] = 2 * (x * z - w * y)
-    R[:, 2, 1] = 2 * (y * z + w * x)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
-
-
-def _multiply(a, b):
-    """Hamilton products a . b of (F, 4) stacks."""
-    aw, ax, ay, az = a.T
-    bw, bx, by, bz = b.T
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=1)  # fmt: skip
-
-
-def _turned(q, omega):
-    """exp(omega / 2) . q for (F, 3) omega in the camera frame, normalised (Sec. 4.1's update)."""
-    angle = np.sqrt((omega * omega).sum(axis=1))
-    half = 0.5 * angle
-    small = angle <= 1e-8
-    k = np.where(small, 0.5 - angle * angle / 48.0, np.sin(half) / np.where(small, 1.0, angle))
-    e = np.concatenate([np.cos(half)[:, None], omega * k[:, None]], axis=1)
-    out = _multiply(e, q)
-    return out / np.sqrt((out * out).sum(axis=1))[:, None]
-
-
-def _log(q):
-    """(F, 3) rotation vectors (angle x axis, angle in [0, pi]) of (F, 4) unit quaternions (Sec. 3.1's log)."""
-    q = np.where(q[:, :1] < 0.0, -q, q)
-    v = q[:, 1:]
-    s = np.sqrt((v * v).sum(axis=1))
-    angle = 2.0 * np.arctan2(s, q[:, 0])
-    factor = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
-    return v * factor[:, None]
-
-
 def _skew(v):
     S = np.zeros(v.shape[:-1] + (3, 3))
     S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
@@ -452,7 +404,7 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     and with `jacobian` the scaled normal equations: D (F, b, b), E1, E2 (the smoothing's bands,
     or None), W (F, b, k), Hss (k, k), gv (F, b), gs (k,)."""
     F, M, b, k = setup.F, setup.M, setup.b, setup.k
-    R = _matrices(x["q"])
+    R = quaternion.to_matrices(x["q"])
     view = setup.view
     dist = setup.distortion(x["coefficients"])
     pr = project_points(setup.P, R[view], x["C"][view], x["f"][view], x["pp"][view], setup.aspect, dist,
@@ -563,7 +515,7 @@ def _smoothing(setup: _Setup, x, jacobian: bool):
     if setup.smooth_position:
         e[:, :3] = setup.k_position[:, None] * (C[:-2] - 2.0 * C[1:-1] + C[2:])
         # phi_j = log(R_{j+1} R_j^T), the turn from view j to j + 1; d2 rotation = phi_i - phi_{i-1}
-        phi = _log(_multiply(q[1:], q[:-1] * np.array([1.0, -1.0, -1.0, -1.0])))
+        phi = quaternion.log_stacks(quaternion.multiply_stacks(q[1:], q[:-1] * np.array([1.0, -1.0, -1.0, -1.0])))
         e[:, 3:6] = setup.k_rotation * (phi[1:] - phi[:-1])
     if setup.smooth_focal:
         e[:, 6] = setup.k_focal * (f[:-2] - 2.0 * f[1:-1] + f[2:])
@@ -613,7 +565,7 @@ def _step(setup: _Setup, x, y_view, y_shared):
     if 1 in cols:
         new["C"] += dv[:, cols[1] : cols[1] + 3]
     if 4 in cols:
-        new["q"] = _turned(x["q"], dv[:, cols[4] : cols[4] + 3])
+        new["q"] = quaternion.turned_stacks(x["q"], dv[:, cols[4] : cols[4] + 3])
     if 0 in cols:
         new["f"] += dv[:, cols[0]]
     elif 0 in scols:
