@@ -49,6 +49,15 @@ def residual_blocks(problem: Problem, f, R, C, pp, aspect, distortion, floor, ja
     return h, J, behind
 
 
+def stationary(g, diagonal, cost, behind, exact) -> tuple:
+    """When no damped step lowers the cost: (converged, message). Converged at a stationary point
+    (the cosine between the residual and every column, g / sqrt(diag(A) cost), vanishes: MINPACK's
+    gtol) or at a cost zero to the arithmetic, with nothing behind the camera."""
+    gcos = float(np.max(np.abs(g) / np.sqrt(diagonal * cost + 1e-300))) if g.size else 0.0
+    converged = behind == 0 and (gcos <= 1e-6 or cost <= exact)
+    return converged, "converged (no further decrease)" if converged else "stalled before the optimum"
+
+
 def refine_general(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12,
                    start_name="given") -> Solution:  # fmt: skip
     """The damped Newton iteration from `camera` on `problem`, with dense J (perspective only)."""
@@ -218,10 +227,8 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                         "camera): no best fit near here")  # fmt: skip
             break
         if not accepted:
-            # No step lowers the error: a stationary point (MINPACK's gtol), or as close as arithmetic allows.
-            gcos = float(np.max(np.abs(g) / np.sqrt(A.diagonal() * cost + 1e-300))) if n else 0.0
-            converged = behind == 0 and (gcos <= 1e-6 or cost <= exact)
-            message += "converged (no further decrease)" if converged else "stalled before the optimum"
+            converged, verdict = stationary(g, A.diagonal(), cost, behind, exact)
+            message += verdict
             break
     else:
         if not converged:

@@ -26,7 +26,7 @@ from . import quaternion
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
 from .jacobian import jacobian_orthographic, moment_normal_equations
-from .newton import refine_general
+from .newton import refine_general, stationary
 from .problem import Problem
 from .solution import Solution
 
@@ -347,11 +347,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             if lam > 1e30 * s2max:
                 break
         if not accepted:
-            # No step lowers the error: a stationary point (the cosine between the residual and
-            # every column vanishes, MINPACK's gtol), or as close as arithmetic allows.
-            gcos = float(np.max(np.abs(g) / np.sqrt(A.diagonal() * cost + 1e-300)))
-            converged = behind == 0 and (gcos <= 1e-6 or cost <= exact)
-            message += "converged (no further decrease)" if converged else "stalled before the optimum"
+            converged, verdict = stationary(g, A.diagonal(), cost, behind, exact)
+            message += verdict
             break
     else:
         if not converged:

@@ -24,6 +24,7 @@ from .arrowhead import schur_complement, solve_arrowhead
 from .camera import Camera, trusted_camera
 from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
 from .distortion import trusted_distortion
+from .newton import stationary
 from .priors import DISAGREES, check_priors, roll_of
 from .problem import PARAMETERS, _check_arrays, _check_stiffness
 from .residuals import project_points
@@ -643,13 +644,9 @@ def _iterate(setup: _Setup, x, weights) -> dict:
             if lam > 1e30 * diag_max:
                 break
         if not accepted:
-            # no step lowers the cost: a stationary point when the gradient's cosine with every column vanishes
-            cost = ev["cost"]
-            dv, ds = D.diagonal(axis1=1, axis2=2), Hss.diagonal()
-            gcos = max(float(np.max(np.abs(gv) / np.sqrt(dv * cost + 1e-300))) if b else 0.0,
-                       float(np.max(np.abs(gs) / np.sqrt(ds * cost + 1e-300))) if k else 0.0)  # fmt: skip
-            converged = ev["behind"] == 0 and (gcos <= 1e-6 or ev["cost"] <= exact)
-            message = "converged (no further decrease)" if converged else "stalled before the optimum"
+            g = np.concatenate([gv.ravel(), gs])  # (the views' columns, then the shared ones)
+            diagonal = np.concatenate([D.diagonal(axis1=1, axis2=2).ravel(), Hss.diagonal()])
+            converged, message = stationary(g, diagonal, ev["cost"], ev["behind"], exact)
             break
     else:
         if not converged:
