@@ -25,7 +25,7 @@ from .camera import Camera, trusted_camera
 from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
 from .distortion import trusted_distortion
 from .newton import stationary
-from .priors import DISAGREES, check_priors, roll_of
+from .priors import DISAGREES, check_priors, deviations
 from .problem import PARAMETERS, _check_arrays, _check_stiffness
 from .residuals import project_points
 from .solver import solve
@@ -357,9 +357,9 @@ class _Setup:
             warnings.append(Warning(TOO_FEW_POINTS, text, tuple(few.tolist())))
         if state["behind"]:
             warnings.append(Warning(BEHIND_CAMERA, f"{state['behind']} pin(s) are at or behind their view's camera"))
+        z = [deviations(self.priors, c) for c in cams] if self.priors else ()
         for name, (value, sd) in self.priors.items():
-            solved = [c.focal if name == "focal" else roll_of(c.rotation_matrix) for c in cams]
-            off = np.flatnonzero(np.abs((np.array(solved) - value) / sd) > DISAGREES)
+            off = np.flatnonzero(np.abs([d[name] for d in z]) > DISAGREES)
             if len(off):
                 what, shown = ("focal length", (value, sd)) if name == "focal" else ("roll", np.degrees((value, sd)))
                 text = (f"in {len(off)} view(s) the pins pull the {what} more than {DISAGREES:g} sigma away from its "
