@@ -19,15 +19,13 @@ from . import lines
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
 from .distortion import trusted_distortion
+from .gufuncs import solve as _solve
 from .priors import prior_rows
 from .problem import Problem
 from .quaternion import exp_map, from_matrix, multiply, normalize, to_matrix
 from .residuals import BASE, project_points
 from .solution import Solution
 
-# numpy's own gufunc behind linalg.solve, without the wrapper's checks (as core.refine uses it)
-_LINALG = getattr(np.linalg, "_umath_linalg", None)
-_solve = getattr(_LINALG, "solve1", None) or np.linalg.solve
 _EYE = [np.eye(k) for k in range(32)]
 # With line pins the fit can improve without end as the camera backs away with an ever longer lens
 # (toward a parallel projection: a stray segment's large residual then shrinks), by Gauss-Newton

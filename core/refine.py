@@ -25,6 +25,8 @@ import numpy as np
 from . import quaternion
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
+from .gufuncs import eigh as _eigh
+from .gufuncs import solve as _solve
 from .jacobian import jacobian_orthographic, moment_normal_equations
 from .newton import refine_general, stationary
 from .problem import Problem
@@ -71,12 +73,6 @@ def _selector() -> np.ndarray:
 
 
 _S = _selector()
-
-# numpy's own gufunc behind linalg.eigh, without the wrapper's checks (a few us per call);
-# linalg.eigh itself where a numpy has it elsewhere.
-_LINALG = getattr(np.linalg, "_umath_linalg", None)
-_eigh = getattr(_LINALG, "eigh_lo", None) or np.linalg.eigh
-_solve = getattr(_LINALG, "solve1", None) or np.linalg.solve
 
 
 _SELECTORS: dict = {}

@@ -23,13 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .diagnostics import DIRECTION_SIGN_AMBIGUOUS, PARALLEL_LINES, Warning
-
-# numpy's own gufuncs behind linalg.svd and det, without the wrappers' checks (as core.refine
-# does for eigh); the public functions where a numpy has them elsewhere.
-_LINALG = getattr(np.linalg, "_umath_linalg", None)
-_svd = getattr(_LINALG, "svd_n_f", None) or np.linalg.svd
-_det = getattr(_LINALG, "det", None) or np.linalg.det
-_eigh = getattr(_LINALG, "eigh_lo", None) or np.linalg.eigh
+from .gufuncs import det as _det
+from .gufuncs import eigh as _eigh
+from .gufuncs import svd as _svd
 
 
 def _upper(k) -> np.ndarray:
