@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from .camera import Camera
-from .residuals import BASE, project_points
+from .residuals import columns, project_points
 
 
 def _unit_lines(a, b) -> np.ndarray:
@@ -123,10 +123,6 @@ def pinhole_segments(camera: Camera, segments) -> np.ndarray:
     return flat.reshape(S.shape)
 
 
-def _n_params(camera: Camera) -> int:
-    return BASE + (0 if camera.distortion is None else len(camera.distortion.names))
-
-
 def edge_residuals(camera: Camera, ends, lines, jacobian=True):
     """(r (k, 2), J (k, 2, 9 + K)): the signed perpendicular pixel distances of each edge pin's
     projected endpoints (ends (k, 2, 3) world) from its infinite image line (lines (k, 2, 2), two
@@ -147,7 +143,7 @@ def direction_residuals(camera: Camera, dirs, segments, jacobian=True):
     distortion columns are zero."""
     S = pinhole_segments(camera, segments)
     return direction_block(dirs, S, camera.rotation_matrix, camera.focal, camera.principal_point, camera.aspect,
-                           _n_params(camera), jacobian)  # fmt: skip
+                           columns(camera.distortion), jacobian)  # fmt: skip
 
 
 # The blocks core.newton stacks after the points' rows.
@@ -180,7 +176,7 @@ def stacked_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, he
     every block is written into one r and one J."""
     m = len(problem.points)
     pr = project_points(_projected(problem), R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
-    n_params = pr.J.shape[2] if jacobian else BASE + (0 if distortion is None else len(distortion.names))
+    n_params = pr.J.shape[2] if jacobian else columns(distortion)
     k2 = 2 * len(problem.edges[0]) if problem.edges else 0
     j = len(problem.directions[0]) if problem.directions else 0
     e0, e1 = 2 * m, 2 * m + k2  # the first edge row and the first direction row

@@ -16,10 +16,11 @@ from typing import Mapping
 import numpy as np
 
 from .priors import check_priors
+from .residuals import BASE
 
 PARAMETERS = ("focal", "position", "rotation", "principal_point", "distortion")
 COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6), "principal_point": (7, 8)}
-DISTORTION = 9  # the first distortion coefficient's column
+DISTORTION = BASE  # the first distortion coefficient's column (core.residuals' layout)
 
 
 class _lazy:

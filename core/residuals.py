@@ -22,6 +22,11 @@ from .jacobian import jacobian as pinhole_jacobian
 BASE = 9  # columns before the distortion coefficients
 
 
+def columns(distortion) -> int:
+    """Columns of this layout for a lens: BASE and its distortion's coefficients (None: a pinhole)."""
+    return BASE + (0 if distortion is None else len(distortion.names))
+
+
 @dataclass(frozen=True)
 class Projection:
     """pixels (N, 2); depth (N,) Z in the camera frame (before any clamping); J (N, 2, 9 + K) d(u, v)/d(parameters), or

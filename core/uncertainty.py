@@ -12,7 +12,7 @@ from .jacobian import full_jacobian
 from .lines import stacked_system
 from .priors import prior_rows
 from .problem import DISTORTION, Problem
-from .residuals import project_points
+from .residuals import columns, project_points
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     r = (camera.project(Pa) - Ta).reshape(-1) * rw
     Jw = J * rw[:, None]
     if problem.priors:  # their rows are in sigmas already (core.priors)
-        r_p, J_p = prior_rows(problem.priors, camera.focal, camera.rotation_matrix, J_p_width(camera))
+        r_p, J_p = prior_rows(problem.priors, camera.focal, camera.rotation_matrix, columns(camera.distortion))
         r, Jw = np.concatenate([r, r_p]), np.vstack([Jw, J_p[:, free]])
     s2 = float(r @ r) / dof  # the residual variance per weighted coordinate
     # Covariance of the estimate: s^2 (J^T W^2 J)^-1, through the SVD for a rank-deficient J.
@@ -72,11 +72,6 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
     solved = {names[c - DISTORTION]: float(sd[c]) for c in free if c >= DISTORTION}
     return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof, solved)
-
-
-def J_p_width(camera) -> int:
-    """Columns of core.residuals' layout for this camera: 9 and its lens's coefficients."""
-    return DISTORTION + (0 if camera.distortion is None else len(camera.distortion.names))
 
 
 def _sigma_lines(camera, problem: Problem) -> Sigma | None:
