@@ -113,10 +113,11 @@ def segment_constants(S) -> tuple:
     return mx, my, np.array([y1 - my, mx - x1, x1 * my - y1 * mx])  # p_1 x m, m = (m_x, m_y, 1)
 
 
-def pinhole_segments(camera: Camera, segments) -> np.ndarray:
-    """(j, 2, 2) segment endpoints with the camera's lens distortion taken out (held fixed as data
-    while a refinement runs: the direction residuals have no distortion columns)."""
-    S = np.asarray(segments, dtype=float)
+def pinhole_pixels(camera: Camera, pixels) -> np.ndarray:
+    """Pixels (..., 2) (targets, edge lines' points, segment endpoints) with the camera's lens
+    distortion taken out; as they are without one. Direction segments are held so, fixed as data,
+    while a refinement runs: the direction residuals have no distortion columns."""
+    S = np.asarray(pixels, dtype=float)
     if not camera.distorted:
         return S
     flat = camera.distortion.undistort(S.reshape(-1, 2), camera.focal, camera.principal_point, camera.aspect)
@@ -141,7 +142,7 @@ def direction_residuals(camera: Camera, dirs, segments, jacobian=True):
     case; and their Jacobian (None unless `jacobian`). With a lens distortion the segment
     endpoints are first undistorted with the camera's distortion and held fixed: the position and
     distortion columns are zero."""
-    S = pinhole_segments(camera, segments)
+    S = pinhole_pixels(camera, segments)
     return direction_block(dirs, S, camera.rotation_matrix, camera.focal, camera.principal_point, camera.aspect,
                            columns(camera.distortion), jacobian)  # fmt: skip
 
@@ -163,7 +164,7 @@ def held_segments(problem, camera: Camera):
             cached = problem.__dict__["_held"] = segment_constants(np.asarray(problem.directions[1], dtype=float))
         return cached
     try:
-        return segment_constants(pinhole_segments(camera, problem.directions[1]))
+        return segment_constants(pinhole_pixels(camera, problem.directions[1]))
     except ValueError:
         return segment_constants(np.asarray(problem.directions[1], dtype=float))
 

@@ -26,7 +26,6 @@ from .quaternion import from_matrix
 from .refine import refine
 from .restart import solve_problem
 from .solution import Solution
-from .start import _pinhole
 from .vanishing import group_directions, start_from_directions
 
 SAMPLE = 6  # pins (points or edges) a hypothesis is drawn from
@@ -237,9 +236,9 @@ def _pinhole_pins(problem: Problem, camera: Camera) -> tuple:
     S = problem.directions[1] if problem.directions else None
     if camera.distorted:
         try:
-            T = _pinhole(camera, T)
-            E = None if E is None else _pinhole(camera, E)
-            S = None if S is None else _pinhole(camera, S)
+            T = line_pins.pinhole_pixels(camera, T)
+            E = None if E is None else line_pins.pinhole_pixels(camera, E)
+            S = None if S is None else line_pins.pinhole_pixels(camera, S)
         except ValueError:
             pass
     return T, E, S

@@ -6,6 +6,7 @@ import numpy as np
 
 from .camera import Camera
 from .initialize import dlt_camera, initialize, initialize_lines, initialize_orthographic, undistorted_targets
+from .lines import pinhole_pixels
 from .problem import Problem
 
 # A start is rough and the refinement that follows uses every pin: the linear solve of a large
@@ -41,9 +42,9 @@ def line_start(problem: Problem, camera: Camera) -> tuple:
     T = problem.targets[active]
     if camera.distorted:  # the closed forms are pinhole: the lens taken out of every pixel first
         try:
-            T = _pinhole(camera, T)
-            E = None if E is None else (E[0], _pinhole(camera, E[1]), E[2])
-            D = None if D is None else (D[0], _pinhole(camera, D[1]), D[2])
+            T = pinhole_pixels(camera, T)
+            E = None if E is None else (E[0], pinhole_pixels(camera, E[1]), E[2])
+            D = None if D is None else (D[0], pinhole_pixels(camera, D[1]), D[2])
         except ValueError:
             return None, ()
     try:
@@ -57,14 +58,6 @@ def line_start(problem: Problem, camera: Camera) -> tuple:
     except (ValueError, np.linalg.LinAlgError):
         return None, ()
     return _keep_locked(start.replace(distortion=camera.distortion), camera, locked), notes
-
-
-def _pinhole(camera: Camera, pixels) -> np.ndarray:
-    """Pixels (..., 2) with the camera's lens distortion taken out."""
-    P = np.asarray(pixels, dtype=float)
-    return camera.distortion.undistort(P.reshape(-1, 2), camera.focal, camera.principal_point, camera.aspect).reshape(
-        P.shape
-    )
 
 
 def _perspective_start(P, T, camera: Camera, locked) -> Camera:

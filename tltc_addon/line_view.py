@@ -102,7 +102,7 @@ def line_marks(scene, cam, depsgraph, rect, shown) -> list:
                 direction = None
             if direction is not None and float(np.hypot(*(seg[1] - seg[0]))) > 0.0:
                 try:
-                    flat = core_lines.pinhole_segments(camera, seg[None])[0]
+                    flat = core_lines.pinhole_pixels(camera, seg[None])[0]
                     d = core_lines.direction_distances(camera, direction[None], seg[None])[0]
                     error = float(np.hypot(d[0], d[1]))
                 except ValueError:
