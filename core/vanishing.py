@@ -26,6 +26,7 @@ from .diagnostics import DIRECTION_SIGN_AMBIGUOUS, PARALLEL_LINES, Warning
 from .gufuncs import det as _det
 from .gufuncs import eigh as _eigh
 from .gufuncs import svd as _svd
+from .lines import image_lines
 
 
 def _upper(k) -> np.ndarray:
@@ -79,16 +80,6 @@ class DirectionStart:
     candidates: int
 
 
-def segment_lines(segments) -> np.ndarray:
-    """(n, 3) image lines l through each segment's endpoints (notes, "Line Basics": l = p1 x p2),
-    scaled so (l0, l1) is a unit normal: l . (u, v, 1) is the signed distance in pixels."""
-    S = np.asarray(segments, dtype=float)
-    p, d = S[:, 0], S[:, 1] - S[:, 0]
-    length = np.hypot(d[:, 0], d[:, 1])
-    a, b = -d[:, 1] / length, d[:, 0] / length
-    return _columns(a, b, -(a * p[:, 0] + b * p[:, 1]))
-
-
 def group_directions(dirs) -> list:
     """The rows of `dirs` (j, 3) grouped by direction up to sign: [(unit direction, rows)], the
     sign made canonical (its largest component positive), in the order of first appearance."""
@@ -116,7 +107,7 @@ def vanishing_point(segments, weights=None):
     c = pts.mean(axis=0)
     d = pts - c
     s = math.sqrt(2.0) / max(float(np.mean(np.hypot(d[:, 0], d[:, 1]))), 1e-300)  # Hartley's normalization
-    L = segment_lines((S - c) * s)
+    L = image_lines((S - c) * s)
     w = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
     values, vectors = np.linalg.eigh((L * w[:, None]).T @ L)  # min sum w (l . v)^2 over |v| = 1
     if not values[1] > 1e-12 * values[2]:
@@ -150,7 +141,7 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     d = Sg - c[lg][:, None, :]
     spread = np.bincount(lg, np.hypot(d[..., 0], d[..., 1]).sum(axis=1), G) / count
     s = math.sqrt(2.0) / np.maximum(spread, 1e-300)  # Hartley's normalization, per group
-    L = segment_lines(d * s[lg][:, None, None])
+    L = image_lines(d * s[lg][:, None, None])
     onehot = (lg[None, :] == np.arange(G)[:, None]) * wg  # (G, n): each group's rows and weights
     M = np.einsum("gn,ni,nj->gij", onehot, L, L)  # min sum w (l . v)^2 over |v| = 1, per group
     values, vectors = _eigh(M)
@@ -315,7 +306,7 @@ def position_for_rotation(R, focal, principal_point, aspect, points, targets, ed
             rhs.append(np.einsum("cij,ij->ci", n_, points))
     if edges is not None and len(edges[0]):
         ends, lines = edges
-        L = segment_lines(lines)
+        L = image_lines(lines)
         Kl = np.stack([L[:, 0], aspect * L[:, 1], (L @ (principal_point[0], principal_point[1], 1.0)) / focal], axis=1)
         n_ = np.einsum("ka,cab->ckb", Kl, Rs)  # (K^T l / f)^T R, one row per edge
         for e in (0, 1):
@@ -356,7 +347,7 @@ def _fit(Rs, Cs, focal, principal_point, aspect, points, targets, edges):
         n += len(points)
     if edges is not None and len(edges[0]):
         ends, lines = edges
-        L = segment_lines(lines)
+        L = image_lines(lines)
         uv, b = project(ends.reshape(-1, 3))
         behind += b
         d = np.einsum("nj,cnj->cn", np.repeat(L[:, :2], 2, axis=0), uv) + np.repeat(L[:, 2], 2)
