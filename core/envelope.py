@@ -62,7 +62,7 @@ def check(problem: Problem, camera: Camera, residuals: np.ndarray, rms: float) -
         if problem.lined:
             W = problem.world_points
         else:
-            W = problem.points if problem.m == len(problem.points) else problem.points[problem.active]
+            W = problem.active_points
         d = W - np.asarray(position)
         near = np.einsum("ij,ij->i", d, d)
         i = int(np.argmin(near)) if len(near) else -1

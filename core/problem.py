@@ -100,10 +100,20 @@ class Problem:
         return 2 * self.m + 2 * k + j + len(self.priors) - len(self.free)
 
     @_lazy
+    def active_points(self) -> np.ndarray:
+        """(m, 3) the points of the pins that count (read only: it may be the points array itself)."""
+        return self.points if self.m == len(self.points) else self.points[self.active]
+
+    @_lazy
+    def active_targets(self) -> np.ndarray:
+        """(m, 2) the targets of the pins that count (read only: it may be the targets array itself)."""
+        return self.targets if self.m == len(self.targets) else self.targets[self.active]
+
+    @_lazy
     def world_points(self) -> np.ndarray:
         """(n, 3) the active points and the active edge pins' endpoints: what the camera sees in 3D
         (read only: it may be the points array itself)."""
-        Pa = self.points if self.m == len(self.points) else self.points[self.active]
+        Pa = self.active_points
         if not self.edges:
             return Pa
         ends, _, w = self.edges
@@ -113,7 +123,7 @@ class Problem:
     @_lazy
     def image_points(self) -> np.ndarray:
         """(n, 2) the active targets and the pixel points of the active line pins."""
-        parts = [self.targets if self.m == len(self.targets) else self.targets[self.active]]
+        parts = [self.active_targets]
         for pins, on in zip((self.edges, self.directions), self.line_counts, strict=True):
             if pins:
                 parts.append((pins[1] if on == len(pins[1]) else pins[1][pins[2] > 0.0]).reshape(-1, 2))
@@ -167,7 +177,7 @@ class Problem:
     def extent_3d(self) -> tuple:
         """(the diagonal of the active points' bounding box, its centre): their extent (with line
         pins, of the edges' endpoints too; (0, origin) when nothing in 3D is pinned)."""
-        Pa = self.points if self.m == len(self.points) else self.points[self.active]
+        Pa = self.active_points
         if self.lined:
             Pa = self.world_points
             if not len(Pa):
@@ -180,7 +190,7 @@ class Problem:
     def target_box(self) -> tuple:
         """(half the diagonal of the active targets' bounding box: their spread, pixels; the
         largest absolute coordinate among them)."""
-        Ta = self.targets if self.m == len(self.targets) else self.targets[self.active]
+        Ta = self.active_targets
         if self.lined:
             Ta = self.image_points
         (u1, v1), (u0, v0) = _column_range(Ta)
@@ -189,7 +199,7 @@ class Problem:
     @_lazy
     def target_spread(self) -> float:
         """rms distance of the active targets from their centroid, pixels."""
-        Ta = self.targets if self.m == len(self.targets) else self.targets[self.active]
+        Ta = self.active_targets
         if self.lined:
             Ta = self.image_points
         n = len(Ta)
@@ -204,7 +214,7 @@ class Problem:
         if self.lined:
             d = (self.world_points - position).ravel()
             return math.sqrt(float(d @ d) / max(len(d) // 3, 1)) or 1.0
-        d = (self.points - position if self.m == len(self.points) else self.points[self.active] - position).ravel()
+        d = (self.active_points - position).ravel()
         return math.sqrt(float(d @ d) / (len(d) // 3)) or 1.0
 
     def offset(self, principal_point) -> np.ndarray:
