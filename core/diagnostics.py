@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .jacobian import full_jacobian
-from .priors import DISAGREES, deviations
+from .priors import DISAGREES, PRIORS, deviations
 from .problem import DISTORTION, Problem
 from .residuals import project_points
 
@@ -22,6 +22,8 @@ PARALLEL_LINES = "parallel_lines"  # the segments of a direction pin are paralle
 DIRECTION_SIGN_AMBIGUOUS = "direction_sign_ambiguous"  # lines fit several rotations (half turns)
 POSITION_UNCONSTRAINED = "position_unconstrained"  # only direction pins: the position cannot be seen
 FOCAL_UNDETERMINED = "focal_undetermined"  # the lines leave the focal length undetermined
+# a prior (core.priors) the solve leaves by more than DISAGREES sigma, by the prior's name
+PRIOR_DISAGREES = {name: f"{name}_prior_disagrees" for name in PRIORS}  # focal_prior_disagrees, roll_...
 
 _LINE = 1e-3  # second / first spread of the points below which they count as one line
 _DEPTH = 0.03  # depth spread / mean depth below which focal length and distance trade off
@@ -122,7 +124,7 @@ def prior_warnings(problem: Problem, camera) -> list[Warning]:
                 value, sd = math.degrees(value), math.degrees(sd)
             out.append(
                 Warning(
-                    f"{name}_prior_disagrees",
+                    PRIOR_DISAGREES[name],
                     f"the pins pull the {what} {abs(z):.1f} sigma away from its prior ({value:.4g} +- {sd:.3g}): "
                     f"check the prior, or the pins",
                 )

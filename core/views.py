@@ -22,7 +22,7 @@ from . import envelope, quaternion
 from .alignment import align_rotation, target_rays
 from .arrowhead import schur_complement, solve_arrowhead
 from .camera import Camera, trusted_camera
-from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
+from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning
 from .distortion import trusted_distortion
 from .newton import stationary
 from .priors import DISAGREES, check_priors, deviations
@@ -364,7 +364,7 @@ class _Setup:
                 what, shown = ("focal length", (value, sd)) if name == "focal" else ("roll", np.degrees((value, sd)))
                 text = (f"in {len(off)} view(s) the pins pull the {what} more than {DISAGREES:g} sigma away from its "
                         f"prior ({shown[0]:.4g} +- {shown[1]:.3g}): check the prior, or the pins")  # fmt: skip
-                warnings.append(Warning(f"{name}_prior_disagrees", text, tuple(off.tolist())))
+                warnings.append(Warning(PRIOR_DISAGREES[name], text, tuple(off.tolist())))
         astray = self.astray(x, h, active)
         warnings += astray
         converged = bool(state["converged"]) and not astray
