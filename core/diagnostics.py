@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .jacobian import full_jacobian
-from .priors import DISAGREES, deviations
+from .priors import DISAGREES, PRIORS, deviations
 from .problem import DISTORTION, Problem
 from .residuals import project_points
 
@@ -22,6 +22,8 @@ PARALLEL_LINES = "parallel_lines"  # the segments of a direction pin are paralle
 DIRECTION_SIGN_AMBIGUOUS = "direction_sign_ambiguous"  # lines fit several rotations (half turns)
 POSITION_UNCONSTRAINED = "position_unconstrained"  # only direction pins: the position cannot be seen
 FOCAL_UNDETERMINED = "focal_undetermined"  # the lines leave the focal length undetermined
+# a prior (core.priors) the solve leaves by more than DISAGREES sigma, by the prior's name
+PRIOR_DISAGREES = {name: f"{name}_prior_disagrees" for name in PRIORS}  # focal_prior_disagrees, roll_...
 
 _LINE = 1e-3  # second / first spread of the points below which they count as one line
 _DEPTH = 0.03  # depth spread / mean depth below which focal length and distance trade off
@@ -65,16 +67,14 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                 "camera is not determined and moves as little as it can; add pins or lock what you know",
             )
         )
-    if m >= 3:
-        s = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
-        if s[0] > 0 and s[1] <= _LINE * s[0]:
-            out.append(
-                Warning(
-                    COLLINEAR,
-                    "the pins lie on one line in the scene, which leaves the camera free to turn about it: "
-                    "pin a point off that line",
-                )
+    if on_one_line(P):
+        out.append(
+            Warning(
+                COLLINEAR,
+                "the pins lie on one line in the scene, which leaves the camera free to turn about it: "
+                "pin a point off that line",
             )
+        )
     known_focal = "focal" in problem.priors  # a focal prior settles the trade-off
     if "focal" not in locked and "position" not in locked and m >= 2 and not camera.orthographic and not known_focal:
         z = camera.to_camera(P)[:, 2]
@@ -105,6 +105,14 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
     return out + prior_warnings(problem, camera)
 
 
+def on_one_line(P) -> bool:
+    """True for three or more points whose second spread is below _LINE of their first (collinear)."""
+    if len(P) < 3:
+        return False
+    s = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+    return bool(s[0] > 0 and s[1] <= _LINE * s[0])
+
+
 def prior_warnings(problem: Problem, camera) -> list[Warning]:
     """`<name>_prior_disagrees` for each prior the solved camera leaves by more than DISAGREES sigma."""
     out = []
@@ -116,7 +124,7 @@ def prior_warnings(problem: Problem, camera) -> list[Warning]:
                 value, sd = math.degrees(value), math.degrees(sd)
             out.append(
                 Warning(
-                    f"{name}_prior_disagrees",
+                    PRIOR_DISAGREES[name],
                     f"the pins pull the {what} {abs(z):.1f} sigma away from its prior ({value:.4g} +- {sd:.3g}): "
                     f"check the prior, or the pins",
                 )

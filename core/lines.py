@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from .camera import Camera
-from .residuals import BASE, project_points
+from .residuals import columns, project_points
 
 
 def _unit_lines(a, b) -> np.ndarray:
@@ -113,18 +113,15 @@ def segment_constants(S) -> tuple:
     return mx, my, np.array([y1 - my, mx - x1, x1 * my - y1 * mx])  # p_1 x m, m = (m_x, m_y, 1)
 
 
-def pinhole_segments(camera: Camera, segments) -> np.ndarray:
-    """(j, 2, 2) segment endpoints with the camera's lens distortion taken out (held fixed as data
-    while a refinement runs: the direction residuals have no distortion columns)."""
-    S = np.asarray(segments, dtype=float)
+def pinhole_pixels(camera: Camera, pixels) -> np.ndarray:
+    """Pixels (..., 2) (targets, edge lines' points, segment endpoints) with the camera's lens
+    distortion taken out; as they are without one. Direction segments are held so, fixed as data,
+    while a refinement runs: the direction residuals have no distortion columns."""
+    S = np.asarray(pixels, dtype=float)
     if not camera.distorted:
         return S
     flat = camera.distortion.undistort(S.reshape(-1, 2), camera.focal, camera.principal_point, camera.aspect)
     return flat.reshape(S.shape)
-
-
-def _n_params(camera: Camera) -> int:
-    return BASE + (0 if camera.distortion is None else len(camera.distortion.names))
 
 
 def edge_residuals(camera: Camera, ends, lines, jacobian=True):
@@ -145,9 +142,9 @@ def direction_residuals(camera: Camera, dirs, segments, jacobian=True):
     case; and their Jacobian (None unless `jacobian`). With a lens distortion the segment
     endpoints are first undistorted with the camera's distortion and held fixed: the position and
     distortion columns are zero."""
-    S = pinhole_segments(camera, segments)
+    S = pinhole_pixels(camera, segments)
     return direction_block(dirs, S, camera.rotation_matrix, camera.focal, camera.principal_point, camera.aspect,
-                           _n_params(camera), jacobian)  # fmt: skip
+                           columns(camera.distortion), jacobian)  # fmt: skip
 
 
 # The blocks core.newton stacks after the points' rows.
@@ -167,7 +164,7 @@ def held_segments(problem, camera: Camera):
             cached = problem.__dict__["_held"] = segment_constants(np.asarray(problem.directions[1], dtype=float))
         return cached
     try:
-        return segment_constants(pinhole_segments(camera, problem.directions[1]))
+        return segment_constants(pinhole_pixels(camera, problem.directions[1]))
     except ValueError:
         return segment_constants(np.asarray(problem.directions[1], dtype=float))
 
@@ -180,7 +177,7 @@ def stacked_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, he
     every block is written into one r and one J."""
     m = len(problem.points)
     pr = project_points(_projected(problem), R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
-    n_params = pr.J.shape[2] if jacobian else BASE + (0 if distortion is None else len(distortion.names))
+    n_params = pr.J.shape[2] if jacobian else columns(distortion)
     k2 = 2 * len(problem.edges[0]) if problem.edges else 0
     j = len(problem.directions[0]) if problem.directions else 0
     e0, e1 = 2 * m, 2 * m + k2  # the first edge row and the first direction row

@@ -18,15 +18,14 @@ import numpy as np
 from . import lines
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
+from .distortion import trusted_distortion
+from .gufuncs import solve as _solve
 from .priors import prior_rows
 from .problem import Problem
 from .quaternion import exp_map, from_matrix, multiply, normalize, to_matrix
 from .residuals import BASE, project_points
 from .solution import Solution
 
-# numpy's own gufunc behind linalg.solve, without the wrapper's checks (as core.refine uses it)
-_LINALG = getattr(np.linalg, "_umath_linalg", None)
-_solve = getattr(_LINALG, "solve1", None) or np.linalg.solve
 _EYE = [np.eye(k) for k in range(32)]
 # With line pins the fit can improve without end as the camera backs away with an ever longer lens
 # (toward a parallel projection: a stray segment's large residual then shrinks), by Gauss-Newton
@@ -35,18 +34,6 @@ _EYE = [np.eye(k) for k in range(32)]
 # distance by 1% or more, alike, and gain less than RUN_GAIN of the cost, end the solve as stalled.
 RUN_STEPS = 10
 RUN_GAIN = 0.01
-
-
-def distortion_with(distortion, coefficients):
-    """The same lens model with other (finite) coefficients (None stays None), without checking
-    again what the model's constructor checked: the solver's hot path."""
-    if distortion is None:
-        return None
-    lens = object.__new__(type(distortion))
-    object.__setattr__(lens, "model", distortion.model)
-    object.__setattr__(lens, "coefficients", tuple(coefficients.tolist()))
-    object.__setattr__(lens, "image_size", distortion.image_size)
-    return lens
 
 
 def residual_blocks(problem: Problem, f, R, C, pp, aspect, distortion, floor, jacobian):
@@ -58,6 +45,15 @@ def residual_blocks(problem: Problem, f, R, C, pp, aspect, distortion, floor, ja
     behind = int(np.count_nonzero(pr.depth[problem.active] <= floor))
     J = None if pr.J is None else pr.J.reshape(2 * len(h), pr.J.shape[2])  # (points may be empty)
     return h, J, behind
+
+
+def stationary(g, diagonal, cost, behind, exact) -> tuple:
+    """When no damped step lowers the cost: (converged, message). Converged at a stationary point
+    (the cosine between the residual and every column, g / sqrt(diag(A) cost), vanishes: MINPACK's
+    gtol) or at a cost zero to the arithmetic, with nothing behind the camera."""
+    gcos = float(np.max(np.abs(g) / np.sqrt(diagonal * cost + 1e-300))) if g.size else 0.0
+    converged = behind == 0 and (gcos <= 1e-6 or cost <= exact)
+    return converged, "converged (no further decrease)" if converged else "stalled before the optimum"
 
 
 def refine_general(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12,
@@ -96,7 +92,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
 
     def trial(f, q, C, pp, k, linear=True):
         R = to_matrix(q)
-        lens = distortion_with(dist, k)
+        lens = trusted_distortion(dist, k)
         if held is None:
             h, J, behind = residual_blocks(problem, f, R, C, pp, a, lens, floor, linear)
             r = h.reshape(-1)
@@ -229,10 +225,8 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                         "camera): no best fit near here")  # fmt: skip
             break
         if not accepted:
-            # No step lowers the error: a stationary point (MINPACK's gtol), or as close as arithmetic allows.
-            gcos = float(np.max(np.abs(g) / np.sqrt(A.diagonal() * cost + 1e-300))) if n else 0.0
-            converged = behind == 0 and (gcos <= 1e-6 or cost <= exact)
-            message += "converged (no further decrease)" if converged else "stalled before the optimum"
+            converged, verdict = stationary(g, A.diagonal(), cost, behind, exact)
+            message += verdict
             break
     else:
         if not converged:
@@ -245,7 +239,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     err2 = np.einsum("ij,ij->i", h, h)
     q = tuple(float(c) for c in q)
     result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, tuple(C.tolist()), a, camera.projection,
-                            to_matrix(q), distortion_with(dist, k))  # fmt: skip
+                            to_matrix(q), trusted_distortion(dist, k))  # fmt: skip
     if held is None:
         rms = math.sqrt(float(err2[active].mean()))
         return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind,

@@ -25,8 +25,10 @@ import numpy as np
 from . import quaternion
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
+from .gufuncs import eigh as _eigh
+from .gufuncs import solve as _solve
 from .jacobian import jacobian_orthographic, moment_normal_equations
-from .newton import refine_general
+from .newton import refine_general, stationary
 from .problem import Problem
 from .solution import Solution
 
@@ -71,12 +73,6 @@ def _selector() -> np.ndarray:
 
 
 _S = _selector()
-
-# numpy's own gufunc behind linalg.eigh, without the wrapper's checks (a few us per call);
-# linalg.eigh itself where a numpy has it elsewhere.
-_LINALG = getattr(np.linalg, "_umath_linalg", None)
-_eigh = getattr(_LINALG, "eigh_lo", None) or np.linalg.eigh
-_solve = getattr(_LINALG, "solve1", None) or np.linalg.solve
 
 
 _SELECTORS: dict = {}
@@ -347,11 +343,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             if lam > 1e30 * s2max:
                 break
         if not accepted:
-            # No step lowers the error: a stationary point (the cosine between the residual and
-            # every column vanishes, MINPACK's gtol), or as close as arithmetic allows.
-            gcos = float(np.max(np.abs(g) / np.sqrt(A.diagonal() * cost + 1e-300)))
-            converged = behind == 0 and (gcos <= 1e-6 or cost <= exact)
-            message += "converged (no further decrease)" if converged else "stalled before the optimum"
+            converged, verdict = stationary(g, A.diagonal(), cost, behind, exact)
+            message += verdict
             break
     else:
         if not converged:

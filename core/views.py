@@ -22,8 +22,10 @@ from . import envelope, quaternion
 from .alignment import align_rotation, target_rays
 from .arrowhead import schur_complement, solve_arrowhead
 from .camera import Camera, trusted_camera
-from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
-from .priors import DISAGREES, check_priors, roll_of
+from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning
+from .distortion import trusted_distortion
+from .newton import stationary
+from .priors import DISAGREES, check_priors, deviations
 from .problem import PARAMETERS, _check_arrays, _check_stiffness
 from .residuals import project_points
 from .solver import solve
@@ -259,7 +261,7 @@ class _Setup:
         if "rotation" in self.locked:
             return x, 0
         F, M = self.F, self.M
-        R = _matrices(x["q"])
+        R = quaternion.to_matrices(x["q"])
         P = self.P.reshape(F, M, 3)
         depth = np.einsum("fmj,fj->fm", P - x["C"][:, None, :], R[:, 2])
         behind = ((depth <= self.floor) & (weights > 0.0)).sum(axis=1)
@@ -325,14 +327,16 @@ class _Setup:
             return None
         if not self.names:
             return self.dist
-        return type(self.dist)(self.dist.model, tuple(coefficients.tolist()), self.dist.image_size)
+        if not np.isfinite(coefficients).all():  # the constructor's own refusal
+            return type(self.dist)(self.dist.model, tuple(coefficients.tolist()), self.dist.image_size)
+        return trusted_distortion(self.dist, coefficients)  # per trial: not validated again
 
     def solution(self, state, weights, inliers, iterations=None, extra_warnings=()) -> ViewsSolution:
         """The ViewsSolution at the final state of _iterate."""
         x, e = state["x"], state["eval"]
         F, M = self.F, self.M
         dist = self.distortion(x["coefficients"])
-        R = _matrices(x["q"])
+        R = quaternion.to_matrices(x["q"])
         cams = tuple(
             trusted_camera(float(x["f"][i]), tuple(x["pp"][i].tolist()), tuple(x["q"][i].tolist()),
                            tuple(x["C"][i].tolist()), self.aspect, "perspective", R[i], distortion=dist)
@@ -353,14 +357,14 @@ class _Setup:
             warnings.append(Warning(TOO_FEW_POINTS, text, tuple(few.tolist())))
         if state["behind"]:
             warnings.append(Warning(BEHIND_CAMERA, f"{state['behind']} pin(s) are at or behind their view's camera"))
+        z = [deviations(self.priors, c) for c in cams] if self.priors else ()
         for name, (value, sd) in self.priors.items():
-            solved = [c.focal if name == "focal" else roll_of(c.rotation_matrix) for c in cams]
-            off = np.flatnonzero(np.abs((np.array(solved) - value) / sd) > DISAGREES)
+            off = np.flatnonzero(np.abs([d[name] for d in z]) > DISAGREES)
             if len(off):
                 what, shown = ("focal length", (value, sd)) if name == "focal" else ("roll", np.degrees((value, sd)))
                 text = (f"in {len(off)} view(s) the pins pull the {what} more than {DISAGREES:g} sigma away from its "
                         f"prior ({shown[0]:.4g} +- {shown[1]:.3g}): check the prior, or the pins")  # fmt: skip
-                warnings.append(Warning(f"{name}_prior_disagrees", text, tuple(off.tolist())))
+                warnings.append(Warning(PRIOR_DISAGREES[name], text, tuple(off.tolist())))
         astray = self.astray(x, h, active)
         warnings += astray
         converged = bool(state["converged"]) and not astray
@@ -372,54 +376,6 @@ class _Setup:
             iterations=state["iterations"] if iterations is None else iterations,
             message="; ".join([state["message"], *(w.message for w in astray)]),
         )  # fmt: skip
-
-
-# Batched rotations of the F views (the paper's Sec. 2.1 and 3.1, on (F, 4) quaternion stacks).
-
-
-def _matrices(q):
-    """(F, 3, 3) R(q) of (F, 4) unit quaternions (w, x, y, z), world to camera (Sec. 2.1)."""
-    w, x, y, z = q.T
-    R = np.empty((len(q), 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - w * z)
-    R[:, 0, 2] = 2 * (x * z + w * y)
-    R[:, 1, 0] = 2 * (x * y + w * z)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - w * x)
-    R[:, 2, 0] = 2 * (x * z - w * y)
-    R[:, 2, 1] = 2 * (y * z + w * x)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
-
-
-def _multiply(a, b):
-    """Hamilton products a . b of (F, 4) stacks."""
-    aw, ax, ay, az = a.T
-    bw, bx, by, bz = b.T
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=1)  # fmt: skip
-
-
-def _turned(q, omega):
-    """exp(omega / 2) . q for (F, 3) omega in the camera frame, normalised (Sec. 4.1's update)."""
-    angle = np.sqrt((omega * omega).sum(axis=1))
-    half = 0.5 * angle
-    small = angle <= 1e-8
-    k = np.where(small, 0.5 - angle * angle / 48.0, np.sin(half) / np.where(small, 1.0, angle))
-    e = np.concatenate([np.cos(half)[:, None], omega * k[:, None]], axis=1)
-    out = _multiply(e, q)
-    return out / np.sqrt((out * out).sum(axis=1))[:, None]
-
-
-def _log(q):
-    """(F, 3) rotation vectors (angle x axis, angle in [0, pi]) of (F, 4) unit quaternions (Sec. 3.1's log)."""
-    q = np.where(q[:, :1] < 0.0, -q, q)
-    v = q[:, 1:]
-    s = np.sqrt((v * v).sum(axis=1))
-    angle = 2.0 * np.arctan2(s, q[:, 0])
-    factor = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
-    return v * factor[:, None]
 
 
 def _skew(v):
@@ -449,7 +405,7 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     and with `jacobian` the scaled normal equations: D (F, b, b), E1, E2 (the smoothing's bands,
     or None), W (F, b, k), Hss (k, k), gv (F, b), gs (k,)."""
     F, M, b, k = setup.F, setup.M, setup.b, setup.k
-    R = _matrices(x["q"])
+    R = quaternion.to_matrices(x["q"])
     view = setup.view
     dist = setup.distortion(x["coefficients"])
     pr = project_points(setup.P, R[view], x["C"][view], x["f"][view], x["pp"][view], setup.aspect, dist,
@@ -560,7 +516,7 @@ def _smoothing(setup: _Setup, x, jacobian: bool):
     if setup.smooth_position:
         e[:, :3] = setup.k_position[:, None] * (C[:-2] - 2.0 * C[1:-1] + C[2:])
         # phi_j = log(R_{j+1} R_j^T), the turn from view j to j + 1; d2 rotation = phi_i - phi_{i-1}
-        phi = _log(_multiply(q[1:], q[:-1] * np.array([1.0, -1.0, -1.0, -1.0])))
+        phi = quaternion.log_stacks(quaternion.multiply_stacks(q[1:], q[:-1] * np.array([1.0, -1.0, -1.0, -1.0])))
         e[:, 3:6] = setup.k_rotation * (phi[1:] - phi[:-1])
     if setup.smooth_focal:
         e[:, 6] = setup.k_focal * (f[:-2] - 2.0 * f[1:-1] + f[2:])
@@ -610,7 +566,7 @@ def _step(setup: _Setup, x, y_view, y_shared):
     if 1 in cols:
         new["C"] += dv[:, cols[1] : cols[1] + 3]
     if 4 in cols:
-        new["q"] = _turned(x["q"], dv[:, cols[4] : cols[4] + 3])
+        new["q"] = quaternion.turned_stacks(x["q"], dv[:, cols[4] : cols[4] + 3])
     if 0 in cols:
         new["f"] += dv[:, cols[0]]
     elif 0 in scols:
@@ -688,13 +644,9 @@ def _iterate(setup: _Setup, x, weights) -> dict:
             if lam > 1e30 * diag_max:
                 break
         if not accepted:
-            # no step lowers the cost: a stationary point when the gradient's cosine with every column vanishes
-            cost = ev["cost"]
-            dv, ds = D.diagonal(axis1=1, axis2=2), Hss.diagonal()
-            gcos = max(float(np.max(np.abs(gv) / np.sqrt(dv * cost + 1e-300))) if b else 0.0,
-                       float(np.max(np.abs(gs) / np.sqrt(ds * cost + 1e-300))) if k else 0.0)  # fmt: skip
-            converged = ev["behind"] == 0 and (gcos <= 1e-6 or ev["cost"] <= exact)
-            message = "converged (no further decrease)" if converged else "stalled before the optimum"
+            g = np.concatenate([gv.ravel(), gs])  # (the views' columns, then the shared ones)
+            diagonal = np.concatenate([D.diagonal(axis1=1, axis2=2).ravel(), Hss.diagonal()])
+            converged, message = stationary(g, diagonal, ev["cost"], ev["behind"], exact)
             break
     else:
         if not converged:
