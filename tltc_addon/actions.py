@@ -205,9 +205,7 @@ def measure_written(setup, targets=None) -> np.ndarray:
     """(m,) each pin's error in pixels through the camera as written into Blender: its evaluated
     world matrix and camera data, and its clip's lens distortion, read back (inf for a pin behind
     it); from its target in the set-up, or in `targets` (core pixels: a drag's, as moved)."""
-    cam = setup.cam
-    written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(setup.scene.render, cam.data))
-    written = bridge.with_distortion(written, plate.distortion(setup.scene, cam) if setup.solved.lens else None)
+    written = written_camera(setup)
     X = written.to_camera(setup.points)
     d = written.project(setup.points) - (setup.targets if targets is None else targets)
     err = np.hypot(d[:, 0], d[:, 1])
