@@ -118,14 +118,8 @@ def _add(context, cam, candidates) -> Outcome:
 
 def _lens_now(scene, cam):
     """(intrinsics, core camera with the clip's lens) of the camera as it is, or None without a lens."""
-    try:
-        distortion = plate.distortion(scene, cam)
-    except ValueError:  # coefficients that are not numbers: a solve refuses them
-        return None
-    if distortion is None:
-        return None
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-    return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
+    intr, camera = plate.camera_now(scene, cam)
+    return None if camera.distortion is None else (intr, camera)
 
 
 def worst_pins(setup, errors, count=WORST_SHOWN, line_errors=None) -> str:

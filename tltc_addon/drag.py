@@ -220,13 +220,8 @@ class _SegmentPlate:
     background shows the clip undistorted (as a dragged target is), else as it is."""
 
     def __init__(self, scene, cam):
-        self.intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-        try:
-            lens = plate.distortion(scene, cam)
-        except ValueError:
-            lens = None
-        self.camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, self.intr), lens)
-        self.through = lens is not None and plate.shows_undistorted(scene, cam)
+        self.intr, self.camera = plate.camera_now(scene, cam)
+        self.through = self.camera.distortion is not None and plate.shows_undistorted(scene, cam)
 
     def to_plate(self, xy) -> tuple:
         if not self.through:

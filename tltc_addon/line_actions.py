@@ -19,16 +19,6 @@ NEW_LENGTH = 0.3
 NEW_SPACING = 0.12
 
 
-def _camera_now(scene, cam):
-    """(intrinsics, core camera with the clip's lens when it has one) of the camera as it is."""
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-    try:
-        lens = plate.distortion(scene, cam)
-    except ValueError:  # coefficients that are not numbers: a solve refuses them
-        lens = None
-    return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
-
-
 def _on_plate(intr, camera, xy):
     """Frame coordinates where a pinhole puts them moved to where the clip's lens does (as they are
     without a lens, or past where it folds)."""
@@ -57,7 +47,7 @@ def add_edge_lines(context) -> Outcome:
     if not candidates:
         return Outcome.error("Nothing to add: select some edges first", "nothing_selected")
     scene = context.scene
-    intr, camera = _camera_now(scene, cam)
+    intr, camera = plate.camera_now(scene, cam)
     vertices = pins.EvaluatedVertices(context.evaluated_depsgraph_get())
     collection = cam.tltc.lines
     existing = {(ln.object.name_full if ln.object else None, *sorted((ln.vertex_a, ln.vertex_b)))
@@ -120,7 +110,7 @@ def add_direction_line(context, axis: str | None = None) -> Outcome:
     axis = settings.line_axis if axis is None else axis
     if axis not in line_pins.AXES:
         return Outcome.error(f"Unknown axis {axis!r}: use X, Y or Z", "unknown_axis")
-    intr, camera = _camera_now(context.scene, cam)
+    intr, camera = plate.camera_now(context.scene, cam)
     n_before = sum(1 for ln in settings.lines if ln.kind == "DIRECTION" and ln.axis == axis)
     xy = _on_plate(intr, camera, direction_segment(intr, camera.replace(distortion=None), axis, n_before))
     line = settings.lines.add()

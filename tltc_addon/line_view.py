@@ -32,22 +32,13 @@ class LineMark:
     vanishing: tuple | None
 
 
-def _camera(scene, cam):
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-    try:
-        lens = plate.distortion(scene, cam)
-    except ValueError:
-        lens = None
-    return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
-
-
 def line_marks(scene, cam, depsgraph, rect, shown) -> list:
     """A LineMark per line of `shown` (perspective cameras; [] for orthographic ones). With the
     camera's clip, the ends are on the plate as it is, or undistorted when the background shows the
     clip undistorted, as pins' rings are."""
     if cam.data.type != "PERSP" or not shown:
         return []
-    intr, camera = _camera(scene, cam)
+    intr, camera = plate.camera_now(scene, cam)
     pinhole = camera.replace(distortion=None) if camera.distortion is not None else camera
     undistorted = camera.distortion is not None and plate.shows_undistorted(scene, cam)
     vertices = pins.EvaluatedVertices(depsgraph)

@@ -45,6 +45,17 @@ def distortion(scene, cam):
     return bridge.clip_camera_to_distortion(tc.distortion_model, coefficients(clip), size)
 
 
+def camera_now(scene, cam):
+    """(intrinsics, core camera) of the camera as it is, with its clip's lens distortion when it has
+    one (none when the coefficients are not numbers: a solve refuses them, the overlay draws a pinhole)."""
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    try:
+        lens = distortion(scene, cam)
+    except ValueError:
+        lens = None
+    return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
+
+
 def key(cam) -> tuple:
     """What a solve reads of the camera's clip, cheaply (for the panel's preview cache)."""
     clip = cam.tltc.clip

@@ -43,12 +43,9 @@ def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
     (the error is the same either way: measured on the plate)."""
     W, H = bridge.render_to_frame_size(scene.render)
     vertices = pins.EvaluatedVertices(depsgraph)
-    try:
-        lens = plate.distortion(scene, cam)
-    except ValueError:  # coefficients that are not numbers: a solve refuses them; drawn as a pinhole
-        lens = None
-    if lens is not None:
-        return _marks_through_lens(scene, cam, vertices, rect, shown, lens)
+    intr, camera = plate.camera_now(scene, cam)  # unreadable coefficients: drawn as a pinhole
+    if camera.distortion is not None:
+        return _marks_through_lens(scene, cam, vertices, rect, shown, intr, camera)
     dots, rings, errors = [], [], []
     for pin in shown:
         rings.append(rect.to_region(pin.target[0], pin.target[1]))
@@ -67,10 +64,8 @@ def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
     return dots, rings, errors
 
 
-def _marks_through_lens(scene, cam, vertices, rect, shown, lens):
-    """pin_marks() for a camera whose clip has a lens distortion."""
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-    camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
+def _marks_through_lens(scene, cam, vertices, rect, shown, intr, camera):
+    """pin_marks() for a camera whose clip has a lens distortion (`camera`, plate.camera_now's)."""
     undistorted = plate.shows_undistorted(scene, cam)
     dots, rings, errors = [], [], []
     for pin in shown:
