@@ -14,6 +14,13 @@ def _has_camera(context):
     return cam is not None and cam.type == "CAMERA"
 
 
+def _poll_camera(cls, context):
+    if not _has_camera(context):
+        cls.poll_message_set("The scene needs an active camera")
+        return False
+    return True
+
+
 def _poll_pins(cls, context):
     if not _has_camera(context) or not context.scene.camera.tltc.pins:
         cls.poll_message_set("The active camera has no pins")
@@ -35,10 +42,7 @@ class TLTC_OT_pin_add(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _has_camera(context):
-            cls.poll_message_set("The scene needs an active camera")
-            return False
-        return True
+        return _poll_camera(cls, context)
 
     def execute(self, context):
         return _report(self, actions.add_pins(context))
@@ -116,10 +120,7 @@ class TLTC_OT_solve(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _has_camera(context):
-            cls.poll_message_set("The scene needs an active camera")
-            return False
-        return True
+        return _poll_camera(cls, context)
 
     def execute(self, context):
         if self.properties.is_property_set("keyframe"):
@@ -157,10 +158,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _has_camera(context):
-            cls.poll_message_set("The scene needs an active camera")
-            return False
-        return True
+        return _poll_camera(cls, context)
 
     def _arguments(self, context) -> dict:
         """The run's range and target mode: what was set, else the scene's range and the camera's
@@ -288,10 +286,7 @@ class TLTC_OT_setup_compositing(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _has_camera(context):
-            cls.poll_message_set("The scene needs an active camera")
-            return False
-        return True
+        return _poll_camera(cls, context)
 
     def execute(self, context):
         scene = context.scene
@@ -332,10 +327,7 @@ class TLTC_OT_line_add_edge(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _has_camera(context):
-            cls.poll_message_set("The scene needs an active camera")
-            return False
-        return True
+        return _poll_camera(cls, context)
 
     def execute(self, context):
         return _report(self, line_actions.add_edge_lines(context))
@@ -357,10 +349,7 @@ class TLTC_OT_line_add_direction(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _has_camera(context):
-            cls.poll_message_set("The scene needs an active camera")
-            return False
-        return True
+        return _poll_camera(cls, context)
 
     def execute(self, context):
         axis = self.axis if self.properties.is_property_set("axis") else None
