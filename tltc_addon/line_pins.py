@@ -228,14 +228,18 @@ class LineArrays:
         segments[k - which] = segment_px
         return replace(self, segments=segments)
 
+    def _in_order(self, out, edge_part, direction_part) -> np.ndarray:
+        """`out` with a solution's per-line values, given per kind (None where it has none), put in
+        the set's order."""
+        if edge_part is not None and len(self.ends):
+            out[self.edge] = edge_part
+        if direction_part is not None and len(self.dirs):
+            out[~self.edge] = direction_part
+        return out
+
     def residuals(self, sol) -> np.ndarray:
         """(n, 2) a solution's line residuals in the set's order (pixels)."""
-        out = np.zeros((len(self.edge), 2))
-        if sol.edge_residuals is not None and len(self.ends):
-            out[self.edge] = sol.edge_residuals
-        if sol.direction_residuals is not None and len(self.dirs):
-            out[~self.edge] = sol.direction_residuals
-        return out
+        return self._in_order(np.zeros((len(self.edge), 2)), sol.edge_residuals, sol.direction_residuals)
 
     def errors(self, sol) -> np.ndarray:
         """(n,) each line's error in a solution: the length of its two residuals (pixels)."""
@@ -244,12 +248,7 @@ class LineArrays:
 
     def inliers(self, sol) -> np.ndarray:
         """(n,) which lines a robust solve kept (all without one)."""
-        out = np.ones(len(self.edge), dtype=bool)
-        if sol.edge_inliers is not None and len(self.ends):
-            out[self.edge] = sol.edge_inliers
-        if sol.direction_inliers is not None and len(self.dirs):
-            out[~self.edge] = sol.direction_inliers
-        return out
+        return self._in_order(np.ones(len(self.edge), dtype=bool), sol.edge_inliers, sol.direction_inliers)
 
     def measure(self, camera) -> np.ndarray:
         """(n,) each line's error through a core camera (the camera as written): the length of its two
