@@ -118,8 +118,8 @@ def _add(context, cam, candidates) -> Outcome:
 
 def _lens_now(scene, cam):
     """(intrinsics, core camera with the clip's lens) of the camera as it is, or None without a lens."""
-    intr, camera = plate.camera_now(scene, cam)
-    return None if camera.distortion is None else (intr, camera)
+    lens = plate.lens_now(scene, cam)
+    return None if lens is None else plate.camera_now(scene, cam, lens)
 
 
 def worst_pins(setup, errors, count=WORST_SHOWN, line_errors=None) -> str:

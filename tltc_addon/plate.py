@@ -45,14 +45,20 @@ def distortion(scene, cam):
     return bridge.clip_camera_to_distortion(tc.distortion_model, coefficients(clip), size)
 
 
-def camera_now(scene, cam):
-    """(intrinsics, core camera) of the camera as it is, with its clip's lens distortion when it has
-    one (none when the coefficients are not numbers: a solve refuses them, the overlay draws a pinhole)."""
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+def lens_now(scene, cam):
+    """distortion(), or None when its coefficients are not numbers (a solve refuses them; adding
+    pins and the overlay take the camera as a pinhole)."""
     try:
-        lens = distortion(scene, cam)
+        return distortion(scene, cam)
     except ValueError:
-        lens = None
+        return None
+
+
+def camera_now(scene, cam, lens=None):
+    """(intrinsics, core camera) of the camera as it is, through its clip's lens when it has one
+    (`lens`: lens_now(scene, cam), when the caller has read it)."""
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    lens = lens_now(scene, cam) if lens is None else lens
     return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
 
 

@@ -43,9 +43,9 @@ def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
     (the error is the same either way: measured on the plate)."""
     W, H = bridge.render_to_frame_size(scene.render)
     vertices = pins.EvaluatedVertices(depsgraph)
-    intr, camera = plate.camera_now(scene, cam)  # unreadable coefficients: drawn as a pinhole
-    if camera.distortion is not None:
-        return _marks_through_lens(scene, cam, vertices, rect, shown, intr, camera)
+    lens = plate.lens_now(scene, cam)  # unreadable coefficients: drawn as a pinhole
+    if lens is not None:
+        return _marks_through_lens(scene, cam, vertices, rect, shown, *plate.camera_now(scene, cam, lens))
     dots, rings, errors = [], [], []
     for pin in shown:
         rings.append(rect.to_region(pin.target[0], pin.target[1]))
