@@ -11,6 +11,11 @@ def _modules():
     return actions, drag, draw, operators, panel, properties, tool
 
 
+def _classes(properties, operators, drag, panel) -> tuple:
+    """The classes to register, in their order (unregistered in reverse)."""
+    return properties.classes + operators.classes + drag.classes + panel.classes
+
+
 _HANDLERS = ("depsgraph_update_post", "frame_change_post", "undo_post", "redo_post", "load_post")
 
 
@@ -18,7 +23,7 @@ def register():
     import bpy
 
     actions, drag, draw, operators, panel, properties, tool = _modules()
-    for cls in properties.classes + operators.classes + drag.classes + panel.classes:
+    for cls in _classes(properties, operators, drag, panel):
         bpy.utils.register_class(cls)
     properties.register()
     from . import match_photo
@@ -44,5 +49,5 @@ def unregister():
 
     match_photo.unregister()
     properties.unregister()
-    for cls in reversed(properties.classes + operators.classes + drag.classes + panel.classes):
+    for cls in reversed(_classes(properties, operators, drag, panel)):
         bpy.utils.unregister_class(cls)
