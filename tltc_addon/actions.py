@@ -427,7 +427,25 @@ def record(settings, sol, intr, rms=None) -> None:
     priors = sol.problem.priors if sol.problem is not None else {}
     deviation = core_priors.deviations(priors, sol.camera) if priors else {}
     settings.last_prior_deviation = (deviation.get("focal", 0.0), deviation.get("roll", 0.0))
+    record_warnings(settings, sol.warnings)
+
+
+def record_warnings(settings, warnings) -> None:
+    """A solve's warnings (code, message) on cam.tltc.warnings, in place of the last solve's."""
     settings.warnings.clear()
-    for w in sol.warnings:
+    for w in warnings:
         item = settings.warnings.add()
         item.code, item.message = w.code, w.message
+
+
+def record_joint(settings, sol, intr) -> None:
+    """The figures on cam.tltc of a joint solve (core.ViewsSolution) that describe it as a whole:
+    the shared focal length's and lens's sigmas, its warnings; no start and no pose sigmas."""
+    settings.last_start = ""
+    sigma = sol.sigma or {}
+    settings.last_sigma_lens = (intr.focal_sigma_to_blender(sigma["focal"], sol.cameras[0].focal)
+                                if "focal" in sigma else -1.0)  # fmt: skip
+    settings.last_sigma_location = settings.last_sigma_rotation = -1.0
+    lens_sigma = sigma.get("distortion") or {}
+    settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
+    record_warnings(settings, sol.warnings)

@@ -143,16 +143,5 @@ def _record(setup, sol, rms) -> None:
     settings = setup.settings
     settings.last_rms = rms
     settings.last_iterations = sol.iterations
-    settings.last_start = ""
-    sigma = sol.sigma or {}
-    camera = sol.cameras[0]
-    settings.last_sigma_lens = (setup.intr.focal_sigma_to_blender(sigma["focal"], camera.focal)
-                                if "focal" in sigma else -1.0)  # fmt: skip
-    settings.last_sigma_location = settings.last_sigma_rotation = -1.0
-    lens_sigma = sigma.get("distortion") or {}
-    settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
+    actions.record_joint(settings, sol, setup.intr)
     settings.last_prior_deviation = (0.0, 0.0)
-    settings.warnings.clear()
-    for w in sol.warnings:
-        item = settings.warnings.add()
-        item.code, item.message = w.code, w.message

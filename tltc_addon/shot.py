@@ -331,20 +331,7 @@ class ShotRun(AnimationRun):
 
     def _record(self, sol) -> None:
         """The run's figures on cam.tltc: the shared lens's sigmas (Fixed), its warnings."""
-        settings = self.cam.tltc
-        settings.last_start = ""
-        settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
-        settings.last_sigma_distortion = (-1.0, -1.0)
-        sigma = sol.sigma or {}
-        if "focal" in sigma:
-            intr = self.intrs[self.views[0].index]
-            settings.last_sigma_lens = intr.focal_sigma_to_blender(sigma["focal"], sol.cameras[0].focal)
-        lens_sigma = sigma.get("distortion") or {}
-        settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
-        settings.warnings.clear()
-        for w in sol.warnings:
-            item = settings.warnings.add()
-            item.code, item.message = w.code, w.message
+        actions.record_joint(self.cam.tltc, sol, self.intrs[self.views[0].index])
 
 
 def _named(pinset, k) -> str:
