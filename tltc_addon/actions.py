@@ -310,8 +310,7 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     else:
         message = f"Solved '{cam.name}'{start_note}: {figures}"
     if outliers:
-        shown = ", ".join(outliers[:6]) + (" …" if len(outliers) > 6 else "")
-        message += f"; {len(outliers)} outlier pin{'s' * (len(outliers) != 1)} left out: {shown}"
+        message += outliers_text(outliers)
         level = "WARNING"
     elif sol.warnings:
         message += f"; {sol.warnings[0].message}"
@@ -321,6 +320,13 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         level = "WARNING"
     settings.last_message = message
     return Outcome(True, message, level, "poor_fit" if rms > POOR_FIT_PX else "")
+
+
+def outliers_text(labels, shown=6) -> str:
+    """'; 2 outlier pins left out: Pin 'a', Pin 'b'' for the report (the first `shown` named)."""
+    n = len(labels)
+    more = " …" if n > shown else ""
+    return f"; {n} outlier pin{'s' * (n != 1)} left out: {', '.join(labels[:shown])}{more}"
 
 
 def set_pin_errors(setup, errors, inliers) -> None:

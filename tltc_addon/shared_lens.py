@@ -127,8 +127,7 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
         message += "(no enabled pins)"
         level = "WARNING"
     if outliers:
-        shown = ", ".join(outliers[:6]) + (" …" if len(outliers) > 6 else "")
-        message += f"; {len(outliers)} outlier pin{'s' * (len(outliers) != 1)} left out: {shown}"
+        message += actions.outliers_text(outliers)
         level = "WARNING"
     if rms > actions.POOR_FIT_PX:
         message = "The pins cannot all be matched: " + message
