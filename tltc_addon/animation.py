@@ -150,6 +150,17 @@ class WarmStart:
         position = 2.0 * np.asarray(prev.position) - np.asarray(before.position)
         return prev.replace(focal=focal, rotation=rotation, position=position)
 
+    def start(self, here: core.Camera, solved) -> core.Camera:
+        """A frame's start: in what is solved (a channels.Solved) carried on from the previous
+        frames (predicted()); the rest is `here`, the scene's camera at the frame."""
+        prev = self.predicted()
+        return here.replace(
+            focal=prev.focal if solved.focal else here.focal,
+            position=prev.position if solved.location else here.position,
+            rotation=prev.rotation if solved.rotation else here.rotation,
+            principal_point=prev.principal_point if solved.shift else here.principal_point,
+        )
+
     def solved(self, camera: core.Camera) -> None:
         self.before = self.camera if self.warm else None
         self.camera, self.warm = camera, True
@@ -416,15 +427,7 @@ class AnimationRun:
         intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
         # The clip's lens is the same on every frame: the start of every frame carries it.
         here = bridge.with_distortion(bridge.world_to_core(self.cam.matrix_world, intr), setup.distortion)
-        prev = self.warm.predicted()
-        solved = setup.solved
-        # In what is solved the start is carried on from the previous frames; the rest is the scene's.
-        start = here.replace(
-            focal=prev.focal if solved.focal else here.focal,
-            position=prev.position if solved.location else here.position,
-            rotation=prev.rotation if solved.rotation else here.rotation,
-            principal_point=prev.principal_point if solved.shift else here.principal_point,
-        )
+        start = self.warm.start(here, setup.solved)
         targets = bridge.frame_to_pixels(intr, xy[active])
         return np.flatnonzero(active), points[active], targets, w[active], intr, start
 

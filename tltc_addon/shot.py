@@ -120,13 +120,7 @@ class ShotRun(AnimationRun):
     def _start(self, view: View, pinhole=None) -> None:
         """The frame's start camera and first inliers, from its own solve warm-started by the frames
         before (in what is solved; the rest is the scene's at the frame, as read)."""
-        prev, solved, read = self.warm.predicted(), self.setup.solved, view.start
-        start = read.replace(
-            focal=prev.focal if solved.focal else read.focal,
-            position=prev.position if solved.location else read.position,
-            rotation=prev.rotation if solved.rotation else read.rotation,
-            principal_point=prev.principal_point if solved.shift else read.principal_point,
-        )
+        start = self.warm.start(view.start, self.setup.solved)
         try:
             sol = self._start_solve(view.points, view.targets, start, view.weights, pinhole)
         except ValueError:
