@@ -111,13 +111,9 @@ def add_direction_line(context, axis: str | None = None) -> Outcome:
     if axis not in line_pins.AXES:
         return Outcome.error(f"Unknown axis {axis!r}: use X, Y or Z", "unknown_axis")
     intr, camera = plate.camera_now(context.scene, cam)
-    n_before = sum(1 for ln in settings.lines if ln.kind == "DIRECTION" and ln.axis == axis)
+    n_before = _directions_along(settings, axis)
     xy = _on_plate(intr, camera, direction_segment(intr, camera.replace(distortion=None), axis, n_before))
-    line = settings.lines.add()
-    line.kind, line.axis, line.name = "DIRECTION", axis, f"{axis}.{n_before + 1}"
-    line.start, line.end = tuple(xy[0]), tuple(xy[1])
-    line.error = -1.0
-    settings.active_line_index = len(settings.lines) - 1
+    line = _add_direction(settings, axis, n_before, xy[0], xy[1])
     settings.line_axis = axis
     return Outcome(True, f"Added direction line '{line.name}' along {axis} to '{cam.name}': put its ends on a line of "
                          "the photo that runs along it")  # fmt: skip
@@ -127,13 +123,24 @@ def add_segment(context, axis: str, start, end) -> Outcome:
     """A direction line along `axis` from start to end (frame coordinates on the plate: Ctrl-drag)."""
     cam = refusals.active_camera(context.scene)
     settings = cam.tltc
-    n_before = sum(1 for ln in settings.lines if ln.kind == "DIRECTION" and ln.axis == axis)
+    line = _add_direction(settings, axis, _directions_along(settings, axis), start, end)
+    return Outcome(True, f"Added direction line '{line.name}' along {axis}")
+
+
+def _directions_along(settings, axis: str) -> int:
+    """How many direction lines along `axis` the camera has."""
+    return sum(1 for ln in settings.lines if ln.kind == "DIRECTION" and ln.axis == axis)
+
+
+def _add_direction(settings, axis: str, n_before: int, start, end):
+    """A new direction line along `axis` (named for the n_before already there) from start to end
+    (frame coordinates), made the active line."""
     line = settings.lines.add()
     line.kind, line.axis, line.name = "DIRECTION", axis, f"{axis}.{n_before + 1}"
     line.start, line.end = tuple(start), tuple(end)
     line.error = -1.0
     settings.active_line_index = len(settings.lines) - 1
-    return Outcome(True, f"Added direction line '{line.name}' along {axis}")
+    return line
 
 
 def active_axis(settings) -> str:
