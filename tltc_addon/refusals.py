@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from . import bridge
+from . import bridge, plate
 from .channels import rotation_path
 from .refusal import Refusal
 
@@ -111,8 +111,7 @@ def check_clip(cam, solved, intr) -> None:
         return
     if clip.size[0] <= 0 or clip.size[1] <= 0:
         raise Refusal("clip_unreadable", f"Movie clip '{clip.name}' has no frames Blender can read")
-    tc = clip.tracking.camera
-    values = [float(getattr(tc, name)) for name in bridge.CLIP_COEFFICIENTS[tc.distortion_model]]
+    values = list(plate.coefficients(clip).values())
     if not all(math.isfinite(v) for v in values):
         raise Refusal(
             "distortion_not_finite",
