@@ -7,7 +7,7 @@ import math
 
 import bpy
 
-from . import drag_state, line_view, viewport
+from . import drag_state, line_view, plate, viewport
 from . import pins as pin_data
 
 TOOL_ID = "tltc.pin_tool"
@@ -55,11 +55,12 @@ def draw_pins():
     rect = viewport.frame_rect(scene, cam, region, rv3d)
     if not rect.valid:
         return
+    lens = plate.lens_now(scene, cam)  # the clip's lens read once per redraw, for the lines and the pins
     if lines:
-        _draw_lines(context, scene, cam, region, rect, lines)
+        _draw_lines(context, scene, cam, region, rect, lines, lens)
     if not pins:
         return
-    dots, rings, errors = viewport.pin_marks(scene, cam, context.evaluated_depsgraph_get(), rect, pins)
+    dots, rings, errors = viewport.pin_marks(scene, cam, context.evaluated_depsgraph_get(), rect, pins, lens)
     active = cam.tltc.pins[cam.tltc.active_pin_index] if cam.tltc.active_pin_index < len(cam.tltc.pins) else None
 
     import gpu
@@ -95,11 +96,11 @@ def draw_pins():
     gpu.state.blend_set("NONE")
 
 
-def _draw_lines(context, scene, cam, region, rect, lines):
-    """The camera's lines, coloured by axis (line_view)."""
+def _draw_lines(context, scene, cam, region, rect, lines, lens):
+    """The camera's lines, coloured by axis (line_view); `lens`: plate.lens_now's."""
     import gpu
 
-    marks = line_view.line_marks(scene, cam, context.evaluated_depsgraph_get(), rect, lines)
+    marks = line_view.line_marks(scene, cam, context.evaluated_depsgraph_get(), rect, lines, lens)
     settings = cam.tltc
     active = settings.lines[settings.active_line_index] if settings.active_line_index < len(settings.lines) else None
     gpu.state.blend_set("ALPHA")

@@ -32,13 +32,13 @@ class LineMark:
     vanishing: tuple | None
 
 
-def line_marks(scene, cam, depsgraph, rect, shown) -> list:
+def line_marks(scene, cam, depsgraph, rect, shown, lens=None) -> list:
     """A LineMark per line of `shown` (perspective cameras; [] for orthographic ones). With the
     camera's clip, the ends are on the plate as it is, or undistorted when the background shows the
-    clip undistorted, as pins' rings are."""
+    clip undistorted, as pins' rings are. `lens`: plate.lens_now(scene, cam), when the caller has it."""
     if cam.data.type != "PERSP" or not shown:
         return []
-    intr, camera = plate.camera_now(scene, cam)
+    intr, camera = plate.camera_now(scene, cam, lens)
     pinhole = camera.replace(distortion=None) if camera.distortion is not None else camera
     undistorted = camera.distortion is not None and plate.shows_undistorted(scene, cam)
     vertices = pins.EvaluatedVertices(depsgraph)

@@ -35,15 +35,16 @@ def frame_rect(scene, cam, region, rv3d) -> FrameRect:
     return FrameRect.from_corners(corners)
 
 
-def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
+def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown, lens=None):
     """Per pin: its dot (where it projects now, region pixels, None when behind the camera or
     unreadable), its ring (its target), and its error in render pixels (inf when unknown). With the
     camera's clip, the dot is where the pin projects through the clip's lens, on the plate as it is;
     when the background shows the clip undistorted, dots and rings are drawn undistorted instead
-    (the error is the same either way: measured on the plate)."""
+    (the error is the same either way: measured on the plate). `lens`: plate.lens_now(scene, cam),
+    when the caller has it."""
     W, H = bridge.render_to_frame_size(scene.render)
     vertices = pins.EvaluatedVertices(depsgraph)
-    lens = plate.lens_now(scene, cam)  # unreadable coefficients: drawn as a pinhole
+    lens = plate.lens_now(scene, cam) if lens is None else lens  # unreadable coefficients: drawn as a pinhole
     if lens is not None:
         return _marks_through_lens(scene, cam, vertices, rect, shown, *plate.camera_now(scene, cam, lens))
     dots, rings, errors = [], [], []
