@@ -251,8 +251,7 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
         data.sensor_width = plan.sensor
         data.sensor_fit = "AUTO"
     remember(cam, plan, clip, path)
-    scene.render.resolution_x, scene.render.resolution_y = plan.width, plan.height
-    scene.render.pixel_aspect_x, scene.render.pixel_aspect_y = plan.pixel_aspect
+    restore_resolution(scene, cam)  # the render at the photo's size and pixel aspect, as remembered
     if data.type == "PERSP":
         clip_tracking_camera(scene, cam)
     if scene.active_clip is None:
