@@ -118,14 +118,8 @@ def _add(context, cam, candidates) -> Outcome:
 
 def _lens_now(scene, cam):
     """(intrinsics, core camera with the clip's lens) of the camera as it is, or None without a lens."""
-    try:
-        distortion = plate.distortion(scene, cam)
-    except ValueError:  # coefficients that are not numbers: a solve refuses them
-        return None
-    if distortion is None:
-        return None
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-    return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
+    lens = plate.lens_now(scene, cam)
+    return None if lens is None else plate.camera_now(scene, cam, lens)
 
 
 def worst_pins(setup, errors, count=WORST_SHOWN, line_errors=None) -> str:
@@ -205,9 +199,7 @@ def measure_written(setup, targets=None) -> np.ndarray:
     """(m,) each pin's error in pixels through the camera as written into Blender: its evaluated
     world matrix and camera data, and its clip's lens distortion, read back (inf for a pin behind
     it); from its target in the set-up, or in `targets` (core pixels: a drag's, as moved)."""
-    cam = setup.cam
-    written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(setup.scene.render, cam.data))
-    written = bridge.with_distortion(written, plate.distortion(setup.scene, cam) if setup.solved.lens else None)
+    written = written_camera(setup)
     X = written.to_camera(setup.points)
     d = written.project(setup.points) - (setup.targets if targets is None else targets)
     err = np.hypot(d[:, 0], d[:, 1])
@@ -318,8 +310,7 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     else:
         message = f"Solved '{cam.name}'{start_note}: {figures}"
     if outliers:
-        shown = ", ".join(outliers[:6]) + (" …" if len(outliers) > 6 else "")
-        message += f"; {len(outliers)} outlier pin{'s' * (len(outliers) != 1)} left out: {shown}"
+        message += outliers_text(outliers)
         level = "WARNING"
     elif sol.warnings:
         message += f"; {sol.warnings[0].message}"
@@ -329,6 +320,13 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         level = "WARNING"
     settings.last_message = message
     return Outcome(True, message, level, "poor_fit" if rms > POOR_FIT_PX else "")
+
+
+def outliers_text(labels, shown=6) -> str:
+    """'; 2 outlier pins left out: Pin 'a', Pin 'b'' for the report (the first `shown` named)."""
+    n = len(labels)
+    more = " …" if n > shown else ""
+    return f"; {n} outlier pin{'s' * (n != 1)} left out: {', '.join(labels[:shown])}{more}"
 
 
 def set_pin_errors(setup, errors, inliers) -> None:
@@ -435,7 +433,25 @@ def record(settings, sol, intr, rms=None) -> None:
     priors = sol.problem.priors if sol.problem is not None else {}
     deviation = core_priors.deviations(priors, sol.camera) if priors else {}
     settings.last_prior_deviation = (deviation.get("focal", 0.0), deviation.get("roll", 0.0))
+    record_warnings(settings, sol.warnings)
+
+
+def record_warnings(settings, warnings) -> None:
+    """A solve's warnings (code, message) on cam.tltc.warnings, in place of the last solve's."""
     settings.warnings.clear()
-    for w in sol.warnings:
+    for w in warnings:
         item = settings.warnings.add()
         item.code, item.message = w.code, w.message
+
+
+def record_joint(settings, sol, intr) -> None:
+    """The figures on cam.tltc of a joint solve (core.ViewsSolution) that describe it as a whole:
+    the shared focal length's and lens's sigmas, its warnings; no start and no pose sigmas."""
+    settings.last_start = ""
+    sigma = sol.sigma or {}
+    settings.last_sigma_lens = (intr.focal_sigma_to_blender(sigma["focal"], sol.cameras[0].focal)
+                                if "focal" in sigma else -1.0)  # fmt: skip
+    settings.last_sigma_location = settings.last_sigma_rotation = -1.0
+    lens_sigma = sigma.get("distortion") or {}
+    settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
+    record_warnings(settings, sol.warnings)

@@ -19,16 +19,6 @@ NEW_LENGTH = 0.3
 NEW_SPACING = 0.12
 
 
-def _camera_now(scene, cam):
-    """(intrinsics, core camera with the clip's lens when it has one) of the camera as it is."""
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-    try:
-        lens = plate.distortion(scene, cam)
-    except ValueError:  # coefficients that are not numbers: a solve refuses them
-        lens = None
-    return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
-
-
 def _on_plate(intr, camera, xy):
     """Frame coordinates where a pinhole puts them moved to where the clip's lens does (as they are
     without a lens, or past where it folds)."""
@@ -57,7 +47,7 @@ def add_edge_lines(context) -> Outcome:
     if not candidates:
         return Outcome.error("Nothing to add: select some edges first", "nothing_selected")
     scene = context.scene
-    intr, camera = _camera_now(scene, cam)
+    intr, camera = plate.camera_now(scene, cam)
     vertices = pins.EvaluatedVertices(context.evaluated_depsgraph_get())
     collection = cam.tltc.lines
     existing = {(ln.object.name_full if ln.object else None, *sorted((ln.vertex_a, ln.vertex_b)))
@@ -120,14 +110,10 @@ def add_direction_line(context, axis: str | None = None) -> Outcome:
     axis = settings.line_axis if axis is None else axis
     if axis not in line_pins.AXES:
         return Outcome.error(f"Unknown axis {axis!r}: use X, Y or Z", "unknown_axis")
-    intr, camera = _camera_now(context.scene, cam)
-    n_before = sum(1 for ln in settings.lines if ln.kind == "DIRECTION" and ln.axis == axis)
+    intr, camera = plate.camera_now(context.scene, cam)
+    n_before = _directions_along(settings, axis)
     xy = _on_plate(intr, camera, direction_segment(intr, camera.replace(distortion=None), axis, n_before))
-    line = settings.lines.add()
-    line.kind, line.axis, line.name = "DIRECTION", axis, f"{axis}.{n_before + 1}"
-    line.start, line.end = tuple(xy[0]), tuple(xy[1])
-    line.error = -1.0
-    settings.active_line_index = len(settings.lines) - 1
+    line = _add_direction(settings, axis, n_before, xy[0], xy[1])
     settings.line_axis = axis
     return Outcome(True, f"Added direction line '{line.name}' along {axis} to '{cam.name}': put its ends on a line of "
                          "the photo that runs along it")  # fmt: skip
@@ -137,13 +123,24 @@ def add_segment(context, axis: str, start, end) -> Outcome:
     """A direction line along `axis` from start to end (frame coordinates on the plate: Ctrl-drag)."""
     cam = refusals.active_camera(context.scene)
     settings = cam.tltc
-    n_before = sum(1 for ln in settings.lines if ln.kind == "DIRECTION" and ln.axis == axis)
+    line = _add_direction(settings, axis, _directions_along(settings, axis), start, end)
+    return Outcome(True, f"Added direction line '{line.name}' along {axis}")
+
+
+def _directions_along(settings, axis: str) -> int:
+    """How many direction lines along `axis` the camera has."""
+    return sum(1 for ln in settings.lines if ln.kind == "DIRECTION" and ln.axis == axis)
+
+
+def _add_direction(settings, axis: str, n_before: int, start, end):
+    """A new direction line along `axis` (named for the n_before already there) from start to end
+    (frame coordinates), made the active line."""
     line = settings.lines.add()
     line.kind, line.axis, line.name = "DIRECTION", axis, f"{axis}.{n_before + 1}"
     line.start, line.end = tuple(start), tuple(end)
     line.error = -1.0
     settings.active_line_index = len(settings.lines) - 1
-    return Outcome(True, f"Added direction line '{line.name}' along {axis}")
+    return line
 
 
 def active_axis(settings) -> str:

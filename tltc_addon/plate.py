@@ -45,6 +45,23 @@ def distortion(scene, cam):
     return bridge.clip_camera_to_distortion(tc.distortion_model, coefficients(clip), size)
 
 
+def lens_now(scene, cam):
+    """distortion(), or None when its coefficients are not numbers (a solve refuses them; adding
+    pins and the overlay take the camera as a pinhole)."""
+    try:
+        return distortion(scene, cam)
+    except ValueError:
+        return None
+
+
+def camera_now(scene, cam, lens=None):
+    """(intrinsics, core camera) of the camera as it is, through its clip's lens when it has one
+    (`lens`: lens_now(scene, cam), when the caller has read it)."""
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    lens = lens_now(scene, cam) if lens is None else lens
+    return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
+
+
 def key(cam) -> tuple:
     """What a solve reads of the camera's clip, cheaply (for the panel's preview cache)."""
     clip = cam.tltc.clip

@@ -120,13 +120,7 @@ class ShotRun(AnimationRun):
     def _start(self, view: View, pinhole=None) -> None:
         """The frame's start camera and first inliers, from its own solve warm-started by the frames
         before (in what is solved; the rest is the scene's at the frame, as read)."""
-        prev, solved, read = self.warm.predicted(), self.setup.solved, view.start
-        start = read.replace(
-            focal=prev.focal if solved.focal else read.focal,
-            position=prev.position if solved.location else read.position,
-            rotation=prev.rotation if solved.rotation else read.rotation,
-            principal_point=prev.principal_point if solved.shift else read.principal_point,
-        )
+        start = self.warm.start(view.start, self.setup.solved)
         try:
             sol = self._start_solve(view.points, view.targets, start, view.weights, pinhole)
         except ValueError:
@@ -331,20 +325,7 @@ class ShotRun(AnimationRun):
 
     def _record(self, sol) -> None:
         """The run's figures on cam.tltc: the shared lens's sigmas (Fixed), its warnings."""
-        settings = self.cam.tltc
-        settings.last_start = ""
-        settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
-        settings.last_sigma_distortion = (-1.0, -1.0)
-        sigma = sol.sigma or {}
-        if "focal" in sigma:
-            intr = self.intrs[self.views[0].index]
-            settings.last_sigma_lens = intr.focal_sigma_to_blender(sigma["focal"], sol.cameras[0].focal)
-        lens_sigma = sigma.get("distortion") or {}
-        settings.last_sigma_distortion = (lens_sigma.get("k1", -1.0), lens_sigma.get("k2", -1.0))
-        settings.warnings.clear()
-        for w in sol.warnings:
-            item = settings.warnings.add()
-            item.code, item.message = w.code, w.message
+        actions.record_joint(self.cam.tltc, sol, self.intrs[self.views[0].index])
 
 
 def _named(pinset, k) -> str:

@@ -35,20 +35,18 @@ def frame_rect(scene, cam, region, rv3d) -> FrameRect:
     return FrameRect.from_corners(corners)
 
 
-def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
+def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown, lens=None):
     """Per pin: its dot (where it projects now, region pixels, None when behind the camera or
     unreadable), its ring (its target), and its error in render pixels (inf when unknown). With the
     camera's clip, the dot is where the pin projects through the clip's lens, on the plate as it is;
     when the background shows the clip undistorted, dots and rings are drawn undistorted instead
-    (the error is the same either way: measured on the plate)."""
+    (the error is the same either way: measured on the plate). `lens`: plate.lens_now(scene, cam),
+    when the caller has it."""
     W, H = bridge.render_to_frame_size(scene.render)
     vertices = pins.EvaluatedVertices(depsgraph)
-    try:
-        lens = plate.distortion(scene, cam)
-    except ValueError:  # coefficients that are not numbers: a solve refuses them; drawn as a pinhole
-        lens = None
+    lens = plate.lens_now(scene, cam) if lens is None else lens  # unreadable coefficients: drawn as a pinhole
     if lens is not None:
-        return _marks_through_lens(scene, cam, vertices, rect, shown, lens)
+        return _marks_through_lens(scene, cam, vertices, rect, shown, *plate.camera_now(scene, cam, lens))
     dots, rings, errors = [], [], []
     for pin in shown:
         rings.append(rect.to_region(pin.target[0], pin.target[1]))
@@ -67,10 +65,8 @@ def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown):
     return dots, rings, errors
 
 
-def _marks_through_lens(scene, cam, vertices, rect, shown, lens):
-    """pin_marks() for a camera whose clip has a lens distortion."""
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-    camera = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
+def _marks_through_lens(scene, cam, vertices, rect, shown, intr, camera):
+    """pin_marks() for a camera whose clip has a lens distortion (`camera`, plate.camera_now's)."""
     undistorted = plate.shows_undistorted(scene, cam)
     dots, rings, errors = [], [], []
     for pin in shown:
