@@ -93,9 +93,16 @@ def from_matrix(m) -> tuple:
 
 
 def angle_between(a, b) -> float:
-    """The angle in radians of the rotation that takes unit quaternion a to b."""
-    d = abs(sum(x * y for x, y in zip(normalize(a), normalize(b), strict=False)))
-    return 2.0 * math.acos(min(1.0, d))
+    """The angle in radians of the rotation that takes unit quaternion a to b.
+
+    4 atan2(|a - b|, |a + b|) (b's sign taken so that a . b >= 0): for unit quaternions
+    |a - b| = 2 sin(angle / 4) and |a + b| = 2 cos(angle / 4), exact to round-off at every angle.
+    The textbook 2 acos(a . b) cannot tell an angle below 3e-8 rad from zero (one ulp of a . b near
+    1 is that much), so it reported 3e-8 or 0 for the same camera depending on the last bit."""
+    a, b = np.array(normalize(a)), np.array(normalize(b))
+    if a @ b < 0.0:
+        b = -b
+    return 4.0 * math.atan2(float(np.linalg.norm(a - b)), float(np.linalg.norm(a + b)))
 
 
 # The same on (F, 4) stacks of quaternions (core.views' F cameras at once).

@@ -61,3 +61,14 @@ def test_angle_between(a, b):
 def test_normalize_rejects_zero_and_non_finite(bad):
     with pytest.raises(ValueError):
         quaternion.normalize(bad)
+
+
+def test_angle_between_is_exact_at_tiny_angles():
+    """A rotation of 1e-12 rad reads as 1e-12, not as 0 or 3e-8 (2 acos(a . b) cannot resolve an
+    angle below one ulp of the dot product near 1, so such a test passed or failed by the last bit
+    of the solve: numpy 2 and 1.26 round differently)."""
+    q = quaternion.normalize((0.3, -0.5, 0.7, 0.2))
+    for angle in (1e-12, 1e-9, 1e-6, 0.1, 3.0):
+        turned = quaternion.multiply(quaternion.exp_map((0.0, angle, 0.0)), q)
+        assert quaternion.angle_between(q, turned) == pytest.approx(angle, rel=1e-6)
+        assert quaternion.angle_between(q, tuple(-c for c in turned)) == pytest.approx(angle, rel=1e-6)
