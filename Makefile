@@ -1,12 +1,14 @@
-# make demo | make test | make extension | make bench
+# make demo | make test | make test-latest | make extension | make bench | make ui-test
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 LTS := .venv-lts
+LTS45 := .venv-4.5
+NUMPY2 := .venv-numpy2
 PY := $(VENV)/bin/python
 BLENDER_EXT = $(shell $(PY) -c "import bpy, os; print(os.path.join(bpy.utils.system_resource('SCRIPTS'), 'addons_core', 'bl_pkg', 'cli', 'blender_ext.py'))" 2>/dev/null)
 VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' blender_manifest.toml)
 
-.PHONY: lint demo test test-core test-blender test-lts extension bench ui-test clean
+.PHONY: lint demo test test-core test-core-numpy2 test-blender test-lts test-lts45 test-latest extension bench ui-test clean
 
 $(VENV)/.installed: requirements-test.txt
 	$(PYTHON) -m venv $(VENV)
@@ -16,6 +18,16 @@ $(VENV)/.installed: requirements-test.txt
 $(LTS)/.installed: requirements-lts.txt
 	$(PYTHON) -m venv $(LTS)
 	$(LTS)/bin/pip install --quiet --disable-pip-version-check -r requirements-lts.txt
+	touch $@
+
+$(LTS45)/.installed: requirements-4.5.txt
+	$(PYTHON) -m venv $(LTS45)
+	$(LTS45)/bin/pip install --quiet --disable-pip-version-check -r requirements-4.5.txt
+	touch $@
+
+$(NUMPY2)/.installed: requirements-numpy2.txt
+	$(PYTHON) -m venv $(NUMPY2)
+	$(NUMPY2)/bin/pip install --quiet --disable-pip-version-check -r requirements-numpy2.txt
 	touch $@
 
 BENCH_VIEWS := .venv-bench-views
@@ -33,8 +45,9 @@ $(VENV)/.bench-installed: $(VENV)/.installed requirements-bench.txt
 demo: $(VENV)/.installed
 	$(PY) demo/demo.py
 
-## Everything: the numpy core and the extension on Blender 5.0, then the extension on Blender 4.2 LTS
-test: lint test-core test-blender test-lts
+## Everything that runs on this machine's Python 3.11: the numpy core on numpy 1.26 and 2, the extension
+## on Blender 5.0, 4.2 LTS and 4.5 LTS
+test: lint test-core test-core-numpy2 test-blender test-lts test-lts45
 
 lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
@@ -47,6 +60,16 @@ test-blender: $(VENV)/.installed
 
 test-lts: $(LTS)/.installed
 	$(LTS)/bin/python -m pytest tests/blender -p no:cacheprovider
+
+test-core-numpy2: $(NUMPY2)/.installed
+	$(NUMPY2)/bin/python -m pytest tests --ignore=tests/blender -p no:cacheprovider
+
+test-lts45: $(LTS45)/.installed
+	$(LTS45)/bin/python -m pytest tests/blender -p no:cacheprovider
+
+## Blender 5.2 LTS and 5.3 (Python 3.13, numpy 2) and the core on their numpy, in a Debian 13 folder (needs root)
+test-latest:
+	bash devtools/latest_test.sh
 
 ## dist/tltc-<version>.zip, built and validated with Blender's own extension tool
 extension: $(VENV)/.installed

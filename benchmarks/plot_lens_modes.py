@@ -35,14 +35,8 @@ OUT = Path(__file__).resolve().parent.parent / "docs" / "lens_modes.png"
 
 
 def keyed(id_data, path, index, frames):
-    ad = id_data.animation_data
-    try:
-        from bpy_extras.anim_utils import action_get_channelbag_for_slot
-
-        curves = action_get_channelbag_for_slot(ad.action, ad.action_slot).fcurves
-    except ImportError:
-        curves = ad.action.fcurves
-    fc = curves.find(path, index=index)
+    versions = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.versions")
+    fc = next(c for c in versions.fcurves(id_data) if c.data_path == path and c.array_index == index)
     return np.array([fc.evaluate(float(f)) for f in frames])
 
 

@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
-# Set up (once) a Debian 13 folder holding Blender 4.3 and Xvfb for the real-window tests.
-# The folder is cached outside the checkout: $TLTC_UI_ROOT, default ~/.cache/tltc/ui-root.
+# Set up (once) a Debian 13 folder for the tests that need more than this machine has: Blender 4.3
+# and Xvfb for the real-window tests (make ui-test), Python 3.13 for bpy 5.2 and 5.3 (make test-latest).
+# The folder is cached outside the checkout: $TLTC_UI_ROOT, default ~/.cache/tltc/ui-root. Needs root
+# (debootstrap, chroot, mount).
 set -euo pipefail
 ROOT_DIR="${TLTC_UI_ROOT:-$HOME/.cache/tltc/ui-root}"
-if [ -x "$ROOT_DIR/usr/bin/blender" ] && [ -x "$ROOT_DIR/usr/bin/xvfb-run" ] && [ -f "$ROOT_DIR/.tltc-ready" ]; then
+# What the folder holds; a folder made with an older list is brought up to date.
+PACKAGES="blender xvfb xauth imagemagick python3-numpy python3.13-venv libegl1 libgl1-mesa-dri libegl-mesa0 ca-certificates"
+READY="$ROOT_DIR/.tltc-ready"
+if [ -x "$ROOT_DIR/usr/bin/blender" ] && [ -f "$READY" ] && [ "$(cat "$READY")" = "$PACKAGES" ]; then
   echo "$ROOT_DIR"
   exit 0
 fi
@@ -17,6 +22,6 @@ if [ ! -x "$ROOT_DIR/usr/bin/apt-get" ]; then
 fi
 cp /etc/resolv.conf "$ROOT_DIR/etc/resolv.conf"
 mountpoint -q "$ROOT_DIR/proc" || mount -t proc proc "$ROOT_DIR/proc"
-chroot "$ROOT_DIR" /bin/sh -c 'apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends blender xvfb xauth imagemagick python3-numpy' >&2
-touch "$ROOT_DIR/.tltc-ready"
+chroot "$ROOT_DIR" /bin/sh -c "apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $PACKAGES" >&2
+echo "$PACKAGES" > "$READY"
 echo "$ROOT_DIR"

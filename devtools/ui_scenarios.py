@@ -814,15 +814,10 @@ def lines_scenario():
 
 
 def location_keys(cam):
-    ad = cam.animation_data
-    if ad is None or ad.action is None:
-        return []
-    fcurves = getattr(ad.action, "fcurves", None)
-    if fcurves is None:  # Blender 4.4+: layered actions
-        from bpy_extras.anim_utils import action_get_channelbag_for_slot
+    import importlib
 
-        fcurves = action_get_channelbag_for_slot(ad.action, ad.action_slot).fcurves
-    fc = fcurves.find("location", index=0)
+    versions = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.versions")
+    fc = next((c for c in versions.fcurves(cam) if c.data_path == "location" and c.array_index == 0), None)
     return [] if fc is None else [k.co[0] for k in fc.keyframe_points]
 
 

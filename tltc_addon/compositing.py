@@ -6,14 +6,16 @@ core share) and over the clip (Alpha Over, the render transparent where it is em
 
     Render Layers -> Movie Distortion (Distort) -> Translate -> Alpha Over (over the Movie Clip) -> output
 
-Blender 5.0's compositor is a node group on the scene (`scene.compositing_node_group`), 4.2's the
-scene's own node tree. Blender 5.0.1's Movie Distortion node translates its output by whole pixels
-((-1, -1) in the y-up frame for a lens of zero coefficients, up to several pixels with a strong lens
-and an off-centre principal point; 4.2 does not, tests/blender/test_distortion_compositor.py). The
-translation depends on the lens, the principal point and the image size, so on 5.0 it is measured
-here, once per set-up: a dot at the principal point (which no lens moves) goes through the same node
-in a throw-away scene, and the Translate node takes the dot's displacement back. Change the lens
-afterwards and run the set-up again.
+Movie Distortion translates its output on 4.4 and later (by whole pixels up to 5.1, by half pixels
+from 5.2: tltc_addon/versions.py says how and why). The translation depends on the lens, the
+principal point and the image size, so it is measured here, once per set-up: a dot at the principal
+point (which no lens moves) goes through the same node in a throw-away scene, and the Translate node
+takes the dot's displacement back. Change the lens afterwards and run the set-up again.
+
+Nothing of the user's compositor is lost: on 5.0 and later a compositor node group of the user's
+gets a fake user (it stays in the file) and ours takes its place; on 4.x, where the compositor is
+the scene's own tree, ours is built beside the user's nodes (named "TLTC ...") and the user's
+Composite node takes ours.
 """
 
 from __future__ import annotations
@@ -22,60 +24,89 @@ import math
 import os
 import shutil
 import tempfile
+from dataclasses import dataclass
 
 import bpy
 import numpy as np
 
-from . import bridge
+from . import bridge, versions
 
-NEW_COMPOSITOR = bpy.app.version >= (5, 0, 0)
 GROUP_NAME = "TLTC Through the Lens"
+PREFIX = "TLTC "  # the names of our nodes in a 4.x scene tree, beside the user's
 SIGMA = 1.5  # px: the probe dot's Gaussian
+# The translation is rounded to the release's step, then a quarter pixel more is added and the
+# Translate node samples nearest: the translated image's pixels then sit a quarter pixel off the
+# frame's and round onto them the same way every time (exactly between two pixels, rounding would
+# be left to chance), in the probe and in the set-up alike.
+NUDGE = 0.25
 
 
-def _new_tree(scene):
-    """An empty compositor for `scene` and its output node."""
-    if NEW_COMPOSITOR:
-        tree = scene.compositing_node_group
+@dataclass
+class Composite:
+    """What a set-up did: shift, the translation taken back (x, y up, pixels; None when it could
+    not be measured); kept, the name of the user's compositor node group kept with a fake user
+    (""); beside, whether ours was built beside nodes of the user's in a 4.x scene tree."""
+
+    shift: tuple | None
+    kept: str = ""
+    beside: bool = False
+
+
+def _probe_tree(scene):
+    """An empty compositor for the throw-away probe scene, and its output node."""
+    if versions.COMPOSITOR_GROUP:
+        tree = bpy.data.node_groups.new("TLTC lens probe", "CompositorNodeTree")
+        versions.set_compositor(scene, tree)
+    else:
+        tree = versions.scene_tree(scene)
+        tree.nodes.clear()
+    return tree, versions.output_node(tree)
+
+
+def _scene_tree(scene) -> tuple:
+    """(tree, output node, Composite) where the set-up builds its nodes in `scene`, the user's own
+    compositor kept."""
+    if versions.COMPOSITOR_GROUP:
+        kept = ""
+        tree = versions.compositor(scene)
         if tree is not None and tree.name.startswith(GROUP_NAME) and tree.users <= 1:
             tree.nodes.clear()  # ours from an earlier set-up: rebuilt in place
         else:
+            if tree is not None:
+                tree.use_fake_user = True  # the user's: stays in the file
+                kept = tree.name
             tree = bpy.data.node_groups.new(GROUP_NAME, "CompositorNodeTree")
-            tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
-            scene.compositing_node_group = tree
-        out = tree.nodes.new("NodeGroupOutput")
-    else:
-        scene.use_nodes = True
-        tree = scene.node_tree
-        tree.nodes.clear()
-        out = tree.nodes.new("CompositorNodeComposite")
-    return tree, out
+            versions.set_compositor(scene, tree)
+        return tree, versions.output_node(tree), Composite(None, kept)
+    tree = versions.scene_tree(scene)
+    for node in [n for n in tree.nodes if n.name.startswith(PREFIX)]:
+        tree.nodes.remove(node)  # ours from an earlier set-up
+    theirs = [n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"]
+    beside = any(n.bl_idname not in ("CompositorNodeComposite", "CompositorNodeRLayers") for n in tree.nodes)
+    out = theirs[0] if theirs else _ours(versions.output_node(tree), "Composite")
+    return tree, out, Composite(None, "", beside)
+
+
+def _ours(node, role):
+    node.name = node.label = PREFIX + role
+    return node
 
 
 def _distort_node(tree, clip):
     node = tree.nodes.new("CompositorNodeMovieDistortion")
     node.clip = clip
-    if NEW_COMPOSITOR:
-        node.inputs["Type"].default_value = "Distort"
-    else:
-        node.distortion_type = "DISTORT"
+    versions.set_distortion_mode(node, "DISTORT")
     return node
 
 
 def _translate_node(tree, shift):
-    """Translate by -shift (whole pixels, y up), sampled nearest. On 5.0 a quarter pixel more: the
-    distorted image's domain can be an odd number of pixels larger than the frame, which puts the
-    nearest sample exactly between two pixels, where rounding is left to chance; a quarter pixel
-    off that boundary it is the same every time, in the probe and in the set-up alike."""
+    """Translate by -shift (x, y up, pixels), sampled nearest, NUDGE more where the node translates."""
     node = tree.nodes.new("CompositorNodeTranslate")
     node.label = "Movie Distortion's shift, taken back"
-    nudge = 0.25 if NEW_COMPOSITOR else 0.0
+    nudge = NUDGE if versions.DISTORTION_NODE_STEP else 0.0
     node.inputs["X"].default_value = nudge - shift[0]
     node.inputs["Y"].default_value = nudge - shift[1]
-    if NEW_COMPOSITOR:
-        node.inputs["Interpolation"].default_value = "Nearest"
-    else:
-        node.interpolation = "Nearest"
+    versions.set_interpolation(node, "NEAREST")
     return node
 
 
@@ -84,12 +115,13 @@ def frame_size(scene) -> tuple[int, int]:
     return int(round(w)), int(round(h))
 
 
-def node_shift(clip, size, like=None) -> tuple[int, int] | None:
-    """The whole-pixel translation (x, y up) Movie Distortion (Distort) adds on this Blender to an
-    image of `size` through `clip`'s lens (with the compositor settings of scene `like`), or None
-    where it cannot be measured (the principal point too near the frame's edge). 0 on 4.2, which
-    adds none."""
-    if not NEW_COMPOSITOR:
+def node_shift(clip, size, like=None) -> tuple | None:
+    """The translation (x, y up, pixels, a multiple of versions.DISTORTION_NODE_STEP) that Movie
+    Distortion (Distort) adds on this Blender to an image of `size` through `clip`'s lens (with the
+    compositor settings of scene `like`), or None where it cannot be measured (the principal point
+    too near the frame's edge). (0, 0) where the node adds none (4.2)."""
+    step = versions.DISTORTION_NODE_STEP
+    if not step:
         return (0, 0)
     w, h = size
     cw, ch = clip.size
@@ -104,7 +136,7 @@ def node_shift(clip, size, like=None) -> tuple[int, int] | None:
     for name in ("compositor_device", "compositor_precision"):  # the same compositor as the render's
         if like is not None and hasattr(scene.render, name):
             setattr(scene.render, name, getattr(like.render, name))
-    result = None
+    result = tree = None
     try:
         xs, ys = np.arange(w) + 0.5, np.arange(h) + 0.5  # pixel centres; rows bottom-up as Blender stores them
         dot = np.outer(np.exp(-0.5 * ((ys - py) / SIGMA) ** 2), np.exp(-0.5 * ((xs - px) / SIGMA) ** 2))
@@ -117,7 +149,7 @@ def node_shift(clip, size, like=None) -> tuple[int, int] | None:
         scene.render.engine = "BLENDER_WORKBENCH"
         scene.render.image_settings.file_format = "OPEN_EXR"
         scene.render.filepath = os.path.join(folder, "probe.exr")
-        tree, out = _new_tree(scene)
+        tree, out = _probe_tree(scene)
         source = tree.nodes.new("CompositorNodeImage")
         source.image = image
         node = _distort_node(tree, clip)
@@ -141,8 +173,8 @@ def node_shift(clip, size, like=None) -> tuple[int, int] | None:
         my = float((near * (jj + 0.5)).sum() / near.sum())
         return (int(round(mx - px)), int(round(my - py)))
     finally:
-        if NEW_COMPOSITOR and scene.compositing_node_group is not None:
-            bpy.data.node_groups.remove(scene.compositing_node_group)
+        if versions.COMPOSITOR_GROUP and tree is not None:
+            bpy.data.node_groups.remove(tree)
         bpy.data.scenes.remove(scene)
         bpy.data.images.remove(image)
         if result is not None:
@@ -150,28 +182,32 @@ def node_shift(clip, size, like=None) -> tuple[int, int] | None:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def build(scene, clip) -> tuple[int, int] | None:
-    """Replace the scene's compositor with the render distorted by `clip`'s lens over `clip`; the
-    translation that takes 5.0.1's shift back (x, y up, pixels), or None when it could not be
-    measured (then the nodes are built without it)."""
+def build(scene, clip) -> Composite:
+    """Make the scene's compositor the render distorted by `clip`'s lens over `clip`, the user's
+    own compositor kept; what was done (the translation taken back, what was kept)."""
     shift = node_shift(clip, frame_size(scene), like=scene)
-    tree, out = _new_tree(scene)
-    render = tree.nodes.new("CompositorNodeRLayers")
+    tree, out, done = _scene_tree(scene)
+    render = _ours(tree.nodes.new("CompositorNodeRLayers"), "Render Layers")
     render.scene = scene
-    distort = _distort_node(tree, clip)
-    translate = _translate_node(tree, shift or (0, 0))
-    plate = tree.nodes.new("CompositorNodeMovieClip")
+    distort = _ours(_distort_node(tree, clip), "Movie Distortion")
+    translate = _ours(_translate_node(tree, shift or (0, 0)), "Translate")
+    translate.label = "Movie Distortion's shift, taken back"
+    plate = _ours(tree.nodes.new("CompositorNodeMovieClip"), "Plate")
     plate.clip = clip
-    over = tree.nodes.new("CompositorNodeAlphaOver")
-    background, foreground = (over.inputs["Background"], over.inputs["Foreground"]) if NEW_COMPOSITOR else (
-        over.inputs[1], over.inputs[2])  # fmt: skip
+    over = _ours(tree.nodes.new("CompositorNodeAlphaOver"), "Alpha Over")
+    background, foreground = versions.alpha_over_inputs(over)
     tree.links.new(render.outputs["Image"], distort.inputs["Image"])
     tree.links.new(distort.outputs["Image"], translate.inputs["Image"])
     tree.links.new(plate.outputs["Image"], background)
     tree.links.new(translate.outputs["Image"], foreground)
     tree.links.new(over.outputs["Image"], out.inputs[0])
-    for i, node in enumerate((render, distort, translate, over, out)):
-        node.location = (220.0 * i, 0.0)
-    plate.location = (440.0, -260.0)
+    below = min((n.location.y for n in tree.nodes if not n.name.startswith(PREFIX) and n != out), default=300.0)
+    y0 = min(0.0, below - 300.0)  # under the user's nodes, where there are any
+    for i, node in enumerate((render, distort, translate, over)):
+        node.location = (220.0 * i, y0)
+    if out.name.startswith(PREFIX) or versions.COMPOSITOR_GROUP:
+        out.location = (880.0, y0)
+    plate.location = (440.0, y0 - 260.0)
     scene.render.film_transparent = True  # the plate shows wherever the render is empty
-    return shift
+    done.shift = shift
+    return done

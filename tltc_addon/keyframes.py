@@ -5,12 +5,8 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
+from . import versions
 from .channels import DATA_PATHS
-
-try:  # Blender 4.4+: layered actions, one slot per animated ID
-    from bpy_extras.anim_utils import action_ensure_channelbag_for_slot
-except ImportError:  # Blender 4.2/4.3: the action holds its F-curves itself
-    action_ensure_channelbag_for_slot = None
 
 GROUP = "Object Transforms"
 _DATA_PATHS = set(DATA_PATHS)  # on the camera data, not the object
@@ -52,12 +48,12 @@ def replace_keys(id_data, data_path, frames, values, frame_range, *, group="", p
     if not np.all(np.isfinite(values)) or not np.all(np.isfinite(frames)):
         raise ValueError(f"refusing to key {data_path} with values that are not finite")
     lo, hi = float(frame_range[0]) - _EPS, float(frame_range[1]) + _EPS
-    fcurves = _fcurves(id_data, partner)
+    fcurves = versions.ensure_fcurves(id_data, partner)
     edit = bpy.context.preferences.edit
     for index in range(values.shape[1]):
         fc = fcurves.find(data_path, index=index)
         if fc is None:
-            fc = _new_fcurve(fcurves, data_path, index, group)
+            fc = _new_fcurve(id_data, fcurves, data_path, index, group)
         points = fc.keyframe_points
         co = _get(points, "co")
         inside = np.flatnonzero((co[:, 0] >= lo) & (co[:, 0] <= hi))
@@ -87,7 +83,7 @@ def locked_channels(cam_obj, paths) -> list:
     for id_data, wanted in ((cam_obj, set(paths) - on_data), (cam_obj.data, on_data)):
         out += [
             f"{fc.data_path}[{fc.array_index}]"
-            for fc in _existing_fcurves(id_data)
+            for fc in versions.fcurves(id_data)
             if fc.lock and fc.data_path in wanted
         ]
     return out
@@ -97,7 +93,7 @@ def animated_paths(id_data) -> set:
     """The data paths of id_data that its action or its drivers set."""
     ad = id_data.animation_data
     drivers = {d.data_path for d in ad.drivers} if ad is not None else set()
-    return drivers | {fc.data_path for fc in _existing_fcurves(id_data)}
+    return drivers | {fc.data_path for fc in versions.fcurves(id_data)}
 
 
 def _get(points, attr) -> np.ndarray:
@@ -106,50 +102,8 @@ def _get(points, attr) -> np.ndarray:
     return arr.reshape(-1, 2)
 
 
-def _new_fcurve(fcurves, data_path, index, group):
-    if action_ensure_channelbag_for_slot is None:
-        fc = fcurves.new(data_path, index=index, action_group=group)
-    else:
-        fc = fcurves.new(data_path, index=index, group_name=group)
+def _new_fcurve(id_data, fcurves, data_path, index, group):
+    fc = versions.new_fcurve(id_data, fcurves, data_path, index, group)
     if data_path in ("location", "rotation_euler") and bpy.context.preferences.edit.use_insertkey_xyz_to_rgb:
         fc.color_mode = "AUTO_RGB"  # as keyframe_insert colours X, Y, Z
     return fc
-
-
-def _existing_fcurves(id_data):
-    ad = id_data.animation_data
-    if ad is None or ad.action is None:
-        return []
-    if action_ensure_channelbag_for_slot is None:
-        return list(ad.action.fcurves)
-    if ad.action_slot is None:
-        return []
-    return list(action_ensure_channelbag_for_slot(ad.action, ad.action_slot).fcurves)
-
-
-def _fcurves(id_data, partner):
-    """The F-curves that keys of id_data go to, set up as keyframe_insert does: on Blender 4.4+ the
-    object and its data share one action, each with its own slot; on 4.2 each has its own action."""
-    ad = id_data.animation_data or id_data.animation_data_create()
-    layered = action_ensure_channelbag_for_slot is not None
-    if ad.action is None:
-        shared = None
-        if layered and partner is not None and partner.animation_data is not None:
-            shared = partner.animation_data.action
-        ad.action = shared or bpy.data.actions.new(f"{id_data.name}Action")
-    if not layered:
-        return ad.action.fcurves
-    if ad.action_slot is None:
-        action = ad.action
-        slot = next(
-            (
-                s
-                for s in action.slots
-                if s.identifier == ad.last_slot_identifier and s.target_id_type in (id_data.id_type, "UNSPECIFIED")
-            ),
-            None,
-        )
-        if slot is None:
-            slot = action.slots.new(id_type=id_data.id_type, name=id_data.name)
-        ad.action_slot = slot
-    return action_ensure_channelbag_for_slot(ad.action, ad.action_slot).fcurves

@@ -5,7 +5,7 @@ import time
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from . import actions, animation, compositing, line_actions, match_photo, shared_lens
+from . import actions, animation, compositing, line_actions, match_photo, shared_lens, versions
 from .refusals import Refusal
 
 
@@ -298,19 +298,25 @@ class TLTC_OT_setup_compositing(bpy.types.Operator):
         if clip.size[0] <= 0 or clip.size[1] <= 0:
             self.report({"ERROR"}, f"Clip '{clip.name}' has no image to composite over")
             return {"CANCELLED"}
-        shift = compositing.build(scene, clip)
+        done = compositing.build(scene, clip)
         w, h = compositing.frame_size(scene)
         message = f"Compositor: the render through the lens of '{clip.name}', over it"
         level = "INFO"
-        if shift is None:
+        if done.shift is None:
             level, message = "WARNING", message + "; Movie Distortion's pixel shift could not be measured (the " \
                 "principal point is too near the frame's edge), not taken back"  # fmt: skip
-        elif shift != (0, 0):
-            message += f"; Movie Distortion's shift of {shift[0]}, {shift[1]} px taken back (Translate node)"
+        elif any(done.shift):
+            dx, dy = done.shift
+            message += f"; Movie Distortion's shift of {dx:g}, {dy:g} px taken back (Translate node)"
+        if done.kept:
+            message += f"; your compositor '{done.kept}' is kept in the file (fake user)"
+        elif done.beside:
+            message += "; your own compositor nodes are kept beside ours, the Composite node now takes ours"
         aspect = clip.tracking.camera.pixel_aspect
-        if compositing.NEW_COMPOSITOR and abs(aspect - 1.0) > 1e-6:
+        if not versions.DISTORTION_NODE_PIXEL_ASPECT and abs(aspect - 1.0) > 1e-6:
             level = "WARNING"
-            message += f"; Blender 5.0's Movie Distortion does not follow a pixel aspect of {aspect:g} (1-2 px off)"
+            message += (f"; Blender {bpy.app.version_string}'s Movie Distortion does not follow a pixel aspect of "
+                        f"{aspect:g} (1-2 px off)")  # fmt: skip
         if abs(w * clip.size[1] - h * clip.size[0]) > max(w, h) * 0.5:
             level = "WARNING"
             message += f"; the render ({w}x{h}) is not the clip's shape ({clip.size[0]}x{clip.size[1]})"

@@ -116,16 +116,8 @@ def camera_state(cam):
 
 
 def fcurves(id_data):
-    """The F-curves of an ID's action: Blender 4.4+ layered actions (channelbag) or 4.2's action.fcurves."""
-    ad = id_data.animation_data
-    if ad is None or ad.action is None:
-        return []
-    try:
-        from bpy_extras.anim_utils import action_get_channelbag_for_slot
-    except ImportError:
-        return list(ad.action.fcurves)
-    bag = action_get_channelbag_for_slot(ad.action, ad.action_slot)
-    return list(bag.fcurves) if bag else []
+    """The F-curves of an ID's action, read as the add-on reads them (tltc_addon.versions)."""
+    return addon("versions").fcurves(id_data)
 
 
 def keyed_value(id_data, path, index, frame):

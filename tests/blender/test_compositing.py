@@ -9,6 +9,7 @@ Distortion shift the set-up takes back), and the plate must come through unmoved
 """
 
 import os
+import sys
 from pathlib import Path
 
 import bpy
@@ -17,13 +18,13 @@ import pytest
 from addon import module
 from mathutils import Vector
 
-from scenes import dot_centroid, dot_image
+from scenes import addon, dot_centroid, dot_image
 
 W, H = 360, 240
 FOCAL = 300.0
 PP_CORE = (196.0, 108.0)  # off centre, y down
 SIGMA = 1.4
-TOL_PX = 0.5
+TOL_PX = 0.2  # every release lands within 0.12 px; a half pixel off fails
 OUT = Path(__file__).resolve().parents[2] / "out"
 
 LENSES = {
@@ -36,6 +37,10 @@ LENSES = {
 # Points in the camera's frame (core's: x right, y down, z forward), spread to the frame's edges.
 CAMERA_POINTS = np.array([[x, y, 10.0] for x in (-4.6, -2.0, 0.0, 2.3, 4.5) for y in (-2.9, 0.4, 2.8)])
 PLATE_ONLY = np.array([[30.0, 25.0], [330.0, 215.0], [40.0, 210.0]])  # core pixels no sphere covers
+
+
+def module_versions():
+    return addon("versions")  # the installed extension's
 
 
 def plate_clip(tmp_path, dots, model, values):
@@ -114,9 +119,29 @@ def shot_scene(empty_scene):
     return scene
 
 
+# A second frame, where Blender 5.2's Movie Distortion output is an odd number of pixels larger than
+# the frame for some of these lenses (tests/blender/test_distortion_compositor.py's frame and lenses):
+# its translation is then a half pixel, which the set-up must take back as well as whole ones.
+SMALL = {
+    "W": 240, "H": 160, "FOCAL": 200.0, "PP_CORE": (131.0, 83.0),
+    "PLATE_ONLY": np.array([[12.0, 60.0], [65.0, 60.0], [155.0, 120.0]]),
+    "LENSES": dict(LENSES, POLYNOMIAL={"k1": -0.15, "k2": 0.03, "k3": -0.004}),
+}  # fmt: skip
+
+
+@pytest.fixture(params=["360x240", "240x160"])
+def frame(request, monkeypatch):
+    """The frame the plate and the render have: this module's constants, or SMALL's."""
+    if request.param == "240x160":
+        for name, value in SMALL.items():
+            monkeypatch.setattr(sys.modules[__name__], name, value)
+    return request.param
+
+
 @pytest.mark.parametrize("model", list(LENSES))
-def test_the_render_lands_on_the_plate(shot_scene, tmp_path, model):
+def test_the_render_lands_on_the_plate(frame, shot_scene, tmp_path, model):
     scene = shot_scene
+    scene.render.resolution_x, scene.render.resolution_y = W, H
     cam = pinhole_camera(scene)
     world = spheres_at(scene, cam)
     bridge = module("bridge")
@@ -149,11 +174,11 @@ def test_the_render_lands_on_the_plate(shot_scene, tmp_path, model):
 def test_without_a_clip_it_refuses_and_leaves_the_compositor(shot_scene):
     scene = shot_scene
     pinhole_camera(scene)
-    before = scene.compositing_node_group if bpy.app.version >= (5, 0, 0) else scene.use_nodes
+    versions = module_versions()
+    before = versions.compositor(scene)
     with pytest.raises(RuntimeError, match="has no clip"):
         bpy.ops.tltc.setup_compositing()
-    after = scene.compositing_node_group if bpy.app.version >= (5, 0, 0) else scene.use_nodes
-    assert after == before
+    assert versions.compositor(scene) == before
     assert not scene.render.film_transparent
 
 
@@ -163,12 +188,59 @@ def test_a_second_set_up_rebuilds_in_place(shot_scene, tmp_path):
     cam.tltc.clip = plate_clip(tmp_path, PLATE_ONLY, "POLYNOMIAL", LENSES["POLYNOMIAL"])
     assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
     assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
-    tree = scene.compositing_node_group if bpy.app.version >= (5, 0, 0) else scene.node_tree
+    versions = module_versions()
+    tree = versions.compositor(scene)
     kinds = sorted(n.bl_idname for n in tree.nodes)
     assert kinds.count("CompositorNodeMovieDistortion") == 1 and kinds.count("CompositorNodeAlphaOver") == 1
-    if bpy.app.version >= (5, 0, 0):
+    if versions.COMPOSITOR_GROUP:
         assert sum(g.name.startswith("TLTC Through the Lens") for g in bpy.data.node_groups) == 1
-        assert not any(s.name.startswith("TLTC lens probe") for s in bpy.data.scenes)
+    assert not any(s.name.startswith("TLTC lens probe") for s in bpy.data.scenes)
     assert not any(i.name.startswith("TLTC lens probe") for i in bpy.data.images)
+    assert not any(g.name.startswith("TLTC lens probe") for g in bpy.data.node_groups)
     assert os.path.isdir(tmp_path)
 
+
+def users_compositor(scene):
+    """A compositor of the user's own: Render Layers -> Blur -> output; the Blur node's name."""
+    versions = module_versions()
+    if versions.COMPOSITOR_GROUP:
+        tree = bpy.data.node_groups.new("My Grade", "CompositorNodeTree")
+        versions.set_compositor(scene, tree)
+    else:
+        tree = versions.scene_tree(scene)
+        tree.nodes.clear()
+    out = versions.output_node(tree)
+    layers = tree.nodes.new("CompositorNodeRLayers")
+    blur = tree.nodes.new("CompositorNodeBlur")
+    blur.name = "My Blur"
+    tree.links.new(layers.outputs["Image"], blur.inputs["Image"])
+    tree.links.new(blur.outputs["Image"], out.inputs[0])
+    return tree
+
+
+def test_the_users_compositor_is_kept(shot_scene, tmp_path):
+    """5.0+: the user's node group keeps a fake user and survives save and reload; 4.x: the user's
+    nodes stay in the scene's tree beside ours, and a second set-up replaces only ours."""
+    scene = shot_scene
+    versions = module_versions()
+    cam = pinhole_camera(scene)
+    cam.tltc.clip = plate_clip(tmp_path, PLATE_ONLY, "POLYNOMIAL", LENSES["POLYNOMIAL"])
+    mine = users_compositor(scene)
+    assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
+    assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
+    path = str(tmp_path / "kept.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    scene = bpy.context.scene
+    tree = versions.compositor(scene)
+    if versions.COMPOSITOR_GROUP:
+        assert "My Grade" in bpy.data.node_groups and bpy.data.node_groups["My Grade"].use_fake_user
+        assert "My Blur" in bpy.data.node_groups["My Grade"].nodes
+        assert tree.name.startswith("TLTC Through the Lens")
+        assert sum(g.name.startswith("TLTC Through the Lens") for g in bpy.data.node_groups) == 1
+    else:
+        assert tree == scene.node_tree and "My Blur" in tree.nodes and mine is not None
+        kinds = sorted(n.bl_idname for n in tree.nodes)
+        assert kinds.count("CompositorNodeMovieDistortion") == 1 and kinds.count("CompositorNodeComposite") == 1
+        out = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite")
+        assert out.inputs[0].links[0].from_node.bl_idname == "CompositorNodeAlphaOver"

@@ -2,11 +2,12 @@
 compositor's Movie Distortion node (Distort and Undistort), each of the four models, a principal
 point off centre, a 3:2 image. Each dot's centroid must land where core puts it.
 
-Blender 5.0.1 translates the node's output by whole pixels (4.2 does not). The translation is the
-same for every dot of a render (checked here to 0.05 px), (-1, -1) px in Blender's y-up frame for a
-lens of zero coefficients, and otherwise depends on the lens and the principal point (measured
-below, up to 5 px). On 5.0 the positions are checked after removing that one translation per
-render; on 4.2 as they are.
+From 4.4 the node translates its output (tltc_addon/versions.py, 4.): by whole pixels on 4.5 and
+5.0, by multiples of half a pixel from 5.2; 4.2 does not. The translation is the same for every dot
+of a render (checked here to 0.05 px) and depends on the lens and the principal point (up to 5 px).
+The positions are checked after removing that one translation per render, rounded to the release's
+step (versions.DISTORTION_NODE_STEP): a translation that were not such a multiple, or a dot off by
+more than the noise of its centroid, fails.
 """
 
 import os
@@ -17,7 +18,7 @@ import numpy as np
 import pytest
 
 from core.distortion import Distortion
-from scenes import dot_centroid, dot_image
+from scenes import addon, dot_centroid, dot_image
 
 W, H = 240, 160
 FOCAL = 200.0
@@ -25,7 +26,6 @@ PP_BLENDER = (131.0, 77.0)  # principal_point_pixels: y up from the bottom-left
 PP_CORE = (PP_BLENDER[0], H - PP_BLENDER[1])
 SIGMA = 1.4  # px, each dot a sampled Gaussian
 TOL = 0.05  # px
-NEW = bpy.app.version >= (5, 0, 0)
 
 LENSES = {
     "POLYNOMIAL": {"k1": -0.15, "k2": 0.03, "k3": -0.004},
@@ -40,7 +40,15 @@ ORDER = {
     "NUKE": ("nuke_k1", "nuke_k2"),
     "BROWN": ("brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2"),
 }
-SHIFTS = {}  # (model, mode) -> the whole-pixel translation measured on this Blender, y up
+SHIFTS = {}  # (model, mode) -> the translation measured on this Blender, y up
+# With a lens of zero coefficients the node's output is its input, translated by this much (y up):
+# (versions.DISTORTION_NODE_STEP -> translation) as measured on 4.2; 4.5 and 5.0; 5.2 and 5.3.
+ZERO_LENS_SHIFT = {0.0: (0, 0), 1.0: (-1, -1), 0.5: (0, 0)}
+
+
+@pytest.fixture(autouse=True)
+def versions(installed):
+    return addon("versions")
 
 
 def dots():
@@ -71,24 +79,19 @@ def render_through_the_node(points, model, values, mode):
         setattr(cam, name, value)
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = W, H, 100
     scene.render.engine = "BLENDER_WORKBENCH"
-    if NEW:
+    versions = addon("versions")
+    if versions.COMPOSITOR_GROUP:
         tree = bpy.data.node_groups.new("Compositor", "CompositorNodeTree")
-        scene.compositing_node_group = tree
-        tree.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
-        out = tree.nodes.new("NodeGroupOutput")
+        versions.set_compositor(scene, tree)
     else:
-        scene.use_nodes = True
-        tree = scene.node_tree
+        tree = versions.scene_tree(scene)
         tree.nodes.clear()
-        out = tree.nodes.new("CompositorNodeComposite")
+    out = versions.output_node(tree)
     source = tree.nodes.new("CompositorNodeMovieClip")
     source.clip = clip
     node = tree.nodes.new("CompositorNodeMovieDistortion")
     node.clip = clip
-    if NEW:
-        node.inputs["Type"].default_value = "Distort" if mode == "DISTORT" else "Undistort"
-    else:
-        node.distortion_type = mode
+    versions.set_distortion_mode(node, mode)
     tree.links.new(source.outputs["Image"], node.inputs["Image"])
     tree.links.new(node.outputs["Image"], out.inputs[0])
     scene.render.image_settings.file_format = "OPEN_EXR"
@@ -111,10 +114,12 @@ def measure(model, values, mode, lens):
     return points[inside], predicted[inside], measured
 
 
-def whole_pixel_shift(residual):
-    """The translation in Blender's y-up frame, rounded to whole pixels, and what it leaves."""
-    shift = np.round(residual.mean(axis=0))
-    return (int(shift[0]), int(-shift[1])), residual - shift
+def node_shift(residual):
+    """The node's translation in Blender's y-up frame, rounded to the release's step, and what it
+    leaves of the residual."""
+    step = addon("versions").DISTORTION_NODE_STEP
+    shift = np.round(residual.mean(axis=0) / step) * step if step else np.zeros(2)
+    return (float(shift[0]), float(-shift[1])), residual - shift
 
 
 @pytest.mark.parametrize("mode", ["DISTORT", "UNDISTORT"])
@@ -124,12 +129,10 @@ def test_each_dot_lands_where_core_puts_it(model, mode):
     lens = Distortion(model, tuple(values[n] for n in ORDER[model]), (W, H))
     points, predicted, measured = measure(model, values, mode, lens)
     assert np.abs(predicted - points).max() > 1.0  # the lens moves the dots
-    shift, left = whole_pixel_shift(measured - predicted)
+    shift, left = node_shift(measured - predicted)
     SHIFTS[(model, mode)] = shift
-    print(f"Blender {bpy.app.version_string} {model} {mode}: whole-pixel shift {shift} (y up); "
+    print(f"Blender {bpy.app.version_string} {model} {mode}: the node's shift {shift} (y up); "
           f"worst residual after it {np.abs(left).max():.3f} px")  # fmt: skip
-    if not NEW:
-        assert shift == (0, 0)
     assert np.abs(left).max() < TOL, (model, mode, np.abs(left).max())
     # ... and each comes back through the inverse
     seen = measured - (measured - predicted - left)  # the measured positions, the shift removed
@@ -144,31 +147,32 @@ def test_browns_tangential_terms_act_in_blenders_y_up_frame():
     lens = Distortion("BROWN", tuple(values[n] for n in ORDER["BROWN"]), (W, H))
     literal = lens.with_values({"p2": -values["brown_p2"]})
     points, predicted, measured = measure("BROWN", values, "DISTORT", lens)
-    _, left = whole_pixel_shift(measured - predicted)
+    _, left = node_shift(measured - predicted)
     wrong = literal.distort(points, FOCAL, PP_CORE)
-    _, left_wrong = whole_pixel_shift(measured - wrong)
+    _, left_wrong = node_shift(measured - wrong)
     assert np.abs(left).max() < TOL
     assert np.abs(left_wrong).max() > 0.5
 
 
-def test_with_zero_coefficients_the_node_shifts_by_one_pixel_on_5_0_only():
+def test_with_zero_coefficients_the_node_shifts_as_each_release_does(versions):
     lens = Distortion("POLYNOMIAL", (0.0, 0.0, 0.0))
     points = dots()
     img = render_through_the_node(points, "POLYNOMIAL", {"k1": 0.0, "k2": 0.0, "k3": 0.0}, "DISTORT")
     measured = np.array([dot_centroid(img, p, search=8, radius=6) for p in lens.distort(points, FOCAL, PP_CORE)])
-    shift, left = whole_pixel_shift(measured - points)
+    shift, left = node_shift(measured - points)
     assert np.abs(left).max() < TOL
-    assert shift == ((-1, -1) if NEW else (0, 0))
+    assert shift == ZERO_LENS_SHIFT[versions.DISTORTION_NODE_STEP]
 
 
 @pytest.mark.parametrize("aspect", [1.25, 0.8])
 @pytest.mark.parametrize("model", ["POLYNOMIAL", "NUKE", "BROWN"])
-def test_pixel_aspect_is_cores_aspect(model, aspect):
+def test_pixel_aspect_is_cores_aspect(model, aspect, versions):
     """The tracking camera's pixel_aspect a is core's aspect (fy = a f; NUKE's half side from
-    int(h / a)). 4.2 agrees to 0.06 px. 5.0.1 does not: 1-2 px off, and no translation, not even an
-    affine map, takes it back (measured here: worst 1.4-2.3 px), so it is left as it is."""
-    if NEW:
-        pytest.xfail("Blender 5.0.1's Movie Distortion does not follow pixel_aspect as 4.2 and libmv do")
+    int(h / a)). 4.2 agrees to 0.06 px. 4.5 and 5.x do not: 1-2 px off, and no translation, not even
+    an affine map, takes it back (measured here: worst 1.2-2.3 px), so it is left as it is."""
+    if not versions.DISTORTION_NODE_PIXEL_ASPECT:
+        pytest.xfail(f"Blender {bpy.app.version_string}'s Movie Distortion does not follow pixel_aspect as 4.2 "
+                     "and libmv do")  # fmt: skip
     values = dict(LENSES[model], pixel_aspect=aspect)
     lens = Distortion(model, tuple(LENSES[model][n] for n in ORDER[model]), (W, H))
     points = dots()
