@@ -10,7 +10,7 @@ import pytest
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Euler, Matrix, Vector
 
-from scenes import add_camera, add_mesh, camera_state, fcurves, keyed_value, pin_pixel_errors
+from scenes import add_camera, add_mesh, addon, camera_state, fcurves, keyed_value, pin_pixel_errors
 
 FRAMES = (1, 24)
 POSE_TOL = 2e-4  # world matrix entries; Blender keeps single precision
@@ -203,7 +203,7 @@ def test_one_action_with_two_slots_shared_with_keyframe_insert(ground_truth):
     scene, cam, objs = ground_truth
     assert run(frame_start=1, frame_end=6) == {"FINISHED"}
     ad, dd = cam.animation_data, cam.data.animation_data
-    if hasattr(ad, "action_slot"):  # Blender 4.4+: what keyframe_insert sets up
+    if addon("versions").LAYERED_ACTIONS:  # Blender 4.4+: what keyframe_insert sets up
         assert ad.action == dd.action
         assert ad.action_slot.identifier == "OBCamera" and dd.action_slot.identifier == "CACamera"
     else:
