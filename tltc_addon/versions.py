@@ -23,7 +23,7 @@ is named. Nothing else in the add-on asks which Blender it runs on.
 4. Where Movie Distortion puts its output (behaviour, measured with a grid of dots in
    tests/blender/test_distortion_compositor.py). Its output image is sized to the lens's reach at
    the frame's edges and placed by its centre, so with an odd difference in size its pixels sit
-   half a pixel off the frame's. 4.2 does not resize: no translation. 4.5 and 5.0 put the image
+   half a pixel off the frame's. 4.2 and 4.3 do not resize: no translation. 4.5 and 5.0 put the image
    back on the frame's pixels by whole pixels (nearest), adding a whole-pixel translation that
    depends on the lens (up to 5 px; (-1, -1) for a lens of zero coefficients on 5.0). 5.2 and 5.3
    put it back by interpolation: the translation is then a multiple of half a pixel, and 0 for a
@@ -62,8 +62,8 @@ COMPOSITOR_GROUP = COMPOSITOR_EFFECTS or "compositing_node_group" in bpy.types.S
 # 3. Node options as sockets.
 NODE_OPTIONS_AS_SOCKETS = "distortion_type" not in bpy.types.CompositorNodeMovieDistortion.bl_rna.properties  # 5.0+
 
-# 4. Movie Distortion's translation: its step in pixels, 0 where it adds none (measured releases
-# named above; a release in between gets the step of the release before it).
+# 4. Movie Distortion's translation: its step in pixels, 0 where it adds none (measured on 4.2, 4.3,
+# 4.5, 5.0, 5.2 and 5.3; 4.4 is taken as 4.5, the release that rewrote the CPU compositor, and 5.1 as 5.0).
 if VERSION >= (5, 2, 0):
     DISTORTION_NODE_STEP = 0.5
 elif VERSION >= (4, 4, 0):
