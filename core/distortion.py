@@ -143,6 +143,14 @@ class Distortion:
         """True when every coefficient is zero: the ideal pinhole."""
         return not any(self.coefficients)
 
+    def same_lens(self, other, aspect=1.0) -> bool:
+        """True when `other` bends rays as this lens does: the same model and coefficients and, for
+        NUKE (normalised by half the image's larger side, libmv's NukeCameraIntrinsics), the same
+        normalising side. The image size means nothing to the other models, nor to a pinhole."""
+        if other is None or other.model != self.model or other.coefficients != self.coefficients:
+            return False
+        return self.model != "NUKE" or self.identity or self._nuke_half(aspect) == other._nuke_half(aspect)
+
     def with_values(self, values) -> Distortion:
         """A copy with the coefficients named in `values` (name -> value) replaced."""
         unknown = set(values) - set(self.names)

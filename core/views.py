@@ -159,7 +159,7 @@ class _Setup:
             raise ValueError(f"the {dist.model} model has {dist.names}, got {sorted(set(names) - set(dist.names))}")
         if "distortion" in locked:
             names = ()
-        if dist is not None and not names and any(c.distortion != dist for c in cameras):
+        if dist is not None and not names and not all(dist.same_lens(c.distortion, first.aspect) for c in cameras):
             raise ValueError("the views' distortion differs: one lens has one distortion (solve or set it)")
         self.stiff = _check_stiffness(stiffness)
         self.priors = check_priors(priors)

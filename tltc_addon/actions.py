@@ -181,9 +181,9 @@ def failure(setup, sol) -> Outcome | None:
 def written_camera(setup) -> core.Camera:
     """The core camera of the camera as written into Blender: its evaluated world matrix and camera
     data, and its clip's lens distortion, read back."""
-    cam = setup.cam
-    written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(setup.scene.render, cam.data))
-    return bridge.with_distortion(written, plate.distortion(setup.scene, cam) if setup.solved.lens else None)
+    cam, render = setup.cam, setup.render or setup.scene.render  # the frame it is solved in (its photo's)
+    written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(render, cam.data))
+    return bridge.with_distortion(written, plate.distortion(setup.scene, cam, render) if setup.solved.lens else None)
 
 
 def measure_written_lines(setup, lines=None) -> np.ndarray:
@@ -220,7 +220,7 @@ def write_checked(context, setup, sol, saved) -> np.ndarray:
     channels.write(cam, values, setup.paths)
     if setup.solved.lens:  # the clip's tracking camera: the solved coefficients, and agreeing with the camera
         plate.write(cam.tltc.clip, lens)
-        plate.agree(setup.scene, cam)
+        plate.agree(setup.scene, cam, setup.clip_parts)
     context.view_layer.update()
     errors = measure_written(setup)
     active = setup.weights > 0.0
@@ -309,6 +309,8 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         level = "WARNING"
     else:
         message = f"Solved '{cam.name}'{start_note}: {figures}"
+    if setup.from_clip_note:
+        message += f"; {setup.from_clip_note}"
     if outliers:
         message += outliers_text(outliers)
         level = "WARNING"

@@ -424,7 +424,7 @@ class AnimationRun:
         if not np.any(active) and not (lines is not None and lines.counts()):
             raise FrameFailure("no pin active (intervals, disabled pins, zero weights or missing markers)")
         pins.check_targets(pinset, xy, np.flatnonzero(active))
-        intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+        intr = self.setup.intrinsics_now()
         # The clip's lens is the same on every frame: the start of every frame carries it.
         here = bridge.with_distortion(bridge.world_to_core(self.cam.matrix_world, intr), setup.distortion)
         start = self.warm.start(here, setup.solved)
@@ -434,7 +434,7 @@ class AnimationRun:
     def _hold(self) -> dict:
         """The previous frame's camera (its world pose, through this frame's parent) as channel values."""
         try:
-            intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+            intr = self.setup.intrinsics_now()
             values = channels.all_values(self.cam, self.warm.camera, intr, channels.parent_space(self.cam),
                                          self.compat)  # fmt: skip
             if all(math.isfinite(v) for p in self.setup.paths for v in np.ravel(values[p])):
@@ -477,7 +477,7 @@ class AnimationRun:
         settings.warnings.clear()
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
-            plate.agree(self.scene, cam)
+            plate.agree(self.scene, cam, self.setup.clip_parts)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
         if stopped:
             text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]

@@ -207,6 +207,47 @@ def intrinsics_to_clip_camera(clip_intr: Intrinsics) -> dict:
     }
 
 
+def clip_camera_to_camera_data(clip_intr: Intrinsics, focal_length_pixels, principal_point_pixels) -> dict:
+    """The camera data's lens and shift ({property: value}) that make the camera agree with a
+    tracking camera's focal_length_pixels and principal_point_pixels (y up) in the clip's pixels:
+    the inverse of intrinsics_to_clip_camera, the camera's sensor and fit kept (clip_intr:
+    clip_intrinsics of the camera data)."""
+    principal_point = clip_principal_point_to_core(principal_point_pixels, (0.0, clip_intr.height))
+    shift_x, shift_y = clip_intr.principal_point_to_shift(principal_point)
+    return {"lens": float(clip_intr.focal_to_lens(float(focal_length_pixels))), "shift_x": shift_x, "shift_y": shift_y}
+
+
+@dataclass(frozen=True)
+class CameraData:
+    """A camera data block's lens fields with some values replaced (for camera_data_to_intrinsics)."""
+
+    type: str
+    lens: float
+    ortho_scale: float
+    sensor_fit: str
+    sensor_width: float
+    sensor_height: float
+    shift_x: float
+    shift_y: float
+
+    @classmethod
+    def of(cls, cam_data, **values) -> CameraData:
+        fields = {name: getattr(cam_data, name) for name in cls.__dataclass_fields__}
+        fields.update(values)
+        return cls(**fields)
+
+
+@dataclass(frozen=True)
+class RenderFrame:
+    """A render frame's size and pixel shape, in the shape of scene.render (for camera_data_to_intrinsics)."""
+
+    resolution_x: int
+    resolution_y: int
+    pixel_aspect_x: float = 1.0
+    pixel_aspect_y: float = 1.0
+    resolution_percentage: int = 100
+
+
 def clip_size_in_render(render, cam_data, clip_size, clip_pixel_aspect=1.0) -> tuple[float, float]:
     """The clip's (width, height) in render pixels (columns, rows): the footage scaled by the ratio
     of the two frames' focal lengths in pixels across and down (clip_to_frame's mapping), which

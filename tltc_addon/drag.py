@@ -180,7 +180,7 @@ class DragSession:
         setup = self.setup
         if self.solution is not None:
             if setup.solved.lens:
-                plate.agree(self.scene, self.cam)
+                plate.agree(self.scene, self.cam, setup.clip_parts)
             context.view_layer.update()
             errors = actions.measure_written(setup, self.targets)  # the dragged pin's target as it is now
             setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))

@@ -34,14 +34,16 @@ def coefficients(clip) -> dict:
     return {name: float(getattr(tc, name)) for name in coefficient_names(tc.distortion_model)}
 
 
-def distortion(scene, cam):
+def distortion(scene, cam, render=None):
     """The lens distortion of the camera's clip in the render's pixels (a core.Distortion), or None
-    without a readable clip or for an orthographic camera (which has no lens to bend rays)."""
+    without a readable clip or for an orthographic camera (which has no lens to bend rays).
+    render: the frame the camera is solved in (default scene.render)."""
     clip = cam.tltc.clip
     if not readable(clip) or cam.data.type == "ORTHO":
         return None
     tc = clip.tracking.camera
-    size = bridge.clip_size_in_render(scene.render, cam.data, tuple(clip.size), tc.pixel_aspect)
+    render = scene.render if render is None else render
+    size = bridge.clip_size_in_render(render, cam.data, tuple(clip.size), tc.pixel_aspect)
     return bridge.clip_camera_to_distortion(tc.distortion_model, coefficients(clip), size)
 
 
@@ -68,7 +70,8 @@ def key(cam) -> tuple:
     if clip is None:
         return ()
     tc = clip.tracking.camera
-    return (clip.name_full, tuple(clip.size), tc.distortion_model, tc.pixel_aspect, *coefficients(clip).values())
+    return (clip.name_full, tuple(clip.size), tc.distortion_model, tc.pixel_aspect, *coefficients(clip).values(),
+            tc.focal_length_pixels, *tc.principal_point_pixels)  # fmt: skip
 
 
 def shows_undistorted(scene, cam) -> bool:
@@ -86,27 +89,128 @@ def shows_undistorted(scene, cam) -> bool:
     return False
 
 
+# The tracking camera values the add-on last wrote into a clip from its camera, kept on the clip
+# (an ID property, saved with the file): a clip that holds them holds the camera's values, not a
+# calibration of its own.
+AGREED = "tltc_agreed"
+FOCAL, PRINCIPAL_POINT = "focal", "principal_point"  # what a tracking camera and a Blender camera share
+# Blender's tracking camera of a new clip: a 24 mm lens on a 35 mm sensor, the principal point at
+# the clip's centre (BKE_tracking_camera init).
+NEW_CLIP_LENS_MM, NEW_CLIP_SENSOR_MM = 24.0, 35.0
+
+
 def snapshot(clip) -> dict:
-    """The exact values of the tracking camera a solve may write, by property name."""
+    """The exact values of the tracking camera a solve may write, by property name (and what the
+    add-on last wrote, under AGREED)."""
     tc = clip.tracking.camera
     saved = {name: getattr(tc, name) for name in _all_coefficient_names()}
     saved["sensor_width"] = tc.sensor_width
     saved["focal_length_pixels"] = tc.focal_length_pixels
     saved["principal_point"] = tuple(tc.principal_point)
+    saved[AGREED] = _agreed(clip)
     return saved
 
 
 def restore(clip, saved: dict) -> None:
     """Put back a snapshot(), setting only what changed."""
+    saved = dict(saved)
+    agreed = saved.pop(AGREED, {})
     write(clip, saved)
+    if _agreed(clip) != agreed:
+        _set_agreed(clip, agreed)
 
 
-def agreement(scene, cam) -> dict:
+def _values(clip) -> dict:
+    """{part: values} of the clip's tracking camera now, in the clip's pixels."""
+    tc = clip.tracking.camera
+    pp = tuple(float(v) for v in tc.principal_point_pixels)
+    return {FOCAL: (float(tc.focal_length_pixels),), PRINCIPAL_POINT: pp}
+
+
+def _agreed(clip) -> dict:
+    """{part: values} the add-on last wrote into the clip (AGREED)."""
+    held = clip.get(AGREED)
+    return {} if held is None else {part: tuple(float(v) for v in held[part]) for part in held.keys()}
+
+
+def _set_agreed(clip, agreed: dict) -> None:
+    if agreed:
+        clip[AGREED] = {part: list(values) for part, values in agreed.items()}
+    elif AGREED in clip:
+        del clip[AGREED]
+
+
+def calibrated(clip) -> tuple:
+    """What the clip's tracking camera holds as a calibration of its own, of FOCAL and
+    PRINCIPAL_POINT: values that neither a new clip has nor the add-on last wrote from the camera
+    (someone set them: the user, Blender's tracker)."""
+    w, h = clip.size
+    new = {FOCAL: (NEW_CLIP_LENS_MM / NEW_CLIP_SENSOR_MM * w,), PRINCIPAL_POINT: (0.5 * w, 0.5 * h)}
+    now, agreed = _values(clip), _agreed(clip)
+    tol = 1e-6 * max(w, h)
+
+    def same(a, b):
+        return b is not None and max(abs(x - y) for x, y in zip(a, b, strict=True)) <= tol
+
+    return tuple(part for part in (FOCAL, PRINCIPAL_POINT) if not (same(now[part], new[part])
+                                                                   or same(now[part], agreed.get(part))))  # fmt: skip
+
+
+def calibration(cam, solved) -> dict:
+    """{camera data property: value}: the lens and shift that make the Blender camera agree with
+    the calibration its clip holds (calibrated()) of what the solve does not solve, where they
+    differ now. The clip is the truth about the lens: the solve takes these values, and writes
+    them. {} without a readable clip, for an orthographic camera, or when they agree. A lens or
+    shift that is animated (keyed or driven) is the camera's: a clip holds one value for the shot."""
+    clip, data = cam.tltc.clip, cam.data
+    if not readable(clip) or data.type != "PERSP":
+        return {}
+    parts = calibrated(clip)
+    tc = clip.tracking.camera
+    intr = bridge.clip_intrinsics(data, tuple(clip.size), tc.pixel_aspect)
+    wanted = bridge.clip_camera_to_camera_data(intr, tc.focal_length_pixels, tuple(tc.principal_point_pixels))
+    out = {}
+    if FOCAL in parts and not solved.focal and abs(wanted["lens"] - data.lens) > 1e-6 * data.lens:
+        out["lens"] = wanted["lens"]
+    shift = (wanted["shift_x"], wanted["shift_y"])
+    if PRINCIPAL_POINT in parts and not solved.shift and max(abs(shift[0] - data.shift_x),
+                                                              abs(shift[1] - data.shift_y)) > 1e-6:  # fmt: skip
+        out["shift_x"], out["shift_y"] = shift
+    if out and data.animation_data is not None:
+        from . import keyframes  # keyframes -> channels -> plate
+
+        animated = keyframes.animated_paths(data)
+        out = {path: value for path, value in out.items() if path not in animated}
+        if "shift_x" not in out or "shift_y" not in out:
+            out.pop("shift_x", None), out.pop("shift_y", None)
+    return out
+
+
+def written_parts(cam, solved) -> tuple:
+    """What a solve writes into the camera's clip from the camera, of FOCAL and PRINCIPAL_POINT:
+    what it solved, and what the clip holds no calibration of (the rest the camera took from it,
+    or keeps, animated)."""
+    clip = cam.tltc.clip
+    held = calibrated(clip) if readable(clip) else ()
+    on = {FOCAL: solved.focal, PRINCIPAL_POINT: solved.shift}
+    return tuple(part for part in (FOCAL, PRINCIPAL_POINT) if on[part] or part not in held)
+
+
+def agreement(scene, cam, parts=None) -> dict:
     """The tracking camera values that agree with the Blender camera as it is now, in the clip's
-    pixels (bridge.intrinsics_to_clip_camera). `scene` is not read: the clip's own size is the frame."""
+    pixels (bridge.intrinsics_to_clip_camera): of `parts` (FOCAL, PRINCIPAL_POINT; their values
+    only, the clip's sensor width is the user's), or all of them with the sensor width (None: a
+    clip just made for the camera, as Match Photo makes). `scene` is not read: the clip's own size
+    is the frame."""
     clip = cam.tltc.clip
     intr = bridge.clip_intrinsics(cam.data, tuple(clip.size), clip.tracking.camera.pixel_aspect)
-    return bridge.intrinsics_to_clip_camera(intr)
+    values = bridge.intrinsics_to_clip_camera(intr)
+    if parts is None:
+        return values
+    return {_NAMES[p]: values[_NAMES[p]] for p in (FOCAL, PRINCIPAL_POINT) if p in parts}
+
+
+_NAMES = {FOCAL: "focal_length_pixels", PRINCIPAL_POINT: "principal_point_pixels"}
 
 
 def write(clip, values: dict) -> None:
@@ -120,8 +224,15 @@ def write(clip, values: dict) -> None:
             setattr(tc, name, value)
 
 
-def agree(scene, cam) -> None:
-    """Write the agreement of the tracking camera with the Blender camera (nothing without a clip)."""
+def agree(scene, cam, parts=None) -> None:
+    """Write the agreement of the tracking camera with the Blender camera (nothing without a clip):
+    of `parts` (a solve's: written_parts()), or all of it (None, agreement()); and remember what
+    was written (AGREED), as Blender holds it."""
     clip = cam.tltc.clip
-    if readable(clip):
-        write(clip, agreement(scene, cam))
+    if not readable(clip):
+        return
+    write(clip, agreement(scene, cam, parts))
+    agreed, now = _agreed(clip), _values(clip)
+    agreed.update((part, now[part]) for part in ((FOCAL, PRINCIPAL_POINT) if parts is None else parts))
+    if agreed != _agreed(clip):
+        _set_agreed(clip, agreed)

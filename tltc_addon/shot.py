@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import core
-from . import actions, bridge, channels, pins, plate, refusals
+from . import actions, channels, pins, plate, refusals
 from .animation import (
     FIXED,
     ON_TARGET_PX,
@@ -79,7 +79,7 @@ class ShotRun(AnimationRun):
         self.scene.frame_set(frame)
         try:
             self.spaces[self.index] = channels.parent_space(self.cam)
-            self.intrs[self.index] = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+            self.intrs[self.index] = self.setup.intrinsics_now()
             self.pending.append(self._read(context, frame))
         except (FrameFailure, Refusal, ValueError) as e:
             self._flush()  # the frames before this one carry the warm start up to it
@@ -201,7 +201,7 @@ class ShotRun(AnimationRun):
         self._record(sol)
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
-            plate.agree(self.scene, cam)
+            plate.agree(self.scene, cam, self.setup.clip_parts)
         text = (f"Solved '{cam.name}' on {len(self.views)} of frames {self.frame_start}-{self.frame_end} with a "
                 f"{name} lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
         text += outliers + tally.failure_text()

@@ -55,6 +55,9 @@ class SolveSetup:
     keyframe: bool
     lines: line_pins.LineSet = None  # the lines taking part (cam.tltc.lines)
     line_arrays: line_pins.LineArrays = None  # their edges and directions as core takes them
+    render: object = None  # the frame the camera is solved in: render_of()
+    from_clip: dict = dataclasses.field(default_factory=dict)  # camera data values its clip's calibration sets
+    from_clip_note: str = ""  # what they change, for the report ("" when nothing)
 
     @property
     def settings(self):
@@ -83,6 +86,16 @@ class SolveSetup:
         """The set-up's lines read again from the scene as it is now (an animation's frame): their
         ends where the frame puts them, their start and end (or `xy`) as keyed there."""
         return line_pins.read(context.evaluated_depsgraph_get(), self.lines, self.intr, self.cam, xy, weights)
+
+    def intrinsics_now(self) -> bridge.Intrinsics:
+        """The camera's intrinsics as the scene has them now (an animation's frame), in the frame it
+        is solved in, with the values its clip's calibration sets (from_clip)."""
+        return bridge.camera_data_to_intrinsics(self.render, bridge.CameraData.of(self.cam.data, **self.from_clip))
+
+    @property
+    def clip_parts(self) -> tuple:
+        """What a solve writes into the camera's clip from the camera (plate.written_parts)."""
+        return plate.written_parts(self.cam, self.solved)
 
     def channel_values(self, camera: core.Camera, compat=None) -> dict:
         """Every channel's value for a solved camera (the solved ones are those in `paths`)."""
@@ -123,6 +136,32 @@ def check_lines(cam, intr, lineset) -> None:
         )
 
 
+def render_of(scene, cam):
+    """The frame the camera is solved in: the scene's render for the scene's camera (what Blender
+    shows it in), else its matched photo's size and pixel aspect (what Make Active gives it, at the
+    render's percentage), else the scene's render."""
+    settings = cam.tltc
+    if cam == scene.camera or min(settings.photo_resolution) <= 0:
+        return scene.render
+    return bridge.RenderFrame(*settings.photo_resolution, *settings.photo_pixel_aspect,
+                              scene.render.resolution_percentage)  # fmt: skip
+
+
+def from_clip_note(cam, values: dict) -> str:
+    """'lens 35 -> 42.5 mm and shift (0, 0) -> (-0.0094, 0.0125) of camera data 'x', from the
+    calibrated tracking camera of clip 'y'' for the report ("" without values)."""
+    if not values:
+        return ""
+    data, parts = cam.data, []
+    if "lens" in values:
+        parts.append(f"lens {data.lens:.4g} -> {values['lens']:.4g} mm")
+    if "shift_x" in values:
+        parts.append(f"shift ({data.shift_x:.4g}, {data.shift_y:.4g}) -> ({values['shift_x']:.4g}, "
+                     f"{values['shift_y']:.4g})")  # fmt: skip
+    return (f"{' and '.join(parts)} of camera data '{data.name}', from the calibrated tracking camera of clip "
+            f"'{cam.tltc.clip.name}'")  # fmt: skip
+
+
 def sync_edit_meshes(pinset) -> None:
     """Meshes in Edit Mode keep their edits in a BMesh: bring them into the mesh before reading."""
     for obj in {p.object for p in pinset.items if p.object is not None and p.object.mode == "EDIT"}:
@@ -130,13 +169,15 @@ def sync_edit_meshes(pinset) -> None:
 
 
 def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync: bool = True,
-          line_rows=None, camera=None) -> SolveSetup:  # fmt: skip
+          line_rows=None, camera=None, from_clip=None) -> SolveSetup:  # fmt: skip
     """Check everything and read the scene for a solve of the scene's active camera (or of the camera
     object `camera`) at the current frame. rows: the pins taking part (indices in cam.tltc.pins;
     default the enabled ones with a weight); line_rows: the lines taking part (in cam.tltc.lines;
     default the enabled ones with a weight); read_targets: False when the targets come from elsewhere
-    (animation frames); sync: bring Edit Mode meshes up to date first (not from a draw callback).
-    Raises Refusal."""
+    (animation frames); sync: bring Edit Mode meshes up to date first (not from a draw callback);
+    from_clip: the camera data values to take (default those its clip's calibration sets,
+    plate.calibration). A camera object other than the scene's camera is solved in its own photo's
+    frame (render_of). Raises Refusal."""
     scene = context.scene
     cam = refusals.active_camera(scene) if camera is None else camera
     settings = cam.tltc
@@ -149,15 +190,20 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
         )
     solved = solved_from(settings)
     refusals.check_camera(cam, solved)
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    render = render_of(scene, cam)
+    intr = bridge.camera_data_to_intrinsics(render, cam.data)
     refusals.check_solved(cam, solved, intr)
     refusals.check_clip(cam, solved, intr)
     solved, focal_held = with_priors(cam, solved, intr)
-    distortion = plate.distortion(scene, cam)
+    distortion = plate.distortion(scene, cam, render)
     solved = dataclasses.replace(solved, lens=distortion is not None)
+    if from_clip is None:
+        from_clip = plate.calibration(cam, solved) if solved.lens else {}
+    if from_clip:  # the clip is the truth about what is not solved: the camera takes it
+        intr = bridge.camera_data_to_intrinsics(render, bridge.CameraData.of(cam.data, **from_clip))
     space = channels.parent_space(cam)
     refusals.check_writable(cam, solved, channels.is_constrained(cam, space))
-    paths = channels.solved_paths(cam, solved)
+    paths = channels.solved_paths(cam, solved) + [p for p in channels.DATA_PATHS if p in from_clip]
     if keyframe:
         refusals.check_keyable(cam, keyframes.locked_channels(cam, paths))
     lineset = line_pins.LineSet(settings.lines, line_rows)
@@ -175,4 +221,4 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
         start = start.replace(focal=focal_held)
     targets = pinset.targets(intr) if read_targets else None
     return SolveSetup(scene, cam, pinset, solved, paths, intr, start, space, points, weights, targets, keyframe,
-                      lineset, line_arrays)  # fmt: skip
+                      lineset, line_arrays, render, dict(from_clip), from_clip_note(cam, from_clip))  # fmt: skip

@@ -105,13 +105,15 @@ def lens_rig(scene, tmp_path, model, render=(1280, 720), clip_size=(640, 360)):
 
 def assert_clip_agrees(cam, clip):
     """The tracking camera agrees with the Blender camera in the clip's pixels (by hand: AUTO fit on
-    the longer side, the sensor width across it, no shift: the clip's centre)."""
+    the longer side, the sensor width across it, no shift: the clip's centre); its sensor width is
+    the user's, left as a new clip has it."""
     w, h = clip.size
     tc = clip.tracking.camera
     assert cam.data.shift_x == 0.0 and cam.data.shift_y == 0.0 and cam.data.sensor_fit == "AUTO"
     assert tc.focal_length_pixels == pytest.approx(cam.data.lens / cam.data.sensor_width * max(w, h), rel=1e-6)
     assert tuple(tc.principal_point_pixels) == pytest.approx((w / 2.0, h / 2.0), abs=1e-3)
-    assert tc.focal_length == pytest.approx(cam.data.lens, rel=1e-5)  # the Movie Clip Editor shows the lens in mm
+    assert tc.sensor_width == 35.0
+    assert tc.focal_length == pytest.approx(tc.focal_length_pixels * 35.0 / w, rel=1e-5)  # in mm, on its sensor
 
 
 def pin_errors(cam):
