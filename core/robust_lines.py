@@ -161,13 +161,17 @@ def ransac_lines(problem: Problem, camera: Camera, threshold: float, *, initiali
     outliers = total - sum(int(np.count_nonzero(u)) for u in used)
     warnings = []
     if outliers:
-        kinds = [n for n, u, a in zip(("point", "edge", "direction"), used, active, strict=True)
-                 if np.count_nonzero(a & ~u)]  # fmt: skip
+        off = [int(np.count_nonzero(a & ~u)) for u, a in zip(used, active, strict=True)]  # points, edges, directions
+        of = [int(np.count_nonzero(a)) for a in active]
+        counted = [f"{off[0]} of {of[0]} pins"] * bool(off[0])
+        if off[1] + off[2]:
+            kinds = " and ".join(n for n, c in (("edge", off[1]), ("direction", off[2])) if c)
+            counted.append(f"{off[1] + off[2]} of {of[1] + of[2]} lines ({kinds})")
         warnings.append(
             Warning(
                 OUTLIERS,
-                f"{outliers} of {total} pins ({', '.join(kinds)}) are more than {threshold:g} px off the camera the "
-                "others agree on: check them (they were left out of the solve)",
+                f"{' and '.join(counted)} {'is' if sum(off) == 1 else 'are'} more than {threshold:g} px off the "
+                "camera the others agree on: check them (they were left out of the solve)",
                 tuple(int(i) for i in np.flatnonzero(active[0] & ~used[0])),
             )
         )

@@ -13,6 +13,7 @@ from mathutils import Vector
 
 from .. import core
 from ..core import priors as core_priors
+from ..core.diagnostics import PRIOR_DISAGREES
 from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup
 from .refusals import Refusal
 
@@ -293,7 +294,7 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         shown_line_errors = np.where(on, line_errors, 0.0)
     rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
     record(settings, sol, setup.intr, rms)
-    outliers = [setup.pins.label(int(k)) for k in np.flatnonzero(~inliers)] + line_outliers
+    outliers = [setup.pins.label(int(k)) for k in np.flatnonzero(~inliers)]
     keyed = ", keyed" if keyframe else ""
     start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
     n_used = int(np.count_nonzero(used))
@@ -311,11 +312,11 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         message = f"Solved '{cam.name}'{start_note}: {figures}"
     if setup.from_clip_note:
         message += f"; {setup.from_clip_note}"
-    if outliers:
-        message += outliers_text(outliers)
+    if outliers or line_outliers:
+        message += outliers_text(outliers, line_outliers)
         level = "WARNING"
     elif sol.warnings:
-        message += f"; {sol.warnings[0].message}"
+        message += f"; {warning_text(settings, sol.warnings[0], setup.intr.focal_to_blender(sol.camera.focal))}"
         level = "WARNING"
     if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
         message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
@@ -324,11 +325,14 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     return Outcome(True, message, level, "poor_fit" if rms > POOR_FIT_PX else "")
 
 
-def outliers_text(labels, shown=6) -> str:
-    """'; 2 outlier pins left out: Pin 'a', Pin 'b'' for the report (the first `shown` named)."""
-    n = len(labels)
-    more = " …" if n > shown else ""
-    return f"; {n} outlier pin{'s' * (n != 1)} left out: {', '.join(labels[:shown])}{more}"
+def outliers_text(labels, line_labels=(), shown=6) -> str:
+    """'; 2 outlier pins and 1 outlier line left out: Pin 'a', Pin 'b', Line 'c'' for the report
+    (the first `shown` named)."""
+    counts = [f"{n} outlier {what}{'s' * (n != 1)}" for n, what in ((len(labels), "pin"), (len(line_labels), "line"))
+              if n]  # fmt: skip
+    named = [*labels, *line_labels]
+    more = " …" if len(named) > shown else ""
+    return f"; {' and '.join(counts)} left out: {', '.join(named[:shown])}{more}"
 
 
 def set_pin_errors(setup, errors, inliers) -> None:
@@ -435,15 +439,26 @@ def record(settings, sol, intr, rms=None) -> None:
     priors = sol.problem.priors if sol.problem is not None else {}
     deviation = core_priors.deviations(priors, sol.camera) if priors else {}
     settings.last_prior_deviation = (deviation.get("focal", 0.0), deviation.get("roll", 0.0))
-    record_warnings(settings, sol.warnings)
+    record_warnings(settings, sol.warnings, intr.focal_to_blender(sol.camera.focal))
 
 
-def record_warnings(settings, warnings) -> None:
+def warning_text(settings, warning, lens=None) -> str:
+    """A core warning's sentence in the camera's units: a focal length prior is cam.tltc's, in mm
+    (core has it in pixels); `lens`: the solved lens (mm), when one camera was solved."""
+    if warning.code == PRIOR_DISAGREES["focal"] and settings.use_focal_prior:
+        prior = f"{settings.focal_prior:.4g} ± {settings.focal_prior_sigma:.2g} mm"
+        where = f" in {len(warning.pins)} view(s)" if warning.pins else ""
+        at = f": they pull it to {lens:.4g} mm" if lens is not None and not warning.pins else ""
+        return f"the pins disagree with the focal length prior ({prior}){where}{at}; check the prior, or the pins"
+    return warning.message
+
+
+def record_warnings(settings, warnings, lens=None) -> None:
     """A solve's warnings (code, message) on cam.tltc.warnings, in place of the last solve's."""
     settings.warnings.clear()
     for w in warnings:
         item = settings.warnings.add()
-        item.code, item.message = w.code, w.message
+        item.code, item.message = w.code, warning_text(settings, w, lens)
 
 
 def record_joint(settings, sol, intr) -> None:

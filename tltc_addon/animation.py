@@ -209,15 +209,18 @@ class Tally:
     def failed(self, frame: int, reason: str) -> None:
         self.failures.append((frame, reason))
 
-    def write_errors(self, pinset, settings) -> None:
-        """Each pin's rms error over the frames where it counted, the run's rms over all."""
+    def write_errors(self, pinset, settings, lines=None) -> None:
+        """Each pin's rms error over the frames where it counted, the run's rms over all (and over
+        the lines of `lines`, a line_pins.LineTally, as a single solve counts them)."""
         errors = np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
         collection = pinset.collection
         column = pins.column(collection, "error")
         column[pinset.rows] = errors
         collection.foreach_set("error", column)
-        total = int(self.seen.sum())
-        settings.last_rms = math.sqrt(float(self.err2.sum()) / total) if total else -1.0
+        err2, total = float(self.err2.sum()), int(self.seen.sum())
+        if lines is not None:
+            err2, total = err2 + float(lines.err2.sum()), total + int(lines.seen.sum())
+        settings.last_rms = math.sqrt(err2 / total) if total else -1.0
         settings.last_iterations = self.iterations
 
     def failure_text(self) -> str:
@@ -467,7 +470,7 @@ class AnimationRun:
             return outcome
         last = int(self.frames[done - 1])
         self.keys.write(cam, done, (self.frame_start, last))
-        tally.write_errors(self.setup.pins, settings)
+        tally.write_errors(self.setup.pins, settings, self.line_tally)
         self.line_tally.write(self.setup.lines)
         clear_outlier_frames(self.setup.pins)
         # The single-frame figures (start, sigmas, warnings) do not describe a run: clear them.

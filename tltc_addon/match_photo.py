@@ -200,10 +200,11 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
         image = _decode(path, fmt)
     except photo.Refusal as e:
         return Outcome.refused(e)
+    damaged = photo.truncated(path, fmt)
     try:
         meta = photo.read_metadata(path)
         plan = photo.plan(meta, *image.size)
-        copy_reason = ""
+        copy_reason, copy_kind = "", "an upright copy"
         rewritten = False  # a copy written now: a clip of that file loaded before holds the old pixels
         if plan.rotated:
             source = _current_copy(image, plan, path, blend)
@@ -213,6 +214,7 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
         elif photo.starts_a_sequence(path):
             source, rewritten = _write_still(path, blend), True
             copy_reason = "the photo's name numbers it in a sequence with the file after it"
+            copy_kind = "a one-frame copy"
         else:
             source = path
     except _Undone as e:
@@ -258,19 +260,30 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
         scene.active_clip = clip
     _seen[scene.as_pointer()] = cam.as_pointer()
     copy = os.path.basename(source) if source != path else ""
-    message = photo.report(plan, cam.name, os.path.basename(path), copy=copy, copy_reason=copy_reason)
+    message = photo.report(plan, cam.name, os.path.basename(path), copy=copy, copy_reason=copy_reason,
+                           copy_kind=copy_kind)  # fmt: skip
     if data.type != "PERSP":
         kind = data.type.lower()
         message += f". '{cam.name}' is {kind}, not perspective: the clip's tracking camera is left as it is"
     level = "WARNING" if plan.lens is None or plan.sensor is None else "INFO"
+    if damaged:
+        message = (f"'{os.path.basename(path)}' is damaged: the file ends before its image data does (truncated), "
+                   "so the part of the photo after the cut shows as grey. " + message)  # fmt: skip
+        level = "WARNING"
     return Outcome(True, message, level)
 
 
-def make_active(context, cam) -> Outcome:
-    """Make `cam` the scene's camera and bring its photo's resolution and pixel aspect back."""
+def make_active(context, cam, name: str = "") -> Outcome:
+    """Make `cam` the scene's camera and bring its photo's resolution and pixel aspect back
+    (`name`: the object asked for by name, which `cam` is None without)."""
     scene = context.scene
-    if cam is None or cam.type != "CAMERA":
+    if cam is None and name:
+        return Outcome.error(f"There is no object named '{name}': give the name of a camera object", "no_such_object")
+    if cam is None:
         return Outcome.error("Select a camera to make it the scene's camera", "no_camera")
+    if cam.type != "CAMERA":
+        return Outcome.error(f"'{cam.name}' is not a camera ({cam.type.title()}): choose a camera object",
+                             "not_a_camera")  # fmt: skip
     scene.camera = cam
     _seen[scene.as_pointer()] = cam.as_pointer()
     if min(cam.tltc.photo_resolution) <= 0:

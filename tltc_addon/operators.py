@@ -274,7 +274,7 @@ class TLTC_OT_make_active(bpy.types.Operator):
     def execute(self, context):
         name = self.camera
         cam = bpy.data.objects.get(name) if name else context.active_object
-        return _report(self, match_photo.make_active(context, cam))
+        return _report(self, match_photo.make_active(context, cam, name))
 
 
 class TLTC_OT_setup_compositing(bpy.types.Operator):

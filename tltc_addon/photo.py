@@ -79,6 +79,55 @@ def check_file(path: str) -> str:
     raise Refusal("not_an_image", f"'{name}' is not an image Match Photo reads (a {FORMAT_NAMES} file)")
 
 
+def truncated(path: str, fmt: str) -> bool:
+    """Does the file end before its image data does (a download or a copy cut short)? A JPEG whose
+    entropy-coded data after its first start of scan (SOS, FFDA) has no end-of-image marker (FFD9:
+    inside the coded data FF is always followed by 00 or a restart marker, ITU-T T.81 B.1.1.5), or a
+    PNG whose chunks stop before IEND (PNG spec 5.3). Other formats, and files not read, are taken
+    as whole."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError:
+        return False
+    if fmt == "JPEG":
+        return _jpeg_truncated(data)
+    if fmt == "PNG":
+        return _png_truncated(data)
+    return False
+
+
+def _jpeg_truncated(data: bytes) -> bool:
+    at = 2  # after SOI
+    while at + 4 <= len(data):
+        if data[at] != 0xFF:
+            return False  # not a marker where one belongs: not ours to judge
+        marker = data[at + 1]
+        if marker == 0xFF:  # fill byte
+            at += 1
+            continue
+        if marker == 0xD9:
+            return False
+        if 0xD0 <= marker <= 0xD7 or marker == 0x01:
+            at += 2
+            continue
+        length = int.from_bytes(data[at + 2 : at + 4], "big")
+        if marker == 0xDA:  # start of scan: the coded data follows the header, up to EOI
+            return data.find(b"\xff\xd9", at + 2 + length) < 0
+        at += 2 + length
+    return True
+
+
+def _png_truncated(data: bytes) -> bool:
+    at = 8  # after the signature
+    while at + 8 <= len(data):
+        length = int.from_bytes(data[at : at + 4], "big")
+        if data[at + 4 : at + 8] == b"IEND":
+            return False
+        at += 12 + length  # length, type, data, CRC
+    return True
+
+
 def no_image_data(path: str, fmt: str) -> Refusal:
     """The refusal for a file that starts like an image but that Blender decodes to nothing."""
     name = os.path.basename(path)
@@ -297,8 +346,10 @@ def plan(meta: Metadata, stored_width: int, stored_height: int, bodies: dict | N
                 found=tuple(found), guessed=tuple(guessed))
 
 
-def report(plan: Plan, camera: str, photo: str, *, copy: str = "", copy_reason: str = "") -> str:
-    """The Info line for a match: what was set, what was found, what was guessed or left."""
+def report(plan: Plan, camera: str, photo: str, *, copy: str = "", copy_reason: str = "",
+           copy_kind: str = "an upright copy") -> str:  # fmt: skip
+    """The Info line for a match: what was set, what was found, what was guessed or left (copy: the
+    file the clip is made of when it is not the photo, `copy_kind` of it, for `copy_reason`)."""
     parts = [f"Matched '{camera}' to '{photo}': {plan.width}×{plan.height}"]
     if plan.lens is not None:
         parts.append(f"lens {_mm(plan.lens)}")
@@ -306,7 +357,7 @@ def report(plan: Plan, camera: str, photo: str, *, copy: str = "", copy_reason: 
         parts.append(f"sensor {_mm(plan.sensor)} (long side, Auto fit)")
     text = ", ".join(parts)
     if copy:
-        text += f"; {copy_reason or 'the photo is stored rotated'}, so the clip is an upright copy, '{copy}'"
+        text += f"; {copy_reason or 'the photo is stored rotated'}, so the clip is {copy_kind}, '{copy}'"
     if plan.found:
         text += f". Found: {', '.join(plan.found)}"
     if plan.guessed:

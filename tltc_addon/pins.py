@@ -14,6 +14,8 @@ from .refusals import Refusal
 
 # A target this many frame widths off the frame is a typing error (or inf stored as FLT_MAX).
 _FAR_TARGET = 1e3
+# A pinned point this far from the origin (scene units) is no point of a scene (inf stored as FLT_MAX).
+_FAR_POINT = 1e15
 _RANGE = re.compile(r"^(-?\d+)(?:-(-?\d+))?$")  # '12', '12-16', '-3--1'
 
 
@@ -217,7 +219,26 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
             )
         local = co[idx[on_vertex]]
         out[ks[on_vertex]] = local @ M[:3, :3].T + M[:3, 3]
+    check_positions(pinset, out)
     return out
+
+
+def check_positions(pinset, world) -> None:
+    """Refusal naming the first pin whose point is not a number or absurdly far away (a vertex at
+    FLT_MAX, 'infinity' as Blender stores it): no camera can be solved from it."""
+    with np.errstate(invalid="ignore"):
+        bad = ~np.all(np.isfinite(world), axis=1) | (np.abs(world).max(axis=1) > _FAR_POINT)
+    if not np.any(bad):
+        return
+    k = int(np.argmax(bad))
+    pin, where = pinset.items[k], ", ".join(f"{v:.4g}" for v in world[k])
+    what = "its object's origin" if pin.vertex < 0 else f"vertex {pin.vertex}"
+    why = "which is not a number" if not np.all(np.isfinite(world[k])) else "too far away to solve with"
+    raise Refusal(
+        "pin_position_unusable",
+        f"{pinset.label(k)}: the position of {what} of '{pin.object.name}' is not usable, ({where}) {why}: move it "
+        "back into the scene, or disable the pin",
+    )
 
 
 class EvaluatedVertices:
