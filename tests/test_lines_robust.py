@@ -29,6 +29,7 @@ def test_a_stray_segment_is_the_outlier_and_both_point_pins_stay(tilt):
     assert sol.direction_inliers.tolist() == [True] * 6 + [False]
     assert off(sol.camera, truth) < 1e-6
     assert [w.code for w in sol.outliers] == [OUTLIERS] and sol.outliers[0].pins == ()
+    assert sol.outliers[0].message.startswith("1 of 7 lines (direction) is more than 8 px off")  # lines, not pins
 
 
 def test_clean_photo_only_robust_keeps_everything():

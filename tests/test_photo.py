@@ -288,3 +288,31 @@ def test_real_photos_without_35mm_use_the_table_or_say_so():
     for name in ("tests_45-gps_ifd.jpg", "WWL_(Polaroid)_ION230.jpg"):
         assert by[name].sensor is None and any("sensor is left" in g for g in by[name].guessed)
 
+
+
+def test_truncated_files_are_found_and_whole_ones_are_not(tmp_path):
+    soi, eoi = b"\xff\xd8", b"\xff\xd9"
+    app0 = b"\xff\xe0" + (2 + 4).to_bytes(2, "big") + b"\xff\xd9ab"  # an EOI inside a segment is no end
+    sos = b"\xff\xda" + (2 + 2).to_bytes(2, "big") + b"\x00\x00"
+    coded = b"\x12\xff\x00\x34\xff\xd0\x56"  # a stuffed FF and a restart marker
+    whole = soi + app0 + sos + coded + eoi
+    assert not photo.truncated(write(tmp_path, "whole.jpg", whole), "JPEG")
+    assert not photo.truncated(write(tmp_path, "trailer.jpg", whole + b"\x00" * 10), "JPEG")
+    for k, cut in enumerate((whole[:-2], whole[:-5], soi + app0[:5], soi + app0 + sos)):
+        assert photo.truncated(write(tmp_path, f"cut{k}.jpg", cut), "JPEG"), k
+
+    def chunk(kind, data=b""):
+        return len(data).to_bytes(4, "big") + kind + data + b"\x00" * 4
+
+    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", b"\x00" * 13) + chunk(b"IDAT", b"\x01\x02")
+    assert not photo.truncated(write(tmp_path, "whole.png", png + chunk(b"IEND")), "PNG")
+    assert photo.truncated(write(tmp_path, "cut.png", png), "PNG")
+    assert photo.truncated(write(tmp_path, "cut2.png", png[:-5]), "PNG")
+    assert not photo.truncated(write(tmp_path, "x.tif", b"II*\x00"), "TIFF")  # not judged
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in SAMPLES.glob("*.jp*g")) or ["none"])
+def test_no_real_photo_is_called_truncated(name):
+    if not (SAMPLES / name).is_file():
+        pytest.skip(f"real data exif-samples not found in {EXTERNAL} (set TLTC_EXTERNAL_DATA)")
+    assert not photo.truncated(str(SAMPLES / name), "JPEG")

@@ -290,6 +290,30 @@ def test_shared_focal_with_distortion_recovers_the_lens(rng):
     assert sol.rms < 1e-6
 
 
+def test_one_lens_is_one_lens_whatever_the_views_image_sizes(rng):
+    """Photos of one set of different sizes (a portrait beside a landscape) carry their lens with
+    their own image size: a pinhole (zero coefficients), or any model but NUKE, is one lens for all;
+    NUKE is one lens when it is normalised by the same larger side. Other coefficients differ."""
+    points, targets, truth = _views(rng, 3, noise=0.0)
+    sizes = ((1280.0, 720.0), (720.0, 1280.0), (640.0, 360.0))
+    for model, k in (("POLYNOMIAL", (0.0, 0.0, 0.0)), ("BROWN", (-0.1, 0.0, 0.0, 0.0, 0.0, 0.0)),
+                     ("NUKE", (0.0, 0.0))):  # fmt: skip
+        lenses = [Distortion(model, k, s) for s in sizes]
+        cams = [c.replace(distortion=lens) for c, lens in zip(truth, lenses, strict=True)]
+        tg = [c.project(P) for c, P in zip(cams, points, strict=True)]
+        sol = core.solve_views(points, tg, [_nudged(c, rng) for c in cams])
+        assert sol.converged and sol.rms < 1e-6, model
+    nuke = [Distortion("NUKE", (-0.05, 0.0), s) for s in sizes[:2]]  # larger side 1280 in both
+    cams = [c.replace(distortion=lens) for c, lens in zip(truth[:2], nuke, strict=True)]
+    assert core.solve_views(points[:2], targets[:2], cams).converged
+    with pytest.raises(ValueError, match="distortion differs"):
+        core.solve_views(points, targets, [c.replace(distortion=Distortion("NUKE", (-0.05, 0.0), s))
+                                           for c, s in zip(truth, sizes, strict=True)])  # fmt: skip
+    with pytest.raises(ValueError, match="distortion differs"):
+        core.solve_views(points, targets, [c.replace(distortion=Distortion("POLYNOMIAL", (k, 0.0, 0.0)))
+                                           for c, k in zip(truth, (0.0, 0.0, -0.1), strict=True)])  # fmt: skip
+
+
 def test_locks_hold_and_pixel_aspect_is_kept(rng):
     points, targets, truth = _views(rng, 8)
     truth = [c.replace(aspect=1.1) for c in truth]

@@ -86,14 +86,6 @@ def test_a_truncated_jpeg_is_matched_with_a_warning_that_it_is_damaged(empty_sce
     assert tuple(cam.tltc.clip.size) == (640, 480)
 
 
-def test_no_real_photo_is_called_damaged(empty_scene, tmp_path):
-    from test_match_photo import REAL, real
-
-    photo = addon("photo")
-    for name in sorted(REAL):
-        assert not photo.truncated(real(name, tmp_path), "JPEG"), name
-
-
 @pytest.mark.parametrize("where", [(FLT_MAX, 0.0, 0.0), (1e30, -2e30, 0.0), (math.nan, 0.0, 0.0)])
 def test_a_vertex_at_flt_max_is_named(empty_scene, rng, where):
     obj, cam = pinned_rig(rng, 8)
