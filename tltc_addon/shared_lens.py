@@ -217,10 +217,11 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
         left.update((placed[i], w) for i, w in why.items())
         placed = [k for i, k in enumerate(placed) if i not in why]
     if not sol.converged:
-        what = "went astray" if _astray_views(sol) else "did not converge"
+        astray = [w.message for w in sol.warnings if w.code in envelope.CODES]
+        what = f"failed: {'; '.join(astray)}" if astray else f"did not converge ({sol.message})"
         return Outcome.error(
-            f"The joint solve of the cameras of '{data}' {what} ({sol.message}; rms {sol.rms:.3g} px): the cameras "
-            "are unchanged. Check the pins' targets, or solve each camera on its own",
+            f"The joint solve of the cameras of '{data}' {what}; rms {sol.rms:.3g} px. The cameras are unchanged: "
+            "check the pins' targets, or solve each camera on its own",
             "not_converged",
         )
     chosen = [setups[k] for k in placed]
