@@ -209,15 +209,18 @@ class Tally:
     def failed(self, frame: int, reason: str) -> None:
         self.failures.append((frame, reason))
 
-    def write_errors(self, pinset, settings) -> None:
-        """Each pin's rms error over the frames where it counted, the run's rms over all."""
+    def write_errors(self, pinset, settings, lines=None) -> None:
+        """Each pin's rms error over the frames where it counted, the run's rms over all (and over
+        the lines of `lines`, a line_pins.LineTally, as a single solve counts them)."""
         errors = np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
         collection = pinset.collection
         column = pins.column(collection, "error")
         column[pinset.rows] = errors
         collection.foreach_set("error", column)
-        total = int(self.seen.sum())
-        settings.last_rms = math.sqrt(float(self.err2.sum()) / total) if total else -1.0
+        err2, total = float(self.err2.sum()), int(self.seen.sum())
+        if lines is not None:
+            err2, total = err2 + float(lines.err2.sum()), total + int(lines.seen.sum())
+        settings.last_rms = math.sqrt(err2 / total) if total else -1.0
         settings.last_iterations = self.iterations
 
     def failure_text(self) -> str:
@@ -424,7 +427,7 @@ class AnimationRun:
         if not np.any(active) and not (lines is not None and lines.counts()):
             raise FrameFailure("no pin active (intervals, disabled pins, zero weights or missing markers)")
         pins.check_targets(pinset, xy, np.flatnonzero(active))
-        intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+        intr = self.setup.intrinsics_now()
         # The clip's lens is the same on every frame: the start of every frame carries it.
         here = bridge.with_distortion(bridge.world_to_core(self.cam.matrix_world, intr), setup.distortion)
         start = self.warm.start(here, setup.solved)
@@ -434,7 +437,7 @@ class AnimationRun:
     def _hold(self) -> dict:
         """The previous frame's camera (its world pose, through this frame's parent) as channel values."""
         try:
-            intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+            intr = self.setup.intrinsics_now()
             values = channels.all_values(self.cam, self.warm.camera, intr, channels.parent_space(self.cam),
                                          self.compat)  # fmt: skip
             if all(math.isfinite(v) for p in self.setup.paths for v in np.ravel(values[p])):
@@ -467,7 +470,7 @@ class AnimationRun:
             return outcome
         last = int(self.frames[done - 1])
         self.keys.write(cam, done, (self.frame_start, last))
-        tally.write_errors(self.setup.pins, settings)
+        tally.write_errors(self.setup.pins, settings, self.line_tally)
         self.line_tally.write(self.setup.lines)
         clear_outlier_frames(self.setup.pins)
         # The single-frame figures (start, sigmas, warnings) do not describe a run: clear them.
@@ -477,7 +480,7 @@ class AnimationRun:
         settings.warnings.clear()
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
-            plate.agree(self.scene, cam)
+            plate.agree(self.scene, cam, self.setup.clip_parts)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
         if stopped:
             text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]
