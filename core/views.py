@@ -44,7 +44,10 @@ class ViewsSolution:
     standard deviations of the solved shared parameters, {"focal": px, "principal_point": (2,) px,
     "distortion": {name: sd}} (only those solved), None without redundancy; warnings:
     core.diagnostics.Warning items; inliers: per view (m_i,) bool when robust, else None;
-    converged, iterations (of the joint iteration, all rounds), message (for people)."""
+    converged, iterations (of the joint iteration, all rounds), message (for people); cost: the
+    least-squares cost solved (the pins' weighted squared pixels, and the smoothing's and priors'
+    rows), pin_cost: the pins' part of it, dof: the pins' equations minus the unknowns (for the
+    F test of one model against another, core.significance)."""
 
     cameras: tuple
     rms: float
@@ -56,6 +59,9 @@ class ViewsSolution:
     converged: bool
     iterations: int
     message: str = ""
+    cost: float = 0.0
+    pin_cost: float = 0.0
+    dof: int = 0
 
 
 def solve_views(
@@ -370,12 +376,18 @@ class _Setup:
         converged = bool(state["converged"]) and not astray
         if not state["converged"]:
             warnings.append(Warning(NOT_CONVERGED, f"the joint solve did not converge: {state['message']}"))
+        wh = h * weights[:, :, None]
         return ViewsSolution(
             cameras=cams, rms=rms, rms_views=rms_views, residuals=residuals, sigma=_sigma(self, state, weights),
             warnings=tuple(warnings), inliers=inliers, converged=converged,
             iterations=state["iterations"] if iterations is None else iterations,
             message="; ".join([state["message"], *(w.message for w in astray)]),
+            cost=float(e["cost"]), pin_cost=float((wh * wh).sum()), dof=self.dof(weights),
         )  # fmt: skip
+
+    def dof(self, weights) -> int:
+        """The pins' equations (2 per pin that counts) minus the unknowns."""
+        return 2 * int(np.count_nonzero(weights > 0.0)) - self.F * self.b - self.k
 
 
 def _skew(v):
@@ -708,8 +720,7 @@ def _sigma(setup: _Setup, state, weights) -> dict | None:
     if setup.k == 0:
         return None
     ev = state["eval"]
-    n_pins = int(np.count_nonzero(weights > 0.0))
-    dof = 2 * n_pins - setup.F * setup.b - setup.k
+    dof = setup.dof(weights)
     if dof <= 0:
         return None
     if "D" not in ev:

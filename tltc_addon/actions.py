@@ -363,6 +363,22 @@ def preview_warnings(context, cam) -> list[str]:
     return notes
 
 
+_panel_cache: dict = {}
+
+
+def panel_cached(context, cam, what: str, compute):
+    """compute() for the panel, recomputed only after the scene changed (preview_warnings' key):
+    what the panel shows that reads every pin (the Lens on Auto: animation.auto_rule)."""
+    key = _preview_key(context.scene, cam)
+    slot = (cam.name_full, what)
+    hit = _panel_cache.get(slot)
+    if hit is not None and hit[0] == key:
+        return hit[1]
+    value = compute()
+    _panel_cache[slot] = (key, value)
+    return value
+
+
 def _preview_key(scene, cam) -> tuple:
     """What the warnings depend on, cheaply: the scene's updates (geometry, transforms, undo, frame)
     and changes of the pins' and settings' values (their update callbacks bump the generation), and

@@ -285,6 +285,7 @@ class AnimationRun:
         scene = context.scene
         cam = refusals.active_camera(scene)
         lens_mode = cam.tltc.lens_mode if lens_mode is None else lens_mode
+        requested = lens_mode
         if lens_mode not in LENS_MODES:
             raise Refusal("unknown_lens_mode", f"Unknown lens mode {lens_mode!r}: use one of {', '.join(LENS_MODES)}")
         if mode not in MODES:
@@ -312,7 +313,7 @@ class AnimationRun:
             self = ShotRun()
         else:
             self = cls()
-        self.lens_mode = lens_mode
+        self.lens_mode, self.requested = lens_mode, requested
         self.scene, self.cam, self.mode, self.setup = scene, cam, mode, setup
         self.frame_start, self.frame_end = frame_start, frame_end
         self.frames = np.arange(frame_start, frame_end + 1)
@@ -478,6 +479,8 @@ class AnimationRun:
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
             plate.agree(self.scene, cam)
+        if self.requested == AUTO:  # what Auto chose, and why (the panel shows it)
+            settings.auto_lens, settings.auto_lens_reason = PER_FRAME, auto_reason(self.setup.intr.orthographic)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
         if stopped:
             text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]
@@ -494,11 +497,33 @@ class AnimationRun:
 def resolve_lens_mode(lens_mode: str, setup) -> str:
     """AUTO as what it means for this run: FIXED when any pin taking part follows a clip track
     (footage: one lens filmed it) on a perspective camera, PER_FRAME otherwise (a camera animated
-    through keyed targets keeps the paper's focal length solved on every frame)."""
+    through keyed targets keeps the paper's focal length solved on every frame). A FIXED run from
+    AUTO then decides from the data whether the shot zooms (shot.ShotRun: a Zoom when it fits
+    better at the F test's 99% level)."""
     if lens_mode != AUTO:
         return lens_mode
-    tracked = any(p.track for p in setup.pins.items)
-    return FIXED if tracked and not setup.intr.orthographic else PER_FRAME
+    return auto_mode(any(p.track for p in setup.pins.items), setup.intr.orthographic)
+
+
+def auto_mode(tracked: bool, orthographic: bool) -> str:
+    """AUTO before the data are read: FIXED (a joint run, which may become a ZOOM) for footage,
+    pins following tracks, on a perspective camera; PER_FRAME otherwise."""
+    return FIXED if tracked and not orthographic else PER_FRAME
+
+
+def auto_reason(orthographic: bool) -> str:
+    """Why AUTO runs Per Frame."""
+    if orthographic:
+        return "the camera is orthographic: a focal length (scale) on every frame"
+    return "no pin follows a clip track (keyed targets): a focal length on every frame"
+
+
+def auto_rule(cam) -> str:
+    """AUTO for the pins a run would take (those enabled, or whose Enabled is animated), as
+    resolve_lens_mode decides it at the start of the run: FIXED or PER_FRAME."""
+    collection = cam.tltc.pins
+    tracked = any(collection[int(k)].track for k in _pin_rows(cam.tltc))
+    return auto_mode(tracked, cam.data.type == "ORTHO")
 
 
 def clear_outlier_frames(pinset) -> None:

@@ -2,7 +2,7 @@
 
 import bpy
 
-from . import actions, pins, plate
+from . import actions, animation, pins, plate
 
 
 class TLTC_UL_pins(bpy.types.UIList):
@@ -255,7 +255,7 @@ class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
         scene = context.scene
         settings = scene.camera.tltc
         layout.prop(settings, "animation_targets", expand=True)
-        joint = _draw_lens_mode(layout, scene.camera)
+        joint = _draw_lens_mode(layout, scene.camera, context)
         op = layout.operator("tltc.solve_animation", icon="RENDER_ANIMATION")
         op.frame_start, op.frame_end = scene.frame_start, scene.frame_end
         stop = "keying nothing" if joint else "keeping the frames solved"
@@ -284,24 +284,34 @@ class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
         col.prop(pin, "ramp")
 
 
-def _draw_lens_mode(layout, cam) -> bool:
-    """The run's lens (Auto says what it resolves to) and its smoothing; True for a joint run."""
+_LENS_NAMES = {"FIXED": "Fixed", "ZOOM": "Zoom", "PER_FRAME": "Per Frame"}
+
+
+def _draw_lens_mode(layout, cam, context=None) -> bool:
+    """The run's lens (Auto says what it resolves to by the run's own rule, and what the last run
+    chose and why: the panel never fits) and its smoothing; True for a joint run."""
     settings = cam.tltc
     mode = settings.lens_mode
-    if mode == "AUTO":
-        tracked = any(p.enabled and p.track for p in settings.pins) and cam.data.type != "ORTHO"
-        mode = "FIXED" if tracked else "PER_FRAME"
+    if mode == "AUTO":  # the run's rule, cached: it reads every pin's track
+        mode = actions.panel_cached(context or bpy.context, cam, "auto_lens", lambda: animation.auto_rule(cam))
     col = layout.column()
     col.use_property_split = True
     col.use_property_decorate = False
     col.prop(settings, "lens_mode")
     if settings.lens_mode == "AUTO":
-        col.label(text="Fixed: pins follow tracks" if mode == "FIXED" else "Per Frame: no pin follows a track")
+        if mode == "FIXED":
+            col.label(text="Fixed or Zoom: pins follow tracks, the run tests for a zoom")
+        else:
+            col.label(text="Per Frame: no pin follows a track")
+        if settings.auto_lens:
+            text = f"Last run: {_LENS_NAMES.get(settings.auto_lens, settings.auto_lens)}, {settings.auto_lens_reason}"
+            for k, line in enumerate(_wrap(text, 48)):
+                col.label(text=line, icon="INFO" if k == 0 else "BLANK1")
     sub = col.column(align=True)
     sub.active = mode in ("FIXED", "ZOOM")
     sub.prop(settings, "smoothing")
     row = sub.row(align=True)
-    row.active = mode == "ZOOM"
+    row.active = mode == "ZOOM" or settings.lens_mode == "AUTO" and mode == "FIXED"  # Auto may take a zoom
     row.prop(settings, "focal_smoothing")
     return mode in ("FIXED", "ZOOM")
 

@@ -81,6 +81,7 @@ class TLTC_Pin(bpy.types.PropertyGroup):
         description="A track of the camera's Clip (or, without one, of the scene's active movie clip): when "
         "animating, its marker at each frame is the target "
         "(a frame without an enabled marker leaves the pin out)",
+        update=_changed,
     )
     use_interval: BoolProperty(
         name="Active Interval",
@@ -357,6 +358,17 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         description="Zoom lens: how much the focal length is kept smooth from frame to frame. 1 weighs a kink of "
         "0.1% of the focal length per frame squared like a pin 1 px off (0: none)",
         update=_changed,
+    )
+    auto_lens: StringProperty(
+        name="Auto Lens",
+        default="",
+        description="What the last Solve Animation run with the Lens on Auto chose: 'FIXED', 'ZOOM' or 'PER_FRAME' "
+        "('' before any such run)",
+    )
+    auto_lens_reason: StringProperty(
+        name="Auto Lens Reason",
+        default="",
+        description="Why the last Solve Animation run with the Lens on Auto chose its lens (the evidence of the data)",
     )
 
 

@@ -25,8 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import core
+from ..core import significance
 from . import actions, bridge, channels, pins, plate, refusals
 from .animation import (
+    AUTO,
     FIXED,
     ON_TARGET_PX,
     ZOOM,
@@ -40,6 +42,9 @@ MODE_NAMES = {FIXED: "Fixed", ZOOM: "Zoom"}
 OUTLIERS_SHOWN = 6
 BATCH = 16  # frames read through a lens before their start solves: their targets undistorted in one call
 ROBUST_ROUNDS = 4  # joint solves at most, each on the pins the one before found within the threshold
+# A zoom is taken (Auto) or one focal length called rejected (Fixed) when the zoom fits better at
+# this level of the F test on the two costs (core.significance).
+ZOOM_LEVEL = 0.99
 
 
 @dataclass
@@ -61,10 +66,7 @@ class ShotRun(AnimationRun):
     """AnimationRun's contract (prepare, step, done, finish, progress_line) for a joint run."""
 
     def _begin(self) -> None:
-        solved = self.setup.solved
-        zoom = self.lens_mode == ZOOM
-        # the unknowns of each frame's own: its pose, and with a zoom its focal (and shift)
-        self.own = 3 * solved.location + 3 * solved.rotation + (zoom and solved.focal) + 2 * (zoom and solved.shift)
+        self.own = self._own(self.lens_mode)
         self.views: list[View] = []  # the frames read, with their start cameras
         self.pending: list[View] = []  # read, their start cameras not yet solved
         lens = self.setup.distortion
@@ -154,6 +156,11 @@ class ShotRun(AnimationRun):
         return core.solve(points, targets, start, weights=weights, restart=not self.warm.warm,
                           robust=settings.robust, threshold=settings.outlier_threshold, **options)  # fmt: skip
 
+    def _own(self, lens_mode) -> int:
+        """The unknowns of each frame's own: its pose, and with a zoom its focal (and shift)."""
+        solved, zoom = self.setup.solved, lens_mode == ZOOM
+        return 3 * solved.location + 3 * solved.rotation + (zoom and solved.focal) + 2 * (zoom and solved.shift)
+
     def progress_line(self) -> str:
         done = self.index
         return f"tltc: read frame {int(self.frames[done - 1])} ({done}/{len(self.frames)})"
@@ -185,6 +192,13 @@ class ShotRun(AnimationRun):
                 f"{sol.rms:.3g} px): the camera is unchanged. Check the pins' targets, or set the Lens to Per Frame",
                 "not_converged",
             )
+        verdict = self._zoom_test(sol, inliers) if self.lens_mode == FIXED else None
+        rejected = verdict is not None and verdict[0].better
+        if rejected and self.requested == AUTO:  # the data ask for a zoom: the run is one
+            zoom = self._solve_joint(ZOOM, starts=list(verdict[1].cameras))
+            if zoom[0].converged:
+                self.lens_mode, self.own, (sol, inliers), rejected = ZOOM, self._own(ZOOM), zoom, False
+                name = MODE_NAMES[ZOOM]
         try:
             lens = refusals.clip_values(cam, sol.cameras[0], self.setup.solved,
                                         np.concatenate([v.targets for v in self.views]))  # fmt: skip
@@ -202,18 +216,28 @@ class ShotRun(AnimationRun):
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
             plate.agree(self.scene, cam)
-        text = (f"Solved '{cam.name}' on {len(self.views)} of frames {self.frame_start}-{self.frame_end} with a "
+        evidence = self._evidence(verdict)
+        if self.requested == AUTO:
+            self._record_auto(verdict, evidence)
+        verb = "Keyed" if rejected else "Solved"
+        text = (f"{verb} '{cam.name}' on {len(self.views)} of frames {self.frame_start}-{self.frame_end} with a "
                 f"{name} lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
+        if self.requested == AUTO and self.lens_mode == ZOOM:
+            text += f"; Auto chose a zoom: {evidence}"
         text += outliers + tally.failure_text()
         poor = settings.last_rms > actions.POOR_FIT_PX
+        code = "poor_fit" if poor else ""
         if poor:  # keyed, as a single solve writes its best fit, but not called solved
             zoom = " (a zooming lens? set the Lens to Zoom)" if self.lens_mode == FIXED else ""
-            text = f"The pins cannot all be matched{zoom}: " + text[0].lower() + text[1:]
+            tail = f" ({evidence})" if rejected else ""
+            text = f"The pins cannot all be matched{zoom}{tail}: " + text[0].lower() + text[1:]
+        elif rejected:  # keyed as asked, but the data reject one focal length
+            text = f"A zoom fits the shot better: {evidence}; set the Lens to Zoom or Auto. " + text
+            code = "zoom_fits_better"
         settings.last_message = text
-        level = "WARNING" if (tally.failures or outliers or poor) else "INFO"
+        level = "WARNING" if (tally.failures or outliers or poor or rejected) else "INFO"
         return AnimationOutcome(
-            True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, self.frame_end),
-            failures=list(tally.failures),
+            True, text, level, code, frames=(self.frame_start, self.frame_end), failures=list(tally.failures),
         )
 
     def _error(self, text, code) -> AnimationOutcome:
@@ -222,42 +246,102 @@ class ShotRun(AnimationRun):
         outcome.failures = list(self.tally.failures)
         return outcome
 
-    def _solve_joint(self) -> tuple:
-        """(core.ViewsSolution, per view (k,) bool inliers). Robust: each frame's own RANSAC (in
-        its start solve) gives its first inliers; the joint solve runs on them, then every pin is
-        classified again against the joint result while that changes the sets (at most
-        ROBUST_ROUNDS), as core.solve_views(robust=True) does, whose own per-frame RANSAC would
-        repeat the start solves'."""
+    def _solve_joint(self, lens_mode=None, *, starts=None, inliers=None, rounds=None, plain=False) -> tuple:
+        """(core.ViewsSolution, per view (k,) bool inliers) with the run's lens (or `lens_mode`).
+        Robust: each frame's own RANSAC (in its start solve) gives its first inliers; the joint
+        solve runs on them, then every pin is classified again against the joint result while that
+        changes the sets (at most ROBUST_ROUNDS, or `rounds`), as core.solve_views(robust=True)
+        does, whose own per-frame RANSAC would repeat the start solves'. starts, inliers: per view,
+        in place of the frames' start cameras and first inliers; plain: the pins alone, without the
+        smoothing and the priors (a least-squares fit the F test can judge)."""
         settings, solved = self.cam.tltc, self.setup.solved
+        lens_mode = self.lens_mode if lens_mode is None else lens_mode
+        own = self._own(lens_mode)
         options = solved.core_options()
+        smoothing, focal_smoothing = settings.smoothing, settings.focal_smoothing if lens_mode == ZOOM else 0.0
+        if plain:
+            options.pop("priors", None)
+            smoothing = focal_smoothing = 0.0
         shared = ()
-        if self.lens_mode == FIXED:
+        if lens_mode == FIXED:
             shared = ("focal",) + ("principal_point",) * solved.shift + ("distortion",) * bool(solved.distortion)
         views = self.views
         points, targets = [v.points for v in views], [v.targets for v in views]
-        starts = [v.start for v in views]
-        inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
+        starts = [v.start for v in views] if starts is None else starts
+        if inliers is None:
+            inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
         threshold = settings.outlier_threshold
         sol, used = None, inliers
-        for _ in range(ROBUST_ROUNDS if settings.robust else 1):
+        if rounds is None:
+            rounds = ROBUST_ROUNDS if settings.robust else 1
+        for _ in range(rounds):
             used = inliers  # the sets this joint solve runs on
             sol = core.solve_views(
                 points, targets, starts, shared=shared,
                 weights=[np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)],
-                smoothing=settings.smoothing,
-                focal_smoothing=settings.focal_smoothing if self.lens_mode == ZOOM else 0.0,
-                **options,
+                smoothing=smoothing, focal_smoothing=focal_smoothing, **options,
             )  # fmt: skip
             if not settings.robust or not sol.converged:
                 break
             again = []
             for r, inl in zip(sol.residuals, inliers, strict=True):
                 new = np.hypot(r[:, 0], r[:, 1]) < threshold
-                again.append(new if 2 * int(np.count_nonzero(new)) >= self.own else inl)
+                again.append(new if 2 * int(np.count_nonzero(new)) >= own else inl)
             if all(np.array_equal(a, b) for a, b in zip(again, inliers, strict=True)):
                 break
             inliers, starts = again, list(sol.cameras)
         return sol, used
+
+    def _zoom_test(self, sol, inliers):
+        """(core.significance.FTest, the zoom's ViewsSolution): one focal length and a zoom fitted
+        to the pins alone (no smoothing, no priors: least squares the F test can judge) on the pins
+        the Fixed lens's solve `sol` counted, from its cameras, and the zoom tested against one
+        focal length (F on the two costs, at ZOOM_LEVEL); None when a zoom cannot be solved here
+        (the focal held, the lens's distortion solved, a frame with too few pins for its own focal)
+        or a fit did not converge."""
+        solved, settings = self.setup.solved, self.cam.tltc
+        if "focal" in solved.lock or solved.distortion:
+            return None
+        if any(2 * int(np.count_nonzero(inl)) < self._own(ZOOM) + 1 for inl in inliers):
+            return None
+        starts = list(sol.cameras)
+        try:
+            fixed = sol
+            if settings.smoothing > 0.0 or solved.priors:
+                fixed, _ = self._solve_joint(FIXED, starts=starts, inliers=inliers, rounds=1, plain=True)
+            zoom, _ = self._solve_joint(ZOOM, starts=starts, inliers=inliers, rounds=1, plain=True)
+        except ValueError:
+            return None
+        if not (fixed.converged and zoom.converged):
+            return None
+        test = significance.nested_f_test(fixed.pin_cost, fixed.dof, zoom.pin_cost, zoom.dof, ZOOM_LEVEL)
+        if test is None:
+            return None
+        self.fixed_rms, self.zoom_rms = fixed.rms, zoom.rms
+        return test, zoom
+
+    def _evidence(self, verdict) -> str:
+        """'one focal length leaves 1.4 px, a zoom 0.36 px' (the zoom test's), or ''."""
+        if verdict is None:
+            return ""
+        test = verdict[0]
+        f = "F inf" if math.isinf(test.f) else f"F {test.f:.0f}" if test.f >= 100.0 else f"F {test.f:.3g}"
+        where = "above" if test.better else "within"
+        return (f"one focal length leaves {self.fixed_rms:.3g} px, a zoom {self.zoom_rms:.3g} px ({f} {where} its "
+                f"{100 * test.level:g}% point {test.point:.3g})")  # fmt: skip
+
+    def _record_auto(self, verdict, evidence) -> None:
+        """What Auto chose and why, on cam.tltc (the panel shows it)."""
+        settings = self.cam.tltc
+        settings.auto_lens = self.lens_mode
+        if self.lens_mode == ZOOM:
+            why = f"a zoom fits better: {evidence}"
+        elif verdict is None:
+            why = "pins follow tracks (footage); a zoom cannot be tested here (the focal held, the lens solved, " \
+                  "or too few pins on a frame)"
+        else:
+            why = f"a zoom fits no better: {evidence}"
+        settings.auto_lens_reason = why
 
     def _key_values(self, sol) -> None:
         """Every frame's channel values into the key buffer: a frame read gets its solved camera, one

@@ -2,7 +2,9 @@
 a noisy, glitching 200-frame shot solved Per Frame and with a Fixed lens; a Fixed lens keyed constant,
 its distortion solved once; a Zoom; refusals; stopping with nothing keyed; undo."""
 
+import importlib
 import math
+import re
 
 import bpy
 import numpy as np
@@ -141,6 +143,7 @@ def test_a_fixed_lens_beats_per_frame_on_a_noisy_glitching_shot(empty_scene, tmp
     fixed = run(None, n)  # AUTO: footage, so one Fixed lens
     assert fixed.ok and not fixed.failures, fixed.message
     assert "with a Fixed lens" in fixed.message
+    assert cam.tltc.auto_lens == "FIXED" and cam.tltc.auto_lens_reason.startswith("a zoom fits no better")
     lens_fx = keyed(cam.data, "lens", 0, frames)
     assert np.all(lens_fx == lens_fx[0])  # one focal length, keyed constant over the range
     positions = keyed_positions(cam, frames)
@@ -222,6 +225,139 @@ def test_zoom_follows_a_zooming_lens_and_keys_outside_the_range_stay(empty_scene
     assert cam.tltc.last_rms > actions_poor_fit()  # noise-free tracks: a lens that cannot zoom misses them
     assert outcome.ok and outcome.level == "WARNING" and outcome.code == "poor_fit"
     assert outcome.message.startswith("The pins cannot all be matched (a zooming lens? set the Lens to Zoom)")
+
+
+def zoom_40_49(t):
+    """The issue's zoom: 40 to 49 mm over the shot."""
+    return 40.0 + 9.0 * t
+
+
+def track_errors(scene, cam, clip, frames):
+    """(frames, tracks) the pixel distance, by Blender's own projection after frame_set, of each
+    survey point from its track's marker (its target) at each frame."""
+    from bpy_extras.object_utils import world_to_camera_view
+
+    obj = bpy.data.objects["Survey"]
+    W, H = scene.render.resolution_x, scene.render.resolution_y
+    out = []
+    for f in frames:
+        scene.frame_set(int(f))
+        dg = bpy.context.evaluated_depsgraph_get()
+        ev = obj.evaluated_get(dg)
+        row = []
+        for k, pin in enumerate(cam.tltc.pins):
+            v = world_to_camera_view(scene, cam.evaluated_get(dg), ev.matrix_world @ ev.data.vertices[k].co)
+            co = clip.tracking.tracks[pin.track].markers.find_frame(int(f), exact=True).co
+            row.append(math.hypot((v.x - co[0]) * W, (v.y - co[1]) * H))
+        out.append(row)
+    return np.array(out)
+
+
+def test_auto_takes_a_zoom_when_the_tracks_zoom_and_records_why(empty_scene, tmp_path):
+    """24 frames zooming 40 -> 49 mm, tracked with 0.3 px of noise: one focal length leaves 2.4 px
+    (the lens up to 5 mm off), a zoom 0.37 px; Auto tests the two (F at 99%) and takes the zoom."""
+    scene = empty_scene
+    n = 24
+    cam, clip, truths, _ = build_shot(scene, tmp_path, n, noise=0.3, zoom=zoom_40_49)
+    assert cam.tltc.lens_mode == "AUTO"
+    outcome = run(None, n)
+    assert outcome.ok and outcome.level == "INFO", outcome.message
+    assert "with a Zoom lens" in outcome.message and "Auto chose a zoom: one focal length leaves" in outcome.message
+    assert cam.tltc.auto_lens == "ZOOM" and cam.tltc.auto_lens_reason.startswith("a zoom fits better: one focal")
+    frames = np.arange(1, n + 1)
+    lens = []
+    for f in frames:
+        scene.frame_set(int(f))
+        lens.append(cam.data.lens)
+    lens_error = np.abs(np.array(lens) - [zoom_40_49((f - 1) / (n - 1)) for f in frames])
+    errors = track_errors(scene, cam, clip, frames)
+    rms = float(np.sqrt(np.mean(errors**2)))
+    print(f"Auto on a zoom: lens off by {lens_error.max():.3f} mm at most, tracks {rms:.3f} px rms")
+    assert lens_error.max() < 0.5 and rms < 0.6  # the noise is 0.42 px rms (0.3 per coordinate)
+
+
+def test_a_fixed_run_the_data_reject_is_a_warning_with_the_evidence(empty_scene, tmp_path):
+    scene = empty_scene
+    n = 24
+    cam, clip, truths, _ = build_shot(scene, tmp_path, n, noise=0.3, zoom=zoom_40_49)
+    outcome = run("FIXED", n)
+    assert outcome.ok and outcome.level == "WARNING" and outcome.code == "zoom_fits_better", outcome.message
+    assert re.search(r"one focal length leaves [0-9.]+ px, a zoom 0\.3[0-9]* px", outcome.message), outcome.message
+    assert not outcome.message.startswith("Solved") and "set the Lens to Zoom" in outcome.message
+    errors = track_errors(scene, cam, clip, np.arange(1, n + 1))
+    assert float(np.sqrt(np.mean(errors**2))) > 1.5  # keyed as asked: one focal length, which misses the tracks
+    assert cam.tltc.auto_lens == ""  # not an Auto run
+
+
+def test_auto_keeps_one_focal_length_when_a_zoom_fits_no_better(empty_scene, tmp_path):
+    scene = empty_scene
+    n = 24
+    for seed in range(3):
+        bpy.ops.wm.read_homefile(use_empty=True)
+        scene = bpy.context.scene
+        cam, clip, truths, _ = build_shot(scene, tmp_path, n, noise=NOISE_PX, seed=seed)
+        cam.tltc.smoothing = float(seed)
+        outcome = run(None, n)
+        assert outcome.ok and outcome.level == "INFO" and "with a Fixed lens" in outcome.message, outcome.message
+        assert cam.tltc.auto_lens == "FIXED" and cam.tltc.auto_lens_reason.startswith("a zoom fits no better")
+        assert cam.data.lens == pytest.approx(LENS_MM, abs=0.1)
+
+
+class Labels:
+    """A layout that records the labels and properties a panel draws."""
+
+    def __init__(self, log=None):
+        self.log = [] if log is None else log
+        self.active = self.enabled = True
+
+    def row(self, **_):
+        return Labels(self.log)
+
+    column = row
+
+    def separator(self, **_):
+        pass
+
+    def label(self, text="", **_):
+        self.log.append(("label", text))
+
+    def prop(self, data, name, **_):
+        self.log.append((name, None))
+
+    def texts(self):
+        return [t for kind, t in self.log if kind == "label"]
+
+
+def test_the_panel_shows_what_auto_chose_and_never_fits(empty_scene, tmp_path, monkeypatch):
+    scene = empty_scene
+    n = 24
+    cam, clip, truths, _ = build_shot(scene, tmp_path, n, noise=0.3, zoom=zoom_40_49)
+    panel, core = addon("panel"), importlib.import_module("bl_ext.user_default.tltc.core")
+    layout = Labels()
+    assert panel._draw_lens_mode(layout, cam, bpy.context)
+    assert layout.texts() == ["Fixed or Zoom: pins follow tracks, the run tests for a zoom"]
+    assert run(None, n).ok
+    with monkeypatch.context() as m:  # drawing solves nothing
+        for name in ("solve", "solve_views"):
+            m.setattr(core, name, lambda *a, **k: pytest.fail("the panel solved"))
+        layout = Labels()
+        assert panel._draw_lens_mode(layout, cam, bpy.context)
+    shown = " ".join(layout.texts()[1:])
+    assert shown.startswith("Last run: Zoom, a zoom fits better: one focal length leaves"), shown
+    # The panel's Auto is the run's, over the run's pins: a pin whose Enabled is keyed takes part.
+    for k, pin in enumerate(cam.tltc.pins):
+        pin.track = "T0" if k == 0 else ""
+    pin = cam.tltc.pins[0]
+    pin.enabled = False
+    pin.keyframe_insert("enabled", frame=1)
+    pin.enabled = True
+    pin.keyframe_insert("enabled", frame=10)
+    scene.frame_set(1)
+    assert not cam.tltc.pins[0].enabled
+    assert panel._draw_lens_mode(Labels(), cam, bpy.context)
+    setup = addon("solve_setup").build(bpy.context, keyframe=True, rows=addon("animation")._pin_rows(cam.tltc),
+                                       read_targets=False)  # fmt: skip
+    assert addon("animation").resolve_lens_mode("AUTO", setup) == "FIXED"
 
 
 def test_stop_keys_nothing_and_the_whole_run_is_one_undo_step(empty_scene, tmp_path):
