@@ -1,5 +1,13 @@
 """How well the pins determine the solved camera: standard deviations from the residuals and
-(J^T W J)^-1, the covariance of a weighted least-squares estimate (Sec. 5.2's weighting)."""
+(J^T W J)^-1, the covariance of a weighted least-squares estimate (Sec. 5.2's weighting).
+
+s^2 (J^T W J)^-1, s^2 the residual variance, is the estimate's covariance when the model holds and
+the pins are noisy. A fit that leaves more than the pins' noise (PIN_NOISE: a pin's pixel weighs
+as 1 sigma, as a prior's sigma does, core.priors) is also a model that does not hold (one focal
+length for a zoom, a pinhole for a bent lens): its error is not noise, and s^2 alone reports it as
+if it were. The standard deviations then grow once more by s / PIN_NOISE (the Birge ratio of the
+misfit), so a reported +- grows with the misfit and does not stand for a precision the model lacks.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +21,15 @@ from .lines import stacked_system
 from .priors import prior_rows
 from .problem import DISTORTION, Problem
 from .residuals import columns, project_points
+
+PIN_NOISE = 1.0  # px: the noise a pin's pixel residual is weighed for (1 px is 1 sigma, core.priors)
+
+
+def misfit_scale(s2: float) -> float:
+    """The factor the standard deviations of a fit leaving residual variance s2 (px^2 per
+    coordinate) grow by for its misfit: s / PIN_NOISE when the fit leaves more than the pins'
+    noise, else 1 (the module docstring)."""
+    return max(1.0, math.sqrt(max(s2, 0.0)) / PIN_NOISE)
 
 
 @dataclass(frozen=True)
@@ -64,7 +81,7 @@ def sigma(camera, problem: Problem) -> Sigma | None:
         return None
     # An orthographic view cannot see the distance along its axis: that direction is left out
     # (the pseudo-inverse), so the position's standard deviation is the one across the view.
-    cov = (Vt[keep].T / (s[keep] ** 2)) @ Vt[keep] * s2
+    cov = (Vt[keep].T / (s[keep] ** 2)) @ Vt[keep] * (s2 * misfit_scale(s2) ** 2)
     names = camera.distortion.names if camera.distortion is not None else ()
     var = np.zeros(DISTORTION + len(names))
     var[free] = np.clip(np.diag(cov), 0.0, None)
@@ -93,7 +110,8 @@ def _sigma_lines(camera, problem: Problem) -> Sigma | None:
     U, s, Vt = np.linalg.svd(J[:, seen], full_matrices=False)
     if not np.all(s > 1e-10 * s[0]):
         return None
-    cov = (Vt.T / s**2) @ Vt * (float(r @ r) / dof)
+    s2 = float(r @ r) / dof
+    cov = (Vt.T / s**2) @ Vt * (s2 * misfit_scale(s2) ** 2)
     names = camera.distortion.names if camera.distortion is not None else ()
     var = np.zeros(DISTORTION + len(names))
     cols = np.array(free)

@@ -29,6 +29,7 @@ from .priors import DISAGREES, check_priors, deviations
 from .problem import PARAMETERS, _check_arrays, _check_stiffness
 from .residuals import project_points
 from .solver import solve
+from .uncertainty import misfit_scale
 
 SHARED = ("focal", "principal_point", "distortion")
 LOCKABLE = PARAMETERS  # focal, position, rotation, principal_point, distortion
@@ -716,7 +717,8 @@ def _polish(setup: _Setup, x, ev, weights, previous, steps=8):
 
 def _sigma(setup: _Setup, state, weights) -> dict | None:
     """Standard deviations of the solved shared parameters: s^2 S^-1, S the Schur complement of the
-    views' blocks in J^T W^2 J (the shared block of (J^T W^2 J)^-1), s^2 the residual variance."""
+    views' blocks in J^T W^2 J (the shared block of (J^T W^2 J)^-1), s^2 the residual variance,
+    grown by core.uncertainty.misfit_scale when the fit leaves more than the pins' noise."""
     if setup.k == 0:
         return None
     ev = state["eval"]
@@ -733,7 +735,7 @@ def _sigma(setup: _Setup, state, weights) -> dict | None:
         return None
     h = state["eval"]["h"] * weights.reshape(-1)[:, None]
     s2 = float((h * h).sum()) / dof
-    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * setup.inv_shared
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * misfit_scale(s2) * setup.inv_shared
     out, cols = {}, setup.shared_cols
     if 0 in cols:
         out["focal"] = float(sd[cols.index(0)])

@@ -31,3 +31,49 @@ def test_sigma_of_locked_parameters_is_zero_and_none_without_redundancy(rng):
     assert sol.sigma.focal == 0.0 and sol.sigma.rotation > 0.0
     few = core.solve(points[:3], targets[:3], truth)
     assert few.sigma is None
+
+
+def _bent_lens_scene(rng, k1, views=1, m=30):
+    """m points seen through a lens bent by k1 from `views` eyes round them (0.5 px of noise), and
+    the pinhole start cameras that cannot bend: the fit leaves the bend as a misfit."""
+    from core.distortion import Distortion
+    from synthetic import look_at
+
+    P = rng.uniform((-2, -2, -1), (2, 2, 1), (m, 3))
+    lens = Distortion("POLYNOMIAL", (k1, 0.0, 0.0))
+    targets, starts = [], []
+    for v in range(views):
+        eye = np.array([8.0 * np.sin(0.3 * v), -8.0 * np.cos(0.3 * v), 2.0])
+        cam = core.Camera(1000.0, (640.0, 360.0), look_at(eye, (0, 0, 0)), eye, distortion=lens)
+        targets.append(cam.project(P) + rng.normal(0.0, 0.5, (m, 2)))
+        starts.append(cam.replace(distortion=None))
+    return P, targets, starts
+
+
+def test_sigma_grows_with_a_misfit_beyond_the_pins_noise(rng):
+    """A pinhole fitted to a bent lens leaves 3 px: the focal's error over its sigma has an rms of
+    2.4 with s^2 (J^T J)^-1 alone, 1.1 with sigma grown by the misfit (s / 1 px); a fit within the
+    pins' noise keeps its sigma."""
+    z, z_noise, rms = [], [], []
+    for _ in range(30):
+        for k1, out in ((-0.8, z), (0.0, z_noise)):
+            P, (T,), (start,) = _bent_lens_scene(rng, k1)
+            sol = core.solve(P, T, start)
+            out.append((sol.camera.focal - 1000.0) / sol.sigma.focal)
+            if k1:
+                rms.append(sol.rms)
+    assert np.mean(rms) > 2.5
+    assert float(np.sqrt(np.mean(np.square(z)))) < 1.5
+    assert 0.7 < float(np.sqrt(np.mean(np.square(z_noise)))) < 1.4
+
+
+def test_joint_sigma_grows_with_a_misfit_beyond_the_pins_noise(rng):
+    """The same in a joint solve of 6 views sharing the focal: errors over sigma 2.8 rms before, 1.5 after."""
+    z, rms = [], []
+    for _ in range(30):
+        P, T, starts = _bent_lens_scene(rng, -0.8, views=6)
+        sol = core.solve_views([P] * 6, T, starts)
+        rms.append(sol.rms)
+        z.append((sol.cameras[0].focal - 1000.0) / sol.sigma["focal"])
+    assert np.mean(rms) > 2.5
+    assert float(np.sqrt(np.mean(np.square(z)))) < 1.7
