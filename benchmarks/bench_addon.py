@@ -53,6 +53,7 @@ def main():
     blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
     actions = importlib.import_module(PKG + "actions")
     animation = importlib.import_module(PKG + "animation")
+    panel = importlib.import_module(PKG + "panel")
     solve_setup = importlib.import_module(PKG + "solve_setup")
     channels = importlib.import_module(PKG + "channels")
     core = importlib.import_module("bl_ext.user_default.tltc.core")  # the add-on's own copy
@@ -99,6 +100,10 @@ def main():
     panel_s, panel_median = best(lambda: actions.preview_warnings(bpy.context, cam), rounds=50)
     actions.invalidate_preview()
     fresh_s, _ = best(lambda: (actions.invalidate_preview(), actions.preview_warnings(bpy.context, cam)), rounds=5)
+    cam.tltc.lens_mode = "AUTO"
+    panel._draw_lens_mode(_Layout(), cam, bpy.context)  # fill the cache
+    lens_s, lens_median = best(lambda: panel._draw_lens_mode(_Layout(), cam, bpy.context), rounds=50)
+    rule_s, _ = best(lambda: animation.auto_rule(cam), rounds=5)  # what every redraw did before the cache
 
     print(f"add-on overhead with {PINS} pins (bpy {bpy.app.version_string}, best of {ROUNDS})")
     print("| what | add-on total ms | core solve ms | over the core ms | target |")
@@ -113,13 +118,34 @@ def main():
           "| ≤ 10 ms a frame |")  # fmt: skip
     print(f"| panel redraw, warnings cached | {panel_s * 1e3:.3f} (median {panel_median * 1e3:.3f}) | — | — | ≤ 1 ms |")
     print(f"| panel warnings after a change | {fresh_s * 1e3:.1f} | — | — | (once per change) |")
+    print(f"| panel redraw, Auto lens label cached | {lens_s * 1e3:.3f} (median {lens_median * 1e3:.3f}) | — | — "
+          "| ≤ 1 ms |")  # fmt: skip
+    print(f"| panel Auto lens rule after a change (every pin's track) | {rule_s * 1e3:.1f} | — | — | (once per change) |")
     checks += [
         (f"animation set-up {prep_s * 1e3:.1f} ms", prep_s <= 0.050),
         (f"animation {frame_s * 1e3:.1f} ms a frame", frame_s <= 0.010),
         (f"panel redraw {panel_median * 1e3:.3f} ms (median, cached)", panel_median <= 0.001),
+        (f"panel Auto lens label {lens_median * 1e3:.3f} ms (median, cached)", lens_median <= 0.001),
     ]
     for text, ok in checks:
         print(f"{'PASS' if ok else 'FAIL'}  {text}")
+
+
+class _Layout:
+    """A layout that draws nothing (the panel's draw functions without a window)."""
+
+    active = enabled = use_property_split = use_property_decorate = True
+
+    def row(self, **_):
+        return self
+
+    column = row
+
+    def label(self, **_):
+        pass
+
+    def prop(self, *_, **__):
+        pass
 
 
 if __name__ == "__main__":
