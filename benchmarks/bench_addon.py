@@ -120,7 +120,8 @@ def main():
     print(f"| panel warnings after a change | {fresh_s * 1e3:.1f} | — | — | (once per change) |")
     print(f"| panel redraw, Auto lens label cached | {lens_s * 1e3:.3f} (median {lens_median * 1e3:.3f}) | — | — "
           "| ≤ 1 ms |")  # fmt: skip
-    print(f"| panel Auto lens rule after a change (every pin's track) | {rule_s * 1e3:.1f} | — | — | (once per change) |")
+    print(f"| panel Auto lens rule after a change (every pin's track) | {rule_s * 1e3:.1f} | — | — "
+          "| (once per change) |")  # fmt: skip
     checks += [
         (f"animation set-up {prep_s * 1e3:.1f} ms", prep_s <= 0.050),
         (f"animation {frame_s * 1e3:.1f} ms a frame", frame_s <= 0.010),

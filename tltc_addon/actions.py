@@ -18,7 +18,10 @@ from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
 # by hand or tracked sit within a pixel or two of where they belong, so 3 px is past their noise.
+# Pixels of the photo itself, at 100%; on a photo whose long side is below POOR_FIT_SIDE pixels,
+# its share of that side (a pin placed to a pixel there is a larger part of the frame).
 POOR_FIT_PX = 3.0
+POOR_FIT_SIDE = 1000.0
 # The camera as written (through Blender's float32 matrices and properties) may miss the pins by
 # this much more than the solve did before it counts as a different camera.
 WRITE_TOLERANCE_PX = 0.05
@@ -120,6 +123,22 @@ def _lens_now(scene, cam):
     """(intrinsics, core camera with the clip's lens) of the camera as it is, or None without a lens."""
     lens = plate.lens_now(scene, cam)
     return None if lens is None else plate.camera_now(scene, cam, lens)
+
+
+def poor_fit_limit(scene, cam) -> float:
+    """The rms, in render pixels (what solves measure), above which a fit is poor: POOR_FIT_PX in
+    the photo's own pixels at 100% (its matched size, cam.tltc.photo_resolution, else the render's
+    at 100%), times long side / POOR_FIT_SIDE below a long side of POOR_FIT_SIDE pixels."""
+    r = scene.render
+    rendered = max(r.resolution_x, r.resolution_y) * r.resolution_percentage / 100.0
+    photo = tuple(cam.tltc.photo_resolution)
+    full = float(max(photo) if min(photo) > 0 else max(r.resolution_x, r.resolution_y))
+    return POOR_FIT_PX * min(1.0, full / POOR_FIT_SIDE) * rendered / full
+
+
+def poor_fit(rms, scene, cam) -> bool:
+    """Is a fit leaving `rms` render pixels poor (poor_fit_limit)?"""
+    return rms > poor_fit_limit(scene, cam)
 
 
 def worst_pins(setup, errors, count=WORST_SHOWN, line_errors=None) -> str:
@@ -300,7 +319,8 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     over = f"{n_used} pins" + (f" and {n_lines} line{'s' * (n_lines != 1)}" if n_lines else "")
     figures = f"rms {rms:.3g} px over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
     level = "INFO"
-    if rms > POOR_FIT_PX:
+    poor = poor_fit(rms, setup.scene, cam)
+    if poor:
         message = (
             f"The pins cannot all be matched: '{cam.name}' is at the best fit{start_note}, {figures}; "
             f"largest errors: {worst_pins(setup, np.where(used, errors, 0.0), line_errors=shown_line_errors)}. "
@@ -319,7 +339,7 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
         level = "WARNING"
     settings.last_message = message
-    return Outcome(True, message, level, "poor_fit" if rms > POOR_FIT_PX else "")
+    return Outcome(True, message, level, "poor_fit" if poor else "")
 
 
 def outliers_text(labels, shown=6) -> str:

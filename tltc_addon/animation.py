@@ -209,9 +209,13 @@ class Tally:
     def failed(self, frame: int, reason: str) -> None:
         self.failures.append((frame, reason))
 
+    def pin_errors(self) -> np.ndarray:
+        """(m,) each pin's rms error over the frames where it counted (-1 where it never did)."""
+        return np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
+
     def write_errors(self, pinset, settings) -> None:
         """Each pin's rms error over the frames where it counted, the run's rms over all."""
-        errors = np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
+        errors = self.pin_errors()
         collection = pinset.collection
         column = pins.column(collection, "error")
         column[pinset.rows] = errors
@@ -487,11 +491,17 @@ class AnimationRun:
             if last < self.frame_end:
                 text += f"; frames {last + 1}-{self.frame_end} untouched"
         text += tally.failure_text()
+        poor = actions.poor_fit(settings.last_rms, self.scene, cam)
+        if poor:  # keyed, as a single solve writes its best fit, but not called solved
+            worst = actions.worst_pins(self.setup, tally.pin_errors(), line_errors=self.line_tally.errors())
+            text = (f"The pins cannot all be matched: {text[0].lower() + text[1:]}; largest errors (rms over the "
+                    f"frames): {worst}. Check those pins' targets and points")  # fmt: skip
         settings.last_message = text
-        level = "WARNING" if (tally.failures or stopped) else "INFO"
+        level = "WARNING" if (tally.failures or stopped or poor) else "INFO"
         return AnimationOutcome(
-            True, text, level, frames=(self.frame_start, last), failures=list(tally.failures), stopped=stopped
-        )
+            True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, last),
+            failures=list(tally.failures), stopped=stopped,
+        )  # fmt: skip
 
 
 def resolve_lens_mode(lens_mode: str, setup) -> str:
@@ -522,7 +532,9 @@ def auto_rule(cam) -> str:
     """AUTO for the pins a run would take (those enabled, or whose Enabled is animated), as
     resolve_lens_mode decides it at the start of the run: FIXED or PER_FRAME."""
     collection = cam.tltc.pins
-    tracked = any(collection[int(k)].track for k in _pin_rows(cam.tltc))
+    taking_part = np.zeros(len(collection), dtype=bool)
+    taking_part[_pin_rows(cam.tltc)] = True
+    tracked = any(on and p.track for on, p in zip(taking_part.tolist(), collection, strict=True))
     return auto_mode(tracked, cam.data.type == "ORTHO")
 
 

@@ -339,7 +339,10 @@ class LineTally:
         self.err2[on] += lines.errors(sol)[on] ** 2
         self.seen[on] += 1
 
+    def errors(self) -> np.ndarray:
+        """(n,) each line's rms error over the frames where it counted (-1 where it never did)."""
+        return np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
+
     def write(self, lineset: LineSet) -> None:
         if len(lineset):
-            errors = np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
-            set_errors(lineset, errors)
+            set_errors(lineset, self.errors())

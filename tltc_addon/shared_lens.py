@@ -129,12 +129,13 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
     if outliers:
         message += actions.outliers_text(outliers)
         level = "WARNING"
-    if rms > actions.POOR_FIT_PX:
+    poor = actions.poor_fit(rms, context.scene, cam)
+    if poor:
         message = "The pins cannot all be matched: " + message
         level = "WARNING"
     for setup in setups:
         setup.settings.last_message = message
-    return Outcome(True, message, level, "poor_fit" if rms > actions.POOR_FIT_PX else "")
+    return Outcome(True, message, level, "poor_fit" if poor else "")
 
 
 def _record(setup, sol, rms) -> None:

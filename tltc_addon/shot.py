@@ -225,7 +225,7 @@ class ShotRun(AnimationRun):
         if self.requested == AUTO and self.lens_mode == ZOOM:
             text += f"; Auto chose a zoom: {evidence}"
         text += outliers + tally.failure_text()
-        poor = settings.last_rms > actions.POOR_FIT_PX
+        poor = actions.poor_fit(settings.last_rms, self.scene, cam)
         code = "poor_fit" if poor else ""
         if poor:  # keyed, as a single solve writes its best fit, but not called solved
             zoom = " (a zooming lens? set the Lens to Zoom)" if self.lens_mode == FIXED else ""

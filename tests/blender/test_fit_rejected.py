@@ -1,0 +1,81 @@
+"""A fit the data reject is not a success (issue 19): the poor-fit rule on every path and in the
+photo's own pixels, a held lens that drops correct pins, a lens the pins cannot see, priors the
+pins disagree with, and Match Photo's prior without a sensor. Checked with Blender's own
+projection after frame_set."""
+
+import bpy
+import numpy as np
+import pytest
+
+from scenes import addon, pin_pixel_errors, pinned_rig
+
+
+def noisy(cam, rng, px, size):
+    """Every pin's target moved by `px` of noise per coordinate (pixels of a frame of `size`)."""
+    for pin in cam.tltc.pins:
+        pin.target = tuple(np.array(pin.target) + rng.normal(0.0, px, 2) / np.array(size))
+
+
+def test_a_per_frame_run_with_a_pin_far_off_warns_and_names_it(empty_scene, rng):
+    scene = empty_scene
+    obj, cam = pinned_rig(rng, 12)
+    bad = cam.tltc.pins[4]
+    bad.target = (bad.target[0] + 65.0 / 1280, bad.target[1])  # 65 px off, on every frame
+    scene.frame_start, scene.frame_end = 1, 5
+    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode="PER_FRAME")
+    assert outcome.ok and outcome.level == "WARNING" and outcome.code == "poor_fit", outcome.message
+    assert outcome.message.startswith("The pins cannot all be matched") and "Solved" not in outcome.message
+    for f in (1, 3, 5):
+        scene.frame_set(f)
+        errors = pin_pixel_errors(scene, cam)
+        assert int(np.argmax(errors)) == 4 and errors[4] > 30.0
+    assert f"largest errors (rms over the frames): Pin '{bad.name}'" in outcome.message
+    assert cam.tltc.last_rms > 10.0
+
+
+def _solve_from(cam, state):
+    """Solve Camera from the camera as it was (`state`: channels.snapshot)."""
+    addon("channels").restore(cam, state)
+    bpy.context.view_layer.update()
+    return addon("actions").solve_camera(bpy.context, keyframe=False)
+
+
+def test_the_poor_fit_rule_is_judged_in_the_photos_pixels_at_100_percent(empty_scene, rng):
+    scene = empty_scene
+    obj, cam = pinned_rig(rng, 20)
+    cam.tltc.robust = False
+    noisy(cam, rng, 4.5, (1280, 720))
+    state = addon("channels").snapshot(cam)
+    full = _solve_from(cam, state)
+    rms_full = float(np.sqrt(np.mean(pin_pixel_errors(scene, cam) ** 2)))
+    assert 4.0 < rms_full < 7.0
+    assert full.level == "WARNING" and full.code == "poor_fit", full.message
+    scene.render.resolution_percentage = 25
+    quarter = _solve_from(cam, state)
+    rms_quarter = float(np.sqrt(np.mean(pin_pixel_errors(scene, cam) ** 2)))  # in the 320 x 180 render's pixels
+    assert rms_quarter == pytest.approx(rms_full / 4.0, rel=1e-3)
+    assert quarter.level == "WARNING" and quarter.code == "poor_fit", quarter.message
+    # A photo matched at its own size: its pixels, whatever the render is set to.
+    cam.tltc.photo_resolution = (1280, 720)
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 640, 360, 100
+    assert _solve_from(cam, state).code == "poor_fit"
+
+
+def test_on_a_tiny_photo_the_poor_fit_limit_is_its_share_of_the_frame(empty_scene, rng):
+    scene = empty_scene
+    scene.render.resolution_x, scene.render.resolution_y = 59, 100
+    obj, cam = pinned_rig(rng, 20)
+    cam.tltc.robust = False
+    cam.tltc.photo_resolution = (59, 100)
+    noisy(cam, rng, 0.5, (59, 100))
+    state = addon("channels").snapshot(cam)
+    outcome = _solve_from(cam, state)
+    rms = float(np.sqrt(np.mean(pin_pixel_errors(scene, cam) ** 2)))
+    assert 0.4 < rms < 1.0
+    assert outcome.level == "WARNING" and outcome.code == "poor_fit", outcome.message
+    actions = addon("actions")
+    assert actions.poor_fit_limit(scene, cam) == pytest.approx(0.3)  # 3 px x 100 / 1000
+    # from a long side of 1000 px on, 3 px
+    scene.render.resolution_x, scene.render.resolution_y = 1180, 2000
+    cam.tltc.photo_resolution = (1180, 2000)
+    assert actions.poor_fit_limit(scene, cam) == pytest.approx(3.0)
