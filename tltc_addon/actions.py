@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -26,6 +27,9 @@ POOR_FIT_SIDE = 1000.0
 # this much more than the solve did before it counts as a different camera.
 WRITE_TOLERANCE_PX = 0.05
 WORST_SHOWN = 3
+# A robust solve with the focal length held that leaves out at least this share of the pins asks
+# whether the held lens is the cause (held_lens_note).
+HELD_LENS_SHARE = 0.25
 
 
 @dataclass
@@ -329,6 +333,12 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         level = "WARNING"
     else:
         message = f"Solved '{cam.name}'{start_note}: {figures}"
+    code = "poor_fit" if poor else ""
+    held = held_lens_note(setup, sol)
+    if held:
+        message = f"The held focal length is the likely cause of the outliers: {held}. " + message
+        record_warnings(settings, (*sol.warnings, core.Warning("held_lens", held)))
+        code = code or "held_lens"
     if outliers:
         message += outliers_text(outliers)
         level = "WARNING"
@@ -339,7 +349,33 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
         level = "WARNING"
     settings.last_message = message
-    return Outcome(True, message, level, "poor_fit" if poor else "")
+    return Outcome(True, message, level, code)
+
+
+def held_lens_note(setup, sol) -> str:
+    """For a robust solve with the focal length held (not solved, or a focal prior of sigma 0)
+    that left out many pins (HELD_LENS_SHARE of them): when the same solve with the focal length
+    free keeps at least half of them, the sentence saying so (the held lens is then the likely
+    cause, not the pins); else ''."""
+    if sol.inliers is None or "focal" not in setup.solved.lock or setup.intr.orthographic:
+        return ""
+    used = setup.weights > 0.0
+    n, out = int(np.count_nonzero(used)), int(np.count_nonzero(used & ~sol.inliers))
+    if out < max(2, HELD_LENS_SHARE * n):
+        return ""
+    free = dataclasses.replace(setup, solved=dataclasses.replace(setup.solved, focal=True, hold_focal=False))
+    try:
+        trial = free.solve(robust=True, threshold=setup.settings.outlier_threshold)
+    except ValueError:
+        return ""
+    if failure(setup, trial) is not None or trial.inliers is None:
+        return ""
+    out_free = int(np.count_nonzero(used & ~trial.inliers))
+    if 2 * out_free > out:
+        return ""
+    held, lens = (setup.intr.focal_to_blender(c.focal) for c in (setup.start, trial.camera))
+    return (f"{out} of {n} pins were left out with the focal length held at {held:.4g} mm, {out_free} with it free "
+            f"(at {lens:.4g} mm); solve the focal length (Solve > Focal Length), or check the one held")  # fmt: skip
 
 
 def outliers_text(labels, shown=6) -> str:

@@ -7,7 +7,17 @@ import bpy
 import numpy as np
 import pytest
 
-from scenes import addon, pin_pixel_errors, pinned_rig
+from scenes import (
+    add_camera,
+    add_mesh,
+    addon,
+    aim,
+    box_points,
+    nudge_camera,
+    pin_pixel_errors,
+    pin_vertices,
+    pinned_rig,
+)
 
 
 def noisy(cam, rng, px, size):
@@ -79,3 +89,33 @@ def test_on_a_tiny_photo_the_poor_fit_limit_is_its_share_of_the_frame(empty_scen
     scene.render.resolution_x, scene.render.resolution_y = 1180, 2000
     cam.tltc.photo_resolution = (1180, 2000)
     assert actions.poor_fit_limit(scene, cam) == pytest.approx(3.0)
+
+
+def test_a_robust_solve_with_a_wrong_held_lens_says_the_lens_is_the_likely_cause(empty_scene):
+    """The focal length held at 28 mm, the photo taken at 40: robust leaves 4 of 12 correct pins
+    out as outliers and fits the rest within 2.6 px; the report says the held lens is the likely
+    cause, not the pins."""
+    scene = empty_scene
+    rng = np.random.default_rng(5)
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera(lens=40.0)
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(12))  # where the 40 mm lens sees them
+    nudge_camera(cam, lens_factor=1.0)
+    cam.data.lens = 28.0
+    cam.tltc.solve_focal = False
+    assert cam.tltc.robust
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.ok and outcome.level == "WARNING" and outcome.code == "held_lens", outcome.message
+    out = [p.name for p in cam.tltc.pins if p.is_outlier]
+    print(f"held 28 mm: {len(out)} of 12 pins left out; {outcome.message}")
+    assert len(out) >= 3 and cam.tltc.last_rms < 3.0
+    assert outcome.message.startswith("The held focal length is the likely cause of the outliers")
+    assert "with it free (at 40 mm)" in outcome.message
+    assert cam.data.lens == 28.0  # held, as asked
+    assert "held_lens" in [w.code for w in cam.tltc.warnings]
+    # The same pins with the right lens held: nothing left out, nothing said.
+    cam.data.lens = 40.0
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.level == "INFO" and not any(p.is_outlier for p in cam.tltc.pins), outcome.message
+    assert pin_pixel_errors(scene, cam).max() < 0.01
