@@ -90,18 +90,10 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                 )
     solved = [c for c in problem.free if c >= DISTORTION]
     if solved and not camera.orthographic and camera.distortion is not None:
-        bend = _corner_bend_sigma(problem, camera, solved)
-        if bend > _BEND:
-            names = ", ".join(camera.distortion.names[c - DISTORTION] for c in solved)
-            shown = "beyond measure" if not np.isfinite(bend) else f"by {bend:.0f} px"
-            out.append(
-                Warning(
-                    DISTORTION_UNCONSTRAINED,
-                    f"the pins cannot tell the lens distortion ({names}) apart from the focal length and pose: at 1 px "
-                    f"of pin noise its bend at the image corner is uncertain {shown}. Pin points nearer the edges "
-                    "and corners of the image, or solve fewer coefficients",
-                )
-            )
+        found = unconstrained_lens(camera, _corner_bend_sigma(problem, camera, solved),
+                                   [c - DISTORTION for c in solved])  # fmt: skip
+        if found is not None:
+            out.append(found)
     return out + prior_warnings(problem, camera)
 
 
@@ -132,6 +124,34 @@ def prior_warnings(problem: Problem, camera) -> list[Warning]:
     return out
 
 
+def unconstrained_lens(camera, bend, coefficients) -> Warning | None:
+    """DISTORTION_UNCONSTRAINED when `bend` (corner_bend: px at 1 px of pin noise) is above _BEND,
+    for the solved `coefficients` (indices in the camera's distortion model); else None."""
+    if not bend > _BEND:
+        return None
+    names = ", ".join(camera.distortion.names[c] for c in coefficients)
+    shown = "beyond measure" if not np.isfinite(bend) else f"by {bend:.0f} px"
+    return Warning(
+        DISTORTION_UNCONSTRAINED,
+        f"the pins cannot tell the lens distortion ({names}) apart from the focal length and pose: at 1 px "
+        f"of pin noise its bend at the image corner is uncertain {shown}. Pin points nearer the edges "
+        "and corners of the image, or solve fewer coefficients",
+    )
+
+
+def corner_bend(camera, cov, coefficients) -> float:
+    """The standard deviation, in pixels, of the distortion's displacement at the image corner for
+    the covariance `cov` of the solved `coefficients` (indices in the camera's distortion model;
+    cov in their own units, len(coefficients) square)."""
+    size = camera.distortion.image_size
+    half = (0.5 * size[0], 0.5 * size[1]) if size else tuple(abs(c) for c in camera.principal_point)
+    corner = np.array([[half[0] / camera.focal, half[1] / (camera.focal * camera.aspect)]])
+    _, _, Dk, _ = camera.distortion.apply_derivatives(corner, camera.focal, camera.aspect)
+    G = Dk[0][:, list(coefficients)] * camera.focal  # pixels per unit of each coefficient
+    var = G @ cov @ G.T
+    return float(np.sqrt(max(np.trace(var), 0.0)))
+
+
 def _corner_bend_sigma(problem: Problem, camera, solved) -> float:
     """The standard deviation, in pixels, of the distortion's displacement at the image corner due
     to the solved coefficients, for pins with 1 px of noise ((J^T J)^-1, Sec. 5.1's system)."""
@@ -149,14 +169,8 @@ def _corner_bend_sigma(problem: Problem, camera, solved) -> float:
     if s[-1] <= 1e-12 * s[0]:
         return np.inf
     cov = (Vt.T / s**2) @ Vt / np.outer(norms, norms)
-    size = camera.distortion.image_size
-    half = (0.5 * size[0], 0.5 * size[1]) if size else tuple(abs(c) for c in camera.principal_point)
-    corner = np.array([[half[0] / camera.focal, half[1] / (camera.focal * camera.aspect)]])
-    _, _, Dk, _ = camera.distortion.apply_derivatives(corner, camera.focal, camera.aspect)
     where = [list(problem.free).index(c) for c in solved]
-    G = Dk[0][:, [c - DISTORTION for c in solved]] * camera.focal  # pixels per unit of each coefficient
-    var = G @ cov[np.ix_(where, where)] @ G.T
-    return float(np.sqrt(max(np.trace(var), 0.0)))
+    return corner_bend(camera, cov[np.ix_(where, where)], [c - DISTORTION for c in solved])
 
 
 def _focal_distance_correlation(P, camera) -> float:

@@ -22,7 +22,7 @@ from . import envelope, quaternion
 from .alignment import align_rotation, target_rays
 from .arrowhead import schur_complement, solve_arrowhead
 from .camera import Camera, trusted_camera
-from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning
+from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning, corner_bend, unconstrained_lens
 from .distortion import trusted_distortion
 from .newton import stationary
 from .priors import DISAGREES, check_priors, deviations
@@ -372,6 +372,10 @@ class _Setup:
                 text = (f"in {len(off)} view(s) the pins pull the {what} more than {DISAGREES:g} sigma away from its "
                         f"prior ({shown[0]:.4g} +- {shown[1]:.3g}): check the prior, or the pins")  # fmt: skip
                 warnings.append(Warning(PRIOR_DISAGREES[name], text, tuple(off.tolist())))
+        cov = _shared_covariance(self, state, weights)
+        lens = _lens_warning(self, cams[0], cov) if dist is not None else None
+        if lens is not None:
+            warnings.append(lens)
         astray = self.astray(x, h, active)
         warnings += astray
         converged = bool(state["converged"]) and not astray
@@ -379,7 +383,7 @@ class _Setup:
             warnings.append(Warning(NOT_CONVERGED, f"the joint solve did not converge: {state['message']}"))
         wh = h * weights[:, :, None]
         return ViewsSolution(
-            cameras=cams, rms=rms, rms_views=rms_views, residuals=residuals, sigma=_sigma(self, state, weights),
+            cameras=cams, rms=rms, rms_views=rms_views, residuals=residuals, sigma=_sigma(self, state, weights, cov),
             warnings=tuple(warnings), inliers=inliers, converged=converged,
             iterations=state["iterations"] if iterations is None else iterations,
             message="; ".join([state["message"], *(w.message for w in astray)]),
@@ -715,27 +719,33 @@ def _polish(setup: _Setup, x, ev, weights, previous, steps=8):
     return x, ev
 
 
-def _sigma(setup: _Setup, state, weights) -> dict | None:
-    """Standard deviations of the solved shared parameters: s^2 S^-1, S the Schur complement of the
-    views' blocks in J^T W^2 J (the shared block of (J^T W^2 J)^-1), s^2 the residual variance,
-    grown by core.uncertainty.misfit_scale when the fit leaves more than the pins' noise."""
+def _shared_covariance(setup: _Setup, state, weights):
+    """The covariance of the solved shared parameters at 1 px of pin noise, in their own units:
+    S^-1, S the Schur complement of the views' blocks in J^T W^2 J (the shared block of
+    (J^T W^2 J)^-1); None when nothing is shared, or inf on its diagonal when S is singular."""
     if setup.k == 0:
         return None
     ev = state["eval"]
-    dof = setup.dof(weights)
-    if dof <= 0:
-        return None
     if "D" not in ev:
         # the normal equations of the last polishing step's start (a step below round-off away) or fresh ones
         ev = ev.get("normal") or _evaluate(setup, state["x"], weights, True)
     try:
-        S = schur_complement(ev["D"], ev["W"], ev["Hss"], ev["E1"], ev["E2"])
-        cov = np.linalg.inv(S)
+        cov = np.linalg.inv(schur_complement(ev["D"], ev["W"], ev["Hss"], ev["E1"], ev["E2"]))
     except np.linalg.LinAlgError:
+        return np.diag(np.full(setup.k, np.inf))
+    return cov * np.outer(setup.inv_shared, setup.inv_shared)
+
+
+def _sigma(setup: _Setup, state, weights, cov) -> dict | None:
+    """Standard deviations of the solved shared parameters: s^2 S^-1 (cov, _shared_covariance),
+    s^2 the residual variance, grown by core.uncertainty.misfit_scale when the fit leaves more than
+    the pins' noise."""
+    dof = setup.dof(weights)
+    if cov is None or dof <= 0 or not np.isfinite(np.diag(cov)).all():
         return None
     h = state["eval"]["h"] * weights.reshape(-1)[:, None]
     s2 = float((h * h).sum()) / dof
-    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * misfit_scale(s2) * setup.inv_shared
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * misfit_scale(s2)
     out, cols = {}, setup.shared_cols
     if 0 in cols:
         out["focal"] = float(sd[cols.index(0)])
@@ -745,6 +755,18 @@ def _sigma(setup: _Setup, state, weights) -> dict | None:
     if names:
         out["distortion"] = {n: float(sd[cols.index(9 + setup.dist.names.index(n))]) for n in names}
     return out
+
+
+def _lens_warning(setup: _Setup, camera, cov) -> Warning | None:
+    """core.diagnostics' distortion_unconstrained for the shared lens: its bend at the image corner
+    uncertain by more than _BEND px at 1 px of pin noise (the same rule as a single solve's)."""
+    where = [j for j, c in enumerate(setup.shared_cols) if c >= 9]
+    if not where or cov is None:
+        return None
+    coefficients = [setup.shared_cols[j] - 9 for j in where]
+    block = cov[np.ix_(where, where)]
+    bend = corner_bend(camera, block, coefficients) if np.isfinite(block).all() else math.inf
+    return unconstrained_lens(camera, bend, coefficients)
 
 
 def _robust(setup: _Setup, threshold: float) -> ViewsSolution:

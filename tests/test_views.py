@@ -463,3 +463,37 @@ def test_views_that_leave_the_sane_envelope_fail_the_joint_solve(rng):
     (astray,) = [w for w in sol.warnings if w.code == "camera_too_far"]
     assert astray.pins == (2,) and not sol.converged
     assert "went astray" in sol.message  # said in the message the add-on's refusal quotes
+
+
+def _central_shot(rng, scale, frames=24):
+    """A shot through a lens (k1 -0.05, k2 0.03) of points `scale` times a 4 x 4 x 2 box at 8
+    units: at 1 the pins stay within 360 x 270 px of the centre of a 1280 x 720 frame."""
+    lens = Distortion("POLYNOMIAL", (-0.05, 0.03, 0.0))
+    points, targets, starts = [], [], []
+    for i in range(frames):
+        P = rng.uniform(-1.0, 1.0, (16, 3)) * (2.0, 2.0, 1.0) * scale
+        eye = np.array([8.0 * math.cos(0.02 * i), 8.0 * math.sin(0.02 * i), 3.0])
+        cam = core.Camera(1200.0, (640.0, 360.0), look_at(eye, (0.0, 0.0, 0.0)), eye, distortion=lens)
+        points.append(P)
+        targets.append(cam.project(P) + rng.normal(0.0, 0.3, (16, 2)))
+        starts.append(cam.replace(distortion=Distortion("POLYNOMIAL", (0.0, 0.0, 0.0))))
+    return points, targets, starts
+
+
+def test_a_shared_lens_the_pins_cannot_see_is_warned_as_in_a_single_solve():
+    """Pins near the centre only: k1 and k2 trade off with the focal length and pose, the corners'
+    bend is a guess. A joint solve says so with the single solve's code and sentence."""
+    rng = np.random.default_rng(4)
+    points, targets, starts = _central_shot(rng, 1.0)
+    options = dict(shared=("focal", "distortion"), solve_distortion=("k1", "k2"))
+    sol = core.solve_views(points, targets, starts, **options)
+    assert sol.converged
+    assert sol.sigma["distortion"]["k2"] > 0.05  # k2 is a guess (0.03 true)
+    found = [w for w in sol.warnings if w.code == "distortion_unconstrained"]
+    assert len(found) == 1 and "the pins cannot tell the lens distortion (k1, k2) apart" in found[0].message
+    single = core.solve(points[0], targets[0], starts[0], solve_distortion=("k1", "k2"))
+    assert "distortion_unconstrained" in [w.code for w in single.warnings]
+    # pins out to the frame's edges: the lens is seen, nothing said
+    wide = core.solve_views(*_central_shot(rng, 2.0), **options)
+    assert wide.converged and "distortion_unconstrained" not in [w.code for w in wide.warnings]
+    assert wide.cameras[0].distortion.coefficients[1] == pytest.approx(0.03, abs=0.005)

@@ -39,6 +39,9 @@ from .animation import (
 from .refusals import Refusal
 
 MODE_NAMES = {FIXED: "Fixed", ZOOM: "Zoom"}
+# The joint solve's warnings a run reports (as a single solve reports its own): what the pins
+# cannot determine of the lens, and a prior they disagree with.
+REPORTED = ("distortion_unconstrained", "focal_prior_disagrees", "roll_prior_disagrees")
 OUTLIERS_SHOWN = 6
 BATCH = 16  # frames read through a lens before their start solves: their targets undistorted in one call
 ROBUST_ROUNDS = 4  # joint solves at most, each on the pins the one before found within the threshold
@@ -225,6 +228,8 @@ class ShotRun(AnimationRun):
         if self.requested == AUTO and self.lens_mode == ZOOM:
             text += f"; Auto chose a zoom: {evidence}"
         text += outliers + tally.failure_text()
+        said = [w.message for w in sol.warnings if w.code in REPORTED]
+        text += "".join(f"; {m}" for m in said)
         poor = actions.poor_fit(settings.last_rms, self.scene, cam)
         code = "poor_fit" if poor else ""
         if poor:  # keyed, as a single solve writes its best fit, but not called solved
@@ -235,7 +240,7 @@ class ShotRun(AnimationRun):
             text = f"A zoom fits the shot better: {evidence}; set the Lens to Zoom or Auto. " + text
             code = "zoom_fits_better"
         settings.last_message = text
-        level = "WARNING" if (tally.failures or outliers or poor or rejected) else "INFO"
+        level = "WARNING" if (tally.failures or outliers or poor or rejected or said) else "INFO"
         return AnimationOutcome(
             True, text, level, code, frames=(self.frame_start, self.frame_end), failures=list(tally.failures),
         )

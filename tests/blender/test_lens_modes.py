@@ -562,3 +562,18 @@ def test_joint_runs_and_the_shared_lens_refuse_what_every_solve_refuses(empty_sc
         shared = shared_lens.solve_shared(bpy.context, keyframe=True)
         assert (shared.ok, shared.code, shared.message) == (False, code, outcome.message)
         assert repr(camera_state(cam)) == before, code
+
+
+def test_a_fixed_lens_the_tracks_cannot_see_is_warned_as_in_a_single_solve(empty_scene, tmp_path):
+    """K1 and K2 solved from tracks that stay near the frame's centre: the corners' bend is a guess,
+    and the run says so with the single solve's code and sentence."""
+    scene = empty_scene
+    n = 24
+    cam, clip, truths, _ = build_shot(scene, tmp_path, n, noise=0.3, lens=("POLYNOMIAL", {"k1": -0.05, "k2": 0.03}))
+    cam.tltc.solve_distortion, cam.tltc.lens_mode = "K1_K2", "FIXED"
+    outcome = run(None, n)
+    assert outcome.ok and outcome.level == "WARNING", outcome.message
+    assert "the pins cannot tell the lens distortion (k1, k2) apart from the focal length and pose" in outcome.message
+    assert "distortion_unconstrained" in [w.code for w in cam.tltc.warnings]
+    print(f"k2 {clip.tracking.camera.k2:.3f} +- {cam.tltc.last_sigma_distortion[1]:.3f} (true 0.03)")
+    assert cam.tltc.last_sigma_distortion[1] > 0.03
