@@ -52,8 +52,9 @@ def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_
     return diagnose_problem(Problem(P, np.asarray(targets, dtype=float), w, frozenset(locked)), camera)
 
 
-def diagnose_problem(problem: Problem, camera) -> list[Warning]:
-    """diagnose() for a Problem."""
+def diagnose_problem(problem: Problem, camera, pins_alone=None) -> list[Warning]:
+    """diagnose() for a Problem; pins_alone: what the pins alone say of the priors' parameters
+    (prior_warnings), when the solve found it."""
     P = np.unique(problem.points[problem.active], axis=0)  # pins on one point count once
     locked = problem.locked
     n_free = len(problem.free)
@@ -94,7 +95,7 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                                    [c - DISTORTION for c in solved])  # fmt: skip
         if found is not None:
             out.append(found)
-    return out + prior_warnings(problem, camera)
+    return out + prior_warnings(problem, camera, pins_alone)
 
 
 def on_one_line(P) -> bool:
@@ -105,22 +106,37 @@ def on_one_line(P) -> bool:
     return bool(s[0] > 0 and s[1] <= _LINE * s[0])
 
 
-def prior_warnings(problem: Problem, camera) -> list[Warning]:
-    """`<name>_prior_disagrees` for each prior the solved camera leaves by more than DISAGREES sigma."""
+def prior_warnings(problem: Problem, camera, pins_alone=None) -> list[Warning]:
+    """`<name>_prior_disagrees` for each prior the pins disagree with. pins_alone {name: (value,
+    sigma)}: what the pins alone say of the prior's parameter (a solve without the priors, its
+    sigma); a prior whose value lies more than DISAGREES sigma from that, both sigmas combined, is
+    reported (the solved value stays near a tight prior even when the pins say otherwise; a name the
+    pins alone do not determine is not). Without pins_alone (before a solve), the camera given
+    against the prior."""
     out = []
-    for name, z in deviations(problem.priors, camera).items() if problem.priors else ():
-        if abs(z) > DISAGREES:
-            value, sd = problem.priors[name]
-            what = "focal length" if name == "focal" else "roll"
-            if name == "roll":  # shown in degrees
-                value, sd = math.degrees(value), math.degrees(sd)
-            out.append(
-                Warning(
-                    PRIOR_DISAGREES[name],
-                    f"the pins pull the {what} {abs(z):.1f} sigma away from its prior ({value:.4g} +- {sd:.3g}): "
-                    f"check the prior, or the pins",
-                )
-            )
+    if not problem.priors:
+        return out
+    if pins_alone is None:
+        z = {name: (z, None) for name, z in deviations(problem.priors, camera).items()}
+    else:
+        z = {}
+        for name, (value, sd_alone) in pins_alone.items():
+            prior, sd = problem.priors[name]
+            z[name] = ((value - prior) / math.hypot(sd, sd_alone), (value, sd_alone))
+    for name, (score, alone) in z.items():
+        if abs(score) <= DISAGREES:
+            continue
+        value, sd = problem.priors[name]
+        what = "focal length" if name == "focal" else "roll"
+        shown = (lambda v: math.degrees(v)) if name == "roll" else (lambda v: v)
+        if alone is None:
+            text = (f"the pins pull the {what} {abs(score):.1f} sigma away from its prior ({shown(value):.4g} +- "
+                    f"{shown(sd):.3g}): check the prior, or the pins")  # fmt: skip
+        else:
+            text = (f"the pins alone put the {what} at {shown(alone[0]):.4g} +- {shown(alone[1]):.3g}, "
+                    f"{abs(score):.1f} sigma (both combined) from its prior ({shown(value):.4g} +- {shown(sd):.3g}): "
+                    "check the prior, or the pins")  # fmt: skip
+        out.append(Warning(PRIOR_DISAGREES[name], text))
     return out
 
 

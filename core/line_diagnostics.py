@@ -20,7 +20,7 @@ from .problem import Problem, make_problem
 from .vanishing import focal_and_centre, focal_from_vanishing_points, vanishing_points
 
 
-def diagnose_lines(problem: Problem, camera) -> list[Warning]:
+def diagnose_lines(problem: Problem, camera, pins_alone=None) -> list[Warning]:
     """diagnose_problem for a Problem with line pins."""
     out = []
     locked = problem.locked
@@ -71,7 +71,7 @@ def diagnose_lines(problem: Problem, camera) -> list[Warning]:
                         "stays near the start; lock it or add lines",
                     )
                 )
-    return out + prior_warnings(problem, camera)
+    return out + prior_warnings(problem, camera, pins_alone)
 
 
 def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_point=False, edges=None,

@@ -77,10 +77,30 @@ def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
     g = (q - (r / n) (l_2, -l_1, m_y l_1 - m_x l_2)) / n, n = |l_12|; dv/df = (u_1, a u_2, 0),
     dv/dc = (u_3, 0, 0) and (0, u_3, 0) with u = R d, and dv/domega_i = K (e_i x u) (Sec. 3.1's
     update), so dr/domega = u x K^T g. No position and no distortion columns."""
-    D = np.asarray(dirs, dtype=float)
     a = aspect
+    K, U, r1, G = vanishing_rows(dirs, S, R, f, pp, aspect, jacobian)
+    if not jacobian:
+        return np.array([r1, -r1]).T, None
+    H = K.T @ G  # K^T g
+    Jt = np.zeros((n_params, len(r1)))
+    Jt[0] = G[0] * U[0] + a * G[1] * U[1]
+    np.subtract(U[1] * H[2], U[2] * H[1], out=Jt[4])  # u x K^T g
+    np.subtract(U[2] * H[0], U[0] * H[2], out=Jt[5])
+    np.subtract(U[0] * H[1], U[1] * H[0], out=Jt[6])
+    Jt[7:9] = G[:2] * U[2]
+    J = np.empty((len(r1), 2, n_params))
+    J[:, 0] = Jt.T
+    np.negative(Jt.T, out=J[:, 1])
+    return np.array([r1, -r1]).T, J
+
+
+def vanishing_rows(dirs, S, R, f, pp, aspect, gradient=True) -> tuple:
+    """(K, U = R d (3, j), r1 (j,), g (3, j) or None): direction_block's first residual of each
+    segment and its derivative over the homogeneous vanishing point v = K U (r1 does not change
+    with v's scale: g . v = 0)."""
+    D = np.asarray(dirs, dtype=float)
     cx, cy = pp
-    K = np.array([[f, 0.0, cx], [0.0, a * f, cy], [0.0, 0.0, 1.0]])
+    K = np.array([[f, 0.0, cx], [0.0, aspect * f, cy], [0.0, 0.0, 1.0]])
     U = np.asarray(R) @ D.T  # (3, j): R d, camera frame
     V = K @ U  # the vanishing points, homogeneous
     mx, my, Q = S if isinstance(S, tuple) else segment_constants(S)
@@ -88,21 +108,11 @@ def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
     l1 = V[0] - mx * V[2]
     n = np.maximum(np.hypot(l0, l1), 1e-300)
     r1 = np.einsum("ij,ij->j", Q, V) / n
-    if not jacobian:
-        return np.array([r1, -r1]).T, None
+    if not gradient:
+        return K, U, r1, None
     k = r1 / n
     G = (Q - k * np.array([l1, -l0, my * l0 - mx * l1])) / n  # (3, j): g of each segment
-    H = K.T @ G  # K^T g
-    Jt = np.zeros((n_params, len(D)))
-    Jt[0] = G[0] * U[0] + a * G[1] * U[1]
-    np.subtract(U[1] * H[2], U[2] * H[1], out=Jt[4])  # u x K^T g
-    np.subtract(U[2] * H[0], U[0] * H[2], out=Jt[5])
-    np.subtract(U[0] * H[1], U[1] * H[0], out=Jt[6])
-    Jt[7:9] = G[:2] * U[2]
-    J = np.empty((len(D), 2, n_params))
-    J[:, 0] = Jt.T
-    np.negative(Jt.T, out=J[:, 1])
-    return np.array([r1, -r1]).T, J
+    return K, U, r1, G
 
 
 def segment_constants(S) -> tuple:

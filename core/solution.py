@@ -30,7 +30,11 @@ class Solution:
     pixel distances of core.lines (None without line pins), rms over points, edge pins and
     direction segments alike; notes: Warning items of the start the solve came from (a direction
     pin's sign left ambiguous); edge_inliers (k,) and direction_inliers (j,) bool when solved
-    robustly."""
+    robustly.
+
+    pins_alone: with priors, what the pins alone say of each prior's parameter, {name: (value,
+    sigma)} (core.uncertainty.prior_estimates of a solve without the priors; None when not found):
+    the priors are judged against it (core.diagnostics.prior_warnings)."""
 
     camera: Camera
     rms: float
@@ -49,6 +53,7 @@ class Solution:
     notes: tuple[Warning, ...] = ()
     edge_inliers: np.ndarray | None = None
     direction_inliers: np.ndarray | None = None
+    pins_alone: dict | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def replace(self, **changes) -> Solution:
@@ -68,9 +73,9 @@ class Solution:
             if self.problem is None:
                 found = []
             elif self.problem.lined:
-                found = diagnose_lines(self.problem, self.camera)
+                found = diagnose_lines(self.problem, self.camera, self.pins_alone)
             else:
-                found = diagnose_problem(self.problem, self.camera)
+                found = diagnose_problem(self.problem, self.camera, self.pins_alone)
             found += [w for w in self.notes if w.code not in {f.code for f in found}]
             found += list(self.outliers)
             if self.degenerate is not None:

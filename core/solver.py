@@ -7,11 +7,15 @@ diagnostics, uncertainty -> solution -> newton -> refine -> start -> restart -> 
 
 from __future__ import annotations
 
+import dataclasses
+
 from .camera import Camera
 from .problem import PARAMETERS, make_problem
+from .refine import refine
 from .restart import solve_problem
 from .robust import ransac
 from .solution import Solution
+from .uncertainty import prior_estimates
 
 __all__ = ["PARAMETERS", "Solution", "solve"]
 
@@ -68,8 +72,9 @@ def solve(
         edge_residuals and direction_residuals. Perspective cameras only.
     priors: what is known of the camera, softly (core.priors): {"focal": (f0 px, sigma px),
         "roll": (roll0 rad, sigma rad)}, each a residual (value - prior) / sigma weighed like a
-        pin's pixel of 1 px standard deviation. rms and residuals stay the pins' own; a prior the
-        solve leaves by more than 3 of its sigma is a warning (focal_prior_disagrees, ...).
+        pin's pixel of 1 px standard deviation. rms and residuals stay the pins' own; a prior more
+        than 3 sigma (its own and the pins' combined) from what the pins alone say (a solve without
+        the priors, Solution.pins_alone) is a warning (focal_prior_disagrees, ...).
     initialize: start from `core.initialize` (the correspondences alone), not from camera.
     restart: a one-off solve (the default): also refine from the start computed from the pins
         alone (`initialize`) whenever they allow one (enough pins for it and more equations than
@@ -97,5 +102,24 @@ def solve(
         tolerance=tolerance,
     )  # fmt: skip
     if robust:
-        return ransac(problem, camera, float(threshold), **options)
-    return solve_problem(problem, camera, **options)
+        sol = ransac(problem, camera, float(threshold), **options)
+    else:
+        sol = solve_problem(problem, camera, **options)
+    return _with_pins_alone(sol, max_iterations, tolerance) if problem.priors else sol
+
+
+def _with_pins_alone(sol: Solution, max_iterations: int, tolerance: float) -> Solution:
+    """sol with what its pins alone say of the priors' parameters (Solution.pins_alone): the same
+    problem (the same pins, inliers when robust) without the priors, refined from the solved camera,
+    and its covariance carried through each prior's row (core.uncertainty.prior_estimates)."""
+    problem = sol.problem
+    if problem is None or sol.degenerate is not None:
+        return sol
+    bare = dataclasses.replace(problem, priors={})
+    try:
+        alone = refine(bare, sol.camera, max_iterations, tolerance)
+    except ValueError:
+        return sol
+    if not alone.converged or alone.behind:
+        return sol.replace(pins_alone={})
+    return sol.replace(pins_alone=prior_estimates(alone.camera, bare, problem.priors))

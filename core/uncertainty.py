@@ -7,6 +7,18 @@ as 1 sigma, as a prior's sigma does, core.priors) is also a model that does not 
 length for a zoom, a pinhole for a bent lens): its error is not noise, and s^2 alone reports it as
 if it were. The standard deviations then grow once more by s / PIN_NOISE (the Birge ratio of the
 misfit), so a reported +- grows with the misfit and does not stand for a precision the model lacks.
+
+Two more factors make sigma honest where s^2 itself misleads (measured: errors over sigma in rms,
+on synthetic scenes with known noise, should be 1):
+- few degrees of freedom: s^2 from dof residuals makes error / sigma Student's t with dof degrees,
+  whose rms is sqrt(dof / (dof - 2)) (1.73 at 3, the photo workflow's 3 directions of 2 segments
+  and 2 point pins): sigma takes that factor (small_sample);
+- direction pins: s^2 pools every segment's scatter about its vanishing point, and hundreds of
+  segments then hide that the vanishing points, each known closely from its own segments, do not
+  meet one camera (real directions that are not quite parallel, or not quite the axes given). The
+  cost the segments would save with each direction's vanishing point free, per degree of freedom
+  that frees, over s^2, is the Birge ratio of that misfit; the direction pins' rows weigh less by it
+  in the covariance (between_directions), the points' and edges' as they are.
 """
 
 from __future__ import annotations
@@ -17,8 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .jacobian import full_jacobian
-from .lines import stacked_system
-from .priors import prior_rows
+from .lines import held_segments, stacked_system, vanishing_rows
+from .priors import prior_rows, roll_of
 from .problem import DISTORTION, Problem
 from .residuals import columns, project_points
 
@@ -47,11 +59,67 @@ class Sigma:
     distortion: dict = None
 
 
+def small_sample(dof: int) -> float:
+    """sqrt(dof / (dof - 2)), the rms of Student's t with dof degrees of freedom (the module
+    docstring); below 3, where t has no variance, its value at 3."""
+    return math.sqrt(dof / (dof - 2.0)) if dof >= 3 else math.sqrt(3.0)
+
+
+def between_directions(problem: Problem, camera, s2: float) -> float:
+    """The factor sigma grows by when the direction pins' vanishing points disagree with the solved
+    camera by more than their own segments say (the module docstring): sqrt(the cost saved with
+    each direction's vanishing point free (a Gauss-Newton step in v = K R d, over its segments) /
+    (the degrees of freedom that frees: the rank of each direction's 3 x 3 system, less the free
+    rotation, focal and principal point columns the vanishing points depend on) / s2), at least 1."""
+    if not problem.directions or not s2 > 0.0:
+        return 1.0
+    dirs, _, wd = problem.directions
+    keep = wd > 0.0
+    mx, my, q = held_segments(problem, camera)
+    held = (mx[keep], my[keep], q[:, keep])
+    _, _, r1, G = vanishing_rows(dirs[keep], held, camera.rotation_matrix, camera.focal, camera.principal_point,
+                                 camera.aspect)  # fmt: skip
+    w = wd[keep]
+    _, group = np.unique(np.asarray(dirs, dtype=float)[keep], axis=0, return_inverse=True)
+    group = np.ravel(group)
+    saved, freed = 0.0, 0
+    for g in range(int(group.max()) + 1 if len(group) else 0):  # a loop over the directions, not the segments
+        on = group == g
+        Gw, rw = G[:, on] * w[on], r1[on] * w[on]
+        H, b = 2.0 * Gw @ Gw.T, 2.0 * Gw @ rw  # the rows r1 and -r1 of each segment
+        ev, V = np.linalg.eigh(H)
+        big = ev > 1e-12 * max(float(ev.max()), 1e-300)
+        c = V[:, big].T @ b
+        saved += float(c @ (c / ev[big]))
+        freed += int(np.count_nonzero(big))
+    freed -= sum(1 for c in (0, 4, 5, 6, 7, 8) if c in problem.free)
+    if freed <= 0:
+        return 1.0
+    return max(1.0, math.sqrt(saved / (freed * s2)))
+
+
 def sigma(camera, problem: Problem) -> Sigma | None:
     """The parameters' standard deviations at `camera`, or None without redundancy (2m <= n)."""
+    found = covariance(camera, problem)
+    if found is None:
+        return None
+    cov, dof = found
     free = list(problem.free)
+    names = camera.distortion.names if camera.distortion is not None else ()
+    var = np.zeros(DISTORTION + len(names))
+    var[free] = np.clip(np.diag(cov), 0.0, None)
+    sd = np.sqrt(var)
+    rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
+    solved = {names[c - DISTORTION]: float(sd[c]) for c in free if c >= DISTORTION}
+    return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof, solved)
+
+
+def covariance(camera, problem: Problem) -> tuple | None:
+    """(cov, dof): the covariance of the free parameters (problem.free's order) at `camera`, the
+    one sigma() reports, and the degrees of freedom it rests on; None without redundancy."""
     if problem.lined:
-        return _sigma_lines(camera, problem)
+        return _covariance_lines(camera, problem)
+    free = list(problem.free)
     dof = problem.redundancy
     if dof <= 0 or not free:
         return None
@@ -70,54 +138,94 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     rw = np.repeat(wa, 2)
     r = (camera.project(Pa) - Ta).reshape(-1) * rw
     Jw = J * rw[:, None]
+    r_p = J_p = None
     if problem.priors:  # their rows are in sigmas already (core.priors)
         r_p, J_p = prior_rows(problem.priors, camera.focal, camera.rotation_matrix, columns(camera.distortion))
-        r, Jw = np.concatenate([r, r_p]), np.vstack([Jw, J_p[:, free]])
-    s2 = float(r @ r) / dof  # the residual variance per weighted coordinate
+        J_p = J_p[:, free]
+    s2 = _variance(r, r_p, dof)  # the residual variance per weighted coordinate
+    scale = math.sqrt(s2) * misfit_scale(s2) * small_sample(dof)
     # Covariance of the estimate: s^2 (J^T W^2 J)^-1, through the SVD for a rank-deficient J.
-    U, s, Vt = np.linalg.svd(Jw, full_matrices=False)
+    U, s, Vt = np.linalg.svd(_scaled(Jw, J_p, scale), full_matrices=False)
     keep = s > 1e-10 * s[0]
     if not np.all(keep) and not camera.orthographic:
         return None
     # An orthographic view cannot see the distance along its axis: that direction is left out
     # (the pseudo-inverse), so the position's standard deviation is the one across the view.
-    cov = (Vt[keep].T / (s[keep] ** 2)) @ Vt[keep] * (s2 * misfit_scale(s2) ** 2)
-    names = camera.distortion.names if camera.distortion is not None else ()
-    var = np.zeros(DISTORTION + len(names))
-    var[free] = np.clip(np.diag(cov), 0.0, None)
-    sd = np.sqrt(var)
-    rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
-    solved = {names[c - DISTORTION]: float(sd[c]) for c in free if c >= DISTORTION}
-    return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof, solved)
+    cov = (Vt[keep].T / (s[keep] ** 2)) @ Vt[keep]
+    return cov, dof
 
 
-def _sigma_lines(camera, problem: Problem) -> Sigma | None:
-    """sigma() with line pins (core.lines): J and r stacked over points, edges and directions.
+def _variance(r, r_prior, dof) -> float:
+    """s^2, the residual variance per weighted coordinate: the pins' rows and the priors' (in their
+    sigmas, core.priors) over the degrees of freedom."""
+    total = float(r @ r) + (float(r_prior @ r_prior) if r_prior is not None else 0.0)
+    return total / dof
+
+
+def _scaled(J, J_prior, scale) -> np.ndarray:
+    """The rows whose normal equations are the inverse covariance: the pins' rows over their
+    noise's scale (s, grown as the module docstring says), the priors' rows as they are (a prior's
+    sigma is what the artist knows, not something the residuals estimate)."""
+    if not scale > 0.0:
+        scale = 1e-150  # an exact fit: the pins know their parameters exactly
+    A = J / scale
+    return A if J_prior is None else np.vstack([A, J_prior])
+
+
+def _covariance_lines(camera, problem: Problem) -> tuple | None:
+    """covariance() with line pins (core.lines): J and r stacked over points, edges and directions.
     A free parameter no pin sees (the position, with direction pins alone) has an infinite
-    standard deviation and takes no degree of freedom."""
+    variance and takes no degree of freedom."""
     J, r, equations = stacked_system(problem, camera)
     if J is None:
         return None
+    free = list(problem.free)
+    r_p = J_p = None
     if problem.priors:
         r_p, J_p = prior_rows(problem.priors, camera.focal, camera.rotation_matrix, J.shape[1])
-        J, r, equations = np.vstack([J, J_p]), np.concatenate([r, r_p]), equations + len(r_p)
-    free = list(problem.free)
+        J_p = J_p[:, free]
+        equations += len(r_p)
     J = J[:, free]
-    seen = np.abs(J).max(axis=0) > 0.0
+    seen = (np.abs(J).max(axis=0) > 0.0) | (np.abs(J_p).max(axis=0) > 0.0 if J_p is not None else False)
     dof = equations - int(np.count_nonzero(seen))
     if dof <= 0 or not seen.any():
         return None
-    U, s, Vt = np.linalg.svd(J[:, seen], full_matrices=False)
+    s2 = _variance(r, r_p, dof)
+    scale = math.sqrt(s2) * misfit_scale(s2) * small_sample(dof)
+    J = J[:, seen]
+    directions = 2 * problem.line_counts[1]  # the last rows: the direction pins' (core.lines.stacked_system)
+    if directions:  # their rows weigh less by the misfit between their vanishing points (between_directions)
+        J = J.copy()
+        J[len(J) - directions :] /= between_directions(problem, camera, s2)
+    A = _scaled(J, None if J_p is None else J_p[:, seen], scale)
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
     if not np.all(s > 1e-10 * s[0]):
         return None
-    s2 = float(r @ r) / dof
-    cov = (Vt.T / s**2) @ Vt * (s2 * misfit_scale(s2) ** 2)
-    names = camera.distortion.names if camera.distortion is not None else ()
-    var = np.zeros(DISTORTION + len(names))
-    cols = np.array(free)
-    var[cols[seen]] = np.clip(np.diag(cov), 0.0, None)
-    var[cols[~seen]] = np.inf
-    sd = np.sqrt(var)
-    rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
-    solved = {names[c - DISTORTION]: float(sd[c]) for c in free if c >= DISTORTION}
-    return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof, solved)
+    cov = np.zeros((len(free), len(free)))
+    cov[np.ix_(seen, seen)] = (Vt.T / s**2) @ Vt
+    cov[~seen, ~seen] = np.inf
+    return cov, dof
+
+
+def prior_estimates(camera, problem: Problem, priors) -> dict:
+    """{name: (value, sigma)} of each prior's parameter (core.priors: the focal in pixels, the roll
+    in radians) as `camera` and the problem's pins (and its own priors, if any) say it, for the
+    `priors` whose parameter is free and seen: covariance() carried through the prior's row."""
+    found = covariance(camera, problem) if priors else None
+    if found is None:
+        return {}
+    cov, _ = found
+    free = list(problem.free)
+    _, J = prior_rows(priors, camera.focal, camera.rotation_matrix, max(free) + 1)
+    out = {}
+    for i, (name, (_, sd)) in enumerate(priors.items()):
+        g = J[i, free] * sd  # the parameter's derivative over the free columns
+        on = g != 0.0
+        if not on.any():
+            continue
+        block = cov[np.ix_(on, on)]
+        if not np.isfinite(block).all():
+            continue
+        value = camera.focal if name == "focal" else roll_of(camera.rotation_matrix)
+        out[name] = (value, math.sqrt(max(float(g[on] @ block @ g[on]), 0.0)))
+    return out

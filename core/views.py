@@ -29,7 +29,7 @@ from .priors import DISAGREES, check_priors, deviations
 from .problem import PARAMETERS, _check_arrays, _check_stiffness
 from .residuals import project_points
 from .solver import solve
-from .uncertainty import misfit_scale
+from .uncertainty import misfit_scale, small_sample
 
 SHARED = ("focal", "principal_point", "distortion")
 LOCKABLE = PARAMETERS  # focal, position, rotation, principal_point, distortion
@@ -739,13 +739,13 @@ def _shared_covariance(setup: _Setup, state, weights):
 def _sigma(setup: _Setup, state, weights, cov) -> dict | None:
     """Standard deviations of the solved shared parameters: s^2 S^-1 (cov, _shared_covariance),
     s^2 the residual variance, grown by core.uncertainty.misfit_scale when the fit leaves more than
-    the pins' noise."""
+    the pins' noise and by its small_sample factor."""
     dof = setup.dof(weights)
     if cov is None or dof <= 0 or not np.isfinite(np.diag(cov)).all():
         return None
     h = state["eval"]["h"] * weights.reshape(-1)[:, None]
     s2 = float((h * h).sum()) / dof
-    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * misfit_scale(s2)
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * misfit_scale(s2) * small_sample(dof)
     out, cols = {}, setup.shared_cols
     if 0 in cols:
         out["focal"] = float(sd[cols.index(0)])

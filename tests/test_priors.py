@@ -68,3 +68,25 @@ def test_bad_priors_are_refused():
                 {"roll": 0.1}):  # fmt: skip
         with pytest.raises(ValueError, match="prior"):
             solve(P, truth.project(P), truth, priors=bad)
+
+
+def test_a_prior_the_pins_disagree_with_is_reported_though_the_solve_stays_near_it():
+    """12 pins in depth fix the focal at 1090 px (+- 11); a prior of 1417 +- 14 pulls the solve to
+    1379, 2.7 of the prior's sigma: judged against the solved value the prior looks fine. The pins
+    alone say 1095 +- 11, 18 sigma from it with both combined: reported."""
+    from synthetic import random_scene
+
+    rng = np.random.default_rng(1)
+    P, truth = random_scene(rng, 12, focal=1090.0)
+    T = truth.project(P) + rng.normal(0.0, 0.5, (12, 2))
+    sol = solve(P, T, truth, priors={"focal": (1417.0, 14.0)})
+    assert abs(sol.camera.focal - 1417.0) < 3.0 * 14.0 and sol.rms > 2.0  # near the prior, the pins 2.4 px off
+    found = [w for w in sol.warnings if w.code == "focal_prior_disagrees"]
+    assert len(found) == 1 and "the pins alone put the focal length at 1095" in found[0].message, found
+    value, sd = sol.pins_alone["focal"]
+    assert value == pytest.approx(solve(P, T, truth).camera.focal, rel=1e-7) and 5.0 < sd < 20.0
+    agree = solve(P, T, truth, priors={"focal": (1100.0, 14.0)})
+    assert "focal_prior_disagrees" not in [w.code for w in agree.warnings]
+    # robust: judged on the inliers
+    robust = solve(P, T, truth, priors={"focal": (1417.0, 14.0)}, robust=True)
+    assert "focal_prior_disagrees" in [w.code for w in robust.warnings]

@@ -77,3 +77,31 @@ def test_joint_sigma_grows_with_a_misfit_beyond_the_pins_noise(rng):
         z.append((sol.cameras[0].focal - 1000.0) / sol.sigma["focal"])
     assert np.mean(rms) > 2.5
     assert float(np.sqrt(np.mean(np.square(z)))) < 1.7
+
+
+def _direction_draws(rng, per_axis, draws, noise=0.5):
+    """Focal errors over sigma of solves from direction pins (per_axis segments along each world axis)
+    and 2 point pins, each endpoint and pin with `noise` px of noise."""
+    from lines_scenes import axis_segments, camera_at, project_segments
+
+    z = []
+    for _ in range(draws):
+        truth = camera_at((6.5, -7.0, 4.0), target=(0.0, 0.0, 0.5), focal=1000.0)
+        dirs, segments = axis_segments(rng, per_axis)
+        S = project_segments(truth, segments) + rng.normal(0.0, noise, (len(segments), 2, 2))
+        P = rng.uniform(-2.0, 2.0, (2, 3))
+        T = truth.project(P) + rng.normal(0.0, noise, (2, 2))
+        sol = core.solve(P, T, truth, directions=(dirs, S), restart=False)
+        z.append((sol.camera.focal - truth.focal) / sol.sigma.focal)
+    return float(np.sqrt(np.mean(np.square(z))))
+
+
+def test_direction_pins_sigma_is_honest_with_few_segments(rng):
+    """The photo workflow: 3 directions of 2 segments and 2 point pins leave 3 degrees of freedom,
+    s^2 from them makes error / sigma Student's t (rms 1.8 before the small-sample factor)."""
+    assert 0.7 < _direction_draws(rng, 2, 300) < 1.4
+
+
+def test_direction_pins_sigma_is_honest_with_many_segments(rng):
+    """90 segments: the between-directions factor does not make sigma timid where the directions hold."""
+    assert 0.7 < _direction_draws(rng, 30, 150) < 1.4

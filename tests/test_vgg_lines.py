@@ -112,3 +112,21 @@ def test_college_views_from_direction_pins_alone():
         near = pub.replace(rotation=quaternion.multiply(quaternion.exp_map((0.1, -0.1, 0.1)), pub.rotation))
         warm = core.solve(*NONE, near, directions=(dirs, lines[rows]), restart=False)
         assert math.degrees(quaternion.angle_between(warm.camera.rotation, pub.rotation)) < 2.0, name
+
+
+def test_direction_pins_sigma_on_the_college_views():
+    """Direction pins and 2 point pins against the published cameras. The focal is 1-8% off (a
+    degree of error in a direction's world axis moves it 5%: the facades' lines are not quite the
+    axes given), which the segments' scatter alone (s^2 pooled over 160-300 segments) reported with
+    a sigma of 0.8-1.2%: up to 10 sigma (rms 4.8 over the views). Sigma now grows by the
+    disagreement of the directions' vanishing points with one camera (core.uncertainty): up to 5.3
+    sigma, rms 2.2. What is left is the error of the axes themselves, which no fit can see."""
+    z = []
+    for name, pub, ends, lines, P, T in views(COLLEGES):
+        dirs, rows = direction_groups(ends)
+        sol = core.solve(P[:2], T[:2], _start(pub), directions=(dirs, lines[rows]), initialize=True)
+        assert sol.converged, name
+        z.append((sol.camera.focal - pub.focal) / sol.sigma.focal)
+    z = np.abs(z)
+    print(f"direction pins: |error| / sigma up to {z.max():.2f}, rms {np.sqrt(np.mean(z**2)):.2f}")
+    assert z.max() < 6.0 and float(np.sqrt(np.mean(z**2))) < 2.6
