@@ -241,12 +241,16 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
     old_clip = cam.tltc.clip
     _background(cam, old_clip, clip)
     data = cam.data
+    no_prior = plan.lens is not None and plan.sensor is None
     if plan.lens is not None:
         data.lens = plan.lens
+    if plan.lens is not None and not no_prior:
         # what the photo says of its lens, softly: solves stay near it unless the pins disagree
         cam.tltc.use_focal_prior = True
         cam.tltc.focal_prior = plan.lens
         cam.tltc.focal_prior_sigma = photo.focal_prior_sigma(plan.lens)
+    elif no_prior:  # millimetres on a sensor of unknown size say nothing of the field of view
+        cam.tltc.use_focal_prior = False
     if plan.sensor is not None:
         data.sensor_width = plan.sensor
         data.sensor_fit = "AUTO"
@@ -259,6 +263,9 @@ def match(context, filepath: str, new_camera: bool = False) -> Outcome:
     _seen[scene.as_pointer()] = cam.as_pointer()
     copy = os.path.basename(source) if source != path else ""
     message = photo.report(plan, cam.name, os.path.basename(path), copy=copy, copy_reason=copy_reason)
+    if no_prior:
+        message += (f". No focal prior: with the sensor unknown, the photo's {plan.lens:.4g} mm does not say its field "
+                    "of view (solve the focal length from the pins, or set the sensor and a Focal Prior)")  # fmt: skip
     if data.type != "PERSP":
         kind = data.type.lower()
         message += f". '{cam.name}' is {kind}, not perspective: the clip's tracking camera is left as it is"

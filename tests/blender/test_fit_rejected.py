@@ -119,3 +119,50 @@ def test_a_robust_solve_with_a_wrong_held_lens_says_the_lens_is_the_likely_cause
     outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
     assert outcome.level == "INFO" and not any(p.is_outlier for p in cam.tltc.pins), outcome.message
     assert pin_pixel_errors(scene, cam).max() < 0.01
+
+
+def test_a_focal_prior_the_pins_disagree_with_is_a_warning_though_the_solve_stays_near_it(empty_scene, rng):
+    """The pins say 35 mm; a prior of 46 +- 0.5 mm holds the solve near it and the pins miss by
+    pixels. The report says the pins alone put the lens elsewhere."""
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera(lens=35.0)
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(12))
+    noisy(cam, rng, 0.5, (1280, 720))
+    nudge_camera(cam)
+    cam.tltc.robust = False
+    cam.tltc.use_focal_prior, cam.tltc.focal_prior, cam.tltc.focal_prior_sigma = True, 46.0, 0.5
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert outcome.ok and outcome.level == "WARNING", outcome.message
+    assert "the pins alone put the focal length at" in outcome.message
+    assert abs(cam.data.lens - 46.0) < 3 * 0.5  # the solve stays near the prior
+    assert float(np.sqrt(np.mean(pin_pixel_errors(scene, cam) ** 2))) > 1.5  # and the pins miss by pixels
+    assert "focal_prior_disagrees" in [w.code for w in cam.tltc.warnings]
+
+
+def test_match_photo_sets_no_focal_prior_without_a_known_sensor(empty_scene, tmp_path, rng):
+    """A photo whose EXIF has a focal length (4.7 mm) and no 35 mm equivalent, from a body not in the
+    table: the sensor stays 36 mm, on which 4.7 mm is no field of view the photo had. No prior, and
+    the report says so; correct pins then solve the lens they say (29.4 mm on that sensor)."""
+    from test_match_photo import jpeg, picture
+
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12))
+    cam = add_camera(lens=50.0)
+    cam.tltc.use_focal_prior, cam.tltc.focal_prior = True, 50.0  # from a photo matched before
+    path = jpeg(tmp_path / "odd.jpg", picture(128, 72), focal=4.7, make="Polyphony Digital Inc.", model="GT5")
+    outcome = addon("match_photo").match(bpy.context, path)
+    assert outcome.ok and outcome.level == "WARNING", outcome.message
+    assert "No focal prior: with the sensor unknown, the photo's 4.7 mm does not say its field of view" in (
+        outcome.message
+    )
+    assert cam.data.sensor_width == 36.0 and cam.data.lens == pytest.approx(4.7) and not cam.tltc.use_focal_prior
+    # pins where a 29.4 mm lens on this camera's sensor sees them
+    cam.data.lens = 29.4
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(12))
+    nudge_camera(cam, lens_factor=1.0)
+    cam.data.lens = 4.7
+    assert addon("actions").solve_camera(bpy.context, keyframe=False).ok
+    assert cam.data.lens == pytest.approx(29.4, rel=1e-3) and pin_pixel_errors(scene, cam).max() < 0.01
