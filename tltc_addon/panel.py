@@ -152,6 +152,7 @@ def _draw_warnings(layout, context, cam):
     notes += [w.message for w in cam.tltc.warnings if w.code == "outliers"]
     notes += ["The held focal length is the likely cause of the outliers: " + w.message
               for w in cam.tltc.warnings if w.code == "held_lens"]  # fmt: skip
+    notes += [w.message[:1].upper() + w.message[1:] for w in cam.tltc.warnings if w.code.endswith("_prior_disagrees")]
     notes += [w.message[:1].upper() + w.message[1:] for w in cam.tltc.warnings if w.code == "direction_sign_ambiguous"]
     if not notes:
         return
