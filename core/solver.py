@@ -74,7 +74,8 @@ def solve(
         "roll": (roll0 rad, sigma rad)}, each a residual (value - prior) / sigma weighed like a
         pin's pixel of 1 px standard deviation. rms and residuals stay the pins' own; a prior more
         than 3 sigma (its own and the pins' combined) from what the pins alone say (a solve without
-        the priors, Solution.pins_alone) is a warning (focal_prior_disagrees, ...).
+        the priors, Solution.pins_alone; with restart False, the solved value) is a warning
+        (focal_prior_disagrees, ...).
     initialize: start from `core.initialize` (the correspondences alone), not from camera.
     restart: a one-off solve (the default): also refine from the start computed from the pins
         alone (`initialize`) whenever they allow one (enough pins for it and more equations than
@@ -105,7 +106,8 @@ def solve(
         sol = ransac(problem, camera, float(threshold), **options)
     else:
         sol = solve_problem(problem, camera, **options)
-    return _with_pins_alone(sol, max_iterations, tolerance) if problem.priors else sol
+    # A one-off solve judges its priors against the pins alone; a warm one (a drag's step) keeps its speed.
+    return _with_pins_alone(sol, max_iterations, tolerance) if problem.priors and restart else sol
 
 
 def _with_pins_alone(sol: Solution, max_iterations: int, tolerance: float) -> Solution:
