@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -19,11 +20,17 @@ from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
 # by hand or tracked sit within a pixel or two of where they belong, so 3 px is past their noise.
+# Pixels of the photo itself, at 100%; on a photo whose long side is below POOR_FIT_SIDE pixels,
+# its share of that side (a pin placed to a pixel there is a larger part of the frame).
 POOR_FIT_PX = 3.0
+POOR_FIT_SIDE = 1000.0
 # The camera as written (through Blender's float32 matrices and properties) may miss the pins by
 # this much more than the solve did before it counts as a different camera.
 WRITE_TOLERANCE_PX = 0.05
 WORST_SHOWN = 3
+# A robust solve with the focal length held that leaves out at least this share of the pins asks
+# whether the held lens is the cause (held_lens_note).
+HELD_LENS_SHARE = 0.25
 
 
 @dataclass
@@ -121,6 +128,22 @@ def _lens_now(scene, cam):
     """(intrinsics, core camera with the clip's lens) of the camera as it is, or None without a lens."""
     lens = plate.lens_now(scene, cam)
     return None if lens is None else plate.camera_now(scene, cam, lens)
+
+
+def poor_fit_limit(scene, cam) -> float:
+    """The rms, in render pixels (what solves measure), above which a fit is poor: POOR_FIT_PX in
+    the photo's own pixels at 100% (its matched size, cam.tltc.photo_resolution, else the render's
+    at 100%), times long side / POOR_FIT_SIDE below a long side of POOR_FIT_SIDE pixels."""
+    r = scene.render
+    rendered = max(r.resolution_x, r.resolution_y) * r.resolution_percentage / 100.0
+    photo = tuple(cam.tltc.photo_resolution)
+    full = float(max(photo) if min(photo) > 0 else max(r.resolution_x, r.resolution_y))
+    return POOR_FIT_PX * min(1.0, full / POOR_FIT_SIDE) * rendered / full
+
+
+def poor_fit(rms, scene, cam) -> bool:
+    """Is a fit leaving `rms` render pixels poor (poor_fit_limit)?"""
+    return rms > poor_fit_limit(scene, cam)
 
 
 def worst_pins(setup, errors, count=WORST_SHOWN, line_errors=None) -> str:
@@ -301,7 +324,8 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     over = f"{n_used} pins" + (f" and {n_lines} line{'s' * (n_lines != 1)}" if n_lines else "")
     figures = f"rms {rms:.3g} px over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
     level = "INFO"
-    if rms > POOR_FIT_PX:
+    poor = poor_fit(rms, setup.scene, cam)
+    if poor:
         message = (
             f"The pins cannot all be matched: '{cam.name}' is at the best fit{start_note}, {figures}; "
             f"largest errors: {worst_pins(setup, np.where(used, errors, 0.0), line_errors=shown_line_errors)}. "
@@ -312,6 +336,12 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         message = f"Solved '{cam.name}'{start_note}: {figures}"
     if setup.from_clip_note:
         message += f"; {setup.from_clip_note}"
+    code = "poor_fit" if poor else ""
+    held = held_lens_note(setup, sol)
+    if held:
+        message = f"The held focal length is the likely cause of the outliers: {held}. " + message
+        record_warnings(settings, (*sol.warnings, core.Warning("held_lens", held)))
+        code = code or "held_lens"
     if outliers or line_outliers:
         message += outliers_text(outliers, line_outliers)
         level = "WARNING"
@@ -322,7 +352,33 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
         level = "WARNING"
     settings.last_message = message
-    return Outcome(True, message, level, "poor_fit" if rms > POOR_FIT_PX else "")
+    return Outcome(True, message, level, code)
+
+
+def held_lens_note(setup, sol) -> str:
+    """For a robust solve with the focal length held (not solved, or a focal prior of sigma 0)
+    that left out many pins (HELD_LENS_SHARE of them): when the same solve with the focal length
+    free keeps at least half of them, the sentence saying so (the held lens is then the likely
+    cause, not the pins); else ''."""
+    if sol.inliers is None or "focal" not in setup.solved.lock or setup.intr.orthographic:
+        return ""
+    used = setup.weights > 0.0
+    n, out = int(np.count_nonzero(used)), int(np.count_nonzero(used & ~sol.inliers))
+    if out < max(2, HELD_LENS_SHARE * n):
+        return ""
+    free = dataclasses.replace(setup, solved=dataclasses.replace(setup.solved, focal=True, hold_focal=False))
+    try:
+        trial = free.solve(robust=True, threshold=setup.settings.outlier_threshold)
+    except ValueError:
+        return ""
+    if failure(setup, trial) is not None or trial.inliers is None:
+        return ""
+    out_free = int(np.count_nonzero(used & ~trial.inliers))
+    if 2 * out_free > out:
+        return ""
+    held, lens = (setup.intr.focal_to_blender(c.focal) for c in (setup.start, trial.camera))
+    return (f"{out} of {n} pins were left out with the focal length held at {held:.4g} mm, {out_free} with it free "
+            f"(at {lens:.4g} mm); solve the focal length (Solve > Focal Length), or check the one held")  # fmt: skip
 
 
 def outliers_text(labels, line_labels=(), shown=6) -> str:
@@ -367,6 +423,22 @@ def preview_warnings(context, cam) -> list[str]:
     notes = _preview(context, cam)
     _preview_cache[cam.name_full] = (key, tuple(notes))
     return notes
+
+
+_panel_cache: dict = {}
+
+
+def panel_cached(context, cam, what: str, compute):
+    """compute() for the panel, recomputed only after the scene changed (preview_warnings' key):
+    what the panel shows that reads every pin (the Lens on Auto: animation.auto_rule)."""
+    key = _preview_key(context.scene, cam)
+    slot = (cam.name_full, what)
+    hit = _panel_cache.get(slot)
+    if hit is not None and hit[0] == key:
+        return hit[1]
+    value = compute()
+    _panel_cache[slot] = (key, value)
+    return value
 
 
 def _preview_key(scene, cam) -> tuple:

@@ -209,10 +209,14 @@ class Tally:
     def failed(self, frame: int, reason: str) -> None:
         self.failures.append((frame, reason))
 
+    def pin_errors(self) -> np.ndarray:
+        """(m,) each pin's rms error over the frames where it counted (-1 where it never did)."""
+        return np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
+
     def write_errors(self, pinset, settings, lines=None) -> None:
         """Each pin's rms error over the frames where it counted, the run's rms over all (and over
         the lines of `lines`, a line_pins.LineTally, as a single solve counts them)."""
-        errors = np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
+        errors = self.pin_errors()
         collection = pinset.collection
         column = pins.column(collection, "error")
         column[pinset.rows] = errors
@@ -288,6 +292,7 @@ class AnimationRun:
         scene = context.scene
         cam = refusals.active_camera(scene)
         lens_mode = cam.tltc.lens_mode if lens_mode is None else lens_mode
+        requested = lens_mode
         if lens_mode not in LENS_MODES:
             raise Refusal("unknown_lens_mode", f"Unknown lens mode {lens_mode!r}: use one of {', '.join(LENS_MODES)}")
         if mode not in MODES:
@@ -315,7 +320,7 @@ class AnimationRun:
             self = ShotRun()
         else:
             self = cls()
-        self.lens_mode = lens_mode
+        self.lens_mode, self.requested = lens_mode, requested
         self.scene, self.cam, self.mode, self.setup = scene, cam, mode, setup
         self.frame_start, self.frame_end = frame_start, frame_end
         self.frames = np.arange(frame_start, frame_end + 1)
@@ -481,27 +486,59 @@ class AnimationRun:
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
             plate.agree(self.scene, cam, self.setup.clip_parts)
+        if self.requested == AUTO:  # what Auto chose, and why (the panel shows it)
+            settings.auto_lens, settings.auto_lens_reason = PER_FRAME, auto_reason(self.setup.intr.orthographic)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
         if stopped:
             text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]
             if last < self.frame_end:
                 text += f"; frames {last + 1}-{self.frame_end} untouched"
         text += tally.failure_text()
+        poor = actions.poor_fit(settings.last_rms, self.scene, cam)
+        if poor:  # keyed, as a single solve writes its best fit, but not called solved
+            worst = actions.worst_pins(self.setup, tally.pin_errors(), line_errors=self.line_tally.errors())
+            text = (f"The pins cannot all be matched: {text[0].lower() + text[1:]}; largest errors (rms over the "
+                    f"frames): {worst}. Check those pins' targets and points")  # fmt: skip
         settings.last_message = text
-        level = "WARNING" if (tally.failures or stopped) else "INFO"
+        level = "WARNING" if (tally.failures or stopped or poor) else "INFO"
         return AnimationOutcome(
-            True, text, level, frames=(self.frame_start, last), failures=list(tally.failures), stopped=stopped
-        )
+            True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, last),
+            failures=list(tally.failures), stopped=stopped,
+        )  # fmt: skip
 
 
 def resolve_lens_mode(lens_mode: str, setup) -> str:
     """AUTO as what it means for this run: FIXED when any pin taking part follows a clip track
     (footage: one lens filmed it) on a perspective camera, PER_FRAME otherwise (a camera animated
-    through keyed targets keeps the paper's focal length solved on every frame)."""
+    through keyed targets keeps the paper's focal length solved on every frame). A FIXED run from
+    AUTO then decides from the data whether the shot zooms (shot.ShotRun: a Zoom when it fits
+    better at the F test's 99% level)."""
     if lens_mode != AUTO:
         return lens_mode
-    tracked = any(p.track for p in setup.pins.items)
-    return FIXED if tracked and not setup.intr.orthographic else PER_FRAME
+    return auto_mode(any(p.track for p in setup.pins.items), setup.intr.orthographic)
+
+
+def auto_mode(tracked: bool, orthographic: bool) -> str:
+    """AUTO before the data are read: FIXED (a joint run, which may become a ZOOM) for footage,
+    pins following tracks, on a perspective camera; PER_FRAME otherwise."""
+    return FIXED if tracked and not orthographic else PER_FRAME
+
+
+def auto_reason(orthographic: bool) -> str:
+    """Why AUTO runs Per Frame."""
+    if orthographic:
+        return "the camera is orthographic: a focal length (scale) on every frame"
+    return "no pin follows a clip track (keyed targets): a focal length on every frame"
+
+
+def auto_rule(cam) -> str:
+    """AUTO for the pins a run would take (those enabled, or whose Enabled is animated), as
+    resolve_lens_mode decides it at the start of the run: FIXED or PER_FRAME."""
+    collection = cam.tltc.pins
+    taking_part = np.zeros(len(collection), dtype=bool)
+    taking_part[_pin_rows(cam.tltc)] = True
+    tracked = any(on and p.track for on, p in zip(taking_part.tolist(), collection, strict=True))
+    return auto_mode(tracked, cam.data.type == "ORTHO")
 
 
 def clear_outlier_frames(pinset) -> None:

@@ -267,7 +267,7 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
     cameras_text = f"{n} camera{'s' * (n != 1)}" + (f" of the {len(setups)}" if left else "")
     figures = (f"rms {rms:.3g} px over {count} pins, {sol.iterations} iteration{'s' * (sol.iterations != 1)}"
                f"{', keyed' if keyframe else ''}")  # fmt: skip
-    poor = rms > actions.POOR_FIT_PX
+    poor = actions.poor_fit(rms, context.scene, cam)  # in the photo's own pixels
     level = "INFO"
     if poor:
         worst.sort(key=lambda t: -t[0])
