@@ -346,7 +346,8 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         message += outliers_text(outliers, line_outliers)
         level = "WARNING"
     elif sol.warnings:
-        message += f"; {warning_text(settings, sol.warnings[0], setup.intr.focal_to_blender(sol.camera.focal))}"
+        lens = setup.intr.focal_to_blender(sol.camera.focal)
+        message += f"; {warning_text(settings, sol.warnings[0], lens, pins_alone_lens(sol, setup.intr))}"
         level = "WARNING"
     if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
         message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
@@ -511,26 +512,49 @@ def record(settings, sol, intr, rms=None) -> None:
     priors = sol.problem.priors if sol.problem is not None else {}
     deviation = core_priors.deviations(priors, sol.camera) if priors else {}
     settings.last_prior_deviation = (deviation.get("focal", 0.0), deviation.get("roll", 0.0))
-    record_warnings(settings, sol.warnings, intr.focal_to_blender(sol.camera.focal))
+    record_warnings(settings, sol.warnings, intr.focal_to_blender(sol.camera.focal), pins_alone_lens(sol, intr))
 
 
-def warning_text(settings, warning, lens=None) -> str:
+def warning_text(settings, warning, lens=None, alone=None) -> str:
     """A core warning's sentence in the camera's units: a focal length prior is cam.tltc's, in mm
-    (core has it in pixels); `lens`: the solved lens (mm), when one camera was solved."""
+    (core has it in pixels); `lens`: the solved lens (mm), when one camera was solved; `alone`:
+    (lens, sigma) in mm that the pins alone say (pins_alone_lens), when known."""
     if warning.code == PRIOR_DISAGREES["focal"] and settings.use_focal_prior:
         prior = f"{settings.focal_prior:.4g} ± {settings.focal_prior_sigma:.2g} mm"
         where = f" in {len(warning.pins)} view(s)" if warning.pins else ""
-        at = f": they pull it to {lens:.4g} mm" if lens is not None and not warning.pins else ""
+        if alone is not None and not warning.pins:
+            at = f": the pins alone put the focal length at {alone[0]:.4g} ± {plain(alone[1])} mm"
+            if lens is not None:
+                at += f", and the prior holds the solve at {lens:.4g} mm"
+        else:
+            at = f": they pull it to {lens:.4g} mm" if lens is not None and not warning.pins else ""
         return f"the pins disagree with the focal length prior ({prior}){where}{at}; check the prior, or the pins"
     return warning.message
 
 
-def record_warnings(settings, warnings, lens=None) -> None:
+def plain(x: float, digits: int = 2) -> str:
+    """x to `digits` significant digits without scientific notation (0.000022, 1.5, 4100)."""
+    if not math.isfinite(x) or x == 0.0:
+        return f"{x:g}"
+    decimals = max(0, digits - 1 - int(math.floor(math.log10(abs(x)))))
+    return f"{round(x, decimals):.{min(decimals, 9)}f}"
+
+
+def pins_alone_lens(sol, intr):
+    """(lens, sigma) in mm of what a solve's pins alone say of the focal length (core's
+    Solution.pins_alone, in pixels), or None."""
+    alone = (getattr(sol, "pins_alone", None) or {}).get("focal")
+    if alone is None:
+        return None
+    return intr.focal_to_blender(alone[0]), intr.focal_sigma_to_blender(alone[1], alone[0])
+
+
+def record_warnings(settings, warnings, lens=None, alone=None) -> None:
     """A solve's warnings (code, message) on cam.tltc.warnings, in place of the last solve's."""
     settings.warnings.clear()
     for w in warnings:
         item = settings.warnings.add()
-        item.code, item.message = w.code, warning_text(settings, w, lens)
+        item.code, item.message = w.code, warning_text(settings, w, lens, alone)
 
 
 def record_joint(settings, sol, intr) -> None:

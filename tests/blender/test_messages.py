@@ -23,7 +23,8 @@ def test_a_focal_prior_set_in_mm_is_reported_in_mm(empty_scene, rng):
     cam.tltc.use_focal_prior, cam.tltc.focal_prior, cam.tltc.focal_prior_sigma = True, 28.0, 1.0
     outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
     assert outcome.ok and outcome.level == "WARNING", outcome.message
-    assert "the focal length prior (28 ± 1 mm): they pull it to 32.02 mm" in outcome.message, outcome.message
+    assert "the focal length prior (28 ± 1 mm): the pins alone put the focal length at 35" in outcome.message
+    assert "the prior holds the solve at 32.02 mm" in outcome.message and "e-0" not in outcome.message
     assert "995.6" not in outcome.message and "+-" not in outcome.message
     (warning,) = [w for w in cam.tltc.warnings if w.code == "focal_prior_disagrees"]
     assert "(28 ± 1 mm)" in warning.message and "995.6" not in warning.message
