@@ -50,6 +50,8 @@ class Composite:
     shift: tuple | None
     kept: str = ""
     beside: bool = False
+    turned_off: tuple = ()  # 5.3: the names of the user's compositor effects turned off for render
+    compositing_on: bool = False  # Output > Post Processing > Compositing was off and is turned on
 
 
 def _probe_tree(scene):
@@ -66,6 +68,23 @@ def _probe_tree(scene):
 def _scene_tree(scene) -> tuple:
     """(tree, output node, Composite) where the set-up builds its nodes in `scene`, the user's own
     compositor kept."""
+    if versions.COMPOSITOR_EFFECTS:  # 5.3: an effect of our own; the user's stay, off for render
+        effects = scene.compositor_effects
+        ours = next((e for e in effects if e.node_group is not None and e.node_group.name.startswith(GROUP_NAME)),
+                    None)  # fmt: skip
+        if ours is None:
+            ours = effects.new(GROUP_NAME)
+            ours.node_group = bpy.data.node_groups.new(GROUP_NAME, "CompositorNodeTree")
+        else:
+            ours.node_group.nodes.clear()  # ours from an earlier set-up: rebuilt in place
+        ours.enable_for_render = True
+        effects.active = ours
+        turned_off = tuple(e.name for e in effects if e != ours and e.enable_for_render)
+        for e in effects:
+            if e != ours:
+                e.enable_for_render = False
+        tree = ours.node_group
+        return tree, versions.output_node(tree), Composite(None, turned_off=turned_off)
     if versions.COMPOSITOR_GROUP:
         kept = ""
         tree = versions.compositor(scene)
@@ -81,7 +100,7 @@ def _scene_tree(scene) -> tuple:
     tree = versions.scene_tree(scene)
     for node in [n for n in tree.nodes if n.name.startswith(PREFIX)]:
         tree.nodes.remove(node)  # ours from an earlier set-up
-    theirs = [n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"]
+    theirs = [n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite" and not n.mute]
     beside = any(n.bl_idname not in ("CompositorNodeComposite", "CompositorNodeRLayers") for n in tree.nodes)
     out = theirs[0] if theirs else _ours(versions.output_node(tree), "Composite")
     return tree, out, Composite(None, "", beside)
@@ -194,11 +213,23 @@ def build(scene, clip) -> Composite:
     translate.label = "Movie Distortion's shift, taken back"
     plate = _ours(tree.nodes.new("CompositorNodeMovieClip"), "Plate")
     plate.clip = clip
+    fit = _ours(tree.nodes.new("CompositorNodeScale"), "Plate to Render Size")
+    versions.set_scale_to_render(fit)  # a render at another size or percentage than the clip
     over = _ours(tree.nodes.new("CompositorNodeAlphaOver"), "Alpha Over")
     background, foreground = versions.alpha_over_inputs(over)
     tree.links.new(render.outputs["Image"], distort.inputs["Image"])
     tree.links.new(distort.outputs["Image"], translate.inputs["Image"])
-    tree.links.new(plate.outputs["Image"], background)
+    tree.links.new(plate.outputs["Image"], fit.inputs["Image"])
+    fitted = fit
+    sx, sy = (r / c for r, c in zip(frame_size(scene), clip.size, strict=True))
+    if versions.SCALE_NODE_MAPS_INDICES and (sx, sy) != (1.0, 1.0):
+        fitted = _ours(tree.nodes.new("CompositorNodeTranslate"), "Plate Scale's Offset")
+        fitted.label = "Scale's half-pixel offset, taken back"
+        fitted.inputs["X"].default_value = -0.5 * (1.0 - sx)
+        fitted.inputs["Y"].default_value = -0.5 * (1.0 - sy)
+        versions.set_interpolation(fitted, "BILINEAR")
+        tree.links.new(fit.outputs["Image"], fitted.inputs["Image"])
+    tree.links.new(fitted.outputs["Image"], background)
     tree.links.new(translate.outputs["Image"], foreground)
     tree.links.new(over.outputs["Image"], out.inputs[0])
     below = min((n.location.y for n in tree.nodes if not n.name.startswith(PREFIX) and n != out), default=300.0)
@@ -207,7 +238,12 @@ def build(scene, clip) -> Composite:
         node.location = (220.0 * i, y0)
     if out.name.startswith(PREFIX) or versions.COMPOSITOR_GROUP:
         out.location = (880.0, y0)
-    plate.location = (440.0, y0 - 260.0)
+    plate.location = (220.0, y0 - 260.0)
+    fit.location = (440.0, y0 - 260.0)
+    if fitted is not fit:
+        fitted.location = (660.0, y0 - 260.0)
     scene.render.film_transparent = True  # the plate shows wherever the render is empty
+    done.compositing_on = not scene.render.use_compositing
+    scene.render.use_compositing = True  # Output > Post Processing > Compositing
     done.shift = shift
     return done

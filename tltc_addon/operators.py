@@ -308,6 +308,12 @@ class TLTC_OT_setup_compositing(bpy.types.Operator):
         elif any(done.shift):
             dx, dy = done.shift
             message += f"; Movie Distortion's shift of {dx:g}, {dy:g} px taken back (Translate node)"
+        if done.turned_off:
+            names = ", ".join(f"'{n}'" for n in done.turned_off)
+            message += f"; your compositor effect{'s' * (len(done.turned_off) > 1)} {names} turned off for render " \
+                "(kept: turn back on in the compositor's effects)"  # fmt: skip
+        if done.compositing_on:
+            message += "; Output > Post Processing > Compositing turned on"
         if done.kept:
             message += f"; your compositor '{done.kept}' is kept in the file (fake user)"
         elif done.beside:

@@ -17,9 +17,11 @@ is named. Nothing else in the add-on asks which Blender it runs on.
    stack of compositor effects (scene.compositor_effects), each with a node group;
    compositing_node_group is deprecated there (it reads and sets the active effect's group).
 3. Node options. 5.0+: Movie Distortion's mode and Translate's interpolation are menu input
-   sockets ("Type": "Distort"/"Undistort", "Interpolation": "Nearest"); before, node properties
-   (distortion_type 'DISTORT'; interpolation "Nearest" on 4.2 but 'NEAREST' on 4.5). Alpha Over's
-   inputs are named Background/Foreground on 5.0+, and are inputs 1 and 2 before.
+   sockets ("Type": "Distort"/"Undistort", "Interpolation": "Nearest"), and so are Scale's ("Type":
+   "Render Size", "Frame Type": "Stretch"); before, node properties (distortion_type 'DISTORT';
+   interpolation "Nearest" on 4.2 but 'NEAREST' on 4.5; space 'RENDER_SIZE', frame_method
+   'STRETCH'). Alpha Over's inputs are named Background/Foreground on 5.0+, and are inputs 1 and 2
+   before.
 4. Where Movie Distortion puts its output (behaviour, measured with a grid of dots in
    tests/blender/test_distortion_compositor.py). Its output image is sized to the lens's reach at
    the frame's edges and placed by its centre, so with an odd difference in size its pixels sit
@@ -37,6 +39,10 @@ is named. Nothing else in the add-on asks which Blender it runs on.
 5. Movie Distortion and the pixel aspect (behaviour, same test). 4.2 follows the tracking camera's
    pixel_aspect as libmv does (fy = aspect f), to 0.06 px. 4.5, 5.0, 5.2 and 5.3 do not: 1.2-2.1 px
    off, and no translation takes it back. The compositing set-up warns there.
+6. The Scale node (behaviour, tests/blender/test_compositing.py, a plate scaled to a smaller render).
+   4.2 maps pixel indices (i -> s i), so the scaled image moves by 0.5 (1 - s) px along each axis
+   (y up); 4.5 and later map positions (the pixel centre i + 0.5 -> s (i + 0.5)). The set-up
+   translates 4.2's back.
 """
 
 from __future__ import annotations
@@ -73,6 +79,10 @@ else:
 
 # 5. Whether Movie Distortion follows the clip's pixel aspect.
 DISTORTION_NODE_PIXEL_ASPECT = VERSION < (4, 4, 0)
+
+# 6. Whether the Scale node maps pixel indices rather than positions (4.2: an image scaled by s moves
+# by 0.5 (1 - s) px along each axis, y up; measured 0.251 px at s = 1/2 and 0.169 at 2/3; 4.5+ do not).
+SCALE_NODE_MAPS_INDICES = VERSION < (4, 4, 0)
 
 
 # --- 1. F-curves ------------------------------------------------------------------------------------
@@ -205,6 +215,15 @@ def set_interpolation(node, kind: str) -> None:
         return
     items = [e.identifier for e in node.bl_rna.properties["interpolation"].enum_items]
     node.interpolation = next(e for e in items if e.upper() == kind)
+
+
+def set_scale_to_render(node) -> None:
+    """A Scale node that stretches its image to the render's size (resolution x percentage)."""
+    if NODE_OPTIONS_AS_SOCKETS:
+        node.inputs["Type"].default_value = "Render Size"
+        node.inputs["Frame Type"].default_value = "Stretch"
+    else:
+        node.space, node.frame_method = "RENDER_SIZE", "STRETCH"
 
 
 def alpha_over_inputs(node) -> tuple:

@@ -102,9 +102,10 @@ def render(scene, path):
     scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True)
     image = bpy.data.images.load(str(path), check_existing=False)
-    pixels = np.empty(W * H * 4, np.float32)
+    w, h = image.size
+    pixels = np.empty(w * h * 4, np.float32)
     image.pixels.foreach_get(pixels)
-    return pixels.reshape(H, W, 4)[::-1].astype(float)
+    return pixels.reshape(h, w, 4)[::-1].astype(float)
 
 
 @pytest.fixture
@@ -171,6 +172,39 @@ def test_the_render_lands_on_the_plate(frame, shot_scene, tmp_path, model):
         bpy.data.images["Render Result"].save_render(str(OUT / f"compositing_{bpy.app.version_string}.png"))
 
 
+@pytest.mark.parametrize("model", ["POLYNOMIAL", "BROWN"])
+@pytest.mark.parametrize("size", ["50%", "240x160"])
+def test_the_plate_follows_the_render_size(shot_scene, tmp_path, model, size):
+    """A render smaller than the clip (its percentage at 50%, or a smaller resolution of the same
+    shape): the plate is scaled to the render and the spheres land on its dots there."""
+    scene = shot_scene
+    cam = pinhole_camera(scene)
+    world = spheres_at(scene, cam)
+    bridge = module("bridge")
+    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    ideal = bridge.world_to_core(np.array(cam.matrix_world), intr).project(world)
+    lens = bridge.clip_camera_to_distortion(model, LENSES[model], (W, H))
+    seen = lens.distort(ideal, FOCAL, PP_CORE)
+    cam.tltc.clip = plate_clip(tmp_path, np.vstack([seen, PLATE_ONLY]), model, LENSES[model])
+    if size == "50%":
+        scene.render.resolution_percentage = 50
+    else:
+        scene.render.resolution_x, scene.render.resolution_y = 240, 160
+    scale = 0.5 if size == "50%" else 240 / W
+    assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
+    out = render(scene, tmp_path / "composite.exr")
+    assert out.shape[:2] == (round(H * scale), round(W * scale))
+    green, red = out[..., 1], out[..., 0]
+    landed = np.array([dot_centroid(green, p, search=4, radius=3) for p in seen * scale])
+    miss = np.hypot(*(landed - seen * scale).T)
+    plate = np.array([dot_centroid(red, p, search=4, radius=3) for p in PLATE_ONLY * scale])
+    off = np.abs(plate - PLATE_ONLY * scale).max()
+    print(f"Blender {bpy.app.version_string} {model} at {size}: render vs plate worst {miss.max():.3f} px, "
+          f"median {np.median(miss):.3f} px; plate dots {off:.3f} px off")  # fmt: skip
+    assert miss.max() < TOL_PX
+    assert np.abs(plate - PLATE_ONLY * scale).max() < 0.1
+
+
 def test_without_a_clip_it_refuses_and_leaves_the_compositor(shot_scene):
     scene = shot_scene
     pinhole_camera(scene)
@@ -219,8 +253,9 @@ def users_compositor(scene):
 
 
 def test_the_users_compositor_is_kept(shot_scene, tmp_path):
-    """5.0+: the user's node group keeps a fake user and survives save and reload; 4.x: the user's
-    nodes stay in the scene's tree beside ours, and a second set-up replaces only ours."""
+    """5.0-5.2: the user's node group keeps a fake user and survives save and reload; 5.3: the user's
+    effect stays in the stack; 4.x: the user's nodes stay in the scene's tree beside ours; and a
+    second set-up replaces only ours."""
     scene = shot_scene
     versions = module_versions()
     cam = pinhole_camera(scene)
@@ -233,7 +268,11 @@ def test_the_users_compositor_is_kept(shot_scene, tmp_path):
     bpy.ops.wm.open_mainfile(filepath=path)
     scene = bpy.context.scene
     tree = versions.compositor(scene)
-    if versions.COMPOSITOR_GROUP:
+    if versions.COMPOSITOR_EFFECTS:  # 5.3: the user's effect stays in the stack, holding its group
+        assert [e.node_group.name for e in scene.compositor_effects if e.node_group] == ["My Grade",
+                                                                                           tree.name]  # fmt: skip
+        assert "My Blur" in bpy.data.node_groups["My Grade"].nodes
+    elif versions.COMPOSITOR_GROUP:
         assert "My Grade" in bpy.data.node_groups and bpy.data.node_groups["My Grade"].use_fake_user
         assert "My Blur" in bpy.data.node_groups["My Grade"].nodes
         assert tree.name.startswith("TLTC Through the Lens")
@@ -244,3 +283,60 @@ def test_the_users_compositor_is_kept(shot_scene, tmp_path):
         assert kinds.count("CompositorNodeMovieDistortion") == 1 and kinds.count("CompositorNodeComposite") == 1
         out = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite")
         assert out.inputs[0].links[0].from_node.bl_idname == "CompositorNodeAlphaOver"
+
+
+def test_compositing_turned_off_in_the_output_is_turned_on(shot_scene, tmp_path):
+    scene = shot_scene
+    cam = pinhole_camera(scene)
+    cam.tltc.clip = plate_clip(tmp_path, PLATE_ONLY, "POLYNOMIAL", LENSES["POLYNOMIAL"])
+    scene.render.use_compositing = False
+    assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
+    assert scene.render.use_compositing
+    out = render(scene, tmp_path / "composite.exr")
+    red = out[..., 0]
+    plate = np.array([dot_centroid(red, p, search=6, radius=5) for p in PLATE_ONLY])
+    assert np.abs(plate - PLATE_ONLY).max() < 0.05  # the plate is in the render: composited
+
+
+def test_a_muted_composite_node_of_the_users_is_not_the_output(shot_scene, tmp_path):
+    versions = module_versions()
+    if versions.COMPOSITOR_GROUP:
+        pytest.skip("5.0 and later: the compositor is a node group with a Group Output, not Composite nodes")
+    scene = shot_scene
+    cam = pinhole_camera(scene)
+    cam.tltc.clip = plate_clip(tmp_path, PLATE_ONLY, "POLYNOMIAL", LENSES["POLYNOMIAL"])
+    tree = versions.scene_tree(scene)
+    tree.nodes.clear()
+    muted = tree.nodes.new("CompositorNodeComposite")
+    muted.mute = True
+    live = tree.nodes.new("CompositorNodeComposite")
+    assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
+    assert not muted.inputs[0].links
+    assert live.inputs[0].links[0].from_node.bl_idname == "CompositorNodeAlphaOver"
+
+
+def test_53_effects_of_the_users_stay_and_a_second_set_up_rebuilds_only_ours(shot_scene, tmp_path):
+    """5.3's compositor is a stack of effects: ours is an effect of its own, enabled for render; the
+    user's stay in the stack, turned off for render (so they cannot replace the composite), and a
+    second set-up rebuilds ours, even when the user added an effect in between."""
+    versions = module_versions()
+    if not versions.COMPOSITOR_EFFECTS:
+        pytest.skip(f"Blender {bpy.app.version_string} has no compositor effects (5.3 and later)")
+    scene = shot_scene
+    cam = pinhole_camera(scene)
+    cam.tltc.clip = plate_clip(tmp_path, PLATE_ONLY, "POLYNOMIAL", LENSES["POLYNOMIAL"])
+    mine = users_compositor(scene)  # the active effect's group
+    first = scene.compositor_effects.active
+    first.enable_for_render = False  # the user's effect, off for render: ours must not inherit that
+    assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
+    later = scene.compositor_effects.new("Later")
+    later.node_group = bpy.data.node_groups.new("Later Grade", "CompositorNodeTree")
+    assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
+    effects = list(scene.compositor_effects)
+    ours = [e for e in effects if e.node_group is not None and e.node_group.name.startswith("TLTC Through the Lens")]
+    assert len(ours) == 1 and ours[0].enable_for_render and scene.compositor_effects.active == ours[0]
+    assert first.node_group == mine and later.node_group.name == "Later Grade"
+    assert not first.enable_for_render and not later.enable_for_render
+    out = render(scene, tmp_path / "composite.exr")
+    plate = np.array([dot_centroid(out[..., 0], p, search=6, radius=5) for p in PLATE_ONLY])
+    assert np.abs(plate - PLATE_ONLY).max() < 0.05
