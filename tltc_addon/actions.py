@@ -13,15 +13,15 @@ from mathutils import Vector
 
 from .. import core
 from ..core import priors as core_priors
-from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup
+from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup, verify
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
 # by hand or tracked sit within a pixel or two of where they belong, so 3 px is past their noise.
 POOR_FIT_PX = 3.0
 # The camera as written (through Blender's float32 matrices and properties) may miss the pins by
-# this much more than the solve did before it counts as a different camera.
-WRITE_TOLERANCE_PX = 0.05
+# this much more than the solve did before it counts as a different camera (verify.py checks it).
+WRITE_TOLERANCE_PX = verify.TOLERANCE_PX
 WORST_SHOWN = 3
 
 
@@ -208,82 +208,107 @@ def measure_written(setup, targets=None) -> np.ndarray:
     return err
 
 
-def write_checked(context, setup, sol, saved) -> np.ndarray:
-    """Write the solved channels, evaluate the scene and measure the pins through the camera as
-    written. When it differs from the solve (a constraint that binds now, a value Blender rounds
-    away), put everything back and raise Refusal. Returns the measured errors."""
+def write_solution(setup, sol, *, keyframe: bool, frame: float) -> tuple:
+    """Write a solved camera's channels (and its clip's lens, when solved), keyed at `frame` when
+    asked: (verify.Written to undo it, verify.Expected to check it). Refusal, before anything
+    moves, for a lens Blender cannot hold."""
     cam = setup.cam
     wanted = refusals.blender_values(cam, sol.camera, setup.intr, setup.solved)
     lens = refusals.clip_values(cam, sol.camera, setup.solved, setup.targets)
     values = setup.channel_values(sol.camera)
     values.update(wanted)
+    written = verify.Written(setup, keyframe)
     channels.write(cam, values, setup.paths)
     if setup.solved.lens:  # the clip's tracking camera: the solved coefficients, and agreeing with the camera
         plate.write(cam.tltc.clip, lens)
         plate.agree(setup.scene, cam)
-    context.view_layer.update()
-    errors = measure_written(setup)
-    active = setup.weights > 0.0
-    if sol.inliers is not None:
-        active = active & sol.inliers
-    gap = np.abs(errors - sol.errors)[active]
-    lines = setup.line_arrays
-    if lines is not None and len(lines):  # the lines, measured the same way
-        line_errors = measure_written_lines(setup)
-        on = (lines.weights() > 0.0) & lines.inliers(sol)
-        errors_all = np.concatenate([errors[active], line_errors[on]])
-        gap = np.concatenate([gap, np.abs(line_errors - lines.errors(sol))[on]])
-    else:
-        errors_all = errors[active]
-    if not np.all(np.isfinite(errors_all)) or (gap.size and float(gap.max()) > WRITE_TOLERANCE_PX):
-        channels.restore(cam, saved)
-        context.view_layer.update()
-        worst = float(np.max(np.where(np.isfinite(gap), gap, np.inf))) if gap.size else math.inf
-        why = []
-        if any(c.enabled and c.influence > 0.0 for c in cam.constraints):
-            why.append("its constraints change it")
-        raise Refusal(
-            "written_differs",
-            f"Camera '{cam.name}' as written into Blender misses the pins by {_px(worst)} more than the solve"
-            f"{' (' + ', '.join(why) + ')' if why else ''}: the camera is unchanged. Disable what moves it, or "
-            "lock what it sets",
-        )
-    return errors
+    if keyframe:
+        keyframes.key_camera(cam, frame, setup.paths)
+    return written, verify.expected_single(setup, sol, values, frame)
+
+
+def write_checked(context, setup, sol, *, keyframe: bool = False) -> tuple:
+    """Write (and key) the solved camera at the current frame, subframe included, evaluate the
+    frame again and measure every pin from scratch (verify.check_written). When Blender's camera
+    misses by more than the solve (a constraint, a driver, an F-curve modifier, a pinned object
+    that follows the camera), everything is put back and Refusal raised. Returns (verify.Written,
+    verify.Measured)."""
+    written, expected = write_solution(setup, sol, keyframe=keyframe, frame=verify.frame_now(setup.scene))
+    return written, verify.check_written(context, [written], [expected])[0]
+
+
+def clear_record(cam, message: str) -> None:
+    """A solve that was not done (refused, failed, stopped): the camera's record says so, not the
+    last success (its message is `message`; pins' and lines' errors, outlier flags, rms, sigmas and
+    warnings cleared)."""
+    settings = cam.tltc
+    settings.last_message = message
+    settings.last_rms = -1.0
+    settings.last_iterations = 0
+    settings.last_start = ""
+    settings.last_sigma_lens = settings.last_sigma_location = settings.last_sigma_rotation = -1.0
+    settings.last_sigma_distortion = (-1.0, -1.0)
+    settings.last_prior_deviation = (0.0, 0.0)
+    settings.warnings.clear()
+    for collection in (settings.pins, settings.lines):
+        n = len(collection)
+        if n:
+            collection.foreach_set("error", np.full(n, -1.0, dtype=np.float32))
+            collection.foreach_set("is_outlier", np.zeros(n, dtype=bool))
+    n = len(settings.pins)
+    if n:
+        settings.pins.foreach_set("outlier_frames", np.zeros(n, dtype=np.int32))
+        for pin in settings.pins:
+            if pin.outlier_frame_list:
+                pin.outlier_frame_list = ""
+
+
+def not_done(scene, outcome: Outcome, cameras=None) -> Outcome:
+    """`outcome` (not ok) with the record of the cameras it concerns (default the scene's active
+    camera, when it has one) cleared by clear_record."""
+    if outcome.ok:
+        return outcome
+    if cameras is None:
+        cam = scene.camera
+        cameras = [cam] if cam is not None and cam.type == "CAMERA" else []
+    for cam in cameras:
+        clear_record(cam, outcome.message)
+    return outcome
 
 
 def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcome:
     """Solve the scene's active camera at the current frame so its enabled pins land on their
-    targets; on any failure the scene is left exactly as it was. initialize: start from the pins
-    alone (core.initialize), not from the camera as it is."""
+    targets; on any failure the scene is left exactly as it was (the camera's record of the last
+    solve says what failed). initialize: start from the pins alone (core.initialize), not from the
+    camera as it is."""
+    scene = context.scene
     try:
         setup = solve_setup.build(context, keyframe=keyframe)
     except Refusal as e:
-        return Outcome.refused(e)
+        return not_done(scene, Outcome.refused(e))
     cam, settings = setup.cam, setup.settings
     try:
         sol = setup.solve(initialize=initialize, robust=settings.robust, threshold=settings.outlier_threshold)
     except ValueError as e:
-        return Outcome.error(f"Cannot solve: {e}", "cannot_solve")
+        return not_done(scene, Outcome.error(f"Cannot solve: {e}", "cannot_solve"))
     failed = failure(setup, sol)
     if failed is not None:
-        return failed
-    saved = channels.snapshot(cam)
+        return not_done(scene, failed)
     try:
-        errors = write_checked(context, setup, sol, saved)
+        written, measured = write_checked(context, setup, sol, keyframe=keyframe)
     except Refusal as e:
         if e.code == "out_of_range":
             worst = worst_pins(setup, sol.errors, line_errors=_line_errors(setup, sol))
-            return Outcome.error(f"{e.message}. The pins with the largest errors: {worst}", e.code)
-        return Outcome.refused(e)
-    if keyframe:
-        keyframes.key_camera(cam, setup.scene.frame_current, setup.paths)
+            return not_done(scene, Outcome.error(f"{e.message}. The pins with the largest errors: {worst}", e.code))
+        return not_done(scene, Outcome.refused(e))
+    errors = measured.errors
     inliers = sol.inliers if sol.inliers is not None else np.ones(len(setup.pins), bool)
     set_pin_errors(setup, errors, inliers)
     used = inliers & (setup.weights > 0.0)
     counted = errors[used]
     lines, n_lines, line_outliers, shown_line_errors = setup.line_arrays, 0, [], None
     if lines is not None and len(lines):
-        line_errors = measure_written_lines(setup)
+        line_errors = measured.line_errors if len(measured.line_errors) else measure_written_lines(setup)
         line_inliers = lines.inliers(sol)
         line_pins.set_errors(setup.lines, line_errors, line_inliers)
         on = line_inliers & (lines.weights() > 0.0)
@@ -318,8 +343,12 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
         message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
         level = "WARNING"
+    code = "poor_fit" if rms > POOR_FIT_PX else ""
+    if written.unkeyed:  # shown now, put back by the next frame change
+        message += "; " + verify.not_stored_text(cam, written.unkeyed)
+        level, code = "WARNING", code or "not_keyed"
     settings.last_message = message
-    return Outcome(True, message, level, "poor_fit" if rms > POOR_FIT_PX else "")
+    return Outcome(True, message, level, code)
 
 
 def outliers_text(labels, shown=6) -> str:
@@ -400,7 +429,11 @@ def _preview(context, cam) -> list[str]:
             lock=options["lock"],
             solve_principal_point=options["solve_principal_point"],
         )
-    return [w.message[0].upper() + w.message[1:] for w in found]
+    notes = [w.message[0].upper() + w.message[1:] for w in found]
+    unkeyed = [] if setup.keyframe else verify.animated(cam, setup.paths)
+    if unkeyed:  # auto-keying is off: what a solve writes there lasts until the next frame change
+        notes.append("Auto-keying is off, so a solve is " + verify.not_stored_text(cam, unkeyed))
+    return notes
 
 
 def _diagnose_lines(setup, options) -> list:

@@ -27,7 +27,7 @@ import numpy as np
 from .. import core
 from ..core import quaternion as cq
 from ..core import schedule
-from . import actions, bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup
+from . import actions, bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup, verify
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -58,11 +58,13 @@ ON_TARGET_PX = 1e-3
 @dataclass
 class AnimationOutcome(Outcome):
     """An Outcome with what the run keyed: frames (first, last) or (), the frames that kept the
-    previous frame's camera with why, as (frame, reason), and whether Esc stopped it."""
+    previous frame's camera with why, as (frame, reason), whether Esc stopped it, and the frames
+    solved but not kept because Blender's camera missed the pins there (verify.Undone)."""
 
     frames: tuple = ()
     failures: list = field(default_factory=list)
     stopped: bool = False
+    undone: list = field(default_factory=list)
 
 
 class FrameFailure(Exception):
@@ -297,6 +299,7 @@ class AnimationRun:
         if mode == INTERPOLATE and frame_end == frame_start:
             raise Refusal("one_frame", "Interpolating targets needs at least two frames: End must be after Start")
         original_frame = (scene.frame_current, scene.frame_subframe)
+        saved = channels.snapshot(cam)  # the camera as it was, put back when no frame is kept
         rows = _pin_rows(cam.tltc)
         try:
             scene.frame_set(frame_start)
@@ -317,6 +320,8 @@ class AnimationRun:
         self.frame_start, self.frame_end = frame_start, frame_end
         self.frames = np.arange(frame_start, frame_end + 1)
         self.original_frame = original_frame
+        self.saved, self.view_layer = saved, context.view_layer
+        self.expected = []  # verify.Expected of every frame solved, checked once keyed
         try:
             clip = _check_clip(scene, cam, self.setup.pins)
             self.targets = Targets(scene, cam, self.setup.pins, mode, clip)
@@ -404,6 +409,14 @@ class AnimationRun:
         self.tally.solved(active, sol.errors, sol.iterations)
         if lines is not None:
             self.line_tally.solved(lines, sol)
+        line_solved = line_counted = None
+        if lines is not None and len(lines):
+            line_solved, line_counted = lines.errors(sol), (lines.weights() > 0.0) & lines.inliers(sol)
+        self.expected.append(verify.Expected(
+            float(frame), active, points, targets, np.asarray(sol.errors, float), weights > 0.0,
+            lines if line_solved is not None else None, line_solved, line_counted,
+            {p: values[p] for p in setup.paths}, self.index,
+        ))  # fmt: skip
         return values
 
     def _frame_problem(self, context, frame) -> tuple:
@@ -451,6 +464,34 @@ class AnimationRun:
         frame, subframe = self.original_frame
         self.scene.frame_set(frame, subframe=subframe)
 
+    def _check(self, keys, frame_range) -> tuple[list, list]:
+        """Once the keys are written: every frame solved measured as Blender evaluates it, the
+        frames that miss put back (verify.check_run); the tallies from what was measured. Returns
+        (verify.Measured per frame solved, None where not kept; verify.Undone)."""
+        measured, undone = verify.check_run(self.scene, self.view_layer, self.setup, self.expected, keys, frame_range)
+        tally, lines = self.tally, self.line_tally
+        tally.err2[:], tally.seen[:], lines.err2[:], lines.seen[:] = 0.0, 0, 0.0, 0
+        for e, m in zip(self.expected, measured, strict=True):
+            if m is None:
+                continue
+            tally.solved(e.active[e.counted], m.errors[e.counted], 0)
+            if e.lines is not None:
+                lines.err2[e.line_counted] += m.line_errors[e.line_counted] ** 2
+                lines.seen[e.line_counted] += 1
+        return measured, undone
+
+    def _none_kept(self, keys, undone) -> AnimationOutcome:
+        """Every frame solved missed once keyed: everything put back, refused."""
+        keys.restore()
+        channels.restore(self.cam, self.saved)
+        self._restore_frame()
+        text = ("Solve Animation kept no frame: the camera is unchanged" + verify.undone_text(self.cam, undone)
+                + self.tally.failure_text())  # fmt: skip
+        outcome = AnimationOutcome.error(text, "written_differs")
+        outcome.failures, outcome.undone = list(self.tally.failures), list(undone)
+        actions.clear_record(self.cam, text)
+        return outcome
+
     def finish(self, *, stopped: bool = False) -> AnimationOutcome:
         """Key the frames solved so far (all of them unless stopped) and report. Keys outside
         frame_start..last frame solved are left as they were."""
@@ -464,9 +505,15 @@ class AnimationRun:
                 f"Solve Animation {what}: the camera is unchanged" + tally.failure_text(), "no_frame_solved"
             )
             outcome.failures, outcome.stopped = list(tally.failures), stopped
+            actions.clear_record(cam, outcome.message)
             return outcome
         last = int(self.frames[done - 1])
+        keys = verify.Keys(cam, self.setup.paths)
         self.keys.write(cam, done, (self.frame_start, last))
+        measured, undone = self._check(keys, (self.frame_start, last))
+        if all(m is None for m in measured):
+            return self._none_kept(keys, undone)
+        solved -= len(undone)
         tally.write_errors(self.setup.pins, settings)
         self.line_tally.write(self.setup.lines)
         clear_outlier_frames(self.setup.pins)
@@ -483,11 +530,12 @@ class AnimationRun:
             text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]
             if last < self.frame_end:
                 text += f"; frames {last + 1}-{self.frame_end} untouched"
-        text += tally.failure_text()
+        text += tally.failure_text() + verify.undone_text(cam, undone)
         settings.last_message = text
-        level = "WARNING" if (tally.failures or stopped) else "INFO"
+        level = "WARNING" if (tally.failures or stopped or undone) else "INFO"
         return AnimationOutcome(
-            True, text, level, frames=(self.frame_start, last), failures=list(tally.failures), stopped=stopped
+            True, text, level, frames=(self.frame_start, last), failures=list(tally.failures), stopped=stopped,
+            undone=list(undone),
         )
 
 
@@ -516,8 +564,7 @@ def solve_animation(context, *, frame_start, frame_end, mode=KEYED, lens_mode=No
         run = AnimationRun.prepare(context, frame_start=frame_start, frame_end=frame_end, mode=mode,
                                    lens_mode=lens_mode)  # fmt: skip
     except Refusal as e:
-        outcome = AnimationOutcome.error(e.message, e.code)
-        return outcome
+        return actions.not_done(context.scene, AnimationOutcome.error(e.message, e.code))
     while run.step(context):
         if progress is not None:
             progress(run)

@@ -21,6 +21,7 @@ from . import (
     plate,
     refusals,
     solve_setup,
+    verify,
     viewport,
 )
 from .refusals import Refusal
@@ -90,6 +91,7 @@ class DragSession:
         self.saved_line_errors = pins.column(settings.lines, "error") if len(settings.lines) else np.zeros(0)
         self.rms = float("nan")
         self.solution = None
+        self.solved = None  # (targets, lines, channel values) of the last solve written
 
     @property
     def name(self) -> str:
@@ -160,6 +162,7 @@ class DragSession:
         if lens:
             plate.write(self.cam.tltc.clip, lens)
         self.camera = sol.camera
+        self.solved = (self.targets.copy(), self.lines, values)
         errors = sol.errors
         setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
         counted = errors
@@ -173,37 +176,64 @@ class DragSession:
         self.solution = sol
         return sol
 
-    def confirm(self, context, keyframe: bool):
-        """Keep the camera: its errors measured as written into Blender, the solve recorded, keyed
-        when asked."""
+    def confirm(self, context, keyframe: bool) -> actions.Outcome:
+        """Keep the camera, keyed when asked, once measured as Blender evaluates it (verify): its
+        errors recorded. When Blender's camera misses by more than the solve (a pinned object that
+        follows the camera, an F-curve modifier on a key), everything is put back as cancel() does
+        and the outcome is refused."""
         self.pin.is_outlier = False  # placed by hand now
-        setup = self.setup
-        if self.solution is not None:
-            if setup.solved.lens:
-                plate.agree(self.scene, self.cam)
-            context.view_layer.update()
-            errors = actions.measure_written(setup, self.targets)  # the dragged pin's target as it is now
-            setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
-            counted = errors
-            if len(self.lines):
-                line_errors = actions.measure_written_lines(setup, self.lines)
-                setup.lines.collection.foreach_set(
-                    "error", _errors_with(self.saved_line_errors, setup.lines.rows, line_errors)
-                )
-                counted = np.concatenate([errors, line_errors])
-            self.rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
-            actions.record(self.cam.tltc, self.solution, setup.intr, self.rms)  # unweighted: the dragged pin as one
+        setup, cam = self.setup, self.cam
+        frame = verify.frame_now(self.scene)
+        if self.solution is None:  # the camera did not move
+            if keyframe:
+                keyframes.key_camera(cam, frame, setup.paths)
+            return actions.Outcome(True, f"'{cam.name}' unchanged")
+        if setup.solved.lens:
+            plate.agree(self.scene, cam)
+        targets, lines, values = self.solved
+        written = verify.Written(setup, keyframe, saved=self.saved)
         if keyframe:
-            keyframes.key_camera(self.cam, self.scene.frame_current, setup.paths)
+            keyframes.key_camera(cam, frame, setup.paths)
+        expected = verify.expected_single(setup, self.solution, values, frame, targets=targets, weights=self.weights,
+                                          lines=lines)  # fmt: skip
+        dragged = self.grabbed()
+        try:
+            measured = verify.check_written(context, [written], [expected])[0]
+        except Refusal as e:
+            self.cancel()
+            return actions.not_done(self.scene, actions.Outcome.refused(e), [cam])
+        if self.grabbed() != dragged:  # a keyed target: the frame evaluated again put its key back
+            self._set_grabbed(dragged)
+        errors = measured.errors_for(self.targets)  # the dragged pin's target as it is now
+        setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
+        counted = errors
+        if len(self.lines):
+            line_errors = measured.line_errors if len(measured.line_errors) else actions.measure_written_lines(
+                setup, self.lines)  # fmt: skip
+            setup.lines.collection.foreach_set(
+                "error", _errors_with(self.saved_line_errors, setup.lines.rows, line_errors)
+            )
+            counted = np.concatenate([errors, line_errors])
+        self.rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
+        actions.record(cam.tltc, self.solution, setup.intr, self.rms)  # unweighted: the dragged pin as one
+        message = f"Dragged '{self.name}': rms {self.rms:.3g} px" + (", keyed" if keyframe else "")
+        if written.unkeyed:  # shown now, put back by the next frame change
+            message += "; " + verify.not_stored_text(cam, written.unkeyed)
+            cam.tltc.last_message = message
+            return actions.Outcome(True, message, "WARNING", "not_keyed")
+        return actions.Outcome(True, message)
+
+    def _set_grabbed(self, xy) -> None:
+        if self.end is None:
+            self.pin.target = xy
+        elif self.end:
+            self.pin.end = xy
+        else:
+            self.pin.start = xy
 
     def cancel(self):
         channels.restore(self.cam, self.saved)
-        if self.end is None:
-            self.pin.target = self.saved_target
-        elif self.end:
-            self.pin.end = self.saved_target
-        else:
-            self.pin.start = self.saved_target
+        self._set_grabbed(self.saved_target)
         self.setup.pins.collection.foreach_set("error", self.saved_errors)
         if len(self.saved_line_errors):
             self.setup.lines.collection.foreach_set("error", self.saved_line_errors)
@@ -341,9 +371,11 @@ class TLTC_OT_drag(bpy.types.Operator):
             context.area.tag_redraw()
             return {"RUNNING_MODAL"}
         if action == drag_state.CONFIRM:
-            self.session.confirm(context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto)
+            outcome = self.session.confirm(context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto)
             self.finish(context)
-            return {"FINISHED"}
+            if outcome.level != "INFO":
+                self.report({outcome.level}, outcome.message)
+            return {"FINISHED"} if outcome.ok else {"CANCELLED"}
         if action == drag_state.CANCEL:
             self.session.cancel()
             self.finish(context)

@@ -197,7 +197,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
         try:
             self._run = animation.AnimationRun.prepare(context, **self._arguments(context))
         except Refusal as e:
-            return _report(self, actions.Outcome.refused(e))
+            return _report(self, actions.not_done(context.scene, actions.Outcome.refused(e)))
         wm = context.window_manager
         wm.progress_begin(0, len(self._run.frames))
         self._timer = wm.event_timer_add(0.001, window=context.window)

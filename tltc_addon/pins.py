@@ -15,6 +15,20 @@ from .refusals import Refusal
 # A target this many frame widths off the frame is a typing error (or inf stored as FLT_MAX).
 _FAR_TARGET = 1e3
 _RANGE = re.compile(r"^(-?\d+)(?:-(-?\d+))?$")  # '12', '12-16', '-3--1'
+# Modifiers after which a mesh's first vertices are still its own, in their order: those that move
+# vertices or change only their data, and those that add theirs after the originals (checked on
+# Blender 4.2 and 5.0 by tests/blender/test_verify.py). A pin names a vertex by its index in the
+# mesh, and the evaluated mesh is read at that index; Python has no map from evaluated vertices to
+# original ones (CD_ORIGINDEX is not exposed), so when the evaluated mesh has another number of
+# vertices and a modifier not in this list (Mask, Decimate, Weld, Bevel, Boolean, Geometry Nodes,
+# ...) is on, the index may name another vertex: refused (pin_vertices_renumbered).
+KEEP_INDICES = frozenset({
+    "ARMATURE", "CAST", "CURVE", "DISPLACE", "HOOK", "LAPLACIANDEFORM", "LATTICE", "MESH_DEFORM", "SHRINKWRAP",
+    "SIMPLE_DEFORM", "SMOOTH", "CORRECTIVE_SMOOTH", "LAPLACIANSMOOTH", "SURFACE_DEFORM", "WARP", "WAVE", "CLOTH",
+    "SOFT_BODY", "COLLISION", "SURFACE", "PARTICLE_SYSTEM", "DATA_TRANSFER", "NORMAL_EDIT", "WEIGHTED_NORMAL",
+    "UV_PROJECT", "UV_WARP", "VERTEX_WEIGHT_EDIT", "VERTEX_WEIGHT_MIX", "VERTEX_WEIGHT_PROXIMITY", "TRIANGULATE",
+    "SUBSURF", "MULTIRES", "MIRROR", "ARRAY", "SOLIDIFY", "EDGE_SPLIT",
+})  # fmt: skip
 
 
 def label(pin, index: int) -> str:
@@ -158,6 +172,19 @@ def _evaluated_coordinates(ev, obj) -> np.ndarray:
     return column(ev.data.vertices, "co", 3)
 
 
+def renumbering(obj, evaluated_count: int):
+    """The modifier of obj that may leave its evaluated vertices numbered otherwise than its own
+    (the evaluated mesh has evaluated_count vertices), or None when the indices are its own: the
+    same number of vertices, or only modifiers of KEEP_INDICES."""
+    if evaluated_count == _vertex_count(obj):
+        return None
+    editing = obj.mode == "EDIT"
+    for mod in obj.modifiers:
+        if mod.show_viewport and (mod.show_in_editmode or not editing) and mod.type not in KEEP_INDICES:
+            return mod
+    return None
+
+
 def _first(mask, ks, idx) -> tuple[int, int]:
     """(place in the set, vertex index) of the first of an object's pins that mask selects."""
     j = int(np.argmax(mask))
@@ -207,6 +234,15 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
                 "(was the mesh edited after pinning?): re-pin it",
             )
         co = _evaluated_coordinates(ev, obj)
+        mod = renumbering(obj, len(co))
+        if mod is not None:
+            k, v = _first(on_vertex, ks, idx)
+            raise Refusal(
+                "pin_vertices_renumbered",
+                f"{pinset.label(k)}: modifier '{mod.name}' of '{obj.name}' removes or renumbers its vertices "
+                f"({len(co)} of {count} left), so vertex {v} of what Blender shows is not vertex {v} of the mesh: "
+                "apply the modifier, or disable it in viewports while solving, or pin another object",
+            )
         gone = on_vertex & (idx >= len(co))
         if np.any(gone):
             k, v = _first(gone, ks, idx)
@@ -241,7 +277,8 @@ class EvaluatedVertices:
             return None
         co = self._co.get(obj.name_full)
         if co is None:
-            co = self._co[obj.name_full] = _evaluated_coordinates(ev, obj)
+            co = _evaluated_coordinates(ev, obj)
+            self._co[obj.name_full] = co = co if renumbering(obj, len(co)) is None else np.zeros((0, 3))
         if index >= len(co):
             return None
         return M[:3, :3] @ co[index] + M[:3, 3]

@@ -4,8 +4,8 @@ they are solved as one problem (core.solve_views): one focal length (and the len
 clips' distortion when solved) shared by all, each camera with its own pins (and its own Clip) and
 keeping its own pose. What is solved, and how, is the active camera's setting; each camera's own
 set-up is the one every solve goes through (solve_setup.build), so each refuses what it would refuse
-alone. Every camera is written, then measured as written (actions.write_checked): when one differs,
-all are put back."""
+alone. Every camera is written (and keyed), then measured as Blender evaluates it
+(verify.check_written): when one misses, all are put back."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .. import core
-from . import actions, channels, keyframes, refusals, solve_setup
+from . import actions, channels, keyframes, refusals, solve_setup, verify
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -57,9 +57,16 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
     scene is left exactly as it was."""
     try:
         cam = refusals.active_camera(context.scene)
+    except Refusal as e:
+        return actions.not_done(context.scene, Outcome.refused(e))
+
+    def refused(outcome):  # the record of every camera of the set says what failed
+        return actions.not_done(context.scene, outcome, set_cameras(context.scene, cam))
+
+    try:
         setups, skipped = _setups(context, set_cameras(context.scene, cam), keyframe)
     except Refusal as e:
-        return Outcome.refused(e)
+        return refused(Outcome.refused(e))
     first = setups[0]
     settings = first.settings
     robust, threshold = settings.robust, settings.outlier_threshold
@@ -78,31 +85,31 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
                                weights=[s.weights for s in setups], robust=robust, threshold=threshold,
                                **options)  # fmt: skip
     except ValueError as e:
-        return Outcome.error(f"Cannot solve the cameras of '{cam.data.name}' together: {e}", "cannot_solve")
+        return refused(Outcome.error(f"Cannot solve the cameras of '{cam.data.name}' together: {e}", "cannot_solve"))
     if not sol.converged:
-        return Outcome.error(
+        return refused(Outcome.error(
             f"The joint solve of the cameras of '{cam.data.name}' did not converge ({sol.message}; rms {sol.rms:.3g} "
             "px): the cameras are unchanged. Check the pins' targets, or solve each camera on its own",
             "not_converged",
-        )
-    saved = [channels.snapshot(s.cam) for s in setups]
-    measured = []
-    try:
+        ))
+    frame = verify.frame_now(context.scene)
+    writes, expected = [], []
+    try:  # every camera written (and keyed), then every one measured as Blender evaluates it
         for k, setup in enumerate(setups):
             inliers = None if sol.inliers is None else np.asarray(sol.inliers[k], bool)
             r = sol.residuals[k]
             one = SimpleNamespace(camera=sol.cameras[k], errors=np.hypot(r[:, 0], r[:, 1]), inliers=inliers)
-            measured.append(actions.write_checked(context, setup, one, saved[k]))
+            written, e = actions.write_solution(setup, one, keyframe=keyframe, frame=frame)
+            writes.append(written)
+            expected.append(e)
+        measured = [m.errors for m in verify.check_written(context, writes, expected)]
     except Refusal as e:
-        for setup, snap in reversed(list(zip(setups, saved, strict=True))):
-            channels.restore(setup.cam, snap)
+        for written in reversed(writes):
+            written.undo(context.view_layer)
         context.view_layer.update()
-        return Outcome.refused(e)
-    frame = context.scene.frame_current
+        return refused(Outcome.refused(e))
     total2, count, outliers = 0.0, 0, []
     for k, (setup, errors) in enumerate(zip(setups, measured, strict=True)):
-        if keyframe:
-            keyframes.key_camera(setup.cam, frame, setup.paths)
         inliers = np.ones(len(errors), bool) if sol.inliers is None else np.asarray(sol.inliers[k], bool)
         actions.set_pin_errors(setup, errors, inliers)
         used = inliers & (setup.weights > 0.0)
@@ -132,9 +139,16 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
     if rms > actions.POOR_FIT_PX:
         message = "The pins cannot all be matched: " + message
         level = "WARNING"
+    code = "poor_fit" if rms > actions.POOR_FIT_PX else ""
+    unkeyed = [w for w in writes if w.unkeyed]
+    if unkeyed:  # shown now, put back by the next frame change
+        message += "; " + verify.not_stored_text(unkeyed[0].setup.cam, unkeyed[0].unkeyed)
+        if len(unkeyed) > 1:
+            message += f" (and the same for {len(unkeyed) - 1} other camera{'s' * (len(unkeyed) > 2)})"
+        level, code = "WARNING", code or "not_keyed"
     for setup in setups:
         setup.settings.last_message = message
-    return Outcome(True, message, level, "poor_fit" if rms > actions.POOR_FIT_PX else "")
+    return Outcome(True, message, level, code)
 
 
 def _record(setup, sol, rms) -> None:

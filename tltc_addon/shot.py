@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import core
-from . import actions, bridge, channels, pins, plate, refusals
+from . import actions, bridge, channels, pins, plate, refusals, verify
 from .animation import (
     FIXED,
     ON_TARGET_PX,
@@ -171,6 +171,7 @@ class ShotRun(AnimationRun):
             )
             outcome = AnimationOutcome(False, text, "WARNING", "stopped", stopped=True)
             outcome.failures = list(tally.failures)
+            actions.clear_record(cam, text)
             return outcome
         if not self.views:
             return self._error("Solve Animation solved no frame: the camera is unchanged" + tally.failure_text(),
@@ -191,36 +192,55 @@ class ShotRun(AnimationRun):
             self._key_values(sol)
         except (Refusal, FrameFailure) as e:
             return self._error(str(e), getattr(e, "code", "not_finite"))
-        # Everything checked: write it.
+        # Everything checked: write it, then measure every frame as Blender evaluates it.
+        keys = verify.Keys(cam, self.setup.paths)
         self.keys.write(cam, len(self.frames), (self.frame_start, self.frame_end))
         if lens:
             plate.write(settings.clip, lens)
-        outliers = self._tally(sol, inliers)
+        self.expected = self._expected(sol, inliers)
+        measured, undone = self._check(keys, (self.frame_start, self.frame_end))
+        if all(m is None for m in measured):
+            return self._none_kept(keys, undone)
+        outliers = self._tally(sol, inliers, measured)
         tally.iterations = sol.iterations  # of the joint solve
         tally.write_errors(self.setup.pins, settings)
         self._record(sol)
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
             plate.agree(self.scene, cam)
-        text = (f"Solved '{cam.name}' on {len(self.views)} of frames {self.frame_start}-{self.frame_end} with a "
-                f"{name} lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
-        text += outliers + tally.failure_text()
+        kept = len(self.views) - len(undone)
+        text = (f"Solved '{cam.name}' on {kept} of frames {self.frame_start}-{self.frame_end} with a {name} "
+                f"lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
+        text += outliers + tally.failure_text() + verify.undone_text(cam, undone)
         poor = settings.last_rms > actions.POOR_FIT_PX
         if poor:  # keyed, as a single solve writes its best fit, but not called solved
             zoom = " (a zooming lens? set the Lens to Zoom)" if self.lens_mode == FIXED else ""
             text = f"The pins cannot all be matched{zoom}: " + text[0].lower() + text[1:]
         settings.last_message = text
-        level = "WARNING" if (tally.failures or outliers or poor) else "INFO"
+        level = "WARNING" if (tally.failures or outliers or poor or undone) else "INFO"
         return AnimationOutcome(
             True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, self.frame_end),
-            failures=list(tally.failures),
+            failures=list(tally.failures), undone=list(undone),
         )
 
     def _error(self, text, code) -> AnimationOutcome:
         self._restore_frame()
         outcome = AnimationOutcome.error(text, code)
         outcome.failures = list(self.tally.failures)
+        actions.clear_record(self.cam, text)
         return outcome
+
+    def _expected(self, sol, inliers) -> list:
+        """What every frame read must show once keyed (verify.Expected): its pins, points, targets,
+        the joint solve's errors there, and the channel values keyed."""
+        out = []
+        for view, r, inl in zip(self.views, sol.residuals, inliers, strict=True):
+            values = {p: self.keys.values[p][view.index] for p in self.setup.paths}
+            out.append(verify.Expected(
+                float(self.frames[view.index]), view.active, view.points, view.targets, np.hypot(r[:, 0], r[:, 1]),
+                np.asarray(inl, bool) & (view.weights > 0.0), values=values, index=view.index,
+            ))  # fmt: skip
+        return out
 
     def _solve_joint(self) -> tuple:
         """(core.ViewsSolution, per view (k,) bool inliers). Robust: each frame's own RANSAC (in
@@ -283,15 +303,18 @@ class ShotRun(AnimationRun):
             self.keys.put(i, values)
             compat = tuple(values[path])
 
-    def _tally(self, sol, inliers) -> str:
-        """Each pin's errors over the frames where it counted, and the frames it was left out on
-        (pin.outlier_frames, pin.outlier_frame_list); the report's sentence on those."""
+    def _tally(self, sol, inliers, measured) -> str:
+        """Each pin's errors (as measured once keyed) over the frames kept where it counted, and the
+        frames it was left out on (pin.outlier_frames, pin.outlier_frame_list); the report's sentence
+        on those."""
         pinset = self.setup.pins
         m = len(pinset)
         out_frames = [[] for _ in range(m)]
-        for view, r, inl in zip(self.views, sol.residuals, inliers, strict=True):
-            errors = np.hypot(r[:, 0], r[:, 1])
-            self.tally.solved(view.active[inl], errors[inl], 0)
+        self.tally.err2[:], self.tally.seen[:] = 0.0, 0
+        for view, inl, got in zip(self.views, inliers, measured, strict=True):
+            if got is None:  # not kept
+                continue
+            self.tally.solved(view.active[inl], got.errors[inl], 0)
             frame = int(self.frames[view.index])
             for j in view.active[~inl]:
                 out_frames[int(j)].append(frame)

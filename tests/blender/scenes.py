@@ -99,7 +99,8 @@ def nudge_camera(cam, degrees=6.0, move=0.4, lens_factor=1.15):
 
 
 def camera_state(cam):
-    """Everything a failed solve must leave exactly as it was."""
+    """Everything of the camera a failed solve must leave exactly as it was (its record of the last
+    solve, cam.tltc.last_message and the pins' errors, then says what failed: record_cleared)."""
     return (
         tuple(cam.location),
         tuple(cam.rotation_euler),
@@ -110,9 +111,14 @@ def camera_state(cam):
         tuple(map(tuple, cam.matrix_world)),
         cam.animation_data is not None and cam.animation_data.action is not None,
         cam.data.animation_data is not None and cam.data.animation_data.action is not None,
-        cam.tltc.last_rms,
-        tuple(p.error for p in cam.tltc.pins),
     )
+
+
+def record_cleared(cam, message):
+    """After a solve that was not done: the camera's record is the failure's, not the last success's."""
+    settings = cam.tltc
+    return (settings.last_message == message and settings.last_rms == -1.0
+            and all(p.error == -1.0 and not p.is_outlier for p in settings.pins))  # fmt: skip
 
 
 def fcurves(id_data):

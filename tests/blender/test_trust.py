@@ -19,6 +19,7 @@ from scenes import (
     pin_pixel_errors,
     pin_vertices,
     pinned_rig,
+    record_cleared,
 )
 
 
@@ -32,6 +33,7 @@ def refused(cam, code):
     before = repr(camera_state(cam))
     outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
     assert not outcome.ok and outcome.code == code, outcome.message
+    assert record_cleared(cam, outcome.message)
     with pytest.raises(RuntimeError):
         bpy.ops.tltc.solve(keyframe=False)
     assert repr(camera_state(cam)) == before

@@ -1,0 +1,335 @@
+"""The trust matrix (issue 19): scene features by solve paths. Each cell builds a small scene (a
+mesh of box points, a camera on a known path whose pins' targets are keyed where that camera sees
+them, on frames 1-4), adds one feature, runs one path, and checks the result with Blender's own
+projection (world_to_camera_view after frame_set, the pinned vertices read from the mesh as the
+user made it), never with the add-on's numbers. Every cell must be:
+- right: on every frame concerned, Blender's camera puts each pin where the add-on says it does
+  (a run: on its targets, the shot being exact);
+- refused: the outcome not ok, every camera and its keys exactly as they were;
+- a warning that names the cause: the frames kept right, those not kept with their keys as they
+  were (a run), or the result right as it shows now (written without a key).
+Anything else is WRONG and fails the test. A row is one line of ROWS, a column one line of COLUMNS."""
+
+import math
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+import pytest
+from bpy_extras.object_utils import world_to_camera_view
+
+from scenes import add_camera, add_mesh, addon, aim, box_points, camera_state, fcurves, nudge_camera
+
+FRAMES = (1, 4)
+PINNED = range(2, 10)  # vertices 0 and 1 are the ones a Mask modifier removes
+RIGHT_PX = 0.06  # Blender's error and the add-on's may differ by the write tolerance (0.05 px)
+
+
+def truth_eye(frame):
+    return (7.0 + 0.3 * (frame - 1), -6.0 + 0.2 * (frame - 1), 4.0 + 0.1 * (frame - 1))
+
+
+def pin_world(obj, index):
+    """Where the pinned vertex is: the mesh as the user made it, placed where Blender evaluates the object."""
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    return ev.matrix_world @ obj.data.vertices[index].co
+
+
+def blender_errors(scene, cam, targets=None):
+    """(m,) each enabled pin's distance to its target (or `targets`), pixels, by Blender's projection."""
+    r = scene.render
+    W, H = r.resolution_x * r.resolution_percentage / 100.0, r.resolution_y * r.resolution_percentage / 100.0
+    ev = cam.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    out = []
+    for k, pin in enumerate(p for p in cam.tltc.pins if p.enabled):
+        v = world_to_camera_view(scene, ev, pin_world(pin.object, pin.vertex))
+        t = pin.target if targets is None else targets[k]
+        out.append(math.hypot((v.x - t[0]) * W, (v.y - t[1]) * H) if v.z > 0 else math.inf)
+    return np.array(out)
+
+
+def keys_state(cam):
+    """Every key of the camera and its data, every property that a key has."""
+    out = []
+    for id_data in (cam, cam.data):
+        for fc in fcurves(id_data):
+            points = tuple((tuple(k.co), tuple(k.handle_left), tuple(k.handle_right), k.interpolation,
+                            k.handle_left_type, k.handle_right_type) for k in fc.keyframe_points)  # fmt: skip
+            out.append((fc.data_path, fc.array_index, len(fc.modifiers), points))
+    return sorted(out)
+
+
+def keyed_at(cam, frame):
+    """The keys of the camera and its data on one frame."""
+    out = [(path, index, [p for p in points if abs(p[0][0] - frame) < 1e-3])
+           for path, index, _mods, points in keys_state(cam)]  # fmt: skip
+    return sorted(o for o in out if o[2])
+
+
+def frame_to(scene, frame):
+    whole = math.floor(frame)
+    scene.frame_set(int(whole), subframe=frame - whole)
+
+
+def base(shared=False, frames=FRAMES):
+    """The scene every row starts from: the camera at a pose near frame 1's truth, unkeyed; its
+    pins' targets keyed on every frame of `frames` where the truth sees them; with `shared`, a
+    second camera on the same camera data with its own pins."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 1280, 720
+    scene.frame_start, scene.frame_end = frames
+    rng = np.random.default_rng(7)
+    mesh = add_mesh("Set", box_points(rng, 12))
+    cam = add_camera(lens=35.0)
+    for i in PINNED:
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"Set:{i}", mesh, i
+    for f in range(frames[0], frames[1] + 1):
+        scene.frame_set(f)
+        aim(cam, truth_eye(f))
+        for pin in cam.tltc.pins:
+            v = world_to_camera_view(scene, cam, pin_world(mesh, pin.vertex))
+            pin.target = (v.x, v.y)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    aim(cam, truth_eye(1))
+    nudge_camera(cam, degrees=3.0, move=0.2, lens_factor=1.1)
+    cameras = [cam]
+    if shared:
+        other = bpy.data.objects.new("Other", cam.data)
+        scene.collection.objects.link(other)
+        saved = cam.data.lens
+        cam.data.lens = 35.0
+        aim(other, (-6.0, -7.0, 4.5))
+        for i in PINNED:
+            pin = other.tltc.pins.add()
+            pin.name, pin.object, pin.vertex = f"Set:{i}", mesh, i
+            v = world_to_camera_view(scene, other, pin_world(mesh, i))
+            pin.target = (v.x, v.y)
+        cam.data.lens = saved
+        other.rotation_euler.z += 0.03
+        cameras.append(other)
+    bpy.context.view_layer.update()
+    return scene, cam, mesh, cameras
+
+
+# The features: each adds one thing to the base scene (at frame 1, the camera at its start) --------
+
+
+def plain(scene, cam, mesh):
+    pass
+
+
+def keyed_influence(scene, cam, mesh):
+    """A rig hand-off: Copy Location onto an empty, its influence keyed 0 at frame 1, 1 at the last."""
+    rig = bpy.data.objects.new("Rig", None)
+    scene.collection.objects.link(rig)
+    rig.location = (6.5, -6.5, 4.5)
+    c = cam.constraints.new("COPY_LOCATION")
+    c.target = rig
+    c.influence = 0.0
+    c.keyframe_insert("influence", frame=1)
+    c.influence = 1.0
+    c.keyframe_insert("influence", frame=scene.frame_end)
+    scene.frame_set(1)
+
+
+def child_of_camera(scene, cam, mesh):
+    """The pinned mesh follows the camera: a Child Of constraint targeting it (set where it is)."""
+    c = mesh.constraints.new("CHILD_OF")
+    c.target = cam
+    c.inverse_matrix = cam.matrix_world.inverted()
+    bpy.context.view_layer.update()
+
+
+def driven_by_lens(scene, cam, mesh):
+    """The pinned mesh's location driven by the camera's lens (zero where the lens is now)."""
+    fc = mesh.driver_add("location", 0)
+    var = fc.driver.variables.new()
+    var.name, var.type = "lens", "SINGLE_PROP"
+    var.targets[0].id_type = "CAMERA"
+    var.targets[0].id = cam.data
+    var.targets[0].data_path = "lens"
+    fc.driver.expression = f"(lens - {cam.data.lens:.6f}) * 0.05"
+    bpy.context.view_layer.update()
+
+
+def noise_on_keys(scene, cam, mesh):
+    """The camera's location keyed at frame 1 with a Noise modifier on each of its F-curves."""
+    cam.keyframe_insert("location", frame=1)
+    for fc in fcurves(cam):
+        if fc.data_path == "location":
+            fc.modifiers.new("NOISE").strength = 0.2
+    scene.frame_set(1)
+
+
+def keyed_camera(scene, cam, mesh):
+    """The camera keyed at frame 1 (location, rotation, lens)."""
+    cam.keyframe_insert("location", frame=1)
+    cam.keyframe_insert("rotation_euler", frame=1)
+    cam.data.keyframe_insert("lens", frame=1)
+
+
+def keyed_twice(scene, cam, mesh):
+    """The camera keyed at frames 1 and 2, apart: a solve at 1.5 keyed at 1 would miss there."""
+    keyed_camera(scene, cam, mesh)
+    cam.location.x += 0.3
+    cam.data.lens *= 1.05
+    cam.keyframe_insert("location", frame=2)
+    cam.data.keyframe_insert("lens", frame=2)
+    scene.frame_set(1)
+
+
+def mask(scene, cam, mesh):
+    """A Mask modifier on the pinned mesh removes vertices 0 and 1: the evaluated mesh's vertex 2
+    is the mesh's vertex 4."""
+    group = mesh.vertex_groups.new(name="Keep")
+    group.add(list(range(2, 12)), 1.0, "REPLACE")
+    mesh.modifiers.new("Mask", "MASK").vertex_group = "Keep"
+    bpy.context.view_layer.update()
+
+
+@dataclass
+class Row:
+    name: str
+    build: object  # (scene, cam, mesh) -> None
+    names: tuple = ()  # what a warning (or a refusal) must name
+    keyframe: bool = True  # single-frame paths: key the result
+    frame: float = 1.0  # single-frame paths: the frame solved
+
+
+ROWS = [
+    Row("plain", plain),
+    Row("Copy Location, influence keyed", keyed_influence, ("Copy Location",)),
+    Row("pinned mesh Child Of the camera", child_of_camera, ("Child Of",)),
+    Row("pinned mesh driven by the lens", driven_by_lens, ("driver",)),
+    Row("Noise on the camera's keys", noise_on_keys, ("Noise",)),
+    Row("keyed camera, not keying", keyed_camera, ("not stored until it is keyed",), keyframe=False),
+    Row("keyed camera, keying", keyed_camera),
+    Row("subframe 1.5, keys at 1 and 2", keyed_twice, frame=1.5),
+    Row("Mask on the pinned mesh", mask, ("Mask",)),
+]
+
+
+# The paths: each runs one solve and returns its outcome ------------------------------------------
+
+
+def solve_camera(row):
+    return addon("actions").solve_camera(bpy.context, keyframe=row.keyframe)
+
+
+def run(lens_mode):
+    def path(row):
+        return addon("animation").solve_animation(bpy.context, frame_start=FRAMES[0], frame_end=FRAMES[1],
+                                                  lens_mode=lens_mode)  # fmt: skip
+
+    return path
+
+
+def shared(row):
+    return addon("shared_lens").solve_shared(bpy.context, keyframe=row.keyframe)
+
+
+def drag(row):
+    """A drag of the first pin by 13 px, released (DragSession, as the modal operator drives it)."""
+    refusal = addon("refusals").Refusal
+    cam = bpy.context.scene.camera
+    try:
+        session = addon("drag").DragSession(bpy.context, cam.tltc.pins[0])
+    except refusal as e:
+        return addon("actions").Outcome.refused(e)
+    x, y = cam.tltc.pins[0].target
+    session.move_to((x + 0.01, y + 0.005))
+    return session.confirm(bpy.context, keyframe=row.keyframe)
+
+
+@dataclass
+class Column:
+    name: str
+    run: object  # (row) -> Outcome
+    frames: bool = False  # a run over FRAMES (else one frame, the row's)
+    shared: bool = False  # the scene has a second camera on the same camera data
+
+
+COLUMNS = [
+    Column("Solve Camera", solve_camera),
+    Column("Per Frame", run("PER_FRAME"), frames=True),
+    Column("Fixed", run("FIXED"), frames=True),
+    Column("Zoom", run("ZOOM"), frames=True),
+    Column("Shared Lens", shared, shared=True),
+    Column("Drag", drag),
+]
+
+
+def verdict(row, column):
+    """One cell: (outcome word, detail)."""
+    scene, cam, mesh, cameras = base(column.shared)
+    row.build(scene, cam, mesh)
+    frame_to(scene, row.frame)
+    before = [(repr(camera_state(c)), keys_state(c)) for c in cameras]
+    frames = range(FRAMES[0], FRAMES[1] + 1) if column.frames else [row.frame]
+    keyed_before = {f: keyed_at(cam, f) for f in frames}
+    outcome = column.run(row)
+    shown = {c.name: [tuple(p.target) for p in c.tltc.pins] for c in cameras}  # the targets as the path left them
+    if not outcome.ok:
+        unchanged = [(repr(camera_state(c)), keys_state(c)) for c in cameras] == before
+        if not unchanged:
+            return "WRONG", f"refused, but the scene changed: {outcome.message}"
+        return "refused", outcome.message
+    named = outcome.level == "WARNING" and any(n in outcome.message for n in row.names)
+    undone = {u.frame for u in getattr(outcome, "undone", [])}
+    worst = 0.0
+    for f in frames:
+        if f in undone:
+            frame_to(scene, f)
+            if keyed_at(cam, f) != keyed_before[f]:
+                return "WRONG", f"frame {f} not kept, but its keys changed: {outcome.message}"
+            continue
+        if outcome.code == "not_keyed":
+            bpy.context.view_layer.update()  # as it shows now: the warning says a frame change loses it
+        else:
+            frame_to(scene, f)
+        for c in cameras:
+            if column.frames:  # the shot is exact: on target
+                worst = max(worst, float(blender_errors(scene, c).max()))
+            else:  # where the add-on says each pin is
+                blender = blender_errors(scene, c, shown[c.name])
+                reported = np.array([p.error for p in c.tltc.pins if p.enabled])
+                worst = max(worst, float(np.max(np.abs(blender - reported))))
+    if not worst <= RIGHT_PX:
+        return "WRONG", f"{outcome.level} '{outcome.message}', Blender's camera {worst:.3g} px off"
+    if named:
+        return "warning", outcome.message
+    if undone:
+        return "WRONG", f"frames not kept, but the warning names no cause: {outcome.message}"
+    return "right", outcome.message
+
+
+def table(cells) -> str:
+    width = max(len(r.name) for r in ROWS)
+    head = " " * width + " | " + " | ".join(f"{c.name:^12}" for c in COLUMNS)
+    lines = [head, "-" * len(head)]
+    for r in ROWS:
+        lines.append(f"{r.name:<{width}} | " + " | ".join(f"{cells[r.name, c.name][0]:^12}" for c in COLUMNS))
+    return "\n".join(lines)
+
+
+def test_every_cell_is_right_refused_or_a_warning_naming_the_cause(installed, capsys):
+    cells = {(r.name, c.name): verdict(r, c) for r in ROWS for c in COLUMNS}
+    with capsys.disabled():
+        print(f"\nTrust matrix, Blender {bpy.app.version_string}:\n{table(cells)}")
+    wrong = {k: v[1] for k, v in cells.items() if v[0] == "WRONG"}
+    assert not wrong, "\n".join(f"{r} x {c}: {why}" for (r, c), why in wrong.items())
+    assert all(cells["plain", c.name][0] == "right" for c in COLUMNS), table(cells)
+
+
+@pytest.mark.parametrize("row", ROWS[1:], ids=[r.name for r in ROWS[1:]])
+def test_the_matrix_rows_each_bite_somewhere(installed, row):
+    """A feature of the matrix that changes nothing on any path would test nothing: each row's
+    feature is seen (refused or warned about) on at least one path, except keying and subframes,
+    which are right when done right."""
+    if row.build in (keyed_camera, keyed_twice) and row.keyframe:
+        pytest.skip("right on every path when keyed")
+    outcomes = [verdict(row, c)[0] for c in COLUMNS]
+    assert any(o in ("refused", "warning") for o in outcomes), outcomes

@@ -1,0 +1,515 @@
+"""One check of what every solve writes, on every path (Solve Camera, every lens mode of Solve
+Animation, the shared solve, the end of a drag): after writing and keying, the frame is evaluated
+again as Blender evaluates it (scene.frame_set of the frame solved, subframe included), the pins'
+points are read again (a pinned object may depend on the camera), the camera is taken as evaluated
+(its constraints, drivers, keys and F-curve modifiers) and every pin is measured from scratch.
+What misses by more than the solve's own error plus TOLERANCE_PX is undone (the camera's channels
+and keys put back), naming what moves it where that can be told: a constraint, a driver, an
+F-curve modifier, keys that put another value back, a pinned object that depends on the camera.
+
+A single solve (or a drag, or the shared solve) is refused as a whole; a run undoes the frames
+that miss and keeps the others (check_run)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import bpy
+import numpy as np
+
+from .. import core
+from . import bridge, channels, keyframes, line_pins, pins, plate
+from .refusals import Refusal
+
+# The camera as written (through Blender's float32 matrices and properties) may miss the pins by
+# this much more than the solve did before it counts as a different camera.
+TOLERANCE_PX = 0.05
+# Keys this close (frames) to a frame are on it.
+_EPS = 1e-4
+# A run's check passes over its frames at most this many times (a frame undone can change another).
+_PASSES = 3
+
+
+@dataclass
+class Expected:
+    """What one camera written at one frame must show: the pins taking part (places in the set's
+    pins), their points as solved (k, 3 world) and targets (k, 2 core pixels), the solve's own
+    errors there (k,) and which of them the check holds to the solve (inliers with a weight); the
+    same for the lines taking part (None without); the channel values written (by data path);
+    `index`: the frame's place in a run."""
+
+    frame: float
+    active: np.ndarray
+    points: np.ndarray
+    targets: np.ndarray
+    solved: np.ndarray
+    counted: np.ndarray
+    lines: line_pins.LineArrays | None = None
+    line_solved: np.ndarray | None = None
+    line_counted: np.ndarray | None = None
+    values: dict | None = None
+    index: int = 0
+
+
+@dataclass
+class Measured:
+    """One camera measured at one frame as Blender evaluates it: each pin's and line's error in
+    pixels (inf: behind the camera, or not readable), the points read again, the camera read back,
+    and by how much each counted pin (and line) misses more than the solve did."""
+
+    errors: np.ndarray
+    line_errors: np.ndarray
+    excess: np.ndarray
+    line_excess: np.ndarray
+    points: np.ndarray | None
+    camera: core.Camera | None
+    unreadable: str = ""  # why the pins could not be read again
+
+    @property
+    def worst(self) -> float:
+        both = np.concatenate([self.excess, self.line_excess])
+        if not both.size:
+            return 0.0
+        return float(np.max(np.where(np.isnan(both), np.inf, both)))
+
+    @property
+    def ok(self) -> bool:
+        return self.worst <= TOLERANCE_PX
+
+    def errors_for(self, targets) -> np.ndarray:
+        """(k,) the pins' errors against other targets (core pixels), through the camera measured."""
+        if self.camera is None or self.points is None:
+            return np.full(len(targets), np.inf)
+        return _pin_errors(self.camera, self.points, targets)
+
+
+def frame_now(scene) -> float:
+    """The scene's frame, subframe included (what a solve at the current frame solves, and keys)."""
+    return scene.frame_current + scene.frame_subframe
+
+
+def evaluate(scene, frame: float) -> None:
+    """Evaluate the scene at `frame` (a float: its subframe) as a frame change does."""
+    whole = math.floor(frame)
+    scene.frame_set(int(whole), subframe=float(frame - whole))
+
+
+def evaluated_camera(depsgraph, setup) -> core.Camera:
+    """The core camera of the setup's camera as the depsgraph evaluates it (constraints, drivers,
+    keys and F-curve modifiers applied), with its clip's lens read back."""
+    cam = setup.cam
+    ev = cam.evaluated_get(depsgraph)
+    intr = bridge.camera_data_to_intrinsics(setup.scene.render, ev.data)
+    camera = bridge.world_to_core(ev.matrix_world, intr)
+    return bridge.with_distortion(camera, plate.distortion(setup.scene, cam) if setup.solved.lens else None)
+
+
+def _pin_errors(camera, points, targets) -> np.ndarray:
+    d = camera.project(points) - targets
+    err = np.hypot(d[:, 0], d[:, 1])
+    if not camera.orthographic:
+        err[camera.to_camera(points)[:, 2] <= 0.0] = np.inf
+    return err
+
+
+def measure(depsgraph, setup, expected: Expected) -> Measured:
+    """Measure one camera's pins (and lines) from scratch in the scene as evaluated now: the points
+    read again, the camera as evaluated."""
+    k = len(expected.active)
+    n = len(expected.lines) if expected.lines is not None else 0
+    camera = evaluated_camera(depsgraph, setup)
+    try:
+        points = pins.world_positions(depsgraph, setup.pins, setup.cam)[expected.active]
+        lines = None
+        if n:
+            now = line_pins.read(depsgraph, setup.lines, setup.intr, setup.cam)
+            lines = replace(expected.lines, ends=now.ends, dirs=now.dirs)  # the segments as solved
+    except Refusal as e:
+        inf = np.full(k, np.inf)
+        return Measured(inf, np.full(n, np.inf), np.where(expected.counted, np.inf, 0.0),
+                        np.where(expected.line_counted, np.inf, 0.0) if n else np.zeros(0), None, camera,
+                        e.message)  # fmt: skip
+    errors = _pin_errors(camera, points, expected.targets)
+    excess = np.where(expected.counted, errors - expected.solved, 0.0)
+    line_errors, line_excess = np.zeros(0), np.zeros(0)
+    if n:
+        line_errors = lines.measure(camera)
+        line_excess = np.where(expected.line_counted, line_errors - expected.line_solved, 0.0)
+    return Measured(errors, line_errors, excess, line_excess, points, camera)
+
+
+# What moves it -------------------------------------------------------------------------------
+
+
+def _curves(id_data, path) -> list:
+    return [fc for fc in keyframes._existing_fcurves(id_data) if fc.data_path == path]
+
+
+def _channel_cause(owner, path, frame) -> str:
+    """Why a channel of the camera does not hold the value written at `frame`."""
+    ad = owner.animation_data
+    if ad is not None and any(d.data_path == path and not d.mute for d in ad.drivers):
+        return f"a driver sets its {path}"
+    curves = _curves(owner, path)
+    modifiers = [m for fc in curves for m in fc.modifiers if not m.mute]
+    if modifiers:
+        kinds = ", ".join(dict.fromkeys(m.type.replace("_", " ").title() for m in modifiers))
+        return f"an F-curve modifier ({kinds}) on its {path} changes the value keyed"
+    if curves and not any(np.any(np.abs(_column(fc.keyframe_points, "co")[:, 0] - frame) < _EPS) for fc in curves):
+        return f"its {path} is keyed on other frames, whose keys put their value back at frame {frame:g}"
+    return f"its animation sets its {path}"
+
+
+def _depends(obj, cam) -> str:
+    """How a pinned object follows the camera, for the report."""
+    for o in _chain(obj):
+        for c in o.constraints:
+            if c.enabled and getattr(c, "target", None) == cam:
+                return f"follows camera '{cam.name}': constraint '{c.name}' of '{o.name}' targets it"
+        ad = o.animation_data
+        for d in ad.drivers if ad is not None else ():
+            if any(t.id in (cam, cam.data) for v in d.driver.variables for t in v.targets):
+                return f"follows camera '{cam.name}': a driver on {d.data_path} of '{o.name}' reads it"
+    return "moved once the camera was written (it depends on the camera)"
+
+
+def _chain(obj):
+    while obj is not None:
+        yield obj
+        obj = obj.parent
+
+
+def causes(setup, expected: Expected, measured: Measured) -> list[str]:
+    """What moves the camera (or its pins) away from the solve, where it can be told."""
+    if measured.unreadable:
+        return [measured.unreadable]
+    cam, out = setup.cam, []
+    before, now = expected.points, measured.points
+    scale = 1.0 + np.abs(before).max(axis=1) if len(before) else np.zeros(0)
+    moved = np.flatnonzero(np.linalg.norm(now - before, axis=1) > 1e-5 * scale)
+    named = {}
+    for j in moved:
+        k = int(expected.active[j])
+        obj = setup.pins.items[k].object
+        named.setdefault(obj.name_full, (obj, k))
+    for obj, k in named.values():
+        out.append(f"{setup.pins.label(k)} is on '{obj.name}', which {_depends(obj, cam)}")
+    on = [c for c in cam.constraints if c.enabled and c.influence > 0.0]
+    if on and channels.is_constrained(cam):
+        animated = keyframes.animated_paths(cam)
+        names = ", ".join(f"'{c.name}'" + (" with its influence keyed" if c.path_from_id("influence") in animated
+                                           else "") for c in on)  # fmt: skip
+        out.append(f"its constraints ({names}) change it")
+    for path, value in (expected.values or {}).items():
+        owner = cam.data if path in channels.DATA_PATHS else cam
+        now_value = np.ravel(np.asarray(getattr(owner, path), dtype=float))
+        want = np.ravel(np.asarray(value, dtype=float))
+        if not np.allclose(now_value, want, rtol=1e-5, atol=1e-6):
+            out.append(_channel_cause(owner, path, expected.frame))
+    return out or ["something else in the scene moves the camera or its pins"]
+
+
+def worst_text(setup, expected: Expected, measured: Measured) -> str:
+    """'Pin 'a' by 12.3 px' (or a line) for what misses most, beyond the solve's own error."""
+    labels = [setup.pins.label(int(k)) for k in expected.active]
+    values = list(measured.excess)
+    if len(measured.line_excess):
+        labels += [setup.lines.label(k) for k in range(len(measured.line_excess))]
+        values += list(measured.line_excess)
+    values = np.where(np.isnan(values), np.inf, values)
+    j = int(np.argmax(values))
+    return f"{labels[j]} by {px(float(values[j]))}"
+
+
+def px(value: float) -> str:
+    """A miss in pixels as a person reads it (no scientific notation)."""
+    if not math.isfinite(value):
+        return "an unknown amount (behind the camera, or not readable)"
+    return f"{value:.3g} px" if value < 100.0 else f"{value:.0f} px"
+
+
+def refusal_text(setup, expected, measured) -> str:
+    cam = setup.cam
+    return (
+        f"Camera '{cam.name}' as Blender evaluates it misses {worst_text(setup, expected, measured)} more than "
+        f"the solve ({'; '.join(causes(setup, expected, measured))}): the camera is unchanged. Disable what moves "
+        "it, or lock what it sets"
+    )
+
+
+# Putting keys back ---------------------------------------------------------------------------
+
+_PAIRS = ("co", "handle_left", "handle_right")
+_KINDS = (
+    ("interpolation", np.int32), ("handle_left_type", np.int32), ("handle_right_type", np.int32),
+    ("easing", np.int32), ("type", np.int32), ("amplitude", float), ("back", float), ("period", float),
+    ("select_control_point", bool), ("select_left_handle", bool), ("select_right_handle", bool),
+)  # fmt: skip
+
+
+def _column(points, attr, dtype=float) -> np.ndarray:
+    width = 2 if attr in _PAIRS else 1
+    buf = np.empty(len(points) * width, dtype=dtype)
+    points.foreach_get(attr, buf)
+    return buf.reshape(-1, 2) if width == 2 else buf
+
+
+def _read_points(points) -> dict:
+    out = {attr: _column(points, attr) for attr in _PAIRS}
+    out.update((attr, _column(points, attr, dtype)) for attr, dtype in _KINDS)
+    return out
+
+
+def _add_points(fc, saved: dict, which) -> None:
+    """Add the saved keys `which` (a mask) to the F-curve, every property as it was."""
+    n = int(np.count_nonzero(which))
+    if not n:
+        return
+    points = fc.keyframe_points
+    kept = len(points)
+    points.add(n)
+    for attr, dtype in [(a, float) for a in _PAIRS] + list(_KINDS):
+        arr = _column(points, attr, dtype)
+        arr[kept:] = saved[attr][which]
+        points.foreach_set(attr, arr.ravel())
+
+
+def _remove_points(fc, mask) -> None:
+    points = fc.keyframe_points
+    for i in np.flatnonzero(mask)[::-1]:
+        points.remove(points[int(i)], fast=True)
+
+
+class Keys:
+    """The keys of the camera's channels `paths` (channels.solved_paths) as they are, to put back
+    after keying: all of them and the animation data they live in (restore), or those on some
+    frames of a run (restore_frames)."""
+
+    def __init__(self, cam, paths):
+        self.cam = cam
+        self.paths = list(paths)
+        self.actions = {a.as_pointer() for a in bpy.data.actions}
+        self.had = []  # per owner (camera, its data): (animation data?, action or None, its slots' identifiers)
+        for owner in self._owners():
+            ad = owner.animation_data
+            action = ad.action if ad is not None else None
+            slots = {s.identifier for s in getattr(action, "slots", ())} if action is not None else set()
+            self.had.append((ad is not None, action, slots))
+        self.curves = []  # (owner 0 or 1, path, index, saved keys or None when there was no F-curve)
+        for path in self.paths:
+            k = int(path in channels.DATA_PATHS)
+            owner = self._owners()[k]
+            value = getattr(owner, path)
+            size = len(value) if hasattr(value, "__len__") else 1
+            for index in range(size):
+                fc = self._find(owner, path, index)
+                self.curves.append((k, path, index, None if fc is None else _read_points(fc.keyframe_points)))
+
+    def _owners(self):
+        return (self.cam, self.cam.data)
+
+    @staticmethod
+    def _find(owner, path, index):
+        for fc in keyframes._existing_fcurves(owner):
+            if fc.data_path == path and fc.array_index == index:
+                return fc
+        return None
+
+    def restore_frames(self, frames, frame_range) -> None:
+        """Put back the keys as they were on `frames` (whole frames of a run that keyed
+        frame_range, inclusive): the run's keys there removed, the ones it replaced there added."""
+        frames = np.asarray(sorted(frames), dtype=float)
+        if not len(frames):
+            return
+        lo, hi = frame_range[0] - _EPS, frame_range[1] + _EPS
+        for k, path, index, saved in self.curves:
+            fc = self._find(self._owners()[k], path, index)
+            if fc is None:
+                continue
+            co = _column(fc.keyframe_points, "co")[:, 0]
+            _remove_points(fc, np.min(np.abs(co[:, None] - frames[None, :]), axis=1) < _EPS)
+            if saved is not None:
+                s = saved["co"][:, 0]
+                _add_points(fc, saved, (s >= lo) & (s <= hi) & np.isin(np.floor(s + 0.5), frames))
+            fc.update()
+
+    def restore(self) -> None:
+        """Put back every key and the animation data as they were."""
+        for k, path, index, saved in self.curves:
+            owner = self._owners()[k]
+            fc = self._find(owner, path, index)
+            if fc is None:
+                continue
+            if saved is None:
+                keyframes._fcurves(owner, None).remove(fc)
+                continue
+            _remove_points(fc, np.ones(len(fc.keyframe_points), bool))
+            _add_points(fc, saved, np.ones(len(saved["co"]), bool))
+            fc.update()
+        for owner, (had_data, action, _slots) in zip(self._owners(), self.had, strict=True):
+            ad = owner.animation_data
+            if ad is None:
+                continue
+            if action is None and ad.action is not None:
+                given, slot = ad.action, getattr(ad, "action_slot", None)
+                ad.action = None
+                if slot is not None and given.as_pointer() in self.actions and not self._slot_was(given, slot):
+                    given.slots.remove(slot)  # Blender 4.4+: the slot keying made in an action that was there
+            if not had_data:
+                owner.animation_data_clear()
+        for action in list(bpy.data.actions):
+            if action.as_pointer() not in self.actions and action.users == 0:
+                bpy.data.actions.remove(action)
+
+    def _slot_was(self, action, slot) -> bool:
+        return any(a is not None and a.as_pointer() == action.as_pointer() and slot.identifier in slots
+                   for _h, a, slots in self.had)  # fmt: skip
+
+
+def animated(cam, paths) -> list[str]:
+    """The channels of `paths` that are already animated (keyed): written without a key, the next
+    frame change puts their keys back."""
+    on_object = keyframes.animated_paths(cam)
+    on_data = keyframes.animated_paths(cam.data)
+    return [p for p in paths if p in (on_data if p in channels.DATA_PATHS else on_object)]
+
+
+_NAMES = {"location": "location", "rotation_euler": "rotation", "rotation_quaternion": "rotation",
+          "rotation_axis_angle": "rotation", "lens": "focal length", "ortho_scale": "orthographic scale",
+          "shift_x": "shift", "shift_y": "shift"}  # fmt: skip
+
+
+def not_stored_text(cam, paths) -> str:
+    """The report's (and the panel's) sentence for a result written on keyed channels without keying."""
+    names = list(dict.fromkeys(_NAMES.get(p, p) for p in paths))
+    what = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+    return (
+        f"not stored until it is keyed: the {what} of camera '{cam.name}' {'is' if len(names) == 1 else 'are'} "
+        "keyed, and the next frame change puts the keys back (key it, or solve with Keyframe on)"
+    )
+
+
+# A single solve, the shared solve and a drag: one frame, refused as a whole --------------------
+
+
+class Written:
+    """A camera whose solved channels are being written (and keyed) at one frame: what to put back.
+    Create it before writing; `values` are the channel values written."""
+
+    def __init__(self, setup, keyframe: bool, saved=None):
+        self.setup, self.keyframe = setup, keyframe
+        self.saved = channels.snapshot(setup.cam) if saved is None else saved
+        self.keys = Keys(setup.cam, setup.paths) if keyframe else None
+        self.unkeyed = [] if keyframe else animated(setup.cam, setup.paths)
+        self.values = {}
+
+    def undo(self, view_layer) -> None:
+        if self.keys is not None:
+            self.keys.restore()
+            view_layer.update()  # the keys evaluated again first: then the values as they were on top
+        channels.restore(self.setup.cam, self.saved)
+
+
+def expected_single(setup, sol, values, frame, targets=None, weights=None, lines=None) -> Expected:
+    """A single solve's Expected (every pin of the set, its targets or `targets`, its weights or
+    `weights`; its lines or `lines`, as solved)."""
+    m = len(setup.pins)
+    weights = setup.weights if weights is None else weights
+    counted = weights > 0.0
+    if getattr(sol, "inliers", None) is not None:
+        counted = counted & np.asarray(sol.inliers, bool)
+    lines = setup.line_arrays if lines is None else lines
+    line_solved = line_counted = None
+    if lines is not None and len(lines) and hasattr(sol, "edge_residuals"):
+        line_solved = lines.errors(sol)
+        line_counted = (lines.weights() > 0.0) & lines.inliers(sol)
+    else:
+        lines = None
+    return Expected(float(frame), np.arange(m), setup.points, setup.targets if targets is None else targets,
+                    np.asarray(sol.errors, float), counted, lines, line_solved, line_counted,
+                    {p: values[p] for p in setup.paths})  # fmt: skip
+
+
+def check_written(context, written: list, expected: list) -> list:
+    """Evaluate the frame again (unless that would put back keys of channels written without a
+    key: they are measured as they show now) and measure each camera written. When one misses,
+    undo all of them and raise Refusal("written_differs") naming what moves it. Returns the
+    Measured of each."""
+    scene = context.scene
+    if any(w.unkeyed for w in written):
+        context.view_layer.update()
+    else:
+        evaluate(scene, expected[0].frame)
+    depsgraph = context.evaluated_depsgraph_get()
+    measured = [measure(depsgraph, w.setup, e) for w, e in zip(written, expected, strict=True)]
+    for w, e, m in zip(written, expected, measured, strict=True):
+        if not m.ok:
+            text = refusal_text(w.setup, e, m)
+            for each in reversed(written):
+                each.undo(context.view_layer)
+            context.view_layer.update()
+            raise Refusal("written_differs", text)
+    return measured
+
+
+# A run: every keyed frame, the frames that miss undone -----------------------------------------
+
+
+@dataclass
+class Undone:
+    """A frame of a run whose keys were put back: what missed, by how much, and why."""
+
+    frame: int
+    worst: float
+    what: str  # 'Pin 'a' by 12 px'
+    why: str  # the causes, joined
+
+
+def check_run(scene, view_layer, setup, expected: list, keys: Keys, frame_range) -> tuple[list, list]:
+    """Evaluate every frame of a run that was solved (Expected per frame) after its keys were
+    written, and put back the keys of the frames that miss (they are as they were before the run).
+    Returns (Measured per Expected, None where undone; the Undone frames). When a frame still misses
+    after _PASSES passes, every frame is undone."""
+    measured = [None] * len(expected)
+    undone, out = [], []
+    pending = list(range(len(expected)))
+    for _ in range(_PASSES):
+        bad = []
+        for i in pending:
+            e = expected[i]
+            evaluate(scene, e.frame)
+            m = measure(view_layer.depsgraph, setup, e)
+            if m.ok:
+                measured[i] = m
+            else:
+                measured[i] = None
+                bad.append(i)
+                if i not in undone:
+                    undone.append(i)
+                    out.append(Undone(int(round(e.frame)), m.worst, worst_text(setup, e, m),
+                                      "; ".join(causes(setup, e, m))))  # fmt: skip
+        if not bad:
+            return measured, sorted(out, key=lambda u: u.frame)
+        keys.restore_frames([round(expected[i].frame) for i in bad], frame_range)
+        pending = [i for i in pending if i not in bad]
+    return [None] * len(expected), sorted(out, key=lambda u: u.frame)  # still missing: nothing kept
+
+
+def undone_text(cam, undone: list) -> str:
+    """'; 11 frames not kept (their keys are as they were before the run), where camera 'Camera' as
+    Blender evaluates it misses the pins: frames 2-12: Pin 'a' by 300 px at worst (its constraints
+    ('Copy Location') change it)'."""
+    if not undone:
+        return ""
+    groups = {}
+    for u in undone:
+        groups.setdefault(u.why, []).append(u)
+    parts = []
+    for why, group in groups.items():
+        worst = max(group, key=lambda u: u.worst if math.isfinite(u.worst) else math.inf)
+        frames = pins.frames_to_text([u.frame for u in group])
+        parts.append(f"frame{'s' * (len(group) > 1)} {frames}: {worst.what}{' at worst' * (len(group) > 1)} ({why})")
+    n = len(undone)
+    return (f"; {n} frame{'s' * (n > 1)} not kept (their keys are as they were before the run), where camera "
+            f"'{cam.name}' as Blender evaluates it misses the pins: " + "; ".join(parts))  # fmt: skip
