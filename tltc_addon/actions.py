@@ -224,7 +224,7 @@ def write_solution(setup, sol, *, keyframe: bool, frame: float) -> tuple:
         plate.agree(setup.scene, cam)
     if keyframe:
         keyframes.key_camera(cam, frame, setup.paths)
-    return written, verify.expected_single(setup, sol, values, frame)
+    return written, verify.expected_single(setup, sol, values, frame, held=written.held())
 
 
 def write_checked(context, setup, sol, *, keyframe: bool = False) -> tuple:

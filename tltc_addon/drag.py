@@ -195,15 +195,12 @@ class DragSession:
         if keyframe:
             keyframes.key_camera(cam, frame, setup.paths)
         expected = verify.expected_single(setup, self.solution, values, frame, targets=targets, weights=self.weights,
-                                          lines=lines)  # fmt: skip
-        dragged = self.grabbed()
+                                          lines=lines, held=written.held())  # fmt: skip
         try:
             measured = verify.check_written(context, [written], [expected])[0]
         except Refusal as e:
             self.cancel()
             return actions.not_done(self.scene, actions.Outcome.refused(e), [cam])
-        if self.grabbed() != dragged:  # a keyed target: the frame evaluated again put its key back
-            self._set_grabbed(dragged)
         errors = measured.errors_for(self.targets)  # the dragged pin's target as it is now
         setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
         counted = errors

@@ -36,8 +36,9 @@ class Expected:
     """What one camera written at one frame must show: the pins taking part (places in the set's
     pins), their points as solved (k, 3 world) and targets (k, 2 core pixels), the solve's own
     errors there (k,) and which of them the check holds to the solve (inliers with a weight); the
-    same for the lines taking part (None without); the channel values written (by data path);
-    `index`: the frame's place in a run."""
+    same for the lines taking part (None without); the channel values written (by data path) and
+    those of the channels not solved, as the solve read them (`held`); `index`: the frame's place in
+    a run."""
 
     frame: float
     active: np.ndarray
@@ -50,6 +51,7 @@ class Expected:
     line_counted: np.ndarray | None = None
     values: dict | None = None
     index: int = 0
+    held: dict | None = None
 
 
 @dataclass
@@ -171,7 +173,8 @@ def _depends(obj, cam) -> str:
         for d in ad.drivers if ad is not None else ():
             if any(t.id in (cam, cam.data) for v in d.driver.variables for t in v.targets):
                 return f"follows camera '{cam.name}': a driver on {d.data_path} of '{o.name}' reads it"
-    return "moved once the camera was written (it depends on the camera)"
+    return ("is elsewhere once the frame is evaluated again: it depends on the camera, or it was moved without a key "
+            "and its keys put it back (key it first)")
 
 
 def _chain(obj):
@@ -201,13 +204,26 @@ def causes(setup, expected: Expected, measured: Measured) -> list[str]:
         names = ", ".join(f"'{c.name}'" + (" with its influence keyed" if c.path_from_id("influence") in animated
                                            else "") for c in on)  # fmt: skip
         out.append(f"its constraints ({names}) change it")
-    for path, value in (expected.values or {}).items():
-        owner = cam.data if path in channels.DATA_PATHS else cam
-        now_value = np.ravel(np.asarray(getattr(owner, path), dtype=float))
-        want = np.ravel(np.asarray(value, dtype=float))
-        if not np.allclose(now_value, want, rtol=1e-5, atol=1e-6):
-            out.append(_channel_cause(owner, path, expected.frame))
+    for written, values in ((True, expected.values), (False, expected.held)):
+        for path, value in (values or {}).items():
+            owner = cam.data if path in channels.DATA_PATHS else cam
+            now_value = np.ravel(np.asarray(getattr(owner, path), dtype=float))
+            want = np.ravel(np.asarray(value, dtype=float))
+            if not np.allclose(now_value, want, rtol=1e-5, atol=1e-6):
+                out.append(_channel_cause(owner, path, expected.frame) if written else _held_cause(owner, path))
     return out or ["something else in the scene moves the camera or its pins"]
+
+
+def _held_cause(owner, path) -> str:
+    """Why a channel of the camera that was not solved is not what the solve read."""
+    name = _NAMES.get(path, path)
+    ad = owner.animation_data
+    if ad is not None and any(d.data_path == path and not d.mute for d in ad.drivers):
+        return f"a driver sets its {name}"
+    if _curves(owner, path):
+        return (f"its {name}, not solved, was changed without a key, and its keys put it back once the frame was "
+                "evaluated again (key it first)")  # fmt: skip
+    return f"something sets its {name}"
 
 
 def worst_text(setup, expected: Expected, measured: Measured) -> str:
@@ -296,6 +312,7 @@ class Keys:
             action = ad.action if ad is not None else None
             slots = {s.identifier for s in getattr(action, "slots", ())} if action is not None else set()
             self.had.append((ad is not None, action, slots))
+        self.groups = [{g.name for g in bag.groups} if bag is not None else set() for bag in map(_bag, self._owners())]
         self.curves = []  # (owner 0 or 1, path, index, saved keys or None when there was no F-curve)
         for path in self.paths:
             k = int(path in channels.DATA_PATHS)
@@ -347,6 +364,11 @@ class Keys:
             _remove_points(fc, np.ones(len(fc.keyframe_points), bool))
             _add_points(fc, saved, np.ones(len(saved["co"]), bool))
             fc.update()
+        for owner, groups in zip(self._owners(), self.groups, strict=True):  # groups keying made, now empty
+            bag = _bag(owner)
+            for group in list(bag.groups) if bag is not None else ():
+                if group.name not in groups and not len(group.channels):
+                    bag.groups.remove(group)
         for owner, (had_data, action, _slots) in zip(self._owners(), self.had, strict=True):
             ad = owner.animation_data
             if ad is None:
@@ -365,6 +387,15 @@ class Keys:
     def _slot_was(self, action, slot) -> bool:
         return any(a is not None and a.as_pointer() == action.as_pointer() and slot.identifier in slots
                    for _h, a, slots in self.had)  # fmt: skip
+
+
+def _bag(owner):
+    """What holds the owner's F-curves and their groups (Blender 4.2: its action; 4.4+: its slot's
+    channelbag), or None when it has none."""
+    ad = owner.animation_data
+    if ad is None or ad.action is None or getattr(ad, "action_slot", True) is None:
+        return None
+    return keyframes._fcurves(owner, None).data
 
 
 def animated(cam, paths) -> list[str]:
@@ -404,6 +435,11 @@ class Written:
         self.unkeyed = [] if keyframe else animated(setup.cam, setup.paths)
         self.values = {}
 
+    def held(self) -> dict:
+        """The values of the channels not solved, as they were before writing."""
+        paths = set(self.setup.paths) | {channels.CLIP}
+        return {p: v for p, v in self.saved.items() if p not in paths}
+
     def undo(self, view_layer) -> None:
         if self.keys is not None:
             self.keys.restore()
@@ -411,9 +447,9 @@ class Written:
         channels.restore(self.setup.cam, self.saved)
 
 
-def expected_single(setup, sol, values, frame, targets=None, weights=None, lines=None) -> Expected:
+def expected_single(setup, sol, values, frame, targets=None, weights=None, lines=None, held=None) -> Expected:
     """A single solve's Expected (every pin of the set, its targets or `targets`, its weights or
-    `weights`; its lines or `lines`, as solved)."""
+    `weights`; its lines or `lines`, as solved; `held`: the values of the channels not solved)."""
     m = len(setup.pins)
     weights = setup.weights if weights is None else weights
     counted = weights > 0.0
@@ -428,7 +464,7 @@ def expected_single(setup, sol, values, frame, targets=None, weights=None, lines
         lines = None
     return Expected(float(frame), np.arange(m), setup.points, setup.targets if targets is None else targets,
                     np.asarray(sol.errors, float), counted, lines, line_solved, line_counted,
-                    {p: values[p] for p in setup.paths})  # fmt: skip
+                    {p: values[p] for p in setup.paths}, held=held)  # fmt: skip
 
 
 def check_written(context, written: list, expected: list) -> list:
@@ -440,7 +476,10 @@ def check_written(context, written: list, expected: list) -> list:
     if any(w.unkeyed for w in written):
         context.view_layer.update()
     else:
+        inputs = [_inputs(w.setup.cam) for w in written]
         evaluate(scene, expected[0].frame)
+        for w, saved in zip(written, inputs, strict=True):  # targets set without a key stay as the solve read them
+            _put_back(w.setup.cam, saved)
     depsgraph = context.evaluated_depsgraph_get()
     measured = [measure(depsgraph, w.setup, e) for w, e in zip(written, expected, strict=True)]
     for w, e, m in zip(written, expected, measured, strict=True):
@@ -451,6 +490,21 @@ def check_written(context, written: list, expected: list) -> list:
             context.view_layer.update()
             raise Refusal("written_differs", text)
     return measured
+
+
+def _inputs(cam) -> list:
+    """The camera's pins' targets and lines' ends in the image, as they are (frame coordinates)."""
+    settings = cam.tltc
+    places = ((settings.pins, "target"), (settings.lines, "start"), (settings.lines, "end"))
+    return [(collection, attr, pins.column(collection, attr, 2)) for collection, attr in places if len(collection)]
+
+
+def _put_back(cam, inputs) -> None:
+    """Set again the targets and line ends that the frame evaluated again changed (keyed ones that
+    were moved without a key: a solve must not lose them)."""
+    for collection, attr, saved in inputs:
+        if not np.array_equal(pins.column(collection, attr, 2), saved):
+            collection.foreach_set(attr, saved.ravel())
 
 
 # A run: every keyed frame, the frames that miss undone -----------------------------------------

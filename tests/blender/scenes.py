@@ -134,6 +134,19 @@ def fcurves(id_data):
     return list(bag.fcurves) if bag else []
 
 
+def fcurve_groups(id_data):
+    """The names of the F-curve groups of an ID's action (its slot's channelbag on Blender 4.4+)."""
+    ad = id_data.animation_data
+    if ad is None or ad.action is None:
+        return ()
+    try:
+        from bpy_extras.anim_utils import action_get_channelbag_for_slot
+    except ImportError:
+        return tuple(g.name for g in ad.action.groups)
+    bag = action_get_channelbag_for_slot(ad.action, ad.action_slot)
+    return tuple(g.name for g in bag.groups) if bag else ()
+
+
 def keyed_value(id_data, path, index, frame):
     for fc in fcurves(id_data):
         if fc.data_path == path and fc.array_index == index:

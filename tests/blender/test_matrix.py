@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from bpy_extras.object_utils import world_to_camera_view
 
-from scenes import add_camera, add_mesh, addon, aim, box_points, camera_state, fcurves, nudge_camera
+from scenes import add_camera, add_mesh, addon, aim, box_points, camera_state, fcurve_groups, fcurves, nudge_camera
 
 FRAMES = (1, 4)
 PINNED = range(2, 10)  # vertices 0 and 1 are the ones a Mask modifier removes
@@ -49,9 +49,10 @@ def blender_errors(scene, cam, targets=None):
 
 
 def keys_state(cam):
-    """Every key of the camera and its data, every property that a key has."""
+    """Every key of the camera and its data, every property that a key has, and their groups."""
     out = []
     for id_data in (cam, cam.data):
+        out.append(("groups", id_data.name, 0, tuple(sorted(fcurve_groups(id_data)))))
         for fc in fcurves(id_data):
             points = tuple((tuple(k.co), tuple(k.handle_left), tuple(k.handle_right), k.interpolation,
                             k.handle_left_type, k.handle_right_type) for k in fc.keyframe_points)  # fmt: skip
@@ -62,7 +63,7 @@ def keys_state(cam):
 def keyed_at(cam, frame):
     """The keys of the camera and its data on one frame."""
     out = [(path, index, [p for p in points if abs(p[0][0] - frame) < 1e-3])
-           for path, index, _mods, points in keys_state(cam)]  # fmt: skip
+           for path, index, _mods, points in keys_state(cam) if path != "groups"]  # fmt: skip
     return sorted(o for o in out if o[2])
 
 

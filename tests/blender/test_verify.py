@@ -249,3 +249,32 @@ def test_a_solve_not_done_leaves_no_record_of_the_last_success(installed):
     outcome = session.confirm(bpy.context, keyframe=False)
     assert not outcome.ok and outcome.code == "written_differs" and record_cleared(cam, outcome.message)
     assert tuple(cam.tltc.pins[0].target) == target
+
+
+def test_a_target_moved_without_a_key_stays_where_it_was_put(installed):
+    """The check evaluates the frame again, which puts keyed values back: the pins' targets the
+    solve read are set again, so a target moved by hand (not keyed) is not lost by solving."""
+    scene, cam, mesh, _ = base()
+    pin = cam.tltc.pins[3]
+    moved = (pin.target[0] + 0.004, pin.target[1] - 0.003)
+    pin.target = moved
+    outcome = solve()
+    assert outcome.ok, outcome.message
+    assert tuple(pin.target) == pytest.approx(moved, abs=1e-7)
+    assert np.abs(blender_errors(scene, cam) - np.array([p.error for p in cam.tltc.pins])).max() < RIGHT_PX
+
+
+def test_a_keyed_channel_not_solved_changed_without_a_key_is_refused(installed):
+    """The lens (keyed) changed by hand and held: a pose solved for it would be off once the keys put
+    the lens back."""
+    scene, cam, mesh, _ = base()
+    keyed_camera(scene, cam, mesh)
+    cam.data.lens = 35.0  # the truth's, not keyed
+    cam.tltc.solve_focal = False
+    outcome = unchanged_by(cam, solve)
+    assert "focal length, not solved, was changed without a key" in outcome.message, outcome.message
+    cam.data.keyframe_insert("lens", frame=1)  # keyed as the sentence says: then it solves
+    outcome = solve()
+    assert outcome.ok and outcome.level == "INFO", outcome.message
+    frame_to(scene, 1)
+    assert blender_errors(scene, cam).max() < RIGHT_PX
