@@ -278,3 +278,29 @@ def test_a_keyed_channel_not_solved_changed_without_a_key_is_refused(installed):
     assert outcome.ok and outcome.level == "INFO", outcome.message
     frame_to(scene, 1)
     assert blender_errors(scene, cam).max() < RIGHT_PX
+
+
+def test_a_frame_not_kept_gets_back_the_keys_it_had(installed):
+    """The run replaces the keys in its range; on a frame not kept the keys it replaced come back,
+    every property as it was (one between two frames too), and the run's key there goes."""
+    scene, cam, mesh, _ = base()
+    keyed_influence(scene, cam, mesh)
+    for f, x in ((3.0, 9.0), (3.3, 9.5), (6.0, 10.0)):
+        cam.location.x = x
+        cam.keyframe_insert("location", index=0, frame=f)
+    location = [fc for fc in fcurves(cam) if fc.data_path == "location" and fc.array_index == 0][0]
+    location.keyframe_points[1].interpolation = "LINEAR"
+    before = keys_state(cam)
+    frame_to(scene, 1)
+    outcome = animate("PER_FRAME", (1, 4))
+    assert outcome.ok and [u.frame for u in outcome.undone] == [2, 3, 4], outcome.message
+    after = keys_state(cam)
+    old = [e for e in before if e[0] == "location" and e[1] == 0][0][3]
+    new = [e for e in after if e[0] == "location" and e[1] == 0][0][3]
+    # The run's key at frame 1, the rest as they were (automatic handles follow their new neighbour).
+    assert [(p[0], *p[3:]) for p in new[1:]] == [(p[0], *p[3:]) for p in old] and new[0][0][0] == 1.0
+    for path, index, _mods, points in after:
+        if path in ("location", "rotation_euler") and (path, index) != ("location", 0):
+            assert [p[0][0] for p in points] == [1.0]  # new channels: the frame kept only
+    frame_to(scene, 1)
+    assert blender_errors(scene, cam).max() < RIGHT_PX
