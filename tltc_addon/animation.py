@@ -412,8 +412,8 @@ class AnimationRun:
         line_solved = line_counted = None
         if lines is not None and len(lines):
             line_solved, line_counted = lines.errors(sol), (lines.weights() > 0.0) & lines.inliers(sol)
-        self.expected.append(verify.Expected(
-            float(frame), active, points, targets, np.asarray(sol.errors, float), weights > 0.0,
+        self.expected.append(verify.Expected(  # the points only to tell which moved: single precision
+            float(frame), active, points.astype(np.float32), targets, np.asarray(sol.errors, float), weights > 0.0,
             lines if line_solved is not None else None, line_solved, line_counted,
             {p: values[p] for p in setup.paths}, self.index,
         ))  # fmt: skip
