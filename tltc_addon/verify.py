@@ -19,7 +19,7 @@ import bpy
 import numpy as np
 
 from .. import core
-from . import bridge, channels, keyframes, line_pins, pins, plate
+from . import bridge, channels, keyframes, line_pins, pins, plate, versions
 from .refusals import Refusal
 
 # The camera as written (through Blender's float32 matrices and properties) may miss the pins by
@@ -145,7 +145,7 @@ def measure(depsgraph, setup, expected: Expected) -> Measured:
 
 
 def _curves(id_data, path) -> list:
-    return [fc for fc in keyframes._existing_fcurves(id_data) if fc.data_path == path]
+    return [fc for fc in versions.fcurves(id_data) if fc.data_path == path]
 
 
 def _channel_cause(owner, path, frame) -> str:
@@ -310,7 +310,7 @@ class Keys:
         for owner in self._owners():
             ad = owner.animation_data
             action = ad.action if ad is not None else None
-            slots = {s.identifier for s in getattr(action, "slots", ())} if action is not None else set()
+            slots = {s.identifier for s in action.slots} if action is not None and versions.LAYERED_ACTIONS else set()
             self.had.append((ad is not None, action, slots))
         self.groups = [{g.name for g in bag.groups} if bag is not None else set() for bag in map(_bag, self._owners())]
         self.curves = []  # (owner 0 or 1, path, index, saved keys or None when there was no F-curve)
@@ -328,7 +328,7 @@ class Keys:
 
     @staticmethod
     def _find(owner, path, index):
-        for fc in keyframes._existing_fcurves(owner):
+        for fc in versions.fcurves(owner):
             if fc.data_path == path and fc.array_index == index:
                 return fc
         return None
@@ -359,7 +359,7 @@ class Keys:
             if fc is None:
                 continue
             if saved is None:
-                keyframes._fcurves(owner, None).remove(fc)
+                versions.ensure_fcurves(owner).remove(fc)
                 continue
             _remove_points(fc, np.ones(len(fc.keyframe_points), bool))
             _add_points(fc, saved, np.ones(len(saved["co"]), bool))
@@ -374,10 +374,10 @@ class Keys:
             if ad is None:
                 continue
             if action is None and ad.action is not None:
-                given, slot = ad.action, getattr(ad, "action_slot", None)
+                given, slot = ad.action, ad.action_slot if versions.LAYERED_ACTIONS else None
                 ad.action = None
                 if slot is not None and given.as_pointer() in self.actions and not self._slot_was(given, slot):
-                    given.slots.remove(slot)  # Blender 4.4+: the slot keying made in an action that was there
+                    given.slots.remove(slot)  # layered actions: the slot keying made in an action that was there
             if not had_data:
                 owner.animation_data_clear()
         for action in list(bpy.data.actions):
@@ -390,12 +390,12 @@ class Keys:
 
 
 def _bag(owner):
-    """What holds the owner's F-curves and their groups (Blender 4.2: its action; 4.4+: its slot's
-    channelbag), or None when it has none."""
+    """What holds the owner's F-curves and their groups (its action, or on layered actions its
+    slot's channelbag), or None when it has none."""
     ad = owner.animation_data
-    if ad is None or ad.action is None or getattr(ad, "action_slot", True) is None:
+    if ad is None or ad.action is None or (versions.LAYERED_ACTIONS and ad.action_slot is None):
         return None
-    return keyframes._fcurves(owner, None).data
+    return versions.ensure_fcurves(owner).data
 
 
 def animated(cam, paths) -> list[str]:

@@ -127,16 +127,11 @@ def fcurves(id_data):
 
 
 def fcurve_groups(id_data):
-    """The names of the F-curve groups of an ID's action (its slot's channelbag on Blender 4.4+)."""
-    ad = id_data.animation_data
-    if ad is None or ad.action is None:
+    """The names of the F-curve groups of an ID's action (on layered actions, of its slot's channelbag)."""
+    ad, versions = id_data.animation_data, addon("versions")
+    if ad is None or ad.action is None or (versions.LAYERED_ACTIONS and ad.action_slot is None):
         return ()
-    try:
-        from bpy_extras.anim_utils import action_get_channelbag_for_slot
-    except ImportError:
-        return tuple(g.name for g in ad.action.groups)
-    bag = action_get_channelbag_for_slot(ad.action, ad.action_slot)
-    return tuple(g.name for g in bag.groups) if bag else ()
+    return tuple(g.name for g in versions.ensure_fcurves(id_data).data.groups)
 
 
 def keyed_value(id_data, path, index, frame):
