@@ -52,8 +52,9 @@ def diagnose(points, targets, camera, *, weights=None, lock=(), solve_principal_
     return diagnose_problem(Problem(P, np.asarray(targets, dtype=float), w, frozenset(locked)), camera)
 
 
-def diagnose_problem(problem: Problem, camera) -> list[Warning]:
-    """diagnose() for a Problem."""
+def diagnose_problem(problem: Problem, camera, pins_alone=None) -> list[Warning]:
+    """diagnose() for a Problem; pins_alone: what the pins alone say of the priors' parameters
+    (prior_warnings), when the solve found it."""
     P = np.unique(problem.points[problem.active], axis=0)  # pins on one point count once
     locked = problem.locked
     n_free = len(problem.free)
@@ -90,19 +91,11 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                 )
     solved = [c for c in problem.free if c >= DISTORTION]
     if solved and not camera.orthographic and camera.distortion is not None:
-        bend = _corner_bend_sigma(problem, camera, solved)
-        if bend > _BEND:
-            names = ", ".join(camera.distortion.names[c - DISTORTION] for c in solved)
-            shown = "beyond measure" if not np.isfinite(bend) else f"by {bend:.0f} px"
-            out.append(
-                Warning(
-                    DISTORTION_UNCONSTRAINED,
-                    f"the pins cannot tell the lens distortion ({names}) apart from the focal length and pose: at 1 px "
-                    f"of pin noise its bend at the image corner is uncertain {shown}. Pin points nearer the edges "
-                    "and corners of the image, or solve fewer coefficients",
-                )
-            )
-    return out + prior_warnings(problem, camera)
+        found = unconstrained_lens(camera, _corner_bend_sigma(problem, camera, solved),
+                                   [c - DISTORTION for c in solved])  # fmt: skip
+        if found is not None:
+            out.append(found)
+    return out + prior_warnings(problem, camera, pins_alone)
 
 
 def on_one_line(P) -> bool:
@@ -113,23 +106,66 @@ def on_one_line(P) -> bool:
     return bool(s[0] > 0 and s[1] <= _LINE * s[0])
 
 
-def prior_warnings(problem: Problem, camera) -> list[Warning]:
-    """`<name>_prior_disagrees` for each prior the solved camera leaves by more than DISAGREES sigma."""
+def prior_warnings(problem: Problem, camera, pins_alone=None) -> list[Warning]:
+    """`<name>_prior_disagrees` for each prior the pins disagree with. pins_alone {name: (value,
+    sigma)}: what the pins alone say of the prior's parameter (a solve without the priors, its
+    sigma); a prior whose value lies more than DISAGREES sigma from that, both sigmas combined, is
+    reported (the solved value stays near a tight prior even when the pins say otherwise; a name the
+    pins alone do not determine is not). Without pins_alone (before a solve), the camera given
+    against the prior."""
     out = []
-    for name, z in deviations(problem.priors, camera).items() if problem.priors else ():
-        if abs(z) > DISAGREES:
-            value, sd = problem.priors[name]
-            what = "focal length" if name == "focal" else "roll"
-            if name == "roll":  # shown in degrees
-                value, sd = math.degrees(value), math.degrees(sd)
-            out.append(
-                Warning(
-                    PRIOR_DISAGREES[name],
-                    f"the pins pull the {what} {abs(z):.1f} sigma away from its prior ({value:.4g} +- {sd:.3g}): "
-                    f"check the prior, or the pins",
-                )
-            )
+    if not problem.priors:
+        return out
+    if pins_alone is None:
+        z = {name: (z, None) for name, z in deviations(problem.priors, camera).items()}
+    else:
+        z = {}
+        for name, (value, sd_alone) in pins_alone.items():
+            prior, sd = problem.priors[name]
+            z[name] = ((value - prior) / math.hypot(sd, sd_alone), (value, sd_alone))
+    for name, (score, alone) in z.items():
+        if abs(score) <= DISAGREES:
+            continue
+        value, sd = problem.priors[name]
+        what = "focal length" if name == "focal" else "roll"
+        shown = (lambda v: math.degrees(v)) if name == "roll" else (lambda v: v)
+        if alone is None:
+            text = (f"the pins pull the {what} {abs(score):.1f} sigma away from its prior ({shown(value):.4g} +- "
+                    f"{shown(sd):.3g}): check the prior, or the pins")  # fmt: skip
+        else:
+            text = (f"the pins alone put the {what} at {shown(alone[0]):.4g} +- {shown(alone[1]):.3g}, "
+                    f"{abs(score):.1f} sigma (both combined) from its prior ({shown(value):.4g} +- {shown(sd):.3g}): "
+                    "check the prior, or the pins")  # fmt: skip
+        out.append(Warning(PRIOR_DISAGREES[name], text))
     return out
+
+
+def unconstrained_lens(camera, bend, coefficients) -> Warning | None:
+    """DISTORTION_UNCONSTRAINED when `bend` (corner_bend: px at 1 px of pin noise) is above _BEND,
+    for the solved `coefficients` (indices in the camera's distortion model); else None."""
+    if not bend > _BEND:
+        return None
+    names = ", ".join(camera.distortion.names[c] for c in coefficients)
+    shown = "beyond measure" if not np.isfinite(bend) else f"by {bend:.0f} px"
+    return Warning(
+        DISTORTION_UNCONSTRAINED,
+        f"the pins cannot tell the lens distortion ({names}) apart from the focal length and pose: at 1 px "
+        f"of pin noise its bend at the image corner is uncertain {shown}. Pin points nearer the edges "
+        "and corners of the image, or solve fewer coefficients",
+    )
+
+
+def corner_bend(camera, cov, coefficients) -> float:
+    """The standard deviation, in pixels, of the distortion's displacement at the image corner for
+    the covariance `cov` of the solved `coefficients` (indices in the camera's distortion model;
+    cov in their own units, len(coefficients) square)."""
+    size = camera.distortion.image_size
+    half = (0.5 * size[0], 0.5 * size[1]) if size else tuple(abs(c) for c in camera.principal_point)
+    corner = np.array([[half[0] / camera.focal, half[1] / (camera.focal * camera.aspect)]])
+    _, _, Dk, _ = camera.distortion.apply_derivatives(corner, camera.focal, camera.aspect)
+    G = Dk[0][:, list(coefficients)] * camera.focal  # pixels per unit of each coefficient
+    var = G @ cov @ G.T
+    return float(np.sqrt(max(np.trace(var), 0.0)))
 
 
 def _corner_bend_sigma(problem: Problem, camera, solved) -> float:
@@ -149,14 +185,8 @@ def _corner_bend_sigma(problem: Problem, camera, solved) -> float:
     if s[-1] <= 1e-12 * s[0]:
         return np.inf
     cov = (Vt.T / s**2) @ Vt / np.outer(norms, norms)
-    size = camera.distortion.image_size
-    half = (0.5 * size[0], 0.5 * size[1]) if size else tuple(abs(c) for c in camera.principal_point)
-    corner = np.array([[half[0] / camera.focal, half[1] / (camera.focal * camera.aspect)]])
-    _, _, Dk, _ = camera.distortion.apply_derivatives(corner, camera.focal, camera.aspect)
     where = [list(problem.free).index(c) for c in solved]
-    G = Dk[0][:, [c - DISTORTION for c in solved]] * camera.focal  # pixels per unit of each coefficient
-    var = G @ cov[np.ix_(where, where)] @ G.T
-    return float(np.sqrt(max(np.trace(var), 0.0)))
+    return corner_bend(camera, cov[np.ix_(where, where)], [c - DISTORTION for c in solved])
 
 
 def _focal_distance_correlation(P, camera) -> float:

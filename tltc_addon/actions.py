@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -13,16 +14,23 @@ from mathutils import Vector
 
 from .. import core
 from ..core import priors as core_priors
+from ..core.diagnostics import PRIOR_DISAGREES
 from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup, verify
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
 # by hand or tracked sit within a pixel or two of where they belong, so 3 px is past their noise.
+# Pixels of the photo itself, at 100%; on a photo whose long side is below POOR_FIT_SIDE pixels,
+# its share of that side (a pin placed to a pixel there is a larger part of the frame).
 POOR_FIT_PX = 3.0
+POOR_FIT_SIDE = 1000.0
 # The camera as written (through Blender's float32 matrices and properties) may miss the pins by
 # this much more than the solve did before it counts as a different camera (verify.py checks it).
 WRITE_TOLERANCE_PX = verify.TOLERANCE_PX
 WORST_SHOWN = 3
+# A robust solve with the focal length held that leaves out at least this share of the pins asks
+# whether the held lens is the cause (held_lens_note).
+HELD_LENS_SHARE = 0.25
 
 
 @dataclass
@@ -122,6 +130,22 @@ def _lens_now(scene, cam):
     return None if lens is None else plate.camera_now(scene, cam, lens)
 
 
+def poor_fit_limit(scene, cam) -> float:
+    """The rms, in render pixels (what solves measure), above which a fit is poor: POOR_FIT_PX in
+    the photo's own pixels at 100% (its matched size, cam.tltc.photo_resolution, else the render's
+    at 100%), times long side / POOR_FIT_SIDE below a long side of POOR_FIT_SIDE pixels."""
+    r = scene.render
+    rendered = max(r.resolution_x, r.resolution_y) * r.resolution_percentage / 100.0
+    photo = tuple(cam.tltc.photo_resolution)
+    full = float(max(photo) if min(photo) > 0 else max(r.resolution_x, r.resolution_y))
+    return POOR_FIT_PX * min(1.0, full / POOR_FIT_SIDE) * rendered / full
+
+
+def poor_fit(rms, scene, cam) -> bool:
+    """Is a fit leaving `rms` render pixels poor (poor_fit_limit)?"""
+    return rms > poor_fit_limit(scene, cam)
+
+
 def worst_pins(setup, errors, count=WORST_SHOWN, line_errors=None) -> str:
     """'Pin 'a' 12.3 px, Line 'b' 8.1 px' for the pins (and lines, with their errors) with the largest errors."""
     errors = np.asarray(errors, dtype=float)
@@ -181,9 +205,9 @@ def failure(setup, sol) -> Outcome | None:
 def written_camera(setup) -> core.Camera:
     """The core camera of the camera as written into Blender: its evaluated world matrix and camera
     data, and its clip's lens distortion, read back."""
-    cam = setup.cam
-    written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(setup.scene.render, cam.data))
-    return bridge.with_distortion(written, plate.distortion(setup.scene, cam) if setup.solved.lens else None)
+    cam, render = setup.cam, setup.render or setup.scene.render  # the frame it is solved in (its photo's)
+    written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(render, cam.data))
+    return bridge.with_distortion(written, plate.distortion(setup.scene, cam, render) if setup.solved.lens else None)
 
 
 def measure_written_lines(setup, lines=None) -> np.ndarray:
@@ -221,7 +245,7 @@ def write_solution(setup, sol, *, keyframe: bool, frame: float) -> tuple:
     channels.write(cam, values, setup.paths)
     if setup.solved.lens:  # the clip's tracking camera: the solved coefficients, and agreeing with the camera
         plate.write(cam.tltc.clip, lens)
-        plate.agree(setup.scene, cam)
+        plate.agree(setup.scene, cam, setup.clip_parts)
     if keyframe:
         keyframes.key_camera(cam, frame, setup.paths)
     return written, verify.expected_single(setup, sol, values, frame, held=written.held())
@@ -318,14 +342,15 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         shown_line_errors = np.where(on, line_errors, 0.0)
     rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
     record(settings, sol, setup.intr, rms)
-    outliers = [setup.pins.label(int(k)) for k in np.flatnonzero(~inliers)] + line_outliers
+    outliers = [setup.pins.label(int(k)) for k in np.flatnonzero(~inliers)]
     keyed = ", keyed" if keyframe else ""
     start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
     n_used = int(np.count_nonzero(used))
     over = f"{n_used} pins" + (f" and {n_lines} line{'s' * (n_lines != 1)}" if n_lines else "")
     figures = f"rms {rms:.3g} px over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
     level = "INFO"
-    if rms > POOR_FIT_PX:
+    poor = poor_fit(rms, setup.scene, cam)
+    if poor:
         message = (
             f"The pins cannot all be matched: '{cam.name}' is at the best fit{start_note}, {figures}; "
             f"largest errors: {worst_pins(setup, np.where(used, errors, 0.0), line_errors=shown_line_errors)}. "
@@ -334,16 +359,23 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         level = "WARNING"
     else:
         message = f"Solved '{cam.name}'{start_note}: {figures}"
-    if outliers:
-        message += outliers_text(outliers)
+    if setup.from_clip_note:
+        message += f"; {setup.from_clip_note}"
+    code = "poor_fit" if poor else ""
+    held = held_lens_note(setup, sol)
+    if held:
+        message = f"The held focal length is the likely cause of the outliers: {held}. " + message
+        record_warnings(settings, (*sol.warnings, core.Warning("held_lens", held)))
+        code = code or "held_lens"
+    if outliers or line_outliers:
+        message += outliers_text(outliers, line_outliers)
         level = "WARNING"
     elif sol.warnings:
-        message += f"; {sol.warnings[0].message}"
+        message += f"; {warning_text(settings, sol.warnings[0], setup.intr.focal_to_blender(sol.camera.focal))}"
         level = "WARNING"
     if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
         message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
         level = "WARNING"
-    code = "poor_fit" if rms > POOR_FIT_PX else ""
     if written.unkeyed:  # shown now, put back by the next frame change
         message += "; " + verify.not_stored_text(cam, written.unkeyed)
         level, code = "WARNING", code or "not_keyed"
@@ -351,11 +383,40 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     return Outcome(True, message, level, code)
 
 
-def outliers_text(labels, shown=6) -> str:
-    """'; 2 outlier pins left out: Pin 'a', Pin 'b'' for the report (the first `shown` named)."""
-    n = len(labels)
-    more = " …" if n > shown else ""
-    return f"; {n} outlier pin{'s' * (n != 1)} left out: {', '.join(labels[:shown])}{more}"
+def held_lens_note(setup, sol) -> str:
+    """For a robust solve with the focal length held (not solved, or a focal prior of sigma 0)
+    that left out many pins (HELD_LENS_SHARE of them): when the same solve with the focal length
+    free keeps at least half of them, the sentence saying so (the held lens is then the likely
+    cause, not the pins); else ''."""
+    if sol.inliers is None or "focal" not in setup.solved.lock or setup.intr.orthographic:
+        return ""
+    used = setup.weights > 0.0
+    n, out = int(np.count_nonzero(used)), int(np.count_nonzero(used & ~sol.inliers))
+    if out < max(2, HELD_LENS_SHARE * n):
+        return ""
+    free = dataclasses.replace(setup, solved=dataclasses.replace(setup.solved, focal=True, hold_focal=False))
+    try:
+        trial = free.solve(robust=True, threshold=setup.settings.outlier_threshold)
+    except ValueError:
+        return ""
+    if failure(setup, trial) is not None or trial.inliers is None:
+        return ""
+    out_free = int(np.count_nonzero(used & ~trial.inliers))
+    if 2 * out_free > out:
+        return ""
+    held, lens = (setup.intr.focal_to_blender(c.focal) for c in (setup.start, trial.camera))
+    return (f"{out} of {n} pins were left out with the focal length held at {held:.4g} mm, {out_free} with it free "
+            f"(at {lens:.4g} mm); solve the focal length (Solve > Focal Length), or check the one held")  # fmt: skip
+
+
+def outliers_text(labels, line_labels=(), shown=6) -> str:
+    """'; 2 outlier pins and 1 outlier line left out: Pin 'a', Pin 'b', Line 'c'' for the report
+    (the first `shown` named)."""
+    counts = [f"{n} outlier {what}{'s' * (n != 1)}" for n, what in ((len(labels), "pin"), (len(line_labels), "line"))
+              if n]  # fmt: skip
+    named = [*labels, *line_labels]
+    more = " …" if len(named) > shown else ""
+    return f"; {' and '.join(counts)} left out: {', '.join(named[:shown])}{more}"
 
 
 def set_pin_errors(setup, errors, inliers) -> None:
@@ -390,6 +451,22 @@ def preview_warnings(context, cam) -> list[str]:
     notes = _preview(context, cam)
     _preview_cache[cam.name_full] = (key, tuple(notes))
     return notes
+
+
+_panel_cache: dict = {}
+
+
+def panel_cached(context, cam, what: str, compute):
+    """compute() for the panel, recomputed only after the scene changed (preview_warnings' key):
+    what the panel shows that reads every pin (the Lens on Auto: animation.auto_rule)."""
+    key = _preview_key(context.scene, cam)
+    slot = (cam.name_full, what)
+    hit = _panel_cache.get(slot)
+    if hit is not None and hit[0] == key:
+        return hit[1]
+    value = compute()
+    _panel_cache[slot] = (key, value)
+    return value
 
 
 def _preview_key(scene, cam) -> tuple:
@@ -466,15 +543,26 @@ def record(settings, sol, intr, rms=None) -> None:
     priors = sol.problem.priors if sol.problem is not None else {}
     deviation = core_priors.deviations(priors, sol.camera) if priors else {}
     settings.last_prior_deviation = (deviation.get("focal", 0.0), deviation.get("roll", 0.0))
-    record_warnings(settings, sol.warnings)
+    record_warnings(settings, sol.warnings, intr.focal_to_blender(sol.camera.focal))
 
 
-def record_warnings(settings, warnings) -> None:
+def warning_text(settings, warning, lens=None) -> str:
+    """A core warning's sentence in the camera's units: a focal length prior is cam.tltc's, in mm
+    (core has it in pixels); `lens`: the solved lens (mm), when one camera was solved."""
+    if warning.code == PRIOR_DISAGREES["focal"] and settings.use_focal_prior:
+        prior = f"{settings.focal_prior:.4g} ± {settings.focal_prior_sigma:.2g} mm"
+        where = f" in {len(warning.pins)} view(s)" if warning.pins else ""
+        at = f": they pull it to {lens:.4g} mm" if lens is not None and not warning.pins else ""
+        return f"the pins disagree with the focal length prior ({prior}){where}{at}; check the prior, or the pins"
+    return warning.message
+
+
+def record_warnings(settings, warnings, lens=None) -> None:
     """A solve's warnings (code, message) on cam.tltc.warnings, in place of the last solve's."""
     settings.warnings.clear()
     for w in warnings:
         item = settings.warnings.add()
-        item.code, item.message = w.code, w.message
+        item.code, item.message = w.code, warning_text(settings, w, lens)
 
 
 def record_joint(settings, sol, intr) -> None:

@@ -211,15 +211,22 @@ class Tally:
     def failed(self, frame: int, reason: str) -> None:
         self.failures.append((frame, reason))
 
-    def write_errors(self, pinset, settings) -> None:
-        """Each pin's rms error over the frames where it counted, the run's rms over all."""
-        errors = np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
+    def pin_errors(self) -> np.ndarray:
+        """(m,) each pin's rms error over the frames where it counted (-1 where it never did)."""
+        return np.where(self.seen > 0, np.sqrt(self.err2 / np.maximum(self.seen, 1)), -1.0)
+
+    def write_errors(self, pinset, settings, lines=None) -> None:
+        """Each pin's rms error over the frames where it counted, the run's rms over all (and over
+        the lines of `lines`, a line_pins.LineTally, as a single solve counts them)."""
+        errors = self.pin_errors()
         collection = pinset.collection
         column = pins.column(collection, "error")
         column[pinset.rows] = errors
         collection.foreach_set("error", column)
-        total = int(self.seen.sum())
-        settings.last_rms = math.sqrt(float(self.err2.sum()) / total) if total else -1.0
+        err2, total = float(self.err2.sum()), int(self.seen.sum())
+        if lines is not None:
+            err2, total = err2 + float(lines.err2.sum()), total + int(lines.seen.sum())
+        settings.last_rms = math.sqrt(err2 / total) if total else -1.0
         settings.last_iterations = self.iterations
 
     def failure_text(self) -> str:
@@ -287,6 +294,7 @@ class AnimationRun:
         scene = context.scene
         cam = refusals.active_camera(scene)
         lens_mode = cam.tltc.lens_mode if lens_mode is None else lens_mode
+        requested = lens_mode
         if lens_mode not in LENS_MODES:
             raise Refusal("unknown_lens_mode", f"Unknown lens mode {lens_mode!r}: use one of {', '.join(LENS_MODES)}")
         if mode not in MODES:
@@ -315,7 +323,7 @@ class AnimationRun:
             self = ShotRun()
         else:
             self = cls()
-        self.lens_mode = lens_mode
+        self.lens_mode, self.requested = lens_mode, requested
         self.scene, self.cam, self.mode, self.setup = scene, cam, mode, setup
         self.frame_start, self.frame_end = frame_start, frame_end
         self.frames = np.arange(frame_start, frame_end + 1)
@@ -437,7 +445,7 @@ class AnimationRun:
         if not np.any(active) and not (lines is not None and lines.counts()):
             raise FrameFailure("no pin active (intervals, disabled pins, zero weights or missing markers)")
         pins.check_targets(pinset, xy, np.flatnonzero(active))
-        intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+        intr = self.setup.intrinsics_now()
         # The clip's lens is the same on every frame: the start of every frame carries it.
         here = bridge.with_distortion(bridge.world_to_core(self.cam.matrix_world, intr), setup.distortion)
         start = self.warm.start(here, setup.solved)
@@ -447,7 +455,7 @@ class AnimationRun:
     def _hold(self) -> dict:
         """The previous frame's camera (its world pose, through this frame's parent) as channel values."""
         try:
-            intr = bridge.camera_data_to_intrinsics(self.scene.render, self.cam.data)
+            intr = self.setup.intrinsics_now()
             values = channels.all_values(self.cam, self.warm.camera, intr, channels.parent_space(self.cam),
                                          self.compat)  # fmt: skip
             if all(math.isfinite(v) for p in self.setup.paths for v in np.ravel(values[p])):
@@ -514,7 +522,7 @@ class AnimationRun:
         if all(m is None for m in measured):
             return self._none_kept(keys, undone)
         solved -= len(undone)
-        tally.write_errors(self.setup.pins, settings)
+        tally.write_errors(self.setup.pins, settings, self.line_tally)
         self.line_tally.write(self.setup.lines)
         clear_outlier_frames(self.setup.pins)
         # The single-frame figures (start, sigmas, warnings) do not describe a run: clear them.
@@ -524,29 +532,60 @@ class AnimationRun:
         settings.warnings.clear()
         self._restore_frame()
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
-            plate.agree(self.scene, cam)
+            plate.agree(self.scene, cam, self.setup.clip_parts)
+        if self.requested == AUTO:  # what Auto chose, and why (the panel shows it)
+            settings.auto_lens, settings.auto_lens_reason = PER_FRAME, auto_reason(self.setup.intr.orthographic)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
         if stopped:
             text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]
             if last < self.frame_end:
                 text += f"; frames {last + 1}-{self.frame_end} untouched"
         text += tally.failure_text() + verify.undone_text(cam, undone)
+        poor = actions.poor_fit(settings.last_rms, self.scene, cam)
+        if poor:  # keyed, as a single solve writes its best fit, but not called solved
+            worst = actions.worst_pins(self.setup, tally.pin_errors(), line_errors=self.line_tally.errors())
+            text = (f"The pins cannot all be matched: {text[0].lower() + text[1:]}; largest errors (rms over the "
+                    f"frames): {worst}. Check those pins' targets and points")  # fmt: skip
         settings.last_message = text
-        level = "WARNING" if (tally.failures or stopped or undone) else "INFO"
+        level = "WARNING" if (tally.failures or stopped or poor or undone) else "INFO"
         return AnimationOutcome(
-            True, text, level, frames=(self.frame_start, last), failures=list(tally.failures), stopped=stopped,
-            undone=list(undone),
-        )
+            True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, last),
+            failures=list(tally.failures), stopped=stopped, undone=list(undone),
+        )  # fmt: skip
 
 
 def resolve_lens_mode(lens_mode: str, setup) -> str:
     """AUTO as what it means for this run: FIXED when any pin taking part follows a clip track
     (footage: one lens filmed it) on a perspective camera, PER_FRAME otherwise (a camera animated
-    through keyed targets keeps the paper's focal length solved on every frame)."""
+    through keyed targets keeps the paper's focal length solved on every frame). A FIXED run from
+    AUTO then decides from the data whether the shot zooms (shot.ShotRun: a Zoom when it fits
+    better at the F test's 99% level)."""
     if lens_mode != AUTO:
         return lens_mode
-    tracked = any(p.track for p in setup.pins.items)
-    return FIXED if tracked and not setup.intr.orthographic else PER_FRAME
+    return auto_mode(any(p.track for p in setup.pins.items), setup.intr.orthographic)
+
+
+def auto_mode(tracked: bool, orthographic: bool) -> str:
+    """AUTO before the data are read: FIXED (a joint run, which may become a ZOOM) for footage,
+    pins following tracks, on a perspective camera; PER_FRAME otherwise."""
+    return FIXED if tracked and not orthographic else PER_FRAME
+
+
+def auto_reason(orthographic: bool) -> str:
+    """Why AUTO runs Per Frame."""
+    if orthographic:
+        return "the camera is orthographic: a focal length (scale) on every frame"
+    return "no pin follows a clip track (keyed targets): a focal length on every frame"
+
+
+def auto_rule(cam) -> str:
+    """AUTO for the pins a run would take (those enabled, or whose Enabled is animated), as
+    resolve_lens_mode decides it at the start of the run: FIXED or PER_FRAME."""
+    collection = cam.tltc.pins
+    taking_part = np.zeros(len(collection), dtype=bool)
+    taking_part[_pin_rows(cam.tltc)] = True
+    tracked = any(on and p.track for on, p in zip(taking_part.tolist(), collection, strict=True))
+    return auto_mode(tracked, cam.data.type == "ORTHO")
 
 
 def clear_outlier_frames(pinset) -> None:

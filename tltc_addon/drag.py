@@ -189,7 +189,7 @@ class DragSession:
                 keyframes.key_camera(cam, frame, setup.paths)
             return actions.Outcome(True, f"'{cam.name}' unchanged")
         if setup.solved.lens:
-            plate.agree(self.scene, cam)
+            plate.agree(self.scene, cam, setup.clip_parts)
         targets, lines, values = self.solved
         written = verify.Written(setup, keyframe, saved=self.saved)
         if keyframe:

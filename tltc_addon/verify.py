@@ -100,11 +100,11 @@ def evaluate(scene, frame: float) -> None:
 def evaluated_camera(depsgraph, setup) -> core.Camera:
     """The core camera of the setup's camera as the depsgraph evaluates it (constraints, drivers,
     keys and F-curve modifiers applied), with its clip's lens read back."""
-    cam = setup.cam
+    cam, render = setup.cam, setup.render or setup.scene.render  # the frame it is solved in (its photo's)
     ev = cam.evaluated_get(depsgraph)
-    intr = bridge.camera_data_to_intrinsics(setup.scene.render, ev.data)
+    intr = bridge.camera_data_to_intrinsics(render, ev.data)
     camera = bridge.world_to_core(ev.matrix_world, intr)
-    return bridge.with_distortion(camera, plate.distortion(setup.scene, cam) if setup.solved.lens else None)
+    return bridge.with_distortion(camera, plate.distortion(setup.scene, cam, render) if setup.solved.lens else None)
 
 
 def _pin_errors(camera, points, targets) -> np.ndarray:
