@@ -7,7 +7,7 @@ set-up is the one every solve goes through (solve_setup.build), so each refuses 
 alone. Each camera is solved in its own photo's frame (its size can differ: a portrait beside a
 landscape), brought into the active camera's frame for the joint solve (_Frame). A camera whose
 pins cannot place it with the others' lens is left where it was and named. Every camera is written,
-then measured as written (actions.write_checked): when one differs, all are put back."""
+then measured as Blender evaluates it (verify.check_written): when one misses, all are put back."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import core
 from ..core import envelope
-from . import actions, channels, keyframes, refusals, solve_setup
+from . import actions, channels, keyframes, refusals, solve_setup, verify
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -175,9 +175,16 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
     scene is left exactly as it was."""
     try:
         cam = refusals.active_camera(context.scene)
+    except Refusal as e:
+        return actions.not_done(context.scene, Outcome.refused(e))
+
+    def refused(outcome):  # the record of every camera of the set says what failed
+        return actions.not_done(context.scene, outcome, set_cameras(context.scene, cam))
+
+    try:
         setups, skipped = _setups(context, set_cameras(context.scene, cam), keyframe)
     except Refusal as e:
-        return Outcome.refused(e)
+        return refused(Outcome.refused(e))
     first = setups[0]
     settings, data = first.settings, cam.data.name
     frames = [_Frame.of(s.intr, first.intr) for s in setups]
@@ -193,7 +200,7 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
             sol, cameras, residuals = _joint(chosen, [frames[k] for k in placed], [starts[k] for k in placed],
                                              settings, options, shared)  # fmt: skip
         except ValueError as e:
-            return Outcome.error(f"Cannot solve the cameras of '{data}' together: {e}", "cannot_solve")
+            return refused(Outcome.error(f"Cannot solve the cameras of '{data}' together: {e}", "cannot_solve"))
         errors = [np.hypot(r[:, 0], r[:, 1]) for r in residuals]
         inliers = [np.ones(len(e), bool) if sol.inliers is None else np.asarray(sol.inliers[i], bool)
                    for i, e in enumerate(errors)]  # fmt: skip
@@ -204,12 +211,12 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
         else:  # leave out the camera that fits worst of those the lens does not place, while others do
             why = {i: w for i, s in enumerate(chosen) if (w := _unplaced(s, errors[i], inliers[i], need))}
             if len(why) == len(chosen) and not all(w.startswith("its pins miss") for w in why.values()):
-                return Outcome.error(
+                return refused(Outcome.error(
                     f"The pins cannot place the cameras of '{data}' with one lens: "
                     + "; ".join(f"'{s.cam.name}': {why[i]}" for i, s in enumerate(chosen))
                     + ". The cameras are unchanged: check the pins' targets, or solve each camera on its own",
                     "cannot_place",
-                )
+                ))
             if not why or len(why) == len(chosen):
                 break
             worst = max(why, key=lambda i: _misfit(chosen[i], errors[i]))
@@ -219,28 +226,28 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
     if not sol.converged:
         astray = [w.message for w in sol.warnings if w.code in envelope.CODES]
         what = f"failed: {'; '.join(astray)}" if astray else f"did not converge ({sol.message})"
-        return Outcome.error(
+        return refused(Outcome.error(
             f"The joint solve of the cameras of '{data}' {what}; rms {sol.rms:.3g} px. The cameras are unchanged: "
             "check the pins' targets, or solve each camera on its own",
             "not_converged",
-        )
+        ))
     chosen = [setups[k] for k in placed]
-    saved = [channels.snapshot(s.cam) for s in setups]
-    measured = []
-    try:
+    frame = verify.frame_now(context.scene)
+    writes, expected = [], []
+    try:  # every camera placed written (and keyed), then every one measured as Blender evaluates it
         for i, setup in enumerate(chosen):
             one = SimpleNamespace(camera=cameras[i], errors=errors[i], inliers=inliers[i])
-            measured.append(actions.write_checked(context, setup, one, saved[placed[i]]))
+            written, e = actions.write_solution(setup, one, keyframe=keyframe, frame=frame)
+            writes.append(written)
+            expected.append(e)
+        measured = [m.errors for m in verify.check_written(context, writes, expected)]
     except Refusal as e:
-        for setup, snap in reversed(list(zip(setups, saved, strict=True))):
-            channels.restore(setup.cam, snap)
+        for written in reversed(writes):
+            written.undo(context.view_layer)
         context.view_layer.update()
-        return Outcome.refused(e)
-    frame = context.scene.frame_current
+        return refused(Outcome.refused(e))
     total2, count, outliers, worst = 0.0, 0, [], []
     for i, (setup, err) in enumerate(zip(chosen, measured, strict=True)):
-        if keyframe:
-            keyframes.key_camera(setup.cam, frame, setup.paths)
         actions.set_pin_errors(setup, err, inliers[i])
         used = inliers[i] & (setup.weights > 0.0)
         total2 += float(np.sum(err[used] ** 2))
@@ -293,9 +300,16 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
         level = "WARNING"
     if first.from_clip_note:
         message += f"; {first.from_clip_note}"
+    code = "poor_fit" if poor else ""
+    unkeyed = [w for w in writes if w.unkeyed]
+    if unkeyed:  # shown now, put back by the next frame change
+        message += "; " + verify.not_stored_text(unkeyed[0].setup.cam, unkeyed[0].unkeyed)
+        if len(unkeyed) > 1:
+            message += f" (and the same for {len(unkeyed) - 1} other camera{'s' * (len(unkeyed) > 2)})"
+        level, code = "WARNING", code or "not_keyed"
     for setup in setups:
         setup.settings.last_message = message
-    return Outcome(True, message, level, "poor_fit" if poor else "")
+    return Outcome(True, message, level, code)
 
 
 def _record(setup, sol, rms, intr) -> None:

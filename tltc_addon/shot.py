@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import core
 from ..core import significance
-from . import actions, channels, pins, plate, refusals
+from . import actions, channels, pins, plate, refusals, verify
 from .animation import (
     AUTO,
     FIXED,
@@ -181,6 +181,7 @@ class ShotRun(AnimationRun):
             )
             outcome = AnimationOutcome(False, text, "WARNING", "stopped", stopped=True)
             outcome.failures = list(tally.failures)
+            actions.clear_record(cam, text)
             return outcome
         if not self.views:
             return self._error("Solve Animation solved no frame: the camera is unchanged" + tally.failure_text(),
@@ -208,11 +209,16 @@ class ShotRun(AnimationRun):
             self._key_values(sol)
         except (Refusal, FrameFailure) as e:
             return self._error(str(e), getattr(e, "code", "not_finite"))
-        # Everything checked: write it.
+        # Everything checked: write it, then measure every frame as Blender evaluates it.
+        keys = verify.Keys(cam, self.setup.paths)
         self.keys.write(cam, len(self.frames), (self.frame_start, self.frame_end))
         if lens:
             plate.write(settings.clip, lens)
-        outliers = self._tally(sol, inliers)
+        self.expected = self._expected(sol, inliers)
+        measured, undone = self._check(keys, (self.frame_start, self.frame_end))
+        if all(m is None for m in measured):
+            return self._none_kept(keys, undone)
+        outliers = self._tally(sol, inliers, measured)
         tally.iterations = sol.iterations  # of the joint solve
         tally.write_errors(self.setup.pins, settings)
         self._record(sol)
@@ -223,11 +229,12 @@ class ShotRun(AnimationRun):
         if self.requested == AUTO:
             self._record_auto(verdict, evidence)
         verb = "Keyed" if rejected else "Solved"
-        text = (f"{verb} '{cam.name}' on {len(self.views)} of frames {self.frame_start}-{self.frame_end} with a "
-                f"{name} lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
+        kept = len(self.views) - len(undone)
+        text = (f"{verb} '{cam.name}' on {kept} of frames {self.frame_start}-{self.frame_end} with a {name} "
+                f"lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
         if self.requested == AUTO and self.lens_mode == ZOOM:
             text += f"; Auto chose a zoom: {evidence}"
-        text += outliers + tally.failure_text()
+        text += outliers + tally.failure_text() + verify.undone_text(cam, undone)
         said = [w.message for w in sol.warnings if w.code in REPORTED]
         text += "".join(f"; {m}" for m in said)
         poor = actions.poor_fit(settings.last_rms, self.scene, cam)
@@ -240,16 +247,30 @@ class ShotRun(AnimationRun):
             text = f"A zoom fits the shot better: {evidence}; set the Lens to Zoom or Auto. " + text
             code = "zoom_fits_better"
         settings.last_message = text
-        level = "WARNING" if (tally.failures or outliers or poor or rejected or said) else "INFO"
+        level = "WARNING" if (tally.failures or outliers or poor or rejected or said or undone) else "INFO"
         return AnimationOutcome(
             True, text, level, code, frames=(self.frame_start, self.frame_end), failures=list(tally.failures),
+            undone=list(undone),
         )
 
     def _error(self, text, code) -> AnimationOutcome:
         self._restore_frame()
         outcome = AnimationOutcome.error(text, code)
         outcome.failures = list(self.tally.failures)
+        actions.clear_record(self.cam, text)
         return outcome
+
+    def _expected(self, sol, inliers) -> list:
+        """What every frame read must show once keyed (verify.Expected): its pins, points, targets,
+        the joint solve's errors there, and the channel values keyed."""
+        out = []
+        for view, r, inl in zip(self.views, sol.residuals, inliers, strict=True):
+            values = {p: self.keys.values[p][view.index] for p in self.setup.paths}
+            out.append(verify.Expected(
+                float(self.frames[view.index]), view.active, view.points, view.targets, np.hypot(r[:, 0], r[:, 1]),
+                np.asarray(inl, bool) & (view.weights > 0.0), values=values, index=view.index,
+            ))  # fmt: skip
+        return out
 
     def _solve_joint(self, lens_mode=None, *, starts=None, inliers=None, rounds=None, plain=False) -> tuple:
         """(core.ViewsSolution, per view (k,) bool inliers) with the run's lens (or `lens_mode`).
@@ -372,15 +393,18 @@ class ShotRun(AnimationRun):
             self.keys.put(i, values)
             compat = tuple(values[path])
 
-    def _tally(self, sol, inliers) -> str:
-        """Each pin's errors over the frames where it counted, and the frames it was left out on
-        (pin.outlier_frames, pin.outlier_frame_list); the report's sentence on those."""
+    def _tally(self, sol, inliers, measured) -> str:
+        """Each pin's errors (as measured once keyed) over the frames kept where it counted, and the
+        frames it was left out on (pin.outlier_frames, pin.outlier_frame_list); the report's sentence
+        on those."""
         pinset = self.setup.pins
         m = len(pinset)
         out_frames = [[] for _ in range(m)]
-        for view, r, inl in zip(self.views, sol.residuals, inliers, strict=True):
-            errors = np.hypot(r[:, 0], r[:, 1])
-            self.tally.solved(view.active[inl], errors[inl], 0)
+        self.tally.err2[:], self.tally.seen[:] = 0.0, 0
+        for view, inl, got in zip(self.views, inliers, measured, strict=True):
+            if got is None:  # not kept
+                continue
+            self.tally.solved(view.active[inl], got.errors[inl], 0)
             frame = int(self.frames[view.index])
             for j in view.active[~inl]:
                 out_frames[int(j)].append(frame)
