@@ -36,15 +36,22 @@ def pin_world(obj, index):
 
 
 def blender_errors(scene, cam, targets=None):
-    """(m,) each enabled pin's distance to its target (or `targets`), pixels, by Blender's projection."""
+    """(m,) each enabled pin's distance to its target (or `targets`), pixels, by Blender's projection,
+    in the camera's own frame: its matched photo's size where it has one (as Make Active shows it)."""
     r = scene.render
-    W, H = r.resolution_x * r.resolution_percentage / 100.0, r.resolution_y * r.resolution_percentage / 100.0
-    ev = cam.evaluated_get(bpy.context.evaluated_depsgraph_get())
-    out = []
-    for k, pin in enumerate(p for p in cam.tltc.pins if p.enabled):
-        v = world_to_camera_view(scene, ev, pin_world(pin.object, pin.vertex))
-        t = pin.target if targets is None else targets[k]
-        out.append(math.hypot((v.x - t[0]) * W, (v.y - t[1]) * H) if v.z > 0 else math.inf)
+    saved = r.resolution_x, r.resolution_y
+    if min(cam.tltc.photo_resolution) > 0:
+        r.resolution_x, r.resolution_y = cam.tltc.photo_resolution
+    try:
+        W, H = r.resolution_x * r.resolution_percentage / 100.0, r.resolution_y * r.resolution_percentage / 100.0
+        ev = cam.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        out = []
+        for k, pin in enumerate(p for p in cam.tltc.pins if p.enabled):
+            v = world_to_camera_view(scene, ev, pin_world(pin.object, pin.vertex))
+            t = pin.target if targets is None else targets[k]
+            out.append(math.hypot((v.x - t[0]) * W, (v.y - t[1]) * H) if v.z > 0 else math.inf)
+    finally:
+        r.resolution_x, r.resolution_y = saved
     return np.array(out)
 
 
@@ -191,6 +198,42 @@ def mask(scene, cam, mesh):
     bpy.context.view_layer.update()
 
 
+def zooming(scene, cam, mesh):
+    """The truth zooms over the shot, 30 to 45 mm: its pins' targets keyed again where it sees them."""
+    start = cam.matrix_world.copy(), cam.data.lens
+    for f in range(FRAMES[0], FRAMES[1] + 1):
+        scene.frame_set(f)
+        aim(cam, truth_eye(f))
+        cam.data.lens = 30.0 + 15.0 * (f - FRAMES[0]) / (FRAMES[1] - FRAMES[0])
+        bpy.context.view_layer.update()
+        for pin in cam.tltc.pins:
+            v = world_to_camera_view(scene, cam, pin_world(mesh, pin.vertex))
+            pin.target = (v.x, v.y)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    cam.matrix_world, cam.data.lens = start
+    bpy.context.view_layer.update()
+
+
+def portrait_photo(scene, cam, mesh):
+    """Every other camera on the camera's data is a matched portrait photo (720 x 1280) beside the
+    landscape render (1280 x 720): its targets are where it sees its pins in its own frame."""
+    r = scene.render
+    for other in (o for o in scene.objects if o.type == "CAMERA" and o != cam and o.data == cam.data):
+        other.tltc.photo_resolution = (720, 1280)
+        saved = r.resolution_x, r.resolution_y, cam.data.lens
+        r.resolution_x, r.resolution_y, cam.data.lens = 720, 1280, 35.0
+        turned = other.rotation_euler.z
+        other.rotation_euler.z -= 0.03  # where the base put it
+        bpy.context.view_layer.update()
+        for pin in other.tltc.pins:
+            v = world_to_camera_view(scene, other, pin_world(mesh, pin.vertex))
+            pin.target = (v.x, v.y)
+        other.rotation_euler.z = turned
+        r.resolution_x, r.resolution_y, cam.data.lens = saved
+    bpy.context.view_layer.update()
+
+
 @dataclass
 class Row:
     name: str
@@ -198,6 +241,8 @@ class Row:
     names: tuple = ()  # what a warning (or a refusal) must name
     keyframe: bool = True  # single-frame paths: key the result
     frame: float = 1.0  # single-frame paths: the frame solved
+    exact: bool = True  # every path can fit the pins exactly (else a warning's run is at its best fit)
+    bites: bool = True  # refused or warned about on some path (else right on every path when done right)
 
 
 ROWS = [
@@ -210,6 +255,8 @@ ROWS = [
     Row("keyed camera, keying", keyed_camera),
     Row("subframe 1.5, keys at 1 and 2", keyed_twice, frame=1.5),
     Row("Mask on the pinned mesh", mask, ("Mask",)),
+    Row("the lens zooms, 30 to 45 mm", zooming, ("a zoom",), exact=False),
+    Row("a portrait photo beside", portrait_photo, bites=False),
 ]
 
 
@@ -258,6 +305,7 @@ COLUMNS = [
     Column("Per Frame", run("PER_FRAME"), frames=True),
     Column("Fixed", run("FIXED"), frames=True),
     Column("Zoom", run("ZOOM"), frames=True),
+    Column("Auto", run("AUTO"), frames=True),
     Column("Shared Lens", shared, shared=True),
     Column("Drag", drag),
 ]
@@ -281,6 +329,7 @@ def verdict(row, column):
     named = outcome.level == "WARNING" and any(n in outcome.message for n in row.names)
     undone = {u.frame for u in getattr(outcome, "undone", [])}
     worst = 0.0
+    fitted = []  # a run at its best fit (a warning of a row not every path can fit): Blender's errors
     for f in frames:
         if f in undone:
             frame_to(scene, f)
@@ -292,12 +341,17 @@ def verdict(row, column):
         else:
             frame_to(scene, f)
         for c in cameras:
-            if column.frames:  # the shot is exact: on target
+            if column.frames and not row.exact and named:  # at its best fit: measured below
+                fitted.append(blender_errors(scene, c))
+            elif column.frames:  # the shot is exact: on target
                 worst = max(worst, float(blender_errors(scene, c).max()))
             else:  # where the add-on says each pin is
                 blender = blender_errors(scene, c, shown[c.name])
                 reported = np.array([p.error for p in c.tltc.pins if p.enabled])
                 worst = max(worst, float(np.max(np.abs(blender - reported))))
+    if fitted:  # the run's reported rms is Blender's, over every pin and frame kept
+        blender_rms = float(np.sqrt(np.mean(np.concatenate(fitted) ** 2)))
+        worst = abs(blender_rms - cam.tltc.last_rms)
     if not worst <= RIGHT_PX:
         return "WRONG", f"{outcome.level} '{outcome.message}', Blender's camera {worst:.3g} px off"
     if named:
@@ -332,5 +386,7 @@ def test_the_matrix_rows_each_bite_somewhere(installed, row):
     which are right when done right."""
     if row.build in (keyed_camera, keyed_twice) and row.keyframe:
         pytest.skip("right on every path when keyed")
+    if not row.bites:
+        pytest.skip("right on every path when each camera is solved in its own photo's frame")
     outcomes = [verdict(row, c)[0] for c in COLUMNS]
     assert any(o in ("refused", "warning") for o in outcomes), outcomes
