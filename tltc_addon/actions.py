@@ -380,6 +380,10 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     if written.unkeyed:  # shown now, put back by the next frame change
         message += "; " + verify.not_stored_text(cam, written.unkeyed)
         level, code = "WARNING", code or "not_keyed"
+    moved = verify.store_inputs([written], verify.frame_now(setup.scene))
+    if moved:
+        message += "; " + moved
+        level, code = "WARNING", code or "targets_not_keyed"
     settings.last_message = message
     return Outcome(True, message, level, code)
 

@@ -214,11 +214,20 @@ class DragSession:
         self.rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
         actions.record(cam.tltc, self.solution, setup.intr, self.rms)  # unweighted: the dragged pin as one
         message = f"Dragged '{self.name}': rms {self.rms:.3g} px" + (", keyed" if keyframe else "")
+        level, code = "INFO", ""
         if written.unkeyed:  # shown now, put back by the next frame change
             message += "; " + verify.not_stored_text(cam, written.unkeyed)
-            cam.tltc.last_message = message
-            return actions.Outcome(True, message, "WARNING", "not_keyed")
-        return actions.Outcome(True, message)
+            level, code = "WARNING", "not_keyed"
+        moved = verify.store_inputs([written], frame)  # the dragged target keyed with the camera
+        if moved:
+            message += "; " + moved
+            level, code = "WARNING", code or "targets_not_keyed"
+        if actions.poor_fit(self.rms, self.scene, cam):
+            message = f"The pins cannot all be matched: {message}; largest errors: " \
+                      f"{actions.worst_pins(setup, errors)}"  # fmt: skip
+            level, code = "WARNING", code or "poor_fit"
+        cam.tltc.last_message = message
+        return actions.Outcome(True, message, level, code)
 
     def _set_grabbed(self, xy) -> None:
         if self.end is None:

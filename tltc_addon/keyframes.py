@@ -77,15 +77,23 @@ def replace_keys(id_data, data_path, frames, values, frame_range, *, group="", p
 
 
 def locked_channels(cam_obj, paths) -> list:
-    """The existing F-curves of the camera's `paths` that are locked (keyframe_insert refuses those)."""
+    """The existing F-curves of the camera's `paths` that are locked, or in a locked group
+    (keyframe_insert refuses those; a bulk write would go through)."""
+    return _channels_where(cam_obj, paths, lambda fc: fc.lock or (fc.group is not None and fc.group.lock))
+
+
+def muted_channels(cam_obj, paths) -> list:
+    """The existing F-curves of the camera's `paths` that are muted, or in a muted group: Blender
+    does not evaluate them, so keys written there never show."""
+    return _channels_where(cam_obj, paths, lambda fc: fc.mute or (fc.group is not None and fc.group.mute))
+
+
+def _channels_where(cam_obj, paths, test) -> list:
     out = []
     on_data = set(paths) & _DATA_PATHS
     for id_data, wanted in ((cam_obj, set(paths) - on_data), (cam_obj.data, on_data)):
-        out += [
-            f"{fc.data_path}[{fc.array_index}]"
-            for fc in versions.fcurves(id_data)
-            if fc.lock and fc.data_path in wanted
-        ]
+        out += [f"{fc.data_path}[{fc.array_index}]" for fc in versions.fcurves(id_data)
+                if fc.data_path in wanted and test(fc)]  # fmt: skip
     return out
 
 

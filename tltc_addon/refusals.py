@@ -159,12 +159,20 @@ def check_writable(cam, solved, constrained: bool) -> None:
                 )
 
 
-def check_keyable(cam, locked_paths) -> None:
-    """Refuse before anything moves when keying would fail on locked F-curves."""
+def check_keyable(cam, locked_paths, muted_paths=()) -> None:
+    """Refuse before anything moves when keying would fail on locked F-curves, or would land in
+    muted ones (Blender does not evaluate them: the keys would never show)."""
     if locked_paths:
         raise Refusal(
             "locked_fcurves",
-            f"Camera '{cam.name}': its F-curves {', '.join(locked_paths)} are locked: unlock them",
+            f"Camera '{cam.name}': its F-curves {', '.join(locked_paths)} are locked (or in a locked group): "
+            "unlock them",
+        )
+    if muted_paths:
+        raise Refusal(
+            "muted_fcurves",
+            f"Camera '{cam.name}': its F-curves {', '.join(muted_paths)} are muted (or in a muted group), so keys "
+            "there would never show: unmute them, or delete them",
         )
 
 

@@ -41,7 +41,7 @@ def _one(context, cam, keyframe, solved, from_clip):
     refusals.check_writable(cam, mine, channels.is_constrained(cam, setup.space))
     paths = channels.solved_paths(cam, mine) + [p for p in channels.DATA_PATHS if p in setup.from_clip]
     if keyframe:
-        refusals.check_keyable(cam, keyframes.locked_channels(cam, paths))
+        refusals.check_keyable(cam, keyframes.locked_channels(cam, paths), keyframes.muted_channels(cam, paths))
     return dataclasses.replace(setup, solved=mine, paths=paths)
 
 
@@ -307,6 +307,10 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
         if len(unkeyed) > 1:
             message += f" (and the same for {len(unkeyed) - 1} other camera{'s' * (len(unkeyed) > 2)})"
         level, code = "WARNING", code or "not_keyed"
+    moved = verify.store_inputs(writes, frame)
+    if moved:
+        message += "; " + moved
+        level, code = "WARNING", code or "targets_not_keyed"
     for setup in setups:
         setup.settings.last_message = message
     return Outcome(True, message, level, code)

@@ -205,7 +205,7 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     refusals.check_writable(cam, solved, channels.is_constrained(cam, space))
     paths = channels.solved_paths(cam, solved) + [p for p in channels.DATA_PATHS if p in from_clip]
     if keyframe:
-        refusals.check_keyable(cam, keyframes.locked_channels(cam, paths))
+        refusals.check_keyable(cam, keyframes.locked_channels(cam, paths), keyframes.muted_channels(cam, paths))
     lineset = line_pins.LineSet(settings.lines, line_rows)
     check_lines(cam, intr, lineset)
     pinset = pins.PinSet(collection, rows)

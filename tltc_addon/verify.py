@@ -29,6 +29,7 @@ TOLERANCE_PX = 0.05
 _EPS = 1e-4
 # A run's check passes over its frames at most this many times (a frame undone can change another).
 _PASSES = 3
+WORST = 3  # names shown in a sentence
 
 
 @dataclass
@@ -434,6 +435,7 @@ class Written:
         self.keys = Keys(setup.cam, setup.paths) if keyframe else None
         self.unkeyed = [] if keyframe else animated(setup.cam, setup.paths)
         self.values = {}
+        self.moved = []  # (item, attribute): keyed targets or line ends moved without a key (check_written)
 
     def held(self) -> dict:
         """The values of the channels not solved, as they were before writing."""
@@ -479,7 +481,7 @@ def check_written(context, written: list, expected: list) -> list:
         inputs = [_inputs(w.setup.cam) for w in written]
         evaluate(scene, expected[0].frame)
         for w, saved in zip(written, inputs, strict=True):  # targets set without a key stay as the solve read them
-            _put_back(w.setup.cam, saved)
+            w.moved = _put_back(w.setup.cam, saved)
     depsgraph = context.evaluated_depsgraph_get()
     measured = [measure(depsgraph, w.setup, e) for w, e in zip(written, expected, strict=True)]
     for w, e, m in zip(written, expected, measured, strict=True):
@@ -499,12 +501,33 @@ def _inputs(cam) -> list:
     return [(collection, attr, pins.column(collection, attr, 2)) for collection, attr in places if len(collection)]
 
 
-def _put_back(cam, inputs) -> None:
+def _put_back(cam, inputs) -> list:
     """Set again the targets and line ends that the frame evaluated again changed (keyed ones that
-    were moved without a key: a solve must not lose them)."""
+    were moved without a key: a solve must not lose them); the (item, attribute) of each."""
+    moved = []
     for collection, attr, saved in inputs:
-        if not np.array_equal(pins.column(collection, attr, 2), saved):
+        now = pins.column(collection, attr, 2)
+        if not np.array_equal(now, saved):
             collection.foreach_set(attr, saved.ravel())
+            moved += [(collection[int(i)], attr) for i in np.flatnonzero(np.any(now != saved, axis=1))]
+    return moved
+
+
+def store_inputs(written: list, frame: float) -> str:
+    """The keyed targets and line ends that a solve used as moved without a key (check_written
+    found them put back by the frame's keys): keyed at `frame` along with the camera when the solve
+    keys, so the next frame change keeps both; else the sentence that says they go back ("")."""
+    moved = [(w, item, attr) for w in written for item, attr in w.moved]
+    if not moved:
+        return ""
+    if all(w.keyframe for w, _item, _attr in moved):
+        for _w, item, attr in moved:
+            item.keyframe_insert(attr, frame=frame)
+        return ""
+    names = sorted({f"'{item.name}'" for _w, item, _attr in moved})
+    shown = ", ".join(names[:WORST]) + (f" and {len(names) - WORST} more" if len(names) > WORST else "")
+    return (f"the keyed target{'s' * (len(names) > 1)} of {shown} moved without a key: the next frame change puts "
+            "back their keys, and the camera no longer matches them (key them, or solve with auto-keying on)")
 
 
 # A run: every keyed frame, the frames that miss undone -----------------------------------------
