@@ -433,6 +433,7 @@ class AnimationRun:
         camera). Raises FrameFailure (or Refusal) for a frame that cannot be solved."""
         setup = self.setup
         pinset = setup.pins
+        refusals.check_world_matrix(self.cam)  # a parent's keyed scale can shear it on this frame
         points = pins.world_positions(context.evaluated_depsgraph_get(), pinset, self.cam)
         xy, present = self.targets.at(frame)
         w = pin_weights(pinset, frame)

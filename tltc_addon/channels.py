@@ -140,14 +140,22 @@ def is_constrained(cam, space=None) -> bool:
     return not np.allclose(unconstrained, world, rtol=0.0, atol=tol)
 
 
-def values(cam, camera: core.Camera, space, compat=None) -> dict:
+def deltas(cam) -> tuple:
+    """(delta location, (3, 3) delta rotation) as they are at the frame shown (keyed delta
+    transforms differ from frame to frame: a run keeps each frame's)."""
+    return tuple(cam.delta_location), delta_rotation(cam)
+
+
+def values(cam, camera: core.Camera, space, compat=None, delta=None) -> dict:
     """Location and rotation channel values (in the camera's rotation mode) that put the object at
     the core camera's world pose through `space` (parent_space()) and the delta transforms. The
     rotation stays continuous with `compat`, a previous value of that channel (default: the current
     one): Euler angles as Euler.make_compatible keeps them, quaternions and axis-angles on the same
-    side. Keys: "location" and rotation_path(cam); values are tuples of floats."""
+    side. `delta`: deltas() at the frame the values are for (default: as they are now). Keys:
+    "location" and rotation_path(cam); values are tuples of floats."""
     world = bridge.core_to_world(camera)
-    location, rot3 = bridge.world_to_basis(world, space, tuple(cam.delta_location), delta_rotation(cam))
+    delta_location, delta_rot = deltas(cam) if delta is None else delta
+    location, rot3 = bridge.world_to_basis(world, space, delta_location, delta_rot)
     path = rotation_path(cam)
     compat = tuple(getattr(cam, path)) if compat is None else tuple(compat)
     out = {"location": tuple(float(c) for c in location)}
@@ -161,9 +169,9 @@ def values(cam, camera: core.Camera, space, compat=None) -> dict:
     return out
 
 
-def all_values(cam, camera: core.Camera, intr: bridge.Intrinsics, space, compat=None) -> dict:
+def all_values(cam, camera: core.Camera, intr: bridge.Intrinsics, space, compat=None, delta=None) -> dict:
     """values() plus the lens (or orthographic scale) and shift of the camera data."""
-    out = values(cam, camera, space, compat)
+    out = values(cam, camera, space, compat, delta)
     out[bridge.lens_path(cam.data)] = intr.focal_to_blender(camera.focal)
     out["shift_x"], out["shift_y"] = intr.principal_point_to_shift(camera.principal_point)
     return out

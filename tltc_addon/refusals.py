@@ -58,6 +58,13 @@ def check_camera(cam, solved) -> None:
             f"Camera '{cam.name}' has a location, rotation or scale that is not a number: set it in its "
             "Object Properties > Transform",
         )
+    check_world_matrix(cam)
+
+
+def check_world_matrix(cam) -> None:
+    """The camera's world matrix, as it is at the frame shown, is one a camera pose can be written
+    through: finite, not of scale 0, not sheared, not mirrored (a run checks it on every frame: a
+    parent's keyed scale can shear it on some)."""
     M = np.array(cam.matrix_world, dtype=float)
     if not np.all(np.isfinite(M)):
         raise Refusal(

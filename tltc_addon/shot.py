@@ -76,6 +76,7 @@ class ShotRun(AnimationRun):
         self.batch = BATCH if lens is not None and not lens.identity else 1
         n = len(self.frames)
         self.spaces = [None] * n  # parent_space() at each frame: its camera is written through it
+        self.deltas = [None] * n  # and its delta transforms (keyed ones change)
         self.intrs = [None] * n
 
     def step(self, context) -> bool:
@@ -84,6 +85,7 @@ class ShotRun(AnimationRun):
         self.scene.frame_set(frame)
         try:
             self.spaces[self.index] = channels.parent_space(self.cam)
+            self.deltas[self.index] = channels.deltas(self.cam)
             self.intrs[self.index] = self.setup.intrinsics_now()
             self.pending.append(self._read(context, frame))
         except (FrameFailure, Refusal, ValueError) as e:
@@ -383,7 +385,7 @@ class ShotRun(AnimationRun):
             if camera is None or intr is None or space is None:
                 values = self.keys.last
             else:
-                values = channels.all_values(cam, camera, intr, space, compat)
+                values = channels.all_values(cam, camera, intr, space, compat, self.deltas[i])
                 if i in solved_at:
                     values.update(refusals.blender_values(cam, camera, intr, setup.solved))
                 if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):

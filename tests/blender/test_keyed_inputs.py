@@ -121,3 +121,50 @@ def test_keys_into_a_locked_group_are_refused(keyed_shot, path):
     assert not outcome.ok and outcome.code == "locked_fcurves", outcome.message
     assert "locked group" in outcome.message
     assert [tuple(k.co) for fc in addon("versions").fcurves(cam) for k in fc.keyframe_points] == before
+
+
+def frame_errors(scene, cam, frames):
+    out = {}
+    for f in frames:
+        scene.frame_set(f)
+        out[f] = float(pin_pixel_errors(scene, cam).max())
+    return out
+
+
+@pytest.mark.parametrize("lens_mode", ["PER_FRAME", "FIXED", "ZOOM"])
+def test_keyed_delta_transforms_are_each_frames_own(keyed_shot, lens_mode):
+    """The camera's delta location keyed (0 at frame 1, 1 m down y at 5): each frame is written
+    through its own delta, so Blender's camera is on its pins on every frame."""
+    scene, cam = keyed_shot
+    scene.frame_set(1)
+    cam.delta_location = (0.0, 0.0, 0.0)
+    cam.keyframe_insert("delta_location", frame=1)
+    cam.delta_location = (0.0, -1.0, 0.0)
+    cam.keyframe_insert("delta_location", frame=5)
+    scene.frame_set(1)
+    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=lens_mode)
+    assert outcome.ok and not getattr(outcome, "undone", []), outcome.message
+    errors = frame_errors(scene, cam, range(1, 6))
+    assert max(errors.values()) < 0.06, errors
+
+
+@pytest.mark.parametrize("lens_mode", ["PER_FRAME", "FIXED"])
+def test_a_parent_keyed_to_shear_the_camera_is_named_on_the_frames_it_shears(keyed_shot, lens_mode):
+    """A parent whose scale is keyed uneven shears the turned camera from frame 2 on: those frames
+    are not solved and the report says the camera is sheared there; frame 1 is right."""
+    scene, cam = keyed_shot
+    rig = bpy.data.objects.new("Rig", None)
+    scene.collection.objects.link(rig)
+    for f in (1, 5):
+        rig.scale = (1.0 + 0.06 * (f - 1), 1.0, 1.0)
+        rig.keyframe_insert("scale", frame=f)
+    scene.frame_set(1)
+    world = cam.matrix_world.copy()
+    cam.parent = rig
+    cam.matrix_world = world
+    bpy.context.view_layer.update()
+    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=lens_mode)
+    assert outcome.level == "WARNING" and "sheared" in outcome.message, outcome.message
+    assert "something else in the scene" not in outcome.message, outcome.message
+    if outcome.ok:
+        assert frame_errors(scene, cam, [1])[1] < 0.06
