@@ -374,8 +374,9 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         lens = setup.intr.focal_to_blender(sol.camera.focal)
         message += f"; {warning_text(settings, sol.warnings[0], lens, pins_alone_lens(sol, setup.intr))}"
         level = "WARNING"
-    if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
-        message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
+    shared = shared_data_note(setup)
+    if shared:
+        message += f"; {shared}"
         level = "WARNING"
     if written.unkeyed:  # shown now, put back by the next frame change
         message += "; " + verify.not_stored_text(cam, written.unkeyed)
@@ -386,6 +387,15 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         level, code = "WARNING", code or "targets_not_keyed"
     settings.last_message = message
     return Outcome(True, message, level, code)
+
+
+def shared_data_note(setup) -> str:
+    """'its camera data 'x' is shared, so 2 other object(s) changed too' when the lens or shift
+    solved lives on camera data other objects use, else ''."""
+    cam = setup.cam
+    if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
+        return f"its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
+    return ""
 
 
 def held_lens_note(setup, sol) -> str:

@@ -538,21 +538,32 @@ class AnimationRun:
             settings.auto_lens, settings.auto_lens_reason = PER_FRAME, auto_reason(self.setup.intr.orthographic)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
         if stopped:
-            text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]
+            done = pins.frames_to_text(range(self.frame_start, last + 1))
+            text = f"Stopped at frame {last}: kept frame{'s' * (last > self.frame_start)} {done}; " + text[0].lower() \
+                + text[1:]  # fmt: skip
             if last < self.frame_end:
-                text += f"; frames {last + 1}-{self.frame_end} untouched"
-        text += tally.failure_text() + verify.undone_text(cam, undone)
+                rest = pins.frames_to_text(range(last + 1, self.frame_end + 1))
+                text += f"; frame{'s' * (self.frame_end > last + 1)} {rest} untouched"
+        text += tally.failure_text() + verify.undone_text(cam, undone) + run_notes(self.setup)
         poor = actions.poor_fit(settings.last_rms, self.scene, cam)
         if poor:  # keyed, as a single solve writes its best fit, but not called solved
             worst = actions.worst_pins(self.setup, tally.pin_errors(), line_errors=self.line_tally.errors())
             text = (f"The pins cannot all be matched: {text[0].lower() + text[1:]}; largest errors (rms over the "
                     f"frames): {worst}. Check those pins' targets and points")  # fmt: skip
         settings.last_message = text
-        level = "WARNING" if (tally.failures or stopped or poor or undone) else "INFO"
+        level = "WARNING" if (tally.failures or stopped or poor or undone or actions.shared_data_note(self.setup)) \
+            else "INFO"  # fmt: skip
         return AnimationOutcome(
             True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, last),
             failures=list(tally.failures), stopped=stopped, undone=list(undone),
         )  # fmt: skip
+
+
+def run_notes(setup) -> str:
+    """What a run changed besides its keys: the camera data's lens and shift taken from a calibrated
+    clip, other objects sharing the camera data ('; ...' each, or '')."""
+    notes = [n for n in (setup.from_clip_note, actions.shared_data_note(setup)) if n]
+    return "".join(f"; {n}" for n in notes)
 
 
 def resolve_lens_mode(lens_mode: str, setup) -> str:

@@ -19,6 +19,7 @@ keeps the previous frame's camera and is reported, as in a per-frame run.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -35,6 +36,7 @@ from .animation import (
     AnimationOutcome,
     AnimationRun,
     FrameFailure,
+    run_notes,
 )
 from .refusals import Refusal
 
@@ -48,6 +50,9 @@ ROBUST_ROUNDS = 4  # joint solves at most, each on the pins the one before found
 # A zoom is taken (Auto) or one focal length called rejected (Fixed) when the zoom fits better at
 # this level of the F test on the two costs (core.significance).
 ZOOM_LEVEL = 0.99
+# A zoom must also leave this much less rms than one focal length (px): below it no one could see the
+# difference, and on exact targets both fits are at float32 round-off, where F is noise.
+ZOOM_MIN_GAIN_PX = 0.02
 
 
 @dataclass
@@ -236,7 +241,7 @@ class ShotRun(AnimationRun):
                 f"lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
         if self.requested == AUTO and self.lens_mode == ZOOM:
             text += f"; Auto chose a zoom: {evidence}"
-        text += outliers + tally.failure_text() + verify.undone_text(cam, undone)
+        text += outliers + tally.failure_text() + verify.undone_text(cam, undone) + run_notes(self.setup)
         said = [w.message for w in sol.warnings if w.code in REPORTED]
         text += "".join(f"; {m}" for m in said)
         poor = actions.poor_fit(settings.last_rms, self.scene, cam)
@@ -249,7 +254,8 @@ class ShotRun(AnimationRun):
             text = f"A zoom fits the shot better: {evidence}; set the Lens to Zoom or Auto. " + text
             code = "zoom_fits_better"
         settings.last_message = text
-        level = "WARNING" if (tally.failures or outliers or poor or rejected or said or undone) else "INFO"
+        shared = actions.shared_data_note(self.setup)
+        level = "WARNING" if (tally.failures or outliers or poor or rejected or said or undone or shared) else "INFO"
         return AnimationOutcome(
             True, text, level, code, frames=(self.frame_start, self.frame_end), failures=list(tally.failures),
             undone=list(undone),
@@ -345,6 +351,8 @@ class ShotRun(AnimationRun):
         test = significance.nested_f_test(fixed.pin_cost, fixed.dof, zoom.pin_cost, zoom.dof, ZOOM_LEVEL)
         if test is None:
             return None
+        if test.better and fixed.rms - zoom.rms < ZOOM_MIN_GAIN_PX:
+            test = dataclasses.replace(test, better=False)
         self.fixed_rms, self.zoom_rms = fixed.rms, zoom.rms
         return test, zoom
 

@@ -6,6 +6,8 @@ projection after frame_set."""
 import bpy
 import numpy as np
 import pytest
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
 
 from scenes import (
     add_camera,
@@ -16,6 +18,7 @@ from scenes import (
     nudge_camera,
     pin_pixel_errors,
     pin_vertices,
+    pin_world,
     pinned_rig,
 )
 
@@ -166,3 +169,36 @@ def test_match_photo_sets_no_focal_prior_without_a_known_sensor(empty_scene, tmp
     cam.data.lens = 4.7
     assert addon("actions").solve_camera(bpy.context, keyframe=False).ok
     assert cam.data.lens == pytest.approx(29.4, rel=1e-3) and pin_pixel_errors(scene, cam).max() < 0.01
+
+
+def test_exact_one_lens_shots_never_call_for_a_zoom(empty_scene):
+    """Noise-free targets of one lens: both fits end at float32 round-off (about 2e-5 px), where the
+    F test judges noise; a zoom must also leave visibly less (shot.ZOOM_MIN_GAIN_PX), so no run of
+    30 such shots says a zoom fits better."""
+    scene = empty_scene
+    scene.frame_start, scene.frame_end = 1, 6
+    told = []
+    for seed in range(30):
+        bpy.ops.wm.read_homefile(use_empty=True)
+        scene = bpy.context.scene
+        scene.render.resolution_x, scene.render.resolution_y = 1280, 720
+        rng = np.random.default_rng(300 + seed)
+        obj = add_mesh("Points", box_points(rng, 14))
+        cam = add_camera(lens=30.0)
+        for i in range(14):
+            pin = cam.tltc.pins.add()
+            pin.name, pin.object, pin.vertex = f"S{i}", obj, i
+        for f in range(1, 7):
+            scene.frame_set(f)
+            aim(cam, (7.0 + 0.25 * f, -6.0 + 0.1 * f, 4.0))
+            for pin in cam.tltc.pins:
+                v = world_to_camera_view(scene, cam, Vector(pin_world(obj, pin.vertex)))
+                pin.target = (v.x, v.y)
+                pin.keyframe_insert("target", frame=f)
+        scene.frame_set(1)
+        nudge_camera(cam, degrees=2.0, move=0.1, lens_factor=1.05)
+        outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=6, lens_mode="FIXED")
+        assert outcome.ok, outcome.message
+        if outcome.code == "zoom_fits_better":
+            told.append((seed, outcome.message))
+    assert not told, told

@@ -168,3 +168,24 @@ def test_a_parent_keyed_to_shear_the_camera_is_named_on_the_frames_it_shears(key
     assert "something else in the scene" not in outcome.message, outcome.message
     if outcome.ok:
         assert frame_errors(scene, cam, [1])[1] < 0.06
+
+
+@pytest.mark.parametrize("lens_mode", ["PER_FRAME", "FIXED"])
+def test_a_run_says_when_the_lens_it_keys_is_shared(keyed_shot, lens_mode):
+    scene, cam = keyed_shot
+    other = bpy.data.objects.new("Other", cam.data)
+    scene.collection.objects.link(other)
+    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=lens_mode)
+    assert outcome.ok and outcome.level == "WARNING", outcome.message
+    assert f"camera data '{cam.data.name}' is shared" in outcome.message
+
+
+def test_a_stopped_run_names_single_frames_as_frames(keyed_shot):
+    scene, cam = keyed_shot
+    animation = addon("animation")
+    run = animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=5, mode="KEYED",
+                                         lens_mode="PER_FRAME")  # fmt: skip
+    for _ in range(4):
+        run.step(bpy.context)
+    outcome = run.finish(stopped=True)
+    assert "frame 5 untouched" in outcome.message and "5-5" not in outcome.message, outcome.message
