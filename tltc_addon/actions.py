@@ -311,19 +311,21 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     except Refusal as e:
         return not_done(scene, Outcome.refused(e))
     cam, settings = setup.cam, setup.settings
+    hint = pins.renumber_suspects(setup.pins)  # said where the pins do not fit: a cause the solve cannot see
     try:
         sol = setup.solve(initialize=initialize, robust=settings.robust, threshold=settings.outlier_threshold)
     except ValueError as e:
-        return not_done(scene, Outcome.error(f"Cannot solve: {e}", "cannot_solve"))
+        return not_done(scene, _hinted(Outcome.error(f"Cannot solve: {e}", "cannot_solve"), hint))
     failed = failure(setup, sol)
     if failed is not None:
-        return not_done(scene, failed)
+        return not_done(scene, _hinted(failed, hint))
     try:
         written, measured = write_checked(context, setup, sol, keyframe=keyframe)
     except Refusal as e:
         if e.code == "out_of_range":
             worst = worst_pins(setup, sol.errors, line_errors=_line_errors(setup, sol))
-            return not_done(scene, Outcome.error(f"{e.message}. The pins with the largest errors: {worst}", e.code))
+            failed = Outcome.error(f"{e.message}. The pins with the largest errors: {worst}", e.code)
+            return not_done(scene, _hinted(failed, hint))
         return not_done(scene, Outcome.refused(e))
     errors = measured.errors
     inliers = sol.inliers if sol.inliers is not None else np.ones(len(setup.pins), bool)
@@ -370,6 +372,8 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     if outliers or line_outliers:
         message += outliers_text(outliers, line_outliers)
         level = "WARNING"
+    if hint and (poor or outliers):
+        message += f"; {hint}"
     elif sol.warnings:
         lens = setup.intr.focal_to_blender(sol.camera.focal)
         message += f"; {warning_text(settings, sol.warnings[0], lens, pins_alone_lens(sol, setup.intr))}"
@@ -387,6 +391,13 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         level, code = "WARNING", code or "targets_not_keyed"
     settings.last_message = message
     return Outcome(True, message, level, code)
+
+
+def _hinted(outcome: Outcome, hint: str) -> Outcome:
+    """outcome with `hint` (pins.renumber_suspects) added to its message, when there is one."""
+    if hint:
+        outcome.message = f"{outcome.message}; {hint}"
+    return outcome
 
 
 def shared_data_note(setup) -> str:

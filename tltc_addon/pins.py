@@ -187,6 +187,23 @@ def renumbering(obj, evaluated_count: int):
     return None
 
 
+def renumber_suspects(pinset: PinSet) -> str:
+    """A sentence naming the pinned meshes whose enabled modifiers may renumber their vertices while
+    keeping their number (Geometry Nodes can sort them; renumbering() only sees a change in number),
+    so a pin may name another vertex than meant; '' when there is none. Said where the pins do not
+    fit, as a cause to check."""
+    seen = []
+    for obj, _ks, idx in pinset.groups():
+        if obj is None or obj.type != "MESH" or not np.any(np.asarray(idx) >= 0):
+            continue
+        mods = [m for m in obj.modifiers if m.show_viewport and m.type not in KEEP_INDICES]
+        seen += [f"'{obj.name}' has modifier '{m.name}' ({m.type.replace('_', ' ').title()})" for m in mods[:1]]
+    if not seen:
+        return ""
+    return (f"{'; '.join(seen[:3])}, which can renumber its vertices: a pin names a vertex of the mesh as evaluated, "
+            "check that it is the one meant (or pin before the modifier, or disable it in viewports)")
+
+
 def _first(mask, ks, idx) -> tuple[int, int]:
     """(place in the set, vertex index) of the first of an object's pins that mask selects."""
     j = int(np.argmax(mask))

@@ -189,3 +189,44 @@ def test_a_stopped_run_names_single_frames_as_frames(keyed_shot):
         run.step(bpy.context)
     outcome = run.finish(stopped=True)
     assert "frame 5 untouched" in outcome.message and "5-5" not in outcome.message, outcome.message
+
+
+def sorting_modifier(obj):
+    """A Geometry Nodes modifier that sorts the mesh's vertices by -x: as many vertices, other numbers."""
+    tree = bpy.data.node_groups.new("Sort", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = tree.nodes, tree.links
+    given, out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    sort = nodes.new("GeometryNodeSortElements")
+    position, split, negate = nodes.new("GeometryNodeInputPosition"), nodes.new("ShaderNodeSeparateXYZ"), \
+        nodes.new("ShaderNodeMath")  # fmt: skip
+    negate.operation = "MULTIPLY"
+    negate.inputs[1].default_value = -1.0
+    links.new(given.outputs[0], sort.inputs["Geometry"])
+    links.new(position.outputs[0], split.inputs[0])
+    links.new(split.outputs["X"], negate.inputs[0])
+    links.new(negate.outputs[0], sort.inputs["Sort Weight"])
+    links.new(sort.outputs[0], out.inputs[0])
+    obj.modifiers.new("Sort", "NODES").node_group = tree
+    bpy.context.view_layer.update()
+
+
+def test_a_modifier_that_renumbers_vertices_is_named_where_the_pins_do_not_fit(empty_scene, rng):
+    """Pins placed on the mesh's own vertices, then a Geometry Nodes modifier sorts them (their
+    number unchanged): the pins now read other vertices and cannot be matched; the report names the
+    modifier as what to check."""
+    scene = empty_scene
+    obj = add_mesh("Set", box_points(rng, 12))
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    for i in range(12):
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"S{i}", obj, i
+        v = world_to_camera_view(scene, cam, obj.matrix_world @ obj.data.vertices[i].co)
+        pin.target = (v.x, v.y)
+    sorting_modifier(obj)
+    cam.tltc.robust = False
+    outcome = addon("actions").solve_camera(bpy.context, keyframe=False)
+    assert not outcome.ok or outcome.level == "WARNING", outcome.message
+    assert "'Set' has modifier 'Sort'" in outcome.message and "renumber" in outcome.message, outcome.message
