@@ -11,9 +11,10 @@ from .distortion import MODELS, Distortion
 from .initialize import initialize
 from .jacobian import jacobian
 from .line_diagnostics import diagnose  # core.diagnostics.diagnose, with line pins too
-from .solver import PARAMETERS, Solution, solve
+from .solver import PARAMETERS, FocalSpread, Solution, focal_spread, solve
 from .uncertainty import Sigma
 from .views import ViewsSolution, solve_views
 
 __all__ = ["Camera", "PROJECTIONS", "Solution", "Sigma", "Warning", "solve", "initialize", "diagnose", "jacobian",
-           "PARAMETERS", "Distortion", "MODELS", "solve_views", "ViewsSolution"]  # fmt: skip
+           "PARAMETERS", "Distortion", "MODELS", "solve_views", "ViewsSolution", "focal_spread",
+           "FocalSpread"]  # fmt: skip

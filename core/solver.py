@@ -12,8 +12,10 @@ from .problem import PARAMETERS, make_problem
 from .restart import solve_problem
 from .robust import ransac
 from .solution import Solution
+from .uncertainty import FocalSpread
+from .uncertainty import focal_spread as _focal_spread
 
-__all__ = ["PARAMETERS", "Solution", "solve"]
+__all__ = ["PARAMETERS", "FocalSpread", "Solution", "solve", "focal_spread"]
 
 
 def solve(
@@ -99,3 +101,32 @@ def solve(
     if robust:
         return ransac(problem, camera, float(threshold), **options)
     return solve_problem(problem, camera, **options)
+
+
+def focal_spread(
+    points,
+    targets,
+    camera: Camera,
+    *,
+    noise: float = 1.0,
+    weights=None,
+    lock=(),
+    stiffness=None,
+    solve_principal_point: bool = False,
+    solve_distortion=(),
+    edges=None,
+    directions=None,
+    edge_weights=None,
+    direction_weights=None,
+    priors=None,
+) -> FocalSpread:
+    """How well the pins determine the focal length at `camera`, with solve()'s arguments: the focal's
+    standard deviation in pixels when every pin coordinate carries `noise` pixels of noise, and the
+    redundancy (core.uncertainty.focal_spread; sigma inf when the pins cannot determine it, 0 when it
+    is locked). Perspective cameras; raises ValueError for bad input as solve() does."""
+    if not isinstance(camera, Camera):
+        raise ValueError("camera must be a core.Camera")
+    names = camera.distortion.names if camera.distortion is not None else ()
+    problem = make_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion, names,
+                           edges, directions, edge_weights, direction_weights, priors)  # fmt: skip
+    return _focal_spread(camera, problem, float(noise))

@@ -103,3 +103,46 @@ def _sigma_lines(camera, problem: Problem) -> Sigma | None:
     rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
     solved = {names[c - DISTORTION]: float(sd[c]) for c in free if c >= DISTORTION}
     return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof, solved)
+
+
+
+@dataclass(frozen=True)
+class FocalSpread:
+    """How well pins determine the focal length: sigma, its standard deviation in pixels at the given
+    pin noise (inf when they cannot determine it, 0 when it is not solved); redundancy, equations
+    minus free parameters (<= 0: under- or exactly determined, where a minimum-norm step moves the
+    focal as little as any change can)."""
+
+    sigma: float
+    redundancy: int
+
+
+def focal_spread(camera, problem: Problem, noise: float = 1.0) -> FocalSpread:
+    """How well the pins determine the focal length at `camera`: its standard deviation (pixels) when
+    each pin coordinate carries `noise` pixels of independent noise (a pin of weight w: noise / w),
+    the focal's entry of noise^2 (J^T W^2 J)^-1 over the free parameters, priors' rows included in
+    their sigmas (the covariance of a weighted least-squares estimate, Sec. 5.2's weighting). Unlike
+    sigma() it does not scale by the residuals: pins that fit exactly still leave the focal loose
+    when they cannot tell it from the distance. sigma is inf when they cannot determine it at all
+    (fewer equations than free parameters, a rank-deficient J, a pin behind the camera), 0 when it
+    is not solved. Perspective cameras."""
+    free = list(problem.free)
+    redundancy = problem.redundancy
+    if 0 not in free:
+        return FocalSpread(0.0, redundancy)
+    if camera.orthographic:
+        raise ValueError("focal_spread is for perspective cameras")
+    J, _r, equations = stacked_system(problem, camera)
+    if J is None:
+        return FocalSpread(math.inf, redundancy)
+    if problem.priors:
+        _r_p, J_p = prior_rows(problem.priors, camera.focal, camera.rotation_matrix, J.shape[1])
+        J, equations = np.vstack([J, J_p]), equations + len(J_p)
+    J = J[:, free]
+    if equations < len(free) or not np.all(np.isfinite(J)):
+        return FocalSpread(math.inf, redundancy)
+    _U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    if s[0] <= 0.0 or not np.all(s > 1e-10 * s[0]):
+        return FocalSpread(math.inf, redundancy)
+    column = free.index(0)  # cov = V diag(1/s^2) V^T: its focal entry
+    return FocalSpread(float(noise * math.sqrt(np.sum((Vt[:, column] / s) ** 2))), redundancy)

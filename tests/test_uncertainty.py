@@ -31,3 +31,28 @@ def test_sigma_of_locked_parameters_is_zero_and_none_without_redundancy(rng):
     assert sol.sigma.focal == 0.0 and sol.sigma.rotation > 0.0
     few = core.solve(points[:3], targets[:3], truth)
     assert few.sigma is None
+
+
+def test_focal_spread_is_the_spread_of_noisy_solves_and_needs_no_residuals(rng):
+    points, truth = random_scene(rng, 25)
+    clean = truth.project(points)
+    spread = core.focal_spread(points, clean, truth, noise=1.0)  # pins exactly on target: still a spread
+    assert spread.redundancy == 2 * 25 - 7
+    focals = [core.solve(points, clean + rng.normal(scale=1.0, size=clean.shape), truth).camera.focal
+              for _ in range(300)]  # fmt: skip
+    assert np.std(focals) == pytest.approx(spread.sigma, rel=0.2)
+    assert core.focal_spread(points, clean, truth, noise=3.0).sigma == pytest.approx(3.0 * spread.sigma)
+
+
+def test_focal_spread_at_one_depth_is_wide_and_inf_or_zero_where_it_cannot_mean_anything(rng):
+    points, truth = random_scene(rng, 25)
+    centre = points.mean(axis=0)
+    toward = np.asarray(truth.position) - centre
+    toward /= np.linalg.norm(toward)
+    flat = points - np.outer((points - centre) @ toward, toward) * 0.98  # squashed to 2% of their depth
+    deep = core.focal_spread(points, truth.project(points), truth).sigma / truth.focal
+    shallow = core.focal_spread(flat, truth.project(flat), truth).sigma / truth.focal
+    assert shallow > 10.0 * deep
+    few = core.focal_spread(points[:3], truth.project(points[:3]), truth)
+    assert few.sigma == np.inf and few.redundancy == 6 - 7
+    assert core.focal_spread(points, truth.project(points), truth, lock=("focal",)).sigma == 0.0

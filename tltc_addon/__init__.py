@@ -31,6 +31,10 @@ def register():
     match_photo.register()
     tool.register()
     draw.register()
+    operators.register()
+    from . import lock_view
+
+    lock_view.register()
     for name in _HANDLERS:  # the panel's warnings are recomputed after any of these
         getattr(bpy.app.handlers, name).append(actions.invalidate_preview)
 
@@ -43,6 +47,10 @@ def unregister():
         handlers = getattr(bpy.app.handlers, name)
         if actions.invalidate_preview in handlers:
             handlers.remove(actions.invalidate_preview)
+    from . import lock_view
+
+    lock_view.unregister()
+    operators.unregister()
     draw.unregister()
     tool.unregister()
     from . import match_photo

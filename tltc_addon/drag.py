@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import bpy
@@ -17,15 +18,23 @@ from . import (
     line_actions,
     line_pins,
     line_view,
+    lock_view,
+    loupe,
     pins,
     plate,
     refusals,
     solve_setup,
+    undo,
     viewport,
 )
 from .refusals import Refusal
 
 DRAGGED_WEIGHT = 100.0  # the dragged pin counts this much more, so it stays under the mouse
+# A drag changes the focal length only where the pins determine it: its standard deviation at 1 px of
+# pin noise under this fraction of its value. Else pins at nearly one depth cannot tell a longer lens
+# from a farther camera, and a small drag would throw both far off (the drag is a minimal change).
+FOCAL_DETERMINED = 0.01
+FOCAL_HELD = "focal held: the pins cannot tell focal from distance well enough"
 
 
 class DragSession:
@@ -68,18 +77,23 @@ class DragSession:
         if self.index is not None:
             outlier[self.index] = False
         self.weights = np.where(outlier, 0.0, self.setup.weights)
-        if self.index is not None:
-            self.weights[self.index] *= DRAGGED_WEIGHT
         self.lines = self.setup.line_arrays
+        line_w = None
         if len(self.lines):  # lines too: outliers stay out, the dragged one counts more
             line_out = self.setup.lines.column("is_outlier", dtype=bool)
-            w = self.lines.weights()
             if self.line_index is not None:
                 line_out[self.line_index] = False
-            w = np.where(line_out, 0.0, w)
-            if self.line_index is not None:
-                w[self.line_index] *= DRAGGED_WEIGHT
-            self.lines = self.lines.with_weights(w)
+            line_w = np.where(line_out, 0.0, self.lines.weights())
+            self.lines = self.lines.with_weights(line_w)
+        self.solved, self.focal_held = self.setup.solved, focal_loose(self.setup, self.weights, self.lines)
+        if self.focal_held:  # the lens stays as it is; Solve Camera still solves it
+            self.solved = dataclasses.replace(self.setup.solved, hold_focal=True)
+        if self.index is not None:
+            self.weights[self.index] *= DRAGGED_WEIGHT
+        if line_w is not None and self.line_index is not None:
+            line_w = line_w.copy()
+            line_w[self.line_index] *= DRAGGED_WEIGHT
+            self.lines = self.lines.with_weights(line_w)
         self.targets = self.setup.targets.copy()
         # The overlay shows the pins undistorted when the background shows the clip so: the mouse
         # is then on the undistorted plate, and a target is put back through the lens.
@@ -143,6 +157,7 @@ class DragSession:
             start=self.camera,
             weights=self.weights,
             lines=self.lines,
+            solved=self.solved,  # the focal held where the pins cannot determine it
             restart=False,  # a drag moves on from the last camera: never jump to a fresh start
             max_iterations=30,
         )
@@ -209,6 +224,22 @@ class DragSession:
             self.setup.lines.collection.foreach_set("error", self.saved_line_errors)
 
 
+def focal_loose(setup, weights, lines=None) -> bool:
+    """Should a drag hold the lens: the focal length solved, the pins more than fix the camera, but the
+    focal's standard deviation at 1 px of pin noise (weights as they count, before the dragged pin's
+    boost) not under FOCAL_DETERMINED of its value? Not with fewer equations than unknowns: the
+    minimum-norm step then moves the focal as little as any change that puts the pins under the mouse
+    can (no more than holding it would), and the pins land exactly. Never when the focal is all there
+    is to solve."""
+    solved = setup.solved
+    if not solved.focal or solved.hold_focal or setup.intr.orthographic:
+        return False
+    if not (solved.location or solved.rotation or solved.shift or solved.distortion):
+        return False
+    spread = setup.focal_spread(weights=weights, lines=lines, noise=1.0)
+    return spread.redundancy > 0 and not spread.sigma < FOCAL_DETERMINED * setup.start.focal
+
+
 def _errors_with(saved, rows, errors) -> np.ndarray:
     out = np.array(saved, dtype=float)
     out[rows] = np.where(np.isfinite(errors), errors, -1.0)
@@ -233,41 +264,49 @@ class _SegmentPlate:
 
 
 MIN_SEGMENT_PX = 5.0  # a Ctrl-drag shorter than this is a click: no segment
-SEGMENT_STATUS = "Through-the-Lens: drawing a segment along {axis}   Release: add it   Esc / Right-click: cancel"
-STATUS = "Through-the-Lens: rms {rms} px   Release / Enter: confirm   Esc / Right-click: cancel   Shift: fine"
+CLICK_PX = 4.0  # a press released within this of where it was is a click
+VERTEX_RADIUS = 12.0  # pixels: how near a vertex a click must be to pin it
+FINE = "Shift: fine drag (1/10 speed)"
+SEGMENT_STATUS = (
+    "Through-the-Lens: drawing a segment along {axis}   Release: add it   Esc / Right-click: cancel   " + FINE
+)
+STATUS = "Through-the-Lens: rms {rms} px   " + FINE + "   Release / Enter: confirm   Esc / Right-click: cancel"
+NOT_CAMERA_VIEW = "Look through the camera (Numpad 0): the Through-the-Lens tool works in the camera view"
 
 
 class TLTC_OT_drag(bpy.types.Operator):
-    """Drag a pin or a line's end in the camera view: the camera follows so it stays under the mouse.
-    Click a vertex where there is no pin to pin it; Ctrl-drag in empty space draws a segment for the
-    active direction"""
+    """Drag a pin or a line's end in the camera view: the camera follows so it stays under the mouse \
+(Shift: finer). Click a vertex where there is no pin to pin it; Ctrl-drag in empty space draws a segment for \
+the active direction. Off a pin nothing moves"""
 
     bl_idname = "tltc.drag"
     bl_label = "Through-the-Lens Drag"
-    bl_options = {"REGISTER", "UNDO", "BLOCKING"}
+    # No UNDO: each outcome pushes its own step, named for what it did (Add Pin, Drag Pin, Draw Line),
+    # holding the scene in Edit Mode too (undo.push).
+    bl_options = {"REGISTER", "BLOCKING"}
 
     @classmethod
     def poll(cls, context):
-        if viewport.camera_view(context) is None:
-            cls.poll_message_set("Look through the active camera (Numpad 0) in a 3D viewport")
-            return False
-        return True
+        # Any 3D viewport: the tool takes every press there, so none reaches Blender's select or move.
+        area = context.area
+        return area is not None and area.type == "VIEW_3D"
 
     def invoke(self, context, event):
+        self.drawing = self.missed = None
         view = viewport.camera_view(context)
         if view is None:
-            return {"PASS_THROUGH"}
+            self.report({"INFO"}, NOT_CAMERA_VIEW)
+            return {"CANCELLED"}
         region, rv3d = view
         scene, cam = context.scene, context.scene.camera
         rect = viewport.frame_rect(scene, cam, region, rv3d)
         if not rect.valid:
-            return {"PASS_THROUGH"}
+            return {"CANCELLED"}
         mouse = (event.mouse_region_x, event.mouse_region_y)
         shown = [p for p in cam.tltc.pins if p.enabled]
         depsgraph = context.evaluated_depsgraph_get()
         dots, rings, _errors = viewport.pin_marks(scene, cam, depsgraph, rect, shown)
         hit = drag_state.pick(mouse, dots, rings)
-        self.drawing = None
         if hit is not None:
             pin, end = shown[hit], None
         else:
@@ -277,7 +316,7 @@ class TLTC_OT_drag(bpy.types.Operator):
             if grabbed is None:
                 if event.ctrl:
                     return self.start_segment(context, rect, mouse)
-                return self.add_pin_at(context, mouse)
+                return self.press_off_pin(context, mouse)
             pin, end = lines[grabbed[0]], grabbed[1]
         try:
             self.session = DragSession(context, pin, end)
@@ -288,10 +327,21 @@ class TLTC_OT_drag(bpy.types.Operator):
             cam.tltc.active_pin_index = list(cam.tltc.pins).index(pin)
         else:
             cam.tltc.active_line_index = list(cam.tltc.lines).index(pin)
+        self.rect = rect
         self.drag = drag_state.Drag(self.session.to_display(self.session.grabbed()), mouse, rect, fine=event.shift)
+        lock_view.hold(True)  # the view holds still under the mouse while dragging
         self.status(context)
+        self.magnify(context, mouse)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
+
+    def magnify(self, context, mouse):
+        """The loupe at the mouse (where the grabbed pin's target is)."""
+        try:
+            loupe.render(context, self.rect, mouse)
+        except Exception as e:  # never let the loupe break a drag
+            print(f"tltc: no loupe ({e})")
+            loupe.clear()
 
     def start_segment(self, context, rect, mouse):
         """Ctrl-drag in empty space: a new segment for the active direction, from where the mouse was
@@ -306,7 +356,10 @@ class TLTC_OT_drag(bpy.types.Operator):
         xy = here.to_plate(rect.to_frame(*mouse))
         line_actions.add_segment(context, axis, xy, xy)
         self.drawing = (cam.tltc.lines[-1], rect, here, mouse)
+        self.rect = rect
+        lock_view.hold(True)
         context.workspace.status_text_set(SEGMENT_STATUS.format(axis=axis))
+        self.magnify(context, mouse)
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
@@ -314,7 +367,9 @@ class TLTC_OT_drag(bpy.types.Operator):
         line, rect, here, pressed = self.drawing
         action = drag_state.step(event.type, event.value)
         if action == drag_state.UPDATE:
-            line.end = here.to_plate(rect.to_frame(event.mouse_region_x, event.mouse_region_y))
+            mouse = (event.mouse_region_x, event.mouse_region_y)
+            line.end = here.to_plate(rect.to_frame(*mouse))
+            self.magnify(context, mouse)
             context.area.tag_redraw()
             return {"RUNNING_MODAL"}
         if action == drag_state.IGNORE:
@@ -328,21 +383,60 @@ class TLTC_OT_drag(bpy.types.Operator):
             return {"CANCELLED"}
         self.report({"INFO"}, f"Added direction line '{line.name}' along {line.axis}: drag its ends, or Solve Camera")
         self.finish(context)
+        undo.push(context, f"Draw Line '{line.name}'")
         return {"FINISHED"}
 
+    def press_off_pin(self, context, mouse):
+        """A press on no pin and no line's end: a vertex there is pinned at once; otherwise the press is
+        held until its release, so nothing else (selecting, tweak-moving the model) gets it."""
+        found = viewport.vertex_under_mouse(context, mouse, VERTEX_RADIUS)
+        if found is not None:
+            return self.add_pin(context, *found)
+        self.missed = mouse
+        context.workspace.status_text_set("Through-the-Lens: no pin here   Drag a pin's dot or ring, or click a vertex "
+                                          "to pin it   Ctrl-drag: draw a segment")  # fmt: skip
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal_missed(self, context, event):
+        """Until the release of a press that hit nothing: then say why nothing happened."""
+        if event.type in {"LEFTMOUSE", "RIGHTMOUSE", "ESC"} and event.value == "RELEASE" or (
+            event.type in {"RIGHTMOUSE", "ESC"} and event.value == "PRESS"
+        ):
+            pressed = self.missed
+            moved = math.hypot(event.mouse_region_x - pressed[0], event.mouse_region_y - pressed[1])
+            context.workspace.status_text_set(None)
+            if event.type == "LEFTMOUSE":
+                if moved > CLICK_PX:
+                    self.report({"INFO"}, "Nothing moved: the drag started on no pin. Drag a pin's dot or ring "
+                                "(within 10 px), or Ctrl-drag to draw a segment")  # fmt: skip
+                else:
+                    obj = viewport.object_under_mouse(context, pressed)
+                    if obj is not None:
+                        self.report({"INFO"}, f"No vertex of '{obj.name}' within {VERTEX_RADIUS:g} px of the click: "
+                                    "click on a vertex (a corner of the model) to pin it")  # fmt: skip
+            return {"CANCELLED"}
+        return {"RUNNING_MODAL"}
+
     def modal(self, context, event):
+        if self.missed is not None:
+            return self.modal_missed(context, event)
         if self.drawing is not None:
             return self.modal_segment(context, event)
         action = drag_state.step(event.type, event.value)
         if action == drag_state.UPDATE:
-            target = self.drag.target((event.mouse_region_x, event.mouse_region_y), event.shift)
+            mouse = (event.mouse_region_x, event.mouse_region_y)
+            target = self.drag.target(mouse, event.shift)
             self.session.move_to(self.session.from_display(target))
             self.status(context)
+            self.magnify(context, mouse)
             context.area.tag_redraw()
             return {"RUNNING_MODAL"}
         if action == drag_state.CONFIRM:
             self.session.confirm(context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto)
             self.finish(context)
+            what = "Pin" if self.session.end is None else "Line"
+            undo.push(context, f"Drag {what} '{self.session.name}'")
             return {"FINISHED"}
         if action == drag_state.CANCEL:
             self.session.cancel()
@@ -354,22 +448,47 @@ class TLTC_OT_drag(bpy.types.Operator):
         rms = self.session.rms
         text = STATUS.format(rms=f"{rms:.2f}" if math.isfinite(rms) else "—")
         context.workspace.status_text_set(text)
-        context.area.header_text_set(f"Dragging '{self.session.name}': rms {rms:.2f} px")
+        shown = f"{rms:.2f} px" if math.isfinite(rms) else "—"
+        held = f"   ({FOCAL_HELD})" if self.session.focal_held else ""
+        context.area.header_text_set(f"Dragging '{self.session.name}': rms {shown}{held}")
 
     def finish(self, context):
         context.workspace.status_text_set(None)
         context.area.header_text_set(None)
+        loupe.clear()
+        lock_view.hold(False)
+        lock_view.follow()
         context.area.tag_redraw()
 
-    def add_pin_at(self, context, mouse):
-        found = viewport.vertex_under_mouse(context, mouse)
-        if found is None:
-            return {"PASS_THROUGH"}
-        obj, index = found
+    def add_pin(self, context, obj, index):
         outcome = actions.add_pin(context, obj, index)
         self.report({outcome.level}, outcome.message)
         context.area.tag_redraw()
-        return {"FINISHED"} if outcome.ok else {"CANCELLED"}
+        if not outcome.ok:
+            return {"CANCELLED"}
+        settings = context.scene.camera.tltc
+        undo.push(context, f"Add Pin '{settings.pins[settings.active_pin_index].name}'")
+        return {"FINISHED"}
 
 
-classes = (TLTC_OT_drag,)
+class TLTC_OT_lock_view(bpy.types.Operator):
+    """Lock View: keep the selected pin at the centre of a zoomed camera view as the camera moves (frame \
+changes, solves), so drift between the model and the plate shows; again to unlock"""
+
+    bl_idname = "tltc.lock_view"
+    bl_label = "Lock View"
+    bl_options = {"REGISTER"}
+
+    def execute(self, context):
+        view = context.window_manager.tltc_view
+        view.lock_view = not view.lock_view
+        cam = context.scene.camera
+        if view.lock_view and (cam is None or cam.type != "CAMERA" or not cam.tltc.pins):
+            self.report({"INFO"}, "Lock View is on: select a pin to keep at the centre")
+        else:
+            self.report({"INFO"}, "Lock View " + ("on: the selected pin stays at the centre" if view.lock_view
+                                                  else "off"))  # fmt: skip
+        return {"FINISHED"}
+
+
+classes = (TLTC_OT_drag, TLTC_OT_lock_view)

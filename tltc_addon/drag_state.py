@@ -118,3 +118,21 @@ def error_colour(error_px: float):
         return (1.0, 0.1, 0.1, 1.0)
     t = min(max((error_px - 0.5) / 9.5, 0.0), 1.0)
     return (min(1.0, 2.0 * t) * 0.9 + 0.1, 0.9 * min(1.0, 2.0 * (1.0 - t)) + 0.1, 0.15, 1.0)
+
+
+def spread_labels(anchors, sizes, gap: float = 2.0, tries: int = 12) -> list:
+    """Where to draw text labels so none overlaps another: each at its anchor (x, y: its bottom-left),
+    or moved up by its height plus `gap` (then down, alternately farther) until clear. sizes: per label
+    (width, height). Labels of lines that share a midpoint (new lines start at the frame's centre)
+    then stack instead of printing over each other."""
+    placed, out = [], []
+    for (x, y), (w, h) in zip(anchors, sizes, strict=True):
+        step = h + gap
+        for k in range(tries + 1):
+            dy = 0.0 if k == 0 else step * ((k + 1) // 2) * (1 if k % 2 else -1)
+            box = (x, y + dy, x + w, y + dy + h)
+            if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3] for b in placed):
+                break
+        placed.append(box)
+        out.append((box[0], box[1]))
+    return out

@@ -1,4 +1,4 @@
-"""Lines in the camera view while the Through-the-Lens tool is active (issue 12): where each line's
+"""Lines in the camera view (issue 12): where each line's
 two points are in region pixels, where an edge projects now, the line its direction runs along now
 (through the segment's midpoint towards the vanishing point), each direction's vanishing point, and
 each line's error through the camera as it is; and drawing them, coloured by axis."""
@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import lines as core_lines
-from . import bridge, drag_state, line_pins, pins, plate
+from . import bridge, drag_state, line_pins, numbers, pins, plate
 
 OUTLIER = (0.7, 0.45, 1.0, 1.0)  # violet, as draw.py's outlier pins: a line the last solve left out
 
@@ -133,6 +133,7 @@ def draw(shader, marks, region, active_line) -> None:
     import gpu
     from gpu_extras.batch import batch_for_shader
 
+    labels = []  # (mark, text): drawn last, spread so they never overlap
     for mark in marks:
         selected = mark.line == active_line
         gpu.state.line_width_set(1.0)
@@ -162,9 +163,12 @@ def draw(shader, marks, region, active_line) -> None:
                 shader.uniform_float("color", mark.colour)
                 batch_for_shader(shader, "LINES", {"pos": cross + loop}).draw(shader)
         if math.isfinite(mark.error):
-            (ax, ay), (bx, by) = mark.ends
-            blf.size(0, 12)
-            blf.color(0, *mark.colour[:3], 1.0)
-            blf.position(0, 0.5 * (ax + bx) + 6.0, 0.5 * (ay + by) + 6.0, 0.0)
-            blf.draw(0, f"{mark.error:.1f} px")
+            labels.append((mark, f"{mark.line.name} {numbers.pixels(mark.error)}"))
     gpu.state.line_width_set(1.0)
+    blf.size(0, 12)
+    anchors = [(0.5 * (a[0] + b[0]) + 6.0, 0.5 * (a[1] + b[1]) + 6.0) for (a, b) in (m.ends for m, _ in labels)]
+    sizes = [blf.dimensions(0, text) for _, text in labels]
+    for (mark, text), (x, y) in zip(labels, drag_state.spread_labels(anchors, sizes), strict=True):
+        blf.color(0, *mark.colour[:3], 1.0)
+        blf.position(0, x, y, 0.0)
+        blf.draw(0, text)

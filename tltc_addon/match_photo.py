@@ -16,6 +16,7 @@ import shutil
 import bpy
 import numpy as np
 from bpy.app.handlers import persistent
+from mathutils import Vector
 
 from . import photo, plate
 from .actions import Outcome
@@ -120,14 +121,35 @@ def _no_copy_message(path, blend, what, reasons) -> str:
     )
 
 
+def viewport_eye(context):
+    """The world matrix of the 3D viewport's view (the operator's, else the window's largest): its eye
+    and the way it looks, as a camera would have them (no scale); None without a 3D viewport."""
+    space = getattr(context, "space_data", None)
+    rv3d = space.region_3d if space is not None and space.type == "VIEW_3D" else None
+    if rv3d is None and context.screen is not None:
+        areas = [a for a in context.screen.areas if a.type == "VIEW_3D"]
+        if areas:
+            rv3d = max(areas, key=lambda a: a.width * a.height).spaces.active.region_3d
+    if rv3d is None:
+        return None
+    eye = rv3d.view_matrix.inverted()
+    if rv3d.view_perspective == "ORTHO":  # an orthographic view has no eye: back from its centre by its distance
+        eye.translation = rv3d.view_location + rv3d.view_rotation @ Vector((0.0, 0.0, rv3d.view_distance))
+    return eye.normalized()
+
+
 def _camera(context, new_camera: bool, name: str):
     scene = context.scene
     if new_camera:
         data = bpy.data.cameras.new(name)
         cam = bpy.data.objects.new(name, data)
         (context.collection or scene.collection).objects.link(cam)
-        cam.location = scene.cursor.location
-        cam.rotation_euler = (math.pi / 2.0, 0.0, 0.0)  # level, looking along +Y, as a photo is taken
+        eye = viewport_eye(context)
+        if eye is not None:  # where the viewport looks from, as it looks
+            cam.matrix_world = eye
+        else:
+            cam.location = scene.cursor.location
+            cam.rotation_euler = (math.pi / 2.0, 0.0, 0.0)  # level, looking along +Y, as a photo is taken
         scene.camera = cam
         return cam
     cam = scene.camera

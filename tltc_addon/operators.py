@@ -5,7 +5,7 @@ import time
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from . import actions, animation, compositing, line_actions, match_photo, shared_lens, versions
+from . import actions, animation, compositing, line_actions, match_photo, shared_lens, undo, versions
 from .refusals import Refusal
 
 
@@ -33,6 +33,7 @@ def _report(op, outcome):
     return {"FINISHED"} if outcome.ok else {"CANCELLED"}
 
 
+@undo.holds_scene
 class TLTC_OT_pin_add(bpy.types.Operator):
     """Pin the selected vertices (Edit Mode) or objects (Object Mode) where they appear in the active camera"""
 
@@ -48,6 +49,7 @@ class TLTC_OT_pin_add(bpy.types.Operator):
         return _report(self, actions.add_pins(context))
 
 
+@undo.holds_scene
 class TLTC_OT_pin_remove(bpy.types.Operator):
     """Remove the active pin of the active camera"""
 
@@ -69,6 +71,7 @@ class TLTC_OT_pin_remove(bpy.types.Operator):
         return {"FINISHED"}
 
 
+@undo.holds_scene
 class TLTC_OT_pin_clear(bpy.types.Operator):
     """Remove every pin of the active camera"""
 
@@ -81,7 +84,11 @@ class TLTC_OT_pin_clear(bpy.types.Operator):
         return _poll_pins(cls, context)
 
     def invoke(self, context, event):
-        return context.window_manager.invoke_confirm(self, event)
+        n = len(context.scene.camera.tltc.pins)
+        return context.window_manager.invoke_confirm(
+            self, event, title="Clear Pins", message=f"Remove all {n} pins of '{context.scene.camera.name}'?",
+            confirm_text=f"Remove {n} Pins", icon="WARNING",
+        )  # fmt: skip
 
     def execute(self, context):
         settings = context.scene.camera.tltc
@@ -92,6 +99,7 @@ class TLTC_OT_pin_clear(bpy.types.Operator):
         return {"FINISHED"}
 
 
+@undo.holds_scene
 class TLTC_OT_solve(bpy.types.Operator):
     """Solve the active camera's focal length, location and rotation so its pins land on their targets"""
 
@@ -132,6 +140,7 @@ class TLTC_OT_solve(bpy.types.Operator):
         return _report(self, actions.solve_camera(context, keyframe=keyframe, initialize=self.initialize))
 
 
+@undo.holds_scene
 class TLTC_OT_solve_animation(bpy.types.Operator):
     """Solve and key the active camera on every frame of a range so its pins land on their targets \
 (keyed targets, interpolated targets or movie clip tracks), with one lens for the whole shot or per frame \
@@ -200,6 +209,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
             return _report(self, actions.Outcome.refused(e))
         wm = context.window_manager
         wm.progress_begin(0, len(self._run.frames))
+        self._status(context)
         self._timer = wm.event_timer_add(0.001, window=context.window)
         wm.modal_handler_add(self)
         return {"RUNNING_MODAL"}
@@ -218,14 +228,27 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
             self._stop_events(context)  # a bug, not bad input: leave the window as it was, then raise
             raise
         context.window_manager.progress_update(run.index)
+        self._status(context)
         if run.done:
             return self._end(context, stopped=False)
         return {"RUNNING_MODAL"}
+
+    def _status(self, context):
+        """The run's progress in the status bar: frames done, and what Esc does."""
+        run = self._run
+        n = len(run.frames)
+        frame = int(run.frames[min(run.index, n) - 1]) if run.index else int(run.frames[0])
+        joint = getattr(run, "lens_mode", None) in animation.JOINT
+        stop = "keys nothing (one lens for the shot)" if joint else "keeps the frames solved"
+        context.workspace.status_text_set(
+            f"Solve Animation: {run.index} of {n} frames done (frame {frame})   Esc to stop: {stop}"
+        )
 
     def _stop_events(self, context):
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
         wm.progress_end()
+        context.workspace.status_text_set(None)
 
     def _end(self, context, *, stopped):
         self._stop_events(context)
@@ -239,6 +262,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
             self._end(context, stopped=True)
 
 
+@undo.holds_scene
 class TLTC_OT_match_photo(bpy.types.Operator):
     """Load a photo as the active camera's clip and background, and set the render size, lens and sensor from it"""
 
@@ -254,6 +278,13 @@ class TLTC_OT_match_photo(bpy.types.Operator):
     filter_image: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
     filter_folder: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
 
+    @classmethod
+    def description(cls, context, properties):
+        if properties.new_camera:
+            return ("Add a camera where the viewport looks from, make it the scene's camera and match a photo to "
+                    "it: the photo becomes its clip and background, and sets the render size, lens and sensor")
+        return cls.__doc__
+
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
@@ -262,6 +293,7 @@ class TLTC_OT_match_photo(bpy.types.Operator):
         return _report(self, match_photo.match(context, self.filepath, new_camera=self.new_camera))
 
 
+@undo.holds_scene
 class TLTC_OT_make_active(bpy.types.Operator):
     """Make this camera the scene's camera and set the render resolution to its matched photo's"""
 
@@ -277,6 +309,7 @@ class TLTC_OT_make_active(bpy.types.Operator):
         return _report(self, match_photo.make_active(context, cam))
 
 
+@undo.holds_scene
 class TLTC_OT_setup_compositing(bpy.types.Operator):
     """Composite the render over the camera's clip, through the clip's lens, so the two line up"""
 
@@ -324,6 +357,7 @@ class TLTC_OT_setup_compositing(bpy.types.Operator):
         return {"FINISHED"}
 
 
+@undo.holds_scene
 class TLTC_OT_line_add_edge(bpy.types.Operator):
     """Add an edge line for each selected edge (Edit Mode): the edge should lie on a line of the photo"""
 
@@ -339,6 +373,7 @@ class TLTC_OT_line_add_edge(bpy.types.Operator):
         return _report(self, line_actions.add_edge_lines(context))
 
 
+@undo.holds_scene
 class TLTC_OT_line_add_direction(bpy.types.Operator):
     """Add a direction line: a segment of the photo that runs along a world axis (no model needed)"""
 
@@ -362,6 +397,7 @@ class TLTC_OT_line_add_direction(bpy.types.Operator):
         return _report(self, line_actions.add_direction_line(context, axis))
 
 
+@undo.holds_scene
 class TLTC_OT_line_remove(bpy.types.Operator):
     """Remove the active line of the active camera"""
 
@@ -378,6 +414,25 @@ class TLTC_OT_line_remove(bpy.types.Operator):
 
     def execute(self, context):
         return _report(self, line_actions.remove_line(context))
+
+
+def draw_view_menu(self, context):
+    """The add-on's operators in the 3D viewport's View > Cameras menu, so menu search (F3) finds them."""
+    layout = self.layout
+    layout.separator()
+    layout.operator("tltc.match_photo", icon="IMAGE_BACKGROUND")
+    layout.operator("tltc.solve", icon="VIEW_CAMERA")
+    layout.operator("tltc.solve_animation", icon="RENDER_ANIMATION")
+    layout.operator("tltc.setup_compositing", icon="NODE_COMPOSITING")
+    layout.operator("tltc.lock_view", icon="LOCKED")
+
+
+def register():
+    bpy.types.VIEW3D_MT_view_cameras.append(draw_view_menu)
+
+
+def unregister():
+    bpy.types.VIEW3D_MT_view_cameras.remove(draw_view_menu)
 
 
 classes = (

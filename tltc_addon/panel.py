@@ -2,22 +2,26 @@
 
 import bpy
 
-from . import actions, pins, plate
+from . import actions, numbers, pins, plate, viewport
 
 
 class TLTC_UL_pins(bpy.types.UIList):
+    """The camera's pins: each with its error now (the camera and the model as they are, recomputed when
+    the scene changes), 'missing' when its object is gone, the outlier mark of the last solve."""
+
     def draw_item(self, context, layout, data, pin, icon, active_data, active_prop, index):
         row = layout.row(align=True)
         row.prop(pin, "enabled", text="")
         row.prop(pin, "name", text="", emboss=False, icon="PINNED" if pin.vertex >= 0 else "OBJECT_ORIGIN")
-        if pin.object is None:
+        if pins.missing(pin, context.scene):
             row.label(text="missing", icon="ERROR")
-        elif pin.is_outlier or (pin.outlier_frames and pins.outlier_at(pin, context.scene.frame_current)):
-            row.label(text=f"{pin.error:.1f} px", icon="UNLINKED")
-        elif pin.error >= 0.0:
-            row.label(text=f"{pin.error:.2f} px")
+            return
+        live = viewport.live_errors(context, context.scene.camera) if data.id_data == context.scene.camera else []
+        error = live[index] if index < len(live) else pin.error
+        if pin.is_outlier or (pin.outlier_frames and pins.outlier_at(pin, context.scene.frame_current)):
+            row.label(text=numbers.pixels(error), icon="UNLINKED")
         else:
-            row.label(text="—")
+            row.label(text=numbers.pixels(error))
 
 
 _AXIS_ICONS = {"X": "EVENT_X", "Y": "EVENT_Y", "Z": "EVENT_Z", "EDGE": "EDGESEL"}
@@ -49,9 +53,10 @@ def _draw_lines(layout, settings):
     col.operator("tltc.line_add_direction", icon="ADD", text="")
     col.operator("tltc.line_add_edge", icon="EDGESEL", text="")
     col.operator("tltc.line_remove", icon="REMOVE", text="")
-    row = layout.row(align=True)
-    row.prop(settings, "line_axis", expand=True)
-    row.operator("tltc.line_add_direction", text="Add Direction").axis = settings.line_axis
+    split = layout.split(factor=0.45, align=True)
+    split.row(align=True).prop(settings, "line_axis", expand=True)
+    split.operator("tltc.line_add_direction", text=f"Add {settings.line_axis} Line", icon="ADD").axis = (
+        settings.line_axis)  # fmt: skip
     if settings.lines and settings.active_line_index < len(settings.lines):
         line = settings.lines[settings.active_line_index]
         box = layout.box()
@@ -84,6 +89,10 @@ class TLTC_PT_camera(bpy.types.Panel):
             return
         settings = cam.tltc
         layout.label(text=cam.name, icon="CAMERA_DATA")
+        row = layout.row(align=True)
+        row.label(text="Pins", icon="PINNED")
+        view = context.window_manager.tltc_view
+        row.prop(view, "lock_view", text="Lock View", icon="LOCKED" if view.lock_view else "UNLOCKED", toggle=True)
         row = layout.row()
         row.template_list("TLTC_UL_pins", "", settings, "pins", settings, "active_pin_index", rows=4)
         col = row.column(align=True)
@@ -91,10 +100,15 @@ class TLTC_PT_camera(bpy.types.Panel):
         col.operator("tltc.pin_remove", icon="REMOVE", text="")
         col.separator()
         col.operator("tltc.pin_clear", icon="X", text="")
+        if not settings.pins and not settings.lines:
+            _draw_text(layout, context, EMPTY_HINT, icon="INFO")
         if settings.pins and settings.active_pin_index < len(settings.pins):
             pin = settings.pins[settings.active_pin_index]
             box = layout.box()
             box.prop(pin, "object")
+            if pin.object is not None and pins.missing(pin, context.scene):
+                _draw_text(box, context, f"'{pin.object.name}' is missing: it is no longer in the scene (deleted?). "
+                           "Set the pin's object, or remove the pin", icon="ERROR")  # fmt: skip
             box.prop(pin, "vertex")
             box.prop(pin, "target")
             box.prop(pin, "weight")
@@ -104,22 +118,27 @@ class TLTC_PT_camera(bpy.types.Panel):
         row.operator("tltc.solve", icon="ORIENTATION_VIEW", text="From Nothing").initialize = True
         if shares_lens(context.scene, cam):
             layout.operator("tltc.solve", icon="LINKED", text="Solve Shared Lens").shared = True
+        row = layout.row()
+        row.enabled = settings.clip is not None
+        row.operator("tltc.setup_compositing", icon="NODE_COMPOSITING")
         if settings.last_rms >= 0.0:
             col = layout.column(align=True)
             start = " (from the pins alone)" if settings.last_start == "initialize" else ""
-            col.label(text=f"Last solve: {settings.last_rms:.3g} px rms, {settings.last_iterations} iterations{start}")
+            its = settings.last_iterations
+            col.label(text=f"Last solve: {numbers.pixels(settings.last_rms)} rms, {its} iteration{'s' * (its != 1)}"
+                      f"{start}")  # fmt: skip
             if settings.last_sigma_lens >= 0.0:
                 data = cam.data
                 if data.type == "ORTHO":
-                    col.label(text=f"Scale {data.ortho_scale:.3f} ± {settings.last_sigma_lens:.2g}")
+                    col.label(text=f"Scale {data.ortho_scale:.3f} ± {numbers.plain(settings.last_sigma_lens)}")
                 else:
-                    col.label(text=f"Focal {data.lens:.1f} ± {settings.last_sigma_lens:.2g} mm")
+                    col.label(text=f"Focal {data.lens:.1f} ± {numbers.plain(settings.last_sigma_lens)} mm")
                 loc, rot = settings.last_sigma_location, settings.last_sigma_rotation
-                col.label(text=f"Location ± {loc:.2g}, rotation ± {rot:.2g}°")
+                col.label(text=f"Location ± {_length(context.scene, loc)}, rotation ± {numbers.plain(rot)}°")
                 clip = settings.clip
                 if clip is not None and settings.last_sigma_distortion[0] >= 0.0:
                     values = list(plate.coefficients(clip).values())
-                    shown = [f"k{k + 1} {values[k]:.4g} ± {sd:.2g}"
+                    shown = [f"k{k + 1} {numbers.plain(values[k], 3)} ± {numbers.plain(sd)}"
                              for k, sd in enumerate(settings.last_sigma_distortion) if sd >= 0.0 and k < len(values)]
                     col.label(text=", ".join(shown))
             if settings.use_focal_prior or settings.roll_prior:
@@ -146,8 +165,38 @@ def _draw_match_photo(layout, context, cam):
         op.camera = obj.name
 
 
+EMPTY_HINT = (
+    "No pins yet. Look through the camera (Numpad 0), pick the Through-the-Lens tool in the toolbar and click "
+    "vertices of the model to pin them; or select vertices (Edit Mode) or objects and press + beside the list"
+)
+
+
+def _length(scene, value) -> str:
+    """A length in the scene's units, in plain decimals ('0.0012 m', or '1.2 mm' in metric)."""
+    if not value >= 0.0:
+        return "—"
+    units = scene.unit_settings
+    if units.system == "NONE":
+        return numbers.plain(value)
+    try:
+        return bpy.utils.units.to_string(units.system, "LENGTH", value * units.scale_length, precision=2)
+    except (AttributeError, TypeError, ValueError):
+        return numbers.plain(value)
+
+
+def _draw_text(layout, context, text, icon="NONE"):
+    """A sentence wrapped to the panel's width, whole (never cut with an ellipsis)."""
+    col = layout.column(align=True)
+    col.scale_y = 0.8
+    width = max(16, int(context.region.width / (7.5 * context.preferences.system.ui_scale)) - 8)
+    for k, line in enumerate(_wrap(text, width)):
+        col.label(text=line, icon=icon if k == 0 else ("BLANK1" if icon != "NONE" else "NONE"))
+
+
 def _draw_warnings(layout, context, cam):
     """What the pins cannot determine (checked live, before solving) and the last solve's outliers."""
+    if not cam.tltc.pins and not cam.tltc.lines:
+        return  # the empty state has its hint above
     notes = actions.preview_warnings(context, cam)
     notes += [w.message for w in cam.tltc.warnings if w.code == "outliers"]
     notes += [w.message[:1].upper() + w.message[1:] for w in cam.tltc.warnings if w.code == "direction_sign_ambiguous"]
@@ -216,10 +265,10 @@ def _draw_priors(layout, settings):
     layout.separator()
     row = layout.row(align=True, heading="Focal Prior")
     row.prop(settings, "use_focal_prior", text="")
-    sub = row.row(align=True)
-    sub.active = settings.use_focal_prior
-    sub.prop(settings, "focal_prior", text="")
-    sub.prop(settings, "focal_prior_sigma", text="σ")
+    col = layout.column(align=True)  # a whole row each: "50 mm" and "2 mm" are never cut to "50 m"
+    col.active = settings.use_focal_prior
+    col.prop(settings, "focal_prior", text="Focal")
+    col.prop(settings, "focal_prior_sigma", text="σ")
     row = layout.row(align=True, heading="Level Horizon")
     row.prop(settings, "roll_prior", text="")
     sub = row.row(align=True)
@@ -258,8 +307,8 @@ class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
         joint = _draw_lens_mode(layout, scene.camera)
         op = layout.operator("tltc.solve_animation", icon="RENDER_ANIMATION")
         op.frame_start, op.frame_end = scene.frame_start, scene.frame_end
-        stop = "keying nothing" if joint else "keeping the frames solved"
-        layout.label(text=f"Frames {scene.frame_start}-{scene.frame_end} (Esc stops, {stop})")
+        stop = "keys nothing" if joint else "keeps the frames solved"
+        _draw_text(layout, context, f"Frames {scene.frame_start}-{scene.frame_end}. Esc stops the run and {stop}")
         if not settings.pins or settings.active_pin_index >= len(settings.pins):
             return
         pin = settings.pins[settings.active_pin_index]
@@ -298,6 +347,7 @@ def _draw_lens_mode(layout, cam) -> bool:
     if settings.lens_mode == "AUTO":
         col.label(text="Fixed: pins follow tracks" if mode == "FIXED" else "Per Frame: no pin follows a track")
     sub = col.column(align=True)
+    sub.use_property_split = False  # full width: "Focal Smoothing" is never cut
     sub.active = mode in ("FIXED", "ZOOM")
     sub.prop(settings, "smoothing")
     row = sub.row(align=True)

@@ -108,6 +108,17 @@ def check_targets(pinset, xy, rows=None) -> None:
         )
 
 
+def in_scene(obj, scene) -> bool:
+    """Is obj one of the scene's objects? An object deleted in the viewport stays in the file while a
+    pin points at it (the pin holds a user), but no longer in any of the scene's collections."""
+    return obj is not None and scene.objects.get(obj.name) == obj
+
+
+def missing(pin, scene) -> bool:
+    """Is the pin's object gone: unset, or no longer in the scene (deleted)?"""
+    return not in_scene(pin.object, scene)
+
+
 def enabled_rows(collection) -> np.ndarray:
     """Indices of the pins that are enabled and have a weight other than 0 (a weight that is not a
     number counts: it is refused by name later, never silently left out)."""
@@ -177,6 +188,12 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
                 "pin_moves_with_camera",
                 f"{first} is on '{obj.name}', which moves with camera '{camera_object.name}': "
                 "pin points of the scene, not of the camera",
+            )
+        if not in_scene(obj, depsgraph.scene):
+            raise Refusal(
+                "pin_object_missing",
+                f"{first} is on '{obj.name}', which is missing: it is no longer in the scene (was it deleted?). "
+                "Remove the pin, or set its object",
             )
         ev = obj.evaluated_get(depsgraph)
         if not ev.is_evaluated or not enabled_in_viewport(obj, depsgraph.view_layer):

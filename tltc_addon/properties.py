@@ -120,7 +120,11 @@ class TLTC_Line(bpy.types.PropertyGroup):
     photo along a world direction. Direction items with the same axis form one direction."""
 
     # `name` comes with PropertyGroup.
-    kind: EnumProperty(name="Kind", items=LINE_KINDS, default="DIRECTION", update=_changed)
+    kind: EnumProperty(
+        name="Kind", items=LINE_KINDS, default="DIRECTION",
+        description="What the line is: an edge of the model on a line of the photo, or a segment of the photo "
+        "along a world direction (no model needed)", update=_changed,
+    )  # fmt: skip
     axis: EnumProperty(
         name="Axis", items=LINE_AXES, default="X", description="The world direction the segment runs along",
         update=_changed,
@@ -253,7 +257,7 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         default=50.0,
         min=0.01,
         soft_max=5000.0,
-        subtype="DISTANCE_CAMERA",
+        subtype="DISTANCE_CAMERA",  # millimetres, shown as the camera's Focal Length is ("50 mm")
         unit="CAMERA",
         description="The focal length the solve is pulled toward (millimetres, on this camera's sensor)",
         update=_changed,
@@ -360,12 +364,44 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     )
 
 
-classes = (TLTC_Pin, TLTC_Line, TLTC_Warning, TLTC_CameraSettings)
+def _lock_view_toggled(self, context):
+    from . import lock_view
+
+    lock_view.toggled(self, context)
+
+
+class TLTC_ViewSettings(bpy.types.PropertyGroup):
+    """How the camera view shows the pins (window manager settings, not undone with the scene)."""
+
+    show_overlay: BoolProperty(
+        name="Through-the-Lens Pins",
+        default=True,
+        description="Draw the active camera's pins and lines over the camera view (Numpad 0), with or without the "
+        "Through-the-Lens tool",
+    )
+    loupe: BoolProperty(
+        name="Loupe",
+        default=True,
+        description="While a pin or a line's end is dragged, show the camera view around the cursor magnified "
+        "4 times, to place it to the pixel",
+    )
+    lock_view: BoolProperty(
+        name="Lock View",
+        default=False,
+        description="Keep the selected pin at the centre of a zoomed camera view as the camera moves (frame "
+        "changes, solves), so drift between the model and the plate shows (L with the tool)",
+        update=_lock_view_toggled,
+    )
+
+
+classes = (TLTC_Pin, TLTC_Line, TLTC_Warning, TLTC_CameraSettings, TLTC_ViewSettings)
 
 
 def register():
     bpy.types.Object.tltc = PointerProperty(type=TLTC_CameraSettings)
+    bpy.types.WindowManager.tltc_view = PointerProperty(type=TLTC_ViewSettings)
 
 
 def unregister():
+    del bpy.types.WindowManager.tltc_view
     del bpy.types.Object.tltc

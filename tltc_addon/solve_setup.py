@@ -65,19 +65,37 @@ class SolveSetup:
         """The clip's lens distortion (a core.Distortion, in render pixels), or None."""
         return getattr(self.start, "distortion", None)
 
-    def solve(self, targets=None, start=None, weights=None, points=None, lines=None, **options) -> core.Solution:
-        """core.solve on this set-up (any of its arrays, its lines (a line_pins.LineArrays) or the
-        start replaced); options: initialize, restart, robust, threshold, max_iterations."""
+    def solve(self, targets=None, start=None, weights=None, points=None, lines=None, solved=None,
+              **options) -> core.Solution:  # fmt: skip
+        """core.solve on this set-up (any of its arrays, its lines (a line_pins.LineArrays), the start
+        or what is solved (a channels.Solved) replaced); options: initialize, restart, robust,
+        threshold, max_iterations."""
         lines = self.line_arrays if lines is None else lines
         return core.solve(
             self.points if points is None else points,
             self.targets if targets is None else targets,
             self.start if start is None else start,
             weights=self.weights if weights is None else weights,
-            **self.solved.core_options(),
+            **(self.solved if solved is None else solved).core_options(),
             **(lines.options() if lines is not None else {}),
             **options,
         )
+
+    def focal_spread(self, weights=None, lines=None, noise: float = 1.0) -> core.FocalSpread:
+        """How well the pins determine the focal length at the start camera: its standard deviation in
+        pixels at `noise` pixels of pin noise, and the redundancy (core.focal_spread; sigma inf when they
+        cannot, 0 when it is not solved or the camera is orthographic)."""
+        if self.intr.orthographic or "focal" in self.solved.lock:
+            return core.FocalSpread(0.0, 0)
+        lines = self.line_arrays if lines is None else lines
+        try:
+            return core.focal_spread(
+                self.points, self.targets, self.start, noise=noise,
+                weights=self.weights if weights is None else weights, **self.solved.core_options(),
+                **(lines.options() if lines is not None else {}),
+            )  # fmt: skip
+        except ValueError:
+            return core.FocalSpread(float("inf"), 0)
 
     def read_lines(self, context, xy=None, weights=None) -> line_pins.LineArrays:
         """The set-up's lines read again from the scene as it is now (an animation's frame): their

@@ -36,8 +36,8 @@ def frame_rect(scene, cam, region, rv3d) -> FrameRect:
 
 
 def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown, lens=None):
-    """Per pin: its dot (where it projects now, region pixels, None when behind the camera or
-    unreadable), its ring (its target), and its error in render pixels (inf when unknown). With the
+    """Per pin: its dot (where it projects now, region pixels, None when behind the camera, unreadable
+    or its object is missing), its ring (its target), and its error in render pixels (inf when unknown). With the
     camera's clip, the dot is where the pin projects through the clip's lens, on the plate as it is;
     when the background shows the clip undistorted, dots and rings are drawn undistorted instead
     (the error is the same either way: measured on the plate). `lens`: plate.lens_now(scene, cam),
@@ -50,7 +50,7 @@ def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown, lens=None):
     dots, rings, errors = [], [], []
     for pin in shown:
         rings.append(rect.to_region(pin.target[0], pin.target[1]))
-        world = None if pin.object is None else vertices.position(pin.object, pin.vertex)
+        world = None if pins.missing(pin, scene) else vertices.position(pin.object, pin.vertex)
         if world is None:
             dots.append(None)
             errors.append(float("inf"))
@@ -78,7 +78,7 @@ def _marks_through_lens(scene, cam, vertices, rect, shown, intr, camera):
             except ValueError:  # outside where the lens can be inverted: drawn where it is on the plate
                 pass
         rings.append(rect.to_region(*ring))
-        world = None if pin.object is None else vertices.position(pin.object, pin.vertex)
+        world = None if pins.missing(pin, scene) else vertices.position(pin.object, pin.vertex)
         v = None if world is None else world_to_camera_view(scene, cam, Vector(tuple(world)))
         if v is None or v.z <= 0.0:
             dots.append(None)
@@ -96,6 +96,25 @@ def _marks_through_lens(scene, cam, vertices, rect, shown, intr, camera):
     return dots, rings, errors
 
 
+_live_cache: dict = {}
+
+
+def live_errors(context, cam) -> list:
+    """Each pin's error in render pixels through the camera as the scene is now (inf when it cannot be
+    read: behind the camera, its object missing), as the overlay draws it; recomputed only after the
+    scene changed (the key of the panel's warnings: a pin, the model, the camera, the frame)."""
+    from . import actions
+
+    key = actions._preview_key(context.scene, cam)
+    hit = _live_cache.get(cam.name_full)
+    if hit is not None and hit[0] == key:
+        return hit[1]
+    _dots, _rings, errors = pin_marks(context.scene, cam, context.evaluated_depsgraph_get(),
+                                      FrameRect(0.0, 0.0, 1.0, 1.0), list(cam.tltc.pins))  # fmt: skip
+    _live_cache[cam.name_full] = (key, errors)
+    return errors
+
+
 def vertex_under_mouse(context, mouse, radius: float = 12.0):
     """(object, vertex index) of the nearest vertex of the mesh face under the mouse, within radius
     pixels, or None."""
@@ -106,21 +125,79 @@ def vertex_under_mouse(context, mouse, radius: float = 12.0):
     direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, mouse)
     depsgraph = context.evaluated_depsgraph_get()
     hit, _loc, _normal, face, obj, matrix = context.scene.ray_cast(depsgraph, origin, direction)
+    if hit and obj is not None and obj.type == "MESH" and obj != context.scene.camera:
+        obj = obj.original
+        corners = _face_corners(obj, obj.evaluated_get(depsgraph), face)
+        best, best_d = None, radius
+        for index, co in corners or ():
+            p = view3d_utils.location_3d_to_region_2d(region, rv3d, matrix @ co)
+            if p is None:
+                continue
+            d = ((p.x - mouse[0]) ** 2 + (p.y - mouse[1]) ** 2) ** 0.5
+            if d <= best_d:
+                best, best_d = index, d
+        if best is not None:
+            return obj, best
+    # Off the model, or on a face whose corners are all farther: the nearest vertex the eye sees (a
+    # corner of the silhouette is clicked just outside it as often as inside).
+    return _visible_vertex_near(context, depsgraph, region, rv3d, mouse, radius)
+
+
+def object_under_mouse(context, mouse):
+    """The mesh object under the mouse (scene.ray_cast through the evaluated scene), or None."""
+    region, rv3d = context.region, context.space_data.region_3d
+    origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, mouse)
+    direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, mouse)
+    hit, _loc, _normal, _face, obj, _matrix = context.scene.ray_cast(context.evaluated_depsgraph_get(), origin,
+                                                                      direction)  # fmt: skip
     if not hit or obj is None or obj.type != "MESH" or obj == context.scene.camera:
         return None
-    obj = obj.original
-    corners = _face_corners(obj, obj.evaluated_get(depsgraph), face)
-    if corners is None:
-        return None
-    best, best_d = None, radius
-    for index, co in corners:
-        p = view3d_utils.location_3d_to_region_2d(region, rv3d, matrix @ co)
-        if p is None:
+    return obj.original
+
+
+def _visible_vertex_near(context, depsgraph, region, rv3d, mouse, radius):
+    """(object, vertex index) of the vertex of a visible mesh (Object Mode) nearest the mouse within
+    radius pixels that nothing hides from the eye (the nearest to the eye among equals), or None."""
+    eye = np.array(view3d_utils.region_2d_to_origin_3d(region, rv3d, mouse))
+    P = np.array(rv3d.perspective_matrix)
+    half = np.array([region.width / 2.0, region.height / 2.0])
+    found = []
+    for obj in context.visible_objects:
+        if obj.type != "MESH" or obj == context.scene.camera:
             continue
-        d = ((p.x - mouse[0]) ** 2 + (p.y - mouse[1]) ** 2) ** 0.5
-        if d <= best_d:
-            best, best_d = index, d
-    return None if best is None else (obj, best)
+        ev = obj.evaluated_get(depsgraph)
+        M = np.array(ev.matrix_world)
+        box = np.c_[np.array(ev.bound_box), np.ones(8)] @ (P @ M).T
+        if np.any(box[:, 3] <= 1e-9):
+            box_px = None  # partly behind the eye: test every vertex
+        else:
+            box_px = (box[:, :2] / box[:, 3:4] + 1.0) * half
+            lo, hi = box_px.min(axis=0) - radius, box_px.max(axis=0) + radius
+            if not (lo[0] <= mouse[0] <= hi[0] and lo[1] <= mouse[1] <= hi[1]):
+                continue
+        co = pins.column(ev.data.vertices, "co", 3)
+        if not len(co):
+            continue
+        world = co @ M[:3, :3].T + M[:3, 3]
+        clip = np.c_[world, np.ones(len(world))] @ P.T
+        front = clip[:, 3] > 1e-9
+        px = np.full((len(world), 2), np.inf)
+        px[front] = (clip[front, :2] / clip[front, 3:4] + 1.0) * half
+        d = np.hypot(px[:, 0] - mouse[0], px[:, 1] - mouse[1])
+        for i in np.flatnonzero(d <= radius):
+            found.append((round(float(d[i])), float(np.linalg.norm(world[i] - eye)), obj, int(i), world[i]))
+    for _d, dist, obj, index, world in sorted(found, key=lambda f: (f[0], f[1])):
+        if _seen_from(context, depsgraph, eye, world, dist):
+            return obj, index
+    return None
+
+
+def _seen_from(context, depsgraph, eye, world, dist) -> bool:
+    """Does nothing stand between the eye and a point `dist` away (a ray cast stopping just short)?"""
+    direction = Vector(tuple((world - eye) / max(dist, 1e-12)))
+    hit, *_ = context.scene.ray_cast(depsgraph, Vector(tuple(eye)), direction, distance=max(0.0, dist * (1 - 1e-4)
+                                                                                             - 1e-5))  # fmt: skip
+    return not hit
 
 
 def _face_corners(obj, ev, face):

@@ -79,9 +79,11 @@ def test_tripod_pan_with_everything_but_rotation_locked(drag, empty_scene, rng):
 
 
 def test_tool_and_operator_are_registered(installed):
-    assert hasattr(bpy.ops.tltc, "drag")
-    assert "UNDO" in bpy.types.TLTC_OT_drag.bl_options
-    # INVOKE only: without a camera view there is nothing to drag.
+    assert hasattr(bpy.ops.tltc, "drag") and hasattr(bpy.ops.tltc, "lock_view")
+    # Its undo steps are its own, named for what it did (Add Pin, Drag Pin, Draw Line): no UNDO flag,
+    # which would also name a pin click "Through-the-Lens Drag".
+    assert "UNDO" not in bpy.types.TLTC_OT_drag.bl_options
+    # INVOKE only, in a 3D viewport: headless there is none.
     assert not bpy.ops.tltc.drag.poll()
 
 
@@ -137,3 +139,50 @@ def test_a_vertex_added_in_edit_mode_can_be_pinned_and_dragged(drag, empty_scene
     bpy.ops.object.mode_set(mode="OBJECT")
     bpy.context.view_layer.update()
     assert pin_pixel_errors(scene, cam).max() < 0.01
+
+
+def default_cube_pins(indices=(0, 1, 2, 4, 6)):
+    """Blender's default scene (its camera 11 m from the 2 m cube, lens 50 mm, 1920 x 1080) with pins on
+    five of the cube's corners: all at nearly one depth, so the pins cannot tell the focal from the distance."""
+    bpy.ops.wm.read_homefile()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    pin_vertices(cam, cube, indices)
+    return scene, cam
+
+
+def drag_pixels(drag, scene, cam, index, dx, dy, steps=10):
+    """Drag pin `index` by (dx, dy) render pixels in `steps` mouse moves; the session."""
+    s = session(drag, scene, cam, index)
+    start = tuple(cam.tltc.pins[index].target)
+    W, H = scene.render.resolution_x, scene.render.resolution_y
+    for k in range(1, steps + 1):
+        s.move_to((start[0] + dx / W * k / steps, start[1] + dy / H * k / steps))
+    bpy.context.view_layer.update()
+    return s
+
+
+def test_a_drag_holds_the_lens_where_the_pins_cannot_tell_focal_from_distance(drag, installed):
+    scene, cam = default_cube_pins()
+    assert cam.tltc.solve_focal
+    lens, distance = cam.data.lens, cam.location.length
+    s = drag_pixels(drag, scene, cam, 0, 32.0, -24.0)  # 40 px
+    assert abs(cam.data.lens / lens - 1.0) < 0.05, f"{lens:.2f} -> {cam.data.lens:.2f} mm"
+    assert s.focal_held
+    assert abs(cam.location.length / distance - 1.0) < 0.05
+    errors = pin_pixel_errors(scene, cam)
+    assert errors[0] < 1.0  # under the mouse
+    s.confirm(bpy.context, keyframe=False)
+    assert cam.data.lens == pytest.approx(lens, rel=1e-6)
+
+
+def test_a_drag_solves_the_focal_where_the_pins_determine_it(drag, empty_scene, rng):
+    scene = empty_scene
+    obj = add_mesh("Points", box_points(rng, 12) * (1.0, 1.0, 4.0))  # deep: 8 m of depth at 11 m
+    cam = add_camera()
+    aim(cam, (7.0, -6.0, 4.0))
+    pin_vertices(cam, obj, range(12))
+    lens = cam.data.lens
+    s = drag_pixels(drag, scene, cam, 0, 32.0, -24.0)
+    assert not s.focal_held
+    assert cam.data.lens != lens
