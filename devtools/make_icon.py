@@ -10,7 +10,8 @@ import math
 import os
 import struct
 
-RANGE = 96
+RANGE = 255  # Blender scales an icon's byte coordinates by 1/256 whatever the range says
+S = 255.0 / 96.0  # the drawing below is on a 96 x 96 grid
 WHITE = (235, 235, 235, 255)
 GREEN = (110, 225, 120, 255)
 
@@ -40,13 +41,13 @@ def bar(a, b, width):
 
 
 def main():
-    ring_c, dot_c = (60.0, 60.0), (28.0, 30.0)
-    shapes = [(annulus(*ring_c, 17.0, 24.0), WHITE)]
+    ring_c, dot_c = (60.0 * S, 60.0 * S), (28.0 * S, 30.0 * S)
+    shapes = [(annulus(*ring_c, 17.0 * S, 24.0 * S), WHITE)]
     # The line from the dot to the ring's edge.
     d = math.hypot(ring_c[0] - dot_c[0], ring_c[1] - dot_c[1])
     u = ((ring_c[0] - dot_c[0]) / d, (ring_c[1] - dot_c[1]) / d)
-    shapes.append((bar(dot_c, (ring_c[0] - 17.0 * u[0], ring_c[1] - 17.0 * u[1]), 5.0), WHITE))
-    shapes.append((disc(*dot_c, 12.0), GREEN))
+    shapes.append((bar(dot_c, (ring_c[0] - 17.0 * S * u[0], ring_c[1] - 17.0 * S * u[1]), 5.0 * S), WHITE))
+    shapes.append((disc(*dot_c, 12.0 * S), GREEN))
     coords, colours = bytearray(), bytearray()
     for tris, colour in shapes:
         for tri in tris:

@@ -17,7 +17,7 @@ import traceback
 import bpy
 from bpy_extras import view3d_utils
 from bpy_extras.object_utils import world_to_camera_view
-from mathutils import Vector
+from mathutils import Euler, Vector
 
 ZIP, OUT = sys.argv[sys.argv.index("--") + 1 :][:2]
 os.makedirs(OUT, exist_ok=True)
@@ -96,17 +96,30 @@ def frame_errors_px(scene, cam):
 
 
 def scenarios():
-    """A generator: each yield is the seconds to wait for Blender to process what was sent."""
+    """A generator: each yield is the seconds to wait for Blender to process what was sent. Runs every
+    group of GROUPS in order, or those named in TLTC_UI_ONLY (comma-separated: TLTC_UI_ONLY=loupe,lock_view
+    make ui-test)."""
     win, area, region = view3d()
     yield 1.0
     win.event_simulate(type="ESC", value="PRESS")  # close the splash screen
     win.event_simulate(type="ESC", value="RELEASE")
     yield 0.5
-    scene, cam, cube = setup()
+    setup()
     yield 1.0
-    if os.environ.get("TLTC_UI_ONLY") == "lines":  # TLTC_UI_ONLY=lines make ui-test: only the lines scenario
-        yield from lines_scenario()
+    only = [name.strip() for name in os.environ.get("TLTC_UI_ONLY", "").split(",") if name.strip()]
+    unknown = [name for name in only if name not in GROUPS]
+    if unknown:
+        check("TLTC_UI_ONLY names groups", False, f"no group {unknown}; the groups: {', '.join(GROUPS)}")
         return
+    for name in only or GROUPS:
+        print(f"--- ui group {name}", flush=True)
+        yield from GROUPS[name]()
+
+
+def drag_scenario():
+    """The tool on three pins: the overlay, a drag and its undo, Esc, a click that adds a pin."""
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
     win, area, region = view3d()
     tool = bpy.context.workspace.tools.from_space_view3d_mode("OBJECT", create=False)
     check("tool active", tool is not None and tool.idname == "tltc.pin_tool", tool.idname if tool else "none")
@@ -227,13 +240,6 @@ def scenarios():
         check("the new pin is that vertex", new.object == cube and new.vertex == free_vertex, f"{new.name}")
         check("adding a pin does not move the camera", camera_bits(cam) == before)
     screenshot("05_pin_added.png")
-
-    # --- the panel, then the animation solve's modal run: Esc keeps the frames solved so far ------
-    yield from panel_screenshot()
-    yield from animation_scenario()
-    yield from edit_mode_scenario()
-    yield from lens_scenario()
-    yield from lines_scenario()
 
 
 def edit_mode_scenario():
@@ -497,6 +503,9 @@ def lens_scenario():
         win, area, region = view3d()
         space = area.spaces.active
         space.show_gizmo = show  # Blender's overlays stay on: the camera background is one of them
+        view_settings = getattr(bpy.context.window_manager, "tltc_view", None)
+        if view_settings is not None:  # the pins are drawn in any camera view, with or without the tool
+            view_settings.show_overlay = show
         for name in ("show_text", "show_floor", "show_axis_x", "show_axis_y", "show_cursor"):
             setattr(space.overlay, name, show)
         with bpy.context.temp_override(window=win, area=area, region=region):
@@ -821,6 +830,800 @@ def location_keys(cam):
     return [] if fc is None else [k.co[0] for k in fc.keyframe_points]
 
 
+# --- Issue 24: the viewport as artists expect ---------------------------------------------------------
+
+
+def addon(name):
+    import importlib
+
+    return importlib.import_module(f"bl_ext.user_default.tltc.tltc_addon.{name}")
+
+
+def fresh(camera="scenario", tool=True):
+    """A new file (File > New > General: the default cube, camera and light), looking through its camera
+    with the tool on; camera="scenario" aims it as setup() does, at 1280 x 720; "default" keeps Blender's
+    own (11 m from the cube, lens 50 mm, 1920 x 1080)."""
+    bpy.ops.wm.read_homefile()
+    yield 0.8
+    scene = bpy.context.scene
+    cam = scene.camera
+    if camera == "scenario":
+        scene.render.resolution_x, scene.render.resolution_y = 1280, 720
+        cam.location = (6.5, -5.5, 4.2)
+        cam.rotation_euler = (math.radians(63), 0.0, math.radians(50))
+        cam.data.lens = 40.0
+    bpy.context.view_layer.update()
+    win, area, region = view3d()
+    space = area.spaces.active
+    space.region_3d.view_perspective = "CAMERA"
+    space.shading.type = "SOLID"
+    space.show_region_ui = False
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.view3d.view_center_camera()
+        if tool:
+            bpy.ops.wm.tool_set_by_id(name="tltc.pin_tool")
+        bpy.ops.ed.undo_push(message="Scenario set-up")
+    yield 0.5
+
+
+def add_pins(cam, obj, indices):
+    scene = bpy.context.scene
+    for i in indices:
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"{obj.name}:{i}", obj, i
+        v = world_to_camera_view(scene, cam, obj.matrix_world @ obj.data.vertices[i].co)
+        pin.target = (v.x, v.y)
+    return list(cam.tltc.pins)
+
+
+def window_xy(region, p):
+    return int(round(region.x + p[0])), int(round(region.y + p[1]))
+
+
+def vertex_window_xy(obj, index):
+    win, area, region = view3d()
+    p = region_of_world(region, area.spaces.active.region_3d, obj.matrix_world @ obj.data.vertices[index].co)
+    return window_xy(region, p)
+
+
+def press_drag_release(win, start, delta, steps=10, shift=False, hold=None):
+    """A left-button drag in window pixels from `start` by `delta`; `hold(k)` is called after move k (a
+    screenshot mid-drag)."""
+    x, y = start
+    move_mouse(win, x, y)
+    yield 0.2
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y, shift=shift)
+    yield 0.2
+    for k in range(1, steps + 1):
+        win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=int(round(x + delta[0] * k / steps)),
+                           y=int(round(y + delta[1] * k / steps)), shift=shift)  # fmt: skip
+        yield 0.06
+        if hold is not None:
+            yield from hold(k)
+    ex, ey = int(round(x + delta[0])), int(round(y + delta[1]))
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=ex, y=ey, shift=shift)
+    yield 0.5
+
+
+def click(win, xy):
+    move_mouse(win, *xy)
+    yield 0.2
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=xy[0], y=xy[1])
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=xy[0], y=xy[1])
+    yield 0.5
+
+
+_mouse = [(0, 0)]  # where the simulated mouse is: key events are sent there (an editor's keys go to it)
+
+
+def key(win, name, ctrl=False, shift=False):
+    """A key press and release at the mouse, with Ctrl and Shift held as a person holds them."""
+    x, y = _mouse[0]
+    if ctrl:
+        win.event_simulate(type="LEFT_CTRL", value="PRESS", x=x, y=y)
+    if shift:
+        win.event_simulate(type="LEFT_SHIFT", value="PRESS", x=x, y=y)
+    win.event_simulate(type=name, value="PRESS", x=x, y=y, ctrl=ctrl, shift=shift)
+    win.event_simulate(type=name, value="RELEASE", x=x, y=y, ctrl=ctrl, shift=shift)
+    if shift:
+        win.event_simulate(type="LEFT_SHIFT", value="RELEASE", x=x, y=y)
+    if ctrl:
+        win.event_simulate(type="LEFT_CTRL", value="RELEASE", x=x, y=y)
+    yield 0.6
+
+
+def move_mouse(win, x, y):
+    _mouse[0] = (int(x), int(y))
+    win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=int(x), y=int(y))
+
+
+def over_viewport(win):
+    _win, _area, region = view3d()
+    move_mouse(win, region.x + region.width // 3, region.y + region.height // 5)
+    yield 0.1
+
+
+def reports():
+    """Blender's reports (what Info logs) as lines, read through an Info editor: the timeline turned
+    into one for a moment, every report selected and copied."""
+    win = bpy.context.window_manager.windows[0]
+    area = next(a for a in win.screen.areas if a.type == "DOPESHEET_EDITOR")
+    ui_type = area.ui_type
+    area.type = "INFO"
+    try:
+        region = next(r for r in area.regions if r.type == "WINDOW")
+        with bpy.context.temp_override(window=win, area=area, region=region):
+            bpy.ops.info.select_all(action="SELECT")
+            bpy.ops.info.report_copy()
+        return bpy.context.window_manager.clipboard.splitlines()
+    finally:
+        area.type = "DOPESHEET_EDITOR"
+        area.ui_type = ui_type
+
+
+def matrix_bits(obj):
+    return tuple(tuple(row) for row in obj.matrix_world)
+
+
+def pixels_near(shot, points, radius, test):
+    """Per window point, how many pixels within radius of it pass test(r, g, b)."""
+    img = bpy.data.images.load(shot)
+    w, h = img.size
+    import numpy as np
+
+    px = np.array(img.pixels[:], dtype=np.float32).reshape(h, w, 4)
+    bpy.data.images.remove(img)
+    out = []
+    for x, y in points:
+        patch = px[max(0, y - radius) : y + radius + 1, max(0, x - radius) : x + radius + 1]
+        out.append(int(np.count_nonzero(test(patch[..., 0], patch[..., 1], patch[..., 2]))))
+    return out
+
+
+def greenish(r, g, b):
+    return (g > 0.6) & (r < 0.5) & (b < 0.5)
+
+
+def show_tab(area, name="TTL Camera"):
+    """Open the sidebar on a tab, clicking down its tab strip (a tab cannot be picked from Python in 4.3)."""
+    win = bpy.context.window_manager.windows[0]
+    area.spaces.active.show_region_ui = True
+    yield 0.4
+    sidebar = next(r for r in area.regions if r.type == "UI")
+    x = sidebar.x + sidebar.width - 9
+    for y in range(sidebar.y + sidebar.height - 15, sidebar.y + 20, -12):
+        if sidebar.active_panel_category == name:
+            break
+        move_mouse(win, x, y)
+        win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+        win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+        yield 0.15
+    yield 0.3
+
+
+def scroll_sidebar(area, steps):
+    """Scroll the sidebar down with the mouse wheel, `steps` notches."""
+    sidebar = next(r for r in area.regions if r.type == "UI")
+    win = bpy.context.window_manager.windows[0]
+    x, y = sidebar.x + sidebar.width // 2, sidebar.y + sidebar.height // 2
+    move_mouse(win, x, y)
+    yield 0.2
+    for _ in range(steps):
+        win.event_simulate(type="WHEELDOWNMOUSE", value="PRESS", x=x, y=y)
+        yield 0.05
+    yield 0.5
+
+
+def missed_drag_scenario():
+    """A drag that starts on no pin moves nothing (it used to tweak-move the Cube); outside the camera view
+    the tool says so; the model never moves."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    add_pins(cam, cube, (0, 4, 6))
+    win, area, region = view3d()
+    rv3d = area.spaces.active.region_3d
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.undo_push(message="Pins")
+    yield 0.3
+    model, camera = matrix_bits(cube), camera_bits(cam)
+    # 17 px from pin 0's dot, towards the cube's middle: on its face, near no vertex.
+    p = region_of_world(region, rv3d, cube.matrix_world @ cube.data.vertices[0].co)
+    mid = region_of_world(region, rv3d, cube.matrix_world.translation)
+    d = math.hypot(mid[0] - p[0], mid[1] - p[1])
+    on_face = window_xy(region, (p[0] + 17.0 * (mid[0] - p[0]) / d, p[1] + 17.0 * (mid[1] - p[1]) / d))
+    yield from press_drag_release(win, on_face, (60, 40))
+    screenshot("24_missed_drag.png")
+    check("a drag 17 px off a pin, on the model, leaves the model bit for bit", matrix_bits(cube) == model,
+          f"Cube at {tuple(round(c, 4) for c in cube.location)}")  # fmt: skip
+    check("and the camera bit for bit", camera_bits(cam) == camera)
+    check("and says why nothing moved", any("Nothing moved" in line for line in reports()), str(reports()[-2:]))
+    corner = window_xy(region, viewport_frame_point(scene, cam, region, rv3d, (0.08, 0.9)))
+    yield from press_drag_release(win, corner, (-50, -30))
+    check("a drag in empty space moves nothing", matrix_bits(cube) == model and camera_bits(cam) == camera)
+    rv3d.view_perspective = "PERSP"
+    yield 0.5
+    centre = window_xy(region, region_of_world(region, rv3d, cube.matrix_world.translation))
+    yield from press_drag_release(win, centre, (60, 40))
+    screenshot("24_outside_camera_view.png")
+    check("outside the camera view a drag on the model moves nothing", matrix_bits(cube) == model,
+          f"Cube at {tuple(round(c, 4) for c in cube.location)}")  # fmt: skip
+    check("and the tool says: Look through the camera (Numpad 0)",
+          any("Look through the camera (Numpad 0)" in line for line in reports()), str(reports()[-2:]))  # fmt: skip
+    rv3d.view_perspective = "CAMERA"
+    yield 0.3
+
+
+def viewport_frame_point(scene, cam, region, rv3d, xy):
+    viewport = addon("viewport")
+    return viewport.frame_rect(scene, cam, region, rv3d).to_region(*xy)
+
+
+def edit_undo_scenario():
+    """Ctrl+Z and Ctrl+Shift+Z in Edit Mode take back and put back a pin click, a drag and Solve Camera."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    add_pins(cam, cube, (0, 1, 4, 6, 2))
+    cam.rotation_euler.z += math.radians(2.0)  # off its shot: the solve puts it back
+    cam.data.lens = 44.0
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.undo_push(message="Pins, camera off its shot")
+    bpy.context.view_layer.objects.active = cube
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.object.mode_set("EXEC_DEFAULT", True, mode="EDIT")  # with its undo step, as Tab does
+        bpy.ops.wm.tool_set_by_id(name="tltc.pin_tool")
+    yield 0.5
+    check("in Edit Mode", bpy.context.mode == "EDIT_MESH", bpy.context.mode)
+    yield 0.3
+
+    def state():
+        c = bpy.context.scene.camera
+        return camera_bits(c), len(c.tltc.pins)
+
+    def round_trip(what):
+        """Ctrl+Z, then Ctrl+Shift+Z, after `what` was done: the states seen."""
+        done = state()
+        yield from over_viewport(win)
+        yield from key(win, "Z", ctrl=True)
+        undone = state()
+        mode_after_undo = bpy.context.mode
+        yield from key(win, "Z", ctrl=True, shift=True)
+        redone = state()
+        yield 0.2
+        return done, undone, redone, mode_after_undo
+
+    # Solve Camera, as its button runs it (with an undo step).
+    before = state()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve("EXEC_DEFAULT", True)
+    yield 0.5
+    done, undone, redone, mode = yield from round_trip("solve")
+    check("Solve Camera in Edit Mode moved the camera", done[0] != before[0],
+          bpy.context.scene.camera.tltc.last_message)  # fmt: skip
+    check("Ctrl+Z in Edit Mode takes Solve Camera back (the camera bit for bit, still in Edit Mode)",
+          undone == before and mode == "EDIT_MESH", f"{undone[0]} vs {before[0]}, {mode}")  # fmt: skip
+    check("Ctrl+Shift+Z puts it back", redone == done, f"{redone[0]} vs {done[0]}")
+    # A click on a vertex with no pin.
+    before = state()
+    yield from click(win, vertex_window_xy(bpy.data.objects["Cube"], 7))
+    done, undone, redone, mode = yield from round_trip("click")
+    check("a click in Edit Mode pins the vertex", done[1] == before[1] + 1, f"{before[1]} -> {done[1]} pins")
+    check("Ctrl+Z in Edit Mode takes the pin back", undone == before and mode == "EDIT_MESH",
+          f"{undone[1]} pins, {mode}")  # fmt: skip
+    check("Ctrl+Shift+Z puts it back", redone == done)
+    # A drag of a pin.
+    before = state()
+    cam = bpy.context.scene.camera
+    cube = bpy.data.objects["Cube"]
+    yield from press_drag_release(win, vertex_window_xy(cube, 6), (30, 15), steps=6)
+    done, undone, redone, mode = yield from round_trip("drag")
+    check("a drag in Edit Mode moves the camera", done[0] != before[0])
+    check("Ctrl+Z in Edit Mode takes the drag back (the camera bit for bit)", undone == before and mode == "EDIT_MESH",
+          f"{undone[0]} vs {before[0]}")  # fmt: skip
+    check("Ctrl+Shift+Z puts it back", redone == done)
+    win, area, region = view3d()
+    move_mouse(win, region.x + region.width // 2, region.y + 420)
+    yield 0.2
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.wm.call_menu(name="TOPBAR_MT_undo_history")
+    yield 0.6
+    move_mouse(win, region.x + region.width - 40, region.y + 40)
+    yield 0.6
+    screenshot("24_edit_mode_undo_history.png")
+    yield from key(win, "ESC")
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.object.mode_set(mode="OBJECT")
+    yield 0.3
+
+
+def units_scenario():
+    """The focal prior and its sigma in the camera's lens unit: "50 mm", "2 mm" (they read "50 m", "2 m")."""
+    yield from fresh()
+    cam = bpy.context.scene.camera
+    cam.tltc.use_focal_prior = True
+    add_pins(cam, bpy.data.objects["Cube"], (0, 1, 2, 4, 6))
+    win, area, region = view3d()
+    yield from show_tab(area)
+    yield from scroll_sidebar(area, 12)
+    screenshot("24_focal_prior_units.png")
+    prop = cam.tltc.bl_rna.properties["focal_prior"]
+    check("the focal prior is a camera length (shown as Focal Length is, in mm)",
+          prop.unit == "CAMERA" and cam.tltc.bl_rna.properties["focal_prior_sigma"].unit == "CAMERA",
+          f"{prop.subtype}, {prop.unit}")  # fmt: skip
+
+
+def missing_scenario():
+    """Pins on a deleted object: marked missing in the list and the overlay, and the refusal says so."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    add_pins(cam, cube, (0, 4, 6))
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.undo_push(message="Pins")
+    dots = [vertex_window_xy(cube, i) for i in (0, 4, 6)]
+    for obj in scene.objects:
+        obj.select_set(obj == cube)
+    bpy.context.view_layer.objects.active = cube
+    yield from over_viewport(win)
+    yield from key(win, "DEL")  # delete the Cube, as a person does
+    check("the Cube is deleted from the scene", scene.objects.get("Cube") is None)
+    cam = scene.camera
+    yield from show_tab(area)
+    yield 0.5
+    shot = screenshot("24_missing_pins.png")
+    green = pixels_near(shot, dots, 6, greenish)
+    check("the overlay no longer draws the pins green at their old places", max(green) < 5, f"green pixels {green}")
+    said = ""
+    try:
+        with bpy.context.temp_override(window=win, area=area, region=region):
+            bpy.ops.tltc.solve()
+    except RuntimeError as e:  # the refusal: an error report, raised when run from Python
+        said = str(e)
+    yield 0.3
+    check("Solve Camera's refusal says the object is missing", "missing" in said and "Cube" in said, said)
+    pins_module = addon("pins")
+    check("every pin counts as missing", all(getattr(pins_module, "missing", lambda p, s: False)(p, scene)
+                                             for p in cam.tltc.pins))  # fmt: skip
+
+
+def one_depth_scenario():
+    """Blender's default scene, 5 pins on the cube and Focal Length on: a 40 px drag of one pin keeps the
+    lens within 5% (it went from 50 to 386 mm)."""
+    yield from fresh(camera="default")
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    add_pins(cam, cube, (0, 1, 2, 4, 6))
+    lens, distance = cam.data.lens, cam.location.length
+    win, area, region = view3d()
+    start = vertex_window_xy(cube, 0)
+
+    def mid(k):
+        if k == 8:
+            screenshot("24_one_depth_drag.png")
+        yield 0.0
+
+    yield from press_drag_release(win, start, (32, -24), hold=mid)
+    check("a 40 px drag on the default scene keeps the lens within 5%", abs(cam.data.lens / lens - 1) < 0.05,
+          f"{lens:.1f} -> {cam.data.lens:.1f} mm, camera {distance:.1f} -> {cam.location.length:.1f} m")  # fmt: skip
+    now = vertex_window_xy(cube, 0)
+    off = math.hypot(now[0] - start[0] - 32, now[1] - start[1] + 24)
+    check("and the pin ends under the mouse (within 1.5 px)", off <= 1.5, f"{off:.2f} px")
+
+
+def stale_scenario():
+    """Pin errors follow the scene: after the model moves (or a Track To turns the camera) they are the
+    errors now, not the last solve's 0.00 px."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    add_pins(cam, cube, (0, 1, 4, 6, 2))
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve()
+    yield 0.3
+    viewport = addon("viewport")
+    live = getattr(viewport, "live_errors", None)
+    cube.location.x += 0.3  # the model moved
+    bpy.context.view_layer.update()
+    yield from show_tab(area)
+    yield 0.5
+    screenshot("24_errors_after_the_model_moved.png")
+    errors = live(bpy.context, cam) if live else []
+    check("after the model moved, the pins' errors are the errors now", len(errors) == 5 and min(errors) > 1.0,
+          f"{[round(e, 2) for e in errors]}; stored {[round(p.error, 2) for p in cam.tltc.pins]}")  # fmt: skip
+    cube.location.x -= 0.3
+    track = cam.constraints.new("TRACK_TO")
+    target = bpy.data.objects.new("Target", None)
+    target.location = (1.5, 0.5, 0.0)
+    scene.collection.objects.link(target)
+    track.target = target
+    bpy.context.view_layer.update()
+    yield 0.5
+    errors = live(bpy.context, cam) if live else []
+    check("after a Track To turned the camera, too", len(errors) == 5 and min(errors) > 1.0,
+          f"{[round(e, 2) for e in errors]}")  # fmt: skip
+    screenshot("24_errors_after_track_to.png")
+    cam.constraints.remove(track)
+
+
+def checker_plate(path, marks_px, size=(1280, 720)):
+    """A plate with detail to magnify: coloured 40 px squares, thin lines every 10 px, magenta discs at
+    the marks (core pixels, y down)."""
+    import numpy as np
+
+    w, h = size
+    v, u = np.mgrid[0:h, 0:w] + 0.5
+    cell = (u // 40 + 3 * (v // 40)) % 5
+    palette = np.array([(0.2, 0.3, 0.5), (0.5, 0.4, 0.2), (0.3, 0.5, 0.3), (0.45, 0.25, 0.4), (0.35, 0.35, 0.35)])
+    rgb = palette[cell.astype(int)]
+    rgb[(u % 10 < 1) | (v % 10 < 1)] *= 1.6
+    for x, y in marks_px:
+        rgb[np.hypot(u - x, v - y) < 6.0] = MAGENTA
+    img = np.ones((h, w, 4), dtype=np.float32)
+    img[..., :3] = np.clip(rgb, 0, 1)[::-1]
+    image = bpy.data.images.new("Plate", w, h)
+    image.pixels.foreach_set(img.ravel())
+    image.filepath_raw = path
+    image.file_format = "PNG"
+    image.save()
+    bpy.data.images.remove(image)
+
+
+def loupe_scenario():
+    """While a pin is dragged, a loupe: the camera view around the cursor magnified 4 times (the plate and
+    the marks), on by default, with a toggle."""
+    yield from fresh()
+    scene = bpy.context.scene
+    scene.view_settings.view_transform = "Standard"
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    pins = add_pins(cam, cube, (0, 4, 6))
+    marks = [((p.target[0]) * 1280, (1.0 - p.target[1]) * 720) for p in pins]
+    path = os.path.join(OUT, "loupe_plate.png")
+    checker_plate(path, marks)
+    cube.hide_set(True)  # the plate alone: its pins still count
+    cam.data.show_background_images = True
+    bg = cam.data.background_images.new()
+    bg.image = bpy.data.images.load(path)
+    bg.alpha, bg.frame_method = 1.0, "STRETCH"
+    win, area, region = view3d()
+    view = getattr(bpy.context.window_manager, "tltc_view", None)
+    check("the loupe is on by default", view is not None and view.loupe)
+    yield 0.6
+    start = vertex_window_xy(cube, 0)
+    shots = {}
+
+    def hold(k):
+        if k == 6:
+            shots["loupe"] = screenshot("24_loupe.png" if view is None or view.loupe else "24_loupe_off.png")
+        yield 0.0
+
+    if view is not None:
+        view.show_overlay = False  # the plate alone in both screenshots
+    yield 0.4
+    plain = screenshot("plate_24_loupe.png")
+    if view is not None:
+        view.show_overlay = True
+    yield 0.3
+    yield from press_drag_release(win, start, (10, 6), steps=6, hold=hold)
+    # After 6 moves of (10, 6) / 6 the cursor is at start + (10, 6): the loupe shows the view there magnified.
+    centre = (start[0] + 10, start[1] + 6)
+    gap, control = loupe_match(plain, shots.get("loupe"), centre)
+    check("the loupe shows the camera view around the cursor magnified 4 times", gap < 0.06 and control > 2 * gap,
+          f"mean difference {gap:.3f} from the magnified plate, {control:.3f} from the plate unmagnified")  # fmt: skip
+    if view is not None:
+        view.loupe = False
+    shots.clear()
+    start = vertex_window_xy(cube, 0)  # where the pin is now: its target, where the first drag let go
+    yield from press_drag_release(win, start, (10, 6), steps=6, hold=hold)
+    gap, _control = loupe_match(plain, shots.get("loupe"), (start[0] + 10, start[1] + 6))
+    check("with Loupe off (Overlays popover), no loupe", gap > 0.08,
+          f"mean difference {gap:.3f} from the magnified plate")  # fmt: skip
+    if view is not None:
+        view.loupe = True
+
+
+def loupe_match(plain, shot, centre, magnification=4.0):
+    """(mean |loupe(c + d) - plate(c + d / 4)|, mean |loupe(c + d) - plate(c + d)|) over a ring of
+    offsets d 30-70 px from the cursor c, in window pixels (0 to 1 per channel)."""
+    if shot is None:
+        return math.inf, 0.0
+    import numpy as np
+
+    def load(path):
+        img = bpy.data.images.load(path)
+        w, h = img.size
+        px = np.array(img.pixels[:], dtype=np.float32).reshape(h, w, 4)[..., :3]
+        bpy.data.images.remove(img)
+        return px
+
+    a, b = load(plain), load(shot)
+    cx, cy = centre
+    gaps, controls = [], []
+    for r in (30.0, 40.0, 50.0, 60.0, 70.0):
+        for k in range(36):
+            t = 2 * math.pi * k / 36
+            dx, dy = r * math.cos(t), r * math.sin(t)
+            x, y = int(round(cx + dx)), int(round(cy + dy))
+            xs, ys = int(round(cx + dx / magnification)), int(round(cy + dy / magnification))
+            gaps.append(float(np.abs(b[y, x] - a[ys, xs]).mean()))
+            controls.append(float(np.abs(b[y, x] - a[y, x]).mean()))
+    return float(np.median(gaps)), float(np.median(controls))
+
+
+def lock_view_scenario():
+    """Lock View (L with the tool, or the panel): the selected pin stays at the centre of a zoomed camera view
+    as the camera moves, so drift shows."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    add_pins(cam, cube, (0, 4, 6))
+    cam.tltc.active_pin_index = 1
+    scene.frame_start, scene.frame_end = 1, 40
+    cam.keyframe_insert("location", frame=1)
+    cam.keyframe_insert("rotation_euler", frame=1)
+    cam.location.x += 1.0
+    cam.rotation_euler.z += math.radians(6.0)
+    cam.keyframe_insert("location", frame=40)
+    cam.keyframe_insert("rotation_euler", frame=40)
+    scene.frame_set(1)
+    win, area, region = view3d()
+    rv3d = area.spaces.active.region_3d
+    zoom = rv3d.view_camera_zoom
+    yield from over_viewport(win)
+    yield from key(win, "L")
+    yield 0.8
+
+    def off_centre():
+        win, area, region = view3d()
+        rv3d = area.spaces.active.region_3d
+        c = bpy.context.scene.camera
+        pin = c.tltc.pins[c.tltc.active_pin_index]
+        world = pin.object.matrix_world @ pin.object.data.vertices[pin.vertex].co
+        p = region_of_world(region, rv3d, world)
+        return math.hypot(p[0] - region.width / 2, p[1] - region.height / 2), rv3d.view_camera_zoom
+
+    off, zoomed = off_centre()
+    view = getattr(bpy.context.window_manager, "tltc_view", None)
+    check("L locks the view: on, and zoomed in", view is not None and view.lock_view and zoomed > zoom,
+          f"zoom {zoom:.1f} -> {zoomed:.1f}")  # fmt: skip
+    check("the selected pin is at the centre (within 1 px)", off <= 1.0, f"{off:.2f} px")
+    screenshot("24_lock_view.png")
+    for frame in (10, 25, 40):
+        scene.frame_set(frame)
+        yield 0.4
+        off, _ = off_centre()
+        check(f"at frame {frame}, as the camera moved, it stays at the centre (within 1 px)", off <= 1.0,
+              f"{off:.2f} px")  # fmt: skip
+    screenshot("24_lock_view_frame_40.png")
+    yield from over_viewport(win)
+    yield from key(win, "L")
+    _off, back = off_centre()
+    check("L again unlocks and puts the zoom back", view is not None and not view.lock_view and back == zoom,
+          f"zoom {back:.1f}")  # fmt: skip
+    scene.frame_set(1)
+
+
+def overlay_scenario():
+    """Pins drawn whenever the camera view is on, with or without the tool; a toggle in the Overlays popover."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    add_pins(cam, cube, (0, 4, 6))
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.wm.tool_set_by_id(name="builtin.select_box")
+    yield 0.5
+    dots = [vertex_window_xy(cube, i) for i in (0, 4, 6)]
+    green = pixels_near(screenshot("24_overlay_without_the_tool.png"), dots, 8, greenish)
+    check("the pins are drawn in the camera view without the tool", min(green) >= 5, f"green pixels {green}")
+    view = getattr(bpy.context.window_manager, "tltc_view", None)
+    if view is not None:
+        view.show_overlay = False
+    yield 0.5
+    green = pixels_near(screenshot("plate_24_overlay_off.png"), dots, 8, greenish)
+    check("the Overlays popover's toggle hides them", view is not None and max(green) < 5, f"green pixels {green}")
+    if view is not None:
+        view.show_overlay = True
+    header = next(r for r in area.regions if r.type == "HEADER")
+    move_mouse(win, region.x + region.width // 2, region.y + 300)
+    yield 0.2
+    with bpy.context.temp_override(window=win, area=area, region=header):
+        bpy.ops.wm.call_panel(name="VIEW3D_PT_overlay", keep_open=True)
+    yield 0.8
+    screenshot("24_overlays_popover.png")
+    yield from key(win, "ESC")
+
+
+def toolbar_scenario():
+    """The tool in Edit Mode's toolbar where it is seen (after the transform tools), with its own icon."""
+    from bl_ui.space_toolsystem_common import ToolSelectPanelHelper
+
+    yield from fresh()
+    win, area, region = view3d()
+    bpy.context.view_layer.objects.active = bpy.data.objects["Cube"]
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.object.mode_set(mode="EDIT")
+        bpy.ops.wm.tool_set_by_id(name="tltc.pin_tool")
+    yield 0.6
+    screenshot("24_edit_mode_toolbar.png")
+    cls = ToolSelectPanelHelper._tool_class_from_space_type("VIEW_3D")
+    for mode in ("EDIT_MESH", "OBJECT"):
+        names = [getattr(t, "idname", None) for t in cls._tools_flatten(cls.tools_from_context(bpy.context, mode=mode))]
+        names = [n for n in names if n]
+        at = names.index("tltc.pin_tool") if "tltc.pin_tool" in names else -1
+        before = names.index("builtin.transform") if "builtin.transform" in names else -2
+        check(f"{mode}: the tool comes right after the transform tools", at >= 0 and at == before + 1,
+              f"{at} of {len(names)}: {names[:10]}")  # fmt: skip
+    icon = getattr(addon("tool"), "ICON", "")
+    check("its icon is its own", os.path.isfile(icon + ".dat"), icon)
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.object.mode_set(mode="OBJECT")
+
+
+def progress_scenario():
+    """Solve Animation's progress: Blender's progress and a status-bar text (frames done, Esc to stop)."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    add_pins(cam, cube, range(8))
+    scene.frame_start, scene.frame_end = 1, 200
+    for pin in cam.tltc.pins:
+        pin.keyframe_insert("target", frame=1)
+    bpy.types.TLTC_OT_solve_animation._STEP_SECONDS = 0.01
+    win, area, region = view3d()
+    yield from show_tab(area)
+    yield from open_animation_panel(area)
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve_animation("INVOKE_DEFAULT")
+    yield 1.5
+    screenshot("24_solve_animation_progress.png")
+    yield from over_viewport(win)
+    yield from key(win, "ESC")
+    yield 0.5
+
+
+def open_animation_panel(area):
+    """Scroll the sidebar to its end and open the (closed) Animation sub-panel, the last one, by its header."""
+    yield from scroll_sidebar(area, 40)
+    win = bpy.context.window_manager.windows[0]
+    sidebar = next(r for r in area.regions if r.type == "UI")
+    x, y = sidebar.x + 60, sidebar.y + 14
+    move_mouse(win, x, y)
+    yield 0.2
+    win.event_simulate(type="LEFTMOUSE", value="PRESS", x=x, y=y)
+    win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
+    yield 0.4
+    yield from scroll_sidebar(area, 40)
+
+
+def composite_scenario():
+    """Composite Over the Plate in the panel, and found by menu search (F3)."""
+    yield from fresh()
+    cam = bpy.context.scene.camera
+    win, area, region = view3d()
+    menu = bpy.types.VIEW3D_MT_view_cameras
+    funcs = getattr(menu.draw, "_draw_funcs", [])
+    check("the 3D viewport's View > Cameras menu lists the add-on's operators (what F3 searches)",
+          any(getattr(f, "__module__", "").endswith("tltc_addon.operators") for f in funcs),
+          f"{[getattr(f, '__name__', f) for f in funcs]}")  # fmt: skip
+    yield from over_viewport(win)
+    yield from key(win, "F3")
+    x, y = _mouse[0]
+    for ch in "composite":
+        win.event_simulate(type=ch.upper(), value="PRESS", x=x, y=y, unicode=ch)
+        win.event_simulate(type=ch.upper(), value="RELEASE", x=x, y=y)
+        yield 0.05
+    yield 0.8
+    screenshot("24_f3_composite.png")
+    yield from key(win, "ESC")
+    yield from key(win, "ESC")
+    add_pins(cam, bpy.data.objects["Cube"], (0, 4, 6))
+    yield from show_tab(area)
+    screenshot("24_panel_composite_button.png")
+
+
+def new_camera_scenario():
+    """New Camera lands where the viewport looks from, not at the origin inside the cube."""
+    yield from fresh()
+    win, area, region = view3d()
+    rv3d = area.spaces.active.region_3d
+    rv3d.view_perspective = "PERSP"
+    rv3d.view_location = (0.0, 0.0, 0.5)
+    rv3d.view_distance = 12.0
+    rv3d.view_rotation = Euler((math.radians(70), 0.0, math.radians(35))).to_quaternion()
+    yield 0.5
+    eye = rv3d.view_matrix.inverted().translation
+    path = os.path.join(OUT, "new_camera_plate.png")
+    checker_plate(path, [])
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.match_photo("EXEC_DEFAULT", True, filepath=path, new_camera=True)
+    yield 0.5
+    cam = bpy.context.scene.camera
+    check("New Camera lands where the viewport looks from", (cam.matrix_world.translation - eye).length < 1e-3,
+          f"at {tuple(round(c, 3) for c in cam.location)}, the viewport's eye at {tuple(round(c, 3) for c in eye)}")
+    look = cam.matrix_world.to_3x3() @ Vector((0.0, 0.0, -1.0))
+    view_look = rv3d.view_rotation @ Vector((0.0, 0.0, -1.0))
+    check("and looks where it looks", look.angle(view_look) < 1e-3, f"{math.degrees(look.angle(view_look)):.3f} deg")
+    rv3d.view_perspective = "CAMERA"
+    yield 0.5
+    screenshot("24_new_camera.png")
+
+
+def silhouette_scenario():
+    """Object Mode: a click just outside the silhouette at a corner vertex pins it."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    win, area, region = view3d()
+    rv3d = area.spaces.active.region_3d
+    where = {i: region_of_world(region, rv3d, cube.matrix_world @ v.co) for i, v in enumerate(cube.data.vertices)}
+    mid = region_of_world(region, rv3d, cube.matrix_world.translation)
+    corner = min(where, key=lambda i: where[i][0])  # the leftmost: on the silhouette
+    p = where[corner]
+    d = math.hypot(p[0] - mid[0], p[1] - mid[1])
+    outside = window_xy(region, (p[0] + 5.0 * (p[0] - mid[0]) / d, p[1] + 5.0 * (p[1] - mid[1]) / d))
+    yield from click(win, outside)
+    pins = cam.tltc.pins
+    check("a click 5 px outside the silhouette's corner pins that vertex", len(pins) == 1 and pins[0].vertex == corner,
+          f"{[q.name for q in pins]} (vertex {corner})")  # fmt: skip
+    screenshot("24_silhouette_pin.png")
+
+
+def words_scenario():
+    """The panel's words and numbers: the empty state, a solve's figures, lines and their labels, the
+    animation sub-panel; screenshots to read."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    win, area, region = view3d()
+    yield from show_tab(area)
+    screenshot("24_panel_empty.png")
+    add_pins(cam, cube, (0, 1, 2, 4, 6))
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.solve()
+        for axis in "XYZ":
+            bpy.ops.tltc.line_add_direction(axis=axis)  # three new lines at the frame's centre
+    yield 0.5
+    screenshot("24_panel_solved.png")
+    yield from scroll_sidebar(area, 9)
+    screenshot("24_panel_solve_figures.png")
+    yield from open_animation_panel(area)
+    screenshot("24_panel_animation.png")
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.tltc.pin_clear("INVOKE_DEFAULT")
+    yield 0.6
+    screenshot("24_clear_pins_confirm.png")
+    yield from key(win, "ESC")
+
+
+GROUPS = {
+    "drag": drag_scenario,
+    "panel": panel_screenshot,
+    "animation": animation_scenario,
+    "edit_mode": edit_mode_scenario,
+    "lens": lens_scenario,
+    "lines": lines_scenario,
+    "missed_drag": missed_drag_scenario,
+    "edit_undo": edit_undo_scenario,
+    "units": units_scenario,
+    "missing": missing_scenario,
+    "one_depth": one_depth_scenario,
+    "stale": stale_scenario,
+    "loupe": loupe_scenario,
+    "lock_view": lock_view_scenario,
+    "overlay": overlay_scenario,
+    "toolbar": toolbar_scenario,
+    "progress": progress_scenario,
+    "composite": composite_scenario,
+    "new_camera": new_camera_scenario,
+    "silhouette": silhouette_scenario,
+    "words": words_scenario,
+}
+
+
 def main():
     gen = scenarios()
 
@@ -835,7 +1638,7 @@ def main():
             finish(1)
         return None
 
-    bpy.app.timers.register(tick, first_interval=1.0)
+    bpy.app.timers.register(tick, first_interval=1.0, persistent=True)  # groups start from File > New
 
 
 def finish(code):

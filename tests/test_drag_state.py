@@ -67,3 +67,53 @@ def test_error_colours(ds):
     assert ds.error_colour(0.0)[:3] == pytest.approx((0.1, 1.0, 0.15))
     assert ds.error_colour(50.0)[:3] == pytest.approx((1.0, 0.1, 0.15))
     assert ds.error_colour(math.inf)[0] == 1.0
+
+
+def test_spread_labels_never_overlap_and_keep_free_ones_in_place(ds):
+    # Three lines added at the frame's centre share a midpoint: their labels stack.
+    anchors = [(100.0, 100.0), (100.0, 100.0), (100.0, 100.0), (400.0, 50.0)]
+    sizes = [(60.0, 12.0)] * 4
+    placed = ds.spread_labels(anchors, sizes)
+    assert placed[0] == (100.0, 100.0) and placed[3] == (400.0, 50.0)
+    boxes = [(x, y, x + w, y + h) for (x, y), (w, h) in zip(placed, sizes, strict=True)]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1 :]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+    assert all(abs(y - 100.0) <= 2 * 14.0 for _x, y in placed[:3])  # near their line
+
+
+def test_magnified_rect_scales_the_frame_about_the_cursor(ds):
+    rect = ds.FrameRect(100, 80, 740, 440)
+    inside = ds.magnified_rect(rect, (300.0, 200.0), 176.0, 4.0)
+    # the cursor's frame point is at the buffer's centre, and the frame is 4 times as large
+    assert inside.to_region(*rect.to_frame(300.0, 200.0)) == pytest.approx((88.0, 88.0))
+    assert inside.right - inside.left == pytest.approx(4 * (rect.right - rect.left))
+    assert inside.to_region(*rect.to_frame(310.0, 195.0)) == pytest.approx((88.0 + 40.0, 88.0 - 20.0))
+
+
+def test_loupe_zoom_puts_the_cursor_at_the_centre_and_its_edge_at_the_buffers(ds):
+    rect = ds.FrameRect(100, 80, 740, 440)
+    m = ds.loupe_zoom(rect, (300.0, 200.0), 176.0, 4.0)
+
+    def ndc(region_xy):  # the frame's -1..1 (the camera projection's) through the matrix
+        fx, fy = rect.to_frame(*region_xy)
+        x, y = 2 * fx - 1, 2 * fy - 1
+        return (m[0][0] * x + m[0][3], m[1][1] * y + m[1][3])
+
+    assert ndc((300.0, 200.0)) == pytest.approx((0.0, 0.0))
+    assert ndc((300.0 + 22.0, 200.0 - 22.0)) == pytest.approx((1.0, -1.0))  # 176 / 4 / 2 px away: the edge
+
+
+def test_zoom_factor_is_blenders_and_zoom_for_inverts_it(ds):
+    assert ds.zoom_factor(0.0) == pytest.approx(0.5)  # (sqrt 2)^2 / 4
+    for z in (-30.0, 0.0, 29.1, 70.4, 600.0):
+        assert ds.zoom_for(ds.zoom_factor(z)) == pytest.approx(z)
+
+
+def test_centring_offset_brings_the_point_to_the_centre(ds):
+    rect, size, zoom = ds.FrameRect(100, 80, 740, 440), (1000, 600), 40.0
+    point = rect.to_region(0.8, 0.3)
+    offset = ds.centring_offset(point, (0.01, -0.02), zoom, size)
+    moved = ds.shifted_frame(rect, (0.01, -0.02), offset, zoom, size)
+    assert moved.to_region(0.8, 0.3) == pytest.approx((500.0, 300.0))
+    assert moved.right - moved.left == pytest.approx(rect.right - rect.left)  # panned, not zoomed

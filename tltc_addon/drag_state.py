@@ -136,3 +136,55 @@ def spread_labels(anchors, sizes, gap: float = 2.0, tries: int = 12) -> list:
         placed.append(box)
         out.append((box[0], box[1]))
     return out
+
+
+# --- The loupe and Lock View's geometry (loupe.py, lock_view.py) -----------------------------------------
+
+
+def magnified_rect(rect: FrameRect, centre, diameter: float, magnification: float) -> FrameRect:
+    """The camera frame in a loupe's buffer (diameter x diameter pixels, the cursor at its centre): the
+    region's frame `rect` scaled `magnification` times about the cursor at `centre` (region pixels)."""
+    cx, cy = centre
+    h = diameter / 2.0
+    return FrameRect(h + magnification * (rect.left - cx), h + magnification * (rect.bottom - cy),
+                     h + magnification * (rect.right - cx), h + magnification * (rect.top - cy))  # fmt: skip
+
+
+def loupe_zoom(rect: FrameRect, centre, diameter: float, magnification: float) -> tuple:
+    """The 4 x 4 matrix (rows) that narrows a camera projection (its frame onto -1..1) to the loupe's view:
+    the square of diameter / magnification region pixels about `centre` onto -1..1."""
+    fx, fy = rect.to_frame(*centre)
+    hx = diameter / (magnification * (rect.right - rect.left))
+    hy = diameter / (magnification * (rect.top - rect.bottom))
+    ncx, ncy = 2.0 * fx - 1.0, 2.0 * fy - 1.0
+    return ((1.0 / hx, 0.0, 0.0, -ncx / hx), (0.0, 1.0 / hy, 0.0, -ncy / hy), (0.0, 0.0, 1.0, 0.0),
+            (0.0, 0.0, 0.0, 1.0))  # fmt: skip
+
+
+def zoom_factor(camzoom: float) -> float:
+    """The camera view's scale for a camera zoom (RegionView3D.view_camera_zoom): Blender's
+    BKE_screen_view3d_zoom_to_fac, ((sqrt 2 + zoom / 50) ^ 2) / 4."""
+    return (math.sqrt(2.0) + camzoom / 50.0) ** 2 / 4.0
+
+
+def zoom_for(factor: float) -> float:
+    """The camera zoom of a scale (zoom_factor's inverse)."""
+    return 50.0 * (2.0 * math.sqrt(factor) - math.sqrt(2.0))
+
+
+def shifted_frame(rect: FrameRect, offset_seen, offset_now, camzoom: float, size) -> FrameRect:
+    """Where the camera frame is in a region of `size` (width, height) with the camera offset
+    (view_camera_offset) `offset_now`, given it was at `rect` with `offset_seen` at the same zoom: the
+    offset moves the frame by -2 zoom_factor region-widths (heights) per unit (view3d_camera_border with
+    BKE_camera_params_from_view3d: the view plane is offset by 2 camdx zoom_factor of its width)."""
+    f = zoom_factor(camzoom)
+    sx = -2.0 * f * size[0] * (offset_now[0] - offset_seen[0])
+    sy = -2.0 * f * size[1] * (offset_now[1] - offset_seen[1])
+    return FrameRect(rect.left + sx, rect.bottom + sy, rect.right + sx, rect.top + sy)
+
+
+def centring_offset(point, offset, camzoom: float, size) -> tuple:
+    """The camera offset that brings region point `point` (as drawn with `offset`) to the region's centre."""
+    f = zoom_factor(camzoom)
+    ex, ey = point[0] - size[0] / 2.0, point[1] - size[1] / 2.0
+    return (offset[0] + ex / (2.0 * f * size[0]), offset[1] + ey / (2.0 * f * size[1]))

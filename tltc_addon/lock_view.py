@@ -13,23 +13,13 @@ import math
 import bpy
 from bpy.app.handlers import persistent
 
-from .drag_state import FrameRect
+from .drag_state import FrameRect, centring_offset, shifted_frame, zoom_factor, zoom_for
 
 ZOOM_STEP = 2.0  # turning Lock View on magnifies the camera view this much
 MAX_ZOOM = 600.0  # Blender's largest camera zoom (RV3D_CAMZOOM_MAX)
 _seen: dict = {}  # rv3d pointer -> (offset, zoom, region size, FrameRect) at its last redraw
 _saved: dict = {}  # rv3d pointer -> (offset, zoom) before Lock View was turned on
 _held = [False]
-
-
-def zoom_factor(camzoom: float) -> float:
-    """Blender's BKE_screen_view3d_zoom_to_fac: the camera view's scale for a camera zoom."""
-    return (math.sqrt(2.0) + camzoom / 50.0) ** 2 / 4.0
-
-
-def zoom_for(factor: float) -> float:
-    """The camera zoom of a scale (zoom_factor's inverse)."""
-    return 50.0 * (2.0 * math.sqrt(factor) - math.sqrt(2.0))
 
 
 def enabled(context=None) -> bool:
@@ -63,13 +53,10 @@ def frame_now(region, rv3d) -> FrameRect | None:
     found = _seen.get(rv3d.as_pointer())
     if found is None:
         return None
-    (dx0, dy0), zoom0, size0, rect = found
-    if zoom0 != rv3d.view_camera_zoom or size0 != (region.width, region.height):
+    offset, zoom, size, rect = found
+    if zoom != rv3d.view_camera_zoom or size != (region.width, region.height):
         return None
-    f = zoom_factor(rv3d.view_camera_zoom)
-    dx, dy = rv3d.view_camera_offset
-    sx, sy = -2.0 * f * region.width * (dx - dx0), -2.0 * f * region.height * (dy - dy0)
-    return FrameRect(rect.left + sx, rect.bottom + sy, rect.right + sx, rect.top + sy)
+    return shifted_frame(rect, offset, tuple(rv3d.view_camera_offset), zoom, size)
 
 
 def pin_frame_point(scene, cam, depsgraph=None):
@@ -96,12 +83,10 @@ def centre(scene, region, rv3d, depsgraph=None) -> bool:
     if rect is None or point is None or not rect.valid:
         return False
     x, y = rect.to_region(*point)
-    ex, ey = x - region.width / 2.0, y - region.height / 2.0
-    if math.hypot(ex, ey) < 0.05:
+    if math.hypot(x - region.width / 2.0, y - region.height / 2.0) < 0.05:
         return False
-    f = zoom_factor(rv3d.view_camera_zoom)
-    dx, dy = rv3d.view_camera_offset
-    rv3d.view_camera_offset = (dx + ex / (2.0 * f * region.width), dy + ey / (2.0 * f * region.height))
+    size = (region.width, region.height)
+    rv3d.view_camera_offset = centring_offset((x, y), tuple(rv3d.view_camera_offset), rv3d.view_camera_zoom, size)
     return True
 
 

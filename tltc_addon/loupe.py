@@ -13,6 +13,7 @@ import math
 
 from mathutils import Matrix
 
+from . import drag_state
 from .drag_state import FrameRect
 
 MAGNIFICATION = 4.0
@@ -21,27 +22,6 @@ _SEGMENTS = 64
 _PIXELS = Matrix(((2.0 / DIAMETER, 0.0, 0.0, -1.0), (0.0, 2.0 / DIAMETER, 0.0, -1.0), (0.0, 0.0, -1.0, 0.0),
                   (0.0, 0.0, 0.0, 1.0)))  # the buffer's pixels onto -1..1  # fmt: skip
 _state: dict = {}  # offscreen, centre (region pixels), region (its pointer)
-
-
-def loupe_rect(rect: FrameRect, centre, diameter=DIAMETER, magnification=MAGNIFICATION) -> FrameRect:
-    """The camera frame in the loupe's buffer (diameter x diameter pixels, the cursor at its centre):
-    the region's frame `rect` scaled `magnification` times about the cursor at `centre`."""
-    cx, cy = centre
-    h = diameter / 2.0
-    return FrameRect(h + magnification * (rect.left - cx), h + magnification * (rect.bottom - cy),
-                     h + magnification * (rect.right - cx), h + magnification * (rect.top - cy))  # fmt: skip
-
-
-def magnified_projection(projection, rect: FrameRect, centre, diameter=DIAMETER, magnification=MAGNIFICATION):
-    """The camera's projection matrix (its frame onto -1..1) narrowed to the loupe's view: the square of
-    diameter / magnification region pixels about `centre` onto -1..1."""
-    fx, fy = rect.to_frame(*centre)
-    hx = diameter / (magnification * (rect.right - rect.left))
-    hy = diameter / (magnification * (rect.top - rect.bottom))
-    ncx, ncy = 2.0 * fx - 1.0, 2.0 * fy - 1.0
-    zoom = Matrix(((1.0 / hx, 0.0, 0.0, -ncx / hx), (0.0, 1.0 / hy, 0.0, -ncy / hy), (0.0, 0.0, 1.0, 0.0),
-                   (0.0, 0.0, 0.0, 1.0)))  # fmt: skip
-    return zoom @ projection
 
 
 def enabled(context) -> bool:
@@ -75,14 +55,16 @@ def render(context, rect: FrameRect, mouse) -> bool:
             offscreen = _state["offscreen"] = gpu.types.GPUOffScreen(DIAMETER, DIAMETER)
         except Exception:  # no GPU (background mode) or out of memory: no loupe
             return False
-    offscreen.draw_view3d(scene, context.view_layer, space, region, view,
-                          magnified_projection(projection, rect, mouse), do_color_management=False)  # fmt: skip
+    zoom = Matrix(drag_state.loupe_zoom(rect, mouse, DIAMETER, MAGNIFICATION))
+    offscreen.draw_view3d(scene, context.view_layer, space, region, view, zoom @ projection,
+                          do_color_management=False)  # fmt: skip
     with offscreen.bind():
         with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
             gpu.matrix.load_identity()
             gpu.matrix.load_projection_matrix(_PIXELS)
             if draw.shown(context):
-                draw.draw_marks(context, scene, cam, loupe_rect(rect, mouse), draw._Size(DIAMETER, DIAMETER))
+                inside = drag_state.magnified_rect(rect, mouse, DIAMETER, MAGNIFICATION)
+                draw.draw_marks(context, scene, cam, inside, draw._Size(DIAMETER, DIAMETER))
     _state.update(centre=tuple(mouse), region=region.as_pointer())
     return True
 
