@@ -84,8 +84,9 @@ def diagnose_problem(problem: Problem, camera) -> list[Warning]:
                 out.append(
                     Warning(
                         FOCAL_DEPTH_AMBIGUITY,
-                        f"all pins are at nearly one depth (within {100 * spread:.1f}%), so focal length and "
-                        "distance trade off: pin points nearer and farther, or lock the focal length",
+                        "the pins cannot tell the focal length from the distance (they are all at much the same "
+                        "depth), so a longer lens and a farther camera fit them alike: pin points nearer and "
+                        "farther, or lock the focal length",
                     )
                 )
     solved = [c for c in problem.free if c >= DISTORTION]

@@ -33,8 +33,9 @@ def diagnose_lines(problem: Problem, camera) -> list[Warning]:
         out.append(
             Warning(
                 TOO_FEW_POINTS,
-                f"the pins give {equations} equations for {free} free parameters: the camera is not determined "
-                "and moves as little as it can; add pins or lines, or lock what you know",
+                f"too few pins and lines to fix the camera: they set {equations} of the {free} values it needs "
+                "(2 for each point or edge, 1 for each direction segment), so it moves as little as it can; "
+                "add pins or lines, or lock what you know",
             )
         )
     if not seen_in_3d and "position" not in locked:

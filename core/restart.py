@@ -41,7 +41,7 @@ def solve_problem(problem: Problem, camera: Camera, *, initialize=False, restart
                 raise ValueError("cannot start from nothing: these point, edge and direction pins fix no camera")
             if camera.orthographic:
                 raise ValueError("an orthographic camera cannot start from nothing with these pins: it needs 3")
-            raise ValueError("cannot start from nothing: initialize needs 6 pins, or 4 on one plane")
+            raise ValueError("cannot start from nothing: that needs 6 pins, or 4 on one plane")
         if start is not None:
             other = judged(problem, refine(problem, start, max_iterations, tolerance, start_name="initialize"))
             if sol is None:

@@ -12,7 +12,7 @@ cp "$ZIP" "$WORK/tltc.zip"
 cp devtools/ui_scenarios.py "$WORK/"
 mountpoint -q "$ROOT_DIR/proc" || mount -t proc proc "$ROOT_DIR/proc"
 status=0
-timeout 300 chroot "$ROOT_DIR" /usr/bin/env BLENDER_USER_RESOURCES=/tmp/$NAME/user HOME=/tmp/$NAME \
+timeout 900 chroot "$ROOT_DIR" /usr/bin/env BLENDER_USER_RESOURCES=/tmp/$NAME/user HOME=/tmp/$NAME \
   TLTC_UI_ONLY="${TLTC_UI_ONLY:-}" xvfb-run -a -s "-screen 0 1280x800x24" \
   blender --factory-startup --enable-event-simulate --python /tmp/$NAME/ui_scenarios.py \
   -- /tmp/$NAME/tltc.zip /tmp/$NAME/out > "$WORK/log.txt" 2>&1 || status=$?

@@ -13,7 +13,7 @@ from mathutils import Vector
 
 from .. import core
 from ..core import priors as core_priors
-from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup
+from . import bridge, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
@@ -140,7 +140,7 @@ def _line_errors(setup, sol):
 
 
 def _px(value) -> str:
-    return f"{value:.3g} px" if math.isfinite(value) else "behind the camera"
+    return numbers.pixels(value) if math.isfinite(value) else "behind the camera"
 
 
 # What a result that left core's envelope means, by its code (core.envelope).
@@ -297,8 +297,9 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     keyed = ", keyed" if keyframe else ""
     start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
     n_used = int(np.count_nonzero(used))
-    over = f"{n_used} pins" + (f" and {n_lines} line{'s' * (n_lines != 1)}" if n_lines else "")
-    figures = f"rms {rms:.3g} px over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
+    over = " and ".join([f"{n_used} pin{'s' * (n_used != 1)}"] * bool(n_used or not n_lines)
+                        + [f"{n_lines} line{'s' * (n_lines != 1)}"] * bool(n_lines))  # never "0 pins and 3 lines"
+    figures = f"rms {numbers.pixels(rms)} over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
     level = "INFO"
     if rms > POOR_FIT_PX:
         message = (

@@ -40,6 +40,26 @@ def test_deleted_object(rig):
     refused(cam, "has no object")
 
 
+def test_object_deleted_in_the_viewport_is_missing(rig):
+    # Deleting in the viewport unlinks the object from the scene; the pins still hold it (a user), so it
+    # stays in the file and reads as evaluated (the camera's pointers pull it into the depsgraph).
+    from scenes import addon
+
+    scene, obj, cam = rig
+    for collection in list(obj.users_collection):
+        collection.objects.unlink(obj)
+    assert bpy.data.objects.get(obj.name) == obj
+    pins = addon("pins")
+    assert all(pins.missing(p, scene) for p in cam.tltc.pins)
+    refused(cam, "missing: it is no longer in the scene")
+    warnings = addon("actions").preview_warnings(bpy.context, cam)
+    assert any("missing" in w for w in warnings), warnings
+    errors = addon("viewport").live_errors(bpy.context, cam)
+    assert all(e == float("inf") for e in errors)  # drawn crossed, with no dot: not green at the old places
+    scene.collection.objects.link(obj)  # back in the scene: not missing
+    assert not any(pins.missing(p, scene) for p in cam.tltc.pins)
+
+
 def test_vertex_pin_on_a_non_mesh(rig):
     scene, obj, cam = rig
     empty = bpy.data.objects.new("Empty", None)

@@ -186,3 +186,24 @@ def test_a_drag_solves_the_focal_where_the_pins_determine_it(drag, empty_scene, 
     s = drag_pixels(drag, scene, cam, 0, 32.0, -24.0)
     assert not s.focal_held
     assert cam.data.lens != lens
+
+
+def test_pin_errors_follow_the_scene(drag, empty_scene, rng, installed):
+    """The errors the pin list shows are the errors now: after the model moves or a Track To turns the
+    camera, not the last solve's (viewport.live_errors, recomputed when the scene changes)."""
+    viewport = importlib.import_module(PKG + ".viewport")
+    scene = empty_scene
+    obj, cam = aimed_rig(rng, range(6))
+    assert bpy.ops.tltc.solve() == {"FINISHED"}
+    assert max(viewport.live_errors(bpy.context, cam)) < 0.01
+    obj.location.x += 0.2
+    bpy.context.view_layer.update()
+    now = np.array(viewport.live_errors(bpy.context, cam))
+    assert np.allclose(now, pin_pixel_errors(scene, cam), atol=1e-3) and now.min() > 1.0
+    assert max(p.error for p in cam.tltc.pins) < 0.01  # the last solve's, as stored
+    obj.location.x -= 0.2
+    track = cam.constraints.new("TRACK_TO")
+    track.target = add_mesh("Target", [(0.0, 0.0, 0.0)], location=(1.0, 0.5, 0.0))
+    bpy.context.view_layer.update()
+    now = np.array(viewport.live_errors(bpy.context, cam))
+    assert np.allclose(now, pin_pixel_errors(scene, cam), atol=1e-3) and now.min() > 1.0
