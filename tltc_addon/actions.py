@@ -169,7 +169,7 @@ def failure(setup, sol) -> Outcome | None:
         return Outcome.error(astray(setup, sol.degenerate), sol.degenerate.code)
     if not sol.converged or sol.behind:
         return Outcome.error(
-            f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
+            f"The solve did not converge ({sol.message}; rms {numbers.pixels(sol.rms)}): the camera is unchanged. "
             f"Largest errors: {worst_pins(setup, sol.errors, line_errors=_line_errors(setup, sol))}. Check the pins' "
             "targets, or start the camera nearer "
             "the shot (or Solve from Nothing)",

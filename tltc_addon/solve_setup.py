@@ -163,7 +163,8 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     line_rows = line_pins.enabled_rows(settings.lines) if line_rows is None else np.asarray(line_rows, dtype=int)
     if len(rows) == 0 and len(line_rows) == 0:
         raise Refusal(
-            "no_pins", f"Camera '{cam.name}' has no enabled pins: add pins (Add Pins) or enable some"
+            "no_pins", f"Camera '{cam.name}' has no enabled pins: click vertices with the Through-the-Lens tool in "
+            "the camera view (Numpad 0), or select some and press + under Pins; or enable some"
         )
     solved = solved_from(settings)
     refusals.check_camera(cam, solved)
