@@ -1128,9 +1128,7 @@ def edit_undo_scenario():
     yield 0.2
     with bpy.context.temp_override(window=win, area=area, region=region):
         bpy.ops.wm.call_menu(name="TOPBAR_MT_undo_history")
-    yield 0.6
-    move_mouse(win, region.x + region.width - 40, region.y + 40)
-    yield 0.6
+    yield 0.3  # before a tooltip covers it
     screenshot("24_edit_mode_undo_history.png")
     yield from key(win, "ESC")
     with bpy.context.temp_override(window=win, area=area, region=region):
