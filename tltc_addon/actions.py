@@ -15,7 +15,7 @@ from mathutils import Vector
 from .. import core
 from ..core import priors as core_priors
 from ..core.diagnostics import PRIOR_DISAGREES
-from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup, verify
+from . import bridge, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup, verify
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
@@ -164,7 +164,7 @@ def _line_errors(setup, sol):
 
 
 def _px(value) -> str:
-    return f"{value:.3g} px" if math.isfinite(value) else "behind the camera"
+    return numbers.pixels(value) if math.isfinite(value) else "behind the camera"
 
 
 # What a result that left core's envelope means, by its code (core.envelope).
@@ -193,7 +193,7 @@ def failure(setup, sol) -> Outcome | None:
         return Outcome.error(astray(setup, sol.degenerate), sol.degenerate.code)
     if not sol.converged or sol.behind:
         return Outcome.error(
-            f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
+            f"The solve did not converge ({sol.message}; rms {numbers.pixels(sol.rms)}): the camera is unchanged. "
             f"Largest errors: {worst_pins(setup, sol.errors, line_errors=_line_errors(setup, sol))}. Check the pins' "
             "targets, or start the camera nearer "
             "the shot (or Solve from Nothing)",
@@ -348,8 +348,9 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     keyed = ", keyed" if keyframe else ""
     start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
     n_used = int(np.count_nonzero(used))
-    over = f"{n_used} pins" + (f" and {n_lines} line{'s' * (n_lines != 1)}" if n_lines else "")
-    figures = f"rms {rms:.3g} px over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
+    over = " and ".join([f"{n_used} pin{'s' * (n_used != 1)}"] * bool(n_used or not n_lines)
+                        + [f"{n_lines} line{'s' * (n_lines != 1)}"] * bool(n_lines))  # never "0 pins and 3 lines"
+    figures = f"rms {numbers.pixels(rms)} over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
     level = "INFO"
     poor = poor_fit(rms, setup.scene, cam)
     if poor:
