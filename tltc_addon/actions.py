@@ -578,7 +578,7 @@ def warning_text(settings, warning, lens=None, alone=None) -> str:
     (core has it in pixels); `lens`: the solved lens (mm), when one camera was solved; `alone`:
     (lens, sigma) in mm that the pins alone say (pins_alone_lens), when known."""
     if warning.code == PRIOR_DISAGREES["focal"] and settings.use_focal_prior:
-        prior = f"{settings.focal_prior:.4g} ± {settings.focal_prior_sigma:.2g} mm"
+        prior = f"{settings.focal_prior:.4g} ± {settings.focal_prior_sigma:g} mm"
         where = f" in {len(warning.pins)} view(s)" if warning.pins else ""
         if alone is not None and not warning.pins:
             at = f": the pins alone put the focal length at {alone[0]:.4g} ± {plain(alone[1])} mm"

@@ -27,7 +27,7 @@ import numpy as np
 from .. import core
 from ..core import quaternion as cq
 from ..core import schedule
-from . import actions, bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup, verify
+from . import actions, bridge, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup, verify
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -407,7 +407,7 @@ class AnimationRun:
             what = actions.ASTRAY.get(sol.degenerate.code, sol.degenerate.code)
             raise FrameFailure(f"the solve went astray ({what})")
         if sol.behind or not (sol.converged or sol.rms <= ON_TARGET_PX):
-            raise FrameFailure(f"the solve did not converge ({sol.message}; rms {sol.rms:.3g} px)")
+            raise FrameFailure(f"the solve did not converge ({sol.message}; rms {numbers.pixels(sol.rms)})")
         space = channels.parent_space(self.cam)
         values = channels.all_values(self.cam, sol.camera, intr, space, self.compat)
         values.update(refusals.blender_values(self.cam, sol.camera, intr, setup.solved))
@@ -536,7 +536,8 @@ class AnimationRun:
             plate.agree(self.scene, cam, self.setup.clip_parts)
         if self.requested == AUTO:  # what Auto chose, and why (the panel shows it)
             settings.auto_lens, settings.auto_lens_reason = PER_FRAME, auto_reason(self.setup.intr.orthographic)
-        text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
+        rms = numbers.pixels(settings.last_rms)
+        text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {rms}"
         if stopped:
             done = pins.frames_to_text(range(self.frame_start, last + 1))
             text = f"Stopped at frame {last}: kept frame{'s' * (last > self.frame_start)} {done}; " + text[0].lower() \

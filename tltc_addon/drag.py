@@ -20,9 +20,11 @@ from . import (
     line_view,
     lock_view,
     loupe,
+    numbers,
     pins,
     plate,
     refusals,
+    reports,
     solve_setup,
     undo,
     verify,
@@ -228,7 +230,7 @@ class DragSession:
             counted = np.concatenate([errors, line_errors])
         self.rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
         actions.record(cam.tltc, self.solution, setup.intr, self.rms)  # unweighted: the dragged pin as one
-        message = f"Dragged '{self.name}': rms {self.rms:.3g} px" + (", keyed" if keyframe else "")
+        message = f"Dragged '{self.name}': rms {numbers.pixels(self.rms)}" + (", keyed" if keyframe else "")
         level, code = "INFO", ""
         if written.unkeyed:  # shown now, put back by the next frame change
             message += "; " + verify.not_stored_text(cam, written.unkeyed)
@@ -472,7 +474,7 @@ the active direction. Off a pin nothing moves"""
             outcome = self.session.confirm(context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto)
             self.finish(context)
             if outcome.level != "INFO":
-                self.report({outcome.level}, outcome.message)
+                reports.report(self, outcome.level, outcome.message)
             if not outcome.ok:
                 return {"CANCELLED"}
             what = "Pin" if self.session.end is None else "Line"
@@ -502,7 +504,7 @@ the active direction. Off a pin nothing moves"""
 
     def add_pin(self, context, obj, index):
         outcome = actions.add_pin(context, obj, index)
-        self.report({outcome.level}, outcome.message)
+        reports.report(self, outcome.level, outcome.message)
         context.area.tag_redraw()
         if not outcome.ok:
             return {"CANCELLED"}

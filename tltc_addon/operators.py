@@ -5,7 +5,7 @@ import time
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from . import actions, animation, compositing, line_actions, match_photo, shared_lens, undo, versions
+from . import actions, animation, compositing, line_actions, match_photo, reports, shared_lens, undo, versions
 from .refusals import Refusal
 
 
@@ -29,7 +29,7 @@ def _poll_pins(cls, context):
 
 
 def _report(op, outcome):
-    op.report({outcome.level}, outcome.message)
+    reports.report(op, outcome.level, outcome.message)
     return {"FINISHED"} if outcome.ok else {"CANCELLED"}
 
 
@@ -359,7 +359,7 @@ class TLTC_OT_setup_compositing(bpy.types.Operator):
         if abs(w * clip.size[1] - h * clip.size[0]) > max(w, h) * 0.5:
             level = "WARNING"
             message += f"; the render ({w}x{h}) is not the clip's shape ({clip.size[0]}x{clip.size[1]})"
-        self.report({level}, message)
+        reports.report(self, level, message)
         return {"FINISHED"}
 
 

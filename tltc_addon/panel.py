@@ -147,6 +147,9 @@ class TLTC_PT_camera(bpy.types.Panel):
                     [f"roll {dev[1]:+.1f}σ"] if settings.roll_prior else [])
                 col.label(text="From the priors: " + ", ".join(shown))
         _draw_warnings(layout, context, cam)
+        if settings.last_message:  # the last report whole: the status bar shows only its first sentence
+            box = layout.box()
+            _draw_text(box, context, settings.last_message, icon="INFO")
 
 
 def _draw_match_photo(layout, context, cam):

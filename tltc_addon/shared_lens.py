@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import core
 from ..core import envelope
-from . import actions, channels, keyframes, refusals, solve_setup, verify
+from . import actions, channels, keyframes, numbers, refusals, solve_setup, verify
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -150,7 +150,7 @@ def _unplaced(setup, errors, inliers, need) -> str:
         return f"{n - kept} of its {n} pins are off by more than the outlier threshold"
     rms = float(np.sqrt(np.mean(errors[counted & inliers] ** 2)))
     if rms > actions.POOR_FIT_PX:
-        return f"its pins miss by {rms:.3g} px rms"
+        return f"its pins miss by {numbers.pixels(rms)} rms"
     return ""
 
 
@@ -227,8 +227,8 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
         astray = [w.message for w in sol.warnings if w.code in envelope.CODES]
         what = f"failed: {'; '.join(astray)}" if astray else f"did not converge ({sol.message})"
         return refused(Outcome.error(
-            f"The joint solve of the cameras of '{data}' {what}; rms {sol.rms:.3g} px. The cameras are unchanged: "
-            "check the pins' targets, or solve each camera on its own",
+            f"The joint solve of the cameras of '{data}' {what}; rms {numbers.pixels(sol.rms)}. The cameras are "
+            "unchanged: check the pins' targets, or solve each camera on its own",
             "not_converged",
         ))
     chosen = [setups[k] for k in placed]
@@ -269,16 +269,16 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
         sd = (sol.sigma or {}).get("focal")
         intr, focal = first.intr, sol.cameras[0].focal
         lens = f" {intr.focal_to_blender(focal):.4g} mm"
-        lens += f" ± {intr.focal_sigma_to_blender(sd, focal):.2g}" if sd else ""
+        lens += f" ± {numbers.plain(intr.focal_sigma_to_blender(sd, focal))}" if sd else ""
     n = len(chosen)
     cameras_text = f"{n} camera{'s' * (n != 1)}" + (f" of the {len(setups)}" if left else "")
-    figures = (f"rms {rms:.3g} px over {count} pins, {sol.iterations} iteration{'s' * (sol.iterations != 1)}"
+    figures = (f"rms {numbers.pixels(rms)} over {count} pins, {sol.iterations} iteration{'s' * (sol.iterations != 1)}"
                f"{', keyed' if keyframe else ''}")  # fmt: skip
     poor = actions.poor_fit(rms, context.scene, cam)  # in the photo's own pixels
     level = "INFO"
     if poor:
         worst.sort(key=lambda t: -t[0])
-        named = ", ".join(f"{label} {e:.3g} px" for e, label in worst[: actions.WORST_SHOWN])
+        named = ", ".join(f"{label} {numbers.pixels(e)}" for e, label in worst[: actions.WORST_SHOWN])
         message = (f"The pins cannot all be matched: {cameras_text} sharing '{data}' are at the best fit with one "
                    f"lens{lens}, {figures}; largest errors: {named}. Check those pins' targets and points")  # fmt: skip
         level = "WARNING"

@@ -27,7 +27,7 @@ import numpy as np
 
 from .. import core
 from ..core import significance
-from . import actions, channels, pins, plate, refusals, verify
+from . import actions, channels, numbers, pins, plate, refusals, verify
 from .animation import (
     AUTO,
     FIXED,
@@ -200,7 +200,8 @@ class ShotRun(AnimationRun):
         if not sol.converged:
             return self._error(
                 f"The joint solve of frames {self.frame_start}-{self.frame_end} did not converge ({sol.message}; rms "
-                f"{sol.rms:.3g} px): the camera is unchanged. Check the pins' targets, or set the Lens to Per Frame",
+                f"{numbers.pixels(sol.rms)}): the camera is unchanged. Check the pins' targets, or set the Lens to "
+                "Per Frame",
                 "not_converged",
             )
         verdict = self._zoom_test(sol, inliers) if self.lens_mode == FIXED else None
@@ -238,7 +239,7 @@ class ShotRun(AnimationRun):
         verb = "Keyed" if rejected else "Solved"
         kept = len(self.views) - len(undone)
         text = (f"{verb} '{cam.name}' on {kept} of frames {self.frame_start}-{self.frame_end} with a {name} "
-                f"lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
+                f"lens{self._lens_text(sol)}, rms {numbers.pixels(settings.last_rms)}")  # fmt: skip
         if self.requested == AUTO and self.lens_mode == ZOOM:
             text += f"; Auto chose a zoom: {evidence}"
         text += outliers + tally.failure_text() + verify.undone_text(cam, undone) + run_notes(self.setup)
@@ -363,8 +364,8 @@ class ShotRun(AnimationRun):
         test = verdict[0]
         f = "F inf" if math.isinf(test.f) else f"F {test.f:.0f}" if test.f >= 100.0 else f"F {test.f:.3g}"
         where = "above" if test.better else "within"
-        return (f"one focal length leaves {self.fixed_rms:.3g} px, a zoom {self.zoom_rms:.3g} px ({f} {where} its "
-                f"{100 * test.level:g}% point {test.point:.3g})")  # fmt: skip
+        return (f"one focal length leaves {numbers.pixels(self.fixed_rms)}, a zoom {numbers.pixels(self.zoom_rms)} "
+                f"({f} {where} its {100 * test.level:g}% point {test.point:.3g})")  # fmt: skip
 
     def _record_auto(self, verdict, evidence) -> None:
         """What Auto chose and why, on cam.tltc (the panel shows it)."""
@@ -444,7 +445,8 @@ class ShotRun(AnimationRun):
         intr = self.intrs[self.views[0].index]
         lens = intr.focal_to_blender(sol.cameras[0].focal)
         sd = (sol.sigma or {}).get("focal")
-        return f" ({lens:.4g} mm" + (f" ± {intr.focal_sigma_to_blender(sd, sol.cameras[0].focal):.2g})" if sd else ")")
+        spread = f" ± {numbers.plain(intr.focal_sigma_to_blender(sd, sol.cameras[0].focal))}" if sd else ""
+        return f" ({lens:.4g} mm{spread})"
 
     def _record(self, sol) -> None:
         """The run's figures on cam.tltc: the shared lens's sigmas (Fixed), its warnings."""

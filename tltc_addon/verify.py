@@ -19,7 +19,7 @@ import bpy
 import numpy as np
 
 from .. import core
-from . import bridge, channels, keyframes, line_pins, pins, plate, versions
+from . import bridge, channels, keyframes, line_pins, numbers, pins, plate, versions
 from .refusals import Refusal
 
 # The camera as written (through Blender's float32 matrices and properties) may miss the pins by
@@ -243,7 +243,7 @@ def px(value: float) -> str:
     """A miss in pixels as a person reads it (no scientific notation)."""
     if not math.isfinite(value):
         return "an unknown amount (behind the camera, or not readable)"
-    return f"{value:.3g} px" if value < 100.0 else f"{value:.0f} px"
+    return numbers.pixels(value)
 
 
 def refusal_text(setup, expected, measured) -> str:

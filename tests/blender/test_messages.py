@@ -39,7 +39,7 @@ def test_a_per_frame_run_with_lines_only_reports_their_rms(empty_scene):
     assert "rms -1" not in outcome.message, outcome.message
     errors = np.array([line.error for line in cam.tltc.lines])
     assert cam.tltc.last_rms == pytest.approx(math.sqrt(np.mean(errors**2)), rel=1e-3, abs=1e-6)
-    assert f"rms {cam.tltc.last_rms:.3g} px" in outcome.message
+    assert f"rms {addon('numbers').pixels(cam.tltc.last_rms)}" in outcome.message
 
 
 def test_outlier_lines_are_called_lines(empty_scene):
