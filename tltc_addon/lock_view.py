@@ -123,12 +123,13 @@ def follow(scene=None, depsgraph=None) -> None:
 def toggled(settings, context) -> None:
     """Lock View turned on: zoom each camera view in (its offset and zoom kept to put back); off: put
     them back."""
-    for _area, _region, rv3d in _views():
+    for _area, region, rv3d in _views():
         key = rv3d.as_pointer()
         if settings.lock_view:
             _saved[key] = (tuple(rv3d.view_camera_offset), rv3d.view_camera_zoom)
             factor = zoom_factor(rv3d.view_camera_zoom) * ZOOM_STEP
             rv3d.view_camera_zoom = min(MAX_ZOOM, zoom_for(factor))
+            centre(context.scene, region, rv3d)  # at once, not at the next scene update
         elif key in _saved:
             rv3d.view_camera_offset, rv3d.view_camera_zoom = _saved.pop(key)
     _redraw_all()
