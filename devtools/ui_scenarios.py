@@ -1597,6 +1597,38 @@ def words_scenario():
     yield from key(win, "ESC")
 
 
+def long_report_scenario():
+    """A long report (a poor fit naming its pins) reads in the status bar as one short sentence, and
+    whole in the Info log and the panel (the camera's last message)."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    add_pins(cam, cube, range(8))
+    cam.tltc.robust = False
+    x, y = cam.tltc.pins[3].target
+    cam.tltc.pins[3].target = (x + 0.05, y - 0.04)  # 64 px, 29 px off: the pins cannot all be matched
+    win, area, region = view3d()
+    # Reports reach the status bar and the Info log from operators run by an event, not from Python:
+    # Solve Camera on a key for the moment, pressed over the viewport.
+    km = bpy.context.window_manager.keyconfigs.addon.keymaps.new(name="3D View", space_type="VIEW_3D")
+    item = km.keymap_items.new("tltc.solve", "F9", "PRESS")
+    item.properties.keyframe = False
+    yield from over_viewport(win)
+    yield from key(win, "F9")
+    yield 1.0
+    km.keymap_items.remove(item)
+    whole = cam.tltc.last_message
+    lines = [line for line in reports() if line.strip()]
+    status = lines[-1] if lines else ""
+    check("the long report is long", len(whole) > 120, f"{len(whole)} characters")
+    check("the Info log has the whole report", any(whole in line for line in lines), whole[:60])
+    check("the status bar's report is one short sentence", len(status) <= 150 and "details in the Info log" in status,
+          status)  # fmt: skip
+    yield from show_tab(area)
+    yield 0.5
+    screenshot("24_long_report.png")
+
+
 GROUPS = {
     "drag": drag_scenario,
     "panel": panel_screenshot,
@@ -1619,6 +1651,7 @@ GROUPS = {
     "new_camera": new_camera_scenario,
     "silhouette": silhouette_scenario,
     "words": words_scenario,
+    "long_report": long_report_scenario,
 }
 
 
