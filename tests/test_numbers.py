@@ -26,3 +26,8 @@ def test_plain_has_two_significant_digits_and_no_exponent(numbers, value, shown)
 )  # fmt: skip
 def test_pixels_as_the_pin_list_shows_them(numbers, value, shown):
     assert numbers.pixels(value) == shown
+
+
+def test_a_camera_far_astray_is_not_a_string_of_digits(numbers):
+    assert numbers.pixels(23384920052.0) == "over a million px"
+    assert numbers.pixels(123456.0) == "123456 px"

@@ -21,7 +21,9 @@ class Op:
 
 def test_the_headline_is_the_first_clause():
     assert reports.headline(LONG_RUN) == "Solved 'Camera' on 122 of frames 1-200, rms 14.1 px"
-    assert reports.headline(LONG_POOR) == "The pins cannot all be matched"
+    assert reports.headline(LONG_POOR) == ("The pins cannot all be matched: 'Camera' is at the best fit, rms 12.4 px "
+                                           "over 12 pins, 9 iterations")  # fmt: skip
+    assert reports.headline("The pins cannot all be matched: " + "x" * 200) == "The pins cannot all be matched"
     assert reports.headline("Added 8 pins to 'Camera'") == "Added 8 pins to 'Camera'"
 
 

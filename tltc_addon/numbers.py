@@ -39,4 +39,6 @@ def pixels(value: float) -> str:
         return f"{value:.2f} px"
     if value < 1000.0:
         return f"{value:.1f} px"
-    return f"{value:.0f} px"
+    if value < 1e6:
+        return f"{value:.0f} px"
+    return "over a million px"  # a camera far astray: the digits say nothing more

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from . import bridge, plate
+from . import bridge, numbers, plate
 from .channels import rotation_path
 from .refusal import Refusal
 
@@ -198,10 +198,12 @@ def blender_values(cam, camera, intr, solved) -> dict:
         lo, hi = prop.hard_min, prop.hard_max
         below, above = lo - _RANGE_SLACK * max(abs(lo), 1e-6), hi + _RANGE_SLACK * max(abs(hi), 1e-6)
         if not math.isfinite(value) or value < below or value > above:
+            unit = " mm" if name == "lens" else ""
+            allowed = f"at least {lo:g}{unit}" if hi > 1e30 else f"{lo:g} to {hi:g}{unit}"
             raise Refusal(
                 "out_of_range",
-                f"The pins ask for a {prop.name.lower()} of {value:.4g}, outside what Blender allows "
-                f"({lo:g} to {hi:g}): check their targets, or lock it",
+                f"The pins ask for a {prop.name.lower()} of {numbers.plain(value, 3)}{unit}, outside what Blender "
+                f"allows ({allowed}): check their targets, or lock it",
             )
         wanted[name] = min(max(value, lo), hi)
     return wanted

@@ -7,7 +7,7 @@ and stays in the panel (cam.tltc.last_message, wrapped). Pure: no bpy."""
 
 from __future__ import annotations
 
-HEADLINE_CHARS = 90
+HEADLINE_CHARS = 120  # what the status bar of a 1280 px wide window shows of a report
 MORE = " (details in the Info log and the panel)"
 
 

@@ -160,7 +160,9 @@ def test_lens_blender_cannot_hold_is_refused(rig):
         pin.target = (0.5 + 0.01 * (pin.target[0] - 0.5), 0.5 + 0.01 * (pin.target[1] - 0.5))
     cam.tltc.solve_location = cam.tltc.solve_rotation = False
     cam.tltc.robust = False
-    refused(cam, "outside what Blender allows")
+    with pytest.raises(RuntimeError, match=r" mm, outside what Blender allows \(at least 1 mm\)") as e:
+        bpy.ops.tltc.solve(keyframe=True)
+    assert "e+" not in str(e.value)
 
 
 def test_pins_that_move_with_the_camera_are_refused(rig):
