@@ -30,7 +30,8 @@ DEGREE = 8  # of the resultant in the hidden unknown
 _NEWTON = 3
 _SLOW = 8  # more Newton steps for the roots of a cluster
 NEAR_REAL = 0.05  # the imaginary part, relative, up to which a root is taken as a real one blurred
-_EXPONENTS = [(2, 0, 0), (1, 1, 0), (1, 0, 1), (0, 2, 0), (0, 1, 1), (0, 0, 2), (1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, 0)]
+_EXPONENTS = [(2, 0, 0), (1, 1, 0), (1, 0, 1), (0, 2, 0), (0, 1, 1), (0, 0, 2),
+              (1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, 0)]  # MONOMIALS' powers of x, y, z
 # The three choices of the hidden unknown h, each with its two companions (p, q).
 _ORDERS = np.array([(0, 1, 2), (1, 0, 2), (2, 0, 1)])
 _NODES = np.exp(2j * np.pi * np.arange(DEGREE + 1) / (DEGREE + 1))  # the 9th roots of unity
