@@ -15,6 +15,8 @@ import numpy as np
 from .gufuncs import det as _det
 from .gufuncs import solve as _solve
 
+FACE_ON = 1e4  # a focal length this many image sizes long: the plane is seen face-on
+
 
 def homographies(plane, image) -> tuple:
     """H (B, 3, 3) with image ~ H (a, b, 1) for four plane points (B, 4, 2) and their image points
@@ -43,11 +45,12 @@ def homographies(plane, image) -> tuple:
     return np.where(valid[:, None, None], H, np.eye(3)), valid
 
 
-def plane_poses(H, focal=None) -> tuple:
+def plane_poses(H, focal=None, extent=1.0) -> tuple:
     """(f (B,), R_p (B, 3, 3), t (B, 3), valid (B,)) with K^-1 H = s [r1 r2 t], K = diag(f, f, 1), R_p
     = [r1 r2 r1 x r2] the rotation from the plane's frame to the camera's and the plane's origin at
-    t, in front. focal: known (B,) or a number; None: from eq. 12 (invalid where the plane is seen
-    face-on, which leaves it undetermined, or no positive 1/f^2 fits)."""
+    t, in front. focal: known (B,) or a number; None: from eq. 12, invalid where no positive 1/f^2
+    fits or the focal comes out above FACE_ON times `extent` (the image's size in pixels): the plane
+    is seen face-on, which leaves it undetermined (as core.initialize decides)."""
     H = np.asarray(H, dtype=float)
     h1, h2 = H[:, :, 0], H[:, :, 1]
     with np.errstate(all="ignore"):
@@ -58,7 +61,7 @@ def plane_poses(H, focal=None) -> tuple:
             b0 = h1[:, 2] * h2[:, 2]
             b1 = h1[:, 2] ** 2 - h2[:, 2] ** 2
             z = -(a0 * b0 + a1 * b1) / (a0 * a0 + a1 * a1)
-            f = 1.0 / np.sqrt(z)
+            f = np.where(z > 1.0 / (FACE_ON * extent) ** 2, 1.0 / np.sqrt(z), np.nan)
         else:
             f = np.broadcast_to(np.asarray(focal, dtype=float), (len(H),))
         Bm = H / np.stack([f, f, np.ones_like(f)], axis=1)[:, :, None]  # K^-1 H

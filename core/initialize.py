@@ -49,7 +49,7 @@ def initialize(points, targets, principal_point, aspect: float = 1.0, focal: flo
     # Square, centred image coordinates: x = K0^-1 u with K0 = [[1, 0, cx], [0, a, cy], [0, 0, 1]].
     x = (T - principal_point) / (1.0, aspect)
     centred = P - np.ones(len(P)) @ P / len(P)
-    spread, Vt = _principal_axes(centred)
+    spread, Vt = principal_axes(centred)
     if len(P) < 4 or spread[0] == 0.0 or spread[1] <= PLANAR * spread[0]:
         raise ValueError("initialize needs at least 4 points that are not all on one line")
     flatness = spread[-1] / spread[0]
@@ -130,7 +130,7 @@ def _null_vector(A):
     return np.linalg.svd(A, full_matrices=A.shape[0] < A.shape[1])[2][-1]
 
 
-def _principal_axes(centred):
+def principal_axes(centred):
     """(spreads, axes as rows) of centred points, largest first: the SVD; for many points the
     eigen-decomposition of the 3 x 3 scatter matrix."""
     if len(centred) > 1000:
@@ -239,7 +239,7 @@ def initialize_orthographic(points, targets, principal_point, aspect: float = 1.
     x = np.column_stack([T[:, 0], T[:, 1] / aspect])  # s (X, Y) + offset, square pixels
     p_bar, x_bar = P.mean(axis=0), x.mean(axis=0)
     Pc, xc = P - p_bar, x - x_bar  # relative coordinates (notes)
-    spread, Vt = _principal_axes(Pc)
+    spread, Vt = principal_axes(Pc)
     if spread[0] == 0.0 or spread[1] <= PLANAR * spread[0]:
         raise ValueError("initialize_orthographic needs points that are not all on one line")
     if len(P) >= 4 and spread[2] > NEAR_PLANAR * spread[0]:
@@ -271,7 +271,7 @@ def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *
                      edge_weights=None, direction_weights=None, start=None,
                      solve_principal_point=False) -> tuple:  # fmt: skip
     """(Camera, warnings) from point, edge and direction pins together: every start the pins
-    allow -- the DLT over point and edge pins (_from_dlt_lines), the points' own initialize, the
+    allow -- the DLT over point and edge pins (dlt_lines), the points' own initialize, the
     closed form from the directions with the position from the points and edges
     (core.vanishing) -- and the one whose point, edge and direction residuals are smallest.
     principal_point None, or solve_principal_point: from three orthogonal directions (the
@@ -309,7 +309,7 @@ def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *
         raise errors[-1] if errors else ValueError("initialize: the directions do not fix the principal point")
     if E is not None:
         try:
-            f, R, C = _from_dlt_lines(P, T, E, pp, aspect, focal)
+            f, R, C = dlt_lines(P, T, E, pp, aspect, focal)
             candidates.append(Camera(f, tuple(pp), quaternion.from_matrix(R), tuple(C), aspect))
             warnings.append(())
         except (ValueError, np.linalg.LinAlgError) as e:
@@ -378,7 +378,7 @@ def _line_cost(camera, P, T, E, D) -> float:
     return cost
 
 
-def _from_dlt_lines(P, T, edges, principal_point, aspect=1.0, focal=None):
+def dlt_lines(P, T, edges, principal_point, aspect=1.0, focal=None):
     """(f, R, C) from the normalized DLT over point pins and edge pins together: a point gives the
     two rows of "Compute P: Linear Method", an endpoint X of an edge on image line l the one row
     l^T P X = 0 ("Camera Calibration using Lines", eq. 1), so 11 equations or more fix P; Hartley's

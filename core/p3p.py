@@ -24,7 +24,7 @@ from .gufuncs import det as _det
 from .gufuncs import eigh as _eigh
 
 SOLUTIONS = 4  # at most, per sample
-_NEWTON = 2  # Gauss-Newton steps on the depths (Lambda Twist's refinement)
+_NEWTON = 1  # Gauss-Newton steps on the depths (Lambda Twist's refinement)
 
 
 def p3p(rays, points) -> tuple:
@@ -93,7 +93,10 @@ def _p3p(y, X) -> tuple:
     inverse = np.stack([_cross(e2, n), _cross(n, e1), n], axis=1) / np.where(flat, 1.0, volume)[:, None, None]
     R = Yc @ inverse[:, None]
     t = Yp[0] - np.einsum("bkij,bj->bki", R, X[:, 0])
-    ok &= ~flat[:, None] & np.isfinite(R).all(axis=(2, 3)) & np.isfinite(t).all(axis=2)
+    # a rotation (the depths make the camera's triangle congruent to the world's; where the rays
+    # cannot, as three rays in one, R collapses and its determinant says so)
+    det = np.einsum("bki,bki->bk", R[..., 0], _cross(R[..., 1], R[..., 2]))
+    ok &= ~flat[:, None] & (np.abs(det - 1.0) < 1e-6) & np.isfinite(t).all(axis=2)
     return R, t, ok
 
 

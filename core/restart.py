@@ -19,11 +19,12 @@ _EXACT = 1e-9  # rms per pixel of the image's extent below which a fit is exact 
 
 
 def solve_problem(problem: Problem, camera: Camera, *, initialize=False, restart=True, restart_rms=4.0,
-                  max_iterations=100, tolerance=1e-12) -> Solution:  # fmt: skip
+                  max_iterations=100, tolerance=1e-12, start=False) -> Solution:  # fmt: skip
     """Refine from the given camera (or, with initialize, from the pins alone only). restart (a
     one-off solve): also refine from the pins alone whenever they allow a start (enough pins for
     core.initialize and more equations than free parameters) and keep the better optimum.
-    restart_rms is no longer used: every one-off solve tries both starts."""
+    restart_rms is no longer used: every one-off solve tries both starts. start: the point pins'
+    start from the pins alone (core.start.initial_camera's, or None) when it is already known."""
     sol = None
     if not initialize:
         sol = judged(problem, refine(problem, camera, max_iterations, tolerance))
@@ -34,7 +35,7 @@ def solve_problem(problem: Problem, camera: Camera, *, initialize=False, restart
         notes = ()
         if problem.lined:
             start, notes = line_start(problem, camera)
-        else:
+        elif start is False:
             start = initial_camera(problem, camera)
         if start is None and sol is None:
             if problem.lined:

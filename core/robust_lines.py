@@ -1,7 +1,7 @@
 """Robust solving with line pins (issue 12): RANSAC over point, edge and direction pins together
 (calibration notes, "Robust Linear Method with RANSAC"). Hypotheses, taking turns: the DLT of 6
 pins drawn from the points and edges (2 equations each, 12 >= 11: core.initialize's
-_from_dlt_lines), and, with two or more directions, two segments of each direction (their
+dlt_lines), and, with two or more directions, two segments of each direction (their
 vanishing points: the focal length and rotation in closed form, core.vanishing) with up to two
 point or edge pins for the position. Every pin is scored by its error in pixels (a point's
 distance from its target, an edge's or a direction segment's larger endpoint distance); MSAC
@@ -13,16 +13,16 @@ error stays above the threshold are outliers."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from . import lines as line_pins
 from .camera import Camera
 from .diagnostics import OUTLIERS, Warning
-from .initialize import _from_dlt_lines
+from .initialize import dlt_lines
 from .problem import Problem
 from .quaternion import from_matrix
+from .ransac import ransac
+from .reclassify import reclassify, same
 from .refine import refine
 from .restart import solve_problem
 from .solution import Solution
@@ -58,105 +58,49 @@ def pin_errors(problem: Problem, camera: Camera) -> tuple:
     return tuple(out)
 
 
-def ransac_lines(problem: Problem, camera: Camera, threshold: float, *, initialize=False, restart=True,
-                 restart_rms=4.0, max_iterations=100, tolerance=1e-12, confidence=0.99, max_samples=300,
-                 seed=0) -> Solution:  # fmt: skip
+def robust_solve_lines(problem: Problem, camera: Camera, threshold: float, *, initialize=False, restart=True,
+                       restart_rms=4.0, max_iterations=100, tolerance=1e-12, confidence=0.99, max_samples=300,
+                       seed=0) -> Solution:  # fmt: skip
     """solve() with robust=True and line pins."""
     options = dict(restart=restart, restart_rms=restart_rms, max_iterations=max_iterations, tolerance=tolerance)
     warm = dict(options, restart=False)
-    weights = [problem.weights]
-    weights.append(problem.edges[2] if problem.edges else np.zeros(0))
-    weights.append(problem.directions[2] if problem.directions else np.zeros(0))
-    active = [w > 0.0 for w in weights]
+    estimator = LineEstimator(problem, camera, threshold)
+    active = estimator.active
     total = sum(int(np.count_nonzero(a)) for a in active)
-    cap = threshold * threshold
-
-    def score(cam):
-        errs = pin_errors(problem, cam)
-        inl = [(e < threshold) & a for e, a in zip(errs, active, strict=True)]
-        cost = sum(float(np.minimum(e[a] ** 2, cap).sum()) for e, a in zip(errs, active, strict=True))
-        return inl, cost
-
-    def kept(inl) -> Problem:
-        w = [np.where(i, w, 0.0) for i, w in zip(inl, weights, strict=True)]
-        return problem.with_weights(w[0]).with_line_weights(w[1] if problem.edges else None,
-                                                            w[2] if problem.directions else None)  # fmt: skip
-
     plain = solve_problem(problem, camera, initialize=initialize, **options)
     all_in = tuple(a.copy() for a in active)
-    best_inl, best_cost = score(plain.camera)
-    if plain.degenerate is None and all(np.array_equal(i, a) for i, a in zip(best_inl, active, strict=True)):
+    inl, _ = estimator.consensus(plain.camera)
+    if plain.degenerate is None and all(np.array_equal(i, a) for i, a in zip(inl, active, strict=True)):
         return _with_inliers(plain, all_in)
-    if not sound(problem, best_inl, plain.camera):
-        best_cost = math.inf  # a consensus that fits anything (or sees less than all the pins) cannot win
-    fresh = None
-    pins = [("p", i) for i in np.flatnonzero(active[0])] + [("e", i) for i in np.flatnonzero(active[1])]
-    n_pins = len(pins)
-    groups = _direction_groups(problem, active[2])
-    rng = np.random.default_rng(seed)
-    pinhole = _pinhole_pins(problem, camera)
-    dlt = n_pins >= SAMPLE + 2
-
-    def samples_for(inl) -> int:
-        """Samples for `confidence` of one all-inlier sample at this consensus's inlier ratios."""
-        ratios = [max(int(np.count_nonzero(i & a)) / max(int(np.count_nonzero(a)), 1), 1e-3)
-                  for i, a in zip(inl, active, strict=True)]  # fmt: skip
-        good = max(sum(int(np.count_nonzero(i)) for i in inl[:2]) / max(n_pins, 1), 1e-3)
-        chances = []
-        if dlt:
-            chances.append(good**SAMPLE)
-        if groups:
-            chances.append(ratios[2] ** (2 * len(groups)) * good ** min(2, n_pins))
-        ratio = max(chances) if chances else 1.0
-        return math.ceil(math.log(1 - confidence) / math.log1p(-ratio)) if 0 < ratio < 1 else 1
-
-    focal = camera.focal if "focal" in problem.locked else None
-    kinds = (["dlt"] if dlt else []) + (["directions"] if groups else [])
-    needed, k = samples_for(best_inl), 0
-    while kinds and k < min(needed, max_samples):
-        kind = kinds[k % len(kinds)]
-        k += 1
-        if kind == "dlt":
-            start = _dlt_hypothesis(problem, camera, pins, rng.choice(n_pins, SAMPLE, replace=False), focal)
-        else:
-            start = _direction_hypothesis(problem, camera, pinhole, groups, pins, rng, focal)
-        if start is None:
-            continue
-        inl, cost = score(start)
-        if cost < best_cost and sound(problem, inl, start):
-            better = refine(kept(inl), start, 10, 1e-10).camera  # LO-RANSAC
-            inl_lo, cost_lo = score(better)
-            if cost_lo < cost and sound(problem, inl_lo, better):
-                start, inl, cost = better, inl_lo, cost_lo
-            best_inl, best_cost, fresh = inl, cost, start
-            needed = samples_for(inl)
-    if not math.isfinite(best_cost):  # no consensus means anything: every pin counts
+    best = ransac(estimator, [plain.camera], confidence=confidence, max_samples=max_samples, seed=seed)
+    if best is None:  # no consensus means anything: every pin counts
         return _with_inliers(plain, all_in)
-    inliers, sol, refined = best_inl, None, 0
-    used = inliers
-    for _ in range(4):
-        problem_in = kept(inliers)
-        starts = [plain.camera] if sol is None else [sol.camera]
-        if sol is None and fresh is not None:
+    fresh = None if best.first is not None else best.camera
+    refined = [0]
+
+    def fit(inliers, previous):
+        starts = [plain.camera] if previous is None else [previous.camera]
+        if previous is None and fresh is not None:
             starts.append(fresh)
         try:
-            tries = [solve_problem(problem_in, c, **warm) for c in starts]
+            tries = [solve_problem(estimator.kept(inliers), c, **warm) for c in starts]
         except ValueError:
-            break
+            return None
         sol = min(tries, key=lambda t: (t.degenerate is not None, not t.converged, t.rms))
-        refined += sol.iterations
-        used = inliers
-        new, _ = score(sol.camera)
-        if all(np.array_equal(a, b) for a, b in zip(new, inliers, strict=True)):
-            break
-        if not sound(problem, new, sol.camera):
-            break
-        inliers = new
+        refined[0] += sol.iterations
+        return sol
+
+    def classify(sol, inliers):
+        new, _ = estimator.consensus(sol.camera)
+        return new if same(new, inliers) or sound(problem, new, sol.camera) else None
+
+    sol, used = reclassify(fit, classify, best.inliers)
     # Leaving pins out must not make the capped cost worse (by more than its round-off and noise:
     # 1%; at equal cost the solve without the pins beyond the threshold is the unbiased one).
     if sol is None or sol.degenerate is not None or not sound(problem, used, sol.camera):
         return _with_inliers(plain, all_in)
-    if plain.converged and (score(sol.camera)[1] > 1.01 * score(plain.camera)[1] or not sol.converged):
+    worse = estimator.consensus(sol.camera)[1] > 1.01 * estimator.consensus(plain.camera)[1]
+    if plain.converged and (worse or not sol.converged):
         return _with_inliers(plain, all_in)
     outliers = total - sum(int(np.count_nonzero(u)) for u in used)
     warnings = []
@@ -176,8 +120,88 @@ def ransac_lines(problem: Problem, camera: Camera, threshold: float, *, initiali
             )
         )
     full = sol.replace(problem=problem)
-    return _with_inliers(full, used).replace(outliers=tuple(warnings), iterations=plain.iterations + refined,
+    return _with_inliers(full, used).replace(outliers=tuple(warnings), iterations=plain.iterations + refined[0],
                                              start="initialize" if fresh is not None else plain.start)  # fmt: skip
+
+
+class LineEstimator:
+    """RANSAC's hypotheses and scores for point, edge and direction pins together (core.ransac's
+    Estimator): hypotheses fitted one at a time, taking turns between the DLT of SAMPLE point and
+    edge pins and two segments of each direction with up to two point or edge pins."""
+
+    batch = 1
+
+    def __init__(self, problem: Problem, camera: Camera, threshold: float):
+        self.problem, self.camera, self.threshold = problem, camera, threshold
+        self.weights = [problem.weights, problem.edges[2] if problem.edges else np.zeros(0),
+                        problem.directions[2] if problem.directions else np.zeros(0)]  # fmt: skip
+        self.active = [w > 0.0 for w in self.weights]
+        self.cap = threshold * threshold
+        self.pins = [("p", i) for i in np.flatnonzero(self.active[0])]
+        self.pins += [("e", i) for i in np.flatnonzero(self.active[1])]
+        self.groups = _direction_groups(problem, self.active[2])
+        self.pinhole = _pinhole_pins(problem, camera)
+        self.dlt = len(self.pins) >= SAMPLE + 2
+        self.kinds = (["dlt"] if self.dlt else []) + (["directions"] if self.groups else [])
+        self.focal = camera.focal if "focal" in problem.locked else None
+        self.drawn = 0
+        self.scored = []
+
+    def draw(self, rng, n: int) -> list | None:
+        if not self.kinds:
+            return None  # no kind of sample fixes a camera here
+        out = []
+        for _ in range(n):
+            kind = self.kinds[self.drawn % len(self.kinds)]
+            self.drawn += 1
+            if kind == "dlt":
+                start = _dlt_hypothesis(self.problem, self.camera, self.pins,
+                                        rng.choice(len(self.pins), SAMPLE, replace=False), self.focal)  # fmt: skip
+            else:
+                start = _direction_hypothesis(self.problem, self.camera, self.pinhole, self.groups, self.pins, rng,
+                                              self.focal)  # fmt: skip
+            if start is not None:
+                out.append(start)
+        return out
+
+    def score(self, hypotheses) -> np.ndarray:
+        self.scored = [self.consensus(c) for c in hypotheses]
+        return np.array([cost for _, cost in self.scored])
+
+    def pick(self, hypotheses, i: int) -> tuple:
+        return hypotheses[i], self.scored[i][0]
+
+    def consensus(self, camera: Camera) -> tuple:
+        """(inliers of each kind, MSAC cost) of one camera."""
+        errs = pin_errors(self.problem, camera)
+        inl = tuple((e < self.threshold) & a for e, a in zip(errs, self.active, strict=True))
+        cost = sum(float(np.minimum(e[a] ** 2, self.cap).sum()) for e, a in zip(errs, self.active, strict=True))
+        return inl, cost
+
+    def sound(self, inliers, camera) -> bool:
+        return sound(self.problem, inliers, camera)
+
+    def local(self, inliers, camera) -> Camera:
+        return refine(self.kept(inliers), camera, 10, 1e-10).camera  # LO-RANSAC
+
+    def chance(self, inliers) -> float:
+        """The chance of one all-inlier sample of the kinds drawn, at this consensus's inlier ratios."""
+        n_pins = len(self.pins)
+        ratios = [max(int(np.count_nonzero(i & a)) / max(int(np.count_nonzero(a)), 1), 1e-3)
+                  for i, a in zip(inliers, self.active, strict=True)]  # fmt: skip
+        good = max(sum(int(np.count_nonzero(i)) for i in inliers[:2]) / max(n_pins, 1), 1e-3)
+        chances = []
+        if self.dlt:
+            chances.append(good**SAMPLE)
+        if self.groups:
+            chances.append(ratios[2] ** (2 * len(self.groups)) * good ** min(2, n_pins))
+        return max(chances) if chances else 1.0
+
+    def kept(self, inliers) -> Problem:
+        """The problem with the pins outside `inliers` left out (weight 0)."""
+        w = [np.where(i, w, 0.0) for i, w in zip(inliers, self.weights, strict=True)]
+        return self.problem.with_weights(w[0]).with_line_weights(w[1] if self.problem.edges else None,
+                                                                 w[2] if self.problem.directions else None)  # fmt: skip
 
 
 def sound(problem: Problem, inliers, camera: Camera) -> bool:
@@ -249,12 +273,12 @@ def _pinhole_pins(problem: Problem, camera: Camera) -> tuple:
 
 
 def _dlt_hypothesis(problem: Problem, camera: Camera, pins, chosen, focal) -> Camera | None:
-    """A camera from the DLT of 6 point and edge pins (core.initialize's _from_dlt_lines), or None."""
+    """A camera from the DLT of 6 point and edge pins (core.initialize's dlt_lines), or None."""
     ip = np.array([pins[c][1] for c in chosen if pins[c][0] == "p"], dtype=int)
     ie = np.array([pins[c][1] for c in chosen if pins[c][0] == "e"], dtype=int)
     E = (problem.edges[0][ie], problem.edges[1][ie]) if len(ie) else (np.zeros((0, 2, 3)), np.zeros((0, 2, 2)))
     try:
-        f, R, C = _from_dlt_lines(problem.points[ip], problem.targets[ip], E, camera.principal_point, camera.aspect,
+        f, R, C = dlt_lines(problem.points[ip], problem.targets[ip], E, camera.principal_point, camera.aspect,
                                   focal)  # fmt: skip
         return Camera(f, camera.principal_point, from_matrix(R), tuple(C), camera.aspect,
                       distortion=camera.distortion)  # fmt: skip

@@ -13,7 +13,7 @@ from .camera import Camera
 from .problem import PARAMETERS, make_problem
 from .refine import refine
 from .restart import solve_problem
-from .robust import ransac
+from .robust import robust_solve
 from .solution import Solution
 from .uncertainty import prior_estimates
 
@@ -103,7 +103,7 @@ def solve(
         tolerance=tolerance,
     )  # fmt: skip
     if robust:
-        sol = ransac(problem, camera, float(threshold), **options)
+        sol = robust_solve(problem, camera, float(threshold), **options)
     else:
         sol = solve_problem(problem, camera, **options)
     # A one-off solve judges its priors against the pins alone; a warm one (a drag's step) keeps its speed.
