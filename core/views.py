@@ -27,6 +27,7 @@ from .distortion import trusted_distortion
 from .newton import stationary
 from .priors import DISAGREES, check_priors, deviations
 from .problem import PARAMETERS, _check_arrays, _check_stiffness
+from .reclassify import reclassify
 from .residuals import project_points
 from .solver import solve
 from .uncertainty import misfit_scale, small_sample
@@ -83,6 +84,7 @@ def solve_views(
     priors=None,
     max_iterations: int = 100,
     tolerance: float = 1e-12,
+    inliers=None,
 ) -> ViewsSolution:
     """Solve every view's pose and the lens they share so each view's points project onto its targets.
 
@@ -104,7 +106,12 @@ def solve_views(
         s x d2 rotation / (0.001 rad), as residuals of 1 px. focal_smoothing: the same for
         d2 focal / (0.001 focal) when focal is not shared (a zoom).
     robust: per view RANSAC (core.solve's) finds each view's inliers, the joint solve runs on
-        them, and every pin is classified again against the joint result (errors < threshold px).
+        them, and every pin is classified again against the joint result (errors < threshold px),
+        while that changes the sets (core.reclassify; a view keeps its set where the new one would
+        leave it fewer pins than its own unknowns need, and a joint solve that did not converge
+        classifies nothing).
+    inliers: with robust, each view's (m_i,) bool start inliers in place of the per view RANSAC
+        (frames whose own robust solves found them already, as a shot's start solves do).
     priors: as core.solve's (core.priors), {"focal": (f0, sigma px), "roll": (radians, sigma)}: one
         residual on the shared focal (on each view's focal when not shared) and one on each view's
         roll, weighed like a pin's pixel residual of 1 px.
@@ -114,11 +121,13 @@ def solve_views(
     setup = _Setup(points, targets, cameras, shared, solve_distortion, solve_principal_point, weights, lock,
                    stiffness, smoothing, focal_smoothing, int(max_iterations), float(tolerance), priors)  # fmt: skip
     if not robust:
+        if inliers is not None:
+            raise ValueError("inliers are the start of a robust solve: give robust=True with them")
         state = _iterate(setup, setup.start(), setup.weights)
         return setup.solution(state, setup.weights, None)
     if not float(threshold) > 0.0:
         raise ValueError(f"threshold must be a positive number of pixels, got {threshold!r}")
-    return _robust(setup, float(threshold))
+    return _robust(setup, float(threshold), inliers)
 
 
 class _Setup:
@@ -769,15 +778,49 @@ def _lens_warning(setup: _Setup, camera, cov) -> Warning | None:
     return unconstrained_lens(camera, bend, coefficients)
 
 
-def _robust(setup: _Setup, threshold: float) -> ViewsSolution:
+def _robust(setup: _Setup, threshold: float, start=None) -> ViewsSolution:
     """Per view RANSAC (core.solve's robust machinery, on the targets undistorted by the start
-    lens) for the inlier sets, the joint solve on the inliers, then every pin classified again
-    against the joint result while that changes the sets (at most 4 rounds)."""
+    lens) for the inlier sets, or the sets `start`; the joint solve on the inliers, then every pin
+    classified again against the joint result while that changes the sets (core.reclassify)."""
     F, M = setup.F, setup.M
-    x = setup.start()
     w0 = setup.weights
-    inl = np.zeros((F, M), bool)
-    dist = setup.distortion(x["coefficients"])
+    inl = _start_inliers(setup, threshold) if start is None else _given_inliers(setup, start)
+    total = [0]
+
+    def fit(inl, previous):
+        state = _iterate(setup, setup.start() if previous is None else previous["x"], np.where(inl, w0, 0.0))
+        total[0] += state["iterations"]
+        return state
+
+    def classify(state, inl):
+        if not state["converged"]:  # a joint solve that did not converge classifies nothing
+            return None
+        h = state["eval"]["h"].reshape(F, M, 2)
+        new = (np.hypot(h[:, :, 0], h[:, :, 1]) < threshold) & (w0 > 0.0)
+        few = 2 * new.sum(axis=1) < setup.b  # too few left for the view's own unknowns: its set stays
+        new[few] = inl[few]
+        return new
+
+    state, used = reclassify(fit, classify, inl)
+    inl = used & (w0 > 0.0)  # the sets the last joint solve ran on
+    w = np.where(inl, w0, 0.0)
+    out_count = int(np.count_nonzero((w0 > 0.0) & ~inl))
+    warnings = []
+    if out_count:
+        bad_views = np.flatnonzero(((w0 > 0.0) & ~inl).any(axis=1))
+        text = (f"{out_count} pins in {len(bad_views)} view(s) are more than {threshold:g} px off the cameras the "
+                "others agree on: check their targets (they were left out)")  # fmt: skip
+        warnings.append(Warning(OUTLIERS, text, tuple(bad_views.tolist())))
+    inliers = tuple(inl[i, : setup.sizes[i]].copy() for i in range(F))
+    return setup.solution(state, w, inliers, iterations=total[0], extra_warnings=warnings)
+
+
+def _start_inliers(setup: _Setup, threshold: float) -> np.ndarray:
+    """(F, M) each view's inliers from its own robust solve (core.solve's RANSAC on the targets
+    undistorted by the start lens, the locked parameters held), all its pins where that fails."""
+    M, w0 = setup.M, setup.weights
+    inl = np.zeros((setup.F, M), bool)
+    dist = setup.distortion(setup.start()["coefficients"])
     lock = [name for name in ("focal", "position", "rotation") if name in setup.locked]
     for i, cam in enumerate(setup.cameras):  # once per view, before the joint iteration
         m = setup.sizes[i]
@@ -791,24 +834,18 @@ def _robust(setup: _Setup, threshold: float) -> ViewsSolution:
             inl[i, :m] = sol.inliers if sol.inliers is not None else wi > 0.0
         except ValueError:
             inl[i, :m] = wi > 0.0
-    total = 0
-    state = None
-    for _ in range(4):
-        w = np.where(inl, w0, 0.0)
-        state = _iterate(setup, x if state is None else state["x"], w)
-        total += state["iterations"]
-        h = state["eval"]["h"].reshape(F, M, 2)
-        new = (np.hypot(h[:, :, 0], h[:, :, 1]) < threshold) & (w0 > 0.0)
-        if np.array_equal(new, inl):
-            break
-        inl = new
-    inl = w > 0.0  # the sets the last joint solve ran on
-    out_count = int(np.count_nonzero((w0 > 0.0) & ~inl))
-    warnings = []
-    if out_count:
-        bad_views = np.flatnonzero(((w0 > 0.0) & ~inl).any(axis=1))
-        text = (f"{out_count} pins in {len(bad_views)} view(s) are more than {threshold:g} px off the cameras the "
-                "others agree on: check their targets (they were left out)")  # fmt: skip
-        warnings.append(Warning(OUTLIERS, text, tuple(bad_views.tolist())))
-    inliers = tuple(inl[i, : setup.sizes[i]].copy() for i in range(F))
-    return setup.solution(state, w, inliers, iterations=total, extra_warnings=warnings)
+    return inl
+
+
+def _given_inliers(setup: _Setup, start) -> np.ndarray:
+    """(F, M) the start inliers given, one (m_i,) bool array per view, checked."""
+    start = list(start)
+    if len(start) != setup.F:
+        raise ValueError(f"inliers must hold one array per view ({setup.F}), got {len(start)}")
+    inl = np.zeros((setup.F, setup.M), bool)
+    for i, view in enumerate(start):
+        view = np.asarray(view)
+        if view.shape != (setup.sizes[i],) or view.dtype != bool:
+            raise ValueError(f"inliers of view {i} must be {setup.sizes[i]} booleans, got {view.dtype} {view.shape}")
+        inl[i, : setup.sizes[i]] = view
+    return inl & (setup.weights > 0.0)

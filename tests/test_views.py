@@ -521,3 +521,45 @@ def test_a_shared_lens_the_pins_cannot_see_is_warned_as_in_a_single_solve():
     wide = core.solve_views(*_central_shot(rng, 2.0), **options)
     assert wide.converged and "distortion_unconstrained" not in [w.code for w in wide.warnings]
     assert wide.cameras[0].distortion.coefficients[1] == pytest.approx(0.03, abs=0.005)
+
+
+def test_robust_from_given_inliers_classifies_them_again(rng):
+    """solve_views(robust=True, inliers=...) starts from each view's inliers instead of its own RANSAC
+    (a shot's frames have them from their start solves): a pin wrongly left out comes back, a bad
+    one given as an inlier is found, and the result is the one its own RANSAC reaches."""
+    points, targets, truth = _views(rng, 6, noise=0.3)
+    bad = {(1, 4), (3, 0), (4, 9)}
+    for i, j in bad:
+        targets[i][j] += (30.0, -25.0)
+    starts = [_nudged(c, rng, focal=1.01) for c in truth]
+    own = core.solve_views(points, targets, starts, robust=True)
+    assert {(i, int(j)) for i, inl in enumerate(own.inliers) for j in np.flatnonzero(~inl)} == bad
+    given = [np.ones(len(p), bool) for p in points]
+    given[2][[3, 5]] = False  # two good pins left out, and the bad ones in
+    sol = core.solve_views(points, targets, starts, robust=True, inliers=given)
+    assert sol.converged
+    assert all(np.array_equal(a, b) for a, b in zip(sol.inliers, own.inliers, strict=True))
+    for a, b in zip(sol.cameras, own.cameras, strict=True):
+        assert a.focal == pytest.approx(b.focal, rel=1e-7)
+        np.testing.assert_allclose(a.position, b.position, rtol=1e-6, atol=1e-7)
+    assert "outliers" in [w.code for w in sol.warnings]
+    with pytest.raises(ValueError, match="robust"):
+        core.solve_views(points, targets, starts, inliers=given)
+    with pytest.raises(ValueError, match="inliers"):
+        core.solve_views(points, targets, starts, robust=True, inliers=given[:3])
+    with pytest.raises(ValueError, match="booleans"):
+        core.solve_views(points, targets, starts, robust=True, inliers=[np.ones(3, bool)] * 6)
+
+
+def test_robust_keeps_a_views_set_where_the_new_one_would_leave_too_few_pins(rng):
+    """A view of 4 pins, 2 of them far off: against the joint result most of its pins are beyond
+    the threshold, which would leave fewer than its own 6 unknowns need. It keeps its set (as the
+    add-on's joint solve of a shot always did): the joint solve converges, no view is stripped."""
+    for _ in range(4):
+        points, targets, truth = _views(rng, 5, sizes=[20, 20, 4, 20, 20], noise=0.3)
+        targets[2][0] += (60.0, 0.0)
+        targets[2][1] += (0.0, -60.0)
+        starts = [_nudged(c, rng, focal=1.01) for c in truth]
+        sol = core.solve_views(points, targets, starts, robust=True, inliers=[np.ones(len(p), bool) for p in points])
+        assert sol.converged and 2 * int(sol.inliers[2].sum()) >= 6
+        assert "too_few_points" not in [w.code for w in sol.warnings]

@@ -44,7 +44,6 @@ MODE_NAMES = {FIXED: "Fixed", ZOOM: "Zoom"}
 REPORTED = ("distortion_unconstrained", "focal_prior_disagrees", "roll_prior_disagrees")
 OUTLIERS_SHOWN = 6
 BATCH = 16  # frames read through a lens before their start solves: their targets undistorted in one call
-ROBUST_ROUNDS = 4  # joint solves at most, each on the pins the one before found within the threshold
 # A zoom is taken (Auto) or one focal length called rejected (Fixed) when the zoom fits better at
 # this level of the F test on the two costs (core.significance).
 ZOOM_LEVEL = 0.99
@@ -272,17 +271,16 @@ class ShotRun(AnimationRun):
             ))  # fmt: skip
         return out
 
-    def _solve_joint(self, lens_mode=None, *, starts=None, inliers=None, rounds=None, plain=False) -> tuple:
+    def _solve_joint(self, lens_mode=None, *, starts=None, inliers=None, once=False, plain=False) -> tuple:
         """(core.ViewsSolution, per view (k,) bool inliers) with the run's lens (or `lens_mode`).
-        Robust: each frame's own RANSAC (in its start solve) gives its first inliers; the joint
-        solve runs on them, then every pin is classified again against the joint result while that
-        changes the sets (at most ROBUST_ROUNDS, or `rounds`), as core.solve_views(robust=True)
-        does, whose own per-frame RANSAC would repeat the start solves'. starts, inliers: per view,
-        in place of the frames' start cameras and first inliers; plain: the pins alone, without the
+        Robust: each frame's own RANSAC (in its start solve) gives its first inliers, which
+        core.solve_views(robust=True, inliers=...) starts from: the joint solve runs on them, then
+        every pin is classified again against the joint result while that changes the sets.
+        starts, inliers: per view, in place of the frames' start cameras and first inliers; once: one
+        joint solve on the inliers, no classifying again; plain: the pins alone, without the
         smoothing and the priors (a least-squares fit the F test can judge)."""
         settings, solved = self.cam.tltc, self.setup.solved
         lens_mode = self.lens_mode if lens_mode is None else lens_mode
-        own = self._own(lens_mode)
         options = solved.core_options()
         smoothing, focal_smoothing = settings.smoothing, settings.focal_smoothing if lens_mode == ZOOM else 0.0
         if plain:
@@ -296,27 +294,17 @@ class ShotRun(AnimationRun):
         starts = [v.start for v in views] if starts is None else starts
         if inliers is None:
             inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
-        threshold = settings.outlier_threshold
-        sol, used = None, inliers
-        if rounds is None:
-            rounds = ROBUST_ROUNDS if settings.robust else 1
-        for _ in range(rounds):
-            used = inliers  # the sets this joint solve runs on
-            sol = core.solve_views(
-                points, targets, starts, shared=shared,
-                weights=[np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)],
-                smoothing=smoothing, focal_smoothing=focal_smoothing, **options,
-            )  # fmt: skip
-            if not settings.robust or not sol.converged:
-                break
-            again = []
-            for r, inl in zip(sol.residuals, inliers, strict=True):
-                new = np.hypot(r[:, 0], r[:, 1]) < threshold
-                again.append(new if 2 * int(np.count_nonzero(new)) >= own else inl)
-            if all(np.array_equal(a, b) for a, b in zip(again, inliers, strict=True)):
-                break
-            inliers, starts = again, list(sol.cameras)
-        return sol, used
+        if settings.robust and not once:
+            sol = core.solve_views(points, targets, starts, shared=shared, weights=[v.weights for v in views],
+                                   smoothing=smoothing, focal_smoothing=focal_smoothing, robust=True,
+                                   threshold=settings.outlier_threshold, inliers=inliers, **options)  # fmt: skip
+            return sol, list(sol.inliers)
+        sol = core.solve_views(
+            points, targets, starts, shared=shared,
+            weights=[np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)],
+            smoothing=smoothing, focal_smoothing=focal_smoothing, **options,
+        )  # fmt: skip
+        return sol, inliers
 
     def _zoom_test(self, sol, inliers):
         """(core.significance.FTest, the zoom's ViewsSolution): one focal length and a zoom fitted
@@ -334,8 +322,8 @@ class ShotRun(AnimationRun):
         try:
             fixed = sol
             if settings.smoothing > 0.0 or solved.priors:
-                fixed, _ = self._solve_joint(FIXED, starts=starts, inliers=inliers, rounds=1, plain=True)
-            zoom, _ = self._solve_joint(ZOOM, starts=starts, inliers=inliers, rounds=1, plain=True)
+                fixed, _ = self._solve_joint(FIXED, starts=starts, inliers=inliers, once=True, plain=True)
+            zoom, _ = self._solve_joint(ZOOM, starts=starts, inliers=inliers, once=True, plain=True)
         except ValueError:
             return None
         if not (fixed.converged and zoom.converged):
