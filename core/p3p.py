@@ -27,6 +27,7 @@ SOLUTIONS = 4  # at most, per sample
 _NEWTON = 1  # Gauss-Newton steps on the depths (Lambda Twist's refinement)
 
 
+@np.errstate(all="ignore")
 def p3p(rays, points) -> tuple:
     """The poses lambda_i y_i = R x_i + t (lambda_i > 0) for each sample: rays (B, 3, 3), row i the
     unit ray of point i in the camera frame; points (B, 3, 3), row i world point i. Returns (R
@@ -35,11 +36,6 @@ def p3p(rays, points) -> tuple:
     that coincide, anything not finite)."""
     y = np.asarray(rays, dtype=float)
     X = np.asarray(points, dtype=float)
-    with np.errstate(all="ignore"):
-        return _p3p(y, X)
-
-
-def _p3p(y, X) -> tuple:
     B = len(X)
     edges = X[:, [0, 0, 1]] - X[:, [1, 2, 2]]  # x1 - x2, x1 - x3, x2 - x3
     a = np.einsum("bki,bki->kb", edges, edges)
@@ -107,22 +103,22 @@ def _cross(a, b) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
+@np.errstate(all="ignore")
 def cubic_root(p2, p1, p0) -> np.ndarray:
     """A real root of t^3 + p2 t^2 + p1 t + p0 (each (B,)): Cardano's where one root is real, else the
     largest of the trigonometric form's three, polished by two Newton steps."""
-    with np.errstate(all="ignore"):
-        a = p1 - p2 * p2 / 3.0  # the depressed cubic t^3 + a t + b, t = x + p2 / 3
-        b = (2.0 * p2**3 - 9.0 * p2 * p1) / 27.0 + p0
-        disc = b * b / 4.0 + a**3 / 27.0
-        r = np.sqrt(np.maximum(disc, 0.0))
-        one = np.cbrt(-0.5 * b + r) + np.cbrt(-0.5 * b - r)
-        arg = np.clip(1.5 * b / a * np.sqrt(-3.0 / a), -1.0, 1.0)
-        three = 2.0 * np.sqrt(np.maximum(-a / 3.0, 0.0)) * np.cos(np.arccos(arg) / 3.0)
-        x = np.where(disc > 0.0, one, three) - p2 / 3.0
-        for _ in range(2):
-            f = ((x + p2) * x + p1) * x + p0
-            step = f / ((3.0 * x + 2.0 * p2) * x + p1)
-            x = np.where(np.isfinite(step), x - step, x)
+    a = p1 - p2 * p2 / 3.0  # the depressed cubic t^3 + a t + b, t = x + p2 / 3
+    b = (2.0 * p2**3 - 9.0 * p2 * p1) / 27.0 + p0
+    disc = b * b / 4.0 + a**3 / 27.0
+    r = np.sqrt(np.maximum(disc, 0.0))
+    one = np.cbrt(-0.5 * b + r) + np.cbrt(-0.5 * b - r)
+    arg = np.clip(1.5 * b / a * np.sqrt(-3.0 / a), -1.0, 1.0)
+    three = 2.0 * np.sqrt(np.maximum(-a / 3.0, 0.0)) * np.cos(np.arccos(arg) / 3.0)
+    x = np.where(disc > 0.0, one, three) - p2 / 3.0
+    for _ in range(2):
+        f = ((x + p2) * x + p1) * x + p0
+        step = f / ((3.0 * x + 2.0 * p2) * x + p1)
+        x = np.where(np.isfinite(step), x - step, x)
     return x
 
 
@@ -165,19 +161,18 @@ def _polish(lam, a12, a13, a23, b12, b13, b23) -> np.ndarray:
     """Gauss-Newton on the three quadrics r_ij = l_i^2 + l_j^2 - 2 b_ij l_i l_j - a_ij (Lambda Twist's
     refinement of the depths), the 3 x 3 steps by Cramer's rule; a step is taken where it is finite."""
     a12, a13, a23, b12, b13, b23 = (v[:, None] for v in (a12, a13, a23, b12, b13, b23))
-    with np.errstate(all="ignore"):
-        for _ in range(_NEWTON):
-            l1, l2, l3 = lam
-            r1 = l1 * l1 + l2 * l2 - 2.0 * b12 * l1 * l2 - a12
-            r2 = l1 * l1 + l3 * l3 - 2.0 * b13 * l1 * l3 - a13
-            r3 = l2 * l2 + l3 * l3 - 2.0 * b23 * l2 * l3 - a23
-            # J = [[p, q, 0], [r, 0, s], [0, v, w]] (half the derivatives; the residuals halved with them)
-            p, q = l1 - b12 * l2, l2 - b12 * l1
-            r, s = l1 - b13 * l3, l3 - b13 * l1
-            v, w = l2 - b23 * l3, l3 - b23 * l2
-            det = -p * s * v - q * r * w
-            h1, h2, h3 = 0.5 * r1, 0.5 * r2, 0.5 * r3
-            step = np.stack([(-s * v * h1 - q * w * h2 + q * s * h3), (-r * w * h1 + p * w * h2 - p * s * h3),
-                             (r * v * h1 - p * v * h2 - q * r * h3)]) / det  # fmt: skip
-            lam = np.where(np.isfinite(step), lam - step, lam)
+    for _ in range(_NEWTON):
+        l1, l2, l3 = lam
+        r1 = l1 * l1 + l2 * l2 - 2.0 * b12 * l1 * l2 - a12
+        r2 = l1 * l1 + l3 * l3 - 2.0 * b13 * l1 * l3 - a13
+        r3 = l2 * l2 + l3 * l3 - 2.0 * b23 * l2 * l3 - a23
+        # J = [[p, q, 0], [r, 0, s], [0, v, w]] (half the derivatives; the residuals halved with them)
+        p, q = l1 - b12 * l2, l2 - b12 * l1
+        r, s = l1 - b13 * l3, l3 - b13 * l1
+        v, w = l2 - b23 * l3, l3 - b23 * l2
+        det = -p * s * v - q * r * w
+        h1, h2, h3 = 0.5 * r1, 0.5 * r2, 0.5 * r3
+        step = np.stack([(-s * v * h1 - q * w * h2 + q * s * h3), (-r * w * h1 + p * w * h2 - p * s * h3),
+                         (r * v * h1 - p * v * h2 - q * r * h3)]) / det  # fmt: skip
+        lam = np.where(np.isfinite(step), lam - step, lam)
     return lam

@@ -31,6 +31,7 @@ from .quadrics import SOLUTIONS, solve_quadrics
 __all__ = ["SOLUTIONS", "p4pf"]
 
 
+@np.errstate(all="ignore")
 def p4pf(image, points) -> tuple:
     """The cameras of each sample: image (B, 4, 2) centred square-pixel image points, points (B, 4, 3)
     world. Returns (f (B, 8), R (B, 8, 3, 3) world to camera, t (B, 8, 3) with (x, y) = f (R X +
@@ -39,11 +40,6 @@ def p4pf(image, points) -> tuple:
     points on one plane (or otherwise degenerate samples)."""
     x = np.asarray(image, dtype=float)
     X = np.asarray(points, dtype=float)
-    with np.errstate(all="ignore"):
-        return _p4pf(x, X)
-
-
-def _p4pf(x, X) -> tuple:
     B = len(X)
     centre = X.mean(axis=1)
     d = X - centre[:, None]

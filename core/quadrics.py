@@ -29,7 +29,7 @@ SOLUTIONS = 8
 DEGREE = 8  # of the resultant in the hidden unknown
 _NEWTON = 3
 _SLOW = 8  # more Newton steps for the roots of a cluster
-NEAR_REAL = 0.05  # the imaginary part, relative, up to which a root is taken as a real one blurred
+NEAR_REAL = 0.01  # the imaginary part, relative, up to which a root is taken as a real one blurred
 _EXPONENTS = [(2, 0, 0), (1, 1, 0), (1, 0, 1), (0, 2, 0), (0, 1, 1), (0, 0, 2),
               (1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, 0)]  # MONOMIALS' powers of x, y, z
 # The three choices of the hidden unknown h, each with its two companions (p, q).
@@ -74,17 +74,13 @@ def _reindex(order) -> list:
 _COLUMNS = np.array([_reindex(o) for o in _ORDERS])  # (3, 10)
 
 
+@np.errstate(all="ignore")
 def solve_quadrics(coefficients) -> tuple:
     """All real solutions of three quadrics per sample: coefficients (B, 3, 10) in MONOMIALS' order.
     Returns (solutions (B, 8, 3), valid (B, 8)): each valid row a real root to the arithmetic's
     precision (Newton-polished), the rest unused (0)."""
     C = np.asarray(coefficients, dtype=float)
     C = C / np.abs(C).max(axis=2, keepdims=True)  # each equation to unit size
-    with np.errstate(all="ignore"):
-        return _solve_quadrics(C)
-
-
-def _solve_quadrics(C) -> tuple:
     B = len(C)
     S = C[:, :, _SYM_INDEX] * _SYM_SHARE  # (B, 3, 4, 4): q_k = v^T S_k v, v = (x, y, z, 1)
     # The unknowns turned (v = T v', T one of _TURNS) and renamed (h, p, q): per sample the choice
@@ -171,7 +167,7 @@ def _newton(S, v) -> tuple:
     roots converges slowly); the solutions and their largest residual (B, K)."""
     B, K, _ = v.shape
     v, r = _newton_steps(S, v, _NEWTON)
-    slow = (r > 1e-12) & (r < 1e-2)
+    slow = (r > 1e-12) & (r < 1e-4)
     if slow.any():
         b, k = np.nonzero(slow)
         w, q = _newton_steps(S[b], v[b, k][:, None, :], _SLOW)

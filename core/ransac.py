@@ -88,7 +88,7 @@ def ransac(estimator: Estimator, first=(), *, confidence=0.99, max_samples=300, 
     needed = samples_for(estimator.chance(start[0]), confidence) if start is not None else max_samples
     drawn = 0
     while drawn < min(needed, max_samples):
-        n = min(estimator.batch, min(needed, max_samples) - drawn)
+        n = min(estimator.batch, max_samples - drawn)  # a whole batch: its cost is mostly per call
         drawn += n
         hypotheses = estimator.draw(rng, n)
         if hypotheses is None:

@@ -41,7 +41,7 @@ FIRST_STEPS = 2  # Newton steps on every pin from their linear start: enough to 
 SCORE_PINS = 500  # hypotheses are scored on at most this many pins, spread over the set
 GUARD = 3.0  # an outlier within this many thresholds: the solve on every pin is compared
 FOCAL_RATIO = 2.0  # a P4Pf solution whose two focal lengths differ more is no hypothesis
-BATCH = {"p3p": 24, "p4pf": 16, "homography": 16, "fitted": 1}  # samples per round
+BATCH = {"p3p": 24, "p4pf": 24, "homography": 24, "fitted": 1}  # samples per round
 SIZE = {"p3p": 3, "p4pf": 4, "homography": 4}  # a minimal sample's pins
 
 
@@ -304,13 +304,35 @@ class PointEstimator:
 
 
 def _errors2(camera: Camera, P, T) -> np.ndarray:
-    """(m,) squared pixel errors of `camera` at the pins, inf for a pin at or behind a perspective one."""
-    err2 = np.full(len(P), np.inf)
-    ok = camera.to_camera(P)[:, 2] > 0 if not camera.orthographic else np.ones(len(P), bool)
-    if np.any(ok):
-        d = camera.project(P[ok]) - T[ok]
-        err2[ok] = np.einsum("ij,ij->i", d, d)
+    """(m,) squared pixel errors of `camera` at the pins, inf for a pin at or behind a perspective one
+    (camera.project's projection, once)."""
+    X = camera.to_camera(P)
+    with np.errstate(all="ignore"):
+        if camera.orthographic:
+            xy, behind = X[:, :2], None
+        else:
+            behind = ~(X[:, 2] > 0.0)
+            xy = X[:, :2] / X[:, 2:3]
+            if camera.distorted:
+                xy[behind] = 0.0
+                try:
+                    xy = camera.distortion.apply(xy, camera.focal, camera.aspect)
+                except ValueError:  # beyond where the lens folds: each pin on its own
+                    xy = np.array([_one_through(camera, p) for p in xy])
+        du = camera.focal * xy[:, 0] + (camera.principal_point[0] - T[:, 0])
+        dv = camera.aspect * camera.focal * xy[:, 1] + (camera.principal_point[1] - T[:, 1])
+        err2 = du * du + dv * dv
+    if behind is not None:
+        err2[behind] = np.inf
+    err2[~np.isfinite(err2)] = np.inf
     return err2
+
+
+def _one_through(camera: Camera, xy) -> np.ndarray:
+    try:
+        return camera.distortion.apply(xy[None], camera.focal, camera.aspect)[0]
+    except ValueError:
+        return np.full(2, np.nan)
 
 
 def _through_lens(camera: Camera, xy, focal) -> np.ndarray:
