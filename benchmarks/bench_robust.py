@@ -6,7 +6,9 @@
    with the focal known) against OpenCV's solvePnP started by EPnP and by SQPnP and refined by
    its iterative LM (6 DOF: OpenCV's PnP needs the focal length). Target: under 2 ms.
 2. RANSAC, 50 pins of which 30% are outliers (40-300 px off): core.solve(robust=True) against
-   cv2.solvePnPRansac (6 DOF). Target: at most 10 ms. Also how many outliers each finds.
+   cv2.solvePnPRansac (6 DOF) on the same data, and the core of 9ca1863 (before the batched
+   minimal solvers, loaded from git) in the same run. Targets: 6 DOF (the focal held) at most 3x
+   solvePnPRansac, 7 DOF at most 6x it, no pin misclassified.
 3. Robust on clean data (no outliers, 1 px noise), 8, 20 and 10,000 pins: core.solve(robust=True)
    against the plain core.solve on the same data. Target: at most 2x the plain solve.
 
@@ -25,6 +27,9 @@ import numpy as np
 import core
 from benchmarks import scenes
 from benchmarks.peers.opencv import intrinsics
+from devtools.reference_core import load
+
+REFERENCE = "9ca1863"  # main when issue 20 was filed: RANSAC's hypotheses one at a time
 
 SCENES = 20
 REPEATS = 5
@@ -86,8 +91,11 @@ def from_nothing(rng):
     return rows
 
 
-def with_outliers(rng):
-    rows = {k: ([], [], []) for k in ("core7 robust", "core6 robust", "solvePnPRansac")}
+def with_outliers(rng, old=None):
+    names = ["core7 robust", "core6 robust", "solvePnPRansac"]
+    if old is not None:
+        names += [f"core7 robust {REFERENCE}", f"core6 robust {REFERENCE}"]
+    rows = {k: ([], [], []) for k in names}
     for _ in range(SCENES):
         truth, start = scenes.cameras(rng)
         m = 50
@@ -102,14 +110,17 @@ def with_outliers(rng):
         obj = points.reshape(-1, 1, 3).astype(np.float64)
         img = targets.reshape(-1, 1, 2).astype(np.float64)
 
-        def core7():
-            s = core.solve(points, targets, start, robust=True, threshold=THRESHOLD)
-            return s.camera, s.inliers
+        def robust(lib, dof):
+            camera = start if dof == 7 else start.replace(focal=truth.focal)
+            if lib is not core:
+                camera = lib.Camera(camera.focal, camera.principal_point, camera.rotation, camera.position)
+            lock = () if dof == 7 else ("focal",)
 
-        def core6():
-            s = core.solve(points, targets, start.replace(focal=truth.focal), robust=True, threshold=THRESHOLD,
-                           lock=("focal",))  # fmt: skip
-            return s.camera, s.inliers
+            def run():
+                s = lib.solve(points, targets, camera, robust=True, threshold=THRESHOLD, lock=lock)
+                return s.camera, s.inliers
+
+            return run
 
         def opencv():
             ok, rvec, tvec, idx = cv2.solvePnPRansac(obj, img, K, None, reprojectionError=THRESHOLD,
@@ -119,9 +130,19 @@ def with_outliers(rng):
                 inl[idx.ravel()] = True
             return camera_from_cv(rvec, tvec, K), inl
 
-        for name, fn in (("core7 robust", core7), ("core6 robust", core6), ("solvePnPRansac", opencv)):
-            ms, (cam, inl) = timed(fn)
-            rows[name][0].append(ms)
+        runs = {"core7 robust": robust(core, 7), "core6 robust": robust(core, 6), "solvePnPRansac": opencv}
+        if old is not None:
+            runs[f"core7 robust {REFERENCE}"] = robust(old, 7)
+            runs[f"core6 robust {REFERENCE}"] = robust(old, 6)
+        best = dict.fromkeys(runs, math.inf)
+        for _ in range(REPEATS):  # interleaved: a slow spell of the machine falls on every solver alike
+            for name, fn in runs.items():
+                t0 = time.perf_counter()
+                cam, inl = fn()
+                best[name] = min(best[name], (time.perf_counter() - t0) * 1e3)
+        for name, fn in runs.items():
+            cam, inl = fn()
+            rows[name][0].append(best[name])
             rows[name][1].append(rms_of(cam, points[truly], targets[truly]))
             rows[name][2].append(int(np.count_nonzero(inl != truly)))
     return rows
@@ -154,13 +175,18 @@ def main():
     for name, (ms, rms) in a.items():
         dof = 7 if name == "core7" else 6
         print(f"| {name} | {dof} | {statistics.median(ms):.3f} | {statistics.median(rms):.3f} |")
-    b = with_outliers(rng)
+    old, why = load(REFERENCE)
+    b = with_outliers(rng, old)
     print(f"\nRANSAC, 50 pins, 30% outliers, threshold {THRESHOLD:g} px, {SCENES} scenes (median):")
-    print("| solver | DOF | ms | rms on true inliers px | misclassified pins (total) |")
-    print("|---|---:|---:|---:|---:|")
+    if old is None:
+        print(f"({why}: no {REFERENCE} rows)")
+    print("| solver | DOF | ms | / solvePnPRansac | rms on true inliers px | misclassified pins (total) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    peer = statistics.median(b["solvePnPRansac"][0])
     for name, (ms, rms, wrong) in b.items():
         dof = 7 if name.startswith("core7") else 6
-        print(f"| {name} | {dof} | {statistics.median(ms):.3f} | {statistics.median(rms):.3f} | {sum(wrong)} |")
+        t = statistics.median(ms)
+        print(f"| {name} | {dof} | {t:.3f} | {t / peer:.2f} | {statistics.median(rms):.3f} | {sum(wrong)} |")
     c = clean(rng)
     print("\nRobust on clean data (no outliers), 7 DOF (median):")
     print("| pins | plain ms | robust ms | robust / plain | pins flagged (total) |")
@@ -172,9 +198,13 @@ def main():
     print()
     print(("PASS" if init_ms < 2.0 else "FAIL") + f"  initialize + refine, 10 pins, under 2 ms: {init_ms:.3f} ms")
     ransac6_ms = statistics.median(b["core6 robust"][0])
-    verdict = "PASS" if max(ransac_ms, ransac6_ms) <= 10.0 else "FAIL"
-    both = f"7 DOF {ransac_ms:.3f} ms, 6 DOF {ransac6_ms:.3f} ms"
-    print(f"{verdict}  RANSAC, 50 pins, 30% outliers, at most 10 ms: {both}")
+    six, seven = ransac6_ms / peer, ransac_ms / peer
+    print(("PASS" if six <= 3.0 else "FAIL") + f"  RANSAC 6 DOF at most 3x solvePnPRansac: {six:.2f}x "
+          f"({ransac6_ms:.3f} ms against {peer:.3f} ms)")  # fmt: skip
+    print(("PASS" if seven <= 6.0 else "FAIL") + f"  RANSAC 7 DOF at most 6x solvePnPRansac: {seven:.2f}x "
+          f"({ransac_ms:.3f} ms)")  # fmt: skip
+    wrong = sum(b["core7 robust"][2]) + sum(b["core6 robust"][2])
+    print(("PASS" if wrong == 0 else "FAIL") + f"  RANSAC, no pin misclassified: {wrong}")
     worst = max(r_ms / p_ms for _, p_ms, r_ms, _ in c)
     ratios = ", ".join(f"{m}: {r_ms / p_ms:.2f}" for m, p_ms, r_ms, _ in c)
     print(("PASS" if worst <= 2.0 else "FAIL") + f"  robust on clean data at most 2x the plain solve: {ratios}")

@@ -36,7 +36,7 @@ from .solution import Solution
 from .start import initial_camera, sample_camera
 
 SAMPLE_STEPS = 1  # Newton steps that fit a fitted sample's linear start to the known principal point
-LOCAL_STEPS = 10  # Newton steps of the local optimisation (LO-RANSAC) on a consensus
+LOCAL_STEPS = 4  # Newton steps of the local optimisation (LO-RANSAC) on a consensus
 FIRST_STEPS = 2  # Newton steps on every pin from their linear start: enough to classify clean pins
 SCORE_PINS = 500  # hypotheses are scored on at most this many pins, spread over the set
 GUARD = 3.0  # an outlier within this many thresholds: the solve on every pin is compared

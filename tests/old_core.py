@@ -1,43 +1,16 @@
-"""The core of an earlier commit, loaded from git as its own package (core_<commit>), for tests that
-compare today's results with it: `git archive <commit> core` unpacked into a temporary folder and
-imported under another name (its imports are relative, so it is whole on its own). Skips the test
-with a reason where git or the commit is not available (a fresh clone has the history)."""
+"""The core of an earlier commit for tests that compare today's results with it
+(devtools.reference_core: loaded from git as its own package); the test is skipped with the reason
+where git or the commit is not available (a fresh clone has the history)."""
 
 from __future__ import annotations
 
-import importlib.util
-import io
-import shutil
-import subprocess
-import sys
-import tarfile
-import tempfile
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from devtools.reference_core import load as _load
 
 
 def load(commit: str):
-    """The package core as it was at `commit` (imported once per process)."""
-    name = f"core_{commit}"
-    if name in sys.modules:
-        return sys.modules[name]
-    if shutil.which("git") is None:
-        pytest.skip("git is not available to load the reference core")
-    try:
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "core"], capture_output=True,
-                                 check=True).stdout  # fmt: skip
-    except (subprocess.CalledProcessError, OSError):
-        pytest.skip(f"commit {commit} is not in this clone: cannot load the reference core")
-    folder = Path(tempfile.mkdtemp(prefix=f"tltc-{name}-"))
-    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
-        tar.extractall(folder)
-    (folder / "core").rename(folder / name)
-    spec = importlib.util.spec_from_file_location(name, folder / name / "__init__.py",
-                                                  submodule_search_locations=[str(folder / name)])  # fmt: skip
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
+    module, why = _load(commit)
+    if module is None:
+        pytest.skip(why)
     return module
