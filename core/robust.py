@@ -62,6 +62,10 @@ def robust_solve(problem: Problem, camera: Camera, threshold: float, *, initiali
     plain = _Plain(problem, camera, dict(options, initialize=initialize))
     if m < 6:  # too few pins to tell an outlier from the rest
         return plain().replace(inliers=w > 0.0)
+    if not initialize and _agree(camera, problem, threshold):
+        clean = _clean(plain(), threshold)  # a start every pin agrees with (a warm one): the plain solve, if it does
+        if clean is not None:
+            return clean
     estimator = PointEstimator(problem, camera, threshold)
     size = estimator.size
     if m < size + 2:
@@ -76,7 +80,7 @@ def robust_solve(problem: Problem, camera: Camera, threshold: float, *, initiali
         return plain().replace(inliers=w > 0.0)
     everyone = estimator.classify(best.camera).all()
     if everyone:  # the consensus keeps every pin: the solve on them all, when it agrees
-        clean = _clean(plain(), estimator)
+        clean = _clean(plain(), threshold)
         if clean is not None:
             return clean
     # Refine on the inliers, re-classify, and repeat while the inlier set changes.
@@ -101,7 +105,7 @@ def robust_solve(problem: Problem, camera: Camera, threshold: float, *, initiali
 
     sol, used = reclassify(fit, classify, estimator.classify(best.camera))
     if used.all():
-        clean = _clean(plain(), estimator)
+        clean = _clean(plain(), threshold)
         if clean is not None:
             return clean
     if _doubtful(sol, estimator, used, threshold):  # the solve on every pin is the yardstick
@@ -142,11 +146,17 @@ class _Plain:
         return self.sol
 
 
-def _clean(plain: Solution, estimator) -> Solution | None:
+def _clean(plain: Solution, threshold: float) -> Solution | None:
     """The solve on every pin, when every pin is within the threshold of it and it is sane."""
-    if plain.degenerate is None and estimator.classify(plain.camera).all():
-        return plain.replace(inliers=plain.problem.weights > 0.0)
+    problem = plain.problem
+    if plain.degenerate is None and _agree(plain.camera, problem, threshold):
+        return plain.replace(inliers=problem.weights > 0.0)
     return None
+
+
+def _agree(camera: Camera, problem: Problem, threshold: float) -> bool:
+    """Is every pin that counts within the threshold of `camera` (and in front of it)."""
+    return bool((_errors2(camera, problem.active_points, problem.active_targets) < threshold * threshold).all())
 
 
 def _doubtful(sol: Solution, estimator, used, threshold) -> bool:

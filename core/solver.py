@@ -2,7 +2,9 @@
 Problem and hands it to the restart policy (core.restart) or to RANSAC (core.robust).
 
 Import graph (one way): problem, camera, quaternion, jacobian, alignment, initialize ->
-diagnostics, uncertainty -> solution -> newton -> refine -> start -> restart -> robust -> solver.
+diagnostics, uncertainty -> solution -> newton -> refine -> start -> restart -> robust -> solver;
+robust also takes the minimal solvers (p3p; p4pf on quadrics; homography), the RANSAC driver
+(ransac) and the reclassification (reclassify, which views shares).
 """
 
 from __future__ import annotations
