@@ -37,6 +37,7 @@ class Estimator(Protocol):
     """What the driver asks of an estimator."""
 
     batch: int  # samples drawn per round
+    local_first: bool  # is the first cameras' best consensus refined on its inliers too (LO), before sampling
 
     def draw(self, rng, n: int) -> object:
         """Hypotheses from n random samples (any number, none when every sample was degenerate; None
@@ -68,8 +69,10 @@ def samples_for(chance: float, confidence: float) -> int:
 
 
 def ransac(estimator: Estimator, first=(), *, confidence=0.99, max_samples=300, seed=0) -> Consensus | None:
-    """The best sound consensus of the cameras `first` (scored as they are) and of hypotheses from up
-    to max_samples random samples (numpy's default_rng(seed)), or None when none is sound."""
+    """The best sound consensus of the cameras `first` (scored as they are, the best refined on its
+    inliers when the estimator asks) and of hypotheses from up to max_samples random samples
+    (numpy's default_rng(seed)), or None when none is sound. A first consensus that keeps every
+    pin ends the search."""
     best, start = None, None  # start: the first cameras' best consensus, sound or not, for the count
     for k, camera in enumerate(first):
         if camera is None:
@@ -80,7 +83,7 @@ def ransac(estimator: Estimator, first=(), *, confidence=0.99, max_samples=300, 
         if (best is None or cost < best.cost) and estimator.sound(inliers, camera):
             best = Consensus(camera, inliers, cost, k)
     if best is not None:
-        if estimator.chance(best.inliers) < 1.0:
+        if estimator.local_first and estimator.chance(best.inliers) < 1.0:
             best = _local(estimator, best)
         if estimator.chance(best.inliers) >= 1.0:
             return best  # a first camera keeps every pin: no sample can do better

@@ -172,6 +172,8 @@ class PointEstimator:
     """RANSAC's hypotheses and scores for point pins (core.ransac's Estimator): the active pins, the
     minimal solver (`kind`) and its sample size, the pins hypotheses are scored on."""
 
+    local_first = True  # the start from every pin, a few steps on them all, refined on its inliers
+
     def __init__(self, problem: Problem, camera: Camera, threshold: float):
         self.problem, self.camera = problem, camera
         self.rows = np.flatnonzero(problem.active)  # the active pins

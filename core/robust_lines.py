@@ -130,6 +130,7 @@ class LineEstimator:
     edge pins and two segments of each direction with up to two point or edge pins."""
 
     batch = 1
+    local_first = False  # the plain solve's consensus stands as it is (it is a solve on every pin)
 
     def __init__(self, problem: Problem, camera: Camera, threshold: float):
         self.problem, self.camera, self.threshold = problem, camera, threshold
