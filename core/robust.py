@@ -211,7 +211,6 @@ class PointEstimator:
             self.centre, self.plane = self.P.mean(axis=0), np.stack([axes[0], axes[1], np.cross(axes[0], axes[1])])
             self.ab = centred @ self.plane[:2].T
             self.extent = max(float(np.abs(self.image).max()), 1.0)
-        self.hypotheses = None
         self.err2 = None
 
     # -- core.ransac's Estimator ----------------------------------------------------------------
@@ -233,8 +232,7 @@ class PointEstimator:
             ok &= (ratio < FOCAL_RATIO) & (ratio > 1.0 / FOCAL_RATIO)
         else:
             H, good = homographies(self.ab[idx], x)
-            locked = self.camera.focal if "focal" in self.problem.locked else None
-            focal, Rp, t, ok = plane_poses(H, locked, self.extent)
+            focal, Rp, t, ok = plane_poses(H, None, self.extent)  # the focal from eq. 12 (held: P3P)
             ok &= good
             R = Rp @ self.plane  # plane frame -> world: (a, b, 0) = E (X - centre)
             t = t - np.einsum("bij,j->bi", R, self.centre)
@@ -244,7 +242,6 @@ class PointEstimator:
 
     def score(self, hypotheses) -> np.ndarray:
         """The MSAC cost of every hypothesis at once, on the scored pins (H,)."""
-        self.hypotheses = hypotheses
         f, R, C = hypotheses["f"], hypotheses["R"], hypotheses["C"]
         if not len(f):
             self.err2 = np.zeros((0, len(self.Ps)))
