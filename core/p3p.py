@@ -106,7 +106,7 @@ def _cross(a, b) -> np.ndarray:
 @np.errstate(all="ignore")
 def cubic_root(p2, p1, p0) -> np.ndarray:
     """A real root of t^3 + p2 t^2 + p1 t + p0 (each (B,)): Cardano's where one root is real, else the
-    largest of the trigonometric form's three, polished by two Newton steps."""
+    largest of the trigonometric form's three, polished by a Newton step."""
     a = p1 - p2 * p2 / 3.0  # the depressed cubic t^3 + a t + b, t = x + p2 / 3
     b = (2.0 * p2**3 - 9.0 * p2 * p1) / 27.0 + p0
     disc = b * b / 4.0 + a**3 / 27.0
@@ -115,31 +115,28 @@ def cubic_root(p2, p1, p0) -> np.ndarray:
     arg = np.clip(1.5 * b / a * np.sqrt(-3.0 / a), -1.0, 1.0)
     three = 2.0 * np.sqrt(np.maximum(-a / 3.0, 0.0)) * np.cos(np.arccos(arg) / 3.0)
     x = np.where(disc > 0.0, one, three) - p2 / 3.0
-    for _ in range(2):
-        f = ((x + p2) * x + p1) * x + p0
-        step = f / ((3.0 * x + 2.0 * p2) * x + p1)
-        x = np.where(np.isfinite(step), x - step, x)
-    return x
+    step = (((x + p2) * x + p1) * x + p0) / ((3.0 * x + 2.0 * p2) * x + p1)
+    return np.where(np.isfinite(step), x - step, x)
 
 
 def _depths_on_planes(u, a12, a13, a23, b12, b13, b23) -> tuple:
     """The depths (3, B, 4) on the two planes u (B, 2, 3) . L = 0, two roots each, and which are real
-    and positive (B, 4). On each plane one depth is eliminated linearly (lambda_1 where |u_1| >=
-    |u_2|, else lambda_2); the homogeneous combination of quadrics without that depth's own pair
-    is then a quadratic in tau (lambda_3 over the other kept depth), and the scale comes from the
-    distance of the two kept ones (Lambda Twist's last step)."""
-    a12, a13, a23, b12, b13, b23 = (v[:, None] for v in (a12, a13, a23, b12, b13, b23))
-    u1, u2, u3 = u[:, :, 0], u[:, :, 1], u[:, :, 2]
-    first = np.abs(u1) >= np.abs(u2)
-    # first: lambda_1 = (w0 + w1 tau) lambda_2, tau = lambda_3 / lambda_2, from a13 Q12 - a12 Q13 = 0;
-    # else:  lambda_2 = (w0 + w1 tau) lambda_1, tau = lambda_3 / lambda_1, from a23 Q13 - a13 Q23 = 0.
-    pivot = np.where(first, u1, u2)
-    w0 = -np.where(first, u2, u1) / pivot
-    w1 = -u3 / pivot
+    and positive (B, 4). On each plane lambda_1 is eliminated linearly (lambda_1 = (w0 + w1 tau)
+    lambda_2, tau = lambda_3 / lambda_2) where |u_1| >= |u_2|, else lambda_2, by the same formulas
+    with points 1 and 2 exchanged. The pencil's member a13 Q12 - a12 Q13 (its restriction to the
+    plane is every member's, up to a factor) is then a quadratic in tau, and the scale comes from
+    the distance of points 2 and 3 (Lambda Twist's last step)."""
+    swap = np.abs(u[:, :, 0]) < np.abs(u[:, :, 1])  # (B, 2): exchange points 1 and 2 on this plane
+    a13, a23, b13, b23 = (v[:, None] for v in (a13, a23, b13, b23))
+    a12, b12 = a12[:, None], b12[:, None]
+    a13, a23 = np.where(swap, a23, a13), np.where(swap, a13, a23)
+    b13, b23 = np.where(swap, b23, b13), np.where(swap, b13, b23)
+    u1, u2 = np.where(swap, u[:, :, 1], u[:, :, 0]), np.where(swap, u[:, :, 0], u[:, :, 1])
+    w0, w1 = -u2 / u1, -u[:, :, 2] / u1
     d = a13 - a12
-    qa = np.where(first, (d * w1 + 2.0 * a12 * b13) * w1 - a12, a23 - a13 + a13 * (2.0 * b23 - w1) * w1)
-    qb = 2.0 * np.where(first, d * w0 * w1 - a13 * b12 * w1 + a12 * b13 * w0, a13 * (b23 - w1) * w0 - a23 * b13)
-    qc = np.where(first, (d * w0 - 2.0 * a13 * b12) * w0 + a13, a23 - a13 * w0 * w0)
+    qa = (d * w1 + 2.0 * a12 * b13) * w1 - a12
+    qb = 2.0 * (d * w0 * w1 - a13 * b12 * w1 + a12 * b13 * w0)
+    qc = (d * w0 - 2.0 * a13 * b12) * w0 + a13
     disc = qb * qb - 4.0 * qa * qc
     tol = 1e-12 * np.maximum(qb * qb, np.abs(4.0 * qa * qc))
     sq = np.sqrt(np.maximum(disc, 0.0))
@@ -147,12 +144,10 @@ def _depths_on_planes(u, a12, a13, a23, b12, b13, b23) -> tuple:
     tau = np.stack([tau1, qc / (qa * tau1)], axis=2)  # (B, 2 planes, 2 roots)
     ok = (disc >= -tol)[:, :, None] & (tau > 0.0)
     ok[:, :, 1] &= disc > tol  # a double root once
-    other_a = np.where(first, a23, a13)[:, :, None]
-    other_b = np.where(first, b23, b13)[:, :, None]
-    base = np.sqrt(other_a / (tau * (tau - 2.0 * other_b) + 1.0))
-    linear = (w0[:, :, None] + w1[:, :, None] * tau) * base
-    f = first[:, :, None]
-    lam = np.stack([np.where(f, linear, base), np.where(f, base, linear), tau * base]).reshape(3, len(u), 4)
+    l2 = np.sqrt(a23[:, :, None] / (tau * (tau - 2.0 * b23[:, :, None]) + 1.0))
+    l1 = (w0[:, :, None] + w1[:, :, None] * tau) * l2
+    s = swap[:, :, None]
+    lam = np.stack([np.where(s, l2, l1), np.where(s, l1, l2), tau * l2]).reshape(3, len(u), 4)
     ok = ok.reshape(len(u), 4) & np.isfinite(lam).all(axis=0) & (lam > 0.0).all(axis=0)
     return np.where(ok, lam, 1.0), ok
 
