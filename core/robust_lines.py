@@ -9,7 +9,9 @@ keeps the best sound consensus (one that determines everything all the pins dete
 equation to spare: `sound`; a few segments fit any camera, and segments alone leave the
 position unseen, so neither may call the point pins outliers), LO-RANSAC refines it on its
 inliers, and the refinement on the inliers is repeated while the inlier set changes. Pins whose
-error stays above the threshold are outliers."""
+error stays above the threshold are outliers. The search is core.ransac's, over LineEstimator
+(hypotheses fitted one at a time, each that beats the best refined as it comes), the repetition
+core.reclassify's."""
 
 from __future__ import annotations
 
