@@ -17,9 +17,10 @@ from .refine import refine
 from .restart import solve_problem
 from .robust import robust_solve
 from .solution import Solution
-from .uncertainty import prior_estimates
+from .uncertainty import FocalSpread, prior_estimates
+from .uncertainty import focal_spread as _focal_spread
 
-__all__ = ["PARAMETERS", "Solution", "solve"]
+__all__ = ["PARAMETERS", "FocalSpread", "Solution", "solve", "focal_spread"]
 
 
 def solve(
@@ -127,3 +128,32 @@ def _with_pins_alone(sol: Solution, max_iterations: int, tolerance: float) -> So
     if not alone.converged or alone.behind:
         return sol.replace(pins_alone={})
     return sol.replace(pins_alone=prior_estimates(alone.camera, bare, problem.priors))
+
+
+def focal_spread(
+    points,
+    targets,
+    camera: Camera,
+    *,
+    noise: float = 1.0,
+    weights=None,
+    lock=(),
+    stiffness=None,
+    solve_principal_point: bool = False,
+    solve_distortion=(),
+    edges=None,
+    directions=None,
+    edge_weights=None,
+    direction_weights=None,
+    priors=None,
+) -> FocalSpread:
+    """How well the pins determine the focal length at `camera`, with solve()'s arguments: the focal's
+    standard deviation in pixels when every pin coordinate carries `noise` pixels of noise, and the
+    redundancy (core.uncertainty.focal_spread; sigma inf when the pins cannot determine it, 0 when it
+    is locked). Perspective cameras; raises ValueError for bad input as solve() does."""
+    if not isinstance(camera, Camera):
+        raise ValueError("camera must be a core.Camera")
+    names = camera.distortion.names if camera.distortion is not None else ()
+    problem = make_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion, names,
+                           edges, directions, edge_weights, direction_weights, priors)  # fmt: skip
+    return _focal_spread(camera, problem, float(noise))

@@ -27,7 +27,7 @@ import numpy as np
 from .. import core
 from ..core import quaternion as cq
 from ..core import schedule
-from . import actions, bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup, verify
+from . import actions, bridge, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup, verify
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -407,7 +407,7 @@ class AnimationRun:
             what = actions.ASTRAY.get(sol.degenerate.code, sol.degenerate.code)
             raise FrameFailure(f"the solve went astray ({what})")
         if sol.behind or not (sol.converged or sol.rms <= ON_TARGET_PX):
-            raise FrameFailure(f"the solve did not converge ({sol.message}; rms {sol.rms:.3g} px)")
+            raise FrameFailure(f"the solve did not converge ({sol.message}; rms {numbers.pixels(sol.rms)})")
         space = channels.parent_space(self.cam)
         values = channels.all_values(self.cam, sol.camera, intr, space, self.compat)
         values.update(refusals.blender_values(self.cam, sol.camera, intr, setup.solved))
@@ -433,6 +433,7 @@ class AnimationRun:
         camera). Raises FrameFailure (or Refusal) for a frame that cannot be solved."""
         setup = self.setup
         pinset = setup.pins
+        refusals.check_world_matrix(self.cam)  # a parent's keyed scale can shear it on this frame
         points = pins.world_positions(context.evaluated_depsgraph_get(), pinset, self.cam)
         xy, present = self.targets.at(frame)
         w = pin_weights(pinset, frame)
@@ -535,23 +536,35 @@ class AnimationRun:
             plate.agree(self.scene, cam, self.setup.clip_parts)
         if self.requested == AUTO:  # what Auto chose, and why (the panel shows it)
             settings.auto_lens, settings.auto_lens_reason = PER_FRAME, auto_reason(self.setup.intr.orthographic)
-        text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {settings.last_rms:.3g} px"
+        rms = numbers.pixels(settings.last_rms)
+        text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {rms}"
         if stopped:
-            text = f"Stopped at frame {last}: kept frames {self.frame_start}-{last}; " + text[0].lower() + text[1:]
+            done = pins.frames_to_text(range(self.frame_start, last + 1))
+            text = f"Stopped at frame {last}: kept frame{'s' * (last > self.frame_start)} {done}; " + text[0].lower() \
+                + text[1:]  # fmt: skip
             if last < self.frame_end:
-                text += f"; frames {last + 1}-{self.frame_end} untouched"
-        text += tally.failure_text() + verify.undone_text(cam, undone)
+                rest = pins.frames_to_text(range(last + 1, self.frame_end + 1))
+                text += f"; frame{'s' * (self.frame_end > last + 1)} {rest} untouched"
+        text += tally.failure_text() + verify.undone_text(cam, undone) + run_notes(self.setup)
         poor = actions.poor_fit(settings.last_rms, self.scene, cam)
         if poor:  # keyed, as a single solve writes its best fit, but not called solved
             worst = actions.worst_pins(self.setup, tally.pin_errors(), line_errors=self.line_tally.errors())
             text = (f"The pins cannot all be matched: {text[0].lower() + text[1:]}; largest errors (rms over the "
                     f"frames): {worst}. Check those pins' targets and points")  # fmt: skip
         settings.last_message = text
-        level = "WARNING" if (tally.failures or stopped or poor or undone) else "INFO"
+        level = "WARNING" if (tally.failures or stopped or poor or undone or actions.shared_data_note(self.setup)) \
+            else "INFO"  # fmt: skip
         return AnimationOutcome(
             True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, last),
             failures=list(tally.failures), stopped=stopped, undone=list(undone),
         )  # fmt: skip
+
+
+def run_notes(setup) -> str:
+    """What a run changed besides its keys: the camera data's lens and shift taken from a calibrated
+    clip, other objects sharing the camera data ('; ...' each, or '')."""
+    notes = [n for n in (setup.from_clip_note, actions.shared_data_note(setup)) if n]
+    return "".join(f"; {n}" for n in notes)
 
 
 def resolve_lens_mode(lens_mode: str, setup) -> str:

@@ -124,6 +124,17 @@ def check_targets(pinset, xy, rows=None) -> None:
         )
 
 
+def in_scene(obj, scene) -> bool:
+    """Is obj one of the scene's objects? An object deleted in the viewport stays in the file while a
+    pin points at it (the pin holds a user), but no longer in any of the scene's collections."""
+    return obj is not None and scene.objects.get(obj.name) == obj
+
+
+def missing(pin, scene) -> bool:
+    """Is the pin's object gone: unset, or no longer in the scene (deleted)?"""
+    return not in_scene(pin.object, scene)
+
+
 def enabled_rows(collection) -> np.ndarray:
     """Indices of the pins that are enabled and have a weight other than 0 (a weight that is not a
     number counts: it is refused by name later, never silently left out)."""
@@ -187,6 +198,23 @@ def renumbering(obj, evaluated_count: int):
     return None
 
 
+def renumber_suspects(pinset: PinSet) -> str:
+    """A sentence naming the pinned meshes whose enabled modifiers may renumber their vertices while
+    keeping their number (Geometry Nodes can sort them; renumbering() only sees a change in number),
+    so a pin may name another vertex than meant; '' when there is none. Said where the pins do not
+    fit, as a cause to check."""
+    seen = []
+    for obj, _ks, idx in pinset.groups():
+        if obj is None or obj.type != "MESH" or not np.any(np.asarray(idx) >= 0):
+            continue
+        mods = [m for m in obj.modifiers if m.show_viewport and m.type not in KEEP_INDICES]
+        seen += [f"'{obj.name}' has modifier '{m.name}' ({m.type.replace('_', ' ').title()})" for m in mods[:1]]
+    if not seen:
+        return ""
+    return (f"{'; '.join(seen[:3])}, which can renumber its vertices: a pin names a vertex of the mesh as evaluated, "
+            "check that it is the one meant (or pin before the modifier, or disable it in viewports)")
+
+
 def _first(mask, ks, idx) -> tuple[int, int]:
     """(place in the set, vertex index) of the first of an object's pins that mask selects."""
     j = int(np.argmax(mask))
@@ -206,6 +234,12 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
                 "pin_moves_with_camera",
                 f"{first} is on '{obj.name}', which moves with camera '{camera_object.name}': "
                 "pin points of the scene, not of the camera",
+            )
+        if not in_scene(obj, depsgraph.scene):
+            raise Refusal(
+                "pin_object_missing",
+                f"{first} is on '{obj.name}', which is missing: it is no longer in the scene (was it deleted?). "
+                "Remove the pin, or set its object",
             )
         ev = obj.evaluated_get(depsgraph)
         if not ev.is_evaluated or not enabled_in_viewport(obj, depsgraph.view_layer):

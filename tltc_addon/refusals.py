@@ -58,6 +58,13 @@ def check_camera(cam, solved) -> None:
             f"Camera '{cam.name}' has a location, rotation or scale that is not a number: set it in its "
             "Object Properties > Transform",
         )
+    check_world_matrix(cam)
+
+
+def check_world_matrix(cam) -> None:
+    """The camera's world matrix, as it is at the frame shown, is one a camera pose can be written
+    through: finite, not of scale 0, not sheared, not mirrored (a run checks it on every frame: a
+    parent's keyed scale can shear it on some)."""
     M = np.array(cam.matrix_world, dtype=float)
     if not np.all(np.isfinite(M)):
         raise Refusal(
@@ -159,12 +166,20 @@ def check_writable(cam, solved, constrained: bool) -> None:
                 )
 
 
-def check_keyable(cam, locked_paths) -> None:
-    """Refuse before anything moves when keying would fail on locked F-curves."""
+def check_keyable(cam, locked_paths, muted_paths=()) -> None:
+    """Refuse before anything moves when keying would fail on locked F-curves, or would land in
+    muted ones (Blender does not evaluate them: the keys would never show)."""
     if locked_paths:
         raise Refusal(
             "locked_fcurves",
-            f"Camera '{cam.name}': its F-curves {', '.join(locked_paths)} are locked: unlock them",
+            f"Camera '{cam.name}': its F-curves {', '.join(locked_paths)} are locked (or in a locked group): "
+            "unlock them",
+        )
+    if muted_paths:
+        raise Refusal(
+            "muted_fcurves",
+            f"Camera '{cam.name}': its F-curves {', '.join(muted_paths)} are muted (or in a muted group), so keys "
+            "there would never show: unmute them, or delete them",
         )
 
 

@@ -19,6 +19,7 @@ keeps the previous frame's camera and is reported, as in a per-frame run.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -26,7 +27,7 @@ import numpy as np
 
 from .. import core
 from ..core import significance
-from . import actions, channels, pins, plate, refusals, verify
+from . import actions, channels, numbers, pins, plate, refusals, verify
 from .animation import (
     AUTO,
     FIXED,
@@ -35,6 +36,7 @@ from .animation import (
     AnimationOutcome,
     AnimationRun,
     FrameFailure,
+    run_notes,
 )
 from .refusals import Refusal
 
@@ -47,6 +49,9 @@ BATCH = 16  # frames read through a lens before their start solves: their target
 # A zoom is taken (Auto) or one focal length called rejected (Fixed) when the zoom fits better at
 # this level of the F test on the two costs (core.significance).
 ZOOM_LEVEL = 0.99
+# A zoom must also leave this much less rms than one focal length (px): below it no one could see the
+# difference, and on exact targets both fits are at float32 round-off, where F is noise.
+ZOOM_MIN_GAIN_PX = 0.02
 
 
 @dataclass
@@ -75,6 +80,7 @@ class ShotRun(AnimationRun):
         self.batch = BATCH if lens is not None and not lens.identity else 1
         n = len(self.frames)
         self.spaces = [None] * n  # parent_space() at each frame: its camera is written through it
+        self.deltas = [None] * n  # and its delta transforms (keyed ones change)
         self.intrs = [None] * n
 
     def step(self, context) -> bool:
@@ -83,6 +89,7 @@ class ShotRun(AnimationRun):
         self.scene.frame_set(frame)
         try:
             self.spaces[self.index] = channels.parent_space(self.cam)
+            self.deltas[self.index] = channels.deltas(self.cam)
             self.intrs[self.index] = self.setup.intrinsics_now()
             self.pending.append(self._read(context, frame))
         except (FrameFailure, Refusal, ValueError) as e:
@@ -192,7 +199,8 @@ class ShotRun(AnimationRun):
         if not sol.converged:
             return self._error(
                 f"The joint solve of frames {self.frame_start}-{self.frame_end} did not converge ({sol.message}; rms "
-                f"{sol.rms:.3g} px): the camera is unchanged. Check the pins' targets, or set the Lens to Per Frame",
+                f"{numbers.pixels(sol.rms)}): the camera is unchanged. Check the pins' targets, or set the Lens to "
+                "Per Frame",
                 "not_converged",
             )
         verdict = self._zoom_test(sol, inliers) if self.lens_mode == FIXED else None
@@ -230,10 +238,10 @@ class ShotRun(AnimationRun):
         verb = "Keyed" if rejected else "Solved"
         kept = len(self.views) - len(undone)
         text = (f"{verb} '{cam.name}' on {kept} of frames {self.frame_start}-{self.frame_end} with a {name} "
-                f"lens{self._lens_text(sol)}, rms {settings.last_rms:.3g} px")  # fmt: skip
+                f"lens{self._lens_text(sol)}, rms {numbers.pixels(settings.last_rms)}")  # fmt: skip
         if self.requested == AUTO and self.lens_mode == ZOOM:
             text += f"; Auto chose a zoom: {evidence}"
-        text += outliers + tally.failure_text() + verify.undone_text(cam, undone)
+        text += outliers + tally.failure_text() + verify.undone_text(cam, undone) + run_notes(self.setup)
         said = [w.message for w in sol.warnings if w.code in REPORTED]
         text += "".join(f"; {m}" for m in said)
         poor = actions.poor_fit(settings.last_rms, self.scene, cam)
@@ -246,7 +254,8 @@ class ShotRun(AnimationRun):
             text = f"A zoom fits the shot better: {evidence}; set the Lens to Zoom or Auto. " + text
             code = "zoom_fits_better"
         settings.last_message = text
-        level = "WARNING" if (tally.failures or outliers or poor or rejected or said or undone) else "INFO"
+        shared = actions.shared_data_note(self.setup)
+        level = "WARNING" if (tally.failures or outliers or poor or rejected or said or undone or shared) else "INFO"
         return AnimationOutcome(
             True, text, level, code, frames=(self.frame_start, self.frame_end), failures=list(tally.failures),
             undone=list(undone),
@@ -331,6 +340,8 @@ class ShotRun(AnimationRun):
         test = significance.nested_f_test(fixed.pin_cost, fixed.dof, zoom.pin_cost, zoom.dof, ZOOM_LEVEL)
         if test is None:
             return None
+        if test.better and fixed.rms - zoom.rms < ZOOM_MIN_GAIN_PX:
+            test = dataclasses.replace(test, better=False)
         self.fixed_rms, self.zoom_rms = fixed.rms, zoom.rms
         return test, zoom
 
@@ -341,8 +352,8 @@ class ShotRun(AnimationRun):
         test = verdict[0]
         f = "F inf" if math.isinf(test.f) else f"F {test.f:.0f}" if test.f >= 100.0 else f"F {test.f:.3g}"
         where = "above" if test.better else "within"
-        return (f"one focal length leaves {self.fixed_rms:.3g} px, a zoom {self.zoom_rms:.3g} px ({f} {where} its "
-                f"{100 * test.level:g}% point {test.point:.3g})")  # fmt: skip
+        return (f"one focal length leaves {numbers.pixels(self.fixed_rms)}, a zoom {numbers.pixels(self.zoom_rms)} "
+                f"({f} {where} its {100 * test.level:g}% point {test.point:.3g})")  # fmt: skip
 
     def _record_auto(self, verdict, evidence) -> None:
         """What Auto chose and why, on cam.tltc (the panel shows it)."""
@@ -371,7 +382,7 @@ class ShotRun(AnimationRun):
             if camera is None or intr is None or space is None:
                 values = self.keys.last
             else:
-                values = channels.all_values(cam, camera, intr, space, compat)
+                values = channels.all_values(cam, camera, intr, space, compat, self.deltas[i])
                 if i in solved_at:
                     values.update(refusals.blender_values(cam, camera, intr, setup.solved))
                 if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):
@@ -422,7 +433,8 @@ class ShotRun(AnimationRun):
         intr = self.intrs[self.views[0].index]
         lens = intr.focal_to_blender(sol.cameras[0].focal)
         sd = (sol.sigma or {}).get("focal")
-        return f" ({lens:.4g} mm" + (f" ± {intr.focal_sigma_to_blender(sd, sol.cameras[0].focal):.2g})" if sd else ")")
+        spread = f" ± {numbers.plain(intr.focal_sigma_to_blender(sd, sol.cameras[0].focal))}" if sd else ""
+        return f" ({lens:.4g} mm{spread})"
 
     def _record(self, sol) -> None:
         """The run's figures on cam.tltc: the shared lens's sigmas (Fixed), its warnings."""
