@@ -31,7 +31,10 @@ def load(commit: str):
         return None, f"commit {commit} is not in this clone: cannot load the reference core"
     folder = Path(tempfile.mkdtemp(prefix=f"tltc-{name}-"))
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
-        tar.extractall(folder)
+        try:
+            tar.extractall(folder, filter="data")  # Python 3.12+'s safe extraction (3.11.4+ has it too)
+        except TypeError:
+            tar.extractall(folder)
     (folder / "core").rename(folder / name)
     spec = importlib.util.spec_from_file_location(name, folder / name / "__init__.py",
                                                   submodule_search_locations=[str(folder / name)])  # fmt: skip
