@@ -2,7 +2,9 @@
 Problem and hands it to the restart policy (core.restart) or to RANSAC (core.robust).
 
 Import graph (one way): problem, camera, quaternion, jacobian, alignment, initialize ->
-diagnostics, uncertainty -> solution -> newton -> refine -> start -> restart -> robust -> solver.
+diagnostics, uncertainty -> solution -> newton -> refine -> start -> restart -> robust -> solver;
+robust also takes the minimal solvers (p3p; p4pf on quadrics; homography), the RANSAC driver
+(ransac) and the reclassification (reclassify, which views shares).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from .camera import Camera
 from .problem import PARAMETERS, make_problem
 from .refine import refine
 from .restart import solve_problem
-from .robust import ransac
+from .robust import robust_solve
 from .solution import Solution
 from .uncertainty import FocalSpread, prior_estimates
 from .uncertainty import focal_spread as _focal_spread
@@ -104,7 +106,7 @@ def solve(
         tolerance=tolerance,
     )  # fmt: skip
     if robust:
-        sol = ransac(problem, camera, float(threshold), **options)
+        sol = robust_solve(problem, camera, float(threshold), **options)
     else:
         sol = solve_problem(problem, camera, **options)
     # A one-off solve judges its priors against the pins alone; a warm one (a drag's step) keeps its speed.
