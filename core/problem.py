@@ -100,6 +100,13 @@ class Problem:
         return 2 * self.m + 2 * k + j + len(self.priors) - len(self.free)
 
     @_lazy
+    def residual_rows(self) -> int:
+        """The residual rows of the pins that count: two per point, two per edge pin, two per
+        direction segment (the one number a cost "zero to the arithmetic" is counted over)."""
+        k, j = self.line_counts if self.lined else (0, 0)
+        return 2 * (self.m + k + j)
+
+    @_lazy
     def active_points(self) -> np.ndarray:
         """(m, 3) the points of the pins that count (read only: it may be the points array itself)."""
         return self.points if self.m == len(self.points) else self.points[self.active]

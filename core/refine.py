@@ -25,16 +25,14 @@ import numpy as np
 from . import quaternion
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
-from .gufuncs import eigh as _eigh
-from .gufuncs import solve as _solve
+from .damped import DenseSystem, Model, Trial, iterate, svd_basis
 from .jacobian import jacobian_orthographic, moment_normal_equations
-from .newton import refine_general, stationary
+from .newton import refine_general
 from .problem import Problem
 from .solution import Solution
 
 _DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
 _min = np.minimum.reduce
-_EYE = [np.eye(k) for k in range(10)]
 _H = 9  # the selector's extra column: the projection itself, f x and a f y
 
 
@@ -173,8 +171,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     D = (stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3, d_pp, d_pp)
     inv_l = [1.0 / D[k] for k in free]
     inv_d = np.array(inv_l)
-    scatter = np.zeros((9, n))  # the scaled free changes -> minus the 9 parameter changes
-    scatter[list(free), range(n)] = [-v for v in inv_l]
+    scatter = np.zeros((9, n))  # the scaled free changes -> the 9 parameter changes
+    scatter[list(free), range(n)] = inv_l
     direct = m <= _DIRECT or m < n
     if not ortho:
         # the selector with the column weights on M's (du, dv) columns (not on the projection's)
@@ -182,10 +180,15 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         S = _selector_for(free + (_H,) if direct else free, a).reshape(12, len(m_scale), 11)
         S = (S * m_scale[:, None]).reshape(-1, 11)
 
-    def trial(f, rot, C, pp, linear=True):
-        """The cost at (f, R, C, pp), how many active points are at or behind the lens (their depth
-        is clamped, never divided by), and what the linear system there is built from (None when
-        not `linear`); its first item is F(x) = V_P(x) - H_0 (Sec. 4.2), the (m, 2) residuals."""
+    def evaluate(x, linear=True):
+        """The Trial at x = (f, q, R, C, pp): the cost, how many active points are at or behind the
+        lens (their depth is clamped, never divided by), the scaled system J_s y = -r of Sec. 5.1
+        (None when not `linear`), and F(x) = V_P(x) - H_0 (Sec. 4.2), the (m, 2) residuals. The
+        system (core.damped.DenseSystem): A = J_s^T J_s and g = J_s^T r from J_s when m is small,
+        else from the 12 x 12 moments F^T F (O(m)); the eigen- or singular-value basis only when
+        a step fails (from the SVD of J_s itself where there are fewer equations than unknowns or
+        J^T J is numerically singular, for the minimum-norm step)."""
+        f, q, rot, C, pp = x
         p, H = _parameters(f, rot, C)
         X = P1 @ H  # (R (P - C), f)
         off = offset0 if pp is pp0 else offset0 + (pp[0] - pp0[0], pp[1] - pp0[1])
@@ -193,7 +196,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             X = X[:, :3]
             h = X[:, :2] * np.array((f, a * f)) + off
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
-            return float(r @ r), 0, (h, X, r), h
+            Js = _orthographic_jacobian(X, rot, f, a, rows_w, free, inv_d)
+            return Trial(float(r @ r), 0, DenseSystem(Js.T @ Js, Js.T @ r, False, basis=svd_basis(Js, r)), h)
         z = X[:, 2]
         behind = 0
         if _min(z) <= floor:
@@ -204,7 +208,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         if not linear:  # the cost alone (a step expected to end the iteration)
             h = U[:, :2] * np.array((f, a * f)) + off
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
-            return float(r @ r), behind, None, h
+            return Trial(float(r @ r), behind, None, h)
         F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
         if direct:
             # [J_s r] in one product: the scaled Jacobian rows (u, v per point) and the residual.
@@ -215,141 +219,45 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                 h = h.copy()
                 Jr *= rows_w[:, None]
             G = Jr.T @ Jr  # [[J_s^T J_s, J_s^T r], [r^T J_s, r^T r]]
-            return float(G[n, n]), behind, (G, Jr), h
+            return Trial(float(G[n, n]), behind, DenseSystem(G[:n, :n], G[:n, n], m >= n,
+                                                             lambda: (Jr[:, :n], Jr[:, n])), h)  # fmt: skip
         h = U[:, :2] * np.array((f, a * f)) + off
         r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
-        return float(r @ r), behind, (h, F, p, r), h
-
-    def system(state, f):
-        """The scaled system J_s y = -r of Sec. 5.1 as (V, s^2, V^T g, A, g), A = J_s^T J_s and
-        g = J_s^T r. With at least as many pins as unknowns and well conditioned: from the n x n
-        normal equations (from J_s when m is small, else from the 12 x 12 moments F^T F, O(m)).
-        Otherwise (fewer equations than unknowns, or J^T J numerically singular): from the SVD of
-        J_s itself, for the minimum-norm step."""
-        if ortho:
-            h, X, r = state
-            return _orthographic_system(X, rot, f, a, r, rows_w, free, inv_d)
-        if direct:
-            G, Jr = state
-            if m >= n:
-                A, g = G[:n, :n], G[:n, n]
-                s2, V = _eigh(A)
-                if s2[0] > 1e-11 * s2[-1]:
-                    return V, s2, V.T @ g, A, g
-            return _svd_system(Jr[:, :n], Jr[:, n])
-        h, F, p, r = state
         M = (S @ p).reshape(12, 2 * n)
-        if w_pts is not None:
-            F = F * w_pts[:, None]
-            h = h * w_pts[:, None]
-        A, g = moment_normal_equations(F, M, h)
-        s2, V = _eigh(A)
-        if s2[0] > 1e-11 * s2[-1]:
-            return V, s2, V.T @ g, A, g
-        return _svd_system((F @ M).reshape(2 * m, n), r)  # F carries the row weights here already
+        Fw, hw = (F, h) if w_pts is None else (F * w_pts[:, None], h * w_pts[:, None])
+        A, g = moment_normal_equations(Fw, M, hw)
+        return Trial(float(r @ r), behind, DenseSystem(A, g, False, lambda: ((Fw @ M).reshape(2 * m, n), r)), h)
 
-    rot = _rotation(q)
-    cost, behind, state, h = trial(f, rot, C, pp)
-    message = ""
-    if behind and "rotation" not in locked:
-        # Points behind the start camera: re-aim it first (closed form), then iterate.
+    def step(x, s, linear):
+        f, q, rot, C, pp = x
+        dx = (scatter @ s).tolist()  # the 9 parameter changes, unscaled
+        f_new = f + dx[0]
+        if not (f_new > 0.0 and math.isfinite(f_new)):
+            return None
+        # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
+        q_new, rot_new = _turned(q, dx[4:7])
+        C_new = (C[0] + dx[1], C[1] + dx[2], C[2] + dx[3])
+        new = f_new, q_new, rot_new, C_new, (pp[0] + dx[7], pp[1] + dx[8]) if pp_free else pp
+        return new, evaluate(new, linear)
+
+    def reaim(x, trial):
+        if "rotation" in locked:
+            return None
+        f, q, rot, C, pp = x
         R_try = align_rotation(P[active], C, target_rays(T[active], f, pp, a), w[active])
-        if R_try is not None:
-            q_try = quaternion.from_matrix(R_try)
-            rot_try = _rotation(q_try)
-            cost_try, behind_try, state_try, h_try = trial(f, rot_try, C, pp)
-            if behind_try < behind or (behind_try == behind and cost_try < cost):
-                q, rot, cost, behind, state, h = q_try, rot_try, cost_try, behind_try, state_try, h_try
-                message = "re-aimed the start camera (points were behind it); "
+        if R_try is None:
+            return None
+        q_try = quaternion.from_matrix(R_try)
+        return (f, q_try, _rotation(q_try), C, pp), "re-aimed the start camera (points were behind it); "
 
     # A cost this small is zero to the arithmetic: pixels carry ~1e-16 relative round-off.
-    exact = 2 * m * (1e-13 * (f * (scale if ortho else 1.0) + problem.extent) * problem.largest_weight) ** 2
-    lam = None
-    nu = 2.0
-    iterations = 0
-    converged = False
-    if not free:
-        converged, message = True, message + "everything is locked"
-    elif cost <= exact:
-        converged, message = True, message + "already on target"
-
-    # With J_s formed and at least as many pins as unknowns, a step is first tried from the damped
-    # normal equations (A + lam I) y = -g by one solve; the eigen- (or singular-value) basis is
-    # computed only when that step fails and the damping must grow (the same step: V diag(1 /
-    # (s^2 + lam)) V^T g; the damping keeps a rank-deficient A's step to the minimum norm).
-    quick = direct and not ortho and m >= n
-    while not converged and iterations < max_iterations:
-        iterations += 1
-        if state is None:  # the point was reached by a step expected to be the last: its system now
-            cost, behind, state, h = trial(f, rot, C, pp)
-        eigen = None
-        if quick:
-            A, g = state[0][:n, :n], state[0][:n, n]
-            if lam is None:
-                s2max = float(A.diagonal().max())  # between s^2_max / n and s^2_max
-        else:
-            eigen = system(state, f)
-            basis, s2, c, A, g = eigen
-            s2max = float(s2[-1]) if s2.size else 1.0
-        if lam is None:
-            lam = 1e-8 * s2max  # start as the paper's undamped Newton step; damp only when it fails
-        accepted = False
-        while True:
-            if eigen is None:
-                # the damped step y = -(A + lam I)^-1 g (Sec. 5.1, with LM damping), its sign flipped
-                y = _solve(A + lam * _EYE[n], g)
-                dx = (scatter @ y).tolist()  # the 9 parameter changes, unscaled
-                predicted = lam * float(y @ y) + float(g @ y)  # -(2 g.y + y.A.y)
-            else:
-                zeta = -c / (s2 + lam)  # damped step in the singular basis; minimum norm (Sec. 5.1)
-                dx = (scatter @ (basis @ zeta)).tolist() if zeta.size else [0.0] * 9
-                dx = [-v for v in dx]
-                predicted = -float((c + c + s2 * zeta) @ zeta)
-            f_new = f + dx[0]
-            if f_new > 0.0 and math.isfinite(f_new) and math.isfinite(predicted):
-                # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
-                q_new, rot_new = _turned(q, dx[4:7])
-                C_new = (C[0] + dx[1], C[1] + dx[2], C[2] + dx[3])
-                pp_new = (pp[0] + dx[7], pp[1] + dx[8]) if pp_free else pp
-                # A step predicted to gain almost nothing is likely the last: its cost alone first.
-                last = not ortho and 0.0 < predicted <= 1e-8 * cost
-                cost_new, behind_new, state_new, h_new = trial(f_new, rot_new, C_new, pp_new, not last)
-                finite = math.isfinite(cost_new)
-                better = behind_new < behind or (behind_new == behind and cost_new < cost)
-                # The paper's stop (Sec. 6, step 6): the error no longer changes.
-                still = behind_new == behind == 0 and abs(cost - cost_new) <= tolerance * cost
-            else:
-                finite = better = still = False
-            if finite and (better or still):
-                rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
-                # A full Newton step that the linear model predicted to gain almost nothing, and
-                # that gained what it predicted: what is left is of second order in that (Sec. 4.1).
-                settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= 1e-8 * cost
-                if better:
-                    f, q, rot, C, pp = f_new, q_new, rot_new, C_new, pp_new
-                    cost, behind, state, h = cost_new, behind_new, state_new, h_new
-                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-                nu = 2.0
-                accepted = True
-                if still or settled or (behind == 0 and cost <= exact):
-                    converged, message = True, message + "converged"
-                break
-            if eigen is None:  # the quick step failed: damp on in the eigen-basis of this system
-                eigen = system(state, f)
-                basis, s2, c, A, g = eigen
-                s2max = float(s2[-1]) if s2.size else 1.0
-            lam = max(lam * nu, 1e-4 * s2max)
-            nu *= 2.0
-            if lam > 1e30 * s2max:
-                break
-        if not accepted:
-            converged, verdict = stationary(g, A.diagonal(), cost, behind, exact)
-            message += verdict
-            break
-    else:
-        if not converged:
-            message += f"stopped after {iterations} iterations"
-
+    model = Model(evaluate, step, reaim, problem.residual_rows, f * (scale if ortho else 1.0) + problem.extent,
+                  problem.largest_weight, cost_first=not ortho, unknowns=n)  # fmt: skip
+    out = iterate(model, (f, q, _rotation(q), C, pp), max_iterations, tolerance, bool(free))
+    f, q, rot, C, pp = out.x
+    behind, h, iterations, converged, message = out.trial.behind, out.trial.data, out.iterations, out.converged, \
+        out.message  # fmt: skip
+    cost = out.trial.cost
     if behind:
         converged = False
         message += f"; {behind} point(s) still behind the camera"
@@ -368,26 +276,13 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
 
 
-def _orthographic_system(X, rot, f, a, r, rows_w, free, inv_d):
-    """The scaled system of the orthographic camera, from the SVD of J_s (Sec. 3.2 without the
-    perspective division; the distance along the view is not seen, so J_s is rank-deficient)."""
+def _orthographic_jacobian(X, rot, f, a, rows_w, free, inv_d):
+    """The scaled J_s of the orthographic camera (Sec. 3.2 without the perspective division; the
+    distance along the view is not seen, so J_s is rank-deficient: its steps come from its SVD)."""
     J = jacobian_orthographic(X, np.array(rot).reshape(3, 3), f, a)
     if 7 in free:
         J = np.hstack([J, np.tile(np.eye(2), (len(X), 1))])  # d(u, v)/d(cx, cy)
     J = J[:, list(free)] * inv_d
     if rows_w is not None:
         J *= rows_w[:, None]
-    return _svd_system(J, r)
-
-
-def _svd_system(Js, r):
-    g = Js.T @ r
-    A = Js.T @ Js
-    U, s, Vt = np.linalg.svd(Js, full_matrices=False)
-    keep = s > 1e-10 * s[0] if s.size and s[0] > 0 else np.zeros(s.shape, bool)
-    s, U, V = s[keep][::-1], U[:, keep][:, ::-1], Vt[keep][::-1].T  # ascending, as eigh gives
-    return V, s * s, s * (U.T @ r), A, g
-
-
-def _sq(r) -> float:
-    return float(r @ r)
+    return J
