@@ -45,7 +45,10 @@ LAMBDA_FLOOR = 1e-4  # after a failed step, at least this of it
 LAMBDA_LIMIT = 1e30  # beyond this of it no damped step will help
 SETTLED = 1e-8  # a taken step predicted to gain at most this of the cost ends the iteration
 STILL_STEP = 1e-12  # ... and the paper's stop needs the scaled step squared below this as well
+QUADRATIC = 1e-2  # a settled step's square at most this of the one before (ten times shorter) ...
+TINY = 1e-20  # ... or at most this per unknown (1e-10 of the focal, of the distance, a radian)
 GTOL = 1e-6  # MINPACK's gtol: the cosine between the residual and every column
+REAIMED = "re-aimed the start camera (points were behind it); "
 
 
 class Trial:
@@ -122,6 +125,7 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
     iterations = 0
     converged = False
     taken = math.inf  # the squared scaled size of the last step taken
+    small = TINY * model.unknowns
     cost_first = model.cost_first
     watch = model.watch
     if not free:
@@ -160,8 +164,12 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
                     if better or still:
                         rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
                         # A step that gained what the linear model predicted, and that was almost
-                        # nothing: what is left is of second order in it (Sec. 4.1).
-                        settled = better and behind_new == behind == 0 and rho > 0.5 and predicted <= SETTLED * cost
+                        # nothing, and ten times shorter than the one before (fast convergence: what
+                        # is left is of second order in it, Sec. 4.1) or below 1e-10 per unknown.
+                        # Where Gauss-Newton converges only linearly (large residuals, a lens's k1
+                        # against k2) a small gain is no sign of the optimum.
+                        settled = (better and behind_new == behind == 0 and rho > 0.5 and predicted <= SETTLED * cost
+                                   and (ss <= QUADRATIC * taken or ss <= small))  # fmt: skip
                         if better:
                             if watch is not None:
                                 stalled = watch(x, new, cost, cost_new)

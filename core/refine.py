@@ -25,7 +25,7 @@ import numpy as np
 from . import quaternion
 from .alignment import align_rotation, target_rays
 from .camera import Camera, trusted_camera
-from .damped import DenseSystem, Model, Trial, iterate, svd_basis
+from .damped import REAIMED, DenseSystem, Model, Trial, iterate, svd_basis
 from .jacobian import jacobian_orthographic, moment_normal_equations
 from .newton import refine_general
 from .problem import Problem
@@ -248,7 +248,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         if R_try is None:
             return None
         q_try = quaternion.from_matrix(R_try)
-        return (f, q_try, _rotation(q_try), C, pp), "re-aimed the start camera (points were behind it); "
+        return (f, q_try, _rotation(q_try), C, pp), REAIMED
 
     # A cost this small is zero to the arithmetic: pixels carry ~1e-16 relative round-off.
     model = Model(evaluate, step, reaim, problem.residual_rows, f * (scale if ortho else 1.0) + problem.extent,

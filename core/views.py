@@ -20,11 +20,11 @@ import numpy as np
 
 from . import envelope, quaternion
 from .alignment import align_rotation, target_rays
-from .arrowhead import schur_complement, solve_arrowhead
+from .arrowhead import schur_complement
 from .camera import Camera, trusted_camera
+from .damped import ArrowheadSystem, Model, Trial, iterate
 from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning, corner_bend, unconstrained_lens
 from .distortion import trusted_distortion
-from .newton import stationary
 from .priors import DISAGREES, check_priors, deviations
 from .problem import PARAMETERS, _check_arrays, _check_stiffness
 from .residuals import project_points
@@ -601,122 +601,38 @@ def _step(setup: _Setup, x, y_view, y_shared):
 
 
 def _iterate(setup: _Setup, x, weights) -> dict:
-    """Levenberg-Marquardt with step acceptance (core.refine's iteration, on the joint problem):
-    a step is taken only when it lowers the cost (or the number of pins behind the cameras)."""
-    b, k = setup.b, setup.k
-    x, turned = setup.reaimed(x, weights)
-    ev = _evaluate(setup, x, weights, True)
+    """The one damped iteration (core.damped) on the joint problem, its linear system block-
+    arrowhead (core.arrowhead): a step is taken only when it lowers the cost (or the number of
+    pins behind the cameras)."""
+    F, b, k = setup.F, setup.b, setup.k
+
+    def evaluate(x, linear=True):
+        ev = _evaluate(setup, x, weights, linear)
+        system = None
+        if linear:
+            system = ArrowheadSystem(ev["D"], ev["W"], ev["Hss"], ev["gv"], ev["gs"], ev["E1"], ev["E2"])
+        return Trial(ev["cost"], ev["behind"], system, ev)
+
+    def step(x, s, linear):
+        new = _step(setup, x, s[: F * b].reshape(F, b), s[F * b :])
+        return None if new is None else (new, evaluate(new, linear))
+
+    def reaim(x, trial):
+        x_new, turned = setup.reaimed(x, weights)
+        return (x_new, f"re-aimed {turned} start camera(s) (pins were behind them); ") if turned else None
+
     n_pins = int(np.count_nonzero(weights > 0.0))
     extent = float(np.abs(setup.T).max()) + float(np.median(setup.f0))
-    exact = 2 * n_pins * (1e-13 * extent * float(weights.max())) ** 2  # a cost this small is zero to the arithmetic
-    lam, nu = None, 2.0
-    iterations, converged, message = 0, False, ""
-    if b + k == 0:
-        converged, message = True, "everything is locked"
-    elif ev["cost"] <= exact:
-        converged, message = True, "already on target"
-    eye_v, eye_s = np.eye(b), np.eye(k)
-    taken = math.inf  # the scaled size of the last step taken
-    while not converged and iterations < setup.max_iterations:
-        iterations += 1
-        if "D" not in ev:
-            ev = _evaluate(setup, x, weights, True)
-        D, W, Hss, gv, gs, E1, E2 = (ev[key] for key in ("D", "W", "Hss", "gv", "gs", "E1", "E2"))
-        diag_max = max(float(D.diagonal(axis1=1, axis2=2).max()) if b else 0.0,
-                       float(Hss.diagonal().max()) if k else 0.0, 1e-300)  # fmt: skip
-        if lam is None:
-            lam = 1e-8 * diag_max  # start as the paper's undamped Newton step; damp only when it fails
-        accepted = False
-        while True:
-            try:
-                # the damped step y = -(A + lam I)^-1 g (Sec. 5.1 with LM damping), A block-arrowhead
-                yv, ys = solve_arrowhead(D + lam * eye_v, W, Hss + lam * eye_s, -gv, -gs, E1, E2)
-            except np.linalg.LinAlgError:
-                yv = ys = None
-            new = None
-            if yv is not None:
-                predicted = -float((gv * yv).sum() + gs @ ys) + lam * float((yv * yv).sum() + ys @ ys)
-                new = _step(setup, x, yv, ys) if math.isfinite(predicted) else None
-            if new is not None:
-                last = 0.0 < predicted <= 1e-8 * ev["cost"]  # likely the last: its cost alone first
-                ev_new = _evaluate(setup, new, weights, not last)
-                cost, cost_new = ev["cost"], ev_new["cost"]
-                finite = math.isfinite(cost_new)
-                better = ev_new["behind"] < ev["behind"] or (ev_new["behind"] == ev["behind"] and cost_new < cost)
-                still = ev_new["behind"] == ev["behind"] == 0 and abs(cost - cost_new) <= setup.tolerance * cost
-                if finite and (better or still):
-                    rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
-                    settled = better and ev_new["behind"] == 0 and rho > 0.5 and predicted <= 1e-8 * cost
-                    if better:
-                        x, ev = new, ev_new
-                        taken = math.sqrt(float((yv * yv).sum() + ys @ ys))
-                    lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-                    nu = 2.0
-                    accepted = True
-                    if still or settled or (ev["behind"] == 0 and ev["cost"] <= exact):
-                        converged, message = True, "converged"
-                    break
-            lam = max(lam * nu, 1e-4 * diag_max)
-            nu *= 2.0
-            if lam > 1e30 * diag_max:
-                break
-        if not accepted:
-            g = np.concatenate([gv.ravel(), gs])  # (the views' columns, then the shared ones)
-            diagonal = np.concatenate([D.diagonal(axis1=1, axis2=2).ravel(), Hss.diagonal()])
-            converged, message = stationary(g, diagonal, ev["cost"], ev["behind"], exact)
-            break
-    else:
-        if not converged:
-            message = f"stopped after {iterations} iterations"
-    if converged and b + k and ev["behind"] == 0:
-        x, ev = _polish(setup, x, ev, weights, taken)
-    if turned:
-        message = f"re-aimed {turned} start camera(s) (pins were behind them); " + message
+    # weak: many views' small gains add up; the converged point is polished (core.damped.polish)
+    model = Model(evaluate, step, reaim, 2 * n_pins, extent, float(weights.max()), unknowns=F * b + k, weak=True)
+    out = iterate(model, x, setup.max_iterations, setup.tolerance, b + k > 0)
+    ev, message, converged = out.trial.data, out.message, out.converged
     if ev["behind"]:
         converged = False
         message += f"; {ev['behind']} pin(s) behind their camera"
-    return dict(x=x, eval=ev, converged=converged, iterations=iterations, message=message, behind=ev["behind"])
-
-
-def _polish(setup: _Setup, x, ev, weights, previous, steps=8):
-    """Gauss-Newton steps, (almost) undamped, from a converged point, while each step is at most
-    half the one before (`previous`: the scaled size of the last step taken) and the cost does
-    not rise beyond round-off. Along a weakly determined direction (a lens's k1 against k2)
-    Gauss-Newton converges only linearly, the second-order terms the Gauss-Newton matrix leaves
-    out being of the size of its smallest eigenvalue there; the cost can no longer tell those
-    last digits apart, the shrinking steps can. A step a thousand times smaller than the one
-    before shows quadratic convergence, and one of 1e-10 per unknown (scaled: of the focal, of the
-    distance, a radian) is below anything that matters: either is the last."""
-    floor = 1e-10 * math.sqrt(setup.F * setup.b + setup.k)
-    if previous <= floor:
-        return x, ev
-    for _ in range(steps):
-        if "D" not in ev:
-            ev = _evaluate(setup, x, weights, True)
-        D, W, Hss, gv, gs, E1, E2 = (ev[key] for key in ("D", "W", "Hss", "gv", "gs", "E1", "E2"))
-        tiny = 1e-14 * max(float(D.diagonal(axis1=1, axis2=2).max()) if setup.b else 0.0,
-                           float(Hss.diagonal().max()) if setup.k else 0.0, 1e-300)  # fmt: skip
-        try:
-            yv, ys = solve_arrowhead(D + tiny * np.eye(setup.b), W, Hss + tiny * np.eye(setup.k), -gv, -gs, E1, E2)
-        except np.linalg.LinAlgError:
-            break
-        size = math.sqrt(float((yv * yv).sum() + ys @ ys))
-        if not size <= 0.5 * previous:
-            break
-        new = _step(setup, x, yv, ys)
-        if new is None:
-            break
-        # the last: quadratic convergence, or a step of 1e-10 per unknown (of the focal, the distance, a radian)
-        quadratic = size <= 1e-3 * previous or size <= floor
-        ev_new = _evaluate(setup, new, weights, not quadratic)
-        if not (ev_new["behind"] == 0 and ev_new["cost"] <= ev["cost"] * (1.0 + 1e-14)):
-            break
-        if quadratic:
-            ev_new["normal"] = ev  # the normal equations a step away, for sigma
-        x, ev, previous = new, ev_new, size
-        if quadratic:
-            break
-    return x, ev
+    normal = out.trial.normal.data if out.trial.normal is not None else None
+    return dict(x=out.x, eval=ev, converged=converged, iterations=out.iterations, message=message,
+                behind=ev["behind"], normal=normal)  # fmt: skip
 
 
 def _shared_covariance(setup: _Setup, state, weights):
@@ -728,7 +644,7 @@ def _shared_covariance(setup: _Setup, state, weights):
     ev = state["eval"]
     if "D" not in ev:
         # the normal equations of the last polishing step's start (a step below round-off away) or fresh ones
-        ev = ev.get("normal") or _evaluate(setup, state["x"], weights, True)
+        ev = state["normal"] or _evaluate(setup, state["x"], weights, True)
     try:
         cov = np.linalg.inv(schur_complement(ev["D"], ev["W"], ev["Hss"], ev["E1"], ev["E2"]))
     except np.linalg.LinAlgError:

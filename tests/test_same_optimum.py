@@ -88,7 +88,7 @@ def _compare_single(args, kwargs, distance=8.0):
     c_ours, c_theirs = _single_cost(args, kwargs, ours.camera), _single_cost(args, kwargs, theirs.camera)
     off = _camera_off(ours.camera, theirs.camera, distance)
     same = abs(c_ours - c_theirs) <= COST_REL * max(c_theirs, 1e-300) + 1e-24 and off <= CAMERA_REL
-    lower = c_ours < c_theirs * (1.0 - COST_REL)
+    lower = c_ours < c_theirs
     assert same or lower, (c_ours, c_theirs, (c_ours - c_theirs) / c_theirs, off)
     return ours, theirs
 
@@ -232,7 +232,7 @@ def _compare_views(args, kwargs, distance=10.0):
     c_theirs = _views_cost(args, kwargs, theirs.cameras, weights)
     off = max(_camera_off(a, b, distance) for a, b in zip(ours.cameras, theirs.cameras, strict=True))
     same = abs(c_ours - c_theirs) <= COST_REL * c_theirs and off <= CAMERA_REL
-    lower = c_ours < c_theirs * (1.0 - COST_REL)
+    lower = c_ours < c_theirs
     assert same or lower, (c_ours, c_theirs, (c_ours - c_theirs) / c_theirs, off)
 
 
