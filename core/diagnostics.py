@@ -10,7 +10,7 @@ import numpy as np
 
 from .jacobian import full_jacobian
 from .priors import DISAGREES, PRIORS, deviations
-from .problem import DISTORTION, Problem
+from .problem import Problem
 from .residuals import project_points
 
 COLLINEAR = "collinear"
@@ -89,10 +89,9 @@ def diagnose_problem(problem: Problem, camera, pins_alone=None) -> list[Warning]
                         "distance trade off: pin points nearer and farther, or lock the focal length",
                     )
                 )
-    solved = [c for c in problem.free if c >= DISTORTION]
+    solved = list(problem.layout.coefficients)
     if solved and not camera.orthographic and camera.distortion is not None:
-        found = unconstrained_lens(camera, _corner_bend_sigma(problem, camera, solved),
-                                   [c - DISTORTION for c in solved])  # fmt: skip
+        found = unconstrained_lens(camera, _corner_bend_sigma(problem, camera, solved), solved)
         if found is not None:
             out.append(found)
     return out + prior_warnings(problem, camera, pins_alone)
@@ -185,8 +184,8 @@ def _corner_bend_sigma(problem: Problem, camera, solved) -> float:
     if s[-1] <= 1e-12 * s[0]:
         return np.inf
     cov = (Vt.T / s**2) @ Vt / np.outer(norms, norms)
-    where = [list(problem.free).index(c) for c in solved]
-    return corner_bend(camera, cov[np.ix_(where, where)], [c - DISTORTION for c in solved])
+    where = list(problem.layout.coefficient_at)
+    return corner_bend(camera, cov[np.ix_(where, where)], solved)
 
 
 def _focal_distance_correlation(P, camera) -> float:

@@ -271,7 +271,7 @@ def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *
                      edge_weights=None, direction_weights=None, start=None,
                      solve_principal_point=False) -> tuple:  # fmt: skip
     """(Camera, warnings) from point, edge and direction pins together: every start the pins
-    allow -- the DLT over point and edge pins (_from_dlt_lines), the points' own initialize, the
+    allow -- the DLT over point and edge pins (from_dlt_lines), the points' own initialize, the
     closed form from the directions with the position from the points and edges
     (core.vanishing) -- and the one whose point, edge and direction residuals are smallest.
     principal_point None, or solve_principal_point: from three orthogonal directions (the
@@ -309,7 +309,7 @@ def initialize_lines(points, targets, principal_point, aspect=1.0, focal=None, *
         raise errors[-1] if errors else ValueError("initialize: the directions do not fix the principal point")
     if E is not None:
         try:
-            f, R, C = _from_dlt_lines(P, T, E, pp, aspect, focal)
+            f, R, C = from_dlt_lines(P, T, E, pp, aspect, focal)
             candidates.append(Camera(f, tuple(pp), quaternion.from_matrix(R), tuple(C), aspect))
             warnings.append(())
         except (ValueError, np.linalg.LinAlgError) as e:
@@ -378,7 +378,7 @@ def _line_cost(camera, P, T, E, D) -> float:
     return cost
 
 
-def _from_dlt_lines(P, T, edges, principal_point, aspect=1.0, focal=None):
+def from_dlt_lines(P, T, edges, principal_point, aspect=1.0, focal=None):
     """(f, R, C) from the normalized DLT over point pins and edge pins together: a point gives the
     two rows of "Compute P: Linear Method", an endpoint X of an edge on image line l the one row
     l^T P X = 0 ("Camera Calibration using Lines", eq. 1), so 11 equations or more fix P; Hartley's

@@ -17,8 +17,9 @@ import math
 
 import numpy as np
 
+from .blocks import FOCAL, ROTATION, SPAN, width
 from .camera import Camera
-from .residuals import columns, project_points
+from .residuals import project_points
 
 
 def _unit_lines(a, b) -> np.ndarray:
@@ -83,11 +84,12 @@ def direction_block(dirs, S, R, f, pp, aspect, n_params, jacobian=True):
         return np.array([r1, -r1]).T, None
     H = K.T @ G  # K^T g
     Jt = np.zeros((n_params, len(r1)))
-    Jt[0] = G[0] * U[0] + a * G[1] * U[1]
-    np.subtract(U[1] * H[2], U[2] * H[1], out=Jt[4])  # u x K^T g
-    np.subtract(U[2] * H[0], U[0] * H[2], out=Jt[5])
-    np.subtract(U[0] * H[1], U[1] * H[0], out=Jt[6])
-    Jt[7:9] = G[:2] * U[2]
+    o = ROTATION
+    Jt[FOCAL] = G[0] * U[0] + a * G[1] * U[1]
+    np.subtract(U[1] * H[2], U[2] * H[1], out=Jt[o])  # u x K^T g
+    np.subtract(U[2] * H[0], U[0] * H[2], out=Jt[o + 1])
+    np.subtract(U[0] * H[1], U[1] * H[0], out=Jt[o + 2])
+    Jt[SPAN["principal_point"]] = G[:2] * U[2]
     J = np.empty((len(r1), 2, n_params))
     J[:, 0] = Jt.T
     np.negative(Jt.T, out=J[:, 1])
@@ -154,7 +156,7 @@ def direction_residuals(camera: Camera, dirs, segments, jacobian=True):
     distortion columns are zero."""
     S = pinhole_pixels(camera, segments)
     return direction_block(dirs, S, camera.rotation_matrix, camera.focal, camera.principal_point, camera.aspect,
-                           columns(camera.distortion), jacobian)  # fmt: skip
+                           width(camera.distortion), jacobian)  # fmt: skip
 
 
 # The blocks core.newton stacks after the points' rows.
@@ -187,7 +189,7 @@ def stacked_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, he
     every block is written into one r and one J."""
     m = len(problem.points)
     pr = project_points(_projected(problem), R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
-    n_params = pr.J.shape[2] if jacobian else columns(distortion)
+    n_params = pr.J.shape[2] if jacobian else width(distortion)
     k2 = 2 * len(problem.edges[0]) if problem.edges else 0
     j = len(problem.directions[0]) if problem.directions else 0
     e0, e1 = 2 * m, 2 * m + k2  # the first edge row and the first direction row

@@ -17,13 +17,14 @@ import numpy as np
 
 from . import lines
 from .alignment import align_rotation, target_rays
+from .blocks import BASE, FOCAL, SPAN
 from .camera import Camera, trusted_camera
 from .damped import REAIMED, DenseSystem, Model, Trial, iterate
 from .distortion import trusted_distortion
 from .priors import prior_rows
 from .problem import Problem
 from .quaternion import exp_map, from_matrix, multiply, normalize, to_matrix
-from .residuals import BASE, project_points
+from .residuals import project_points
 from .solution import Solution
 
 # With line pins the fit can improve without end as the camera backs away with an ever longer lens
@@ -112,14 +113,15 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
         dx = np.zeros(BASE + K)
         dx[free] = s * inv_d
         d = dx.tolist()
-        f_new = f + d[0]
+        f_new = f + d[FOCAL]
         if not (f_new > 0.0 and math.isfinite(f_new)):
             return None
         # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
-        k_new = k + dx[BASE:]
+        k_new = k + dx[BASE:]  # the lens's coefficients
         if K and not np.isfinite(k_new).all():
             k_new = k
-        new = (f_new, normalize(multiply(exp_map(d[4:7]), q)), C + dx[1:4], pp + dx[7:9], k_new)
+        turn = exp_map(d[SPAN["rotation"]])
+        new = (f_new, normalize(multiply(turn, q)), C + dx[SPAN["position"]], pp + dx[SPAN["principal_point"]], k_new)
         try:
             return new, evaluate(new, linear)
         except ValueError:  # e.g. a lens model pushed where it cannot be evaluated

@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from .blocks import FOCAL, ROTATION
+
 PRIORS = ("focal", "roll")
 DISAGREES = 3.0  # a prior the solve leaves by more than this many of its sigma is reported
 
@@ -53,14 +55,14 @@ def prior_rows(priors, f, R, n_params, jacobian=True) -> tuple:
         if name == "focal":
             r[i] = (f - value) / sd
             if jacobian:
-                J[i, 0] = 1.0 / sd
+                J[i, FOCAL] = 1.0 / sd
         else:  # roll: d(r_13) = omega_y r_33 - omega_z r_23 under R <- (I + [omega]x) R (Sec. 3.1)
             roll = roll_of(R)
             r[i] = (roll - value) / sd
             if jacobian:
                 c = max(math.cos(roll), 1e-12)
-                J[i, 5] = float(R[2][2]) / (c * sd)
-                J[i, 6] = -float(R[1][2]) / (c * sd)
+                J[i, ROTATION + 1] = float(R[2][2]) / (c * sd)
+                J[i, ROTATION + 2] = -float(R[1][2]) / (c * sd)
     return r, J
 
 

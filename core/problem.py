@@ -1,9 +1,8 @@
 """The problem every solving step works on: the pins (points, targets, weights), what is locked,
 the stiffness of what is free, and the free columns of the Jacobian. Plain data, no solving.
 
-Columns of the full Jacobian (Sec. 3.2, with the principal point appended): 0 focal, 1-3 the
-camera position, 4-6 the angular velocity, 7-8 the principal point, 9.. the coefficients of the
-camera's lens distortion (core.residuals' layout), of which `distortion_columns` are solved.
+The columns of the Jacobian are core.blocks' layout (one view: its lens and its pose); `free` is
+the problem's unknowns in that layout and `layout` where each free parameter is among them.
 """
 
 from __future__ import annotations
@@ -15,12 +14,8 @@ from typing import Mapping
 
 import numpy as np
 
+from .blocks import COLUMNS, PARAMETERS, Layout, parameter_columns  # noqa: F401 (COLUMNS: kept here too)
 from .priors import check_priors
-from .residuals import BASE
-
-PARAMETERS = ("focal", "position", "rotation", "principal_point", "distortion")
-COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6), "principal_point": (7, 8)}
-DISTORTION = BASE  # the first distortion coefficient's column (core.residuals' layout)
 
 
 class _lazy:
@@ -62,9 +57,7 @@ class Problem:
 
     def __post_init__(self):
         object.__setattr__(self, "locked", frozenset(self.locked))
-        free = tuple(c for k in PARAMETERS if k not in self.locked for c in COLUMNS.get(k, ()))
-        if "distortion" not in self.locked:
-            free += tuple(DISTORTION + i for i in self.distortion_columns)
+        free = parameter_columns(set(PARAMETERS) - self.locked, self.distortion_columns)
         object.__setattr__(self, "free", free)
         object.__setattr__(self, "active", self.weights > 0.0)
 
@@ -76,7 +69,7 @@ class Problem:
     @property
     def general(self) -> bool:
         """Does the problem need the general refinement (core.newton): lens coefficients solved, or line pins."""
-        return self.lined or bool(self.priors) or any(c >= DISTORTION for c in self.free)
+        return self.lined or bool(self.priors) or self.layout.lens_solved
 
     @property
     def lined(self) -> bool:
@@ -98,6 +91,11 @@ class Problem:
             return 2 * self.m + len(self.priors) - len(self.free)
         k, j = self.line_counts
         return 2 * self.m + 2 * k + j + len(self.priors) - len(self.free)
+
+    @_lazy
+    def layout(self) -> Layout:
+        """Where each free parameter is among the unknowns (core.blocks)."""
+        return Layout(self.free)
 
     @_lazy
     def residual_rows(self) -> int:
@@ -271,12 +269,12 @@ def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_p
         problem = _lined_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion,
                                  distortion_names, edges, directions, edge_weights, direction_weights)  # fmt: skip
         return dataclasses.replace(problem, priors=check_priors(priors)) if priors else problem
-    P, T, w = _check_arrays(points, targets, weights)
+    P, T, w = check_arrays(points, targets, weights)
     locked = _check_lock(lock)
     if not solve_principal_point:
         locked.add("principal_point")
     columns = _check_distortion(solve_distortion, distortion_names)
-    problem = Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness), columns, priors=check_priors(priors))
+    problem = Problem(P, T, w, frozenset(locked), check_stiffness(stiffness), columns, priors=check_priors(priors))
     if weights is None:  # known without looking: every pin counts, with weight 1
         problem.__dict__.update(uniform=True, largest_weight=1.0, m=len(P))
     return problem
@@ -298,7 +296,7 @@ def _lined_problem(points, targets, weights, lock, stiffness, solve_principal_po
     if not solve_principal_point:
         locked.add("principal_point")
     columns = _check_distortion(solve_distortion, distortion_names)
-    return Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness), columns, E, D)
+    return Problem(P, T, w, frozenset(locked), check_stiffness(stiffness), columns, E, D)
 
 
 def _line_pins(value, weights, name, shape) -> tuple:
@@ -340,7 +338,7 @@ def _check_weights(weights, n, name, what) -> np.ndarray:
     return w
 
 
-def _check_arrays(points, targets, weights):
+def check_arrays(points, targets, weights):
     P = _as_array(points, "points", 3)
     T = _as_array(targets, "targets", 2)
     if len(P) != len(T):
@@ -399,7 +397,7 @@ def _check_lock(lock):
     return locked
 
 
-def _check_stiffness(stiffness):
+def check_stiffness(stiffness):
     out = dict.fromkeys(PARAMETERS, 1.0)
     if stiffness is None:
         return out

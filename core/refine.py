@@ -24,6 +24,7 @@ import numpy as np
 
 from . import quaternion
 from .alignment import align_rotation, target_rays
+from .blocks import PRINCIPAL_POINT
 from .camera import Camera, trusted_camera
 from .damped import REAIMED, DenseSystem, Model, Trial, iterate, svd_basis
 from .jacobian import jacobian_orthographic, moment_normal_equations
@@ -152,7 +153,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     C = camera.position
     a = camera.aspect
     pp = camera.principal_point
-    pp_free = 7 in free
+    pp_free = problem.layout.at("principal_point") is not None
     m = len(P)
     # Equal weights do not change the least-squares solution: skip the row scaling then.
     uniform = problem.uniform
@@ -230,14 +231,14 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
 
     def step(x, s, linear):
         f, q, rot, C, pp = x
-        dx = (scatter @ s).tolist()  # the 9 parameter changes, unscaled
-        f_new = f + dx[0]
+        df, cx, cy, cz, ox, oy, oz, px, py = (scatter @ s).tolist()  # the 9 parameter changes (core.blocks' order)
+        f_new = f + df
         if not (f_new > 0.0 and math.isfinite(f_new)):
             return None
         # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
-        q_new, rot_new = _turned(q, dx[4:7])
-        C_new = (C[0] + dx[1], C[1] + dx[2], C[2] + dx[3])
-        new = f_new, q_new, rot_new, C_new, (pp[0] + dx[7], pp[1] + dx[8]) if pp_free else pp
+        q_new, rot_new = _turned(q, (ox, oy, oz))
+        C_new = (C[0] + cx, C[1] + cy, C[2] + cz)
+        new = f_new, q_new, rot_new, C_new, (pp[0] + px, pp[1] + py) if pp_free else pp
         return new, evaluate(new, linear)
 
     def reaim(x, trial):
@@ -280,7 +281,7 @@ def _orthographic_jacobian(X, rot, f, a, rows_w, free, inv_d):
     """The scaled J_s of the orthographic camera (Sec. 3.2 without the perspective division; the
     distance along the view is not seen, so J_s is rank-deficient: its steps come from its SVD)."""
     J = jacobian_orthographic(X, np.array(rot).reshape(3, 3), f, a)
-    if 7 in free:
+    if PRINCIPAL_POINT in free:
         J = np.hstack([J, np.tile(np.eye(2), (len(X), 1))])  # d(u, v)/d(cx, cy)
     J = J[:, list(free)] * inv_d
     if rows_w is not None:

@@ -17,14 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .blocks import BASE, PRINCIPAL_POINT
 from .jacobian import jacobian as pinhole_jacobian
-
-BASE = 9  # columns before the distortion coefficients
-
-
-def columns(distortion) -> int:
-    """Columns of this layout for a lens: BASE and its distortion's coefficients (None: a pinhole)."""
-    return BASE + (0 if distortion is None else len(distortion.names))
 
 
 @dataclass(frozen=True)
@@ -85,9 +79,10 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
             J[:, :, BASE:] = Dk * to_pixels
     else:
         _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df)
-    J[:, :, 7:9] = 0.0
-    J[:, 0, 7] = 1.0
-    J[:, 1, 8] = 1.0
+    cx = PRINCIPAL_POINT
+    J[:, :, cx : cx + 2] = 0.0
+    J[:, 0, cx] = 1.0
+    J[:, 1, cx + 1] = 1.0
     return Projection(pixels, depth, J)
 
 

@@ -1,7 +1,7 @@
 """Robust solving with line pins (issue 12): RANSAC over point, edge and direction pins together
 (calibration notes, "Robust Linear Method with RANSAC"). Hypotheses, taking turns: the DLT of 6
 pins drawn from the points and edges (2 equations each, 12 >= 11: core.initialize's
-_from_dlt_lines), and, with two or more directions, two segments of each direction (their
+from_dlt_lines), and, with two or more directions, two segments of each direction (their
 vanishing points: the focal length and rotation in closed form, core.vanishing) with up to two
 point or edge pins for the position. Every pin is scored by its error in pixels (a point's
 distance from its target, an edge's or a direction segment's larger endpoint distance); MSAC
@@ -20,7 +20,7 @@ import numpy as np
 from . import lines as line_pins
 from .camera import Camera
 from .diagnostics import OUTLIERS, Warning
-from .initialize import _from_dlt_lines
+from .initialize import from_dlt_lines
 from .problem import Problem
 from .quaternion import from_matrix
 from .refine import refine
@@ -249,12 +249,12 @@ def _pinhole_pins(problem: Problem, camera: Camera) -> tuple:
 
 
 def _dlt_hypothesis(problem: Problem, camera: Camera, pins, chosen, focal) -> Camera | None:
-    """A camera from the DLT of 6 point and edge pins (core.initialize's _from_dlt_lines), or None."""
+    """A camera from the DLT of 6 point and edge pins (core.initialize's from_dlt_lines), or None."""
     ip = np.array([pins[c][1] for c in chosen if pins[c][0] == "p"], dtype=int)
     ie = np.array([pins[c][1] for c in chosen if pins[c][0] == "e"], dtype=int)
     E = (problem.edges[0][ie], problem.edges[1][ie]) if len(ie) else (np.zeros((0, 2, 3)), np.zeros((0, 2, 2)))
     try:
-        f, R, C = _from_dlt_lines(problem.points[ip], problem.targets[ip], E, camera.principal_point, camera.aspect,
+        f, R, C = from_dlt_lines(problem.points[ip], problem.targets[ip], E, camera.principal_point, camera.aspect,
                                   focal)  # fmt: skip
         return Camera(f, camera.principal_point, from_matrix(R), tuple(C), camera.aspect,
                       distortion=camera.distortion)  # fmt: skip

@@ -28,11 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .blocks import BASE, START, width
 from .jacobian import full_jacobian
 from .lines import held_segments, stacked_system, vanishing_rows
 from .priors import prior_rows, roll_of
-from .problem import DISTORTION, Problem
-from .residuals import columns, project_points
+from .problem import Problem
+from .residuals import project_points
 
 PIN_NOISE = 1.0  # px: the noise a pin's pixel residual is weighed for (1 px is 1 sigma, core.priors)
 
@@ -106,12 +107,13 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     cov, dof = found
     free = list(problem.free)
     names = camera.distortion.names if camera.distortion is not None else ()
-    var = np.zeros(DISTORTION + len(names))
+    var = np.zeros(BASE + len(names))
     var[free] = np.clip(np.diag(cov), 0.0, None)
     sd = np.sqrt(var)
-    rotation = math.degrees(math.sqrt(float(var[4:7].sum())))
-    solved = {names[c - DISTORTION]: float(sd[c]) for c in free if c >= DISTORTION}
-    return Sigma(float(sd[0]), sd[1:4].copy(), rotation, sd[7:9].copy(), dof, solved)
+    f, c, o, p = (START[k] for k in ("focal", "position", "rotation", "principal_point"))
+    rotation = math.degrees(math.sqrt(float(var[o : o + 3].sum())))
+    solved = {names[i]: float(sd[BASE + i]) for i in problem.layout.coefficients}
+    return Sigma(float(sd[f]), sd[c : c + 3].copy(), rotation, sd[p : p + 2].copy(), dof, solved)
 
 
 def covariance(camera, problem: Problem) -> tuple | None:
@@ -140,7 +142,7 @@ def covariance(camera, problem: Problem) -> tuple | None:
     Jw = J * rw[:, None]
     r_p = J_p = None
     if problem.priors:  # their rows are in sigmas already (core.priors)
-        r_p, J_p = prior_rows(problem.priors, camera.focal, camera.rotation_matrix, columns(camera.distortion))
+        r_p, J_p = prior_rows(problem.priors, camera.focal, camera.rotation_matrix, width(camera.distortion))
         J_p = J_p[:, free]
     s2 = _variance(r, r_p, dof)  # the residual variance per weighted coordinate
     scale = math.sqrt(s2) * misfit_scale(s2) * small_sample(dof)

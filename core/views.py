@@ -21,12 +21,13 @@ import numpy as np
 from . import envelope, quaternion
 from .alignment import align_rotation, target_rays
 from .arrowhead import schur_complement
+from .blocks import COLUMNS, Layout, coefficient_column
 from .camera import Camera, trusted_camera
 from .damped import ArrowheadSystem, Model, Trial, iterate
 from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning, corner_bend, unconstrained_lens
 from .distortion import trusted_distortion
 from .priors import DISAGREES, check_priors, deviations
-from .problem import PARAMETERS, _check_arrays, _check_stiffness
+from .problem import PARAMETERS, check_arrays, check_stiffness
 from .residuals import project_points
 from .solver import solve
 from .uncertainty import misfit_scale, small_sample
@@ -168,7 +169,7 @@ class _Setup:
             names = ()
         if dist is not None and not names and not all(dist.same_lens(c.distortion, first.aspect) for c in cameras):
             raise ValueError("the views' distortion differs: one lens has one distortion (solve or set it)")
-        self.stiff = _check_stiffness(stiffness)
+        self.stiff = check_stiffness(stiffness)
         self.priors = check_priors(priors)
         for name, value in (("smoothing", smoothing), ("focal_smoothing", focal_smoothing)):
             if not (math.isfinite(float(value)) and float(value) >= 0.0):
@@ -176,7 +177,7 @@ class _Setup:
         if max_iterations < 0:
             raise ValueError("max_iterations must be >= 0")
 
-        arrays = [_check_arrays(p, t, None if weights is None else weights[i])
+        arrays = [check_arrays(p, t, None if weights is None else weights[i])
                   for i, (p, t) in enumerate(zip(points, targets, strict=True))]  # fmt: skip
         sizes = np.array([len(a[0]) for a in arrays])
         M = int(sizes.max())
@@ -195,25 +196,21 @@ class _Setup:
         self.names, self.locked = names, locked
         self.max_iterations, self.tolerance = max_iterations, tolerance
 
-        # the parameter blocks: columns of project_points' J (0 f, 1-3 C, 4-6 omega, 7-8 pp, 9.. k)
+        # the parameter blocks (core.blocks): each view's pose (and its own focal or principal
+        # point when not shared), and the lens the views share
         focal_free = "focal" not in locked
         pp_free = bool(solve_pp) and "principal_point" not in locked
         self.focal_shared = focal_free and "focal" in shared
         self.pp_shared = pp_free and "principal_point" in shared
-        view_cols = []
-        if "position" not in locked:
-            view_cols += [1, 2, 3]
-        if "rotation" not in locked:
-            view_cols += [4, 5, 6]
-        if focal_free and not self.focal_shared:
-            view_cols += [0]
-        if pp_free and not self.pp_shared:
-            view_cols += [7, 8]
-        shared_cols = ([0] if self.focal_shared else []) + ([7, 8] if self.pp_shared else [])
-        if dist is not None:
-            shared_cols += [9 + dist.names.index(n) for n in names]
-        self.view_cols, self.shared_cols = view_cols, shared_cols
-        self.b, self.k = len(view_cols), len(shared_cols)
+        own = [n for n in ("position", "rotation") if n not in locked]
+        own += ["focal"] if focal_free and not self.focal_shared else []
+        own += ["principal_point"] if pp_free and not self.pp_shared else []
+        lens = (["focal"] if self.focal_shared else []) + (["principal_point"] if self.pp_shared else [])
+        coefficients = [dist.names.index(n) for n in names] if dist is not None else []
+        self.own = Layout(sum((COLUMNS[n] for n in own), ()))
+        self.shared = Layout(sum((COLUMNS[n] for n in lens), ()) + tuple(coefficient_column(i) for i in coefficients))
+        self.view_cols, self.shared_cols = list(self.own.columns), list(self.shared.columns)
+        self.b, self.k = len(self.own), len(self.shared)
 
         # start values
         self.f0 = np.array([c.focal for c in cameras])
@@ -228,20 +225,17 @@ class _Setup:
 
         # column weights (Sec. 5.2), the scaled unknowns y = D dx: D^-1 per view (F, b) and shared (k,)
         f_ref = float(np.median(self.f0))
-        col = {0: self.stiff["focal"] / self.f0, 7: self.stiff["principal_point"] / self.f0}
-        col[8] = col[7]
-        for j in (1, 2, 3):
-            col[j] = self.stiff["position"] / self.distance
-        for j in (4, 5, 6):
-            col[j] = np.full(F, self.stiff["rotation"])
-        self.inv_view = np.stack([1.0 / col[j] for j in view_cols], axis=1) if view_cols else np.zeros((F, 0))
-        shared_scale = {0: self.stiff["focal"] / f_ref, 7: self.stiff["principal_point"] / f_ref}
-        shared_scale[8] = shared_scale[7]
-        self.inv_shared = np.array([1.0 / shared_scale.get(j, self.stiff["distortion"]) for j in shared_cols])
+        st = self.stiff
+        col = dict(focal=st["focal"] / self.f0, principal_point=st["principal_point"] / self.f0,
+                   position=st["position"] / self.distance, rotation=np.full(F, st["rotation"]))  # fmt: skip
+        self.inv_view = np.stack([1.0 / c for c in self.own.per_unknown(col)], axis=1) if self.b else np.zeros((F, 0))
+        shared_scale = dict(focal=st["focal"] / f_ref, principal_point=st["principal_point"] / f_ref,
+                            distortion=st["distortion"])  # fmt: skip
+        self.inv_shared = 1.0 / np.array(self.shared.per_unknown(shared_scale), dtype=float)
 
         # smoothing of frames (issue 11's units): rows on the second differences at views 1 .. F - 2
         s, sf = float(smoothing), float(focal_smoothing)
-        self.smooth = F >= 3 and (s > 0.0 or (sf > 0.0 and 0 in view_cols))
+        self.smooth = F >= 3 and (s > 0.0 or (sf > 0.0 and self.own.at("focal") is not None))
         self.k_position = s / (_SMOOTH * self.distance[1:-1])
         self.k_rotation = s / _SMOOTH
         self.k_focal = sf / (_SMOOTH * self.f0[1:-1])
@@ -479,12 +473,11 @@ def _prior_rows(setup: _Setup, x, R, jacobian: bool):
     (core.priors: r = (parameter - value) / sigma, weighed like a pixel; the roll's derivative from
     d r_13 = omega_y r_33 - omega_z r_23 under R <- (I + [omega]x) R, Sec. 3.1)."""
     cost, adders = 0.0, []
-    vcols = {c: j for j, c in enumerate(setup.view_cols)}
-    scols = {c: j for j, c in enumerate(setup.shared_cols)}
+    own, shared = setup.own, setup.shared
     for name, (value, sd) in setup.priors.items():
         if name == "focal":
-            if 0 in scols:  # one lens: one residual on the shared focal
-                j = scols[0]
+            if shared.at("focal") is not None:  # one lens: one residual on the shared focal
+                j = shared.at("focal")
                 r = (float(x["f"][0]) - value) / sd
                 cost += r * r
                 d = setup.inv_shared[j] / sd
@@ -495,9 +488,9 @@ def _prior_rows(setup: _Setup, x, R, jacobian: bool):
             else:  # each view's own focal (held when locked: its rows carry no derivative)
                 r = (x["f"] - value) / sd
                 cost += float(r @ r)
-                if 0 not in vcols:
+                j = own.at("focal")
+                if j is None:
                     continue
-                j = vcols[0]
                 d = setup.inv_view[:, j] / sd
 
                 def add(D, gv, Hss, gs, j=j, r=r, d=d):
@@ -507,9 +500,9 @@ def _prior_rows(setup: _Setup, x, R, jacobian: bool):
             s13 = np.clip(R[:, 0, 2], -1.0, 1.0)
             r = (np.arcsin(s13) - value) / sd
             cost += float(r @ r)
-            if 4 not in vcols:
+            o = own.at("rotation")
+            if o is None:
                 continue
-            o = vcols[4]
             c = np.maximum(np.sqrt(1.0 - s13 * s13), 1e-12)
             row = np.zeros((setup.F, 3))
             row[:, 1] = R[:, 2, 2] / (c * sd)
@@ -541,28 +534,28 @@ def _smoothing(setup: _Setup, x, jacobian: bool):
     if not jacobian:
         return cost, None
     b = setup.b
-    cols = {c: j for j, c in enumerate(setup.view_cols)}
+    own = setup.own
     Ja, Jb, Jc = (np.zeros((n, 7, b)) for _ in range(3))
     inv = setup.inv_view
     if setup.smooth_position:
-        if 1 in cols:
+        if own.at("position") is not None:
             for a in range(3):  # a loop over the three axes, not over views
-                j = cols[1 + a]
+                j = own.at("position") + a
                 Ja[:, a, j] = setup.k_position * inv[:-2, j]
                 Jb[:, a, j] = -2.0 * setup.k_position * inv[1:-1, j]
                 Jc[:, a, j] = setup.k_position * inv[2:, j]
-        if 4 in cols:
+        if own.at("rotation") is not None:
             # log(exp(a) D exp(-c)) = phi + J_l^-1 a - J_r^-1 c: view j + 1 turns D_j on the left, view j on the right
             L = _left_jacobian_inverse(phi)
             Lt = np.swapaxes(L, 1, 2)
-            j = cols[4]
+            j = own.at("rotation")
             kr = setup.k_rotation
             # e_i = phi_i - phi_{i-1}; phi_i depends on views i (right) and i + 1 (left)
             Jc[:, 3:6, j : j + 3] = kr * L[1:] * inv[2:, None, j : j + 3]
             Jb[:, 3:6, j : j + 3] = -kr * (Lt[1:] + L[:-1]) * inv[1:-1, None, j : j + 3]
             Ja[:, 3:6, j : j + 3] = kr * Lt[:-1] * inv[:-2, None, j : j + 3]
     if setup.smooth_focal:
-        j = cols[0]
+        j = own.at("focal")
         Ja[:, 6, j] = setup.k_focal * inv[:-2, j]
         Jb[:, 6, j] = -2.0 * setup.k_focal * inv[1:-1, j]
         Jc[:, 6, j] = setup.k_focal * inv[2:, j]
@@ -577,24 +570,22 @@ def _step(setup: _Setup, x, y_view, y_shared):
     ds = y_shared * setup.inv_shared
     if not (np.isfinite(dv).all() and np.isfinite(ds).all()):
         return None
-    cols = {c: j for j, c in enumerate(setup.view_cols)}
-    scols = {c: j for j, c in enumerate(setup.shared_cols)}
+    own, shared = setup.own, setup.shared
     new = {key: value.copy() for key, value in x.items()}
-    if 1 in cols:
-        new["C"] += dv[:, cols[1] : cols[1] + 3]
-    if 4 in cols:
-        new["q"] = quaternion.turned_stacks(x["q"], dv[:, cols[4] : cols[4] + 3])
-    if 0 in cols:
-        new["f"] += dv[:, cols[0]]
-    elif 0 in scols:
-        new["f"] += ds[scols[0]]
-    if 7 in cols:
-        new["pp"] += dv[:, cols[7] : cols[7] + 2]
-    elif 7 in scols:
-        new["pp"] += ds[scols[7] : scols[7] + 2]
-    for c, j in scols.items():
-        if c >= 9:
-            new["coefficients"][c - 9] += ds[j]
+    if own.at("position") is not None:
+        new["C"] += dv[:, own.span("position")]
+    if own.at("rotation") is not None:
+        new["q"] = quaternion.turned_stacks(x["q"], dv[:, own.span("rotation")])
+    if own.at("focal") is not None:
+        new["f"] += dv[:, own.at("focal")]
+    elif shared.at("focal") is not None:
+        new["f"] += ds[shared.at("focal")]
+    if own.at("principal_point") is not None:
+        new["pp"] += dv[:, own.span("principal_point")]
+    elif shared.at("principal_point") is not None:
+        new["pp"] += ds[shared.span("principal_point")]
+    for i, j in zip(shared.coefficients, shared.coefficient_at, strict=True):
+        new["coefficients"][i] += ds[j]
     if not (new["f"] > 0.0).all():
         return None
     return new
@@ -662,24 +653,24 @@ def _sigma(setup: _Setup, state, weights, cov) -> dict | None:
     h = state["eval"]["h"] * weights.reshape(-1)[:, None]
     s2 = float((h * h).sum()) / dof
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * misfit_scale(s2) * small_sample(dof)
-    out, cols = {}, setup.shared_cols
-    if 0 in cols:
-        out["focal"] = float(sd[cols.index(0)])
-    if 7 in cols:
-        out["principal_point"] = sd[cols.index(7) : cols.index(7) + 2].copy()
-    names = [setup.dist.names[c - 9] for c in cols if c >= 9]
-    if names:
-        out["distortion"] = {n: float(sd[cols.index(9 + setup.dist.names.index(n))]) for n in names}
+    out, shared = {}, setup.shared
+    if shared.at("focal") is not None:
+        out["focal"] = float(sd[shared.at("focal")])
+    if shared.at("principal_point") is not None:
+        out["principal_point"] = sd[shared.span("principal_point")].copy()
+    if shared.coefficients:
+        out["distortion"] = {setup.dist.names[i]: float(sd[j])
+                             for i, j in zip(shared.coefficients, shared.coefficient_at, strict=True)}  # fmt: skip
     return out
 
 
 def _lens_warning(setup: _Setup, camera, cov) -> Warning | None:
     """core.diagnostics' distortion_unconstrained for the shared lens: its bend at the image corner
     uncertain by more than _BEND px at 1 px of pin noise (the same rule as a single solve's)."""
-    where = [j for j, c in enumerate(setup.shared_cols) if c >= 9]
+    where = list(setup.shared.coefficient_at)
     if not where or cov is None:
         return None
-    coefficients = [setup.shared_cols[j] - 9 for j in where]
+    coefficients = list(setup.shared.coefficients)
     block = cov[np.ix_(where, where)]
     bend = corner_bend(camera, block, coefficients) if np.isfinite(block).all() else math.inf
     return unconstrained_lens(camera, bend, coefficients)
