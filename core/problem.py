@@ -14,7 +14,7 @@ from typing import Mapping
 
 import numpy as np
 
-from .blocks import COLUMNS, PARAMETERS, Layout, parameter_columns  # noqa: F401 (COLUMNS: kept here too)
+from .blocks import BASE, COLUMNS, PARAMETERS, Layout, parameter_columns  # noqa: F401 (COLUMNS: kept here too)
 from .priors import check_priors
 
 
@@ -69,7 +69,7 @@ class Problem:
     @property
     def general(self) -> bool:
         """Does the problem need the general refinement (core.newton): lens coefficients solved, or line pins."""
-        return self.lined or bool(self.priors) or self.layout.lens_solved
+        return self.lined or bool(self.priors) or any(c >= BASE for c in self.free)
 
     @property
     def lined(self) -> bool:

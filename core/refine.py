@@ -153,7 +153,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     C = camera.position
     a = camera.aspect
     pp = camera.principal_point
-    pp_free = problem.layout.at("principal_point") is not None
+    pp_free = PRINCIPAL_POINT in free
     m = len(P)
     # Equal weights do not change the least-squares solution: skip the row scaling then.
     uniform = problem.uniform
