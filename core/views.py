@@ -36,6 +36,13 @@ SHARED = ("focal", "principal_point", "distortion")
 LOCKABLE = PARAMETERS  # focal, position, rotation, principal_point, distortion
 NOT_CONVERGED = "not_converged"
 BEHIND_CAMERA = "behind_camera"
+_ASTRAY = {
+    envelope.NOT_FINITE: "the joint solve ran off to numbers that are not finite",
+    envelope.CAMERA_TOO_FAR: f"cameras ended more than {envelope.FAR:g} times the pins' extent away from them",
+    envelope.FOCAL_OUT_OF_RANGE: "the focal length is one the pins' spread on the image cannot mean",
+    envelope.CAMERA_ON_PIN: "cameras ended on one of their pinned points, where a pin fits any target",
+    envelope.PINS_COLLAPSED: "every pin of the view would land on nearly one spot of its frame",
+}
 _SMOOTH = 1e-3  # the second difference that weighs as a 1 px residual at smoothing 1 (issue 11)
 
 
@@ -279,48 +286,22 @@ class _Setup:
                 turned += 1
         return (dict(x, q=q) if turned else x), turned
 
-    def astray(self, x, h, active) -> list:
-        """core.envelope's checks on every view at once: a Warning for each way some views left
-        the sane envelope (their indices in `pins`), the joint solve then counting as failed."""
+    def astray(self, x, h, active, rms) -> list:
+        """core.envelope's one envelope (judge) on every view at once: a Warning for each way some
+        views left it (their indices in `pins`; a view under the first check it fails, as
+        envelope.check names one code), the joint solve then counting as failed. Views without a
+        pin that counts are not judged."""
         F, M = self.F, self.M
         P, T = self.P.reshape(F, M, 3), self.T.reshape(F, M, 2)
-        f, C = x["f"], x["C"]
         seen = active.any(axis=1)
-        # views without a pin that counts take their first pin, so no box is empty (they are not judged)
-        used = np.where(seen[:, None], active, np.arange(M)[None, :] == 0)
-        on = used[..., None]
-
-        def box(A, on):  # per view: (the smallest, the largest) of the used rows
-            return np.where(on, A, np.inf).min(axis=1), np.where(on, A, -np.inf).max(axis=1)
-
-        lo, hi = box(P, on)
-        t_lo, t_hi = box(T, on)
-        p_lo, p_hi = box(T + h, on)
-        spread_t = 0.5 * np.hypot(*(t_hi - t_lo).T)
-        spread_p = 0.5 * np.hypot(*(p_hi - p_lo).T)
-        extent = np.linalg.norm(hi - lo, axis=1)
-        distance = np.linalg.norm(C - 0.5 * (hi + lo), axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(spread_t > 0.0, f / spread_t, 1.0)
-        nearest = np.sqrt(np.where(used, ((P - C[:, None, :]) ** 2).sum(axis=2), np.inf).min(axis=1))
-        checks = (
-            (envelope.NOT_FINITE, ~(np.isfinite(f) & np.isfinite(C).all(axis=1)),
-             "the joint solve ran off to numbers that are not finite"),
-            (envelope.CAMERA_TOO_FAR, distance > envelope.FAR * extent,
-             f"cameras ended more than {envelope.FAR:g} times the pins' extent away from them"),
-            (envelope.FOCAL_OUT_OF_RANGE, (ratio > envelope.LONG_LENS) | (ratio < envelope.WIDE_LENS),
-             "the focal length is one the pins' spread on the image cannot mean"),
-            (envelope.CAMERA_ON_PIN, nearest < envelope.ON_PIN * extent,
-             "cameras ended on one of their pinned points, where a pin fits any target"),
-            (envelope.PINS_COLLAPSED, (spread_t > envelope.FEW_PIXELS) & (spread_p < envelope.COLLAPSED * spread_t),
-             "every pin of the view would land on nearly one spot of its frame"),
-        )  # fmt: skip
-        out = []
-        for code, bad, what in checks:
-            views = np.flatnonzero(bad & seen)
+        found = envelope.judge(P, active, T, active, T, h, active, x["f"], x["C"], rms)
+        out, done = [], ~seen
+        for code, bad, _ in found:  # each view under the first check it fails, as a single solve's
+            views = np.flatnonzero(bad & ~done)
+            done = done | bad
             if len(views):
-                out.append(Warning(code, f"{len(views)} view(s) went astray ({what}): the joint solve is not taken",
-                                   tuple(views.tolist())))  # fmt: skip
+                out.append(Warning(code, f"{len(views)} view(s) went astray ({_ASTRAY[code]}): the joint solve is not "
+                                         "taken", tuple(views.tolist())))  # fmt: skip
         return out
 
     def distortion(self, coefficients):
@@ -370,7 +351,7 @@ class _Setup:
         lens = _lens_warning(self, cams[0], cov) if dist is not None else None
         if lens is not None:
             warnings.append(lens)
-        astray = self.astray(x, h, active)
+        astray = self.astray(x, h, active, rms_views)
         warnings += astray
         converged = bool(state["converged"]) and not astray
         if not state["converged"]:

@@ -93,3 +93,38 @@ def test_check_names_what_left_the_envelope(rng):
     rms = math.sqrt(np.mean(np.sum(spot * spot, axis=1)))
     found = envelope.check(problem, cam, spot, rms)
     assert found.code == envelope.PINS_COLLAPSED and len(found.pins) == 3
+
+
+def _views_and_single(views):
+    """The envelope's codes for each view as core.solve_views reports them at the given cameras
+    (no iteration) and as core.envelope.check reports each view alone: one envelope, F = 1 or more."""
+    points, targets, cameras = zip(*views, strict=True)
+    joint = core.solve_views(points, targets, cameras, shared=(), max_iterations=0)
+    found = {i: set() for i in range(len(views))}
+    for w in joint.warnings:
+        if w.code in envelope.CODES:
+            for i in w.pins:
+                found[i].add(w.code)
+    alone = {}
+    for i, (P, T, cam) in enumerate(views):
+        h = cam.project(P) - T
+        bad = envelope.check(make_problem(P, T), cam, h, math.sqrt(float((h * h).sum(axis=1).mean())))
+        alone[i] = set() if bad is None else {bad.code}
+    return found, alone
+
+
+def test_the_joint_solve_and_a_single_solve_share_one_envelope(rng):
+    """Issue 20: views.astray and envelope.check were two statistics (the bounding box's
+    half-diagonal against the rms spread for collapse). Here 19 pins project onto one spot and one
+    36 px from it while the targets spread over a 600 px box: the projections' box is 6% of the
+    targets' (not collapsed by the box), their rms spread 4.5% (collapsed): one verdict now."""
+    cam = core.Camera(1000.0, (640.0, 360.0))
+    depth = np.linspace(5.0, 15.0, 19)
+    P = np.vstack([np.column_stack([np.zeros(19), np.zeros(19), depth]), [[36.0 / 1000.0 * 10.0, 0.0, 10.0]]])
+    T = np.array([640.0, 360.0]) + rng.uniform(-212.0, 212.0, (20, 2))
+    normal_P, normal_cam = random_scene(rng, 12)
+    normal_T = normal_cam.project(normal_P) + rng.normal(0.0, 0.5, (12, 2))
+    far = normal_cam.replace(position=np.asarray(normal_cam.position) * 1e4)
+    found, alone = _views_and_single([(P, T, cam), (normal_P, normal_T, normal_cam), (normal_P, normal_T, far)])
+    assert alone == {0: {envelope.PINS_COLLAPSED}, 1: set(), 2: {envelope.CAMERA_TOO_FAR}}
+    assert found == alone
