@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import quaternion
+from .projection import image_pixels
 
 PROJECTIONS = ("perspective", "orthographic")
 
@@ -77,16 +78,8 @@ class Camera:
 
     def project(self, points) -> np.ndarray:
         """(m, 2) pixel positions of (m, 3) world points (Sec. 3.2, P_f . Q_q . T_t)."""
-        x = self.to_camera(points)
-        if self.orthographic:
-            xy = x[:, :2]
-        else:
-            xy = x[:, :2] / x[:, 2:3]
-            if self.distortion is not None and not self.distortion.identity:
-                xy = self.distortion.apply(xy, self.focal, self.aspect)  # through the lens (core.distortion)
-        u = self.focal * xy[:, 0] + self.principal_point[0]
-        v = self.aspect * self.focal * xy[:, 1] + self.principal_point[1]
-        return np.stack([u, v], axis=1)
+        return image_pixels(self.to_camera(points), self.focal, self.principal_point, self.aspect, self.distortion,
+                            self.orthographic)  # fmt: skip
 
     @property
     def distorted(self) -> bool:

@@ -27,9 +27,10 @@ from .alignment import align_rotation, target_rays
 from .blocks import PRINCIPAL_POINT
 from .camera import Camera, trusted_camera
 from .damped import REAIMED, DenseSystem, Model, Trial, iterate, svd_basis
-from .jacobian import jacobian_orthographic, moment_normal_equations
+from .jacobian import moment_normal_equations
 from .newton import refine_general
 from .problem import Problem
+from .projection import project_points
 from .solution import Solution
 
 _DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
@@ -197,7 +198,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             X = X[:, :3]
             h = X[:, :2] * np.array((f, a * f)) + off
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
-            Js = _orthographic_jacobian(X, rot, f, a, rows_w, free, inv_d)
+            Js = _orthographic_jacobian(P, rot, C, f, pp, a, rows_w, free, inv_d)
             return Trial(float(r @ r), 0, DenseSystem(Js.T @ Js, Js.T @ r, False, basis=svd_basis(Js, r)), h)
         z = X[:, 2]
         behind = 0
@@ -277,13 +278,11 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
 
 
-def _orthographic_jacobian(X, rot, f, a, rows_w, free, inv_d):
-    """The scaled J_s of the orthographic camera (Sec. 3.2 without the perspective division; the
-    distance along the view is not seen, so J_s is rank-deficient: its steps come from its SVD)."""
-    J = jacobian_orthographic(X, np.array(rot).reshape(3, 3), f, a)
-    if PRINCIPAL_POINT in free:
-        J = np.hstack([J, np.tile(np.eye(2), (len(X), 1))])  # d(u, v)/d(cx, cy)
-    J = J[:, list(free)] * inv_d
+def _orthographic_jacobian(P, rot, C, f, pp, a, rows_w, free, inv_d):
+    """The scaled J_s of the orthographic camera (core.projection's; the distance along the view is
+    not seen, so J_s is rank-deficient: its steps come from its SVD)."""
+    J = project_points(P, np.array(rot).reshape(3, 3), C, f, pp, a, orthographic=True, jacobian=True).J
+    J = J.reshape(2 * len(P), -1)[:, list(free)] * inv_d
     if rows_w is not None:
         J *= rows_w[:, None]
     return J

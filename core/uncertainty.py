@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .blocks import BASE, START, width
-from .jacobian import full_jacobian
 from .lines import held_segments, stacked_system, vanishing_rows
 from .priors import prior_rows, roll_of
 from .problem import Problem
@@ -130,12 +129,10 @@ def covariance(camera, problem: Problem) -> tuple | None:
     X = camera.to_camera(Pa)
     if not camera.orthographic and np.any(X[:, 2] <= 0):
         return None
-    if camera.orthographic:
-        J = full_jacobian(X, camera.rotation_matrix, camera.focal, camera.aspect, True, 9)
-    else:  # through the lens, with the distortion's columns (core.residuals)
-        pr = project_points(Pa, camera.rotation_matrix, camera.position, camera.focal, camera.principal_point,
-                            camera.aspect, camera.distortion, jacobian=True)  # fmt: skip
-        J = pr.J.reshape(2 * len(Pa), -1)
+    # through the lens, with the distortion's columns (core.projection)
+    pr = project_points(Pa, camera.rotation_matrix, camera.position, camera.focal, camera.principal_point,
+                        camera.aspect, camera.distortion, jacobian=True, orthographic=camera.orthographic)  # fmt: skip
+    J = pr.J.reshape(2 * len(Pa), -1)
     J = J[:, free]
     rw = np.repeat(wa, 2)
     r = (camera.project(Pa) - Ta).reshape(-1) * rw

@@ -1,0 +1,146 @@
+"""The one projection: world points through a perspective camera (and its lens) or an orthographic
+one, their pixels and the Jacobian over one view's parameters (core.blocks' layout), for every
+residual kind that sees points (core.residuals' point pins, core.edges' edge pins, the joint solve's
+views) and for Camera.project.
+
+A point P is seen at X = R (P - C) in the camera frame. Perspective: normalised at (x, y) =
+(X / Z, Y / Z), distorted to (xd, yd) (core.distortion) and imaged at (f xd + cx, a f yd + cy).
+Orthographic: imaged at (f X + cx, a f Y + cy), f then the scale in pixels per world unit; its
+position columns have no component along the view axis (an orthographic image cannot see the
+distance).
+
+Everything is vectorised over points and over cameras: the rotation, position, focal length and
+principal point may be one value for all points or one per point (a joint solve of many views
+stacks its views' points and repeats each view's camera along them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .blocks import BASE, PRINCIPAL_POINT
+from .jacobian import jacobian as pinhole_jacobian
+from .jacobian import jacobian_orthographic
+
+
+def image_pixels(X, focal, principal_point, aspect=1.0, distortion=None, orthographic=False) -> np.ndarray:
+    """(m, 2) pixels of camera-frame points X (m, 3) (Sec. 3.2's P_f; through the lens when there is one)."""
+    if orthographic:
+        xy = X[:, :2]
+    else:
+        xy = X[:, :2] / X[:, 2:3]
+        if distortion is not None and not distortion.identity:
+            xy = distortion.apply(xy, focal, aspect)  # through the lens (core.distortion)
+    u = focal * xy[:, 0] + principal_point[0]
+    v = aspect * focal * xy[:, 1] + principal_point[1]
+    return np.stack([u, v], axis=1)
+
+
+@dataclass(frozen=True)
+class Projection:
+    """pixels (N, 2); depth (N,) Z in the camera frame (before any clamping); J (N, 2, 9 + K) d(u, v)/d(parameters), or
+    None when not asked for."""
+
+    pixels: np.ndarray
+    depth: np.ndarray
+    J: np.ndarray | None = None
+
+
+def project_points(points, rotation, position, focal, principal_point, aspect=1.0, distortion=None,
+                   jacobian=False, floor=0.0, orthographic=False) -> Projection:  # fmt: skip
+    """The pixels of world `points` (N, 3): rotation (3, 3) or (N, 3, 3) world to camera,
+    position (3,) or (N, 3), focal () or (N,), principal_point (2,) or (N, 2), aspect fy / fx,
+    distortion a core.Distortion or None (perspective only). Perspective depths at or below `floor`
+    are clamped to it before dividing (the caller counts those points as behind the camera)."""
+    P = np.asarray(points, dtype=float)
+    R = np.asarray(rotation, dtype=float)
+    rel = P - np.asarray(position, dtype=float)
+    X = rel @ R.T if R.ndim == 2 else np.einsum("nij,nj->ni", R, rel)  # X = R (P - C)  (Sec. 3.2's T_t, Q_q)
+    depth = X[:, 2]
+    if orthographic:
+        return _orthographic(X, R, focal, principal_point, aspect, jacobian)
+    Z = depth
+    if not float(depth.min(initial=np.inf)) > floor:  # some at or behind the camera: clamped, never divided by
+        Z = np.maximum(Z, floor if floor > 0.0 else 1e-300)
+    iz = 1.0 / Z
+    xy = X[:, :2] * iz[:, None]  # the normalised image point (Sec. 3.2's perspective division)
+    f = np.asarray(focal, dtype=float)
+    fcol = f[:, None] if f.ndim else f
+    scale = np.array([1.0, aspect])
+    lens = distortion is not None and (jacobian or not distortion.identity)
+    Dxy = Dk = Df = None
+    if lens and jacobian:
+        xd, Dxy, Dk, Df = distortion.apply_derivatives(xy, f, aspect)
+    elif lens:
+        xd = distortion.apply(xy, f, aspect)
+    else:
+        xd = xy
+    pixels = xd * scale * fcol + principal_point  # u = f xd + cx, v = a f yd + cy
+    if not jacobian:
+        return Projection(pixels, depth)
+
+    n = len(P)
+    K = len(distortion.names) if distortion is not None else 0
+    J = np.empty((n, 2, BASE + K))
+    if R.ndim == 2 and f.ndim == 0:
+        # one camera: the paper's rows from core.jacobian's factoring (Sec. 3.2)
+        Xc = X if Z is depth else np.column_stack([X[:, :2], Z])
+        if not lens:
+            J[:, :, :7] = pinhole_jacobian(Xc, R, float(f), aspect).reshape(n, 2, 7)
+        else:
+            # d(x, y)/d(C, omega) with f = 1, through the lens, then scaled to pixels (f, a f)
+            rows = pinhole_jacobian(Xc, R, 1.0, 1.0).reshape(n, 2, 7)[:, :, 1:]
+            to_pixels = np.array([[float(f)], [float(f) * aspect]])
+            J[:, :, 1:7] = (Dxy @ rows) * to_pixels
+            J[:, :, 0] = (xd + Df * f) * scale  # d(f xd)/df; NUKE's normalisation moves with f
+            J[:, :, BASE:] = Dk * to_pixels
+    else:
+        _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df)
+    _principal_point_columns(J)
+    return Projection(pixels, depth, J)
+
+
+def _principal_point_columns(J) -> None:
+    """d(u, v)/d(cx, cy) into J: u moves with cx and v with cy, one pixel per pixel."""
+    cx = PRINCIPAL_POINT
+    J[:, :, cx : cx + 2] = 0.0
+    J[:, 0, cx] = 1.0
+    J[:, 1, cx + 1] = 1.0
+
+
+def _orthographic(X, R, focal, principal_point, aspect, jacobian) -> Projection:
+    """The orthographic camera u = s X + cx, v = a s Y + cy (Sec. 3.2 without the perspective
+    division), and its Jacobian over (s, C, omega) (core.jacobian's) and (cx, cy)."""
+    s = float(focal)
+    pixels = X[:, :2] * np.array([s, aspect * s]) + principal_point
+    if not jacobian:
+        return Projection(pixels, X[:, 2])
+    J = np.empty((len(X), 2, BASE))
+    J[:, :, :PRINCIPAL_POINT] = jacobian_orthographic(X, R, s, aspect).reshape(len(X), 2, PRINCIPAL_POINT)
+    _principal_point_columns(J)
+    return Projection(pixels, X[:, 2], J)
+
+
+def _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df) -> None:
+    """The Jacobian's focal, position, rotation and lens columns into J, for per-point cameras."""
+    x, y = xy[:, 0], xy[:, 1]
+    # d(x, y)/dC = -(1/Z) (r_1 - x r_3, r_2 - y r_3), r_i the rows of R (Sec. 3.2, d/dC = -d/dt)
+    R0, R1, R2 = (R[..., i, :] for i in range(3))
+    izc = iz[:, None]
+    J[:, 0, 1:4] = izc * (x[:, None] * R2 - R0)
+    J[:, 1, 1:4] = izc * (y[:, None] * R2 - R1)
+    # d(x, y)/domega = (-x y, 1 + x^2, -y), (-(1 + y^2), x y, x)  (Sec. 3.2, divided by f)
+    xy_ = x * y
+    J[:, 0, 4], J[:, 0, 5], J[:, 0, 6] = -xy_, 1.0 + x * x, -y
+    J[:, 1, 4], J[:, 1, 5], J[:, 1, 6] = -(1.0 + y * y), xy_, x
+    if lens:
+        J[:, :, 1:7] = Dxy @ J[:, :, 1:7]  # through the lens: d xd/d(x, y) . d(x, y)/d(C, omega)
+        J[:, :, BASE:] = Dk * fcol[..., None] if f.ndim else Dk * f
+        J[:, :, 0] = xd + (0.0 if Df is None else Df * fcol)  # d(f xd)/df; NUKE's normalisation moves with f
+    else:
+        J[:, :, 0] = xy  # du/df = x, dv/df = a y (the aspect below)  (Sec. 3.2)
+    J[:, :, 1:7] *= fcol[..., None] if f.ndim else f
+    J[:, 1, :7] *= aspect  # v = a f yd + cy (columns 7-8, not yet written, are the principal point's)
+    J[:, 1, BASE:] *= aspect
