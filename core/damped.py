@@ -15,8 +15,8 @@ A model knows its unknowns and residuals; this module knows how to descend. The 
 - `rows`, `scale`, `largest_weight`: what a cost "zero to the arithmetic" is of (`exact_cost`);
 - `cost_first`: whether the cost alone is cheaper than the cost with the system (then a step
   expected to end the iteration is tried by its cost first);
-- `weak`: whether some unknowns are weakly determined (a lens's coefficients): the converged
-  point is then polished by Gauss-Newton steps while they shrink (`polish`);
+- `weak`: whether some unknowns are weakly determined (a lens's coefficients, many views' small
+  gains adding up): the iteration then settles only on quadratic convergence;
 - `watch(x, x_new, cost, cost_new)`: an optional check on each step taken that ends the iteration
   as stalled (a message) when the model sees it run off.
 
@@ -46,6 +46,7 @@ LAMBDA_LIMIT = 1e30  # beyond this of it no damped step will help
 SETTLED = 1e-8  # a taken step predicted to gain at most this of the cost ends the iteration
 STILL_STEP = 1e-12  # ... and the paper's stop needs the scaled step squared below this as well
 QUADRATIC = 1e-2  # a settled step's square at most this of the one before (ten times shorter) ...
+QUADRATIC_WEAK = 1e-6  # ... where some unknowns are weakly determined: a thousand times shorter ...
 TINY = 1e-20  # ... or at most this per unknown (1e-10 of the focal, of the distance, a radian)
 GTOL = 1e-6  # MINPACK's gtol: the cosine between the residual and every column
 REAIMED = "re-aimed the start camera (points were behind it); "
@@ -53,8 +54,9 @@ REAIMED = "re-aimed the start camera (points were behind it); "
 
 class Trial:
     """The model at one point: cost, pins behind the camera, the scaled linear system (None when
-    not asked for), and what the model keeps of it (residuals, ...). normal: the system a step
-    away, kept by `polish` when the last step is below round-off (for the covariance)."""
+    not asked for), and what the model keeps of it (residuals, ...). normal: the Trial a step
+    before, with its system, when this one was reached by a step tried by its cost alone (for the
+    covariance: a step below round-off away)."""
 
     __slots__ = ("cost", "behind", "system", "data", "normal")
 
@@ -126,6 +128,7 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
     converged = False
     taken = math.inf  # the squared scaled size of the last step taken
     small = TINY * model.unknowns
+    quadratic = QUADRATIC_WEAK if model.weak else QUADRATIC
     cost_first = model.cost_first
     watch = model.watch
     if not free:
@@ -165,14 +168,18 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
                         rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
                         # A step that gained what the linear model predicted, and that was almost
                         # nothing, and ten times shorter than the one before (fast convergence: what
-                        # is left is of second order in it, Sec. 4.1) or below 1e-10 per unknown.
-                        # Where Gauss-Newton converges only linearly (large residuals, a lens's k1
-                        # against k2) a small gain is no sign of the optimum.
+                        # is left is of second order in it, Sec. 4.1; a thousand times where some
+                        # unknowns are weakly determined) or below 1e-10 per unknown. Where
+                        # Gauss-Newton converges only linearly (large residuals, a lens's k1 against
+                        # k2) a small gain is no sign of the optimum: the cost can no longer tell
+                        # the last digits apart, the shrinking steps can.
                         settled = (better and behind_new == behind == 0 and rho > 0.5 and predicted <= SETTLED * cost
-                                   and (ss <= QUADRATIC * taken or ss <= small))  # fmt: skip
+                                   and (ss <= quadratic * taken or ss <= small))  # fmt: skip
                         if better:
                             if watch is not None:
                                 stalled = watch(x, new, cost, cost_new)
+                            if tried.system is None:  # the system a step away (for a covariance)
+                                tried.normal = trial
                             x, trial, taken = new, tried, ss
                         lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)  # Nielsen's update
                         nu = 2.0
@@ -197,48 +204,7 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
     else:
         if not converged:
             message += f"stopped after {iterations} iterations"
-    taken = math.sqrt(taken)
-    if converged and free and trial.behind == 0 and model.weak:
-        x, trial = polish(model, x, trial, taken)
-    return Outcome(x, trial, iterations, converged, message, taken)
-
-
-def polish(model, x, trial, previous, steps=8):
-    """Gauss-Newton steps, (almost) undamped, from a converged point, while each step is at most
-    half the one before (`previous`: the scaled size of the last step taken) and the cost does
-    not rise beyond round-off. Along a weakly determined direction (a lens's k1 against k2)
-    Gauss-Newton converges only linearly, the second-order terms the Gauss-Newton matrix leaves
-    out being of the size of its smallest eigenvalue there; the cost can no longer tell those
-    last digits apart, the shrinking steps can. A step a thousand times smaller than the one
-    before shows quadratic convergence, and one of 1e-10 per unknown (scaled: of the focal, of the
-    distance, a radian) is below anything that matters: either is the last."""
-    floor = 1e-10 * math.sqrt(model.unknowns)
-    if previous <= floor:
-        return x, trial
-    for _ in range(steps):
-        if trial.system is None:
-            trial = model.evaluate(x, True)
-        system = trial.system
-        s = system.solve(1e-14 * max(system.diag_max, 1e-300))
-        if s is None:
-            break
-        size = math.sqrt(float(s @ s))
-        if not size <= 0.5 * previous:
-            break
-        # the last: quadratic convergence, or a step of 1e-10 per unknown (of the focal, the distance, a radian)
-        quadratic = size <= 1e-3 * previous or size <= floor
-        moved = model.step(x, s, not quadratic)
-        if moved is None:
-            break
-        new, tried = moved
-        if not (tried.behind == 0 and tried.cost <= trial.cost * (1.0 + 1e-14)):
-            break
-        if quadratic:
-            tried.normal = trial  # the normal equations a step away, for sigma
-        x, trial, previous = new, tried, size
-        if quadratic:
-            break
-    return x, trial
+    return Outcome(x, trial, iterations, converged, message, math.sqrt(taken))
 
 
 # The linear solvers, chosen by the structure of the problem.

@@ -13,8 +13,6 @@ case: the line then runs along the projected direction.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .blocks import FOCAL, ROTATION, SPAN, width
@@ -159,7 +157,7 @@ def direction_residuals(camera: Camera, dirs, segments, jacobian=True):
                            width(camera.distortion), jacobian)  # fmt: skip
 
 
-# The blocks core.newton stacks after the points' rows.
+# What a refinement holds (core.directions) and the weighted system at a camera (core.uncertainty).
 
 
 def held_segments(problem, camera: Camera):
@@ -181,86 +179,12 @@ def held_segments(problem, camera: Camera):
         return segment_constants(np.asarray(problem.directions[1], dtype=float))
 
 
-def stacked_blocks(problem, f, R, C, pp, aspect, distortion, floor, jacobian, held):
-    """(h (m, 2) the points' residuals, r (2m + 2k + 2j,) every row unweighted, J (rows, 9 + K) or
-    None, how many active points and edge endpoints are at or behind the camera): the point pins'
-    rows (core.residuals), then the edge pins', then the direction pins' (held: their segments
-    with the lens taken out). The points and the edges' endpoints go through one projection, and
-    every block is written into one r and one J."""
-    m = len(problem.points)
-    pr = project_points(_projected(problem), R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
-    n_params = pr.J.shape[2] if jacobian else width(distortion)
-    k2 = 2 * len(problem.edges[0]) if problem.edges else 0
-    j = len(problem.directions[0]) if problem.directions else 0
-    e0, e1 = 2 * m, 2 * m + k2  # the first edge row and the first direction row
-    rows = e1 + 2 * j
-    r = np.empty(rows)
-    J = np.empty((rows, n_params)) if jacobian else None
-    h = pr.pixels[:m] - problem.targets  # F(x) = V_P(x) - H_0 (Sec. 4.2)
-    r[:e0] = h.reshape(-1)
-    if jacobian:
-        J[:e0] = pr.J[:m].reshape(-1, n_params)
-    behind = 0
-    if len(pr.depth) and pr.depth.min() <= floor:  # rare: count the active ones
-        behind = int(np.count_nonzero(pr.depth[:m][problem.active] <= floor))
-        if k2:
-            behind += int(np.count_nonzero(pr.depth[m:][_edge_rows(problem)[2]] <= floor))
-    if k2:
-        n, c, _ = _edge_rows(problem)  # each endpoint's row takes its edge's normal (the chain rule)
-        np.einsum("ij,ij->i", n, pr.pixels[m:], out=r[e0:e1])
-        r[e0:e1] += c
-        if jacobian:
-            np.einsum("ij,ijp->ip", n, pr.J[m:], out=J[e0:e1])
-    if j:
-        rd, Jd = direction_block(problem.directions[0], held, R, f, pp, aspect, n_params, jacobian)
-        r[e1:] = rd.reshape(-1)
-        if jacobian:
-            J[e1:] = Jd.reshape(-1, n_params)
-    return h, r, J, behind
-
-
-def _edge_rows(problem) -> tuple:
-    """(normals (2k, 2), offsets (2k,), active (2k,)) of the edge pins' rows, once per problem."""
-    cached = problem.__dict__.get("_edge_rows")
-    if cached is None:
-        L = _lines_of(problem)
-        on = np.repeat(problem.edges[2] > 0.0, 2)
-        cached = problem.__dict__["_edge_rows"] = (np.repeat(L[:, :2], 2, axis=0), np.repeat(L[:, 2], 2), on)
-    return cached
-
-
-def _projected(problem) -> np.ndarray:
-    """The points and the edge pins' endpoints, stacked once per problem."""
-    cached = problem.__dict__.get("_projected")
-    if cached is None:
-        parts = [problem.points] + ([problem.edges[0].reshape(-1, 3)] if problem.edges else [])
-        cached = problem.__dict__["_projected"] = np.vstack(parts)
-    return cached
-
-
-def _lines_of(problem) -> np.ndarray:
+def edge_lines(problem) -> np.ndarray:
     """The problem's edge pins' unit-normal image lines, computed once per problem."""
     cached = problem.__dict__.get("_edge_lines")
     if cached is None:
         cached = problem.__dict__["_edge_lines"] = image_lines(problem.edges[1])
     return cached
-
-
-def final_residuals(problem, line_r, point_err2) -> tuple:
-    """(edge residuals (k, 2), direction residuals (j, 2), rms) from the line pins' rows at the
-    solved camera (line_r, unweighted, edges first), and the rms over every active pin: points
-    (|residual|^2), edge pins and direction segments (d_1^2 + d_2^2 each)."""
-    k = len(problem.edges[0]) if problem.edges else 0
-    edge_r, direction_r = line_r[: 2 * k].reshape(-1, 2), line_r[2 * k :].reshape(-1, 2)
-    total, count = float(point_err2.sum()), len(point_err2)
-    kinds = zip((edge_r, direction_r), (problem.edges, problem.directions), problem.line_counts, strict=True)
-    for r, pins, n_on in kinds:
-        if pins:
-            if n_on < len(r):  # some left out (weight 0)
-                r = r[pins[2] > 0.0]
-            total += float(np.einsum("ij,ij->", r, r))
-            count += n_on
-    return edge_r, direction_r, math.sqrt(total / count) if count else 0.0
 
 
 def stacked_system(problem, camera: Camera) -> tuple:
@@ -281,7 +205,7 @@ def stacked_system(problem, camera: Camera) -> tuple:
     equations = len(w)
     if problem.edges:
         ends, _, we = problem.edges
-        r, J, depth = edge_block(ends, _lines_of(problem), R, C, f, pp, a, lens)
+        r, J, depth = edge_block(ends, edge_lines(problem), R, C, f, pp, a, lens)
         keep = we > 0.0
         if (depth[keep] <= 0.0).any():
             return None, None, 0

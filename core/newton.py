@@ -5,8 +5,9 @@ The same iteration as core.refine (Sec. 4-6 of the paper made dependable): J dx 
 least-squares sense with Levenberg-Marquardt damping and step acceptance, the rotation integrated
 with the exponential map (Sec. 4.1), the columns weighted by their stiffness (Sec. 5.2) and the
 step taken in the eigenbasis of the scaled normal equations so that a rank-deficient system takes
-the minimum-norm step of Sec. 5.1. The blocks are evaluated by `residual_blocks`: the point pins
-through the lens (core.residuals) now; further kinds of pin stack their rows there.
+the minimum-norm step of Sec. 5.1. The rows are every residual kind's (core.kinds: point pins
+through the lens, edge and direction pins, priors), stacked over one projection; the iteration is
+core.damped's.
 """
 
 from __future__ import annotations
@@ -15,16 +16,14 @@ import math
 
 import numpy as np
 
-from . import lines
+from . import directions, edges, kinds, residuals
 from .alignment import align_rotation, target_rays
 from .blocks import BASE, FOCAL, SPAN
 from .camera import Camera, trusted_camera
 from .damped import REAIMED, DenseSystem, Model, Trial, iterate
 from .distortion import trusted_distortion
-from .priors import prior_rows
 from .problem import Problem
 from .quaternion import exp_map, from_matrix, multiply, normalize, to_matrix
-from .residuals import project_points
 from .solution import Solution
 
 # With line pins the fit can improve without end as the camera backs away with an ever longer lens
@@ -34,17 +33,6 @@ from .solution import Solution
 # distance by 1% or more, alike, and gain less than RUN_GAIN of the cost, end the solve as stalled.
 RUN_STEPS = 10
 RUN_GAIN = 0.01
-
-
-def residual_blocks(problem: Problem, f, R, C, pp, aspect, distortion, floor, jacobian):
-    """(h, J, behind): the point pins' residuals h (m, 2), projected minus target, pixels; J
-    (2m, 9 + K) their Jacobian in core.residuals' layout (None unless asked); how many active
-    pins are at or behind the camera."""
-    pr = project_points(problem.points, R, C, f, pp, aspect, distortion, jacobian=jacobian, floor=floor)
-    h = pr.pixels - problem.targets  # F(x) = V_P(x) - H_0 (Sec. 4.2)
-    behind = int(np.count_nonzero(pr.depth[problem.active] <= floor))
-    J = None if pr.J is None else pr.J.reshape(2 * len(h), pr.J.shape[2])  # (points may be empty)
-    return h, J, behind
 
 
 def refine_general(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12,
@@ -64,10 +52,10 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     C = np.asarray(camera.position, dtype=float)
     pp = np.asarray(camera.principal_point, dtype=float)
     k = np.asarray(dist.coefficients if dist is not None else (), dtype=float)
-    rows_w = problem.row_weights if problem.lined else np.repeat(w, 2)
+    rows_w = kinds.row_weights(problem)
     unit_rows = bool((rows_w == 1.0).all())
-    # Direction pins: their segments with this start's lens taken out, held through the iteration.
-    held = lines.held_segments(problem, camera)
+    # What the kinds hold through the iteration (direction pins: their segments, this start's lens taken out).
+    contexts = kinds.prepare(problem, camera)
     scale = problem.rms_distance(C)
     floor = 1e-9 * scale  # a depth below this counts as behind the camera
     # Column weights (Sec. 5.2): scaled unknowns y = D dx; distortion coefficients as they are.
@@ -86,13 +74,8 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
         line pins (the points', the lines' unweighted))."""
         f, q, C, pp, k = x
         R = to_matrix(q)
-        lens = trusted_distortion(dist, k)
-        if held is None:
-            h, J, behind = residual_blocks(problem, f, R, C, pp, a, lens, floor, linear)
-            r = h.reshape(-1)
-        else:  # with the line pins' rows (core.lines) stacked after the points'
-            h, r, J, behind = lines.stacked_blocks(problem, f, R, C, pp, a, lens, floor, linear, held)
-            h = (h, r[2 * len(h) :])  # the points' residuals, and the lines' (unweighted)
+        view = kinds.View(f, R, C, pp, a, trusted_distortion(dist, k), floor, linear)
+        r, J, behind, parts = kinds.stack(problem, view, contexts)  # every kind's rows (core.kinds)
         if not unit_rows:  # (weights of exactly 1 leave every row as it is)
             r = r * rows_w
         Js = None
@@ -101,12 +84,8 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
             if not unit_rows:
                 Js *= rows_w[:, None]
             Js *= inv_d
-        if problem.priors:  # the priors' rows, in sigmas, weighed like pixels (core.priors)
-            r_p, J_p = prior_rows(problem.priors, f, R, BASE + K, linear)
-            r = np.concatenate([r, r_p])
-            Js = None if Js is None else np.vstack([Js, J_p[:, free] * inv_d])
         system = None if Js is None else DenseSystem(Js.T @ Js, Js.T @ r, True, lambda: (Js, r))
-        return Trial(float(r @ r), behind, system, h)
+        return Trial(float(r @ r), behind, system, parts)
 
     def step(x, s, linear):
         f, q, C, pp, k = x
@@ -144,7 +123,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
 
     # Line pins and something in 3D: watch for the camera running off (RUN_STEPS).
     watch = None
-    if held is not None and len(problem.world_points) > 0 and problem.extent_3d[0] > 0.0:
+    if problem.lined and len(problem.world_points) > 0 and problem.extent_3d[0] > 0.0:
         run = [0]
 
         def watch(x, new, cost, cost_new):
@@ -170,16 +149,16 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     if behind:
         converged = False
         message += f"; {behind} point(s) still behind the camera"
-    if held is not None:
-        h, line_r = h
-    err2 = np.einsum("ij,ij->i", h, h)
+    found = kinds.residuals_of(problem, h) if len(h) > 1 else {residuals.NAME: h[0].reshape(-1, 2)}
+    h = found[residuals.NAME]
     q = tuple(float(c) for c in q)
     result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, tuple(C.tolist()), a, camera.projection,
                             to_matrix(q), trusted_distortion(dist, k))  # fmt: skip
-    if held is None:
+    if not problem.lined:
+        err2 = np.einsum("ij,ij->i", h, h)
         rms = math.sqrt(float(err2[active].mean()))
         return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind,
                         problem=problem)  # fmt: skip
-    edge_r, direction_r, rms = lines.final_residuals(problem, line_r, err2[active])
-    return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem,
-                    edge_residuals=edge_r, direction_residuals=direction_r)  # fmt: skip
+    return Solution(result, kinds.pin_rms(problem, found), iterations, bool(converged), h, message, start_name,
+                    behind=behind, problem=problem, edge_residuals=found.get(edges.NAME, np.zeros((0, 2))),
+                    direction_residuals=found.get(directions.NAME, np.zeros((0, 2))))  # fmt: skip

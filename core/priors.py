@@ -66,6 +66,43 @@ def prior_rows(priors, f, R, n_params, jacobian=True) -> tuple:
     return r, J
 
 
+# The priors as a residual kind (core.kinds): one row per prior, in sigmas (row weight 1).
+
+NAME = "prior"
+EQUATIONS = 1
+
+
+def present(problem) -> bool:
+    return bool(problem.priors)
+
+
+def world(problem) -> np.ndarray:
+    return np.zeros((0, 3))
+
+
+def weights(problem) -> np.ndarray:
+    return np.ones(len(problem.priors))
+
+
+def count(problem) -> int:
+    return len(problem.priors)
+
+
+def prepare(problem, camera):
+    return None
+
+
+def rows(problem, view, pixels, J, depth, context=None) -> tuple:
+    """(r (p,), J (p, width) or None, 0): prior_rows at the view."""
+    r, Jp = prior_rows(problem.priors, view.f, view.R, view.width, view.jacobian)
+    return r, Jp, 0
+
+
+def errors(problem, camera) -> np.ndarray:
+    """(p,) each prior's deviation in its sigmas at `camera` (not pixels: a prior is no pin)."""
+    return np.abs(np.array(list(deviations(problem.priors, camera).values()), dtype=float))
+
+
 def deviations(priors, camera) -> dict:
     """{name: (solved - prior) / sigma} at `camera`."""
     out = {}

@@ -104,6 +104,12 @@ class Problem:
         k, j = self.line_counts if self.lined else (0, 0)
         return 2 * (self.m + k + j)
 
+    @property
+    def residual_rows_all(self) -> int:
+        """The rows of every pin, counted or not (two per point, edge pin and direction segment)."""
+        return 2 * (len(self.points) + (len(self.edges[0]) if self.edges else 0)
+                    + (len(self.directions[0]) if self.directions else 0))  # fmt: skip
+
     @_lazy
     def active_points(self) -> np.ndarray:
         """(m, 3) the points of the pins that count (read only: it may be the points array itself)."""

@@ -14,6 +14,10 @@ NAME = "point"
 EQUATIONS = 2  # per pin: u and v
 
 
+def present(problem) -> bool:
+    return len(problem.points) > 0
+
+
 def world(problem) -> np.ndarray:
     """What the kind needs projected: the pins' points."""
     return problem.points
@@ -27,16 +31,19 @@ def count(problem) -> int:
     return problem.m
 
 
-def rows(problem, pixels, J, depth, floor, out_r, out_J, context=None) -> int:
-    """The pins' rows into out_r (2m,) and out_J (2m, width) from their projection (pixels (m, 2),
-    J (m, 2, width) or None, depth (m,)): F(x) = V_P(x) - H_0 (Sec. 4.2); how many that count are
-    at or behind the camera."""
-    np.subtract(pixels, problem.targets, out=out_r.reshape(-1, 2))
-    if J is not None:
-        out_J[:] = J.reshape(-1, J.shape[2])
-    if len(depth) and depth.min() <= floor:
-        return int(np.count_nonzero(depth[problem.active] <= floor))
-    return 0
+def rows(problem, view, pixels, J, depth, context=None) -> tuple:
+    """(r (2m,), J (2m, width) or None, behind) from the pins' projection (pixels (m, 2), J (m, 2,
+    width) or None, depth (m,)): F(x) = V_P(x) - H_0 (Sec. 4.2), u and v of each pin; how many
+    that count are at or behind the camera."""
+    r = (pixels - problem.targets).reshape(-1)
+    Jr = None if J is None else J.reshape(-1, J.shape[2])
+    floor = view.floor
+    behind = int(np.count_nonzero(depth[problem.active] <= floor)) if len(depth) and depth.min() <= floor else 0
+    return r, Jr, behind
+
+
+def prepare(problem, camera):
+    return None
 
 
 def errors(problem, camera) -> np.ndarray:

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from . import kinds
 from . import lines as line_pins
 from .camera import Camera
 from .diagnostics import OUTLIERS, Warning
@@ -193,10 +194,10 @@ def sound(problem: Problem, inliers, camera: Camera) -> bool:
     if equations <= 0 or not free:
         return bool(equations > 0)
     f, C = camera.focal, np.asarray(camera.position, dtype=float)
-    held = line_pins.held_segments(problem, camera)
     scale = problem.rms_distance(C)
-    _, _, J, _ = line_pins.stacked_blocks(problem, f, camera.rotation_matrix, C, camera.principal_point,
-                                          camera.aspect, camera.distortion, 1e-9 * scale, True, held)  # fmt: skip
+    view = kinds.View(f, camera.rotation_matrix, C, camera.principal_point, camera.aspect, camera.distortion,
+                      1e-9 * scale, True)  # fmt: skip
+    J = kinds.stack(problem, view, kinds.prepare(problem, camera))[1][: problem.residual_rows_all]
     if not np.isfinite(J).all():
         return False
     # Columns as core.newton scales them: focal and principal point relative to f, position to the distance.

@@ -595,7 +595,7 @@ def _iterate(setup: _Setup, x, weights) -> dict:
 
     n_pins = int(np.count_nonzero(weights > 0.0))
     extent = float(np.abs(setup.T).max()) + float(np.median(setup.f0))
-    # weak: many views' small gains add up; the converged point is polished (core.damped.polish)
+    # weak: many views' small gains add up (a shared lens's k1 against k2): settled on quadratic convergence
     model = Model(evaluate, step, reaim, 2 * n_pins, extent, float(weights.max()), unknowns=F * b + k, weak=True)
     out = iterate(model, x, setup.max_iterations, setup.tolerance, b + k > 0)
     ev, message, converged = out.trial.data, out.message, out.converged
@@ -615,7 +615,7 @@ def _shared_covariance(setup: _Setup, state, weights):
         return None
     ev = state["eval"]
     if "D" not in ev:
-        # the normal equations of the last polishing step's start (a step below round-off away) or fresh ones
+        # the normal equations a step before the last (a step below round-off away, core.damped) or fresh ones
         ev = state["normal"] or _evaluate(setup, state["x"], weights, True)
     try:
         cov = np.linalg.inv(schur_complement(ev["D"], ev["W"], ev["Hss"], ev["E1"], ev["E2"]))
