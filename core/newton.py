@@ -149,7 +149,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     if behind:
         converged = False
         message += f"; {behind} point(s) still behind the camera"
-    found = kinds.residuals_of(problem, h) if len(h) > 1 else {residuals.NAME: h[0].reshape(-1, 2)}
+    found = kinds.residuals_of(problem, h)
     h = found[residuals.NAME]
     q = tuple(float(c) for c in q)
     result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, tuple(C.tolist()), a, camera.projection,
