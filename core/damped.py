@@ -20,10 +20,11 @@ A model knows its unknowns and residuals; this module knows how to descend. The 
 - `watch(x, x_new, cost, cost_new)`: an optional check on each step taken that ends the iteration
   as stalled (a message) when the model sees it run off.
 
-One acceptance rule: a step is taken when it leaves fewer pins behind, or as many and a lower cost
-(or the cost no longer changes: the paper's stop). One stopping rule: converged when the cost no
-longer changes (Sec. 6 step 6) and the step is small, when a step gained what the linear model
-predicted and that was almost nothing (`settled`), or at a cost zero to the arithmetic; when no
+One acceptance rule: a step is taken when it leaves fewer pins behind, or as many and a lower cost,
+or when the cost no longer changes and the step is below anything that matters (the paper's stop).
+One stopping rule: converged when the cost no longer changes (Sec. 6 step 6) and the step is small,
+when a step gained what the linear model predicted and that was almost nothing and it converged
+fast (`settled`), or at a cost zero to the arithmetic; when no
 damped step helps, converged at a stationary point (MINPACK's gtol). One damping: Nielsen's update
 (H. B. Nielsen, "Damping parameter in Marquardt's method", IMM-REP-1999-05), starting at 1e-8 of
 A's largest diagonal entry (the paper's undamped Newton step, damped only when it fails).
@@ -175,8 +176,11 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
                         # the last digits apart, the shrinking steps can.
                         settled = (better and behind_new == behind == 0 and rho > 0.5 and predicted <= SETTLED * cost
                                    and (ss <= quadratic * taken or ss <= small))  # fmt: skip
-                        if better:
-                            if watch is not None:
+                        # A step the cost cannot tell from none (still) is taken too: it is below
+                        # anything that matters, and the linear model is sharper than the cost's
+                        # round-off there (along a weakly determined direction, the last digits).
+                        if better or still:
+                            if watch is not None and better:
                                 stalled = watch(x, new, cost, cost_new)
                             if tried.system is None:  # the system a step away (for a covariance)
                                 tried.normal = trial
