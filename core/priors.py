@@ -66,6 +66,54 @@ def prior_rows(priors, f, R, n_params, jacobian=True) -> tuple:
     return r, J
 
 
+def joint_rows(setup, x, R, jacobian: bool):
+    """The priors' cost and, with `jacobian`, functions adding their rows to the normal equations
+    (core.priors: r = (parameter - value) / sigma, weighed like a pixel; the roll's derivative from
+    d r_13 = omega_y r_33 - omega_z r_23 under R <- (I + [omega]x) R, Sec. 3.1)."""
+    cost, adders = 0.0, []
+    own, shared = setup.own, setup.shared
+    for name, (value, sd) in setup.priors.items():
+        if name == "focal":
+            if shared.at("focal") is not None:  # one lens: one residual on the shared focal
+                j = shared.at("focal")
+                r = (float(x["f"][0]) - value) / sd
+                cost += r * r
+                d = setup.inv_shared[j] / sd
+
+                def add(D, gv, Hss, gs, j=j, r=r, d=d):
+                    Hss[j, j] += d * d
+                    gs[j] += r * d
+            else:  # each view's own focal (held when locked: its rows carry no derivative)
+                r = (x["f"] - value) / sd
+                cost += float(r @ r)
+                j = own.at("focal")
+                if j is None:
+                    continue
+                d = setup.inv_view[:, j] / sd
+
+                def add(D, gv, Hss, gs, j=j, r=r, d=d):
+                    D[:, j, j] += d * d
+                    gv[:, j] += r * d
+        else:  # roll, of each view: asin(r_13)
+            s13 = np.clip(R[:, 0, 2], -1.0, 1.0)
+            r = (np.arcsin(s13) - value) / sd
+            cost += float(r @ r)
+            o = own.at("rotation")
+            if o is None:
+                continue
+            c = np.maximum(np.sqrt(1.0 - s13 * s13), 1e-12)
+            row = np.zeros((setup.F, 3))
+            row[:, 1] = R[:, 2, 2] / (c * sd)
+            row[:, 2] = -R[:, 1, 2] / (c * sd)
+            row *= setup.inv_view[:, o : o + 3]
+
+            def add(D, gv, Hss, gs, o=o, r=r, row=row):
+                D[:, o : o + 3, o : o + 3] += row[:, :, None] * row[:, None, :]
+                gv[:, o : o + 3] += r[:, None] * row
+        adders.append(add)
+    return cost, adders
+
+
 # The priors as a residual kind (core.kinds): one row per prior, in sigmas (row weight 1).
 
 NAME = "prior"

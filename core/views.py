@@ -26,9 +26,11 @@ from .camera import Camera, trusted_camera
 from .damped import ArrowheadSystem, Model, Trial, iterate
 from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning, corner_bend, unconstrained_lens
 from .distortion import trusted_distortion
-from .priors import DISAGREES, check_priors, deviations
+from .priors import DISAGREES, check_priors, deviations, joint_rows
 from .problem import PARAMETERS, check_arrays, check_stiffness
 from .residuals import project_points
+from .smoothing import UNIT as SMOOTH_UNIT
+from .smoothing import rows as smoothing_rows
 from .solver import solve
 from .uncertainty import misfit_scale, small_sample
 
@@ -43,7 +45,6 @@ _ASTRAY = {
     envelope.CAMERA_ON_PIN: "cameras ended on one of their pinned points, where a pin fits any target",
     envelope.PINS_COLLAPSED: "every pin of the view would land on nearly one spot of its frame",
 }
-_SMOOTH = 1e-3  # the second difference that weighs as a 1 px residual at smoothing 1 (issue 11)
 
 
 @dataclass(frozen=True)
@@ -243,9 +244,9 @@ class _Setup:
         # smoothing of frames (issue 11's units): rows on the second differences at views 1 .. F - 2
         s, sf = float(smoothing), float(focal_smoothing)
         self.smooth = F >= 3 and (s > 0.0 or (sf > 0.0 and self.own.at("focal") is not None))
-        self.k_position = s / (_SMOOTH * self.distance[1:-1])
-        self.k_rotation = s / _SMOOTH
-        self.k_focal = sf / (_SMOOTH * self.f0[1:-1])
+        self.k_position = s / (SMOOTH_UNIT * self.distance[1:-1])
+        self.k_rotation = s / SMOOTH_UNIT
+        self.k_focal = sf / (SMOOTH_UNIT * self.f0[1:-1])
         self.smooth_position = s > 0.0
         self.smooth_focal = sf > 0.0 and not self.focal_shared and focal_free
 
@@ -370,25 +371,6 @@ class _Setup:
         return 2 * int(np.count_nonzero(weights > 0.0)) - self.F * self.b - self.k
 
 
-def _skew(v):
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
-
-
-def _left_jacobian_inverse(phi):
-    """(n, 3, 3) J_l^-1(phi) of SO(3): log(exp(a) exp(phi)) = phi + J_l^-1(phi) a + O(a^2)
-    (Barfoot, "State Estimation for Robotics", Sec. 7.1.5); J_r^-1(phi) is its transpose."""
-    theta = np.sqrt((phi * phi).sum(axis=1))
-    small = theta < 1e-4
-    t = np.where(small, 1.0, theta)
-    c = np.where(small, 1.0 / 12.0 + theta * theta / 720.0, 1.0 / (t * t) - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t)))
-    S = _skew(phi)
-    return np.eye(3) - 0.5 * S + c[:, None, None] * (S @ S)
-
-
 # The joint iteration.
 
 
@@ -407,10 +389,10 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     r = h * wf[:, None]
     cost = float((r * r).sum())
     behind = int(np.count_nonzero((pr.depth <= setup.floor) & (wf > 0.0)))
-    smooth = _smoothing(setup, x, jacobian) if setup.smooth else None
+    smooth = smoothing_rows(setup, x, jacobian) if setup.smooth else None
     if smooth is not None:
         cost += smooth[0]
-    prior = _prior_rows(setup, x, R, jacobian) if setup.priors else None
+    prior = joint_rows(setup, x, R, jacobian) if setup.priors else None
     if prior is not None:
         cost += prior[0]
     out = dict(cost=cost, behind=behind, h=h)
@@ -447,100 +429,6 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
             rows(D, gv, Hss, gs)
     out.update(D=D, W=W, Hss=Hss, gv=gv, gs=gs, E1=E1, E2=E2)
     return out
-
-
-def _prior_rows(setup: _Setup, x, R, jacobian: bool):
-    """The priors' cost and, with `jacobian`, functions adding their rows to the normal equations
-    (core.priors: r = (parameter - value) / sigma, weighed like a pixel; the roll's derivative from
-    d r_13 = omega_y r_33 - omega_z r_23 under R <- (I + [omega]x) R, Sec. 3.1)."""
-    cost, adders = 0.0, []
-    own, shared = setup.own, setup.shared
-    for name, (value, sd) in setup.priors.items():
-        if name == "focal":
-            if shared.at("focal") is not None:  # one lens: one residual on the shared focal
-                j = shared.at("focal")
-                r = (float(x["f"][0]) - value) / sd
-                cost += r * r
-                d = setup.inv_shared[j] / sd
-
-                def add(D, gv, Hss, gs, j=j, r=r, d=d):
-                    Hss[j, j] += d * d
-                    gs[j] += r * d
-            else:  # each view's own focal (held when locked: its rows carry no derivative)
-                r = (x["f"] - value) / sd
-                cost += float(r @ r)
-                j = own.at("focal")
-                if j is None:
-                    continue
-                d = setup.inv_view[:, j] / sd
-
-                def add(D, gv, Hss, gs, j=j, r=r, d=d):
-                    D[:, j, j] += d * d
-                    gv[:, j] += r * d
-        else:  # roll, of each view: asin(r_13)
-            s13 = np.clip(R[:, 0, 2], -1.0, 1.0)
-            r = (np.arcsin(s13) - value) / sd
-            cost += float(r @ r)
-            o = own.at("rotation")
-            if o is None:
-                continue
-            c = np.maximum(np.sqrt(1.0 - s13 * s13), 1e-12)
-            row = np.zeros((setup.F, 3))
-            row[:, 1] = R[:, 2, 2] / (c * sd)
-            row[:, 2] = -R[:, 1, 2] / (c * sd)
-            row *= setup.inv_view[:, o : o + 3]
-
-            def add(D, gv, Hss, gs, o=o, r=r, row=row):
-                D[:, o : o + 3, o : o + 3] += row[:, :, None] * row[:, None, :]
-                gv[:, o : o + 3] += r[:, None] * row
-        adders.append(add)
-    return cost, adders
-
-
-def _smoothing(setup: _Setup, x, jacobian: bool):
-    """The smoothing cost and, with `jacobian`, its rows: (cost, (Ja, Jb, Jc, e)), e (F - 2, 7) the
-    second differences at views 1 .. F - 2 (position 3, rotation 3, focal 1, in issue 11's units)
-    and Ja, Jb, Jc (F - 2, 7, b) their derivatives over views i - 1, i, i + 1 (scaled columns)."""
-    C, q, f = x["C"], x["q"], x["f"]
-    n = setup.F - 2
-    e = np.zeros((n, 7))
-    if setup.smooth_position:
-        e[:, :3] = setup.k_position[:, None] * (C[:-2] - 2.0 * C[1:-1] + C[2:])
-        # phi_j = log(R_{j+1} R_j^T), the turn from view j to j + 1; d2 rotation = phi_i - phi_{i-1}
-        phi = quaternion.log_stacks(quaternion.multiply_stacks(q[1:], q[:-1] * np.array([1.0, -1.0, -1.0, -1.0])))
-        e[:, 3:6] = setup.k_rotation * (phi[1:] - phi[:-1])
-    if setup.smooth_focal:
-        e[:, 6] = setup.k_focal * (f[:-2] - 2.0 * f[1:-1] + f[2:])
-    cost = float((e * e).sum())
-    if not jacobian:
-        return cost, None
-    b = setup.b
-    own = setup.own
-    Ja, Jb, Jc = (np.zeros((n, 7, b)) for _ in range(3))
-    inv = setup.inv_view
-    if setup.smooth_position:
-        if own.at("position") is not None:
-            for a in range(3):  # a loop over the three axes, not over views
-                j = own.at("position") + a
-                Ja[:, a, j] = setup.k_position * inv[:-2, j]
-                Jb[:, a, j] = -2.0 * setup.k_position * inv[1:-1, j]
-                Jc[:, a, j] = setup.k_position * inv[2:, j]
-        if own.at("rotation") is not None:
-            # log(exp(a) D exp(-c)) = phi + J_l^-1 a - J_r^-1 c: view j + 1 turns D_j on the left, view j on the right
-            L = _left_jacobian_inverse(phi)
-            Lt = np.swapaxes(L, 1, 2)
-            j = own.at("rotation")
-            kr = setup.k_rotation
-            # e_i = phi_i - phi_{i-1}; phi_i depends on views i (right) and i + 1 (left)
-            Jc[:, 3:6, j : j + 3] = kr * L[1:] * inv[2:, None, j : j + 3]
-            Jb[:, 3:6, j : j + 3] = -kr * (Lt[1:] + L[:-1]) * inv[1:-1, None, j : j + 3]
-            Ja[:, 3:6, j : j + 3] = kr * Lt[:-1] * inv[:-2, None, j : j + 3]
-    if setup.smooth_focal:
-        j = own.at("focal")
-        Ja[:, 6, j] = setup.k_focal * inv[:-2, j]
-        Jb[:, 6, j] = -2.0 * setup.k_focal * inv[1:-1, j]
-        Jc[:, 6, j] = setup.k_focal * inv[2:, j]
-    return cost, (Ja, Jb, Jc, e)
 
 
 def _step(setup: _Setup, x, y_view, y_shared):
