@@ -276,10 +276,10 @@ def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_p
                                  distortion_names, edges, directions, edge_weights, direction_weights)  # fmt: skip
         return dataclasses.replace(problem, priors=check_priors(priors)) if priors else problem
     P, T, w = check_arrays(points, targets, weights)
-    locked = _check_lock(lock)
+    locked = check_lock(lock)
     if not solve_principal_point:
         locked.add("principal_point")
-    columns = _check_distortion(solve_distortion, distortion_names)
+    columns = check_distortion(solve_distortion, distortion_names)
     problem = Problem(P, T, w, frozenset(locked), check_stiffness(stiffness), columns, priors=check_priors(priors))
     if weights is None:  # known without looking: every pin counts, with weight 1
         problem.__dict__.update(uniform=True, largest_weight=1.0, m=len(P))
@@ -298,10 +298,10 @@ def _lined_problem(points, targets, weights, lock, stiffness, solve_principal_po
     D = () if directions is None else _line_pins(directions, direction_weights, "directions", (3,))
     if not ((w > 0).any() or (E and (E[2] > 0).any()) or (D and (D[2] > 0).any())):
         raise ValueError("nothing counts: at least one point, edge or direction pin must have a weight above 0")
-    locked = _check_lock(lock)
+    locked = check_lock(lock)
     if not solve_principal_point:
         locked.add("principal_point")
-    columns = _check_distortion(solve_distortion, distortion_names)
+    columns = check_distortion(solve_distortion, distortion_names)
     return Problem(P, T, w, frozenset(locked), check_stiffness(stiffness), columns, E, D)
 
 
@@ -379,21 +379,21 @@ def _as_array(value, name, n):
     return arr
 
 
-def _check_distortion(solve_distortion, names) -> tuple:
+def check_distortion(solve_distortion, names) -> tuple:
     if isinstance(solve_distortion, str):
         solve_distortion = (solve_distortion,)
     wanted = tuple(solve_distortion or ())
     if not wanted:
         return ()
     if not names:
-        raise ValueError("solve_distortion needs a camera with a lens distortion (core.Camera(distortion=...))")
+        raise ValueError("solve_distortion needs a camera with a lens distortion model (core.Camera(distortion=...))")
     unknown = [k for k in wanted if k not in names]
     if unknown:
         raise ValueError(f"solve_distortion takes coefficients of the camera's model {tuple(names)}, got {unknown}")
     return tuple(sorted({names.index(k) for k in wanted}))
 
 
-def _check_lock(lock):
+def check_lock(lock):
     if isinstance(lock, str):
         lock = (lock,)
     locked = set(lock)

@@ -27,7 +27,7 @@ from .damped import ArrowheadSystem, Model, Trial, iterate
 from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning, corner_bend, unconstrained_lens
 from .distortion import trusted_distortion
 from .priors import DISAGREES, check_priors, deviations, joint_rows
-from .problem import PARAMETERS, check_arrays, check_stiffness
+from .problem import PARAMETERS, check_arrays, check_distortion, check_lock, check_stiffness
 from .residuals import project_points
 from .smoothing import UNIT as SMOOTH_UNIT
 from .smoothing import rows as smoothing_rows
@@ -165,16 +165,11 @@ class _Setup:
         shared = {shared} if isinstance(shared, str) else set(shared)
         if shared - set(SHARED):
             raise ValueError(f"shared takes {SHARED}, got {sorted(shared - set(SHARED))}")
-        locked = {lock} if isinstance(lock, str) else set(lock)
-        if locked - set(LOCKABLE):
-            raise ValueError(f"lock takes {LOCKABLE}, got {sorted(locked - set(LOCKABLE))}")
-        names = (solve_distortion,) if isinstance(solve_distortion, str) else tuple(solve_distortion)
-        if names and dist is None:
-            raise ValueError("solve_distortion needs the cameras' distortion model (Camera(distortion=...))")
-        if dist is not None and set(names) - set(dist.names):
-            raise ValueError(f"the {dist.model} model has {dist.names}, got {sorted(set(names) - set(dist.names))}")
+        locked = check_lock(lock)  # core.problem's checks, one wording for one solve and many
+        coefficients = check_distortion(solve_distortion, dist.names if dist is not None else ())
         if "distortion" in locked:
-            names = ()
+            coefficients = ()
+        names = tuple(dist.names[i] for i in coefficients)
         if dist is not None and not names and not all(dist.same_lens(c.distortion, first.aspect) for c in cameras):
             raise ValueError("the views' distortion differs: one lens has one distortion (solve or set it)")
         self.stiff = check_stiffness(stiffness)
@@ -214,7 +209,6 @@ class _Setup:
         own += ["focal"] if focal_free and not self.focal_shared else []
         own += ["principal_point"] if pp_free and not self.pp_shared else []
         lens = (["focal"] if self.focal_shared else []) + (["principal_point"] if self.pp_shared else [])
-        coefficients = [dist.names.index(n) for n in names] if dist is not None else []
         self.own = Layout(sum((COLUMNS[n] for n in own), ()))
         self.shared = Layout(sum((COLUMNS[n] for n in lens), ()) + tuple(coefficient_column(i) for i in coefficients))
         self.view_cols, self.shared_cols = list(self.own.columns), list(self.shared.columns)
