@@ -1,8 +1,9 @@
 """Through-the-lens solving, the public entry point: core.solve checks its arguments into a
 Problem and hands it to the restart policy (core.restart) or to RANSAC (core.robust).
 
-Import graph (one way): problem, camera, quaternion, jacobian, alignment, initialize ->
-diagnostics, uncertainty -> solution -> newton -> refine -> start -> restart -> robust -> solver.
+Import graph (one way): blocks, quaternion, jacobian -> projection -> camera, problem, lines, the
+residual kinds (residuals, edges, directions, priors) -> kinds, damped -> diagnostics, uncertainty ->
+solution -> newton -> refine -> start -> restart -> robust -> solver.
 """
 
 from __future__ import annotations
