@@ -60,10 +60,6 @@ class Layout:
         self.coefficients = tuple(c - BASE for c in self.columns if c >= BASE)  # in the order of the unknowns
         self.coefficient_at = tuple(j for j, c in enumerate(self.columns) if c >= BASE)
 
-    @classmethod
-    def of(cls, names, coefficients=()) -> Layout:
-        return cls(parameter_columns(names, coefficients))
-
     def __len__(self) -> int:
         return len(self.columns)
 
@@ -80,8 +76,3 @@ class Layout:
         """values[name] of each unknown's parameter, in the order of the unknowns (any value: a
         number, an array per view)."""
         return [values[_NAME.get(c, "distortion")] for c in self.columns]
-
-    @property
-    def lens_solved(self) -> bool:
-        """Are some distortion coefficients among the unknowns."""
-        return bool(self.coefficients)

@@ -67,14 +67,13 @@ class Trial:
 
 @dataclass
 class Outcome:
-    """x, its Trial, iterations, converged, message (for people), the scaled size of the last step taken."""
+    """x, its Trial, iterations, converged, message (for people)."""
 
     x: object
     trial: Trial
     iterations: int
     converged: bool
     message: str
-    taken: float = math.inf
 
 
 class Model:
@@ -94,12 +93,6 @@ def exact_cost(rows: int, scale: float, largest_weight: float) -> float:
     """A cost this small is zero to the arithmetic: `rows` residuals of pixels of size `scale`
     (focal plus the targets' extent) carry ~1e-13 relative round-off, times the largest weight."""
     return rows * (1e-13 * scale * largest_weight) ** 2
-
-
-def predicted_drop(s, g, lam) -> float:
-    """The linear model's drop of the cost for the damped step s = -(A + lam I)^-1 g:
-    -(2 g.s + s.A.s) = lam s.s - g.s (positive for a descent step)."""
-    return lam * float(s @ s) - float(g @ s)
 
 
 def stationary(g, diagonal, cost, behind, exact) -> tuple:
@@ -154,7 +147,8 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
             moved = None
             if s is not None:
                 ss = float(s @ s)
-                predicted = lam * ss - float(g @ s)  # predicted_drop
+                # the linear model's drop of the cost for s = -(A + lam I)^-1 g: -(2 g.s + s.A.s) = lam s.s - g.s
+                predicted = lam * ss - float(g @ s)
                 if isfinite(predicted):
                     last = cost_first and 0.0 < predicted <= SETTLED * cost
                     moved = step(x, s, not last)
@@ -208,7 +202,7 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
     else:
         if not converged:
             message += f"stopped after {iterations} iterations"
-    return Outcome(x, trial, iterations, converged, message, math.sqrt(taken))
+    return Outcome(x, trial, iterations, converged, message)
 
 
 # The linear solvers, chosen by the structure of the problem.
