@@ -24,8 +24,8 @@ One acceptance rule: a step is taken when it leaves fewer pins behind, or as man
 or when the cost no longer changes and the step is below anything that matters (the paper's stop).
 One stopping rule: converged when the cost no longer changes (Sec. 6 step 6) and the step is small,
 when a step gained what the linear model predicted and that was almost nothing and it converged
-fast (`settled`), or at a cost zero to the arithmetic; when no
-damped step helps, converged at a stationary point (MINPACK's gtol). One damping: Nielsen's update
+fast (`settled`), or at a cost zero to the arithmetic; when no damped step helps, converged at a
+stationary point (MINPACK's gtol). One damping: Nielsen's update
 (H. B. Nielsen, "Damping parameter in Marquardt's method", IMM-REP-1999-05), starting at 1e-8 of
 A's largest diagonal entry (the paper's undamped Newton step, damped only when it fails).
 """
