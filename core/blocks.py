@@ -24,6 +24,8 @@ BASE = 9  # columns before the distortion coefficients
 COLUMNS = {name: tuple(range(START[name], START[name] + SIZE[name])) for name in START}
 _NAME = {c: name for name, cs in COLUMNS.items() for c in cs}
 SPAN = {name: slice(START[name], START[name] + SIZE[name]) for name in START}
+PAPER = 7  # the paper's columns (Sec. 3.2) come first: focal, position, rotation
+POSE_COLUMNS = slice(START["position"], START["rotation"] + SIZE["rotation"])  # position and rotation, together
 FOCAL, POSITION, ROTATION, PRINCIPAL_POINT = (START[n] for n in ("focal", "position", "rotation", "principal_point"))
 
 

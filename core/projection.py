@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .blocks import BASE, PRINCIPAL_POINT
+from .blocks import BASE, FOCAL, PAPER, POSE_COLUMNS, POSITION, PRINCIPAL_POINT, ROTATION
 from .jacobian import jacobian as pinhole_jacobian
 from .jacobian import jacobian_orthographic
 
@@ -88,13 +88,13 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
         # one camera: the paper's rows from core.jacobian's factoring (Sec. 3.2)
         Xc = X if Z is depth else np.column_stack([X[:, :2], Z])
         if not lens:
-            J[:, :, :7] = pinhole_jacobian(Xc, R, float(f), aspect).reshape(n, 2, 7)
+            J[:, :, :PAPER] = pinhole_jacobian(Xc, R, float(f), aspect).reshape(n, 2, PAPER)
         else:
             # d(x, y)/d(C, omega) with f = 1, through the lens, then scaled to pixels (f, a f)
             rows = pinhole_jacobian(Xc, R, 1.0, 1.0).reshape(n, 2, 7)[:, :, 1:]
             to_pixels = np.array([[float(f)], [float(f) * aspect]])
-            J[:, :, 1:7] = (Dxy @ rows) * to_pixels
-            J[:, :, 0] = (xd + Df * f) * scale  # d(f xd)/df; NUKE's normalisation moves with f
+            J[:, :, POSE_COLUMNS] = (Dxy @ rows) * to_pixels
+            J[:, :, FOCAL] = (xd + Df * f) * scale  # d(f xd)/df; NUKE's normalisation moves with f
             J[:, :, BASE:] = Dk * to_pixels
     else:
         _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df)
@@ -118,29 +118,30 @@ def _orthographic(X, R, focal, principal_point, aspect, jacobian) -> Projection:
     if not jacobian:
         return Projection(pixels, X[:, 2])
     J = np.empty((len(X), 2, BASE))
-    J[:, :, :PRINCIPAL_POINT] = jacobian_orthographic(X, R, s, aspect).reshape(len(X), 2, PRINCIPAL_POINT)
+    J[:, :, :PAPER] = jacobian_orthographic(X, R, s, aspect).reshape(len(X), 2, PAPER)
     _principal_point_columns(J)
     return Projection(pixels, X[:, 2], J)
 
 
 def _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df) -> None:
     """The Jacobian's focal, position, rotation and lens columns into J, for per-point cameras."""
+    c, o = POSITION, ROTATION
     x, y = xy[:, 0], xy[:, 1]
     # d(x, y)/dC = -(1/Z) (r_1 - x r_3, r_2 - y r_3), r_i the rows of R (Sec. 3.2, d/dC = -d/dt)
     R0, R1, R2 = (R[..., i, :] for i in range(3))
     izc = iz[:, None]
-    J[:, 0, 1:4] = izc * (x[:, None] * R2 - R0)
-    J[:, 1, 1:4] = izc * (y[:, None] * R2 - R1)
+    J[:, 0, c : c + 3] = izc * (x[:, None] * R2 - R0)
+    J[:, 1, c : c + 3] = izc * (y[:, None] * R2 - R1)
     # d(x, y)/domega = (-x y, 1 + x^2, -y), (-(1 + y^2), x y, x)  (Sec. 3.2, divided by f)
     xy_ = x * y
-    J[:, 0, 4], J[:, 0, 5], J[:, 0, 6] = -xy_, 1.0 + x * x, -y
-    J[:, 1, 4], J[:, 1, 5], J[:, 1, 6] = -(1.0 + y * y), xy_, x
+    J[:, 0, o], J[:, 0, o + 1], J[:, 0, o + 2] = -xy_, 1.0 + x * x, -y
+    J[:, 1, o], J[:, 1, o + 1], J[:, 1, o + 2] = -(1.0 + y * y), xy_, x
     if lens:
-        J[:, :, 1:7] = Dxy @ J[:, :, 1:7]  # through the lens: d xd/d(x, y) . d(x, y)/d(C, omega)
+        J[:, :, POSE_COLUMNS] = Dxy @ J[:, :, POSE_COLUMNS]  # through the lens: d xd/d(x, y) . d(x, y)/d(C, omega)
         J[:, :, BASE:] = Dk * fcol[..., None] if f.ndim else Dk * f
-        J[:, :, 0] = xd + (0.0 if Df is None else Df * fcol)  # d(f xd)/df; NUKE's normalisation moves with f
+        J[:, :, FOCAL] = xd + (0.0 if Df is None else Df * fcol)  # d(f xd)/df; NUKE's normalisation moves with f
     else:
-        J[:, :, 0] = xy  # du/df = x, dv/df = a y (the aspect below)  (Sec. 3.2)
-    J[:, :, 1:7] *= fcol[..., None] if f.ndim else f
-    J[:, 1, :7] *= aspect  # v = a f yd + cy (columns 7-8, not yet written, are the principal point's)
+        J[:, :, FOCAL] = xy  # du/df = x, dv/df = a y (the aspect below)  (Sec. 3.2)
+    J[:, :, POSE_COLUMNS] *= fcol[..., None] if f.ndim else f
+    J[:, 1, :PAPER] *= aspect  # v = a f yd + cy (the principal point's columns are not yet written)
     J[:, 1, BASE:] *= aspect
