@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .arrowhead import solve_arrowhead
+from .gufuncs import cholesky_solve
 from .gufuncs import eigh as _eigh
 from .gufuncs import solve as _solve
 
@@ -239,7 +240,8 @@ class DenseSystem:
         if self.quick:
             self.quick = False  # the next step of this system (this one failed) from the eigenbasis
             try:
-                s = _solve(self.A + lam * _EYE[n], g)
+                # from 8 unknowns up OpenBLAS threads LAPACK's solve: one Cholesky without it (core.gufuncs)
+                s = (cholesky_solve if n >= 8 else _solve)(self.A + lam * _EYE[n], g)
                 return np.negative(s, out=s)
             except np.linalg.LinAlgError:
                 pass
