@@ -14,7 +14,6 @@ det = getattr(_LINALG, "det", None) or np.linalg.det
 cholesky = getattr(_LINALG, "cholesky_lo", None) or np.linalg.cholesky  # lower L, A = L L^T
 
 _BORDERED: dict = {}
-_QUIET = np.errstate(invalid="ignore")
 
 
 def cholesky_solve(A, g) -> np.ndarray:
@@ -33,6 +32,6 @@ def cholesky_solve(A, g) -> np.ndarray:
         _BORDERED[n] = B
     B = B.copy()
     B[:n, :n] = A
-    with _QUIET:
+    with np.errstate(invalid="ignore"):
         W = cholesky(B)[n:, :n]
     return W @ (g @ W)
