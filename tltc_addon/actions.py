@@ -15,7 +15,7 @@ from mathutils import Vector
 from .. import core
 from ..core import priors as core_priors
 from ..core.diagnostics import PRIOR_DISAGREES
-from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, solve_setup, verify
+from . import bridge, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup, verify
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
@@ -164,7 +164,7 @@ def _line_errors(setup, sol):
 
 
 def _px(value) -> str:
-    return f"{value:.3g} px" if math.isfinite(value) else "behind the camera"
+    return numbers.pixels(value) if math.isfinite(value) else "behind the camera"
 
 
 # What a result that left core's envelope means, by its code (core.envelope).
@@ -193,7 +193,7 @@ def failure(setup, sol) -> Outcome | None:
         return Outcome.error(astray(setup, sol.degenerate), sol.degenerate.code)
     if not sol.converged or sol.behind:
         return Outcome.error(
-            f"The solve did not converge ({sol.message}; rms {sol.rms:.3g} px): the camera is unchanged. "
+            f"The solve did not converge ({sol.message}; rms {numbers.pixels(sol.rms)}): the camera is unchanged. "
             f"Largest errors: {worst_pins(setup, sol.errors, line_errors=_line_errors(setup, sol))}. Check the pins' "
             "targets, or start the camera nearer "
             "the shot (or Solve from Nothing)",
@@ -311,19 +311,21 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     except Refusal as e:
         return not_done(scene, Outcome.refused(e))
     cam, settings = setup.cam, setup.settings
+    hint = pins.renumber_suspects(setup.pins)  # said where the pins do not fit: a cause the solve cannot see
     try:
         sol = setup.solve(initialize=initialize, robust=settings.robust, threshold=settings.outlier_threshold)
     except ValueError as e:
-        return not_done(scene, Outcome.error(f"Cannot solve: {e}", "cannot_solve"))
+        return not_done(scene, _hinted(Outcome.error(f"Cannot solve: {e}", "cannot_solve"), hint))
     failed = failure(setup, sol)
     if failed is not None:
-        return not_done(scene, failed)
+        return not_done(scene, _hinted(failed, hint))
     try:
         written, measured = write_checked(context, setup, sol, keyframe=keyframe)
     except Refusal as e:
         if e.code == "out_of_range":
             worst = worst_pins(setup, sol.errors, line_errors=_line_errors(setup, sol))
-            return not_done(scene, Outcome.error(f"{e.message}. The pins with the largest errors: {worst}", e.code))
+            failed = Outcome.error(f"{e.message}. The pins with the largest errors: {worst}", e.code)
+            return not_done(scene, _hinted(failed, hint))
         return not_done(scene, Outcome.refused(e))
     errors = measured.errors
     inliers = sol.inliers if sol.inliers is not None else np.ones(len(setup.pins), bool)
@@ -346,8 +348,9 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     keyed = ", keyed" if keyframe else ""
     start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
     n_used = int(np.count_nonzero(used))
-    over = f"{n_used} pins" + (f" and {n_lines} line{'s' * (n_lines != 1)}" if n_lines else "")
-    figures = f"rms {rms:.3g} px over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
+    over = " and ".join([f"{n_used} pin{'s' * (n_used != 1)}"] * bool(n_used or not n_lines)
+                        + [f"{n_lines} line{'s' * (n_lines != 1)}"] * bool(n_lines))  # never "0 pins and 3 lines"
+    figures = f"rms {numbers.pixels(rms)} over {over}, {sol.iterations} iteration{'s' * (sol.iterations != 1)}{keyed}"
     level = "INFO"
     poor = poor_fit(rms, setup.scene, cam)
     if poor:
@@ -370,18 +373,41 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     if outliers or line_outliers:
         message += outliers_text(outliers, line_outliers)
         level = "WARNING"
+    if hint and (poor or outliers):
+        message += f"; {hint}"
     elif sol.warnings:
         lens = setup.intr.focal_to_blender(sol.camera.focal)
         message += f"; {warning_text(settings, sol.warnings[0], lens, pins_alone_lens(sol, setup.intr))}"
         level = "WARNING"
-    if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
-        message += f"; its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
+    shared = shared_data_note(setup)
+    if shared:
+        message += f"; {shared}"
         level = "WARNING"
     if written.unkeyed:  # shown now, put back by the next frame change
         message += "; " + verify.not_stored_text(cam, written.unkeyed)
         level, code = "WARNING", code or "not_keyed"
+    moved = verify.store_inputs([written], verify.frame_now(setup.scene))
+    if moved:
+        message += "; " + moved
+        level, code = "WARNING", code or "targets_not_keyed"
     settings.last_message = message
     return Outcome(True, message, level, code)
+
+
+def _hinted(outcome: Outcome, hint: str) -> Outcome:
+    """outcome with `hint` (pins.renumber_suspects) added to its message, when there is one."""
+    if hint:
+        outcome.message = f"{outcome.message}; {hint}"
+    return outcome
+
+
+def shared_data_note(setup) -> str:
+    """'its camera data 'x' is shared, so 2 other object(s) changed too' when the lens or shift
+    solved lives on camera data other objects use, else ''."""
+    cam = setup.cam
+    if cam.data.users > 1 and (setup.solved.focal or setup.solved.shift):
+        return f"its camera data '{cam.data.name}' is shared, so {cam.data.users - 1} other object(s) changed too"
+    return ""
 
 
 def held_lens_note(setup, sol) -> str:
@@ -552,7 +578,7 @@ def warning_text(settings, warning, lens=None, alone=None) -> str:
     (core has it in pixels); `lens`: the solved lens (mm), when one camera was solved; `alone`:
     (lens, sigma) in mm that the pins alone say (pins_alone_lens), when known."""
     if warning.code == PRIOR_DISAGREES["focal"] and settings.use_focal_prior:
-        prior = f"{settings.focal_prior:.4g} ± {settings.focal_prior_sigma:.2g} mm"
+        prior = f"{settings.focal_prior:.4g} ± {settings.focal_prior_sigma:g} mm"
         where = f" in {len(warning.pins)} view(s)" if warning.pins else ""
         if alone is not None and not warning.pins:
             at = f": the pins alone put the focal length at {alone[0]:.4g} ± {plain(alone[1])} mm"
