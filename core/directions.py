@@ -38,11 +38,15 @@ def prepare(problem, camera):
     return held_segments(problem, camera)
 
 
-def rows(problem, view, pixels, J, depth, context=None) -> tuple:
-    """(r (2j,), J (2j, width) or None, 0)."""
+def counted(problem) -> np.ndarray:
+    return np.zeros(0, bool)
+
+
+def rows(problem, view, pixels, J, context=None) -> tuple:
+    """(r (2j,), J (2j, width) or None)."""
     r, Jd = direction_block(problem.directions[0], context, view.R, view.f, view.pp, view.aspect, view.width,
                             view.jacobian)  # fmt: skip
-    return r.reshape(-1), None if Jd is None else Jd.reshape(-1, view.width), 0
+    return r.reshape(-1), None if Jd is None else Jd.reshape(-1, view.width)
 
 
 def errors(problem, camera) -> np.ndarray:

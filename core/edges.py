@@ -42,16 +42,18 @@ def _rows_of(problem) -> tuple:
     return cached
 
 
-def rows(problem, view, pixels, J, depth, context=None) -> tuple:
-    """(r (2k,), J (2k, width) or None, behind): r = n . uv + c for the projected endpoints uv
-    (each endpoint's row takes its edge's normal), how many endpoints of the pins that count are
-    at or behind the camera."""
-    n, c, on = _rows_of(problem)
+def counted(problem) -> np.ndarray:
+    """Which of its world points (the endpoints) count."""
+    return _rows_of(problem)[2]
+
+
+def rows(problem, view, pixels, J, context=None) -> tuple:
+    """(r (2k,), J (2k, width) or None): r = n . uv + c for the projected endpoints uv (each
+    endpoint's row takes its edge's normal; the chain rule for J)."""
+    n, c, _ = _rows_of(problem)
     r = np.einsum("ij,ij->i", n, pixels)
     r += c
-    Jr = None if J is None else np.einsum("ij,ijp->ip", n, J)
-    behind = int(np.count_nonzero(depth[on] <= view.floor)) if len(depth) and depth.min() <= view.floor else 0
-    return r, Jr, behind
+    return r, None if J is None else np.einsum("ij,ijp->ip", n, J)
 
 
 def prepare(problem, camera):

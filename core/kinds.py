@@ -10,10 +10,10 @@ pins; core.priors: priors; the joint solve's smoothing is core.smoothing) with
     weights(problem), count(problem)   its items' weights and how many count;
     prepare(problem, camera)           what it holds through one refinement (direction segments
                             with the start's lens taken out), or None;
-    rows(problem, view, pixels, J, depth, context) -> (r, J, behind): its residual rows
-                            (unweighted), their Jacobian over one view's columns (core.blocks'
-                            layout; None unless view.jacobian), and how many of its points that
-                            count are at or behind the camera;
+    counted(problem)        which of its world points count (for the pins behind the camera);
+    rows(problem, view, pixels, J, context) -> (r, J): its residual rows (unweighted) from the
+                            projection of its world points, and their Jacobian over one view's
+                            columns (core.blocks' layout; None unless view.jacobian);
     errors(problem, camera) each item's error, in pixels (a prior's in its sigmas);
     reweighted(problem, w)  the problem with its items weighed by w (RANSAC's inliers).
 Adding a kind is adding its module and registering it in KINDS (and, for now, its data in
@@ -56,7 +56,9 @@ def _plan(problem) -> tuple:
             slices.append(slice(at, at + len(W)))
             at += len(W)
         stacked = worlds[0] if len(worlds) == 1 else (np.vstack(worlds) if worlds else np.zeros((0, 3)))
-        cached = problem.__dict__["_plan"] = (tuple(present), stacked, tuple(slices))
+        counts = [k.counted(problem) for k in present]
+        on = counts[0] if len(counts) == 1 else np.concatenate(counts)
+        cached = problem.__dict__["_plan"] = (tuple(present), stacked, tuple(slices), on)
     return cached
 
 
@@ -81,24 +83,25 @@ def prepare(problem, camera) -> tuple:
 def stack(problem, view: View, contexts) -> tuple:
     """(r (rows,) every kind's rows unweighted, J (rows, width) or None, behind, parts: each
     kind's r): one projection of every kind's world points, then each kind's rows."""
-    present, world, slices = _plan(problem)
+    present, world, slices, on = _plan(problem)
     pr = None
+    behind = 0
     if len(world):
         pr = project_points(world, view.R, view.C, view.f, view.pp, view.aspect, view.lens, jacobian=view.jacobian,
                             floor=view.floor)  # fmt: skip
+        if pr.depth.min() <= view.floor:  # rare: count the points that count
+            behind = int(np.count_nonzero(pr.depth[on] <= view.floor))
     if len(present) == 1 and pr is not None:  # one kind (point pins alone): its rows are the stack
-        r, J, behind = present[0].rows(problem, view, pr.pixels, pr.J, pr.depth, contexts[0])
+        r, J = present[0].rows(problem, view, pr.pixels, pr.J, contexts[0])
         return r, J, behind, (r,)
-    rs, Js, behind = [], [], 0
+    rs, Js = [], []
     for kind, where, context in zip(present, slices, contexts, strict=True):
         if pr is not None and where.stop > where.start:
-            px, Jk, depth = pr.pixels[where], None if pr.J is None else pr.J[where], pr.depth[where]
+            r, J = kind.rows(problem, view, pr.pixels[where], None if pr.J is None else pr.J[where], context)
         else:
-            px = Jk = depth = None
-        r, J, b = kind.rows(problem, view, px, Jk, depth, context)
+            r, J = kind.rows(problem, view, None, None, context)
         rs.append(r)
         Js.append(J)
-        behind += b
     if len(rs) == 1:
         return rs[0], Js[0], behind, rs
     r = np.concatenate(rs)
@@ -110,7 +113,7 @@ def residuals_of(problem, parts) -> dict:
     """{kind name: its residuals}: the points' (m, 2), the edge pins' (k, 2), the direction
     segments' (j, 2), the priors' (p,), from stack's parts."""
     out = {}
-    for kind, r in zip(_plan(problem)[0], parts, strict=True):
+    for kind, r in zip(_plan(problem)[0], parts, strict=True):  # (the plan's first item: the kinds)
         out[kind.NAME] = r if kind is priors else r.reshape(-1, 2)
     if residuals.NAME not in out:
         out[residuals.NAME] = np.zeros((0, 2))

@@ -140,10 +140,13 @@ def prepare(problem, camera):
     return None
 
 
-def rows(problem, view, pixels, J, depth, context=None) -> tuple:
-    """(r (p,), J (p, width) or None, 0): prior_rows at the view."""
-    r, Jp = prior_rows(problem.priors, view.f, view.R, view.width, view.jacobian)
-    return r, Jp, 0
+def counted(problem) -> np.ndarray:
+    return np.zeros(0, bool)
+
+
+def rows(problem, view, pixels, J, context=None) -> tuple:
+    """(r (p,), J (p, width) or None): prior_rows at the view."""
+    return prior_rows(problem.priors, view.f, view.R, view.width, view.jacobian)
 
 
 def errors(problem, camera) -> np.ndarray:

@@ -31,15 +31,15 @@ def count(problem) -> int:
     return problem.m
 
 
-def rows(problem, view, pixels, J, depth, context=None) -> tuple:
-    """(r (2m,), J (2m, width) or None, behind) from the pins' projection (pixels (m, 2), J (m, 2,
-    width) or None, depth (m,)): F(x) = V_P(x) - H_0 (Sec. 4.2), u and v of each pin; how many
-    that count are at or behind the camera."""
-    r = (pixels - problem.targets).reshape(-1)
-    Jr = None if J is None else J.reshape(-1, J.shape[2])
-    floor = view.floor
-    behind = int(np.count_nonzero(depth[problem.active] <= floor)) if len(depth) and depth.min() <= floor else 0
-    return r, Jr, behind
+def counted(problem) -> np.ndarray:
+    """Which of its world points count (for the pins behind the camera)."""
+    return problem.active
+
+
+def rows(problem, view, pixels, J, context=None) -> tuple:
+    """(r (2m,), J (2m, width) or None) from the pins' projection (pixels (m, 2), J (m, 2, width)
+    or None): F(x) = V_P(x) - H_0 (Sec. 4.2), u and v of each pin."""
+    return (pixels - problem.targets).reshape(-1), None if J is None else J.reshape(-1, J.shape[2])
 
 
 def prepare(problem, camera):
