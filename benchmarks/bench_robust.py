@@ -27,7 +27,7 @@ import numpy as np
 import core
 from benchmarks import scenes
 from benchmarks.peers.opencv import intrinsics
-from devtools.reference_core import load
+from devtools.reference_core import load_or_why as load
 
 REFERENCE = "9ca1863"  # main when issue 20 was filed: RANSAC's hypotheses one at a time
 

@@ -1,9 +1,8 @@
 """The problem every solving step works on: the pins (points, targets, weights), what is locked,
 the stiffness of what is free, and the free columns of the Jacobian. Plain data, no solving.
 
-Columns of the full Jacobian (Sec. 3.2, with the principal point appended): 0 focal, 1-3 the
-camera position, 4-6 the angular velocity, 7-8 the principal point, 9.. the coefficients of the
-camera's lens distortion (core.residuals' layout), of which `distortion_columns` are solved.
+The columns of the Jacobian are core.blocks' layout (one view: its lens and its pose); `free` is
+the problem's unknowns in that layout and `layout` where each free parameter is among them.
 """
 
 from __future__ import annotations
@@ -15,12 +14,8 @@ from typing import Mapping
 
 import numpy as np
 
+from .blocks import BASE, COLUMNS, PARAMETERS, Layout, parameter_columns  # noqa: F401 (COLUMNS: kept here too)
 from .priors import check_priors
-from .residuals import BASE
-
-PARAMETERS = ("focal", "position", "rotation", "principal_point", "distortion")
-COLUMNS = {"focal": (0,), "position": (1, 2, 3), "rotation": (4, 5, 6), "principal_point": (7, 8)}
-DISTORTION = BASE  # the first distortion coefficient's column (core.residuals' layout)
 
 
 class _lazy:
@@ -62,9 +57,7 @@ class Problem:
 
     def __post_init__(self):
         object.__setattr__(self, "locked", frozenset(self.locked))
-        free = tuple(c for k in PARAMETERS if k not in self.locked for c in COLUMNS.get(k, ()))
-        if "distortion" not in self.locked:
-            free += tuple(DISTORTION + i for i in self.distortion_columns)
+        free = parameter_columns(set(PARAMETERS) - self.locked, self.distortion_columns)
         object.__setattr__(self, "free", free)
         object.__setattr__(self, "active", self.weights > 0.0)
 
@@ -76,7 +69,7 @@ class Problem:
     @property
     def general(self) -> bool:
         """Does the problem need the general refinement (core.newton): lens coefficients solved, or line pins."""
-        return self.lined or bool(self.priors) or any(c >= DISTORTION for c in self.free)
+        return self.lined or bool(self.priors) or any(c >= BASE for c in self.free)
 
     @property
     def lined(self) -> bool:
@@ -98,6 +91,24 @@ class Problem:
             return 2 * self.m + len(self.priors) - len(self.free)
         k, j = self.line_counts
         return 2 * self.m + 2 * k + j + len(self.priors) - len(self.free)
+
+    @_lazy
+    def layout(self) -> Layout:
+        """Where each free parameter is among the unknowns (core.blocks)."""
+        return Layout(self.free)
+
+    @_lazy
+    def residual_rows(self) -> int:
+        """The residual rows of the pins that count: two per point, two per edge pin, two per
+        direction segment (the one number a cost "zero to the arithmetic" is counted over)."""
+        k, j = self.line_counts if self.lined else (0, 0)
+        return 2 * (self.m + k + j)
+
+    @property
+    def residual_rows_all(self) -> int:
+        """The rows of every pin, counted or not (two per point, edge pin and direction segment)."""
+        return 2 * (len(self.points) + (len(self.edges[0]) if self.edges else 0)
+                    + (len(self.directions[0]) if self.directions else 0))  # fmt: skip
 
     @_lazy
     def active_points(self) -> np.ndarray:
@@ -264,12 +275,12 @@ def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_p
         problem = _lined_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion,
                                  distortion_names, edges, directions, edge_weights, direction_weights)  # fmt: skip
         return dataclasses.replace(problem, priors=check_priors(priors)) if priors else problem
-    P, T, w = _check_arrays(points, targets, weights)
-    locked = _check_lock(lock)
+    P, T, w = check_arrays(points, targets, weights)
+    locked = check_lock(lock)
     if not solve_principal_point:
         locked.add("principal_point")
-    columns = _check_distortion(solve_distortion, distortion_names)
-    problem = Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness), columns, priors=check_priors(priors))
+    columns = check_distortion(solve_distortion, distortion_names)
+    problem = Problem(P, T, w, frozenset(locked), check_stiffness(stiffness), columns, priors=check_priors(priors))
     if weights is None:  # known without looking: every pin counts, with weight 1
         problem.__dict__.update(uniform=True, largest_weight=1.0, m=len(P))
     return problem
@@ -287,11 +298,11 @@ def _lined_problem(points, targets, weights, lock, stiffness, solve_principal_po
     D = () if directions is None else _line_pins(directions, direction_weights, "directions", (3,))
     if not ((w > 0).any() or (E and (E[2] > 0).any()) or (D and (D[2] > 0).any())):
         raise ValueError("nothing counts: at least one point, edge or direction pin must have a weight above 0")
-    locked = _check_lock(lock)
+    locked = check_lock(lock)
     if not solve_principal_point:
         locked.add("principal_point")
-    columns = _check_distortion(solve_distortion, distortion_names)
-    return Problem(P, T, w, frozenset(locked), _check_stiffness(stiffness), columns, E, D)
+    columns = check_distortion(solve_distortion, distortion_names)
+    return Problem(P, T, w, frozenset(locked), check_stiffness(stiffness), columns, E, D)
 
 
 def _line_pins(value, weights, name, shape) -> tuple:
@@ -333,7 +344,7 @@ def _check_weights(weights, n, name, what) -> np.ndarray:
     return w
 
 
-def _check_arrays(points, targets, weights):
+def check_arrays(points, targets, weights):
     P = _as_array(points, "points", 3)
     T = _as_array(targets, "targets", 2)
     if len(P) != len(T):
@@ -368,21 +379,21 @@ def _as_array(value, name, n):
     return arr
 
 
-def _check_distortion(solve_distortion, names) -> tuple:
+def check_distortion(solve_distortion, names) -> tuple:
     if isinstance(solve_distortion, str):
         solve_distortion = (solve_distortion,)
     wanted = tuple(solve_distortion or ())
     if not wanted:
         return ()
     if not names:
-        raise ValueError("solve_distortion needs a camera with a lens distortion (core.Camera(distortion=...))")
+        raise ValueError("solve_distortion needs a camera with a lens distortion model (core.Camera(distortion=...))")
     unknown = [k for k in wanted if k not in names]
     if unknown:
         raise ValueError(f"solve_distortion takes coefficients of the camera's model {tuple(names)}, got {unknown}")
     return tuple(sorted({names.index(k) for k in wanted}))
 
 
-def _check_lock(lock):
+def check_lock(lock):
     if isinstance(lock, str):
         lock = (lock,)
     locked = set(lock)
@@ -392,7 +403,7 @@ def _check_lock(lock):
     return locked
 
 
-def _check_stiffness(stiffness):
+def check_stiffness(stiffness):
     out = dict.fromkeys(PARAMETERS, 1.0)
     if stiffness is None:
         return out

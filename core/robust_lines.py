@@ -1,7 +1,7 @@
 """Robust solving with line pins (issue 12): RANSAC over point, edge and direction pins together
 (calibration notes, "Robust Linear Method with RANSAC"). Hypotheses, taking turns: the DLT of 6
 pins drawn from the points and edges (2 equations each, 12 >= 11: core.initialize's
-dlt_lines), and, with two or more directions, two segments of each direction (their
+from_dlt_lines), and, with two or more directions, two segments of each direction (their
 vanishing points: the focal length and rotation in closed form, core.vanishing) with up to two
 point or edge pins for the position. Every pin is scored by its error in pixels (a point's
 distance from its target, an edge's or a direction segment's larger endpoint distance); MSAC
@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kinds
 from . import lines as line_pins
 from .camera import Camera
 from .diagnostics import OUTLIERS, Warning
-from .initialize import dlt_lines
+from .initialize import from_dlt_lines
 from .problem import Problem
 from .quaternion import from_matrix
 from .ransac import ransac
@@ -220,10 +221,10 @@ def sound(problem: Problem, inliers, camera: Camera) -> bool:
     if equations <= 0 or not free:
         return bool(equations > 0)
     f, C = camera.focal, np.asarray(camera.position, dtype=float)
-    held = line_pins.held_segments(problem, camera)
     scale = problem.rms_distance(C)
-    _, _, J, _ = line_pins.stacked_blocks(problem, f, camera.rotation_matrix, C, camera.principal_point,
-                                          camera.aspect, camera.distortion, 1e-9 * scale, True, held)  # fmt: skip
+    view = kinds.View(f, camera.rotation_matrix, C, camera.principal_point, camera.aspect, camera.distortion,
+                      1e-9 * scale, True)  # fmt: skip
+    J = kinds.stack(problem, view, kinds.prepare(problem, camera))[1][: problem.residual_rows_all]
     if not np.isfinite(J).all():
         return False
     # Columns as core.newton scales them: focal and principal point relative to f, position to the distance.
@@ -276,12 +277,12 @@ def _pinhole_pins(problem: Problem, camera: Camera) -> tuple:
 
 
 def _dlt_hypothesis(problem: Problem, camera: Camera, pins, chosen, focal) -> Camera | None:
-    """A camera from the DLT of 6 point and edge pins (core.initialize's dlt_lines), or None."""
+    """A camera from the DLT of 6 point and edge pins (core.initialize's from_dlt_lines), or None."""
     ip = np.array([pins[c][1] for c in chosen if pins[c][0] == "p"], dtype=int)
     ie = np.array([pins[c][1] for c in chosen if pins[c][0] == "e"], dtype=int)
     E = (problem.edges[0][ie], problem.edges[1][ie]) if len(ie) else (np.zeros((0, 2, 3)), np.zeros((0, 2, 2)))
     try:
-        f, R, C = dlt_lines(problem.points[ip], problem.targets[ip], E, camera.principal_point, camera.aspect,
+        f, R, C = from_dlt_lines(problem.points[ip], problem.targets[ip], E, camera.principal_point, camera.aspect,
                                   focal)  # fmt: skip
         return Camera(f, camera.principal_point, from_matrix(R), tuple(C), camera.aspect,
                       distortion=camera.distortion)  # fmt: skip

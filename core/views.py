@@ -20,15 +20,18 @@ import numpy as np
 
 from . import envelope, quaternion
 from .alignment import align_rotation, target_rays
-from .arrowhead import schur_complement, solve_arrowhead
+from .arrowhead import schur_complement
+from .blocks import COLUMNS, Layout, coefficient_column
 from .camera import Camera, trusted_camera
+from .damped import ArrowheadSystem, Model, Trial, iterate
 from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning, corner_bend, unconstrained_lens
 from .distortion import trusted_distortion
-from .newton import stationary
-from .priors import DISAGREES, check_priors, deviations
-from .problem import PARAMETERS, _check_arrays, _check_stiffness
+from .priors import DISAGREES, check_priors, deviations, joint_rows
+from .problem import PARAMETERS, check_arrays, check_distortion, check_lock, check_stiffness
 from .reclassify import reclassify
 from .residuals import project_points
+from .smoothing import UNIT as SMOOTH_UNIT
+from .smoothing import rows as smoothing_rows
 from .solver import solve
 from .uncertainty import misfit_scale, small_sample
 
@@ -36,7 +39,13 @@ SHARED = ("focal", "principal_point", "distortion")
 LOCKABLE = PARAMETERS  # focal, position, rotation, principal_point, distortion
 NOT_CONVERGED = "not_converged"
 BEHIND_CAMERA = "behind_camera"
-_SMOOTH = 1e-3  # the second difference that weighs as a 1 px residual at smoothing 1 (issue 11)
+_ASTRAY = {
+    envelope.NOT_FINITE: "the joint solve ran off to numbers that are not finite",
+    envelope.CAMERA_TOO_FAR: f"cameras ended more than {envelope.FAR:g} times the pins' extent away from them",
+    envelope.FOCAL_OUT_OF_RANGE: "the focal length is one the pins' spread on the image cannot mean",
+    envelope.CAMERA_ON_PIN: "cameras ended on one of their pinned points, where a pin fits any target",
+    envelope.PINS_COLLAPSED: "every pin of the view would land on nearly one spot of its frame",
+}
 
 
 @dataclass(frozen=True)
@@ -165,19 +174,14 @@ class _Setup:
         shared = {shared} if isinstance(shared, str) else set(shared)
         if shared - set(SHARED):
             raise ValueError(f"shared takes {SHARED}, got {sorted(shared - set(SHARED))}")
-        locked = {lock} if isinstance(lock, str) else set(lock)
-        if locked - set(LOCKABLE):
-            raise ValueError(f"lock takes {LOCKABLE}, got {sorted(locked - set(LOCKABLE))}")
-        names = (solve_distortion,) if isinstance(solve_distortion, str) else tuple(solve_distortion)
-        if names and dist is None:
-            raise ValueError("solve_distortion needs the cameras' distortion model (Camera(distortion=...))")
-        if dist is not None and set(names) - set(dist.names):
-            raise ValueError(f"the {dist.model} model has {dist.names}, got {sorted(set(names) - set(dist.names))}")
+        locked = check_lock(lock)  # core.problem's checks, one wording for one solve and many
+        coefficients = check_distortion(solve_distortion, dist.names if dist is not None else ())
         if "distortion" in locked:
-            names = ()
+            coefficients = ()
+        names = tuple(dist.names[i] for i in coefficients)
         if dist is not None and not names and not all(dist.same_lens(c.distortion, first.aspect) for c in cameras):
             raise ValueError("the views' distortion differs: one lens has one distortion (solve or set it)")
-        self.stiff = _check_stiffness(stiffness)
+        self.stiff = check_stiffness(stiffness)
         self.priors = check_priors(priors)
         for name, value in (("smoothing", smoothing), ("focal_smoothing", focal_smoothing)):
             if not (math.isfinite(float(value)) and float(value) >= 0.0):
@@ -185,7 +189,7 @@ class _Setup:
         if max_iterations < 0:
             raise ValueError("max_iterations must be >= 0")
 
-        arrays = [_check_arrays(p, t, None if weights is None else weights[i])
+        arrays = [check_arrays(p, t, None if weights is None else weights[i])
                   for i, (p, t) in enumerate(zip(points, targets, strict=True))]  # fmt: skip
         sizes = np.array([len(a[0]) for a in arrays])
         M = int(sizes.max())
@@ -204,25 +208,20 @@ class _Setup:
         self.names, self.locked = names, locked
         self.max_iterations, self.tolerance = max_iterations, tolerance
 
-        # the parameter blocks: columns of project_points' J (0 f, 1-3 C, 4-6 omega, 7-8 pp, 9.. k)
+        # the parameter blocks (core.blocks): each view's pose (and its own focal or principal
+        # point when not shared), and the lens the views share
         focal_free = "focal" not in locked
         pp_free = bool(solve_pp) and "principal_point" not in locked
         self.focal_shared = focal_free and "focal" in shared
         self.pp_shared = pp_free and "principal_point" in shared
-        view_cols = []
-        if "position" not in locked:
-            view_cols += [1, 2, 3]
-        if "rotation" not in locked:
-            view_cols += [4, 5, 6]
-        if focal_free and not self.focal_shared:
-            view_cols += [0]
-        if pp_free and not self.pp_shared:
-            view_cols += [7, 8]
-        shared_cols = ([0] if self.focal_shared else []) + ([7, 8] if self.pp_shared else [])
-        if dist is not None:
-            shared_cols += [9 + dist.names.index(n) for n in names]
-        self.view_cols, self.shared_cols = view_cols, shared_cols
-        self.b, self.k = len(view_cols), len(shared_cols)
+        own = [n for n in ("position", "rotation") if n not in locked]
+        own += ["focal"] if focal_free and not self.focal_shared else []
+        own += ["principal_point"] if pp_free and not self.pp_shared else []
+        lens = (["focal"] if self.focal_shared else []) + (["principal_point"] if self.pp_shared else [])
+        self.own = Layout(sum((COLUMNS[n] for n in own), ()))
+        self.shared = Layout(sum((COLUMNS[n] for n in lens), ()) + tuple(coefficient_column(i) for i in coefficients))
+        self.view_cols, self.shared_cols = list(self.own.columns), list(self.shared.columns)
+        self.b, self.k = len(self.own), len(self.shared)
 
         # start values
         self.f0 = np.array([c.focal for c in cameras])
@@ -237,23 +236,20 @@ class _Setup:
 
         # column weights (Sec. 5.2), the scaled unknowns y = D dx: D^-1 per view (F, b) and shared (k,)
         f_ref = float(np.median(self.f0))
-        col = {0: self.stiff["focal"] / self.f0, 7: self.stiff["principal_point"] / self.f0}
-        col[8] = col[7]
-        for j in (1, 2, 3):
-            col[j] = self.stiff["position"] / self.distance
-        for j in (4, 5, 6):
-            col[j] = np.full(F, self.stiff["rotation"])
-        self.inv_view = np.stack([1.0 / col[j] for j in view_cols], axis=1) if view_cols else np.zeros((F, 0))
-        shared_scale = {0: self.stiff["focal"] / f_ref, 7: self.stiff["principal_point"] / f_ref}
-        shared_scale[8] = shared_scale[7]
-        self.inv_shared = np.array([1.0 / shared_scale.get(j, self.stiff["distortion"]) for j in shared_cols])
+        st = self.stiff
+        col = dict(focal=st["focal"] / self.f0, principal_point=st["principal_point"] / self.f0,
+                   position=st["position"] / self.distance, rotation=np.full(F, st["rotation"]))  # fmt: skip
+        self.inv_view = np.stack([1.0 / c for c in self.own.per_unknown(col)], axis=1) if self.b else np.zeros((F, 0))
+        shared_scale = dict(focal=st["focal"] / f_ref, principal_point=st["principal_point"] / f_ref,
+                            distortion=st["distortion"])  # fmt: skip
+        self.inv_shared = 1.0 / np.array(self.shared.per_unknown(shared_scale), dtype=float)
 
         # smoothing of frames (issue 11's units): rows on the second differences at views 1 .. F - 2
         s, sf = float(smoothing), float(focal_smoothing)
-        self.smooth = F >= 3 and (s > 0.0 or (sf > 0.0 and 0 in view_cols))
-        self.k_position = s / (_SMOOTH * self.distance[1:-1])
-        self.k_rotation = s / _SMOOTH
-        self.k_focal = sf / (_SMOOTH * self.f0[1:-1])
+        self.smooth = F >= 3 and (s > 0.0 or (sf > 0.0 and self.own.at("focal") is not None))
+        self.k_position = s / (SMOOTH_UNIT * self.distance[1:-1])
+        self.k_rotation = s / SMOOTH_UNIT
+        self.k_focal = sf / (SMOOTH_UNIT * self.f0[1:-1])
         self.smooth_position = s > 0.0
         self.smooth_focal = sf > 0.0 and not self.focal_shared and focal_free
 
@@ -294,48 +290,22 @@ class _Setup:
                 turned += 1
         return (dict(x, q=q) if turned else x), turned
 
-    def astray(self, x, h, active) -> list:
-        """core.envelope's checks on every view at once: a Warning for each way some views left
-        the sane envelope (their indices in `pins`), the joint solve then counting as failed."""
+    def astray(self, x, h, active, rms) -> list:
+        """core.envelope's one envelope (judge) on every view at once: a Warning for each way some
+        views left it (their indices in `pins`; a view under the first check it fails, as
+        envelope.check names one code), the joint solve then counting as failed. Views without a
+        pin that counts are not judged."""
         F, M = self.F, self.M
         P, T = self.P.reshape(F, M, 3), self.T.reshape(F, M, 2)
-        f, C = x["f"], x["C"]
         seen = active.any(axis=1)
-        # views without a pin that counts take their first pin, so no box is empty (they are not judged)
-        used = np.where(seen[:, None], active, np.arange(M)[None, :] == 0)
-        on = used[..., None]
-
-        def box(A, on):  # per view: (the smallest, the largest) of the used rows
-            return np.where(on, A, np.inf).min(axis=1), np.where(on, A, -np.inf).max(axis=1)
-
-        lo, hi = box(P, on)
-        t_lo, t_hi = box(T, on)
-        p_lo, p_hi = box(T + h, on)
-        spread_t = 0.5 * np.hypot(*(t_hi - t_lo).T)
-        spread_p = 0.5 * np.hypot(*(p_hi - p_lo).T)
-        extent = np.linalg.norm(hi - lo, axis=1)
-        distance = np.linalg.norm(C - 0.5 * (hi + lo), axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(spread_t > 0.0, f / spread_t, 1.0)
-        nearest = np.sqrt(np.where(used, ((P - C[:, None, :]) ** 2).sum(axis=2), np.inf).min(axis=1))
-        checks = (
-            (envelope.NOT_FINITE, ~(np.isfinite(f) & np.isfinite(C).all(axis=1)),
-             "the joint solve ran off to numbers that are not finite"),
-            (envelope.CAMERA_TOO_FAR, distance > envelope.FAR * extent,
-             f"cameras ended more than {envelope.FAR:g} times the pins' extent away from them"),
-            (envelope.FOCAL_OUT_OF_RANGE, (ratio > envelope.LONG_LENS) | (ratio < envelope.WIDE_LENS),
-             "the focal length is one the pins' spread on the image cannot mean"),
-            (envelope.CAMERA_ON_PIN, nearest < envelope.ON_PIN * extent,
-             "cameras ended on one of their pinned points, where a pin fits any target"),
-            (envelope.PINS_COLLAPSED, (spread_t > envelope.FEW_PIXELS) & (spread_p < envelope.COLLAPSED * spread_t),
-             "every pin of the view would land on nearly one spot of its frame"),
-        )  # fmt: skip
-        out = []
-        for code, bad, what in checks:
-            views = np.flatnonzero(bad & seen)
+        found = envelope.judge(P, active, T, active, T, h, active, x["f"], x["C"], rms)
+        out, done = [], ~seen
+        for code, bad, _ in found:  # each view under the first check it fails, as a single solve's
+            views = np.flatnonzero(bad & ~done)
+            done = done | bad
             if len(views):
-                out.append(Warning(code, f"{len(views)} view(s) went astray ({what}): the joint solve is not taken",
-                                   tuple(views.tolist())))  # fmt: skip
+                out.append(Warning(code, f"{len(views)} view(s) went astray ({_ASTRAY[code]}): the joint solve is not "
+                                         "taken", tuple(views.tolist())))  # fmt: skip
         return out
 
     def distortion(self, coefficients):
@@ -385,7 +355,7 @@ class _Setup:
         lens = _lens_warning(self, cams[0], cov) if dist is not None else None
         if lens is not None:
             warnings.append(lens)
-        astray = self.astray(x, h, active)
+        astray = self.astray(x, h, active, rms_views)
         warnings += astray
         converged = bool(state["converged"]) and not astray
         if not state["converged"]:
@@ -402,25 +372,6 @@ class _Setup:
     def dof(self, weights) -> int:
         """The pins' equations (2 per pin that counts) minus the unknowns."""
         return 2 * int(np.count_nonzero(weights > 0.0)) - self.F * self.b - self.k
-
-
-def _skew(v):
-    S = np.zeros(v.shape[:-1] + (3, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
-
-
-def _left_jacobian_inverse(phi):
-    """(n, 3, 3) J_l^-1(phi) of SO(3): log(exp(a) exp(phi)) = phi + J_l^-1(phi) a + O(a^2)
-    (Barfoot, "State Estimation for Robotics", Sec. 7.1.5); J_r^-1(phi) is its transpose."""
-    theta = np.sqrt((phi * phi).sum(axis=1))
-    small = theta < 1e-4
-    t = np.where(small, 1.0, theta)
-    c = np.where(small, 1.0 / 12.0 + theta * theta / 720.0, 1.0 / (t * t) - (1.0 + np.cos(t)) / (2.0 * t * np.sin(t)))
-    S = _skew(phi)
-    return np.eye(3) - 0.5 * S + c[:, None, None] * (S @ S)
 
 
 # The joint iteration.
@@ -441,10 +392,10 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     r = h * wf[:, None]
     cost = float((r * r).sum())
     behind = int(np.count_nonzero((pr.depth <= setup.floor) & (wf > 0.0)))
-    smooth = _smoothing(setup, x, jacobian) if setup.smooth else None
+    smooth = smoothing_rows(setup, x, jacobian) if setup.smooth else None
     if smooth is not None:
         cost += smooth[0]
-    prior = _prior_rows(setup, x, R, jacobian) if setup.priors else None
+    prior = joint_rows(setup, x, R, jacobian) if setup.priors else None
     if prior is not None:
         cost += prior[0]
     out = dict(cost=cost, behind=behind, h=h)
@@ -483,101 +434,6 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     return out
 
 
-def _prior_rows(setup: _Setup, x, R, jacobian: bool):
-    """The priors' cost and, with `jacobian`, functions adding their rows to the normal equations
-    (core.priors: r = (parameter - value) / sigma, weighed like a pixel; the roll's derivative from
-    d r_13 = omega_y r_33 - omega_z r_23 under R <- (I + [omega]x) R, Sec. 3.1)."""
-    cost, adders = 0.0, []
-    vcols = {c: j for j, c in enumerate(setup.view_cols)}
-    scols = {c: j for j, c in enumerate(setup.shared_cols)}
-    for name, (value, sd) in setup.priors.items():
-        if name == "focal":
-            if 0 in scols:  # one lens: one residual on the shared focal
-                j = scols[0]
-                r = (float(x["f"][0]) - value) / sd
-                cost += r * r
-                d = setup.inv_shared[j] / sd
-
-                def add(D, gv, Hss, gs, j=j, r=r, d=d):
-                    Hss[j, j] += d * d
-                    gs[j] += r * d
-            else:  # each view's own focal (held when locked: its rows carry no derivative)
-                r = (x["f"] - value) / sd
-                cost += float(r @ r)
-                if 0 not in vcols:
-                    continue
-                j = vcols[0]
-                d = setup.inv_view[:, j] / sd
-
-                def add(D, gv, Hss, gs, j=j, r=r, d=d):
-                    D[:, j, j] += d * d
-                    gv[:, j] += r * d
-        else:  # roll, of each view: asin(r_13)
-            s13 = np.clip(R[:, 0, 2], -1.0, 1.0)
-            r = (np.arcsin(s13) - value) / sd
-            cost += float(r @ r)
-            if 4 not in vcols:
-                continue
-            o = vcols[4]
-            c = np.maximum(np.sqrt(1.0 - s13 * s13), 1e-12)
-            row = np.zeros((setup.F, 3))
-            row[:, 1] = R[:, 2, 2] / (c * sd)
-            row[:, 2] = -R[:, 1, 2] / (c * sd)
-            row *= setup.inv_view[:, o : o + 3]
-
-            def add(D, gv, Hss, gs, o=o, r=r, row=row):
-                D[:, o : o + 3, o : o + 3] += row[:, :, None] * row[:, None, :]
-                gv[:, o : o + 3] += r[:, None] * row
-        adders.append(add)
-    return cost, adders
-
-
-def _smoothing(setup: _Setup, x, jacobian: bool):
-    """The smoothing cost and, with `jacobian`, its rows: (cost, (Ja, Jb, Jc, e)), e (F - 2, 7) the
-    second differences at views 1 .. F - 2 (position 3, rotation 3, focal 1, in issue 11's units)
-    and Ja, Jb, Jc (F - 2, 7, b) their derivatives over views i - 1, i, i + 1 (scaled columns)."""
-    C, q, f = x["C"], x["q"], x["f"]
-    n = setup.F - 2
-    e = np.zeros((n, 7))
-    if setup.smooth_position:
-        e[:, :3] = setup.k_position[:, None] * (C[:-2] - 2.0 * C[1:-1] + C[2:])
-        # phi_j = log(R_{j+1} R_j^T), the turn from view j to j + 1; d2 rotation = phi_i - phi_{i-1}
-        phi = quaternion.log_stacks(quaternion.multiply_stacks(q[1:], q[:-1] * np.array([1.0, -1.0, -1.0, -1.0])))
-        e[:, 3:6] = setup.k_rotation * (phi[1:] - phi[:-1])
-    if setup.smooth_focal:
-        e[:, 6] = setup.k_focal * (f[:-2] - 2.0 * f[1:-1] + f[2:])
-    cost = float((e * e).sum())
-    if not jacobian:
-        return cost, None
-    b = setup.b
-    cols = {c: j for j, c in enumerate(setup.view_cols)}
-    Ja, Jb, Jc = (np.zeros((n, 7, b)) for _ in range(3))
-    inv = setup.inv_view
-    if setup.smooth_position:
-        if 1 in cols:
-            for a in range(3):  # a loop over the three axes, not over views
-                j = cols[1 + a]
-                Ja[:, a, j] = setup.k_position * inv[:-2, j]
-                Jb[:, a, j] = -2.0 * setup.k_position * inv[1:-1, j]
-                Jc[:, a, j] = setup.k_position * inv[2:, j]
-        if 4 in cols:
-            # log(exp(a) D exp(-c)) = phi + J_l^-1 a - J_r^-1 c: view j + 1 turns D_j on the left, view j on the right
-            L = _left_jacobian_inverse(phi)
-            Lt = np.swapaxes(L, 1, 2)
-            j = cols[4]
-            kr = setup.k_rotation
-            # e_i = phi_i - phi_{i-1}; phi_i depends on views i (right) and i + 1 (left)
-            Jc[:, 3:6, j : j + 3] = kr * L[1:] * inv[2:, None, j : j + 3]
-            Jb[:, 3:6, j : j + 3] = -kr * (Lt[1:] + L[:-1]) * inv[1:-1, None, j : j + 3]
-            Ja[:, 3:6, j : j + 3] = kr * Lt[:-1] * inv[:-2, None, j : j + 3]
-    if setup.smooth_focal:
-        j = cols[0]
-        Ja[:, 6, j] = setup.k_focal * inv[:-2, j]
-        Jb[:, 6, j] = -2.0 * setup.k_focal * inv[1:-1, j]
-        Jc[:, 6, j] = setup.k_focal * inv[2:, j]
-    return cost, (Ja, Jb, Jc, e)
-
-
 def _step(setup: _Setup, x, y_view, y_shared):
     """x moved by the scaled step (y_view (F, b), y_shared (k,)): position added, rotation turned
     by exp(omega / 2) (Sec. 4.1), focal, principal point and coefficients added; None when the
@@ -586,146 +442,60 @@ def _step(setup: _Setup, x, y_view, y_shared):
     ds = y_shared * setup.inv_shared
     if not (np.isfinite(dv).all() and np.isfinite(ds).all()):
         return None
-    cols = {c: j for j, c in enumerate(setup.view_cols)}
-    scols = {c: j for j, c in enumerate(setup.shared_cols)}
+    own, shared = setup.own, setup.shared
     new = {key: value.copy() for key, value in x.items()}
-    if 1 in cols:
-        new["C"] += dv[:, cols[1] : cols[1] + 3]
-    if 4 in cols:
-        new["q"] = quaternion.turned_stacks(x["q"], dv[:, cols[4] : cols[4] + 3])
-    if 0 in cols:
-        new["f"] += dv[:, cols[0]]
-    elif 0 in scols:
-        new["f"] += ds[scols[0]]
-    if 7 in cols:
-        new["pp"] += dv[:, cols[7] : cols[7] + 2]
-    elif 7 in scols:
-        new["pp"] += ds[scols[7] : scols[7] + 2]
-    for c, j in scols.items():
-        if c >= 9:
-            new["coefficients"][c - 9] += ds[j]
+    if own.at("position") is not None:
+        new["C"] += dv[:, own.span("position")]
+    if own.at("rotation") is not None:
+        new["q"] = quaternion.turned_stacks(x["q"], dv[:, own.span("rotation")])
+    if own.at("focal") is not None:
+        new["f"] += dv[:, own.at("focal")]
+    elif shared.at("focal") is not None:
+        new["f"] += ds[shared.at("focal")]
+    if own.at("principal_point") is not None:
+        new["pp"] += dv[:, own.span("principal_point")]
+    elif shared.at("principal_point") is not None:
+        new["pp"] += ds[shared.span("principal_point")]
+    for i, j in zip(shared.coefficients, shared.coefficient_at, strict=True):
+        new["coefficients"][i] += ds[j]
     if not (new["f"] > 0.0).all():
         return None
     return new
 
 
 def _iterate(setup: _Setup, x, weights) -> dict:
-    """Levenberg-Marquardt with step acceptance (core.refine's iteration, on the joint problem):
-    a step is taken only when it lowers the cost (or the number of pins behind the cameras)."""
-    b, k = setup.b, setup.k
-    x, turned = setup.reaimed(x, weights)
-    ev = _evaluate(setup, x, weights, True)
+    """The one damped iteration (core.damped) on the joint problem, its linear system block-
+    arrowhead (core.arrowhead): a step is taken only when it lowers the cost (or the number of
+    pins behind the cameras)."""
+    F, b, k = setup.F, setup.b, setup.k
+
+    def evaluate(x, linear=True):
+        ev = _evaluate(setup, x, weights, linear)
+        system = None
+        if linear:
+            system = ArrowheadSystem(ev["D"], ev["W"], ev["Hss"], ev["gv"], ev["gs"], ev["E1"], ev["E2"])
+        return Trial(ev["cost"], ev["behind"], system, ev)
+
+    def step(x, s, linear):
+        new = _step(setup, x, s[: F * b].reshape(F, b), s[F * b :])
+        return None if new is None else (new, evaluate(new, linear))
+
+    def reaim(x, trial):
+        x_new, turned = setup.reaimed(x, weights)
+        return (x_new, f"re-aimed {turned} start camera(s) (pins were behind them); ") if turned else None
+
     n_pins = int(np.count_nonzero(weights > 0.0))
     extent = float(np.abs(setup.T).max()) + float(np.median(setup.f0))
-    exact = 2 * n_pins * (1e-13 * extent * float(weights.max())) ** 2  # a cost this small is zero to the arithmetic
-    lam, nu = None, 2.0
-    iterations, converged, message = 0, False, ""
-    if b + k == 0:
-        converged, message = True, "everything is locked"
-    elif ev["cost"] <= exact:
-        converged, message = True, "already on target"
-    eye_v, eye_s = np.eye(b), np.eye(k)
-    taken = math.inf  # the scaled size of the last step taken
-    while not converged and iterations < setup.max_iterations:
-        iterations += 1
-        if "D" not in ev:
-            ev = _evaluate(setup, x, weights, True)
-        D, W, Hss, gv, gs, E1, E2 = (ev[key] for key in ("D", "W", "Hss", "gv", "gs", "E1", "E2"))
-        diag_max = max(float(D.diagonal(axis1=1, axis2=2).max()) if b else 0.0,
-                       float(Hss.diagonal().max()) if k else 0.0, 1e-300)  # fmt: skip
-        if lam is None:
-            lam = 1e-8 * diag_max  # start as the paper's undamped Newton step; damp only when it fails
-        accepted = False
-        while True:
-            try:
-                # the damped step y = -(A + lam I)^-1 g (Sec. 5.1 with LM damping), A block-arrowhead
-                yv, ys = solve_arrowhead(D + lam * eye_v, W, Hss + lam * eye_s, -gv, -gs, E1, E2)
-            except np.linalg.LinAlgError:
-                yv = ys = None
-            new = None
-            if yv is not None:
-                predicted = -float((gv * yv).sum() + gs @ ys) + lam * float((yv * yv).sum() + ys @ ys)
-                new = _step(setup, x, yv, ys) if math.isfinite(predicted) else None
-            if new is not None:
-                last = 0.0 < predicted <= 1e-8 * ev["cost"]  # likely the last: its cost alone first
-                ev_new = _evaluate(setup, new, weights, not last)
-                cost, cost_new = ev["cost"], ev_new["cost"]
-                finite = math.isfinite(cost_new)
-                better = ev_new["behind"] < ev["behind"] or (ev_new["behind"] == ev["behind"] and cost_new < cost)
-                still = ev_new["behind"] == ev["behind"] == 0 and abs(cost - cost_new) <= setup.tolerance * cost
-                if finite and (better or still):
-                    rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
-                    settled = better and ev_new["behind"] == 0 and rho > 0.5 and predicted <= 1e-8 * cost
-                    if better:
-                        x, ev = new, ev_new
-                        taken = math.sqrt(float((yv * yv).sum() + ys @ ys))
-                    lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-                    nu = 2.0
-                    accepted = True
-                    if still or settled or (ev["behind"] == 0 and ev["cost"] <= exact):
-                        converged, message = True, "converged"
-                    break
-            lam = max(lam * nu, 1e-4 * diag_max)
-            nu *= 2.0
-            if lam > 1e30 * diag_max:
-                break
-        if not accepted:
-            g = np.concatenate([gv.ravel(), gs])  # (the views' columns, then the shared ones)
-            diagonal = np.concatenate([D.diagonal(axis1=1, axis2=2).ravel(), Hss.diagonal()])
-            converged, message = stationary(g, diagonal, ev["cost"], ev["behind"], exact)
-            break
-    else:
-        if not converged:
-            message = f"stopped after {iterations} iterations"
-    if converged and b + k and ev["behind"] == 0:
-        x, ev = _polish(setup, x, ev, weights, taken)
-    if turned:
-        message = f"re-aimed {turned} start camera(s) (pins were behind them); " + message
+    # weak: many views' small gains add up (a shared lens's k1 against k2): settled on quadratic convergence
+    model = Model(evaluate, step, reaim, 2 * n_pins, extent, float(weights.max()), unknowns=F * b + k, weak=True)
+    out = iterate(model, x, setup.max_iterations, setup.tolerance, b + k > 0)
+    ev, message, converged = out.trial.data, out.message, out.converged
     if ev["behind"]:
         converged = False
         message += f"; {ev['behind']} pin(s) behind their camera"
-    return dict(x=x, eval=ev, converged=converged, iterations=iterations, message=message, behind=ev["behind"])
-
-
-def _polish(setup: _Setup, x, ev, weights, previous, steps=8):
-    """Gauss-Newton steps, (almost) undamped, from a converged point, while each step is at most
-    half the one before (`previous`: the scaled size of the last step taken) and the cost does
-    not rise beyond round-off. Along a weakly determined direction (a lens's k1 against k2)
-    Gauss-Newton converges only linearly, the second-order terms the Gauss-Newton matrix leaves
-    out being of the size of its smallest eigenvalue there; the cost can no longer tell those
-    last digits apart, the shrinking steps can. A step a thousand times smaller than the one
-    before shows quadratic convergence, and one of 1e-10 per unknown (scaled: of the focal, of the
-    distance, a radian) is below anything that matters: either is the last."""
-    floor = 1e-10 * math.sqrt(setup.F * setup.b + setup.k)
-    if previous <= floor:
-        return x, ev
-    for _ in range(steps):
-        if "D" not in ev:
-            ev = _evaluate(setup, x, weights, True)
-        D, W, Hss, gv, gs, E1, E2 = (ev[key] for key in ("D", "W", "Hss", "gv", "gs", "E1", "E2"))
-        tiny = 1e-14 * max(float(D.diagonal(axis1=1, axis2=2).max()) if setup.b else 0.0,
-                           float(Hss.diagonal().max()) if setup.k else 0.0, 1e-300)  # fmt: skip
-        try:
-            yv, ys = solve_arrowhead(D + tiny * np.eye(setup.b), W, Hss + tiny * np.eye(setup.k), -gv, -gs, E1, E2)
-        except np.linalg.LinAlgError:
-            break
-        size = math.sqrt(float((yv * yv).sum() + ys @ ys))
-        if not size <= 0.5 * previous:
-            break
-        new = _step(setup, x, yv, ys)
-        if new is None:
-            break
-        # the last: quadratic convergence, or a step of 1e-10 per unknown (of the focal, the distance, a radian)
-        quadratic = size <= 1e-3 * previous or size <= floor
-        ev_new = _evaluate(setup, new, weights, not quadratic)
-        if not (ev_new["behind"] == 0 and ev_new["cost"] <= ev["cost"] * (1.0 + 1e-14)):
-            break
-        if quadratic:
-            ev_new["normal"] = ev  # the normal equations a step away, for sigma
-        x, ev, previous = new, ev_new, size
-        if quadratic:
-            break
-    return x, ev
+    normal = out.trial.normal.data if out.trial.normal is not None else None
+    return dict(x=out.x, eval=ev, converged=converged, iterations=out.iterations, message=message,
+                behind=ev["behind"], normal=normal)  # fmt: skip
 
 
 def _shared_covariance(setup: _Setup, state, weights):
@@ -736,8 +506,8 @@ def _shared_covariance(setup: _Setup, state, weights):
         return None
     ev = state["eval"]
     if "D" not in ev:
-        # the normal equations of the last polishing step's start (a step below round-off away) or fresh ones
-        ev = ev.get("normal") or _evaluate(setup, state["x"], weights, True)
+        # the normal equations a step before the last (a step below round-off away, core.damped) or fresh ones
+        ev = state["normal"] or _evaluate(setup, state["x"], weights, True)
     try:
         cov = np.linalg.inv(schur_complement(ev["D"], ev["W"], ev["Hss"], ev["E1"], ev["E2"]))
     except np.linalg.LinAlgError:
@@ -755,24 +525,24 @@ def _sigma(setup: _Setup, state, weights, cov) -> dict | None:
     h = state["eval"]["h"] * weights.reshape(-1)[:, None]
     s2 = float((h * h).sum()) / dof
     sd = np.sqrt(np.clip(np.diag(cov), 0.0, None) * s2) * misfit_scale(s2) * small_sample(dof)
-    out, cols = {}, setup.shared_cols
-    if 0 in cols:
-        out["focal"] = float(sd[cols.index(0)])
-    if 7 in cols:
-        out["principal_point"] = sd[cols.index(7) : cols.index(7) + 2].copy()
-    names = [setup.dist.names[c - 9] for c in cols if c >= 9]
-    if names:
-        out["distortion"] = {n: float(sd[cols.index(9 + setup.dist.names.index(n))]) for n in names}
+    out, shared = {}, setup.shared
+    if shared.at("focal") is not None:
+        out["focal"] = float(sd[shared.at("focal")])
+    if shared.at("principal_point") is not None:
+        out["principal_point"] = sd[shared.span("principal_point")].copy()
+    if shared.coefficients:
+        out["distortion"] = {setup.dist.names[i]: float(sd[j])
+                             for i, j in zip(shared.coefficients, shared.coefficient_at, strict=True)}  # fmt: skip
     return out
 
 
 def _lens_warning(setup: _Setup, camera, cov) -> Warning | None:
     """core.diagnostics' distortion_unconstrained for the shared lens: its bend at the image corner
     uncertain by more than _BEND px at 1 px of pin noise (the same rule as a single solve's)."""
-    where = [j for j, c in enumerate(setup.shared_cols) if c >= 9]
+    where = list(setup.shared.coefficient_at)
     if not where or cov is None:
         return None
-    coefficients = [setup.shared_cols[j] - 9 for j in where]
+    coefficients = list(setup.shared.coefficients)
     block = cov[np.ix_(where, where)]
     bend = corner_bend(camera, block, coefficients) if np.isfinite(block).all() else math.inf
     return unconstrained_lens(camera, bend, coefficients)

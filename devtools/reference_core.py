@@ -1,44 +1,63 @@
-"""The core of an earlier commit, loaded from git as its own package (core_<commit>), for the tests
-and benchmarks that compare today's results or speed with it: `git archive <commit> core` unpacked
-into a temporary folder and imported under another name (core's imports are relative, so it is
-whole on its own)."""
+"""The core of an earlier commit, loaded from git as a package of its own: the reference that the
+engine's regression test compares against (tests/test_same_optimum.py) and that `make bench`
+times beside today's core in the same run (benchmarks/bench_engine.py).
+
+load() extracts `git archive <commit> core` into a temporary folder and imports it as the package
+`core_<commit>`; it returns None (with the reason in `why`) when git, the repository's history or
+the commit is not there (a tarball of the sources), so that a test can skip with that reason.
+"""
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import io
-import shutil
 import subprocess
 import sys
 import tarfile
 import tempfile
 from pathlib import Path
 
+REFERENCE = "9ca1863"  # main when issue 20 was filed: the optimum the engine must keep
 ROOT = Path(__file__).resolve().parent.parent
+_loaded: dict = {}
+why = ""
 
 
-def load(commit: str):
-    """(the package core as it was at `commit`, imported once per process, or None; why not, or "")."""
-    name = f"core_{commit}"
-    if name in sys.modules:
-        return sys.modules[name], ""
-    if shutil.which("git") is None:
-        return None, "git is not available to load the reference core"
+def load(commit: str = REFERENCE):
+    """The core package of `commit` (imported once per process), or None (see `why`)."""
+    global why
+    if commit in _loaded:
+        return _loaded[commit]
     try:
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "core"], capture_output=True,
-                                 check=True).stdout  # fmt: skip
-    except (subprocess.CalledProcessError, OSError):
-        return None, f"commit {commit} is not in this clone: cannot load the reference core"
-    folder = Path(tempfile.mkdtemp(prefix=f"tltc-{name}-"))
-    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
-        try:
-            tar.extractall(folder, filter="data")  # Python 3.12+'s safe extraction (3.11.4+ has it too)
-        except TypeError:
-            tar.extractall(folder)
+        data = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", commit, "core"],
+                              check=True, capture_output=True, timeout=60).stdout  # fmt: skip
+    except (OSError, subprocess.SubprocessError) as e:
+        why = f"the core of {commit} is not available from git ({type(e).__name__})"
+        _loaded[commit] = None
+        return None
+    name = f"core_{commit}"
+    folder = Path(tempfile.mkdtemp(prefix="tltc-reference-"))
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(folder, filter="data")
     (folder / "core").rename(folder / name)
-    spec = importlib.util.spec_from_file_location(name, folder / name / "__init__.py",
-                                                  submodule_search_locations=[str(folder / name)])  # fmt: skip
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module, ""
+    sys.path.insert(0, str(folder))
+    try:
+        module = importlib.import_module(name)
+    finally:
+        sys.path.remove(str(folder))
+    _loaded[commit] = module
+    return module
+
+
+def camera_in(module, camera):
+    """`camera` (any core's Camera) as `module`'s Camera, with the same fields (and lens)."""
+    d = camera.distortion
+    lens = None if d is None else module.distortion.Distortion(d.model, d.coefficients, d.image_size)
+    return module.Camera(camera.focal, camera.principal_point, camera.rotation, camera.position, camera.aspect,
+                         camera.projection, lens)  # fmt: skip
+
+
+def load_or_why(commit: str = REFERENCE) -> tuple:
+    """(load(commit), why): the package, or None and the reason it could not be loaded."""
+    module = load(commit)
+    return module, ("" if module is not None else why)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from devtools.reference_core import load as _load
+from devtools.reference_core import load_or_why as _load
 
 
 def load(commit: str):

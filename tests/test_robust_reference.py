@@ -87,7 +87,12 @@ def polished(sol, like=None):
         if sol.camera.distortion is not None else None)  # fmt: skip
     inliers = (like or sol).inliers
     kept = problem.with_weights(problem.weights * inliers) if inliers is not None else problem
-    return refine(kept, camera, 100, 0.0).camera
+    for _ in range(20):  # refined again from where it stops, until it no longer moves: on a flat optimum
+        polished_camera = refine(kept, camera, 100, 0.0).camera  # each call may settle a little short of it
+        if camera_difference(polished_camera, camera, 8.0) < 1e-10:
+            break
+        camera = polished_camera
+    return polished_camera
 
 
 def same_optimum(new, ref, distance=8.0):
