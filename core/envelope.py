@@ -91,7 +91,7 @@ def judge(world, world_on, image, image_on, targets, residuals, pins_on, focal, 
     on_pin = finite & perspective & (extent > 0.0) & (nearest < ON_PIN * extent)
     judged = finite & (spread_box > FEW_PIXELS) & pins_on.any(axis=1)
     collapsed = judged & (spread_p < COLLAPSED * spread_t)
-    exploded = judged & ~perspective & (spread_p > EXPLODED * spread_t)
+    exploded = judged & (not perspective) & (spread_p > EXPLODED * spread_t)
     numbers = dict(distance=distance, extent=extent, ratio=ratio, nearest=nearest, nearest_at=nearest_at,
                    spread_t=spread_t, spread_p=spread_p)  # fmt: skip
     return [(NOT_FINITE, ~finite, numbers), (CAMERA_TOO_FAR, far, numbers), (FOCAL_OUT_OF_RANGE, lens, numbers),

@@ -30,12 +30,18 @@ done
 # The checkout as it is (tracked and new files), copied in; the real data bound in, read-only.
 mkdir -p "$WORK/src" "$WORK/home"
 git ls-files -co --exclude-standard -z | xargs -0 cp --parents -t "$WORK/src"
-DATA_ENV=""
+# The core the regression tests compare with, extracted here (there is no git in the folder).
+REF="$(sed -n 's/^REFERENCE = "\(.*\)".*/\1/p' devtools/reference_core.py)"
+mkdir -p "$WORK/reference"
+if git archive "$REF" core | tar -x -C "$WORK/reference" 2>/dev/null; then
+  mv "$WORK/reference/core" "$WORK/reference/core_$REF"
+fi
+DATA_ENV="TLTC_REFERENCE_CORES=/tmp/$NAME/reference"
 if [ -d "$EXTERNAL" ]; then
   mkdir -p "$WORK/external"
   mount --bind "$EXTERNAL" "$WORK/external"
   mount -o remount,bind,ro "$WORK/external"
-  DATA_ENV="TLTC_EXTERNAL_DATA=/tmp/$NAME/external"
+  DATA_ENV="$DATA_ENV TLTC_EXTERNAL_DATA=/tmp/$NAME/external"
 fi
 
 status=0

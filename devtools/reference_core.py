@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import io
+import os
 import subprocess
 import sys
 import tarfile
@@ -27,6 +28,14 @@ def load(commit: str = REFERENCE):
     """The core package of `commit` (imported once per process), or None (see `why`)."""
     global why
     if commit in _loaded:
+        return _loaded[commit]
+    given = os.environ.get("TLTC_REFERENCE_CORES")  # a folder holding core_<commit> already extracted
+    if given and (Path(given) / f"core_{commit}" / "__init__.py").is_file():  # (make test-latest: no git there)
+        sys.path.insert(0, given)
+        try:
+            _loaded[commit] = importlib.import_module(f"core_{commit}")
+        finally:
+            sys.path.remove(given)
         return _loaded[commit]
     try:
         data = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", commit, "core"],
