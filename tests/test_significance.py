@@ -47,7 +47,9 @@ def test_many_degrees_of_freedom_tend_to_chi_square_over_d1():
     # chi-square's 99% points (A&S Table 26.8): 23.209 for 10, 41.638 for 23 degrees of freedom
     assert f_quantile(0.99, 10, 1e7) == pytest.approx(23.209 / 10, rel=1e-3)
     assert f_quantile(0.99, 23, 1e7) == pytest.approx(41.638 / 23, rel=1e-3)
-    assert 1.0 < f_quantile(0.99, 199, 6000) < 1.3
+    # A case of the run's size (199 extra unknowns, 6000 degrees of freedom): 1.253193090055572 from
+    # scipy.stats.f.ppf, an independent implementation (not a dependency of the tests)
+    assert f_quantile(0.99, 199, 6000) == pytest.approx(1.253193090055572, rel=1e-9)
 
 
 def test_the_incomplete_beta_function():

@@ -471,7 +471,7 @@ def invalidate_preview(*_args) -> None:
 def preview_warnings(context, cam) -> list[str]:
     """Sentences for what the enabled pins cannot determine, before solving (or what stops a solve),
     recomputed only after the scene changed (a pin, a target, the camera, the frame)."""
-    key = _preview_key(context.scene, cam)
+    key = preview_key(context.scene, cam)
     hit = _preview_cache.get(cam.name_full)
     if hit is not None and hit[0] == key:
         return list(hit[1])
@@ -486,7 +486,7 @@ _panel_cache: dict = {}
 def panel_cached(context, cam, what: str, compute):
     """compute() for the panel, recomputed only after the scene changed (preview_warnings' key):
     what the panel shows that reads every pin (the Lens on Auto: animation.auto_rule)."""
-    key = _preview_key(context.scene, cam)
+    key = preview_key(context.scene, cam)
     slot = (cam.name_full, what)
     hit = _panel_cache.get(slot)
     if hit is not None and hit[0] == key:
@@ -496,7 +496,7 @@ def panel_cached(context, cam, what: str, compute):
     return value
 
 
-def _preview_key(scene, cam) -> tuple:
+def preview_key(scene, cam) -> tuple:
     """What the warnings depend on, cheaply: the scene's updates (geometry, transforms, undo, frame)
     and changes of the pins' and settings' values (their update callbacks bump the generation), and
     the camera's own values, which a script may set without an update."""

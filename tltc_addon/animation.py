@@ -27,7 +27,20 @@ import numpy as np
 from .. import core
 from ..core import quaternion as cq
 from ..core import schedule
-from . import actions, bridge, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup, verify
+from . import (
+    actions,
+    bridge,
+    channels,
+    keyframes,
+    line_pins,
+    numbers,
+    pins,
+    plate,
+    refusals,
+    solve_setup,
+    verify,
+    versions,
+)
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -247,7 +260,7 @@ class Tally:
 
 def _pin_rows(settings) -> np.ndarray:
     """Pins enabled now, and those whose Enabled is keyed or driven (read at every frame)."""
-    animated = keyframes.animated_paths(settings.id_data)
+    animated = versions.animated_paths(settings.id_data)
     collection = settings.pins
     on = pins.column(collection, "enabled", dtype=bool)
     if any(path.endswith(".enabled") for path in animated):

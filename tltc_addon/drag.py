@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import bpy
@@ -14,6 +15,7 @@ from . import (
     bridge,
     channels,
     drag_state,
+    draw,
     keyframes,
     line_actions,
     line_pins,
@@ -376,7 +378,7 @@ the active direction. Off a pin nothing moves"""
     def magnify(self, context, mouse):
         """The loupe at the mouse (where the grabbed pin's target is)."""
         try:
-            loupe.render(context, self.rect, mouse)
+            loupe.render(context, self.rect, mouse, functools.partial(draw.marks_in, context))
         except Exception as e:  # never let the loupe break a drag
             print(f"tltc: no loupe ({e})")
             loupe.clear()

@@ -76,6 +76,14 @@ def draw_pins():
     loupe.draw(context, region)
 
 
+def marks_in(context, rect, width, height) -> None:
+    """The scene camera's marks, where this viewport shows them, drawn with the camera frame at
+    `rect` into a drawing area of width x height (the loupe's buffer)."""
+    if shown(context):
+        scene = context.scene
+        draw_marks(context, scene, scene.camera, rect, _Size(width, height))
+
+
 def draw_marks(context, scene, cam, rect, size) -> None:
     """The camera's lines and pins drawn with the camera frame at `rect` (region pixels, or the loupe's
     magnified frame); `size` has the drawing area's width and height."""

@@ -97,13 +97,6 @@ def _channels_where(cam_obj, paths, test) -> list:
     return out
 
 
-def animated_paths(id_data) -> set:
-    """The data paths of id_data that its action or its drivers set."""
-    ad = id_data.animation_data
-    drivers = {d.data_path for d in ad.drivers} if ad is not None else set()
-    return drivers | {fc.data_path for fc in versions.fcurves(id_data)}
-
-
 def _get(points, attr) -> np.ndarray:
     arr = np.empty(2 * len(points))
     points.foreach_get(attr, arr)

@@ -13,6 +13,7 @@ import math
 import bpy
 from bpy.app.handlers import persistent
 
+from . import viewport
 from .drag_state import FrameRect, centring_offset, shifted_frame, zoom_factor, zoom_for
 
 ZOOM_STEP = 2.0  # turning Lock View on magnifies the camera view this much
@@ -62,8 +63,6 @@ def frame_now(region, rv3d) -> FrameRect | None:
 def pin_frame_point(scene, cam, depsgraph=None):
     """Where the selected pin's point is in the camera frame now ((0, 0) bottom-left to (1, 1) top-right,
     as the overlay draws its dot), or None (no pin, missing, behind the camera)."""
-    from . import viewport
-
     settings = cam.tltc
     if not settings.pins or settings.active_pin_index >= len(settings.pins):
         return None

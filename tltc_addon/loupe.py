@@ -28,15 +28,15 @@ def enabled(context) -> bool:
     return context.window_manager.tltc_view.loupe
 
 
-def render(context, rect: FrameRect, mouse) -> bool:
+def render(context, rect: FrameRect, mouse, marks=None) -> bool:
     """Draw the loupe's buffer for the cursor at `mouse` (region pixels) in the context's camera view
-    (from a modal operator's step, never from a draw callback). False when it is off or cannot be made."""
+    (from a modal operator's step, never from a draw callback); `marks(rect, width, height)` draws the
+    pins' marks with the camera frame at `rect` into a buffer of that size (draw.marks_in), or None.
+    False when it is off or cannot be made."""
     if not enabled(context):
         clear()
         return False
     import gpu
-
-    from . import draw
 
     scene, region, space = context.scene, context.region, context.space_data
     cam = scene.camera
@@ -62,9 +62,8 @@ def render(context, rect: FrameRect, mouse) -> bool:
         with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
             gpu.matrix.load_identity()
             gpu.matrix.load_projection_matrix(_PIXELS)
-            if draw.shown(context):
-                inside = drag_state.magnified_rect(rect, mouse, DIAMETER, MAGNIFICATION)
-                draw.draw_marks(context, scene, cam, inside, draw._Size(DIAMETER, DIAMETER))
+            if marks is not None:
+                marks(drag_state.magnified_rect(rect, mouse, DIAMETER, MAGNIFICATION), DIAMETER, DIAMETER)
     _state.update(centre=tuple(mouse), region=region.as_pointer())
     return True
 

@@ -6,7 +6,7 @@ this module only reads and writes the Blender objects."""
 
 from __future__ import annotations
 
-from . import bridge
+from . import bridge, versions
 
 
 def tracks_clip(scene, cam):
@@ -177,9 +177,7 @@ def calibration(cam, solved) -> dict:
                                                               abs(shift[1] - data.shift_y)) > 1e-6:  # fmt: skip
         out["shift_x"], out["shift_y"] = shift
     if out and data.animation_data is not None:
-        from . import keyframes  # keyframes -> channels -> plate
-
-        animated = keyframes.animated_paths(data)
+        animated = versions.animated_paths(data)
         out = {path: value for path, value in out.items() if path not in animated}
         if "shift_x" not in out or "shift_y" not in out:
             out.pop("shift_x", None), out.pop("shift_y", None)

@@ -19,7 +19,7 @@ import bpy
 import numpy as np
 
 from .. import core
-from . import bridge, channels, keyframes, line_pins, numbers, pins, plate, versions
+from . import bridge, channels, line_pins, numbers, pins, plate, versions
 from .refusals import Refusal
 
 # The camera as written (through Blender's float32 matrices and properties) may miss the pins by
@@ -201,7 +201,7 @@ def causes(setup, expected: Expected, measured: Measured) -> list[str]:
         out.append(f"{setup.pins.label(k)} is on '{obj.name}', which {_depends(obj, cam)}")
     on = [c for c in cam.constraints if c.enabled and c.influence > 0.0]
     if on and channels.is_constrained(cam):
-        animated = keyframes.animated_paths(cam)
+        animated = versions.animated_paths(cam)
         names = ", ".join(f"'{c.name}'" + (" with its influence keyed" if c.path_from_id("influence") in animated
                                            else "") for c in on)  # fmt: skip
         out.append(f"its constraints ({names}) change it")
@@ -402,8 +402,8 @@ def _bag(owner):
 def animated(cam, paths) -> list[str]:
     """The channels of `paths` that are already animated (keyed): written without a key, the next
     frame change puts their keys back."""
-    on_object = keyframes.animated_paths(cam)
-    on_data = keyframes.animated_paths(cam.data)
+    on_object = versions.animated_paths(cam)
+    on_data = versions.animated_paths(cam.data)
     return [p for p in paths if p in (on_data if p in channels.DATA_PATHS else on_object)]
 
 

@@ -116,6 +116,13 @@ def fcurves(id_data) -> list:
     return [] if bag is None else list(bag.fcurves)
 
 
+def animated_paths(id_data) -> set:
+    """The data paths of id_data that its action or its drivers set."""
+    ad = id_data.animation_data
+    drivers = {d.data_path for d in ad.drivers} if ad is not None else set()
+    return drivers | {fc.data_path for fc in fcurves(id_data)}
+
+
 def ensure_fcurves(id_data, partner=None):
     """The F-curve collection new keys of id_data go to, set up as keyframe_insert sets it up: on
     layered actions, the action of `partner` (the camera's object for its data and back) when it

@@ -8,7 +8,7 @@ from bpy_extras import view3d_utils
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
-from . import bridge, pins, plate
+from . import actions, bridge, pins, plate
 from .drag_state import FrameRect
 
 
@@ -103,9 +103,7 @@ def live_errors(context, cam) -> list:
     """Each pin's error in render pixels through the camera as the scene is now (inf when it cannot be
     read: behind the camera, its object missing), as the overlay draws it; recomputed only after the
     scene changed (the key of the panel's warnings: a pin, the model, the camera, the frame)."""
-    from . import actions
-
-    key = actions._preview_key(context.scene, cam)
+    key = actions.preview_key(context.scene, cam)
     hit = _live_cache.get(cam.name_full)
     if hit is not None and hit[0] == key:
         return hit[1]
