@@ -107,7 +107,9 @@ def _scene_tree(scene) -> tuple:
 
 
 def _ours(node, role):
-    node.name = node.label = PREFIX + role
+    """node named as ours (a rebuild removes what carries PREFIX), labelled so unless it has a label."""
+    node.name = PREFIX + role
+    node.label = node.label or PREFIX + role
     return node
 
 
@@ -210,7 +212,6 @@ def build(scene, clip) -> Composite:
     render.scene = scene
     distort = _ours(_distort_node(tree, clip), "Movie Distortion")
     translate = _ours(_translate_node(tree, shift or (0, 0)), "Translate")
-    translate.label = "Movie Distortion's shift, taken back"
     plate = _ours(tree.nodes.new("CompositorNodeMovieClip"), "Plate")
     plate.clip = clip
     fit = _ours(tree.nodes.new("CompositorNodeScale"), "Plate to Render Size")
