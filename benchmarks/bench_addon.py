@@ -52,7 +52,8 @@ def best(fn, rounds=ROUNDS):
 def main():
     blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
     actions = importlib.import_module(PKG + "actions")
-    animation = importlib.import_module(PKG + "animation")
+    changes = importlib.import_module(PKG + "changes")
+    runs = importlib.import_module(PKG + "runs")
     panel = importlib.import_module(PKG + "panel")
     solve_setup = importlib.import_module(PKG + "solve_setup")
     channels = importlib.import_module(PKG + "channels")
@@ -85,8 +86,8 @@ def main():
     cam.tltc.robust = False
     channels.restore(cam, start_state)
     bpy.context.view_layer.update()
-    prep_s, _ = best(lambda: animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=FRAMES))
-    run = animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=FRAMES)
+    prep_s, _ = best(lambda: runs.prepare(bpy.context, frame_start=1, frame_end=FRAMES))
+    run = runs.prepare(bpy.context, frame_start=1, frame_end=FRAMES)
     t0 = time.perf_counter()
     while run.step(bpy.context):
         pass
@@ -98,12 +99,12 @@ def main():
 
     actions.preview_warnings(bpy.context, cam)  # fill the cache
     panel_s, panel_median = best(lambda: actions.preview_warnings(bpy.context, cam), rounds=50)
-    actions.invalidate_preview()
-    fresh_s, _ = best(lambda: (actions.invalidate_preview(), actions.preview_warnings(bpy.context, cam)), rounds=5)
+    changes.scene_changed()
+    fresh_s, _ = best(lambda: (changes.scene_changed(), actions.preview_warnings(bpy.context, cam)), rounds=5)
     cam.tltc.lens_mode = "AUTO"
     panel._draw_lens_mode(_Layout(), cam, bpy.context)  # fill the cache
     lens_s, lens_median = best(lambda: panel._draw_lens_mode(_Layout(), cam, bpy.context), rounds=50)
-    rule_s, _ = best(lambda: animation.auto_rule(cam), rounds=5)  # what every redraw did before the cache
+    rule_s, _ = best(lambda: panel.auto_lens(cam), rounds=5)  # what every redraw did before the cache
 
     print(f"add-on overhead with {PINS} pins (bpy {bpy.app.version_string}, best of {ROUNDS})")
     print("| what | add-on total ms | core solve ms | over the core ms | target |")

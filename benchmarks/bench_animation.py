@@ -138,11 +138,11 @@ def solve_run():
     return elapsed
 
 
-def phases(scene, animation):
+def phases(scene, runs):
     """prepare / the per-frame steps / finish (bulk keys) of one run, in seconds."""
     ctx = bpy.context
     t0 = time.perf_counter()
-    run = animation.AnimationRun.prepare(ctx, frame_start=1, frame_end=FRAMES, mode="KEYED")
+    run = runs.prepare(ctx, frame_start=1, frame_end=FRAMES, mode="KEYED")
     t1 = time.perf_counter()
     while run.step(ctx):
         pass
@@ -177,7 +177,7 @@ def main():
 
 def bench(label, lens, lens_mode="PER_FRAME", distortion="NONE", robust=True, zoom=True):
     reader = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.pins")
-    animation = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.animation")
+    runs = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.runs")
     scene, cam = build_scene(lens, zoom)
     cam.tltc.lens_mode, cam.tltc.solve_distortion, cam.tltc.robust = lens_mode, distortion, robust
     pinset = reader.PinSet(cam.tltc.pins, range(len(cam.tltc.pins)))
@@ -189,7 +189,7 @@ def bench(label, lens, lens_mode="PER_FRAME", distortion="NONE", robust=True, zo
         set_camera(cam, *truth(1, zoom))
         solves.append(solve_run())
     loop_s, solve_s = min(loops), min(solves)
-    prepare_s, steps_s, finish_s, iterations, outcome = phases(scene, animation)
+    prepare_s, steps_s, finish_s, iterations, outcome = phases(scene, runs)
     worst = 0.0
     for f in range(1, FRAMES + 1, 7):
         scene.frame_set(f)

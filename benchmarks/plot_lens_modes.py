@@ -41,9 +41,9 @@ def keyed(id_data, path, index, frames):
 
 
 def solve(cam, lens_mode):
-    animation = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.animation")
+    runs = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.runs")
     with contextlib.redirect_stdout(io.StringIO()):
-        outcome = animation.solve_animation(bpy.context, frame_start=1, frame_end=FRAMES, lens_mode=lens_mode)
+        outcome = runs.solve_animation(bpy.context, frame_start=1, frame_end=FRAMES, lens_mode=lens_mode)
     assert outcome.ok, outcome.message
     frames = np.arange(1, FRAMES + 1)
     lens = keyed(cam.data, "lens", 0, frames)

@@ -6,9 +6,9 @@ drag_state) import and are tested without it; register() brings in the rest.
 
 
 def _modules():
-    from . import actions, drag, draw, operators, panel, properties, tool
+    from . import changes, drag, draw, operators, panel, properties, tool
 
-    return actions, drag, draw, operators, panel, properties, tool
+    return changes, drag, draw, operators, panel, properties, tool
 
 
 def _classes(properties, operators, drag, panel) -> tuple:
@@ -22,7 +22,7 @@ _HANDLERS = ("depsgraph_update_post", "frame_change_post", "undo_post", "redo_po
 def register():
     import bpy
 
-    actions, drag, draw, operators, panel, properties, tool = _modules()
+    changes, drag, draw, operators, panel, properties, tool = _modules()
     for cls in _classes(properties, operators, drag, panel):
         bpy.utils.register_class(cls)
     properties.register()
@@ -36,17 +36,17 @@ def register():
 
     lock_view.register()
     for name in _HANDLERS:  # the panel's warnings are recomputed after any of these
-        getattr(bpy.app.handlers, name).append(actions.invalidate_preview)
+        getattr(bpy.app.handlers, name).append(changes.scene_changed)
 
 
 def unregister():
     import bpy
 
-    actions, drag, draw, operators, panel, properties, tool = _modules()
+    changes, drag, draw, operators, panel, properties, tool = _modules()
     for name in _HANDLERS:
         handlers = getattr(bpy.app.handlers, name)
-        if actions.invalidate_preview in handlers:
-            handlers.remove(actions.invalidate_preview)
+        if changes.scene_changed in handlers:
+            handlers.remove(changes.scene_changed)
     from . import lock_view
 
     lock_view.unregister()

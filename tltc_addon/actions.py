@@ -8,14 +8,13 @@ from dataclasses import dataclass
 
 import bmesh
 import numpy as np
-from bpy.app.handlers import persistent
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
 from .. import core
 from ..core import priors as core_priors
 from ..core.diagnostics import PRIOR_DISAGREES
-from . import bridge, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup, verify
+from . import bridge, changes, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup, verify
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
@@ -458,14 +457,8 @@ def set_pin_errors(setup, errors, inliers) -> None:
     collection.foreach_set("is_outlier", outlier)
 
 
-# The panel's warnings, computed once per change of the scene (handlers bump the generation).
-_generation = [0]
+# The panel's warnings, computed once per change of the scene (changes.generation).
 _preview_cache: dict = {}
-
-
-@persistent
-def invalidate_preview(*_args) -> None:
-    _generation[0] += 1
 
 
 def preview_warnings(context, cam) -> list[str]:
@@ -485,7 +478,7 @@ _panel_cache: dict = {}
 
 def panel_cached(context, cam, what: str, compute):
     """compute() for the panel, recomputed only after the scene changed (preview_warnings' key):
-    what the panel shows that reads every pin (the Lens on Auto: animation.auto_rule)."""
+    what the panel shows that reads every pin (the Lens on Auto: panel.auto_lens)."""
     key = preview_key(context.scene, cam)
     slot = (cam.name_full, what)
     hit = _panel_cache.get(slot)
@@ -498,11 +491,11 @@ def panel_cached(context, cam, what: str, compute):
 
 def preview_key(scene, cam) -> tuple:
     """What the warnings depend on, cheaply: the scene's updates (geometry, transforms, undo, frame)
-    and changes of the pins' and settings' values (their update callbacks bump the generation), and
+    and changes of the pins' and settings' values (their update callbacks count in changes), and
     the camera's own values, which a script may set without an update."""
     data, render = cam.data, scene.render
     return (
-        _generation[0], scene.name_full, scene.frame_current, scene.tool_settings.use_keyframe_insert_auto,
+        changes.generation(), scene.name_full, scene.frame_current, scene.tool_settings.use_keyframe_insert_auto,
         len(cam.tltc.pins), len(cam.tltc.lines), tuple(map(tuple, cam.matrix_world)), data.type, data.lens,
         data.ortho_scale,
         data.shift_x, data.shift_y, data.sensor_width, data.sensor_height, data.sensor_fit, render.resolution_x,

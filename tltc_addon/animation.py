@@ -33,34 +33,18 @@ from . import (
     channels,
     keyframes,
     line_pins,
+    modes,
     numbers,
     pins,
     plate,
     refusals,
     solve_setup,
     verify,
-    versions,
 )
 from .actions import Outcome
+from .modes import AUTO, INTERPOLATE, KEYED, LENS_MODES, PER_FRAME, TARGET_MODES
 from .refusals import Refusal
 
-KEYED = "KEYED"
-INTERPOLATE = "INTERPOLATE"
-MODES = (KEYED, INTERPOLATE)
-TARGET_ITEMS = (
-    (KEYED, "Keyed", "Each pin's target as keyed (or set) at each frame"),
-    (INTERPOLATE, "Interpolate", "From where each pin projects at the first frame to its target at the last, linearly"),
-)
-AUTO, FIXED, ZOOM, PER_FRAME = "AUTO", "FIXED", "ZOOM", "PER_FRAME"
-LENS_MODES = (AUTO, FIXED, ZOOM, PER_FRAME)
-JOINT = (FIXED, ZOOM)  # solved over the whole range as one problem (core.solve_views)
-LENS_MODE_ITEMS = (
-    (AUTO, "Auto", "Fixed when a pin follows a clip track (footage), Per Frame otherwise"),
-    (FIXED, "Fixed", "One focal length (and lens distortion, and shift when solved) for the whole run"),
-    (ZOOM, "Zoom", "A focal length on every frame, solved together with the others and kept smooth by Focal "
-     "Smoothing"),
-    (PER_FRAME, "Per Frame", "Every frame solved on its own, with its own focal length"),
-)
 PROGRESS_EVERY = 10  # frames between two progress lines in background mode
 # A solve that stops short of its convergence test with the pins this close to their targets
 # (rms, pixels) is taken: targets are stored in single precision (1e-7 of the frame, 1e-4 px on
@@ -258,18 +242,6 @@ class Tally:
         return f"; {n} frame{'s' * (n > 1)} kept the previous camera: " + "; ".join(parts)
 
 
-def _pin_rows(settings) -> np.ndarray:
-    """Pins enabled now, and those whose Enabled is keyed or driven (read at every frame)."""
-    animated = versions.animated_paths(settings.id_data)
-    collection = settings.pins
-    on = pins.column(collection, "enabled", dtype=bool)
-    if any(path.endswith(".enabled") for path in animated):
-        for i, p in enumerate(collection):
-            if not on[i] and p.path_from_id("enabled") in animated:
-                on[i] = True
-    return np.flatnonzero(on)
-
-
 def _check_clip(scene, cam, pinset):
     """The clip whose tracks pins follow (the camera's Clip, else the scene's active clip), when
     some do (Refusal when it or a track is missing)."""
@@ -294,54 +266,76 @@ def _check_clip(scene, cam, pinset):
     return clip
 
 
+@dataclass
+class Plan:
+    """What a run was asked and what the one solve set-up built for it at its first frame, all
+    checked before the scene is touched (plan()); runs.prepare picks the run its lens makes."""
+
+    scene: object
+    cam: object
+    view_layer: object
+    mode: str
+    requested: str  # the Lens as asked (AUTO kept, to report what it chose)
+    lens_mode: str  # FIXED, ZOOM or PER_FRAME
+    setup: object
+    frame_start: int
+    frame_end: int
+    original_frame: tuple
+    saved: dict
+
+
+def plan(context, *, frame_start: int, frame_end: int, mode: str = KEYED, lens_mode=None) -> Plan:
+    """Raises Refusal, with the scene as it was, for anything the user must fix. lens_mode: one of
+    modes.LENS_MODES (default the camera's Lens setting), resolved by modes.resolve over the pins
+    taking part."""
+    scene = context.scene
+    cam = refusals.active_camera(scene)
+    lens_mode = cam.tltc.lens_mode if lens_mode is None else lens_mode
+    requested = lens_mode
+    if lens_mode not in LENS_MODES:
+        raise Refusal("unknown_lens_mode", f"Unknown lens mode {lens_mode!r}: use one of {', '.join(LENS_MODES)}")
+    if mode not in TARGET_MODES:
+        raise Refusal("unknown_mode", f"Unknown target mode {mode!r}: use one of {', '.join(TARGET_MODES)}")
+    frame_start, frame_end = int(frame_start), int(frame_end)
+    if frame_end < frame_start:
+        raise Refusal(
+            "empty_range", f"The frame range {frame_start}..{frame_end} is empty: End must not be before Start"
+        )
+    if mode == INTERPOLATE and frame_end == frame_start:
+        raise Refusal("one_frame", "Interpolating targets needs at least two frames: End must be after Start")
+    original_frame = (scene.frame_current, scene.frame_subframe)
+    saved = channels.snapshot(cam)  # the camera as it was, put back when no frame is kept
+    rows = pins.taking_part(cam.tltc)
+    try:
+        scene.frame_set(frame_start)
+        setup = solve_setup.build(context, keyframe=True, rows=rows, read_targets=False)
+        lens_mode = resolve_lens_mode(lens_mode, setup)
+        refusals.check_lens_mode(cam, lens_mode, setup.solved, setup.intr, len(setup.lines))
+    except Refusal:
+        scene.frame_set(original_frame[0], subframe=original_frame[1])
+        raise
+    return Plan(scene, cam, context.view_layer, mode, requested, lens_mode, setup, frame_start, frame_end,
+                original_frame, saved)  # fmt: skip
+
+
 class AnimationRun:
-    """One solve over a frame range: `prepare` checks everything before the scene is touched,
-    `step` solves the next frame, `finish` keys the frames done and reports."""
+    """One solve over a frame range, a frame at a time (PER_FRAME; shot.ShotRun for a joint lens):
+    `start` takes a checked plan, `step` solves the next frame, `finish` keys the frames done and
+    reports."""
 
     @classmethod
-    def prepare(cls, context, *, frame_start: int, frame_end: int, mode: str = KEYED, lens_mode=None) -> AnimationRun:
-        """Raises Refusal, with the scene as it was, for anything the user must fix. lens_mode: one
-        of LENS_MODES (default the camera's Lens setting); a Fixed or Zoom lens (AUTO with a pin
-        following a track) makes a shot.ShotRun, which reads every frame first and solves them as
-        one problem."""
-        scene = context.scene
-        cam = refusals.active_camera(scene)
-        lens_mode = cam.tltc.lens_mode if lens_mode is None else lens_mode
-        requested = lens_mode
-        if lens_mode not in LENS_MODES:
-            raise Refusal("unknown_lens_mode", f"Unknown lens mode {lens_mode!r}: use one of {', '.join(LENS_MODES)}")
-        if mode not in MODES:
-            raise Refusal("unknown_mode", f"Unknown target mode {mode!r}: use one of {', '.join(MODES)}")
-        frame_start, frame_end = int(frame_start), int(frame_end)
-        if frame_end < frame_start:
-            raise Refusal(
-                "empty_range", f"The frame range {frame_start}..{frame_end} is empty: End must not be before Start"
-            )
-        if mode == INTERPOLATE and frame_end == frame_start:
-            raise Refusal("one_frame", "Interpolating targets needs at least two frames: End must be after Start")
-        original_frame = (scene.frame_current, scene.frame_subframe)
-        saved = channels.snapshot(cam)  # the camera as it was, put back when no frame is kept
-        rows = _pin_rows(cam.tltc)
-        try:
-            scene.frame_set(frame_start)
-            setup = solve_setup.build(context, keyframe=True, rows=rows, read_targets=False)
-            lens_mode = resolve_lens_mode(lens_mode, setup)
-            refusals.check_lens_mode(cam, lens_mode, setup.solved, setup.intr, len(setup.lines))
-        except Refusal:
-            scene.frame_set(original_frame[0], subframe=original_frame[1])
-            raise
-        if lens_mode in JOINT:
-            from .shot import ShotRun  # the joint run builds on this one
-
-            self = ShotRun()
-        else:
-            self = cls()
+    def start(cls, plan: Plan) -> AnimationRun:
+        """The run of `plan` (Refusal, with the scene as it was, for a clip or target it cannot use)."""
+        self = cls()
+        scene, cam, mode, setup = plan.scene, plan.cam, plan.mode, plan.setup
+        frame_start, frame_end = plan.frame_start, plan.frame_end
+        lens_mode, requested, original_frame, saved = plan.lens_mode, plan.requested, plan.original_frame, plan.saved
         self.lens_mode, self.requested = lens_mode, requested
         self.scene, self.cam, self.mode, self.setup = scene, cam, mode, setup
         self.frame_start, self.frame_end = frame_start, frame_end
         self.frames = np.arange(frame_start, frame_end + 1)
         self.original_frame = original_frame
-        self.saved, self.view_layer = saved, context.view_layer
+        self.saved, self.view_layer = saved, plan.view_layer
         self.expected = []  # verify.Expected of every frame solved, checked once keyed
         try:
             clip = _check_clip(scene, cam, self.setup.pins)
@@ -548,7 +542,7 @@ class AnimationRun:
         if self.setup.solved.lens:  # the clip's tracking camera agrees with the frame shown
             plate.agree(self.scene, cam, self.setup.clip_parts)
         if self.requested == AUTO:  # what Auto chose, and why (the panel shows it)
-            settings.auto_lens, settings.auto_lens_reason = PER_FRAME, auto_reason(self.setup.intr.orthographic)
+            settings.auto_lens, settings.auto_lens_reason = PER_FRAME, modes.auto_reason(self.setup.intr.orthographic)
         rms = numbers.pixels(settings.last_rms)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {rms}"
         if stopped:
@@ -581,37 +575,11 @@ def run_notes(setup) -> str:
 
 
 def resolve_lens_mode(lens_mode: str, setup) -> str:
-    """AUTO as what it means for this run: FIXED when any pin taking part follows a clip track
-    (footage: one lens filmed it) on a perspective camera, PER_FRAME otherwise (a camera animated
-    through keyed targets keeps the paper's focal length solved on every frame). A FIXED run from
-    AUTO then decides from the data whether the shot zooms (shot.ShotRun: a Zoom when it fits
-    better at the F test's 99% level)."""
-    if lens_mode != AUTO:
-        return lens_mode
-    return auto_mode(any(p.track for p in setup.pins.items), setup.intr.orthographic)
-
-
-def auto_mode(tracked: bool, orthographic: bool) -> str:
-    """AUTO before the data are read: FIXED (a joint run, which may become a ZOOM) for footage,
-    pins following tracks, on a perspective camera; PER_FRAME otherwise."""
-    return FIXED if tracked and not orthographic else PER_FRAME
-
-
-def auto_reason(orthographic: bool) -> str:
-    """Why AUTO runs Per Frame."""
-    if orthographic:
-        return "the camera is orthographic: a focal length (scale) on every frame"
-    return "no pin follows a clip track (keyed targets): a focal length on every frame"
-
-
-def auto_rule(cam) -> str:
-    """AUTO for the pins a run would take (those enabled, or whose Enabled is animated), as
-    resolve_lens_mode decides it at the start of the run: FIXED or PER_FRAME."""
-    collection = cam.tltc.pins
-    taking_part = np.zeros(len(collection), dtype=bool)
-    taking_part[_pin_rows(cam.tltc)] = True
-    tracked = any(on and p.track for on, p in zip(taking_part.tolist(), collection, strict=True))
-    return auto_mode(tracked, cam.data.type == "ORTHO")
+    """The run's lens: modes.resolve over the pins the run takes part with (setup.pins), the rule
+    the panel shows."""
+    pinset = setup.pins
+    tracked = pins.follows_tracks(pinset.collection, pinset.rows)
+    return modes.resolve(lens_mode, tracked=tracked, orthographic=setup.intr.orthographic)
 
 
 def clear_outlier_frames(pinset) -> None:
@@ -621,18 +589,3 @@ def clear_outlier_frames(pinset) -> None:
     for pin in pinset.items:
         if pin.outlier_frame_list:
             pin.outlier_frame_list = ""
-
-
-def solve_animation(context, *, frame_start, frame_end, mode=KEYED, lens_mode=None, progress=None) -> AnimationOutcome:
-    """The whole run at once (background scripts, execute()): progress(run) after every frame."""
-    try:
-        run = AnimationRun.prepare(context, frame_start=frame_start, frame_end=frame_end, mode=mode,
-                                   lens_mode=lens_mode)  # fmt: skip
-    except Refusal as e:
-        return actions.not_done(context.scene, AnimationOutcome.error(e.message, e.code))
-    while run.step(context):
-        if progress is not None:
-            progress(run)
-    if progress is not None:
-        progress(run)
-    return run.finish()

@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import lines as core_lines
-from . import bridge, pins
+from . import bridge, items, pins
 from .refusals import Refusal
 
 AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
@@ -60,41 +60,20 @@ def enabled_rows(collection) -> np.ndarray:
     number counts: it is refused by name later)."""
     if not len(collection):
         return np.zeros(0, dtype=int)
-    w = pins.column(collection, "weight")
-    on = pins.column(collection, "enabled", dtype=bool)
+    w = items.column(collection, "weight")
+    on = items.column(collection, "enabled", dtype=bool)
     return np.flatnonzero(on & ~(w == 0.0))
 
 
-class LineSet:
+class LineSet(items.ItemSet):
     """Some lines of a camera, in the order of `rows` (their indices in cam.tltc.lines)."""
 
+    prefix = "line_"
+    name = staticmethod(label)
+
     def __init__(self, collection, rows):
-        self.collection = collection
-        self.rows = np.asarray(rows, dtype=int)
-        everyone = list(collection)
-        self.items = [everyone[i] for i in self.rows]
+        super().__init__(collection, rows)
         self.edge = np.array([is_edge(it) for it in self.items], dtype=bool)
-
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def label(self, k: int) -> str:
-        return label(self.items[k], int(self.rows[k]))
-
-    def column(self, attr, width=1, dtype=float) -> np.ndarray:
-        if not len(self.collection):
-            return np.zeros((0, width) if width > 1 else 0, dtype=dtype)
-        return pins.column(self.collection, attr, width, dtype)[self.rows]
-
-    def weights(self) -> np.ndarray:
-        w = self.column("weight")
-        bad = ~np.isfinite(w)
-        if np.any(bad):
-            k = int(np.argmax(bad))
-            raise Refusal(
-                "line_weight_not_finite", f"{self.label(k)} has a weight that is not a number: set its weight"
-            )
-        return w
 
     def segments(self, xy=None) -> np.ndarray:
         """(n, 2, 2) frame coordinates of each line's start and end (or `xy`), checked: Refusal for one
@@ -130,6 +109,11 @@ class _Ends:
 
     def __init__(self, lineset: LineSet, ks):
         self.lineset, self.ks = lineset, np.asarray(ks, dtype=int)
+        self.code = lineset.code  # a line's refusals, as pins.world_positions raises them
+
+    def point_name(self, i: int) -> str:
+        line = self.lineset.items[int(self.ks[i // 2])]
+        return f"vertex {line.vertex_b if i % 2 else line.vertex_a} of '{line.object.name}'"
 
     def __len__(self) -> int:
         return 2 * len(self.ks)
@@ -144,7 +128,7 @@ class _Ends:
             obj = line.object
             if obj is None:
                 raise Refusal(
-                    "line_without_object",
+                    self.code("without_object"),
                     f"{self.lineset.label(int(k))} has no object (was it deleted?): remove the line or set its object",
                 )
             entry = found.setdefault(obj.name_full, (obj, [], []))
@@ -155,15 +139,10 @@ class _Ends:
 
 def world_ends(depsgraph, lineset: LineSet, ks, camera_object=None) -> np.ndarray:
     """(len(ks), 2, 3) world positions of the two vertices of the lines `ks` (positions in the
-    set), with pins.world_positions' checks and codes ("pin_..." named "line_...")."""
+    set), with pins.world_positions' checks, raised with the lines' codes ("line_...")."""
     if len(ks) == 0:
         return np.zeros((0, 2, 3))
-    try:
-        out = pins.world_positions(depsgraph, _Ends(lineset, ks), camera_object)
-    except Refusal as e:
-        code = "line_" + e.code[4:] if e.code.startswith("pin_") else e.code
-        raise Refusal(code, e.message) from None
-    return out.reshape(-1, 2, 3)
+    return pins.world_positions(depsgraph, _Ends(lineset, ks), camera_object).reshape(-1, 2, 3)
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ import math
 import bpy
 from bpy.app.handlers import persistent
 
-from . import viewport
+from . import changes, viewport
 from .drag_state import FrameRect, centring_offset, shifted_frame, zoom_factor, zoom_for
 
 ZOOM_STEP = 2.0  # turning Lock View on magnifies the camera view this much
@@ -138,11 +138,13 @@ HANDLERS = ("frame_change_post", "depsgraph_update_post")
 
 
 def register():
+    changes.bind("lock_view", toggled)
     for name in HANDLERS:
         getattr(bpy.app.handlers, name).append(follow)
 
 
 def unregister():
+    changes.bind("lock_view", None)
     for name in HANDLERS:
         handlers = getattr(bpy.app.handlers, name)
         if follow in handlers:

@@ -5,7 +5,19 @@ import time
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from . import actions, animation, compositing, line_actions, match_photo, reports, shared_lens, undo, versions
+from . import (
+    actions,
+    animation,
+    compositing,
+    line_actions,
+    match_photo,
+    modes,
+    reports,
+    runs,
+    shared_lens,
+    undo,
+    versions,
+)
 from .refusals import Refusal
 
 
@@ -158,7 +170,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
     )
     mode: EnumProperty(
         name="Targets",
-        items=animation.TARGET_ITEMS,
+        items=modes.TARGET_ITEMS,
         description="Where the targets come from (default: the camera's Targets setting); pins with a track follow it",
         options={"SKIP_SAVE"},
     )
@@ -196,7 +208,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
                 wm.progress_update(run.index)
 
         try:
-            outcome = animation.solve_animation(context, progress=progress, **arguments)
+            outcome = runs.solve_animation(context, progress=progress, **arguments)
         finally:
             if not background:
                 wm.progress_end()
@@ -204,7 +216,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
 
     def invoke(self, context, event):
         try:
-            self._run = animation.AnimationRun.prepare(context, **self._arguments(context))
+            self._run = runs.prepare(context, **self._arguments(context))
         except Refusal as e:
             return _report(self, actions.not_done(context.scene, actions.Outcome.refused(e)))
         wm = context.window_manager
@@ -238,7 +250,7 @@ class TLTC_OT_solve_animation(bpy.types.Operator):
         run = self._run
         n = len(run.frames)
         frame = int(run.frames[min(run.index, n) - 1]) if run.index else int(run.frames[0])
-        joint = getattr(run, "lens_mode", None) in animation.JOINT
+        joint = getattr(run, "lens_mode", None) in modes.JOINT
         stop = "keys nothing (one lens for the shot)" if joint else "keeps the frames solved"
         context.workspace.status_text_set(
             f"Solve Animation: {run.index} of {n} frames done (frame {frame})   Esc to stop: {stop}"

@@ -2,7 +2,8 @@
 
 import bpy
 
-from . import actions, animation, numbers, pins, plate, viewport
+from . import actions, modes, numbers, pins, plate, viewport
+from .modes import AUTO, FIXED, JOINT, LENS_NAMES, ZOOM
 
 
 class TLTC_UL_pins(bpy.types.UIList):
@@ -339,7 +340,12 @@ class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
         col.prop(pin, "ramp")
 
 
-_LENS_NAMES = {"FIXED": "Fixed", "ZOOM": "Zoom", "PER_FRAME": "Per Frame"}
+def auto_lens(cam) -> str:
+    """What AUTO is for the pins a run would take (pins.taking_part: enabled, or with Enabled
+    animated), by the run's rule (modes.resolve): FIXED or PER_FRAME."""
+    settings = cam.tltc
+    tracked = pins.follows_tracks(settings.pins, pins.taking_part(settings))
+    return modes.resolve(AUTO, tracked=tracked, orthographic=cam.data.type == "ORTHO")
 
 
 def _draw_lens_mode(layout, cam, context=None) -> bool:
@@ -347,29 +353,29 @@ def _draw_lens_mode(layout, cam, context=None) -> bool:
     chose and why: the panel never fits) and its smoothing; True for a joint run."""
     settings = cam.tltc
     mode = settings.lens_mode
-    if mode == "AUTO":  # the run's rule, cached: it reads every pin's track
-        mode = actions.panel_cached(context or bpy.context, cam, "auto_lens", lambda: animation.auto_rule(cam))
+    if mode == AUTO:  # the run's rule, cached: it reads every pin's track
+        mode = actions.panel_cached(context or bpy.context, cam, "auto_lens", lambda: auto_lens(cam))
     col = layout.column()
     col.use_property_split = True
     col.use_property_decorate = False
     col.prop(settings, "lens_mode")
-    if settings.lens_mode == "AUTO":
-        if mode == "FIXED":
+    if settings.lens_mode == AUTO:
+        if mode == FIXED:
             col.label(text="Fixed or Zoom: pins follow tracks, the run tests for a zoom")
         else:
             col.label(text="Per Frame: no pin follows a track")
         if settings.auto_lens:
-            text = f"Last run: {_LENS_NAMES.get(settings.auto_lens, settings.auto_lens)}, {settings.auto_lens_reason}"
+            text = f"Last run: {LENS_NAMES.get(settings.auto_lens, settings.auto_lens)}, {settings.auto_lens_reason}"
             for k, line in enumerate(_wrap(text, 48)):
                 col.label(text=line, icon="INFO" if k == 0 else "BLANK1")
     sub = col.column(align=True)
     sub.use_property_split = False  # full width: "Focal Smoothing" is never cut
-    sub.active = mode in ("FIXED", "ZOOM")
+    sub.active = mode in JOINT
     sub.prop(settings, "smoothing")
     row = sub.row(align=True)
-    row.active = mode == "ZOOM" or settings.lens_mode == "AUTO" and mode == "FIXED"  # Auto may take a zoom
+    row.active = mode == ZOOM or settings.lens_mode == AUTO and mode == FIXED  # Auto may take a zoom
     row.prop(settings, "focal_smoothing")
-    return mode in ("FIXED", "ZOOM")
+    return mode in JOINT
 
 
 def shares_lens(scene, cam) -> bool:

@@ -9,7 +9,8 @@ import re
 import bmesh
 import numpy as np
 
-from . import bridge
+from . import bridge, items, versions
+from .items import column
 from .refusals import Refusal
 
 # A target this many frame widths off the frame is a typing error (or inf stored as FLT_MAX).
@@ -43,21 +44,14 @@ def label(pin, index: int) -> str:
     return f"Pin {index + 1} ({what})"
 
 
-def column(collection, attr, width=1, dtype=float) -> np.ndarray:
-    """A property of every item of a collection as an array, read in one foreach_get ((n,) or (n, width))."""
-    buf = np.empty(len(collection) * width, dtype=dtype)
-    collection.foreach_get(attr, buf)
-    return buf if width == 1 else buf.reshape(-1, width)
-
-
-class PinSet:
+class PinSet(items.ItemSet):
     """Some pins of a camera, in the order of `rows` (their indices in cam.tltc.pins)."""
 
+    prefix = "pin_"
+    name = staticmethod(label)
+
     def __init__(self, collection, rows):
-        self.collection = collection
-        self.rows = np.asarray(rows, dtype=int)
-        everyone = list(collection)  # one pass: indexing an RNA collection by number walks it
-        self.items = [everyone[i] for i in self.rows]
+        super().__init__(collection, rows)
         self._groups = None
 
     def groups(self) -> list:
@@ -71,31 +65,17 @@ class PinSet:
                 obj = pin.object
                 if obj is None:
                     raise Refusal(
-                        "pin_without_object",
+                        self.code("without_object"),
                         f"{self.label(k)} has no object (was it deleted?): remove the pin or set its object",
                     )
                 found.setdefault(obj.name_full, (obj, []))[1].append(k)
             self._groups = [(obj, np.asarray(ks), vertices[ks]) for obj, ks in found.values()]
         return self._groups
 
-    def __len__(self) -> int:
-        return len(self.rows)
-
-    def label(self, k: int) -> str:
-        """The report's name of the k-th pin of the set."""
-        return label(self.items[k], int(self.rows[k]))
-
-    def column(self, attr, width=1, dtype=float) -> np.ndarray:
-        return column(self.collection, attr, width, dtype)[self.rows]
-
-    def weights(self) -> np.ndarray:
-        """(m,) each pin's Weight; Refusal for one that is not a number."""
-        w = self.column("weight")
-        bad = ~np.isfinite(w)
-        if np.any(bad):
-            k = int(np.argmax(bad))
-            raise Refusal("weight_not_finite", f"{self.label(k)} has a weight that is not a number: set its weight")
-        return w
+    def point_name(self, k: int) -> str:
+        """Where the k-th pin's point is, in a report's words: "vertex 5 of 'House'"."""
+        pin = self.items[k]
+        return f"the origin of '{pin.object.name}'" if pin.vertex < 0 else f"vertex {pin.vertex} of '{pin.object.name}'"
 
     def targets(self, intr: bridge.Intrinsics, xy=None) -> np.ndarray:
         """(m, 2) core pixels of the pins' targets (or of `xy`, frame coordinates per pin); Refusal
@@ -141,6 +121,25 @@ def enabled_rows(collection) -> np.ndarray:
     w = column(collection, "weight")
     on = column(collection, "enabled", dtype=bool)
     return np.flatnonzero(on & ~(w == 0.0))
+
+
+def taking_part(settings) -> np.ndarray:
+    """The rows of the pins a run takes: those enabled now, and those whose Enabled is keyed or
+    driven (read at every frame)."""
+    animated = versions.animated_paths(settings.id_data)
+    collection = settings.pins
+    on = column(collection, "enabled", dtype=bool)
+    if any(path.endswith(".enabled") for path in animated):
+        for i, p in enumerate(collection):
+            if not on[i] and p.path_from_id("enabled") in animated:
+                on[i] = True
+    return np.flatnonzero(on)
+
+
+def follows_tracks(collection, rows) -> bool:
+    """Does any of the pins `rows` of `collection` follow a clip track (footage: modes.resolve)?"""
+    tracks = [p.track for p in collection]
+    return any(tracks[i] for i in np.asarray(rows, dtype=int).tolist())
 
 
 def _moves_with(obj, camera_object) -> bool:
@@ -231,20 +230,20 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
         first = pinset.label(int(ks[0]))
         if camera_object is not None and _moves_with(obj, camera_object):
             raise Refusal(
-                "pin_moves_with_camera",
+                pinset.code("moves_with_camera"),
                 f"{first} is on '{obj.name}', which moves with camera '{camera_object.name}': "
                 "pin points of the scene, not of the camera",
             )
         if not in_scene(obj, depsgraph.scene):
             raise Refusal(
-                "pin_object_missing",
+                pinset.code("object_missing"),
                 f"{first} is on '{obj.name}', which is missing: it is no longer in the scene (was it deleted?). "
                 "Remove the pin, or set its object",
             )
         ev = obj.evaluated_get(depsgraph)
         if not ev.is_evaluated or not enabled_in_viewport(obj, depsgraph.view_layer):
             raise Refusal(
-                "pin_not_evaluated",
+                pinset.code("not_evaluated"),
                 f"{first} is on '{obj.name}', which Blender does not evaluate (it is disabled in viewports, or in an "
                 "excluded collection), so where it is now cannot be read: enable it in viewports, or disable the pin",
             )
@@ -257,7 +256,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
         if obj.type != "MESH":
             k, v = _first(on_vertex, ks, idx)
             raise Refusal(
-                "pin_not_on_mesh",
+                pinset.code("not_on_mesh"),
                 f"{pinset.label(k)} names vertex {v} of '{obj.name}', which is not a mesh",
             )
         count = _vertex_count(obj)
@@ -265,7 +264,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
         if np.any(over):
             k, v = _first(over, ks, idx)
             raise Refusal(
-                "pin_vertex_missing",
+                pinset.code("vertex_missing"),
                 f"{pinset.label(k)}: '{obj.name}' has {count} vertices, no vertex {v} "
                 "(was the mesh edited after pinning?): re-pin it",
             )
@@ -274,7 +273,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
         if mod is not None:
             k, v = _first(on_vertex, ks, idx)
             raise Refusal(
-                "pin_vertices_renumbered",
+                pinset.code("vertices_renumbered"),
                 f"{pinset.label(k)}: modifier '{mod.name}' of '{obj.name}' removes or renumbers its vertices "
                 f"({len(co)} of {count} left), so vertex {v} of what Blender shows is not vertex {v} of the mesh: "
                 "apply the modifier, or disable it in viewports while solving, or pin another object",
@@ -283,7 +282,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
         if np.any(gone):
             k, v = _first(gone, ks, idx)
             raise Refusal(
-                "pin_vertex_removed",
+                pinset.code("vertex_removed"),
                 f"{pinset.label(k)}: the modifiers of '{obj.name}' leave no vertex {v}: "
                 "pin a vertex that survives them",
             )
@@ -301,13 +300,12 @@ def check_positions(pinset, world) -> None:
     if not np.any(bad):
         return
     k = int(np.argmax(bad))
-    pin, where = pinset.items[k], ", ".join(f"{v:.4g}" for v in world[k])
-    what = "its object's origin" if pin.vertex < 0 else f"vertex {pin.vertex}"
+    where, what = ", ".join(f"{v:.4g}" for v in world[k]), pinset.point_name(k)
     why = "which is not a number" if not np.all(np.isfinite(world[k])) else "too far away to solve with"
     raise Refusal(
-        "pin_position_unusable",
-        f"{pinset.label(k)}: the position of {what} of '{pin.object.name}' is not usable, ({where}) {why}: move it "
-        "back into the scene, or disable the pin",
+        pinset.code("position_unusable"),
+        f"{pinset.label(k)}: the position of {what} is not usable, ({where}) {why}: move it back into "
+        "the scene, or disable the pin",
     )
 
 

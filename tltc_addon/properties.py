@@ -13,13 +13,9 @@ from bpy.props import (
     StringProperty,
 )
 
-from .actions import invalidate_preview
-from .animation import LENS_MODE_ITEMS, TARGET_ITEMS
-
-
-def _changed(self, context):
-    """A value the panel's warnings depend on changed: recompute them on the next redraw."""
-    invalidate_preview()
+from .changes import setting_changed as _changed
+from .changes import toggle
+from .modes import LENS_MODE_ITEMS, TARGET_ITEMS
 
 
 class TLTC_Pin(bpy.types.PropertyGroup):
@@ -376,12 +372,6 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
     )
 
 
-def _lock_view_toggled(self, context):
-    from . import lock_view
-
-    lock_view.toggled(self, context)
-
-
 class TLTC_ViewSettings(bpy.types.PropertyGroup):
     """How the camera view shows the pins (window manager settings, not undone with the scene)."""
 
@@ -402,7 +392,7 @@ class TLTC_ViewSettings(bpy.types.PropertyGroup):
         default=False,
         description="Keep the selected pin at the centre of a zoomed camera view as the camera moves (frame "
         "changes, solves), so drift between the model and the plate shows (L with the tool)",
-        update=_lock_view_toggled,
+        update=toggle("lock_view"),
     )
 
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from . import bridge, numbers, plate
 from .channels import rotation_path
+from .modes import PER_FRAME, ZOOM
 from .refusal import Refusal
 
 # Drivers on these object channels change the camera's pose; scale does not (it is kept).
@@ -237,10 +238,10 @@ def clip_values(cam, camera, solved, targets) -> dict:
 
 
 def check_lens_mode(cam, lens_mode, solved, intr, lines=0) -> None:
-    """What an animation run's lens mode (animation.PER_FRAME, FIXED or ZOOM, resolved from AUTO)
+    """What an animation run's lens mode (modes.PER_FRAME, FIXED or ZOOM, resolved from AUTO)
     can solve: lens distortion is one for the whole run, so only a Fixed lens solves it; a joint
     run (Fixed or Zoom) is perspective only and takes no lines yet (`lines`: how many take part)."""
-    if lens_mode == "PER_FRAME":
+    if lens_mode == PER_FRAME:
         if solved.distortion:
             raise Refusal(
                 "animation_distortion",
@@ -255,7 +256,7 @@ def check_lens_mode(cam, lens_mode, solved, intr, lines=0) -> None:
             f"Camera '{cam.name}' is orthographic: a Fixed or Zoom lens is for perspective cameras; set its Lens "
             "(TTL Camera > Animation) to Per Frame",
         )
-    if lens_mode == "ZOOM" and solved.distortion:
+    if lens_mode == ZOOM and solved.distortion:
         raise Refusal(
             "zoom_distortion",
             f"A Zoom lens cannot solve lens distortion: camera '{cam.name}''s clip holds one focal length and its "

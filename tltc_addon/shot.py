@@ -29,18 +29,15 @@ from .. import core
 from ..core import significance
 from . import actions, channels, numbers, pins, plate, refusals, verify
 from .animation import (
-    AUTO,
-    FIXED,
     ON_TARGET_PX,
-    ZOOM,
     AnimationOutcome,
     AnimationRun,
     FrameFailure,
     run_notes,
 )
+from .modes import AUTO, FIXED, LENS_NAMES, ZOOM
 from .refusals import Refusal
 
-MODE_NAMES = {FIXED: "Fixed", ZOOM: "Zoom"}
 # The joint solve's warnings a run reports (as a single solve reports its own): what the pins
 # cannot determine of the lens, and a prior they disagree with.
 REPORTED = ("distortion_unconstrained", "focal_prior_disagrees", "roll_prior_disagrees")
@@ -70,7 +67,7 @@ class View:
 
 
 class ShotRun(AnimationRun):
-    """AnimationRun's contract (prepare, step, done, finish, progress_line) for a joint run."""
+    """AnimationRun's contract (start, step, done, finish, progress_line) for a joint run."""
 
     def _begin(self) -> None:
         self.own = self._own(self.lens_mode)
@@ -177,7 +174,7 @@ class ShotRun(AnimationRun):
     def finish(self, *, stopped: bool = False) -> AnimationOutcome:
         """Solve every frame read as one problem and key them all; stopped: key nothing."""
         cam, settings, tally = self.cam, self.cam.tltc, self.tally
-        name = MODE_NAMES[self.lens_mode]
+        name = LENS_NAMES[self.lens_mode]
         if stopped:
             self._restore_frame()
             where = int(self.frames[self.index - 1]) if self.index else self.frame_start
@@ -209,7 +206,7 @@ class ShotRun(AnimationRun):
             zoom = self._solve_joint(ZOOM, starts=list(verdict[1].cameras))
             if zoom[0].converged:
                 self.lens_mode, self.own, (sol, inliers), rejected = ZOOM, self._own(ZOOM), zoom, False
-                name = MODE_NAMES[ZOOM]
+                name = LENS_NAMES[ZOOM]
         try:
             lens = refusals.clip_values(cam, sol.cameras[0], self.setup.solved,
                                         np.concatenate([v.targets for v in self.views]))  # fmt: skip

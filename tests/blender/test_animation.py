@@ -227,8 +227,7 @@ def test_stop_after_k_frames_keeps_them_and_leaves_the_rest(ground_truth):
     set_camera(cam, *truth(3))
     cam.keyframe_insert("location", index=0, frame=3)  # the start camera at frame 3 is the truth's
     scene.frame_set(1)
-    animation = animation_module()
-    run_ = animation.AnimationRun.prepare(bpy.context, frame_start=3, frame_end=20, mode="KEYED")
+    run_ = addon("runs").prepare(bpy.context, frame_start=3, frame_end=20, mode="KEYED")
     for _ in range(5):
         assert run_.step(bpy.context)
     outcome = run_.finish(stopped=True)
@@ -241,7 +240,7 @@ def test_stop_after_k_frames_keeps_them_and_leaves_the_rest(ground_truth):
         assert keyed_value(cam, "location", 0, f) == pytest.approx(truth(f)[1].x, abs=1e-4)
     assert scene.frame_current == 1
     # Run to the end: frame 10 is replaced too.
-    run_ = animation.AnimationRun.prepare(bpy.context, frame_start=3, frame_end=20, mode="KEYED")
+    run_ = addon("runs").prepare(bpy.context, frame_start=3, frame_end=20, mode="KEYED")
     while run_.step(bpy.context):
         pass
     outcome = run_.finish()
@@ -257,8 +256,7 @@ def test_a_frame_without_active_pins_keeps_the_previous_camera(ground_truth):
             pin.enabled = on
             pin.keyframe_insert("enabled", frame=f)
     scene.frame_set(1)
-    animation = animation_module()
-    outcome = animation.solve_animation(bpy.context, frame_start=1, frame_end=16)
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=16)
     assert outcome.ok and [f for f, _ in outcome.failures] == [12]
     assert "frame 12" in outcome.message and "no pin active" in outcome.message
     for i in range(3):

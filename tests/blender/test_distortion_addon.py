@@ -291,7 +291,7 @@ def every_path_refuses(scene, cam, code):
         drag.DragSession(bpy.context, cam.tltc.pins[0])
     assert (refused.value.code, refused.value.message) == (code, outcome.message)
     with pytest.raises(refusals.Refusal) as refused:
-        animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=3)
+        addon("runs").prepare(bpy.context, frame_start=1, frame_end=3)
     assert (refused.value.code, refused.value.message) == (code, outcome.message)
     assert (repr(camera_state(cam)), clip_state(clip) if clip else None) == before
     return outcome.message
@@ -313,7 +313,7 @@ def test_refusals(empty_scene, tmp_path):
     # Solve Animation cannot solve one lens over the run yet: refused before its first frame.
     before, frame = repr(camera_state(cam)), scene.frame_current
     with pytest.raises(addon("refusals").Refusal) as refused:
-        addon("animation").AnimationRun.prepare(bpy.context, frame_start=1, frame_end=3)
+        addon("runs").prepare(bpy.context, frame_start=1, frame_end=3)
     assert refused.value.code == "animation_distortion"
     with pytest.raises(RuntimeError, match="cannot solve lens distortion"):
         bpy.ops.tltc.solve_animation(frame_start=1, frame_end=3)
@@ -472,7 +472,7 @@ def test_animation_undistorts_every_frame_and_follows_the_cameras_clip(empty_sce
             track.markers.insert_frame(f, co=tuple(pin.target))  # same shape as the render: same coordinates
         pin.target = (0.5, 0.5)  # ignored: the tracks are the targets
     nudge_camera(cam, degrees=2.0, move=0.2, lens_factor=1.1)
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=3)
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=3)
     assert outcome.ok and not outcome.failures, outcome.message
     for f in (1, 2, 3):
         scene.frame_set(f)

@@ -35,7 +35,7 @@ def test_a_per_frame_run_with_a_pin_far_off_warns_and_names_it(empty_scene, rng)
     bad = cam.tltc.pins[4]
     bad.target = (bad.target[0] + 65.0 / 1280, bad.target[1])  # 65 px off, on every frame
     scene.frame_start, scene.frame_end = 1, 5
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode="PER_FRAME")
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode="PER_FRAME")
     assert outcome.ok and outcome.level == "WARNING" and outcome.code == "poor_fit", outcome.message
     assert outcome.message.startswith("The pins cannot all be matched") and "Solved" not in outcome.message
     for f in (1, 3, 5):
@@ -197,7 +197,7 @@ def test_exact_one_lens_shots_never_call_for_a_zoom(empty_scene):
                 pin.keyframe_insert("target", frame=f)
         scene.frame_set(1)
         nudge_camera(cam, degrees=2.0, move=0.1, lens_factor=1.05)
-        outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=6, lens_mode="FIXED")
+        outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=6, lens_mode="FIXED")
         assert outcome.ok, outcome.message
         if outcome.code == "zoom_fits_better":
             told.append((seed, outcome.message))

@@ -102,7 +102,7 @@ def test_keys_into_muted_fcurves_are_refused(keyed_shot, path, how):
     if path == "solve":
         outcome = addon("actions").solve_camera(bpy.context, keyframe=True)
     else:
-        outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=path)
+        outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=path)
     assert not outcome.ok and outcome.code == "muted_fcurves", outcome.message
     assert "location[0]" in outcome.message and "muted" in outcome.message
     assert [tuple(k.co) for fc in addon("versions").fcurves(cam) for k in fc.keyframe_points] == before
@@ -117,7 +117,7 @@ def test_keys_into_a_locked_group_are_refused(keyed_shot, path):
     if path == "solve":
         outcome = addon("actions").solve_camera(bpy.context, keyframe=True)
     else:
-        outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=path)
+        outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=path)
     assert not outcome.ok and outcome.code == "locked_fcurves", outcome.message
     assert "locked group" in outcome.message
     assert [tuple(k.co) for fc in addon("versions").fcurves(cam) for k in fc.keyframe_points] == before
@@ -142,7 +142,7 @@ def test_keyed_delta_transforms_are_each_frames_own(keyed_shot, lens_mode):
     cam.delta_location = (0.0, -1.0, 0.0)
     cam.keyframe_insert("delta_location", frame=5)
     scene.frame_set(1)
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=lens_mode)
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=lens_mode)
     assert outcome.ok and not getattr(outcome, "undone", []), outcome.message
     errors = frame_errors(scene, cam, range(1, 6))
     assert max(errors.values()) < 0.06, errors
@@ -163,7 +163,7 @@ def test_a_parent_keyed_to_shear_the_camera_is_named_on_the_frames_it_shears(key
     cam.parent = rig
     cam.matrix_world = world
     bpy.context.view_layer.update()
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=lens_mode)
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=lens_mode)
     assert outcome.level == "WARNING" and "sheared" in outcome.message, outcome.message
     assert "something else in the scene" not in outcome.message, outcome.message
     if outcome.ok:
@@ -175,15 +175,14 @@ def test_a_run_says_when_the_lens_it_keys_is_shared(keyed_shot, lens_mode):
     scene, cam = keyed_shot
     other = bpy.data.objects.new("Other", cam.data)
     scene.collection.objects.link(other)
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=lens_mode)
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=5, lens_mode=lens_mode)
     assert outcome.ok and outcome.level == "WARNING", outcome.message
     assert f"camera data '{cam.data.name}' is shared" in outcome.message
 
 
 def test_a_stopped_run_names_single_frames_as_frames(keyed_shot):
     scene, cam = keyed_shot
-    animation = addon("animation")
-    run = animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=5, mode="KEYED",
+    run = addon("runs").prepare(bpy.context, frame_start=1, frame_end=5, mode="KEYED",
                                          lens_mode="PER_FRAME")  # fmt: skip
     for _ in range(4):
         run.step(bpy.context)

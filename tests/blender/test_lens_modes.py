@@ -122,7 +122,7 @@ def actions_poor_fit():
 
 
 def run(lens_mode, frames, **kw):
-    return addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=frames, lens_mode=lens_mode, **kw)
+    return addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=frames, lens_mode=lens_mode, **kw)
 
 
 def test_a_fixed_lens_beats_per_frame_on_a_noisy_glitching_shot(empty_scene, tmp_path):
@@ -213,7 +213,7 @@ def test_zoom_follows_a_zooming_lens_and_keys_outside_the_range_stay(empty_scene
         cam.data.lens = x
         cam.data.keyframe_insert("lens", frame=f)
     cam.tltc.lens_mode, cam.tltc.focal_smoothing = "ZOOM", 1.0
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=2, frame_end=n - 1)
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=2, frame_end=n - 1)
     assert outcome.ok and "with a Zoom lens" in outcome.message, outcome.message
     lens = keyed(cam.data, "lens", 0, np.arange(0, n + 11))
     assert lens[0] == 50.0 and lens[40] == 70.0 and np.isnan(lens[1]) and np.isnan(lens[n])
@@ -221,7 +221,7 @@ def test_zoom_follows_a_zooming_lens_and_keys_outside_the_range_stay(empty_scene
     assert lens[2:n] == pytest.approx(want, rel=1e-4)  # a zoom at constant speed: no second difference to smooth
     # A Fixed lens cannot follow it.
     cam.tltc.robust = False
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=2, frame_end=n - 1, lens_mode="FIXED")
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=2, frame_end=n - 1, lens_mode="FIXED")
     assert cam.tltc.last_rms > actions_poor_fit()  # noise-free tracks: a lens that cannot zoom misses them
     assert outcome.ok and outcome.level == "WARNING" and outcome.code == "poor_fit"
     assert outcome.message.startswith("The pins cannot all be matched (a zooming lens? set the Lens to Zoom)")
@@ -355,7 +355,7 @@ def test_the_panel_shows_what_auto_chose_and_never_fits(empty_scene, tmp_path, m
     scene.frame_set(1)
     assert not cam.tltc.pins[0].enabled
     assert panel._draw_lens_mode(Labels(), cam, bpy.context)
-    setup = addon("solve_setup").build(bpy.context, keyframe=True, rows=addon("animation")._pin_rows(cam.tltc),
+    setup = addon("solve_setup").build(bpy.context, keyframe=True, rows=addon("pins").taking_part(cam.tltc),
                                        read_targets=False)  # fmt: skip
     assert addon("animation").resolve_lens_mode("AUTO", setup) == "FIXED"
 
@@ -366,8 +366,7 @@ def test_stop_keys_nothing_and_the_whole_run_is_one_undo_step(empty_scene, tmp_p
     cam, clip, truths, _ = build_shot(scene, tmp_path, n, noise=NOISE_PX)
     scene.frame_set(7)
     before = repr(camera_state(cam))
-    animation = addon("animation")
-    run_ = animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=n)
+    run_ = addon("runs").prepare(bpy.context, frame_start=1, frame_end=n)
     assert run_.lens_mode == "FIXED"
     for _ in range(12):
         assert run_.step(bpy.context)
@@ -557,7 +556,7 @@ def test_joint_runs_and_the_shared_lens_refuse_what_every_solve_refuses(empty_sc
         assert not outcome.ok and outcome.code == code, (code, outcome.message)
         for mode in ("FIXED", "ZOOM"):
             with pytest.raises(refusals.Refusal) as refused:
-                animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=5, lens_mode=mode)
+                addon("runs").prepare(bpy.context, frame_start=1, frame_end=5, lens_mode=mode)
             assert (refused.value.code, refused.value.message) == (code, outcome.message)
         shared = shared_lens.solve_shared(bpy.context, keyframe=True)
         assert (shared.ok, shared.code, shared.message) == (False, code, outcome.message)

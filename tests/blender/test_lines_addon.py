@@ -250,7 +250,7 @@ def test_the_drag_moves_a_line_end_and_the_camera_follows(empty_scene):
 
 def test_animation_runs_take_lines(empty_scene):
     cam, truth = photo_only(empty_scene)
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=3)
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=3)
     assert outcome.ok, outcome.message
     assert_recovered(cam, truth)
     assert all(0.0 <= line.error < 0.05 for line in cam.tltc.lines)
@@ -263,7 +263,7 @@ def test_animation_runs_with_lines_alone(empty_scene):
     for p in cam.tltc.pins:
         p.enabled = False
     before = np.array(cam.matrix_world)[:3, 3].copy()
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=2)
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=2)
     assert outcome.ok and not outcome.failures, outcome.message
     W = np.array(cam.matrix_world)
     assert rotation_angle_deg(W, truth[0]) < 0.1 and abs(cam.data.lens / truth[1] - 1.0) < 0.005
@@ -309,7 +309,7 @@ def test_every_path_refuses_bad_lines_the_same_way(empty_scene, code):
         drag.DragSession(bpy.context, cam.tltc.pins[0])
     assert refused.value.code == code and refused.value.message == sentence
     with pytest.raises(refusals.Refusal) as refused:
-        animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=3)
+        addon("runs").prepare(bpy.context, frame_start=1, frame_end=3)
     assert refused.value.code == code and refused.value.message == sentence
     assert repr(camera_state(cam)) == before
 

@@ -269,7 +269,7 @@ def solve_camera(row):
 
 def run(lens_mode):
     def path(row):
-        return addon("animation").solve_animation(bpy.context, frame_start=FRAMES[0], frame_end=FRAMES[1],
+        return addon("runs").solve_animation(bpy.context, frame_start=FRAMES[0], frame_end=FRAMES[1],
                                                   lens_mode=lens_mode)  # fmt: skip
 
     return path

@@ -34,7 +34,7 @@ def test_a_per_frame_run_with_lines_only_reports_their_rms(empty_scene):
     cam, truth = photo_only(empty_scene)
     for p in cam.tltc.pins:
         p.enabled = False
-    outcome = addon("animation").solve_animation(bpy.context, frame_start=1, frame_end=2, lens_mode="PER_FRAME")
+    outcome = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=2, lens_mode="PER_FRAME")
     assert outcome.ok, outcome.message
     assert "rms -1" not in outcome.message, outcome.message
     errors = np.array([line.error for line in cam.tltc.lines])

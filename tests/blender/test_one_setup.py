@@ -105,7 +105,7 @@ BAD = {
     "pin_vertex_missing": _setattr("pin.vertex", 8),
     "target_not_finite": _setattr("pin.target", (float("nan"), 0.5)),
     "target_far_off": _setattr("pin.target", (3.4e38, 0.5)),
-    "weight_not_finite": _setattr("pin.weight", float("nan")),
+    "pin_weight_not_finite": _setattr("pin.weight", float("nan")),
     "nothing_to_solve": lambda s, o, c: [setattr(c.tltc, k, False) for k in ("solve_focal", "solve_location",
                                                                                 "solve_rotation")],
     "constrained": _constraint,
@@ -160,7 +160,7 @@ def test_every_path_refuses_the_same_way(rig, code):
     # An animation run refuses before its first frame.
     frame = scene.frame_current
     with pytest.raises(refusals.Refusal) as refused:
-        animation.AnimationRun.prepare(bpy.context, frame_start=1, frame_end=5)
+        addon("runs").prepare(bpy.context, frame_start=1, frame_end=5)
     assert refused.value.code == code and refused.value.message == sentence
     with pytest.raises(RuntimeError) as raised:
         bpy.ops.tltc.solve_animation(frame_start=1, frame_end=5)

@@ -30,7 +30,7 @@ def solve(keyframe=True):
 
 
 def animate(lens_mode, frames):
-    return addon("animation").solve_animation(bpy.context, frame_start=frames[0], frame_end=frames[1],
+    return addon("runs").solve_animation(bpy.context, frame_start=frames[0], frame_end=frames[1],
                                               lens_mode=lens_mode)  # fmt: skip
 
 
