@@ -4,6 +4,8 @@ dodge a cycle), the settings importing no behaviour, and the vocabulary on the l
 import ast
 from pathlib import Path
 
+from import_graph import assert_no_cycle
+
 ADDON = Path(__file__).resolve().parent.parent / "tltc_addon"
 # What the settings and the vocabulary may import of the add-on: values, never behaviour.
 LOWEST = {"modes": set(), "changes": set(), "refusal": set(), "properties": {"changes", "modes"}}
@@ -24,20 +26,7 @@ def module_imports():
 def test_the_import_graph_has_no_cycle():
     graph = module_imports()
     graph.pop("__init__")
-    done, path = set(), []
-
-    def visit(node):
-        assert node not in path, f"import cycle: {' -> '.join(path + [node])}"
-        if node in done:
-            return
-        path.append(node)
-        for dep in sorted(graph.get(node, ())):
-            visit(dep)
-        path.pop()
-        done.add(node)
-
-    for node in graph:
-        visit(node)
+    assert_no_cycle(graph)
 
 
 def test_the_settings_and_the_vocabulary_import_no_behaviour():

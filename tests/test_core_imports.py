@@ -4,6 +4,8 @@ import inside a function (nothing deferred to dodge a cycle)."""
 import ast
 from pathlib import Path
 
+from import_graph import assert_no_cycle
+
 CORE = Path(__file__).resolve().parent.parent / "core"
 
 
@@ -42,20 +44,7 @@ def test_no_import_inside_a_function_and_only_numpy_from_outside():
 def test_the_import_graph_has_no_cycle():
     graph, _, _ = module_imports()
     graph.pop("__init__")
-    done, path = set(), []
-
-    def visit(node):
-        assert node not in path, f"import cycle: {' -> '.join(path + [node])}"
-        if node in done:
-            return
-        path.append(node)
-        for dep in graph.get(node, ()):
-            visit(dep)
-        path.pop()
-        done.add(node)
-
-    for node in graph:
-        visit(node)
+    assert_no_cycle(graph)
     # robust depends on the solvers and the refinement, never the other way (PoseLib's layout).
     for low in ("refine", "restart", "start", "diagnostics", "uncertainty", "solution", "problem"):
         assert "robust" not in graph[low] and "solver" not in graph[low]
