@@ -156,17 +156,23 @@ def values(cam, camera: core.Camera, space, compat=None, delta=None) -> dict:
     world = bridge.core_to_world(camera)
     delta_location, delta_rot = deltas(cam) if delta is None else delta
     location, rot3 = bridge.world_to_basis(world, space, delta_location, delta_rot)
-    path = rotation_path(cam)
-    compat = tuple(getattr(cam, path)) if compat is None else tuple(compat)
     out = {"location": tuple(float(c) for c in location)}
-    mode = cam.rotation_mode
-    if mode == "QUATERNION":
-        out[path] = bridge.quaternion_near(cq.from_matrix(rot3), compat)
-    elif mode == "AXIS_ANGLE":
-        out[path] = bridge.quaternion_to_axis_angle(cq.from_matrix(rot3), compat)
-    else:
-        out[path] = tuple(Matrix(rot3.tolist()).to_euler(mode, Euler(compat, mode)))
+    out[rotation_path(cam)] = rotation_value(cam, rot3, compat)
     return out
+
+
+def rotation_value(obj, rot3, compat=None) -> tuple:
+    """The value of obj's rotation channel (in its rotation mode) for the (3, 3) rotation rot3,
+    continuous with `compat` (default: the channel's current value): Euler angles as
+    Euler.make_compatible keeps them, quaternions and axis-angles on the same side."""
+    path = rotation_path(obj)
+    compat = tuple(getattr(obj, path)) if compat is None else tuple(compat)
+    mode = obj.rotation_mode
+    if mode == "QUATERNION":
+        return bridge.quaternion_near(cq.from_matrix(rot3), compat)
+    if mode == "AXIS_ANGLE":
+        return bridge.quaternion_to_axis_angle(cq.from_matrix(rot3), compat)
+    return tuple(Matrix(rot3.tolist()).to_euler(mode, Euler(compat, mode)))
 
 
 def all_values(cam, camera: core.Camera, intr: bridge.Intrinsics, space, compat=None, delta=None) -> dict:

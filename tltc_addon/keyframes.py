@@ -92,6 +92,8 @@ def _channels_where(cam_obj, paths, test) -> list:
     out = []
     on_data = set(paths) & _DATA_PATHS
     for id_data, wanted in ((cam_obj, set(paths) - on_data), (cam_obj.data, on_data)):
+        if id_data is None or not wanted:  # an empty has no data
+            continue
         out += [f"{fc.data_path}[{fc.array_index}]" for fc in versions.fcurves(id_data)
                 if fc.data_path in wanted and test(fc)]  # fmt: skip
     return out

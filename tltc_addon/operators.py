@@ -12,6 +12,7 @@ from . import (
     line_actions,
     match_photo,
     modes,
+    motion,
     reports,
     runs,
     shared_lens,
@@ -453,12 +454,44 @@ def unregister():
     bpy.types.VIEW3D_MT_view_cameras.remove(draw_view_menu)
 
 
+@undo.holds_scene
+class TLTC_OT_convert_motion(bpy.types.Operator):
+    """Hand the camera's motion over a range to its Tracked Object (the camera holds its pose on the current \
+frame), or the object's to the camera: through the lens nothing changes"""
+
+    bl_idname = "tltc.convert_motion"
+    bl_label = "Convert Motion"
+    bl_options = {"REGISTER", "UNDO"}
+
+    to: EnumProperty(name="To", items=motion.TO_ITEMS, default=motion.OBJECT)
+    frame_start: IntProperty(
+        name="Start", description="First frame to convert (default: the scene's start)", options={"SKIP_SAVE"}
+    )
+    frame_end: IntProperty(name="End", description="Last frame to convert (default: the scene's end)",
+                           options={"SKIP_SAVE"})  # fmt: skip
+
+    @classmethod
+    def poll(cls, context):
+        return _poll_camera(cls, context)
+
+    def execute(self, context):
+        scene, props = context.scene, self.properties
+        outcome = motion.convert(
+            context,
+            to=self.to,
+            frame_start=self.frame_start if props.is_property_set("frame_start") else scene.frame_start,
+            frame_end=self.frame_end if props.is_property_set("frame_end") else scene.frame_end,
+        )
+        return _report(self, outcome)
+
+
 classes = (
     TLTC_OT_pin_add,
     TLTC_OT_pin_remove,
     TLTC_OT_pin_clear,
     TLTC_OT_solve,
     TLTC_OT_solve_animation,
+    TLTC_OT_convert_motion,
     TLTC_OT_match_photo,
     TLTC_OT_make_active,
     TLTC_OT_setup_compositing,

@@ -316,6 +316,7 @@ class TLTC_PT_animation(_SubPanel, bpy.types.Panel):
         op.frame_start, op.frame_end = scene.frame_start, scene.frame_end
         stop = "keys nothing" if joint else "keeps the frames solved"
         _draw_text(layout, context, f"Frames {scene.frame_start}-{scene.frame_end}. Esc stops the run and {stop}")
+        _draw_motion(layout, settings)
         if not settings.pins or settings.active_pin_index >= len(settings.pins):
             return
         pin = settings.pins[settings.active_pin_index]
@@ -376,6 +377,16 @@ def _draw_lens_mode(layout, cam, context=None) -> bool:
     row.active = mode == ZOOM or settings.lens_mode == AUTO and mode == FIXED  # Auto may take a zoom
     row.prop(settings, "focal_smoothing")
     return mode in JOINT
+
+
+def _draw_motion(layout, settings) -> None:
+    """The tracked object, and Convert Motion between it and the camera."""
+    col = layout.column(align=True)
+    col.prop(settings, "tracked_object")
+    row = col.row(align=True)
+    row.enabled = settings.tracked_object is not None
+    row.operator("tltc.convert_motion", text="Motion to Object", icon="OBJECT_DATA").to = "OBJECT"
+    row.operator("tltc.convert_motion", text="Motion to Camera", icon="VIEW_CAMERA").to = "CAMERA"
 
 
 def shares_lens(scene, cam) -> bool:

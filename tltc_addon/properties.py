@@ -196,6 +196,14 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         "camera, pin targets are positions in it as it is (distorted), and pins' tracks are its tracks",
         update=_changed,
     )
+    tracked_object: PointerProperty(
+        type=bpy.types.Object,
+        name="Tracked Object",
+        description="The moving object this camera sees (a head, a car, a prop): Convert Motion hands the camera's "
+        "motion to it, or its motion to the camera",
+        poll=lambda _settings, obj: obj.type != "CAMERA",
+        update=_changed,
+    )
     photo_resolution: IntVectorProperty(
         name="Photo Size",
         size=2,

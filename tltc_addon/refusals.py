@@ -30,6 +30,11 @@ def active_camera(scene):
     return cam
 
 
+def named(obj) -> str:
+    """How a report names an object a solve writes: "Camera 'Camera'", "Object 'Head'"."""
+    return f"{'Camera' if obj.type == 'CAMERA' else 'Object'} '{obj.name}'"
+
+
 def check_camera(cam, solved) -> None:
     """The camera object itself: its type, that it can be saved, and a transform a pose can be
     written through."""
@@ -38,12 +43,7 @@ def check_camera(cam, solved) -> None:
             "camera_type",
             f"Camera '{cam.name}' is {cam.data.type.title()}: only perspective and orthographic cameras can be solved",
         )
-    if cam.library is not None or (cam.override_library is None and not cam.is_editable):
-        raise Refusal(
-            "linked_camera",
-            f"Camera '{cam.name}' is linked from library '{_library_name(cam)}', so a solve would be lost on save: "
-            "make it local (Object > Relations > Make Local) or add a library override",
-        )
+    check_transform(cam)
     data = cam.data
     if (solved.focal or solved.shift) and data.library is not None:
         raise Refusal(
@@ -52,14 +52,25 @@ def check_camera(cam, solved) -> None:
             "solved lens would revert on reload: make the camera data local (Object > Relations > Make Local > "
             "Object and Data) or lock Focal Length and Lens Shift",
         )
-    values = [*cam.location, *cam.scale, *cam.delta_location, *cam.delta_scale, *_rotation_values(cam)]
+
+
+def check_transform(obj) -> None:
+    """An object whose pose a solve writes (the camera, a tracked object): it can be saved, and its
+    transform is one a pose can be written through."""
+    if obj.library is not None or (obj.override_library is None and not obj.is_editable):
+        raise Refusal(
+            "linked_camera" if obj.type == "CAMERA" else "linked_object",
+            f"{named(obj)} is linked from library '{_library_name(obj)}', so a solve would be lost on save: "
+            "make it local (Object > Relations > Make Local) or add a library override",
+        )
+    values = [*obj.location, *obj.scale, *obj.delta_location, *obj.delta_scale, *_rotation_values(obj)]
     if not all(math.isfinite(v) for v in values):
         raise Refusal(
             "transform_not_finite",
-            f"Camera '{cam.name}' has a location, rotation or scale that is not a number: set it in its "
+            f"{named(obj)} has a location, rotation or scale that is not a number: set it in its "
             "Object Properties > Transform",
         )
-    check_world_matrix(cam)
+    check_world_matrix(obj)
 
 
 def check_world_matrix(cam) -> None:
@@ -70,14 +81,14 @@ def check_world_matrix(cam) -> None:
     if not np.all(np.isfinite(M)):
         raise Refusal(
             "transform_not_finite",
-            f"Camera '{cam.name}' has a world transform that is not a number (a parent's or a constraint's): fix it",
+            f"{named(cam)} has a world transform that is not a number (a parent's or a constraint's): fix it",
         )
     m3 = M[:3, :3]
     norms = np.linalg.norm(m3, axis=0)
     if np.any(norms <= 1e-6 * max(float(norms.max()), 1e-30)) or norms.max() == 0.0:
         raise Refusal(
             "zero_scale",
-            f"Camera '{cam.name}' has a scale of 0 (its own or a parent's), so it has no orientation: give it a "
+            f"{named(cam)} has a scale of 0 (its own or a parent's), so it has no orientation: give it a "
             "non-zero scale",
         )
     cols = m3 / norms
@@ -85,11 +96,11 @@ def check_world_matrix(cam) -> None:
     if skew > 1e-4:
         raise Refusal(
             "sheared",
-            f"Camera '{cam.name}' is sheared by its parents (a parent rotated and scaled unevenly): give the parents "
-            "uniform scale, or unparent the camera keeping its transform",
+            f"{named(cam)} is sheared by its parents (a parent rotated and scaled unevenly): give the parents "
+            "uniform scale, or unparent it keeping its transform",
         )
     if np.linalg.det(m3) < 0.0:
-        raise Refusal("mirrored", f"Camera '{cam.name}' is mirrored (a negative scale): make its scale positive")
+        raise Refusal("mirrored", f"{named(cam)} is mirrored (a negative scale): make its scale positive")
 
 
 def check_solved(cam, solved, intr) -> None:
@@ -141,7 +152,7 @@ def check_writable(cam, solved, constrained: bool) -> None:
         active = [c.name for c in cam.constraints if c.enabled and c.influence > 0.0]
         raise Refusal(
             "constrained",
-            f"Camera '{cam.name}' has constraints ({', '.join(active) or 'none listed'}) that change its transform: "
+            f"{named(cam)} has constraints ({', '.join(active) or 'none listed'}) that change its transform: "
             "disable them (or apply them) before solving",
         )
     object_paths = set()
@@ -155,14 +166,14 @@ def check_writable(cam, solved, constrained: bool) -> None:
     if solved.shift:
         data_paths |= {"shift_x", "shift_y"}
     for owner, paths in ((cam, object_paths), (cam.data, data_paths)):
-        ad = owner.animation_data
+        ad = owner.animation_data if owner is not None else None
         if ad is None:
             continue
         for d in ad.drivers:
             if d.data_path in paths and not d.mute:
                 raise Refusal(
                     "driven",
-                    f"Camera '{cam.name}': its {d.data_path} is driven by a driver, which would undo the solve: "
+                    f"{named(cam)}: its {d.data_path} is driven by a driver, which would undo the solve: "
                     "remove the driver, or lock what it drives",
                 )
 
@@ -173,13 +184,13 @@ def check_keyable(cam, locked_paths, muted_paths=()) -> None:
     if locked_paths:
         raise Refusal(
             "locked_fcurves",
-            f"Camera '{cam.name}': its F-curves {', '.join(locked_paths)} are locked (or in a locked group): "
+            f"{named(cam)}: its F-curves {', '.join(locked_paths)} are locked (or in a locked group): "
             "unlock them",
         )
     if muted_paths:
         raise Refusal(
             "muted_fcurves",
-            f"Camera '{cam.name}': its F-curves {', '.join(muted_paths)} are muted (or in a muted group), so keys "
+            f"{named(cam)}: its F-curves {', '.join(muted_paths)} are muted (or in a muted group), so keys "
             "there would never show: unmute them, or delete them",
         )
 

@@ -149,8 +149,8 @@ def _curves(id_data, path) -> list:
     return [fc for fc in versions.fcurves(id_data) if fc.data_path == path]
 
 
-def _channel_cause(owner, path, frame) -> str:
-    """Why a channel of the camera does not hold the value written at `frame`."""
+def channel_cause(owner, path, frame) -> str:
+    """Why a channel of an object does not hold the value written at `frame`."""
     ad = owner.animation_data
     if ad is not None and any(d.data_path == path and not d.mute for d in ad.drivers):
         return f"a driver sets its {path}"
@@ -211,7 +211,7 @@ def causes(setup, expected: Expected, measured: Measured) -> list[str]:
             now_value = np.ravel(np.asarray(getattr(owner, path), dtype=float))
             want = np.ravel(np.asarray(value, dtype=float))
             if not np.allclose(now_value, want, rtol=1e-5, atol=1e-6):
-                out.append(_channel_cause(owner, path, expected.frame) if written else _held_cause(owner, path))
+                out.append(channel_cause(owner, path, expected.frame) if written else _held_cause(owner, path))
     return out or ["something else in the scene moves the camera or its pins"]
 
 
@@ -325,7 +325,7 @@ class Keys:
                 self.curves.append((k, path, index, None if fc is None else _read_points(fc.keyframe_points)))
 
     def _owners(self):
-        return (self.cam, self.cam.data)
+        return (self.cam,) if self.cam.data is None else (self.cam, self.cam.data)  # an empty has no data
 
     @staticmethod
     def _find(owner, path, index):
