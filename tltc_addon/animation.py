@@ -446,7 +446,8 @@ class AnimationRun:
         w = pin_weights(pinset, frame)
         w[~present] = 0.0
         if np.any(np.isnan(w)):  # before the active set, which a NaN would silently leave
-            raise FrameFailure(f"{pinset.label(int(np.argmax(np.isnan(w))))} has a weight that is not a number")
+            k = int(np.argmax(np.isnan(w)))
+            raise FrameFailure(f"{pinset.label(k)} has a weight that is not a number: set its weight")
         active = w > 0.0
         lines = setup.read_lines(context) if len(setup.lines) else None  # their ends and segments at this frame
         self.frame_lines = lines
@@ -545,6 +546,8 @@ class AnimationRun:
             settings.auto_lens, settings.auto_lens_reason = PER_FRAME, modes.auto_reason(self.setup.intr.orthographic)
         rms = numbers.pixels(settings.last_rms)
         text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {rms}"
+        if self.requested == AUTO:  # as a Fixed or Zoom run names its lens
+            text += f", with a Per Frame lens (Auto: {settings.auto_lens_reason})"
         if stopped:
             done = pins.frames_to_text(range(self.frame_start, last + 1))
             text = f"Stopped at frame {last}: kept frame{'s' * (last > self.frame_start)} {done}; " + text[0].lower() \

@@ -22,6 +22,7 @@ class ItemSet:
     """Some items of a collection, in the order of `rows` (their indices in it)."""
 
     prefix = ""  # the kind's refusal codes start with it
+    noun = ""  # what a report calls one item ('pin', 'line')
 
     def __init__(self, collection, rows):
         self.collection = collection

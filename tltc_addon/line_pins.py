@@ -68,7 +68,7 @@ def enabled_rows(collection) -> np.ndarray:
 class LineSet(items.ItemSet):
     """Some lines of a camera, in the order of `rows` (their indices in cam.tltc.lines)."""
 
-    prefix = "line_"
+    prefix, noun = "line_", "line"
     name = staticmethod(label)
 
     def __init__(self, collection, rows):
@@ -109,7 +109,7 @@ class _Ends:
 
     def __init__(self, lineset: LineSet, ks):
         self.lineset, self.ks = lineset, np.asarray(ks, dtype=int)
-        self.code = lineset.code  # a line's refusals, as pins.world_positions raises them
+        self.code, self.noun = lineset.code, lineset.noun  # a line's refusals, as pins.world_positions raises them
 
     def point_name(self, i: int) -> str:
         line = self.lineset.items[int(self.ks[i // 2])]

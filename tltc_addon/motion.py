@@ -64,8 +64,9 @@ def convert(context, *, to: str, frame_start: int, frame_end: int) -> Outcome:
     frames_text = pins.frames_to_text(range(span[0], span[1] + 1))
     what = (f"the motion of camera '{cam.name}' into '{obj.name}'" if to == OBJECT
             else f"the motion of '{obj.name}' into camera '{cam.name}'")  # fmt: skip
-    text = (f"Converted {what} over frame{'s' * (span[1] > span[0])} {frames_text}; {named(holder).lower()[0]}{named(holder)[1:]} holds its pose "
-            f"of frame {original[0]}, and through the lens nothing moved (every frame within "
+    holds = named(holder)
+    text = (f"Converted {what} over frame{'s' * (span[1] > span[0])} {frames_text}; {holds[0].lower()}{holds[1:]} "
+            f"holds its pose of frame {original[0]}, and through the lens nothing moved (every frame within "
             f"{numbers.pixels(VERIFY_PX)} of where it was)")  # fmt: skip
     cam.tltc.last_message = text
     return Outcome(True, text)

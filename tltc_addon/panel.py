@@ -363,6 +363,8 @@ def _draw_lens_mode(layout, cam, context=None) -> bool:
     if settings.lens_mode == AUTO:
         if mode == FIXED:
             col.label(text="Fixed or Zoom: pins follow tracks, the run tests for a zoom")
+        elif cam.data.type == "ORTHO":
+            col.label(text="Per Frame: the camera is orthographic")
         else:
             col.label(text="Per Frame: no pin follows a track")
         if settings.auto_lens:

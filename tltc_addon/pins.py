@@ -47,7 +47,7 @@ def label(pin, index: int) -> str:
 class PinSet(items.ItemSet):
     """Some pins of a camera, in the order of `rows` (their indices in cam.tltc.pins)."""
 
-    prefix = "pin_"
+    prefix, noun = "pin_", "pin"
     name = staticmethod(label)
 
     def __init__(self, collection, rows):
@@ -238,14 +238,15 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
             raise Refusal(
                 pinset.code("object_missing"),
                 f"{first} is on '{obj.name}', which is missing: it is no longer in the scene (was it deleted?). "
-                "Remove the pin, or set its object",
+                f"Remove the {pinset.noun}, or set its object",
             )
         ev = obj.evaluated_get(depsgraph)
         if not ev.is_evaluated or not enabled_in_viewport(obj, depsgraph.view_layer):
             raise Refusal(
                 pinset.code("not_evaluated"),
                 f"{first} is on '{obj.name}', which Blender does not evaluate (it is disabled in viewports, or in an "
-                "excluded collection), so where it is now cannot be read: enable it in viewports, or disable the pin",
+                "excluded collection), so where it is now cannot be read: enable it in viewports, or disable the "
+                f"{pinset.noun}",
             )
         M = np.array(ev.matrix_world, dtype=float)
 
@@ -266,7 +267,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
             raise Refusal(
                 pinset.code("vertex_missing"),
                 f"{pinset.label(k)}: '{obj.name}' has {count} vertices, no vertex {v} "
-                "(was the mesh edited after pinning?): re-pin it",
+                f"(was the mesh edited after the {pinset.noun} was added?): set the {pinset.noun}'s vertex again",
             )
         co = _evaluated_coordinates(ev, obj)
         mod = renumbering(obj, len(co))
@@ -276,7 +277,8 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
                 pinset.code("vertices_renumbered"),
                 f"{pinset.label(k)}: modifier '{mod.name}' of '{obj.name}' removes or renumbers its vertices "
                 f"({len(co)} of {count} left), so vertex {v} of what Blender shows is not vertex {v} of the mesh: "
-                "apply the modifier, or disable it in viewports while solving, or pin another object",
+                "apply the modifier, or disable it in viewports while solving, or put the "
+                f"{pinset.noun} on another object",
             )
         gone = on_vertex & (idx >= len(co))
         if np.any(gone):
@@ -305,7 +307,7 @@ def check_positions(pinset, world) -> None:
     raise Refusal(
         pinset.code("position_unusable"),
         f"{pinset.label(k)}: the position of {what} is not usable, ({where}) {why}: move it back into "
-        "the scene, or disable the pin",
+        f"the scene, or disable the {pinset.noun}",
     )
 
 

@@ -347,7 +347,8 @@ class ShotRun(AnimationRun):
         if verdict is None:
             return ""
         test = verdict[0]
-        f = "F inf" if math.isinf(test.f) else f"F {test.f:.0f}" if test.f >= 100.0 else f"F {test.f:.3g}"
+        f = ("F inf" if math.isinf(test.f) else "F over 10000" if test.f > 1e4 else f"F {test.f:.0f}"
+             if test.f >= 100.0 else f"F {test.f:.3g}")  # fmt: skip
         where = "above" if test.better else "within"
         return (f"one focal length leaves {numbers.pixels(self.fixed_rms)}, a zoom {numbers.pixels(self.zoom_rms)} "
                 f"({f} {where} its {100 * test.level:g}% point {test.point:.3g})")  # fmt: skip

@@ -328,6 +328,19 @@ class Labels:
         return [t for kind, t in self.log if kind == "label"]
 
 
+def test_auto_on_an_orthographic_camera_says_why_and_the_run_names_its_lens(empty_scene, tmp_path):
+    scene = empty_scene
+    n = 6
+    cam, clip, truths, _ = build_shot(scene, tmp_path, n)
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 8.0
+    layout = Labels()
+    assert not addon("panel")._draw_lens_mode(layout, cam, bpy.context)
+    assert layout.texts() == ["Per Frame: the camera is orthographic"]  # the pins follow tracks: not the reason
+    outcome = run(None, n)
+    assert outcome.ok or outcome.level == "WARNING", outcome.message
+    assert "with a Per Frame lens (Auto: the camera is orthographic" in outcome.message, outcome.message
+
+
 def test_the_panel_shows_what_auto_chose_and_never_fits(empty_scene, tmp_path, monkeypatch):
     scene = empty_scene
     n = 24

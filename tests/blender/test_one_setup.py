@@ -142,6 +142,8 @@ def test_every_path_refuses_the_same_way(rig, code):
     outcome = actions.solve_camera(bpy.context, keyframe=True)
     assert not outcome.ok and outcome.code == code, outcome.message
     sentence = outcome.message
+    if code.startswith("line"):  # a line's sentence speaks of the line, never of a pin
+        assert "pin" not in sentence.lower(), sentence
     with pytest.raises(RuntimeError) as raised:
         bpy.ops.tltc.solve(keyframe=True)
     assert sentence in str(raised.value)
