@@ -5,6 +5,7 @@ Stable entry points: Camera, solve, Solution, initialize, diagnose. Convention: 
 to camera, position is the camera centre in world coordinates.
 """
 
+from .bundle import BundleSolution, Refusal, solve_bundle
 from .camera import PROJECTIONS, Camera
 from .diagnostics import Warning
 from .distortion import MODELS, Distortion
@@ -12,9 +13,10 @@ from .initialize import initialize
 from .jacobian import jacobian
 from .line_diagnostics import diagnose  # core.diagnostics.diagnose, with line pins too
 from .solver import PARAMETERS, FocalSpread, Solution, focal_spread, solve
+from .triangulation import triangulate
 from .uncertainty import Sigma
 from .views import ViewsSolution, solve_views
 
 __all__ = ["Camera", "PROJECTIONS", "Solution", "Sigma", "Warning", "solve", "initialize", "diagnose", "jacobian",
            "PARAMETERS", "Distortion", "MODELS", "solve_views", "ViewsSolution", "focal_spread",
-           "FocalSpread"]  # fmt: skip
+           "FocalSpread", "triangulate", "solve_bundle", "BundleSolution", "Refusal"]  # fmt: skip

@@ -1,0 +1,552 @@
+"""Cameras and unknown points solved jointly: bundle adjustment with the known points fixing the frame
+(issue 22; Triggs, McLauchlan, Hartley & Fitzgibbon, "Bundle Adjustment: A Modern Synthesis", 1999).
+
+The unknowns are each view's own block (its pose, and its focal length when that is not shared),
+the lens the views share (focal, principal point, distortion coefficients, as core.views) and one
+3-vector block per free point. A pin's residual involves its view's block, the shared block and its
+point's block only, so the normal equations are
+
+    [ H_pp   H_pc ] [dp]   [-g_p]
+    [ H_cp   H_cc ] [dc] = [-g_c]
+
+with H_pp block diagonal in 3 x 3 point blocks. The points are eliminated by their Schur complement
+(Triggs et al. Sec. 6.1, the reduced camera system): S = H_cc - H_cp H_pp^-1 H_pc over the cameras'
+unknowns (views and shared lens), a matrix of their size only, then dp = H_pp^-1 (-g_p - H_pc dc). No
+matrix over all points is formed beyond the (points, 3, camera unknowns) coupling, so a step is linear
+in the points. The iteration is core.damped's, the one every solve in core shares; with no free point
+the problem is core.views' (`solve_views` is the case with no free points).
+
+The point's covariance is the point block of the inverse of the normal equations at the optimum,
+H_pp^-1 + H_pp^-1 H_pc S^-1 H_cp H_pp^-1 (Triggs et al. Sec. 6.1 / the block inverse), times the
+residual variance per coordinate (core.uncertainty's misfit and small-sample factors, as core.views).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import quaternion
+from .blocks import COLUMNS, POSITION, PRINCIPAL_POINT, Layout, coefficient_column
+from .camera import Camera, trusted_camera
+from .damped import Model, Trial, iterate
+from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
+from .distortion import trusted_distortion
+from .problem import check_distortion, check_lock
+from .projection import project_points
+from .reclassify import reclassify
+from .triangulation import Observations, observations_of, ray_angles, triangulate
+from .uncertainty import misfit_scale, small_sample
+from .views import SHARED, _step
+
+FREE_GAUGE = "free_gauge"
+POINT_UNSEEN = "point_unseen"
+POINT_POORLY_PLACED = "point_poorly_placed"
+NOT_CONVERGED = "not_converged"
+BEHIND_CAMERA = "behind_camera"
+POORLY_PLACED = 2.0  # degrees: a point whose rays meet at less than this is poorly placed (issue 22)
+
+
+class Refusal(ValueError):
+    """A problem core will not solve, with a stable code (FREE_GAUGE) and a sentence for people."""
+
+    def __init__(self, code: str, message: str):
+        super().__init__(message)
+        self.code = code
+
+
+@dataclass(frozen=True)
+class BundleSolution:
+    """cameras: one solved core.Camera per view; points (n, 3) (held and unseen points as given);
+    point_covariance (n, 3, 3) scene units^2 (zeros for held points, inf on the diagonal for a free
+    point that was not solved or is not determined); sigma (n,) the square root of each covariance's
+    largest eigenvalue; angle (n,) the widest angle (degrees) between the rays that see each point;
+    point_rms (n,) px over each point's pins that count; valid (n,) the free points solved; rms (F,)
+    per view, px; residuals (k, 2) projected minus target per observation; inliers (k,) bool when
+    robust, else None; warnings; converged, iterations, message; cost, dof."""
+
+    cameras: tuple
+    points: np.ndarray
+    point_covariance: np.ndarray
+    sigma: np.ndarray
+    angle: np.ndarray
+    point_rms: np.ndarray
+    valid: np.ndarray
+    rms: np.ndarray
+    residuals: np.ndarray
+    inliers: np.ndarray | None
+    warnings: tuple
+    converged: bool
+    iterations: int
+    message: str = ""
+    cost: float = 0.0
+    dof: int = 0
+
+
+def solve_bundle(points, observations, cameras, *, free_points, shared=("focal",), solve_distortion=(), lock=(),
+                 lock_views=(), weights=None, robust=False, threshold=8.0, max_iterations=100,
+                 tolerance=1e-12) -> BundleSolution:  # fmt: skip
+    """Solve the cameras and the free points jointly so every observation projects onto its target.
+
+    points (n, 3): the known points, and the starts of the free ones (core.triangulate gives them);
+    observations: view (k,), point (k,), targets (k, 2) (core.triangulation.Observations); cameras:
+    one core.Camera per view, the start. free_points (n,) bool: the points solved; the others are
+    held, and with the held views they fix the frame (else Refusal FREE_GAUGE).
+    shared: from "focal", "principal_point", "distortion", as core.solve_views: what is not shared is
+    each view's own; a focal not shared is solved per view, a principal point not shared is held at
+    each camera's (so is its pixel aspect). A shared focal needs one aspect, a lens one distortion.
+    solve_distortion: the shared lens's coefficients solved; lock: "focal", "position", "rotation",
+    "principal_point", "distortion" held in every view; lock_views: views whose pose is held.
+    weights (k,) >= 0 per observation; robust: every observation classified against the joint
+    result (errors < threshold px) while that changes the set (core.reclassify), the outliers left
+    out and named in a warning.
+    A free point seen by fewer than two views (or not placed in front of them) is left as given and
+    named in a `point_unseen` warning. Raises ValueError (Refusal with a code) for bad input; never
+    returns NaN.
+    """
+    setup = _Setup(points, observations, cameras, free_points, shared, solve_distortion, lock, lock_views, weights,
+                   int(max_iterations), float(tolerance))  # fmt: skip
+    if not robust:
+        state = _iterate(setup, setup.start(), setup.weights)
+        return setup.solution(state, setup.weights, None)
+    if not float(threshold) > 0.0:
+        raise ValueError(f"threshold must be a positive number of pixels, got {threshold!r}")
+    threshold = float(threshold)
+    w0 = setup.weights
+    total = [0]
+
+    def fit(inl, previous):
+        state = _iterate(setup, setup.start() if previous is None else previous["x"], np.where(inl, w0, 0.0))
+        total[0] += state["iterations"]
+        return state
+
+    def classify(state, inl):
+        if not state["converged"]:
+            return None
+        h = state["eval"]["h"]
+        return (np.hypot(h[:, 0], h[:, 1]) < threshold) & (w0 > 0.0)
+
+    state, used = reclassify(fit, classify, w0 > 0.0)
+    inl = used & (w0 > 0.0)
+    w = np.where(inl, w0, 0.0)
+    out = np.flatnonzero((w0 > 0.0) & ~inl)
+    warnings = []
+    if len(out):
+        text = (f"{len(out)} pin(s) are more than {threshold:g} px off the cameras and points the others agree on: "
+                "check their targets (they were left out)")  # fmt: skip
+        warnings.append(Warning(OUTLIERS, text, tuple(out.tolist())))
+    return setup.solution(state, w, inl, iterations=total[0], extra_warnings=warnings)
+
+
+class _Setup:
+    """The checked problem: the observations, the parameter blocks (core.blocks: each view's own, the
+    shared lens, a 3-vector per free point) and their column scaling (Sec. 5.2's column weights)."""
+
+    def __init__(self, points, observations, cameras, free_points, shared, solve_distortion, lock, lock_views,
+                 weights, max_iterations, tolerance):  # fmt: skip
+        cameras = list(cameras)
+        F = len(cameras)
+        if F == 0:
+            raise ValueError("solve_bundle needs at least one view")
+        for c in cameras:
+            if not isinstance(c, Camera) or c.orthographic:
+                raise ValueError("solve_bundle needs perspective core.Camera objects, one per view")
+        P = np.array(points, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 3 or not np.isfinite(P).all():
+            raise ValueError(f"points must be finite (n, 3), got {P.shape}")
+        n = len(P)
+        free = np.asarray(free_points)
+        if free.shape != (n,) or free.dtype != bool:
+            raise ValueError(f"free_points must be {n} booleans, got {free.dtype} {free.shape}")
+        obs = observations_of(observations, F, n)
+        k = len(obs)
+        if weights is None:
+            w = np.ones(k)
+        else:
+            w = np.asarray(weights, dtype=float)
+            if w.shape != (k,) or not np.isfinite(w).all() or (w < 0.0).any():
+                raise ValueError(f"weights must be {k} finite numbers >= 0, one per observation")
+        shared = {shared} if isinstance(shared, str) else set(shared)
+        if shared - set(SHARED):
+            raise ValueError(f"shared takes {SHARED}, got {sorted(shared - set(SHARED))}")
+        locked = check_lock(lock)
+        held_views = np.zeros(F, bool)
+        for v in lock_views:
+            if not (isinstance(v, (int, np.integer)) and 0 <= int(v) < F):
+                raise ValueError(f"lock_views takes view indices 0 .. {F - 1}, got {v!r}")
+            held_views[int(v)] = True
+        aspects = np.array([c.aspect for c in cameras])
+        one_aspect = bool((aspects == aspects[0]).all())
+        dist = cameras[0].distortion
+        if any((c.distortion is None) != (dist is None) for c in cameras) or (
+            dist is not None and any(c.distortion.model != dist.model for c in cameras)
+        ):
+            raise ValueError("all views must have one lens distortion model (one lens)")
+        coefficients = check_distortion(solve_distortion, dist.names if dist is not None else ())
+        if "distortion" in locked:
+            coefficients = ()
+        if dist is not None and not one_aspect:
+            raise ValueError("views with a lens distortion must have one pixel aspect (one lens)")
+        if dist is not None and not coefficients and not all(dist.same_lens(c.distortion, aspects[0]) for c in cameras):
+            raise ValueError("the views' distortion differs: one lens has one distortion (solve or set it)")
+        focal_free = "focal" not in locked
+        focal_shared = focal_free and "focal" in shared
+        pp_shared = "principal_point" in shared and "principal_point" not in locked
+        if (focal_shared or pp_shared) and not one_aspect:
+            raise ValueError("a shared focal length or principal point needs one pixel aspect (one camera)")
+
+        # the points: a free point is solved where it is valid (triangulable); the others are held
+        start_valid = np.zeros(n, bool)
+        if free.any():
+            _, tri_valid = triangulate(cameras, Observations(obs.view[w > 0], obs.point[w > 0], obs.targets[w > 0]), n)
+            start_valid = free & tri_valid & _in_front(P, cameras, obs, w)
+        self.unseen = np.flatnonzero(free & ~start_valid)
+        solved = free & start_valid
+        w = np.where(free[obs.point] & ~solved[obs.point], 0.0, w)  # an unseen free point's pins do not count
+
+        self.F, self.n, self.k, self.obs, self.weights = F, n, k, obs, w
+        self.P0, self.cameras, self.dist, self.aspects, self.one_aspect = P, cameras, dist, aspects, one_aspect
+        self.names = tuple(dist.names[i] for i in coefficients) if dist is not None else ()
+        self.locked, self.held_views, self.free = locked, held_views, solved
+        self.max_iterations, self.tolerance = max_iterations, tolerance
+        self.point_index = np.full(n, -1)
+        self.point_index[solved] = np.arange(int(solved.sum()))
+        self.n_free = int(solved.sum())
+
+        # the parameter blocks (core.blocks), as core.views': each view's pose and own focal, the shared lens
+        own = [name for name in ("position", "rotation") if name not in locked]
+        own += ["focal"] if focal_free and not focal_shared else []
+        lens = (["focal"] if focal_shared else []) + (["principal_point"] if pp_shared else [])
+        self.own = Layout(sum((COLUMNS[name] for name in own), ()))
+        lens_columns = sum((COLUMNS[name] for name in lens), ()) + tuple(coefficient_column(i) for i in coefficients)
+        self.shared = Layout(lens_columns)
+        self.view_cols, self.shared_cols = list(self.own.columns), list(self.shared.columns)
+        self.b, self.ks = len(self.own), len(self.shared)
+        pose = np.array([name in ("position", "rotation") for name in self.own.per_unknown(
+            {"focal": "focal", "position": "position", "rotation": "rotation", "principal_point": "pp",
+             "distortion": "d"})], dtype=bool)  # fmt: skip
+        keep = ~(held_views[:, None] & pose[None, :])  # (F, b): a held view's pose columns are not unknowns
+        self.view_free = np.flatnonzero(keep.ravel())  # of the F * b view columns, the unknowns
+        self.nv = len(self.view_free)
+        self.c = self.nv + self.ks
+        self._check_gauge()
+
+        # column weights (Sec. 5.2): y = D dx, D^-1 per view (F, b), shared (ks,), per point (n,)
+        self.f0 = np.array([c.focal for c in cameras])
+        self.C0 = np.array([c.position for c in cameras])
+        on = w > 0.0
+        d2 = ((P[obs.point] - self.C0[obs.view]) ** 2).sum(axis=1)
+        count = np.maximum(np.bincount(obs.view[on], minlength=F), 1)
+        dist_view = np.sqrt(np.bincount(obs.view[on], d2[on], minlength=F) / count)
+        dist_view[dist_view == 0.0] = 1.0
+        pcount = np.bincount(obs.point[on], minlength=n)
+        dist_point = np.sqrt(np.bincount(obs.point[on], d2[on], minlength=n) / np.maximum(pcount, 1))
+        dist_point[dist_point == 0.0] = float(np.median(dist_view))
+        self.distance = dist_view
+        self.floor = 1e-9 * float(dist_view.min())
+        col = dict(focal=self.f0, principal_point=self.f0, position=dist_view, rotation=np.ones(F))
+        self.inv_view = np.stack(self.own.per_unknown(col), axis=1) if self.b else np.zeros((F, 0))
+        f_ref = float(np.median(self.f0))
+        self.inv_shared = np.array(self.shared.per_unknown(dict(focal=f_ref, principal_point=f_ref, distortion=1.0)),
+                                   dtype=float)  # fmt: skip
+        self.inv_point = dist_point[solved]
+
+    def _check_gauge(self) -> None:
+        """Refuse (FREE_GAUGE) when nothing held fixes the frame the free views and points move in:
+        three known points not on one line, or a held view and a known point off its centre, or two
+        held views apart (a similarity has 7 degrees of freedom, Triggs et al. Sec. 9)."""
+        pose_free = not {"position", "rotation"} <= self.locked and not self.held_views.all()
+        if not pose_free or self.n_free == 0:
+            return  # the views are held (triangulation), or each view is fixed by its known pins alone
+        on = self.weights > 0.0
+        known = np.unique(self.obs.point[on & ~self.free[self.obs.point]])
+        K = self.P0[known]
+        extent = float(np.sqrt(((K.max(axis=0) - K.min(axis=0)) ** 2).sum())) if len(K) else 0.0
+        held_C = np.array([c.position for c, h in zip(self.cameras, self.held_views, strict=True) if h]).reshape(-1, 3)
+        if len(K) >= 3:
+            s = np.linalg.svd(K - K.mean(axis=0), compute_uv=False)
+            if s[1] > 1e-6 * max(s[0], 1e-300):
+                return
+        if len(held_C) >= 2 and np.ptp(held_C, axis=0).max() > 0.0:
+            return
+        if len(held_C) >= 1 and len(K) and np.linalg.norm(K - held_C[0], axis=1).max() > 1e-9 * max(extent, 1.0):
+            return
+        raise Refusal(FREE_GAUGE, f"the known points do not fix the frame: {len(K)} known point(s) are seen, "
+                                  "pin at least three known points that are not on one line")  # fmt: skip
+
+    def start(self) -> dict:
+        f = self.f0.copy()
+        if self.shared.at("focal") is not None:
+            f[:] = float(np.median(f))
+        pp = np.array([c.principal_point for c in self.cameras])
+        if self.shared.at("principal_point") is not None:
+            pp[:] = pp.mean(axis=0)
+        q = np.array([c.rotation for c in self.cameras])
+        coefficients = np.array(self.dist.coefficients if self.dist is not None else ())
+        return dict(f=f, pp=pp, q=q, C=self.C0.copy(), coefficients=coefficients, P=self.P0.copy())
+
+    def distortion(self, coefficients):
+        if self.dist is None or not self.names:
+            return self.dist
+        if not np.isfinite(coefficients).all():
+            return type(self.dist)(self.dist.model, tuple(coefficients.tolist()), self.dist.image_size)
+        return trusted_distortion(self.dist, coefficients)
+
+    def project(self, x, jacobian: bool):
+        """(pixels (k, 2), depth (k,), J (k, 2, width) or None): every observation through its view
+        (core.projection, vectorised over the observations; per-view aspects by v = a (v_1 - cy) + cy,
+        v_1 the pixel at aspect 1)."""
+        obs = self.obs
+        R = quaternion.to_matrices(x["q"])
+        v = obs.view
+        dist = self.distortion(x["coefficients"])
+        if self.one_aspect:
+            pr = project_points(x["P"][obs.point], R[v], x["C"][v], x["f"][v], x["pp"][v], float(self.aspects[0]), dist,
+                                jacobian=jacobian, floor=self.floor)  # fmt: skip
+            return pr.pixels, pr.depth, pr.J
+        pr = project_points(x["P"][obs.point], R[v], x["C"][v], x["f"][v], x["pp"][v], 1.0, None, jacobian=jacobian,
+                            floor=self.floor)  # fmt: skip
+        a = self.aspects[v]
+        pixels = pr.pixels.copy()
+        cy = x["pp"][v, 1]
+        pixels[:, 1] = a * (pixels[:, 1] - cy) + cy  # v = a f y + cy
+        J = pr.J
+        if J is not None:
+            J[:, 1, :] *= a[:, None]
+            J[:, 1, PRINCIPAL_POINT + 1] = 1.0
+        return pixels, pr.depth, J
+
+    def solution(self, state, weights, inliers, iterations=None, extra_warnings=()) -> BundleSolution:
+        x, ev = state["x"], state["eval"]
+        F, n, obs = self.F, self.n, self.obs
+        dist = self.distortion(x["coefficients"])
+        R = quaternion.to_matrices(x["q"])
+        cams = tuple(trusted_camera(float(x["f"][i]), tuple(x["pp"][i].tolist()), tuple(x["q"][i].tolist()),
+                                    tuple(x["C"][i].tolist()), float(self.aspects[i]), "perspective", R[i],
+                                    distortion=dist) for i in range(F))  # fmt: skip
+        h = ev["h"]
+        on = weights > 0.0
+        e2 = (h * h).sum(axis=1)
+        count = np.bincount(obs.view[on], minlength=F)
+        rms = np.sqrt(np.bincount(obs.view[on], e2[on], minlength=F) / np.maximum(count, 1))
+        pcount = np.bincount(obs.point[on], minlength=n)
+        point_rms = np.sqrt(np.bincount(obs.point[on], e2[on], minlength=n) / np.maximum(pcount, 1))
+        angle = ray_angles(x["P"], x["C"], obs, on)
+        dof = self.dof(weights)
+        cov = np.zeros((n, 3, 3))
+        if self.n_free:
+            cov[self.free] = self.covariance(state, weights, dof)
+        cov[(self.free & (pcount < 2)) | np.isin(np.arange(n), self.unseen)] = np.diag(np.full(3, np.inf))
+        finite = np.isfinite(cov).all(axis=(1, 2))
+        top = np.full(n, np.inf)
+        top[finite] = np.linalg.eigvalsh(cov[finite])[:, -1] if finite.any() else ()
+        sigma = np.sqrt(np.clip(top, 0.0, None))
+        warnings = list(extra_warnings)
+        if len(self.unseen):
+            text = (f"{len(self.unseen)} unknown point(s) are seen in fewer than two views (or not in front of them): "
+                    "they were left as they were; pin each in a second view")  # fmt: skip
+            warnings.append(Warning(POINT_UNSEEN, text, tuple(self.unseen.tolist())))
+        poor = np.flatnonzero(self.free & (angle < POORLY_PLACED))
+        if len(poor):
+            text = (f"{len(poor)} unknown point(s) are poorly placed: the rays that see them meet at less than "
+                    f"{POORLY_PLACED:g} degrees, so their depth is weak; pin them in views further apart")  # fmt: skip
+            warnings.append(Warning(POINT_POORLY_PLACED, text, tuple(poor.tolist())))
+        needed = np.bincount(self.view_free // max(self.b, 1), minlength=F) if self.b else np.zeros(F, int)
+        few = np.flatnonzero(2 * count < needed)
+        if len(few):
+            text = (f"{len(few)} view(s) have fewer pins than their own unknowns need: their cameras are not "
+                    "determined")  # fmt: skip
+            warnings.append(Warning(TOO_FEW_POINTS, text, tuple(few.tolist())))
+        if ev["behind"]:
+            warnings.append(Warning(BEHIND_CAMERA, f"{ev['behind']} pin(s) are at or behind their view's camera"))
+        if not state["converged"]:
+            warnings.append(Warning(NOT_CONVERGED, f"the joint solve did not converge: {state['message']}"))
+        return BundleSolution(
+            cameras=cams, points=x["P"].copy(), point_covariance=cov, sigma=sigma, angle=angle, point_rms=point_rms,
+            valid=self.free.copy(), rms=rms, residuals=h.copy(), inliers=inliers, warnings=tuple(warnings),
+            converged=bool(state["converged"]), iterations=state["iterations"] if iterations is None else iterations,
+            message=state["message"], cost=float(ev["cost"]), dof=dof,
+        )  # fmt: skip
+
+    def dof(self, weights) -> int:
+        """The pins' equations (2 per pin that counts) minus the unknowns."""
+        return 2 * int(np.count_nonzero(weights > 0.0)) - self.c - 3 * self.n_free
+
+    def covariance(self, state, weights, dof) -> np.ndarray:
+        """(n_free, 3, 3) each free point's covariance in scene units^2: the point block of the inverse
+        normal equations (the module's docstring), times the residual variance per coordinate."""
+        system = _evaluate(self, state["x"], weights, True)["system"]
+        try:
+            Ainv = np.linalg.inv(system.Hpp)
+        except np.linalg.LinAlgError:
+            return np.broadcast_to(np.diag(np.full(3, np.inf)), (self.n_free, 3, 3)).copy()
+        cov = Ainv
+        if self.c:
+            Wc = system.coupling()
+            Y = Ainv @ Wc  # (n_free, 3, c)
+            S = system.Hcc - Wc.reshape(-1, self.c).T @ Y.reshape(-1, self.c)
+            try:
+                Sinv = np.linalg.inv(S)
+            except np.linalg.LinAlgError:
+                return np.broadcast_to(np.diag(np.full(3, np.inf)), (self.n_free, 3, 3)).copy()
+            cov = Ainv + np.einsum("npc,cd,nqd->npq", Y, Sinv, Y)
+        cov = cov * (self.inv_point**2)[:, None, None]
+        h = state["eval"]["h"] * weights[:, None]
+        s2 = float((h * h).sum()) / dof if dof > 0 else 0.0
+        if dof <= 0:
+            return np.broadcast_to(np.diag(np.full(3, np.inf)), (self.n_free, 3, 3)).copy()
+        return cov * (s2 * misfit_scale(s2) ** 2 * small_sample(dof) ** 2)
+
+
+def _in_front(P, cameras, obs: Observations, w) -> np.ndarray:
+    """(n,) bool: is each point in front of every camera that sees it (over the pins that count)."""
+    R = np.stack([quaternion.to_matrix(c.rotation) for c in cameras])
+    C = np.array([c.position for c in cameras])
+    depth = np.einsum("kj,kj->k", P[obs.point] - C[obs.view], R[obs.view, 2])
+    out = np.ones(len(P), bool)
+    np.logical_and.at(out, obs.point, (depth > 0.0) | (w <= 0.0))
+    return out
+
+
+class BundleSystem:
+    """The scaled normal equations of a bundle (the module's docstring): Hpp (n_free, 3, 3) the point
+    blocks, the coupling of each observation's point to its view's columns Hpv (k_free, 3, b) and to
+    the shared ones Hps (n_free, 3, ks), Hcc (c, c) the cameras' unknowns (free view columns, then the
+    shared), gp (n_free, 3), gc (c,). A step is (the points' unknowns, raveled, then the cameras')."""
+
+    __slots__ = ("setup", "Hpp", "Hpv", "Hps", "Hcc", "gp", "gc", "g", "diagonal", "diag_max", "_W")
+
+    def __init__(self, setup, Hpp, Hpv, Hps, Hcc, gp, gc):
+        self.setup, self.Hpp, self.Hpv, self.Hps, self.Hcc, self.gp, self.gc = setup, Hpp, Hpv, Hps, Hcc, gp, gc
+        self.g = np.concatenate([gp.ravel(), gc])
+        self.diagonal = np.concatenate([np.diagonal(Hpp, axis1=1, axis2=2).ravel(), Hcc.diagonal()])
+        self.diag_max = max(float(self.diagonal.max()) if self.diagonal.size else 0.0, 1e-300)
+        self._W = None
+
+    def coupling(self) -> np.ndarray:
+        """(n_free, 3, c): H_pc, each point's rows over the cameras' unknowns (dense over the cameras only)."""
+        if self._W is None:
+            s = self.setup
+            W4 = np.zeros((s.n_free, 3, s.F, s.b))
+            W4[s.obs_free_point, :, s.obs_free_view, :] = self.Hpv
+            self._W = np.concatenate([W4.reshape(s.n_free, 3, s.F * s.b)[:, :, s.view_free], self.Hps], axis=2)
+        return self._W
+
+    def solve(self, lam):
+        s = self.setup
+        c, m = s.c, s.n_free
+        try:
+            A = self.Hpp + lam * np.eye(3)
+            Ainv = np.linalg.inv(A)
+            yg = -(Ainv @ self.gp[:, :, None])[:, :, 0]
+            if c == 0:
+                return yg.ravel()
+            S = self.Hcc + lam * np.eye(c)
+            rhs = -self.gc
+            if m:
+                Wc = self.coupling()
+                Y = Ainv @ Wc
+                S = S - Wc.reshape(-1, c).T @ Y.reshape(-1, c)  # the reduced camera system (Triggs et al. Sec. 6.1)
+                rhs = rhs - Wc.reshape(-1, c).T @ yg.ravel()
+            dc = np.linalg.solve(S, rhs)
+        except np.linalg.LinAlgError:
+            return None
+        if not m:
+            return dc
+        dp = yg - (Y @ dc)
+        return np.concatenate([dp.ravel(), dc])
+
+
+def _evaluate(setup: _Setup, x, weights, jacobian: bool) -> dict:
+    """The cost at x, the pins that count at or behind their camera, the residuals h (k, 2) and with
+    `jacobian` the scaled normal equations (a BundleSystem)."""
+    pixels, depth, J = setup.project(x, jacobian)
+    h = pixels - setup.obs.targets
+    r = h * weights[:, None]
+    cost = float((r * r).sum())
+    behind = int(np.count_nonzero((depth <= setup.floor) & (weights > 0.0)))
+    out = dict(cost=cost, behind=behind, h=h)
+    if not jacobian:
+        return out
+    F, b, ks, m, obs = setup.F, setup.b, setup.ks, setup.n_free, setup.obs
+    v = obs.view
+    pi = setup.point_index[obs.point]
+    fo = pi >= 0
+    n1 = 3 + b + ks + 1
+    G = np.zeros((len(h), 2, n1))
+    wc = weights[:, None, None]
+    # d(u, v)/dP = -d(u, v)/dC: X = R (P - C)  (Sec. 3.2)
+    G[fo, :, :3] = -J[fo, :, POSITION : POSITION + 3] * setup.inv_point[pi[fo]][:, None, None] * wc[fo]
+    G[:, :, 3 : 3 + b] = J[:, :, setup.view_cols] * setup.inv_view[v][:, None, :] * wc
+    G[:, :, 3 + b : 3 + b + ks] = J[:, :, setup.shared_cols] * setup.inv_shared * wc
+    G[:, :, -1] = r
+    O = np.swapaxes(G, 1, 2) @ G  # per observation [[Jp^T Jp, Jp^T Jc, Jp^T r], [Jc^T Jp, Jc^T Jc, Jc^T r]]
+    nn = n1 * n1
+    per_view = np.bincount((v[:, None] * nn + np.arange(nn)).ravel(), O.reshape(-1), minlength=F * nn)
+    per_view = per_view.reshape(F, n1, n1)
+    Hvv = per_view[:, 3 : 3 + b, 3 : 3 + b]
+    Hvs = per_view[:, 3 : 3 + b, 3 + b : 3 + b + ks]
+    Hss = per_view[:, 3 + b : 3 + b + ks, 3 + b : 3 + b + ks].sum(axis=0)
+    gv = per_view[:, 3 : 3 + b, -1]
+    gs = per_view[:, 3 + b : 3 + b + ks, -1].sum(axis=0)
+    # the cameras' block over their unknowns: the views' blocks on the diagonal, the shared lens's rows
+    Fb = F * b
+    Hfull = np.zeros((Fb + ks, Fb + ks))
+    idx = np.arange(Fb).reshape(F, b)
+    Hfull[idx[:, :, None], idx[:, None, :]] = Hvv
+    Hfull[:Fb, Fb:] = Hvs.reshape(Fb, ks)
+    Hfull[Fb:, :Fb] = Hfull[:Fb, Fb:].T
+    Hfull[Fb:, Fb:] = Hss
+    keep = np.concatenate([setup.view_free, Fb + np.arange(ks)])
+    Hcc = Hfull[np.ix_(keep, keep)]
+    gc = np.concatenate([gv.ravel(), gs])[keep]
+    # the points' blocks, summed per point; the coupling per observation
+    Op = O[fo, :3, :]
+    pts = pi[fo]
+    rows = 3 * n1
+    per_point = np.bincount((pts[:, None] * rows + np.arange(rows)).ravel(), Op.reshape(-1), minlength=m * rows)
+    per_point = per_point.reshape(m, 3, n1)
+    Hpp = per_point[:, :, :3].copy()
+    Hps = per_point[:, :, 3 + b : 3 + b + ks].copy()
+    gp = per_point[:, :, -1].copy()
+    Hpv = Op[:, :, 3 : 3 + b]
+    out["system"] = BundleSystem(setup, Hpp, Hpv, Hps, Hcc, gp, gc)
+    return out
+
+
+def _iterate(setup: _Setup, x, weights) -> dict:
+    """The one damped iteration (core.damped) on the bundle, its linear system the points' Schur
+    complement (BundleSystem)."""
+    F, b, m = setup.F, setup.b, setup.n_free
+    obs = setup.obs
+    pi = setup.point_index[obs.point]
+    setup.obs_free_point, setup.obs_free_view = pi[pi >= 0], obs.view[pi >= 0]
+
+    def evaluate(x, linear=True):
+        ev = _evaluate(setup, x, weights, linear)
+        return Trial(ev["cost"], ev["behind"], ev.get("system"), ev)
+
+    def step(x, s, linear):
+        dp = s[: 3 * m].reshape(m, 3) * setup.inv_point[:, None]
+        yv = np.zeros(F * b)
+        yv[setup.view_free] = s[3 * m : 3 * m + setup.nv]
+        new = _step(setup, x, yv.reshape(F, b), s[3 * m + setup.nv :])
+        if new is None or not np.isfinite(dp).all():
+            return None
+        new["P"][setup.free] += dp
+        return new, evaluate(new, linear)
+
+    on = weights > 0.0
+    n_pins = int(np.count_nonzero(on))
+    extent = float(np.abs(obs.targets[on]).max(initial=0.0)) + float(np.median(setup.f0))
+    unknowns = setup.c + 3 * m
+    model = Model(evaluate, step, lambda x, trial: None, 2 * n_pins, extent, float(weights.max(initial=1.0)),
+                  unknowns=max(unknowns, 1), weak=True)  # fmt: skip
+    out = iterate(model, x, setup.max_iterations, setup.tolerance, unknowns > 0)
+    ev, message, converged = out.trial.data, out.message, out.converged
+    if ev["behind"]:
+        converged = False
+        message += f"; {ev['behind']} pin(s) behind their camera"
+    return dict(x=out.x, eval=ev, converged=converged, iterations=out.iterations, message=message)
+

@@ -1,0 +1,147 @@
+"""Unknown points from what the cameras see: observations, and each point's linear start.
+
+`observations` is three arrays, one row per pin of a point in a view: `view` (k,) int, `point` (k,) int
+and `targets` (k, 2) pixels; points are numbered 0 .. n - 1 (issue 22). A point is placed by the
+linear triangulation of its rays (Hartley & Zisserman, "Multiple View Geometry", 2nd ed., Sec. 12.2,
+the inhomogeneous DLT): in the normalised image of view v a target (x, y) gives the two equations
+(x r_3 - r_1) . (P - C) = 0 and (y r_3 - r_2) . (P - C) = 0 (r_i the rows of R), rows that are
+the pixel error scaled by the depth, weighed here by the focal length (pixels). Their 3 x 3 normal
+equations are summed per point and solved for all points at once. The least-squares optimum in pixels
+is core.bundle's (its solve with the cameras held).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import quaternion
+from .camera import Camera
+
+CONDITION = 1e-10  # a point whose normal equations' smallest eigenvalue is below this of the largest is not placed
+
+
+@dataclass(frozen=True)
+class Observations:
+    """view (k,) int, point (k,) int, targets (k, 2) float pixels: one row per pin of a point in a view."""
+
+    view: np.ndarray
+    point: np.ndarray
+    targets: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.view)
+
+
+def observations_of(observations, n_views: int, n_points: int | None = None) -> Observations:
+    """The checked observations from an Observations, a mapping with "view", "point", "targets" or
+    a sequence of those three arrays. Raises ValueError for bad input: a view or a point out of
+    range, targets that are not finite, a point observed twice in one view."""
+    if isinstance(observations, Observations):
+        view, point, targets = observations.view, observations.point, observations.targets
+    elif isinstance(observations, dict):
+        try:
+            view, point, targets = observations["view"], observations["point"], observations["targets"]
+        except KeyError as missing:
+            raise ValueError(f"observations need 'view', 'point' and 'targets', missing {missing}") from None
+    else:
+        try:
+            view, point, targets = observations
+        except (TypeError, ValueError):
+            raise ValueError("observations must be three arrays: view (k,), point (k,) and targets (k, 2)") from None
+    view, point = np.asarray(view), np.asarray(point)
+    targets = np.asarray(targets, dtype=float)
+    k = len(view)
+    if view.ndim != 1 or point.shape != (k,) or targets.shape != (k, 2):
+        raise ValueError(f"observations must be view (k,), point (k,) and targets (k, 2), got {view.shape}, "
+                         f"{point.shape}, {targets.shape}")  # fmt: skip
+    for name, a in (("view", view), ("point", point)):
+        if k and not np.issubdtype(a.dtype, np.integer):
+            raise ValueError(f"observations' {name} must hold integers, got {a.dtype}")
+    view, point = view.astype(np.int64), point.astype(np.int64)
+    if k and (view.min() < 0 or view.max() >= n_views):
+        raise ValueError(f"observations name views outside 0 .. {n_views - 1}")
+    if k and (point.min() < 0 or (n_points is not None and point.max() >= n_points)):
+        raise ValueError(f"observations name points outside 0 .. {(n_points or 1) - 1}")
+    if not np.isfinite(targets).all():
+        raise ValueError("observations' targets must be finite pixels")
+    if k and len(np.unique(point * n_views + view)) < k:
+        raise ValueError("a point is observed twice in one view: give each point one target per view")
+    return Observations(view, point, targets)
+
+
+def normalised(cameras, obs: Observations) -> np.ndarray:
+    """(k, 2) each target in its view's normalised image (x, y) = ((u - cx) / f, (v - cy) / (a f)),
+    through the inverse of the view's lens when it has one."""
+    out = np.empty((len(obs), 2))
+    for i, cam in enumerate(cameras):  # a loop over the views, each batched over its targets
+        on = obs.view == i
+        if not on.any():
+            continue
+        t = obs.targets[on]
+        if cam.distorted:
+            t = cam.distortion.undistort(t, cam.focal, cam.principal_point, cam.aspect)
+        out[on, 0] = (t[:, 0] - cam.principal_point[0]) / cam.focal
+        out[on, 1] = (t[:, 1] - cam.principal_point[1]) / (cam.aspect * cam.focal)
+    return out
+
+
+def triangulate(cameras, observations, n_points: int | None = None) -> tuple:
+    """(points (n, 3), valid (n,) bool): each point's linear triangulation over the views that see it
+    (the module's docstring). A point seen in fewer than two views, whose rays do not fix it (one
+    centre, parallel rays), or placed at or behind a camera that sees it is not valid, and its row is
+    zeros. n_points: how many points there are (default: one more than the largest observed)."""
+    cameras = list(cameras)
+    for c in cameras:
+        if not isinstance(c, Camera) or c.orthographic:
+            raise ValueError("triangulate needs perspective core.Camera objects, one per view")
+    obs = observations_of(observations, len(cameras), n_points)
+    n = int(n_points) if n_points is not None else (int(obs.point.max()) + 1 if len(obs) else 0)
+    points, valid = np.zeros((n, 3)), np.zeros(n, bool)
+    if not len(obs) or n == 0:
+        return points, valid
+    R = np.stack([quaternion.to_matrix(c.rotation) for c in cameras])[obs.view]
+    C = np.array([c.position for c in cameras])[obs.view]
+    f = np.array([c.focal for c in cameras])[obs.view]
+    xy = normalised(cameras, obs)
+    # rows f (x r_3 - r_1), f (y r_3 - r_2): A (P - C) = 0 (Hartley & Zisserman Sec. 12.2, inhomogeneous)
+    A = (xy[:, :, None] * R[:, 2:3, :] - R[:, :2, :]) * f[:, None, None]
+    N = np.swapaxes(A, 1, 2) @ A  # (k, 3, 3)
+    b = (N @ C[:, :, None])[:, :, 0]
+    # np.bincount sums per index: the index of entry e of observation o is point[o] * 9 + e
+    Np = np.bincount((obs.point[:, None] * 9 + np.arange(9)).ravel(), N.reshape(-1), minlength=n * 9).reshape(n, 3, 3)
+    bp = np.bincount((obs.point[:, None] * 3 + np.arange(3)).ravel(), b.reshape(-1), minlength=n * 3).reshape(n, 3)
+    views_seen = np.bincount(obs.point, minlength=n)
+    top = np.abs(Np).max(axis=(1, 2))
+    ok = (views_seen >= 2) & (top > 0.0)
+    if ok.any():
+        ev = np.linalg.eigvalsh(Np[ok] / top[ok, None, None])
+        good = ev[:, 0] > CONDITION * ev[:, -1]
+        ok[np.flatnonzero(ok)[~good]] = False
+    if ok.any():
+        points[ok] = np.linalg.solve(Np[ok], bp[ok][:, :, None])[:, :, 0]
+    depth = np.einsum("kj,kj->k", points[obs.point] - C, R[:, 2])
+    in_front = np.ones(n, bool)
+    np.logical_and.at(in_front, obs.point, depth > 0.0)
+    valid = ok & in_front & np.isfinite(points).all(axis=1)
+    points[~valid] = 0.0
+    return points, valid
+
+
+def ray_angles(points, cameras_C, obs: Observations, on=None) -> np.ndarray:
+    """(n,) the widest angle in degrees between the rays from the cameras that see each point to it
+    (over the observations `on`, all by default); 0 for a point seen once or not at all."""
+    n = len(points)
+    on = np.ones(len(obs), bool) if on is None else on
+    F = len(cameras_C)
+    d = points[obs.point[on]] - cameras_C[obs.view[on]]
+    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+    rays = np.zeros((n, F, 3))
+    rays[obs.point[on], obs.view[on]] = d
+    seen = np.zeros((n, F), bool)
+    seen[obs.point[on], obs.view[on]] = True
+    cos = np.einsum("nfj,ngj->nfg", rays, rays)
+    pair = seen[:, :, None] & seen[:, None, :]
+    cos = np.where(pair, cos, 1.0)
+    return np.degrees(np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0)))
