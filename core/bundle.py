@@ -125,7 +125,7 @@ def solve_bundle(points, observations, cameras, *, free_points, shared=("focal",
         if not state["converged"]:
             return None
         h = state["eval"]["h"]
-        return (np.hypot(h[:, 0], h[:, 1]) < threshold) & (w0 > 0.0)
+        return _classified(setup, np.hypot(h[:, 0], h[:, 1]), threshold, inl, w0 > 0.0)
 
     state, used = reclassify(fit, classify, w0 > 0.0)
     inl = used & (w0 > 0.0)
@@ -137,6 +137,24 @@ def solve_bundle(points, observations, cameras, *, free_points, shared=("focal",
                 "check their targets (they were left out)")  # fmt: skip
         warnings.append(Warning(OUTLIERS, text, tuple(out.tolist())))
     return setup.solution(state, w, inl, iterations=total[0], extra_warnings=warnings)
+
+
+def _classified(setup, error, threshold, inl, on) -> np.ndarray:
+    """The observations that are inliers against a fit: an error below the threshold; of a free
+    point's pins over it, only the worst is left out in one round (one wrong pin pulls its point, and
+    with it the point's other pins, off: they are judged again once it is out), and none where that
+    would leave the point fewer than two pins; a pin already out stays out while it is over."""
+    obs = setup.obs
+    over = (error >= threshold) & on
+    free = setup.free[obs.point]
+    out = over & (~free | ~inl)
+    cand = over & free & inl
+    if cand.any():
+        worst = np.zeros(setup.n)
+        np.maximum.at(worst, obs.point[cand], error[cand])
+        left = np.bincount(obs.point[inl & on], minlength=setup.n)
+        out |= cand & (error == worst[obs.point]) & (left[obs.point] > 2)
+    return on & ~out
 
 
 class _Setup:

@@ -17,8 +17,8 @@ def ring_scene(rng, n_points=200, n_views=4, noise=0.5, focal=1000.0, distance=1
         a = np.radians(-spread / 2 + spread * i / max(n_views - 1, 1))
         eye = np.array([distance * np.sin(a), -distance * np.cos(a), 2.0 + 0.3 * i])
         aspect = 1.0 if aspects is None else aspects[i]
-        cams.append(core.Camera(focal * (1 + 0.05 * i), (size[0] / 2 + 3 * i, size[1] / 2 - 2 * i), look_at(eye, (0, 0, 0)),
-                                tuple(eye), aspect))  # fmt: skip
+        pp = (size[0] / 2 + 3 * i, size[1] / 2 - 2 * i)
+        cams.append(core.Camera(focal * (1 + 0.05 * i), pp, look_at(eye, (0, 0, 0)), tuple(eye), aspect))
     view = np.repeat(np.arange(n_views), n_points)
     point = np.tile(np.arange(n_points), n_views)
     targets = np.concatenate([c.project(points) for c in cams]) + rng.normal(0.0, noise, (len(view), 2))

@@ -141,3 +141,282 @@ def test_triangulate_behind_a_camera_is_invalid():
     T = np.array([a.project(np.zeros((1, 3)))[0], c.project(np.zeros((1, 3)))[0]])
     X, valid = core.triangulate([a, c], (np.array([0, 1]), np.array([0, 0]), T))
     assert valid[0] and np.allclose(X[0], 0.0, atol=1e-9)
+
+
+# The survey solve: known points fix the frame, the cameras and the unknown points are solved jointly.
+
+
+def _started_from_known_pins(cams, published, obs, known):
+    """Each view's camera from its known pins alone (core.initialize, then core.solve with its focal
+    free, the published principal point and aspect held)."""
+    view, point, targets = obs
+    out = []
+    for i, c in enumerate(cams):
+        on = (view == i) & known[point]
+        P, T = published[point[on]], targets[on]
+        out.append(core.solve(P, T, core.initialize(P, T, c.principal_point, c.aspect)).camera)
+    return out
+
+
+def _camera_errors(solved, truth, centre):
+    """(rotation degrees, focal relative, position relative to the distance from the scene's centre) per view."""
+    out = []
+    for c, c0 in zip(solved, truth, strict=True):
+        dR = c.rotation_matrix @ c0.rotation_matrix.T
+        angle = math.degrees(math.acos(min(1.0, max(-1.0, (np.trace(dR) - 1.0) / 2.0))))
+        distance = np.linalg.norm(np.asarray(c0.position) - centre)
+        moved = np.linalg.norm(np.subtract(c.position, c0.position)) / distance
+        out.append((angle, abs(c.focal / c0.focal - 1.0), moved))
+    return np.array(out)
+
+
+def wadham_survey():
+    """(published cameras, published points, observations, known (n,), start points, start cameras)."""
+    cams, _, published, obs = vb.load("Wadham-College")
+    known = np.zeros(len(published), bool)
+    known[::3] = True
+    starts = _started_from_known_pins(cams, published, obs, known)
+    X, _ = core.triangulate(starts, obs)
+    return cams, published, obs, known, np.where(known[:, None], published, X), starts
+
+
+def test_wadham_survey_solve():
+    cams, published, obs, known, P0, starts = wadham_survey()
+    size = vb.scene_size(published)
+    sol = core.solve_bundle(P0, obs, starts, free_points=~known, shared=())
+    assert sol.converged and not sol.warnings, (sol.message, sol.warnings)
+    d = np.linalg.norm(sol.points - published, axis=1)[~known] / size
+    errors = _camera_errors(sol.cameras, cams, published.mean(axis=0))
+    print(f"Wadham survey: free points median {np.median(d):.1e} of the scene's size; cameras within "
+          f"{errors[:, 0].max():.4f} deg, focal {errors[:, 1].max():.1e}, position {errors[:, 2].max():.1e}; "
+          f"rms {np.round(sol.rms, 3).tolist()} px")  # fmt: skip
+    assert np.median(d) <= 3e-3
+    assert errors[:, 0].max() <= 0.1 and errors[:, 1:].max() <= 5e-3
+    assert np.array_equal(sol.points[known], published[known])  # the known points held
+    for c, c0 in zip(sol.cameras, cams, strict=True):  # principal point and aspect held at the published ones
+        assert c.principal_point == c0.principal_point and c.aspect == c0.aspect
+
+
+# The joint optimum against an independent optimizer.
+
+
+def _independent(cams, P0, obs, free, focal_free=True):
+    """(x0, residuals(x), unpack(x) -> (focals, rotations, positions, points), sparsity): pixels minus
+    targets with each view's rotation vector, t (X_cam = R X + t) and focal, and the free points, in
+    scipy's Rotation, apart from core."""
+    from scipy.spatial.transform import Rotation
+
+    F, nf = len(cams), int(free.sum())
+    view, point, targets = obs
+    pp = np.array([c.principal_point for c in cams])
+    aspect = np.array([c.aspect for c in cams])
+    x0 = []
+    for c in cams:
+        R = c.rotation_matrix
+        x0 += [*Rotation.from_matrix(R).as_rotvec(), *(-R @ np.asarray(c.position)), c.focal]
+    x0 = np.array(x0 + P0[free].ravel().tolist())
+    where = np.full(len(P0), -1)
+    where[free] = np.arange(nf)
+
+    def unpack(x):
+        v = x[: 7 * F].reshape(F, 7)
+        pts = P0.copy()
+        pts[free] = x[7 * F :].reshape(nf, 3)
+        return v[:, 6], Rotation.from_rotvec(v[:, :3]).as_matrix(), v[:, 3:6], pts
+
+    def residuals(x):
+        f, R, t, pts = unpack(x)
+        Xc = np.einsum("kij,kj->ki", R[view], pts[point]) + t[view]
+        u = f[view] * Xc[:, 0] / Xc[:, 2] + pp[view, 0]
+        v = aspect[view] * f[view] * Xc[:, 1] / Xc[:, 2] + pp[view, 1]
+        return (np.column_stack([u, v]) - targets).ravel()
+
+    from scipy.sparse import lil_matrix
+
+    S = lil_matrix((2 * len(view), len(x0)), dtype=int)
+    for o, (v, p) in enumerate(zip(view, point, strict=True)):
+        S[2 * o : 2 * o + 2, 7 * v : 7 * v + (7 if focal_free else 6)] = 1
+        if where[p] >= 0:
+            S[2 * o : 2 * o + 2, 7 * F + 3 * where[p] : 7 * F + 3 * where[p] + 3] = 1
+    return x0, residuals, unpack, S
+
+
+def test_joint_optimum_against_scipy_least_squares():
+    """A synthetic survey from a perturbed start: scipy's least_squares (dense, exact trust region,
+    tolerances at round-off) on independent residuals reaches the cost and the cameras and points
+    core.solve_bundle reaches."""
+    optimize = pytest.importorskip("scipy.optimize")
+    rng = np.random.default_rng(11)
+    cams, P, obs = ring_scene(rng, 40, 4, 0.7, aspects=(1.0, 1.0, 1.1, 0.9))
+    free = np.ones(len(P), bool)
+    free[::4] = False
+    X, _ = core.triangulate(cams, obs)
+    starts = [c.replace(position=tuple(np.asarray(c.position) + rng.normal(0.0, 0.1, 3)), focal=c.focal * 1.02)
+              for c in cams]  # fmt: skip
+    P0 = np.where(free[:, None], X + rng.normal(0.0, 0.02, X.shape), P)
+    sol = core.solve_bundle(P0, obs, starts, free_points=free, shared=())
+    assert sol.converged, sol.message
+    x0, residuals, unpack, _ = _independent(starts, P0, obs, free)
+    ref = optimize.least_squares(residuals, x0, method="trf", tr_solver="exact", x_scale="jac", ftol=1e-15,
+                                 xtol=1e-15, gtol=1e-15, max_nfev=500)  # fmt: skip
+    f, R, t, pts = unpack(ref.x)
+    cost_ref = float(ref.fun @ ref.fun)
+    assert sol.cost <= cost_ref * (1 + 1e-9)
+    assert abs(sol.cost - cost_ref) <= 1e-7 * cost_ref
+    size = vb.scene_size(P)
+    assert np.abs(sol.points - pts).max() <= 1e-6 * size
+    for i, c in enumerate(sol.cameras):
+        assert abs(c.focal - f[i]) <= 1e-6 * f[i]
+        assert np.allclose(c.position, -R[i].T @ t[i], atol=1e-6 * size)
+
+
+def test_wadham_optimum_against_scipy_least_squares():
+    """On the Wadham survey, scipy's least_squares (with the Jacobian's sparsity) started at core's
+    result finds no lower cost and does not move it."""
+    optimize = pytest.importorskip("scipy.optimize")
+    cams, published, obs, known, P0, starts = wadham_survey()
+    sol = core.solve_bundle(P0, obs, starts, free_points=~known, shared=())
+    x0, residuals, unpack, S = _independent(sol.cameras, sol.points, obs, ~known)
+    assert abs(float(residuals(x0) @ residuals(x0)) - sol.cost) <= 1e-9 * sol.cost
+    ref = optimize.least_squares(residuals, x0, jac_sparsity=S, x_scale="jac", ftol=1e-14, xtol=1e-14, gtol=1e-14)
+    cost_ref = float(ref.fun @ ref.fun)
+    assert cost_ref >= sol.cost * (1 - 1e-9), (cost_ref, sol.cost)
+    _, _, _, pts = unpack(ref.x)
+    assert np.abs(pts - sol.points).max() <= 1e-6 * vb.scene_size(published)
+
+
+# The covariance's honesty.
+
+
+@pytest.mark.parametrize("held", [False, True], ids=["cameras solved", "cameras held"])
+def test_point_covariance_is_honest(held):
+    """On synthetic scenes with known noise, d^2 = e^T Sigma^-1 e of each free point's error e: sqrt(mean d^2 / 3)
+    between 0.7 and 1.4."""
+    stats = []
+    for seed in range(6):
+        rng = np.random.default_rng(100 + seed)
+        noise = [0.3, 0.5, 1.0][seed % 3]
+        cams, P, obs = ring_scene(rng, 150, 3 + seed % 3, noise)
+        X, _ = core.triangulate(cams, obs)
+        free = np.ones(len(P), bool)
+        if held:
+            sol = core.solve_bundle(X, obs, cams, free_points=free, lock=HELD)
+        else:
+            free[::5] = False
+            sol = core.solve_bundle(np.where(free[:, None], X, P), obs, cams, free_points=free, shared=())
+        assert sol.converged
+        e = (sol.points - P)[free]
+        d2 = np.einsum("ni,nij,nj->n", e, np.linalg.inv(sol.point_covariance[free]), e)
+        stats.append(math.sqrt(d2.mean() / 3.0))
+        assert np.allclose(sol.sigma[free] ** 2, np.linalg.eigvalsh(sol.point_covariance[free])[:, -1])
+        assert not sol.sigma[~free].any()
+    print(f"sqrt(mean d^2 / 3) per scene: {np.round(stats, 3).tolist()}")
+    assert all(0.7 <= s <= 1.4 for s in stats), stats
+
+
+# solve_views is the case with no free points.
+
+
+def test_no_free_points_is_solve_views():
+    rng = np.random.default_rng(5)
+    cams, P, obs = ring_scene(rng, 30, 4, 0.5)
+    view, point, targets = obs
+    starts = [c.replace(position=tuple(np.asarray(c.position) + rng.normal(0.0, 0.2, 3)), focal=c.focal * 1.05)
+              for c in cams]  # fmt: skip
+    for shared in [("focal",), ()]:
+        sb = core.solve_bundle(P, obs, starts, free_points=np.zeros(len(P), bool), shared=shared)
+        sv = core.solve_views([P[point[view == i]] for i in range(4)], [targets[view == i] for i in range(4)], starts,
+                              shared=shared)  # fmt: skip
+        assert sb.converged and sv.converged
+        assert abs(sb.cost - sv.cost) <= 1e-10 * sv.cost
+        for a, b in zip(sb.cameras, sv.cameras, strict=True):
+            assert abs(a.focal - b.focal) <= 1e-8 * b.focal
+            assert np.allclose(a.position, b.position, atol=1e-8)
+            assert np.allclose(a.rotation_matrix, b.rotation_matrix, atol=1e-9)
+        assert np.allclose(sb.rms, sv.rms_views, rtol=1e-8)
+
+
+# Refusals and warnings.
+
+
+def test_free_gauge_refused_with_a_code():
+    rng = np.random.default_rng(6)
+    cams, P, obs = ring_scene(rng, 20, 3, 0.0)
+    for known in ([], [0, 1], [0, 1, 2]):
+        free = np.ones(len(P), bool)
+        Q = P.copy()
+        if len(known) == 3:  # three known points on one line
+            Q[2] = 0.5 * (Q[0] + Q[1])
+        free[known] = False
+        view, point, targets = obs
+        targets = np.concatenate([c.project(Q) for c in cams])
+        with pytest.raises(core.Refusal) as refused:
+            core.solve_bundle(Q, (view, point, targets), cams, free_points=free)
+        assert refused.value.code == bundle.FREE_GAUGE
+        assert "pin at least three known points that are not on one line" in str(refused.value)
+    # a held view and one known point fix it; so do the held views alone
+    free = np.ones(len(P), bool)
+    free[0] = False
+    sol = core.solve_bundle(P, obs, cams, free_points=free, lock_views=(0,), shared=())
+    assert sol.converged and sol.cost < 1e-12
+    sol = core.solve_bundle(P, obs, cams, free_points=np.ones(len(P), bool), lock_views=(0, 1))
+    assert sol.converged
+
+
+def test_point_unseen_left_as_given():
+    rng = np.random.default_rng(7)
+    cams, P, (view, point, targets) = ring_scene(rng, 30, 3, 0.3)
+    keep = ~((point == 4) & (view > 0))
+    obs = (view[keep], point[keep], targets[keep])
+    free = np.ones(len(P), bool)
+    free[::3] = False
+    start = P + np.where(free[:, None], 0.05, 0.0)
+    sol = core.solve_bundle(start, obs, cams, free_points=free)
+    assert sol.converged
+    unseen = [w for w in sol.warnings if w.code == bundle.POINT_UNSEEN]
+    assert len(unseen) == 1 and unseen[0].pins == (4,)
+    assert np.array_equal(sol.points[4], start[4]) and not sol.valid[4]
+    assert np.isinf(sol.sigma[4])
+    assert np.abs(sol.points[free & sol.valid] - P[free & sol.valid]).max() < 0.05
+
+
+def test_lock_views_hold_their_pose_and_robust_names_the_outlier():
+    rng = np.random.default_rng(8)
+    cams, P, (view, point, targets) = ring_scene(rng, 60, 4, 0.3)
+    targets = targets.copy()
+    bad = 17
+    targets[bad] += (40.0, -25.0)
+    free = np.ones(len(P), bool)
+    free[::3] = False
+    starts = [c.replace(position=tuple(np.asarray(c.position) + rng.normal(0.0, 0.1, 3))) for c in cams]
+    starts[1] = cams[1]
+    X, _ = core.triangulate(starts, (view, point, targets))
+    P0 = np.where(free[:, None], X, P)
+    sol = core.solve_bundle(P0, (view, point, targets), starts, free_points=free, lock_views=(1,), robust=True)
+    assert sol.converged
+    assert sol.cameras[1].position == cams[1].position and sol.cameras[1].rotation == cams[1].rotation
+    assert sol.inliers.sum() == len(view) - 1 and not sol.inliers[bad]
+    out = [w for w in sol.warnings if w.code == "outliers"]
+    assert out and out[0].pins == (bad,)
+    plain = core.solve_bundle(P0, (view, point, targets), starts, free_points=free, lock_views=(1,))
+    e_robust = np.abs(sol.points - P)[free].max()
+    assert e_robust < np.abs(plain.points - P)[free].max()
+
+
+def test_per_view_aspects_and_a_shared_focal_exact():
+    """Exact targets: the solve lands on the truth to round-off, each view with its own aspect (and,
+    with one aspect, a shared focal)."""
+    rng = np.random.default_rng(9)
+    for aspects, shared in [((1.0, 1.2, 0.9), ()), (None, ("focal",))]:
+        cams, P, obs = ring_scene(rng, 25, 3, 0.0, aspects=aspects)
+        if shared:
+            cams = [c.replace(focal=cams[0].focal) for c in cams]
+            view, point, _ = obs
+            obs = (view, point, np.concatenate([c.project(P) for c in cams]))
+        free = np.ones(len(P), bool)
+        free[::4] = False
+        starts = [c.replace(position=tuple(np.asarray(c.position) + 0.05), focal=c.focal * 1.01) for c in cams]
+        sol = core.solve_bundle(P + 0.02 * free[:, None], obs, starts, free_points=free, shared=shared)
+        assert sol.converged
+        assert np.abs(sol.points - P).max() < 1e-7
+        assert max(abs(a.focal - b.focal) / b.focal for a, b in zip(sol.cameras, cams, strict=True)) < 1e-8
