@@ -33,10 +33,12 @@ from .camera import Camera, trusted_camera
 from .damped import Model, Trial, iterate
 from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
 from .distortion import trusted_distortion
+from .gufuncs import cholesky, cholesky_solve
 from .problem import check_distortion, check_lock
 from .projection import project_points
 from .reclassify import reclassify
-from .triangulation import Observations, observations_of, ray_angles, triangulate
+from .triangulation import Observations, largest_eigenvalue3, observations_of, ray_angles, triangulate
+from .triangulation import inverse3 as inverse3_checked
 from .uncertainty import misfit_scale, small_sample
 from .views import SHARED, _step
 
@@ -247,6 +249,8 @@ class _Setup:
         keep = ~(held_views[:, None] & pose[None, :])  # (F, b): a held view's pose columns are not unknowns
         self.view_free = np.flatnonzero(keep.ravel())  # of the F * b view columns, the unknowns
         self.nv = len(self.view_free)
+        self.keep = np.concatenate([self.view_free, self.F * self.b + np.arange(self.ks)])
+        self.by_view = [np.flatnonzero(obs.view == i) for i in range(F)]
         self.c = self.nv + self.ks
         self._check_gauge()
 
@@ -358,7 +362,7 @@ class _Setup:
         cov[(self.free & (pcount < 2)) | np.isin(np.arange(n), self.unseen)] = np.diag(np.full(3, np.inf))
         finite = np.isfinite(cov).all(axis=(1, 2))
         top = np.full(n, np.inf)
-        top[finite] = np.linalg.eigvalsh(cov[finite])[:, -1] if finite.any() else ()
+        top[finite] = largest_eigenvalue3(cov[finite])
         sigma = np.sqrt(np.clip(top, 0.0, None))
         warnings = list(extra_warnings)
         if len(self.unseen):
@@ -394,9 +398,9 @@ class _Setup:
     def covariance(self, state, weights, dof) -> np.ndarray:
         """(n_free, 3, 3) each free point's covariance in scene units^2: the point block of the inverse
         normal equations (the module's docstring), times the residual variance per coordinate."""
-        system = _evaluate(self, state["x"], weights, True)["system"]
+        system = state["eval"].get("system") or _evaluate(self, state["x"], weights, True)["system"]
         try:
-            Ainv = np.linalg.inv(system.Hpp)
+            Ainv = inverse3(system.Hpp)
         except np.linalg.LinAlgError:
             return np.broadcast_to(np.diag(np.full(3, np.inf)), (self.n_free, 3, 3)).copy()
         cov = Ainv
@@ -405,10 +409,11 @@ class _Setup:
             Y = Ainv @ Wc  # (n_free, 3, c)
             S = system.Hcc - Wc.reshape(-1, self.c).T @ Y.reshape(-1, self.c)
             try:
-                Sinv = np.linalg.inv(S)
+                Sinv = spd_inverse(S)
             except np.linalg.LinAlgError:
                 return np.broadcast_to(np.diag(np.full(3, np.inf)), (self.n_free, 3, 3)).copy()
-            cov = Ainv + np.einsum("npc,cd,nqd->npq", Y, Sinv, Y)
+            Z = (Y.reshape(-1, self.c) @ Sinv).reshape(Y.shape)
+            cov = Ainv + Z @ np.swapaxes(Y, 1, 2)
         cov = cov * (self.inv_point**2)[:, None, None]
         h = state["eval"]["h"] * weights[:, None]
         s2 = float((h * h).sum()) / dof if dof > 0 else 0.0
@@ -448,15 +453,17 @@ class BundleSystem:
             s = self.setup
             W4 = np.zeros((s.n_free, 3, s.F, s.b))
             W4[s.obs_free_point, :, s.obs_free_view, :] = self.Hpv
-            self._W = np.concatenate([W4.reshape(s.n_free, 3, s.F * s.b)[:, :, s.view_free], self.Hps], axis=2)
+            W = W4.reshape(s.n_free, 3, s.F * s.b)
+            if s.nv < s.F * s.b:
+                W = W[:, :, s.view_free]
+            self._W = np.concatenate([W, self.Hps], axis=2) if s.ks else W
         return self._W
 
     def solve(self, lam):
         s = self.setup
         c, m = s.c, s.n_free
         try:
-            A = self.Hpp + lam * np.eye(3)
-            Ainv = np.linalg.inv(A)
+            Ainv = inverse3(self.Hpp + lam * np.eye(3))
             yg = -(Ainv @ self.gp[:, :, None])[:, :, 0]
             if c == 0:
                 return yg.ravel()
@@ -467,13 +474,47 @@ class BundleSystem:
                 Y = Ainv @ Wc
                 S = S - Wc.reshape(-1, c).T @ Y.reshape(-1, c)  # the reduced camera system (Triggs et al. Sec. 6.1)
                 rhs = rhs - Wc.reshape(-1, c).T @ yg.ravel()
-            dc = np.linalg.solve(S, rhs)
+            dc = spd_solve(S, rhs)
         except np.linalg.LinAlgError:
             return None
         if not m:
             return dc
         dp = yg - (Y @ dc)
         return np.concatenate([dp.ravel(), dc])
+
+
+def spd_solve(A, g) -> np.ndarray:
+    """x with A x = g for the symmetric positive definite reduced camera system (core.gufuncs'
+    Cholesky without LAPACK's threaded solves). Raises numpy.linalg.LinAlgError when A is not."""
+    x = cholesky_solve(A, g)
+    if not np.isfinite(x).all():
+        raise np.linalg.LinAlgError("the reduced camera system is not positive definite")
+    return x
+
+
+def spd_inverse(A) -> np.ndarray:
+    """A^-1 of a symmetric positive definite A: the Cholesky factor of [[A, I], [I, c I]] holds
+    W = L^-T below (core.gufuncs.cholesky_solve), and A^-1 = W W^T. Raises numpy.linalg.LinAlgError
+    when A is not positive definite."""
+    n = len(A)
+    B = np.zeros((2 * n, 2 * n))
+    B[:n, :n] = A
+    i = np.arange(n)
+    B[i + n, i] = 1.0
+    B[i + n, i + n] = 1e300
+    with np.errstate(invalid="ignore"):
+        W = cholesky(B)[n:, :n]
+    if not np.isfinite(W).all():
+        raise np.linalg.LinAlgError("not positive definite")
+    return W @ W.T
+
+
+def inverse3(A) -> np.ndarray:
+    """core.triangulation.inverse3, raising numpy.linalg.LinAlgError when a block is singular."""
+    out, ok = inverse3_checked(A)
+    if not ok.all():
+        raise np.linalg.LinAlgError("a point block is singular")
+    return out
 
 
 def _evaluate(setup: _Setup, x, weights, jacobian: bool) -> dict:
@@ -489,47 +530,42 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool) -> dict:
         return out
     F, b, ks, m, obs = setup.F, setup.b, setup.ks, setup.n_free, setup.obs
     v = obs.view
-    pi = setup.point_index[obs.point]
-    fo = pi >= 0
-    n1 = 3 + b + ks + 1
-    G = np.zeros((len(h), 2, n1))
+    nc = b + ks
+    # the cameras' columns, scaled (Sec. 5.2) and weighed, with the residual beside them: [J_c r]
+    G = np.empty((len(h), 2, nc + 1))
     wc = weights[:, None, None]
-    # d(u, v)/dP = -d(u, v)/dC: X = R (P - C)  (Sec. 3.2)
-    G[fo, :, :3] = -J[fo, :, POSITION : POSITION + 3] * setup.inv_point[pi[fo]][:, None, None] * wc[fo]
-    G[:, :, 3 : 3 + b] = J[:, :, setup.view_cols] * setup.inv_view[v][:, None, :] * wc
-    G[:, :, 3 + b : 3 + b + ks] = J[:, :, setup.shared_cols] * setup.inv_shared * wc
-    G[:, :, -1] = r
-    O = np.swapaxes(G, 1, 2) @ G  # per observation [[Jp^T Jp, Jp^T Jc, Jp^T r], [Jc^T Jp, Jc^T Jc, Jc^T r]]
-    nn = n1 * n1
-    per_view = np.bincount((v[:, None] * nn + np.arange(nn)).ravel(), O.reshape(-1), minlength=F * nn)
-    per_view = per_view.reshape(F, n1, n1)
-    Hvv = per_view[:, 3 : 3 + b, 3 : 3 + b]
-    Hvs = per_view[:, 3 : 3 + b, 3 + b : 3 + b + ks]
-    Hss = per_view[:, 3 + b : 3 + b + ks, 3 + b : 3 + b + ks].sum(axis=0)
-    gv = per_view[:, 3 : 3 + b, -1]
-    gs = per_view[:, 3 + b : 3 + b + ks, -1].sum(axis=0)
-    # the cameras' block over their unknowns: the views' blocks on the diagonal, the shared lens's rows
+    G[:, :, :b] = J[:, :, setup.view_cols] * (setup.inv_view[v][:, None, :] * wc)
+    G[:, :, b:nc] = J[:, :, setup.shared_cols] * (setup.inv_shared * wc)
+    G[:, :, nc] = r
+    # per view [[J_v^T J_v, J_v^T J_s, J_v^T r], ...]: one product per view over its pins
+    per_view = np.stack([Gi.T @ Gi for Gi in (G[at].reshape(-1, nc + 1) for at in setup.by_view)])
     Fb = F * b
-    Hfull = np.zeros((Fb + ks, Fb + ks))
-    idx = np.arange(Fb).reshape(F, b)
-    Hfull[idx[:, :, None], idx[:, None, :]] = Hvv
-    Hfull[:Fb, Fb:] = Hvs.reshape(Fb, ks)
-    Hfull[Fb:, :Fb] = Hfull[:Fb, Fb:].T
-    Hfull[Fb:, Fb:] = Hss
-    keep = np.concatenate([setup.view_free, Fb + np.arange(ks)])
-    Hcc = Hfull[np.ix_(keep, keep)]
-    gc = np.concatenate([gv.ravel(), gs])[keep]
-    # the points' blocks, summed per point; the coupling per observation
-    Op = O[fo, :3, :]
-    pts = pi[fo]
-    rows = 3 * n1
-    per_point = np.bincount((pts[:, None] * rows + np.arange(rows)).ravel(), Op.reshape(-1), minlength=m * rows)
-    per_point = per_point.reshape(m, 3, n1)
-    Hpp = per_point[:, :, :3].copy()
-    Hps = per_point[:, :, 3 + b : 3 + b + ks].copy()
-    gp = per_point[:, :, -1].copy()
-    Hpv = Op[:, :, 3 : 3 + b]
-    out["system"] = BundleSystem(setup, Hpp, Hpv, Hps, Hcc, gp, gc)
+    Hcc = np.zeros((Fb + ks, Fb + ks))
+    for i in range(F):  # the views' blocks on the diagonal, the shared lens's rows beside them
+        Hcc[i * b : (i + 1) * b, i * b : (i + 1) * b] = per_view[i, :b, :b]
+        Hcc[i * b : (i + 1) * b, Fb:] = per_view[i, :b, b:nc]
+    Hcc[Fb:, :Fb] = Hcc[:Fb, Fb:].T
+    Hcc[Fb:, Fb:] = per_view[:, b:nc, b:nc].sum(axis=0)
+    gc = np.concatenate([per_view[:, :b, nc].ravel(), per_view[:, b:nc, nc].sum(axis=0)])
+    keep = setup.keep
+    if len(keep) < Fb + ks:
+        Hcc, gc = Hcc[np.ix_(keep, keep)], gc[keep]
+    # the points: d(u, v)/dP = -d(u, v)/dC (X = R (P - C), Sec. 3.2), over the free points' pins
+    fo = setup.obs_free
+    pi = setup.point_index[obs.point[fo]]
+    Jp = J[fo, :, POSITION : POSITION + 3] * (-(setup.inv_point[pi] * weights[fo]))[:, None, None]
+    Gf = G[fo]
+    # per pin Jp^T [J_c r], then summed per point (np.bincount, one entry at a time)
+    Hpc = Jp[:, 0, :, None] * Gf[:, 0, None, :] + Jp[:, 1, :, None] * Gf[:, 1, None, :]  # (kf, 3, nc + 1)
+    Hpp_o = Jp[:, 0, :, None] * Jp[:, 0, None, :] + Jp[:, 1, :, None] * Jp[:, 1, None, :]
+    Hpp = np.empty((m, 3, 3))
+    for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
+        Hpp[:, i, j] = Hpp[:, j, i] = np.bincount(pi, Hpp_o[:, i, j], minlength=m)
+    tail = np.empty((m, 3, ks + 1))
+    for i in range(3):
+        for j in range(ks + 1):
+            tail[:, i, j] = np.bincount(pi, Hpc[:, i, b + j], minlength=m)
+    out["system"] = BundleSystem(setup, Hpp, Hpc[:, :, :b], tail[:, :, :ks], Hcc, tail[:, :, ks], gc)
     return out
 
 
@@ -539,6 +575,7 @@ def _iterate(setup: _Setup, x, weights) -> dict:
     F, b, m = setup.F, setup.b, setup.n_free
     obs = setup.obs
     pi = setup.point_index[obs.point]
+    setup.obs_free = np.flatnonzero(pi >= 0)
     setup.obs_free_point, setup.obs_free_view = pi[pi >= 0], obs.view[pi >= 0]
 
     def evaluate(x, linear=True):
@@ -566,5 +603,7 @@ def _iterate(setup: _Setup, x, weights) -> dict:
     if ev["behind"]:
         converged = False
         message += f"; {ev['behind']} pin(s) behind their camera"
+    if "system" not in ev and out.trial.normal is not None:  # the system a step below round-off away (core.damped)
+        ev = dict(ev, system=out.trial.normal.data["system"])
     return dict(x=out.x, eval=ev, converged=converged, iterations=out.iterations, message=message)
 
