@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import quaternion
-from .blocks import COLUMNS, POSITION, PRINCIPAL_POINT, Layout, coefficient_column
+from .blocks import COLUMNS, POSITION, Layout, coefficient_column, width
 from .camera import Camera, trusted_camera
 from .damped import Model, Trial, iterate
 from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
@@ -137,7 +137,7 @@ def solve_bundle(points, observations, cameras, *, free_points, shared=("focal",
     if len(out):
         text = (f"{len(out)} pin(s) are more than {threshold:g} px off the cameras and points the others agree on: "
                 "check their targets (they were left out)")  # fmt: skip
-        warnings.append(Warning(OUTLIERS, text, tuple(out.tolist())))
+        warnings.append(Warning(OUTLIERS, text, tuple(np.sort(setup.order[out]).tolist())))
     return setup.solution(state, w, inl, iterations=total[0], extra_warnings=warnings)
 
 
@@ -187,6 +187,10 @@ class _Setup:
             w = np.asarray(weights, dtype=float)
             if w.shape != (k,) or not np.isfinite(w).all() or (w < 0.0).any():
                 raise ValueError(f"weights must be {k} finite numbers >= 0, one per observation")
+        # the observations in the order of their views (each view's pins one slice), the caller's order kept
+        self.order = np.argsort(obs.view, kind="stable")
+        obs = Observations(obs.view[self.order], obs.point[self.order], obs.targets[self.order])
+        w = w[self.order]
         shared = {shared} if isinstance(shared, str) else set(shared)
         if shared - set(SHARED):
             raise ValueError(f"shared takes {SHARED}, got {sorted(shared - set(SHARED))}")
@@ -233,6 +237,9 @@ class _Setup:
         self.point_index = np.full(n, -1)
         self.point_index[solved] = np.arange(int(solved.sum()))
         self.n_free = int(solved.sum())
+        pi = self.point_index[obs.point]
+        self.obs_free = np.flatnonzero(pi >= 0)  # the pins of the free points, their point and view
+        self.obs_free_point, self.obs_free_view = pi[pi >= 0], obs.view[pi >= 0]
 
         # the parameter blocks (core.blocks), as core.views': each view's pose and own focal, the shared lens
         own = [name for name in ("position", "rotation") if name not in locked]
@@ -250,7 +257,8 @@ class _Setup:
         self.view_free = np.flatnonzero(keep.ravel())  # of the F * b view columns, the unknowns
         self.nv = len(self.view_free)
         self.keep = np.concatenate([self.view_free, self.F * self.b + np.arange(self.ks)])
-        self.by_view = [np.flatnonzero(obs.view == i) for i in range(F)]
+        ends = np.searchsorted(obs.view, np.arange(F + 1))
+        self.by_view = [slice(int(ends[i]), int(ends[i + 1])) for i in range(F)]
         self.c = self.nv + self.ks
         self._check_gauge()
 
@@ -317,27 +325,29 @@ class _Setup:
 
     def project(self, x, jacobian: bool):
         """(pixels (k, 2), depth (k,), J (k, 2, width) or None): every observation through its view
-        (core.projection, vectorised over the observations; per-view aspects by v = a (v_1 - cy) + cy,
-        v_1 the pixel at aspect 1)."""
-        obs = self.obs
+        (core.projection, one call per view on its slice of the pins: the one-camera path)."""
         R = quaternion.to_matrices(x["q"])
-        v = obs.view
         dist = self.distortion(x["coefficients"])
-        if self.one_aspect:
-            pr = project_points(x["P"][obs.point], R[v], x["C"][v], x["f"][v], x["pp"][v], float(self.aspects[0]), dist,
-                                jacobian=jacobian, floor=self.floor)  # fmt: skip
-            return pr.pixels, pr.depth, pr.J
-        pr = project_points(x["P"][obs.point], R[v], x["C"][v], x["f"][v], x["pp"][v], 1.0, None, jacobian=jacobian,
-                            floor=self.floor)  # fmt: skip
-        a = self.aspects[v]
-        pixels = pr.pixels.copy()
-        cy = x["pp"][v, 1]
-        pixels[:, 1] = a * (pixels[:, 1] - cy) + cy  # v = a f y + cy
-        J = pr.J
-        if J is not None:
-            J[:, 1, :] *= a[:, None]
-            J[:, 1, PRINCIPAL_POINT + 1] = 1.0
-        return pixels, pr.depth, J
+        P = x["P"][self.obs.point]
+        k = len(P)
+        pixels, depth = np.empty((k, 2)), np.empty(k)
+        J = np.empty((k, 2, width(dist))) if jacobian else None
+        f, C, pp = x["f"], x["C"], x["pp"]
+        for i, at in enumerate(self.by_view):  # a loop over the views, each batched over its pins
+            if at.stop == at.start:
+                continue
+            pr = project_points(P[at], R[i], C[i], float(f[i]), pp[i], float(self.aspects[i]), dist, jacobian=jacobian,
+                                floor=self.floor)  # fmt: skip
+            pixels[at], depth[at] = pr.pixels, pr.depth
+            if jacobian:
+                J[at] = pr.J
+        return pixels, depth, J
+
+    def unsorted(self, a) -> np.ndarray:
+        """a per observation (in the views' order) in the caller's order."""
+        out = np.empty_like(a)
+        out[self.order] = a
+        return out
 
     def solution(self, state, weights, inliers, iterations=None, extra_warnings=()) -> BundleSolution:
         x, ev = state["x"], state["eval"]
@@ -354,7 +364,7 @@ class _Setup:
         rms = np.sqrt(np.bincount(obs.view[on], e2[on], minlength=F) / np.maximum(count, 1))
         pcount = np.bincount(obs.point[on], minlength=n)
         point_rms = np.sqrt(np.bincount(obs.point[on], e2[on], minlength=n) / np.maximum(pcount, 1))
-        angle = ray_angles(x["P"], x["C"], obs, on)
+        angle = ray_angles(x["P"], x["C"], obs, on, self.free)
         dof = self.dof(weights)
         cov = np.zeros((n, 3, 3))
         if self.n_free:
@@ -386,7 +396,8 @@ class _Setup:
             warnings.append(Warning(NOT_CONVERGED, f"the joint solve did not converge: {state['message']}"))
         return BundleSolution(
             cameras=cams, points=x["P"].copy(), point_covariance=cov, sigma=sigma, angle=angle, point_rms=point_rms,
-            valid=self.free.copy(), rms=rms, residuals=h.copy(), inliers=inliers, warnings=tuple(warnings),
+            valid=self.free.copy(), rms=rms, residuals=self.unsorted(h), inliers=None if inliers is None else
+            self.unsorted(inliers), warnings=tuple(warnings),
             converged=bool(state["converged"]), iterations=state["iterations"] if iterations is None else iterations,
             message=state["message"], cost=float(ev["cost"]), dof=dof,
         )  # fmt: skip
@@ -427,9 +438,7 @@ def _in_front(P, cameras, obs: Observations, w) -> np.ndarray:
     R = np.stack([quaternion.to_matrix(c.rotation) for c in cameras])
     C = np.array([c.position for c in cameras])
     depth = np.einsum("kj,kj->k", P[obs.point] - C[obs.view], R[obs.view, 2])
-    out = np.ones(len(P), bool)
-    np.logical_and.at(out, obs.point, (depth > 0.0) | (w <= 0.0))
-    return out
+    return np.bincount(obs.point, (depth <= 0.0) & (w > 0.0), minlength=len(P)) == 0
 
 
 class BundleSystem:
@@ -517,6 +526,21 @@ def inverse3(A) -> np.ndarray:
     return out
 
 
+def _scales(setup: _Setup, weights) -> tuple:
+    """The column scaling (Sec. 5.2) times the row weights, per pin, for the views' columns (k, 1, b),
+    the shared ones (k, 1, ks) and the free points' (k_free, 1, 1) (the sign of d/dP = -d/dC in it):
+    once per set of weights."""
+    cached = setup.__dict__.get("_scales")
+    if cached is not None and cached[0] is weights:
+        return cached[1]
+    v = setup.obs.view
+    fo = setup.obs_free
+    out = (setup.inv_view[v][:, None, :] * weights[:, None, None], setup.inv_shared * weights[:, None, None],
+           (-(setup.inv_point[setup.point_index[setup.obs.point[fo]]] * weights[fo]))[:, None, None])  # fmt: skip
+    setup._scales = (weights, out)
+    return out
+
+
 def _evaluate(setup: _Setup, x, weights, jacobian: bool) -> dict:
     """The cost at x, the pins that count at or behind their camera, the residuals h (k, 2) and with
     `jacobian` the scaled normal equations (a BundleSystem)."""
@@ -529,16 +553,15 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool) -> dict:
     if not jacobian:
         return out
     F, b, ks, m, obs = setup.F, setup.b, setup.ks, setup.n_free, setup.obs
-    v = obs.view
     nc = b + ks
     # the cameras' columns, scaled (Sec. 5.2) and weighed, with the residual beside them: [J_c r]
+    scale_view, scale_shared, scale_point = _scales(setup, weights)
     G = np.empty((len(h), 2, nc + 1))
-    wc = weights[:, None, None]
-    G[:, :, :b] = J[:, :, setup.view_cols] * (setup.inv_view[v][:, None, :] * wc)
-    G[:, :, b:nc] = J[:, :, setup.shared_cols] * (setup.inv_shared * wc)
+    G[:, :, :b] = np.take(J, setup.view_cols, axis=2) * scale_view
+    G[:, :, b:nc] = np.take(J, setup.shared_cols, axis=2) * scale_shared
     G[:, :, nc] = r
     # per view [[J_v^T J_v, J_v^T J_s, J_v^T r], ...]: one product per view over its pins
-    per_view = np.stack([Gi.T @ Gi for Gi in (G[at].reshape(-1, nc + 1) for at in setup.by_view)])
+    per_view = np.stack([Gi.T @ Gi for Gi in (G[at].reshape(-1, nc + 1) for at in setup.by_view)])  # (F, ., .)
     Fb = F * b
     Hcc = np.zeros((Fb + ks, Fb + ks))
     for i in range(F):  # the views' blocks on the diagonal, the shared lens's rows beside them
@@ -553,18 +576,18 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool) -> dict:
     # the points: d(u, v)/dP = -d(u, v)/dC (X = R (P - C), Sec. 3.2), over the free points' pins
     fo = setup.obs_free
     pi = setup.point_index[obs.point[fo]]
-    Jp = J[fo, :, POSITION : POSITION + 3] * (-(setup.inv_point[pi] * weights[fo]))[:, None, None]
-    Gf = G[fo]
-    # per pin Jp^T [J_c r], then summed per point (np.bincount, one entry at a time)
-    Hpc = Jp[:, 0, :, None] * Gf[:, 0, None, :] + Jp[:, 1, :, None] * Gf[:, 1, None, :]  # (kf, 3, nc + 1)
-    Hpp_o = Jp[:, 0, :, None] * Jp[:, 0, None, :] + Jp[:, 1, :, None] * Jp[:, 1, None, :]
+    Gp = np.empty((len(fo), 2, 3 + nc + 1))
+    Gp[:, :, :3] = J[fo, :, POSITION : POSITION + 3] * scale_point
+    Gp[:, :, 3:] = G[fo]
+    Op = np.swapaxes(Gp[:, :, :3], 1, 2) @ Gp  # per pin Jp^T [Jp J_c r], then summed per point (np.bincount)
     Hpp = np.empty((m, 3, 3))
     for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
-        Hpp[:, i, j] = Hpp[:, j, i] = np.bincount(pi, Hpp_o[:, i, j], minlength=m)
+        Hpp[:, i, j] = Hpp[:, j, i] = np.bincount(pi, Op[:, i, j], minlength=m)
     tail = np.empty((m, 3, ks + 1))
     for i in range(3):
         for j in range(ks + 1):
-            tail[:, i, j] = np.bincount(pi, Hpc[:, i, b + j], minlength=m)
+            tail[:, i, j] = np.bincount(pi, Op[:, i, 3 + b + j], minlength=m)
+    Hpc = Op[:, :, 3:]
     out["system"] = BundleSystem(setup, Hpp, Hpc[:, :, :b], tail[:, :, :ks], Hcc, tail[:, :, ks], gc)
     return out
 
@@ -574,9 +597,6 @@ def _iterate(setup: _Setup, x, weights) -> dict:
     complement (BundleSystem)."""
     F, b, m = setup.F, setup.b, setup.n_free
     obs = setup.obs
-    pi = setup.point_index[obs.point]
-    setup.obs_free = np.flatnonzero(pi >= 0)
-    setup.obs_free_point, setup.obs_free_view = pi[pi >= 0], obs.view[pi >= 0]
 
     def evaluate(x, linear=True):
         ev = _evaluate(setup, x, weights, linear)

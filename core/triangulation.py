@@ -109,16 +109,16 @@ def triangulate(cameras, observations, n_points: int | None = None) -> tuple:
     A = (xy[:, :, None] * R[:, 2:3, :] - R[:, :2, :]) * f[:, None, None]
     N = np.swapaxes(A, 1, 2) @ A  # (k, 3, 3)
     b = (N @ C[:, :, None])[:, :, 0]
-    # np.bincount sums per index: the index of entry e of observation o is point[o] * 9 + e
-    Np = np.bincount((obs.point[:, None] * 9 + np.arange(9)).ravel(), N.reshape(-1), minlength=n * 9).reshape(n, 3, 3)
-    bp = np.bincount((obs.point[:, None] * 3 + np.arange(3)).ravel(), b.reshape(-1), minlength=n * 3).reshape(n, 3)
+    Np = np.empty((n, 3, 3))
+    for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):  # summed per point, one entry at a time
+        Np[:, i, j] = Np[:, j, i] = np.bincount(obs.point, N[:, i, j], minlength=n)
+    bp = np.stack([np.bincount(obs.point, b[:, i], minlength=n) for i in range(3)], axis=1)
     views_seen = np.bincount(obs.point, minlength=n)
     inverse, placed = inverse3(Np, CONDITION)
     ok = (views_seen >= 2) & placed
     points[ok] = np.einsum("nij,nj->ni", inverse[ok], bp[ok])
     depth = np.einsum("kj,kj->k", points[obs.point] - C, R[:, 2])
-    in_front = np.ones(n, bool)
-    np.logical_and.at(in_front, obs.point, depth > 0.0)
+    in_front = np.bincount(obs.point, depth <= 0.0, minlength=n) == 0
     valid = ok & in_front & np.isfinite(points).all(axis=1)
     points[~valid] = 0.0
     return points, valid
@@ -159,19 +159,29 @@ def largest_eigenvalue3(A) -> np.ndarray:
     return np.where(p > 0.0, q + 2.0 * p * np.cos(phi), q)
 
 
-def ray_angles(points, cameras_C, obs: Observations, on=None) -> np.ndarray:
+def ray_angles(points, cameras_C, obs: Observations, on=None, which=None) -> np.ndarray:
     """(n,) the widest angle in degrees between the rays from the cameras that see each point to it
-    (over the observations `on`, all by default); 0 for a point seen once or not at all."""
+    (over the observations `on`, all by default; for the points `which`, a bool mask, all by default,
+    0 for the others); 0 for a point seen once or not at all."""
     n = len(points)
     on = np.ones(len(obs), bool) if on is None else on
+    if which is not None:
+        on = on & which[obs.point]
     F = len(cameras_C)
-    d = points[obs.point[on]] - cameras_C[obs.view[on]]
+    index = np.cumsum(which) - 1 if which is not None else np.arange(n)
+    m = int(which.sum()) if which is not None else n
+    p, v = index[obs.point[on]], obs.view[on]
+    d = points[obs.point[on]] - cameras_C[v]
     d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
-    rays = np.zeros((n, F, 3))
-    rays[obs.point[on], obs.view[on]] = d
-    seen = np.zeros((n, F), bool)
-    seen[obs.point[on], obs.view[on]] = True
-    cos = np.einsum("nfj,ngj->nfg", rays, rays)
-    pair = seen[:, :, None] & seen[:, None, :]
-    cos = np.where(pair, cos, 1.0)
-    return np.degrees(np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0)))
+    rays = np.zeros((m, F, 3))
+    rays[p, v] = d
+    seen = np.zeros((m, F), bool)
+    seen[p, v] = True
+    cos = rays @ np.swapaxes(rays, 1, 2)
+    cos = np.where(seen[:, :, None] & seen[:, None, :], cos, 1.0)
+    out = np.zeros(n)
+    angle = np.degrees(np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0)))
+    if which is None:
+        return angle
+    out[which] = angle
+    return out
