@@ -37,7 +37,7 @@ from .gufuncs import cholesky, cholesky_solve
 from .problem import check_distortion, check_lock
 from .projection import project_points
 from .reclassify import reclassify
-from .triangulation import Observations, largest_eigenvalue3, observations_of, ray_angles, triangulate
+from .triangulation import CONDITION, Observations, largest_eigenvalue3, observations_of, ray_angles
 from .triangulation import inverse3 as inverse3_checked
 from .uncertainty import misfit_scale, small_sample
 from .views import SHARED, _step
@@ -223,8 +223,7 @@ class _Setup:
         # the points: a free point is solved where it is valid (triangulable); the others are held
         start_valid = np.zeros(n, bool)
         if free.any():
-            _, tri_valid = triangulate(cameras, Observations(obs.view[w > 0], obs.point[w > 0], obs.targets[w > 0]), n)
-            start_valid = free & tri_valid & _in_front(P, cameras, obs, w)
+            start_valid = free & _placeable(P, cameras, obs, w)
         self.unseen = np.flatnonzero(free & ~start_valid)
         solved = free & start_valid
         w = np.where(free[obs.point] & ~solved[obs.point], 0.0, w)  # an unseen free point's pins do not count
@@ -410,21 +409,26 @@ class _Setup:
         """(n_free, 3, 3) each free point's covariance in scene units^2: the point block of the inverse
         normal equations (the module's docstring), times the residual variance per coordinate."""
         system = state["eval"].get("system") or _evaluate(self, state["x"], weights, True)["system"]
-        try:
-            Ainv = inverse3(system.Hpp)
-        except np.linalg.LinAlgError:
-            return np.broadcast_to(np.diag(np.full(3, np.inf)), (self.n_free, 3, 3)).copy()
-        cov = Ainv
+        infinite = np.broadcast_to(np.diag(np.full(3, np.inf)), (self.n_free, 3, 3))
+        Hpp = system.Hpp.copy()
+        _, ok = inverse3_checked(Hpp)  # a point its pins do not fix: its covariance is inf, it fixes nothing
+        Hpp[~ok] = np.eye(3)
+        M = cholesky3_inverse(Hpp)  # H_pp = L L^T, M = L^-1 (BundleSystem.solve)
+        inner = np.broadcast_to(np.eye(3), (self.n_free, 3, 3))
         if self.c:
             Wc = system.coupling()
-            Y = Ainv @ Wc  # (n_free, 3, c)
-            S = system.Hcc - Wc.reshape(-1, self.c).T @ Y.reshape(-1, self.c)
+            if not ok.all():
+                Wc = np.where(ok[:, None, None], Wc, 0.0)
+            Q = (M @ Wc).reshape(-1, self.c)
             try:
-                Sinv = spd_inverse(S)
+                # S^-1 = U U^T (spd_inverse's factor); the point block M^T (I + Q_p S^-1 Q_p^T) M
+                U = spd_inverse(system.Hcc - Q.T @ Q, factor=True)
             except np.linalg.LinAlgError:
-                return np.broadcast_to(np.diag(np.full(3, np.inf)), (self.n_free, 3, 3)).copy()
-            Z = (Y.reshape(-1, self.c) @ Sinv).reshape(Y.shape)
-            cov = Ainv + Z @ np.swapaxes(Y, 1, 2)
+                return infinite.copy()
+            V = (Q @ U).reshape(self.n_free, 3, self.c)
+            inner = inner + V @ np.swapaxes(V, 1, 2)
+        cov = np.swapaxes(M, 1, 2) @ inner @ M
+        cov[~ok] = np.inf
         cov = cov * (self.inv_point**2)[:, None, None]
         h = state["eval"]["h"] * weights[:, None]
         s2 = float((h * h).sum()) / dof if dof > 0 else 0.0
@@ -433,12 +437,25 @@ class _Setup:
         return cov * (s2 * misfit_scale(s2) ** 2 * small_sample(dof) ** 2)
 
 
-def _in_front(P, cameras, obs: Observations, w) -> np.ndarray:
-    """(n,) bool: is each point in front of every camera that sees it (over the pins that count)."""
+def _placeable(P, cameras, obs: Observations, w) -> np.ndarray:
+    """(n,) bool: can each point be solved from its pins that count (core.triangulate's valid, at the
+    start given): seen in two views or more, in front of every camera that sees it, and its rays from
+    those cameras not all on one line (sum (I - d d^T) over the unit rays d not singular: the same
+    test as core.triangulation's)."""
     R = np.stack([quaternion.to_matrix(c.rotation) for c in cameras])
     C = np.array([c.position for c in cameras])
-    depth = np.einsum("kj,kj->k", P[obs.point] - C[obs.view], R[obs.view, 2])
-    return np.bincount(obs.point, (depth <= 0.0) & (w > 0.0), minlength=len(P)) == 0
+    on = w > 0.0
+    p = obs.point[on]
+    d = P[p] - C[obs.view[on]]
+    depth = np.einsum("kj,kj->k", d, R[obs.view[on], 2])
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+    n = len(P)
+    N = np.empty((n, 3, 3))
+    for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
+        N[:, i, j] = N[:, j, i] = np.bincount(p, (i == j) - d[:, i] * d[:, j], minlength=n)
+    _, fixed = inverse3_checked(N, CONDITION)
+    seen = np.bincount(p, minlength=n) >= 2
+    return seen & fixed & (np.bincount(p, depth <= 0.0, minlength=n) == 0)
 
 
 class BundleSystem:
@@ -472,24 +489,52 @@ class BundleSystem:
         s = self.setup
         c, m = s.c, s.n_free
         try:
-            Ainv = inverse3(self.Hpp + lam * np.eye(3))
-            yg = -(Ainv @ self.gp[:, :, None])[:, :, 0]
+            # H_pp + lam I = L L^T per point: with M = L^-1, Q = M H_pc and q = M g_p the points' part
+            # of the reduced system is Q^T Q (Triggs et al. Sec. 6.1) and dp = -M^T (q + Q dc)
+            M = cholesky3_inverse(self.Hpp + lam * np.eye(3))
+            q = (M @ self.gp[:, :, None])[:, :, 0]
             if c == 0:
-                return yg.ravel()
+                return -(np.swapaxes(M, 1, 2) @ q[:, :, None]).ravel()
             S = self.Hcc + lam * np.eye(c)
             rhs = -self.gc
             if m:
-                Wc = self.coupling()
-                Y = Ainv @ Wc
-                S = S - Wc.reshape(-1, c).T @ Y.reshape(-1, c)  # the reduced camera system (Triggs et al. Sec. 6.1)
-                rhs = rhs - Wc.reshape(-1, c).T @ yg.ravel()
+                Q = (M @ self.coupling()).reshape(-1, c)
+                S = S - Q.T @ Q  # the reduced camera system (one symmetric rank-k update)
+                rhs = rhs + Q.T @ q.ravel()
             dc = spd_solve(S, rhs)
         except np.linalg.LinAlgError:
             return None
         if not m:
             return dc
-        dp = yg - (Y @ dc)
+        dp = -(np.swapaxes(M, 1, 2) @ (q + (Q @ dc).reshape(m, 3))[:, :, None])[:, :, 0]
         return np.concatenate([dp.ravel(), dc])
+
+
+def cholesky3_inverse(A) -> np.ndarray:
+    """(m, 3, 3) M = L^-1 for each symmetric positive definite 3 x 3 block A = L L^T (L lower
+    triangular), in closed form: A^-1 = M^T M. Raises numpy.linalg.LinAlgError when a block is not
+    positive definite to the arithmetic (a pivot below 1e-14 of the block's trace)."""
+    a, b, c = A[:, 0, 0], A[:, 0, 1], A[:, 0, 2]
+    d, e, f = A[:, 1, 1], A[:, 1, 2], A[:, 2, 2]
+    tiny = 1e-14 * (a + d + f)
+    l00 = np.sqrt(np.maximum(a, 0.0))
+    ok = a > tiny
+    with np.errstate(divide="ignore", invalid="ignore"):
+        l10, l20 = b / l00, c / l00
+        p11 = d - l10 * l10
+        l11 = np.sqrt(np.maximum(p11, 0.0))
+        l21 = (e - l20 * l10) / l11
+        p22 = f - l20 * l20 - l21 * l21
+        l22 = np.sqrt(np.maximum(p22, 0.0))
+        ok &= (p11 > tiny) & (p22 > tiny)
+        if not ok.all():
+            raise np.linalg.LinAlgError("a point block is not positive definite")
+        M = np.zeros(A.shape)
+        M[:, 0, 0], M[:, 1, 1], M[:, 2, 2] = 1.0 / l00, 1.0 / l11, 1.0 / l22
+        M[:, 1, 0] = -l10 / (l00 * l11)
+        M[:, 2, 1] = -l21 / (l11 * l22)
+        M[:, 2, 0] = (l10 * l21 - l20 * l11) / (l00 * l11 * l22)
+    return M
 
 
 def spd_solve(A, g) -> np.ndarray:
@@ -501,10 +546,10 @@ def spd_solve(A, g) -> np.ndarray:
     return x
 
 
-def spd_inverse(A) -> np.ndarray:
-    """A^-1 of a symmetric positive definite A: the Cholesky factor of [[A, I], [I, c I]] holds
-    W = L^-T below (core.gufuncs.cholesky_solve), and A^-1 = W W^T. Raises numpy.linalg.LinAlgError
-    when A is not positive definite."""
+def spd_inverse(A, factor=False) -> np.ndarray:
+    """A^-1 of a symmetric positive definite A (or with `factor` W, A^-1 = W W^T): the Cholesky
+    factor of [[A, I], [I, c I]] holds W = L^-T below (core.gufuncs.cholesky_solve). Raises
+    numpy.linalg.LinAlgError when A is not positive definite."""
     n = len(A)
     B = np.zeros((2 * n, 2 * n))
     B[:n, :n] = A
@@ -515,15 +560,7 @@ def spd_inverse(A) -> np.ndarray:
         W = cholesky(B)[n:, :n]
     if not np.isfinite(W).all():
         raise np.linalg.LinAlgError("not positive definite")
-    return W @ W.T
-
-
-def inverse3(A) -> np.ndarray:
-    """core.triangulation.inverse3, raising numpy.linalg.LinAlgError when a block is singular."""
-    out, ok = inverse3_checked(A)
-    if not ok.all():
-        raise np.linalg.LinAlgError("a point block is singular")
-    return out
+    return W if factor else W @ W.T
 
 
 def _scales(setup: _Setup, weights) -> tuple:
