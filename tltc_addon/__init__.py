@@ -35,6 +35,9 @@ def register():
     from . import lock_view
 
     lock_view.register()
+    from . import survey_ops
+
+    survey_ops.register()
     for name in _HANDLERS:  # the panel's warnings are recomputed after any of these
         getattr(bpy.app.handlers, name).append(actions.invalidate_preview)
 
@@ -47,6 +50,9 @@ def unregister():
         handlers = getattr(bpy.app.handlers, name)
         if actions.invalidate_preview in handlers:
             handlers.remove(actions.invalidate_preview)
+    from . import survey_ops
+
+    survey_ops.unregister()
     from . import lock_view
 
     lock_view.unregister()

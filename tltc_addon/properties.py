@@ -183,6 +183,15 @@ def _stiffness(label, what):
     )
 
 
+class TLTC_SolvedPoint(bpy.types.PropertyGroup):
+    """An unknown point placed by Triangulate or Solve Set (issue 22; tltc_addon.survey)."""
+
+    vertex: IntProperty(name="Vertex", default=-1, description="The mesh vertex placed (-1: the object's origin)")
+    sigma: FloatProperty(name="Sigma", default=0.0, min=0.0, description="Its uncertainty in scene units (the "
+                         "largest standard deviation, from the joint covariance)")  # fmt: skip
+    rms: FloatProperty(name="RMS", default=0.0, min=0.0, description="Its pins' rms error in pixels")
+
+
 class TLTC_CameraSettings(bpy.types.PropertyGroup):
     """Per-camera pins and what a solve may change."""
 
@@ -375,6 +384,14 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         description="Why the last Solve Animation run with the Lens on Auto chose its lens (the evidence of the data)",
     )
 
+    # Unknown points (issue 22; tltc_addon.survey), on any object that is not a camera.
+    solve_position: BoolProperty(
+        name="Solve Position", default=False,
+        description="The pinned points of this object are unknowns: Triangulate and Solve Set place them (an "
+        "empty's origin, a mesh's pinned vertices) from the cameras that pin them",
+    )  # fmt: skip
+    solved_points: CollectionProperty(type=TLTC_SolvedPoint, name="Solved Points")
+
 
 def _lock_view_toggled(self, context):
     from . import lock_view
@@ -406,7 +423,7 @@ class TLTC_ViewSettings(bpy.types.PropertyGroup):
     )
 
 
-classes = (TLTC_Pin, TLTC_Line, TLTC_Warning, TLTC_CameraSettings, TLTC_ViewSettings)
+classes = (TLTC_Pin, TLTC_Line, TLTC_Warning, TLTC_SolvedPoint, TLTC_CameraSettings, TLTC_ViewSettings)
 
 
 def register():

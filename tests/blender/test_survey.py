@@ -1,0 +1,194 @@
+"""Unknown points (issue 22): Triangulate and Solve Set on a scene of empties seen by 4 cameras,
+0.5 px noise; every result checked with Blender's own projection after frame_set (the pins' errors
+measured from the cameras and points as written), and the refusals leave the scene as it was."""
+
+import bpy
+import numpy as np
+import pytest
+from mathutils import Vector
+
+from scenes import add_camera, add_mesh, aim, nudge_camera, pin_pixel_errors, pin_vertices
+
+EYES = ((9.0, -7.0, 3.0), (-8.0, -8.0, 4.0), (3.0, -11.0, 1.5), (-2.0, -10.0, 6.0))
+
+
+def _scene(scene, rng, noise=0.5, n_unknown=10, eyes=EYES):
+    """(cameras, known mesh, empties, their true positions): 8 known vertices, n_unknown empties
+    with Solve Position, all pinned in every camera at their true projections plus noise; the
+    empties then moved to the origin."""
+    known = add_mesh("Known", rng.uniform(-1.0, 1.0, (8, 3)) * (3.0, 3.0, 1.5))
+    truth = rng.uniform(-1.0, 1.0, (n_unknown, 3)) * (2.5, 2.5, 1.2)
+    empties = []
+    for i, p in enumerate(truth):
+        e = bpy.data.objects.new(f"Unknown{i}", None)
+        scene.collection.objects.link(e)
+        e.location = tuple(p)
+        e.tltc.solve_position = True
+        empties.append(e)
+    cams = []
+    for k, eye in enumerate(eyes):
+        cam = add_camera(f"Cam{k}", lens=35.0)
+        aim(cam, eye, roll=0.03 * k)
+        pin_vertices(cam, known, range(8))
+        for e in empties:
+            pin = cam.tltc.pins.add()
+            pin.name, pin.object, pin.vertex = e.name, e, -1
+            v = bpy_extras_view(scene, cam, e.location)
+            pin.target = tuple(v)
+        size = np.array([scene.render.resolution_x, scene.render.resolution_y], float)
+        for pin in cam.tltc.pins:
+            pin.target = tuple(np.array(pin.target) + rng.normal(0.0, noise, 2) / size)
+        cams.append(cam)
+    scene.camera = cams[0]
+    for e in empties:
+        e.location = (0.0, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    return cams, known, empties, truth
+
+
+def bpy_extras_view(scene, cam, p):
+    from bpy_extras.object_utils import world_to_camera_view
+
+    v = world_to_camera_view(scene, cam, Vector(p))
+    return v.x, v.y
+
+
+def _errors(scene, cams):
+    scene.frame_set(scene.frame_current)
+    return np.concatenate([pin_pixel_errors(scene, cam) for cam in cams])
+
+
+def _state(objs):
+    return [tuple(np.array(o.matrix_world).ravel()) for o in objs]
+
+
+def test_triangulate_places_each_empty_within_its_sigma(empty_scene):
+    scene, rng = empty_scene, np.random.default_rng(1)
+    cams, _, empties, truth = _scene(scene, rng)
+    cams_before = _state(cams)
+    assert bpy.ops.tltc.triangulate(cameras="ALL") == {"FINISHED"}
+    scene.frame_set(scene.frame_current)
+    assert _state(cams) == cams_before  # held
+    for e, p in zip(empties, truth, strict=True):
+        assert len(e.tltc.solved_points) == 1
+        item = e.tltc.solved_points[0]
+        assert item.vertex == -1 and item.sigma > 0.0
+        assert np.linalg.norm(np.array(e.matrix_world.translation) - p) <= 4.0 * item.sigma
+    errors = _errors(scene, cams)
+    assert np.sqrt(np.mean(errors**2)) < 1.0 and errors.max() < 2.5
+
+
+def test_solve_set_places_cameras_and_empties(empty_scene):
+    scene, rng = empty_scene, np.random.default_rng(2)
+    cams, _, empties, truth = _scene(scene, rng)
+    true_cams = [np.array(c.matrix_world) for c in cams]
+    for cam in cams[1:]:
+        nudge_camera(cam, degrees=2.0, move=0.2, lens_factor=1.0)
+    assert bpy.ops.tltc.solve_set(cameras="ALL") == {"FINISHED"}
+    scene.frame_set(scene.frame_current)
+    for e, p in zip(empties, truth, strict=True):
+        item = e.tltc.solved_points[0]
+        assert np.linalg.norm(np.array(e.matrix_world.translation) - p) <= 4.0 * item.sigma
+    for cam, M in zip(cams, true_cams, strict=True):  # each its own focal: 8 known and 10 unknown points fix it to ~1%
+        distance = np.linalg.norm(M[:3, 3])
+        assert np.linalg.norm(np.array(cam.matrix_world)[:3, 3] - M[:3, 3]) < 0.03 * distance
+        assert abs(cam.data.lens - 35.0) < 0.03 * 35.0
+    errors = _errors(scene, cams)
+    assert np.sqrt(np.mean(errors**2)) < 1.0
+
+
+def test_refusals_leave_the_scene_as_it_was(empty_scene):
+    scene, rng = empty_scene, np.random.default_rng(3)
+    cams, known, empties, truth = _scene(scene, rng, n_unknown=2)
+    objs = cams + empties
+    before = _state(objs)
+    # a free gauge: no known pin
+    for cam in cams:
+        for pin in cam.tltc.pins:
+            pin.enabled = pin.object != known
+    with pytest.raises(RuntimeError, match="(?i)pin at least three known points that are not on one line"):
+        bpy.ops.tltc.solve_set(cameras="ALL")
+    assert _state(objs) == before
+    # two known points do not fix it either
+    for cam in cams:
+        for pin in cam.tltc.pins:
+            pin.enabled = pin.object != known or pin.vertex < 2
+    with pytest.raises(RuntimeError, match="do not fix the frame"):
+        bpy.ops.tltc.solve_set(cameras="ALL")
+    assert _state(objs) == before
+    for cam in cams:
+        for pin in cam.tltc.pins:
+            pin.enabled = True
+    # each unknown point pinned in one camera only: nothing can be placed
+    for cam in cams[1:]:
+        for pin in cam.tltc.pins:
+            if pin.object in empties:
+                pin.enabled = False
+    with pytest.raises(RuntimeError, match="'Unknown0' is pinned in one camera only .*pin it in a second camera"):
+        bpy.ops.tltc.triangulate(cameras="ALL")
+    assert _state(objs) == before and not any(len(e.tltc.solved_points) for e in empties)
+
+
+def test_nearly_parallel_rays_refused(empty_scene):
+    scene, rng = empty_scene, np.random.default_rng(4)
+    eyes = ((9.0, -7.0, 3.0), (9.05, -7.0, 3.0))  # 5 cm apart, 11 m away: rays within 0.3 degrees
+    cams, _, empties, _ = _scene(scene, rng, n_unknown=1, eyes=eyes)
+    before = _state(cams + empties)
+    with pytest.raises(RuntimeError, match="'Unknown0' is poorly placed: its rays meet at 0.1. degrees"):
+        bpy.ops.tltc.triangulate(cameras="ALL")
+    assert _state(cams + empties) == before
+
+
+def test_rays_meeting_behind_a_camera_refused(empty_scene):
+    """The second camera looks the way the first does from beyond the point: it sees it from behind."""
+    scene, rng = empty_scene, np.random.default_rng(5)
+    a = np.array(EYES[0])
+    b = -0.4 * a + np.array([0.5, 0.0, 0.0])
+    cams, _, empties, truth = _scene(scene, rng, n_unknown=1, eyes=(tuple(a), tuple(b)))
+    aim(cams[1], tuple(b), tuple(b - a))  # looking away from the point, the way the first camera looks
+    e = empties[0]
+    e.location = tuple(truth[0])
+    bpy.context.view_layer.update()
+    for pin in cams[1].tltc.pins:
+        if pin.object == e:
+            pin.target = bpy_extras_view(scene, cams[1], e.location)  # where it projects from behind
+    e.location = (0.0, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    before = _state(cams + empties)
+    with pytest.raises(RuntimeError, match="the rays of 'Unknown0' meet behind a camera"):
+        bpy.ops.tltc.triangulate(cameras="ALL")
+    assert _state(cams + empties) == before
+
+
+def test_triangulate_mesh_vertices_in_object_space(empty_scene):
+    """A mesh with Solve Position: its pinned vertices placed, written in object space (the object
+    moved, turned and scaled), its other vertices as they were."""
+    scene, rng = empty_scene, np.random.default_rng(6)
+    cams, _, empties, _ = _scene(scene, rng, n_unknown=1)
+    truth = rng.uniform(-1.0, 1.0, (6, 3)) * (2.0, 2.0, 1.0)
+    mesh = add_mesh("Wall", truth, location=(0.3, -0.2, 0.1))
+    mesh.rotation_euler = (0.1, 0.2, 0.3)
+    mesh.scale = (1.5, 1.5, 1.5)
+    bpy.context.view_layer.update()
+    M = np.array(mesh.matrix_world)
+    world = (np.c_[truth, np.ones(6)] @ M.T)[:, :3]
+    mesh.tltc.solve_position = True
+    for cam in cams:
+        for i in range(5):
+            pin = cam.tltc.pins.add()
+            pin.name, pin.object, pin.vertex = f"Wall:{i}", mesh, i
+            pin.target = tuple(np.array(bpy_extras_view(scene, cam, world[i])) + rng.normal(0.0, 0.5, 2) / 1280)
+    for v in mesh.data.vertices[:5]:
+        v.co = (0.0, 0.0, 0.0)
+    kept = tuple(mesh.data.vertices[5].co)
+    bpy.context.view_layer.update()
+    assert bpy.ops.tltc.triangulate(cameras="ALL") == {"FINISHED"}
+    scene.frame_set(scene.frame_current)
+    placed = np.array([tuple(mesh.matrix_world @ mesh.data.vertices[i].co) for i in range(5)])
+    sigma = {item.vertex: item.sigma for item in mesh.tltc.solved_points}
+    assert sorted(sigma) == [0, 1, 2, 3, 4]
+    for i in range(5):
+        assert np.linalg.norm(placed[i] - world[i]) <= 4.0 * sigma[i]
+    assert tuple(mesh.data.vertices[5].co) == kept
+    errors = _errors(scene, cams)
+    assert np.sqrt(np.mean(errors**2)) < 1.0

@@ -1,0 +1,335 @@
+"""Unknown points (issue 22): objects whose pinned points nobody measured (obj.tltc.solve_position),
+placed from the cameras that pin them (core.triangulate, core.solve_bundle).
+
+- Triangulate (tltc.triangulate) holds the cameras and solves only the unknown points.
+- Solve Set (tltc.solve_set) solves the cameras' poses (and focal lengths: one per camera data) and
+  the unknown points as one problem; the known pins fix the frame.
+A point is an empty's origin (vertex -1) or a pinned vertex of a mesh, written in object space. A
+point pinned in one camera only, or whose rays meet behind a camera or at less than 2 degrees, is
+left as it was and named. Everything written is measured again as Blender evaluates it (the pins
+re-read through the depsgraph, the cameras from their evaluated matrices): where it is not what was
+solved, everything is put back and the operator refuses. Each placed point's sigma (scene units, from
+the joint covariance) and rms (px) are kept in obj.tltc.solved_points.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import core
+from ..core import bundle as core_bundle
+from . import bridge, numbers, pins, solve_setup
+from .actions import Outcome
+from .refusals import Refusal
+
+POORLY_PLACED = core_bundle.POORLY_PLACED  # degrees
+HELD = ("focal", "position", "rotation")
+WRITE_TOLERANCE = 1e-4  # scene units per unit of the scene's size: a written point read back further off was moved
+
+
+@dataclass
+class Survey:
+    """What the chosen cameras pin: the camera objects, their core cameras and intrinsics, the
+    observations (view, point, targets in core pixels) of the unknown points and of the known ones
+    (points numbered: unknown 0 .. u - 1, then known), each unknown point's (object, vertex), and
+    each observation's pin label."""
+
+    cams: list
+    cameras: list
+    intrs: list
+    view: np.ndarray
+    point: np.ndarray
+    targets: np.ndarray
+    keys: list  # (object, vertex) per unknown point
+    known: np.ndarray  # (k, 3) world positions of the known points
+    labels: list = field(default_factory=list)
+
+    @property
+    def n_unknown(self) -> int:
+        return len(self.keys)
+
+    def point_name(self, i: int) -> str:
+        obj, v = self.keys[i]
+        return f"'{obj.name}'" if v < 0 else f"vertex {v} of '{obj.name}'"
+
+    def pins_of(self, i: int) -> str:
+        return ", ".join(self.labels[j] for j in np.flatnonzero(self.point == i))
+
+
+def chosen_cameras(context, which: str) -> list:
+    """The camera objects of the scene ('ALL') or the selected ones ('SELECTED') that have enabled pins."""
+    objs = context.selected_objects if which == "SELECTED" else context.scene.objects
+    cams = [o for o in objs if o.type == "CAMERA" and len(pins.enabled_rows(o.tltc.pins))]
+    return sorted(cams, key=lambda o: o.name)
+
+
+def gather(context, which: str, need_known: bool) -> Survey:
+    """The survey of the chosen cameras' pins. Raises Refusal."""
+    scene = context.scene
+    cams = chosen_cameras(context, which)
+    if not cams:
+        what = "selected " if which == "SELECTED" else ""
+        raise Refusal("no_cameras", f"No {what}camera has enabled pins: pin the unknown points in two cameras or more")
+    depsgraph = context.evaluated_depsgraph_get()
+    cameras, intrs, view, point, targets, labels, keys, known = [], [], [], [], [], [], {}, {}
+    for i, cam in enumerate(cams):
+        if cam.data.type != "PERSP":
+            raise Refusal("not_perspective", f"Camera '{cam.name}' is not a perspective camera: unknown points are "
+                                             "placed from perspective cameras only")  # fmt: skip
+        intr = bridge.camera_data_to_intrinsics(solve_setup.render_of(scene, cam), bridge.CameraData.of(cam.data))
+        cameras.append(bridge.world_to_core(np.array(cam.evaluated_get(depsgraph).matrix_world), intr))
+        intrs.append(intr)
+        pinset = pins.PinSet(cam.tltc.pins, pins.enabled_rows(cam.tltc.pins))
+        groups = pinset.groups()
+        xy = pinset.targets(intr)
+        unknown = np.array([pin.object.tltc.solve_position for pin in pinset.items], bool)
+        if (~unknown).any():
+            sub = pins.PinSet(cam.tltc.pins, pinset.rows[~unknown])
+            world = pins.world_positions(depsgraph, sub, cam)
+        else:
+            world = np.zeros((0, 3))
+        del groups
+        at_known = iter(range(len(world)))
+        for k, pin in enumerate(pinset.items):
+            if unknown[k]:
+                if pin.object.type not in ("EMPTY", "MESH") or (pin.vertex >= 0 and pin.object.type != "MESH"):
+                    text = (f"{pinset.label(k)} of '{cam.name}' is on '{pin.object.name}', which is neither an empty "
+                            "nor a mesh: an unknown point is an empty or a mesh's vertex")  # fmt: skip
+                    raise Refusal("unknown_not_placeable", text)
+                key = (pin.object.name_full, int(pin.vertex) if pin.object.type == "MESH" else -1)
+                index = keys.setdefault(key, (len(keys), pin.object, key[1]))[0]
+                point.append(("u", index))
+            else:
+                j = next(at_known)
+                key = (pin.object.name_full, int(pin.vertex))
+                index = known.setdefault(key, (len(known), world[j]))[0]
+                point.append(("k", index))
+            view.append(i)
+            targets.append(xy[k])
+            labels.append(f"{pinset.label(k)} of '{cam.name}'")
+    if not keys:
+        raise Refusal("no_unknown_points", "No pin is on an unknown point: tick Solve Position on the objects whose "
+                                           "pinned points are to be placed")  # fmt: skip
+    u = len(keys)
+    idx = np.array([i if kind == "u" else u + i for kind, i in point])
+    known_world = np.array([w for _, w in sorted(known.values(), key=lambda t: t[0])]).reshape(-1, 3)
+    order = sorted(keys.values(), key=lambda t: t[0])
+    survey = Survey(cams, cameras, intrs, np.array(view), idx, np.array(targets).reshape(-1, 2),
+                    [(obj, v) for _, obj, v in order], known_world, labels)  # fmt: skip
+    if need_known and not len(known_world):
+        raise Refusal(core_bundle.FREE_GAUGE, "The known pins do not fix the frame: no pin is on a known point. Pin at "
+                                              "least three known points that are not on one line")  # fmt: skip
+    return survey
+
+
+def _unplaced_text(survey, sol, seen) -> list:
+    """A sentence for each unknown point left as it was: pinned in one camera, its rays meeting behind
+    a camera, or at less than POORLY_PLACED degrees."""
+    out = []
+    for i in range(survey.n_unknown):
+        if seen[i] < 2:
+            out.append(f"{survey.point_name(i)} is pinned in one camera only ({survey.pins_of(i)}): pin it in a "
+                       "second camera to place it")  # fmt: skip
+        elif not sol.valid[i]:
+            out.append(f"the rays of {survey.point_name(i)} meet behind a camera that sees it ({survey.pins_of(i)}): "
+                       "check those pins' targets")  # fmt: skip
+        elif sol.angle[i] < POORLY_PLACED:
+            out.append(f"{survey.point_name(i)} is poorly placed: its rays meet at {sol.angle[i]:.2g} degrees "
+                       f"({survey.pins_of(i)}), so its depth is not known; pin it in cameras further "
+                       "apart")  # fmt: skip
+    return out
+
+
+class _Written:
+    """What a write changed, to put it back: empties' world matrices, meshes' vertex positions, cameras'
+    world matrices and lenses."""
+
+    def __init__(self):
+        self.matrices, self.vertices, self.lenses = {}, {}, {}
+
+    def matrix(self, obj):
+        self.matrices.setdefault(obj.name_full, (obj, obj.matrix_world.copy()))
+
+    def vertex(self, obj, v):
+        self.vertices.setdefault((obj.name_full, v), (obj, v, tuple(obj.data.vertices[v].co)))
+
+    def lens(self, data):
+        self.lenses.setdefault(data.name_full, (data, data.lens))
+
+    def undo(self, view_layer):
+        for obj, m in self.matrices.values():
+            obj.matrix_world = m
+        for obj, v, co in self.vertices.values():
+            obj.data.vertices[v].co = co
+            obj.data.update()
+        for data, lens in self.lenses.values():
+            data.lens = lens
+        view_layer.update()
+
+
+def _write_points(survey, points, placed, written) -> None:
+    """Each placed unknown point into the scene: an empty's world location, a mesh vertex in object space."""
+    from mathutils import Matrix, Vector
+
+    for i in np.flatnonzero(placed):
+        obj, v = survey.keys[i]
+        P = Vector(tuple(float(c) for c in points[i]))
+        if v < 0:
+            written.matrix(obj)
+            m = obj.matrix_world.copy()
+            m.translation = P
+            obj.matrix_world = m
+        else:
+            written.vertex(obj, v)
+            obj.data.vertices[v].co = Matrix(obj.matrix_world).inverted() @ P
+    for obj in {survey.keys[i][0] for i in np.flatnonzero(placed) if survey.keys[i][1] >= 0}:
+        obj.data.update()
+
+
+def _read_points(context, survey, placed) -> np.ndarray:
+    """(u, 3) the unknown points as Blender evaluates them now (nan for those not placed)."""
+    depsgraph = context.evaluated_depsgraph_get()
+    out = np.full((survey.n_unknown, 3), np.nan)
+    vertices = pins.EvaluatedVertices(depsgraph)
+    for i in np.flatnonzero(placed):
+        obj, v = survey.keys[i]
+        p = vertices.position(obj, v)
+        if p is not None:
+            out[i] = p
+    return out
+
+
+def _record(survey, sol, placed) -> None:
+    """obj.tltc.solved_points: each placed point's vertex, sigma and rms (the object's earlier entries replaced)."""
+    cleared = set()
+    for i in np.flatnonzero(placed):
+        obj, v = survey.keys[i]
+        if obj.name_full not in cleared:
+            obj.tltc.solved_points.clear()
+            cleared.add(obj.name_full)
+        item = obj.tltc.solved_points.add()
+        item.vertex = v
+        item.sigma = float(sol.sigma[i]) if math.isfinite(sol.sigma[i]) else 0.0
+        item.rms = float(sol.point_rms[i])
+
+
+def _measure(survey, cameras, points) -> np.ndarray:
+    """(k,) each observation's error in pixels for cameras and points (the unknown ones, then the known)."""
+    P = np.vstack([points, survey.known])
+    err = np.empty(len(survey.view))
+    for i, cam in enumerate(cameras):
+        on = survey.view == i
+        err[on] = np.hypot(*(cam.project(P[survey.point[on]]) - survey.targets[on]).T)
+    return err
+
+
+def _evaluated_cameras(context, survey) -> list:
+    """The chosen cameras as Blender evaluates them now (matrices and lenses re-read)."""
+    depsgraph = context.evaluated_depsgraph_get()
+    out = []
+    for cam in survey.cams:
+        intr = bridge.camera_data_to_intrinsics(solve_setup.render_of(context.scene, cam),
+                                                bridge.CameraData.of(cam.data))  # fmt: skip
+        out.append(bridge.world_to_core(np.array(cam.evaluated_get(depsgraph).matrix_world), intr))
+    return out
+
+
+def triangulate(context, which: str = "ALL") -> Outcome:
+    """Place the unknown points the chosen cameras pin, the cameras held; the scene as it was on a refusal."""
+    return _solve(context, which, free_cameras=False)
+
+
+def solve_set(context, which: str = "ALL") -> Outcome:
+    """Solve the chosen cameras and the unknown points they pin as one problem."""
+    return _solve(context, which, free_cameras=True)
+
+
+def _solve(context, which, free_cameras) -> Outcome:
+    try:
+        survey = gather(context, which, need_known=free_cameras)
+    except Refusal as e:
+        return Outcome.refused(e)
+    u = survey.n_unknown
+    n = u + len(survey.known)
+    obs = (survey.view, survey.point, survey.targets)
+    X, _ = core.triangulate(survey.cameras, obs, n)
+    start = np.vstack([X[:u], survey.known])
+    free = np.arange(n) < u
+    options = dict(lock=HELD)
+    if free_cameras:
+        datas = {c.data.name_full for c in survey.cams}
+        if len(datas) not in (1, len(survey.cams)):
+            return Outcome.error("Some of the cameras share a camera data and others do not: give every camera its own "
+                                 "camera data, or all one", "mixed_lenses")  # fmt: skip
+        solve_focal = survey.cams[0].tltc.solve_focal
+        options = dict(shared=("focal",) if len(datas) == 1 and len(survey.cams) > 1 else (),
+                       lock=() if solve_focal else ("focal",))  # fmt: skip
+    try:
+        sol = core.solve_bundle(start, obs, survey.cameras, free_points=free, **options)
+    except core.Refusal as e:
+        text = str(e)
+        return Outcome.error(f"{text[:1].upper()}{text[1:]}. The cameras and points are unchanged", e.code)
+    except ValueError as e:
+        return Outcome.error(f"Cannot place the unknown points: {e}", "cannot_solve")
+    seen = np.array([len(np.unique(survey.view[survey.point == i])) for i in range(u)])
+    placed = sol.valid[:u] & (sol.angle[:u] >= POORLY_PLACED)
+    left = _unplaced_text(survey, sol, seen)
+    if not placed.any():
+        return Outcome.error("No unknown point can be placed: " + "; ".join(left) + ". The scene is unchanged",
+                             "no_point_placed")  # fmt: skip
+    if not sol.converged:
+        return Outcome.error(f"The solve of the unknown points did not converge ({sol.message}): the scene is "
+                             "unchanged; check the pins' targets", "not_converged")  # fmt: skip
+    written = _Written()
+    try:
+        _write_points(survey, sol.points, placed, written)
+        if free_cameras:
+            _write_cameras(survey, sol.cameras, written)
+        context.view_layer.update()
+        context.scene.frame_set(context.scene.frame_current)  # keyed channels put back here: measured after it
+        cameras_now = _evaluated_cameras(context, survey)
+        now = _read_points(context, survey, placed)
+        size = float(np.linalg.norm(np.ptp(np.vstack([sol.points[:u][placed], survey.known]), axis=0))) or 1.0
+        off = np.linalg.norm(np.where(placed[:, None], now - sol.points[:u], 0.0), axis=1)
+        if not np.isfinite(off).all() or off.max() > WRITE_TOLERANCE * size:
+            worst = int(np.nanargmax(np.where(np.isfinite(off), off, np.inf)))
+            text = (f"{survey.point_name(worst)} is not where it was written (a constraint, driver, modifier or "
+                    "keyed channel moves it): the scene is unchanged")  # fmt: skip
+            raise Refusal("point_not_written", text)
+        points_now = np.where(placed[:, None], now, start[:u])
+        errors = _measure(survey, cameras_now, points_now)
+    except Refusal as e:
+        written.undo(context.view_layer)
+        return Outcome.refused(e)
+    _record(survey, sol, placed)
+    counted = placed[np.minimum(survey.point, u - 1)] | (survey.point >= u)
+    rms = float(np.sqrt(np.mean(errors[counted] ** 2))) if counted.any() else 0.0
+    what = "the cameras and " if free_cameras else ""
+    sigma = sol.sigma[:u][placed]
+    message = (f"Placed {int(placed.sum())} unknown point{'s' * (int(placed.sum()) != 1)} from "
+               f"{len(survey.cams)} cameras{' (solved with them)' if free_cameras else ''}: rms "
+               f"{numbers.pixels(rms)} as written, sigma up to {numbers.plain(float(sigma.max()))} "
+               "scene units")  # fmt: skip
+    level = "INFO"
+    if left:
+        message += "; left as they were: " + "; ".join(left)
+        level = "WARNING"
+    if rms > 3.0:
+        message = f"The pins cannot all be matched: {what}points are at the best fit. " + message
+        level = "WARNING"
+    return Outcome(True, message, level, "" if level == "INFO" else "left_points")
+
+
+def _write_cameras(survey, cameras, written) -> None:
+    """Each solved camera's pose (its world scale kept) and focal length (into its camera data)."""
+    from mathutils import Matrix
+
+    for cam, c, intr in zip(survey.cams, cameras, survey.intrs, strict=True):
+        written.matrix(cam)
+        scale = np.array(cam.matrix_world.to_scale())
+        cam.matrix_world = Matrix(bridge.core_to_world(c, scale).tolist())
+        written.lens(cam.data)
+        cam.data.lens = intr.focal_to_lens(c.focal)

@@ -1,0 +1,57 @@
+"""The operators of unknown points (issue 22; tltc_addon.survey): Triangulate and Solve Set, each
+one undo step; they translate survey's outcomes into reports."""
+
+import bpy
+from bpy.props import EnumProperty
+
+from . import reports, survey
+
+_CAMERAS = [("ALL", "All", "Every camera with pins"), ("SELECTED", "Selected", "The selected cameras with pins")]
+
+
+def _run(op, context, solve):
+    if context.mode != "OBJECT":
+        op.report({"ERROR"}, "Leave Edit Mode first: unknown points are written in Object Mode")
+        return {"CANCELLED"}
+    outcome = solve(context, op.cameras)
+    reports.report(op, outcome.level, outcome.message)
+    return {"FINISHED"} if outcome.ok else {"CANCELLED"}
+
+
+class TLTC_OT_triangulate(bpy.types.Operator):
+    """Place the unknown points (objects with Solve Position) from the cameras that pin them, the cameras held"""
+
+    bl_idname = "tltc.triangulate"
+    bl_label = "Triangulate"
+    bl_options = {"REGISTER", "UNDO"}
+
+    cameras: EnumProperty(name="Cameras", items=_CAMERAS, default="ALL")
+
+    def execute(self, context):
+        return _run(self, context, survey.triangulate)
+
+
+class TLTC_OT_solve_set(bpy.types.Operator):
+    """Solve the cameras with pins and the unknown points they see as one problem (the known pins fix the frame)"""
+
+    bl_idname = "tltc.solve_set"
+    bl_label = "Solve Set"
+    bl_options = {"REGISTER", "UNDO"}
+
+    cameras: EnumProperty(name="Cameras", items=_CAMERAS, default="ALL")
+
+    def execute(self, context):
+        return _run(self, context, survey.solve_set)
+
+
+classes = (TLTC_OT_triangulate, TLTC_OT_solve_set)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)
