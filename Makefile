@@ -90,6 +90,7 @@ bench: $(VENV)/.bench-installed $(BENCH_VIEWS)/.installed
 	$(PY) -m benchmarks.bench_lines
 	$(PY) -m benchmarks.bench_match_photo
 	$(PY) -m benchmarks.bench_engine
+	$(PY) -m benchmarks.bench_bundle
 	$(BENCH_VIEWS)/bin/python -m benchmarks.bench_views
 
 ## The viewport tool in a real Blender 4.3 window (Debian 13 in a cached folder, Xvfb); screenshots in out/ui/

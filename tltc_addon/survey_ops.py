@@ -44,7 +44,33 @@ class TLTC_OT_solve_set(bpy.types.Operator):
         return _run(self, context, survey.solve_set)
 
 
-classes = (TLTC_OT_triangulate, TLTC_OT_solve_set)
+class TLTC_PT_unknown_points(bpy.types.Panel):
+    """The active object's Solve Position, its placed points with their sigma and rms, and the two solves."""
+
+    bl_label = "Unknown Points"
+    bl_idname = "TLTC_PT_unknown_points"
+    bl_parent_id = "TLTC_PT_camera"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "TTL Camera"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.active_object
+        if obj is not None and obj.type != "CAMERA":
+            layout.prop(obj.tltc, "solve_position", text=f"Solve Position of '{obj.name}'")
+            for item in obj.tltc.solved_points[:20]:
+                what = "origin" if item.vertex < 0 else f"vertex {item.vertex}"
+                layout.label(text=f"{what}: sigma {item.sigma:.3g}, rms {item.rms:.2f} px")
+            if len(obj.tltc.solved_points) > 20:
+                layout.label(text=f"... and {len(obj.tltc.solved_points) - 20} more")
+        row = layout.row(align=True)
+        row.operator("tltc.triangulate")
+        row.operator("tltc.solve_set")
+
+
+classes = (TLTC_OT_triangulate, TLTC_OT_solve_set, TLTC_PT_unknown_points)
 
 
 def register():
