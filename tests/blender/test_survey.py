@@ -192,3 +192,22 @@ def test_triangulate_mesh_vertices_in_object_space(empty_scene):
     assert tuple(mesh.data.vertices[5].co) == kept
     errors = _errors(scene, cams)
     assert np.sqrt(np.mean(errors**2)) < 1.0
+
+
+def test_the_readme_survey_example(installed, capsys):
+    """The README's two photos, three known corners and ten unknown points, run as written."""
+    import re
+    from pathlib import Path
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    section = text[text.index("## Unknown points") :]
+    code = re.search(r"```python\n(import bpy\n.*?)```", section, re.S).group(1)
+    exec(compile(code, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "Placed 10 unknown points from 2 cameras (solved with them)" in out
+    seen = [(-1.5 + 0.35 * i, 0.3 * (i % 3), 0.4 + 0.25 * (i % 4)) for i in range(10)]
+    for i, p in enumerate(seen):
+        assert np.linalg.norm(np.array(bpy.data.objects[f"Seen {i}"].location) - p) < 1e-3
+    photos = [bpy.data.objects["Photo A"], bpy.data.objects["Photo B"]]
+    assert np.sqrt(np.mean(_errors(bpy.context.scene, photos) ** 2)) < 0.01
