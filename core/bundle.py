@@ -241,14 +241,16 @@ class _Setup:
         self.obs_free_point, self.obs_free_view = pi[pi >= 0], obs.view[pi >= 0]
 
         # the parameter blocks (core.blocks), as core.views': each view's pose and own focal, the shared lens
-        own = [name for name in ("position", "rotation") if name not in locked]
-        own += ["focal"] if focal_free and not focal_shared else []
+        own = ["focal"] if focal_free and not focal_shared else []  # first: the view's columns one run (0 .. 6)
+        own += [name for name in ("position", "rotation") if name not in locked]
         lens = (["focal"] if focal_shared else []) + (["principal_point"] if pp_shared else [])
         self.own = Layout(sum((COLUMNS[name] for name in own), ()))
         lens_columns = sum((COLUMNS[name] for name in lens), ()) + tuple(coefficient_column(i) for i in coefficients)
         self.shared = Layout(lens_columns)
         self.view_cols, self.shared_cols = list(self.own.columns), list(self.shared.columns)
         self.b, self.ks = len(self.own), len(self.shared)
+        run = self.view_cols == list(range(self.view_cols[0], self.view_cols[0] + self.b)) if self.b else False
+        self.view_span = slice(self.view_cols[0], self.view_cols[0] + self.b) if run else None
         pose = np.array([name in ("position", "rotation") for name in self.own.per_unknown(
             {"focal": "focal", "position": "position", "rotation": "rotation", "principal_point": "pp",
              "distortion": "d"})], dtype=bool)  # fmt: skip
@@ -594,7 +596,8 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool) -> dict:
     # the cameras' columns, scaled (Sec. 5.2) and weighed, with the residual beside them: [J_c r]
     scale_view, scale_shared, scale_point = _scales(setup, weights)
     G = np.empty((len(h), 2, nc + 1))
-    G[:, :, :b] = np.take(J, setup.view_cols, axis=2) * scale_view
+    Jv = J[:, :, setup.view_span] if setup.view_span is not None else np.take(J, setup.view_cols, axis=2)
+    G[:, :, :b] = Jv * scale_view
     G[:, :, b:nc] = np.take(J, setup.shared_cols, axis=2) * scale_shared
     G[:, :, nc] = r
     # per view [[J_v^T J_v, J_v^T J_s, J_v^T r], ...]: one product per view over its pins
