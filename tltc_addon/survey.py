@@ -22,7 +22,7 @@ import numpy as np
 from .. import core
 from ..core import bundle as core_bundle
 from . import bridge, numbers, pins, solve_setup
-from .actions import Outcome
+from .actions import Outcome, outliers_text
 from .refusals import Refusal
 
 POORLY_PLACED = core_bundle.POORLY_PLACED  # degrees
@@ -46,6 +46,7 @@ class Survey:
     keys: list  # (object, vertex) per unknown point
     known: np.ndarray  # (k, 3) world positions of the known points
     labels: list = field(default_factory=list)
+    rows: np.ndarray = None  # (k,) each observation's pin: its index in its camera's cam.tltc.pins
 
     @property
     def n_unknown(self) -> int:
@@ -74,7 +75,7 @@ def gather(context, which: str, need_known: bool) -> Survey:
         what = "selected " if which == "SELECTED" else ""
         raise Refusal("no_cameras", f"No {what}camera has enabled pins: pin the unknown points in two cameras or more")
     depsgraph = context.evaluated_depsgraph_get()
-    cameras, intrs, view, point, targets, labels, keys, known = [], [], [], [], [], [], {}, {}
+    cameras, intrs, view, point, targets, labels, keys, known, rows = [], [], [], [], [], [], {}, {}, []
     for i, cam in enumerate(cams):
         if cam.data.type != "PERSP":
             raise Refusal("not_perspective", f"Camera '{cam.name}' is not a perspective camera: unknown points are "
@@ -108,6 +109,7 @@ def gather(context, which: str, need_known: bool) -> Survey:
                 index = known.setdefault(key, (len(known), world[j]))[0]
                 point.append(("k", index))
             view.append(i)
+            rows.append(int(pinset.rows[k]))
             targets.append(xy[k])
             labels.append(f"{pinset.label(k)} of '{cam.name}'")
     if not keys:
@@ -118,7 +120,7 @@ def gather(context, which: str, need_known: bool) -> Survey:
     known_world = np.array([w for _, w in sorted(known.values(), key=lambda t: t[0])]).reshape(-1, 3)
     order = sorted(keys.values(), key=lambda t: t[0])
     survey = Survey(cams, cameras, intrs, np.array(view), idx, np.array(targets).reshape(-1, 2),
-                    [(obj, v) for _, obj, v in order], known_world, labels)  # fmt: skip
+                    [(obj, v) for _, obj, v in order], known_world, labels, np.array(rows, int))  # fmt: skip
     if need_known and not len(known_world):
         raise Refusal(core_bundle.FREE_GAUGE, "The known pins do not fix the frame: no pin is on a known point. Pin at "
                                               "least three known points that are not on one line")  # fmt: skip
@@ -267,8 +269,10 @@ def _solve(context, which, free_cameras) -> Outcome:
         solve_focal = survey.cams[0].tltc.solve_focal
         options = dict(shared=("focal",) if len(datas) == 1 and len(survey.cams) > 1 else (),
                        lock=() if solve_focal else ("focal",))  # fmt: skip
+    settings = survey.cams[0].tltc  # the first camera's Robust and Outlier Threshold, for all
     try:
-        sol = core.solve_bundle(start, obs, survey.cameras, free_points=free, **options)
+        sol = core.solve_bundle(start, obs, survey.cameras, free_points=free, robust=settings.robust,
+                                threshold=settings.outlier_threshold, **options)  # fmt: skip
     except core.Refusal as e:
         text = str(e)
         return Outcome.error(f"{text[:1].upper()}{text[1:]}. The cameras and points are unchanged", e.code)
@@ -305,7 +309,9 @@ def _solve(context, which, free_cameras) -> Outcome:
         written.undo(context.view_layer)
         return Outcome.refused(e)
     _record(survey, sol, placed)
-    counted = placed[np.minimum(survey.point, u - 1)] | (survey.point >= u)
+    inliers = np.ones(len(errors), bool) if sol.inliers is None else sol.inliers
+    _set_pin_errors(survey, errors, inliers)
+    counted = (placed[np.minimum(survey.point, u - 1)] | (survey.point >= u)) & inliers
     rms = float(np.sqrt(np.mean(errors[counted] ** 2))) if counted.any() else 0.0
     what = "the cameras and " if free_cameras else ""
     sigma = sol.sigma[:u][placed]
@@ -317,10 +323,27 @@ def _solve(context, which, free_cameras) -> Outcome:
     if left:
         message += "; left as they were: " + "; ".join(left)
         level = "WARNING"
+    outliers = [survey.labels[j] for j in np.flatnonzero(~inliers)]
+    if outliers:
+        message += outliers_text(outliers)
+        level = "WARNING"
     if rms > 3.0:
         message = f"The pins cannot all be matched: {what}points are at the best fit. " + message
         level = "WARNING"
     return Outcome(True, message, level, "" if level == "INFO" else "left_points")
+
+
+def _set_pin_errors(survey, errors, inliers) -> None:
+    """Each chosen camera's pins' error (as written) and outlier flag; its other pins cleared."""
+    for i, cam in enumerate(survey.cams):
+        collection = cam.tltc.pins
+        n = len(collection)
+        err, outlier = np.full(n, -1.0), np.zeros(n, bool)
+        on = survey.view == i
+        err[survey.rows[on]] = errors[on]
+        outlier[survey.rows[on]] = ~inliers[on]
+        collection.foreach_set("error", np.where(np.isfinite(err), err, -1.0))
+        collection.foreach_set("is_outlier", outlier)
 
 
 def _write_cameras(survey, cameras, written) -> None:

@@ -211,3 +211,15 @@ def test_the_readme_survey_example(installed, capsys):
         assert np.linalg.norm(np.array(bpy.data.objects[f"Seen {i}"].location) - p) < 1e-3
     photos = [bpy.data.objects["Photo A"], bpy.data.objects["Photo B"]]
     assert np.sqrt(np.mean(_errors(bpy.context.scene, photos) ** 2)) < 0.01
+
+
+def test_a_wrong_pin_is_flagged_as_an_outlier(empty_scene):
+    scene, rng = empty_scene, np.random.default_rng(7)
+    cams, _, empties, truth = _scene(scene, rng)
+    pin = next(p for p in cams[2].tltc.pins if p.object == empties[3])
+    pin.target = (pin.target[0] + 30.0 / 1280, pin.target[1] - 20.0 / 720)  # 36 px off
+    assert bpy.ops.tltc.triangulate(cameras="ALL") == {"FINISHED"}
+    assert pin.is_outlier and sum(p.is_outlier for cam in cams for p in cam.tltc.pins) == 1
+    assert pin.error > 20.0
+    e = empties[3]
+    assert np.linalg.norm(np.array(e.matrix_world.translation) - truth[3]) <= 4.0 * e.tltc.solved_points[0].sigma
