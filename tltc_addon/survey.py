@@ -67,51 +67,72 @@ def chosen_cameras(context, which: str) -> list:
     return sorted(cams, key=lambda o: o.name)
 
 
-def gather(context, which: str, need_known: bool) -> Survey:
-    """The survey of the chosen cameras' pins. Raises Refusal."""
+def gather(context, which: str, need_known: bool, frames=None) -> Survey:
+    """The survey of the chosen cameras' pins: one view per camera, or with `frames` one per camera
+    and frame (the pins' targets where each frame has them: their clip tracks' markers, or their
+    keyed targets; the camera as evaluated there). Raises Refusal."""
+    from . import animation
+
     scene = context.scene
     cams = chosen_cameras(context, which)
     if not cams:
         what = "selected " if which == "SELECTED" else ""
         raise Refusal("no_cameras", f"No {what}camera has enabled pins: pin the unknown points in two cameras or more")
-    depsgraph = context.evaluated_depsgraph_get()
-    cameras, intrs, view, point, targets, labels, keys, known, rows = [], [], [], [], [], [], {}, {}, []
-    for i, cam in enumerate(cams):
-        if cam.data.type != "PERSP":
-            raise Refusal("not_perspective", f"Camera '{cam.name}' is not a perspective camera: unknown points are "
-                                             "placed from perspective cameras only")  # fmt: skip
-        intr = bridge.camera_data_to_intrinsics(solve_setup.render_of(scene, cam), bridge.CameraData.of(cam.data))
-        cameras.append(bridge.world_to_core(np.array(cam.evaluated_get(depsgraph).matrix_world), intr))
-        intrs.append(intr)
-        pinset = pins.PinSet(cam.tltc.pins, pins.enabled_rows(cam.tltc.pins))
-        groups = pinset.groups()
-        xy = pinset.targets(intr)
-        unknown = np.array([pin.object.tltc.solve_position for pin in pinset.items], bool)
-        if (~unknown).any():
-            sub = pins.PinSet(cam.tltc.pins, pinset.rows[~unknown])
-            world = pins.world_positions(depsgraph, sub, cam)
-        else:
-            world = np.zeros((0, 3))
-        del groups
-        at_known = iter(range(len(world)))
-        for k, pin in enumerate(pinset.items):
-            if unknown[k]:
-                if pin.object.type not in ("EMPTY", "MESH") or (pin.vertex >= 0 and pin.object.type != "MESH"):
-                    text = (f"{pinset.label(k)} of '{cam.name}' is on '{pin.object.name}', which is neither an empty "
-                            "nor a mesh: an unknown point is an empty or a mesh's vertex")  # fmt: skip
-                    raise Refusal("unknown_not_placeable", text)
-                key = (pin.object.name_full, int(pin.vertex) if pin.object.type == "MESH" else -1)
-                index = keys.setdefault(key, (len(keys), pin.object, key[1]))[0]
-                point.append(("u", index))
+    cameras, intrs, view, point, targets, labels, keys, known, rows, objs = [], [], [], [], [], [], {}, {}, [], []
+    for frame in frames if frames is not None else (None,):
+        if frame is not None:
+            scene.frame_set(frame)
+        depsgraph = context.evaluated_depsgraph_get()
+        for cam in cams:
+            if cam.data.type != "PERSP":
+                raise Refusal("not_perspective", f"Camera '{cam.name}' is not a perspective camera: unknown points are "
+                                                 "placed from perspective cameras only")  # fmt: skip
+            intr = bridge.camera_data_to_intrinsics(solve_setup.render_of(scene, cam), bridge.CameraData.of(cam.data))
+            i = len(cameras)
+            cameras.append(bridge.world_to_core(np.array(cam.evaluated_get(depsgraph).matrix_world), intr))
+            intrs.append(intr)
+            objs.append(cam)
+            pinset = pins.PinSet(cam.tltc.pins, pins.enabled_rows(cam.tltc.pins))
+            if frame is None:
+                xy, present = pinset.targets(intr), np.ones(len(pinset), bool)
+            else:  # the targets this frame has (a track's marker, a keyed target), at the pins' weights there
+                found, present = animation.Targets(scene, cam, pinset, animation.KEYED,
+                                                   animation._check_clip(scene, cam, pinset)).at(frame)  # fmt: skip
+                present &= animation.pin_weights(pinset, frame) > 0.0
+                xy = np.zeros((len(pinset), 2))
+                if present.any():
+                    pins.check_targets(pinset, found, np.flatnonzero(present))
+                    xy[present] = bridge.frame_to_pixels(intr, found[present])
+            unknown = np.array([pin.object is not None and pin.object.tltc.solve_position for pin in pinset.items],
+                               bool)  # fmt: skip
+            take = present & (unknown | (frame is None))
+            if (take & ~unknown).any():
+                sub = pins.PinSet(cam.tltc.pins, pinset.rows[take & ~unknown])
+                world = pins.world_positions(depsgraph, sub, cam)
             else:
-                j = next(at_known)
-                key = (pin.object.name_full, int(pin.vertex))
-                index = known.setdefault(key, (len(known), world[j]))[0]
-                point.append(("k", index))
-            view.append(i)
-            rows.append(int(pinset.rows[k]))
-            targets.append(xy[k])
-            labels.append(f"{pinset.label(k)} of '{cam.name}'")
+                world = np.zeros((0, 3))
+            at_known = iter(range(len(world)))
+            where = "" if frame is None else f" at frame {frame}"
+            for k in np.flatnonzero(take):
+                pin = pinset.items[k]
+                if unknown[k]:
+                    if pin.object.type not in ("EMPTY", "MESH") or (pin.vertex >= 0 and pin.object.type != "MESH"):
+                        text = (f"{pinset.label(k)} of '{cam.name}' is on '{pin.object.name}', which is neither an "
+                                "empty nor a mesh: an unknown point is an empty or a mesh's vertex")  # fmt: skip
+                        raise Refusal("unknown_not_placeable", text)
+                    key = (pin.object.name_full, int(pin.vertex) if pin.object.type == "MESH" else -1)
+                    index = keys.setdefault(key, (len(keys), pin.object, key[1]))[0]
+                    point.append(("u", index))
+                else:
+                    j = next(at_known)
+                    key = (pin.object.name_full, int(pin.vertex))
+                    index = known.setdefault(key, (len(known), world[j]))[0]
+                    point.append(("k", index))
+                view.append(i)
+                rows.append(int(pinset.rows[k]))
+                targets.append(xy[k])
+                labels.append(f"{pinset.label(k)} of '{cam.name}'{where}")
+    cams = objs
     if not keys:
         raise Refusal("no_unknown_points", "No pin is on an unknown point: tick Solve Position on the objects whose "
                                            "pinned points are to be placed")  # fmt: skip
@@ -127,14 +148,18 @@ def gather(context, which: str, need_known: bool) -> Survey:
     return survey
 
 
-def _unplaced_text(survey, sol, seen) -> list:
+def _unplaced_text(survey, sol, seen, frames=None) -> list:
     """A sentence for each unknown point left as it was: pinned in one camera, its rays meeting behind
     a camera, or at less than POORLY_PLACED degrees."""
     out = []
     for i in range(survey.n_unknown):
         if seen[i] < 2:
-            out.append(f"{survey.point_name(i)} is pinned in one camera only ({survey.pins_of(i)}): pin it in a "
-                       "second camera to place it")  # fmt: skip
+            if frames is None:
+                out.append(f"{survey.point_name(i)} is pinned in one camera only ({survey.pins_of(i)}): pin it in a "
+                           "second camera to place it")  # fmt: skip
+            else:
+                out.append(f"{survey.point_name(i)} has a target on one frame only ({survey.pins_of(i) or 'none'}): "
+                           "track it over more frames to place it")  # fmt: skip
         elif not sol.valid[i]:
             out.append(f"the rays of {survey.point_name(i)} meet behind a camera that sees it ({survey.pins_of(i)}): "
                        "check those pins' targets")  # fmt: skip
@@ -239,9 +264,20 @@ def _evaluated_cameras(context, survey) -> list:
     return out
 
 
-def triangulate(context, which: str = "ALL") -> Outcome:
-    """Place the unknown points the chosen cameras pin, the cameras held; the scene as it was on a refusal."""
-    return _solve(context, which, free_cameras=False)
+def triangulate(context, which: str = "ALL", frame_start=None, frame_end=None) -> Outcome:
+    """Place the unknown points the chosen cameras pin, the cameras held (at the current frame, or over
+    the frames frame_start .. frame_end of a shot: each camera on each frame one view, as its path and
+    its pins' tracks have it there); the scene as it was on a refusal."""
+    frames = None
+    if frame_start is not None or frame_end is not None:
+        scene = context.scene
+        fs = scene.frame_start if frame_start is None else int(frame_start)
+        fe = scene.frame_end if frame_end is None else int(frame_end)
+        if fe < fs:
+            return Outcome.error(f"The frame range {fs} to {fe} is empty: the last frame must not be before the first",
+                                 "empty_range")  # fmt: skip
+        frames = range(fs, fe + 1)
+    return _solve(context, which, free_cameras=False, frames=frames)
 
 
 def solve_set(context, which: str = "ALL") -> Outcome:
@@ -249,11 +285,16 @@ def solve_set(context, which: str = "ALL") -> Outcome:
     return _solve(context, which, free_cameras=True)
 
 
-def _solve(context, which, free_cameras) -> Outcome:
+def _solve(context, which, free_cameras, frames=None) -> Outcome:
+    scene = context.scene
+    now = (scene.frame_current, scene.frame_subframe)
     try:
-        survey = gather(context, which, need_known=free_cameras)
+        survey = gather(context, which, need_known=free_cameras, frames=frames)
     except Refusal as e:
         return Outcome.refused(e)
+    finally:
+        if frames is not None:
+            scene.frame_set(now[0], subframe=now[1])
     u = survey.n_unknown
     n = u + len(survey.known)
     obs = (survey.view, survey.point, survey.targets)
@@ -280,7 +321,7 @@ def _solve(context, which, free_cameras) -> Outcome:
         return Outcome.error(f"Cannot place the unknown points: {e}", "cannot_solve")
     seen = np.array([len(np.unique(survey.view[survey.point == i])) for i in range(u)])
     placed = sol.valid[:u] & (sol.angle[:u] >= POORLY_PLACED)
-    left = _unplaced_text(survey, sol, seen)
+    left = _unplaced_text(survey, sol, seen, frames)
     if not placed.any():
         return Outcome.error("No unknown point can be placed: " + "; ".join(left) + ". The scene is unchanged",
                              "no_point_placed")  # fmt: skip
@@ -294,7 +335,8 @@ def _solve(context, which, free_cameras) -> Outcome:
             _write_cameras(survey, sol.cameras, written)
         context.view_layer.update()
         context.scene.frame_set(context.scene.frame_current)  # keyed channels put back here: measured after it
-        cameras_now = _evaluated_cameras(context, survey)
+        # the cameras as Blender evaluates them (held cameras on other frames: as they were read there)
+        cameras_now = _evaluated_cameras(context, survey) if frames is None else survey.cameras
         now = _read_points(context, survey, placed)
         size = float(np.linalg.norm(np.ptp(np.vstack([sol.points[:u][placed], survey.known]), axis=0))) or 1.0
         off = np.linalg.norm(np.where(placed[:, None], now - sol.points[:u], 0.0), axis=1)
@@ -315,8 +357,10 @@ def _solve(context, which, free_cameras) -> Outcome:
     rms = float(np.sqrt(np.mean(errors[counted] ** 2))) if counted.any() else 0.0
     what = "the cameras and " if free_cameras else ""
     sigma = sol.sigma[:u][placed]
+    views = (f"{len({c.name_full for c in survey.cams})} camera(s) over {len(frames)} frames" if frames is not None
+             else f"{len(survey.cams)} cameras")  # fmt: skip
     message = (f"Placed {int(placed.sum())} unknown point{'s' * (int(placed.sum()) != 1)} from "
-               f"{len(survey.cams)} cameras{' (solved with them)' if free_cameras else ''}: rms "
+               f"{views}{' (solved with them)' if free_cameras else ''}: rms "
                f"{numbers.pixels(rms)} as written, sigma up to {numbers.plain(float(sigma.max()))} "
                "scene units")  # fmt: skip
     level = "INFO"
@@ -334,14 +378,16 @@ def _solve(context, which, free_cameras) -> Outcome:
 
 
 def _set_pin_errors(survey, errors, inliers) -> None:
-    """Each chosen camera's pins' error (as written) and outlier flag; its other pins cleared."""
-    for i, cam in enumerate(survey.cams):
+    """Each chosen camera's pins' error as written (the rms over the frames, when views are frames)
+    and outlier flag (an outlier on some frame); its other pins cleared."""
+    for cam in {c.name_full: c for c in survey.cams}.values():
         collection = cam.tltc.pins
         n = len(collection)
-        err, outlier = np.full(n, -1.0), np.zeros(n, bool)
-        on = survey.view == i
-        err[survey.rows[on]] = errors[on]
-        outlier[survey.rows[on]] = ~inliers[on]
+        on = np.array([c == cam for c in survey.cams])[survey.view]
+        count = np.bincount(survey.rows[on], minlength=n)
+        err2 = np.bincount(survey.rows[on], errors[on] ** 2, minlength=n)
+        err = np.where(count > 0, np.sqrt(err2 / np.maximum(count, 1)), -1.0)
+        outlier = np.bincount(survey.rows[on], ~inliers[on], minlength=n) > 0
         collection.foreach_set("error", np.where(np.isfinite(err), err, -1.0))
         collection.foreach_set("is_outlier", outlier)
 

@@ -2,18 +2,18 @@
 one undo step; they translate survey's outcomes into reports."""
 
 import bpy
-from bpy.props import EnumProperty
+from bpy.props import EnumProperty, IntProperty
 
 from . import reports, survey
 
 _CAMERAS = [("ALL", "All", "Every camera with pins"), ("SELECTED", "Selected", "The selected cameras with pins")]
 
 
-def _run(op, context, solve):
+def _run(op, context, solve, **options):
     if context.mode != "OBJECT":
         op.report({"ERROR"}, "Leave Edit Mode first: unknown points are written in Object Mode")
         return {"CANCELLED"}
-    outcome = solve(context, op.cameras)
+    outcome = solve(context, op.cameras, **options)
     reports.report(op, outcome.level, outcome.message)
     return {"FINISHED"} if outcome.ok else {"CANCELLED"}
 
@@ -26,9 +26,19 @@ class TLTC_OT_triangulate(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     cameras: EnumProperty(name="Cameras", items=_CAMERAS, default="ALL")
+    frame_start: IntProperty(name="Start", options={"SKIP_SAVE"}, description="With End: place the points from "
+                             "the cameras over these frames of the shot (their solved paths, the pins' tracks)")
+    frame_end: IntProperty(name="End", description="The last frame of the range (with Start)", options={"SKIP_SAVE"})
 
     def execute(self, context):
-        return _run(self, context, survey.triangulate)
+        ranged = self.properties.is_property_set("frame_start") or self.properties.is_property_set("frame_end")
+        frames = {}
+        if ranged:
+            scene = context.scene
+            frames = dict(frame_start=self.frame_start if self.properties.is_property_set("frame_start") else
+                          scene.frame_start, frame_end=self.frame_end if self.properties.is_property_set("frame_end")
+                          else scene.frame_end)  # fmt: skip
+        return _run(self, context, survey.triangulate, **frames)
 
 
 class TLTC_OT_solve_set(bpy.types.Operator):

@@ -223,3 +223,36 @@ def test_a_wrong_pin_is_flagged_as_an_outlier(empty_scene):
     assert pin.error > 20.0
     e = empties[3]
     assert np.linalg.norm(np.array(e.matrix_world.translation) - truth[3]) <= 4.0 * e.tltc.solved_points[0].sigma
+
+
+def test_triangulate_over_the_frames_of_a_shot(empty_scene):
+    """One camera on a solved (keyed) path over 12 frames, an empty's pin following it on the image
+    (keyed targets: what a clip track gives): Triangulate over the frames places it, the camera held."""
+    scene, rng = empty_scene, np.random.default_rng(8)
+    cam = add_camera("Shot", lens=35.0)
+    truth = np.array([0.4, 0.8, 0.6])
+    e = bpy.data.objects.new("Lamp", None)
+    scene.collection.objects.link(e)
+    e.location = tuple(truth)
+    e.tltc.solve_position = True
+    pin = cam.tltc.pins.add()
+    pin.name, pin.object, pin.vertex = "Lamp", e, -1
+    bpy.context.view_layer.update()
+    for f in range(1, 13):
+        scene.frame_set(f)
+        aim(cam, (8.0 - 0.6 * f, -8.0, 2.0 + 0.1 * f))
+        cam.keyframe_insert("location", frame=f)
+        cam.keyframe_insert("rotation_euler", frame=f)
+        bpy.context.view_layer.update()
+        pin.target = tuple(np.array(bpy_extras_view(scene, cam, truth)) + rng.normal(0.0, 0.5, 2) / (1280, 720))
+        pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    e.location = (0.0, 0.0, 0.0)
+    path = [tuple(np.array(cam.matrix_world).ravel())]
+    assert bpy.ops.tltc.triangulate(cameras="ALL", frame_start=1, frame_end=12) == {"FINISHED"}
+    assert scene.frame_current == 1 and [tuple(np.array(cam.matrix_world).ravel())] == path
+    item = e.tltc.solved_points[0]
+    assert np.linalg.norm(np.array(e.matrix_world.translation) - truth) <= 4.0 * item.sigma
+    assert 0.0 < item.rms < 2.0
+    with pytest.raises(RuntimeError, match="one frame only"):
+        bpy.ops.tltc.triangulate(cameras="ALL", frame_start=3, frame_end=3)
