@@ -420,3 +420,55 @@ def test_per_view_aspects_and_a_shared_focal_exact():
         assert sol.converged
         assert np.abs(sol.points - P).max() < 1e-7
         assert max(abs(a.focal - b.focal) / b.focal for a, b in zip(sol.cameras, cams, strict=True)) < 1e-8
+
+
+def test_a_shared_lens_distortion_solved_with_the_points():
+    """Exact targets through a lens with k1: the shared focal and k1 solved with the poses and the free
+    points land on the truth."""
+    from core.distortion import Distortion
+
+    rng = np.random.default_rng(12)
+    cams, P, (view, point, _) = ring_scene(rng, 40, 3, 0.0)
+    lens = Distortion("POLYNOMIAL", (-0.08, 0.0, 0.0))
+    cams = [c.replace(focal=cams[0].focal, distortion=lens) for c in cams]
+    targets = np.concatenate([c.project(P) for c in cams])
+    free = np.ones(len(P), bool)
+    free[::4] = False
+    starts = [c.replace(focal=c.focal * 1.02, distortion=Distortion("POLYNOMIAL", (0.0, 0.0, 0.0)),
+                        position=tuple(np.asarray(c.position) + 0.05)) for c in cams]  # fmt: skip
+    X, valid = core.triangulate(starts, (view, point, targets))
+    assert valid.all()
+    sol = core.solve_bundle(np.where(free[:, None], X, P), (view, point, targets), starts, free_points=free,
+                            shared=("focal", "distortion"), solve_distortion=("k1",))  # fmt: skip
+    assert sol.converged, sol.message
+    assert abs(sol.cameras[0].distortion.coefficients[0] + 0.08) < 1e-8
+    assert np.abs(sol.points - P).max() < 1e-7 and sol.cost < 1e-12
+
+
+def test_bad_input_refused():
+    rng = np.random.default_rng(13)
+    cams, P, (view, point, targets) = ring_scene(rng, 10, 3, 0.0)
+    free = np.ones(len(P), bool)
+    free[:3] = False
+    with pytest.raises(ValueError, match="observed twice in one view"):
+        core.solve_bundle(P, (np.r_[view, 0], np.r_[point, 0], np.r_[targets, targets[:1]]), cams, free_points=free)
+    with pytest.raises(ValueError, match="views outside"):
+        core.solve_bundle(P, (view + 1, point, targets), cams, free_points=free)
+    with pytest.raises(ValueError, match="free_points must be"):
+        core.solve_bundle(P, (view, point, targets), cams, free_points=free[:-1])
+    with pytest.raises(ValueError, match="weights must be"):
+        core.solve_bundle(P, (view, point, targets), cams, free_points=free, weights=-np.ones(len(view)))
+    with pytest.raises(ValueError, match="lock_views takes"):
+        core.solve_bundle(P, (view, point, targets), cams, free_points=free, lock_views=(7,))
+    bad = targets.copy()
+    bad[0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        core.triangulate(cams, (view, point, bad))
+    # weights: a pin at weight 0 does not count (here one that is far off)
+    far = targets.copy()
+    far[5] += 50.0
+    w = np.ones(len(view))
+    w[5] = 0.0
+    sol = core.solve_bundle(P, (view, point, far), cams, free_points=free, weights=w, shared=())
+    assert sol.converged and np.abs(sol.points - P).max() < 1e-7
+    assert np.hypot(*sol.residuals[5]) == pytest.approx(50.0 * math.sqrt(2), abs=1e-4)
