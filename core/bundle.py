@@ -40,7 +40,7 @@ from .reclassify import reclassify
 from .triangulation import CONDITION, Observations, largest_eigenvalue3, observations_of, ray_angles
 from .triangulation import inverse3 as inverse3_checked
 from .uncertainty import misfit_scale, small_sample
-from .views import SHARED, _step
+from .views import SHARED, moved
 
 FREE_GAUGE = "free_gauge"
 POINT_UNSEEN = "point_unseen"
@@ -646,7 +646,7 @@ def _iterate(setup: _Setup, x, weights) -> dict:
         dp = s[: 3 * m].reshape(m, 3) * setup.inv_point[:, None]
         yv = np.zeros(F * b)
         yv[setup.view_free] = s[3 * m : 3 * m + setup.nv]
-        new = _step(setup, x, yv.reshape(F, b), s[3 * m + setup.nv :])
+        new = moved(setup, x, yv.reshape(F, b), s[3 * m + setup.nv :])
         if new is None or not np.isfinite(dp).all():
             return None
         new["P"][setup.free] += dp

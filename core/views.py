@@ -434,7 +434,7 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     return out
 
 
-def _step(setup: _Setup, x, y_view, y_shared):
+def moved(setup: _Setup, x, y_view, y_shared):
     """x moved by the scaled step (y_view (F, b), y_shared (k,)): position added, rotation turned
     by exp(omega / 2) (Sec. 4.1), focal, principal point and coefficients added; None when the
     step leaves the finite, positive-focal domain."""
@@ -477,7 +477,7 @@ def _iterate(setup: _Setup, x, weights) -> dict:
         return Trial(ev["cost"], ev["behind"], system, ev)
 
     def step(x, s, linear):
-        new = _step(setup, x, s[: F * b].reshape(F, b), s[F * b :])
+        new = moved(setup, x, s[: F * b].reshape(F, b), s[F * b :])
         return None if new is None else (new, evaluate(new, linear))
 
     def reaim(x, trial):

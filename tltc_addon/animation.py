@@ -242,7 +242,7 @@ class Tally:
         return f"; {n} frame{'s' * (n > 1)} kept the previous camera: " + "; ".join(parts)
 
 
-def _check_clip(scene, cam, pinset):
+def check_clip(scene, cam, pinset):
     """The clip whose tracks pins follow (the camera's Clip, else the scene's active clip), when
     some do (Refusal when it or a track is missing)."""
     tracked = [k for k, p in enumerate(pinset.items) if p.track]
@@ -338,7 +338,7 @@ class AnimationRun:
         self.saved, self.view_layer = saved, plan.view_layer
         self.expected = []  # verify.Expected of every frame solved, checked once keyed
         try:
-            clip = _check_clip(scene, cam, self.setup.pins)
+            clip = check_clip(scene, cam, self.setup.pins)
             self.targets = Targets(scene, cam, self.setup.pins, mode, clip)
             if mode == KEYED and self.targets.untracked:  # as a single solve at the first frame would
                 pins.check_targets(self.setup.pins, self.targets.keyed(), self.targets.untracked)

@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import core
 from ..core import bundle as core_bundle
-from . import bridge, numbers, pins, solve_setup
+from . import animation, bridge, channels, numbers, pins, plate, refusals, solve_setup, verify
 from .actions import Outcome, outliers_text
 from .refusals import Refusal
 
@@ -71,8 +71,6 @@ def gather(context, which: str, need_known: bool, frames=None) -> Survey:
     """The survey of the chosen cameras' pins: one view per camera, or with `frames` one per camera
     and frame (the pins' targets where each frame has them: their clip tracks' markers, or their
     keyed targets; the camera as evaluated there). Raises Refusal."""
-    from . import animation
-
     scene = context.scene
     cams = chosen_cameras(context, which)
     if not cams:
@@ -87,6 +85,7 @@ def gather(context, which: str, need_known: bool, frames=None) -> Survey:
             if cam.data.type != "PERSP":
                 raise Refusal("not_perspective", f"Camera '{cam.name}' is not a perspective camera: unknown points are "
                                                  "placed from perspective cameras only")  # fmt: skip
+            _check_pinhole(scene, cam)
             intr = bridge.camera_data_to_intrinsics(solve_setup.render_of(scene, cam), bridge.CameraData.of(cam.data))
             i = len(cameras)
             cameras.append(bridge.world_to_core(np.array(cam.evaluated_get(depsgraph).matrix_world), intr))
@@ -97,7 +96,7 @@ def gather(context, which: str, need_known: bool, frames=None) -> Survey:
                 xy, present = pinset.targets(intr), np.ones(len(pinset), bool)
             else:  # the targets this frame has (a track's marker, a keyed target), at the pins' weights there
                 found, present = animation.Targets(scene, cam, pinset, animation.KEYED,
-                                                   animation._check_clip(scene, cam, pinset)).at(frame)  # fmt: skip
+                                                   animation.check_clip(scene, cam, pinset)).at(frame)  # fmt: skip
                 present &= animation.pin_weights(pinset, frame) > 0.0
                 xy = np.zeros((len(pinset), 2))
                 if present.any():
@@ -280,6 +279,35 @@ def triangulate(context, which: str = "ALL", frame_start=None, frame_end=None) -
     return _solve(context, which, free_cameras=False, frames=frames)
 
 
+def _check_pinhole(scene, cam) -> None:
+    """Unknown points are placed through pinhole cameras: a camera whose Clip has a lens that bends
+    its rays is refused (its targets are where that lens puts them)."""
+    clip = cam.tltc.clip
+    if plate.readable(clip) and any(v != 0.0 for v in plate.coefficients(clip).values()):
+        raise Refusal(
+            "distorted_lens",
+            f"Camera '{cam.name}' sees through the lens of its Clip '{clip.name}', which has distortion: unknown "
+            "points are placed through pinhole cameras only. Clear the camera's Clip, or set the clip's distortion to "
+            "zero (Movie Clip Editor > Track > Camera > Lens)",
+        )
+
+
+def _check_writable(cams) -> None:
+    """Solve Set writes each camera's pose and focal length without keys: refused where Blender would
+    put something else back (keys, drivers, constraints, locked channels, linked data)."""
+    for cam in cams:
+        solved = channels.Solved(focal=cam.tltc.solve_focal, location=True, rotation=True, shift=False)
+        refusals.check_camera(cam, solved)
+        refusals.check_writable(cam, solved, channels.is_constrained(cam))
+        keyed = verify.animated(cam, channels.solved_paths(cam, solved))
+        if keyed:
+            raise Refusal(
+                "camera_animated",
+                f"Camera '{cam.name}' has keyed {', '.join(keyed)}: Solve Set writes each camera's pose without keys, "
+                "which its keys would put back. Solve its animation instead, or remove its keys",
+            )
+
+
 def solve_set(context, which: str = "ALL") -> Outcome:
     """Solve the chosen cameras and the unknown points they pin as one problem."""
     return _solve(context, which, free_cameras=True)
@@ -290,6 +318,8 @@ def _solve(context, which, free_cameras, frames=None) -> Outcome:
     now = (scene.frame_current, scene.frame_subframe)
     try:
         survey = gather(context, which, need_known=free_cameras, frames=frames)
+        if free_cameras:
+            _check_writable(survey.cams)
     except Refusal as e:
         return Outcome.refused(e)
     finally:

@@ -256,3 +256,45 @@ def test_triangulate_over_the_frames_of_a_shot(empty_scene):
     assert 0.0 < item.rms < 2.0
     with pytest.raises(RuntimeError, match="one frame only"):
         bpy.ops.tltc.triangulate(cameras="ALL", frame_start=3, frame_end=3)
+
+
+def test_a_keyed_camera_or_a_distorted_clip_is_refused_before_anything_moves(empty_scene, tmp_path):
+    scene, rng = empty_scene, np.random.default_rng(4)
+    cams, known, empties, truth = _scene(scene, rng, n_unknown=3)
+    objs = cams + empties
+    cams[1].keyframe_insert("location", frame=1)  # Solve Set writes no keys: the key would put it back
+    before = _state(objs)
+    with pytest.raises(RuntimeError, match="Camera 'Cam1' has keyed location: Solve Set writes"):
+        bpy.ops.tltc.solve_set(cameras="ALL")
+    assert _state(objs) == before
+    cams[1].animation_data_clear()
+    clip = bpy.data.movieclips.load(_one_frame_clip(tmp_path))
+    clip.tracking.camera.k1 = -0.05
+    cams[2].tltc.clip = clip
+    before = _state(objs)
+    for op in (bpy.ops.tltc.solve_set, bpy.ops.tltc.triangulate):
+        with pytest.raises(RuntimeError, match="Camera 'Cam2' sees through the lens of its Clip"):
+            op(cameras="ALL")
+        assert _state(objs) == before
+
+
+def _one_frame_clip(tmp_path):
+    image = bpy.data.images.new("plate", 64, 36)
+    path = str(tmp_path / "plate.png")
+    image.filepath_raw, image.file_format = path, "PNG"
+    image.save()
+    return path
+
+
+def test_each_operator_is_one_undo_step(empty_scene):
+    scene, rng = empty_scene, np.random.default_rng(5)
+    cams, known, empties, truth = _scene(scene, rng, n_unknown=3)
+    names = [o.name for o in cams + empties]
+    before = _state(cams + empties)
+    for op in (bpy.ops.tltc.triangulate, bpy.ops.tltc.solve_set):
+        bpy.ops.ed.undo_push(message="before")
+        assert op(cameras="ALL") == {"FINISHED"}
+        assert _state([bpy.data.objects[n] for n in names]) != before
+        bpy.ops.ed.undo_push(message="after")
+        bpy.ops.ed.undo()
+        assert _state([bpy.data.objects[n] for n in names]) == before
