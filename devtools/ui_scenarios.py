@@ -1629,6 +1629,51 @@ def long_report_scenario():
     screenshot("24_long_report.png")
 
 
+def survey_scenario():
+    """Unknown points (issue 22): six empties pinned in the scene camera and a second one, the cube's
+    corners known; Triangulate in the window puts each empty where the pins say, and the overlay draws
+    the empties' pins like pins, in the camera view."""
+    yield from fresh(tool=False)
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    other = bpy.data.objects.new("Camera.Side", bpy.data.cameras.new("Camera.Side"))
+    scene.collection.objects.link(other)
+    other.data.lens = 35.0
+    _aim(other, (-7.0, -6.0, 3.5), (0.0, 0.0, 0.3))
+    truth = [(1.6, -1.4, 1.8), (-1.5, 1.2, 1.6), (1.8, 1.5, -0.4), (-1.2, -1.7, 0.9), (0.2, 0.1, 2.3), (2.2, 0.0, 0.6)]
+    empties = []
+    for i, p in enumerate(truth):
+        e = bpy.data.objects.new(f"Lamp{i}", None)
+        scene.collection.objects.link(e)
+        e.empty_display_type, e.empty_display_size = "SPHERE", 0.15
+        e.location = p
+        e.tltc.solve_position = True
+        empties.append(e)
+    bpy.context.view_layer.update()
+    for c in (cam, other):
+        add_pins(c, cube, range(8))
+        for e in empties:
+            pin = c.tltc.pins.add()
+            pin.name, pin.object, pin.vertex = e.name, e, -1
+            v = world_to_camera_view(scene, c, e.matrix_world.translation)
+            pin.target = (v.x, v.y)
+    for e in empties:  # where nobody measured them
+        e.location = (0.0, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.undo_push(message="Unknown points set-up")
+        result = bpy.ops.tltc.triangulate(cameras="ALL")
+    yield 0.8
+    off = max((e.matrix_world.translation - Vector(p)).length for e, p in zip(empties, truth, strict=False))
+    check("Triangulate in the window places every unknown point", result == {"FINISHED"} and off < 1e-3,
+          f"{result}, worst {off:.2e} scene units from the truth")  # fmt: skip
+    dots = [window_xy(region, region_of_world(region, area.spaces.active.region_3d, e.matrix_world.translation))
+            for e in empties]  # fmt: skip
+    green = pixels_near(screenshot("22_unknown_points.png"), dots, 8, greenish)
+    check("the unknown points' pins are drawn in the camera view", min(green) >= 5, f"green pixels {green}")
+
+
 GROUPS = {
     "drag": drag_scenario,
     "panel": panel_screenshot,
@@ -1652,6 +1697,7 @@ GROUPS = {
     "silhouette": silhouette_scenario,
     "words": words_scenario,
     "long_report": long_report_scenario,
+    "survey": survey_scenario,
 }
 
 

@@ -4,8 +4,9 @@ one undo step; they translate survey's outcomes into reports."""
 import bpy
 from bpy.props import EnumProperty, IntProperty
 
-from . import reports, survey
+from . import numbers, reports, survey
 
+MAX_LISTED = 20  # points the panel lists
 _CAMERAS = [("ALL", "All", "Every camera with pins"), ("SELECTED", "Selected", "The selected cameras with pins")]
 
 
@@ -70,11 +71,23 @@ class TLTC_PT_unknown_points(bpy.types.Panel):
         obj = context.active_object
         if obj is not None and obj.type != "CAMERA":
             layout.prop(obj.tltc, "solve_position", text=f"Solve Position of '{obj.name}'")
-            for item in obj.tltc.solved_points[:20]:
+        unknown = [o for o in context.scene.objects if o.type != "CAMERA" and o.tltc.solve_position]
+        shown = 0
+        for o in unknown:
+            col = layout.column(align=True)
+            col.label(text=o.name, icon="EMPTY_DATA" if o.type == "EMPTY" else "MESH_DATA")
+            if not o.tltc.solved_points:
+                col.label(text="not placed yet", icon="BLANK1")
+            for item in o.tltc.solved_points:
+                if shown == MAX_LISTED:
+                    break
                 what = "origin" if item.vertex < 0 else f"vertex {item.vertex}"
-                layout.label(text=f"{what}: sigma {item.sigma:.3g}, rms {item.rms:.2f} px")
-            if len(obj.tltc.solved_points) > 20:
-                layout.label(text=f"... and {len(obj.tltc.solved_points) - 20} more")
+                col.label(text=f"{what}: sigma {numbers.plain(item.sigma)}, rms {numbers.pixels(item.rms)}",
+                          icon="BLANK1")  # fmt: skip
+                shown += 1
+        more = sum(len(o.tltc.solved_points) for o in unknown) - shown
+        if more > 0:
+            layout.label(text=f"... and {more} more")
         row = layout.row(align=True)
         row.operator("tltc.triangulate")
         row.operator("tltc.solve_set")
