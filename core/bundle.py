@@ -47,6 +47,9 @@ POINT_UNSEEN = "point_unseen"
 POINT_POORLY_PLACED = "point_poorly_placed"
 NOT_CONVERGED = "not_converged"
 BEHIND_CAMERA = "behind_camera"
+# Known points whose spread across their line is under this fraction of their extent fix no rotation about
+# it that a solve can find (Triggs et al. Sec. 9: the gauge): refused as on one line.
+NEARLY_ON_A_LINE = 1e-3
 POORLY_PLACED = 2.0  # degrees: a point whose rays meet at less than this is poorly placed (issue 22)
 
 
@@ -297,13 +300,14 @@ class _Setup:
         held_C = np.array([c.position for c, h in zip(self.cameras, self.held_views, strict=True) if h]).reshape(-1, 3)
         if len(K) >= 3:
             s = np.linalg.svd(K - K.mean(axis=0), compute_uv=False)
-            if s[1] > 1e-6 * max(s[0], 1e-300):
+            if s[1] > NEARLY_ON_A_LINE * max(s[0], 1e-300):
                 return
         if len(held_C) >= 2 and np.ptp(held_C, axis=0).max() > 0.0:
             return
         if len(held_C) >= 1 and len(K) and np.linalg.norm(K - held_C[0], axis=1).max() > 1e-9 * max(extent, 1.0):
             return
-        raise Refusal(FREE_GAUGE, f"the known points do not fix the frame: {len(K)} known point(s) are seen, "
+        lined = " (those seen lie on one line, or within 0.1% of it)" if len(K) >= 3 else ""
+        raise Refusal(FREE_GAUGE, f"the known points do not fix the frame: {len(K)} known point(s) are seen{lined}; "
                                   "pin at least three known points that are not on one line")  # fmt: skip
 
     def start(self) -> dict:

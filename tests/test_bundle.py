@@ -342,11 +342,11 @@ def test_no_free_points_is_solve_views():
 def test_free_gauge_refused_with_a_code():
     rng = np.random.default_rng(6)
     cams, P, obs = ring_scene(rng, 20, 3, 0.0)
-    for known in ([], [0, 1], [0, 1, 2]):
+    for known, off in (([], 0.0), ([0, 1], 0.0), ([0, 1, 2], 0.0), ([0, 1, 2], 2.5e-4)):
         free = np.ones(len(P), bool)
         Q = P.copy()
-        if len(known) == 3:  # three known points on one line
-            Q[2] = 0.5 * (Q[0] + Q[1])
+        if len(known) == 3:  # three known points on one line, or within 0.025% of its length of it
+            Q[2] = 0.5 * (Q[0] + Q[1]) + off * np.linalg.norm(Q[1] - Q[0]) * np.array([0.0, 0.0, 1.0])
         free[known] = False
         view, point, targets = obs
         targets = np.concatenate([c.project(Q) for c in cams])

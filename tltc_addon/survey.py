@@ -147,7 +147,7 @@ def gather(context, which: str, need_known: bool, frames=None) -> Survey:
     return survey
 
 
-def _unplaced_text(survey, sol, seen, frames=None) -> list:
+def _unplaced_text(survey, sol, seen, frames=None, unplaceable=None) -> list:
     """A sentence for each unknown point left as it was: pinned in one camera, its rays meeting behind
     a camera, or at less than POORLY_PLACED degrees."""
     out = []
@@ -155,11 +155,12 @@ def _unplaced_text(survey, sol, seen, frames=None) -> list:
         if seen[i] < 2:
             if frames is None:
                 out.append(f"{survey.point_name(i)} is pinned in one camera only ({survey.pins_of(i)}): pin it in a "
-                           "second camera to place it")  # fmt: skip
+                           "second camera to place it, or, for a camera whose pins follow tracks, Triangulate over "
+                           "the frames of its shot (Start and End)")  # fmt: skip
             else:
                 out.append(f"{survey.point_name(i)} has a target on one frame only ({survey.pins_of(i) or 'none'}): "
                            "track it over more frames to place it")  # fmt: skip
-        elif not sol.valid[i]:
+        elif not sol.valid[i] or (unplaceable is not None and unplaceable[i]):
             out.append(f"the rays of {survey.point_name(i)} meet behind a camera that sees it ({survey.pins_of(i)}): "
                        "check those pins' targets")  # fmt: skip
         elif sol.angle[i] < POORLY_PLACED:
@@ -170,14 +171,15 @@ def _unplaced_text(survey, sol, seen, frames=None) -> list:
 
 
 class _Written:
-    """What a write changed, to put it back: empties' world matrices, meshes' vertex positions, cameras'
-    world matrices and lenses."""
+    """What a write changed, to put it back bit for bit: objects' location, rotation and scale
+    channels, meshes' vertex positions, cameras' lenses."""
 
     def __init__(self):
-        self.matrices, self.vertices, self.lenses = {}, {}, {}
+        self.channels, self.vertices, self.lenses = {}, {}, {}
 
-    def matrix(self, obj):
-        self.matrices.setdefault(obj.name_full, (obj, obj.matrix_world.copy()))
+    def transform(self, obj):
+        paths = ("location", channels.rotation_path(obj), "scale")
+        self.channels.setdefault(obj.name_full, (obj, {p: tuple(getattr(obj, p)) for p in paths}))
 
     def vertex(self, obj, v):
         self.vertices.setdefault((obj.name_full, v), (obj, v, tuple(obj.data.vertices[v].co)))
@@ -186,8 +188,9 @@ class _Written:
         self.lenses.setdefault(data.name_full, (data, data.lens))
 
     def undo(self, view_layer):
-        for obj, m in self.matrices.values():
-            obj.matrix_world = m
+        for obj, values in self.channels.values():
+            for path, value in values.items():
+                setattr(obj, path, value)
         for obj, v, co in self.vertices.values():
             obj.data.vertices[v].co = co
             obj.data.update()
@@ -197,20 +200,20 @@ class _Written:
 
 
 def _write_points(survey, points, placed, written) -> None:
-    """Each placed unknown point into the scene: an empty's world location, a mesh vertex in object space."""
+    """Each placed unknown point into the scene: an empty's location channel (through its parent and
+    delta location, its rotation and scale untouched), a mesh vertex in object space."""
     from mathutils import Matrix, Vector
 
     for i in np.flatnonzero(placed):
         obj, v = survey.keys[i]
-        P = Vector(tuple(float(c) for c in points[i]))
         if v < 0:
-            written.matrix(obj)
-            m = obj.matrix_world.copy()
-            m.translation = P
-            obj.matrix_world = m
+            written.transform(obj)
+            space = channels.parent_space(obj)  # world = space @ T(location + delta) @ ...
+            local = np.linalg.solve(space[:3, :3], np.asarray(points[i], dtype=float) - space[:3, 3])
+            obj.location = tuple(float(c) for c in local - np.asarray(obj.delta_location, dtype=float))
         else:
             written.vertex(obj, v)
-            obj.data.vertices[v].co = Matrix(obj.matrix_world).inverted() @ P
+            obj.data.vertices[v].co = Matrix(obj.matrix_world).inverted() @ Vector(tuple(float(c) for c in points[i]))
     for obj in {survey.keys[i][0] for i in np.flatnonzero(placed) if survey.keys[i][1] >= 0}:
         obj.data.update()
 
@@ -328,9 +331,14 @@ def _solve(context, which, free_cameras, frames=None) -> Outcome:
     u = survey.n_unknown
     n = u + len(survey.known)
     obs = (survey.view, survey.point, survey.targets)
-    X, _ = core.triangulate(survey.cameras, obs, n)
+    X, valid = core.triangulate(survey.cameras, obs, n)
     start = np.vstack([X[:u], survey.known])
     free = np.arange(n) < u
+    # An unknown point the linear solve cannot place (behind a camera, one centre, parallel rays)
+    # takes no part: its row is zeros, which the iteration would take for a start.
+    seen = np.array([len(np.unique(survey.view[survey.point == i])) for i in range(u)])
+    unplaceable = ~valid[:u] & (seen >= 2)
+    weights = np.where(np.concatenate([unplaceable, np.zeros(n - u, bool)])[survey.point], 0.0, 1.0)
     options = dict(lock=HELD)
     if free_cameras:
         datas = {c.data.name_full for c in survey.cams}
@@ -343,15 +351,14 @@ def _solve(context, which, free_cameras, frames=None) -> Outcome:
     settings = survey.cams[0].tltc  # the first camera's Robust and Outlier Threshold, for all
     try:
         sol = core.solve_bundle(start, obs, survey.cameras, free_points=free, robust=settings.robust,
-                                threshold=settings.outlier_threshold, **options)  # fmt: skip
+                                threshold=settings.outlier_threshold, weights=weights, **options)  # fmt: skip
     except core.Refusal as e:
         text = str(e)
         return Outcome.error(f"{text[:1].upper()}{text[1:]}. The cameras and points are unchanged", e.code)
     except ValueError as e:
         return Outcome.error(f"Cannot place the unknown points: {e}", "cannot_solve")
-    seen = np.array([len(np.unique(survey.view[survey.point == i])) for i in range(u)])
-    placed = sol.valid[:u] & (sol.angle[:u] >= POORLY_PLACED)
-    left = _unplaced_text(survey, sol, seen, frames)
+    placed = sol.valid[:u] & ~unplaceable & (seen >= 2) & (sol.angle[:u] >= POORLY_PLACED)
+    left = _unplaced_text(survey, sol, seen, frames, unplaceable)
     if not placed.any():
         return Outcome.error("No unknown point can be placed: " + "; ".join(left) + ". The scene is unchanged",
                              "no_point_placed")  # fmt: skip
@@ -381,18 +388,21 @@ def _solve(context, which, free_cameras, frames=None) -> Outcome:
         written.undo(context.view_layer)
         return Outcome.refused(e)
     _record(survey, sol, placed)
-    inliers = np.ones(len(errors), bool) if sol.inliers is None else sol.inliers
+    inliers = np.ones(len(errors), bool) if sol.inliers is None else sol.inliers.copy()
+    inliers |= (survey.point < u) & ~placed[np.minimum(survey.point, u - 1)]  # not used, so not an outlier
     _set_pin_errors(survey, errors, inliers)
     counted = (placed[np.minimum(survey.point, u - 1)] | (survey.point >= u)) & inliers
     rms = float(np.sqrt(np.mean(errors[counted] ** 2))) if counted.any() else 0.0
     what = "the cameras and " if free_cameras else ""
     sigma = sol.sigma[:u][placed]
-    views = (f"{len({c.name_full for c in survey.cams})} camera(s) over {len(frames)} frames" if frames is not None
-             else f"{len(survey.cams)} cameras")  # fmt: skip
-    message = (f"Placed {int(placed.sum())} unknown point{'s' * (int(placed.sum()) != 1)} from "
-               f"{views}{' (solved with them)' if free_cameras else ''}: rms "
-               f"{numbers.pixels(rms)} as written, sigma up to {numbers.plain(float(sigma.max()))} "
-               "scene units")  # fmt: skip
+    n_cams = len({c.name_full for c in survey.cams}) if frames is not None else len(survey.cams)
+    views = f"{n_cams} camera{'s' * (n_cams != 1)}" + (f" over {len(frames)} frames" if frames is not None else "")
+    top = float(sigma.max())
+    spread = ("sigma unknown" if not math.isfinite(top) else "sigma under 0.001 scene units" if top < 0.001
+              else f"sigma up to {numbers.plain(top)} scene units")  # fmt: skip
+    placed_n = int(placed.sum())
+    message = (f"Placed {placed_n} unknown point{'s' * (placed_n != 1)} from {views}"
+               f"{' (solved with them)' if free_cameras else ''}: rms {numbers.pixels(rms)} as written, {spread}")
     level = "INFO"
     if left:
         message += "; left as they were: " + "; ".join(left)
@@ -423,12 +433,12 @@ def _set_pin_errors(survey, errors, inliers) -> None:
 
 
 def _write_cameras(survey, cameras, written) -> None:
-    """Each solved camera's pose (its world scale kept) and focal length (into its camera data)."""
-    from mathutils import Matrix
-
+    """Each solved camera's pose (its location and rotation channels, through its parent, continuous
+    with their values) and focal length (into its camera data)."""
     for cam, c, intr in zip(survey.cams, cameras, survey.intrs, strict=True):
-        written.matrix(cam)
-        scale = np.array(cam.matrix_world.to_scale())
-        cam.matrix_world = Matrix(bridge.core_to_world(c, scale).tolist())
+        written.transform(cam)
+        values = channels.values(cam, c, channels.parent_space(cam))
+        for path, value in values.items():
+            setattr(cam, path, value)
         written.lens(cam.data)
         cam.data.lens = intr.focal_to_lens(c.focal)

@@ -2,6 +2,8 @@
 0.5 px noise; every result checked with Blender's own projection after frame_set (the pins' errors
 measured from the cameras and points as written), and the refusals leave the scene as it was."""
 
+import importlib
+
 import bpy
 import numpy as np
 import pytest
@@ -298,3 +300,58 @@ def test_each_operator_is_one_undo_step(empty_scene):
         bpy.ops.ed.undo_push(message="after")
         bpy.ops.ed.undo()
         assert _state([bpy.data.objects[n] for n in names]) == before
+
+
+def test_a_point_behind_a_camera_is_named_and_left_and_the_others_placed(empty_scene):
+    """One empty is in front of the first camera and behind the second: the linear solve cannot place
+    it, so it takes no part (no start at the origin) and is named; the other points are placed."""
+    scene, rng = empty_scene, np.random.default_rng(6)
+    cams, _, empties, truth = _scene(scene, rng, n_unknown=3, noise=0.0, eyes=EYES[:2])
+    behind = bpy.data.objects.new("Behind", None)
+    scene.collection.objects.link(behind)
+    behind.tltc.solve_position = True
+    where = 1.6 * np.array(EYES[1])  # beyond the second camera, seen by the first
+    behind.location = tuple(where)
+    bpy.context.view_layer.update()
+    for cam in cams:
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = "Behind", behind, -1
+        pin.target = bpy_extras_view(scene, cam, behind.location)
+    behind.location = (0.0, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    survey = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.survey")
+    for solve in (survey.triangulate, survey.solve_set):
+        outcome = solve(bpy.context, "ALL")
+        assert outcome.ok and outcome.level == "WARNING", outcome.message
+        assert "the rays of 'Behind' meet behind a camera" in outcome.message, outcome.message
+        assert tuple(behind.location) == (0.0, 0.0, 0.0) and not behind.tltc.solved_points
+        for e, p in zip(empties, truth, strict=True):
+            assert np.linalg.norm(np.array(e.matrix_world.translation) - p) < 1e-4
+            assert e.tltc.solved_points[0].sigma < 0.01  # one unplaceable point inflates nobody's sigma
+        assert not any(p.is_outlier for cam in cams for p in cam.tltc.pins)
+
+
+def test_an_empty_keeps_its_rotation_and_scale_and_a_refusal_puts_back_its_channels(empty_scene):
+    scene, rng = empty_scene, np.random.default_rng(7)
+    cams, _, empties, truth = _scene(scene, rng, n_unknown=2)
+    e = empties[0]
+    e.rotation_mode = "QUATERNION"
+    e.rotation_quaternion = (0.9, 0.1, 0.3, -0.2)
+    e.scale = (-1.0, 1.0, 0.9)
+    bpy.context.view_layer.update()
+    rotation, scale = tuple(e.rotation_quaternion), tuple(e.scale)
+    assert bpy.ops.tltc.triangulate(cameras="ALL") == {"FINISHED"}
+    assert tuple(e.rotation_quaternion) == rotation and tuple(e.scale) == scale
+    assert np.linalg.norm(np.array(e.matrix_world.translation) - truth[0]) <= 4.0 * e.tltc.solved_points[0].sigma
+    # a constraint moves the other empty away from where it is written: refused, channels as they were
+    other = empties[1]
+    other.location = (0.0, 0.0, 2.0)
+    c = other.constraints.new("LIMIT_LOCATION")
+    c.use_max_z, c.max_z = True, float(truth[1][2]) - 0.5  # below where it belongs
+    bpy.context.view_layer.update()
+    channels = [(tuple(o.location), tuple(o.rotation_quaternion), tuple(o.rotation_euler), tuple(o.scale))
+                for o in empties]  # fmt: skip
+    with pytest.raises(RuntimeError, match="is not where it was written"):
+        bpy.ops.tltc.triangulate(cameras="ALL")
+    assert [(tuple(o.location), tuple(o.rotation_quaternion), tuple(o.rotation_euler), tuple(o.scale))
+            for o in empties] == channels  # fmt: skip
