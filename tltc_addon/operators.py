@@ -6,6 +6,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
 from . import actions, animation, compositing, line_actions, match_photo, reports, shared_lens, undo, versions
+from .lens_export import classes as lens_export_classes
 from .refusals import Refusal
 
 
@@ -453,4 +454,4 @@ classes = (
     TLTC_OT_line_add_edge,
     TLTC_OT_line_add_direction,
     TLTC_OT_line_remove,
-)
+) + lens_export_classes  # issue 23: the lens export's operators

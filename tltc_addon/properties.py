@@ -374,6 +374,26 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         default="",
         description="Why the last Solve Animation run with the Lens on Auto chose its lens (the evidence of the data)",
     )
+    # Overscan (issue 23: tltc_addon/lens_export.py sets and clears these, nothing else writes them)
+    overscan: IntProperty(
+        name="Overscan",
+        default=0,
+        min=0,
+        description="The margin in plate pixels the render is grown by around the undistorted plate, so that it "
+        "covers the whole plate once redistorted (0: off). Set with Set Up Overscan",
+    )
+    overscan_frame: IntVectorProperty(
+        name="Overscan Frame",
+        size=4,
+        default=(0, 0, 0, 0),
+        description="The overscan render's width and height, and where the plate's top-left corner lies in it (x, "
+        "y down), in plate pixels",
+    )
+    overscan_saved: StringProperty(
+        name="Before Overscan",
+        default="",
+        description="What Set Up Overscan changed, as it was (JSON): Clear puts it back",
+    )
 
 
 def _lock_view_toggled(self, context):
