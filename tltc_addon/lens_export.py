@@ -9,6 +9,7 @@ pixels (the plate). A solve keeps it in agreement with the camera. With overscan
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from .. import core
 from ..core import stmap
-from . import bridge, plate, refusals
+from . import bridge, plate, refusals, versions
 from .refusal import Refusal
 
 SUFFIX = {"UNDISTORT": "_undistort", "REDISTORT": "_redistort"}
@@ -138,6 +139,98 @@ def export_stmap(scene, filepath, direction) -> Written:
     return Written(path, size, pl.size if direction == "UNDISTORT" else frame.size)
 
 
+# --- overscan ---------------------------------------------------------------------------------------
+
+SAVED = ("resolution_x", "resolution_y", "sensor_width", "sensor_height", "shift_x", "shift_y")
+_LENS_PATHS = ("sensor_width", "sensor_height", "shift_x", "shift_y")
+
+
+@dataclass(frozen=True)
+class Overscan:
+    frame: stmap.Frame
+    margin: int
+    cleared: bool = False
+
+
+def _saved(scene, cam) -> dict:
+    r, d = scene.render, cam.data
+    return {"resolution_x": r.resolution_x, "resolution_y": r.resolution_y, "sensor_width": d.sensor_width,
+            "sensor_height": d.sensor_height, "shift_x": d.shift_x, "shift_y": d.shift_y}  # fmt: skip
+
+
+def _put_back(scene, cam, saved) -> None:
+    r, d = scene.render, cam.data
+    r.resolution_x, r.resolution_y = int(saved["resolution_x"]), int(saved["resolution_y"])
+    d.sensor_width, d.sensor_height = saved["sensor_width"], saved["sensor_height"]
+    d.shift_x, d.shift_y = saved["shift_x"], saved["shift_y"]
+
+
+def overscan_values(render, cam_data, frame: stmap.Frame) -> dict:
+    """The render resolution and camera sensor and shift ({name: value}) that make the render the
+    overscan `frame`: the same focal length in pixels, the plate's principal point moved by the
+    frame's offset (bridge's arithmetic, the render's pixel aspect and percentage kept)."""
+    before = bridge.camera_data_to_intrinsics(render, cam_data)
+    scale = render.resolution_percentage / 100.0
+    w, h = frame.size
+    grown = bridge.RenderFrame(w, h, render.pixel_aspect_x, render.pixel_aspect_y, render.resolution_percentage)
+    trial = bridge.camera_data_to_intrinsics(grown, cam_data)  # the same sensor: fx scales as 1 / sensor
+    k = trial.focal / before.focal
+    sensor = {"sensor_width": cam_data.sensor_width * k, "sensor_height": cam_data.sensor_height * k}
+    after = bridge.camera_data_to_intrinsics(grown, bridge.CameraData.of(cam_data, **sensor))
+    pp = (before.principal_point[0] + frame.offset[0] * scale, before.principal_point[1] + frame.offset[1] * scale)
+    shift_x, shift_y = after.principal_point_to_shift(pp)
+    return {"resolution_x": w, "resolution_y": h, **sensor, "shift_x": shift_x, "shift_y": shift_y}
+
+
+def setup_overscan(scene, margin, clear=False) -> Overscan:
+    """Grow the render around the plate so that, undistorted, it covers the whole plate once
+    redistorted (margin: plate pixels more on each side), or (clear) put back what the last set-up
+    changed. Refusal before anything changes when it cannot be done."""
+    cam = refusals.active_camera(scene)
+    settings = cam.tltc
+    if clear:
+        if settings.overscan <= 0 or not settings.overscan_saved:
+            raise Refusal("no_overscan", f"Camera '{cam.name}' has no overscan to clear")
+        frame = overscan_frame_of(cam)
+        _put_back(scene, cam, json.loads(settings.overscan_saved))
+        settings.overscan, settings.overscan_frame, settings.overscan_saved = 0, (0, 0, 0, 0), ""
+        return Overscan(frame, 0, cleared=True)
+    if not (isinstance(margin, int) and margin >= 1):
+        raise Refusal("margin", f"The overscan margin is whole plate pixels, 1 or more, not {margin!r} (clear=True "
+                      "turns overscan off)")  # fmt: skip
+    pl = plate_lens(scene, need_lens=False)
+    if cam.data.type != "PERSP":
+        raise Refusal("camera_type", f"Camera '{cam.name}' is {cam.data.type.title()}: overscan is for a perspective "
+                      "camera's render through its lens")  # fmt: skip
+    animated = sorted(set(_LENS_PATHS) & versions.animated_paths(cam.data)) if cam.data.animation_data else []
+    if animated:
+        raise Refusal("overscan_animated", f"Camera '{cam.name}' has its {', '.join(animated)} animated: overscan "
+                      "sets them once for the shot; remove their keys or drivers first")  # fmt: skip
+    saved = json.loads(settings.overscan_saved) if settings.overscan > 0 and settings.overscan_saved else None
+    r = scene.render
+    size = (saved["resolution_x"], saved["resolution_y"]) if saved else (r.resolution_x, r.resolution_y)
+    if tuple(size) != pl.size:
+        raise Refusal("overscan_size", f"The render ({size[0]}x{size[1]}) is not the size of clip '{pl.clip.name}' "
+                      f"({pl.size[0]}x{pl.size[1]}): set the render resolution to the clip's first (the "
+                      "percentage may stay)")  # fmt: skip
+    try:
+        frame = stmap.overscan_frame(pl.lens, pl.focal, pl.principal_point, pl.aspect, pl.size, margin)
+    except ValueError as e:
+        raise Refusal("lens_folds", f"Clip '{pl.clip.name}''s lens cannot be inverted over the whole plate ({e}): "
+                      "check its coefficients") from e  # fmt: skip
+    if saved:  # a new margin: from the values before the first set-up
+        _put_back(scene, cam, saved)
+    before = _saved(scene, cam)
+    values = overscan_values(r, cam.data, frame)
+    r.resolution_x, r.resolution_y = values.pop("resolution_x"), values.pop("resolution_y")
+    for name, value in values.items():
+        setattr(cam.data, name, value)
+    settings.overscan_saved = json.dumps(before)
+    settings.overscan_frame = (*frame.size, *frame.offset)
+    settings.overscan = margin
+    return Overscan(frame, margin)
+
+
 # --- operators: each translates an outcome into a report --------------------------------------------
 
 DIRECTION_ITEMS = (
@@ -191,4 +284,41 @@ from the bottom-left) for Nuke, Fusion, Flame, After Effects or Resolve"""
         return {"FINISHED"}
 
 
-classes = (TLTC_OT_export_stmap,)
+
+
+class TLTC_OT_setup_overscan(bpy.types.Operator):
+    """Grow the render around the plate (the same focal length in pixels) so that the undistorted render covers \
+the whole plate once redistorted through the clip's lens; Clear puts back what it changed"""
+
+    bl_idname = "tltc.setup_overscan"
+    bl_label = "Set Up Overscan"
+    bl_options = {"REGISTER", "UNDO"}
+
+    margin: bpy.props.IntProperty(name="Margin", default=8, min=1, soft_max=64,
+                                  description="Plate pixels more on each side than the lens needs")  # fmt: skip
+    clear: bpy.props.BoolProperty(name="Clear", default=False, options={"SKIP_SAVE"},
+                                  description="Put back the resolution, sensor and shift as they were")  # fmt: skip
+
+    @classmethod
+    def poll(cls, context):
+        return _poll_camera(cls, context)
+
+    def execute(self, context):
+        scene = context.scene
+        try:
+            done = setup_overscan(scene, self.margin, self.clear)
+        except Refusal as e:
+            self.report({"ERROR"}, e.message)
+            return {"CANCELLED"}
+        r = scene.render
+        if done.cleared:
+            self.report({"INFO"}, f"Overscan cleared: the render is {r.resolution_x}x{r.resolution_y} again, the "
+                        "sensor and shift as they were")  # fmt: skip
+        else:
+            (w, h), (ox, oy) = done.frame.size, done.frame.offset
+            self.report({"INFO"}, f"Overscan of {done.margin} px: the render is {w}x{h}, the plate at {ox}, {oy} in "
+                        "it, the same focal length in pixels")  # fmt: skip
+        return {"FINISHED"}
+
+
+classes = (TLTC_OT_export_stmap, TLTC_OT_setup_overscan)

@@ -195,16 +195,17 @@ def remember(cam, plan, clip, source: str):
 
 
 def restore_resolution(scene, cam) -> bool:
-    """Set the render size and pixel aspect to the matched camera's photo; False when it has none
-    (or they are already so)."""
+    """Set the render size and pixel aspect to the matched camera's photo (its overscan frame when
+    set up for one); False when it has none (or they are already so)."""
     settings = cam.tltc if cam is not None and cam.type == "CAMERA" else None
     if settings is None or min(settings.photo_resolution) <= 0:
         return False
     r = scene.render
-    wanted = (*settings.photo_resolution, *settings.photo_pixel_aspect)
+    size = tuple(settings.overscan_frame[:2]) if settings.overscan > 0 else tuple(settings.photo_resolution)  # issue 23
+    wanted = (*size, *settings.photo_pixel_aspect)
     if (r.resolution_x, r.resolution_y, r.pixel_aspect_x, r.pixel_aspect_y) == wanted:
         return False
-    r.resolution_x, r.resolution_y = settings.photo_resolution
+    r.resolution_x, r.resolution_y = size
     r.pixel_aspect_x, r.pixel_aspect_y = settings.photo_pixel_aspect
     return True
 

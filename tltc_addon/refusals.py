@@ -29,6 +29,13 @@ def active_camera(scene):
     return cam
 
 
+def check_overscan(cam) -> None:
+    """Issue 23: a camera set up for an overscan render is not solved (its pins and tracks are in the
+    plate's frame, the render is larger) until the solves map between the two."""
+    if cam.tltc.overscan > 0:
+        raise Refusal("overscan", f"Camera '{cam.name}' is set up for an overscan render ({cam.tltc.overscan} px): "
+                      "clear it first (Set Up Overscan, Clear), solve, then set it up again")  # fmt: skip
+
 def check_camera(cam, solved) -> None:
     """The camera object itself: its type, that it can be saved, and a transform a pose can be
     written through."""

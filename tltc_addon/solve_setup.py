@@ -209,6 +209,7 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
         )
     solved = solved_from(settings)
     refusals.check_camera(cam, solved)
+    refusals.check_overscan(cam)  # issue 23
     render = render_of(scene, cam)
     intr = bridge.camera_data_to_intrinsics(render, cam.data)
     refusals.check_solved(cam, solved, intr)

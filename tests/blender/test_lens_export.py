@@ -155,3 +155,107 @@ def test_refusals_say_what_to_fix_and_write_nothing(scene, tmp_path):
     finally:
         os.chmod(locked, 0o700)
     assert not path.exists() and len(bpy.data.images) == 0
+
+
+# --- overscan ---------------------------------------------------------------------------------------
+
+
+def matching_camera(scene, clip, fit="HORIZONTAL", percentage=100):
+    """The scene's camera, through `clip`, a pinhole with the clip's focal length and principal point."""
+    cam = camera_on(scene, clip)
+    scene.render.resolution_percentage = percentage
+    data = cam.data
+    data.sensor_fit = fit
+    data.sensor_width, data.sensor_height = 36.0, 24.0
+    bridge = module("bridge")
+    intr = bridge.camera_data_to_intrinsics(scene.render, data)
+    data.lens *= FOCAL * percentage / 100.0 / intr.focal
+    intr = bridge.camera_data_to_intrinsics(scene.render, data)
+    data.shift_x, data.shift_y = intr.principal_point_to_shift(np.array(PP_CORE) * percentage / 100.0)
+    cam.location = (0.2, -0.3, 0.4)
+    cam.rotation_euler = (1.2, 0.05, 0.3)
+    bpy.context.view_layer.update()
+    return cam
+
+
+def render_pixels(scene, cam, world):
+    """Blender's own projection of world points, in core pixels of the render as it is."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    s = scene.render.resolution_percentage / 100.0
+    w, h = scene.render.resolution_x * s, scene.render.resolution_y * s
+    out = [world_to_camera_view(scene, cam, Vector(p)) for p in world]
+    return np.array([[v.x * w, (1.0 - v.y) * h] for v in out])
+
+
+def state(scene, cam):
+    r, d = scene.render, cam.data
+    return (r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y, d.lens,
+            d.sensor_fit, d.sensor_width, d.sensor_height, d.shift_x, d.shift_y)  # fmt: skip
+
+
+def points_in_view(cam, n=30):
+    rng = np.random.default_rng(3)
+    local = np.column_stack([rng.uniform(-2.5, 2.5, n), rng.uniform(-1.6, 1.6, n), -np.full(n, 5.0)])
+    M = np.array(cam.matrix_world)
+    return (M @ np.column_stack([local, np.ones(n)]).T).T[:, :3]
+
+
+@pytest.mark.parametrize("fit, percentage, aspect", [("HORIZONTAL", 100, 1.0), ("AUTO", 50, 1.0),
+                                                     ("VERTICAL", 100, 1.0), ("AUTO", 100, 1.2)])  # fmt: skip
+def test_overscan_keeps_the_plates_pixels_and_clear_puts_everything_back(scene, tmp_path, fit, percentage, aspect):
+    cam = matching_camera(scene, make_clip(tmp_path, aspect=aspect), fit, percentage)
+    if aspect != 1.0:  # the render's pixels as the clip's (fy = aspect fx)
+        scene.render.pixel_aspect_x, scene.render.pixel_aspect_y = 1.0, aspect
+    before_state = state(scene, cam)
+    world = points_in_view(cam)
+    before = render_pixels(scene, cam, world)
+    assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}
+    s = percentage / 100.0
+    w, h, ox, oy = cam.tltc.overscan_frame
+    assert cam.tltc.overscan == 8 and (scene.render.resolution_x, scene.render.resolution_y) == (w, h)
+    assert w > W + 16 and h > H + 16  # a barrel lens: the undistorted plate reaches beyond it
+    after = render_pixels(scene, cam, world)
+    assert np.abs(after - before - np.array([ox, oy]) * s).max() < 2e-3  # the same focal length in pixels, moved
+    assert cam.data.lens == before_state[5]
+    assert bpy.ops.tltc.setup_overscan(margin=12) == {"FINISHED"}  # a new margin starts from the plate again
+    assert cam.tltc.overscan_frame[0] == w + 8
+    assert bpy.ops.tltc.setup_overscan(clear=True) == {"FINISHED"}
+    assert state(scene, cam) == before_state and cam.tltc.overscan == 0 and cam.tltc.overscan_saved == ""
+    assert np.abs(render_pixels(scene, cam, world) - before).max() < 1e-4
+
+
+def test_overscan_refusals_leave_the_scene_as_it_was(scene, tmp_path):
+    cam = matching_camera(scene, make_clip(tmp_path))
+    scene.render.resolution_x = W + 2
+    before = state(scene, cam)
+    with pytest.raises(RuntimeError, match="is not the size of clip"):
+        bpy.ops.tltc.setup_overscan(margin=8)
+    scene.render.resolution_x = W
+    cam.data.keyframe_insert("shift_x", frame=1)
+    with pytest.raises(RuntimeError, match="shift_x animated"):
+        bpy.ops.tltc.setup_overscan(margin=8)
+    cam.data.animation_data_clear()
+    with pytest.raises(RuntimeError, match="no overscan to clear"):
+        bpy.ops.tltc.setup_overscan(clear=True)
+    scene.render.resolution_x = before[0]
+    assert state(scene, cam) == before and cam.tltc.overscan == 0
+
+
+def test_a_camera_set_up_for_overscan_is_not_solved_and_make_active_keeps_it(scene, tmp_path):
+    cam = matching_camera(scene, make_clip(tmp_path))
+    bpy.ops.mesh.primitive_cube_add()
+    cube = bpy.context.active_object
+    scene.camera = cam
+    for i in range(6):
+        pin = cam.tltc.pins.add()
+        pin.object, pin.vertex = cube, i
+    assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}
+    size = (scene.render.resolution_x, scene.render.resolution_y)
+    with pytest.raises(RuntimeError, match="is set up for an overscan render"):
+        bpy.ops.tltc.solve()
+    cam.tltc.photo_resolution = (W, H)
+    scene.render.resolution_x = 100
+    assert bpy.ops.tltc.make_active(camera=cam.name) == {"FINISHED"}
+    assert (scene.render.resolution_x, scene.render.resolution_y) == size
