@@ -205,7 +205,11 @@ def node_shift(clip, size, like=None) -> tuple | None:
 
 def build(scene, clip) -> Composite:
     """Make the scene's compositor the render distorted by `clip`'s lens over `clip`, the user's
-    own compositor kept; what was done (the translation taken back, what was kept)."""
+    own compositor kept; what was done (the translation taken back, what was kept). With the
+    camera set up for overscan, through the Map UV node and the REDISTORT STMap (build_overscan)."""
+    cam = scene.camera
+    if cam is not None and cam.type == "CAMERA" and cam.tltc.overscan > 0:
+        return build_overscan(scene, clip)
     shift = node_shift(clip, frame_size(scene), like=scene)
     tree, out, done = _scene_tree(scene)
     render = _ours(tree.nodes.new("CompositorNodeRLayers"), "Render Layers")
@@ -247,4 +251,45 @@ def build(scene, clip) -> Composite:
     done.compositing_on = not scene.render.use_compositing
     scene.render.use_compositing = True  # Output > Post Processing > Compositing
     done.shift = shift
+    return done
+
+
+
+def build_overscan(scene, clip) -> Composite:
+    """The overscan render redistorted onto the plate: Render Layers -> Map UV (the camera's
+    REDISTORT STMap, tltc_addon/lens_export.py, packed in the file) -> Alpha Over onto the clip.
+    Map UV's output is the plate's size; the compositor centres it in the (larger) render frame.
+    Movie Distortion cannot do this: it knows the clip's principal point, not where the plate lies in
+    the overscan render."""
+    from . import lens_export
+
+    image = lens_export.map_image(scene, "REDISTORT")
+    tree, out, done = _scene_tree(scene)
+    render = _ours(tree.nodes.new("CompositorNodeRLayers"), "Render Layers")
+    render.scene = scene
+    stmap = _ours(tree.nodes.new("CompositorNodeImage"), "STMap")
+    stmap.image = image
+    remap = _ours(tree.nodes.new("CompositorNodeMapUV"), "Map UV")
+    versions.set_map_uv_sampling(remap)
+    plate = _ours(tree.nodes.new("CompositorNodeMovieClip"), "Plate")
+    plate.clip = clip
+    over = _ours(tree.nodes.new("CompositorNodeAlphaOver"), "Alpha Over")
+    background, foreground = versions.alpha_over_inputs(over)
+    tree.links.new(render.outputs["Image"], remap.inputs["Image"])
+    tree.links.new(stmap.outputs["Image"], remap.inputs["UV"])
+    tree.links.new(plate.outputs["Image"], background)
+    tree.links.new(remap.outputs["Image"], foreground)
+    tree.links.new(over.outputs["Image"], out.inputs[0])
+    below = min((n.location.y for n in tree.nodes if not n.name.startswith(PREFIX) and n != out), default=300.0)
+    y0 = min(0.0, below - 300.0)
+    for i, node in enumerate((render, remap, over)):
+        node.location = (220.0 * i, y0)
+    stmap.location = (0.0, y0 - 300.0)
+    plate.location = (220.0, y0 - 300.0)
+    if out.name.startswith(PREFIX) or versions.COMPOSITOR_GROUP:
+        out.location = (660.0, y0)
+    scene.render.film_transparent = True
+    done.compositing_on = not scene.render.use_compositing
+    scene.render.use_compositing = True
+    done.shift = (0, 0)
     return done

@@ -139,6 +139,31 @@ def export_stmap(scene, filepath, direction) -> Written:
     return Written(path, size, pl.size if direction == "UNDISTORT" else frame.size)
 
 
+def map_image(scene, direction="REDISTORT"):
+    """The STMap of `direction` of the active camera's clip as an image in the file (packed, exact, a
+    fake user), for the compositor's Map UV node: blue 1 where the map holds a ray, 0 where it holds
+    none (Map UV takes blue as the sample's alpha). Replaces the one an earlier set-up made."""
+    pl = plate_lens(scene, need_lens=False)
+    rg = stmap.stmap(direction, pl.lens, pl.focal, pl.principal_point, pl.aspect, pl.size, pl.frame(scene.camera))
+    h, w = rg.shape[:2]
+    name = f"TLTC {pl.clip.name} {direction.lower()}"
+    old = bpy.data.images.get(name)
+    if old is not None:
+        bpy.data.images.remove(old)
+    image = bpy.data.images.new(name, w, h, float_buffer=True, alpha=True)
+    image.colorspace_settings.name = "Non-Color"
+    rgba = np.zeros((h, w, 4), np.float32)
+    rgba[..., :2] = rg
+    rgba[..., 2] = (rg != stmap.NO_RAY).any(axis=-1)
+    rgba[..., 3] = 1.0
+    image.pixels.foreach_set(rgba.ravel())
+    image.update()
+    image.file_format = "OPEN_EXR"
+    image.pack()  # float, as OpenEXR: saved with the file, to the bit
+    image.use_fake_user = True
+    return image
+
+
 # --- overscan ---------------------------------------------------------------------------------------
 
 SAVED = ("resolution_x", "resolution_y", "sensor_width", "sensor_height", "shift_x", "shift_y")

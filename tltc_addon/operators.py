@@ -353,11 +353,15 @@ class TLTC_OT_setup_compositing(bpy.types.Operator):
         elif done.beside:
             message += "; your own compositor nodes are kept beside ours, the Composite node now takes ours"
         aspect = clip.tracking.camera.pixel_aspect
-        if not versions.DISTORTION_NODE_PIXEL_ASPECT and abs(aspect - 1.0) > 1e-6:
+        overscan = scene.camera.tltc.overscan > 0  # issue 23: through Map UV and the STMap, at the overscan size
+        if overscan:
+            message += f"; the overscan render redistorted through the STMap (Map UV), the plate's {clip.size[0]}x" \
+                f"{clip.size[1]} centred in the render's {w}x{h}"  # fmt: skip
+        elif not versions.DISTORTION_NODE_PIXEL_ASPECT and abs(aspect - 1.0) > 1e-6:
             level = "WARNING"
             message += (f"; Blender {bpy.app.version_string}'s Movie Distortion does not follow a pixel aspect of "
                         f"{aspect:g} (1-2 px off)")  # fmt: skip
-        if abs(w * clip.size[1] - h * clip.size[0]) > max(w, h) * 0.5:
+        if not overscan and abs(w * clip.size[1] - h * clip.size[0]) > max(w, h) * 0.5:
             level = "WARNING"
             message += f"; the render ({w}x{h}) is not the clip's shape ({clip.size[0]}x{clip.size[1]})"
         reports.report(self, level, message)

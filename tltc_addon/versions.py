@@ -39,6 +39,11 @@ is named. Nothing else in the add-on asks which Blender it runs on.
 5. Movie Distortion and the pixel aspect (behaviour, same test). 4.2 follows the tracking camera's
    pixel_aspect as libmv does (fy = aspect f), to 0.06 px. 4.5, 5.0, 5.2 and 5.3 do not: 1.2-2.1 px
    off, and no translation takes it back. The compositing set-up warns there.
+7. The Map UV node (behaviour, tests/blender/test_lens_export.py). It takes a map's blue channel as
+   the sample's alpha (a map with blue 0 gives nothing), and samples its image with pixel centres at
+   +0.5, the STMap convention. 5.0: an "Interpolation" menu input, Bilinear exact (0.000 px on a
+   smooth map). 4.2: a `filter_type` property, NEAREST or ANISOTROPIC (EWA, the default), which is
+   up to 0.12 px off a bilinear sample on a smooth map of scale 1.1 (a filter, not an interpolation).
 6. The Scale node (behaviour, tests/blender/test_compositing.py, a plate scaled to a smaller render).
    4.2 maps pixel indices (i -> s i), so the scaled image moves by 0.5 (1 - s) px along each axis
    (y up); 4.5 and later map positions (the pixel centre i + 0.5 -> s (i + 0.5)). The set-up
@@ -83,6 +88,9 @@ DISTORTION_NODE_PIXEL_ASPECT = VERSION < (4, 4, 0)
 # 6. Whether the Scale node maps pixel indices rather than positions (4.2: an image scaled by s moves
 # by 0.5 (1 - s) px along each axis, y up; measured 0.251 px at s = 1/2 and 0.169 at 2/3; 4.5+ do not).
 SCALE_NODE_MAPS_INDICES = VERSION < (4, 4, 0)
+
+# 7. Map UV's sampling: an Interpolation socket (5.0+), else a filter_type property (4.x).
+MAP_UV_INTERPOLATION_SOCKET = "filter_type" not in bpy.types.CompositorNodeMapUV.bl_rna.properties
 
 
 # --- 1. F-curves ------------------------------------------------------------------------------------
@@ -238,3 +246,11 @@ def alpha_over_inputs(node) -> tuple:
     if "Background" in node.inputs:
         return node.inputs["Background"], node.inputs["Foreground"]
     return node.inputs[1], node.inputs[2]
+
+
+def set_map_uv_sampling(node) -> None:
+    """Map UV's best sampling on this release: Bilinear (5.0+), else Anisotropic (4.x has no bilinear)."""
+    if MAP_UV_INTERPOLATION_SOCKET:
+        node.inputs["Interpolation"].default_value = "Bilinear"
+    else:
+        node.filter_type = "ANISOTROPIC"

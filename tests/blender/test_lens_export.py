@@ -259,3 +259,133 @@ def test_a_camera_set_up_for_overscan_is_not_solved_and_make_active_keeps_it(sce
     scene.render.resolution_x = 100
     assert bpy.ops.tltc.make_active(camera=cam.name) == {"FINISHED"}
     assert (scene.render.resolution_x, scene.render.resolution_y) == size
+
+
+# --- truth: an overscan render redistorted onto the plate ---------------------------------------------
+
+DOT_DEPTH = 5.0
+DOTS_CAMERA = np.array([[x, y, DOT_DEPTH] for x in (-2.3, -1.1, 0.1, 1.3, 2.3) for y in (-1.3, -0.4, 0.5, 1.2)])
+
+
+def object_scene(scene, cam):
+    """Green spheres at DOTS_CAMERA (core's camera frame) before a blue plane that fills the whole
+    (overscan) view; returns the spheres' world positions."""
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.display.shading.light = "FLAT"
+    scene.display.shading.color_type = "OBJECT"
+    scene.display.render_aa = "16"
+    scene.view_settings.view_transform = "Standard"
+    scene.render.film_transparent = True
+    to_world = np.array(cam.matrix_world) @ np.diag([1.0, -1.0, -1.0, 1.0])
+    world = (to_world @ np.column_stack([DOTS_CAMERA, np.ones(len(DOTS_CAMERA))]).T).T[:, :3]
+    from mathutils import Vector
+
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.07, segments=48, ring_count=24)
+    proto = bpy.context.active_object
+    proto.color = (0.0, 1.0, 0.0, 1.0)
+    proto.location = Vector(world[0])
+    for p in world[1:]:
+        copy = proto.copy()
+        copy.location = Vector(p)
+        scene.collection.objects.link(copy)
+    back = (to_world @ np.array([0.0, 0.0, 9.0, 1.0]))[:3]
+    bpy.ops.mesh.primitive_plane_add(size=60.0, location=Vector(back), rotation=cam.rotation_euler)
+    bpy.context.active_object.color = (0.0, 0.0, 1.0, 1.0)
+    bpy.context.view_layer.update()
+    return world
+
+
+def render_bottom_up(scene, path):
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return read_exr(path).astype(float)
+
+
+def redistort(render, stmap_rgba):
+    """The render sampled through a REDISTORT map (bilinear, nothing outside the render): the plate."""
+    h, w = render.shape[:2]
+    x, y = stmap_rgba[..., 0].ravel() * w - 0.5, stmap_rgba[..., 1].ravel() * h - 0.5
+    i0, j0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    tx, ty = (x - i0)[:, None], (y - j0)[:, None]
+    padded = np.zeros((h + 2, w + 2, render.shape[2]))
+    padded[1:-1, 1:-1] = render
+    i0, j0 = np.clip(i0, -1, w - 1) + 1, np.clip(j0, -1, h - 1) + 1
+    a, b = padded[j0, i0], padded[j0, np.minimum(i0 + 1, w + 1)]
+    c, d = padded[np.minimum(j0 + 1, h + 1), i0], padded[np.minimum(j0 + 1, h + 1), np.minimum(i0 + 1, w + 1)]
+    out = (a * (1 - tx) + b * tx) * (1 - ty) + (c * (1 - tx) + d * tx) * ty
+    return out.reshape(*stmap_rgba.shape[:2], render.shape[2])
+
+
+def green_centroids(image_bottom_up, guesses):
+    from scenes import dot_centroid
+
+    top_down = image_bottom_up[::-1, :, 1]
+    return np.array([dot_centroid(top_down, g, 3, 8) for g in guesses])
+
+
+@pytest.mark.parametrize("model", list(LENSES))
+def test_an_overscan_render_redistorted_covers_the_plate_and_lands_where_the_lens_puts_it(scene, tmp_path, model):
+    cam = matching_camera(scene, make_clip(tmp_path, model))
+    world = object_scene(scene, cam)
+    pinhole = render_pixels(scene, cam, world)  # the plate's pinhole pixels, before overscan
+    lens = core_lens(model)
+    want = lens.distort(pinhole, FOCAL, PP_CORE)
+    assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}
+    offset = np.array(cam.tltc.overscan_frame[2:])
+    bpy.ops.tltc.export_stmap(filepath=str(tmp_path / "r.exr"), direction="REDISTORT")
+    render = render_bottom_up(scene, tmp_path / "render.exr")
+    plate = redistort(render, read_exr(tmp_path / "r.exr"))
+    assert plate.shape[:2] == (H, W)
+    assert plate[..., 3].min() > 0.99  # every plate pixel has render data (the plane renders at alpha 0.9956)
+    # Each dot as rendered (Workbench's spheres sit up to 0.09 px off Blender's projection of their
+    # centres: the render's own error, not the lens's) must land where core.Distortion puts it.
+    rendered = green_centroids(render, pinhole + offset) - offset
+    want = lens.distort(rendered, FOCAL, PP_CORE)
+    err = np.hypot(*(green_centroids(plate, want) - want).T)
+    assert err.max() < 0.05, err
+    assert np.abs(rendered - pinhole).max() < 0.15  # the overscan render sees the plate's pinhole
+    # without the overscan the same lens leaves the plate's corners empty
+    assert bpy.ops.tltc.setup_overscan(clear=True) == {"FINISHED"}
+    bpy.ops.tltc.export_stmap(filepath=str(tmp_path / "r0.exr"), direction="REDISTORT")
+    bare = redistort(render_bottom_up(scene, tmp_path / "render0.exr"), read_exr(tmp_path / "r0.exr"))
+    if model != "NUKE" and model != "DIVISION":  # these two pull the plate's border in: nothing is missing
+        assert bare[..., 3].min() < 0.5
+
+
+
+@pytest.mark.parametrize("model", ["POLYNOMIAL", "BROWN"])
+def test_composite_over_the_plate_redistorts_the_overscan_render(scene, tmp_path, model):
+    """setup_compositing with overscan: Map UV through the REDISTORT map, over the clip. Its output
+    is the plate's size, which the compositor centres in the larger render frame."""
+    cam = matching_camera(scene, make_clip(tmp_path, model))
+    world = object_scene(scene, cam)
+    bpy.data.objects["Plane"].hide_render = True  # the plate shows where nothing is rendered
+    pinhole = render_pixels(scene, cam, world)
+    assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}
+    offset = np.array(cam.tltc.overscan_frame[2:])
+    fw, fh = cam.tltc.overscan_frame[:2]
+    scene.render.use_compositing = False
+    render = render_bottom_up(scene, tmp_path / "render.exr")
+    rendered = green_centroids(render, pinhole + offset) - offset
+    want = core_lens(model).distort(rendered, FOCAL, PP_CORE)
+    assert bpy.ops.tltc.setup_compositing() == {"FINISHED"}
+    out = render_bottom_up(scene, tmp_path / "composite.exr")
+    assert out.shape[:2] == (fh, fw)
+    top_down = out[::-1]
+    rows, cols = np.nonzero(top_down[..., 0] > 0.25)  # the plate (red 0.5), centred by the compositor
+    corner = np.array([cols.min(), rows.min()])
+    assert (cols.max() - cols.min() + 1, rows.max() - rows.min() + 1) == (W, H)
+    assert np.abs(corner - np.array([fw - W, fh - H]) / 2.0).max() <= 0.5  # centred, rounded either way
+    plate = top_down[corner[1] : corner[1] + H, corner[0] : corner[0] + W][::-1]
+    assert np.abs(plate[..., 0] - 0.5).min() < 1e-3  # the plate (red 0.5) under the render
+    err = np.hypot(*(green_centroids(plate, want) - want).T)
+    print(bpy.app.version, "composite err", err.max(), np.median(err))
+    tol = 0.05 if lens_export_exact() else 0.2  # 4.2's Map UV filters (0.16 px measured)
+    assert err.max() < tol, err
+
+
+def lens_export_exact():
+    """Map UV samples bilinearly, exactly, on 5.0+ (4.x filters: versions.py, 7.)."""
+    return addon("versions").MAP_UV_INTERPOLATION_SOCKET
