@@ -42,8 +42,9 @@ is named. Nothing else in the add-on asks which Blender it runs on.
 7. The Map UV node (behaviour, tests/blender/test_lens_export.py). It takes a map's blue channel as
    the sample's alpha (a map with blue 0 gives nothing), and samples its image with pixel centres at
    +0.5, the STMap convention. 5.0: an "Interpolation" menu input, Bilinear exact (0.000 px on a
-   smooth map). 4.2: a `filter_type` property, NEAREST or ANISOTROPIC (EWA, the default), which is
-   up to 0.12 px off a bilinear sample on a smooth map of scale 1.1 (a filter, not an interpolation).
+   smooth map). 4.2 and 4.5: a `filter_type` property, NEAREST or ANISOTROPIC (EWA, the default),
+   which is up to 0.12 px (4.2) and 0.28 px (4.5) off a bilinear sample on a smooth map of scale 1.1
+   (a filter, not an interpolation).
 6. The Scale node (behaviour, tests/blender/test_compositing.py, a plate scaled to a smaller render).
    4.2 maps pixel indices (i -> s i), so the scaled image moves by 0.5 (1 - s) px along each axis
    (y up); 4.5 and later map positions (the pixel centre i + 0.5 -> s (i + 0.5)). The set-up

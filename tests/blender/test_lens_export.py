@@ -382,7 +382,7 @@ def test_composite_over_the_plate_redistorts_the_overscan_render(scene, tmp_path
     assert np.abs(plate[..., 0] - 0.5).min() < 1e-3  # the plate (red 0.5) under the render
     err = np.hypot(*(green_centroids(plate, want) - want).T)
     print(bpy.app.version, "composite err", err.max(), np.median(err))
-    tol = 0.05 if lens_export_exact() else 0.2  # 4.2's Map UV filters (0.16 px measured)
+    tol = 0.05 if lens_export_exact() else 0.3  # 4.x's Map UV filters (measured 0.16 px on 4.2, 0.26 on 4.5)
     assert err.max() < tol, err
 
 
