@@ -169,3 +169,40 @@ def sample_positions(stmap_, source_size) -> np.ndarray:
     out = np.stack([m[..., 0] * sw, sh - m[..., 1] * sh], axis=-1)
     out[(m == NO_RAY).all(axis=-1)] = np.nan
     return out
+
+
+@dataclass(frozen=True)
+class Remap:
+    """An STMap made ready to resample many images of one source size: the four neighbours and the
+    bilinear weights of every map pixel (pixel centres at +0.5, nothing outside the source)."""
+
+    index: np.ndarray  # (4, m) flat indices into the source, rows from the bottom
+    weight: np.ndarray  # (4, m) float32, zero for a neighbour outside the source or a pixel with NO_RAY
+    shape: tuple  # the map's (rows, columns)
+
+    @classmethod
+    def of(cls, stmap_, source_size) -> Remap:
+        sw, sh = (int(v) for v in source_size)
+        m = np.asarray(stmap_, dtype=float)
+        x = m[..., 0].ravel() * sw - 0.5  # the sample in pixel indices: centre i at i + 0.5
+        y = m[..., 1].ravel() * sh - 0.5
+        ray = ~((m[..., 0] == NO_RAY) & (m[..., 1] == NO_RAY)).ravel()
+        i0, j0 = np.floor(x), np.floor(y)
+        tx, ty = x - i0, y - j0
+        i0, j0 = i0.astype(np.int64), j0.astype(np.int64)
+        index, weight = [], []
+        for di, dj, w in ((0, 0, (1 - tx) * (1 - ty)), (1, 0, tx * (1 - ty)), (0, 1, (1 - tx) * ty), (1, 1, tx * ty)):
+            i, j = i0 + di, j0 + dj
+            inside = ray & (i >= 0) & (i < sw) & (j >= 0) & (j < sh)
+            index.append(np.where(inside, j * sw + i, 0))
+            weight.append(np.where(inside, w, 0.0))
+        return cls(np.array(index), np.array(weight, dtype=np.float32), m.shape[:2])
+
+    def __call__(self, image) -> np.ndarray:
+        """The (rows, columns, channels) image resampled: image is (source rows from the bottom,
+        source columns, channels)."""
+        flat = np.asarray(image).reshape(-1, np.asarray(image).shape[-1])
+        out = flat[self.index[0]] * self.weight[0][:, None]
+        for k in (1, 2, 3):
+            out += flat[self.index[k]] * self.weight[k][:, None]
+        return out.reshape(*self.shape, flat.shape[-1])

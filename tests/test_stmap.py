@@ -135,3 +135,18 @@ def test_bad_input_is_refused_with_a_sentence():
         stmap.overscan_frame(None, FOCAL, PP, 1.0, (W, H), -1)
     with pytest.raises(ValueError, match="focal"):
         stmap.stmap("UNDISTORT", None, float("nan"), PP, 1.0, (W, H))
+
+
+def test_remap_is_a_bilinear_sample_with_pixel_centres_and_nothing_outside():
+    rng = np.random.default_rng(5)
+    src = rng.uniform(0, 1, (9, 13, 3)).astype(np.float32)  # rows from the bottom
+    sw, sh = 13, 9
+    # sample at a pixel centre, between four centres, outside, and NO_RAY
+    uv = np.array([[[(4 + 0.5) / sw, (2 + 0.5) / sh], [(4 + 0.75) / sw, (2 + 0.25) / sh],
+                    [-0.2, 0.5], [stmap.NO_RAY, stmap.NO_RAY]]], np.float32)  # fmt: skip
+    out = stmap.Remap.of(uv, (sw, sh))(src)
+    assert out.shape == (1, 4, 3)
+    assert np.allclose(out[0, 0], src[2, 4], atol=1e-6)
+    want = 0.75 * (0.75 * src[2, 4] + 0.25 * src[2, 5]) + 0.25 * (0.75 * src[1, 4] + 0.25 * src[1, 5])
+    assert np.allclose(out[0, 1], want, atol=1e-6)
+    assert np.all(out[0, 2] == 0) and np.all(out[0, 3] == 0)

@@ -11,6 +11,9 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shutil
+import tempfile
 from dataclasses import dataclass
 
 import bpy
@@ -256,6 +259,130 @@ def setup_overscan(scene, margin, clear=False) -> Overscan:
     return Overscan(frame, margin)
 
 
+# --- undistorted plates -----------------------------------------------------------------------------
+
+_DIGITS = re.compile(r"^(.*?)([._-]?)(\d+)$")
+FORMATS = {"OPEN_EXR": ".exr", "OPEN_EXR_MULTILAYER": ".exr", "PNG": ".png", "JPEG": ".jpg", "TIFF": ".tif",
+           "TARGA": ".tga", "TARGA_RAW": ".tga", "BMP": ".bmp", "JPEG2000": ".jp2", "HDR": ".hdr", "WEBP": ".webp",
+           "DPX": ".dpx", "CINEON": ".cin", "IRIS": ".rgb"}  # fmt: skip
+
+
+def undistorted_name(clip, clip_frame, extension) -> str:
+    """The file of a clip's frame undistorted: the clip file's name with `_undistorted` before the
+    frame's number (an image sequence's own number, else the clip's frame), e.g. plate_0101.exr ->
+    plate_undistorted_0101.exr, shot.mov -> shot_undistorted_0012.png."""
+    stem = os.path.splitext(os.path.basename(bpy.path.abspath(clip.filepath)))[0] or bpy.path.clean_name(clip.name)
+    m = _DIGITS.match(stem) if clip.source == "SEQUENCE" else None
+    if m:
+        base, sep, digits = m.groups()
+        number = int(digits) + clip_frame - 1 + clip.frame_offset
+        return f"{base}_undistorted{sep}{number:0{len(digits)}d}{extension}"
+    return f"{stem}_undistorted_{clip_frame + clip.frame_offset:04d}{extension}"
+
+
+class UndistortRun:
+    """tltc.export_undistorted, frame by frame: each frame of the clip is read at its own size (the
+    compositor's Movie Clip node in a throw-away scene, written as 32-bit float OpenEXR, exact),
+    resampled through the UNDISTORT STMap (core.stmap.Remap, bilinear) and written with the scene's
+    output format and colour management. `step()` does one frame; `finish()` cleans up."""
+
+    def __init__(self, scene, directory, frames):
+        self.scene, self.directory, self.frames = scene, directory, list(frames)
+        self.index = 0
+        self.written = []
+        self.done = not self.frames
+        pl = plate_lens(scene, need_lens=False)
+        self.clip = pl.clip
+        frame = pl.frame(scene.camera)
+        self.size = frame.size
+        rg = stmap.stmap("UNDISTORT", pl.lens, pl.focal, pl.principal_point, pl.aspect, pl.size, frame)
+        self.remap = stmap.Remap.of(rg, pl.size)
+        fmt = scene.render.image_settings.file_format
+        self.extension = FORMATS.get(fmt, "." + fmt.lower())
+        self.folder = tempfile.mkdtemp(prefix="tltc-plate-")
+        self.images = set(bpy.data.images)  # a render makes a Render Result where there was none
+        self.reader = self._reader_scene(pl)
+        self.out = bpy.data.images.new("TLTC undistorted", *self.size, float_buffer=True, alpha=True)
+
+    @classmethod
+    def prepare(cls, scene, directory, frame_start, frame_end):
+        """Refusal (nothing written, nothing changed) unless it can run."""
+        pl = plate_lens(scene, need_lens=False)
+        folder = bpy.path.abspath(directory) if directory else ""
+        if not folder or not os.path.isdir(folder):
+            raise Refusal("no_folder", f"The folder '{directory}' does not exist: create it or choose another")
+        if not os.access(folder, os.W_OK):
+            raise Refusal("unwritable", f"'{folder}' cannot be written: choose a folder you may write to")
+        if frame_end < frame_start:
+            raise Refusal("frames", f"The last frame ({frame_end}) is before the first ({frame_start})")
+        first = bridge.clip_frame(pl.clip.frame_start, frame_start)
+        last = bridge.clip_frame(pl.clip.frame_start, frame_end)
+        if first < 1 or last > pl.clip.frame_duration:
+            last_frame = pl.clip.frame_start + pl.clip.frame_duration - 1
+            raise Refusal("frames", f"Clip '{pl.clip.name}' has frames {pl.clip.frame_start} to {last_frame} of the "
+                          "scene: choose frames within them")  # fmt: skip
+        return cls(scene, folder, range(frame_start, frame_end + 1))
+
+    def _reader_scene(self, pl):
+        scene = bpy.data.scenes.new("TLTC plate reader")
+        r = scene.render
+        r.resolution_x, r.resolution_y, r.resolution_percentage = *pl.size, 100
+        r.engine = "BLENDER_WORKBENCH"
+        r.image_settings.file_format = "OPEN_EXR"
+        r.image_settings.color_depth = "32"
+        r.use_compositing = True
+        if versions.COMPOSITOR_GROUP:
+            self.tree = bpy.data.node_groups.new("TLTC plate reader", "CompositorNodeTree")
+            versions.set_compositor(scene, self.tree)
+        else:
+            self.tree = versions.scene_tree(scene)
+            self.tree.nodes.clear()
+        out = versions.output_node(self.tree)
+        node = self.tree.nodes.new("CompositorNodeMovieClip")
+        node.clip = pl.clip
+        self.tree.links.new(node.outputs["Image"], out.inputs[0])
+        return scene
+
+    def step(self) -> bool:
+        """Undistort one more frame; False once all are done."""
+        if self.done:
+            return False
+        frame = self.frames[self.index]
+        reader = self.reader
+        reader.frame_set(frame)
+        reader.render.filepath = os.path.join(self.folder, f"plate_{self.index}.exr")  # a name per frame: no cache
+        with bpy.context.temp_override(scene=reader):  # the Movie Clip node reads the context scene's frame
+            bpy.ops.render.render(write_still=True)
+        plate = bpy.data.images.load(reader.render.filepath, check_existing=False)
+        try:
+            w, h = plate.size
+            pixels = np.empty(w * h * 4, np.float32)
+            plate.pixels.foreach_get(pixels)
+        finally:
+            bpy.data.images.remove(plate)
+        undistorted = self.remap(pixels.reshape(h, w, 4))
+        self.out.pixels.foreach_set(undistorted.ravel())
+        name = undistorted_name(self.clip, bridge.clip_frame(self.clip.frame_start, frame), self.extension)
+        path = os.path.join(self.directory, name)
+        self.out.save_render(path, scene=self.scene)
+        self.written.append(path)
+        self.index += 1
+        self.done = self.index >= len(self.frames)
+        return not self.done
+
+    def finish(self):
+        """Remove what the run made in the file and on the disk (the written frames stay)."""
+        if self.reader is not None:
+            if versions.COMPOSITOR_GROUP:
+                bpy.data.node_groups.remove(self.tree)
+            bpy.data.scenes.remove(self.reader)
+            bpy.data.images.remove(self.out)
+            for image in [i for i in bpy.data.images if i not in self.images and i.type == "RENDER_RESULT"]:
+                bpy.data.images.remove(image)
+            shutil.rmtree(self.folder, ignore_errors=True)
+            self.reader = None
+
+
 # --- operators: each translates an outcome into a report --------------------------------------------
 
 DIRECTION_ITEMS = (
@@ -346,4 +473,107 @@ the whole plate once redistorted through the clip's lens; Clear puts back what i
         return {"FINISHED"}
 
 
-classes = (TLTC_OT_export_stmap, TLTC_OT_setup_overscan)
+class TLTC_OT_export_undistorted(bpy.types.Operator):
+    """Write the clip's frames undistorted (at the overscan size when set), in the scene's output format, for \
+tracking or painting undistorted. Esc stops: the frames written stay"""
+
+    bl_idname = "tltc.export_undistorted"
+    bl_label = "Export Undistorted Plate"
+    bl_options = {"REGISTER"}
+
+    directory: bpy.props.StringProperty(name="Folder", subtype="DIR_PATH", description="Where to write the frames")
+    frame_start: bpy.props.IntProperty(name="Start", description="First frame (default: the scene's start)",
+                                       options={"SKIP_SAVE"})  # fmt: skip
+    frame_end: bpy.props.IntProperty(name="End", description="Last frame (default: the scene's end)",
+                                     options={"SKIP_SAVE"})  # fmt: skip
+
+    @classmethod
+    def poll(cls, context):
+        return _poll_camera(cls, context)
+
+    def _run(self, context):
+        scene, props = context.scene, self.properties
+        start = self.frame_start if props.is_property_set("frame_start") else scene.frame_start
+        end = self.frame_end if props.is_property_set("frame_end") else scene.frame_end
+        return UndistortRun.prepare(scene, self.directory, start, end)
+
+    def _report_end(self, run, stopped):
+        n, total = len(run.written), len(run.frames)
+        (w, h), folder = run.size, run.directory
+        if stopped:
+            self.report({"WARNING"}, f"Stopped: {n} of {total} frames written undistorted ({w}x{h}) to {folder}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{n} frames written undistorted ({w}x{h}) to {folder}")
+        return {"FINISHED"}
+
+    def execute(self, context):
+        if getattr(self, "_modal", False):  # back from the file browser: frame by frame, Esc stops
+            return self._start(context)
+        try:
+            run = self._run(context)
+        except Refusal as e:
+            self.report({"ERROR"}, e.message)
+            return {"CANCELLED"}
+        try:
+            while run.step():
+                if bpy.app.background and run.index % 10 == 0:
+                    print(f"Export Undistorted Plate: {run.index} of {len(run.frames)} frames", flush=True)
+        finally:
+            run.finish()
+        return self._report_end(run, stopped=False)
+
+    def invoke(self, context, event):
+        if not self.directory:
+            self._modal = True
+            context.window_manager.fileselect_add(self)
+            return {"RUNNING_MODAL"}
+        return self._start(context)
+
+    def _start(self, context):
+        try:
+            self._undistort = self._run(context)
+        except Refusal as e:
+            self.report({"ERROR"}, e.message)
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, len(self._undistort.frames))
+        self._timer = wm.event_timer_add(0.001, window=context.window)
+        wm.modal_handler_add(self)
+        self._status(context)
+        return {"RUNNING_MODAL"}
+
+    def _status(self, context):
+        run = self._undistort
+        context.workspace.status_text_set(f"Export Undistorted Plate: {run.index} of {len(run.frames)} frames   "
+                                          "Esc to stop (the frames written stay)")  # fmt: skip
+
+    def modal(self, context, event):
+        run = self._undistort
+        if event.type == "ESC":
+            return self._end(context, stopped=True)
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}
+        try:
+            run.step()
+        except Exception:
+            self._end(context, stopped=True)
+            raise
+        context.window_manager.progress_update(run.index)
+        self._status(context)
+        return self._end(context, stopped=False) if run.done else {"RUNNING_MODAL"}
+
+    def _end(self, context, *, stopped):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+        run, self._undistort = self._undistort, None
+        run.finish()
+        return self._report_end(run, stopped)
+
+    def cancel(self, context):
+        if getattr(self, "_undistort", None) is not None:
+            self._end(context, stopped=True)
+
+
+classes = (TLTC_OT_export_stmap, TLTC_OT_setup_overscan, TLTC_OT_export_undistorted)

@@ -389,3 +389,89 @@ def test_composite_over_the_plate_redistorts_the_overscan_render(scene, tmp_path
 def lens_export_exact():
     """Map UV samples bilinearly, exactly, on 5.0+ (4.x filters: versions.py, 7.)."""
     return addon("versions").MAP_UV_INTERPOLATION_SOCKET
+
+
+# --- undistorted plates ----------------------------------------------------------------------------
+
+PINHOLE_DOTS = np.array([[x, y] for x in np.linspace(22.0, W - 22.0, 7) for y in np.linspace(20.0, H - 20.0, 5)])
+
+
+def dot_sequence(folder, model, frames=3, first=101):
+    """An image sequence plate_0101.exr, ... of Gaussian dots where the clip's lens puts PINHOLE_DOTS
+    (moved by a pixel more on each frame), as a clip with that lens."""
+    from scenes import dot_image
+
+    lens = core_lens(model)
+    for k in range(frames):
+        seen = lens.distort(PINHOLE_DOTS + [k, 0.5 * k], FOCAL, PP_CORE)
+        rgba = np.ones((H, W, 4), np.float32)
+        rgba[..., :3] = dot_image(seen, (W, H), 1.4)[::-1, :, None]
+        image = bpy.data.images.new("dots", W, H, float_buffer=True)
+        image.colorspace_settings.name = "Non-Color"  # saved as it is (4.2 encodes a colour image's floats)
+        image.pixels.foreach_set(rgba.ravel())
+        image.filepath_raw = os.path.join(str(folder), f"plate_{first + k:04d}.exr")
+        image.file_format = "OPEN_EXR"
+        image.save()
+        bpy.data.images.remove(image)
+    clip = bpy.data.movieclips.load(os.path.join(str(folder), f"plate_{first:04d}.exr"))
+    assert clip.source == "SEQUENCE" and clip.frame_duration == frames
+    tc = clip.tracking.camera
+    tc.units = "PIXELS"
+    tc.focal_length_pixels = FOCAL
+    tc.principal_point_pixels = module("bridge").core_principal_point_to_clip(PP_CORE, clip.size)
+    tc.distortion_model = model
+    for n, v in LENSES[model].items():
+        setattr(tc, n, v)
+    return clip
+
+
+def dots_found(path, want):
+    from scenes import dot_centroid
+
+    img = read_exr(path)[::-1, :, 0].astype(float)  # top-down
+    return np.array([dot_centroid(img, g, 3, 5) for g in want])
+
+
+@pytest.mark.parametrize("overscan", [0, 8])
+@pytest.mark.parametrize("model", list(LENSES))
+def test_an_undistorted_plate_puts_every_dot_where_the_pinhole_does(scene, tmp_path, model, overscan):
+    (tmp_path / "plate").mkdir()
+    (tmp_path / "out").mkdir()
+    cam = matching_camera(scene, dot_sequence(tmp_path / "plate", model))
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    offset = np.zeros(2)
+    size = (W, H)
+    if overscan:
+        bpy.ops.tltc.setup_overscan(margin=overscan)
+        offset, size = np.array(cam.tltc.overscan_frame[2:]), tuple(cam.tltc.overscan_frame[:2])
+    before = (len(bpy.data.scenes), len(bpy.data.images), len(bpy.data.node_groups), scene.frame_current)
+    assert bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "out"), frame_start=1, frame_end=3) == {"FINISHED"}
+    assert (len(bpy.data.scenes), len(bpy.data.images), len(bpy.data.node_groups), scene.frame_current) == before
+    names = sorted(os.listdir(tmp_path / "out"))
+    assert names == ["plate_undistorted_0101.exr", "plate_undistorted_0102.exr", "plate_undistorted_0103.exr"]
+    for k, name in enumerate(names):
+        want = PINHOLE_DOTS + [k, 0.5 * k] + offset
+        assert read_exr(tmp_path / "out" / name).shape[:2] == (size[1], size[0])
+        err = np.hypot(*(dots_found(tmp_path / "out" / name, want) - want).T)
+        assert err.max() < 0.1, (name, err.max())
+
+
+def test_undistorted_frames_follow_the_scenes_format_and_refusals_write_nothing(scene, tmp_path):
+    (tmp_path / "plate").mkdir()
+    (tmp_path / "out").mkdir()
+    matching_camera(scene, dot_sequence(tmp_path / "plate", "POLYNOMIAL", frames=2))
+    scene.render.image_settings.file_format = "PNG"
+    assert bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "out"), frame_start=2, frame_end=2) == {"FINISHED"}
+    assert os.listdir(tmp_path / "out") == ["plate_undistorted_0102.png"]
+    with pytest.raises(RuntimeError, match="choose frames within them"):
+        bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "out"), frame_start=1, frame_end=5)
+    with pytest.raises(RuntimeError, match="does not exist"):
+        bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "nowhere"), frame_start=1, frame_end=1)
+    assert os.listdir(tmp_path / "out") == ["plate_undistorted_0102.png"] and len(bpy.data.scenes) == 1
+
+
+def test_a_movie_clip_frame_is_named_by_its_number(scene, tmp_path):
+    clip = make_clip(tmp_path, name="shot")
+    assert addon("lens_export").undistorted_name(clip, 12, ".png") == "shot_undistorted_0012.png"
