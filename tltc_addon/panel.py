@@ -121,6 +121,7 @@ class TLTC_PT_camera(bpy.types.Panel):
         row = layout.row()
         row.enabled = settings.clip is not None
         row.operator("tltc.setup_compositing", icon="NODE_COMPOSITING")
+        _draw_lens_export(layout, settings)
         if settings.last_rms >= 0.0:
             col = layout.column(align=True)
             start = " (from the pins alone)" if settings.last_start == "initialize" else ""
@@ -150,6 +151,24 @@ class TLTC_PT_camera(bpy.types.Panel):
         if settings.last_message:  # the last report whole: the status bar shows only its first sentence
             box = layout.box()
             _draw_text(box, context, settings.last_message, icon="INFO")
+
+
+def _draw_lens_export(layout, settings):
+    """Issue 23: the Lens export row: STMaps, overscan, the undistorted plate (with a clip)."""
+    col = layout.column(align=True)
+    col.enabled = settings.clip is not None
+    col.label(text="Lens Export", icon="OUTLINER_OB_IMAGE")
+    row = col.row(align=True)
+    row.operator("tltc.export_stmap", text="STMap Undistort", icon="EXPORT").direction = "UNDISTORT"
+    row.operator("tltc.export_stmap", text="STMap Redistort", icon="EXPORT").direction = "REDISTORT"
+    row = col.row(align=True)
+    if settings.overscan > 0:
+        w, h = settings.overscan_frame[:2]
+        row.operator("tltc.setup_overscan", text=f"Overscan {settings.overscan} px ({w}x{h}): Clear",
+                     icon="X").clear = True  # fmt: skip
+    else:
+        row.operator("tltc.setup_overscan", text="Set Up Overscan", icon="FULLSCREEN_ENTER")
+    row.operator("tltc.export_undistorted", text="Undistorted Plate", icon="RENDER_ANIMATION")
 
 
 def _draw_match_photo(layout, context, cam):

@@ -475,3 +475,42 @@ def test_undistorted_frames_follow_the_scenes_format_and_refusals_write_nothing(
 def test_a_movie_clip_frame_is_named_by_its_number(scene, tmp_path):
     clip = make_clip(tmp_path, name="shot")
     assert addon("lens_export").undistorted_name(clip, 12, ".png") == "shot_undistorted_0012.png"
+
+
+class Recorder:
+    """A layout that records the operators a panel function draws, with what they set."""
+
+    def __init__(self, log=None):
+        self.log = [] if log is None else log
+        self.enabled = True
+
+    def row(self, **_):
+        return Recorder(self.log)
+
+    column = row
+
+    def label(self, text="", **_):
+        self.log.append(("label", text))
+
+    def operator(self, idname, text="", **_):
+        props = type("Props", (), {})()
+        self.log.append((idname, text, props))
+        return props
+
+
+def test_the_panel_has_a_lens_export_row_with_the_three(scene, tmp_path):
+    cam = matching_camera(scene, make_clip(tmp_path))
+    panel = addon("panel")
+    layout = Recorder()
+    panel._draw_lens_export(layout, cam.tltc)
+    ops = [(e[0], e[1], vars(e[2])) for e in layout.log if e[0] != "label"]
+    assert ("label", "Lens Export") in layout.log
+    assert ops == [("tltc.export_stmap", "STMap Undistort", {"direction": "UNDISTORT"}),
+                   ("tltc.export_stmap", "STMap Redistort", {"direction": "REDISTORT"}),
+                   ("tltc.setup_overscan", "Set Up Overscan", {}),
+                   ("tltc.export_undistorted", "Undistorted Plate", {})]  # fmt: skip
+    bpy.ops.tltc.setup_overscan(margin=8)
+    layout = Recorder()
+    panel._draw_lens_export(layout, cam.tltc)
+    clear = [e for e in layout.log if e[0] == "tltc.setup_overscan"][0]
+    assert clear[1].startswith("Overscan 8 px (") and vars(clear[2]) == {"clear": True}
