@@ -514,3 +514,49 @@ def test_the_panel_has_a_lens_export_row_with_the_three(scene, tmp_path):
     panel._draw_lens_export(layout, cam.tltc)
     clear = [e for e in layout.log if e[0] == "tltc.setup_overscan"][0]
     assert clear[1].startswith("Overscan 8 px (") and vars(clear[2]) == {"clear": True}
+
+
+# --- truth: Blender's Movie Distortion node as the reference ------------------------------------------
+
+
+@pytest.mark.parametrize("aspect", [1.0, 1.25])
+@pytest.mark.parametrize("direction", ["UNDISTORT", "REDISTORT"])
+@pytest.mark.parametrize("model", list(LENSES))
+def test_the_stmap_agrees_with_movie_distortion(installed, model, direction, aspect):
+    """Dots rendered through Movie Distortion (Undistort for UNDISTORT, Distort for REDISTORT), and the
+    same image resampled through the exported STMap (a bilinear sample written here): the centroids
+    agree to 0.1 px (after the node's own whole-pixel shift from 4.4), and the STMap's land where
+    core.Distortion puts them, with no shift. With a pixel aspect of 1.25 the node follows libmv on
+    4.2 only; the STMap does everywhere."""
+    import test_distortion_compositor as node_test
+
+    from scenes import dot_centroid, dot_image
+
+    nw, nh, focal, pp = node_test.W, node_test.H, node_test.FOCAL, node_test.PP_CORE
+    values = dict(node_test.LENSES[model], pixel_aspect=aspect)
+    node_mode = "UNDISTORT" if direction == "UNDISTORT" else "DISTORT"
+    points = node_test.dots()
+    node_img = node_test.render_through_the_node(points, model, values, node_mode)  # top-down
+    scene = bpy.context.scene
+    clip = bpy.data.movieclips[0]
+    camera_on(scene, clip)
+    scene.render.resolution_x, scene.render.resolution_y = nw, nh
+    path = os.path.join(os.path.dirname(clip.filepath), f"{direction}.exr")
+    assert bpy.ops.tltc.export_stmap(filepath=path, direction=direction) == {"FINISHED"}
+    source = dot_image(points, (nw, nh), node_test.SIGMA)[::-1, :, None]  # rows from the bottom
+    mapped = redistort(source, read_exr(path))[::-1, :, 0]  # top-down
+    lens = Distortion(model, tuple(node_test.LENSES[model][n] for n in node_test.ORDER[model]), (nw, nh))
+    predicted = (lens.undistort if direction == "UNDISTORT" else lens.distort)(points, focal, pp, aspect)
+    inside = np.all((predicted > 16.0) & (predicted < np.array([nw, nh]) - 16.0), axis=1)
+    assert inside.sum() >= 20
+    ours = np.array([dot_centroid(mapped, p, search=8, radius=6) for p in predicted[inside]])
+    assert np.abs(ours - predicted[inside]).max() < 0.05  # libmv's formulas, no shift
+    theirs = np.array([dot_centroid(node_img, p, search=8, radius=6) for p in predicted[inside]])
+    step = addon("versions").DISTORTION_NODE_STEP
+    shift = np.round((theirs - ours).mean(axis=0) / step) * step if step else np.zeros(2)
+    off = np.abs(theirs - shift - ours).max()
+    print(f"Blender {bpy.app.version_string} {model} {direction} aspect {aspect}: node shift {shift}, {off:.3f} px")
+    if aspect != 1.0 and not addon("versions").DISTORTION_NODE_PIXEL_ASPECT:
+        assert off > 0.25  # 4.5 and 5.x's node is off with non-square pixels (versions.py, 5.)
+    else:
+        assert off < 0.1
