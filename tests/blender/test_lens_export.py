@@ -560,3 +560,20 @@ def test_the_stmap_agrees_with_movie_distortion(installed, model, direction, asp
         assert off > 0.25  # 4.5 and 5.x's node is off with non-square pixels (versions.py, 5.)
     else:
         assert off < 0.1
+
+
+def test_a_run_stopped_midway_keeps_the_frames_written_and_leaves_nothing_else(scene, tmp_path):
+    """What Esc does in the modal operator (which needs a window): finish() after some step()s."""
+    (tmp_path / "plate").mkdir()
+    (tmp_path / "out").mkdir()
+    matching_camera(scene, dot_sequence(tmp_path / "plate", "BROWN", frames=3))
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    before = (set(bpy.data.scenes), set(bpy.data.images), set(bpy.data.node_groups))
+    run = addon("lens_export").UndistortRun.prepare(scene, str(tmp_path / "out"), 1, 3)
+    assert run.step() and not run.done
+    folder = run.folder
+    run.finish()
+    run.finish()  # a second finish (Blender's cancel after Esc) does nothing
+    assert os.listdir(tmp_path / "out") == ["plate_undistorted_0101.exr"] and len(run.written) == 1
+    assert (set(bpy.data.scenes), set(bpy.data.images), set(bpy.data.node_groups)) == before
+    assert not os.path.exists(folder)
