@@ -38,10 +38,25 @@ class PlateLens:
     aspect: float
     size: tuple
 
-    def frame(self, cam) -> stmap.Frame:
-        """The undistorted frame: the overscan frame stored on the camera, else the plate's."""
+    def frame(self, cam, render=None) -> stmap.Frame:
+        """The undistorted frame: the overscan frame stored on the camera, else the plate's. Refusal
+        when the stored frame is stale: the lens no longer gives it, or the render (`render`, when
+        given) is no longer its size."""
         stored = overscan_frame_of(cam)
-        return stored if stored is not None else stmap.plate_frame(self.size)
+        if stored is None:
+            return stmap.plate_frame(self.size)
+        try:
+            now = stmap.overscan_frame(self.lens, self.focal, self.principal_point, self.aspect, self.size,
+                                       cam.tltc.overscan)  # fmt: skip
+        except ValueError:
+            now = None
+        if now != stored:
+            raise Refusal("overscan_stale", f"The lens of clip '{self.clip.name}' changed since the overscan was set "
+                          "up: run Set Up Overscan again")  # fmt: skip
+        if render is not None and (render.resolution_x, render.resolution_y) != stored.size:
+            raise Refusal("overscan_stale", f"The render is {render.resolution_x}x{render.resolution_y}, not the "
+                          f"overscan's {stored.size[0]}x{stored.size[1]}: run Set Up Overscan again")  # fmt: skip
+        return stored
 
 
 def overscan_frame_of(cam):
@@ -128,7 +143,7 @@ def export_stmap(scene, filepath, direction) -> Written:
     pl = plate_lens(scene)
     path = writable(filepath)
     cam = scene.camera
-    frame = pl.frame(cam)
+    frame = pl.frame(cam, scene.render)
     try:
         rg = stmap.stmap(direction, pl.lens, pl.focal, pl.principal_point, pl.aspect, pl.size, frame)
     except ValueError as e:
@@ -147,7 +162,8 @@ def map_image(scene, direction="REDISTORT"):
     fake user), for the compositor's Map UV node: blue 1 where the map holds a ray, 0 where it holds
     none (Map UV takes blue as the sample's alpha). Replaces the one an earlier set-up made."""
     pl = plate_lens(scene, need_lens=False)
-    rg = stmap.stmap(direction, pl.lens, pl.focal, pl.principal_point, pl.aspect, pl.size, pl.frame(scene.camera))
+    frame = pl.frame(scene.camera, scene.render)
+    rg = stmap.stmap(direction, pl.lens, pl.focal, pl.principal_point, pl.aspect, pl.size, frame)
     h, w = rg.shape[:2]
     name = f"TLTC {pl.clip.name} {direction.lower()}"
     old = bpy.data.images.get(name)
@@ -293,7 +309,7 @@ class UndistortRun:
         self.done = not self.frames
         pl = plate_lens(scene, need_lens=False)
         self.clip = pl.clip
-        frame = pl.frame(scene.camera)
+        frame = pl.frame(scene.camera, scene.render)
         self.size = frame.size
         rg = stmap.stmap("UNDISTORT", pl.lens, pl.focal, pl.principal_point, pl.aspect, pl.size, frame)
         self.remap = stmap.Remap.of(rg, pl.size)

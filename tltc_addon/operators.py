@@ -332,7 +332,11 @@ class TLTC_OT_setup_compositing(bpy.types.Operator):
         if clip.size[0] <= 0 or clip.size[1] <= 0:
             self.report({"ERROR"}, f"Clip '{clip.name}' has no image to composite over")
             return {"CANCELLED"}
-        done = compositing.build(scene, clip)
+        try:
+            done = compositing.build(scene, clip)
+        except Refusal as e:  # issue 23: an overscan that no longer fits the lens or the render
+            self.report({"ERROR"}, e.message)
+            return {"CANCELLED"}
         w, h = compositing.frame_size(scene)
         message = f"Compositor: the render through the lens of '{clip.name}', over it"
         level = "INFO"

@@ -577,3 +577,19 @@ def test_a_run_stopped_midway_keeps_the_frames_written_and_leaves_nothing_else(s
     assert os.listdir(tmp_path / "out") == ["plate_undistorted_0101.exr"] and len(run.written) == 1
     assert (set(bpy.data.scenes), set(bpy.data.images), set(bpy.data.node_groups)) == before
     assert not os.path.exists(folder)
+
+
+def test_a_stale_overscan_is_refused_before_anything_is_written(scene, tmp_path):
+    cam = matching_camera(scene, make_clip(tmp_path))
+    assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}
+    cam.tltc.clip.tracking.camera.k1 = -0.2  # a stronger lens needs a larger frame
+    with pytest.raises(RuntimeError, match="changed since the overscan was set up"):
+        bpy.ops.tltc.export_stmap(filepath=str(tmp_path / "r.exr"), direction="REDISTORT")
+    groups = set(bpy.data.node_groups)
+    with pytest.raises(RuntimeError, match="changed since the overscan was set up"):
+        bpy.ops.tltc.setup_compositing()
+    assert set(bpy.data.node_groups) == groups and not (tmp_path / "r.exr").exists()
+    assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}  # again, from the plate's values
+    scene.render.resolution_x += 10
+    with pytest.raises(RuntimeError, match="not the overscan's"):
+        bpy.ops.tltc.export_stmap(filepath=str(tmp_path / "r.exr"), direction="UNDISTORT")
