@@ -185,7 +185,6 @@ def map_image(scene, direction="REDISTORT"):
 
 # --- overscan ---------------------------------------------------------------------------------------
 
-SAVED = ("resolution_x", "resolution_y", "sensor_width", "sensor_height", "shift_x", "shift_y")
 _LENS_PATHS = ("sensor_width", "sensor_height", "shift_x", "shift_y")
 
 
