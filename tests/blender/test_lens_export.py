@@ -593,3 +593,51 @@ def test_a_stale_overscan_is_refused_before_anything_is_written(scene, tmp_path)
     scene.render.resolution_x += 10
     with pytest.raises(RuntimeError, match="not the overscan's"):
         bpy.ops.tltc.export_stmap(filepath=str(tmp_path / "r.exr"), direction="UNDISTORT")
+
+
+def test_map_uv_samples_as_versions_says(scene, tmp_path):
+    """versions.py 7: Map UV samples an STMap with pixel centres at +0.5 and takes its blue as alpha;
+    bilinear and exact on 5.0+, filtered (NEAREST or ANISOTROPIC only) on 4.x."""
+    versions = addon("versions")
+    sw, sh, mw, mh = 64, 48, 40, 30
+    j, i = np.mgrid[0:sh, 0:sw]
+    src = np.stack([i, j, np.zeros_like(i), np.ones_like(i)], axis=-1).astype(np.float32)  # red = column
+    jj, ii = np.mgrid[0:mh, 0:mw]
+    u = 8.3 + (ii + 0.5) * 1.13 + 0.004 * (ii - 20.0) ** 2 + 0.05 * jj  # a smooth map, in source pixels
+    v = 6.1 + (jj + 0.5) * 1.07 + 0.003 * (jj - 15.0) ** 2 - 0.04 * ii
+    results = {}
+    for blue in (1.0, 0.0):
+        bpy.ops.wm.read_homefile(use_empty=True)
+        s = bpy.context.scene
+        m = np.stack([u / sw, v / sh, np.full_like(u, blue), np.ones_like(u)], axis=-1).astype(np.float32)
+        images = []
+        for name, arr in (("src", src), ("map", m)):
+            im = bpy.data.images.new(name, arr.shape[1], arr.shape[0], float_buffer=True, alpha=True)
+            im.colorspace_settings.name = "Non-Color"
+            im.pixels.foreach_set(arr.ravel())
+            im.update()
+            images.append(im)
+        s.render.resolution_x, s.render.resolution_y, s.render.resolution_percentage = mw, mh, 100
+        s.render.engine = "BLENDER_WORKBENCH"
+        if versions.COMPOSITOR_GROUP:
+            tree = bpy.data.node_groups.new("c", "CompositorNodeTree")
+            versions.set_compositor(s, tree)
+        else:
+            tree = versions.scene_tree(s)
+            tree.nodes.clear()
+        out = versions.output_node(tree)
+        a, b = tree.nodes.new("CompositorNodeImage"), tree.nodes.new("CompositorNodeImage")
+        a.image, b.image = images
+        remap = tree.nodes.new("CompositorNodeMapUV")
+        versions.set_map_uv_sampling(remap)
+        tree.links.new(a.outputs["Image"], remap.inputs["Image"])
+        tree.links.new(b.outputs["Image"], remap.inputs["UV"])
+        tree.links.new(remap.outputs["Image"], out.inputs[0])
+        results[blue] = render_bottom_up(s, tmp_path / f"mapuv{blue}.exr")
+    assert np.abs(results[0.0]).max() == 0.0  # blue 0: nothing sampled
+    err = np.abs(results[1.0][..., 0] - (u - 0.5)).max()  # column i's centre at i + 0.5
+    print(f"Blender {bpy.app.version_string}: Map UV {err:.3f} px off a bilinear sample")
+    if versions.MAP_UV_INTERPOLATION_SOCKET:
+        assert err < 1e-3
+    else:
+        assert 0.05 < err < 0.3
