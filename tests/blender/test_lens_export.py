@@ -11,7 +11,7 @@ import pytest
 from addon import module
 
 from core.distortion import Distortion
-from scenes import addon
+from scenes import addon, dot_centroid
 
 OpenEXR = pytest.importorskip("OpenEXR", reason="OpenEXR's Python package (requirements-test.txt) reads the maps")
 
@@ -319,8 +319,6 @@ def redistort(render, stmap_rgba):
 
 
 def green_centroids(image_bottom_up, guesses):
-    from scenes import dot_centroid
-
     top_down = image_bottom_up[::-1, :, 1]
     return np.array([dot_centroid(top_down, g, 3, 8) for g in guesses])
 
@@ -339,13 +337,26 @@ def test_an_overscan_render_redistorted_covers_the_plate_and_lands_where_the_len
     plate = redistort(render, read_exr(tmp_path / "r.exr"))
     assert plate.shape[:2] == (H, W)
     assert plate[..., 3].min() > 0.99  # every plate pixel has render data (the plane renders at alpha 0.9956)
-    # Each dot as rendered (Workbench's spheres sit up to 0.09 px off Blender's projection of their
-    # centres: the render's own error, not the lens's) must land where core.Distortion puts it.
+    # Each dot as rendered lands where core.Distortion puts it. Workbench's spheres sit up to 0.09 px
+    # off Blender's projection of their centres, and a hard-edged disc 3 px across moves by up to
+    # 0.06 px through a bilinear resample (4.2's render): the render's own noise, not the lens's.
     rendered = green_centroids(render, pinhole + offset) - offset
     want = lens.distort(rendered, FOCAL, PP_CORE)
     err = np.hypot(*(green_centroids(plate, want) - want).T)
-    assert err.max() < 0.05, err
+    assert err.max() < 0.08, err
     assert np.abs(rendered - pinhole).max() < 0.15  # the overscan render sees the plate's pinhole
+    # Without the render's noise: Blender's own projection of the dots' centres into the overscan
+    # render, and where the map (sampled bilinearly) sends the plate pixels core.Distortion puts them
+    # at, agree to 0.01 px.
+    seen = render_pixels(scene, cam, world)  # the overscan render's pixels, Blender's projection
+    exact = lens.distort(pinhole, FOCAL, PP_CORE)  # on the plate
+    rmap = read_exr(tmp_path / "r.exr")
+    fw, fh = cam.tltc.overscan_frame[:2]
+    uv = redistort(rmap[..., :2], np.stack([exact[:, 0] / W, 1.0 - exact[:, 1] / H], axis=-1)[None])[0]
+    there = np.column_stack([uv[:, 0] * fw, (1.0 - uv[:, 1]) * fh])
+    off = np.abs(there - seen).max()
+    print(f"Blender {bpy.app.version_string} {model}: the map against the overscan projection, {off:.4f} px")
+    assert off < 0.01, off
     # without the overscan the same lens leaves the plate's corners empty
     assert bpy.ops.tltc.setup_overscan(clear=True) == {"FINISHED"}
     bpy.ops.tltc.export_stmap(filepath=str(tmp_path / "r0.exr"), direction="REDISTORT")
