@@ -392,7 +392,8 @@ class UndistortRun:
                 bpy.data.node_groups.remove(self.tree)
             bpy.data.scenes.remove(self.reader)
             bpy.data.images.remove(self.out)
-            for image in [i for i in bpy.data.images if i not in self.images and i.type == "RENDER_RESULT"]:
+            made = [i for i in bpy.data.images if i not in self.images and i.type in ("RENDER_RESULT", "COMPOSITING")]
+            for image in made:  # 4.5 also makes a Viewer Node image
                 bpy.data.images.remove(image)
             shutil.rmtree(self.folder, ignore_errors=True)
             self.reader = None
