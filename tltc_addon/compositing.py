@@ -263,22 +263,31 @@ def build_overscan(scene, clip) -> Composite:
     the overscan render."""
     from . import lens_export
 
-    image = lens_export.map_image(scene, "REDISTORT")
+    if versions.MAP_UV_INTERPOLATION_SOCKET:
+        image = lens_export.map_image(scene, "REDISTORT")
+    else:
+        base, weights, size = lens_export.bilinear_images(scene)
     tree, out, done = _scene_tree(scene)
     render = _ours(tree.nodes.new("CompositorNodeRLayers"), "Render Layers")
     render.scene = scene
     stmap = _ours(tree.nodes.new("CompositorNodeImage"), "STMap")
-    stmap.image = image
-    remap = _ours(tree.nodes.new("CompositorNodeMapUV"), "Map UV")
-    versions.set_map_uv_sampling(remap)
+    if versions.MAP_UV_INTERPOLATION_SOCKET:
+        stmap.image = image
+        remap = _ours(tree.nodes.new("CompositorNodeMapUV"), "Map UV")
+        versions.set_map_uv_sampling(remap)
+        tree.links.new(render.outputs["Image"], remap.inputs["Image"])
+        tree.links.new(stmap.outputs["Image"], remap.inputs["UV"])
+        redistorted = remap.outputs["Image"]
+    else:
+        stmap.image = base
+        redistorted = _bilinear_map_uv(tree, render.outputs["Image"], stmap.outputs["Image"], weights, size)
+        remap = stmap
     plate = _ours(tree.nodes.new("CompositorNodeMovieClip"), "Plate")
     plate.clip = clip
     over = _ours(tree.nodes.new("CompositorNodeAlphaOver"), "Alpha Over")
     background, foreground = versions.alpha_over_inputs(over)
-    tree.links.new(render.outputs["Image"], remap.inputs["Image"])
-    tree.links.new(stmap.outputs["Image"], remap.inputs["UV"])
     tree.links.new(plate.outputs["Image"], background)
-    tree.links.new(remap.outputs["Image"], foreground)
+    tree.links.new(redistorted, foreground)
     tree.links.new(over.outputs["Image"], out.inputs[0])
     below = min((n.location.y for n in tree.nodes if not n.name.startswith(PREFIX) and n != out), default=300.0)
     y0 = min(0.0, below - 300.0)
@@ -293,3 +302,71 @@ def build_overscan(scene, clip) -> Composite:
     scene.render.use_compositing = True
     done.shift = (0, 0)
     return done
+
+
+def _bilinear_map_uv(tree, image, base_uv, weights_image, size):
+    """A bilinear Map UV out of four nearest ones (4.x has no bilinear sampling, versions.py 7):
+    the four source pixels around each sample (base_uv: the lower-left one's centre; the others one
+    pixel over), mixed by the weights (tx, ty) in colour and, apart, in alpha (Mix keeps its first
+    input's alpha). Returns the output socket."""
+    sw, sh = size
+    links = tree.links
+
+    made = []
+
+    def node(kind, role, **props):
+        n = _ours(tree.nodes.new(kind), role)
+        for k, v in props.items():
+            setattr(n, k, v)
+        n.hide = True
+        n.location = (160.0 * (len(made) // 8), -600.0 - 40.0 * (len(made) % 8))  # collapsed, in columns
+        made.append(n)
+        return n
+
+    weights = node("CompositorNodeImage", "STMap Weights", image=weights_image)
+    split = node("CompositorNodeSeparateColor", "Weights")
+    links.new(weights.outputs["Image"], split.inputs["Image"])
+    tx, ty = split.outputs[0], split.outputs[1]
+    samples, alphas = {}, {}
+    for di, dj in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        uv = base_uv
+        if di or dj:
+            add = node("CompositorNodeMixRGB", f"UV +{di},{dj}", blend_type="ADD", use_clamp=False)
+            add.inputs[0].default_value = 1.0
+            links.new(base_uv, add.inputs[1])
+            add.inputs[2].default_value = (di / sw, dj / sh, 0.0, 1.0)
+            uv = add.outputs["Image"]
+        sample = node("CompositorNodeMapUV", f"Map UV {di},{dj}", filter_type="NEAREST")
+        links.new(image, sample.inputs["Image"])
+        links.new(uv, sample.inputs["UV"])
+        alpha = node("CompositorNodeSeparateColor", f"Alpha {di},{dj}")
+        links.new(sample.outputs["Image"], alpha.inputs["Image"])
+        samples[di, dj], alphas[di, dj] = sample.outputs["Image"], alpha.outputs[3]
+
+    def mix(a, b, t, role):
+        m = node("CompositorNodeMixRGB", role, blend_type="MIX", use_clamp=False)
+        links.new(t, m.inputs[0])
+        links.new(a, m.inputs[1])
+        links.new(b, m.inputs[2])
+        return m.outputs["Image"]
+
+    def lerp(a, b, t, role):  # a + t (b - a), in Math nodes
+        d = node("CompositorNodeMath", role + " d", operation="SUBTRACT")
+        links.new(b, d.inputs[0])
+        links.new(a, d.inputs[1])
+        p = node("CompositorNodeMath", role + " t", operation="MULTIPLY")
+        links.new(d.outputs[0], p.inputs[0])
+        links.new(t, p.inputs[1])
+        s = node("CompositorNodeMath", role, operation="ADD")
+        links.new(a, s.inputs[0])
+        links.new(p.outputs[0], s.inputs[1])
+        return s.outputs[0]
+
+    below = mix(samples[0, 0], samples[1, 0], tx, "Mix Below")
+    colour = mix(below, mix(samples[0, 1], samples[1, 1], tx, "Mix Above"), ty, "Mix")
+    below = lerp(alphas[0, 0], alphas[1, 0], tx, "Alpha Below")
+    alpha = lerp(below, lerp(alphas[0, 1], alphas[1, 1], tx, "Alpha Above"), ty, "Alpha")
+    out = node("CompositorNodeSetAlpha", "Bilinear Map UV", mode="REPLACE_ALPHA")
+    links.new(colour, out.inputs["Image"])
+    links.new(alpha, out.inputs["Alpha"])
+    return out.outputs["Image"]

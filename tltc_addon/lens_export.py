@@ -183,6 +183,40 @@ def map_image(scene, direction="REDISTORT"):
     return image
 
 
+def bilinear_images(scene):
+    """For a Map UV that only samples nearest (4.x, versions.py 7): the REDISTORT map split into the
+    lower-left of the four source pixels each map pixel samples between (the pixel's centre, blue 1
+    where there is a ray) and the bilinear weights (tx, ty), both packed in the file; and the source's
+    (w, h). The compositor takes the other three neighbours one pixel over and mixes the four."""
+    pl = plate_lens(scene, need_lens=False)
+    frame = pl.frame(scene.camera, scene.render)
+    rg = stmap.stmap("REDISTORT", pl.lens, pl.focal, pl.principal_point, pl.aspect, pl.size, frame)
+    sw, sh = frame.size
+    ray = (rg != stmap.NO_RAY).any(axis=-1)
+    x, y = rg[..., 0].astype(float) * sw - 0.5, rg[..., 1].astype(float) * sh - 0.5  # centre i at i + 0.5
+    i0, j0 = np.floor(x), np.floor(y)
+    base = np.stack([(i0 + 0.5) / sw, (j0 + 0.5) / sh, ray, np.ones_like(x)], axis=-1)
+    weights = np.stack([x - i0, y - j0, np.zeros_like(x), np.ones_like(x)], axis=-1)
+    images = [_packed(f"TLTC {pl.clip.name} {name}", arr) for name, arr in (("redistort base", base),
+                                                                           ("redistort weights", weights))]  # fmt: skip
+    return (*images, (sw, sh))
+
+
+def _packed(name, rgba):
+    old = bpy.data.images.get(name)
+    if old is not None:
+        bpy.data.images.remove(old)
+    h, w = rgba.shape[:2]
+    image = bpy.data.images.new(name, w, h, float_buffer=True, alpha=True)
+    image.colorspace_settings.name = "Non-Color"
+    image.pixels.foreach_set(rgba.astype(np.float32).ravel())
+    image.update()
+    image.file_format = "OPEN_EXR"
+    image.pack()
+    image.use_fake_user = True
+    return image
+
+
 # --- overscan ---------------------------------------------------------------------------------------
 
 _LENS_PATHS = ("sensor_width", "sensor_height", "shift_x", "shift_y")

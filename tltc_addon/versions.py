@@ -44,7 +44,9 @@ is named. Nothing else in the add-on asks which Blender it runs on.
    +0.5, the STMap convention. 5.0: an "Interpolation" menu input, Bilinear exact (0.000 px on a
    smooth map). 4.2 and 4.5: a `filter_type` property, NEAREST or ANISOTROPIC (EWA, the default),
    which is up to 0.12 px (4.2) and 0.28 px (4.5) off a bilinear sample on a smooth map of scale 1.1
-   (a filter, not an interpolation).
+   (a filter, not an interpolation). So on 4.x the compositing set-up builds the bilinear sample out
+   of four Nearest ones (compositing._bilinear_map_uv): the composite then equals a bilinear sample
+   through the STMap to 1e-5 on 4.2 and 4.5, as Bilinear does on 5.0.
 6. The Scale node (behaviour, tests/blender/test_compositing.py, a plate scaled to a smaller render).
    4.2 maps pixel indices (i -> s i), so the scaled image moves by 0.5 (1 - s) px along each axis
    (y up); 4.5 and later map positions (the pixel centre i + 0.5 -> s (i + 0.5)). The set-up

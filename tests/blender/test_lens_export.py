@@ -42,6 +42,7 @@ def make_clip(folder, model="POLYNOMIAL", values=None, aspect=1.0, name="plate")
     rgba[..., 3] = 1.0
     rgba[..., 0] = 0.5
     image = bpy.data.images.new(name, W, H, float_buffer=True)
+    image.colorspace_settings.name = "Non-Color"  # saved as it is (4.2 encodes a colour image's floats)
     image.pixels.foreach_set(rgba.ravel())
     image.filepath_raw = os.path.join(str(folder), f"{name}.exr")
     image.file_format = "OPEN_EXR"
@@ -393,13 +394,15 @@ def test_composite_over_the_plate_redistorts_the_overscan_render(scene, tmp_path
     assert np.abs(plate[..., 0] - 0.5).min() < 1e-3  # the plate (red 0.5) under the render
     err = np.hypot(*(green_centroids(plate, want) - want).T)
     print(bpy.app.version, "composite err", err.max(), np.median(err))
-    tol = 0.05 if lens_export_exact() else 0.3  # 4.x's Map UV filters (measured 0.16 px on 4.2, 0.26 on 4.5)
-    assert err.max() < tol, err
-
-
-def lens_export_exact():
-    """Map UV samples bilinearly, exactly, on 5.0+ (4.x filters: versions.py, 7.)."""
-    return addon("versions").MAP_UV_INTERPOLATION_SOCKET
+    assert err.max() < 0.08, err  # the rendered dots' own noise (0.06 px on 4.2), as without the compositor
+    # Pixel by pixel, the composite is the render through the exported map (a bilinear sample written
+    # here) over the plate: Map UV's Bilinear on 5.0, four Nearest ones mixed on 4.x (versions.py 7).
+    bpy.ops.tltc.export_stmap(filepath=str(tmp_path / "r.exr"), direction="REDISTORT")
+    fg = redistort(render, read_exr(tmp_path / "r.exr"))
+    expected = fg + (1.0 - fg[..., 3:4]) * np.array([0.5, 0.0, 0.0, 1.0])
+    diff = np.abs(plate - expected).max()
+    print(bpy.app.version, "composite against the map", diff)
+    assert diff < 2e-3, diff
 
 
 # --- undistorted plates ----------------------------------------------------------------------------
