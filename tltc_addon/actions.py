@@ -82,6 +82,10 @@ def add_pin(context, obj, index: int) -> Outcome:
 
 
 def _add(context, cam, candidates) -> Outcome:
+    try:
+        refusals.check_overscan(cam)  # issue 23: a target set now would be in the overscan frame
+    except Refusal as e:
+        return Outcome.refused(e)
     scene = context.scene
     vertices = pins.EvaluatedVertices(context.evaluated_depsgraph_get())
     collection = cam.tltc.pins

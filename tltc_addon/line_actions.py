@@ -33,6 +33,7 @@ def add_edge_lines(context) -> Outcome:
     two vertices project now."""
     try:
         cam = refusals.active_camera(context.scene)
+        refusals.check_overscan(cam)  # issue 23: the line's ends would be in the overscan frame
     except Refusal as e:
         return Outcome.refused(e)
     if context.mode != "EDIT_MESH":
@@ -104,6 +105,7 @@ def add_direction_line(context, axis: str | None = None) -> Outcome:
     where the axis runs in the camera now; drag its ends onto a line of the photo."""
     try:
         cam = refusals.active_camera(context.scene)
+        refusals.check_overscan(cam)  # issue 23: the line's ends would be in the overscan frame
     except Refusal as e:
         return Outcome.refused(e)
     settings = cam.tltc
@@ -122,6 +124,10 @@ def add_direction_line(context, axis: str | None = None) -> Outcome:
 def add_segment(context, axis: str, start, end) -> Outcome:
     """A direction line along `axis` from start to end (frame coordinates on the plate: Ctrl-drag)."""
     cam = refusals.active_camera(context.scene)
+    try:
+        refusals.check_overscan(cam)  # issue 23: the line's ends would be in the overscan frame
+    except Refusal as e:
+        return Outcome.refused(e)
     settings = cam.tltc
     line = _add_direction(settings, axis, _directions_along(settings, axis), start, end)
     return Outcome(True, f"Added direction line '{line.name}' along {axis}")

@@ -30,11 +30,11 @@ def active_camera(scene):
 
 
 def check_overscan(cam) -> None:
-    """Issue 23: a camera set up for an overscan render is not solved (its pins and tracks are in the
-    plate's frame, the render is larger) until the solves map between the two."""
+    """Issue 23: a camera set up for an overscan render is not solved, nor given new pins or lines (its
+    targets and tracks are in the plate's frame, the render is larger) until they map between the two."""
     if cam.tltc.overscan > 0:
         raise Refusal("overscan", f"Camera '{cam.name}' is set up for an overscan render ({cam.tltc.overscan} px): "
-                      "clear it first (Set Up Overscan, Clear), solve, then set it up again")  # fmt: skip
+                      "clear it first (Set Up Overscan, Clear), solve or add pins, then set it up again")  # fmt: skip
 
 def check_camera(cam, solved) -> None:
     """The camera object itself: its type, that it can be saved, and a transform a pose can be

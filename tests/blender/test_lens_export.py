@@ -256,6 +256,14 @@ def test_a_camera_set_up_for_overscan_is_not_solved_and_make_active_keeps_it(sce
     size = (scene.render.resolution_x, scene.render.resolution_y)
     with pytest.raises(RuntimeError, match="is set up for an overscan render"):
         bpy.ops.tltc.solve()
+    n = len(cam.tltc.pins)  # nor given pins or lines whose targets would be in the overscan frame
+    bpy.ops.object.select_all(action="DESELECT")
+    cube.select_set(True)
+    with pytest.raises(RuntimeError, match="is set up for an overscan render"):
+        bpy.ops.tltc.pin_add()
+    with pytest.raises(RuntimeError, match="is set up for an overscan render"):
+        bpy.ops.tltc.line_add_direction(axis="X")
+    assert len(cam.tltc.pins) == n and len(cam.tltc.lines) == 0
     cam.tltc.photo_resolution = (W, H)
     scene.render.resolution_x = 100
     assert bpy.ops.tltc.make_active(camera=cam.name) == {"FINISHED"}
