@@ -171,6 +171,20 @@ def sample_positions(stmap_, source_size) -> np.ndarray:
     return out
 
 
+def bilinear_split(stmap_, source_size):
+    """(base, weights, ray) of an STMap for a sampler that only takes the nearest pixel: base (h, w, 2)
+    the STMap value of the lower-left of the four source pixels each map pixel samples between (that
+    pixel's centre), weights (h, w, 2) the bilinear weights (tx, ty) towards the next column and row,
+    ray (h, w) False where the map holds NO_RAY."""
+    sw, sh = (int(v) for v in source_size)
+    m = np.asarray(stmap_, dtype=float)
+    ray = ~((m[..., 0] == NO_RAY) & (m[..., 1] == NO_RAY))
+    x, y = m[..., 0] * sw - 0.5, m[..., 1] * sh - 0.5  # the sample in pixel indices: centre i at i + 0.5
+    i0, j0 = np.floor(x), np.floor(y)
+    base = np.stack([(i0 + 0.5) / sw, (j0 + 0.5) / sh], axis=-1)
+    return base, np.stack([x - i0, y - j0], axis=-1), ray
+
+
 @dataclass(frozen=True)
 class Remap:
     """An STMap made ready to resample many images of one source size: the four neighbours and the

@@ -150,3 +150,10 @@ def test_remap_is_a_bilinear_sample_with_pixel_centres_and_nothing_outside():
     want = 0.75 * (0.75 * src[2, 4] + 0.25 * src[2, 5]) + 0.25 * (0.75 * src[1, 4] + 0.25 * src[1, 5])
     assert np.allclose(out[0, 1], want, atol=1e-6)
     assert np.all(out[0, 2] == 0) and np.all(out[0, 3] == 0)
+
+
+def test_the_bilinear_split_is_the_lower_left_neighbour_and_its_weights():
+    uv = np.array([[[(4 + 0.75) / 13, (2 + 0.25) / 9], [stmap.NO_RAY, stmap.NO_RAY]]])
+    base, weights, ray = stmap.bilinear_split(uv, (13, 9))
+    assert np.allclose(base[0, 0], [(4 + 0.5) / 13, (1 + 0.5) / 9]) and np.allclose(weights[0, 0], [0.25, 0.75])
+    assert ray.tolist() == [[True, False]]

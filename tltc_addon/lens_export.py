@@ -191,15 +191,13 @@ def bilinear_images(scene):
     pl = plate_lens(scene, need_lens=False)
     frame = pl.frame(scene.camera, scene.render)
     rg = stmap.stmap("REDISTORT", pl.lens, pl.focal, pl.principal_point, pl.aspect, pl.size, frame)
-    sw, sh = frame.size
-    ray = (rg != stmap.NO_RAY).any(axis=-1)
-    x, y = rg[..., 0].astype(float) * sw - 0.5, rg[..., 1].astype(float) * sh - 0.5  # centre i at i + 0.5
-    i0, j0 = np.floor(x), np.floor(y)
-    base = np.stack([(i0 + 0.5) / sw, (j0 + 0.5) / sh, ray, np.ones_like(x)], axis=-1)
-    weights = np.stack([x - i0, y - j0, np.zeros_like(x), np.ones_like(x)], axis=-1)
+    uv, t, ray = stmap.bilinear_split(rg, frame.size)
+    one = np.ones(ray.shape)
+    base = np.stack([uv[..., 0], uv[..., 1], ray, one], axis=-1)
+    weights = np.stack([t[..., 0], t[..., 1], 0.0 * one, one], axis=-1)
     images = [_packed(f"TLTC {pl.clip.name} {name}", arr) for name, arr in (("redistort base", base),
                                                                            ("redistort weights", weights))]  # fmt: skip
-    return (*images, (sw, sh))
+    return (*images, frame.size)
 
 
 def _packed(name, rgba):
