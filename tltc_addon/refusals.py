@@ -35,6 +35,14 @@ def named(obj) -> str:
     return f"{'Camera' if obj.type == 'CAMERA' else 'Object'} '{obj.name}'"
 
 
+def check_overscan(cam) -> None:
+    """Issue 23: a camera set up for an overscan render is not solved, nor given new pins or lines (its
+    targets and tracks are in the plate's frame, the render is larger) until they map between the two."""
+    if cam.tltc.overscan > 0:
+        raise Refusal("overscan", f"Camera '{cam.name}' is set up for an overscan render ({cam.tltc.overscan} px): "
+                      "clear it first (Set Up Overscan, Clear), solve or add pins, then set it up again")  # fmt: skip
+
+
 def check_camera(cam, solved) -> None:
     """The camera object itself: its type, that it can be saved, and a transform a pose can be
     written through."""
