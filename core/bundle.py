@@ -50,6 +50,9 @@ BEHIND_CAMERA = "behind_camera"
 # Known points whose spread across their line is under this fraction of their extent fix no rotation about
 # it that a solve can find (Triggs et al. Sec. 9: the gauge): refused as on one line.
 NEARLY_ON_A_LINE = 1e-3
+# The relative change of the cost at which the iteration stops (core.damped): a bundle's cost sums thousands of
+# squares, so a step that changes it by 1e-10 moves nothing a pixel can show (scipy's default stops at 1e-8).
+TOLERANCE = 1e-10
 POORLY_PLACED = 2.0  # degrees: a point whose rays meet at less than this is poorly placed (issue 22)
 
 
@@ -91,7 +94,7 @@ class BundleSolution:
 
 def solve_bundle(points, observations, cameras, *, free_points, shared=("focal",), solve_distortion=(), lock=(),
                  lock_views=(), weights=None, robust=False, threshold=8.0, max_iterations=100,
-                 tolerance=1e-12) -> BundleSolution:  # fmt: skip
+                 tolerance=TOLERANCE) -> BundleSolution:  # fmt: skip
     """Solve the cameras and the free points jointly so every observation projects onto its target.
 
     points (n, 3): the known points, and the starts of the free ones (core.triangulate gives them);
