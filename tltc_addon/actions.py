@@ -8,8 +8,6 @@ from dataclasses import dataclass
 
 import bmesh
 import numpy as np
-from bpy_extras.object_utils import world_to_camera_view
-from mathutils import Vector
 
 from .. import core
 from ..core import priors as core_priors
@@ -81,10 +79,6 @@ def add_pin(context, obj, index: int) -> Outcome:
 
 
 def _add(context, cam, candidates) -> Outcome:
-    try:
-        refusals.check_overscan(cam)  # issue 23: a target set now would be in the overscan frame
-    except Refusal as e:
-        return Outcome.refused(e)
     scene = context.scene
     vertices = pins.EvaluatedVertices(context.evaluated_depsgraph_get())
     collection = cam.tltc.pins
@@ -98,15 +92,15 @@ def _add(context, cam, candidates) -> Outcome:
         world = vertices.position(obj, index)
         if world is None:
             continue
-        view = world_to_camera_view(scene, cam, Vector(tuple(world)))
-        if view.z <= 0.0:
+        view = plate.view_of(scene, cam, world)  # the plate's frame, under overscan
+        if view[2] <= 0.0:
             skipped_behind += 1
             continue
         pin = collection.add()
         pin.name = obj.name if index < 0 else f"{obj.name}:{index}"
         pin.object = obj
         pin.vertex = index
-        target = (view.x, view.y)
+        target = (view[0], view[1])
         if lens is not None:  # where the clip's lens puts it, on the plate as it is
             try:
                 target = tuple(float(c) for c in bridge.frame_through_lens(lens[0], lens[1], target)[0])
@@ -208,9 +202,10 @@ def failure(setup, sol) -> Outcome | None:
 def written_camera(setup) -> core.Camera:
     """The core camera of the camera as written into Blender: its evaluated world matrix and camera
     data, and its clip's lens distortion, read back."""
-    cam, render = setup.cam, setup.render or setup.scene.render  # the frame it is solved in (its photo's)
-    written = bridge.world_to_core(cam.matrix_world, bridge.camera_data_to_intrinsics(render, cam.data))
-    return bridge.with_distortion(written, plate.distortion(setup.scene, cam, render) if setup.solved.lens else None)
+    cam = setup.cam  # in the frame it is solved in (its photo's; the plate's under overscan)
+    written = bridge.world_to_core(cam.matrix_world, setup.intrinsics_of(cam.data))
+    return bridge.with_distortion(written, plate.distortion(setup.scene, cam, setup.frame_render)
+                                  if setup.solved.lens else None)  # fmt: skip
 
 
 def measure_written_lines(setup, lines=None) -> np.ndarray:

@@ -122,9 +122,9 @@ class Targets:
             xy[missing] = np.nan
             if rows:
                 clip = self.clip
-                xy[present_rows] = bridge.clip_to_frame(
-                    self.scene.render, self.cam.data, tuple(clip.size), clip.tracking.camera.pixel_aspect, co
-                )
+                render, data = plate.solve_frame(self.scene, self.cam)  # the plate's frame, under overscan
+                xy[present_rows] = bridge.clip_to_frame(render, data, tuple(clip.size),
+                                                        clip.tracking.camera.pixel_aspect, co)  # fmt: skip
         return xy, present
 
 

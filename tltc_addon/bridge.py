@@ -248,6 +248,47 @@ class RenderFrame:
     resolution_percentage: int = 100
 
 
+@dataclass(frozen=True)
+class PlateFrame:
+    """Where the plate lies in a larger render (issue 23's overscan): its `size` and the `offset` of its
+    top-left corner (x right, y down) in a render of `full` size, all in pixels at 100%. Pins, tracks
+    and targets keep the plate's frame: camera-frame coordinates of the plate ((0, 0) its bottom-left,
+    (1, 1) its top-right), and core pixels of the plate."""
+
+    size: tuple
+    offset: tuple
+    full: tuple
+
+    def to_plate(self, xy) -> np.ndarray:
+        """Camera-frame coordinates of the full render ((m, 2)) as the plate's."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        (w, h), (ox, oy), (fw, fh) = self.size, self.offset, self.full
+        return np.stack([(xy[:, 0] * fw - ox) / w, 1.0 - ((1.0 - xy[:, 1]) * fh - oy) / h], axis=1)
+
+    def to_full(self, xy) -> np.ndarray:
+        """The plate's camera-frame coordinates ((m, 2)) as the full render's (to_plate's inverse)."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        (w, h), (ox, oy), (fw, fh) = self.size, self.offset, self.full
+        return np.stack([(xy[:, 0] * w + ox) / fw, 1.0 - ((1.0 - xy[:, 1]) * h + oy) / fh], axis=1)
+
+    def render(self, render) -> RenderFrame:
+        """The plate's frame in the shape of scene.render: its size, the render's pixel aspect and percentage."""
+        return RenderFrame(int(self.size[0]), int(self.size[1]), render.pixel_aspect_x, render.pixel_aspect_y,
+                           render.resolution_percentage)  # fmt: skip
+
+    def camera_data(self, render, cam_data) -> CameraData:
+        """Camera data that, rendered at the plate's size, sees the plate as `cam_data` in the full
+        `render` sees it: the same focal length in pixels (fx = lens / sensor viewfac) and the
+        principal point moved by the offset (cx, cy), through a sensor and shift of the plate's."""
+        full = camera_data_to_intrinsics(render, cam_data)
+        plate = camera_data_to_intrinsics(self.render(render), cam_data)  # its viewfac and centre
+        sensor = cam_data.lens * plate.viewfac / full.focal
+        s = render.resolution_percentage / 100.0
+        pp = (full.principal_point[0] - self.offset[0] * s, full.principal_point[1] - self.offset[1] * s)
+        shift_x, shift_y = plate.principal_point_to_shift(pp)
+        return CameraData.of(cam_data, sensor_width=sensor, sensor_height=sensor, shift_x=shift_x, shift_y=shift_y)
+
+
 def clip_size_in_render(render, cam_data, clip_size, clip_pixel_aspect=1.0) -> tuple[float, float]:
     """The clip's (width, height) in render pixels (columns, rows): the footage scaled by the ratio
     of the two frames' focal lengths in pixels across and down (clip_to_frame's mapping), which

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import bmesh
 import numpy as np
-from bpy_extras.object_utils import world_to_camera_view
-from mathutils import Vector
 
 from . import bridge, line_pins, pins, plate, refusals
 from .actions import Outcome
@@ -33,7 +31,6 @@ def add_edge_lines(context) -> Outcome:
     two vertices project now."""
     try:
         cam = refusals.active_camera(context.scene)
-        refusals.check_overscan(cam)  # issue 23: the line's ends would be in the overscan frame
     except Refusal as e:
         return Outcome.refused(e)
     if context.mode != "EDIT_MESH":
@@ -61,11 +58,11 @@ def add_edge_lines(context) -> Outcome:
         ends = [vertices.position(obj, i) for i in (a, b)]
         if any(p is None for p in ends):
             continue
-        views = [world_to_camera_view(scene, cam, Vector(tuple(p))) for p in ends]
-        if any(v.z <= 0.0 for v in views):
+        views = [plate.view_of(scene, cam, p) for p in ends]  # the plate's frame, under overscan
+        if any(v[2] <= 0.0 for v in views):
             behind += 1
             continue
-        xy = _on_plate(intr, camera, [(v.x, v.y) for v in views])
+        xy = _on_plate(intr, camera, [v[:2] for v in views])
         line = collection.add()
         line.kind, line.name, line.object, line.vertex_a, line.vertex_b = "EDGE", f"{obj.name}:{a}-{b}", obj, a, b
         line.start, line.end = tuple(xy[0]), tuple(xy[1])
@@ -105,7 +102,6 @@ def add_direction_line(context, axis: str | None = None) -> Outcome:
     where the axis runs in the camera now; drag its ends onto a line of the photo."""
     try:
         cam = refusals.active_camera(context.scene)
-        refusals.check_overscan(cam)  # issue 23: the line's ends would be in the overscan frame
     except Refusal as e:
         return Outcome.refused(e)
     settings = cam.tltc
@@ -124,10 +120,6 @@ def add_direction_line(context, axis: str | None = None) -> Outcome:
 def add_segment(context, axis: str, start, end) -> Outcome:
     """A direction line along `axis` from start to end (frame coordinates on the plate: Ctrl-drag)."""
     cam = refusals.active_camera(context.scene)
-    try:
-        refusals.check_overscan(cam)  # issue 23: the line's ends would be in the overscan frame
-    except Refusal as e:
-        return Outcome.refused(e)
     settings = cam.tltc
     line = _add_direction(settings, axis, _directions_along(settings, axis), start, end)
     return Outcome(True, f"Added direction line '{line.name}' along {axis}")

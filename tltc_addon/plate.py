@@ -6,6 +6,11 @@ this module only reads and writes the Blender objects."""
 
 from __future__ import annotations
 
+import json
+
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Vector
+
 from . import bridge, versions
 
 
@@ -34,6 +39,46 @@ def coefficients(clip) -> dict:
     return {name: float(getattr(tc, name)) for name in coefficient_names(tc.distortion_model)}
 
 
+def overscan(cam):
+    """Where the plate lies in the camera's overscan render (a bridge.PlateFrame), or None when
+    Set Up Overscan is off (issue 23: tltc_addon.lens_export writes cam.tltc's overscan fields)."""
+    settings = cam.tltc
+    if settings.overscan <= 0 or not settings.overscan_saved:
+        return None
+    w, h, ox, oy = settings.overscan_frame
+    saved = json.loads(settings.overscan_saved)
+    return bridge.PlateFrame((int(saved["resolution_x"]), int(saved["resolution_y"])), (ox, oy), (w, h))
+
+
+def solve_frame(scene, cam, render=None, data=None) -> tuple:
+    """(render, camera data) of the frame the camera's pins, tracks and targets live in: `render`
+    (default scene.render) and `data` (default cam.data) as they are; under overscan, the plate's
+    frame inside the larger render, with camera data that see it as the render does (its focal
+    length in pixels and principal point: PlateFrame.camera_data). A render of another size than the
+    overscan's (it changed since) is taken as it is: the solve refuses it (refusals.check_overscan)."""
+    render = scene.render if render is None else render
+    data = cam.data if data is None else data
+    frame = overscan(cam)
+    if frame is None or (render.resolution_x, render.resolution_y) != tuple(frame.full):
+        return render, data
+    return frame.render(render), frame.camera_data(render, data)
+
+
+def view_of(scene, cam, world) -> tuple:
+    """(x, y, depth): where a world point is in the camera's frame ((0, 0) bottom-left, (1, 1)
+    top-right; the plate's under overscan) and its depth in front of the camera (Blender's own
+    projection, world_to_camera_view)."""
+    v = world_to_camera_view(scene, cam, Vector(tuple(float(c) for c in world)))
+    x, y = to_plate(cam, (v.x, v.y))[0] if overscan(cam) is not None else (v.x, v.y)
+    return float(x), float(y), float(v.z)
+
+
+def to_plate(cam, xy):
+    """Camera-frame coordinates of the render ((m, 2)) as the plate's, under overscan; as they are otherwise."""
+    frame = overscan(cam)
+    return xy if frame is None else frame.to_plate(xy)
+
+
 def distortion(scene, cam, render=None):
     """The lens distortion of the camera's clip in the render's pixels (a core.Distortion), or None
     without a readable clip or for an orthographic camera (which has no lens to bend rays).
@@ -42,7 +87,7 @@ def distortion(scene, cam, render=None):
     if not readable(clip) or cam.data.type == "ORTHO":
         return None
     tc = clip.tracking.camera
-    render = scene.render if render is None else render
+    render = solve_frame(scene, cam)[0] if render is None else render
     size = bridge.clip_size_in_render(render, cam.data, tuple(clip.size), tc.pixel_aspect)
     return bridge.clip_camera_to_distortion(tc.distortion_model, coefficients(clip), size)
 
@@ -59,7 +104,7 @@ def lens_now(scene, cam):
 def camera_now(scene, cam, lens=None):
     """(intrinsics, core camera) of the camera as it is, through its clip's lens when it has one
     (`lens`: lens_now(scene, cam), when the caller has read it)."""
-    intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+    intr = bridge.camera_data_to_intrinsics(*solve_frame(scene, cam))
     lens = lens_now(scene, cam) if lens is None else lens
     return intr, bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
 
@@ -156,13 +201,14 @@ def calibrated(clip) -> tuple:
                                                                    or same(now[part], agreed.get(part))))  # fmt: skip
 
 
-def calibration(cam, solved) -> dict:
+def calibration(cam, solved, data=None) -> dict:
     """{camera data property: value}: the lens and shift that make the Blender camera agree with
     the calibration its clip holds (calibrated()) of what the solve does not solve, where they
     differ now. The clip is the truth about the lens: the solve takes these values, and writes
     them. {} without a readable clip, for an orthographic camera, or when they agree. A lens or
-    shift that is animated (keyed or driven) is the camera's: a clip holds one value for the shot."""
-    clip, data = cam.tltc.clip, cam.data
+    shift that is animated (keyed or driven) is the camera's: a clip holds one value for the shot.
+    `data`: the camera data in the frame the pins live in (solve_frame's; default cam.data)."""
+    clip, data = cam.tltc.clip, cam.data if data is None else data
     if not readable(clip) or data.type != "PERSP":
         return {}
     parts = calibrated(clip)
@@ -176,8 +222,8 @@ def calibration(cam, solved) -> dict:
     if PRINCIPAL_POINT in parts and not solved.shift and max(abs(shift[0] - data.shift_x),
                                                               abs(shift[1] - data.shift_y)) > 1e-6:  # fmt: skip
         out["shift_x"], out["shift_y"] = shift
-    if out and data.animation_data is not None:
-        animated = versions.animated_paths(data)
+    if out and cam.data.animation_data is not None:
+        animated = versions.animated_paths(cam.data)
         out = {path: value for path, value in out.items() if path not in animated}
         if "shift_x" not in out or "shift_y" not in out:
             out.pop("shift_x", None), out.pop("shift_y", None)
@@ -201,7 +247,8 @@ def agreement(scene, cam, parts=None) -> dict:
     clip just made for the camera, as Match Photo makes). `scene` is not read: the clip's own size
     is the frame."""
     clip = cam.tltc.clip
-    intr = bridge.clip_intrinsics(cam.data, tuple(clip.size), clip.tracking.camera.pixel_aspect)
+    data = solve_frame(scene, cam)[1]  # under overscan, the plate's sensor: not the larger render's
+    intr = bridge.clip_intrinsics(data, tuple(clip.size), clip.tracking.camera.pixel_aspect)
     values = bridge.intrinsics_to_clip_camera(intr)
     if parts is None:
         return values

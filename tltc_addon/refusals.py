@@ -35,12 +35,37 @@ def named(obj) -> str:
     return f"{'Camera' if obj.type == 'CAMERA' else 'Object'} '{obj.name}'"
 
 
-def check_overscan(cam) -> None:
-    """Issue 23: a camera set up for an overscan render is not solved, nor given new pins or lines (its
-    targets and tracks are in the plate's frame, the render is larger) until they map between the two."""
-    if cam.tltc.overscan > 0:
-        raise Refusal("overscan", f"Camera '{cam.name}' is set up for an overscan render ({cam.tltc.overscan} px): "
-                      "clear it first (Set Up Overscan, Clear), solve or add pins, then set it up again")  # fmt: skip
+def check_overscan(cam, render=None, solved=None) -> None:
+    """Issue 23: a camera set up for an overscan render is solved in its plate's frame, which needs the
+    render at the overscan's size (it changed since: set it up again), and does not solve its lens
+    shift (a shift of the plate's frame is not the larger render's)."""
+    settings = cam.tltc
+    if settings.overscan <= 0:
+        return
+    w, h = settings.overscan_frame[:2]
+    if render is not None and (render.resolution_x, render.resolution_y) != (w, h):
+        raise Refusal(
+            "overscan_stale",
+            f"Camera '{cam.name}' is set up for an overscan render of {w}x{h}, but the render is "
+            f"{render.resolution_x}x{render.resolution_y}: run Set Up Overscan again, or clear it",
+        )
+    if solved is not None and solved.shift:
+        raise Refusal(
+            "overscan_shift",
+            f"Camera '{cam.name}' is set up for an overscan render, whose lens shift places the plate in it: clear "
+            "the overscan (Set Up Overscan, Clear) to solve Lens Shift, then set it up again",
+        )
+
+
+def check_overscan_calibration(cam, from_clip) -> None:
+    """Under overscan, the camera's lens and shift were set from the plate's: a clip calibrated since
+    (from_clip: what it would set) makes the overscan stale."""
+    if cam.tltc.overscan > 0 and from_clip:
+        raise Refusal(
+            "overscan_stale",
+            f"The lens of camera '{cam.name}''s clip changed since Set Up Overscan ({', '.join(sorted(from_clip))}): "
+            "run Set Up Overscan again",
+        )
 
 
 def check_camera(cam, solved) -> None:

@@ -108,7 +108,18 @@ class SolveSetup:
     def intrinsics_now(self) -> bridge.Intrinsics:
         """The camera's intrinsics as the scene has them now (an animation's frame), in the frame it
         is solved in, with the values its clip's calibration sets (from_clip)."""
-        return bridge.camera_data_to_intrinsics(self.render, bridge.CameraData.of(self.cam.data, **self.from_clip))
+        return self.intrinsics_of(self.cam.data, self.from_clip)
+
+    def intrinsics_of(self, data, values=None) -> bridge.Intrinsics:
+        """The intrinsics of camera data `data` (the camera's now, or as evaluated) in the frame the
+        pins live in (plate.solve_frame: the plate's under overscan), with `values` replaced."""
+        render, data = plate.solve_frame(self.scene, self.cam, self.render, data)
+        return bridge.camera_data_to_intrinsics(render, bridge.CameraData.of(data, **(values or {})))
+
+    @property
+    def frame_render(self):
+        """The frame the pins live in, in the shape of scene.render (plate.solve_frame's)."""
+        return plate.solve_frame(self.scene, self.cam, self.render)[0]
 
     @property
     def clip_parts(self) -> tuple:
@@ -161,6 +172,9 @@ def render_of(scene, cam):
     settings = cam.tltc
     if cam == scene.camera or min(settings.photo_resolution) <= 0:
         return scene.render
+    if settings.overscan > 0:  # what Make Active gives it: its overscan render (issue 23)
+        return bridge.RenderFrame(*settings.overscan_frame[:2], *settings.photo_pixel_aspect,
+                                  scene.render.resolution_percentage)  # fmt: skip
     return bridge.RenderFrame(*settings.photo_resolution, *settings.photo_pixel_aspect,
                               scene.render.resolution_percentage)  # fmt: skip
 
@@ -209,18 +223,20 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
         )
     solved = solved_from(settings)
     refusals.check_camera(cam, solved)
-    refusals.check_overscan(cam)  # issue 23
     render = render_of(scene, cam)
-    intr = bridge.camera_data_to_intrinsics(render, cam.data)
+    refusals.check_overscan(cam, render, solved)  # issue 23
+    frame_render, frame_data = plate.solve_frame(scene, cam, render)  # the plate's, under overscan
+    intr = bridge.camera_data_to_intrinsics(frame_render, frame_data)
     refusals.check_solved(cam, solved, intr)
     refusals.check_clip(cam, solved, intr)
     solved, focal_held = with_priors(cam, solved, intr)
-    distortion = plate.distortion(scene, cam, render)
+    distortion = plate.distortion(scene, cam, frame_render)
     solved = dataclasses.replace(solved, lens=distortion is not None)
     if from_clip is None:
-        from_clip = plate.calibration(cam, solved) if solved.lens else {}
+        from_clip = plate.calibration(cam, solved, frame_data) if solved.lens else {}
     if from_clip:  # the clip is the truth about what is not solved: the camera takes it
-        intr = bridge.camera_data_to_intrinsics(render, bridge.CameraData.of(cam.data, **from_clip))
+        refusals.check_overscan_calibration(cam, from_clip)
+        intr = bridge.camera_data_to_intrinsics(frame_render, bridge.CameraData.of(frame_data, **from_clip))
     space = channels.parent_space(cam)
     refusals.check_writable(cam, solved, channels.is_constrained(cam, space))
     paths = channels.solved_paths(cam, solved) + [p for p in channels.DATA_PATHS if p in from_clip]

@@ -86,7 +86,7 @@ def gather(context, which: str, need_known: bool, frames=None) -> Survey:
                 raise Refusal("not_perspective", f"Camera '{cam.name}' is not a perspective camera: unknown points are "
                                                  "placed from perspective cameras only")  # fmt: skip
             _check_pinhole(scene, cam)
-            intr = bridge.camera_data_to_intrinsics(solve_setup.render_of(scene, cam), bridge.CameraData.of(cam.data))
+            intr = bridge.camera_data_to_intrinsics(*plate.solve_frame(scene, cam, solve_setup.render_of(scene, cam)))
             i = len(cameras)
             cameras.append(bridge.world_to_core(np.array(cam.evaluated_get(depsgraph).matrix_world), intr))
             intrs.append(intr)
@@ -260,8 +260,8 @@ def _evaluated_cameras(context, survey) -> list:
     depsgraph = context.evaluated_depsgraph_get()
     out = []
     for cam in survey.cams:
-        intr = bridge.camera_data_to_intrinsics(solve_setup.render_of(context.scene, cam),
-                                                bridge.CameraData.of(cam.data))  # fmt: skip
+        intr = bridge.camera_data_to_intrinsics(*plate.solve_frame(context.scene, cam,
+                                                                   solve_setup.render_of(context.scene, cam)))
         out.append(bridge.world_to_core(np.array(cam.evaluated_get(depsgraph).matrix_world), intr))
     return out
 

@@ -101,11 +101,12 @@ def evaluate(scene, frame: float) -> None:
 def evaluated_camera(depsgraph, setup) -> core.Camera:
     """The core camera of the setup's camera as the depsgraph evaluates it (constraints, drivers,
     keys and F-curve modifiers applied), with its clip's lens read back."""
-    cam, render = setup.cam, setup.render or setup.scene.render  # the frame it is solved in (its photo's)
+    cam = setup.cam
     ev = cam.evaluated_get(depsgraph)
-    intr = bridge.camera_data_to_intrinsics(render, ev.data)
+    intr = setup.intrinsics_of(ev.data)  # in the frame it is solved in (its photo's; the plate's under overscan)
     camera = bridge.world_to_core(ev.matrix_world, intr)
-    return bridge.with_distortion(camera, plate.distortion(setup.scene, cam, render) if setup.solved.lens else None)
+    return bridge.with_distortion(camera, plate.distortion(setup.scene, cam, setup.frame_render)
+                                  if setup.solved.lens else None)  # fmt: skip
 
 
 def _pin_errors(camera, points, targets) -> np.ndarray:

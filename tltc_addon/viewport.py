@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 from bpy_extras import view3d_utils
-from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
 from . import actions, bridge, pins, plate
@@ -25,14 +24,20 @@ def camera_view(context):
 
 
 def frame_rect(scene, cam, region, rv3d) -> FrameRect:
-    """The camera frame in region pixels (zoomed, panned camera views and the passepartout included)."""
+    """The frame the pins live in, in region pixels (zoomed, panned camera views and the passepartout
+    included): the camera frame, or under overscan the plate's rectangle inside it (issue 23)."""
     corners = []
     for corner in cam.data.view_frame(scene=scene):
         p = view3d_utils.location_3d_to_region_2d(region, rv3d, cam.matrix_world @ corner)
         if p is None:
             return FrameRect(0.0, 0.0, 0.0, 0.0)
         corners.append((p.x, p.y))
-    return FrameRect.from_corners(corners)
+    rect = FrameRect.from_corners(corners)
+    frame = plate.overscan(cam)
+    if frame is None:
+        return rect
+    (x0, y0), (x1, y1) = frame.to_full([(0.0, 0.0), (1.0, 1.0)])  # the plate's corners in the render's frame
+    return FrameRect(*rect.to_region(x0, y0), *rect.to_region(x1, y1))
 
 
 def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown, lens=None):
@@ -42,7 +47,7 @@ def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown, lens=None):
     when the background shows the clip undistorted, dots and rings are drawn undistorted instead
     (the error is the same either way: measured on the plate). `lens`: plate.lens_now(scene, cam),
     when the caller has it."""
-    W, H = bridge.render_to_frame_size(scene.render)
+    W, H = bridge.render_to_frame_size(plate.solve_frame(scene, cam)[0])  # the plate's, under overscan
     vertices = pins.EvaluatedVertices(depsgraph)
     lens = plate.lens_now(scene, cam) if lens is None else lens  # unreadable coefficients: drawn as a pinhole
     if lens is not None:
@@ -55,13 +60,13 @@ def pin_marks(scene, cam, depsgraph, rect: FrameRect, shown, lens=None):
             dots.append(None)
             errors.append(float("inf"))
             continue
-        v = world_to_camera_view(scene, cam, Vector(tuple(world)))
-        if v.z <= 0.0:
+        x, y, depth = plate.view_of(scene, cam, world)
+        if depth <= 0.0:
             dots.append(None)
             errors.append(float("inf"))
             continue
-        dots.append(rect.to_region(v.x, v.y))
-        errors.append(((v.x - pin.target[0]) ** 2 * W * W + (v.y - pin.target[1]) ** 2 * H * H) ** 0.5)
+        dots.append(rect.to_region(x, y))
+        errors.append(((x - pin.target[0]) ** 2 * W * W + (y - pin.target[1]) ** 2 * H * H) ** 0.5)
     return dots, rings, errors
 
 
@@ -79,18 +84,18 @@ def _marks_through_lens(scene, cam, vertices, rect, shown, intr, camera):
                 pass
         rings.append(rect.to_region(*ring))
         world = None if pins.missing(pin, scene) else vertices.position(pin.object, pin.vertex)
-        v = None if world is None else world_to_camera_view(scene, cam, Vector(tuple(world)))
-        if v is None or v.z <= 0.0:
+        v = None if world is None else plate.view_of(scene, cam, world)
+        if v is None or v[2] <= 0.0:
             dots.append(None)
             errors.append(float("inf"))
             continue
         try:
-            on_plate = bridge.frame_through_lens(intr, camera, (v.x, v.y))[0]
+            on_plate = bridge.frame_through_lens(intr, camera, v[:2])[0]
         except ValueError:  # past where the lens folds: nowhere on the plate
             dots.append(None)
             errors.append(float("inf"))
             continue
-        dots.append(rect.to_region(v.x, v.y) if undistorted else rect.to_region(*on_plate))
+        dots.append(rect.to_region(v[0], v[1]) if undistorted else rect.to_region(*on_plate))
         du, dv = (on_plate - target) * (intr.width, intr.height)
         errors.append(float(np.hypot(du, dv)))
     return dots, rings, errors

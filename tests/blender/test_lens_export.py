@@ -244,7 +244,80 @@ def test_overscan_refusals_leave_the_scene_as_it_was(scene, tmp_path):
     assert state(scene, cam) == before and cam.tltc.overscan == 0
 
 
-def test_a_camera_set_up_for_overscan_is_not_solved_and_make_active_keeps_it(scene, tmp_path):
+def _nudge(cam):
+    cam.location = tuple(np.array(cam.location) + (0.15, -0.1, 0.08))
+    cam.rotation_euler = tuple(np.array(cam.rotation_euler) + (0.03, -0.02, 0.04))
+    cam.data.lens *= 1.08
+    bpy.context.view_layer.update()
+
+
+@pytest.mark.parametrize("fit, percentage", [("HORIZONTAL", 100), ("AUTO", 50)])
+def test_a_camera_set_up_for_overscan_is_solved_in_the_plates_frame(scene, tmp_path, fit, percentage):
+    """Pins added on the plate, then overscan set up: pins, targets and the solve keep the plate's frame.
+    Judged by Blender's own projection into the overscan render: after a nudge and Solve Camera, every
+    vertex projects where it did with the true camera; the clip's focal length is not rewritten from
+    the larger sensor; pins added under overscan get the plate's targets."""
+    cam = matching_camera(scene, make_clip(tmp_path), fit, percentage)
+    clip = cam.tltc.clip
+    mesh = bpy.data.meshes.new("Set")
+    depth = np.linspace(4.0, 7.0, 12)[:, None]  # nearer and farther: the focal length is determined
+    rng = np.random.default_rng(8)
+    local = np.column_stack([rng.uniform(-0.45, 0.45, 12), rng.uniform(-0.3, 0.3, 12), -np.ones(12)]) * depth
+    M = np.array(cam.matrix_world)
+    mesh.from_pydata([tuple(p) for p in (M @ np.column_stack([local, np.ones(12)]).T).T[:, :3]], [], [])
+    obj = bpy.data.objects.new("Set", mesh)
+    scene.collection.objects.link(obj)
+    bpy.context.view_layer.update()
+    cam.tltc.solve_focal = True
+    actions = module("actions")
+    for i in range(11):  # targets where the camera sees the vertices through the clip's lens, on the plate
+        assert actions.add_pin(bpy.context, obj, i).ok
+    plate_targets = [tuple(p.target) for p in cam.tltc.pins]
+    cam.tltc.pins.remove(10)
+    focal_px = clip.tracking.camera.focal_length_pixels
+    assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}
+    assert actions.add_pin(bpy.context, obj, 10).ok  # added under overscan: the plate's frame
+    assert np.abs(np.array(cam.tltc.pins[10].target) - plate_targets[10]).max() < 1e-6
+    truth = render_pixels(scene, cam, [obj.matrix_world @ v.co for v in obj.data.vertices])
+    truth_lens = cam.data.lens
+    _nudge(cam)
+    assert bpy.ops.tltc.solve() == {"FINISHED"}, cam.tltc.last_message
+    now = render_pixels(scene, cam, [obj.matrix_world @ v.co for v in obj.data.vertices])
+    assert np.abs(now - truth).max() < 2e-3, np.abs(now - truth).max()
+    assert cam.data.lens == pytest.approx(truth_lens, rel=1e-5)
+    assert clip.tracking.camera.focal_length_pixels == pytest.approx(focal_px, rel=1e-5)
+    assert np.abs(np.array([tuple(p.target) for p in cam.tltc.pins]) - plate_targets).max() < 1e-6  # kept
+    assert max(p.error for p in cam.tltc.pins) < 0.01
+
+
+def test_solve_animation_under_overscan_keys_the_plates_camera(scene, tmp_path):
+    """A run over three frames under overscan: every frame's camera, as Blender evaluates it after
+    frame_set, projects the vertices where the true camera does in the overscan render."""
+    cam = matching_camera(scene, make_clip(tmp_path))
+    depth = np.linspace(4.0, 7.0, 12)[:, None]
+    rng = np.random.default_rng(9)
+    local = np.column_stack([rng.uniform(-0.45, 0.45, 12), rng.uniform(-0.3, 0.3, 12), -np.ones(12)]) * depth
+    M = np.array(cam.matrix_world)
+    mesh = bpy.data.meshes.new("Set")
+    mesh.from_pydata([tuple(p) for p in (M @ np.column_stack([local, np.ones(12)]).T).T[:, :3]], [], [])
+    obj = bpy.data.objects.new("Set", mesh)
+    scene.collection.objects.link(obj)
+    bpy.context.view_layer.update()
+    for i in range(12):
+        assert module("actions").add_pin(bpy.context, obj, i).ok
+    assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}
+    world = [obj.matrix_world @ v.co for v in obj.data.vertices]
+    truth = render_pixels(scene, cam, world)
+    _nudge(cam)
+    cam.tltc.lens_mode = "PER_FRAME"
+    scene.frame_start, scene.frame_end = 1, 3
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=3) == {"FINISHED"}, cam.tltc.last_message
+    for f in (1, 2, 3):
+        scene.frame_set(f)
+        assert np.abs(render_pixels(scene, cam, world) - truth).max() < 2e-3
+
+
+def test_under_overscan_lens_shift_is_not_solved_and_make_active_keeps_it(scene, tmp_path):
     cam = matching_camera(scene, make_clip(tmp_path))
     bpy.ops.mesh.primitive_cube_add()
     cube = bpy.context.active_object
@@ -254,16 +327,16 @@ def test_a_camera_set_up_for_overscan_is_not_solved_and_make_active_keeps_it(sce
         pin.object, pin.vertex = cube, i
     assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}
     size = (scene.render.resolution_x, scene.render.resolution_y)
-    with pytest.raises(RuntimeError, match="is set up for an overscan render"):
+    cam.tltc.solve_shift = True
+    before = state(scene, cam)
+    with pytest.raises(RuntimeError, match="to solve Lens Shift"):
         bpy.ops.tltc.solve()
-    n = len(cam.tltc.pins)  # nor given pins or lines whose targets would be in the overscan frame
-    bpy.ops.object.select_all(action="DESELECT")
-    cube.select_set(True)
-    with pytest.raises(RuntimeError, match="is set up for an overscan render"):
-        bpy.ops.tltc.pin_add()
-    with pytest.raises(RuntimeError, match="is set up for an overscan render"):
-        bpy.ops.tltc.line_add_direction(axis="X")
-    assert len(cam.tltc.pins) == n and len(cam.tltc.lines) == 0
+    assert state(scene, cam) == before
+    cam.tltc.solve_shift = False
+    scene.render.resolution_x += 2  # changed since: stale
+    with pytest.raises(RuntimeError, match="run Set Up Overscan again"):
+        bpy.ops.tltc.solve()
+    scene.render.resolution_x -= 2
     cam.tltc.photo_resolution = (W, H)
     scene.render.resolution_x = 100
     assert bpy.ops.tltc.make_active(camera=cam.name) == {"FINISHED"}
