@@ -147,9 +147,9 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
             s = system.solve(lam)
             moved = None
             if s is not None:
-                ss = float(s @ s)
+                ss = float(s.dot(s))
                 # the linear model's drop of the cost for s = -(A + lam I)^-1 g: -(2 g.s + s.A.s) = lam s.s - g.s
-                predicted = lam * ss - float(g @ s)
+                predicted = lam * ss - float(g.dot(s))
                 if isfinite(predicted):
                     last = cost_first and 0.0 < predicted <= SETTLED * cost
                     moved = step(x, s, not last)

@@ -225,8 +225,8 @@ class Problem:
         if self.lined:
             d = (self.world_points - position).ravel()
             return math.sqrt(float(d @ d) / max(len(d) // 3, 1)) or 1.0
-        d = (self.active_points - position).ravel()
-        return math.sqrt(float(d @ d) / (len(d) // 3)) or 1.0
+        d = (self.active_points - np.array(position, dtype=float)).ravel()
+        return math.sqrt(float(d.dot(d)) / (len(d) // 3)) or 1.0
 
     def offset(self, principal_point) -> np.ndarray:
         """(m, 2) the principal point minus the targets."""

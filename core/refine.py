@@ -94,6 +94,18 @@ def _selector_for(columns: tuple, aspect: float) -> np.ndarray:
     return S
 
 
+_SCATTERS: dict = {}
+
+
+def _scatter_for(free: tuple) -> np.ndarray:
+    """(9, n) the 0/1 map of the n free columns onto the 9 parameters (cached, like the selector)."""
+    E = _SCATTERS.get(free)
+    if E is None:
+        E = _SCATTERS[free] = np.zeros((9, len(free)))
+        E[list(free), range(len(free))] = 1.0
+    return E
+
+
 def _rotation(q) -> list:
     """The 9 entries of R(q), row by row, as Python floats (Sec. 2.1)."""
     w, x, y, z = q
@@ -173,14 +185,29 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     D = (stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3, d_pp, d_pp)
     inv_l = [1.0 / D[k] for k in free]
     inv_d = np.array(inv_l)
-    scatter = np.zeros((9, n))  # the scaled free changes -> the 9 parameter changes
-    scatter[list(free), range(n)] = inv_l
+    scatter = _scatter_for(free) * inv_d  # the scaled free changes -> the 9 parameter changes
     direct = m <= _DIRECT or m < n
     if not ortho:
         # the selector with the column weights on M's (du, dv) columns (not on the projection's)
         m_scale = np.array(inv_l + [1.0] + inv_l + [1.0] if direct else inv_l + inv_l)
         S = _selector_for(free + (_H,) if direct else free, a).reshape(12, len(m_scale), 11)
         S = (S * m_scale[:, None]).reshape(-1, 11)
+        # Buffers each evaluation writes into (numpy's call overhead, not its arithmetic, is the cost
+        # at a few dozen pins): X = (R (P - C), f), K = (x, y, 1, f/Z), and their views.
+        Xb = np.empty((m, 4))
+        Kb = np.empty((m, 4))
+        zb, zcol, Kv, Uv, xy = Xb[:, 2], Xb[:, 2:3], Kb[:, :, None], Kb[:, None, :3], Kb[:, :2]
+        if direct:
+            # [J_s r] = [F off] @ [M; E] in one product: the monomials with the offsets beside them
+            # (kept in one buffer), and M = S p with two rows that carry the offsets into the residual column.
+            k = n + 1
+            Faug = np.empty((m, 14))
+            Faug[:, 12:] = offset0
+            F3 = Faug[:, :12].reshape(m, 4, 3)  # a view: the monomials are written into Faug
+            Maug = np.zeros((14, 2 * k))
+            Maug[12, n] = Maug[13, k + n] = 1.0
+            M12 = Maug[:12].reshape(-1)  # a view: S p is written into Maug
+            held = [pp0]  # the principal point whose offsets Faug holds
 
     def evaluate(x, linear=True):
         """The Trial at x = (f, q, R, C, pp): the cost, how many active points are at or behind the
@@ -191,38 +218,41 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         a step fails (from the SVD of J_s itself where there are fewer equations than unknowns or
         J^T J is numerically singular, for the minimum-norm step)."""
         f, q, rot, C, pp = x
-        p, H = _parameters(f, rot, C)
-        X = P1 @ H  # (R (P - C), f)
+        p, H = _parameters(f, rot, C)  # [P 1] H = (R (P - C), f)
         off = offset0 if pp is pp0 else offset0 + (pp[0] - pp0[0], pp[1] - pp0[1])
         if ortho:
-            X = X[:, :3]
+            X = np.dot(P1, H)[:, :3]
             h = X[:, :2] * np.array((f, a * f)) + off
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
             Js = _orthographic_jacobian(P, rot, C, f, pp, a, rows_w, free, inv_d)
             return Trial(float(r @ r), 0, DenseSystem(Js.T @ Js, Js.T @ r, False, basis=svd_basis(Js, r)), h)
-        z = X[:, 2]
+        np.dot(P1, H, out=Xb)
         behind = 0
-        if _min(z) <= floor:
-            behind = int(np.count_nonzero((z if everyone else z[active]) <= floor))
-            np.maximum(z, floor, out=z)
-        K = X / X[:, 2:3]  # (x, y, 1, f/Z)
-        U = K[:, :3]
+        if zb.min() <= floor:
+            behind = int(np.count_nonzero((zb if everyone else zb[active]) <= floor))
+            np.maximum(zb, floor, out=zb)
+        K = np.divide(Xb, zcol, out=Kb)  # (x, y, 1, f/Z)
         if not linear:  # the cost alone (a step expected to end the iteration)
-            h = U[:, :2] * np.array((f, a * f)) + off
+            h = xy * np.array((f, a * f)) + off
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
-            return Trial(float(r @ r), behind, None, h)
-        F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
+            return Trial(float(r.dot(r)), behind, None, h)
         if direct:
             # [J_s r] in one product: the scaled Jacobian rows (u, v per point) and the residual.
-            Jr = (F @ (S @ p).reshape(12, 2 * n + 2)).reshape(2 * m, n + 1)
-            Jr[:, n] += off.reshape(-1)
+            if pp is not held[0]:
+                Faug[:, 12:] = off
+                held[0] = pp
+            np.multiply(Kv, Uv, out=F3)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
+            np.dot(S, p, out=M12)
+            Jr = np.dot(Faug, Maug).reshape(2 * m, k)
             h = Jr[:, n].reshape(m, 2)
             if rows_w is not None:
                 h = h.copy()
                 Jr *= rows_w[:, None]
-            G = Jr.T @ Jr  # [[J_s^T J_s, J_s^T r], [r^T J_s, r^T r]]
+            G = np.dot(Jr.T, Jr)  # [[J_s^T J_s, J_s^T r], [r^T J_s, r^T r]]
             return Trial(float(G[n, n]), behind, DenseSystem(G[:n, :n], G[:n, n], m >= n,
                                                              lambda: (Jr[:, :n], Jr[:, n])), h)  # fmt: skip
+        U = K[:, :3]
+        F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
         h = U[:, :2] * np.array((f, a * f)) + off
         r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
         M = (S @ p).reshape(12, 2 * n)
@@ -232,7 +262,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
 
     def step(x, s, linear):
         f, q, rot, C, pp = x
-        df, cx, cy, cz, ox, oy, oz, px, py = (scatter @ s).tolist()  # the 9 parameter changes (core.blocks' order)
+        df, cx, cy, cz, ox, oy, oz, px, py = np.dot(scatter, s).tolist()  # the 9 parameter changes (core.blocks' order)
         f_new = f + df
         if not (f_new > 0.0 and math.isfinite(f_new)):
             return None
