@@ -71,7 +71,7 @@ def _coefficients(rotation_matrix: np.ndarray, focal: float, aspect: float) -> n
     p[0] = focal
     p[1:10] = np.ravel(rotation_matrix)
     p[10] = 1.0
-    M = (_S @ p).reshape(12, 14)
+    M = np.dot(_S, p).reshape(12, 14)
     if aspect != 1.0:
         M[:, 7:] *= aspect
     return M
@@ -80,7 +80,7 @@ def _coefficients(rotation_matrix: np.ndarray, focal: float, aspect: float) -> n
 def jacobian(camera_points: np.ndarray, rotation_matrix: np.ndarray, focal: float, aspect: float = 1.0) -> np.ndarray:
     """(2m, 7) d(u, v)/d(f, C, omega) at the camera-frame points X = R (P - C), all with Z > 0."""
     F = _monomials(camera_points, focal)
-    return (F @ _coefficients(rotation_matrix, focal, aspect)).reshape(2 * len(F), 7)
+    return np.dot(F, _coefficients(rotation_matrix, focal, aspect)).reshape(2 * len(F), 7)
 
 
 def normal_equations(camera_points, rotation_matrix, focal, aspect, residuals, weights=None, principal_point=False):

@@ -64,6 +64,8 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
          *[stiff["principal_point"] / f] * 2, *[stiff["distortion"]] * K]
     )  # fmt: skip
     inv_d = 1.0 / D[free]
+    # the free columns: a slice where they are consecutive (a view, no gather)
+    columns = slice(free[0], free[-1] + 1) if free and free == list(range(free[0], free[-1] + 1)) else free
     # Without a lens the pixels are the same products with or without the Jacobian: a step likely
     # to be the last is tried by its cost alone (its Jacobian is computed only if the iteration goes on).
     cost_first = dist is None
@@ -78,14 +80,13 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
         r, J, behind, parts = kinds.stack(problem, view, contexts)  # every kind's rows (core.kinds)
         if not unit_rows:  # (weights of exactly 1 leave every row as it is)
             r = r * rows_w
-        Js = None
-        if J is not None:  # the free columns (a copy), scaled in place: J[:, free] * w * (1 / D)
-            Js = J[:, free]
+        system = None
+        if J is not None:  # the free columns (a copy), scaled: J[:, free] * w * (1 / D)
+            Js = np.multiply(J[:, columns], inv_d)
             if not unit_rows:
                 Js *= rows_w[:, None]
-            Js *= inv_d
-        system = None if Js is None else DenseSystem(Js.T @ Js, Js.T @ r, True, lambda: (Js, r))
-        return Trial(float(r @ r), behind, system, parts)
+            system = DenseSystem(np.dot(Js.T, Js), np.dot(r, Js), True, lambda: (Js, r))
+        return Trial(float(r.dot(r)), behind, system, parts)
 
     def step(x, s, linear):
         f, q, C, pp, k = x

@@ -175,7 +175,10 @@ class Problem:
 
     @_lazy
     def largest_weight(self) -> float:
-        return float(self.row_weights.max()) if self.lined else float(self.weights.max())
+        if not self.lined:
+            return float(self.weights.max())
+        return max(float(w.max()) for w in [self.weights] + [pins[2] for pins in (self.edges, self.directions) if pins]
+                   if len(w))  # fmt: skip
 
     @_lazy
     def spread(self) -> float:
@@ -256,12 +259,12 @@ class Problem:
 
 
 def _column_range(A) -> tuple:
-    """(the largest, the smallest) value of each column of A, as lists (column by column for a
-    tall A: numpy's reduction over axis 0 of a narrow array is slow)."""
-    if len(A) <= 64:
+    """(the largest, the smallest) value of each column of A, as lists (over the rows of a
+    contiguous A^T for a tall A: numpy's reduction over axis 0 of a narrow array is slow)."""
+    if len(A) <= 32:
         return np.maximum.reduce(A, axis=0).tolist(), np.minimum.reduce(A, axis=0).tolist()
-    columns = A.T
-    return [float(c.max()) for c in columns], [float(c.min()) for c in columns]
+    columns = np.ascontiguousarray(A.T)
+    return columns.max(axis=1).tolist(), columns.min(axis=1).tolist()
 
 
 def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_principal_point=False,
@@ -274,7 +277,12 @@ def make_problem(points, targets, weights=None, lock=(), stiffness=None, solve_p
     if edges is not None or directions is not None:
         problem = _lined_problem(points, targets, weights, lock, stiffness, solve_principal_point, solve_distortion,
                                  distortion_names, edges, directions, edge_weights, direction_weights)  # fmt: skip
-        return dataclasses.replace(problem, priors=check_priors(priors)) if priors else problem
+        problem = dataclasses.replace(problem, priors=check_priors(priors)) if priors else problem
+        if weights is None and edge_weights is None and direction_weights is None:  # every pin counts, with weight 1
+            E, D = problem.edges, problem.directions
+            problem.__dict__.update(uniform=True, largest_weight=1.0, m=len(problem.points),
+                                    line_counts=(len(E[0]) if E else 0, len(D[0]) if D else 0))  # fmt: skip
+        return problem
     P, T, w = check_arrays(points, targets, weights)
     locked = check_lock(lock)
     if not solve_principal_point:
@@ -323,7 +331,7 @@ def _line_pins(value, weights, name, shape) -> tuple:
     if not (np.isfinite(A).all() and np.isfinite(S).all()):
         raise ValueError(f"{name} must be finite")
     seg = S[:, 1] - S[:, 0]
-    if not (np.hypot(seg[:, 0], seg[:, 1]) > 0.0).all():
+    if not seg.any(axis=1).all():  # (finite: a segment of length 0 has both differences 0)
         bad = int(np.argmin(np.abs(seg).sum(axis=1)))
         raise ValueError(f"{name}: the two pixel points of a row must differ (row {bad})")
     if name == "directions" and not (np.linalg.norm(A, axis=1) > 0.0).all():

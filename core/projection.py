@@ -57,7 +57,7 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     P = np.asarray(points, dtype=float)
     R = np.asarray(rotation, dtype=float)
     rel = P - np.asarray(position, dtype=float)
-    X = rel @ R.T if R.ndim == 2 else np.einsum("nij,nj->ni", R, rel)  # X = R (P - C)  (Sec. 3.2's T_t, Q_q)
+    X = np.dot(rel, R.T) if R.ndim == 2 else np.einsum("nij,nj->ni", R, rel)  # X = R (P - C)  (Sec. 3.2's T_t, Q_q)
     depth = X[:, 2]
     if orthographic:
         return _orthographic(X, R, focal, principal_point, aspect, jacobian)

@@ -28,11 +28,17 @@ from .gufuncs import eigh as _eigh
 from .gufuncs import svd as _svd
 from .lines import image_lines
 
+_UPPER: dict = {}
+
 
 def _upper(k) -> np.ndarray:
-    """(k, k) bool, True above the diagonal: each pair (i < j) once."""
-    r = np.arange(k)
-    return r[:, None] < r[None, :]
+    """(k, k) bool, True above the diagonal: each pair (i < j) once (cached, read only)."""
+    U = _UPPER.get(k)
+    if U is None:
+        r = np.arange(k)
+        U = _UPPER[k] = r[:, None] < r[None, :]
+        U.flags.writeable = False
+    return U
 
 
 def _columns(*cols) -> np.ndarray:
@@ -84,14 +90,20 @@ def group_directions(dirs) -> list:
     """The rows of `dirs` (j, 3) grouped by direction up to sign: [(unit direction, rows)], the
     sign made canonical (its largest component positive), in the order of first appearance."""
     D = np.asarray(dirs, dtype=float)
-    U = _unit_rows(D)
-    big = np.argmax(np.abs(U), axis=1)
-    U = U * np.sign(U[np.arange(len(U)), big])[:, None]
-    keys = np.round(U, 9).tolist()
     groups: dict = {}
-    for i, key in enumerate(keys):
-        groups.setdefault(tuple(key), []).append(i)
-    return [(U[rows[0]], np.array(rows)) for rows in groups.values()]
+    units = {}
+    for i, (x, y, z) in enumerate(D.tolist()):  # a few directions: Python floats (numpy's call overhead is the cost)
+        n = math.sqrt(x * x + y * y + z * z)
+        u = (x / n, y / n, z / n)
+        a = (abs(u[0]), abs(u[1]), abs(u[2]))
+        big = 0 if a[0] >= a[1] and a[0] >= a[2] else (1 if a[1] >= a[2] else 2)  # np.argmax's: the first largest
+        if u[big] < 0.0:
+            u = (-u[0], -u[1], -u[2])
+        key = tuple(round(c * 1e9) / 1e9 for c in u)  # np.round(u, 9): rint(u 10^9) / 10^9
+        if key not in groups:
+            groups[key], units[key] = [], u
+        groups[key].append(i)
+    return [(np.array(units[key]), np.array(rows)) for key, rows in groups.items()]
 
 
 def vanishing_point(segments, weights=None):
@@ -126,7 +138,9 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     every group at once (one batched eigen-decomposition)."""
     S = np.asarray(segments, dtype=float)
     w = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
-    groups = [(d, rows[w[rows] > 0.0]) for d, rows in group_directions(dirs)]
+    groups = group_directions(dirs)
+    if weights is not None:
+        groups = [(d, rows[w[rows] > 0.0]) for d, rows in groups]
     groups = [(d, rows) for d, rows in groups if len(rows) >= 2]
     if not groups:
         return [], []
@@ -156,7 +170,8 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     for g, (direction, rows) in enumerate(groups):
         if not determined[g]:
             continue  # all on one line: no vanishing point
-        out.append(Vanishing(direction, V[g], bool(parallel[g]), rows, float(w[rows].sum())))
+        out.append(Vanishing(direction, V[g], bool(parallel[g]), rows,
+                             float(len(rows)) if weights is None else float(w[rows].sum())))  # fmt: skip
         if parallel[g]:
             warnings.append(
                 Warning(
@@ -185,12 +200,16 @@ def _square(v, principal_point, aspect):
 
 def _orthogonal_pairs(vps) -> list:
     """Index pairs of finite vanishing points whose world directions are orthogonal."""
-    if len(vps) < 2:
-        return []
-    D = np.array([v.direction for v in vps])
-    finite = np.array([not v.parallel for v in vps])
-    ok = (np.abs(D @ D.T) < ORTHOGONAL) & finite[:, None] & finite[None, :] & _upper(len(D))
-    return list(zip(*np.nonzero(ok), strict=True))
+    D = [v.direction.tolist() for v in vps]  # a few: Python floats
+    pairs = []
+    for i, (a0, a1, a2) in enumerate(D):
+        if vps[i].parallel:
+            continue
+        for j in range(i + 1, len(D)):
+            b0, b1, b2 = D[j]
+            if not vps[j].parallel and abs(a0 * b0 + a1 * b1 + a2 * b2) < ORTHOGONAL:
+                pairs.append((i, j))
+    return pairs
 
 
 def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
@@ -202,14 +221,20 @@ def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
     pairs = _orthogonal_pairs(vps)
     if not pairs:
         return None
-    V = np.array([v.point for v in vps])
     cx, cy = principal_point
-    X = _columns(V[:, 0] - cx * V[:, 2], (V[:, 1] - cy * V[:, 2]) / aspect, V[:, 2])
-    X = _unit_rows(X)  # K0^-1 v: centred, square pixels
-    i, j = np.array(pairs).T
-    a = X[i, 0] * X[j, 0] + X[i, 1] * X[j, 1]
-    b = X[i, 2] * X[j, 2]
-    f2 = -float(a @ b) / float(b @ b)
+    X = []
+    for v in vps:  # K0^-1 v: centred, square pixels, unit length (a few: Python floats)
+        x, y, z = v.point.tolist()
+        x, y = x - cx * z, (y - cy * z) / aspect
+        n = math.sqrt(x * x + y * y + z * z)
+        X.append((x / n, y / n, z / n))
+    ab = bb = 0.0
+    for i, j in pairs:
+        a = X[i][0] * X[j][0] + X[i][1] * X[j][1]
+        b = X[i][2] * X[j][2]
+        ab += a * b
+        bb += b * b
+    f2 = -ab / bb
     return math.sqrt(f2) if f2 > 0.0 and math.isfinite(f2) else None
 
 
@@ -272,7 +297,7 @@ def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     U = _rays(vps, focal, principal_point, aspect)
     w = np.array([v.weight for v in vps])
     sin2 = np.where(_upper(len(D)), 1.0 - (D @ D.T) ** 2, 0.0)  # |d_i x d_j|^2 of unit directions, each pair once
-    i, j = np.unravel_index(int(np.argmax(sin2)), sin2.shape)
+    i, j = divmod(int(np.argmax(sin2)), len(D))
     if sin2[i, j] < 1e-12:
         return []
     pair_signs = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
