@@ -16,12 +16,14 @@ them in the same blocks. Rule: no case slower than 1.1x the previous core (media
 - an animation through a lens: at most 1 ms per frame over reading the frames. That one runs in
   Blender (benchmarks.bench_animation); here the core's part of it, a warm 20-pin solve through a
   held lens per frame, is compared with the previous core.
-The table goes to stdout and benchmarks/results.md (section bench_engine). Exit status 0.
+The table goes to stdout and benchmarks/results.md (section bench_engine), with the machine's load
+average; against a commit given on the command line (a before/after) to stdout only. Exit status 0.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -163,10 +165,12 @@ def cases(old, cv2):
 
 
 REPEATS = {"m = 100000 warm, 7 DOF": 9, "1000 frames x 20 tracks jointly": 5}
+ROUNDS = 15  # interleaved rounds per case (blocks of 20 calls at 300 repeats): the machine is shared
 
 
 def main(argv=()) -> int:
     t0 = time.perf_counter()
+    load0 = _load()
     commit = argv[0] if argv else reference_core.REFERENCE
     old = reference_core.load(commit)
     if old is None:
@@ -180,7 +184,7 @@ def main(argv=()) -> int:
     for name, runs, target in cases(old, cv2):
         for run in runs.values():  # first calls: imports, caches
             run()
-        t = time_interleaved(runs, REPEATS.get(name, 300))
+        t = time_interleaved(runs, REPEATS.get(name, 300), rounds=min(ROUNDS, REPEATS.get(name, 300)))
         ratio = t["today"].median / t["previous"].median
         slow = ratio > SLOWER
         others = [k for k in runs if k not in ("today", "previous")]
@@ -200,14 +204,25 @@ def main(argv=()) -> int:
                     f"({verdict}) | {peer} | {goal} |")  # fmt: skip
         print(rows[-1], flush=True)
     head = [f"# The engine against the core of {commit} (same run, medians)", "",
-            f"Python {sys.version.split()[0]}, numpy {np.__version__}", "",
+            f"Python {sys.version.split()[0]}, numpy {np.__version__}; {ROUNDS} interleaved rounds per case; load "
+            f"average (1, 5, 15 min) {load0} at the start, {_load()} at the end, on {os.cpu_count()} cores", "",
             "| case | today ms | previous ms | today / previous | peers, same blocks | target |",
             "|---|---:|---:|---:|---|---|"]  # fmt: skip
     verdict = "PASS  every case" if not failed else "FAIL  " + "; ".join(failed)
     text = "\n".join(head + rows + ["", verdict, "", f"Total benchmark runtime: {time.perf_counter() - t0:.1f} s."])
     print("\n" + verdict)
-    sections.write_section(HERE / "results.md", "bench_engine", text)
+    print(head[2])
+    if commit == reference_core.REFERENCE:  # (against another commit: a before/after, printed only)
+        sections.write_section(HERE / "results.md", "bench_engine", text)
     return 0
+
+
+def _load() -> str:
+    """The machine's load average, (1, 5, 15 minutes), or "unknown"."""
+    try:
+        return "(" + ", ".join(f"{x:.2f}" for x in os.getloadavg()) + ")"
+    except OSError:
+        return "unknown"
 
 
 if __name__ == "__main__":

@@ -30,17 +30,17 @@ class Timing:
     output: object  # of the last call
 
 
-def time_interleaved(runs, max_repeats) -> dict[str, Timing]:
+def time_interleaved(runs, max_repeats, rounds=ROUNDS) -> dict[str, Timing]:
     """{name: Timing} for the runs of one size.
 
     Like timeit.repeat: each solver runs in blocks of back-to-back calls (warm caches, as in a
     tight loop) and the best single call counts; the median of the same calls is kept too. The
-    blocks take turns across the solvers over ROUNDS rounds, so that a slow spell of the machine
-    does not land on one solver only. A solver drops out after max_repeats calls, or once it has
+    blocks take turns across the solvers over `rounds` rounds (ROUNDS unless told), so that a slow
+    spell of the machine does not land on one solver only. A solver drops out after max_repeats calls, or once it has
     done MIN_REPEATS and spent CELL_BUDGET seconds (a single call longer than the budget is made
     only once). The garbage collector is off while timing, as in timeit.
     """
-    block = max(1, math.ceil(max_repeats / ROUNDS))
+    block = max(1, math.ceil(max_repeats / rounds))
     times = {name: [] for name in runs}
     spent = dict.fromkeys(runs, 0.0)
     last = dict.fromkeys(runs)
