@@ -28,27 +28,10 @@ from .gufuncs import eigh as _eigh
 from .gufuncs import svd as _svd
 from .lines import image_lines
 
-_UPPER: dict = {}
-
-
-def _upper(k) -> np.ndarray:
-    """(k, k) bool, True above the diagonal: each pair (i < j) once (cached, read only)."""
-    U = _UPPER.get(k)
-    if U is None:
-        r = np.arange(k)
-        U = _UPPER[k] = r[:, None] < r[None, :]
-        U.flags.writeable = False
-    return U
-
 
 def _columns(*cols) -> np.ndarray:
     """(n, len(cols)) from equal-length columns (np.stack(axis=1) without its overhead)."""
     return np.array(cols).T
-
-
-def _unit_rows(X) -> np.ndarray:
-    """The rows of X scaled to unit length."""
-    return X / np.sqrt(np.einsum("ij,ij->i", X, X))[:, None]
 
 PARALLEL = 1e-3  # |w| of a unit vanishing point in normalized coordinates below which it is at infinity
 # |cos| between two world directions below which they count as orthogonal for the closed forms
@@ -144,6 +127,38 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     groups = [(d, rows) for d, rows in groups if len(rows) >= 2]
     if not groups:
         return [], []
+    c, s, M = (_moments_few if len(S) <= FEW_SEGMENTS else _moments)(S, w, groups)
+    values, vectors = _eigh(M)  # min sum w (l . v)^2 over |v| = 1, per group
+    values, first = values.tolist(), vectors[:, :, 0].tolist()
+    out, warnings = [], []
+    for g, (direction, rows) in enumerate(groups):
+        if not values[g][1] > 1e-12 * values[g][2]:
+            continue  # all on one line: no vanishing point
+        x, y, z = first[g]
+        sg, (cx, cy) = s[g], c[g]
+        parallel = abs(z) < PARALLEL
+        v = (x / sg, y / sg, 0.0) if parallel else (x / sg + cx * z, y / sg + cy * z, z)  # the normalization undone
+        n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        out.append(Vanishing(direction, np.array((v[0] / n, v[1] / n, v[2] / n)), parallel, rows,
+                             float(len(rows)) if weights is None else float(w[rows].sum())))  # fmt: skip
+        if parallel:
+            warnings.append(
+                Warning(
+                    PARALLEL_LINES,
+                    f"the {len(rows)} segments along direction {_name(direction)} are parallel in the image: "
+                    "their vanishing point is at infinity and says nothing about the focal length",
+                    tuple(int(r) for r in rows),
+                )
+            )
+    return out, warnings
+
+
+FEW_SEGMENTS = 24  # up to this many segments each group's normal equations are summed on Python floats
+
+
+def _moments(S, w, groups) -> tuple:
+    """(centres [(cx, cy)], Hartley scales [s], (G, 3, 3) sum w l l^T of the normalized image lines)
+    of every group at once (vanishing_point's, batched)."""
     G = len(groups)
     label = np.full(len(S), -1)
     for g, (_, rows) in enumerate(groups):
@@ -157,31 +172,44 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     s = math.sqrt(2.0) / np.maximum(spread, 1e-300)  # Hartley's normalization, per group
     L = image_lines(d * s[lg][:, None, None])
     onehot = (lg[None, :] == np.arange(G)[:, None]) * wg  # (G, n): each group's rows and weights
-    M = np.einsum("gn,ni,nj->gij", onehot, L, L)  # min sum w (l . v)^2 over |v| = 1, per group
-    values, vectors = _eigh(M)
-    x, y, z = vectors[:, :, 0].T
-    V = _columns(x / s + c[:, 0] * z, y / s + c[:, 1] * z, z)  # the normalization undone
-    parallel = np.abs(vectors[:, 2, 0]) < PARALLEL
-    V[parallel, 2] = 0.0
-    V[parallel, :2] = vectors[parallel, :2, 0] / s[parallel, None]
-    V = _unit_rows(V)
-    determined = (values[:, 1] > 1e-12 * values[:, 2]).tolist()
-    out, warnings = [], []
-    for g, (direction, rows) in enumerate(groups):
-        if not determined[g]:
-            continue  # all on one line: no vanishing point
-        out.append(Vanishing(direction, V[g], bool(parallel[g]), rows,
-                             float(len(rows)) if weights is None else float(w[rows].sum())))  # fmt: skip
-        if parallel[g]:
-            warnings.append(
-                Warning(
-                    PARALLEL_LINES,
-                    f"the {len(rows)} segments along direction {_name(direction)} are parallel in the image: "
-                    "their vanishing point is at infinity and says nothing about the focal length",
-                    tuple(int(r) for r in rows),
-                )
-            )
-    return out, warnings
+    return c.tolist(), s.tolist(), np.einsum("gn,ni,nj->gij", onehot, L, L)
+
+
+def _moments_few(S, w, groups) -> tuple:
+    """_moments on Python floats, group by group (a few segments: numpy's call overhead was the cost)."""
+    Sl, wl = S.tolist(), w.tolist()
+    cs, ss, Ms = [], [], []
+    root2 = math.sqrt(2.0)
+    for _, rows in groups:
+        segments = [(Sl[r], wl[r]) for r in rows.tolist()]
+        n2 = 2.0 * len(segments)
+        sx = sy = 0.0
+        for ((x1, y1), (x2, y2)), _ in segments:
+            sx += x1 + x2
+            sy += y1 + y2
+        cx, cy = sx / n2, sy / n2
+        spread = 0.0
+        for ((x1, y1), (x2, y2)), _ in segments:
+            spread += math.hypot(x1 - cx, y1 - cy) + math.hypot(x2 - cx, y2 - cy)
+        s = root2 / max(spread / n2, 1e-300)  # Hartley's normalization
+        m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+        for ((x1, y1), (x2, y2)), wr in segments:
+            x1, y1, x2, y2 = (x1 - cx) * s, (y1 - cy) * s, (x2 - cx) * s, (y2 - cy) * s
+            a, b, c = y1 - y2, x2 - x1, x1 * y2 - y1 * x2  # core.lines.image_lines
+            n = math.hypot(a, b)
+            if n > 0.0:
+                a, b, c = a / n, b / n, c / n
+            wa, wb, wc = wr * a, wr * b, wr * c
+            m00 += wa * a
+            m01 += wa * b
+            m02 += wa * c
+            m11 += wb * b
+            m12 += wb * c
+            m22 += wc * c
+        cs.append((cx, cy))
+        ss.append(s)
+        Ms.append(((m00, m01, m02), (m01, m11, m12), (m02, m12, m22)))
+    return cs, ss, np.array(Ms)
 
 
 def _name(direction) -> str:
@@ -271,10 +299,15 @@ def focal_and_centre(vps, aspect=1.0):
 
 def _rays(vps, focal, principal_point, aspect) -> np.ndarray:
     """(k, 3) unit camera-frame directions K^-1 v of the vanishing points (sign arbitrary)."""
-    V = np.array([v.point for v in vps])
     cx, cy = principal_point
-    r = _columns((V[:, 0] - cx * V[:, 2]) / focal, (V[:, 1] - cy * V[:, 2]) / (aspect * focal), V[:, 2])
-    return _unit_rows(r)
+    fy = aspect * focal
+    rays = []
+    for v in vps:  # a few: Python floats
+        x, y, z = v.point.tolist()
+        x, y = (x - cx * z) / focal, (y - cy * z) / fy
+        n = math.sqrt(x * x + y * y + z * z)
+        rays.append((x / n, y / n, z / n))
+    return np.array(rays)
 
 
 def _kabsch(M) -> np.ndarray:
@@ -285,6 +318,9 @@ def _kabsch(M) -> np.ndarray:
     return Us @ Vt
 
 
+_PAIR_SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])  # the two directions' signs, per candidate
+
+
 def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     """The four world-to-camera rotations that take each direction onto its vanishing point's ray
     (R d_i ~ K^-1 v_i, notes "Image Center using Vanishing Points": v = (n_x / n_z, n_y / n_z)),
@@ -293,19 +329,25 @@ def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     [] with fewer than two directions that are not parallel in the world."""
     if len(vps) < 2:
         return []
-    D = np.array([v.direction for v in vps])
+    Dl = [v.direction.tolist() for v in vps]
+    D = np.array(Dl)
     U = _rays(vps, focal, principal_point, aspect)
     w = np.array([v.weight for v in vps])
-    sin2 = np.where(_upper(len(D)), 1.0 - (D @ D.T) ** 2, 0.0)  # |d_i x d_j|^2 of unit directions, each pair once
-    i, j = divmod(int(np.argmax(sin2)), len(D))
-    if sin2[i, j] < 1e-12:
+    best, i, j = -1.0, 0, 1  # the (first) pair with the largest |d_i x d_j|^2 = 1 - (d_i . d_j)^2 of unit directions
+    for a, (a0, a1, a2) in enumerate(Dl):
+        for b in range(a + 1, len(Dl)):
+            b0, b1, b2 = Dl[b]
+            dot = a0 * b0 + a1 * b1 + a2 * b2
+            sin2 = 1.0 - dot * dot
+            if sin2 > best:
+                best, i, j = sin2, a, b
+    if best < 1e-12:
         return []
-    pair_signs = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
-    Ui, Uj = np.outer(U[i], D[i]), np.outer(U[j], D[j])
-    R0 = _kabsch(pair_signs[:, 0, None, None] * Ui + pair_signs[:, 1, None, None] * Uj)  # (4, 3, 3)
+    Ui, Uj = U[i][:, None] * D[i], U[j][:, None] * D[j]  # the outer products u d^T
+    R0 = _kabsch(_PAIR_SIGNS[:, 0, None, None] * Ui + _PAIR_SIGNS[:, 1, None, None] * Uj)  # (4, 3, 3)
     signs = np.sign(np.einsum("ka,cab,kb->ck", U, R0, D))  # U_k . R D_k: each direction's sign per candidate
     signs[signs == 0] = 1.0
-    signs[:, i], signs[:, j] = pair_signs[:, 0], pair_signs[:, 1]
+    signs[:, i], signs[:, j] = _PAIR_SIGNS[:, 0], _PAIR_SIGNS[:, 1]
     M = np.einsum("ck,ka,kb->cab", signs * w, U, D)
     return list(_kabsch(M))
 

@@ -51,6 +51,31 @@ def test_vanishing_point_least_squares_over_many_segments(rng):
         assert math.degrees(math.acos(min(cos, 1.0))) < 3.0
 
 
+@pytest.mark.parametrize("weighted", [False, True])
+def test_few_segments_on_python_floats_match_the_batched_sums(rng, weighted, monkeypatch):
+    # Up to FEW_SEGMENTS segments the groups' normal equations are summed on Python floats; above,
+    # batched in numpy. The same vanishing points either way (to round-off), noisy, weighted, and with
+    # a group parallel in the image (a level camera's verticals).
+    level = camera_at((8.0, -6.0, 0.5), target=(1.0, 1.5, 0.5))
+    cases = [(PHOTO_DIRS, project_segments(level, PHOTO_SEGMENTS_3D) + rng.normal(scale=0.2, size=(6, 2, 2)))]
+    dirs, segs = axis_segments(rng, 3)
+    cases.append((dirs, project_segments(camera_at((7.0, -6.0, 3.0)), segs) + rng.normal(scale=0.3, size=(9, 2, 2))))
+    for dirs, px in cases:
+        w = rng.uniform(0.5, 2.0, len(px)) if weighted else None
+        assert len(px) <= vanishing.FEW_SEGMENTS
+        few, warned = vanishing.vanishing_points(dirs, px, w)
+        monkeypatch.setattr(vanishing, "FEW_SEGMENTS", 0)
+        batched, warned_batched = vanishing.vanishing_points(dirs, px, w)
+        monkeypatch.undo()
+        assert len(few) == len(batched) == 3
+        assert [x.code for x in warned] == [x.code for x in warned_batched]
+        for a, b in zip(few, batched, strict=True):
+            assert a.parallel == b.parallel and a.weight == pytest.approx(b.weight, rel=1e-15)
+            assert np.array_equal(a.rows, b.rows) and np.array_equal(a.direction, b.direction)
+            assert _same_point(a.point, b.point) < 1e-12
+    assert any(v.parallel for v in vanishing.vanishing_points(*cases[0])[0])
+
+
 def test_one_segment_or_one_line_fixes_no_vanishing_point():
     seg = np.array([[[0.0, 0.0], [10.0, 5.0]]])
     assert vanishing.vanishing_point(seg) is None
