@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .blocks import BASE, FOCAL, PAPER, POSE_COLUMNS, POSITION, PRINCIPAL_POINT, ROTATION
+from .jacobian import PROJECTION, jacobian_orthographic, selector_for
 from .jacobian import jacobian as pinhole_jacobian
-from .jacobian import jacobian_orthographic
 
 
 def image_pixels(X, focal, principal_point, aspect=1.0, distortion=None, orthographic=False) -> np.ndarray:
@@ -56,6 +56,8 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     are clamped to it before dividing (the caller counts those points as behind the camera)."""
     P = np.asarray(points, dtype=float)
     R = np.asarray(rotation, dtype=float)
+    if jacobian and distortion is None and not orthographic and R.ndim == 2 and np.ndim(focal) == 0:
+        return _pinhole(P, R, position, float(focal), principal_point, aspect, floor)
     rel = P - np.asarray(position, dtype=float)
     X = np.dot(rel, R.T) if R.ndim == 2 else np.einsum("nij,nj->ni", R, rel)  # X = R (P - C)  (Sec. 3.2's T_t, Q_q)
     depth = X[:, 2]
@@ -72,7 +74,7 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     lens = distortion is not None and (jacobian or not distortion.identity)
     Dxy = Dk = Df = None
     if lens and jacobian:
-        xd, Dxy, Dk, Df = distortion.apply_derivatives(xy, f, aspect)
+        xd, Dxy, Dk, Df = distortion.derivatives(xy, f, aspect)
     elif lens:
         xd = distortion.apply(xy, f, aspect)
     else:
@@ -94,12 +96,37 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
             rows = pinhole_jacobian(Xc, R, 1.0, 1.0).reshape(n, 2, 7)[:, :, 1:]
             to_pixels = np.array([[float(f)], [float(f) * aspect]])
             J[:, :, POSE_COLUMNS] = (Dxy @ rows) * to_pixels
-            J[:, :, FOCAL] = (xd + Df * f) * scale  # d(f xd)/df; NUKE's normalisation moves with f
+            J[:, :, FOCAL] = (xd if Df is None else xd + Df * f) * scale  # d(f xd)/df; NUKE: its normalisation moves
             J[:, :, BASE:] = Dk * to_pixels
     else:
         _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df)
     _principal_point_columns(J)
     return Projection(pixels, depth, J)
+
+
+_ALL = tuple(range(BASE)) + (PROJECTION,)  # every column of one view without a lens, and the projection
+
+
+def _pinhole(P, R, position, f, principal_point, aspect, floor) -> Projection:
+    """One perspective camera without a lens, with the Jacobian: the rows over core.blocks' columns
+    and the pixels in one product F M (Sec. 3.2; core.jacobian.selector_for), F the monomials
+    (x, y, 1, f/Z) (x) (x, y, 1) of each point (a dozen numpy calls instead of forty)."""
+    n = len(P)
+    X = np.dot(P - np.asarray(position, dtype=float), R.T)  # X = R (P - C)  (Sec. 3.2's T_t, Q_q)
+    depth = X[:, 2]
+    if not float(depth.min(initial=np.inf)) > floor:  # some at or behind the camera: clamped, never divided by
+        depth = depth.copy()
+        np.maximum(X[:, 2], floor if floor > 0.0 else 1e-300, out=X[:, 2])
+    K = np.empty((n, 4))
+    np.divide(X, X[:, 2:3], out=K[:, :3])  # (x, y, 1): the perspective division
+    np.divide(f, X[:, 2], out=K[:, 3])  # f/Z
+    F = (K[:, :, None] * K[:, None, :3]).reshape(n, 12)
+    p = np.empty(11)  # (f, r_11 ... r_33, 1)
+    p[0] = f
+    p[1:10] = R.ravel()
+    p[10] = 1.0
+    JA = np.dot(F, np.dot(selector_for(_ALL, aspect), p).reshape(12, 2 * len(_ALL))).reshape(n, 2, len(_ALL))
+    return Projection(JA[:, :, PROJECTION] + principal_point, depth, JA[:, :, :BASE])
 
 
 def _principal_point_columns(J) -> None:

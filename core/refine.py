@@ -27,71 +27,15 @@ from .alignment import align_rotation, target_rays
 from .blocks import PRINCIPAL_POINT
 from .camera import Camera, trusted_camera
 from .damped import REAIMED, DenseSystem, Model, Trial, iterate, svd_basis
+from .jacobian import PROJECTION as _H
 from .jacobian import moment_normal_equations
+from .jacobian import selector_for as _selector_for
 from .newton import refine_general
 from .problem import Problem
 from .projection import project_points
 from .solution import Solution
 
 _DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
-_min = np.minimum.reduce
-_H = 9  # the selector's extra column: the projection itself, f x and a f y
-
-
-def _selector() -> np.ndarray:
-    """S with M = S @ p, p = (f, r_11 ... r_33, 1): the (12, 2, 10) coefficients of the (du, dv)
-    rows over (f, C, omega, cx, cy) on the monomials F = (x, y, 1, f/Z) (x) (x, y, 1) (Sec. 3.2),
-    and in column _H the projection (f x, f y) itself (Sec. 3.2's P_f)."""
-    S = np.zeros((4, 3, 2, 10, 11))
-    x_, y_, one, fz = 0, 1, 2, 3  # factors of the first kind
-    X, Y, ONE = 0, 1, 2  # factors of the second kind
-    p_f, p_one = 0, 10
-
-    def r(i, j):
-        return 1 + 3 * i + j
-
-    S[one, X, 0, 0, p_one] = 1.0  # du/df = x
-    S[one, Y, 1, 0, p_one] = 1.0  # dv/df = y
-    for j in range(3):  # d/dC_j = f/Z (x r_3j - r_1j), f/Z (y r_3j - r_2j)
-        S[fz, X, 0, 1 + j, r(2, j)] = 1.0
-        S[fz, ONE, 0, 1 + j, r(0, j)] = -1.0
-        S[fz, Y, 1, 1 + j, r(2, j)] = 1.0
-        S[fz, ONE, 1, 1 + j, r(1, j)] = -1.0
-    S[x_, Y, 0, 4, p_f] = -1.0  # du/domega = (-f x y, f (1 + x^2), -f y)
-    S[one, ONE, 0, 5, p_f] = 1.0
-    S[x_, X, 0, 5, p_f] = 1.0
-    S[one, Y, 0, 6, p_f] = -1.0
-    S[one, ONE, 1, 4, p_f] = -1.0  # dv/domega = (-f (1 + y^2), f x y, f x)
-    S[y_, Y, 1, 4, p_f] = -1.0
-    S[x_, Y, 1, 5, p_f] = 1.0
-    S[one, X, 1, 6, p_f] = 1.0
-    S[one, ONE, 0, 7, p_one] = 1.0  # du/dcx = 1
-    S[one, ONE, 1, 8, p_one] = 1.0  # dv/dcy = 1
-    S[one, X, 0, _H, p_f] = 1.0  # u = f x (+ cx)
-    S[one, Y, 1, _H, p_f] = 1.0  # v = f y (+ cy, times the aspect)
-    return S.reshape(12, 2, 10, 11)
-
-
-_S = _selector()
-
-
-_SELECTORS: dict = {}
-
-
-def _selector_for(columns: tuple, aspect: float) -> np.ndarray:
-    """(12 * 2 * k, 11) selector of `columns`, the pixel aspect on the v rows (not on cy's);
-    cached, as a drag or an animation asks for the same one at every step."""
-    key = (columns, aspect)
-    S = _SELECTORS.get(key)
-    if S is None:
-        uv = np.ones((2, 10))
-        uv[1, :7] = aspect
-        uv[1, _H] = aspect
-        S = (_S[:, :, list(columns), :] * uv[None, :, list(columns), None]).reshape(-1, 11)
-        if len(_SELECTORS) >= 64:
-            _SELECTORS.clear()
-        _SELECTORS[key] = S
-    return S
 
 
 _SCATTERS: dict = {}
