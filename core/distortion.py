@@ -255,9 +255,12 @@ class Distortion:
             Dk = -xd[:, :, None] * (inv[:, None] * np.stack([t, t * t], axis=1))[:, None, :]
             return xd, J, Dk
         ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]
-        radial = ks[-1]  # Horner: 1 + k1 t + k2 t^2 + ..., and its derivative in t
-        dradial = len(ks) * ks[-1]
-        for i in range(len(ks) - 1, 0, -1):
+        top = len(ks)  # Horner from the highest coefficient that is not 0 (the same numbers: 0 t + k is k)
+        while top > 2 and ks[top - 1] == 0.0:  # (two at least: radial and dradial come out as arrays)
+            top -= 1
+        radial = ks[top - 1]  # Horner: 1 + k1 t + k2 t^2 + ..., and its derivative in t
+        dradial = top * ks[top - 1]
+        for i in range(top - 1, 0, -1):
             radial = radial * t + ks[i - 1]
             dradial = dradial * t + i * ks[i - 1]
         radial = radial * t + 1.0  # libmv Apply{Polynomial,Brown}DistortionModel's radial term
@@ -384,12 +387,16 @@ class Distortion:
     def apply_derivatives(self, xy, focal, aspect=1.0):
         """xd (m, 2), d xd/d xy (m, 2, 2), d xd/d coefficients (m, 2, K), d xd/d focal (m, 2): zero
         except for NUKE, whose normalisation is by the image size, not the focal length."""
+        xd, J, Dk, Df = self.derivatives(xy, focal, aspect)
+        return xd, J, Dk, np.zeros((len(xd), 2)) if Df is None else Df
+
+    def derivatives(self, xy, focal, aspect=1.0):
+        """apply_derivatives with d xd/d focal None where it is zero (every model but NUKE)."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         m = len(xy)
-        Df = np.zeros((m, 2))
         if self.model != "NUKE":
             xd, J, Dk = self._formula(xy, derivatives=True)
-            return xd, J, Dk, Df
+            return xd, J, Dk, None
         # F = xy - xd / N(q, s) = 0, q = |xd|^2, N = 1 + k1 s^2 q + k2 s^4 q^2 (implicit derivatives)
         k1, k2 = self.coefficients
         xd = self.apply(xy, focal, aspect)
