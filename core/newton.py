@@ -52,8 +52,9 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     C = np.asarray(camera.position, dtype=float)
     pp = np.asarray(camera.principal_point, dtype=float)
     k = np.asarray(dist.coefficients if dist is not None else (), dtype=float)
-    rows_w = kinds.row_weights(problem)
-    unit_rows = bool((rows_w == 1.0).all())
+    # every pin of weight 1 (a prior's row weighs 1 too): the rows stay as they are
+    unit_rows = bool(problem.uniform and problem.largest_weight == 1.0)
+    rows_w = None if unit_rows else kinds.row_weights(problem)
     # What the kinds hold through the iteration (direction pins: their segments, this start's lens taken out).
     contexts = kinds.prepare(problem, camera)
     scale = problem.rms_distance(C)
