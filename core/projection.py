@@ -22,7 +22,6 @@ import numpy as np
 
 from .blocks import BASE, FOCAL, PAPER, POSE_COLUMNS, POSITION, PRINCIPAL_POINT, ROTATION
 from .jacobian import PROJECTION, jacobian_orthographic, selector_for
-from .jacobian import jacobian as pinhole_jacobian
 
 
 def image_pixels(X, focal, principal_point, aspect=1.0, distortion=None, orthographic=False) -> np.ndarray:
@@ -86,18 +85,15 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     n = len(P)
     K = len(distortion.names) if distortion is not None else 0
     J = np.empty((n, 2, BASE + K))
-    if R.ndim == 2 and f.ndim == 0:
-        # one camera: the paper's rows from core.jacobian's factoring (Sec. 3.2)
+    if R.ndim == 2 and f.ndim == 0:  # one camera through a lens (without one: _pinhole)
         Xc = X if Z is depth else np.column_stack([X[:, :2], Z])
-        if not lens:
-            J[:, :, :PAPER] = pinhole_jacobian(Xc, R, float(f), aspect).reshape(n, 2, PAPER)
-        else:
-            # d(x, y)/d(C, omega) with f = 1, through the lens, then scaled to pixels (f, a f)
-            rows = pinhole_jacobian(Xc, R, 1.0, 1.0).reshape(n, 2, 7)[:, :, 1:]
-            to_pixels = np.array([[float(f)], [float(f) * aspect]])
-            J[:, :, POSE_COLUMNS] = (Dxy @ rows) * to_pixels
-            J[:, :, FOCAL] = (xd if Df is None else xd + Df * f) * scale  # d(f xd)/df; NUKE: its normalisation moves
-            J[:, :, BASE:] = Dk * to_pixels
+        # d(x, y)/d(C, omega) at f = 1 (Sec. 3.2, one product F M), through the lens, then scaled to pixels (f, a f)
+        M = np.dot(selector_for(_POSE, 1.0), _view_parameters(1.0, R)).reshape(12, 2 * 6)
+        rows = np.dot(_view_monomials(Xc, 1.0), M).reshape(n, 2, 6)
+        to_pixels = np.array([[float(f)], [float(f) * aspect]])
+        J[:, :, POSE_COLUMNS] = (Dxy @ rows) * to_pixels
+        J[:, :, FOCAL] = (xd if Df is None else xd + Df * f) * scale  # d(f xd)/df; NUKE: its normalisation moves
+        J[:, :, BASE:] = Dk * to_pixels
     else:
         _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df)
     _principal_point_columns(J)
@@ -105,6 +101,25 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
 
 
 _ALL = tuple(range(BASE)) + (PROJECTION,)  # every column of one view without a lens, and the projection
+_POSE = tuple(range(POSITION, ROTATION + 3))  # the position's and the rotation's columns
+
+
+def _view_monomials(X, f) -> np.ndarray:
+    """(n, 12) F = (x, y, 1, f/Z) (x) (x, y, 1) of camera-frame points X (n, 3) (core.jacobian.selector_for's)."""
+    n = len(X)
+    K = np.empty((n, 4))
+    np.divide(X, X[:, 2:3], out=K[:, :3])  # (x, y, 1): the perspective division
+    np.divide(f, X[:, 2], out=K[:, 3])  # f/Z
+    return (K[:, :, None] * K[:, None, :3]).reshape(n, 12)
+
+
+def _view_parameters(f, R) -> np.ndarray:
+    """p = (f, r_11 ... r_33, 1), the selector's constants."""
+    p = np.empty(11)
+    p[0] = f
+    p[1:10] = R.ravel()
+    p[10] = 1.0
+    return p
 
 
 def _pinhole(P, R, position, f, principal_point, aspect, floor) -> Projection:
@@ -117,15 +132,8 @@ def _pinhole(P, R, position, f, principal_point, aspect, floor) -> Projection:
     if not float(depth.min(initial=np.inf)) > floor:  # some at or behind the camera: clamped, never divided by
         depth = depth.copy()
         np.maximum(X[:, 2], floor if floor > 0.0 else 1e-300, out=X[:, 2])
-    K = np.empty((n, 4))
-    np.divide(X, X[:, 2:3], out=K[:, :3])  # (x, y, 1): the perspective division
-    np.divide(f, X[:, 2], out=K[:, 3])  # f/Z
-    F = (K[:, :, None] * K[:, None, :3]).reshape(n, 12)
-    p = np.empty(11)  # (f, r_11 ... r_33, 1)
-    p[0] = f
-    p[1:10] = R.ravel()
-    p[10] = 1.0
-    JA = np.dot(F, np.dot(selector_for(_ALL, aspect), p).reshape(12, 2 * len(_ALL))).reshape(n, 2, len(_ALL))
+    M = np.dot(selector_for(_ALL, aspect), _view_parameters(f, R)).reshape(12, 2 * len(_ALL))
+    JA = np.dot(_view_monomials(X, f), M).reshape(n, 2, len(_ALL))
     return Projection(JA[:, :, PROJECTION] + principal_point, depth, JA[:, :, :BASE])
 
 
