@@ -27,71 +27,27 @@ from .alignment import align_rotation, target_rays
 from .blocks import PRINCIPAL_POINT
 from .camera import Camera, trusted_camera
 from .damped import REAIMED, DenseSystem, Model, Trial, iterate, svd_basis
+from .jacobian import PROJECTION as _H
 from .jacobian import moment_normal_equations
+from .jacobian import selector_for as _selector_for
 from .newton import refine_general
 from .problem import Problem
 from .projection import project_points
 from .solution import Solution
 
 _DIRECT = 256  # pins up to which the scaled Jacobian itself is formed
-_min = np.minimum.reduce
-_H = 9  # the selector's extra column: the projection itself, f x and a f y
 
 
-def _selector() -> np.ndarray:
-    """S with M = S @ p, p = (f, r_11 ... r_33, 1): the (12, 2, 10) coefficients of the (du, dv)
-    rows over (f, C, omega, cx, cy) on the monomials F = (x, y, 1, f/Z) (x) (x, y, 1) (Sec. 3.2),
-    and in column _H the projection (f x, f y) itself (Sec. 3.2's P_f)."""
-    S = np.zeros((4, 3, 2, 10, 11))
-    x_, y_, one, fz = 0, 1, 2, 3  # factors of the first kind
-    X, Y, ONE = 0, 1, 2  # factors of the second kind
-    p_f, p_one = 0, 10
-
-    def r(i, j):
-        return 1 + 3 * i + j
-
-    S[one, X, 0, 0, p_one] = 1.0  # du/df = x
-    S[one, Y, 1, 0, p_one] = 1.0  # dv/df = y
-    for j in range(3):  # d/dC_j = f/Z (x r_3j - r_1j), f/Z (y r_3j - r_2j)
-        S[fz, X, 0, 1 + j, r(2, j)] = 1.0
-        S[fz, ONE, 0, 1 + j, r(0, j)] = -1.0
-        S[fz, Y, 1, 1 + j, r(2, j)] = 1.0
-        S[fz, ONE, 1, 1 + j, r(1, j)] = -1.0
-    S[x_, Y, 0, 4, p_f] = -1.0  # du/domega = (-f x y, f (1 + x^2), -f y)
-    S[one, ONE, 0, 5, p_f] = 1.0
-    S[x_, X, 0, 5, p_f] = 1.0
-    S[one, Y, 0, 6, p_f] = -1.0
-    S[one, ONE, 1, 4, p_f] = -1.0  # dv/domega = (-f (1 + y^2), f x y, f x)
-    S[y_, Y, 1, 4, p_f] = -1.0
-    S[x_, Y, 1, 5, p_f] = 1.0
-    S[one, X, 1, 6, p_f] = 1.0
-    S[one, ONE, 0, 7, p_one] = 1.0  # du/dcx = 1
-    S[one, ONE, 1, 8, p_one] = 1.0  # dv/dcy = 1
-    S[one, X, 0, _H, p_f] = 1.0  # u = f x (+ cx)
-    S[one, Y, 1, _H, p_f] = 1.0  # v = f y (+ cy, times the aspect)
-    return S.reshape(12, 2, 10, 11)
+_SCATTERS: dict = {}
 
 
-_S = _selector()
-
-
-_SELECTORS: dict = {}
-
-
-def _selector_for(columns: tuple, aspect: float) -> np.ndarray:
-    """(12 * 2 * k, 11) selector of `columns`, the pixel aspect on the v rows (not on cy's);
-    cached, as a drag or an animation asks for the same one at every step."""
-    key = (columns, aspect)
-    S = _SELECTORS.get(key)
-    if S is None:
-        uv = np.ones((2, 10))
-        uv[1, :7] = aspect
-        uv[1, _H] = aspect
-        S = (_S[:, :, list(columns), :] * uv[None, :, list(columns), None]).reshape(-1, 11)
-        if len(_SELECTORS) >= 64:
-            _SELECTORS.clear()
-        _SELECTORS[key] = S
-    return S
+def _scatter_for(free: tuple) -> np.ndarray:
+    """(9, n) the 0/1 map of the n free columns onto the 9 parameters (cached, like the selector)."""
+    E = _SCATTERS.get(free)
+    if E is None:
+        E = _SCATTERS[free] = np.zeros((9, len(free)))
+        E[list(free), range(len(free))] = 1.0
+    return E
 
 
 def _rotation(q) -> list:
@@ -173,14 +129,29 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     D = (stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3, d_pp, d_pp)
     inv_l = [1.0 / D[k] for k in free]
     inv_d = np.array(inv_l)
-    scatter = np.zeros((9, n))  # the scaled free changes -> the 9 parameter changes
-    scatter[list(free), range(n)] = inv_l
+    scatter = _scatter_for(free) * inv_d  # the scaled free changes -> the 9 parameter changes
     direct = m <= _DIRECT or m < n
     if not ortho:
         # the selector with the column weights on M's (du, dv) columns (not on the projection's)
         m_scale = np.array(inv_l + [1.0] + inv_l + [1.0] if direct else inv_l + inv_l)
         S = _selector_for(free + (_H,) if direct else free, a).reshape(12, len(m_scale), 11)
         S = (S * m_scale[:, None]).reshape(-1, 11)
+        # Buffers each evaluation writes into (numpy's call overhead, not its arithmetic, is the cost
+        # at a few dozen pins): X = (R (P - C), f), K = (x, y, 1, f/Z), and their views.
+        Xb = np.empty((m, 4))
+        Kb = np.empty((m, 4))
+        zb, zcol, Kv, Uv, xy = Xb[:, 2], Xb[:, 2:3], Kb[:, :, None], Kb[:, None, :3], Kb[:, :2]
+        if direct:
+            # [J_s r] = [F off] @ [M; E] in one product: the monomials with the offsets beside them
+            # (kept in one buffer), and M = S p with two rows that carry the offsets into the residual column.
+            k = n + 1
+            Faug = np.empty((m, 14))
+            Faug[:, 12:] = offset0
+            F3 = Faug[:, :12].reshape(m, 4, 3)  # a view: the monomials are written into Faug
+            Maug = np.zeros((14, 2 * k))
+            Maug[12, n] = Maug[13, k + n] = 1.0
+            M12 = Maug[:12].reshape(-1)  # a view: S p is written into Maug
+            held = [pp0]  # the principal point whose offsets Faug holds
 
     def evaluate(x, linear=True):
         """The Trial at x = (f, q, R, C, pp): the cost, how many active points are at or behind the
@@ -191,38 +162,41 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         a step fails (from the SVD of J_s itself where there are fewer equations than unknowns or
         J^T J is numerically singular, for the minimum-norm step)."""
         f, q, rot, C, pp = x
-        p, H = _parameters(f, rot, C)
-        X = P1 @ H  # (R (P - C), f)
+        p, H = _parameters(f, rot, C)  # [P 1] H = (R (P - C), f)
         off = offset0 if pp is pp0 else offset0 + (pp[0] - pp0[0], pp[1] - pp0[1])
         if ortho:
-            X = X[:, :3]
+            X = np.dot(P1, H)[:, :3]
             h = X[:, :2] * np.array((f, a * f)) + off
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
             Js = _orthographic_jacobian(P, rot, C, f, pp, a, rows_w, free, inv_d)
             return Trial(float(r @ r), 0, DenseSystem(Js.T @ Js, Js.T @ r, False, basis=svd_basis(Js, r)), h)
-        z = X[:, 2]
+        np.dot(P1, H, out=Xb)
         behind = 0
-        if _min(z) <= floor:
-            behind = int(np.count_nonzero((z if everyone else z[active]) <= floor))
-            np.maximum(z, floor, out=z)
-        K = X / X[:, 2:3]  # (x, y, 1, f/Z)
-        U = K[:, :3]
+        if zb.min() <= floor:
+            behind = int(np.count_nonzero((zb if everyone else zb[active]) <= floor))
+            np.maximum(zb, floor, out=zb)
+        K = np.divide(Xb, zcol, out=Kb)  # (x, y, 1, f/Z)
         if not linear:  # the cost alone (a step expected to end the iteration)
-            h = U[:, :2] * np.array((f, a * f)) + off
+            h = xy * np.array((f, a * f)) + off
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
-            return Trial(float(r @ r), behind, None, h)
-        F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
+            return Trial(float(r.dot(r)), behind, None, h)
         if direct:
             # [J_s r] in one product: the scaled Jacobian rows (u, v per point) and the residual.
-            Jr = (F @ (S @ p).reshape(12, 2 * n + 2)).reshape(2 * m, n + 1)
-            Jr[:, n] += off.reshape(-1)
+            if pp is not held[0]:
+                Faug[:, 12:] = off
+                held[0] = pp
+            np.multiply(Kv, Uv, out=F3)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
+            np.dot(S, p, out=M12)
+            Jr = np.dot(Faug, Maug).reshape(2 * m, k)
             h = Jr[:, n].reshape(m, 2)
             if rows_w is not None:
                 h = h.copy()
                 Jr *= rows_w[:, None]
-            G = Jr.T @ Jr  # [[J_s^T J_s, J_s^T r], [r^T J_s, r^T r]]
+            G = np.dot(Jr.T, Jr)  # [[J_s^T J_s, J_s^T r], [r^T J_s, r^T r]]
             return Trial(float(G[n, n]), behind, DenseSystem(G[:n, :n], G[:n, n], m >= n,
                                                              lambda: (Jr[:, :n], Jr[:, n])), h)  # fmt: skip
+        U = K[:, :3]
+        F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
         h = U[:, :2] * np.array((f, a * f)) + off
         r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
         M = (S @ p).reshape(12, 2 * n)
@@ -232,7 +206,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
 
     def step(x, s, linear):
         f, q, rot, C, pp = x
-        df, cx, cy, cz, ox, oy, oz, px, py = (scatter @ s).tolist()  # the 9 parameter changes (core.blocks' order)
+        df, cx, cy, cz, ox, oy, oz, px, py = np.dot(scatter, s).tolist()  # the 9 parameter changes (core.blocks' order)
         f_new = f + df
         if not (f_new > 0.0 and math.isfinite(f_new)):
             return None

@@ -29,20 +29,9 @@ from .gufuncs import svd as _svd
 from .lines import image_lines
 
 
-def _upper(k) -> np.ndarray:
-    """(k, k) bool, True above the diagonal: each pair (i < j) once."""
-    r = np.arange(k)
-    return r[:, None] < r[None, :]
-
-
 def _columns(*cols) -> np.ndarray:
     """(n, len(cols)) from equal-length columns (np.stack(axis=1) without its overhead)."""
     return np.array(cols).T
-
-
-def _unit_rows(X) -> np.ndarray:
-    """The rows of X scaled to unit length."""
-    return X / np.sqrt(np.einsum("ij,ij->i", X, X))[:, None]
 
 PARALLEL = 1e-3  # |w| of a unit vanishing point in normalized coordinates below which it is at infinity
 # |cos| between two world directions below which they count as orthogonal for the closed forms
@@ -84,14 +73,20 @@ def group_directions(dirs) -> list:
     """The rows of `dirs` (j, 3) grouped by direction up to sign: [(unit direction, rows)], the
     sign made canonical (its largest component positive), in the order of first appearance."""
     D = np.asarray(dirs, dtype=float)
-    U = _unit_rows(D)
-    big = np.argmax(np.abs(U), axis=1)
-    U = U * np.sign(U[np.arange(len(U)), big])[:, None]
-    keys = np.round(U, 9).tolist()
     groups: dict = {}
-    for i, key in enumerate(keys):
-        groups.setdefault(tuple(key), []).append(i)
-    return [(U[rows[0]], np.array(rows)) for rows in groups.values()]
+    units = {}
+    for i, (x, y, z) in enumerate(D.tolist()):  # a few directions: Python floats (numpy's call overhead is the cost)
+        n = math.sqrt(x * x + y * y + z * z)
+        u = (x / n, y / n, z / n)
+        a = (abs(u[0]), abs(u[1]), abs(u[2]))
+        big = 0 if a[0] >= a[1] and a[0] >= a[2] else (1 if a[1] >= a[2] else 2)  # np.argmax's: the first largest
+        if u[big] < 0.0:
+            u = (-u[0], -u[1], -u[2])
+        key = tuple(round(c * 1e9) / 1e9 for c in u)  # np.round(u, 9): rint(u 10^9) / 10^9
+        if key not in groups:
+            groups[key], units[key] = [], u
+        groups[key].append(i)
+    return [(np.array(units[key]), np.array(rows)) for key, rows in groups.items()]
 
 
 def vanishing_point(segments, weights=None):
@@ -126,10 +121,44 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     every group at once (one batched eigen-decomposition)."""
     S = np.asarray(segments, dtype=float)
     w = np.ones(len(S)) if weights is None else np.asarray(weights, dtype=float)
-    groups = [(d, rows[w[rows] > 0.0]) for d, rows in group_directions(dirs)]
+    groups = group_directions(dirs)
+    if weights is not None:
+        groups = [(d, rows[w[rows] > 0.0]) for d, rows in groups]
     groups = [(d, rows) for d, rows in groups if len(rows) >= 2]
     if not groups:
         return [], []
+    c, s, M = (_moments_few if len(S) <= FEW_SEGMENTS else _moments)(S, w, groups)
+    values, vectors = _eigh(M)  # min sum w (l . v)^2 over |v| = 1, per group
+    values, first = values.tolist(), vectors[:, :, 0].tolist()
+    out, warnings = [], []
+    for g, (direction, rows) in enumerate(groups):
+        if not values[g][1] > 1e-12 * values[g][2]:
+            continue  # all on one line: no vanishing point
+        x, y, z = first[g]
+        sg, (cx, cy) = s[g], c[g]
+        parallel = abs(z) < PARALLEL
+        v = (x / sg, y / sg, 0.0) if parallel else (x / sg + cx * z, y / sg + cy * z, z)  # the normalization undone
+        n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        out.append(Vanishing(direction, np.array((v[0] / n, v[1] / n, v[2] / n)), parallel, rows,
+                             float(len(rows)) if weights is None else float(w[rows].sum())))  # fmt: skip
+        if parallel:
+            warnings.append(
+                Warning(
+                    PARALLEL_LINES,
+                    f"the {len(rows)} segments along direction {_name(direction)} are parallel in the image: "
+                    "their vanishing point is at infinity and says nothing about the focal length",
+                    tuple(int(r) for r in rows),
+                )
+            )
+    return out, warnings
+
+
+FEW_SEGMENTS = 24  # up to this many segments each group's normal equations are summed on Python floats
+
+
+def _moments(S, w, groups) -> tuple:
+    """(centres [(cx, cy)], Hartley scales [s], (G, 3, 3) sum w l l^T of the normalized image lines)
+    of every group at once (vanishing_point's, batched)."""
     G = len(groups)
     label = np.full(len(S), -1)
     for g, (_, rows) in enumerate(groups):
@@ -143,30 +172,44 @@ def vanishing_points(dirs, segments, weights=None) -> tuple:
     s = math.sqrt(2.0) / np.maximum(spread, 1e-300)  # Hartley's normalization, per group
     L = image_lines(d * s[lg][:, None, None])
     onehot = (lg[None, :] == np.arange(G)[:, None]) * wg  # (G, n): each group's rows and weights
-    M = np.einsum("gn,ni,nj->gij", onehot, L, L)  # min sum w (l . v)^2 over |v| = 1, per group
-    values, vectors = _eigh(M)
-    x, y, z = vectors[:, :, 0].T
-    V = _columns(x / s + c[:, 0] * z, y / s + c[:, 1] * z, z)  # the normalization undone
-    parallel = np.abs(vectors[:, 2, 0]) < PARALLEL
-    V[parallel, 2] = 0.0
-    V[parallel, :2] = vectors[parallel, :2, 0] / s[parallel, None]
-    V = _unit_rows(V)
-    determined = (values[:, 1] > 1e-12 * values[:, 2]).tolist()
-    out, warnings = [], []
-    for g, (direction, rows) in enumerate(groups):
-        if not determined[g]:
-            continue  # all on one line: no vanishing point
-        out.append(Vanishing(direction, V[g], bool(parallel[g]), rows, float(w[rows].sum())))
-        if parallel[g]:
-            warnings.append(
-                Warning(
-                    PARALLEL_LINES,
-                    f"the {len(rows)} segments along direction {_name(direction)} are parallel in the image: "
-                    "their vanishing point is at infinity and says nothing about the focal length",
-                    tuple(int(r) for r in rows),
-                )
-            )
-    return out, warnings
+    return c.tolist(), s.tolist(), np.einsum("gn,ni,nj->gij", onehot, L, L)
+
+
+def _moments_few(S, w, groups) -> tuple:
+    """_moments on Python floats, group by group (a few segments: numpy's call overhead was the cost)."""
+    Sl, wl = S.tolist(), w.tolist()
+    cs, ss, Ms = [], [], []
+    root2 = math.sqrt(2.0)
+    for _, rows in groups:
+        segments = [(Sl[r], wl[r]) for r in rows.tolist()]
+        n2 = 2.0 * len(segments)
+        sx = sy = 0.0
+        for ((x1, y1), (x2, y2)), _ in segments:
+            sx += x1 + x2
+            sy += y1 + y2
+        cx, cy = sx / n2, sy / n2
+        spread = 0.0
+        for ((x1, y1), (x2, y2)), _ in segments:
+            spread += math.hypot(x1 - cx, y1 - cy) + math.hypot(x2 - cx, y2 - cy)
+        s = root2 / max(spread / n2, 1e-300)  # Hartley's normalization
+        m00 = m01 = m02 = m11 = m12 = m22 = 0.0
+        for ((x1, y1), (x2, y2)), wr in segments:
+            x1, y1, x2, y2 = (x1 - cx) * s, (y1 - cy) * s, (x2 - cx) * s, (y2 - cy) * s
+            a, b, c = y1 - y2, x2 - x1, x1 * y2 - y1 * x2  # core.lines.image_lines
+            n = math.hypot(a, b)
+            if n > 0.0:
+                a, b, c = a / n, b / n, c / n
+            wa, wb, wc = wr * a, wr * b, wr * c
+            m00 += wa * a
+            m01 += wa * b
+            m02 += wa * c
+            m11 += wb * b
+            m12 += wb * c
+            m22 += wc * c
+        cs.append((cx, cy))
+        ss.append(s)
+        Ms.append(((m00, m01, m02), (m01, m11, m12), (m02, m12, m22)))
+    return cs, ss, np.array(Ms)
 
 
 def _name(direction) -> str:
@@ -185,12 +228,16 @@ def _square(v, principal_point, aspect):
 
 def _orthogonal_pairs(vps) -> list:
     """Index pairs of finite vanishing points whose world directions are orthogonal."""
-    if len(vps) < 2:
-        return []
-    D = np.array([v.direction for v in vps])
-    finite = np.array([not v.parallel for v in vps])
-    ok = (np.abs(D @ D.T) < ORTHOGONAL) & finite[:, None] & finite[None, :] & _upper(len(D))
-    return list(zip(*np.nonzero(ok), strict=True))
+    D = [v.direction.tolist() for v in vps]  # a few: Python floats
+    pairs = []
+    for i, (a0, a1, a2) in enumerate(D):
+        if vps[i].parallel:
+            continue
+        for j in range(i + 1, len(D)):
+            b0, b1, b2 = D[j]
+            if not vps[j].parallel and abs(a0 * b0 + a1 * b1 + a2 * b2) < ORTHOGONAL:
+                pairs.append((i, j))
+    return pairs
 
 
 def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
@@ -202,14 +249,20 @@ def focal_from_vanishing_points(vps, principal_point, aspect=1.0):
     pairs = _orthogonal_pairs(vps)
     if not pairs:
         return None
-    V = np.array([v.point for v in vps])
     cx, cy = principal_point
-    X = _columns(V[:, 0] - cx * V[:, 2], (V[:, 1] - cy * V[:, 2]) / aspect, V[:, 2])
-    X = _unit_rows(X)  # K0^-1 v: centred, square pixels
-    i, j = np.array(pairs).T
-    a = X[i, 0] * X[j, 0] + X[i, 1] * X[j, 1]
-    b = X[i, 2] * X[j, 2]
-    f2 = -float(a @ b) / float(b @ b)
+    X = []
+    for v in vps:  # K0^-1 v: centred, square pixels, unit length (a few: Python floats)
+        x, y, z = v.point.tolist()
+        x, y = x - cx * z, (y - cy * z) / aspect
+        n = math.sqrt(x * x + y * y + z * z)
+        X.append((x / n, y / n, z / n))
+    ab = bb = 0.0
+    for i, j in pairs:
+        a = X[i][0] * X[j][0] + X[i][1] * X[j][1]
+        b = X[i][2] * X[j][2]
+        ab += a * b
+        bb += b * b
+    f2 = -ab / bb
     return math.sqrt(f2) if f2 > 0.0 and math.isfinite(f2) else None
 
 
@@ -246,10 +299,15 @@ def focal_and_centre(vps, aspect=1.0):
 
 def _rays(vps, focal, principal_point, aspect) -> np.ndarray:
     """(k, 3) unit camera-frame directions K^-1 v of the vanishing points (sign arbitrary)."""
-    V = np.array([v.point for v in vps])
     cx, cy = principal_point
-    r = _columns((V[:, 0] - cx * V[:, 2]) / focal, (V[:, 1] - cy * V[:, 2]) / (aspect * focal), V[:, 2])
-    return _unit_rows(r)
+    fy = aspect * focal
+    rays = []
+    for v in vps:  # a few: Python floats
+        x, y, z = v.point.tolist()
+        x, y = (x - cx * z) / focal, (y - cy * z) / fy
+        n = math.sqrt(x * x + y * y + z * z)
+        rays.append((x / n, y / n, z / n))
+    return np.array(rays)
 
 
 def _kabsch(M) -> np.ndarray:
@@ -260,6 +318,9 @@ def _kabsch(M) -> np.ndarray:
     return Us @ Vt
 
 
+_PAIR_SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])  # the two directions' signs, per candidate
+
+
 def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     """The four world-to-camera rotations that take each direction onto its vanishing point's ray
     (R d_i ~ K^-1 v_i, notes "Image Center using Vanishing Points": v = (n_x / n_z, n_y / n_z)),
@@ -268,19 +329,25 @@ def candidate_rotations(vps, focal, principal_point, aspect=1.0) -> list:
     [] with fewer than two directions that are not parallel in the world."""
     if len(vps) < 2:
         return []
-    D = np.array([v.direction for v in vps])
+    Dl = [v.direction.tolist() for v in vps]
+    D = np.array(Dl)
     U = _rays(vps, focal, principal_point, aspect)
     w = np.array([v.weight for v in vps])
-    sin2 = np.where(_upper(len(D)), 1.0 - (D @ D.T) ** 2, 0.0)  # |d_i x d_j|^2 of unit directions, each pair once
-    i, j = np.unravel_index(int(np.argmax(sin2)), sin2.shape)
-    if sin2[i, j] < 1e-12:
+    best, i, j = -1.0, 0, 1  # the (first) pair with the largest |d_i x d_j|^2 = 1 - (d_i . d_j)^2 of unit directions
+    for a, (a0, a1, a2) in enumerate(Dl):
+        for b in range(a + 1, len(Dl)):
+            b0, b1, b2 = Dl[b]
+            dot = a0 * b0 + a1 * b1 + a2 * b2
+            sin2 = 1.0 - dot * dot
+            if sin2 > best:
+                best, i, j = sin2, a, b
+    if best < 1e-12:
         return []
-    pair_signs = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
-    Ui, Uj = np.outer(U[i], D[i]), np.outer(U[j], D[j])
-    R0 = _kabsch(pair_signs[:, 0, None, None] * Ui + pair_signs[:, 1, None, None] * Uj)  # (4, 3, 3)
+    Ui, Uj = U[i][:, None] * D[i], U[j][:, None] * D[j]  # the outer products u d^T
+    R0 = _kabsch(_PAIR_SIGNS[:, 0, None, None] * Ui + _PAIR_SIGNS[:, 1, None, None] * Uj)  # (4, 3, 3)
     signs = np.sign(np.einsum("ka,cab,kb->ck", U, R0, D))  # U_k . R D_k: each direction's sign per candidate
     signs[signs == 0] = 1.0
-    signs[:, i], signs[:, j] = pair_signs[:, 0], pair_signs[:, 1]
+    signs[:, i], signs[:, j] = _PAIR_SIGNS[:, 0], _PAIR_SIGNS[:, 1]
     M = np.einsum("ck,ka,kb->cab", signs * w, U, D)
     return list(_kabsch(M))
 
