@@ -1674,6 +1674,39 @@ def survey_scenario():
     check("the unknown points' pins are drawn in the camera view", min(green) >= 5, f"green pixels {green}")
 
 
+def overscan_scenario():
+    """Overscan (issue 23): with the render grown around the plate, the pins keep the plate's frame:
+    each dot on its vertex (Blender's own projection into the larger render) and green (on its
+    target); Solve Camera after a nudge puts them back."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    path = os.path.join(OUT, "overscan_plate.png")
+    checker_plate(path, [])
+    clip = bpy.data.movieclips.load(path)
+    cam.tltc.clip = clip
+    cam.data.sensor_fit = "HORIZONTAL"
+    bpy.context.view_layer.update()
+    add_pins(cam, cube, range(8))
+    result = bpy.ops.tltc.setup_overscan(margin=60)
+    yield 0.8
+    check("Set Up Overscan grows the render around the plate", result == {"FINISHED"} and
+          scene.render.resolution_x > 1280, f"{result}, render {scene.render.resolution_x}x{scene.render.resolution_y}")
+    dots = [vertex_window_xy(cube, i) for i in range(8)]
+    green = pixels_near(screenshot("23_overscan_pins.png"), dots, 8, greenish)
+    check("under overscan each pin is drawn on its vertex, on its target", min(green) >= 5, f"green pixels {green}")
+    cam.location = tuple(cam.location + Vector((0.3, -0.2, 0.1)))
+    bpy.context.view_layer.update()
+    win, area, region = view3d()
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        result = bpy.ops.tltc.solve()
+    yield 0.8
+    dots = [vertex_window_xy(cube, i) for i in range(8)]
+    green = pixels_near(screenshot("23_overscan_solved.png"), dots, 8, greenish)
+    check("Solve Camera under overscan puts the pins back on their targets",
+          result == {"FINISHED"} and min(green) >= 5, f"{result}, green pixels {green}")  # fmt: skip
+
+
 GROUPS = {
     "drag": drag_scenario,
     "panel": panel_screenshot,
@@ -1698,6 +1731,7 @@ GROUPS = {
     "words": words_scenario,
     "long_report": long_report_scenario,
     "survey": survey_scenario,
+    "overscan": overscan_scenario,
 }
 
 

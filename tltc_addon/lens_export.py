@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import core
 from ..core import stmap
-from . import bridge, plate, refusals, versions
+from . import bridge, plate, refusals, undo, versions
 from .refusal import Refusal
 
 SUFFIX = {"UNDISTORT": "_undistort", "REDISTORT": "_redistort"}
@@ -97,9 +97,18 @@ def default_filename(clip, direction) -> str:
     return f"{base}{SUFFIX[direction]}.exr"
 
 
+def absolute(path_given) -> str:
+    """`path_given` as an absolute path: '//' is the .blend file's folder (Refusal when it is not saved
+    yet), any other relative path the current folder's."""
+    if path_given.startswith("//") and not bpy.data.filepath:
+        raise Refusal("unsaved", f"'{path_given}' is relative to the .blend file, which is not saved yet: save the "
+                      "file first, or give a full path")  # fmt: skip
+    return os.path.abspath(bpy.path.abspath(path_given))
+
+
 def writable(filepath) -> str:
     """The absolute path to write `filepath` to; Refusal when its folder is missing or not writable."""
-    path = bpy.path.abspath(filepath) if filepath else ""
+    path = absolute(filepath) if filepath else ""
     if not path or os.path.isdir(path):
         raise Refusal("no_path", f"'{filepath}' is not a file name: give the file to write, e.g. plate_undistort.exr")
     folder = os.path.dirname(path) or os.getcwd()
@@ -108,6 +117,12 @@ def writable(filepath) -> str:
     if not os.access(folder, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
         raise Refusal("unwritable", f"'{path}' cannot be written: choose a folder you may write to")
     return path
+
+
+def _first_line(error) -> str:
+    """An exception's first line, without Blender's 'Error: ' prefix (its message may run on lines)."""
+    text = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+    return text.removeprefix("Error: ").rstrip(".")
 
 
 def write_exr(path, rg) -> None:
@@ -152,7 +167,8 @@ def export_stmap(scene, filepath, direction) -> Written:
     try:
         write_exr(path, rg)
     except RuntimeError as e:
-        raise Refusal("unwritable", f"'{path}' could not be written ({e}): choose a folder you may write to") from e
+        raise Refusal("unwritable", f"'{path}' could not be written ({_first_line(e)}): choose a folder you may "
+                      "write to") from e
     size = (rg.shape[1], rg.shape[0])
     return Written(path, size, pl.size if direction == "UNDISTORT" else frame.size)
 
@@ -355,7 +371,13 @@ class UndistortRun:
     def prepare(cls, scene, directory, frame_start, frame_end):
         """Refusal (nothing written, nothing changed) unless it can run."""
         pl = plate_lens(scene, need_lens=False)
-        folder = bpy.path.abspath(directory) if directory else ""
+        folder = absolute(directory) if directory else ""
+        if folder and not os.path.exists(folder) and os.path.isdir(os.path.dirname(os.path.normpath(folder))):
+            try:  # a new folder in one that exists: made, as a file browser would
+                os.mkdir(folder)
+            except OSError as e:
+                raise Refusal("unwritable", f"The folder '{folder}' cannot be made ({e.strerror}): choose a folder "
+                              "you may write to") from e  # fmt: skip
         if not folder or not os.path.isdir(folder):
             raise Refusal("no_folder", f"The folder '{directory}' does not exist: create it or choose another")
         if not os.access(folder, os.W_OK):
@@ -411,7 +433,11 @@ class UndistortRun:
         self.out.pixels.foreach_set(undistorted.ravel())
         name = undistorted_name(self.clip, bridge.clip_frame(self.clip.frame_start, frame), self.extension)
         path = os.path.join(self.directory, name)
-        self.out.save_render(path, scene=self.scene)
+        try:
+            self.out.save_render(path, scene=self.scene)
+        except RuntimeError as e:  # a folder that passes os.access and still takes nothing (a full disk, /proc)
+            raise Refusal("unwritable", f"'{path}' could not be written ({_first_line(e)}): choose a folder you "
+                          "may write to") from e  # fmt: skip
         self.written.append(path)
         self.index += 1
         self.done = self.index >= len(self.frames)
@@ -455,7 +481,8 @@ from the bottom-left) for Nuke, Fusion, Flame, After Effects or Resolve"""
     bl_label = "Export STMap"
     bl_options = {"REGISTER"}
 
-    filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", description="The OpenEXR file to write")
+    filepath: bpy.props.StringProperty(name="File", subtype="FILE_PATH", description="The OpenEXR file to write",
+                                       options=versions.PATH_OPTIONS)  # fmt: skip
     direction: bpy.props.EnumProperty(name="Direction", items=DIRECTION_ITEMS, default="UNDISTORT")
     filter_glob: bpy.props.StringProperty(default="*.exr", options={"HIDDEN"})
 
@@ -486,6 +513,7 @@ from the bottom-left) for Nuke, Fusion, Flame, After Effects or Resolve"""
 
 
 
+@undo.holds_scene
 class TLTC_OT_setup_overscan(bpy.types.Operator):
     """Grow the render around the plate (the same focal length in pixels) so that the undistorted render covers \
 the whole plate once redistorted through the clip's lens; Clear puts back what it changed"""
@@ -529,7 +557,8 @@ tracking or painting undistorted. Esc stops: the frames written stay"""
     bl_label = "Export Undistorted Plate"
     bl_options = {"REGISTER"}
 
-    directory: bpy.props.StringProperty(name="Folder", subtype="DIR_PATH", description="Where to write the frames")
+    directory: bpy.props.StringProperty(name="Folder", subtype="DIR_PATH", description="Where to write the frames "
+                                        "(a new folder in one that exists is made)", options=versions.PATH_OPTIONS)
     frame_start: bpy.props.IntProperty(name="Start", description="First frame (default: the scene's start)",
                                        options={"SKIP_SAVE"})  # fmt: skip
     frame_end: bpy.props.IntProperty(name="End", description="Last frame (default: the scene's end)",
@@ -566,9 +595,18 @@ tracking or painting undistorted. Esc stops: the frames written stay"""
             while run.step():
                 if bpy.app.background and run.index % 10 == 0:
                     print(f"Export Undistorted Plate: {run.index} of {len(run.frames)} frames", flush=True)
+        except Refusal as e:
+            self.report({"ERROR"}, self._kept(run, e.message))
+            return {"CANCELLED"}
         finally:
             run.finish()
         return self._report_end(run, stopped=False)
+
+    @staticmethod
+    def _kept(run, message) -> str:
+        """A refusal mid-run, with the frames already written (they stay)."""
+        n = len(run.written)
+        return message + (f"; the {n} frame{'s' * (n != 1)} written before stay" if n else "")
 
     def invoke(self, context, event):
         if not self.directory:
@@ -603,6 +641,10 @@ tracking or painting undistorted. Esc stops: the frames written stay"""
             return {"RUNNING_MODAL"}
         try:
             run.step()
+        except Refusal as e:
+            self._end(context, stopped=True)
+            self.report({"ERROR"}, self._kept(run, e.message))
+            return {"CANCELLED"}
         except Exception:
             self._end(context, stopped=True)
             raise

@@ -51,6 +51,9 @@ is named. Nothing else in the add-on asks which Blender it runs on.
    4.2 maps pixel indices (i -> s i), so the scaled image moves by 0.5 (1 - s) px along each axis
    (y up); 4.5 and later map positions (the pixel centre i + 0.5 -> s (i + 0.5)). The set-up
    translates 4.2's back.
+8. File path properties (API, tests/blender/test_lens_export.py). 4.5 and later warn when a path
+   property given a '//' (blend-relative) path does not declare PATH_SUPPORTS_BLEND_RELATIVE; 4.2
+   has no such option (registering it fails). PATH_OPTIONS is what the export operators declare.
 """
 
 from __future__ import annotations
@@ -94,6 +97,9 @@ SCALE_NODE_MAPS_INDICES = VERSION < (4, 4, 0)
 
 # 7. Map UV's sampling: an Interpolation socket (5.0+), else a filter_type property (4.x).
 MAP_UV_INTERPOLATION_SOCKET = "filter_type" not in bpy.types.CompositorNodeMapUV.bl_rna.properties
+
+# 8. Path properties that take '//' (4.5+: the option exists, measured; 4.2 refuses it).
+PATH_OPTIONS = {"PATH_SUPPORTS_BLEND_RELATIVE"} if VERSION >= (4, 5, 0) else set()
 
 
 # --- 1. F-curves ------------------------------------------------------------------------------------

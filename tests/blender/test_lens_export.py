@@ -147,6 +147,7 @@ def test_refusals_say_what_to_fix_and_write_nothing(scene, tmp_path):
     cam.tltc.clip = make_clip(tmp_path, name="lens")
     refused("does not exist: create it", filepath=str(tmp_path / "missing" / "x.exr"))
     refused("is not a file name", filepath=str(tmp_path))
+    refused("not saved yet: save the file first", filepath="//x.exr")
     locked = tmp_path / "locked"
     locked.mkdir()
     os.chmod(locked, 0o500)
@@ -563,8 +564,20 @@ def test_undistorted_frames_follow_the_scenes_format_and_refusals_write_nothing(
     with pytest.raises(RuntimeError, match="choose frames within them"):
         bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "out"), frame_start=1, frame_end=5)
     with pytest.raises(RuntimeError, match="does not exist"):
-        bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "nowhere"), frame_start=1, frame_end=1)
+        bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "nowhere" / "deeper"), frame_start=1, frame_end=1)
     assert os.listdir(tmp_path / "out") == ["plate_undistorted_0102.png"] and len(bpy.data.scenes) == 1
+    # a new folder in one that exists is made, as a file browser makes it
+    assert bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "new"), frame_start=2, frame_end=2) == {"FINISHED"}
+    assert os.listdir(tmp_path / "new") == ["plate_undistorted_0102.png"]
+    # a folder that takes nothing though os.access says it may (/proc, as root): a sentence, not a traceback
+    if os.access("/proc", os.W_OK):
+        with pytest.raises(RuntimeError) as raised:
+            bpy.ops.tltc.export_undistorted(directory="/proc", frame_start=2, frame_end=2)
+        assert "could not be written" in str(raised.value) and "Traceback" not in str(raised.value)
+        assert len(bpy.data.scenes) == 1
+    # '//' is the .blend file's folder: refused in a file not saved yet, with what to do
+    with pytest.raises(RuntimeError, match="not saved yet: save the file first"):
+        bpy.ops.tltc.export_undistorted(directory="//frames/", frame_start=2, frame_end=2)
 
 
 def test_a_movie_clip_frame_is_named_by_its_number(scene, tmp_path):

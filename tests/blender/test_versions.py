@@ -86,3 +86,14 @@ def test_node_options_are_set_through_one_call(empty_scene, versions):
         assert got.upper() == kind
     background, foreground = versions.alpha_over_inputs(over)
     assert background != foreground and background.bl_idname == foreground.bl_idname == "NodeSocketColor"
+
+
+def test_path_options_register_and_take_blend_relative_paths(installed, versions, recwarn):
+    class PathProbe(bpy.types.PropertyGroup):
+        path: bpy.props.StringProperty(subtype="FILE_PATH", options=versions.PATH_OPTIONS)
+
+    bpy.utils.register_class(PathProbe)  # 4.2 has no such option: PATH_OPTIONS is empty there
+    try:
+        assert ("PATH_SUPPORTS_BLEND_RELATIVE" in versions.PATH_OPTIONS) == (bpy.app.version >= (4, 5, 0))
+    finally:
+        bpy.utils.unregister_class(PathProbe)
