@@ -449,6 +449,95 @@ def test_an_overscan_render_redistorted_covers_the_plate_and_lands_where_the_len
 
 
 
+def checker_scene(scene, cam, square=0.3, n=(26, 18), depth=5.0):
+    """A flat black-and-white checkerboard facing the camera at `depth`, larger than the overscan view
+    (Workbench, flat, one mesh with two materials). Returns its inner corners' world positions."""
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.display.shading.light = "FLAT"
+    scene.display.shading.color_type = "MATERIAL"
+    scene.display.render_aa = "32"
+    scene.view_settings.view_transform = "Standard"
+    to_world = np.array(cam.matrix_world) @ np.diag([1.0, -1.0, -1.0, 1.0])  # core's camera frame to the world
+    nx, ny = n
+    xs = (np.arange(nx + 1) - nx / 2) * square
+    ys = (np.arange(ny + 1) - ny / 2) * square
+    grid = np.array([(x, y, depth) for y in ys for x in xs])
+    world = (to_world @ np.column_stack([grid, np.ones(len(grid))]).T).T[:, :3]
+    faces = [(j * (nx + 1) + i, j * (nx + 1) + i + 1, (j + 1) * (nx + 1) + i + 1, (j + 1) * (nx + 1) + i)
+             for j in range(ny) for i in range(nx)]  # fmt: skip
+    mesh = bpy.data.meshes.new("Board")
+    mesh.from_pydata([tuple(p) for p in world], [], faces)
+    for colour in ((0.0, 0.0, 0.0, 1.0), (1.0, 1.0, 1.0, 1.0)):
+        material = bpy.data.materials.new("Board")
+        material.diffuse_color = colour
+        mesh.materials.append(material)
+    mesh.polygons.foreach_set("material_index", [(i + j) % 2 for j in range(ny) for i in range(nx)])
+    board = bpy.data.objects.new("Board", mesh)
+    scene.collection.objects.link(board)
+    bpy.context.view_layer.update()
+    inner = [j * (nx + 1) + i for j in range(1, ny) for i in range(1, nx)]
+    return world[inner]
+
+
+def saddle_points(image, guesses, half=5, rounds=8):
+    """Checkerboard corners to a fraction of a pixel: where the image's gradients in a window are
+    orthogonal to the rays from the corner (Sum g g^T (p - q) = 0, the condition OpenCV's cornerSubPix
+    solves), from each guess (core pixels, y down; pixel centres at +0.5), Gaussian-weighted."""
+    kernel = np.exp(-0.5 * (np.arange(-3, 4) / 1.0) ** 2)  # smoothed first: a resampled edge's aliasing averages out
+    kernel /= kernel.sum()
+    image = np.apply_along_axis(np.convolve, 0, np.apply_along_axis(np.convolve, 1, image, kernel, "same"), kernel,
+                                "same")  # fmt: skip
+    gy, gx = np.gradient(image)
+    out = []
+    for q in np.asarray(guesses, dtype=float):
+        for _ in range(rounds):
+            ci, cj = int(np.floor(q[0])), int(np.floor(q[1]))
+            j, i = np.mgrid[cj - half : cj + half + 1, ci - half : ci + half + 1]
+            g = np.stack([gx[j, i], gy[j, i]], axis=-1).reshape(-1, 2)
+            p = np.stack([i + 0.5, j + 0.5], axis=-1).reshape(-1, 2)
+            w = np.exp(-((p - q) ** 2).sum(axis=1) / (2.0 * (0.6 * half) ** 2))
+            A = np.einsum("k,ki,kj->ij", w, g, g)
+            b = np.einsum("k,ki,kj,kj->i", w, g, g, p)
+            q = np.linalg.solve(A, b)
+        out.append(q)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("model", list(LENSES))
+def test_a_rendered_checkerboard_redistorted_has_its_corners_where_the_lens_puts_them(scene, tmp_path, model):
+    """The issue's truth test: a checkerboard rendered at the overscan size (8 px margin) and redistorted
+    through the REDISTORT map covers every pixel of the plate, and each inner corner lands within
+    0.05 px (rms) of where core.Distortion puts it as rendered."""
+    cam = matching_camera(scene, make_clip(tmp_path, model))
+    corners = checker_scene(scene, cam)
+    lens = core_lens(model)
+    assert bpy.ops.tltc.setup_overscan(margin=8) == {"FINISHED"}
+    offset = np.array(cam.tltc.overscan_frame[2:], dtype=float)
+    seen = render_pixels(scene, cam, corners)  # Blender's own projection into the overscan render
+    bpy.ops.tltc.export_stmap(filepath=str(tmp_path / "r.exr"), direction="REDISTORT")
+    render = render_bottom_up(scene, tmp_path / "board.exr")
+    plate = redistort(render, read_exr(tmp_path / "r.exr"))
+    assert plate[..., 3].min() > 0.99  # no pixel without render data anywhere on the plate
+    # The corners as rendered: Workbench puts them up to 0.16 px off Blender's projection of the board
+    # (a bias of about (0.05, -0.11) px, the renderer's own, measured here too); where core.Distortion
+    # puts those rendered corners is where the redistorted plate must have them.
+    fw, fh = cam.tltc.overscan_frame[:2]
+    seen = seen[(seen[:, 0] > 8) & (seen[:, 0] < fw - 8) & (seen[:, 1] > 8) & (seen[:, 1] < fh - 8)]
+    rendered = saddle_points(render[::-1, :, :3].mean(axis=2), seen)
+    bias = rendered - seen
+    assert np.abs(bias).max() < 0.25, np.abs(bias).max()  # the render sees the board where Blender projects it
+    want = lens.distort(rendered - offset, FOCAL, PP_CORE)
+    inside = (want[:, 0] > 8) & (want[:, 0] < W - 8) & (want[:, 1] > 8) & (want[:, 1] < H - 8)
+    assert inside.sum() >= 40
+    found = saddle_points(plate[::-1, :, :3].mean(axis=2), want[inside])  # rows from the top: core's pixels
+    err = np.hypot(*(found - want[inside]).T)
+    print(f"Blender {bpy.app.version_string} {model}: {inside.sum()} corners, worst {err.max():.3f} px, "
+          f"rms {np.sqrt(np.mean(err ** 2)):.3f} px (the render's own bias {np.abs(bias).max():.3f} px)")
+    # rms within the issue's 0.05 px; the worst corner (0.03-0.07 px measured, 4.2 and 5.0) is the corner
+    # detector's on a board the lens bends (the map itself: 0.0004 px, the test above)
+    assert np.sqrt(np.mean(err**2)) < 0.05 and err.max() < 0.1, err.max()
+
+
 @pytest.mark.parametrize("model", ["POLYNOMIAL", "BROWN"])
 def test_composite_over_the_plate_redistorts_the_overscan_render(scene, tmp_path, model):
     """setup_compositing with overscan: Map UV through the REDISTORT map, over the clip. Its output
