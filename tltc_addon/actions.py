@@ -80,6 +80,10 @@ def add_pin(context, obj, index: int) -> Outcome:
 
 def _add(context, cam, candidates) -> Outcome:
     scene = context.scene
+    try:  # a target set through a stale overscan would be off the plate's frame
+        refusals.check_overscan(cam, solve_setup.render_of(scene, cam))
+    except Refusal as e:
+        return Outcome.refused(e)
     vertices = pins.EvaluatedVertices(context.evaluated_depsgraph_get())
     collection = cam.tltc.pins
     existing = {(p.object.name_full if p.object else None, p.vertex) for p in collection}

@@ -31,6 +31,7 @@ def add_edge_lines(context) -> Outcome:
     two vertices project now."""
     try:
         cam = refusals.active_camera(context.scene)
+        refusals.check_overscan(cam, context.scene.render)  # its ends would be off the plate's frame if stale
     except Refusal as e:
         return Outcome.refused(e)
     if context.mode != "EDIT_MESH":
@@ -102,6 +103,7 @@ def add_direction_line(context, axis: str | None = None) -> Outcome:
     where the axis runs in the camera now; drag its ends onto a line of the photo."""
     try:
         cam = refusals.active_camera(context.scene)
+        refusals.check_overscan(cam, context.scene.render)  # its ends would be off the plate's frame if stale
     except Refusal as e:
         return Outcome.refused(e)
     settings = cam.tltc

@@ -11,6 +11,7 @@ import json
 from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
+from ..core import stmap
 from . import bridge, versions
 
 
@@ -69,8 +70,41 @@ def view_of(scene, cam, world) -> tuple:
     top-right; the plate's under overscan) and its depth in front of the camera (Blender's own
     projection, world_to_camera_view)."""
     v = world_to_camera_view(scene, cam, Vector(tuple(float(c) for c in world)))
-    x, y = to_plate(cam, (v.x, v.y))[0] if overscan(cam) is not None else (v.x, v.y)
+    frame = overscan(cam)
+    if frame is not None and (scene.render.resolution_x, scene.render.resolution_y) == tuple(frame.full):
+        return (*(float(c) for c in frame.to_plate((v.x, v.y))[0]), float(v.z))
+    x, y = v.x, v.y
     return float(x), float(y), float(v.z)
+
+
+def overscan_stale(cam, render) -> str:
+    """Why the camera's overscan set-up no longer holds ('' when it does, or is off): the render is
+    not the overscan's size any more, or the clip's lens now reaches beyond the frame it was set up
+    for (its undistorted border, plus the margin, needs more on some side)."""
+    frame = overscan(cam)
+    if frame is None:
+        return ""
+    if (render.resolution_x, render.resolution_y) != tuple(frame.full):
+        return (f"the render is {render.resolution_x}x{render.resolution_y}, not the overscan's "
+                f"{frame.full[0]}x{frame.full[1]}")  # fmt: skip
+    clip = cam.tltc.clip
+    if not readable(clip):
+        return f"camera '{cam.name}' has no clip to take the plate from"
+    tc = clip.tracking.camera
+    size = tuple(int(v) for v in clip.size)
+    try:
+        lens = bridge.clip_camera_to_distortion(tc.distortion_model, coefficients(clip), size)
+        pp = bridge.clip_principal_point_to_core(tuple(tc.principal_point_pixels), size)
+        now = stmap.overscan_frame(lens, float(tc.focal_length_pixels), pp, float(tc.pixel_aspect), size,
+                                   cam.tltc.overscan)  # fmt: skip
+    except ValueError:
+        return f"the lens of clip '{clip.name}' cannot be inverted over the plate any more"
+    need = (now.offset[0], now.offset[1], now.size[0] - now.offset[0] - size[0], now.size[1] - now.offset[1] - size[1])
+    have = (frame.offset[0], frame.offset[1], frame.full[0] - frame.offset[0] - size[0],
+            frame.full[1] - frame.offset[1] - size[1])  # fmt: skip
+    if any(n > h for n, h in zip(need, have, strict=True)) or size != tuple(frame.size):
+        return f"the lens of clip '{clip.name}' reaches beyond the overscan frame it was set up for"
+    return ""
 
 
 def to_plate(cam, xy):

@@ -35,19 +35,19 @@ def named(obj) -> str:
     return f"{'Camera' if obj.type == 'CAMERA' else 'Object'} '{obj.name}'"
 
 
-def check_overscan(cam, render=None, solved=None) -> None:
-    """Issue 23: a camera set up for an overscan render is solved in its plate's frame, which needs the
-    render at the overscan's size (it changed since: set it up again), and does not solve its lens
-    shift (a shift of the plate's frame is not the larger render's)."""
-    settings = cam.tltc
-    if settings.overscan <= 0:
+def check_overscan(cam, render, solved=None) -> None:
+    """Issue 23: a camera set up for an overscan render is solved, and given pins and lines, in its
+    plate's frame: that needs the set-up to hold still (the render at its size, the clip's lens within
+    its frame: plate.overscan_stale), and no Lens Shift solved (a shift of the plate's frame is not the
+    larger render's)."""
+    if cam.tltc.overscan <= 0:
         return
-    w, h = settings.overscan_frame[:2]
-    if render is not None and (render.resolution_x, render.resolution_y) != (w, h):
+    why = plate.overscan_stale(cam, render)
+    if why:
         raise Refusal(
             "overscan_stale",
-            f"Camera '{cam.name}' is set up for an overscan render of {w}x{h}, but the render is "
-            f"{render.resolution_x}x{render.resolution_y}: run Set Up Overscan again, or clear it",
+            f"Camera '{cam.name}' is set up for an overscan render, but {why} since: run Set Up Overscan again, or "
+            "clear it",
         )
     if solved is not None and solved.shift:
         raise Refusal(
@@ -58,13 +58,13 @@ def check_overscan(cam, render=None, solved=None) -> None:
 
 
 def check_overscan_calibration(cam, from_clip) -> None:
-    """Under overscan, the camera's lens and shift were set from the plate's: a clip calibrated since
-    (from_clip: what it would set) makes the overscan stale."""
+    """Under overscan, the camera's lens and shift were set to agree with its clip: a clip that would
+    set them again (from_clip) no longer agrees with it, or the render's pixel shape changed."""
     if cam.tltc.overscan > 0 and from_clip:
         raise Refusal(
             "overscan_stale",
-            f"The lens of camera '{cam.name}''s clip changed since Set Up Overscan ({', '.join(sorted(from_clip))}): "
-            "run Set Up Overscan again",
+            f"Camera '{cam.name}' no longer agrees with its clip as it did at Set Up Overscan (the clip's focal "
+            "length or principal point, or the render's pixel aspect, changed since): run Set Up Overscan again",
         )
 
 

@@ -334,10 +334,27 @@ def test_under_overscan_lens_shift_is_not_solved_and_make_active_keeps_it(scene,
         bpy.ops.tltc.solve()
     assert state(scene, cam) == before
     cam.tltc.solve_shift = False
-    scene.render.resolution_x += 2  # changed since: stale
+    scene.render.resolution_x += 2  # changed since: stale, for the solve and for new pins and lines alike
     with pytest.raises(RuntimeError, match="run Set Up Overscan again"):
         bpy.ops.tltc.solve()
+    n = len(cam.tltc.pins)
+    bpy.ops.object.select_all(action="DESELECT")
+    cube.select_set(True)
+    with pytest.raises(RuntimeError, match="the render is .* not the overscan's .* since: run Set Up Overscan"):
+        bpy.ops.tltc.pin_add()
+    with pytest.raises(RuntimeError, match="run Set Up Overscan again"):
+        bpy.ops.tltc.line_add_direction(axis="X")
+    assert len(cam.tltc.pins) == n and len(cam.tltc.lines) == 0
     scene.render.resolution_x -= 2
+    k1 = cam.tltc.clip.tracking.camera.k1
+    cam.tltc.clip.tracking.camera.k1 = 2.0 * k1  # a lens that now reaches beyond the frame set up for it
+    with pytest.raises(RuntimeError, match="reaches beyond the overscan frame it was set up for"):
+        bpy.ops.tltc.solve()
+    cam.tltc.clip.tracking.camera.k1 = k1
+    refusals = module("refusals")  # a clip that would set the camera's lens or shift again: said so plainly
+    with pytest.raises(refusals.Refusal, match="no longer agrees with its clip as it did at Set Up Overscan") as e:
+        refusals.check_overscan_calibration(cam, {"shift_x": 0.01, "shift_y": 0.0})
+    assert e.value.code == "overscan_stale" and "''s" not in e.value.message and "shift_x" not in e.value.message
     cam.tltc.photo_resolution = (W, H)
     scene.render.resolution_x = 100
     assert bpy.ops.tltc.make_active(camera=cam.name) == {"FINISHED"}
