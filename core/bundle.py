@@ -31,12 +31,12 @@ from . import quaternion
 from .blocks import COLUMNS, POSITION, Layout, coefficient_column, width
 from .camera import Camera, trusted_camera
 from .damped import Model, Trial, iterate
-from .diagnostics import OUTLIERS, TOO_FEW_POINTS, Warning
+from .diagnostics import OUTLIERS, Warning, view_warnings
 from .distortion import trusted_distortion
 from .gufuncs import cholesky, cholesky_solve
 from .problem import check_distortion, check_lock
 from .projection import project_points
-from .reclassify import reclassify
+from .reclassify import reclassify, refitting
 from .triangulation import CONDITION, Observations, largest_eigenvalue3, observations_of, ray_angles
 from .triangulation import inverse3 as inverse3_checked
 from .uncertainty import misfit_scale, small_sample
@@ -46,7 +46,6 @@ FREE_GAUGE = "free_gauge"
 POINT_UNSEEN = "point_unseen"
 POINT_POORLY_PLACED = "point_poorly_placed"
 NOT_CONVERGED = "not_converged"
-BEHIND_CAMERA = "behind_camera"
 # Known points whose spread across their line is under this fraction of their extent fix no rotation about
 # it that a solve can find (Triggs et al. Sec. 9: the gauge): refused as on one line.
 NEARLY_ON_A_LINE = 1e-3
@@ -123,11 +122,7 @@ def solve_bundle(points, observations, cameras, *, free_points, shared=("focal",
     threshold = float(threshold)
     w0 = setup.weights
     total = [0]
-
-    def fit(inl, previous):
-        state = _iterate(setup, setup.start() if previous is None else previous["x"], np.where(inl, w0, 0.0))
-        total[0] += state["iterations"]
-        return state
+    fit = refitting(lambda x, w: _iterate(setup, x, w), setup.start, w0, total)
 
     def classify(state, inl):
         if not state["converged"]:
@@ -393,13 +388,7 @@ class _Setup:
                     f"{POORLY_PLACED:g} degrees, so their depth is weak; pin them in views further apart")  # fmt: skip
             warnings.append(Warning(POINT_POORLY_PLACED, text, tuple(poor.tolist())))
         needed = np.bincount(self.view_free // max(self.b, 1), minlength=F) if self.b else np.zeros(F, int)
-        few = np.flatnonzero(2 * count < needed)
-        if len(few):
-            text = (f"{len(few)} view(s) have fewer pins than their own unknowns need: their cameras are not "
-                    "determined")  # fmt: skip
-            warnings.append(Warning(TOO_FEW_POINTS, text, tuple(few.tolist())))
-        if ev["behind"]:
-            warnings.append(Warning(BEHIND_CAMERA, f"{ev['behind']} pin(s) are at or behind their view's camera"))
+        warnings += view_warnings(np.flatnonzero(2 * count < needed), ev["behind"])
         if not state["converged"]:
             warnings.append(Warning(NOT_CONVERGED, f"the joint solve did not converge: {state['message']}"))
         return BundleSolution(

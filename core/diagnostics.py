@@ -15,6 +15,7 @@ from .residuals import project_points
 
 COLLINEAR = "collinear"
 TOO_FEW_POINTS = "too_few_points"
+BEHIND_CAMERA = "behind_camera"
 FOCAL_DEPTH_AMBIGUITY = "focal_depth_ambiguity"
 OUTLIERS = "outliers"
 DISTORTION_UNCONSTRAINED = "distortion_unconstrained"
@@ -96,6 +97,19 @@ def diagnose_problem(problem: Problem, camera, pins_alone=None) -> list[Warning]
         if found is not None:
             out.append(found)
     return out + prior_warnings(problem, camera, pins_alone)
+
+
+def view_warnings(few, behind: int, need: str = "") -> list[Warning]:
+    """A joint solve's warnings about its views: those with fewer pins than their own unknowns need
+    (`few`: their indices; `need`: how many, for the text), and pins at or behind their camera."""
+    out = []
+    if len(few):
+        text = (f"{len(few)} view(s) have fewer pins than their own unknowns need{need}: their cameras are not "
+                "determined and move as little as they can")  # fmt: skip
+        out.append(Warning(TOO_FEW_POINTS, text, tuple(int(v) for v in few)))
+    if behind:
+        out.append(Warning(BEHIND_CAMERA, f"{behind} pin(s) are at or behind their view's camera"))
+    return out
 
 
 def on_one_line(P) -> bool:

@@ -13,6 +13,19 @@ import numpy as np
 ROUNDS = 4  # fits at most
 
 
+def refitting(iterate: Callable, start: Callable, weights, total: list) -> Callable:
+    """reclassify's fit for a solve whose state is a dict with "x" and "iterations": iterate(x,
+    weights) from start() (or the previous fit's x) with the pins left out weighted 0, its
+    iterations added to total[0]."""
+
+    def fit(inliers, previous):
+        state = iterate(start() if previous is None else previous["x"], np.where(inliers, weights, 0.0))
+        total[0] += state["iterations"]
+        return state
+
+    return fit
+
+
 def reclassify(fit: Callable, classify: Callable, inliers, rounds: int = ROUNDS) -> tuple:
     """(the last fit, the inliers it ran on). fit(inliers, previous fit or None) -> a fit, or None to
     stop (the previous one stays); classify(fit, inliers) -> the new inliers, or None to stop (a fit

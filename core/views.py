@@ -24,11 +24,18 @@ from .arrowhead import schur_complement
 from .blocks import COLUMNS, Layout, coefficient_column
 from .camera import Camera, trusted_camera
 from .damped import ArrowheadSystem, Model, Trial, iterate
-from .diagnostics import OUTLIERS, PRIOR_DISAGREES, TOO_FEW_POINTS, Warning, corner_bend, unconstrained_lens
+from .diagnostics import (
+    OUTLIERS,
+    PRIOR_DISAGREES,
+    Warning,
+    corner_bend,
+    unconstrained_lens,
+    view_warnings,
+)
 from .distortion import trusted_distortion
 from .priors import DISAGREES, check_priors, deviations, joint_rows
 from .problem import PARAMETERS, check_arrays, check_distortion, check_lock, check_stiffness
-from .reclassify import reclassify
+from .reclassify import reclassify, refitting
 from .residuals import project_points
 from .smoothing import UNIT as SMOOTH_UNIT
 from .smoothing import rows as smoothing_rows
@@ -38,7 +45,6 @@ from .uncertainty import misfit_scale, small_sample
 SHARED = ("focal", "principal_point", "distortion")
 LOCKABLE = PARAMETERS  # focal, position, rotation, principal_point, distortion
 NOT_CONVERGED = "not_converged"
-BEHIND_CAMERA = "behind_camera"
 _ASTRAY = {
     envelope.NOT_FINITE: "the joint solve ran off to numbers that are not finite",
     envelope.CAMERA_TOO_FAR: f"cameras ended more than {envelope.FAR:g} times the pins' extent away from them",
@@ -336,13 +342,7 @@ class _Setup:
         rms = math.sqrt(float((err2 * active).sum()) / max(int(count.sum()), 1))
         residuals = tuple(h[i, : self.sizes[i]].copy() for i in range(F))
         warnings = list(extra_warnings)
-        few = np.flatnonzero(2 * count < self.b)
-        if len(few):
-            text = (f"{len(few)} view(s) have fewer pins than their own unknowns need ({(self.b + 1) // 2}): their "
-                    "cameras are not determined and move as little as they can")  # fmt: skip
-            warnings.append(Warning(TOO_FEW_POINTS, text, tuple(few.tolist())))
-        if state["behind"]:
-            warnings.append(Warning(BEHIND_CAMERA, f"{state['behind']} pin(s) are at or behind their view's camera"))
+        warnings += view_warnings(np.flatnonzero(2 * count < self.b), state["behind"], f" ({(self.b + 1) // 2})")
         z = [deviations(self.priors, c) for c in cams] if self.priors else ()
         for name, (value, sd) in self.priors.items():
             off = np.flatnonzero(np.abs([d[name] for d in z]) > DISAGREES)
@@ -556,11 +556,7 @@ def _robust(setup: _Setup, threshold: float, start=None) -> ViewsSolution:
     w0 = setup.weights
     inl = _start_inliers(setup, threshold) if start is None else _given_inliers(setup, start)
     total = [0]
-
-    def fit(inl, previous):
-        state = _iterate(setup, setup.start() if previous is None else previous["x"], np.where(inl, w0, 0.0))
-        total[0] += state["iterations"]
-        return state
+    fit = refitting(lambda x, w: _iterate(setup, x, w), setup.start, w0, total)
 
     def classify(state, inl):
         if not state["converged"]:  # a joint solve that did not converge classifies nothing
