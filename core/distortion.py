@@ -186,6 +186,15 @@ class Distortion:
         den = 1.0 + t * (k1 + t * k2)  # libmv distortion_models.h, InvertNukeDistortionModel, radially
         return d / den, (1.0 - t * (k1 + 3.0 * t * k2)) / (den * den)
 
+    def reach(self, focal, aspect) -> tuple:
+        """(undistorted, distorted): the normalised radii (pixels / focal) beyond which the lens has no
+        ray, one way and the other (inf where it has no limit; NUKE's own units converted)."""
+        fold = self._fold()
+        if self.model == "NUKE":
+            s = focal / self._nuke_half(aspect)  # NUKE normalises by half the larger side: s = f / H
+            return self._fold_value(fold) / s, fold / s
+        return fold, self._fold_value(fold)
+
     def _fold(self) -> float:
         """The radius (normalised; NUKE: distorted, in its own units) beyond which the map folds
         back or meets a pole: the domain of the monotonic branch (computed once per lens)."""

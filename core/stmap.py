@@ -66,16 +66,6 @@ def _check(lens, focal, aspect, plate_size):
     return lens is None or lens.identity
 
 
-def _reach(lens, focal, aspect):
-    """(undistorted, distorted): the normalised radii beyond which the lens has no ray, one way and
-    the other (inf where it has no limit; NUKE's in its own units, converted)."""
-    fold = lens._fold()
-    if lens.model == "NUKE":
-        s = focal / lens._nuke_half(aspect)  # NUKE normalises by half the larger side: s = f / H
-        return lens._fold_value(fold) / s, fold / s
-    return fold, lens._fold_value(fold)
-
-
 def border(plate_size, step=1.0) -> np.ndarray:
     """(m, 2) points along the plate's edge (its outer boundary, corners included), every `step` px."""
     w, h = (float(v) for v in plate_size)
@@ -130,7 +120,7 @@ def stmap(direction, lens, focal, principal_point, aspect, plate_size, frame=Non
     pp = np.asarray(principal_point, float)
     scale = focal * np.array([1.0, aspect])
     offset = np.asarray(frame.offset, float)
-    reach = None if identity else _reach(lens, focal, aspect)
+    reach = None if identity else lens.reach(focal, aspect)
     per = max(1, _ROWS_PER_BLOCK // w)
     for j0 in range(0, h, per):
         rows = np.arange(j0, min(h, j0 + per))

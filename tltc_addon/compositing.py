@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from . import bridge, versions
+from . import bridge, lens_export, versions
 
 GROUP_NAME = "TLTC Through the Lens"
 PREFIX = "TLTC "  # the names of our nodes in a 4.x scene tree, beside the user's
@@ -261,8 +261,6 @@ def build_overscan(scene, clip) -> Composite:
     Map UV's output is the plate's size; the compositor centres it in the (larger) render frame.
     Movie Distortion cannot do this: it knows the clip's principal point, not where the plate lies in
     the overscan render."""
-    from . import lens_export
-
     if versions.MAP_UV_INTERPOLATION_SOCKET:
         image = lens_export.map_image(scene, "REDISTORT")
     else:

@@ -372,15 +372,10 @@ class UndistortRun:
         """Refusal (nothing written, nothing changed) unless it can run."""
         pl = plate_lens(scene, need_lens=False)
         folder = absolute(directory) if directory else ""
-        if folder and not os.path.exists(folder) and os.path.isdir(os.path.dirname(os.path.normpath(folder))):
-            try:  # a new folder in one that exists: made, as a file browser would
-                os.mkdir(folder)
-            except OSError as e:
-                raise Refusal("unwritable", f"The folder '{folder}' cannot be made ({e.strerror}): choose a folder "
-                              "you may write to") from e  # fmt: skip
-        if not folder or not os.path.isdir(folder):
+        new = bool(folder) and not os.path.exists(folder) and os.path.isdir(os.path.dirname(os.path.normpath(folder)))
+        if not folder or not (new or os.path.isdir(folder)):
             raise Refusal("no_folder", f"The folder '{directory}' does not exist: create it or choose another")
-        if not os.access(folder, os.W_OK):
+        if not os.access(os.path.dirname(os.path.normpath(folder)) if new else folder, os.W_OK):
             raise Refusal("unwritable", f"'{folder}' cannot be written: choose a folder you may write to")
         if frame_end < frame_start:
             raise Refusal("frames", f"The last frame ({frame_end}) is before the first ({frame_start})")
@@ -390,6 +385,12 @@ class UndistortRun:
             last_frame = pl.clip.frame_start + pl.clip.frame_duration - 1
             raise Refusal("frames", f"Clip '{pl.clip.name}' has frames {pl.clip.frame_start} to {last_frame} of the "
                           "scene: choose frames within them")  # fmt: skip
+        if new:  # a new folder in one that exists: made last, as a file browser would, once nothing refuses
+            try:
+                os.mkdir(folder)
+            except OSError as e:
+                raise Refusal("unwritable", f"The folder '{folder}' cannot be made ({e.strerror}): choose a folder "
+                              "you may write to") from e  # fmt: skip
         return cls(scene, folder, range(frame_start, frame_end + 1))
 
     def _reader_scene(self, pl):

@@ -47,6 +47,7 @@ class Survey:
     known: np.ndarray  # (k, 3) world positions of the known points
     labels: list = field(default_factory=list)
     rows: np.ndarray = None  # (k,) each observation's pin: its index in its camera's cam.tltc.pins
+    frames: list = field(default_factory=list)  # each view's frame (None: the frame shown)
 
     @property
     def n_unknown(self) -> int:
@@ -77,6 +78,7 @@ def gather(context, which: str, need_known: bool, frames=None) -> Survey:
         what = "selected " if which == "SELECTED" else ""
         raise Refusal("no_cameras", f"No {what}camera has enabled pins: pin the unknown points in two cameras or more")
     cameras, intrs, view, point, targets, labels, keys, known, rows, objs = [], [], [], [], [], [], {}, {}, [], []
+    view_frames = []
     for frame in frames if frames is not None else (None,):
         if frame is not None:
             scene.frame_set(frame)
@@ -86,11 +88,13 @@ def gather(context, which: str, need_known: bool, frames=None) -> Survey:
                 raise Refusal("not_perspective", f"Camera '{cam.name}' is not a perspective camera: unknown points are "
                                                  "placed from perspective cameras only")  # fmt: skip
             _check_pinhole(scene, cam)
+            refusals.check_overscan(cam, solve_setup.render_of(scene, cam))
             intr = bridge.camera_data_to_intrinsics(*plate.solve_frame(scene, cam, solve_setup.render_of(scene, cam)))
             i = len(cameras)
             cameras.append(bridge.world_to_core(np.array(cam.evaluated_get(depsgraph).matrix_world), intr))
             intrs.append(intr)
             objs.append(cam)
+            view_frames.append(frame)
             pinset = pins.PinSet(cam.tltc.pins, pins.enabled_rows(cam.tltc.pins))
             if frame is None:
                 xy, present = pinset.targets(intr), np.ones(len(pinset), bool)
@@ -140,14 +144,15 @@ def gather(context, which: str, need_known: bool, frames=None) -> Survey:
     known_world = np.array([w for _, w in sorted(known.values(), key=lambda t: t[0])]).reshape(-1, 3)
     order = sorted(keys.values(), key=lambda t: t[0])
     survey = Survey(cams, cameras, intrs, np.array(view), idx, np.array(targets).reshape(-1, 2),
-                    [(obj, v) for _, obj, v in order], known_world, labels, np.array(rows, int))  # fmt: skip
+                    [(obj, v) for _, obj, v in order], known_world, labels, np.array(rows, int),
+                    view_frames)  # fmt: skip
     if need_known and not len(known_world):
         raise Refusal(core_bundle.FREE_GAUGE, "The known pins do not fix the frame: no pin is on a known point. Pin at "
                                               "least three known points that are not on one line")  # fmt: skip
     return survey
 
 
-def _unplaced_text(survey, sol, seen, frames=None, unplaceable=None) -> list:
+def _unplaced_text(survey, sol, seen, frames=None, unplaceable=None, unfixed=None) -> list:
     """A sentence for each unknown point left as it was: pinned in one camera, its rays meeting behind
     a camera, or at less than POORLY_PLACED degrees."""
     out = []
@@ -163,6 +168,10 @@ def _unplaced_text(survey, sol, seen, frames=None, unplaceable=None) -> list:
         elif not sol.valid[i] or (unplaceable is not None and unplaceable[i]):
             out.append(f"the rays of {survey.point_name(i)} meet behind a camera that sees it ({survey.pins_of(i)}): "
                        "check those pins' targets")  # fmt: skip
+        elif unfixed is not None and unfixed[i]:
+            out.append(f"{survey.point_name(i)} is not fixed by the pins ({survey.pins_of(i)}): they have fewer "
+                       "equations than the cameras and points have unknowns; pin more known points or "
+                       "views")  # fmt: skip
         elif sol.angle[i] < POORLY_PLACED:
             out.append(f"{survey.point_name(i)} is poorly placed: its rays meet at {sol.angle[i]:.2g} degrees "
                        f"({survey.pins_of(i)}), so its depth is not known; pin it in cameras further "
@@ -311,6 +320,19 @@ def _check_writable(cams) -> None:
             )
 
 
+def _data_shared_with_others(scene, cams) -> str:
+    """The sentence for a chosen camera whose camera data another camera of the scene uses that is not
+    chosen (Solve Set would change its lens unmeasured), or ''."""
+    chosen = {c.name_full for c in cams}
+    for cam in cams:
+        others = [o for o in scene.objects if o.type == "CAMERA" and o.data == cam.data and o.name_full not in chosen]
+        if others:
+            return (f"Camera '{cam.name}' shares its camera data '{cam.data.name}' with camera '{others[0].name}', "
+                    "which is not chosen: Solve Set would change its lens too. Choose it as well (Cameras: All), or "
+                    "give the camera data of its own")  # fmt: skip
+    return ""
+
+
 def solve_set(context, which: str = "ALL") -> Outcome:
     """Solve the chosen cameras and the unknown points they pin as one problem."""
     return _solve(context, which, free_cameras=True)
@@ -345,7 +367,14 @@ def _solve(context, which, free_cameras, frames=None) -> Outcome:
         if len(datas) not in (1, len(survey.cams)):
             return Outcome.error("Some of the cameras share a camera data and others do not: give every camera its own "
                                  "camera data, or all one", "mixed_lenses")  # fmt: skip
-        solve_focal = survey.cams[0].tltc.solve_focal
+        focal = {c.tltc.solve_focal for c in survey.cams}
+        if len(focal) > 1:
+            return Outcome.error("Solve Focal Length is on for some of the cameras and off for others: Solve Set "
+                                 "solves them together, so set it the same on every camera", "mixed_focal")  # fmt: skip
+        shared_data = _data_shared_with_others(context.scene, survey.cams)
+        if shared_data:
+            return Outcome.error(shared_data, "shared_with_unchosen")
+        solve_focal = focal.pop()
         options = dict(shared=("focal",) if len(datas) == 1 and len(survey.cams) > 1 else (),
                        lock=() if solve_focal else ("focal",))  # fmt: skip
     settings = survey.cams[0].tltc  # the first camera's Robust and Outlier Threshold, for all
@@ -357,8 +386,9 @@ def _solve(context, which, free_cameras, frames=None) -> Outcome:
         return Outcome.error(f"{text[:1].upper()}{text[1:]}. The cameras and points are unchanged", e.code)
     except ValueError as e:
         return Outcome.error(f"Cannot place the unknown points: {e}", "cannot_solve")
-    placed = sol.valid[:u] & ~unplaceable & (seen >= 2) & (sol.angle[:u] >= POORLY_PLACED)
-    left = _unplaced_text(survey, sol, seen, frames, unplaceable)
+    unfixed = ~np.isfinite(sol.sigma[:u])  # its pins (or the whole problem's) do not fix it: any place fits
+    placed = sol.valid[:u] & ~unplaceable & (seen >= 2) & (sol.angle[:u] >= POORLY_PLACED) & ~unfixed
+    left = _unplaced_text(survey, sol, seen, frames, unplaceable, unfixed)
     if not placed.any():
         return Outcome.error("No unknown point can be placed: " + "; ".join(left) + ". The scene is unchanged",
                              "no_point_placed")  # fmt: skip
@@ -371,22 +401,31 @@ def _solve(context, which, free_cameras, frames=None) -> Outcome:
         if free_cameras:
             _write_cameras(survey, sol.cameras, written)
         context.view_layer.update()
-        context.scene.frame_set(context.scene.frame_current)  # keyed channels put back here: measured after it
-        # the cameras as Blender evaluates them (held cameras on other frames: as they were read there)
-        cameras_now = _evaluated_cameras(context, survey) if frames is None else survey.cameras
-        now = _read_points(context, survey, placed)
         size = float(np.linalg.norm(np.ptp(np.vstack([sol.points[:u][placed], survey.known]), axis=0))) or 1.0
-        off = np.linalg.norm(np.where(placed[:, None], now - sol.points[:u], 0.0), axis=1)
-        if not np.isfinite(off).all() or off.max() > WRITE_TOLERANCE * size:
-            worst = int(np.nanargmax(np.where(np.isfinite(off), off, np.inf)))
-            text = (f"{survey.point_name(worst)} is not where it was written (a constraint, driver, modifier or "
-                    "keyed channel moves it): the scene is unchanged")  # fmt: skip
-            raise Refusal("point_not_written", text)
-        points_now = np.where(placed[:, None], now, start[:u])
-        errors = _measure(survey, cameras_now, points_now)
-    except Refusal as e:
+        errors = np.zeros(len(survey.view))
+        for frame in dict.fromkeys(survey.frames):  # each frame the views were read at, evaluated again
+            whole = now[0] if frame is None else frame
+            scene.frame_set(whole, subframe=now[1] if frame is None else 0.0)  # keyed channels put back here
+            here = np.array([f == frame for f in survey.frames])
+            points_now = _read_points(context, survey, placed)
+            off = np.linalg.norm(np.where(placed[:, None], points_now - sol.points[:u], 0.0), axis=1)
+            if not np.isfinite(off).all() or off.max() > WRITE_TOLERANCE * size:
+                worst = int(np.nanargmax(np.where(np.isfinite(off), off, np.inf)))
+                where = "" if frame is None else f" at frame {frame}"
+                text = (f"{survey.point_name(worst)} is not where it was written{where} (a parent, constraint, "
+                        "driver, modifier or keyed channel moves it): the scene is unchanged")  # fmt: skip
+                raise Refusal("point_not_written", text)
+            cameras_now = _evaluated_cameras(context, survey)  # as Blender evaluates them at this frame
+            on = here[survey.view]
+            errors[on] = _measure(survey, cameras_now, np.where(placed[:, None], points_now, start[:u]))[on]
+        scene.frame_set(now[0], subframe=now[1])
+    except (Refusal, ValueError, np.linalg.LinAlgError) as e:
         written.undo(context.view_layer)
-        return Outcome.refused(e)
+        scene.frame_set(now[0], subframe=now[1])
+        if isinstance(e, Refusal):
+            return Outcome.refused(e)
+        return Outcome.error(f"The unknown points cannot be written ({e}): a parent with a scale of 0? The scene is "
+                             "unchanged", "point_not_written")  # fmt: skip
     _record(survey, sol, placed)
     inliers = np.ones(len(errors), bool) if sol.inliers is None else sol.inliers.copy()
     inliers |= (survey.point < u) & ~placed[np.minimum(survey.point, u - 1)]  # not used, so not an outlier
@@ -403,18 +442,18 @@ def _solve(context, which, free_cameras, frames=None) -> Outcome:
     placed_n = int(placed.sum())
     message = (f"Placed {placed_n} unknown point{'s' * (placed_n != 1)} from {views}"
                f"{' (solved with them)' if free_cameras else ''}: rms {numbers.pixels(rms)} as written, {spread}")
-    level = "INFO"
+    code = ""
     if left:
         message += "; left as they were: " + "; ".join(left)
-        level = "WARNING"
+        code = code or "left_points"
     outliers = [survey.labels[j] for j in np.flatnonzero(~inliers)]
     if outliers:
         message += outliers_text(outliers)
-        level = "WARNING"
+        code = code or "outliers"
     if rms > 3.0:
         message = f"The pins cannot all be matched: {what}points are at the best fit. " + message
-        level = "WARNING"
-    return Outcome(True, message, level, "" if level == "INFO" else "left_points")
+        code = "poor_fit"
+    return Outcome(True, message, "WARNING" if code else "INFO", code)
 
 
 def _set_pin_errors(survey, errors, inliers) -> None:

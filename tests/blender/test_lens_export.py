@@ -96,7 +96,7 @@ def centres(size):
 @pytest.mark.parametrize("aspect", [1.0, 1.2])
 @pytest.mark.parametrize("model", list(LENSES))
 def test_the_maps_read_elsewhere_are_libmvs_formulas(scene, tmp_path, model, aspect):
-    cam = camera_on(scene, make_clip(tmp_path, model, aspect=aspect))
+    camera_on(scene, make_clip(tmp_path, model, aspect=aspect))
     lens = core_lens(model)
     for direction in ("UNDISTORT", "REDISTORT"):
         path = tmp_path / f"map_{direction}.exr"
@@ -110,7 +110,6 @@ def test_the_maps_read_elsewhere_are_libmvs_formulas(scene, tmp_path, model, asp
         assert np.abs(red * W - want[:, 0]).max() < 0.01, direction
         assert np.abs((1.0 - green) * H - want[:, 1]).max() < 0.01, direction
     assert len(bpy.data.images) == 0  # the map's image is not left in the file
-    assert cam.tltc.clip is not None
 
 
 def test_the_identity_convention_holds_at_the_principal_point(scene, tmp_path):
@@ -669,6 +668,9 @@ def test_undistorted_frames_follow_the_scenes_format_and_refusals_write_nothing(
     assert os.listdir(tmp_path / "out") == ["plate_undistorted_0102.png"]
     with pytest.raises(RuntimeError, match="choose frames within them"):
         bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "out"), frame_start=1, frame_end=5)
+    with pytest.raises(RuntimeError, match="choose frames within them"):  # refused: no new folder left behind
+        bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "refused"), frame_start=1, frame_end=5)
+    assert not (tmp_path / "refused").exists()
     with pytest.raises(RuntimeError, match="does not exist"):
         bpy.ops.tltc.export_undistorted(directory=str(tmp_path / "nowhere" / "deeper"), frame_start=1, frame_end=1)
     assert os.listdir(tmp_path / "out") == ["plate_undistorted_0102.png"] and len(bpy.data.scenes) == 1

@@ -355,3 +355,84 @@ def test_an_empty_keeps_its_rotation_and_scale_and_a_refusal_puts_back_its_chann
         bpy.ops.tltc.triangulate(cameras="ALL")
     assert [(tuple(o.location), tuple(o.rotation_quaternion), tuple(o.rotation_euler), tuple(o.scale))
             for o in empties] == channels  # fmt: skip
+
+
+def test_triangulate_over_frames_measures_each_frame_and_refuses_a_point_that_moves(empty_scene):
+    """A still feature tracked over a shot, but its empty is parented to something that moves: written
+    once, it is elsewhere on the other frames. Each frame is evaluated again, so it is refused."""
+    scene = empty_scene
+    cam = add_camera("Shot", lens=35.0)
+    truth = (0.4, 0.8, 0.6)
+    mover = bpy.data.objects.new("Mover", None)
+    scene.collection.objects.link(mover)
+    for f in (1, 12):
+        mover.location = (0.1 * f, 0.0, 0.0)
+        mover.keyframe_insert("location", frame=f)
+    lamp = bpy.data.objects.new("Lamp", None)
+    scene.collection.objects.link(lamp)
+    lamp.parent, lamp.tltc.solve_position = mover, True
+    pin = cam.tltc.pins.add()
+    pin.name, pin.object, pin.vertex = "Lamp", lamp, -1
+    for f in range(1, 13):
+        scene.frame_set(f)
+        aim(cam, (8.0 - 0.6 * f, -8.0, 2.0 + 0.1 * f))
+        cam.keyframe_insert("location", frame=f)
+        cam.keyframe_insert("rotation_euler", frame=f)
+        pin.target = bpy_extras_view(scene, cam, truth)
+        pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    before = (tuple(lamp.location), tuple(lamp.matrix_world.translation))
+    with pytest.raises(RuntimeError, match="'Lamp' is not where it was written at frame"):
+        bpy.ops.tltc.triangulate(cameras="ALL", frame_start=1, frame_end=12)
+    assert (tuple(lamp.location), tuple(lamp.matrix_world.translation)) == before
+    lamp.parent = None  # still now: placed, and each frame's pins measured where Blender puts it
+    bpy.context.view_layer.update()
+    assert bpy.ops.tltc.triangulate(cameras="ALL", frame_start=1, frame_end=12) == {"FINISHED"}
+    worst = 0.0
+    for f in range(1, 13):
+        scene.frame_set(f)
+        x, y = bpy_extras_view(scene, cam, lamp.matrix_world.translation)
+        worst = max(worst, np.hypot((x - pin.target[0]) * 1280, (y - pin.target[1]) * 720))
+    assert worst < 0.01 and pin.error < 0.01
+
+
+def test_what_the_pins_do_not_fix_is_not_placed_and_settings_that_differ_are_refused(empty_scene):
+    scene, rng = empty_scene, np.random.default_rng(3)
+    cams, known, empties, truth = _scene(scene, rng, n_unknown=1, eyes=EYES[:2])
+    for cam in cams:  # 3 known and 1 unknown point in 2 free cameras: fewer equations than unknowns
+        for pin in cam.tltc.pins:
+            pin.enabled = pin.object != known or pin.vertex < 3
+    before = _state(cams + empties)
+    survey = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.survey")
+    outcome = survey.solve_set(bpy.context, "ALL")
+    assert not outcome.ok and "is not fixed by the pins" in outcome.message, outcome.message
+    assert _state(cams + empties) == before and not empties[0].tltc.solved_points
+    for cam in cams:
+        for pin in cam.tltc.pins:
+            pin.enabled = True
+    cams[1].tltc.solve_focal = False  # one setting for a joint solve
+    outcome = survey.solve_set(bpy.context, "ALL")
+    assert not outcome.ok and outcome.code == "mixed_focal", outcome.message
+    cams[1].tltc.solve_focal = True
+    other = add_camera("Unchosen", lens=35.0)  # shares the first camera's data, not chosen: its lens would change
+    other.data = cams[0].data
+    bpy.ops.object.select_all(action="DESELECT")
+    for cam in cams:
+        cam.select_set(True)
+    outcome = survey.solve_set(bpy.context, "SELECTED")
+    assert not outcome.ok and outcome.code == "shared_with_unchosen", outcome.message
+    assert _state(cams + empties) == before
+
+
+def test_a_parent_of_zero_scale_is_a_sentence_and_nothing_stays_written(empty_scene):
+    scene, rng = empty_scene, np.random.default_rng(1)
+    cams, _, empties, truth = _scene(scene, rng, n_unknown=3)
+    parent = bpy.data.objects.new("Flat", None)
+    scene.collection.objects.link(parent)
+    parent.scale = (0.0, 0.0, 0.0)
+    empties[2].parent = parent
+    bpy.context.view_layer.update()
+    before = [tuple(e.location) for e in empties]
+    with pytest.raises(RuntimeError, match="cannot be written"):
+        bpy.ops.tltc.triangulate(cameras="ALL")
+    assert [tuple(e.location) for e in empties] == before
