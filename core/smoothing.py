@@ -31,6 +31,9 @@ def rows(setup, x, jacobian: bool):
         e[:, 3:6] = setup.k_rotation * (phi[1:] - phi[:-1])
     if setup.smooth_focal:
         e[:, 6] = setup.k_focal * (f[:-2] - 2.0 * f[1:-1] + f[2:])
+    mask = setup.chain_mask  # issue 21: no row across two chains (core.views)
+    if mask is not None:
+        e *= mask[:, None]
     cost = float((e * e).sum())
     if not jacobian:
         return cost, None
@@ -60,6 +63,9 @@ def rows(setup, x, jacobian: bool):
         Ja[:, 6, j] = setup.k_focal * inv[:-2, j]
         Jb[:, 6, j] = -2.0 * setup.k_focal * inv[1:-1, j]
         Jc[:, 6, j] = setup.k_focal * inv[2:, j]
+    if mask is not None:
+        for J in (Ja, Jb, Jc):
+            J *= mask[:, None, None]
     return cost, (Ja, Jb, Jc, e)
 
 

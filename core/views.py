@@ -100,6 +100,7 @@ def solve_views(
     max_iterations: int = 100,
     tolerance: float = 1e-12,
     inliers=None,
+    chains=None,
 ) -> ViewsSolution:
     """Solve every view's pose and the lens they share so each view's points project onto its targets.
 
@@ -127,6 +128,9 @@ def solve_views(
         classifies nothing).
     inliers: with robust, each view's (m_i,) bool start inliers in place of the per view RANSAC
         (frames whose own robust solves found them already, as a shot's start solves do).
+    chains: an int per view, which moving thing it sees (issue 21: the camera's frames one chain, a
+        tracked object's another), each chain's views consecutive and in frame order; smoothing
+        runs along each chain and never across two (default: every view one chain).
     priors: as core.solve's (core.priors), {"focal": (f0, sigma px), "roll": (radians, sigma)}: one
         residual on the shared focal (on each view's focal when not shared) and one on each view's
         roll, weighed like a pin's pixel residual of 1 px.
@@ -134,7 +138,8 @@ def solve_views(
     returns its best iterate with converged False.
     """
     setup = _Setup(points, targets, cameras, shared, solve_distortion, solve_principal_point, weights, lock,
-                   stiffness, smoothing, focal_smoothing, int(max_iterations), float(tolerance), priors)  # fmt: skip
+                   stiffness, smoothing, focal_smoothing, int(max_iterations), float(tolerance), priors,
+                   chains)  # fmt: skip
     if not robust:
         if inliers is not None:
             raise ValueError("inliers are the start of a robust solve: give robust=True with them")
@@ -145,13 +150,30 @@ def solve_views(
     return _robust(setup, float(threshold), inliers)
 
 
+def _chain_mask(chains, F: int):
+    """(F - 2,) floats, 1 for the inner views whose neighbours are of their chain (smoothing's rows),
+    0 across two chains; None for one chain. ValueError unless each chain's views are consecutive."""
+    if chains is None:
+        return None
+    c = np.asarray(chains)
+    if c.shape != (F,) or not np.issubdtype(c.dtype, np.integer):
+        raise ValueError(f"chains must be one int per view ({F}), got {c.dtype} {c.shape}")
+    starts = np.flatnonzero(np.diff(c) != 0) + 1
+    firsts = c[np.concatenate([[0], starts])]
+    if len(set(firsts.tolist())) != len(firsts):
+        raise ValueError("each chain's views must be consecutive (in frame order): sort the views by chain")
+    if F < 3:
+        return np.zeros(0)
+    return ((c[:-2] == c[1:-1]) & (c[1:-1] == c[2:])).astype(float)
+
+
 class _Setup:
     """The checked problem in a padded (F, M) layout: every view's pins in one row of M (short
     views padded with copies of their first pin at weight 0), the parameter blocks and their
     column scaling (Sec. 5.2's column weights)."""
 
     def __init__(self, points, targets, cameras, shared, solve_distortion, solve_pp, weights, lock, stiffness,
-                 smoothing, focal_smoothing, max_iterations, tolerance, priors=None):  # fmt: skip
+                 smoothing, focal_smoothing, max_iterations, tolerance, priors=None, chains=None):  # fmt: skip
         cameras = list(cameras)
         F = len(cameras)
         if F == 0:
@@ -258,6 +280,7 @@ class _Setup:
         self.k_focal = sf / (SMOOTH_UNIT * self.f0[1:-1])
         self.smooth_position = s > 0.0
         self.smooth_focal = sf > 0.0 and not self.focal_shared and focal_free
+        self.chain_mask = _chain_mask(chains, F)  # (F - 2,) 1 where views i - 1, i, i + 1 are of one chain
 
     def start(self) -> dict:
         c = self.cameras

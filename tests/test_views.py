@@ -563,3 +563,27 @@ def test_robust_keeps_a_views_set_where_the_new_one_would_leave_too_few_pins(rng
         sol = core.solve_views(points, targets, starts, robust=True, inliers=[np.ones(len(p), bool) for p in points])
         assert sol.converged and 2 * int(sol.inliers[2].sum()) >= 6
         assert "too_few_points" not in [w.code for w in sol.warnings]
+
+
+def test_chains_smooth_along_each_and_never_across(rng):
+    """Two moving things seen as two chains of views (issue 21): with nothing shared, solving both
+    chains in one problem is solving each on its own, with their smoothing; one chain over all the
+    views (the default) is another problem, smoothed across the junction."""
+    points, targets, truth = _views(rng, 10, noise=1.0)
+    starts = [_nudged(c, rng) for c in truth]
+    chains = [0] * 5 + [1] * 5
+    both = core.solve_views(points, targets, starts, shared=(), smoothing=3.0, focal_smoothing=1.0, chains=chains)
+    first = core.solve_views(points[:5], targets[:5], starts[:5], shared=(), smoothing=3.0, focal_smoothing=1.0)
+    second = core.solve_views(points[5:], targets[5:], starts[5:], shared=(), smoothing=3.0, focal_smoothing=1.0)
+    assert both.converged and first.converged and second.converged
+    alone = list(first.cameras) + list(second.cameras)
+    for a, b in zip(both.cameras, alone, strict=True):
+        assert np.allclose(a.position, b.position, rtol=0, atol=1e-7 * np.linalg.norm(b.position))
+        assert a.focal == pytest.approx(b.focal, rel=1e-8)
+    one = core.solve_views(points, targets, starts, shared=(), smoothing=3.0, focal_smoothing=1.0)
+    assert max(np.linalg.norm(np.subtract(a.position, b.position)) for a, b in zip(one.cameras, alone, strict=True)) \
+        > 1e-4  # fmt: skip
+    with pytest.raises(ValueError, match="consecutive"):
+        core.solve_views(points, targets, starts, smoothing=1.0, chains=[0, 1] * 5)
+    with pytest.raises(ValueError, match="one int per view"):
+        core.solve_views(points, targets, starts, smoothing=1.0, chains=[0] * 9)
