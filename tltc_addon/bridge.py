@@ -148,6 +148,36 @@ def world_to_basis(world, parent_space, delta_location, delta_rotation) -> tuple
     return location, rotation
 
 
+def euler_to_matrix(angles, order: str) -> np.ndarray:
+    """(3, 3) float64 rotation of Blender Euler angles (by axis X, Y, Z) in `order`: the first axis of
+    the order turns first (order 'XYZ': Rz Ry Rx)."""
+    out = np.eye(3)
+    for axis in order:
+        a = float(angles["XYZ".index(axis)])
+        c, s = math.cos(a), math.sin(a)
+        i, j = [(1, 2), (2, 0), (0, 1)]["XYZ".index(axis)]
+        turn = np.eye(3)
+        turn[i, i], turn[i, j], turn[j, i], turn[j, j] = c, -s, s, c
+        out = turn @ out
+    return out
+
+
+def euler_refined(angles, order: str, rotation) -> tuple:
+    """Euler angles near `angles` (a decomposition to single precision, mathutils') refined in float64
+    so they turn as `rotation` does: Gauss-Newton on the matrix, its minimum-norm step keeping them
+    where they are along a gimbal lock's free direction (where a single-precision decomposition's
+    error grows as 1 / cos of the middle angle)."""
+    x = np.array([float(a) for a in angles])
+    target = np.asarray(rotation, dtype=float)
+    h = 1e-6
+    for _ in range(3):
+        r = (euler_to_matrix(x, order) - target).ravel()
+        J = np.stack([((euler_to_matrix(x + h * e, order) - euler_to_matrix(x - h * e, order)) / (2 * h)).ravel()
+                      for e in np.eye(3)], axis=1)  # fmt: skip
+        x = x - np.linalg.lstsq(J, r, rcond=1e-9)[0]
+    return tuple(float(a) for a in x)
+
+
 def quaternion_near(q, compat) -> tuple:
     """The quaternion (w, x, y, z) of the same rotation as q on the side of the sphere nearest
     compat, so keyed quaternions never flip sign."""

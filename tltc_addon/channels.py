@@ -172,7 +172,8 @@ def rotation_value(obj, rot3, compat=None) -> tuple:
         return bridge.quaternion_near(cq.from_matrix(rot3), compat)
     if mode == "AXIS_ANGLE":
         return bridge.quaternion_to_axis_angle(cq.from_matrix(rot3), compat)
-    return tuple(Matrix(rot3.tolist()).to_euler(mode, Euler(compat, mode)))
+    rough = Matrix(rot3.tolist()).to_euler(mode, Euler(compat, mode))  # continuity, in single precision
+    return bridge.euler_refined(tuple(rough), mode, rot3)
 
 
 def all_values(cam, camera: core.Camera, intr: bridge.Intrinsics, space, compat=None, delta=None) -> dict:

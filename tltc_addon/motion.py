@@ -13,6 +13,7 @@ by more than VERIFY_PX puts every key back and says why.
 
 from __future__ import annotations
 
+import bpy
 import numpy as np
 
 from . import bridge, channels, keyframes, numbers, pins, refusals, verify
@@ -111,6 +112,22 @@ def _frames(to, frame_start, frame_end) -> np.ndarray:
     return np.arange(frame_start, frame_end + 1)
 
 
+def _check_action_single(o) -> None:
+    """The keys written go into o's action: refused when another object uses it too (it would move)."""
+    ad = o.animation_data
+    action = ad.action if ad is not None else None
+    if action is None:
+        return
+    others = [x.name for x in bpy.data.objects if x != o and x.animation_data is not None
+              and x.animation_data.action == action]  # fmt: skip
+    if others:
+        raise Refusal(
+            "shared_action",
+            f"The action '{action.name}' of {named(o)} is used by '{others[0]}' too: converting would move it as "
+            "well. Make the action single-user (the number beside its name in the Action editor), then convert",
+        )
+
+
 def _paths(o) -> list:
     return ["location", channels.rotation_path(o)]
 
@@ -120,14 +137,16 @@ def _check_writable(o) -> None:
     F-curves, a transform no pose is written through), for the location and rotation of o."""
     solved = channels.Solved(focal=False, location=True, rotation=True, shift=False)
     refusals.check_transform(o)
+    _check_action_single(o)
     refusals.check_writable(o, solved, channels.is_constrained(o))
     paths = _paths(o)
     refusals.check_keyable(o, keyframes.locked_channels(o, paths), keyframes.muted_channels(o, paths))
 
 
 def _read(scene, objects, frames) -> list:
-    """Per frame: {name: (world (4, 4), parent space (4, 4), deltas)} of the objects, as Blender
-    evaluates them there (each checked: a parent's keyed scale can shear it on some frames)."""
+    """Per frame: {name: (world (4, 4), parent space (4, 4), deltas, scale (3,))} of the objects, as
+    Blender evaluates them there (each checked: a parent's keyed scale can shear it on some frames);
+    the scale is its own times its delta scale, as keyed there."""
     out = []
     for f in frames:
         whole = int(np.floor(f))
@@ -135,7 +154,9 @@ def _read(scene, objects, frames) -> list:
         here = {}
         for o in objects:
             refusals.check_world_matrix(o)
-            here[o.name_full] = (np.array(o.matrix_world, dtype=float), channels.parent_space(o), channels.deltas(o))
+            scale = np.asarray(o.scale, dtype=float) * np.asarray(o.delta_scale, dtype=float)
+            here[o.name_full] = (np.array(o.matrix_world, dtype=float), channels.parent_space(o), channels.deltas(o),
+                                 scale)  # fmt: skip
         out.append(here)
     return out
 
@@ -151,8 +172,8 @@ def _values(mover, holder, now, read, to) -> dict:
         # Both keep the relative pose: the mover takes the holder's change, H_ref H^-1.
         targets = {mover.name_full: held @ np.linalg.solve(world_h, world_m), holder.name_full: held}
         for o in (mover, holder):
-            _, space, delta = here[o.name_full]
-            location, rotation = _basis(o, targets[o.name_full], space, delta)
+            _, space, delta, scale = here[o.name_full]
+            location, rotation = _basis(o, targets[o.name_full], space, delta, scale)
             value = channels.rotation_value(o, rotation, compat[o.name_full])
             compat[o.name_full] = value
             out[o.name_full]["location"].append(location)
@@ -160,13 +181,12 @@ def _values(mover, holder, now, read, to) -> dict:
     return {name: {p: np.asarray(v, dtype=float) for p, v in paths.items()} for name, paths in out.items()}
 
 
-def _basis(o, world, space, delta) -> tuple:
-    """(location (3,), rotation (3, 3)) of o's channels that put it at `world` with its scale held:
-    world = space T(location + delta location) R(delta) R(rotation) S. Refusal when no rotation
-    does (the pose asks for another scale: the other object's scale is animated)."""
+def _basis(o, world, space, delta, scale) -> tuple:
+    """(location (3,), rotation (3, 3)) of o's channels that put it at `world` with its scale (as keyed
+    at that frame) held: world = space T(location + delta location) R(delta) R(rotation) S. Refusal
+    when no rotation does (the pose asks for another scale: the other object's scale is animated)."""
     delta_location, delta_rotation = delta
     basis = np.linalg.solve(space, world)
-    scale = np.asarray(o.scale, dtype=float) * np.asarray(o.delta_scale, dtype=float)
     rotation = np.asarray(delta_rotation, dtype=float).T @ (basis[:3, :3] / scale)
     if not np.allclose(rotation.T @ rotation, np.eye(3), atol=_RIGID) or np.linalg.det(rotation) < 0.0:
         raise Refusal(
@@ -191,11 +211,15 @@ def _check(scene, cam, obj, mover, holder, read, values, frames) -> tuple:
     for i, f in enumerate(frames):
         scene.frame_set(int(f))
         intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
-        px = []
+        rays = []
         for C, O in ((read[i][cam.name_full][0], read[i][obj.name_full][0]),
                      (np.array(cam.matrix_world, dtype=float), np.array(obj.matrix_world, dtype=float))):  # fmt: skip
-            px.append(bridge.world_to_core(C, intr).project((O @ corners.T).T[:, :3]))
-        shift = float(np.max(np.linalg.norm(px[1] - px[0], axis=1)))
+            rays.append(bridge.world_to_core(C, intr).to_camera((O @ corners.T).T[:, :3]))
+        # The turn of each corner's ray through the camera, in pixels at the centre of the frame (focal x
+        # angle): a pixel shift where the corner is in view, and bounded beside or behind the camera.
+        a, b = rays
+        turn = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), (a * b).sum(axis=1))
+        shift = float(intr.focal * np.max(turn))
         if not shift <= VERIFY_PX:
             off = (i, int(f), shift, _unheld(mover, holder, values, i))
             break

@@ -7,6 +7,7 @@ import math
 import bpy
 import numpy as np
 import pytest
+from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Euler, Vector
 
 from scenes import add_camera, add_mesh, addon, aim, fcurves, pixel_projection
@@ -251,3 +252,90 @@ def test_the_panel_shows_the_tracked_object_and_the_two_conversions(shot):
     assert ("prop", "tracked_object") in layout.calls
     assert [c[2] for c in layout.calls if c[0] == "operator"] == ["Motion to Object", "Motion to Camera"]
     assert Vector(head.location) == Vector((0.3, -0.2, 0.5))
+
+
+def _still_camera_and_turning_cube(scene, camera_euler, cube_path):
+    """A camera held still, and a cube (under a turned empty: its matrix a float32 product) keyed
+    along `cube_path` [(frame, location, quaternion)]; the camera tracks it."""
+    cam = add_camera(lens=35.0)
+    cam.location, cam.rotation_euler = (10.0, 0.0, 0.0), camera_euler
+    cube = add_mesh("Cube", [(x, y, z) for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+    rig = bpy.data.objects.new("Rig", None)
+    scene.collection.objects.link(rig)
+    rig.rotation_euler = (0.35, -0.5, 0.7)
+    cube.parent = rig
+    cube.rotation_mode = "QUATERNION"
+    for f, loc, q in cube_path:
+        cube.location, cube.rotation_quaternion = loc, q
+        cube.keyframe_insert("location", frame=f)
+        cube.keyframe_insert("rotation_quaternion", frame=f)
+    cam.tltc.tracked_object = cube
+    return cam, cube
+
+
+def test_a_camera_near_an_euler_gimbal_lock_takes_the_motion_exactly(empty_scene):
+    scene = empty_scene
+    q0, q1 = (1.0, 0.0, 0.0, 0.0), tuple(Euler((0.02, 0.04, 0.03)).to_quaternion())
+    cam, cube = _still_camera_and_turning_cube(scene, (0.17, math.radians(89.5), 0.09),
+                                               [(1, (0, 0, 0), q0), (20, (0, 0, 0), q1)])  # fmt: skip
+    aim_at = Vector((0.0, 0.0, 0.0)) - cam.location
+    cam.rotation_euler = aim_at.to_track_quat("-Z", "Y").to_euler("XYZ")
+    cam.rotation_euler.y = math.radians(89.5)  # the middle angle near 90 degrees: XYZ's gimbal lock
+    frames = range(1, 21)
+    before = projections(scene, cam, cube, frames)
+    scene.frame_set(1)
+    assert convert("CAMERA", (1, 20)) == {"FINISHED"}, cam.tltc.last_message
+    after = projections(scene, cam, cube, frames)
+    assert max(float(np.abs(after[f] - before[f]).max()) for f in frames) < 1e-3
+
+
+def test_an_object_passing_beside_the_camera_converts(empty_scene):
+    """A cube drives past the camera's side: on some frames its corners are just in front of the camera's
+    plane and far off the frame, where a pixel is unbounded. The after-write check measures the rays'
+    turn, so it converts; in view, nothing moves."""
+    scene = empty_scene
+    scene.frame_start, scene.frame_end = 1, 30
+    cam = add_camera(lens=35.0)
+    cam.location, cam.rotation_euler = (0.0, -10.0, 1.5), (math.radians(88), 0.0, 0.0)
+    cube = add_mesh("Cube", [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    for f, loc, turn in ((1, (-3.0, 15.0, 0.5), 10.0), (30, (3.0, -14.0, 0.5), -10.0)):
+        cube.location, cube.rotation_euler = loc, (0.0, 0.0, math.radians(turn))
+        cube.keyframe_insert("location", frame=f)
+        cube.keyframe_insert("rotation_euler", frame=f)
+    cam.tltc.tracked_object = cube
+    frames = range(1, 31)
+    seen = []
+    for f in frames:
+        scene.frame_set(f)
+        views = [world_to_camera_view(scene, cam, cube.matrix_world @ v.co) for v in cube.data.vertices]
+        if all(v.z > 1.0 and -1 < v.x < 2 and -1 < v.y < 2 for v in views):
+            seen.append(f)
+    before = projections(scene, cam, cube, seen)
+    scene.frame_set(1)
+    assert convert("CAMERA", (1, 30)) == {"FINISHED"}, cam.tltc.last_message
+    after = projections(scene, cam, cube, seen)
+    assert len(seen) >= 10
+    assert max(float(np.abs(after[f] - before[f]).max()) for f in seen) < 1e-3
+
+
+def test_the_movers_own_keyed_scale_stays_and_a_shared_action_is_refused(shot):
+    scene, cam, head = shot
+    head.scale = (1.0, 1.0, 1.0)
+    head.keyframe_insert("scale", frame=1)
+    head.scale = (1.3, 1.0, 1.0)
+    head.keyframe_insert("scale", frame=40)
+    scene.frame_set(NOW)
+    inside = range(FRAMES[0], FRAMES[1] + 1)
+    before = projections(scene, cam, head, inside)
+    scene.frame_set(NOW)
+    assert convert("OBJECT") == {"FINISHED"}, cam.tltc.last_message  # its own scale, keyed, is kept
+    after = projections(scene, cam, head, inside)
+    assert max(float(np.abs(after[f] - before[f]).max()) for f in inside) < 1e-3
+    twin = bpy.data.objects.new("Twin", None)
+    scene.collection.objects.link(twin)
+    twin.animation_data_create().action = cam.animation_data.action
+    scene.frame_set(NOW)
+    state = _state(cam, head)
+    outcome = addon("motion").convert(bpy.context, to="CAMERA", frame_start=FRAMES[0], frame_end=FRAMES[1])
+    assert not outcome.ok and outcome.code == "shared_action" and "'Twin'" in outcome.message, outcome.message
+    assert _state(cam, head) == state
