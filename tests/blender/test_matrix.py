@@ -22,6 +22,7 @@ from scenes import add_camera, add_mesh, addon, aim, box_points, camera_state, f
 
 FRAMES = (1, 4)
 PINNED = range(2, 10)  # vertices 0 and 1 are the ones a Mask modifier removes
+RENDER = (1280, 720)  # the base scene's render: under overscan, the plate
 RIGHT_PX = 0.06  # Blender's error and the add-on's may differ by the write tolerance (0.05 px)
 
 
@@ -43,13 +44,20 @@ def blender_errors(scene, cam, targets=None):
     if min(cam.tltc.photo_resolution) > 0:
         r.resolution_x, r.resolution_y = cam.tltc.photo_resolution
     try:
-        W, H = r.resolution_x * r.resolution_percentage / 100.0, r.resolution_y * r.resolution_percentage / 100.0
+        s = r.resolution_percentage / 100.0
+        W, H = r.resolution_x * s, r.resolution_y * s
+        ox, oy = cam.tltc.overscan_frame[2:]  # an overscan render: the pins live on its plate, the base's render
+        pw, ph = RENDER[0] * s, RENDER[1] * s
         ev = cam.evaluated_get(bpy.context.evaluated_depsgraph_get())
         out = []
         for k, pin in enumerate(p for p in cam.tltc.pins if p.enabled):
             v = world_to_camera_view(scene, ev, pin_world(pin.object, pin.vertex))
+            x, y, sw, sh = v.x, v.y, W, H
+            if cam.tltc.overscan > 0:  # render pixels to the plate's, by the overscan frame's offset
+                x, y = (v.x * W - ox * s) / pw, 1.0 - ((1.0 - v.y) * H - oy * s) / ph
+                sw, sh = pw, ph
             t = pin.target if targets is None else targets[k]
-            out.append(math.hypot((v.x - t[0]) * W, (v.y - t[1]) * H) if v.z > 0 else math.inf)
+            out.append(math.hypot((x - t[0]) * sw, (y - t[1]) * sh) if v.z > 0 else math.inf)
     finally:
         r.resolution_x, r.resolution_y = saved
     return np.array(out)
@@ -85,7 +93,7 @@ def base(shared=False, frames=FRAMES):
     second camera on the same camera data with its own pins."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 1280, 720
+    scene.render.resolution_x, scene.render.resolution_y = RENDER
     scene.frame_start, scene.frame_end = frames
     rng = np.random.default_rng(7)
     mesh = add_mesh("Set", box_points(rng, 12))
@@ -234,6 +242,21 @@ def portrait_photo(scene, cam, mesh):
     bpy.context.view_layer.update()
 
 
+def overscan(scene, cam, mesh):
+    """The camera's Clip is the plate (a pinhole lens), and Set Up Overscan grew the render around it
+    by 24 px: the pins' targets stay on the plate (issue 23)."""
+    import os
+    import tempfile
+
+    image = bpy.data.images.new("plate", *RENDER)
+    image.filepath_raw, image.file_format = os.path.join(tempfile.mkdtemp(), "plate.png"), "PNG"
+    image.save()
+    cam.tltc.clip = bpy.data.movieclips.load(image.filepath_raw)
+    bpy.data.images.remove(image)
+    assert addon("lens_export").setup_overscan(scene, 24).margin == 24
+    bpy.context.view_layer.update()
+
+
 @dataclass
 class Row:
     name: str
@@ -257,6 +280,7 @@ ROWS = [
     Row("Mask on the pinned mesh", mask, ("Mask",)),
     Row("the lens zooms, 30 to 45 mm", zooming, ("a zoom",), exact=False),
     Row("a portrait photo beside", portrait_photo, bites=False),
+    Row("set up for an overscan render", overscan, bites=False),
 ]
 
 
