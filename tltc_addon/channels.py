@@ -4,6 +4,7 @@ previous ones), writing them, and a snapshot to put them back bit for bit."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +16,9 @@ from . import bridge, plate
 
 ROTATION_PATHS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
 DATA_PATHS = ("lens", "ortho_scale", "shift_x", "shift_y")  # on the camera data, not the object
+# The cosine of the middle Euler angle below which a single-precision decomposition's error (1e-7 rad,
+# grown as 1 / cos of it) is refined in float64: within about 14 degrees of a gimbal lock.
+GIMBAL_COS = 0.25
 CLIP = "clip"  # snapshot(): the clip's tracking camera, not a channel of the camera
 
 
@@ -172,8 +176,10 @@ def rotation_value(obj, rot3, compat=None) -> tuple:
         return bridge.quaternion_near(cq.from_matrix(rot3), compat)
     if mode == "AXIS_ANGLE":
         return bridge.quaternion_to_axis_angle(cq.from_matrix(rot3), compat)
-    rough = Matrix(rot3.tolist()).to_euler(mode, Euler(compat, mode))  # continuity, in single precision
-    return bridge.euler_refined(tuple(rough), mode, rot3)
+    rough = tuple(Matrix(rot3.tolist()).to_euler(mode, Euler(compat, mode)))  # continuity, in single precision
+    if abs(math.cos(rough["XYZ".index(mode[1])])) >= GIMBAL_COS:
+        return rough
+    return bridge.euler_refined(rough, mode, rot3)  # near a gimbal lock: refined in float64 (0.3 ms: rare)
 
 
 def all_values(cam, camera: core.Camera, intr: bridge.Intrinsics, space, compat=None, delta=None) -> dict:
