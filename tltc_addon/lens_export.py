@@ -78,17 +78,15 @@ def plate_lens(scene, need_lens=True) -> PlateLens:
                       "in the Through-the-Lens panel) first")  # fmt: skip
     if not plate.readable(clip):
         raise Refusal("clip_empty", f"Clip '{clip.name}' has no image: load footage that Blender can read into it")
-    tc = clip.tracking.camera
-    size = tuple(int(v) for v in clip.size)
     try:
-        lens = bridge.clip_camera_to_distortion(tc.distortion_model, plate.coefficients(clip), size)
+        lens, focal, pp, aspect, size = plate.clip_lens(clip)
     except ValueError as e:
         raise Refusal("clip_lens", f"Clip '{clip.name}' has a lens Blender's formulas cannot take: {e}") from e
     if need_lens and lens.identity:
-        raise Refusal("no_lens", f"Clip '{clip.name}' has no lens distortion (its {tc.distortion_model.title()} "
-                      "coefficients are all zero): set or solve its lens first (Distortion under Solve)")  # fmt: skip
-    pp = bridge.clip_principal_point_to_core(tuple(tc.principal_point_pixels), size)
-    return PlateLens(clip, lens, float(tc.focal_length_pixels), pp, float(tc.pixel_aspect), size)
+        model = clip.tracking.camera.distortion_model.title()
+        raise Refusal("no_lens", f"Clip '{clip.name}' has no lens distortion (its {model} coefficients are all "
+                      "zero): set or solve its lens first (Distortion under Solve)")  # fmt: skip
+    return PlateLens(clip, lens, focal, pp, aspect, size)
 
 
 def default_filename(clip, direction) -> str:

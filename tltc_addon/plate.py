@@ -77,6 +77,16 @@ def view_of(scene, cam, world) -> tuple:
     return float(x), float(y), float(v.z)
 
 
+def clip_lens(clip) -> tuple:
+    """(lens (core.Distortion), focal px, principal point (core pixels), pixel aspect, size) of the
+    clip's tracking camera, in the clip's own pixels; ValueError for a lens the formulas cannot take."""
+    tc = clip.tracking.camera
+    size = tuple(int(v) for v in clip.size)
+    lens = bridge.clip_camera_to_distortion(tc.distortion_model, coefficients(clip), size)
+    pp = bridge.clip_principal_point_to_core(tuple(tc.principal_point_pixels), size)
+    return lens, float(tc.focal_length_pixels), pp, float(tc.pixel_aspect), size
+
+
 def overscan_stale(cam, render) -> str:
     """Why the camera's overscan set-up no longer holds ('' when it does, or is off): the render is
     not the overscan's size any more, or the clip's lens now reaches beyond the frame it was set up
@@ -90,13 +100,9 @@ def overscan_stale(cam, render) -> str:
     clip = cam.tltc.clip
     if not readable(clip):
         return f"camera '{cam.name}' has no clip to take the plate from"
-    tc = clip.tracking.camera
-    size = tuple(int(v) for v in clip.size)
     try:
-        lens = bridge.clip_camera_to_distortion(tc.distortion_model, coefficients(clip), size)
-        pp = bridge.clip_principal_point_to_core(tuple(tc.principal_point_pixels), size)
-        now = stmap.overscan_frame(lens, float(tc.focal_length_pixels), pp, float(tc.pixel_aspect), size,
-                                   cam.tltc.overscan)  # fmt: skip
+        lens, focal, pp, aspect, size = clip_lens(clip)
+        now = stmap.overscan_frame(lens, focal, pp, aspect, size, cam.tltc.overscan)
     except ValueError:
         return f"the lens of clip '{clip.name}' cannot be inverted over the plate any more"
     need = (now.offset[0], now.offset[1], now.size[0] - now.offset[0] - size[0], now.size[1] - now.offset[1] - size[1])
