@@ -137,13 +137,14 @@ def core_to_world(camera: core.Camera, scale=(1.0, 1.0, 1.0)) -> np.ndarray:
     return M
 
 
-def world_to_basis(world, parent_space, delta_location, delta_rotation) -> tuple[np.ndarray, np.ndarray]:
+def world_to_basis(world, parent_space, delta_location, delta_rotation, scale=None) -> tuple[np.ndarray, np.ndarray]:
     """(location (3,), rotation (3, 3)) of the object's own channels that put it at `world`:
     world = parent_space @ T(location + delta_location) @ R(delta_rotation) @ R(rotation) @ S,
-    Blender's object transform. All (4, 4) / (3, 3) arrays, float64."""
+    Blender's object transform, S the object's `scale` (its own times its delta scale, signs kept;
+    default: the scale `world` has, positive). All (4, 4) / (3, 3) arrays, float64."""
     basis = np.linalg.solve(np.asarray(parent_space, dtype=float), np.asarray(world, dtype=float))
     location = basis[:3, 3] - np.asarray(delta_location, dtype=float)
-    m3 = basis[:3, :3] / np.linalg.norm(basis[:3, :3], axis=0)
+    m3 = basis[:3, :3] / (np.linalg.norm(basis[:3, :3], axis=0) if scale is None else np.asarray(scale, float))
     rotation = np.asarray(delta_rotation, dtype=float).T @ m3
     return location, rotation
 

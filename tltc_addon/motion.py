@@ -185,16 +185,14 @@ def _basis(o, world, space, delta, scale) -> tuple:
     """(location (3,), rotation (3, 3)) of o's channels that put it at `world` with its scale (as keyed
     at that frame) held: world = space T(location + delta location) R(delta) R(rotation) S. Refusal
     when no rotation does (the pose asks for another scale: the other object's scale is animated)."""
-    delta_location, delta_rotation = delta
-    basis = np.linalg.solve(space, world)
-    rotation = np.asarray(delta_rotation, dtype=float).T @ (basis[:3, :3] / scale)
+    location, rotation = bridge.world_to_basis(world, space, *delta, scale)
     if not np.allclose(rotation.T @ rotation, np.eye(3), atol=_RIGID) or np.linalg.det(rotation) < 0.0:
         raise Refusal(
             "not_rigid",
             f"{named(o)} cannot take the motion with its scale held: the other object's scale (or a parent's) "
             "changes over the range. Hold their scales, or convert a range where they do not change",
         )
-    return basis[:3, 3] - np.asarray(delta_location, dtype=float), rotation
+    return location, rotation
 
 
 def _corners(obj) -> np.ndarray:
