@@ -207,7 +207,7 @@ def written_camera(setup) -> core.Camera:
     """The core camera of the camera as written into Blender: its evaluated world matrix and camera
     data, and its clip's lens distortion, read back."""
     cam = setup.cam  # in the frame it is solved in (its photo's; the plate's under overscan)
-    written = bridge.world_to_core(cam.matrix_world, setup.intrinsics_of(cam.data))
+    written = setup.rig.view(cam.matrix_world, setup.intrinsics_of(cam.data), setup.pose_now())
     return bridge.with_distortion(written, plate.distortion(setup.scene, cam, setup.frame_render)
                                   if setup.solved.lens else None)  # fmt: skip
 
@@ -244,12 +244,12 @@ def write_solution(setup, sol, *, keyframe: bool, frame: float) -> tuple:
     values = setup.channel_values(sol.camera)
     values.update(wanted)
     written = verify.Written(setup, keyframe)
-    channels.write(cam, values, setup.paths)
+    channels.write(cam, values, setup.paths, setup.mover)
     if setup.solved.lens:  # the clip's tracking camera: the solved coefficients, and agreeing with the camera
         plate.write(cam.tltc.clip, lens)
         plate.agree(setup.scene, cam, setup.clip_parts)
     if keyframe:
-        keyframes.key_camera(cam, frame, setup.paths)
+        keyframes.key_camera(cam, frame, setup.paths, setup.mover)
     return written, verify.expected_single(setup, sol, values, frame, held=written.held())
 
 
@@ -363,7 +363,9 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         )
         level = "WARNING"
     else:
-        message = f"Solved '{cam.name}'{start_note}: {figures}"
+        message = f"Solved {solved_name(setup)}{start_note}: {figures}"
+    if setup.left_out:
+        message += f"; {left_out_text(setup)}"
     if setup.from_clip_note:
         message += f"; {setup.from_clip_note}"
     code = "poor_fit" if poor else ""
@@ -394,6 +396,20 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         level, code = "WARNING", code or "targets_not_keyed"
     settings.last_message = message
     return Outcome(True, message, level, code)
+
+
+def solved_name(setup) -> str:
+    """"'Camera'", or for a tracked object's solve "'Head' (seen by camera 'Camera')"."""
+    if setup.mover == setup.cam:
+        return f"'{setup.cam.name}'"
+    return f"'{setup.mover.name}' (seen by camera '{setup.cam.name}')"
+
+
+def left_out_text(setup) -> str:
+    """'3 pins not on 'Head' left out' for a tracked object's solve."""
+    n = setup.left_out
+    return (f"{n} pin{'s' * (n != 1)} or line{'s' * (n != 1)} not on '{setup.mover.name}' or its children "
+            "left out")  # fmt: skip
 
 
 def _hinted(outcome: Outcome, hint: str) -> Outcome:
@@ -530,7 +546,7 @@ def _preview(context, cam) -> list[str]:
             solve_principal_point=options["solve_principal_point"],
         )
     notes = [w.message[0].upper() + w.message[1:] for w in found]
-    unkeyed = [] if setup.keyframe else verify.animated(cam, setup.paths)
+    unkeyed = [] if setup.keyframe else verify.animated(cam, setup.paths, setup.mover)
     if unkeyed:  # auto-keying is off: what a solve writes there lasts until the next frame change
         notes.append("Auto-keying is off, so a solve is " + verify.not_stored_text(cam, unkeyed))
     return notes

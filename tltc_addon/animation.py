@@ -38,6 +38,7 @@ from . import (
     pins,
     plate,
     refusals,
+    rig,
     solve_setup,
     verify,
 )
@@ -184,9 +185,9 @@ class KeyBuffer:
             self.values[p][index] = values[p]
         self.last = values
 
-    def write(self, cam, done: int, frame_range) -> None:
+    def write(self, cam, done: int, frame_range, mover=None) -> None:
         keyframes.key_camera_range(
-            cam, self.frames[:done], {p: self.values[p][:done] for p in self.paths}, frame_range
+            cam, self.frames[:done], {p: self.values[p][:done] for p in self.paths}, frame_range, mover
         )
 
 
@@ -304,7 +305,7 @@ def plan(context, *, frame_start: int, frame_end: int, mode: str = KEYED, lens_m
     if mode == INTERPOLATE and frame_end == frame_start:
         raise Refusal("one_frame", "Interpolating targets needs at least two frames: End must be after Start")
     original_frame = (scene.frame_current, scene.frame_subframe)
-    saved = channels.snapshot(cam)  # the camera as it was, put back when no frame is kept
+    saved = channels.snapshot(cam, rig.mover_of(cam))  # as it was, put back when no frame is kept
     rows = pins.taking_part(cam.tltc)
     try:
         scene.frame_set(frame_start)
@@ -349,8 +350,9 @@ class AnimationRun:
             raise
         setup = self.setup
         self.warm = WarmStart(setup.start)
-        self.keys = KeyBuffer(setup.paths, self.frames, channels.snapshot(cam))
-        self.compat = tuple(getattr(cam, channels.rotation_path(cam)))
+        self.mover = setup.mover  # the camera, or its tracked object (issue 21)
+        self.keys = KeyBuffer(setup.paths, self.frames, channels.snapshot(cam, self.mover))
+        self.compat = tuple(getattr(self.mover, setup.rig.rotation_path()))
         self.tally = Tally(len(setup.pins))
         self.line_tally = line_pins.LineTally(len(setup.lines))
         self.index = 0
@@ -400,14 +402,14 @@ class AnimationRun:
             values = self._hold()
             self.warm.failed()
         self.keys.put(self.index, values)
-        self.compat = tuple(values[channels.rotation_path(self.cam)])
+        self.compat = tuple(values[self.setup.rig.rotation_path()])
         self.index += 1
         return not self.done
 
     def _solve(self, context, frame) -> dict:
         setup = self.setup
         active, points, targets, weights, intr, start = self._frame_problem(context, frame)
-        lines = self.frame_lines
+        lines, pose = self.frame_lines, self.frame_pose
         sol = setup.solve(points=points, targets=targets, start=start, weights=weights, restart=not self.warm.warm,
                           lines=lines)  # fmt: skip
         if sol.degenerate is not None:
@@ -415,8 +417,7 @@ class AnimationRun:
             raise FrameFailure(f"the solve went astray ({what})")
         if sol.behind or not (sol.converged or sol.rms <= ON_TARGET_PX):
             raise FrameFailure(f"the solve did not converge ({sol.message}; rms {numbers.pixels(sol.rms)})")
-        space = channels.parent_space(self.cam)
-        values = channels.all_values(self.cam, sol.camera, intr, space, self.compat)
+        values = setup.channel_values(sol.camera, self.compat, intr, pose)
         values.update(refusals.blender_values(self.cam, sol.camera, intr, setup.solved))
         if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):
             raise FrameFailure("the solved camera has channels that are not numbers")
@@ -441,7 +442,10 @@ class AnimationRun:
         setup = self.setup
         pinset = setup.pins
         refusals.check_world_matrix(self.cam)  # a parent's keyed scale can shear it on this frame
-        points = pins.world_positions(context.evaluated_depsgraph_get(), pinset, self.cam)
+        if self.mover != self.cam:
+            refusals.check_world_matrix(self.mover)
+        pose = self.frame_pose = setup.pose_now()
+        points = setup.frame_points(pins.world_positions(context.evaluated_depsgraph_get(), pinset, self.cam), pose)
         xy, present = self.targets.at(frame)
         w = pin_weights(pinset, frame)
         w[~present] = 0.0
@@ -456,8 +460,7 @@ class AnimationRun:
         pins.check_targets(pinset, xy, np.flatnonzero(active))
         intr = self.setup.intrinsics_now()
         # The clip's lens is the same on every frame: the start of every frame carries it.
-        here = bridge.with_distortion(bridge.world_to_core(self.cam.matrix_world, intr), setup.distortion)
-        start = self.warm.start(here, setup.solved)
+        start = self.warm.start(setup.start_now(intr, pose), setup.solved)
         targets = bridge.frame_to_pixels(intr, xy[active])
         return np.flatnonzero(active), points[active], targets, w[active], intr, start
 
@@ -465,8 +468,7 @@ class AnimationRun:
         """The previous frame's camera (its world pose, through this frame's parent) as channel values."""
         try:
             intr = self.setup.intrinsics_now()
-            values = channels.all_values(self.cam, self.warm.camera, intr, channels.parent_space(self.cam),
-                                         self.compat)  # fmt: skip
+            values = self.setup.channel_values(self.warm.camera, self.compat, intr, self.setup.pose_now())
             if all(math.isfinite(v) for p in self.setup.paths for v in np.ravel(values[p])):
                 return values
         except (Refusal, ValueError, np.linalg.LinAlgError):
@@ -500,7 +502,7 @@ class AnimationRun:
     def _none_kept(self, keys, undone) -> AnimationOutcome:
         """Every frame solved missed once keyed: everything put back, refused."""
         keys.restore()
-        channels.restore(self.cam, self.saved)
+        channels.restore(self.cam, self.saved, self.mover)
         self._restore_frame()
         text = ("Solve Animation kept no frame: the camera is unchanged" + verify.undone_text(self.cam, undone)
                 + self.tally.failure_text())  # fmt: skip
@@ -525,8 +527,8 @@ class AnimationRun:
             actions.clear_record(cam, outcome.message)
             return outcome
         last = int(self.frames[done - 1])
-        keys = verify.Keys(cam, self.setup.paths)
-        self.keys.write(cam, done, (self.frame_start, last))
+        keys = verify.Keys(cam, self.setup.paths, self.mover)
+        self.keys.write(cam, done, (self.frame_start, last), self.mover)
         measured, undone = self._check(keys, (self.frame_start, last))
         if all(m is None for m in measured):
             return self._none_kept(keys, undone)
@@ -545,7 +547,7 @@ class AnimationRun:
         if self.requested == AUTO:  # what Auto chose, and why (the panel shows it)
             settings.auto_lens, settings.auto_lens_reason = PER_FRAME, modes.auto_reason(self.setup.intr.orthographic)
         rms = numbers.pixels(settings.last_rms)
-        text = f"Solved '{cam.name}' on {solved} of frames {self.frame_start}-{last}, rms {rms}"
+        text = f"Solved {actions.solved_name(self.setup)} on {solved} of frames {self.frame_start}-{last}, rms {rms}"
         if self.requested == AUTO:  # as a Fixed or Zoom run names its lens
             text += f", with a Per Frame lens (Auto: {settings.auto_lens_reason})"
         if stopped:

@@ -63,13 +63,14 @@ def rotation_path(cam) -> str:
     return ROTATION_PATHS.get(cam.rotation_mode, "rotation_euler")
 
 
-def solved_paths(cam, solved: Solved) -> list:
-    """The data paths of the channels a solve writes and keys (object channels, then camera data)."""
+def solved_paths(cam, solved: Solved, mover=None) -> list:
+    """The data paths of the channels a solve writes and keys (object channels, of `mover` when it is
+    not the camera (a tracked object, issue 21), then camera data)."""
     paths = []
     if solved.location:
         paths.append("location")
     if solved.rotation:
-        paths.append(rotation_path(cam))
+        paths.append(rotation_path(cam if mover is None else mover))
     if solved.focal:
         paths.append(bridge.lens_path(cam.data))
     if solved.shift:
@@ -77,12 +78,14 @@ def solved_paths(cam, solved: Solved) -> list:
     return paths
 
 
-def snapshot(cam) -> dict:
+def snapshot(cam, mover=None) -> dict:
     """The exact values of every channel a solve may write, by data path (to put back bit for bit,
     or to hold when a frame cannot be solved), and under CLIP the camera's clip with the values of
-    its tracking camera a solve may write."""
-    path = rotation_path(cam)
-    saved = {"location": tuple(cam.location), path: tuple(getattr(cam, path))}
+    its tracking camera a solve may write. The object channels are `mover`'s when it is given (a
+    tracked object, issue 21)."""
+    obj = cam if mover is None else mover
+    path = rotation_path(obj)
+    saved = {"location": tuple(obj.location), path: tuple(getattr(obj, path))}
     saved.update((name, getattr(cam.data, name)) for name in DATA_PATHS)
     clip = cam.tltc.clip
     if plate.readable(clip):
@@ -90,13 +93,13 @@ def snapshot(cam) -> dict:
     return saved
 
 
-def restore(cam, saved: dict) -> None:
-    """Put back a snapshot(), setting only the channels that changed."""
+def restore(cam, saved: dict, mover=None) -> None:
+    """Put back a snapshot() (of the same `mover`), setting only the channels that changed."""
     for path, value in saved.items():
         if path == CLIP:
             plate.restore(*value)
             continue
-        owner = cam.data if path in DATA_PATHS else cam
+        owner = cam.data if path in DATA_PATHS else (cam if mover is None else mover)
         now = getattr(owner, path)
         if (tuple(now) if isinstance(value, tuple) else now) != value:
             setattr(owner, path, value)
@@ -190,11 +193,12 @@ def all_values(cam, camera: core.Camera, intr: bridge.Intrinsics, space, compat=
     return out
 
 
-def write(cam, channel_values: dict, paths) -> None:
-    """Set the channels `paths` (solved_paths()) to channel_values."""
+def write(cam, channel_values: dict, paths, mover=None) -> None:
+    """Set the channels `paths` (solved_paths()) to channel_values (the object channels on `mover`
+    when given)."""
     for path in paths:
         value = channel_values[path]
         if path in DATA_PATHS:
             setattr(cam.data, path, value)
         else:
-            setattr(cam, path, value)
+            setattr(cam if mover is None else mover, path, value)

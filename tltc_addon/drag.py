@@ -60,7 +60,13 @@ class DragSession:
         self.line_index = None
         if end is None:
             index = list(collection).index(pin)
-            where = np.flatnonzero(rows == index)
+            where = np.flatnonzero(self.setup.pins.rows == index)
+            if len(where) == 0 and index in rows:  # not on the tracked object (issue 21)
+                raise Refusal(
+                    "pin_not_on_object",
+                    f"{pins.label(pin, index)} is not on '{self.setup.mover.name}', which Solve For Object moves: "
+                    "drag a pin on it, or set Solve For to Camera",
+                )
             if len(where) == 0:
                 raise Refusal(
                     "pin_disabled", f"{pins.label(pin, index)} is disabled or has no weight: enable it to drag it"
@@ -103,7 +109,7 @@ class DragSession:
         # The overlay shows the pins undistorted when the background shows the clip so: the mouse
         # is then on the undistorted plate, and a target is put back through the lens.
         self.undistorted = self.setup.distortion is not None and plate.shows_undistorted(context.scene, cam)
-        self.saved = channels.snapshot(cam)
+        self.saved = channels.snapshot(cam, self.setup.mover)
         self.saved_target = tuple(pin.target) if end is None else tuple(pin.end if end else pin.start)
         self.saved_errors = pins.column(collection, "error")
         self.saved_line_errors = pins.column(settings.lines, "error") if len(settings.lines) else np.zeros(0)
@@ -177,7 +183,7 @@ class DragSession:
             return sol  # the pins ask for a lens Blender cannot hold: stay at the last camera
         values = setup.channel_values(sol.camera)
         values.update(wanted)
-        channels.write(self.cam, values, setup.paths)
+        channels.write(self.cam, values, setup.paths, setup.mover)
         if lens:
             plate.write(self.cam.tltc.clip, lens)
         self.camera = sol.camera
@@ -205,14 +211,14 @@ class DragSession:
         frame = verify.frame_now(self.scene)
         if self.solution is None:  # the camera did not move
             if keyframe:
-                keyframes.key_camera(cam, frame, setup.paths)
+                keyframes.key_camera(cam, frame, setup.paths, setup.mover)
             return actions.Outcome(True, f"'{cam.name}' unchanged")
         if setup.solved.lens:
             plate.agree(self.scene, cam, setup.clip_parts)
         targets, lines, values = self.solved
         written = verify.Written(setup, keyframe, saved=self.saved)
         if keyframe:
-            keyframes.key_camera(cam, frame, setup.paths)
+            keyframes.key_camera(cam, frame, setup.paths, setup.mover)
         expected = verify.expected_single(setup, self.solution, values, frame, targets=targets, weights=self.weights,
                                           lines=lines, held=written.held())  # fmt: skip
         try:
@@ -257,7 +263,7 @@ class DragSession:
             self.pin.start = xy
 
     def cancel(self):
-        channels.restore(self.cam, self.saved)
+        channels.restore(self.cam, self.saved, self.setup.mover)
         self._set_grabbed(self.saved_target)
         self.setup.pins.collection.foreach_set("error", self.saved_errors)
         if len(self.saved_line_errors):

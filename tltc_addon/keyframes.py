@@ -13,29 +13,33 @@ _DATA_PATHS = set(DATA_PATHS)  # on the camera data, not the object
 _EPS = 1e-4  # frames: a key this close to the range's ends counts as inside
 
 
-def key_camera(cam_obj, frame: float, paths):
+def key_camera(cam_obj, frame: float, paths, mover=None):
     """Key the solved channels `paths` (channels.solved_paths()) at `frame`, as keyframe_insert does
-    (object channels in the Object Transforms group)."""
+    (object channels in the Object Transforms group, on `mover` when given: a tracked object)."""
     for path in paths:
         if path in _DATA_PATHS:
             cam_obj.data.keyframe_insert(path, frame=frame)
         else:
-            cam_obj.keyframe_insert(path, frame=frame, group=GROUP)
+            (cam_obj if mover is None else mover).keyframe_insert(path, frame=frame, group=GROUP)
 
 
-def key_camera_range(cam_obj, frames, channels: dict, frame_range):
+def key_camera_range(cam_obj, frames, channels: dict, frame_range, mover=None):
     """Key the camera on every frame of `frames` in bulk, replacing its keys of those channels
     inside frame_range (inclusive) and leaving the keys outside it alone.
 
     channels: data path -> (n,) or (n, k) values, one row per frame; "lens" and "ortho_scale" go
-    to the camera data, the others ("location", "rotation_euler", ...) to the object."""
+    to the camera data, the others ("location", "rotation_euler", ...) to the object (`mover` when
+    given: a tracked object, keyed in its own action)."""
     for path, values in channels.items():
         values = np.asarray(values, dtype=float)
         values = values.reshape(len(values), -1)
         if path in _DATA_PATHS:
             replace_keys(cam_obj.data, path, frames, values, frame_range, partner=cam_obj)
         else:
-            replace_keys(cam_obj, path, frames, values, frame_range, group=GROUP, partner=cam_obj.data)
+            if mover is None or mover == cam_obj:
+                replace_keys(cam_obj, path, frames, values, frame_range, group=GROUP, partner=cam_obj.data)
+            else:
+                replace_keys(mover, path, frames, values, frame_range, group=GROUP)
 
 
 def replace_keys(id_data, data_path, frames, values, frame_range, *, group="", partner=None):
@@ -76,22 +80,23 @@ def replace_keys(id_data, data_path, frames, values, frame_range, *, group="", p
         fc.update()  # sorts the keys and recomputes the automatic handles
 
 
-def locked_channels(cam_obj, paths) -> list:
+def locked_channels(cam_obj, paths, mover=None) -> list:
     """The existing F-curves of the camera's `paths` that are locked, or in a locked group
     (keyframe_insert refuses those; a bulk write would go through)."""
-    return _channels_where(cam_obj, paths, lambda fc: fc.lock or (fc.group is not None and fc.group.lock))
+    return _channels_where(cam_obj, paths, lambda fc: fc.lock or (fc.group is not None and fc.group.lock), mover)
 
 
-def muted_channels(cam_obj, paths) -> list:
+def muted_channels(cam_obj, paths, mover=None) -> list:
     """The existing F-curves of the camera's `paths` that are muted, or in a muted group: Blender
     does not evaluate them, so keys written there never show."""
-    return _channels_where(cam_obj, paths, lambda fc: fc.mute or (fc.group is not None and fc.group.mute))
+    return _channels_where(cam_obj, paths, lambda fc: fc.mute or (fc.group is not None and fc.group.mute), mover)
 
 
-def _channels_where(cam_obj, paths, test) -> list:
+def _channels_where(cam_obj, paths, test, mover=None) -> list:
     out = []
     on_data = set(paths) & _DATA_PATHS
-    for id_data, wanted in ((cam_obj, set(paths) - on_data), (cam_obj.data, on_data)):
+    obj = cam_obj if mover is None else mover
+    for id_data, wanted in ((obj, set(paths) - on_data), (cam_obj.data, on_data)):
         if id_data is None or not wanted:  # an empty has no data
             continue
         out += [f"{fc.data_path}[{fc.array_index}]" for fc in versions.fcurves(id_data)

@@ -29,6 +29,16 @@ LENS_MODE_ITEMS = (
 )  # fmt: skip
 
 
+# What the pins move (issue 21, cam.tltc.solve_for; tltc_addon.rig).
+CAMERA, OBJECT, BOTH = "CAMERA", "OBJECT", "BOTH"
+SOLVE_FOR = (CAMERA, OBJECT)
+SOLVE_FOR_ITEMS = (
+    (CAMERA, "Camera", "The pins solve the camera"),
+    (OBJECT, "Object", "The camera holds its pose; the pins on the Tracked Object (and its children) solve the "
+     "object's location and rotation"),
+)  # fmt: skip
+
+
 def resolve(lens_mode: str, *, tracked: bool, orthographic: bool) -> str:
     """A run's lens before the data are read. AUTO is FIXED for footage (a pin taking part follows a
     clip track: one lens filmed it) on a perspective camera, and PER_FRAME otherwise (a camera

@@ -270,6 +270,9 @@ class TLTC_PT_solve_settings(_SubPanel, bpy.types.Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         settings = context.scene.camera.tltc
+        layout.row().prop(settings, "solve_for", expand=True)
+        if settings.solve_for != "CAMERA":  # issue 21: the object the pins on it move
+            layout.prop(settings, "tracked_object")
         headings = {"focal": "Focal Length", "location": "Location", "rotation": "Rotation", "shift": "Lens Shift"}
         for what, heading in headings.items():
             row = layout.row(align=True, heading=heading)

@@ -15,7 +15,7 @@ from bpy.props import (
 
 from .changes import setting_changed as _changed
 from .changes import toggle
-from .modes import LENS_MODE_ITEMS, TARGET_ITEMS
+from .modes import LENS_MODE_ITEMS, SOLVE_FOR_ITEMS, TARGET_ITEMS
 
 
 class TLTC_Pin(bpy.types.PropertyGroup):
@@ -205,11 +205,18 @@ class TLTC_CameraSettings(bpy.types.PropertyGroup):
         "camera, pin targets are positions in it as it is (distorted), and pins' tracks are its tracks",
         update=_changed,
     )
+    solve_for: EnumProperty(
+        name="Solve For",
+        items=SOLVE_FOR_ITEMS,
+        default="CAMERA",
+        description="What the pins move: the camera, or the Tracked Object seen by the camera held where it is",
+        update=_changed,
+    )
     tracked_object: PointerProperty(
         type=bpy.types.Object,
         name="Tracked Object",
-        description="The moving object this camera sees (a head, a car, a prop): Convert Motion hands the camera's "
-        "motion to it, or its motion to the camera",
+        description="The moving object this camera sees (a head, a car, a prop): with Solve For Object its pins solve "
+        "its pose; Convert Motion hands the camera's motion to it, or its motion to the camera",
         poll=lambda _settings, obj: obj.type != "CAMERA",
         update=_changed,
     )

@@ -27,7 +27,7 @@ import numpy as np
 
 from .. import core
 from ..core import significance
-from . import actions, channels, numbers, pins, plate, refusals, verify
+from . import actions, numbers, pins, plate, refusals, verify
 from .animation import (
     ON_TARGET_PX,
     AnimationOutcome,
@@ -76,8 +76,7 @@ class ShotRun(AnimationRun):
         lens = self.setup.distortion
         self.batch = BATCH if lens is not None and not lens.identity else 1
         n = len(self.frames)
-        self.spaces = [None] * n  # parent_space() at each frame: its camera is written through it
-        self.deltas = [None] * n  # and its delta transforms (keyed ones change)
+        self.poses = [None] * n  # rig.Pose at each frame: what its channels are written through
         self.intrs = [None] * n
 
     def step(self, context) -> bool:
@@ -85,8 +84,7 @@ class ShotRun(AnimationRun):
         frame = int(self.frames[self.index])
         self.scene.frame_set(frame)
         try:
-            self.spaces[self.index] = channels.parent_space(self.cam)
-            self.deltas[self.index] = channels.deltas(self.cam)
+            self.poses[self.index] = self.setup.pose_now()
             self.intrs[self.index] = self.setup.intrinsics_now()
             self.pending.append(self._read(context, frame))
         except (FrameFailure, Refusal, ValueError) as e:
@@ -214,8 +212,8 @@ class ShotRun(AnimationRun):
         except (Refusal, FrameFailure) as e:
             return self._error(str(e), getattr(e, "code", "not_finite"))
         # Everything checked: write it, then measure every frame as Blender evaluates it.
-        keys = verify.Keys(cam, self.setup.paths)
-        self.keys.write(cam, len(self.frames), (self.frame_start, self.frame_end))
+        keys = verify.Keys(cam, self.setup.paths, self.mover)
+        self.keys.write(cam, len(self.frames), (self.frame_start, self.frame_end), self.mover)
         if lens:
             plate.write(settings.clip, lens)
         self.expected = self._expected(sol, inliers)
@@ -234,7 +232,7 @@ class ShotRun(AnimationRun):
             self._record_auto(verdict, evidence)
         verb = "Keyed" if rejected else "Solved"
         kept = len(self.views) - len(undone)
-        text = (f"{verb} '{cam.name}' on {kept} of frames {self.frame_start}-{self.frame_end} with a {name} "
+        text = (f"{verb} {actions.solved_name(self.setup)} on {kept} of frames {self.frame_start}-{self.frame_end} with a {name} "
                 f"lens{self._lens_text(sol)}, rms {numbers.pixels(settings.last_rms)}")  # fmt: skip
         if self.requested == AUTO and self.lens_mode == ZOOM:
             text += f"; Auto chose a zoom: {evidence}"
@@ -372,15 +370,15 @@ class ShotRun(AnimationRun):
         is before the first. Refusal for a lens Blender cannot hold."""
         cam, setup = self.cam, self.setup
         solved_at = {v.index: camera for v, camera in zip(self.views, sol.cameras, strict=True)}
-        path = channels.rotation_path(cam)
+        path = setup.rig.rotation_path()
         compat, previous = self.compat, None
         for i in range(len(self.frames)):
             camera = solved_at.get(i, previous)
-            intr, space = self.intrs[i], self.spaces[i]
-            if camera is None or intr is None or space is None:
+            intr, pose = self.intrs[i], self.poses[i]
+            if camera is None or intr is None or pose is None:
                 values = self.keys.last
             else:
-                values = channels.all_values(cam, camera, intr, space, compat, self.deltas[i])
+                values = setup.channel_values(camera, compat, intr, pose)
                 if i in solved_at:
                     values.update(refusals.blender_values(cam, camera, intr, setup.solved))
                 if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):

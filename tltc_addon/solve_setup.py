@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import core
-from . import bridge, channels, keyframes, line_pins, pins, plate, refusals
+from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, rig
 from .channels import Solved
 from .refusals import Refusal
 
@@ -58,6 +58,14 @@ class SolveSetup:
     render: object = None  # the frame the camera is solved in: render_of()
     from_clip: dict = dataclasses.field(default_factory=dict)  # camera data values its clip's calibration sets
     from_clip_note: str = ""  # what they change, for the report ("" when nothing)
+    rig: rig.Rig = None  # what the solve moves: the camera, or its tracked object (issue 21)
+    pose: rig.Pose = None  # what the frame's channels are written through, read when set up
+    left_out: int = 0  # pins (and lines) not on the tracked object, left out of an object's solve
+
+    @property
+    def mover(self):
+        """The object whose location and rotation the solve writes: the camera, or its tracked object."""
+        return self.cam if self.rig is None else self.rig.mover
 
     @property
     def settings(self):
@@ -126,9 +134,23 @@ class SolveSetup:
         """What a solve writes into the camera's clip from the camera (plate.written_parts)."""
         return plate.written_parts(self.cam, self.solved)
 
-    def channel_values(self, camera: core.Camera, compat=None) -> dict:
-        """Every channel's value for a solved camera (the solved ones are those in `paths`)."""
-        return channels.all_values(self.cam, camera, self.intr, self.space, compat)
+    def channel_values(self, camera: core.Camera, compat=None, intr=None, pose=None) -> dict:
+        """Every channel's value for a solved camera (in the solve's frame; the solved ones are those in
+        `paths`), through the set-up's pose and intrinsics or a frame's."""
+        return self.rig.values(camera, self.intr if intr is None else intr, self.pose if pose is None else pose,
+                               compat)  # fmt: skip
+
+    def pose_now(self) -> rig.Pose:
+        """The pose the channels are written through as the scene has it now (an animation's frame)."""
+        return self.rig.pose()
+
+    def frame_points(self, world_points, pose=None) -> np.ndarray:
+        """(m, 3) world points in the solve's frame (the tracked object's, at the set-up's pose or `pose`)."""
+        return self.rig.to_frame(world_points, self.pose if pose is None else pose)
+
+    def start_now(self, intr, pose) -> core.Camera:
+        """The camera as the scene has it now in the solve's frame, with the clip's lens."""
+        return bridge.with_distortion(self.rig.start(intr, pose), self.distortion)
 
 
 def with_priors(cam, solved: Solved, intr) -> tuple:
@@ -223,6 +245,8 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
         )
     solved = solved_from(settings)
     refusals.check_camera(cam, solved)
+    moving = rig.Rig(cam, settings.solve_for)
+    rows, line_rows, left_out = _on_mover(moving, collection, settings.lines, rows, line_rows)
     render = render_of(scene, cam)
     refusals.check_overscan(cam, render, solved)  # issue 23
     frame_render, frame_data = plate.solve_frame(scene, cam, render)  # the plate's, under overscan
@@ -237,11 +261,16 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     if from_clip:  # the clip is the truth about what is not solved: the camera takes it
         refusals.check_overscan_calibration(cam, from_clip)
         intr = bridge.camera_data_to_intrinsics(frame_render, bridge.CameraData.of(frame_data, **from_clip))
-    space = channels.parent_space(cam)
-    refusals.check_writable(cam, solved, channels.is_constrained(cam, space))
-    paths = channels.solved_paths(cam, solved) + [p for p in channels.DATA_PATHS if p in from_clip]
+    mover = moving.mover
+    space = channels.parent_space(mover)
+    if moving.moves_object:
+        check_object(moving, solved)
+    else:
+        refusals.check_writable(cam, solved, channels.is_constrained(cam, space))
+    paths = channels.solved_paths(cam, solved, mover) + [p for p in channels.DATA_PATHS if p in from_clip]
     if keyframe:
-        refusals.check_keyable(cam, keyframes.locked_channels(cam, paths), keyframes.muted_channels(cam, paths))
+        refusals.check_keyable(mover, keyframes.locked_channels(cam, paths, mover),
+                               keyframes.muted_channels(cam, paths, mover))  # fmt: skip
     lineset = line_pins.LineSet(settings.lines, line_rows)
     check_lines(cam, intr, lineset)
     pinset = pins.PinSet(collection, rows)
@@ -250,11 +279,50 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
         sync_edit_meshes(pinset)
         lineset.sync_edit_meshes()
     depsgraph = context.evaluated_depsgraph_get()
-    points = pins.world_positions(depsgraph, pinset, cam)
+    pose = moving.pose()
+    points = moving.to_frame(pins.world_positions(depsgraph, pinset, cam), pose)
     line_arrays = line_pins.read(depsgraph, lineset, intr, cam)
-    start = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), distortion)
+    start = bridge.with_distortion(moving.start(intr, pose), distortion)
     if focal_held is not None:  # a focal prior with sigma 0: the prior's focal, locked
         start = start.replace(focal=focal_held)
     targets = pinset.targets(intr) if read_targets else None
     return SolveSetup(scene, cam, pinset, solved, paths, intr, start, space, points, weights, targets, keyframe,
-                      lineset, line_arrays, render, dict(from_clip), from_clip_note(cam, from_clip))  # fmt: skip
+                      lineset, line_arrays, render, dict(from_clip), from_clip_note(cam, from_clip), moving, pose,
+                      left_out)  # fmt: skip
+
+
+def _on_mover(moving, collection, lines, rows, line_rows) -> tuple:
+    """(rows, line_rows, how many were left out): for a tracked object's solve, the pins on the object
+    and its children (they move with it); lines are left out (their directions are the world's).
+    Refusal when no pin is on it."""
+    if not moving.moves_object:
+        return rows, line_rows, 0
+    obj = moving.mover
+    on = np.array([rig.on_object(collection[int(r)].object, obj) for r in rows], dtype=bool)
+    kept = rows[on] if len(rows) else rows
+    if len(kept) == 0:
+        raise Refusal(
+            "no_object_pins",
+            f"No enabled pin is on the tracked object '{obj.name}' or its children: pin its vertices (with Solve "
+            "For set to Object, only they solve it)",
+        )
+    return kept, line_rows[:0], int(len(rows) - len(kept) + len(line_rows))
+
+
+def check_object(moving, solved) -> None:
+    """The refusals of an object's solve (issue 21) on what it writes: the object's location and
+    rotation (linked, not finite, sheared, constraints, drivers) and the camera data's lens and shift.
+    Its location held while its rotation is solved is a turn about its origin, which a camera's view
+    cannot hold: refused."""
+    cam, obj = moving.cam, moving.mover
+    if solved.rotation and not solved.location:
+        raise Refusal(
+            "object_rotation_only",
+            f"Camera '{cam.name}' solves the rotation of '{obj.name}' with its location held, which this version "
+            "cannot solve for an object: turn Location on too (or off with Rotation)",
+        )
+    refusals.check_transform(obj)
+    pose = dataclasses.replace(solved, focal=False, shift=False)
+    refusals.check_writable(obj, pose, channels.is_constrained(obj))
+    lens = dataclasses.replace(solved, location=False, rotation=False)
+    refusals.check_writable(cam, lens, False)

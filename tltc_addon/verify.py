@@ -19,7 +19,7 @@ import bpy
 import numpy as np
 
 from .. import core
-from . import bridge, channels, line_pins, numbers, pins, plate, versions
+from . import bridge, channels, line_pins, numbers, pins, plate, rig, versions
 from .refusals import Refusal
 
 # The camera as written (through Blender's float32 matrices and properties) may miss the pins by
@@ -104,9 +104,17 @@ def evaluated_camera(depsgraph, setup) -> core.Camera:
     cam = setup.cam
     ev = cam.evaluated_get(depsgraph)
     intr = setup.intrinsics_of(ev.data)  # in the frame it is solved in (its photo's; the plate's under overscan)
-    camera = bridge.world_to_core(ev.matrix_world, intr)
+    camera = setup.rig.view(ev.matrix_world, intr, evaluated_pose(depsgraph, setup))
     return bridge.with_distortion(camera, plate.distortion(setup.scene, cam, setup.frame_render)
                                   if setup.solved.lens else None)  # fmt: skip
+
+
+def evaluated_pose(depsgraph, setup):
+    """The solve's frame as the depsgraph evaluates it (a tracked object's: where it is now)."""
+    if not setup.rig.moves_object:
+        return setup.pose
+    ev = setup.mover.evaluated_get(depsgraph)
+    return replace(setup.pose, frame=rig.rigid(ev.matrix_world))
 
 
 def _pin_errors(camera, points, targets) -> np.ndarray:
@@ -125,6 +133,7 @@ def measure(depsgraph, setup, expected: Expected) -> Measured:
     camera = evaluated_camera(depsgraph, setup)
     try:
         points = pins.world_positions(depsgraph, setup.pins, setup.cam)[expected.active]
+        points = setup.rig.to_frame(points, evaluated_pose(depsgraph, setup))
         lines = None
         if n:
             now = line_pins.read(depsgraph, setup.lines, setup.intr, setup.cam)
@@ -189,7 +198,7 @@ def causes(setup, expected: Expected, measured: Measured) -> list[str]:
     """What moves the camera (or its pins) away from the solve, where it can be told."""
     if measured.unreadable:
         return [measured.unreadable]
-    cam, out = setup.cam, []
+    cam, out = setup.mover, []
     before, now = expected.points, measured.points
     scale = 1.0 + np.abs(before).max(axis=1) if len(before) else np.zeros(0)
     moved = np.flatnonzero(np.linalg.norm(now - before, axis=1) > 1e-5 * scale)
@@ -208,7 +217,7 @@ def causes(setup, expected: Expected, measured: Measured) -> list[str]:
         out.append(f"its constraints ({names}) change it")
     for written, values in ((True, expected.values), (False, expected.held)):
         for path, value in (values or {}).items():
-            owner = cam.data if path in channels.DATA_PATHS else cam
+            owner = setup.cam.data if path in channels.DATA_PATHS else cam
             now_value = np.ravel(np.asarray(getattr(owner, path), dtype=float))
             want = np.ravel(np.asarray(value, dtype=float))
             if not np.allclose(now_value, want, rtol=1e-5, atol=1e-6):
@@ -248,10 +257,12 @@ def px(value: float) -> str:
 
 
 def refusal_text(setup, expected, measured) -> str:
-    cam = setup.cam
+    cam, mover = setup.cam, setup.mover
+    who = f"Camera '{cam.name}'" if mover == cam else f"'{mover.name}' seen by camera '{cam.name}'"
+    unchanged = "the camera is unchanged" if mover == cam else f"'{mover.name}' is unchanged"
     return (
-        f"Camera '{cam.name}' as Blender evaluates it misses {worst_text(setup, expected, measured)} more than "
-        f"the solve ({'; '.join(causes(setup, expected, measured))}): the camera is unchanged. Disable what moves "
+        f"{who} as Blender evaluates it misses {worst_text(setup, expected, measured)} more than "
+        f"the solve ({'; '.join(causes(setup, expected, measured))}): {unchanged}. Disable what moves "
         "it, or lock what it sets"
     )
 
@@ -304,8 +315,8 @@ class Keys:
     after keying: all of them and the animation data they live in (restore), or those on some
     frames of a run (restore_frames)."""
 
-    def __init__(self, cam, paths):
-        self.cam = cam
+    def __init__(self, cam, paths, mover=None):
+        self.cam, self.mover = cam, cam if mover is None else mover
         self.paths = list(paths)
         self.actions = {a.as_pointer() for a in bpy.data.actions}
         self.had = []  # per owner (camera, its data): (animation data?, action or None, its slots' identifiers)
@@ -326,7 +337,8 @@ class Keys:
                 self.curves.append((k, path, index, None if fc is None else _read_points(fc.keyframe_points)))
 
     def _owners(self):
-        return (self.cam,) if self.cam.data is None else (self.cam, self.cam.data)  # an empty has no data
+        """(the object whose channels are keyed, the camera data); an empty has no data."""
+        return (self.mover,) if self.cam.data is None else (self.mover, self.cam.data)
 
     @staticmethod
     def _find(owner, path, index):
@@ -400,10 +412,10 @@ def _bag(owner):
     return versions.ensure_fcurves(owner).data
 
 
-def animated(cam, paths) -> list[str]:
+def animated(cam, paths, mover=None) -> list[str]:
     """The channels of `paths` that are already animated (keyed): written without a key, the next
-    frame change puts their keys back."""
-    on_object = versions.animated_paths(cam)
+    frame change puts their keys back (the object channels `mover`'s when given)."""
+    on_object = versions.animated_paths(cam if mover is None else mover)
     on_data = versions.animated_paths(cam.data)
     return [p for p in paths if p in (on_data if p in channels.DATA_PATHS else on_object)]
 
@@ -432,9 +444,9 @@ class Written:
 
     def __init__(self, setup, keyframe: bool, saved=None):
         self.setup, self.keyframe = setup, keyframe
-        self.saved = channels.snapshot(setup.cam) if saved is None else saved
-        self.keys = Keys(setup.cam, setup.paths) if keyframe else None
-        self.unkeyed = [] if keyframe else animated(setup.cam, setup.paths)
+        self.saved = channels.snapshot(setup.cam, setup.mover) if saved is None else saved
+        self.keys = Keys(setup.cam, setup.paths, setup.mover) if keyframe else None
+        self.unkeyed = [] if keyframe else animated(setup.cam, setup.paths, setup.mover)
         self.values = {}
         self.moved = []  # (item, attribute): keyed targets or line ends moved without a key (check_written)
 
@@ -447,7 +459,7 @@ class Written:
         if self.keys is not None:
             self.keys.restore()
             view_layer.update()  # the keys evaluated again first: then the values as they were on top
-        channels.restore(self.setup.cam, self.saved)
+        channels.restore(self.setup.cam, self.saved, self.setup.mover)
 
 
 def expected_single(setup, sol, values, frame, targets=None, weights=None, lines=None, held=None) -> Expected:

@@ -1,0 +1,200 @@
+"""Object tracking through the lens (issue 21): cam.tltc.solve_for OBJECT solves the tracked object's
+pose with the camera held. The truth is a keyed object; its pins' targets are Blender's own projection
+(world_to_camera_view) of its vertices plus 0.5 px of noise; the truth is cleared before solving, and
+everything is judged again after frame_set, from what Blender evaluates."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+from bpy_extras.object_utils import world_to_camera_view
+from mathutils import Euler, Matrix, Vector
+
+from scenes import add_camera, add_mesh, addon, aim, fcurves
+
+W, H = 1280, 720
+NOISE_PX = 0.5
+LENS = 42.0
+
+
+def truth_pose(f, n):
+    """The object's true world matrix at frame f of n: a head turning and drifting."""
+    t = (f - 1) / max(n - 1, 1)
+    loc = Vector((0.6 * math.sin(2.0 * t), 0.3 * t, 0.25 * math.cos(3.0 * t)))
+    rot = Euler((0.4 * math.sin(2.5 * t), 0.6 * t - 0.3, 0.5 * math.sin(1.5 * t + 0.3)), "XYZ")
+    return Matrix.LocRotScale(loc, rot, Vector((1.0, 1.0, 1.0)))
+
+
+def key_truth(obj, frames):
+    n = frames[-1]
+    for f in frames:
+        obj.matrix_world = truth_pose(f, n)
+        obj.keyframe_insert("location", frame=f)
+        obj.keyframe_insert("rotation_euler", frame=f)
+
+
+def key_targets(scene, cam, obj, frames, rng):
+    """Each pin's target keyed on every frame at Blender's projection of its vertex, plus noise."""
+    for f in frames:
+        scene.frame_set(f)
+        dg = bpy.context.evaluated_depsgraph_get()
+        for pin in cam.tltc.pins:
+            ev = pin.object.evaluated_get(dg)
+            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
+            noise = rng.normal(0.0, NOISE_PX / math.sqrt(2.0), 2) / (W, H)  # 0.5 px rms in the image
+            pin.target = (v.x + noise[0], v.y + noise[1])
+            pin.keyframe_insert("target", frame=f)
+
+
+def add_pins(cam, obj, indices):
+    for i in indices:
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"{obj.name}:{i}", obj, i
+
+
+def clear_keys(obj):
+    obj.animation_data_clear()
+
+
+def relative_errors(scene, cam, obj, frames, n=100):
+    """Per frame: (rotation error in degrees of the object's pose relative to the camera, position
+    error as a fraction of its distance), as Blender evaluates both after frame_set (the truth of a
+    shot of n frames)."""
+    rot, pos = [], []
+    for f in frames:
+        scene.frame_set(f)
+        C = np.array(cam.matrix_world)
+        got = np.linalg.inv(C) @ np.array(obj.matrix_world)
+        want = np.linalg.inv(C) @ np.array(truth_pose(f, n))
+        R = got[:3, :3].T @ want[:3, :3]
+        rot.append(math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0)))))
+        pos.append(float(np.linalg.norm(got[:3, 3] - want[:3, 3]) / np.linalg.norm(want[:3, 3])))
+    return np.array(rot), np.array(pos)
+
+
+@pytest.fixture
+def head_shot(empty_scene):
+    """A locked-off camera (lens 42 mm) looking at a keyed, turning 'Head' of 16 vertices (about a third of
+    the frame) over 100 frames,
+    its pins' targets keyed; the head's keys then cleared and the head left at the origin, the lens at 35."""
+    scene = empty_scene
+    frames = list(range(1, 101))
+    scene.frame_start, scene.frame_end = frames[0], frames[-1]
+    rng = np.random.default_rng(2101)
+    head = add_mesh("Head", rng.uniform(-0.9, 0.9, (16, 3)))
+    head.rotation_mode = "XYZ"
+    cam = add_camera(lens=LENS)
+    aim(cam, (1.0, -6.0, 1.2), target=(0.2, 0.1, 0.0), roll=0.05)
+    key_truth(head, frames)
+    add_pins(cam, head, range(16))
+    key_targets(scene, cam, head, frames, rng)
+    clear_keys(head)
+    head.location, head.rotation_euler = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    cam.data.lens = 35.0
+    settings = cam.tltc
+    settings.tracked_object = head
+    settings.solve_for = "OBJECT"
+    scene.frame_set(1)
+    return scene, cam, head, frames
+
+
+def test_a_locked_off_camera_tracks_the_object_with_one_lens(head_shot):
+    scene, cam, head, frames = head_shot
+    before = np.array(cam.matrix_world)
+    cam.tltc.lens_mode = "FIXED"
+    result = bpy.ops.tltc.solve_animation(frame_start=frames[0], frame_end=frames[-1])
+    assert result == {"FINISHED"}, cam.tltc.last_message
+    assert "Head" in cam.tltc.last_message
+    assert np.array_equal(np.array(cam.matrix_world), before)  # the camera held
+    assert not any(fc.data_path in ("location", "rotation_euler") for fc in fcurves(cam))
+    rot, pos = relative_errors(scene, cam, head, frames)
+    assert cam.data.lens == pytest.approx(LENS, rel=0.002)
+    assert rot.max() < 0.25, rot.max()
+    assert pos.max() < 0.005, pos.max()
+    keyed = {fc.data_path for fc in fcurves(head)}
+    assert keyed == {"location", "rotation_euler"}
+
+
+def test_per_frame_lens_keys_the_object_and_the_lens(head_shot):
+    scene, cam, head, frames = head_shot
+    cam.tltc.solve_focal = False
+    cam.data.lens = LENS
+    cam.tltc.lens_mode = "PER_FRAME"
+    result = bpy.ops.tltc.solve_animation(frame_start=1, frame_end=20)
+    assert result == {"FINISHED"}, cam.tltc.last_message
+    rot, pos = relative_errors(scene, cam, head, frames[:20])
+    assert rot.max() < 0.25 and pos.max() < 0.005, (rot.max(), pos.max())
+    scene.frame_set(21)  # keys outside the range: none were there, none are made
+    assert all(kp.co[0] <= 20.0 + 1e-6 for fc in fcurves(head) for kp in fc.keyframe_points)
+
+
+def test_solve_camera_moves_only_the_object_and_checks_it(head_shot):
+    scene, cam, head, frames = head_shot
+    scene.frame_set(30)
+    before = np.array(cam.matrix_world)
+    result = bpy.ops.tltc.solve()
+    assert result == {"FINISHED"}, cam.tltc.last_message
+    assert "'Head' (seen by camera 'Camera')" in cam.tltc.last_message
+    assert np.array_equal(np.array(cam.matrix_world), before)
+    rot, pos = relative_errors(scene, cam, head, [30])
+    # one frame of 16 pins with 0.5 px noise, the lens solved with it
+    assert rot[0] < 0.5 and pos[0] < 0.02, (rot, pos)
+    bpy.ops.ed.undo_push(message="solved")
+
+
+def test_pins_not_on_the_object_are_left_out_and_counted(head_shot):
+    scene, cam, head, frames = head_shot
+    wall = add_mesh("Wall", [(-2.0, 2.0, -1.0), (2.0, 2.0, -1.0), (2.0, 2.0, 1.0)])
+    add_pins(cam, wall, range(3))
+    child = add_mesh("Nose", [(0.0, -0.6, 0.0)])
+    child.parent = head
+    add_pins(cam, child, [0])
+    scene.frame_set(30)
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = child.evaluated_get(dg)
+    v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[0].co)
+    cam.tltc.pins[-1].target = (v.x, v.y)  # where it is now: moves with the head
+    result = bpy.ops.tltc.solve()
+    assert result == {"FINISHED"}, cam.tltc.last_message
+    assert "3 pins or lines not on 'Head' or its children left out" in cam.tltc.last_message
+
+
+def test_refusals_name_the_object_and_leave_the_scene(head_shot):
+    scene, cam, head, frames = head_shot
+    scene.frame_set(10)
+    saved = (tuple(head.location), tuple(head.rotation_euler))
+    solve = addon("actions").solve_camera
+    con = head.constraints.new("COPY_LOCATION")
+    con.target = cam
+    out = solve(bpy.context, keyframe=False)  # not evaluated yet: the check after writing finds it
+    assert not out.ok and out.code == "written_differs", out.message
+    assert "'Head' is unchanged" in out.message and "Copy Location" in out.message
+    assert (tuple(head.location), tuple(head.rotation_euler)) == saved
+    bpy.context.view_layer.update()
+    out = solve(bpy.context, keyframe=False)
+    assert not out.ok and out.code == "constrained" and "'Head'" in out.message, out.message
+    head.constraints.remove(con)
+    cam.tltc.solve_location = False
+    out = solve(bpy.context, keyframe=False)
+    assert not out.ok and out.code == "object_rotation_only", out.message
+    cam.tltc.solve_location = True
+    cam.tltc.tracked_object = None
+    out = solve(bpy.context, keyframe=False)
+    assert not out.ok and out.code == "no_tracked_object", out.message
+    assert (tuple(head.location), tuple(head.rotation_euler)) == saved
+
+
+def test_location_only_holds_the_rotation(head_shot):
+    scene, cam, head, frames = head_shot
+    scene.frame_set(40)
+    head.matrix_world = truth_pose(40, 100)
+    head.location = (head.location[0] + 0.2, head.location[1], head.location[2] - 0.1)
+    rot_before = tuple(head.rotation_euler)
+    cam.tltc.solve_rotation = False
+    cam.tltc.solve_focal = False
+    cam.data.lens = LENS
+    assert bpy.ops.tltc.solve() == {"FINISHED"}, cam.tltc.last_message
+    assert tuple(head.rotation_euler) == rot_before
+    rot, pos = relative_errors(scene, cam, head, [40])
+    assert pos[0] < 0.01, pos
