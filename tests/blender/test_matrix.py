@@ -64,9 +64,10 @@ def blender_errors(scene, cam, targets=None):
 
 
 def keys_state(cam):
-    """Every key of the camera and its data, every property that a key has, and their groups."""
+    """Every key of the camera (or a tracked object) and its data, every property that a key has, and
+    their groups."""
     out = []
-    for id_data in (cam, cam.data):
+    for id_data in (cam, cam.data) if cam.data is not None else (cam,):
         out.append(("groups", id_data.name, 0, tuple(sorted(fcurve_groups(id_data)))))
         for fc in fcurves(id_data):
             points = tuple((tuple(k.co), tuple(k.handle_left), tuple(k.handle_right), k.interpolation,
@@ -76,10 +77,24 @@ def keys_state(cam):
 
 
 def keyed_at(cam, frame):
-    """The keys of the camera and its data on one frame."""
+    """The keys of the camera and its data on one frame (and of its tracked object, when it solves it)."""
     out = [(path, index, [p for p in points if abs(p[0][0] - frame) < 1e-3])
-           for path, index, _mods, points in keys_state(cam) if path != "groups"]  # fmt: skip
+           for obj in watched(cam) for path, index, _mods, points in keys_state(obj) if path != "groups"]  # fmt: skip
     return sorted(o for o in out if o[2])
+
+
+def watched(cam):
+    """The camera, and the tracked object it solves (Solve For Object, issue 21)."""
+    obj = cam.tltc.tracked_object
+    return [cam] + ([obj] if obj is not None and cam.tltc.solve_for != "CAMERA" else [])
+
+
+def state(obj):
+    """camera_state() of a camera; of a tracked object, its transform and whether it has an action."""
+    if obj.type == "CAMERA":
+        return camera_state(obj)
+    return (tuple(obj.location), tuple(obj.rotation_euler), tuple(obj.rotation_quaternion), tuple(obj.scale),
+            tuple(map(tuple, obj.matrix_world)), obj.animation_data is not None and obj.animation_data.action is not None)
 
 
 def frame_to(scene, frame):
@@ -197,6 +212,44 @@ def keyed_twice(scene, cam, mesh):
     scene.frame_set(1)
 
 
+def tracked(scene, cam, mesh):
+    """Issue 21: the pinned mesh is the camera's tracked object, and the pins solve it (the camera held)."""
+    cam.tltc.tracked_object = mesh
+    cam.tltc.solve_for = "OBJECT"
+
+
+def tracked_influence(scene, cam, mesh):
+    """The tracked object handed to an empty: Copy Location, its influence keyed 0 at frame 1, 1 at the last."""
+    tracked(scene, cam, mesh)
+    rig = bpy.data.objects.new("Rig", None)
+    scene.collection.objects.link(rig)
+    rig.location = (0.5, -0.4, 0.3)
+    c = mesh.constraints.new("COPY_LOCATION")
+    c.target = rig
+    c.influence = 0.0
+    c.keyframe_insert("influence", frame=1)
+    c.influence = 1.0
+    c.keyframe_insert("influence", frame=scene.frame_end)
+    scene.frame_set(1)
+
+
+def tracked_noise(scene, cam, mesh):
+    """The tracked object's location keyed at frame 1 with a Noise modifier on each of its F-curves."""
+    tracked(scene, cam, mesh)
+    mesh.keyframe_insert("location", frame=1)
+    for fc in fcurves(mesh):
+        if fc.data_path == "location":
+            fc.modifiers.new("NOISE").strength = 0.2
+    scene.frame_set(1)
+
+
+def tracked_keyed(scene, cam, mesh):
+    """The tracked object keyed at frame 1 (location, rotation)."""
+    tracked(scene, cam, mesh)
+    mesh.keyframe_insert("location", frame=1)
+    mesh.keyframe_insert("rotation_euler", frame=1)
+
+
 def mask(scene, cam, mesh):
     """A Mask modifier on the pinned mesh removes vertices 0 and 1: the evaluated mesh's vertex 2
     is the mesh's vertex 4."""
@@ -281,6 +334,10 @@ ROWS = [
     Row("the lens zooms, 30 to 45 mm", zooming, ("a zoom",), exact=False),
     Row("a portrait photo beside", portrait_photo, bites=False),
     Row("set up for an overscan render", overscan, bites=False),
+    Row("a tracked object solved", tracked),
+    Row("tracked object, Copy Location keyed", tracked_influence, ("Copy Location",)),
+    Row("Noise on the tracked object's keys", tracked_noise, ("Noise",)),
+    Row("tracked object keyed, not keying", tracked_keyed, ("not stored until it is keyed",), keyframe=False),
 ]
 
 
@@ -340,13 +397,14 @@ def verdict(row, column):
     scene, cam, mesh, cameras = base(column.shared)
     row.build(scene, cam, mesh)
     frame_to(scene, row.frame)
-    before = [(repr(camera_state(c)), keys_state(c)) for c in cameras]
+    objects = cameras + watched(cam)[1:]
+    before = [(repr(state(c)), keys_state(c)) for c in objects]
     frames = range(FRAMES[0], FRAMES[1] + 1) if column.frames else [row.frame]
     keyed_before = {f: keyed_at(cam, f) for f in frames}
     outcome = column.run(row)
     shown = {c.name: [tuple(p.target) for p in c.tltc.pins] for c in cameras}  # the targets as the path left them
     if not outcome.ok:
-        unchanged = [(repr(camera_state(c)), keys_state(c)) for c in cameras] == before
+        unchanged = [(repr(state(c)), keys_state(c)) for c in objects] == before
         if not unchanged:
             return "WRONG", f"refused, but the scene changed: {outcome.message}"
         return "refused", outcome.message
@@ -401,6 +459,10 @@ def test_every_cell_is_right_refused_or_a_warning_naming_the_cause(installed, ca
     wrong = {k: v[1] for k, v in cells.items() if v[0] == "WRONG"}
     assert not wrong, "\n".join(f"{r} x {c}: {why}" for (r, c), why in wrong.items())
     assert all(cells["plain", c.name][0] == "right" for c in COLUMNS), table(cells)
+    # Issue 21: a tracked object is solved right on every path that solves one camera's pins; the shared
+    # lens solves the cameras of one camera data and refuses it.
+    assert all(cells["a tracked object solved", c.name][0] == ("refused" if c.shared else "right")
+               for c in COLUMNS), table(cells)  # fmt: skip
 
 
 @pytest.mark.parametrize("row", ROWS[1:], ids=[r.name for r in ROWS[1:]])

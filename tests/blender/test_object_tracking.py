@@ -198,3 +198,79 @@ def test_location_only_holds_the_rotation(head_shot):
     assert tuple(head.rotation_euler) == rot_before
     rot, pos = relative_errors(scene, cam, head, [40])
     assert pos[0] < 0.01, pos
+
+
+def bits(obj):
+    return np.array(obj.matrix_world).tobytes() + np.array(obj.location).tobytes() + bytes(
+        np.array(obj.rotation_euler))
+
+
+def project_pin(scene, cam, pin):
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = pin.object.evaluated_get(dg)
+    v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
+    return np.array((v.x * W, v.y * H))
+
+
+@pytest.fixture
+def dragging(head_shot):
+    """The head at its true pose of frame 50, the lens true and held, a static wall pinned too."""
+    scene, cam, head, frames = head_shot
+    scene.frame_set(50)
+    head.matrix_world = truth_pose(50, 100)
+    cam.data.lens = LENS
+    cam.tltc.solve_focal = False
+    wall = add_mesh("Wall", [(-2.0, 2.0, -1.0), (2.0, 2.0, -1.0), (2.0, 2.0, 1.0)])
+    add_pins(cam, wall, range(3))
+    bpy.context.view_layer.update()
+    for pin in cam.tltc.pins[16:]:
+        xy = project_pin(scene, cam, pin) / (W, H)
+        pin.target = tuple(xy)
+    return scene, cam, head, wall
+
+
+def test_dragging_a_pin_on_the_object_moves_the_object_and_esc_puts_it_back(dragging):
+    scene, cam, head, wall = dragging
+    drag = addon("drag")
+    cam_bits, head_bits = bits(cam), bits(head)
+    wall_px = [project_pin(scene, cam, p) for p in cam.tltc.pins[16:]]
+    pin = cam.tltc.pins[3]
+    session = drag.DragSession(bpy.context, pin)
+    start = np.array(pin.target)
+    for k in range(1, 6):
+        session.move_to(tuple(start + (0.004 * k, -0.003 * k)))
+    bpy.context.view_layer.update()
+    assert bits(cam) == cam_bits  # the camera holds
+    assert bits(head) != head_bits
+    dropped = np.array(pin.target) * (W, H)
+    assert np.hypot(*(project_pin(scene, cam, pin) - dropped)) < 3.0  # it follows the mouse (16 pins, one boosted)
+    for p, before in zip(cam.tltc.pins[16:], wall_px, strict=True):
+        assert np.hypot(*(project_pin(scene, cam, p) - before)) < 1e-3  # the others stay
+    session.cancel()
+    bpy.context.view_layer.update()
+    assert bits(head) == head_bits and bits(cam) == cam_bits
+    assert tuple(pin.target) == tuple(start)
+
+
+def test_a_confirmed_drag_is_measured_and_keyed_on_the_object(dragging):
+    scene, cam, head, wall = dragging
+    drag = addon("drag")
+    pin = cam.tltc.pins[5]
+    session = drag.DragSession(bpy.context, pin)
+    session.move_to(tuple(np.array(pin.target) + (0.01, 0.005)))
+    out = session.confirm(bpy.context, keyframe=True)
+    assert out.ok, out.message
+    assert {fc.data_path for fc in fcurves(head)} == {"location", "rotation_euler"}
+    assert not any(fc.data_path in ("location", "rotation_euler") for fc in fcurves(cam))
+    scene.frame_set(51)
+    scene.frame_set(50)
+    assert np.hypot(*(project_pin(scene, cam, pin) - np.array(pin.target) * (W, H))) < 3.0
+
+
+def test_dragging_a_pin_off_the_object_is_refused(dragging):
+    scene, cam, head, wall = dragging
+    drag = addon("drag")
+    Refusal = addon("refusals").Refusal
+    with pytest.raises(Refusal) as e:
+        drag.DragSession(bpy.context, cam.tltc.pins[17])
+    assert e.value.code == "pin_not_on_object" and "'Head'" in e.value.message
