@@ -172,7 +172,8 @@ def with_priors(cam, solved: Solved, intr) -> tuple:
         else:
             held = f0
             solved = dataclasses.replace(solved, hold_focal=True)
-    if settings.roll_prior and solved.rotation and not intr.orthographic:
+    if settings.roll_prior and solved.rotation and not intr.orthographic and settings.solve_for == "CAMERA":
+        # a level horizon is the camera's: an object's solve holds the camera (issue 21)
         priors.append(("roll", 0.0, math.radians(settings.roll_prior_sigma)))
     return dataclasses.replace(solved, priors=tuple(priors)), held
 

@@ -274,3 +274,54 @@ def test_dragging_a_pin_off_the_object_is_refused(dragging):
     with pytest.raises(Refusal) as e:
         drag.DragSession(bpy.context, cam.tltc.pins[17])
     assert e.value.code == "pin_not_on_object" and "'Head'" in e.value.message
+
+
+def test_an_object_under_an_animated_parent_in_quaternions_with_its_scale_held(empty_scene):
+    """The head in quaternion mode, scaled, under a keyed parent: each frame's pose is written through
+    the parent as it is there, the scale held; judged by Blender's projection of every pin."""
+    scene = empty_scene
+    scene.frame_start, scene.frame_end = 1, 12
+    rng = np.random.default_rng(2102)
+    head = add_mesh("Head", rng.uniform(-0.9, 0.9, (14, 3)))
+    head.rotation_mode = "QUATERNION"
+    head.scale = (1.3, 0.8, 1.1)
+    scale = tuple(head.scale)
+    body = bpy.data.objects.new("Body", None)
+    scene.collection.objects.link(body)
+    body.rotation_euler = (0.0, 0.0, 0.3)
+    body.keyframe_insert("location", frame=1)
+    body.keyframe_insert("rotation_euler", frame=1)
+    body.location, body.rotation_euler = (0.4, 0.2, -0.1), (0.1, 0.0, 0.6)
+    body.keyframe_insert("location", frame=12)
+    body.keyframe_insert("rotation_euler", frame=12)
+    head.parent = body
+    cam = add_camera(lens=LENS)
+    aim(cam, (1.0, -6.0, 1.2), target=(0.2, 0.1, 0.0))
+    add_pins(cam, head, range(14))
+    for f in range(1, 13):  # the head's true pose relative to the body, keyed, then its targets
+        scene.frame_set(f)
+        head.rotation_quaternion = Euler((0.05 * f, -0.03 * f, 0.08 * f)).to_quaternion()
+        head.location = (0.02 * f, 0.0, -0.01 * f)
+        head.keyframe_insert("location", frame=f)
+        head.keyframe_insert("rotation_quaternion", frame=f)
+    key_targets(scene, cam, head, range(1, 13), np.random.default_rng(0))
+    head.animation_data_clear()
+    head.location, head.rotation_quaternion = (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)
+    cam.tltc.tracked_object, cam.tltc.solve_for = head, "OBJECT"
+    cam.tltc.solve_focal = False
+    cam.tltc.lens_mode = "PER_FRAME"
+    scene.frame_set(1)
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=12) == {"FINISHED"}, cam.tltc.last_message
+    assert tuple(head.scale) == scale
+    keyed = {fc.data_path for fc in fcurves(head)}
+    assert keyed == {"location", "rotation_quaternion"}
+    worst = 0.0
+    for f in range(1, 13):
+        scene.frame_set(f)
+        dg = bpy.context.evaluated_depsgraph_get()
+        for pin in cam.tltc.pins:
+            ev = pin.object.evaluated_get(dg)
+            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
+            worst = max(worst, math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H))
+    assert cam.tltc.last_rms < 1.0
+    assert worst < 2.5  # 0.5 px of noise, 14 pins: every pin within a few sigma on every frame
