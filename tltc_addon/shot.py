@@ -232,8 +232,8 @@ class ShotRun(AnimationRun):
             self._record_auto(verdict, evidence)
         verb = "Keyed" if rejected else "Solved"
         kept = len(self.views) - len(undone)
-        text = (f"{verb} {actions.solved_name(self.setup)} on {kept} of frames {self.frame_start}-{self.frame_end} with a {name} "
-                f"lens{self._lens_text(sol)}, rms {numbers.pixels(settings.last_rms)}")  # fmt: skip
+        text = (f"{verb} {actions.solved_name(self.setup)} on {kept} of frames {self.frame_start}-{self.frame_end} "
+                f"with a {name} lens{self._lens_text(sol)}, rms {numbers.pixels(settings.last_rms)}")  # fmt: skip
         if self.requested == AUTO and self.lens_mode == ZOOM:
             text += f"; Auto chose a zoom: {evidence}"
         text += outliers + tally.failure_text() + verify.undone_text(cam, undone) + run_notes(self.setup)

@@ -93,8 +93,9 @@ def state(obj):
     """camera_state() of a camera; of a tracked object, its transform and whether it has an action."""
     if obj.type == "CAMERA":
         return camera_state(obj)
+    acted = obj.animation_data is not None and obj.animation_data.action is not None
     return (tuple(obj.location), tuple(obj.rotation_euler), tuple(obj.rotation_quaternion), tuple(obj.scale),
-            tuple(map(tuple, obj.matrix_world)), obj.animation_data is not None and obj.animation_data.action is not None)
+            tuple(map(tuple, obj.matrix_world)), acted)
 
 
 def frame_to(scene, frame):
