@@ -325,3 +325,32 @@ def test_an_object_under_an_animated_parent_in_quaternions_with_its_scale_held(e
             worst = max(worst, math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H))
     assert cam.tltc.last_rms < 1.0
     assert worst < 2.5  # 0.5 px of noise, 14 pins: every pin within a few sigma on every frame
+
+
+def test_a_keyed_moving_camera_holds_its_keys_and_the_object_is_solved_relative_to_it(empty_scene):
+    """OBJECT with a camera keyed on a path: each frame's object pose is solved against the camera as
+    keyed there (the camera's keys untouched); one Fixed lens over the shot."""
+    scene = empty_scene
+    frames = list(range(1, 31))
+    scene.frame_start, scene.frame_end = 1, 30
+    rng = np.random.default_rng(2103)
+    head = add_mesh("Head", rng.uniform(-0.9, 0.9, (16, 3)))
+    cam = add_camera(lens=LENS)
+    for f in (1, 15, 30):
+        aim(cam, (1.0 + 0.05 * f, -6.0 + 0.03 * f, 1.2), target=(0.2, 0.1, 0.0), roll=0.002 * f)
+        cam.keyframe_insert("location", frame=f)
+        cam.keyframe_insert("rotation_euler", frame=f)
+    key_truth(head, frames)
+    add_pins(cam, head, range(16))
+    key_targets(scene, cam, head, frames, rng)
+    cam_keys = [(fc.data_path, fc.array_index, tuple(tuple(k.co) for k in fc.keyframe_points)) for fc in fcurves(cam)]
+    clear_keys(head)
+    cam.data.lens = 35.0
+    cam.tltc.tracked_object, cam.tltc.solve_for, cam.tltc.lens_mode = head, "OBJECT", "FIXED"
+    scene.frame_set(1)
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=30) == {"FINISHED"}, cam.tltc.last_message
+    assert [(fc.data_path, fc.array_index, tuple(tuple(k.co) for k in fc.keyframe_points))
+            for fc in fcurves(cam) if fc.data_path != "lens"] == cam_keys  # fmt: skip
+    rot, pos = relative_errors(scene, cam, head, frames, n=30)  # key_truth keyed truth_pose(f, 30)
+    assert rot.max() < 0.4 and pos.max() < 0.008, (rot.max(), pos.max())
+    assert cam.data.lens == pytest.approx(LENS, rel=0.004)
