@@ -115,6 +115,25 @@ def sigma(camera, problem: Problem) -> Sigma | None:
     return Sigma(float(sd[f]), sd[c : c + 3].copy(), rotation, sd[p : p + 2].copy(), dof, solved)
 
 
+def origin_sigma(camera, problem: Problem) -> float | None:
+    """The standard deviation (root-sum-square over its three axes, world units) of the world origin's
+    place relative to the solved camera: for a view solved in a tracked object's frame (issue 21), the
+    object's position as the held camera sees it. None without redundancy."""
+    found = covariance(camera, problem)
+    if found is None:
+        return None
+    cov, _dof = found
+    R, C = camera.rotation_matrix, np.asarray(camera.position, dtype=float)
+    x = -R @ C  # the origin in the camera frame, x = R (0 - C)
+    # d x = -[x]_x omega - R dC, from the update R' = exp([omega]_x) R (Sec. 4.1)
+    cross = np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+    J = np.zeros((3, width(camera.distortion)))
+    c, o = START["position"], START["rotation"]
+    J[:, c : c + 3], J[:, o : o + 3] = -R, -cross
+    Jf = J[:, list(problem.free)]
+    return math.sqrt(max(float(np.trace(Jf @ cov @ Jf.T)), 0.0))
+
+
 def covariance(camera, problem: Problem) -> tuple | None:
     """(cov, dof): the covariance of the free parameters (problem.free's order) at `camera`, the
     one sigma() reports, and the degrees of freedom it rests on; None without redundancy."""

@@ -130,3 +130,25 @@ def test_focal_spread_at_one_depth_is_wide_and_inf_or_zero_where_it_cannot_mean_
     few = core.focal_spread(points[:3], truth.project(points[:3]), truth)
     assert few.sigma == np.inf and few.redundancy == 6 - 7
     assert core.focal_spread(points, truth.project(points), truth, lock=("focal",)).sigma == 0.0
+
+
+def test_origin_sigma_matches_the_spread_of_the_origin_seen_by_repeated_noisy_solves(rng):
+    """Issue 21: a view solved in a tracked object's frame; the object's position relative to the camera
+    (the world origin in the camera frame, R (0 - C)) spreads over noisy solves as origin_sigma says. It
+    is far smaller than the camera centre's own spread, which carries the rotation's lever arm."""
+    from core.uncertainty import origin_sigma
+
+    points, truth = random_scene(rng, 16)
+    points = points - points.mean(axis=0)  # the object's origin among its points, as a head's is
+    clean = truth.project(points)
+    origins, centres, sigmas = [], [], []
+    for _ in range(300):
+        sol = core.solve(points, clean + rng.normal(scale=0.5, size=clean.shape), truth, restart=False,
+                         lock=("focal",))  # fmt: skip
+        cam = sol.camera
+        origins.append(-cam.rotation_matrix @ np.asarray(cam.position))
+        centres.append(np.asarray(cam.position))
+        sigmas.append(origin_sigma(cam, sol.problem))
+    spread = np.sqrt(np.sum(np.var(origins, axis=0)))
+    assert np.mean(sigmas) == pytest.approx(spread, rel=0.2)
+    assert np.sqrt(np.sum(np.var(centres, axis=0))) > 1.5 * spread

@@ -11,6 +11,7 @@ import numpy as np
 
 from .. import core
 from ..core import priors as core_priors
+from ..core import uncertainty as core_uncertainty
 from ..core.diagnostics import PRIOR_DISAGREES
 from . import bridge, changes, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup, verify
 from .refusals import Refusal
@@ -345,7 +346,7 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         line_outliers = [setup.lines.label(int(k)) for k in np.flatnonzero(~line_inliers)]
         shown_line_errors = np.where(on, line_errors, 0.0)
     rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
-    record(settings, sol, setup.intr, rms)
+    record(settings, sol, setup.intr, rms, setup.rig.moves_object)
     outliers = [setup.pins.label(int(k)) for k in np.flatnonzero(~inliers)]
     keyed = ", keyed" if keyframe else ""
     start_note = " (started from the pins alone)" if sol.start == "initialize" else ""
@@ -564,8 +565,10 @@ def _diagnose_lines(setup, options) -> list:
         return [core.Warning("cannot_solve", f"cannot solve: {e}")]
 
 
-def record(settings, sol, intr, rms=None) -> None:
-    """The solve's figures on cam.tltc for the panel: rms, iterations, start, sigmas, warnings."""
+def record(settings, sol, intr, rms=None, origin=False) -> None:
+    """The solve's figures on cam.tltc for the panel: rms, iterations, start, sigmas, warnings. origin:
+    the view was solved in a tracked object's frame (issue 21): the location's sigma is the object's
+    position as the held camera sees it, not the view's centre."""
     settings.last_rms = sol.rms if rms is None else rms
     settings.last_iterations = sol.iterations
     settings.last_message = sol.message
@@ -578,6 +581,9 @@ def record(settings, sol, intr, rms=None) -> None:
     else:
         settings.last_sigma_lens = intr.focal_sigma_to_blender(sigma.focal, sol.camera.focal)
         settings.last_sigma_location = float(np.sqrt(np.sum(sigma.position**2)))
+        if origin and sol.problem is not None and not sol.problem.lined:
+            found = core_uncertainty.origin_sigma(sol.camera, sol.problem)
+            settings.last_sigma_location = -1.0 if found is None else found
         settings.last_sigma_rotation = sigma.rotation
     priors = sol.problem.priors if sol.problem is not None else {}
     deviation = core_priors.deviations(priors, sol.camera) if priors else {}

@@ -237,7 +237,8 @@ class DragSession:
             )
             counted = np.concatenate([errors, line_errors])
         self.rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0
-        actions.record(cam.tltc, self.solution, setup.intr, self.rms)  # unweighted: the dragged pin as one
+        # unweighted: the dragged pin as one
+        actions.record(cam.tltc, self.solution, setup.intr, self.rms, setup.rig.moves_object)
         message = f"Dragged '{self.name}': rms {numbers.pixels(self.rms)}" + (", keyed" if keyframe else "")
         level, code = "INFO", ""
         if written.unkeyed:  # shown now, put back by the next frame change

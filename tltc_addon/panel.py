@@ -136,7 +136,9 @@ class TLTC_PT_camera(bpy.types.Panel):
                 else:
                     col.label(text=f"Focal {data.lens:.1f} ± {numbers.plain(settings.last_sigma_lens)} mm")
                 loc, rot = settings.last_sigma_location, settings.last_sigma_rotation
-                col.label(text=f"Location ± {_length(context.scene, loc)}, rotation ± {numbers.plain(rot)}°")
+                obj = settings.tracked_object if settings.solve_for != "CAMERA" else None  # issue 21: its pose's
+                what = "Location" if obj is None else f"'{obj.name}' location"
+                col.label(text=f"{what} ± {_length(context.scene, loc)}, rotation ± {numbers.plain(rot)}°")
                 clip = settings.clip
                 if clip is not None and settings.last_sigma_distortion[0] >= 0.0:
                     values = list(plate.coefficients(clip).values())

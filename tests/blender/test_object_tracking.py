@@ -354,3 +354,18 @@ def test_a_keyed_moving_camera_holds_its_keys_and_the_object_is_solved_relative_
     rot, pos = relative_errors(scene, cam, head, frames, n=30)  # key_truth keyed truth_pose(f, 30)
     assert rot.max() < 0.4 and pos.max() < 0.008, (rot.max(), pos.max())
     assert cam.data.lens == pytest.approx(LENS, rel=0.004)
+
+
+def test_the_panel_sigma_is_the_objects_position_as_the_camera_sees_it(head_shot):
+    """One frame, the lens held: the recorded location sigma is the object's (origin_sigma), smaller than
+    the spread of the camera's centre relative to the object."""
+    scene, cam, head, frames = head_shot
+    scene.frame_set(20)
+    cam.data.lens = LENS
+    cam.tltc.solve_focal = False
+    assert bpy.ops.tltc.solve() == {"FINISHED"}, cam.tltc.last_message
+    sigma = cam.tltc.last_sigma_location
+    assert 0.0 < sigma < 0.02  # 0.5 px of noise on a third of the frame, about 6 m away
+    # the view's own centre relative to the head spreads with the rotation's lever arm: larger
+    sol = addon("solve_setup").build(bpy.context, keyframe=False).solve(restart=False)
+    assert float(np.sqrt(np.sum(sol.sigma.position**2))) > 1.5 * sigma
