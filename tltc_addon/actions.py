@@ -389,7 +389,7 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         message += f"; {shared}"
         level = "WARNING"
     if written.unkeyed:  # shown now, put back by the next frame change
-        message += "; " + verify.not_stored_text(cam, written.unkeyed)
+        message += "; " + verify.not_stored_text(setup.mover, written.unkeyed)
         level, code = "WARNING", code or "not_keyed"
     moved = verify.store_inputs([written], verify.frame_now(setup.scene))
     if moved:
@@ -549,7 +549,7 @@ def _preview(context, cam) -> list[str]:
     notes = [w.message[0].upper() + w.message[1:] for w in found]
     unkeyed = [] if setup.keyframe else verify.animated(cam, setup.paths, setup.mover)
     if unkeyed:  # auto-keying is off: what a solve writes there lasts until the next frame change
-        notes.append("Auto-keying is off, so a solve is " + verify.not_stored_text(cam, unkeyed))
+        notes.append("Auto-keying is off, so a solve is " + verify.not_stored_text(setup.mover, unkeyed))
     return notes
 
 

@@ -242,7 +242,7 @@ class DragSession:
         message = f"Dragged '{self.name}': rms {numbers.pixels(self.rms)}" + (", keyed" if keyframe else "")
         level, code = "INFO", ""
         if written.unkeyed:  # shown now, put back by the next frame change
-            message += "; " + verify.not_stored_text(cam, written.unkeyed)
+            message += "; " + verify.not_stored_text(setup.mover, written.unkeyed)
             level, code = "WARNING", "not_keyed"
         moved = verify.store_inputs([written], frame)  # the dragged target keyed with the camera
         if moved:

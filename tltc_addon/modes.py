@@ -31,11 +31,13 @@ LENS_MODE_ITEMS = (
 
 # What the pins move (issue 21, cam.tltc.solve_for; tltc_addon.rig).
 CAMERA, OBJECT, BOTH = "CAMERA", "OBJECT", "BOTH"
-SOLVE_FOR = (CAMERA, OBJECT)
+SOLVE_FOR = (CAMERA, OBJECT, BOTH)
 SOLVE_FOR_ITEMS = (
     (CAMERA, "Camera", "The pins solve the camera"),
     (OBJECT, "Object", "The camera holds its pose; the pins on the Tracked Object (and its children) solve the "
      "object's location and rotation"),
+    (BOTH, "Both", "The pins on the Tracked Object (and its children) solve its location and rotation, every other "
+     "pin the camera's: one problem with one lens"),
 )  # fmt: skip
 
 

@@ -8,6 +8,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 from . import (
     actions,
     animation,
+    both,
     compositing,
     line_actions,
     match_photo,
@@ -151,6 +152,9 @@ class TLTC_OT_solve(bpy.types.Operator):
             keyframe = context.scene.tool_settings.use_keyframe_insert_auto
         if self.shared:
             return _report(self, shared_lens.solve_shared(context, keyframe=keyframe))
+        cam = context.scene.camera
+        if cam is not None and cam.type == "CAMERA" and cam.tltc.solve_for == modes.BOTH:  # issue 21
+            return _report(self, both.solve(context, keyframe=keyframe))
         return _report(self, actions.solve_camera(context, keyframe=keyframe, initialize=self.initialize))
 
 

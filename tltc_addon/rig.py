@@ -66,6 +66,8 @@ class Rig:
     object (OBJECT)."""
 
     def __init__(self, cam, mode: str = CAMERA):
+        if mode not in (CAMERA, OBJECT):
+            raise ValueError(f"a rig moves the camera or its tracked object, not {mode!r}")
         self.cam, self.mode = cam, mode
         self.mover = cam if mode == CAMERA else tracked(cam)
 
@@ -151,7 +153,7 @@ def mover_of(cam):
     """What a solve of the camera moves, as its settings say (the camera when its tracked object cannot
     be solved: the solve's set-up refuses that with its sentence)."""
     try:
-        return Rig(cam, cam.tltc.solve_for).mover
+        return Rig(cam, OBJECT if cam.tltc.solve_for == OBJECT else CAMERA).mover
     except Refusal:
         return cam
 

@@ -76,11 +76,11 @@ def _setups(context, cameras, keyframe):
             source.setdefault(path, setup.cam.name)
     setups = [s if s.from_clip == merged else _one(context, s.cam, keyframe, None if k == 0 else solved, merged)
               for k, s in enumerate(setups)]  # fmt: skip
-    moving = [s.cam.name for s in setups if s.mover != s.cam]
+    moving = [s.cam.name for s in setups if s.settings.solve_for != "CAMERA"]
     if moving:  # issue 21: the shared lens solves the cameras of one camera data
         raise Refusal(
             "shared_object",
-            f"Camera '{moving[0]}' solves its tracked object (Solve For: Object), and Solve Shared Lens solves "
+            f"Camera '{moving[0]}' solves its tracked object (Solve For: Object or Both), and Solve Shared Lens solves "
             "cameras: set Solve For to Camera on each, or solve that camera on its own",
         )
     return setups, skipped

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import core
-from . import bridge, channels, keyframes, line_pins, pins, plate, refusals, rig
+from . import bridge, channels, keyframes, line_pins, modes, pins, plate, refusals, rig
 from .channels import Solved
 from .refusals import Refusal
 
@@ -224,7 +224,7 @@ def sync_edit_meshes(pinset) -> None:
 
 
 def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync: bool = True,
-          line_rows=None, camera=None, from_clip=None) -> SolveSetup:  # fmt: skip
+          line_rows=None, camera=None, from_clip=None, part=None) -> SolveSetup:  # fmt: skip
     """Check everything and read the scene for a solve of the scene's active camera (or of the camera
     object `camera`) at the current frame. rows: the pins taking part (indices in cam.tltc.pins;
     default the enabled ones with a weight); line_rows: the lines taking part (in cam.tltc.lines;
@@ -232,7 +232,8 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
     (animation frames); sync: bring Edit Mode meshes up to date first (not from a draw callback);
     from_clip: the camera data values to take (default those its clip's calibration sets,
     plate.calibration). A camera object other than the scene's camera is solved in its own photo's
-    frame (render_of). Raises Refusal."""
+    frame (render_of). part: with Solve For Both (issue 21), which of its two solves, modes.CAMERA (the
+    pins not on the tracked object; the default) or modes.OBJECT (those on it). Raises Refusal."""
     scene = context.scene
     cam = refusals.active_camera(scene) if camera is None else camera
     settings = cam.tltc
@@ -246,8 +247,11 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
         )
     solved = solved_from(settings)
     refusals.check_camera(cam, solved)
-    moving = rig.Rig(cam, settings.solve_for)
-    rows, line_rows, left_out = _on_mover(moving, collection, settings.lines, rows, line_rows)
+    both = settings.solve_for == modes.BOTH
+    moving = rig.Rig(cam, (part or modes.CAMERA) if both else settings.solve_for)
+    if both and moving.moves_object:  # the object's part of Both: its location and rotation, always
+        solved = dataclasses.replace(solved, location=True, rotation=True)
+    rows, line_rows, left_out = _on_mover(moving, collection, rows, line_rows, both)
     render = render_of(scene, cam)
     refusals.check_overscan(cam, render, solved)  # issue 23
     frame_render, frame_data = plate.solve_frame(scene, cam, render)  # the plate's, under overscan
@@ -292,14 +296,24 @@ def build(context, *, keyframe: bool, rows=None, read_targets: bool = True, sync
                       left_out)  # fmt: skip
 
 
-def _on_mover(moving, collection, lines, rows, line_rows) -> tuple:
+def _on_mover(moving, collection, rows, line_rows, both=False) -> tuple:
     """(rows, line_rows, how many were left out): for a tracked object's solve, the pins on the object
-    and its children (they move with it); lines are left out (their directions are the world's).
-    Refusal when no pin is on it."""
-    if not moving.moves_object:
+    and its children (they move with it); lines are left out (their directions are the world's). For
+    the camera's part of Solve For Both, the pins not on it (and no lines: the joint solve takes
+    none). Refusal when no pin is on the object (or, in the camera's part, off it)."""
+    if not moving.moves_object and not both:
         return rows, line_rows, 0
-    obj = moving.mover
+    obj = rig.tracked(moving.cam)
     on = np.array([rig.on_object(collection[int(r)].object, obj) for r in rows], dtype=bool)
+    if not moving.moves_object:
+        kept = rows[~on] if len(rows) else rows
+        if len(kept) == 0:
+            raise Refusal(
+                "no_camera_pins",
+                f"Every enabled pin is on the tracked object '{obj.name}': with Solve For Both, pins on the rest of "
+                "the scene solve the camera. Pin some, or set Solve For to Object",
+            )
+        return kept, line_rows[:0], int(len(line_rows))
     kept = rows[on] if len(rows) else rows
     if len(kept) == 0:
         raise Refusal(

@@ -429,8 +429,9 @@ def not_stored_text(cam, paths) -> str:
     """The report's (and the panel's) sentence for a result written on keyed channels without keying."""
     names = list(dict.fromkeys(_NAMES.get(p, p) for p in paths))
     what = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+    who = f"camera '{cam.name}'" if cam.type == "CAMERA" else f"'{cam.name}'"
     return (
-        f"not stored until it is keyed: the {what} of camera '{cam.name}' {'is' if len(names) == 1 else 'are'} "
+        f"not stored until it is keyed: the {what} of {who} {'is' if len(names) == 1 else 'are'} "
         "keyed, and the next frame change puts the keys back (key it, or solve with Keyframe on)"
     )
 

@@ -369,3 +369,74 @@ def test_the_panel_sigma_is_the_objects_position_as_the_camera_sees_it(head_shot
     # the view's own centre relative to the head spreads with the rotation's lever arm: larger
     sol = addon("solve_setup").build(bpy.context, keyframe=False).solve(restart=False)
     assert float(np.sqrt(np.sum(sol.sigma.position**2))) > 1.5 * sigma
+
+
+@pytest.fixture
+def both_shot(empty_scene):
+    """Issue 21, BOTH: a keyed moving camera (lens 42 mm) sees a static 'Set' of 14 vertices and the keyed,
+    turning 'Head' of 16; every pin's target keyed where Blender projects it, plus 0.5 px of noise. The
+    truth of the camera and the head then cleared, the lens at 35 mm."""
+    scene = empty_scene
+    frames = list(range(1, 41))
+    scene.frame_start, scene.frame_end = 1, 40
+    rng = np.random.default_rng(2104)
+    head = add_mesh("Head", rng.uniform(-0.9, 0.9, (16, 3)))
+    room = add_mesh("Set", rng.uniform(-1.0, 1.0, (14, 3)) * (4.0, 1.0, 2.0) + (0.0, 3.0, 0.0))
+    cam = add_camera(lens=LENS)
+    for f in (1, 20, 40):
+        aim(cam, (1.0 + 0.04 * f, -6.0 + 0.02 * f, 1.2 + 0.01 * f), target=(0.2, 0.5, 0.0), roll=0.003 * f)
+        cam.keyframe_insert("location", frame=f)
+        cam.keyframe_insert("rotation_euler", frame=f)
+    key_truth(head, frames)
+    add_pins(cam, head, range(16))
+    add_pins(cam, room, range(14))
+    key_targets(scene, cam, head, frames, rng)
+    truth = {}
+    for f in frames:
+        scene.frame_set(f)
+        truth[f] = np.array(cam.matrix_world)
+    clear_keys(head)
+    for fc in list(fcurves(cam)):  # the camera's truth; its pins' keyed targets live in its action too
+        if fc.data_path in ("location", "rotation_euler"):
+            addon("versions").ensure_fcurves(cam).remove(fc)
+    head.location, head.rotation_euler = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    scene.frame_set(1)
+    cam.matrix_world = Matrix(truth[1].tolist()) @ Matrix.Translation((0.1, -0.05, 0.2))
+    cam.data.lens = 35.0
+    cam.tltc.tracked_object, cam.tltc.solve_for = head, "BOTH"
+    bpy.context.view_layer.update()
+    return scene, cam, head, frames, truth
+
+
+def camera_errors(scene, cam, frames, truth):
+    rot, pos = [], []
+    for f in frames:
+        scene.frame_set(f)
+        got, want = np.array(cam.matrix_world), truth[f]
+        R = got[:3, :3].T @ want[:3, :3]
+        rot.append(math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0)))))
+        pos.append(float(np.linalg.norm(got[:3, 3] - want[:3, 3]) / np.linalg.norm(want[:3, 3])))
+    return np.array(rot), np.array(pos)
+
+
+def test_both_solves_the_camera_and_the_object_at_one_frame(both_shot):
+    scene, cam, head, frames, truth = both_shot
+    scene.frame_set(20)
+    assert bpy.ops.tltc.solve() == {"FINISHED"}, cam.tltc.last_message
+    assert "Solved camera 'Camera' and 'Head' together" in cam.tltc.last_message
+    rot, pos = camera_errors(scene, cam, [20], truth)
+    assert rot[0] < 0.3 and pos[0] < 0.01, (rot, pos)
+    rot, pos = relative_errors(scene, cam, head, [20], n=40)
+    assert rot[0] < 0.5 and pos[0] < 0.02, (rot, pos)
+    assert cam.data.lens == pytest.approx(LENS, rel=0.01)
+    errors = [p.error for p in cam.tltc.pins]
+    assert all(0.0 <= e < 2.5 for e in errors), errors  # every pin measured from the written scene
+
+
+def test_both_refuses_a_held_camera_and_leaves_the_scene(both_shot):
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.solve_location = False
+    before = (np.array(cam.matrix_world).tobytes(), np.array(head.matrix_world).tobytes())
+    with pytest.raises(RuntimeError, match="Solve For Both solves the location and rotation"):
+        bpy.ops.tltc.solve()
+    assert (np.array(cam.matrix_world).tobytes(), np.array(head.matrix_world).tobytes()) == before
