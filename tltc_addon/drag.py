@@ -22,11 +22,13 @@ from . import (
     line_view,
     lock_view,
     loupe,
+    modes,
     numbers,
     pins,
     plate,
     refusals,
     reports,
+    rig,
     solve_setup,
     undo,
     verify,
@@ -53,8 +55,11 @@ class DragSession:
         settings = cam.tltc
         collection = settings.pins
         rows = pins.enabled_rows(collection)
+        part = None  # Solve For Both (issue 21): a pin on the tracked object moves it, any other the camera
+        if settings.solve_for == modes.BOTH and end is None and settings.tracked_object is not None:
+            part = modes.OBJECT if rig.on_object(pin.object, settings.tracked_object) else modes.CAMERA
         self.setup = solve_setup.build(
-            context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, rows=rows
+            context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, rows=rows, part=part
         )
         self.end = end
         self.line_index = None

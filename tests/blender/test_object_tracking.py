@@ -440,3 +440,30 @@ def test_both_refuses_a_held_camera_and_leaves_the_scene(both_shot):
     with pytest.raises(RuntimeError, match="Solve For Both solves the location and rotation"):
         bpy.ops.tltc.solve()
     assert (np.array(cam.matrix_world).tobytes(), np.array(head.matrix_world).tobytes()) == before
+
+
+def test_both_drag_moves_what_the_pin_is_on(both_shot):
+    """BOTH: dragging a pin on the head moves the head (the camera holds); dragging a pin of the set moves
+    the camera (the head holds in the world)."""
+    scene, cam, head, frames, truth = both_shot
+    scene.frame_set(20)
+    assert bpy.ops.tltc.solve() == {"FINISHED"}, cam.tltc.last_message
+    drag = addon("drag")
+    cam_bits, head_bits = np.array(cam.matrix_world).tobytes(), np.array(head.matrix_world).tobytes()
+    pin = cam.tltc.pins[2]  # on the head
+    session = drag.DragSession(bpy.context, pin)
+    session.move_to(tuple(np.array(pin.target) + (0.01, 0.004)))
+    bpy.context.view_layer.update()
+    assert np.array(cam.matrix_world).tobytes() == cam_bits
+    assert np.array(head.matrix_world).tobytes() != head_bits
+    session.cancel()
+    bpy.context.view_layer.update()
+    assert np.array(head.matrix_world).tobytes() == head_bits
+    pin = cam.tltc.pins[20]  # on the set
+    session = drag.DragSession(bpy.context, pin)
+    session.move_to(tuple(np.array(pin.target) + (0.01, 0.004)))
+    bpy.context.view_layer.update()
+    assert np.array(head.matrix_world).tobytes() == head_bits
+    assert np.array(cam.matrix_world).tobytes() != cam_bits
+    out = session.confirm(bpy.context, keyframe=False)
+    assert out.ok, out.message
