@@ -285,10 +285,10 @@ class Plan:
     saved: dict
 
 
-def plan(context, *, frame_start: int, frame_end: int, mode: str = KEYED, lens_mode=None) -> Plan:
+def plan(context, *, frame_start: int, frame_end: int, mode: str = KEYED, lens_mode=None, part=None) -> Plan:
     """Raises Refusal, with the scene as it was, for anything the user must fix. lens_mode: one of
     modes.LENS_MODES (default the camera's Lens setting), resolved by modes.resolve over the pins
-    taking part."""
+    taking part. part: with Solve For Both, which of its two runs (solve_setup.build's part)."""
     scene = context.scene
     cam = refusals.active_camera(scene)
     lens_mode = cam.tltc.lens_mode if lens_mode is None else lens_mode
@@ -305,11 +305,12 @@ def plan(context, *, frame_start: int, frame_end: int, mode: str = KEYED, lens_m
     if mode == INTERPOLATE and frame_end == frame_start:
         raise Refusal("one_frame", "Interpolating targets needs at least two frames: End must be after Start")
     original_frame = (scene.frame_current, scene.frame_subframe)
-    saved = channels.snapshot(cam, rig.mover_of(cam))  # as it was, put back when no frame is kept
+    mover = rig.tracked(cam) if part == modes.OBJECT else rig.mover_of(cam)
+    saved = channels.snapshot(cam, mover)  # as it was, put back when no frame is kept
     rows = pins.taking_part(cam.tltc)
     try:
         scene.frame_set(frame_start)
-        setup = solve_setup.build(context, keyframe=True, rows=rows, read_targets=False)
+        setup = solve_setup.build(context, keyframe=True, rows=rows, read_targets=False, part=part)
         lens_mode = resolve_lens_mode(lens_mode, setup)
         refusals.check_lens_mode(cam, lens_mode, setup.solved, setup.intr, len(setup.lines))
     except Refusal:

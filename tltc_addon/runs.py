@@ -4,14 +4,18 @@ other's way back."""
 
 from __future__ import annotations
 
-from . import actions, animation, shot
-from .modes import JOINT, KEYED
+from . import actions, animation, both_run, shot
+from .modes import BOTH, JOINT, KEYED
 from .refusals import Refusal
 
 
 def prepare(context, *, frame_start: int, frame_end: int, mode: str = KEYED, lens_mode=None):
     """The run Solve Animation makes of the scene (animation.plan's Refusal, with the scene as it
     was, for anything the user must fix): `step` it, then `finish`."""
+    cam = context.scene.camera
+    if cam is not None and cam.type == "CAMERA" and cam.tltc.solve_for == BOTH:  # issue 21
+        return both_run.BothRun.prepare(context, frame_start=frame_start, frame_end=frame_end, mode=mode,
+                                        lens_mode=lens_mode)  # fmt: skip
     plan = animation.plan(context, frame_start=frame_start, frame_end=frame_end, mode=mode, lens_mode=lens_mode)
     run = shot.ShotRun if plan.lens_mode in JOINT else animation.AnimationRun
     return run.start(plan)

@@ -408,14 +408,16 @@ def both_shot(empty_scene):
     return scene, cam, head, frames, truth
 
 
-def camera_errors(scene, cam, frames, truth):
+def camera_errors(scene, cam, frames, truth, seen=(0.0, 3.0, 0.0)):
+    """Per frame (rotation error in degrees, position error as a fraction of the distance to what the
+    camera's pins are on: the set's centre)."""
     rot, pos = [], []
     for f in frames:
         scene.frame_set(f)
         got, want = np.array(cam.matrix_world), truth[f]
         R = got[:3, :3].T @ want[:3, :3]
         rot.append(math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0)))))
-        pos.append(float(np.linalg.norm(got[:3, 3] - want[:3, 3]) / np.linalg.norm(want[:3, 3])))
+        pos.append(float(np.linalg.norm(got[:3, 3] - want[:3, 3]) / np.linalg.norm(want[:3, 3] - seen)))
     return np.array(rot), np.array(pos)
 
 
@@ -467,3 +469,27 @@ def test_both_drag_moves_what_the_pin_is_on(both_shot):
     assert np.array(cam.matrix_world).tobytes() != cam_bits
     out = session.confirm(bpy.context, keyframe=False)
     assert out.ok, out.message
+
+
+def test_both_tracks_a_moving_camera_and_the_object_with_one_lens(both_shot):
+    """BOTH over the shot, a Fixed lens: the camera within 0.25 degrees and 0.5% of its distance on every
+    frame, the object's pose relative to it the same, the focal within 0.2%."""
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode = "FIXED"
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=40) == {"FINISHED"}, cam.tltc.last_message
+    assert "Solved camera 'Camera' and 'Head' on 40 of frames 1-40" in cam.tltc.last_message
+    assert cam.data.lens == pytest.approx(LENS, rel=0.002)
+    rot, pos = camera_errors(scene, cam, frames, truth)
+    assert rot.max() < 0.25 and pos.max() < 0.005, (rot.max(), pos.max())
+    rot, pos = relative_errors(scene, cam, head, frames, n=40)
+    assert rot.max() < 0.25 and pos.max() < 0.005, (rot.max(), pos.max())
+    assert {fc.data_path for fc in fcurves(head)} == {"location", "rotation_euler"}
+
+
+def test_both_refuses_a_zoom_and_leaves_the_scene(both_shot):
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode = "ZOOM"
+    out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=40)
+    assert not out.ok and out.code == "both_lens_mode", out.message
+    assert not any(fc.data_path == "location" for fc in fcurves(cam))
+    assert head.animation_data is None or not fcurves(head)

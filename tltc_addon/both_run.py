@@ -1,0 +1,219 @@
+"""Solve Animation with Solve For Both (issue 21): the camera's run and its tracked object's, one
+problem with one lens. Each part reads its own frames as a Fixed run reads them (shot.ShotRun: its pins,
+targets, weights and a warm-started start camera per frame), the two in step; then every frame of both
+is solved as one core.solve_views problem, the camera's frames one chain and the object's views (the
+camera in the object's frame, tltc_addon.rig) another, with one focal length (and shift, and the clip's
+distortion when solved) shared by all. Smoothing runs along each chain: the camera's motion in the
+world, and the camera's motion relative to the object. The object is written through the camera as
+solved on each frame; both are keyed, then both measured on every frame as Blender evaluates them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from .. import core
+from . import actions, bridge, channels, numbers, plate, refusals, verify
+from .animation import AnimationOutcome, FrameFailure, plan
+from .both import shared_names
+from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
+from .refusals import Refusal
+from .shot import ShotRun
+
+
+class BothRun:
+    """Solve Animation's contract (start, step, done, finish, progress_line) over the two parts."""
+
+    @classmethod
+    def prepare(cls, context, *, frame_start: int, frame_end: int, mode: str, lens_mode=None) -> BothRun:
+        """The two parts' runs, checked (Refusal, with the scene as it was)."""
+        camera = plan(context, frame_start=frame_start, frame_end=frame_end, mode=mode, lens_mode=lens_mode)
+        solved = camera.setup.solved
+        if not (solved.location and solved.rotation):
+            camera.scene.frame_set(*camera.original_frame[:1], subframe=camera.original_frame[1])
+            raise Refusal(
+                "both_camera_held",
+                f"Solve For Both solves the location and rotation of camera '{camera.cam.name}' with the object's: "
+                "turn both on (Solve > Location, Rotation), or set Solve For to Object to hold the camera",
+            )
+        if camera.lens_mode == ZOOM or (camera.lens_mode == PER_FRAME and solved.focal):
+            camera.scene.frame_set(camera.original_frame[0], subframe=camera.original_frame[1])
+            raise Refusal(
+                "both_lens_mode",
+                f"Solve For Both solves one lens over the shot in this version: set the Lens to Fixed (a "
+                f"{LENS_NAMES[camera.lens_mode]} lens with the object is not solved yet), or hold the Focal Length",
+            )
+        obj = plan(context, frame_start=frame_start, frame_end=frame_end, mode=mode, lens_mode=FIXED, part=OBJECT)
+        camera.lens_mode = obj.lens_mode = FIXED
+        self = cls()
+        self.requested = camera.requested
+        self.runs = (ShotRun.start(camera), ShotRun.start(obj))
+        return self
+
+    @property
+    def done(self) -> bool:
+        return self.runs[0].done
+
+    @property
+    def index(self) -> int:
+        return self.runs[0].index
+
+    @property
+    def frames(self):
+        return self.runs[0].frames
+
+    @property
+    def lens_mode(self) -> str:
+        return FIXED
+
+    def step(self, context) -> bool:
+        for run in self.runs:
+            run.step(context)
+        return not self.done
+
+    def progress_line(self) -> str:
+        return self.runs[0].progress_line()
+
+    def finish(self, *, stopped: bool = False) -> AnimationOutcome:
+        cam_run, obj_run = self.runs
+        cam, settings = cam_run.cam, cam_run.cam.tltc
+        obj = obj_run.mover
+        what = f"camera '{cam.name}' and '{obj.name}'"
+        if stopped:
+            cam_run._restore_frame()
+            text = (f"Stopped while reading frames {cam_run.frame_start}-{cam_run.frame_end}: nothing keyed, {what} "
+                    "are unchanged (the shot is solved as a whole)")  # fmt: skip
+            actions.clear_record(cam, text)
+            return AnimationOutcome(False, text, "WARNING", "stopped", stopped=True)
+        # the frames both parts read: each frame's two views
+        frames = sorted({v.index for v in cam_run.views} & {v.index for v in obj_run.views})
+        for run, other in ((cam_run, "the object's"), (obj_run, "the camera's")):
+            for v in run.views:
+                if v.index not in frames:
+                    run.tally.failed(int(run.frames[v.index]), f"{other} pins could not be solved there")
+            run.views = [v for v in run.views if v.index in frames]
+        if not frames:
+            return cam_run._error(f"Solve Animation solved no frame: {what} are unchanged"
+                                  + cam_run.tally.failure_text() + obj_run.tally.failure_text(), "no_frame_solved")
+        try:
+            sol, inliers = self._solve_joint()
+        except ValueError as e:
+            return cam_run._error(f"Cannot solve the frames together: {e}; {what} are unchanged", "cannot_solve")
+        if not sol.converged:
+            return cam_run._error(
+                f"The joint solve of {what} over frames {cam_run.frame_start}-{cam_run.frame_end} did not converge "
+                f"({sol.message}; rms {numbers.pixels(sol.rms)}): both are unchanged. Check the pins' targets",
+                "not_converged",
+            )
+        n = len(frames)
+        parts = [_part(sol, 0, n), _part(sol, n, 2 * n)]
+        try:
+            lens = refusals.clip_values(cam, sol.cameras[0], cam_run.setup.solved,
+                                        np.concatenate([v.targets for v in cam_run.views + obj_run.views]))  # fmt: skip
+            cam_run._key_values(parts[0])
+            self._through_camera(parts[0])
+            obj_run._key_values(parts[1])
+        except (Refusal, FrameFailure) as e:
+            return cam_run._error(str(e), getattr(e, "code", "not_finite"))
+        span = (cam_run.frame_start, cam_run.frame_end)
+        keys = [verify.Keys(cam, run.setup.paths, run.mover) for run in self.runs]
+        for run in self.runs:
+            run.keys.write(cam, len(run.frames), span, run.mover)
+        if lens:
+            plate.write(settings.clip, lens)
+        measured, undone = [], []
+        for run, part, inl, k in zip(self.runs, parts, inliers, keys, strict=True):
+            run.expected = run._expected(part, inl)
+            m, u = run._check(k, span)
+            measured.append(m)
+            undone.append(u)
+        if any(all(m is None for m in got) for got in measured):
+            for run, k in zip(reversed(self.runs), reversed(keys), strict=True):
+                k.restore()
+                run.view_layer.update()
+                run_restore(run)
+            cam_run._restore_frame()
+            text = (f"Solve Animation kept no frame: {what} are unchanged" + verify.undone_text(cam, undone[0])
+                    + verify.undone_text(obj, undone[1]))  # fmt: skip
+            actions.clear_record(cam, text)
+            return AnimationOutcome.error(text, "written_differs")
+        outliers = cam_run._tally(parts[0], inliers[0], measured[0])
+        counts = np.array([p.outlier_frames for p in cam_run.setup.pins.collection], dtype=np.int32)
+        outliers += obj_run._tally(parts[1], inliers[1], measured[1])
+        collection = cam_run.setup.pins.collection
+        merged = np.array([p.outlier_frames for p in collection], dtype=np.int32)
+        merged[cam_run.setup.pins.rows] = counts[cam_run.setup.pins.rows]  # the second tally cleared the first's
+        collection.foreach_set("outlier_frames", merged)
+        for run in self.runs:
+            run.tally.write_errors(run.setup.pins, settings)
+        err2 = sum(float(r.tally.err2.sum()) for r in self.runs)
+        seen = sum(int(r.tally.seen.sum()) for r in self.runs)
+        settings.last_rms = math.sqrt(err2 / seen) if seen else -1.0
+        settings.last_iterations = sol.iterations
+        cam_run._record(sol)
+        cam_run._restore_frame()
+        if cam_run.setup.solved.lens:
+            plate.agree(cam_run.scene, cam, cam_run.setup.clip_parts)
+        kept = n - len({u.frame for u in undone[0]} | {u.frame for u in undone[1]})
+        lens_text = cam_run._lens_text(parts[0]) if cam_run.setup.solved.focal else ""
+        text = (f"Solved {what} on {kept} of frames {span[0]}-{span[1]} with a Fixed lens{lens_text}, rms "
+                f"{numbers.pixels(settings.last_rms)}")  # fmt: skip
+        text += outliers + cam_run.tally.failure_text() + obj_run.tally.failure_text()
+        text += verify.undone_text(cam, undone[0]) + verify.undone_text(obj, undone[1])
+        poor = actions.poor_fit(settings.last_rms, cam_run.scene, cam)
+        if poor:
+            text = "The pins cannot all be matched: " + text[0].lower() + text[1:]
+        settings.last_message = text
+        failures = cam_run.tally.failures + obj_run.tally.failures
+        level = "WARNING" if (failures or outliers or poor or any(undone)) else "INFO"
+        return AnimationOutcome(True, text, level, "poor_fit" if poor else "", frames=span, failures=failures,
+                                undone=undone[0] + undone[1])  # fmt: skip
+
+    def _solve_joint(self) -> tuple:
+        """(core.ViewsSolution over the camera's views then the object's, per view inliers)."""
+        cam_run, obj_run = self.runs
+        settings, solved = cam_run.cam.tltc, cam_run.setup.solved
+        views = cam_run.views + obj_run.views
+        options = solved.core_options()
+        options.pop("priors", None)  # a level horizon is the camera's: not on the object's views
+        shared = shared_names(solved) if solved.focal or solved.shift or solved.distortion else ()
+        chains = np.repeat([0, 1], len(cam_run.views))
+        inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
+        common = dict(shared=shared, smoothing=settings.smoothing, chains=chains, **options)
+        points, targets, starts = [v.points for v in views], [v.targets for v in views], [v.start for v in views]
+        if settings.robust:
+            sol = core.solve_views(points, targets, starts, weights=[v.weights for v in views], robust=True,
+                                   threshold=settings.outlier_threshold, inliers=inliers, **common)  # fmt: skip
+            return sol, _halves(list(sol.inliers))
+        weights = [np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)]
+        return core.solve_views(points, targets, starts, weights=weights, **common), _halves(inliers)
+
+    def _through_camera(self, camera_part) -> None:
+        """The object's frames written through the camera as solved there (the previous frame's camera
+        where the camera's frame was not solved, as the camera's keys hold it)."""
+        cam_run, obj_run = self.runs
+        solved_at = {v.index: c for v, c in zip(cam_run.views, camera_part.cameras, strict=True)}
+        previous = None
+        for i, pose in enumerate(obj_run.poses):
+            previous = solved_at.get(i, previous)
+            if pose is not None and previous is not None:
+                obj_run.poses[i] = dataclasses.replace(pose, camera=bridge.core_to_world(previous))
+
+
+def run_restore(run) -> None:
+    channels.restore(run.cam, run.saved, run.mover)
+
+
+def _halves(items) -> list:
+    n = len(items) // 2
+    return [items[:n], items[n:]]
+
+
+def _part(sol, lo, hi) -> SimpleNamespace:
+    """The views lo..hi of a joint solution, as a run reads one (cameras, residuals, sigma, warnings)."""
+    return SimpleNamespace(cameras=sol.cameras[lo:hi], residuals=sol.residuals[lo:hi], sigma=sol.sigma,
+                           warnings=sol.warnings, iterations=sol.iterations, rms=sol.rms)  # fmt: skip
