@@ -21,7 +21,7 @@ import numpy as np
 from . import envelope, quaternion
 from .alignment import align_rotation, target_rays
 from .arrowhead import schur_complement
-from .blocks import COLUMNS, Layout, coefficient_column
+from .blocks import COLUMNS, FOCAL, Layout, coefficient_column
 from .camera import Camera, trusted_camera
 from .damped import ArrowheadSystem, Model, Trial, iterate
 from .diagnostics import (
@@ -101,6 +101,7 @@ def solve_views(
     tolerance: float = 1e-12,
     inliers=None,
     chains=None,
+    frames=None,
 ) -> ViewsSolution:
     """Solve every view's pose and the lens they share so each view's points project onto its targets.
 
@@ -131,6 +132,10 @@ def solve_views(
     chains: an int per view, which moving thing it sees (issue 21: the camera's frames one chain, a
         tracked object's another), each chain's views consecutive and in frame order; smoothing
         runs along each chain and never across two (default: every view one chain).
+    frames: an int per view, the frame it belongs to (issue 21: a camera and a tracked object seen at
+        one moment are two views of one frame). When the focal length is solved and not shared, the
+        views of one frame share that frame's focal length (it starts at the mean of theirs); not
+        with focal_smoothing or a focal prior. Default: every view its own frame.
     priors: as core.solve's (core.priors), {"focal": (f0, sigma px), "roll": (radians, sigma)}: one
         residual on the shared focal (on each view's focal when not shared) and one on each view's
         roll, weighed like a pin's pixel residual of 1 px.
@@ -139,7 +144,7 @@ def solve_views(
     """
     setup = _Setup(points, targets, cameras, shared, solve_distortion, solve_principal_point, weights, lock,
                    stiffness, smoothing, focal_smoothing, int(max_iterations), float(tolerance), priors,
-                   chains)  # fmt: skip
+                   chains, frames)  # fmt: skip
     if not robust:
         if inliers is not None:
             raise ValueError("inliers are the start of a robust solve: give robust=True with them")
@@ -148,6 +153,18 @@ def solve_views(
     if not float(threshold) > 0.0:
         raise ValueError(f"threshold must be a positive number of pixels, got {threshold!r}")
     return _robust(setup, float(threshold), inliers)
+
+
+def _frame_index(frames, F: int):
+    """(F,) each view's frame as 0..n-1 in the order frames first appear; None without frames."""
+    if frames is None:
+        return None
+    f = np.asarray(frames)
+    if f.shape != (F,) or not np.issubdtype(f.dtype, np.integer):
+        raise ValueError(f"frames must be one int per view ({F}), got {f.dtype} {f.shape}")
+    _, first, index = np.unique(f, return_index=True, return_inverse=True)
+    order = np.argsort(np.argsort(first))  # frames numbered as they first appear
+    return order[index.reshape(-1)]
 
 
 def _chain_mask(chains, F: int):
@@ -173,7 +190,8 @@ class _Setup:
     column scaling (Sec. 5.2's column weights)."""
 
     def __init__(self, points, targets, cameras, shared, solve_distortion, solve_pp, weights, lock, stiffness,
-                 smoothing, focal_smoothing, max_iterations, tolerance, priors=None, chains=None):  # fmt: skip
+                 smoothing, focal_smoothing, max_iterations, tolerance, priors=None, chains=None,
+                 frames=None):  # fmt: skip
         cameras = list(cameras)
         F = len(cameras)
         if F == 0:
@@ -243,13 +261,20 @@ class _Setup:
         self.focal_shared = focal_free and "focal" in shared
         self.pp_shared = pp_free and "principal_point" in shared
         own = [n for n in ("position", "rotation") if n not in locked]
-        own += ["focal"] if focal_free and not self.focal_shared else []
+        self.frame_of = _frame_index(frames, F) if focal_free and not self.focal_shared else None
+        if self.frame_of is not None and (float(focal_smoothing) > 0.0 or "focal" in self.priors):
+            raise ValueError("frames share a focal length per frame without focal_smoothing or a focal prior")
+        own += ["focal"] if focal_free and not self.focal_shared and self.frame_of is None else []
         own += ["principal_point"] if pp_free and not self.pp_shared else []
         lens = (["focal"] if self.focal_shared else []) + (["principal_point"] if self.pp_shared else [])
         self.own = Layout(sum((COLUMNS[n] for n in own), ()))
         self.shared = Layout(sum((COLUMNS[n] for n in lens), ()) + tuple(coefficient_column(i) for i in coefficients))
         self.view_cols, self.shared_cols = list(self.own.columns), list(self.shared.columns)
         self.b, self.k = len(self.own), len(self.shared)
+        # the frames' focal lengths after the shared block: view i's focal is unknown k0 + frame_of[i]
+        self.k0 = self.k
+        self.n_frames = 0 if self.frame_of is None else int(self.frame_of.max()) + 1
+        self.k += self.n_frames
 
         # start values
         self.f0 = np.array([c.focal for c in cameras])
@@ -271,6 +296,9 @@ class _Setup:
         shared_scale = dict(focal=st["focal"] / f_ref, principal_point=st["principal_point"] / f_ref,
                             distortion=st["distortion"])  # fmt: skip
         self.inv_shared = 1.0 / np.array(self.shared.per_unknown(shared_scale), dtype=float)
+        if self.n_frames:
+            f_frame = np.bincount(self.frame_of, self.f0) / np.bincount(self.frame_of)
+            self.inv_shared = np.concatenate([self.inv_shared, f_frame / st["focal"]])
 
         # smoothing of frames (issue 11's units): rows on the second differences at views 1 .. F - 2
         s, sf = float(smoothing), float(focal_smoothing)
@@ -287,6 +315,8 @@ class _Setup:
         f = self.f0.copy()
         if self.focal_shared:
             f[:] = float(np.median(f))
+        if self.n_frames:  # each frame's views at the mean of their focal lengths
+            f = (np.bincount(self.frame_of, f) / np.bincount(self.frame_of))[self.frame_of]
         pp = np.array([cam.principal_point for cam in c])
         if self.pp_shared:
             pp[:] = pp.mean(axis=0)
@@ -428,7 +458,12 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     n1 = b + k + 1
     G = np.empty((F * M, 2, n1))
     G[:, :, :b] = J[:, :, setup.view_cols] * setup.inv_view[view][:, None, :]
-    G[:, :, b : b + k] = J[:, :, setup.shared_cols] * setup.inv_shared
+    k0 = setup.k0
+    G[:, :, b : b + k0] = J[:, :, setup.shared_cols] * setup.inv_shared[:k0]
+    if setup.n_frames:  # a frame's focal: the views of that frame only
+        G[:, :, b + k0 : b + k] = 0.0
+        at = setup.frame_of[view]
+        G[np.arange(F * M), :, b + k0 + at] = J[:, :, FOCAL] * setup.inv_shared[k0 + at][:, None]
     G[:, :, b + k] = r
     Gv = G.reshape(F, 2 * M, n1)
     O = np.swapaxes(Gv, 1, 2) @ Gv  # per view [[J_v^T J_v, J_v^T J_s, J_v^T r], ...], one batched product
@@ -475,6 +510,8 @@ def moved(setup: _Setup, x, y_view, y_shared):
         new["f"] += dv[:, own.at("focal")]
     elif shared.at("focal") is not None:
         new["f"] += ds[shared.at("focal")]
+    elif setup.n_frames:
+        new["f"] += ds[setup.k0 + setup.frame_of]
     if own.at("principal_point") is not None:
         new["pp"] += dv[:, own.span("principal_point")]
     elif shared.at("principal_point") is not None:

@@ -587,3 +587,29 @@ def test_chains_smooth_along_each_and_never_across(rng):
         core.solve_views(points, targets, starts, smoothing=1.0, chains=[0, 1] * 5)
     with pytest.raises(ValueError, match="one int per view"):
         core.solve_views(points, targets, starts, smoothing=1.0, chains=[0] * 9)
+
+
+def test_frames_share_each_frames_focal_and_nothing_else(rng):
+    """Issue 21: views of one frame (a camera and a tracked object seen at one moment) share that
+    frame's focal length. Solving 4 frames of 2 views each in one problem with frames= is solving each
+    frame's pair with its focal shared; with no frames each view keeps its own focal."""
+    points, targets, truth = _views(rng, 8, noise=0.8)
+    starts = [_nudged(c, rng, focal=1.03) for c in truth]
+    frames = [0, 1, 2, 3, 0, 1, 2, 3]
+    chains = [0] * 4 + [1] * 4
+    joint = core.solve_views(points, targets, starts, shared=(), frames=frames, chains=chains)
+    assert joint.converged
+    for f in range(4):
+        pair = core.solve_views([points[f], points[4 + f]], [targets[f], targets[4 + f]], [starts[f], starts[4 + f]],
+                                shared=("focal",))  # fmt: skip
+        assert pair.converged
+        for a, b in zip((joint.cameras[f], joint.cameras[4 + f]), pair.cameras, strict=True):
+            assert a.focal == pytest.approx(b.focal, rel=1e-8)
+            assert np.allclose(a.position, b.position, rtol=0, atol=1e-7 * np.linalg.norm(b.position))
+        assert joint.cameras[f].focal == joint.cameras[4 + f].focal
+    alone = core.solve_views(points, targets, starts, shared=())
+    assert any(abs(a.focal - b.focal) > 1e-3 * a.focal for a, b in zip(alone.cameras[:4], alone.cameras[4:], strict=False))
+    with pytest.raises(ValueError, match="one int per view"):
+        core.solve_views(points, targets, starts, shared=(), frames=[0] * 7)
+    with pytest.raises(ValueError, match="focal_smoothing"):
+        core.solve_views(points, targets, starts, shared=(), frames=frames, focal_smoothing=1.0)
