@@ -608,7 +608,8 @@ def test_frames_share_each_frames_focal_and_nothing_else(rng):
             assert np.allclose(a.position, b.position, rtol=0, atol=1e-7 * np.linalg.norm(b.position))
         assert joint.cameras[f].focal == joint.cameras[4 + f].focal
     alone = core.solve_views(points, targets, starts, shared=())
-    assert any(abs(a.focal - b.focal) > 1e-3 * a.focal for a, b in zip(alone.cameras[:4], alone.cameras[4:], strict=False))
+    pairs = zip(alone.cameras[:4], alone.cameras[4:], strict=True)
+    assert any(abs(a.focal - b.focal) > 1e-3 * a.focal for a, b in pairs)
     with pytest.raises(ValueError, match="one int per view"):
         core.solve_views(points, targets, starts, shared=(), frames=[0] * 7)
     with pytest.raises(ValueError, match="focal_smoothing"):
