@@ -20,7 +20,7 @@ from .. import core
 from . import actions, bridge, channels, numbers, plate, refusals, verify
 from .animation import AnimationOutcome, FrameFailure, plan
 from .both import shared_names
-from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
+from .modes import FIXED, LENS_NAMES, OBJECT, ZOOM
 from .refusals import Refusal
 from .shot import ShotRun
 
@@ -40,17 +40,23 @@ class BothRun:
                 f"Solve For Both solves the location and rotation of camera '{camera.cam.name}' with the object's: "
                 "turn both on (Solve > Location, Rotation), or set Solve For to Object to hold the camera",
             )
-        if camera.lens_mode == ZOOM or (camera.lens_mode == PER_FRAME and solved.focal):
+        why = ""
+        if camera.lens_mode == ZOOM and settings_of(camera).focal_smoothing > 0.0:
+            why = "a Zoom with Focal Smoothing (set it to 0)"
+        elif camera.lens_mode != FIXED and solved.shift:
+            name = LENS_NAMES[camera.lens_mode]
+            why = f"a {name} lens with Lens Shift solved (hold the shift, or set the Lens to Fixed)"
+        if why:
             camera.scene.frame_set(camera.original_frame[0], subframe=camera.original_frame[1])
             raise Refusal(
                 "both_lens_mode",
-                f"Solve For Both solves one lens over the shot in this version: set the Lens to Fixed (a "
-                f"{LENS_NAMES[camera.lens_mode]} lens with the object is not solved yet), or hold the Focal Length",
+                f"Solve For Both does not solve {why} in this version: the frame's camera and object views share "
+                "one focal length, nothing else per frame",
             )
-        obj = plan(context, frame_start=frame_start, frame_end=frame_end, mode=mode, lens_mode=FIXED, part=OBJECT)
-        camera.lens_mode = obj.lens_mode = FIXED
+        obj = plan(context, frame_start=frame_start, frame_end=frame_end, mode=mode, lens_mode=camera.lens_mode,
+                   part=OBJECT)  # fmt: skip
         self = cls()
-        self.requested = camera.requested
+        self.requested, self.mode = camera.requested, camera.lens_mode
         self.runs = (ShotRun.start(camera), ShotRun.start(obj))
         return self
 
@@ -68,7 +74,7 @@ class BothRun:
 
     @property
     def lens_mode(self) -> str:
-        return FIXED
+        return self.mode
 
     def step(self, context) -> bool:
         for run in self.runs:
@@ -159,8 +165,9 @@ class BothRun:
         if cam_run.setup.solved.lens:
             plate.agree(cam_run.scene, cam, cam_run.setup.clip_parts)
         kept = n - len({u.frame for u in undone[0]} | {u.frame for u in undone[1]})
-        lens_text = cam_run._lens_text(parts[0]) if cam_run.setup.solved.focal else ""
-        text = (f"Solved {what} on {kept} of frames {span[0]}-{span[1]} with a Fixed lens{lens_text}, rms "
+        lens_text = cam_run._lens_text(parts[0])  # a Fixed lens's focal length
+        name = LENS_NAMES[self.mode]
+        text = (f"Solved {what} on {kept} of frames {span[0]}-{span[1]} with a {name} lens{lens_text}, rms "
                 f"{numbers.pixels(settings.last_rms)}")  # fmt: skip
         text += outliers + cam_run.tally.failure_text() + obj_run.tally.failure_text()
         text += verify.undone_text(cam, undone[0]) + verify.undone_text(obj, undone[1])
@@ -180,10 +187,14 @@ class BothRun:
         views = cam_run.views + obj_run.views
         options = solved.core_options()
         options.pop("priors", None)  # a level horizon is the camera's: not on the object's views
-        shared = shared_names(solved) if solved.focal or solved.shift or solved.distortion else ()
         chains = np.repeat([0, 1], len(cam_run.views))
         inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
-        common = dict(shared=shared, smoothing=settings.smoothing, chains=chains, **options)
+        if self.mode == FIXED:  # one lens for every view
+            common = dict(shared=shared_names(solved), smoothing=settings.smoothing)
+        else:  # each frame's focal, its two views sharing it (core.solve_views' frames)
+            smoothing = settings.smoothing if self.mode == ZOOM else 0.0
+            common = dict(shared=(), smoothing=smoothing, frames=np.array([v.index for v in views]))
+        common.update(chains=chains, **options)
         points, targets, starts = [v.points for v in views], [v.targets for v in views], [v.start for v in views]
         if settings.robust:
             sol = core.solve_views(points, targets, starts, weights=[v.weights for v in views], robust=True,
@@ -202,6 +213,10 @@ class BothRun:
             previous = solved_at.get(i, previous)
             if pose is not None and previous is not None:
                 obj_run.poses[i] = dataclasses.replace(pose, camera=bridge.core_to_world(previous))
+
+
+def settings_of(plan):
+    return plan.cam.tltc
 
 
 def run_restore(run) -> None:

@@ -486,10 +486,37 @@ def test_both_tracks_a_moving_camera_and_the_object_with_one_lens(both_shot):
     assert {fc.data_path for fc in fcurves(head)} == {"location", "rotation_euler"}
 
 
-def test_both_refuses_a_zoom_and_leaves_the_scene(both_shot):
+def test_both_refuses_a_zoom_with_focal_smoothing_and_leaves_the_scene(both_shot):
     scene, cam, head, frames, truth = both_shot
     cam.tltc.lens_mode = "ZOOM"
+    cam.tltc.focal_smoothing = 1.0
     out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=40)
     assert not out.ok and out.code == "both_lens_mode", out.message
     assert not any(fc.data_path == "location" for fc in fcurves(cam))
     assert head.animation_data is None or not fcurves(head)
+
+
+@pytest.mark.parametrize("lens_mode", ["PER_FRAME", "ZOOM"])
+def test_both_with_a_focal_per_frame_shared_by_the_frames_two_views(both_shot, lens_mode):
+    """BOTH with the focal solved on every frame (core.solve_views' frames: the camera's and the object's
+    view of a frame share its focal), over frames 1-12: every pin on target as Blender projects it, the
+    lens keyed on every frame near the truth."""
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode = lens_mode
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=12) == {"FINISHED"}, cam.tltc.last_message
+    assert "on 12 of frames 1-12" in cam.tltc.last_message
+    lens = [fc for fc in fcurves(cam.data) if fc.data_path == "lens"]
+    assert lens and len(lens[0].keyframe_points) == 12
+    worst, lenses = 0.0, []
+    for f in range(1, 13):
+        scene.frame_set(f)
+        lenses.append(cam.data.lens)
+        dg = bpy.context.evaluated_depsgraph_get()
+        for pin in cam.tltc.pins:
+            ev = pin.object.evaluated_get(dg)
+            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
+            worst = max(worst, math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H))
+    assert worst < 2.5, worst
+    assert np.allclose(lenses, LENS, rtol=0.02), lenses
+    rot, pos = camera_errors(scene, cam, range(1, 13), truth)
+    assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
