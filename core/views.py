@@ -102,6 +102,7 @@ def solve_views(
     inliers=None,
     chains=None,
     frames=None,
+    view_lock=None,
 ) -> ViewsSolution:
     """Solve every view's pose and the lens they share so each view's points project onto its targets.
 
@@ -136,6 +137,8 @@ def solve_views(
         one moment are two views of one frame). When the focal length is solved and not shared, the
         views of one frame share that frame's focal length (it starts at the mean of theirs); not
         with focal_smoothing or a focal prior. Default: every view its own frame.
+    view_lock: per view, names from "position" and "rotation" that view holds (issue 21: a tripod
+        camera's views beside a tracked object's, which move freely), on top of `lock`.
     priors: as core.solve's (core.priors), {"focal": (f0, sigma px), "roll": (radians, sigma)}: one
         residual on the shared focal (on each view's focal when not shared) and one on each view's
         roll, weighed like a pin's pixel residual of 1 px.
@@ -144,7 +147,7 @@ def solve_views(
     """
     setup = _Setup(points, targets, cameras, shared, solve_distortion, solve_principal_point, weights, lock,
                    stiffness, smoothing, focal_smoothing, int(max_iterations), float(tolerance), priors,
-                   chains, frames)  # fmt: skip
+                   chains, frames, view_lock)  # fmt: skip
     if not robust:
         if inliers is not None:
             raise ValueError("inliers are the start of a robust solve: give robust=True with them")
@@ -153,6 +156,25 @@ def solve_views(
     if not float(threshold) > 0.0:
         raise ValueError(f"threshold must be a positive number of pixels, got {threshold!r}")
     return _robust(setup, float(threshold), inliers)
+
+
+def _held(view_lock, F: int, own) -> np.ndarray:
+    """(F, b) bool: the unknowns each view holds (view_lock's names), checked."""
+    held = np.zeros((F, len(own)), bool)
+    if view_lock is None:
+        return held
+    view_lock = list(view_lock)
+    if len(view_lock) != F:
+        raise ValueError(f"view_lock must name what each of the {F} views holds, got {len(view_lock)}")
+    for i, names in enumerate(view_lock):
+        names = (names,) if isinstance(names, str) else tuple(names)
+        bad = [n for n in names if n not in ("position", "rotation")]
+        if bad:
+            raise ValueError(f"view_lock takes 'position' and 'rotation', got {bad}")
+        for name in names:
+            if own.at(name) is not None:
+                held[i, own.span(name)] = True
+    return held
 
 
 def _frame_index(frames, F: int):
@@ -191,7 +213,7 @@ class _Setup:
 
     def __init__(self, points, targets, cameras, shared, solve_distortion, solve_pp, weights, lock, stiffness,
                  smoothing, focal_smoothing, max_iterations, tolerance, priors=None, chains=None,
-                 frames=None):  # fmt: skip
+                 frames=None, view_lock=None):  # fmt: skip
         cameras = list(cameras)
         F = len(cameras)
         if F == 0:
@@ -293,6 +315,9 @@ class _Setup:
         col = dict(focal=st["focal"] / self.f0, principal_point=st["principal_point"] / self.f0,
                    position=st["position"] / self.distance, rotation=np.full(F, st["rotation"]))  # fmt: skip
         self.inv_view = np.stack([1.0 / c for c in self.own.per_unknown(col)], axis=1) if self.b else np.zeros((F, 0))
+        # a view's held unknowns: their columns scaled to zero, their diagonal 1 (_evaluate), so they never move
+        self.held = _held(view_lock, F, self.own)
+        self.inv_view[self.held] = 0.0
         shared_scale = dict(focal=st["focal"] / f_ref, principal_point=st["principal_point"] / f_ref,
                             distortion=st["distortion"])  # fmt: skip
         self.inv_shared = 1.0 / np.array(self.shared.per_unknown(shared_scale), dtype=float)
@@ -336,6 +361,9 @@ class _Setup:
         P = self.P.reshape(F, M, 3)
         depth = np.einsum("fmj,fj->fm", P - x["C"][:, None, :], R[:, 2])
         behind = ((depth <= self.floor) & (weights > 0.0)).sum(axis=1)
+        rotation = self.own.at("rotation")
+        if rotation is not None:
+            behind[self.held[:, rotation]] = 0  # a view holding its rotation is not re-aimed
         turned = 0
         q = x["q"].copy()
         for i in np.flatnonzero(behind):
@@ -424,7 +452,7 @@ class _Setup:
 
     def dof(self, weights) -> int:
         """The pins' equations (2 per pin that counts) minus the unknowns."""
-        return 2 * int(np.count_nonzero(weights > 0.0)) - self.F * self.b - self.k
+        return 2 * int(np.count_nonzero(weights > 0.0)) - self.F * self.b - self.k + int(self.held.sum())
 
 
 # The joint iteration.
@@ -488,6 +516,9 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     if prior is not None:
         for rows in prior[1]:  # a loop over the (at most two) priors, each batched over the views
             rows(D, gv, Hss, gs)
+    if setup.held.any():  # held unknowns: a zero column, made an identity row, its step 0
+        views, cols = np.nonzero(setup.held)
+        D[views, cols, cols] = 1.0
     out.update(D=D, W=W, Hss=Hss, gv=gv, gs=gs, E1=E1, E2=E2)
     return out
 
@@ -648,14 +679,16 @@ def _start_inliers(setup: _Setup, threshold: float) -> np.ndarray:
     inl = np.zeros((setup.F, M), bool)
     dist = setup.distortion(setup.start()["coefficients"])
     lock = [name for name in ("focal", "position", "rotation") if name in setup.locked]
+    own = setup.own
     for i, cam in enumerate(setup.cameras):  # once per view, before the joint iteration
+        held = [n for n in ("position", "rotation") if own.at(n) is not None and setup.held[i, own.at(n)]]
         m = setup.sizes[i]
         Pi, Ti, wi = setup.P[i * M : i * M + m], setup.T[i * M : i * M + m], w0[i, :m]
         if dist is not None and not dist.identity:
             Ti = dist.undistort(Ti, cam.focal, cam.principal_point, setup.aspect)
         pinhole = cam.replace(distortion=None) if cam.distortion is not None else cam
         try:
-            sol = solve(Pi, Ti, pinhole, weights=wi, lock=lock, robust=True, threshold=threshold, restart=False,
+            sol = solve(Pi, Ti, pinhole, weights=wi, lock=lock + held, robust=True, threshold=threshold, restart=False,
                         priors=setup.priors or None)  # fmt: skip
             inl[i, :m] = sol.inliers if sol.inliers is not None else wi > 0.0
         except ValueError:

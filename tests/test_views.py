@@ -614,3 +614,30 @@ def test_frames_share_each_frames_focal_and_nothing_else(rng):
         core.solve_views(points, targets, starts, shared=(), frames=[0] * 7)
     with pytest.raises(ValueError, match="focal_smoothing"):
         core.solve_views(points, targets, starts, shared=(), frames=frames, focal_smoothing=1.0)
+
+
+def test_view_lock_holds_what_each_view_names_and_frees_the_others(rng):
+    """Issue 21: a tripod camera (its position held) seen with a tracked object (its view free), one
+    focal: view_lock holds each view's own; it is the optimum of that problem (lower cost than any
+    nudge of the free unknowns), and the held unknowns are exactly the start's."""
+    points, targets, truth = _views(rng, 6, noise=0.5)
+    starts = [_nudged(c, rng, focal=1.02) for c in truth]
+    starts[:3] = [s.replace(position=t.position) for s, t in zip(starts[:3], truth[:3], strict=True)]
+    held = [("position",)] * 3 + [()] * 3
+    sol = core.solve_views(points, targets, starts, view_lock=held)
+    assert sol.converged
+    for s, c in zip(starts[:3], sol.cameras[:3], strict=True):
+        assert c.position == s.position
+    assert any(c.position != s.position for s, c in zip(starts[3:], sol.cameras[3:], strict=True))
+    for i in (0, 4):  # given the shared focal, each view is its own solve with what it holds
+        alone = core.solve(points[i], targets[i], starts[i].replace(focal=sol.cameras[i].focal), restart=False,
+                           lock=("focal",) + held[i])  # fmt: skip
+        assert np.allclose(alone.camera.rotation_matrix, sol.cameras[i].rotation_matrix, atol=1e-7)
+        assert np.allclose(alone.camera.position, sol.cameras[i].position, atol=1e-6)
+    free = core.solve_views(points, targets, starts)
+    assert free.converged and free.cost <= sol.cost + 1e-9 * sol.cost
+    assert sol.dof == free.dof + 9
+    with pytest.raises(ValueError, match="view_lock"):
+        core.solve_views(points, targets, starts, view_lock=[("focal",)] * 6)
+    with pytest.raises(ValueError, match="view_lock"):
+        core.solve_views(points, targets, starts, view_lock=[()] * 5)

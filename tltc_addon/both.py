@@ -22,16 +22,9 @@ from .refusals import Refusal
 
 
 def setups(context, *, keyframe: bool, rows=None, read_targets: bool = True) -> tuple:
-    """(the camera's part, the object's part): each the set-up of its own pins. Refusal for a camera
-    whose location or rotation is held (one view's lock the joint solve cannot hold alone, yet)."""
+    """(the camera's part, the object's part): each the set-up of its own pins (the camera's held
+    location or rotation its view's alone: the object's view moves freely)."""
     camera = solve_setup.build(context, keyframe=keyframe, rows=rows, read_targets=read_targets, part=modes.CAMERA)
-    solved = camera.solved
-    if not (solved.location and solved.rotation):
-        raise Refusal(
-            "both_camera_held",
-            f"Solve For Both solves the location and rotation of camera '{camera.cam.name}' with the object's: turn "
-            "both on (Solve > Location, Rotation), or set Solve For to Object to hold the camera",
-        )
     obj = solve_setup.build(context, keyframe=keyframe, rows=rows, read_targets=read_targets, part=modes.OBJECT)
     return camera, obj
 
@@ -53,11 +46,21 @@ def _own_start(setup, robust, threshold):
     return setup.start
 
 
+def joint_options(solved, counts) -> dict:
+    """core.solve_views' options for views of the camera (counts[0] of them) then of the object
+    (counts[1]): what the camera holds of its pose held on its views alone (view_lock)."""
+    options = solved.core_options()
+    options.pop("priors", None)  # a roll prior is the camera's alone: not on the object's view
+    held = tuple(n for n in ("position", "rotation") if n in options["lock"])
+    options["lock"] = tuple(n for n in options["lock"] if n not in held)
+    options["view_lock"] = [held] * counts[0] + [()] * counts[1]
+    return options
+
+
 def joint(parts, starts, settings, targets=None, weights=None, robust=None):
     """core.solve_views over the parts (their targets and weights, or those given), one lens shared."""
     solved = parts[0].solved
-    options = solved.core_options()
-    options.pop("priors", None)  # a roll prior is the camera's alone: not on the object's view
+    options = joint_options(solved, (1, 1))
     return core.solve_views(
         [p.points for p in parts], [p.targets for p in parts] if targets is None else targets, list(starts),
         shared=shared_names(solved), weights=[p.weights for p in parts] if weights is None else weights,

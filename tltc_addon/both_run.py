@@ -19,7 +19,7 @@ import numpy as np
 from .. import core
 from . import actions, bridge, channels, numbers, plate, refusals, verify
 from .animation import AnimationOutcome, FrameFailure, plan
-from .both import shared_names
+from .both import joint_options, shared_names
 from .modes import FIXED, LENS_NAMES, OBJECT, ZOOM
 from .refusals import Refusal
 from .shot import ShotRun
@@ -33,13 +33,6 @@ class BothRun:
         """The two parts' runs, checked (Refusal, with the scene as it was)."""
         camera = plan(context, frame_start=frame_start, frame_end=frame_end, mode=mode, lens_mode=lens_mode)
         solved = camera.setup.solved
-        if not (solved.location and solved.rotation):
-            camera.scene.frame_set(*camera.original_frame[:1], subframe=camera.original_frame[1])
-            raise Refusal(
-                "both_camera_held",
-                f"Solve For Both solves the location and rotation of camera '{camera.cam.name}' with the object's: "
-                "turn both on (Solve > Location, Rotation), or set Solve For to Object to hold the camera",
-            )
         why = ""
         if camera.lens_mode == ZOOM and settings_of(camera).focal_smoothing > 0.0:
             why = "a Zoom with Focal Smoothing (set it to 0)"
@@ -185,8 +178,7 @@ class BothRun:
         cam_run, obj_run = self.runs
         settings, solved = cam_run.cam.tltc, cam_run.setup.solved
         views = cam_run.views + obj_run.views
-        options = solved.core_options()
-        options.pop("priors", None)  # a level horizon is the camera's: not on the object's views
+        options = joint_options(solved, (len(cam_run.views), len(obj_run.views)))
         chains = np.repeat([0, 1], len(cam_run.views))
         inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
         if self.mode == FIXED:  # one lens for every view

@@ -435,13 +435,21 @@ def test_both_solves_the_camera_and_the_object_at_one_frame(both_shot):
     assert all(0.0 <= e < 2.5 for e in errors), errors  # every pin measured from the written scene
 
 
-def test_both_refuses_a_held_camera_and_leaves_the_scene(both_shot):
+def test_both_holds_what_the_camera_holds_and_frees_the_object(both_shot):
+    """A tripod: the camera at its true place with its Location off, its rotation solved; the head's
+    view moves freely (core.solve_views' view_lock). The camera's location is kept bit for bit."""
     scene, cam, head, frames, truth = both_shot
+    scene.frame_set(20)
+    cam.location = tuple(truth[20][:3, 3])
     cam.tltc.solve_location = False
-    before = (np.array(cam.matrix_world).tobytes(), np.array(head.matrix_world).tobytes())
-    with pytest.raises(RuntimeError, match="Solve For Both solves the location and rotation"):
-        bpy.ops.tltc.solve()
-    assert (np.array(cam.matrix_world).tobytes(), np.array(head.matrix_world).tobytes()) == before
+    bpy.context.view_layer.update()
+    before = tuple(cam.location)
+    assert bpy.ops.tltc.solve() == {"FINISHED"}, cam.tltc.last_message
+    assert tuple(cam.location) == before
+    rot, pos = camera_errors(scene, cam, [20], truth)
+    assert rot[0] < 0.3, rot
+    rot, pos = relative_errors(scene, cam, head, [20], n=40)
+    assert rot[0] < 0.5 and pos[0] < 0.02, (rot, pos)
 
 
 def test_both_drag_moves_what_the_pin_is_on(both_shot):
