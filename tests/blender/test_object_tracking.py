@@ -374,17 +374,17 @@ def test_the_panel_sigma_is_the_objects_position_as_the_camera_sees_it(head_shot
 @pytest.fixture
 def both_shot(empty_scene):
     """Issue 21, BOTH: a keyed moving camera (lens 42 mm) sees a static 'Set' of 14 vertices and the keyed,
-    turning 'Head' of 16; every pin's target keyed where Blender projects it, plus 0.5 px of noise. The
+    turning 'Head' of 16 over 100 frames; every pin's target keyed where Blender projects it, plus 0.5 px of noise. The
     truth of the camera and the head then cleared, the lens at 35 mm."""
     scene = empty_scene
-    frames = list(range(1, 41))
-    scene.frame_start, scene.frame_end = 1, 40
+    frames = list(range(1, 101))
+    scene.frame_start, scene.frame_end = 1, 100
     rng = np.random.default_rng(2104)
     head = add_mesh("Head", rng.uniform(-0.9, 0.9, (16, 3)))
     room = add_mesh("Set", rng.uniform(-1.0, 1.0, (14, 3)) * (4.0, 1.0, 2.0) + (0.0, 3.0, 0.0))
     cam = add_camera(lens=LENS)
-    for f in (1, 20, 40):
-        aim(cam, (1.0 + 0.04 * f, -6.0 + 0.02 * f, 1.2 + 0.01 * f), target=(0.2, 0.5, 0.0), roll=0.003 * f)
+    for f in (1, 50, 100):
+        aim(cam, (1.0 + 0.016 * f, -6.0 + 0.008 * f, 1.2 + 0.004 * f), target=(0.2, 0.5, 0.0), roll=0.0012 * f)
         cam.keyframe_insert("location", frame=f)
         cam.keyframe_insert("rotation_euler", frame=f)
     key_truth(head, frames)
@@ -428,7 +428,7 @@ def test_both_solves_the_camera_and_the_object_at_one_frame(both_shot):
     assert "Solved camera 'Camera' and 'Head' together" in cam.tltc.last_message
     rot, pos = camera_errors(scene, cam, [20], truth)
     assert rot[0] < 0.3 and pos[0] < 0.01, (rot, pos)
-    rot, pos = relative_errors(scene, cam, head, [20], n=40)
+    rot, pos = relative_errors(scene, cam, head, [20], n=100)
     assert rot[0] < 0.5 and pos[0] < 0.02, (rot, pos)
     assert cam.data.lens == pytest.approx(LENS, rel=0.01)
     errors = [p.error for p in cam.tltc.pins]
@@ -448,7 +448,7 @@ def test_both_holds_what_the_camera_holds_and_frees_the_object(both_shot):
     assert tuple(cam.location) == before
     rot, pos = camera_errors(scene, cam, [20], truth)
     assert rot[0] < 0.3, rot
-    rot, pos = relative_errors(scene, cam, head, [20], n=40)
+    rot, pos = relative_errors(scene, cam, head, [20], n=100)
     assert rot[0] < 0.5 and pos[0] < 0.02, (rot, pos)
 
 
@@ -484,12 +484,12 @@ def test_both_tracks_a_moving_camera_and_the_object_with_one_lens(both_shot):
     frame, the object's pose relative to it the same, the focal within 0.2%."""
     scene, cam, head, frames, truth = both_shot
     cam.tltc.lens_mode = "FIXED"
-    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=40) == {"FINISHED"}, cam.tltc.last_message
-    assert "Solved camera 'Camera' and 'Head' on 40 of frames 1-40" in cam.tltc.last_message
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=100) == {"FINISHED"}, cam.tltc.last_message
+    assert "Solved camera 'Camera' and 'Head' on 100 of frames 1-100" in cam.tltc.last_message
     assert cam.data.lens == pytest.approx(LENS, rel=0.002)
     rot, pos = camera_errors(scene, cam, frames, truth)
     assert rot.max() < 0.25 and pos.max() < 0.005, (rot.max(), pos.max())
-    rot, pos = relative_errors(scene, cam, head, frames, n=40)
+    rot, pos = relative_errors(scene, cam, head, frames, n=100)
     assert rot.max() < 0.25 and pos.max() < 0.005, (rot.max(), pos.max())
     assert {fc.data_path for fc in fcurves(head)} == {"location", "rotation_euler"}
 
@@ -498,7 +498,7 @@ def test_both_refuses_a_zoom_with_focal_smoothing_and_leaves_the_scene(both_shot
     scene, cam, head, frames, truth = both_shot
     cam.tltc.lens_mode = "ZOOM"
     cam.tltc.focal_smoothing = 1.0
-    out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=40)
+    out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=100)
     assert not out.ok and out.code == "both_lens_mode", out.message
     assert not any(fc.data_path == "location" for fc in fcurves(cam))
     assert head.animation_data is None or not fcurves(head)
