@@ -70,8 +70,8 @@ class BothRun:
         return self.mode
 
     def step(self, context) -> bool:
-        for run in self.runs:
-            run.step(context)
+        self.runs[0].step(context)
+        self.runs[1].step(context, evaluated=True)  # the same frame, evaluated once
         return not self.done
 
     def progress_line(self) -> str:

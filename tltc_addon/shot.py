@@ -79,10 +79,12 @@ class ShotRun(AnimationRun):
         self.poses = [None] * n  # rig.Pose at each frame: what its channels are written through
         self.intrs = [None] * n
 
-    def step(self, context) -> bool:
-        """Read the next frame (and solve the start cameras of the frames read); True while frames remain."""
+    def step(self, context, evaluated: bool = False) -> bool:
+        """Read the next frame (and solve the start cameras of the frames read); True while frames remain.
+        evaluated: the scene is at that frame already (Solve For Both's second run, in step)."""
         frame = int(self.frames[self.index])
-        self.scene.frame_set(frame)
+        if not evaluated:
+            self.scene.frame_set(frame)
         try:
             self.poses[self.index] = self.setup.pose_now()
             self.intrs[self.index] = self.setup.intrinsics_now()
