@@ -21,6 +21,7 @@ from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Euler, Matrix, Vector
 
 from scenes import add_camera, add_mesh, fcurves
+from tests import vgg_bundle
 
 W, H = 768, 576  # the Model-House images (SOURCE.md's table)
 VIEWS = 7  # 000-006
@@ -35,8 +36,7 @@ def published():
     matrices (3, 4) in that frame (VGG's pixels), observations
     (view, point, targets in tltc pixels)): VGG's pixel origin is the centre of the top-left pixel
     (SOURCE.md's "Pixel origin"), tltc's its corner, so corners and principal points move by +0.5."""
-    vgg_bundle = pytest.importorskip("tests.vgg_bundle")
-    cams, Ps, points, (view, point, targets) = vgg_bundle.load("Model-House")
+    cams, Ps, points, (view, point, targets) = vgg_bundle.load("Model-House")  # skips where the data is absent
     keep = view < VIEWS
     cams = [dataclasses.replace(c, principal_point=(c.principal_point[0] + 0.5, c.principal_point[1] + 0.5))
             for c in cams[:VIEWS]]  # fmt: skip
@@ -84,7 +84,9 @@ def build_house(scene, table, solve_for):
     cams, points, _Ps, (view, point, targets) = published()
     r = scene.render
     r.resolution_x, r.resolution_y, r.resolution_percentage = W, H, 100
-    assert targets.min() >= 0.0 and targets[:, 0].max() <= W and targets[:, 1].max() <= H  # the image's size
+    # The images' size: every corner inside it, every principal point near its centre (within 5%).
+    assert targets.min() >= 0.0 and targets[:, 0].max() <= W and targets[:, 1].max() <= H
+    assert all(np.hypot(c.principal_point[0] - W / 2, c.principal_point[1] - H / 2) < 0.05 * W for c in cams)
     scene.frame_start, scene.frame_end = 1, VIEWS
     centroid = points.mean(axis=0)
     house = add_mesh("House", points - centroid, location=tuple(centroid))
@@ -248,11 +250,10 @@ def test_the_house_solves_to_the_published_cameras(empty_scene, aspect_handler, 
     assert intrinsics_of(scene, out["cam"]) == out["intrinsics"]
     assert len({i[3:] for i in out["intrinsics"]}) == VIEWS  # each view its own pixel aspect, as set
     # Blender's projection of the solved frames against the corners: no worse than the published P's
-    # own (skew and all) by more than 0.05 px (measured 0.42-0.84 px against P's ...).
+    # own (skew and all) by more than 0.05 px (measured 0.42-0.84 px, at most 0.041 px over P's).
     cams, points, Ps, _obs = published()
     rows_points = [points[[out["cam"].tltc.pins[int(k)].vertex for k in ks]] for ks, _uv in out["rows"]]
     reference = published_rms(rows_points, Ps, out["rows"])
-    print(solve_for, np.degrees(out["rot"]), out["pos"], out["rms"], reference)
     assert np.all(out["rms"] <= reference + 0.05), (out["rms"], reference)
 
 
@@ -265,7 +266,6 @@ def test_the_object_and_camera_solves_agree(empty_scene, aspect_handler):
     aspect_handler.clear()
     b = run(bpy.context.scene, aspect_handler, "CAMERA")
     rot, pos = pose_errors(a["poses"], b["poses"])
-    print("agree", rot, pos)
     assert rot.max() < 1e-6, rot
     assert pos.max() < 1e-6, pos
 
