@@ -185,7 +185,7 @@ def astray(setup, degenerate) -> str:
     what = ASTRAY.get(degenerate.code, "the result is degenerate")
     named = ", ".join(setup.pins.label(int(k)) for k in degenerate.pins)
     tail = f"; the pins that disagree most: {named}, check their targets" if named else "; check the pins' targets"
-    return f"The solve went astray ({what}): the camera is unchanged{tail}, or start the camera nearer the shot"
+    return f"The solve went astray ({what}): {unchanged(setup)}{tail}, or start the camera nearer the shot"
 
 
 def failure(setup, sol) -> Outcome | None:
@@ -195,7 +195,7 @@ def failure(setup, sol) -> Outcome | None:
         return Outcome.error(astray(setup, sol.degenerate), sol.degenerate.code)
     if not sol.converged or sol.behind:
         return Outcome.error(
-            f"The solve did not converge ({sol.message}; rms {numbers.pixels(sol.rms)}): the camera is unchanged. "
+            f"The solve did not converge ({sol.message}; rms {numbers.pixels(sol.rms)}): {unchanged(setup)}. "
             f"Largest errors: {worst_pins(setup, sol.errors, line_errors=_line_errors(setup, sol))}. Check the pins' "
             "targets, or start the camera nearer "
             "the shot (or Solve from Nothing)",
@@ -397,6 +397,11 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
         level, code = "WARNING", code or "targets_not_keyed"
     settings.last_message = message
     return Outcome(True, message, level, code)
+
+
+def unchanged(setup) -> str:
+    """'the camera is unchanged', or for a tracked object's solve "'Head' is unchanged" (issue 21)."""
+    return "the camera is unchanged" if setup.mover == setup.cam else f"'{setup.mover.name}' is unchanged"
 
 
 def solved_name(setup) -> str:

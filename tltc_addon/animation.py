@@ -505,7 +505,7 @@ class AnimationRun:
         keys.restore()
         channels.restore(self.cam, self.saved, self.mover)
         self._restore_frame()
-        text = ("Solve Animation kept no frame: the camera is unchanged" + verify.undone_text(self.cam, undone)
+        text = (f"Solve Animation kept no frame: {actions.unchanged(self.setup)}" + verify.undone_text(self.cam, undone)
                 + self.tally.failure_text())  # fmt: skip
         outcome = AnimationOutcome.error(text, "written_differs")
         outcome.failures, outcome.undone = list(self.tally.failures), list(undone)
@@ -522,7 +522,7 @@ class AnimationRun:
             self._restore_frame()
             what = "was stopped before solving a frame" if stopped else "solved no frame"
             outcome = AnimationOutcome.error(
-                f"Solve Animation {what}: the camera is unchanged" + tally.failure_text(), "no_frame_solved"
+                f"Solve Animation {what}: {actions.unchanged(self.setup)}" + tally.failure_text(), "no_frame_solved"
             )
             outcome.failures, outcome.stopped = list(tally.failures), stopped
             actions.clear_record(cam, outcome.message)

@@ -180,24 +180,24 @@ class ShotRun(AnimationRun):
             where = int(self.frames[self.index - 1]) if self.index else self.frame_start
             text = (
                 f"Stopped at frame {where} while reading frames {self.frame_start}-{self.frame_end}: nothing keyed, "
-                f"the camera is unchanged (a {name} lens is solved over the whole range at once)"
+                f"{actions.unchanged(self.setup)} (a {name} lens is solved over the whole range at once)"
             )
             outcome = AnimationOutcome(False, text, "WARNING", "stopped", stopped=True)
             outcome.failures = list(tally.failures)
             actions.clear_record(cam, text)
             return outcome
+        unchanged = actions.unchanged(self.setup)
         if not self.views:
-            return self._error("Solve Animation solved no frame: the camera is unchanged" + tally.failure_text(),
+            return self._error(f"Solve Animation solved no frame: {unchanged}" + tally.failure_text(),
                                "no_frame_solved")  # fmt: skip
         try:
             sol, inliers = self._solve_joint()
         except ValueError as e:
-            return self._error(f"Cannot solve the frames together: {e}; the camera is unchanged", "cannot_solve")
+            return self._error(f"Cannot solve the frames together: {e}; {unchanged}", "cannot_solve")
         if not sol.converged:
             return self._error(
                 f"The joint solve of frames {self.frame_start}-{self.frame_end} did not converge ({sol.message}; rms "
-                f"{numbers.pixels(sol.rms)}): the camera is unchanged. Check the pins' targets, or set the Lens to "
-                "Per Frame",
+                f"{numbers.pixels(sol.rms)}): {unchanged}. Check the pins' targets, or set the Lens to Per Frame",
                 "not_converged",
             )
         verdict = self._zoom_test(sol, inliers) if self.lens_mode == FIXED else None
@@ -385,7 +385,7 @@ class ShotRun(AnimationRun):
                     values.update(refusals.blender_values(cam, camera, intr, setup.solved))
                 if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):
                     raise FrameFailure(f"The solved camera has channels that are not numbers at frame "
-                                       f"{int(self.frames[i])}: the camera is unchanged")  # fmt: skip
+                                       f"{int(self.frames[i])}: {actions.unchanged(setup)}")  # fmt: skip
                 previous = camera
             self.keys.put(i, values)
             compat = tuple(values[path])

@@ -251,6 +251,31 @@ def tracked_keyed(scene, cam, mesh):
     mesh.keyframe_insert("rotation_euler", frame=1)
 
 
+def tracked_both(scene, cam, mesh):
+    """Issue 21, Solve For Both: the pinned mesh is the tracked object, and a static 'Wall' with pins of its
+    own (targets keyed where the truth sees them) solves the camera; one problem, one lens."""
+    start = cam.matrix_world.copy(), cam.data.lens
+    wall = add_mesh("Wall", [(-3.0, 4.0, -1.0), (3.0, 4.0, -1.0), (3.0, 4.0, 2.0), (-3.0, 4.0, 2.0), (0.0, 5.0, 0.5),
+                             (-2.0, 3.0, 1.5)])  # fmt: skip
+    for i in range(6):
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"Wall:{i}", wall, i
+    for f in range(FRAMES[0], FRAMES[1] + 1):
+        scene.frame_set(f)
+        aim(cam, truth_eye(f))
+        cam.data.lens = 35.0
+        bpy.context.view_layer.update()
+        for pin in cam.tltc.pins[len(PINNED):]:
+            v = world_to_camera_view(scene, cam, pin_world(wall, pin.vertex))
+            pin.target = (v.x, v.y)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    cam.matrix_world, cam.data.lens = start
+    cam.tltc.tracked_object = mesh
+    cam.tltc.solve_for = "BOTH"
+    bpy.context.view_layer.update()
+
+
 def mask(scene, cam, mesh):
     """A Mask modifier on the pinned mesh removes vertices 0 and 1: the evaluated mesh's vertex 2
     is the mesh's vertex 4."""
@@ -339,6 +364,7 @@ ROWS = [
     Row("tracked object, Copy Location keyed", tracked_influence, ("Copy Location",)),
     Row("Noise on the tracked object's keys", tracked_noise, ("Noise",)),
     Row("tracked object keyed, not keying", tracked_keyed, ("not stored until it is keyed",), keyframe=False),
+    Row("camera and tracked object together", tracked_both),
 ]
 
 
@@ -463,6 +489,8 @@ def test_every_cell_is_right_refused_or_a_warning_naming_the_cause(installed, ca
     # Issue 21: a tracked object is solved right on every path that solves one camera's pins; the shared
     # lens solves the cameras of one camera data and refuses it.
     assert all(cells["a tracked object solved", c.name][0] == ("refused" if c.shared else "right")
+               for c in COLUMNS), table(cells)  # fmt: skip
+    assert all(cells["camera and tracked object together", c.name][0] == ("refused" if c.shared else "right")
                for c in COLUMNS), table(cells)  # fmt: skip
 
 

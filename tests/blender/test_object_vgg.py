@@ -291,7 +291,6 @@ def test_a_joint_lens_refuses_a_pixel_aspect_per_frame(empty_scene, aspect_handl
     assert "one pixel aspect" in cam.tltc.last_message
 
 
-@pytest.mark.xfail(strict=True, reason="add-on defect: shot.py's refusals say 'the camera is unchanged' in OBJECT mode")
 def test_a_refused_object_run_says_the_object_is_unchanged(empty_scene, aspect_handler):
     """A refused Solve Animation in OBJECT mode says what it left as it was: the tracked object (as
     verify.refusal_text does, "'House' is unchanged"), not only the camera, which it never moves."""
