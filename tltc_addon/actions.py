@@ -13,7 +13,20 @@ from .. import core
 from ..core import priors as core_priors
 from ..core import uncertainty as core_uncertainty
 from ..core.diagnostics import PRIOR_DISAGREES
-from . import bridge, changes, channels, keyframes, line_pins, numbers, pins, plate, refusals, solve_setup, verify
+from . import (
+    bridge,
+    changes,
+    channels,
+    keyframes,
+    line_pins,
+    modes,
+    numbers,
+    pins,
+    plate,
+    refusals,
+    solve_setup,
+    verify,
+)
 from .refusals import Refusal
 
 # A fit whose rms is above this many pixels is reported as a poor fit, not a success: pins placed
@@ -309,6 +322,10 @@ def solve_camera(context, *, keyframe: bool, initialize: bool = False) -> Outcom
     solve says what failed). initialize: start from the pins alone (core.initialize), not from the
     camera as it is."""
     scene = context.scene
+    cam = scene.camera
+    if cam is not None and cam.type == "CAMERA" and cam.tltc.solve_for == modes.BOTH:
+        return not_done(scene, Outcome.error(  # solves.solve takes Both (tltc_addon.both)
+            "Solve For Both solves the camera and its tracked object together: solve with bpy.ops.tltc.solve", "both"))
     try:
         setup = solve_setup.build(context, keyframe=keyframe)
     except Refusal as e:

@@ -505,8 +505,8 @@ class AnimationRun:
         keys.restore()
         channels.restore(self.cam, self.saved, self.mover)
         self._restore_frame()
-        text = (f"Solve Animation kept no frame: {actions.unchanged(self.setup)}" + verify.undone_text(self.cam, undone)
-                + self.tally.failure_text())  # fmt: skip
+        text = (f"Solve Animation kept no frame: {actions.unchanged(self.setup)}"
+                + verify.undone_text(self.mover, undone) + self.tally.failure_text())  # fmt: skip
         outcome = AnimationOutcome.error(text, "written_differs")
         outcome.failures, outcome.undone = list(self.tally.failures), list(undone)
         actions.clear_record(self.cam, text)
@@ -558,7 +558,7 @@ class AnimationRun:
             if last < self.frame_end:
                 rest = pins.frames_to_text(range(last + 1, self.frame_end + 1))
                 text += f"; frame{'s' * (self.frame_end > last + 1)} {rest} untouched"
-        text += tally.failure_text() + verify.undone_text(cam, undone) + run_notes(self.setup)
+        text += tally.failure_text() + verify.undone_text(self.mover, undone) + run_notes(self.setup)
         poor = actions.poor_fit(settings.last_rms, self.scene, cam)
         if poor:  # keyed, as a single solve writes its best fit, but not called solved
             worst = actions.worst_pins(self.setup, tally.pin_errors(), line_errors=self.line_tally.errors())

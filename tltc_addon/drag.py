@@ -61,6 +61,13 @@ class DragSession:
         self.setup = solve_setup.build(
             context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, rows=rows, part=part
         )
+        self.other = None  # Both: the other part's pins, measured again once the drag is kept
+        if part is not None:
+            try:
+                self.other = solve_setup.build(context, keyframe=False, rows=rows, sync=False,
+                                               part=modes.CAMERA if part == modes.OBJECT else modes.OBJECT)  # fmt: skip
+            except Refusal:
+                pass
         self.end = end
         self.line_index = None
         if end is None:
@@ -232,7 +239,10 @@ class DragSession:
             self.cancel()
             return actions.not_done(self.scene, actions.Outcome.refused(e), [cam])
         errors = measured.errors_for(self.targets)  # the dragged pin's target as it is now
-        setup.pins.collection.foreach_set("error", _errors_with(self.saved_errors, setup.pins.rows, errors))
+        saved = self.saved_errors
+        if self.other is not None:  # Both: the other part's pins, where they are now (they did not take part)
+            saved = _errors_with(saved, self.other.pins.rows, actions.measure_written(self.other))
+        setup.pins.collection.foreach_set("error", _errors_with(saved, setup.pins.rows, errors))
         counted = errors
         if len(self.lines):
             line_errors = measured.line_errors if len(measured.line_errors) else actions.measure_written_lines(

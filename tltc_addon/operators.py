@@ -8,7 +8,6 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 from . import (
     actions,
     animation,
-    both,
     compositing,
     line_actions,
     match_photo,
@@ -16,7 +15,7 @@ from . import (
     motion,
     reports,
     runs,
-    shared_lens,
+    solves,
     undo,
     versions,
 )
@@ -150,12 +149,7 @@ class TLTC_OT_solve(bpy.types.Operator):
             keyframe = self.keyframe
         else:
             keyframe = context.scene.tool_settings.use_keyframe_insert_auto
-        if self.shared:
-            return _report(self, shared_lens.solve_shared(context, keyframe=keyframe))
-        cam = context.scene.camera
-        if cam is not None and cam.type == "CAMERA" and cam.tltc.solve_for == modes.BOTH:  # issue 21
-            return _report(self, both.solve(context, keyframe=keyframe))
-        return _report(self, actions.solve_camera(context, keyframe=keyframe, initialize=self.initialize))
+        return _report(self, solves.solve(context, keyframe=keyframe, initialize=self.initialize, shared=self.shared))
 
 
 @undo.holds_scene

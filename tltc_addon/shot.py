@@ -238,7 +238,7 @@ class ShotRun(AnimationRun):
                 f"with a {name} lens{self._lens_text(sol)}, rms {numbers.pixels(settings.last_rms)}")  # fmt: skip
         if self.requested == AUTO and self.lens_mode == ZOOM:
             text += f"; Auto chose a zoom: {evidence}"
-        text += outliers + tally.failure_text() + verify.undone_text(cam, undone) + run_notes(self.setup)
+        text += outliers + tally.failure_text() + verify.undone_text(self.mover, undone) + run_notes(self.setup)
         said = [w.message for w in sol.warnings if w.code in REPORTED]
         text += "".join(f"; {m}" for m in said)
         poor = actions.poor_fit(settings.last_rms, self.scene, cam)

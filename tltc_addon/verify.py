@@ -587,7 +587,7 @@ def check_run(scene, view_layer, setup, expected: list, keys: Keys, frame_range)
     return [None] * len(expected), sorted(out, key=lambda u: u.frame)  # still missing: nothing kept
 
 
-def undone_text(cam, undone: list) -> str:
+def undone_text(cam, undone: list) -> str:  # cam: the object the run keyed (the camera, or a tracked object)
     """'; 11 frames not kept (their keys are as they were before the run), where camera 'Camera' as
     Blender evaluates it misses the pins: frames 2-12: Pin 'a' by 300 px at worst (its constraints
     ('Copy Location') change it)'."""
@@ -602,5 +602,6 @@ def undone_text(cam, undone: list) -> str:
         frames = pins.frames_to_text([u.frame for u in group])
         parts.append(f"frame{'s' * (len(group) > 1)} {frames}: {worst.what}{' at worst' * (len(group) > 1)} ({why})")
     n = len(undone)
-    return (f"; {n} frame{'s' * (n > 1)} not kept (their keys are as they were before the run), where camera "
-            f"'{cam.name}' as Blender evaluates it misses the pins: " + "; ".join(parts))  # fmt: skip
+    who = f"camera '{cam.name}'" if cam.type == "CAMERA" else f"'{cam.name}'"  # or a tracked object (issue 21)
+    return (f"; {n} frame{'s' * (n > 1)} not kept (their keys are as they were before the run), where {who} as "
+            "Blender evaluates it misses the pins: " + "; ".join(parts))  # fmt: skip

@@ -372,7 +372,7 @@ ROWS = [
 
 
 def solve_camera(row):
-    return addon("actions").solve_camera(bpy.context, keyframe=row.keyframe)
+    return addon("solves").solve(bpy.context, keyframe=row.keyframe)
 
 
 def run(lens_mode):
@@ -384,7 +384,7 @@ def run(lens_mode):
 
 
 def shared(row):
-    return addon("shared_lens").solve_shared(bpy.context, keyframe=row.keyframe)
+    return addon("solves").solve(bpy.context, keyframe=row.keyframe, shared=True)
 
 
 def drag(row):
