@@ -46,8 +46,12 @@ class BothRun:
                 f"Solve For Both does not solve {why} in this version: the frame's camera and object views share "
                 "one focal length, nothing else per frame",
             )
-        obj = plan(context, frame_start=frame_start, frame_end=frame_end, mode=mode, lens_mode=camera.lens_mode,
-                   part=OBJECT)  # fmt: skip
+        try:
+            obj = plan(context, frame_start=frame_start, frame_end=frame_end, mode=mode, lens_mode=camera.lens_mode,
+                       part=OBJECT)  # fmt: skip
+        except Refusal:  # the scene back on the frame it was on before the camera's plan moved it
+            camera.scene.frame_set(camera.original_frame[0], subframe=camera.original_frame[1])
+            raise
         self = cls()
         self.requested, self.mode = camera.requested, camera.lens_mode
         self.runs = (ShotRun.start(camera), ShotRun.start(obj))

@@ -426,12 +426,25 @@ _NAMES = {"location": "location", "rotation_euler": "rotation", "rotation_quater
 
 
 def not_stored_text(cam, paths) -> str:
-    """The report's (and the panel's) sentence for a result written on keyed channels without keying."""
-    names = list(dict.fromkeys(_NAMES.get(p, p) for p in paths))
-    what = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-    who = f"camera '{cam.name}'" if cam.type == "CAMERA" else f"'{cam.name}'"
+    """The report's (and the panel's) sentence for a result written on keyed channels without keying.
+    cam: the object whose channels were written (the camera, or a tracked object: its location and
+    rotation are its own, a focal length or shift is its camera's)."""
+
+    def listed(ps):
+        names = list(dict.fromkeys(_NAMES.get(p, p) for p in ps))
+        return (names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]), len(names)
+
+    if cam.type == "CAMERA":
+        what, n = listed(paths)
+        whose = f"the {what} of camera '{cam.name}'"
+    else:
+        groups = [(ps, who) for ps, who in (([p for p in paths if p not in channels.DATA_PATHS], f"'{cam.name}'"),
+                                            ([p for p in paths if p in channels.DATA_PATHS], "its camera")) if ps]
+        parts = [(listed(ps), who) for ps, who in groups]
+        whose = " and ".join(f"the {what} of {who}" for (what, _), who in parts)
+        n = sum(k for (_, k), _ in parts)
     return (
-        f"not stored until it is keyed: the {what} of {who} {'is' if len(names) == 1 else 'are'} "
+        f"not stored until it is keyed: {whose} {'is' if n == 1 else 'are'} "
         "keyed, and the next frame change puts the keys back (key it, or solve with Keyframe on)"
     )
 

@@ -528,3 +528,25 @@ def test_both_with_a_focal_per_frame_shared_by_the_frames_two_views(both_shot, l
     assert np.allclose(lenses, LENS, rtol=0.02), lenses
     rot, pos = camera_errors(scene, cam, range(1, 13), truth)
     assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
+
+
+def test_both_refused_by_the_objects_part_leaves_the_frame_where_it_was(both_shot):
+    scene, cam, head, frames, truth = both_shot
+    scene.frame_set(5)
+    rig = bpy.data.objects.new("Rig", None)
+    scene.collection.objects.link(rig)
+    rig.location = (0.3, 0.2, 0.1)
+    head.constraints.new("COPY_LOCATION").target = rig
+    bpy.context.view_layer.update()
+    cam.tltc.lens_mode = "FIXED"
+    out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=20)
+    assert not out.ok and out.code == "constrained", out.message
+    assert scene.frame_current == 5
+
+
+def test_the_not_keyed_sentence_names_whose_channels_they_are(head_shot):
+    scene, cam, head, frames = head_shot
+    text = addon("verify").not_stored_text(head, ["location", "rotation_euler", "lens"])
+    assert "the location and rotation of 'Head' and the focal length of its camera are keyed" in text, text
+    text = addon("verify").not_stored_text(cam, ["location", "lens"])
+    assert "the location and focal length of camera 'Camera' are keyed" in text, text
