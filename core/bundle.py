@@ -283,6 +283,7 @@ class _Setup:
         self.inv_shared = np.array(self.shared.per_unknown(dict(focal=f_ref, principal_point=f_ref, distortion=1.0)),
                                    dtype=float)  # fmt: skip
         self.inv_point = dist_point[solved]
+        self.n_frames = 0  # core.views.moved's frames' focal lengths: none here (each view its own or one)
 
     def _check_gauge(self) -> None:
         """Refuse (FREE_GAUGE) when nothing held fixes the frame the free views and points move in:
