@@ -1707,6 +1707,150 @@ def overscan_scenario():
           result == {"FINISHED"} and min(green) >= 5, f"{result}, green pixels {green}")  # fmt: skip
 
 
+# --- Issue 21: object tracking through the lens ----------------------------------------------------
+
+
+def frame_of_window(scene, cam, region, rv3d, xy):
+    """A window point in the camera frame (0..1 over the render), from where Blender draws the frame's
+    corners (cam.data.view_frame, location_3d_to_region_2d); and the frame's size in region pixels."""
+    corners = [view3d_utils.location_3d_to_region_2d(region, rv3d, cam.matrix_world @ c)
+               for c in cam.data.view_frame(scene=scene)]  # fmt: skip
+    x0, x1 = min(c.x for c in corners), max(c.x for c in corners)
+    y0, y1 = min(c.y for c in corners), max(c.y for c in corners)
+    u = (xy[0] - region.x - x0) / (x1 - x0)
+    v = (xy[1] - region.y - y0) / (y1 - y0)
+    return (u, v), (x1 - x0, y1 - y0)
+
+
+def projections(scene, cam, pins):
+    """Blender's own projection (world_to_camera_view) of each pin's vertex, as Blender evaluates it now."""
+    bpy.context.view_layer.update()
+    out = []
+    for pin in pins:
+        v = world_to_camera_view(scene, cam, pin.object.matrix_world @ pin.object.data.vertices[pin.vertex].co)
+        out.append((v.x, v.y, v.z))
+    return out
+
+
+def object_scenario():
+    """Solve For Object (issue 21): the Cube is the tracked object, three pins on it and three on a
+    static box; in the camera view a drag of a Cube pin moves the Cube (its pin ends where it was
+    dropped), the camera bit for bit where it was and the box's pins where they were; Ctrl+Z takes the
+    drag back; Esc during a drag puts the Cube back bit for bit; a drag of a box pin is refused. Focal Length
+    is off (the lens held): see the note where it is set."""
+    yield from fresh()
+    scene = bpy.context.scene
+    cam, cube = scene.camera, bpy.data.objects["Cube"]
+    box = bpy.data.objects.new("Static", cube.data.copy())
+    scene.collection.objects.link(box)
+    box.location, box.scale = (1.4, 2.8, -0.4), (0.6, 0.6, 0.6)
+    bpy.context.view_layer.update()
+    add_pins(cam, cube, (0, 4, 6))  # three pins fix a rigid pose: each stays on its target
+    add_pins(cam, box, (0, 4, 6))
+    on_cube, on_box = list(cam.tltc.pins)[:3], list(cam.tltc.pins)[3:]  # read after the adds (they reallocate)
+    cam.tltc.solve_for = "OBJECT"
+    cam.tltc.tracked_object = cube
+    # The lens held: with three pins a drag's minimum-norm step would move the focal too (the camera's, so
+    # every pin of the static box would move in the image).
+    cam.tltc.solve_focal = False
+    win, area, region = view3d()
+    rv3d = area.spaces.active.region_3d
+    with bpy.context.temp_override(window=win, area=area, region=region):
+        bpy.ops.ed.undo_push(message="Solve For Object set-up")
+    yield 0.3
+    views = projections(scene, cam, on_cube + on_box)
+    check("the Cube's and the box's pins are in the camera frame",
+          all(0.02 < u < 0.98 and 0.02 < v < 0.98 and z > 0 for u, v, z in views), str(views))  # fmt: skip
+
+    def state():
+        s = bpy.context.scene
+        cube, box = s.objects["Cube"], s.objects["Static"]
+        return matrix_bits(cube), matrix_bits(s.camera), s.camera.data.lens, matrix_bits(box)
+
+    before = state()
+    box_before = projections(scene, cam, on_box)
+    start = vertex_window_xy(cube, 0)
+    delta = (-42, -26)
+
+    def mid(k):
+        if k == 6:
+            screenshot("21_object_dragging.png")
+        yield 0.0
+
+    yield from press_drag_release(win, start, delta, hold=mid)
+    dropped = (start[0] + delta[0], start[1] + delta[1])
+    cam, cube, box = scene.camera, scene.objects["Cube"], scene.objects["Static"]
+    after = state()
+    pins = list(cam.tltc.pins)
+    check("a drag of a Cube pin moves the Cube (Solve For Object)", after[0] != before[0],
+          f"Cube at {tuple(round(c, 4) for c in cube.location)}, {cam.tltc.last_message}")  # fmt: skip
+    drop, size = frame_of_window(scene, cam, region, rv3d, dropped)
+    u, v, _z = projections(scene, cam, pins[:1])[0]
+    off = math.hypot((u - drop[0]) * size[0], (v - drop[1]) * size[1])
+    check("the dragged pin projects where it was dropped (world_to_camera_view, within 1 px)", off <= 1.0,
+          f"{off:.3f} region px")  # fmt: skip
+    check("the camera holds bit for bit (matrix and lens)", after[1:3] == before[1:3],
+          f"lens {before[2]} -> {after[2]}")  # fmt: skip
+    check("the static box holds bit for bit", after[3] == before[3])
+    box_now = projections(scene, cam, pins[3:])
+    moved_px = max(math.hypot((a[0] - b[0]) * 1280, (a[1] - b[1]) * 720)
+                   for a, b in zip(box_now, box_before, strict=True))  # fmt: skip
+    check("the box's pins project where they did", moved_px == 0.0, f"{moved_px:.2e} px")
+    errs = frame_errors_px(scene, cam)
+    check("the Cube's other pins stay on their targets (within 0.05 px)", max(errs[1:3]) < 0.05,
+          f"errors {['%.4f' % e for e in errs]}")  # fmt: skip
+    move_mouse(win, dropped[0] + 80, dropped[1] - 60)  # off the pins: the window redraws, the loupe gone
+    yield 0.6
+    shot = screenshot("21_object_after_drag.png")
+    dots = [vertex_window_xy(p.object, p.vertex) for p in pins]
+    green = pixels_near(shot, dots, 8, greenish)
+    check("the overlay draws every pin on its target", min(green) >= 5, f"green pixels {green}")
+    dragged = state()
+
+    # --- Ctrl+Z takes the confirmed drag back, Ctrl+Shift+Z puts it back ------------------------------
+    yield from over_viewport(win)
+    yield from key(win, "Z", ctrl=True)
+    undone = state()
+    check("Ctrl+Z after the drag puts the Cube back bit for bit, the camera too", undone == before,
+          f"Cube at {tuple(round(c, 4) for c in bpy.context.scene.objects['Cube'].location)}")  # fmt: skip
+    yield from key(win, "Z", ctrl=True, shift=True)
+    check("Ctrl+Shift+Z puts the drag back", state() == dragged)
+
+    # --- Esc during a second drag: the Cube back bit for bit -----------------------------------------
+    scene = bpy.context.scene
+    cam, cube = scene.camera, scene.objects["Cube"]
+    before = state()
+    target_before = tuple(cam.tltc.pins[1].target)
+    seen = []
+
+    start = vertex_window_xy(cube, 4)
+    delta = (-35, 22)
+
+    def escape(k):
+        if k == 5:  # the last move: Esc where the mouse is, then the release
+            seen.append(state())
+            x, y = start[0] + delta[0], start[1] + delta[1]
+            win.event_simulate(type="ESC", value="PRESS", x=x, y=y)
+            yield 0.1
+            win.event_simulate(type="ESC", value="RELEASE", x=x, y=y)
+            yield 0.2
+
+    yield from press_drag_release(win, start, delta, steps=5, hold=escape)
+    cam = bpy.context.scene.camera
+    check("the second drag moved the Cube before Esc", bool(seen) and seen[0][0] != before[0])
+    check("Esc puts the Cube back bit for bit (and the camera, the box)", state() == before)
+    check("Esc puts the pin's target back", tuple(cam.tltc.pins[1].target) == target_before)
+
+    # --- a drag of a pin on the static box is refused, with the reason; nothing moves ---------------
+    box = bpy.context.scene.objects["Static"]
+    yield from press_drag_release(win, vertex_window_xy(box, 4), (30, 20), steps=5)
+    said = reports()
+    check("a drag of a pin not on the tracked object moves nothing (bit for bit)", state() == before)
+    check("and says the pin is not on the tracked object", any("is not on 'Cube'" in line for line in said),
+          str(said[-2:]))  # fmt: skip
+    screenshot("21_object_refused.png")
+
+
 GROUPS = {
     "drag": drag_scenario,
     "panel": panel_screenshot,
@@ -1732,6 +1876,7 @@ GROUPS = {
     "long_report": long_report_scenario,
     "survey": survey_scenario,
     "overscan": overscan_scenario,
+    "object": object_scenario,
 }
 
 
