@@ -111,6 +111,10 @@ class DragSession:
         self.solving, self.focal_held = self.setup.solved, focal_loose(self.setup, self.weights, self.lines)
         if self.focal_held:  # the lens stays as it is; Solve Camera still solves it
             self.solving = dataclasses.replace(self.setup.solved, hold_focal=True)
+        if self.setup.left_out or self.other is not None:  # issue 21: the lens is the camera's, and pins left
+            # out of this drag (off the tracked object, or the other part of Both) would move with it
+            self.focal_held = True
+            self.solving = dataclasses.replace(self.solving, hold_focal=True, shift=False)
         if self.index is not None:
             self.weights[self.index] *= DRAGGED_WEIGHT
         if line_w is not None and self.line_index is not None:

@@ -550,3 +550,24 @@ def test_the_not_keyed_sentence_names_whose_channels_they_are(head_shot):
     assert "the location and rotation of 'Head' and the focal length of its camera are keyed" in text, text
     text = addon("verify").not_stored_text(cam, ["location", "lens"])
     assert "the location and focal length of camera 'Camera' are keyed" in text, text
+
+
+def test_an_object_drag_holds_the_lens_so_pins_left_out_stay(dragging):
+    """The lens is the camera's: with Focal Length solved, a drag of an object pin with pins left out
+    (the wall's) holds it, so they stay where they were in the image (found in the real window)."""
+    scene, cam, head, wall = dragging
+    cam.tltc.solve_focal = True
+    for p in cam.tltc.pins[3:16]:  # three pins on the head: fewer equations than unknowns, nothing holds the lens
+        p.enabled = False
+    lens = cam.data.lens
+    wall_px = [project_pin(scene, cam, p) for p in cam.tltc.pins[16:]]
+    pin = cam.tltc.pins[0]
+    session = addon("drag").DragSession(bpy.context, pin)
+    start = np.array(pin.target)
+    for k in range(1, 11):
+        session.move_to(tuple(start + (-0.0033 * k, -0.0036 * k)))
+    bpy.context.view_layer.update()
+    assert cam.data.lens == lens
+    for p, before in zip(cam.tltc.pins[16:], wall_px, strict=True):
+        assert np.hypot(*(project_pin(scene, cam, p) - before)) < 1e-3
+    session.cancel()
