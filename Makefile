@@ -84,6 +84,7 @@ bench: $(VENV)/.bench-installed $(BENCH_VIEWS)/.installed
 	$(PY) -m benchmarks.bench_robust
 	$(PY) -m benchmarks.bench_drag
 	$(PY) -m benchmarks.bench_animation
+	$(PY) -m benchmarks.bench_object
 	$(PY) -m benchmarks.bench_addon
 	$(PY) -m benchmarks.bench_distortion
 	$(PY) -m benchmarks.bench_lens_solve

@@ -10,4 +10,6 @@ repository root as modules, e.g. `.venv/bin/python -m benchmarks.bench_solve`, o
     bench_robust      from nothing and with outliers, against OpenCV
     bench_drag        one viewport drag step in bpy
     bench_animation   solve_animation in bpy against the bare frame loop
+    bench_object      object tracking (Solve For Object): its drag step against a camera's, and
+                      its solve_animation against the frame loop
 """

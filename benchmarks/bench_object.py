@@ -1,0 +1,499 @@
+"""Benchmark: the speed targets of object tracking (issue 21, cam.tltc.solve_for OBJECT), each
+against its reference in the same run.
+
+    .venv/bin/python -m benchmarks.bench_object [--profile]
+
+Drag: two scenes in one file, 20 pins each (blender_scenes.scene_with_pins), one with Solve For
+Camera, one a copy with Solve For Object (the pins' mesh its tracked object, the camera held). Both
+trace bench_drag's mouse path with DragSession.move_to, a whole path per round, the two taking turns
+(which goes first alternating). Both solve the same problem (the object's rigid frame is the world's, so
+its view is the camera), so what differs is what the add-on does around the solve. Target: an object
+pin's drag step no slower than 1.2x a camera pin's (best of rounds, the mean step of a path).
+
+Solve Animation: a camera held at one pose sees a mesh of 20 pinned vertices turn and drift over
+bench_animation's 250 frames, the targets keyed where Blender projects them; Solve For Object,
+per frame lens (the truth zooming) and a Fixed lens (robust, the default). Timed as bench_animation
+does, taking turns: its frame loop (frame_set plus the pins' evaluated world positions) against
+bpy.ops.tltc.solve_animation. Target: at most 1 ms per frame over the frame loop. The same scenes
+with Solve For Camera (the object keyed at its truth, the camera solved) are timed too, for reference.
+BOTH (the camera and the object together) is not a Solve For mode yet: the run says so.
+
+--profile: cProfile of 400 drag steps of each kind and of one Solve Animation run of each lens
+mode in OBJECT and CAMERA, the functions that take the time (to stderr).
+
+The table goes to stdout and benchmarks/results.md (section bench_object). Exit status 0.
+"""
+
+import cProfile
+import gc
+import importlib
+import math
+import os
+import pstats
+import statistics
+import sys
+import tempfile
+import time
+import timeit
+from pathlib import Path
+
+from devtools import blender_extension
+
+USER_FOLDER = blender_extension.isolate_user_folder()
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
+from mathutils import Euler, Matrix, Vector  # noqa: E402
+
+from benchmarks import bench_animation, bench_drag, blender_scenes, sections  # noqa: E402
+
+# Importing bench_animation and bench_drag pointed Blender's user folder elsewhere (each isolates its
+# own): bpy has ours, so the extension installs there.
+os.environ["BLENDER_USER_RESOURCES"] = USER_FOLDER
+
+HERE = Path(__file__).resolve().parent
+PINS = bench_drag.PINS  # 20
+STEPS = bench_drag.STEPS  # mouse moves in one path
+DRAG_ROUNDS = 6
+DRAG_RATIO = 1.2
+FRAMES = bench_animation.FRAMES  # 250
+ROUNDS = bench_animation.ROUNDS
+TARGET_MS = bench_animation.TARGET_MS  # 1 ms per frame
+ADDON = "bl_ext.user_default.tltc.tltc_addon"
+
+
+def addon(name):
+    return importlib.import_module(f"{ADDON}.{name}")
+
+
+# ---------------------------------------------------------------- drag
+
+
+def drag_scenes():
+    """(camera scene's camera, object scene's camera): scene_with_pins, then a second scene holding a
+    copy of its mesh and camera, the copy's pins on the copied mesh, which it tracks (Solve For Object)."""
+    scene, cam = blender_scenes.scene_with_pins(PINS)
+    obj = cam.tltc.pins[0].object
+    other = bpy.data.scenes.new("Object tracking")
+    other.render.resolution_x, other.render.resolution_y = scene.render.resolution_x, scene.render.resolution_y
+    obj2 = obj.copy()
+    obj2.data = obj.data.copy()
+    other.collection.objects.link(obj2)
+    cam2 = cam.copy()
+    cam2.data = cam.data.copy()
+    other.collection.objects.link(cam2)
+    other.camera = cam2
+    for pin in cam2.tltc.pins:
+        pin.object = obj2
+    cam2.tltc.tracked_object = obj2
+    cam2.tltc.solve_for = "OBJECT"
+    return cam, cam2
+
+
+def session_in(drag, cam):
+    """A DragSession on the camera's first pin, in the camera's own scene."""
+    scene = cam.users_scene[0]
+    with bpy.context.temp_override(scene=scene, view_layer=scene.view_layers[0]):
+        return drag.DragSession(bpy.context, cam.tltc.pins[0])
+
+
+def mouse_path(start):
+    """bench_drag's path: a small circle traced in 1-3 pixel steps from `start` and back to it."""
+    return [
+        (start[0] + 0.04 * math.sin(2 * math.pi * k / STEPS), start[1] + 0.03 * (1 - math.cos(2 * math.pi * k / STEPS)))
+        for k in range(1, STEPS + 1)
+    ]
+
+
+def tracer(session, steps):
+    """The whole mouse path, each step's ms appended to `steps`; returns the last step's solution."""
+    path = mouse_path(tuple(session.pin.target))
+
+    def run():
+        sol = None
+        for target in path:
+            t0 = time.perf_counter()
+            sol = session.move_to(target)
+            steps.append((time.perf_counter() - t0) * 1e3)
+        return sol
+
+    return run
+
+
+def bench_drag_steps():
+    """{name: figures} for the camera and the object drag: DRAG_ROUNDS rounds, each a whole path of
+    each taking turns (which goes first alternates), the garbage collector off while timing."""
+    drag = addon("drag")
+    cam, cam2 = drag_scenes()
+    sessions = {"camera": session_in(drag, cam), "object": session_in(drag, cam2)}
+    assert sessions["object"].setup.mover == cam2.tltc.tracked_object, "the object session does not move the object"
+    assert sessions["camera"].setup.mover == cam
+    held = np.array(cam2.matrix_world)
+    steps = {name: [] for name in sessions}
+    runs = {name: tracer(s, steps[name]) for name, s in sessions.items()}
+    for run in runs.values():  # once, untimed: first calls
+        run()
+    for xs in steps.values():
+        xs.clear()
+    rounds = {name: [] for name in sessions}
+    cpu = {name: [] for name in sessions}
+    last = {}
+    gc.disable()
+    try:
+        for r in range(DRAG_ROUNDS):
+            for name in list(runs)[:: 1 if r % 2 == 0 else -1]:
+                t0, c0 = time.perf_counter(), time.process_time()
+                last[name] = runs[name]()
+                rounds[name].append(time.perf_counter() - t0)
+                cpu[name].append(time.process_time() - c0)
+    finally:
+        gc.enable()
+    assert np.array_equal(np.array(cam2.matrix_world), held), "the object drag moved the camera"
+    rows = {}
+    for name, s in sessions.items():
+        rows[name] = dict(best=min(rounds[name]) / STEPS * 1e3, cpu=min(cpu[name]) / STEPS * 1e3,
+                          median=statistics.median(steps[name]),
+                          p95=float(np.percentile(steps[name], 95)), iterations=last[name].iterations, rms=s.rms,
+                          mover=s.setup.mover.name)  # fmt: skip
+    return rows
+
+
+def drag_table(rows, rounds):
+    ratio = rows["object"]["best"] / rows["camera"]["best"]
+    median_ratio = rows["object"]["median"] / rows["camera"]["median"]
+    cpu_ratio = rows["object"]["cpu"] / rows["camera"]["cpu"]
+    met = ratio <= DRAG_RATIO
+    lines = [
+        f"## Drag step, {PINS} pins, {STEPS} mouse moves a round (best of {rounds} rounds, taking turns)",
+        "",
+        "| Solve For | moves | best round ms/step | best round CPU ms/step | median step ms | p95 step ms | "
+        "last step |",
+        "|---|---|---:|---:|---:|---:|---|",
+    ]
+    for name, label in (("camera", "Camera"), ("object", "Object")):
+        r = rows[name]
+        lines.append(f"| {label} | '{r['mover']}' | {r['best']:.3f} | {r['cpu']:.3f} | {r['median']:.3f} | "
+                     f"{r['p95']:.3f} | "
+                     f"{r['iterations']} iterations, rms {r['rms']:.1e} px |")  # fmt: skip
+    lines += ["", f"Object / Camera: best of rounds {ratio:.2f}, median step {median_ratio:.2f}, CPU {cpu_ratio:.2f} "
+                  f"(target <= {DRAG_RATIO}x on best of rounds): {'PASS' if met else 'FAIL'}"]  # fmt: skip
+    return "\n".join(lines), met, ratio
+
+
+# ---------------------------------------------------------------- Solve Animation
+
+CAMERA_POSE = (Vector((0.0, -12.0, 2.0)), Euler((1.4, 0.0, 0.05), "XYZ"))
+
+
+def lens_at(frame, zoom):
+    return 30.0 + 15.0 * (frame - 1) / (FRAMES - 1) if zoom else 35.0
+
+
+def object_truth(frame) -> Matrix:
+    """The tracked object's true world matrix at a frame: turning and drifting in front of the camera."""
+    s = (frame - 1) / (FRAMES - 1)
+    loc = Vector((1.2 * math.sin(2.0 * s), 0.8 * s, 0.4 * math.cos(3.0 * s)))
+    rot = Euler((0.4 * math.sin(2.5 * s), 0.3 * math.sin(1.5 * s), 1.2 * s - 0.5), "XYZ")
+    return Matrix.LocRotScale(loc, rot, Vector((1.0, 1.0, 1.0)))
+
+
+def object_scene(solve_for, zoom):
+    """(scene, camera, object): bench_animation's frame range and render, a camera held at CAMERA_POSE
+    (its lens keyed to the truth's when the truth zooms) seeing a mesh of PINS pinned vertices move as
+    object_truth says; each pin's target keyed on every frame where Blender projects its vertex. For
+    Solve For Object the object's keys are then cleared and it is left at its pose of frame 1 (the
+    solve keys it); for Solve For Camera it keeps its keys (the camera is solved, and stays)."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    scene.frame_start, scene.frame_end = 1, FRAMES
+    rng = np.random.default_rng(21)
+    mesh = bpy.data.meshes.new("Prop")
+    mesh.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (PINS, 3)) * (1.5, 1.5, 1.0)], [], [])
+    obj = bpy.data.objects.new("Prop", mesh)
+    obj.rotation_mode = "XYZ"
+    scene.collection.objects.link(obj)
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.location, cam.rotation_euler = CAMERA_POSE
+    for i in range(PINS):
+        pin = cam.tltc.pins.add()
+        pin.name, pin.object, pin.vertex = f"Prop:{i}", obj, i
+    for f in range(1, FRAMES + 1):
+        obj.matrix_world = object_truth(f)
+        obj.keyframe_insert("location", frame=f)
+        obj.keyframe_insert("rotation_euler", frame=f)
+    for f in range(1, FRAMES + 1):
+        scene.frame_set(f)
+        cam.data.lens = lens_at(f, zoom)
+        bpy.context.view_layer.update()
+        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        for pin in cam.tltc.pins:
+            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
+            pin.target = (v.x, v.y)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    cam.data.lens = lens_at(1, zoom)
+    if solve_for == "OBJECT":
+        obj.animation_data_clear()
+        obj.matrix_world = object_truth(1)
+        cam.tltc.tracked_object = obj
+    cam.tltc.solve_for = solve_for
+    bpy.context.view_layer.update()
+    return scene, cam, obj
+
+
+def worst_errors(scene, cam, obj):
+    """(position, degrees): the worst error of the object's pose relative to the camera, as Blender
+    evaluates both after frame_set, against the truth (the camera's truth is CAMERA_POSE)."""
+    C_true = Matrix.LocRotScale(CAMERA_POSE[0], CAMERA_POSE[1], Vector((1.0, 1.0, 1.0)))
+    pos = rot = 0.0
+    for f in range(1, FRAMES + 1, 7):
+        scene.frame_set(f)
+        got = np.linalg.inv(np.array(cam.matrix_world, dtype=float)) @ np.array(obj.matrix_world, dtype=float)
+        want = np.linalg.inv(np.array(C_true, dtype=float)) @ np.array(object_truth(f), dtype=float)
+        pos = max(pos, float(np.linalg.norm(got[:3, 3] - want[:3, 3])))
+        R = got[:3, :3].T @ want[:3, :3]
+        axis = (R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1])  # 2 sin(angle) along the axis
+        rot = max(rot, math.degrees(math.atan2(0.5 * float(np.linalg.norm(axis)), 0.5 * (np.trace(R) - 1.0))))
+    return pos, rot
+
+
+def bench_animation_run(label, solve_for, lens_mode, zoom):
+    """bench_animation.bench's timing for one scene: frame loop and solve taking turns, best of ROUNDS."""
+    reader, runs = addon("pins"), addon("runs")
+    scene, cam, obj = object_scene(solve_for, zoom)
+    cam.tltc.lens_mode = lens_mode
+    pinset = reader.PinSet(cam.tltc.pins, range(len(cam.tltc.pins)))
+    held = np.array(cam.matrix_world)
+    bench_animation.solve_run()  # once: the mover keyed over the range, so every timed run sees the same scene
+    loops, solves, cpu_loops, cpu_solves = [], [], [], []
+    for _ in range(ROUNDS):
+        c0 = time.process_time()
+        loops.append(bench_animation.frame_loop(scene, pinset, reader))
+        cpu_loops.append(time.process_time() - c0)
+        scene.frame_set(1)
+        c0 = time.process_time()
+        solves.append(bench_animation.solve_run())
+        cpu_solves.append(time.process_time() - c0)
+    prepare_s, steps_s, finish_s, iterations, outcome = bench_animation.phases(scene, runs)
+    if solve_for == "OBJECT":
+        scene.frame_set(FRAMES // 2)
+        assert np.array_equal(np.array(cam.matrix_world), held), "Solve For Object moved the camera"
+    pos, rot = worst_errors(scene, cam, obj)
+    loop_s, solve_s = min(loops), min(solves)
+    return dict(label=label, solve_for=solve_for, loop=loop_s / FRAMES * 1e3, solve=solve_s / FRAMES * 1e3,
+                added=(solve_s - loop_s) / FRAMES * 1e3, cpu_added=(min(cpu_solves) - min(cpu_loops)) / FRAMES * 1e3,
+                phases=(prepare_s, steps_s, finish_s), iterations=iterations,
+                pos=pos, rot=rot, message=outcome.message)  # fmt: skip
+
+
+# (label, Solve For, lens mode, the truth zooms)
+ANIMATION_RUNS = (
+    ("Object, per frame lens", "OBJECT", "PER_FRAME", True),
+    ("Object, Fixed lens", "OBJECT", "FIXED", False),
+    ("Camera, per frame lens (reference)", "CAMERA", "PER_FRAME", True),
+    ("Camera, Fixed lens (reference)", "CAMERA", "FIXED", False),
+)
+
+
+def both_mode_note():
+    """What the run says of Solve For BOTH, from the items the camera's setting has."""
+    settings = bpy.types.Object.bl_rna.properties["tltc"].fixed_type.properties["solve_for"]
+    items = [item.identifier for item in settings.enum_items]
+    if "BOTH" in items:
+        return "BOTH: a Solve For mode now, not measured here yet (add it to ANIMATION_RUNS)."
+    return f"BOTH: not measured. It is not a Solve For mode yet (Solve For has {', '.join(items)}): no figure."
+
+
+def animation_table(rows):
+    lines = [
+        f"## Solve Animation, {PINS} pins, {FRAMES} frames, the camera held (best of {ROUNDS}, taking turns "
+        "with the frame loop)",
+        "",
+        "| run | frame loop ms/frame | solve ms/frame | added ms/frame | added CPU ms/frame | "
+        "prepare / frames / keys ms | "
+        "Newton iterations a frame | worst error (position, degrees) | target |",
+        "|---|---:|---:|---:|---:|---|---:|---|---|",
+    ]
+    failed = []
+    for r in rows:
+        p, s, k = (x * 1e3 for x in r["phases"])
+        iterations = f"{r['iterations']:.2f}"
+        if r["solve_for"] == "OBJECT":
+            met = r["added"] <= TARGET_MS
+            verdict = f"<= {TARGET_MS:g} ms: {'PASS' if met else 'FAIL'}"
+            if not met:
+                failed.append(f"{r['label']} adds {r['added']:.3f} ms a frame")
+        else:
+            verdict = "reference"
+        lines.append(f"| {r['label']} | {r['loop']:.3f} | {r['solve']:.3f} | {r['added']:+.3f} | "
+                     f"{r['cpu_added']:+.3f} | {p:.0f} / {s:.0f} / "
+                     f"{k:.0f} | {iterations} | {r['pos']:.1e}, {r['rot']:.1e} | {verdict} |")  # fmt: skip
+    lines += ["", both_mode_note()]
+    return "\n".join(lines), failed
+
+
+# ---------------------------------------------------------------- profile
+
+
+def profiled(call):
+    """{(file, line, function): (own s, cumulative s)} of one call under cProfile, in this process's CPU
+    time (the machine is shared)."""
+    prof = cProfile.Profile(time.process_time)
+    prof.enable()
+    call()
+    prof.disable()
+    return {key: (v[2], v[3]) for key, v in pstats.Stats(prof).stats.items()}
+
+
+def _module(path):
+    """The add-on's and core's modules by their folder, numpy's Python files as 'numpy', C as one."""
+    parts = Path(path).parts
+    if path == "~":
+        return "builtins and C methods (bpy, numpy)"
+    if "numpy" in parts:
+        return "numpy (Python)"
+    if len(parts) > 1 and parts[-2] in ("core", "tltc_addon"):
+        return "/".join(parts[-2:])
+    return Path(path).name
+
+
+def _where(key):
+    """'module.py:function' of a pstats key."""
+    path, _, func = key
+    if path == "~":
+        return func
+    parts = Path(path).parts
+    return f"{'numpy/' if 'numpy' in parts else ''}{_module(path).replace('numpy (Python)', Path(path).name)}:{func}"
+
+
+def by_module(stats):
+    """{module: own s} summed over its functions."""
+    out = {}
+    for key, (own, _) in stats.items():
+        name = _module(key[0])
+        out[name] = out.get(name, 0.0) + own
+    return out
+
+
+def compare(title, stats, per, out, top=14):
+    """Own time per `per` of each module and the functions that differ most, object against camera."""
+    names = list(stats)
+    print(f"\n==== {title}: own CPU ms per {per} by module (cProfile; its overhead inflates small calls)", file=out)
+    mods = {name: by_module(st) for name, st in stats.items()}
+    total = {name: sum(m.values()) for name, m in mods.items()}
+    keys = sorted(set().union(*mods.values()), key=lambda k: -max(m.get(k, 0.0) for m in mods.values()))
+    print("| module | " + " | ".join(names) + " |", file=out)
+    for k in keys[:top]:
+        print(f"| {k} | " + " | ".join(f"{mods[n].get(k, 0.0) / DIVISOR[per] * 1e3:.3f}" for n in names) + " |",
+              file=out)
+    print("| all | " + " | ".join(f"{total[n] / DIVISOR[per] * 1e3:.3f}" for n in names) + " |", file=out)
+    a, b = names[0], names[1]
+    diff = {}
+    for key in set(stats[a]) | set(stats[b]):
+        diff[key] = stats[a].get(key, (0.0, 0.0))[0] - stats[b].get(key, (0.0, 0.0))[0]
+    print(f"functions by own time, {a} minus {b}, ms per {per}:", file=out)
+    for key in sorted(diff, key=lambda k: -abs(diff[k]))[:top]:
+        print(f"  {diff[key] / DIVISOR[per] * 1e3:+.4f}  {_where(key)}", file=out)
+
+
+DIVISOR = {"step": STEPS, "frame": FRAMES}
+
+
+def frame_parts(out):
+    """The calls a Solve Animation frame makes that differ between OBJECT and CAMERA, each timed alone
+    at one frame (best of 5 x 1000 calls, microseconds: steadier than a profile on a shared machine)."""
+    setup_of, refusals, verify, pins = (addon(n) for n in ("solve_setup", "refusals", "verify", "pins"))
+    rows = {}
+    for solve_for in ("OBJECT", "CAMERA"):
+        scene, cam, _ = object_scene(solve_for, True)
+        scene.frame_set(FRAMES // 3)
+        setup = setup_of.build(bpy.context, keyframe=False)
+        pose, intr = setup.pose_now(), setup.intrinsics_now()
+        dg = bpy.context.evaluated_depsgraph_get()
+        world = pins.world_positions(dg, setup.pins, cam)
+        start = setup.start_now(intr, pose)
+        sol = setup.solve(points=setup.frame_points(world, pose), targets=setup.targets, start=start,
+                          weights=setup.weights, restart=False)  # fmt: skip
+        compat = tuple(getattr(setup.mover, setup.rig.rotation_path()))
+        calls = {
+            "refusals.check_world_matrix(mover) (the camera's: both)": lambda: refusals.check_world_matrix(setup.mover),
+            "setup.pose_now (rig.pose)": setup.pose_now,
+            "setup.frame_points (rig.to_frame)": lambda: setup.frame_points(world, pose),
+            "setup.start_now (rig.start)": lambda: setup.start_now(intr, pose),
+            "setup.channel_values (rig.values)": lambda: setup.channel_values(sol.camera, compat, intr, pose),
+            "verify.evaluated_pose (twice a frame in the check)": lambda: verify.evaluated_pose(dg, setup),
+            "pins.world_positions (both; the frame loop's)": lambda: pins.world_positions(dg, setup.pins, cam),
+        }
+        rows[solve_for] = {k: min(timeit.repeat(f, number=1000, repeat=5)) for k, f in calls.items()}  # ms a call
+    print("\n==== a frame's calls that differ, microseconds a call (best of 5 x 1000)", file=out)
+    print("| call | OBJECT | CAMERA | OBJECT - CAMERA |", file=out)
+    extra = 0.0
+    for k in rows["OBJECT"]:
+        a, b = rows["OBJECT"][k] * 1e3, rows["CAMERA"][k] * 1e3
+        print(f"| {k} | {a:.1f} | {b:.1f} | {a - b:+.1f} |", file=out)
+        if k.startswith("refusals"):
+            extra += a  # made for the camera in both modes, and once more for the object
+        else:
+            extra += (a - b) * (2 if "twice" in k else 1)
+    print(f"OBJECT's own calls: about {extra:.0f} microseconds a frame more than CAMERA's", file=out)
+
+
+def profile(out=sys.stderr):
+    """Where the time goes: the drag steps of each kind, and for each lens mode a Solve Animation run
+    of OBJECT and of CAMERA next to the frame loop alone, by module and by the functions that differ;
+    then frame_parts."""
+    drag = addon("drag")
+    cam, cam2 = drag_scenes()
+    stats = {}
+    for name, c in (("object", cam2), ("camera", cam)):
+        run = tracer(session_in(drag, c), [])
+        run()
+        stats[name] = profiled(run)
+    compare(f"drag, {STEPS} steps", stats, "step", out)
+    reader = addon("pins")
+    for lens_mode, zoom in (("PER_FRAME", True), ("FIXED", False)):
+        stats = {}
+        for solve_for in ("OBJECT", "CAMERA"):
+            scene, cam, _ = object_scene(solve_for, zoom)
+            cam.tltc.lens_mode = lens_mode
+            bench_animation.solve_run()
+            scene.frame_set(1)
+            stats[solve_for.lower()] = profiled(bench_animation.solve_run)
+        pinset = reader.PinSet(cam.tltc.pins, range(len(cam.tltc.pins)))
+        stats["frame loop"] = profiled(lambda: bench_animation.frame_loop(scene, pinset, reader))  # noqa: B023
+        compare(f"solve_animation, {lens_mode}", stats, "frame", out)
+    frame_parts(out)
+
+
+def main(argv):
+    t0, load = time.perf_counter(), os.getloadavg()
+    blender_extension.install(blender_extension.build(Path(tempfile.mkdtemp())))
+    if "--profile" in argv:
+        profile()
+        return 0
+    drag_rows = bench_drag_steps()
+    drag_text, drag_met, ratio = drag_table(drag_rows, DRAG_ROUNDS)
+    anim_rows = [bench_animation_run(*run) for run in ANIMATION_RUNS]
+    anim_text, failed = animation_table(anim_rows)
+    if not drag_met:
+        failed.insert(0, f"an object pin's drag step {ratio:.2f}x a camera pin's, target {DRAG_RATIO}x")
+    head = ["# Object tracking (issue 21): drag step and Solve Animation, Solve For Object", "",
+            f"Python {sys.version.split()[0]}, numpy {np.__version__}, bpy {bpy.app.version_string}; load average "
+            f"(1, 5, 15 min) {tuple(round(x, 2) for x in load)} at the start, "
+            f"{tuple(round(x, 2) for x in os.getloadavg())} at the end, on {os.cpu_count()} cores", ""]  # fmt: skip
+    verdict = "PASS  every target" if not failed else "FAIL  " + "; ".join(failed)
+    text = "\n".join(head) + "\n" + drag_text + "\n\n" + anim_text + "\n\n" + verdict
+    text += f"\n\nTotal benchmark runtime: {time.perf_counter() - t0:.1f} s."
+    print(text)
+    sections.write_section(HERE / "results.md", "bench_object", text)
+    for r in anim_rows:
+        print(f"{r['label']}: {r['message']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
