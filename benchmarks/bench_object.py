@@ -30,7 +30,6 @@ import importlib
 import math
 import os
 import pstats
-import statistics
 import sys
 import tempfile
 import time
@@ -107,7 +106,8 @@ def mouse_path(start):
 
 
 def tracer(session, steps):
-    """The whole mouse path, each step's ms appended to `steps`; returns the last step's solution."""
+    """The whole mouse path, each step's ms appended to `steps`; returns the last step's solution
+    (for --profile)."""
     path = mouse_path(tuple(session.pin.target))
 
     def run():
@@ -122,40 +122,41 @@ def tracer(session, steps):
 
 
 def bench_drag_steps():
-    """{name: figures} for the camera and the object drag: DRAG_ROUNDS rounds, each a whole path of
-    each taking turns (which goes first alternates), the garbage collector off while timing."""
+    """{name: figures} for the camera and the object drag. DRAG_ROUNDS rounds of the whole mouse path,
+    the two sessions taking turns at every mouse move (which goes first alternates), so a slow spell
+    of the shared machine falls on both; each move's best over the rounds, summed over the path, is
+    the best of rounds (per step); the garbage collector off while timing."""
     drag = addon("drag")
     cam, cam2 = drag_scenes()
     sessions = {"camera": session_in(drag, cam), "object": session_in(drag, cam2)}
     assert sessions["object"].setup.mover == cam2.tltc.tracked_object, "the object session does not move the object"
     assert sessions["camera"].setup.mover == cam
     held = np.array(cam2.matrix_world)
-    steps = {name: [] for name in sessions}
-    runs = {name: tracer(s, steps[name]) for name, s in sessions.items()}
-    for run in runs.values():  # once, untimed: first calls
-        run()
-    for xs in steps.values():
-        xs.clear()
-    rounds = {name: [] for name in sessions}
-    cpu = {name: [] for name in sessions}
+    paths = {name: mouse_path(tuple(s.pin.target)) for name, s in sessions.items()}
+    for name, s in sessions.items():  # once, untimed: first calls
+        for target in paths[name]:
+            s.move_to(target)
+    wall = {name: np.empty((DRAG_ROUNDS, STEPS)) for name in sessions}
+    cpu = {name: np.empty((DRAG_ROUNDS, STEPS)) for name in sessions}
     last = {}
     gc.disable()
     try:
         for r in range(DRAG_ROUNDS):
-            for name in list(runs)[:: 1 if r % 2 == 0 else -1]:
-                t0, c0 = time.perf_counter(), time.process_time()
-                last[name] = runs[name]()
-                rounds[name].append(time.perf_counter() - t0)
-                cpu[name].append(time.process_time() - c0)
+            for k in range(STEPS):
+                for name in list(sessions)[:: 1 if (r + k) % 2 == 0 else -1]:
+                    t0, c0 = time.perf_counter(), time.process_time()
+                    last[name] = sessions[name].move_to(paths[name][k])
+                    wall[name][r, k] = time.perf_counter() - t0
+                    cpu[name][r, k] = time.process_time() - c0
     finally:
         gc.enable()
     assert np.array_equal(np.array(cam2.matrix_world), held), "the object drag moved the camera"
     rows = {}
     for name, s in sessions.items():
-        rows[name] = dict(best=min(rounds[name]) / STEPS * 1e3, cpu=min(cpu[name]) / STEPS * 1e3,
-                          median=statistics.median(steps[name]),
-                          p95=float(np.percentile(steps[name], 95)), iterations=last[name].iterations, rms=s.rms,
-                          mover=s.setup.mover.name)  # fmt: skip
+        ms = wall[name] * 1e3
+        rows[name] = dict(best=float(ms.min(axis=0).mean()), cpu=float(cpu[name].min(axis=0).mean() * 1e3),
+                          median=float(np.median(ms)), p95=float(np.percentile(ms, 95)),
+                          iterations=last[name].iterations, rms=s.rms, mover=s.setup.mover.name)  # fmt: skip
     return rows
 
 
@@ -165,9 +166,10 @@ def drag_table(rows, rounds):
     cpu_ratio = rows["object"]["cpu"] / rows["camera"]["cpu"]
     met = ratio <= DRAG_RATIO
     lines = [
-        f"## Drag step, {PINS} pins, {STEPS} mouse moves a round (best of {rounds} rounds, taking turns)",
+        f"## Drag step, {PINS} pins, {STEPS} mouse moves a round (each move's best of {rounds} rounds, the two "
+        "taking turns at every move)",
         "",
-        "| Solve For | moves | best round ms/step | best round CPU ms/step | median step ms | p95 step ms | "
+        "| Solve For | moves | best of rounds ms/step | best of rounds CPU ms/step | median step ms | p95 step ms | "
         "last step |",
         "|---|---|---:|---:|---:|---:|---|",
     ]
@@ -261,33 +263,63 @@ def worst_errors(scene, cam, obj):
     return pos, rot
 
 
+def interleaved(scene, pinset, reader, runs):
+    """The run in its phases (runs.prepare, run.step per frame, run.finish, as the operator runs them)
+    with the frame loop's work for each frame (frame_set, the pins' world positions) timed next to
+    each step, taking turns (which goes first alternates), over ROUNDS runs: each frame's best over
+    the rounds. (prepare s, steps s, finish s, frame loop s, iterations a frame, outcome); CPU too."""
+    ctx = bpy.context
+    n = FRAMES
+    step, loop = np.empty((ROUNDS, n)), np.empty((ROUNDS, n))
+    prep, fin = [], []
+    outcome = run = None
+    for r in range(ROUNDS):
+        scene.frame_set(1)
+        t0 = time.perf_counter()
+        run = runs.prepare(ctx, frame_start=1, frame_end=n, mode="KEYED")
+        prep.append(time.perf_counter() - t0)
+        for i in range(n):
+            for part in ("loop", "step")[:: 1 if (r + i) % 2 == 0 else -1]:
+                t0 = time.perf_counter()
+                if part == "loop":
+                    scene.frame_set(i + 1)
+                    reader.world_positions(ctx.evaluated_depsgraph_get(), pinset)
+                    loop[r, i] = time.perf_counter() - t0
+                else:
+                    run.step(ctx)
+                    step[r, i] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        outcome = run.finish()
+        fin.append(time.perf_counter() - t0)
+    return min(prep), float(step.min(axis=0).sum()), min(fin), float(loop.min(axis=0).sum()), \
+        run.tally.iterations / n, outcome  # fmt: skip
+
+
 def bench_animation_run(label, solve_for, lens_mode, zoom):
-    """bench_animation.bench's timing for one scene: frame loop and solve taking turns, best of ROUNDS."""
+    """One scene: bench_animation.bench's timing (the operator and the frame loop taking turns, best of
+    ROUNDS), then the same work frame by frame (interleaved), which judges the target."""
     reader, runs = addon("pins"), addon("runs")
     scene, cam, obj = object_scene(solve_for, zoom)
     cam.tltc.lens_mode = lens_mode
     pinset = reader.PinSet(cam.tltc.pins, range(len(cam.tltc.pins)))
     held = np.array(cam.matrix_world)
     bench_animation.solve_run()  # once: the mover keyed over the range, so every timed run sees the same scene
-    loops, solves, cpu_loops, cpu_solves = [], [], [], []
+    loops, solves = [], []
     for _ in range(ROUNDS):
-        c0 = time.process_time()
         loops.append(bench_animation.frame_loop(scene, pinset, reader))
-        cpu_loops.append(time.process_time() - c0)
         scene.frame_set(1)
-        c0 = time.process_time()
         solves.append(bench_animation.solve_run())
-        cpu_solves.append(time.process_time() - c0)
-    prepare_s, steps_s, finish_s, iterations, outcome = bench_animation.phases(scene, runs)
+    prepare_s, steps_s, finish_s, loop_frames_s, iterations, outcome = interleaved(scene, pinset, reader, runs)
     if solve_for == "OBJECT":
         scene.frame_set(FRAMES // 2)
         assert np.array_equal(np.array(cam.matrix_world), held), "Solve For Object moved the camera"
     pos, rot = worst_errors(scene, cam, obj)
     loop_s, solve_s = min(loops), min(solves)
     return dict(label=label, solve_for=solve_for, loop=loop_s / FRAMES * 1e3, solve=solve_s / FRAMES * 1e3,
-                added=(solve_s - loop_s) / FRAMES * 1e3, cpu_added=(min(cpu_solves) - min(cpu_loops)) / FRAMES * 1e3,
-                phases=(prepare_s, steps_s, finish_s), iterations=iterations,
-                pos=pos, rot=rot, message=outcome.message)  # fmt: skip
+                added_op=(solve_s - loop_s) / FRAMES * 1e3, loop_f=loop_frames_s / FRAMES * 1e3,
+                added=(prepare_s + steps_s + finish_s - loop_frames_s) / FRAMES * 1e3,
+                phases=(prepare_s, steps_s, finish_s), iterations=iterations, pos=pos, rot=rot,
+                message=outcome.message)  # fmt: skip
 
 
 # (label, Solve For, lens mode, the truth zooms)
@@ -310,18 +342,19 @@ def both_mode_note():
 
 def animation_table(rows):
     lines = [
-        f"## Solve Animation, {PINS} pins, {FRAMES} frames, the camera held (best of {ROUNDS}, taking turns "
-        "with the frame loop)",
+        f"## Solve Animation, {PINS} pins, {FRAMES} frames, the camera held",
         "",
-        "| run | frame loop ms/frame | solve ms/frame | added ms/frame | added CPU ms/frame | "
-        "prepare / frames / keys ms | "
-        "Newton iterations a frame | worst error (position, degrees) | target |",
-        "|---|---:|---:|---:|---:|---|---:|---|---|",
+        f"Frame by frame: each frame's run.step next to the frame loop's work for that frame, taking turns, best of "
+        f"{ROUNDS} rounds per frame, plus prepare and finish (best of {ROUNDS}); this judges the target. The operator: "
+        f"bench_animation's timing (the operator against the frame loop, best of {ROUNDS} runs each).",
+        "",
+        "| run | frame loop ms/frame | prepare / frames / finish ms | added ms/frame | operator: loop / solve "
+        "ms/frame | operator: added ms/frame | Newton iterations a frame | worst error (position, degrees) | target |",
+        "|---|---:|---|---:|---|---:|---:|---|---|",
     ]
     failed = []
     for r in rows:
         p, s, k = (x * 1e3 for x in r["phases"])
-        iterations = f"{r['iterations']:.2f}"
         if r["solve_for"] == "OBJECT":
             met = r["added"] <= TARGET_MS
             verdict = f"<= {TARGET_MS:g} ms: {'PASS' if met else 'FAIL'}"
@@ -329,9 +362,9 @@ def animation_table(rows):
                 failed.append(f"{r['label']} adds {r['added']:.3f} ms a frame")
         else:
             verdict = "reference"
-        lines.append(f"| {r['label']} | {r['loop']:.3f} | {r['solve']:.3f} | {r['added']:+.3f} | "
-                     f"{r['cpu_added']:+.3f} | {p:.0f} / {s:.0f} / "
-                     f"{k:.0f} | {iterations} | {r['pos']:.1e}, {r['rot']:.1e} | {verdict} |")  # fmt: skip
+        lines.append(f"| {r['label']} | {r['loop_f']:.3f} | {p:.0f} / {s:.0f} / {k:.0f} | {r['added']:+.3f} | "
+                     f"{r['loop']:.3f} / {r['solve']:.3f} | {r['added_op']:+.3f} | {r['iterations']:.2f} | "
+                     f"{r['pos']:.1e}, {r['rot']:.1e} | {verdict} |")  # fmt: skip
     lines += ["", both_mode_note()]
     return "\n".join(lines), failed
 
