@@ -5,26 +5,35 @@ against its reference in the same run.
 
 Drag: two scenes in one file, 20 pins each (blender_scenes.scene_with_pins), one with Solve For
 Camera, one a copy with Solve For Object (the pins' mesh its tracked object, the camera held). Both
-trace bench_drag's mouse path with DragSession.move_to, a whole path per round, the two taking turns
-(which goes first alternating). Both solve the same problem (the object's rigid frame is the world's, so
-its view is the camera), so what differs is what the add-on does around the solve. Target: an object
-pin's drag step no slower than 1.2x a camera pin's (best of rounds, the mean step of a path).
+trace bench_drag's mouse path with DragSession.move_to over DRAG_ROUNDS rounds, taking turns at every
+mouse move (which goes first alternates); each move's best over the rounds, averaged over the path,
+is the best of rounds. Both solve the same problem (the object's rigid frame is the world's, so its
+view is the camera), so what differs is what the add-on does around the solve. Target: an object
+pin's drag step no slower than 1.2x a camera pin's.
 
 Solve Animation: a camera held at one pose sees a mesh of 20 pinned vertices turn and drift over
-bench_animation's 250 frames, the targets keyed where Blender projects them; Solve For Object,
-per frame lens (the truth zooming) and a Fixed lens (robust, the default). Timed as bench_animation
-does, taking turns: its frame loop (frame_set plus the pins' evaluated world positions) against
-bpy.ops.tltc.solve_animation. Target: at most 1 ms per frame over the frame loop. The same scenes
-with Solve For Camera (the object keyed at its truth, the camera solved) are timed too, for reference.
-BOTH (the camera and the object together) is not a Solve For mode yet: the run says so.
+bench_animation's 250 frames, the targets keyed where Blender projects them; Solve For Object with
+a per frame lens (the truth zooming) and a Fixed lens (robust, the default). Each scene is timed
+twice. As bench_animation does: bpy.ops.tltc.solve_animation against its frame loop (frame_set plus
+the pins' evaluated world positions), taking turns, best of ROUNDS each ("operator"). And frame by
+frame, which judges the target (a shared machine's slow spells fall on both sides alike): the run as
+the operator makes it (runs.prepare, run.step for each frame, run.finish), each frame's step timed
+next to the frame loop's work for the same frame, taking turns, each frame's best over ROUNDS runs.
+Target: at most 1 ms per frame over the frame loop. The same scenes with Solve For Camera (the object
+keyed at its truth, the camera solved) are timed too, for reference. BOTH (the camera and the object
+together) is not a Solve For mode yet: the run says so and gives no figure.
 
---profile: cProfile of 400 drag steps of each kind and of one Solve Animation run of each lens
-mode in OBJECT and CAMERA, the functions that take the time (to stderr).
+--profile (to stderr): where the time goes. cProfile (CPU time) of the drag steps of each kind and
+of a Solve Animation run of each lens mode in OBJECT and CAMERA, by module and by the functions that
+differ; the calls of a frame that differ, each timed alone; then the add-on's calls in a run wrapped
+in timers (no profiler overhead), OBJECT against CAMERA. OPENBLAS_NUM_THREADS=1 steadies it on a
+shared machine (OpenBLAS's threads otherwise spin on these small problems).
 
 The table goes to stdout and benchmarks/results.md (section bench_object). Exit status 0.
 """
 
 import cProfile
+import functools
 import gc
 import importlib
 import math
@@ -59,6 +68,7 @@ DRAG_RATIO = 1.2
 FRAMES = bench_animation.FRAMES  # 250
 ROUNDS = bench_animation.ROUNDS
 TARGET_MS = bench_animation.TARGET_MS  # 1 ms per frame
+WORST_POSITION, WORST_DEGREES = 1e-3, 0.01  # the solve is right (no noise: about 1e-5 of either)
 ADDON = "bl_ext.user_default.tltc.tltc_addon"
 
 
@@ -365,8 +375,35 @@ def animation_table(rows):
         lines.append(f"| {r['label']} | {r['loop_f']:.3f} | {p:.0f} / {s:.0f} / {k:.0f} | {r['added']:+.3f} | "
                      f"{r['loop']:.3f} / {r['solve']:.3f} | {r['added_op']:+.3f} | {r['iterations']:.2f} | "
                      f"{r['pos']:.1e}, {r['rot']:.1e} | {verdict} |")  # fmt: skip
-    lines += ["", both_mode_note()]
+    by = {(r["solve_for"], r["label"].split(", ")[1].split(" (")[0]): r for r in rows}
+    diffs = [f"{lens} {by['OBJECT', lens]['added'] - by['CAMERA', lens]['added']:+.3f}"
+             for lens in ("per frame lens", "Fixed lens") if ("OBJECT", lens) in by and ("CAMERA", lens) in by]
+    lines += ["", "Object minus Camera in this run, added ms a frame (frame by frame): " + ", ".join(diffs) + ".", "",
+              both_mode_note()]  # fmt: skip
+    for r in rows:  # a time of a wrong solve means nothing
+        if not (r["pos"] <= WORST_POSITION and r["rot"] <= WORST_DEGREES):
+            failed.append(f"{r['label']}: the solve is off (position {r['pos']:.1e}, {r['rot']:.1e} degrees)")
     return "\n".join(lines), failed
+
+
+NOTES = """## Notes
+
+- Drag scenes: blender_scenes.scene_with_pins(20) (1920 x 1080, the camera 13 units off, targets where the
+  vertices project), its copy in a second scene of the file with Solve For Object; each session made in its
+  own scene (context.temp_override). The mouse path is bench_drag's (a small circle in 1-3 px steps).
+  CPU: time.process_time of the same calls (all of this process's threads: above the wall time when
+  OpenBLAS's threads spin).
+- Animation scene: a camera at (0, -12, 2) held, a mesh of 20 vertices in a 3 x 3 x 2 box turning (up to
+  about 70 degrees) and drifting over 250 frames, its targets keyed where world_to_camera_view puts its
+  vertices (no noise); the per frame lens truth zooms 30 -> 45 mm, the Fixed one is 35 mm. For Object runs
+  the object's keys are cleared and Solve Animation keys it; for Camera runs it keeps its keys.
+- Worst error: of the object's pose relative to the camera, as Blender evaluates both after frame_set
+  (every 7th frame), against the truth: position in scene units, rotation in degrees; a run off by more
+  than WORST_POSITION or WORST_DEGREES fails whatever its time.
+- Newton iterations a frame: the per-frame solves' (Fixed: the joint solve's, spread over the frames).
+- Frame loop ms/frame: frame by frame it runs between the steps (colder caches) so it is above the
+  operator's loop alone; the operator's figures are bench_animation's measure, the frame by frame ones judge
+  the target. `--profile` says where the time goes."""
 
 
 # ---------------------------------------------------------------- profile
@@ -475,6 +512,68 @@ def frame_parts(out):
     print(f"OBJECT's own calls: about {extra:.0f} microseconds a frame more than CAMERA's", file=out)
 
 
+# What timed_calls wraps: (add-on module, class or None, names).
+TIMED = (
+    ("solve_setup", "SolveSetup",
+     ("solve", "channel_values", "pose_now", "start_now", "frame_points", "intrinsics_now")),
+    ("animation", "AnimationRun", ("step", "_frame_problem", "_solve", "finish", "_check")),
+    ("shot", "ShotRun", ("step", "_read", "_flush", "_start_solve", "finish", "_solve_joint", "_key_values")),
+    ("animation", "KeyBuffer", ("put", "write")),
+    ("animation", None, ("pin_weights",)),
+    ("refusals", None, ("check_world_matrix", "blender_values")),
+    ("pins", None, ("world_positions", "check_targets")),
+    ("verify", None, ("check_run", "measure", "evaluated_pose")),
+    ("rig", None, ("rigid", "rigid_inverse", "object_world")),
+)
+
+
+def timed_calls(out):
+    """The add-on's calls in a Solve Animation run, each wrapped in a timer (wall time summed over the
+    run, inclusive; no profiler's overhead on the calls between), OBJECT against CAMERA for each lens
+    mode, the best of ROUNDS runs; ms per frame. The wrappers stay: call it last."""
+    acc = {}
+
+    def wrap(owner, name, label):
+        f = getattr(owner, name)
+
+        @functools.wraps(f)
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                acc[label] = acc.get(label, 0.0) + time.perf_counter() - t0
+
+        setattr(owner, name, timed)
+
+    for module, cls, names in TIMED:
+        owner = addon(module) if cls is None else getattr(addon(module), cls)
+        for name in names:
+            wrap(owner, name, f"{cls or module}.{name}")
+    for lens_mode, zoom in (("PER_FRAME", True), ("FIXED", False)):
+        res = {}
+        for solve_for in ("OBJECT", "CAMERA"):
+            scene, cam, _ = object_scene(solve_for, zoom)
+            cam.tltc.lens_mode = lens_mode
+            bench_animation.solve_run()
+            best = None
+            for _ in range(ROUNDS):
+                scene.frame_set(1)
+                acc.clear()
+                t = bench_animation.solve_run()
+                if best is None or t < best[0]:
+                    best = (t, dict(acc))
+            res[solve_for] = best
+        print(f"\n==== solve_animation, {lens_mode}: the add-on's calls, ms per frame (inclusive, best of {ROUNDS} "
+              f"runs: OBJECT {res['OBJECT'][0] / FRAMES * 1e3:.3f}, CAMERA {res['CAMERA'][0] / FRAMES * 1e3:.3f} ms "
+              "a frame in all)", file=out)  # fmt: skip
+        print("| call | OBJECT | CAMERA | OBJECT - CAMERA |", file=out)
+        calls = sorted(set(res["OBJECT"][1]) | set(res["CAMERA"][1]), key=lambda k: -res["OBJECT"][1].get(k, 0.0))
+        for k in calls:
+            a, c = (res[m][1].get(k, 0.0) / FRAMES * 1e3 for m in ("OBJECT", "CAMERA"))
+            print(f"| {k} | {a:.3f} | {c:.3f} | {a - c:+.3f} |", file=out)
+
+
 def profile(out=sys.stderr):
     """Where the time goes: the drag steps of each kind, and for each lens mode a Solve Animation run
     of OBJECT and of CAMERA next to the frame loop alone, by module and by the functions that differ;
@@ -500,6 +599,7 @@ def profile(out=sys.stderr):
         stats["frame loop"] = profiled(lambda: bench_animation.frame_loop(scene, pinset, reader))  # noqa: B023
         compare(f"solve_animation, {lens_mode}", stats, "frame", out)
     frame_parts(out)
+    timed_calls(out)
 
 
 def main(argv):
@@ -519,7 +619,7 @@ def main(argv):
             f"(1, 5, 15 min) {tuple(round(x, 2) for x in load)} at the start, "
             f"{tuple(round(x, 2) for x in os.getloadavg())} at the end, on {os.cpu_count()} cores", ""]  # fmt: skip
     verdict = "PASS  every target" if not failed else "FAIL  " + "; ".join(failed)
-    text = "\n".join(head) + "\n" + drag_text + "\n\n" + anim_text + "\n\n" + verdict
+    text = "\n".join(head) + "\n" + drag_text + "\n\n" + anim_text + "\n\n" + verdict + "\n\n" + NOTES
     text += f"\n\nTotal benchmark runtime: {time.perf_counter() - t0:.1f} s."
     print(text)
     sections.write_section(HERE / "results.md", "bench_object", text)
