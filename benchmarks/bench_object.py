@@ -134,7 +134,7 @@ def tracer(session, steps):
 def bench_drag_steps():
     """{name: figures} for the camera and the object drag. DRAG_ROUNDS rounds of the whole mouse path,
     the two sessions taking turns at every mouse move (which goes first alternates), so a slow spell
-    of the shared machine falls on both; each move's best over the rounds, summed over the path, is
+    of the shared machine falls on both; each move's best over the rounds, averaged over the path, is
     the best of rounds (per step); the garbage collector off while timing."""
     drag = addon("drag")
     cam, cam2 = drag_scenes()
