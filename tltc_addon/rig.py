@@ -21,13 +21,14 @@ from .modes import CAMERA, OBJECT
 from .refusals import Refusal, named
 
 _RIGID = 1e-6  # how far from a rotation the object's basis may be, with its scale held
+_EYE3 = np.eye(3)
 
 
 @dataclass(frozen=True)
 class Pose:
     """What one frame's channels are written through, read at that frame: the mover's parent space
     and delta transforms, the solve's frame F (4, 4) (identity for the camera), the camera's world
-    matrix C, the mover's scale (its own times its delta scale, as keyed there) and its world matrix's
+    matrix C (without its scale for an object's solve), the mover's scale (its own times its delta scale, as keyed there) and its world matrix's
     (the parents' included)."""
 
     space: np.ndarray
@@ -52,11 +53,11 @@ def rigid_inverse(F) -> np.ndarray:
     return out
 
 
-def object_world(camera_world, view: core.Camera, scale) -> np.ndarray:
-    """(4, 4) the object's world matrix that puts the camera (world matrix camera_world) at `view`, the
-    camera's pose in the object's rigid frame: C V^-1, its columns of the object's world `scale`."""
-    V = bridge.core_to_world(view)
-    F = rigid(camera_world) @ rigid_inverse(V)
+def object_world(camera_rigid, view: core.Camera, scale) -> np.ndarray:
+    """(4, 4) the object's world matrix that puts the camera (its rigid world matrix camera_rigid) at
+    `view`, the camera's pose in the object's rigid frame: C V^-1, its columns of the object's world
+    `scale`."""
+    F = camera_rigid @ rigid_inverse(bridge.core_to_world(view))
     F[:3, :3] *= np.asarray(scale, dtype=float)
     return F
 
@@ -86,8 +87,9 @@ class Rig:
             return Pose(channels.parent_space(mover), channels.deltas(mover), np.eye(4), camera, np.ones(3), np.ones(3))
         world = np.array(mover.matrix_world, dtype=float)
         scale = np.asarray(mover.scale, dtype=float) * np.asarray(mover.delta_scale, dtype=float)
-        return Pose(channels.parent_space(mover), channels.deltas(mover), rigid(world), camera, scale,
-                    np.linalg.norm(world[:3, :3], axis=0))
+        norms = np.linalg.norm(world[:3, :3], axis=0)
+        world[:3, :3] /= norms
+        return Pose(channels.parent_space(mover), channels.deltas(mover), world, rigid(camera), scale, norms)
 
     def to_frame(self, world_points, pose: Pose) -> np.ndarray:
         """(m, 3) world points in the solve's frame."""
@@ -116,7 +118,7 @@ class Rig:
         mover = self.mover
         world = object_world(pose.camera, camera, pose.world_scale)
         location, rot3 = bridge.world_to_basis(world, pose.space, *pose.delta, pose.scale)
-        if not np.allclose(rot3.T @ rot3, np.eye(3), atol=_RIGID) or np.linalg.det(rot3) < 0.0:
+        if not float(np.abs(rot3.T @ rot3 - _EYE3).max()) <= _RIGID or np.linalg.det(rot3) < 0.0:
             raise ValueError(f"{named(mover)} cannot take that pose with its scale held")
         out = {"location": tuple(float(c) for c in location),
                self.rotation_path(): channels.rotation_value(mover, rot3, compat)}  # fmt: skip
