@@ -230,9 +230,19 @@ def object_scene(solve_for, zoom):
     scene.collection.objects.link(cam)
     scene.camera = cam
     cam.location, cam.rotation_euler = CAMERA_POSE
-    for i in range(PINS):
+    on_prop = PINS // 2 if solve_for == "BOTH" else PINS  # Both: half the pins on a static set, for the camera
+    for i in range(on_prop):
         pin = cam.tltc.pins.add()
         pin.name, pin.object, pin.vertex = f"Prop:{i}", obj, i
+    if solve_for == "BOTH":
+        room = bpy.data.meshes.new("Set")
+        room.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (PINS - on_prop, 3)) * (5.0, 1.0, 2.5) + (0, 4, 0)],
+                         [], [])  # fmt: skip
+        wall = bpy.data.objects.new("Set", room)
+        scene.collection.objects.link(wall)
+        for i in range(PINS - on_prop):
+            pin = cam.tltc.pins.add()
+            pin.name, pin.object, pin.vertex = f"Set:{i}", wall, i
     for f in range(1, FRAMES + 1):
         obj.matrix_world = object_truth(f)
         obj.keyframe_insert("location", frame=f)
@@ -241,14 +251,14 @@ def object_scene(solve_for, zoom):
         scene.frame_set(f)
         cam.data.lens = lens_at(f, zoom)
         bpy.context.view_layer.update()
-        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
         for pin in cam.tltc.pins:
+            ev = pin.object.evaluated_get(bpy.context.evaluated_depsgraph_get())
             v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
             pin.target = (v.x, v.y)
             pin.keyframe_insert("target", frame=f)
     scene.frame_set(1)
     cam.data.lens = lens_at(1, zoom)
-    if solve_for == "OBJECT":
+    if solve_for in ("OBJECT", "BOTH"):
         obj.animation_data_clear()
         obj.matrix_world = object_truth(1)
         cam.tltc.tracked_object = obj
@@ -302,7 +312,7 @@ def interleaved(scene, pinset, reader, runs):
         outcome = run.finish()
         fin.append(time.perf_counter() - t0)
     return min(prep), float(step.min(axis=0).sum()), min(fin), float(loop.min(axis=0).sum()), \
-        run.tally.iterations / n, outcome  # fmt: skip
+        (run.runs[0] if hasattr(run, "runs") else run).tally.iterations / n, outcome  # fmt: skip
 
 
 def bench_animation_run(label, solve_for, lens_mode, zoom):
@@ -336,6 +346,8 @@ def bench_animation_run(label, solve_for, lens_mode, zoom):
 ANIMATION_RUNS = (
     ("Object, per frame lens", "OBJECT", "PER_FRAME", True),
     ("Object, Fixed lens", "OBJECT", "FIXED", False),
+    ("Both, per frame lens", "BOTH", "PER_FRAME", True),
+    ("Both, Fixed lens", "BOTH", "FIXED", False),
     ("Camera, per frame lens (reference)", "CAMERA", "PER_FRAME", True),
     ("Camera, Fixed lens (reference)", "CAMERA", "FIXED", False),
 )
@@ -346,7 +358,7 @@ def both_mode_note():
     settings = bpy.types.Object.bl_rna.properties["tltc"].fixed_type.properties["solve_for"]
     items = [item.identifier for item in settings.enum_items]
     if "BOTH" in items:
-        return "BOTH: a Solve For mode now, not measured here yet (add it to ANIMATION_RUNS)."
+        return f"BOTH: {PINS // 2} pins on the object and {PINS - PINS // 2} on a static set, the camera solved too."
     return f"BOTH: not measured. It is not a Solve For mode yet (Solve For has {', '.join(items)}): no figure."
 
 

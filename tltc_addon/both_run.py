@@ -20,7 +20,7 @@ from .. import core
 from . import actions, bridge, channels, numbers, plate, refusals, verify
 from .animation import AnimationOutcome, FrameFailure, plan
 from .both import joint_options, shared_names
-from .modes import FIXED, LENS_NAMES, OBJECT, ZOOM
+from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
 from .refusals import Refusal
 from .shot import ShotRun
 
@@ -191,6 +191,8 @@ class BothRun:
             smoothing = settings.smoothing if self.mode == ZOOM else 0.0
             common = dict(shared=(), smoothing=smoothing, frames=np.array([v.index for v in views]))
         common.update(chains=chains, **options)
+        if self.mode == PER_FRAME:  # nothing ties one frame to another: each frame's pair on its own
+            return self._pairs(options, inliers)
         points, targets, starts = [v.points for v in views], [v.targets for v in views], [v.start for v in views]
         if settings.robust:
             sol = core.solve_views(points, targets, starts, weights=[v.weights for v in views], robust=True,
@@ -198,6 +200,37 @@ class BothRun:
             return sol, _halves(list(sol.inliers))
         weights = [np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)]
         return core.solve_views(points, targets, starts, weights=weights, **common), _halves(inliers)
+
+    def _pairs(self, options, inliers) -> tuple:
+        """Per Frame: each frame's camera and object views solved as one small problem, their focal
+        shared (the same optimum as every frame in one problem with frames=, which nothing else
+        couples without smoothing, at a fraction of its cost), gathered as one solution."""
+        cam_run, obj_run = self.runs
+        settings = cam_run.cam.tltc
+        n = len(cam_run.views)
+        options = dict(options, view_lock=options["view_lock"][:1] + options["view_lock"][-1:])
+        found, used = [], []
+        for a, b, ia, ib in zip(cam_run.views, obj_run.views, inliers[:n], inliers[n:], strict=True):
+            pair = ([a.points, b.points], [a.targets, b.targets], [a.start, b.start])
+            if settings.robust:
+                sol = core.solve_views(*pair, shared=("focal",), weights=[a.weights, b.weights], robust=True,
+                                       threshold=settings.outlier_threshold, inliers=[ia, ib], **options)  # fmt: skip
+                used.append(list(sol.inliers))
+            else:
+                sol = core.solve_views(*pair, shared=("focal",), weights=[np.where(ia, a.weights, 0.0),
+                                                                          np.where(ib, b.weights, 0.0)], **options)
+                used.append([ia, ib])
+            found.append(sol)
+        first = [f.cameras[0] for f in found] + [f.cameras[1] for f in found]
+        residuals = [f.residuals[0] for f in found] + [f.residuals[1] for f in found]
+        h2 = np.concatenate([(r * r).sum(axis=1) for r in residuals]) if residuals else np.zeros(0)
+        bad = [f.message for f in found if not f.converged]
+        sol = SimpleNamespace(
+            cameras=tuple(first), residuals=tuple(residuals), converged=not bad, sigma=None,
+            warnings=tuple(w for f in found for w in f.warnings), iterations=sum(f.iterations for f in found),
+            rms=float(np.sqrt(h2.mean())) if h2.size else 0.0, message=bad[0] if bad else "",
+        )  # fmt: skip
+        return sol, [[u[0] for u in used], [u[1] for u in used]]
 
     def _through_camera(self, camera_part) -> None:
         """The object's frames written through the camera as solved there (the previous frame's camera

@@ -28,8 +28,8 @@ _EYE3 = np.eye(3)
 class Pose:
     """What one frame's channels are written through, read at that frame: the mover's parent space
     and delta transforms, the solve's frame F (4, 4) (identity for the camera), the camera's world
-    matrix C (without its scale for an object's solve), the mover's scale (its own times its delta scale, as keyed there) and its world matrix's
-    (the parents' included)."""
+    matrix C (without its scale for an object's solve), the mover's scale (its own times its delta
+    scale, as keyed there) and its world matrix's (the parents' included)."""
 
     space: np.ndarray
     delta: tuple
