@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import core
 from . import actions, bridge, channels, numbers, plate, refusals, verify
-from .animation import AnimationOutcome, FrameFailure, plan
+from .animation import ON_TARGET_PX, AnimationOutcome, FrameFailure, plan
 from .both import joint_options, shared_names
 from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
 from .refusals import Refusal
@@ -224,7 +224,7 @@ class BothRun:
         first = [f.cameras[0] for f in found] + [f.cameras[1] for f in found]
         residuals = [f.residuals[0] for f in found] + [f.residuals[1] for f in found]
         h2 = np.concatenate([(r * r).sum(axis=1) for r in residuals]) if residuals else np.zeros(0)
-        bad = [f.message for f in found if not f.converged]
+        bad = [f.message for f in found if not (f.converged or f.rms <= ON_TARGET_PX)]  # as a per-frame run
         sol = SimpleNamespace(
             cameras=tuple(first), residuals=tuple(residuals), converged=not bad, sigma=None,
             warnings=tuple(w for f in found for w in f.warnings), iterations=sum(f.iterations for f in found),
