@@ -489,12 +489,18 @@ def outliers_text(labels, line_labels=(), shown=6) -> str:
 
 def set_pin_errors(setup, errors, inliers) -> None:
     """Each pin's error and outlier flag after a solve; pins that did not take part are cleared."""
-    collection = setup.pins.collection
-    n = len(collection)
+    set_parts_pin_errors([setup], [errors], [inliers])
+
+
+def set_parts_pin_errors(setups, errors, inliers) -> None:
+    """set_pin_errors for set-ups of one camera's pins solved together (Solve For Both's two parts), in
+    one write: each part's pins their errors and flags, the pins of none cleared."""
+    collection = setups[0].pins.collection
     err = pins.column(collection, "error")
-    outlier = np.zeros(n, dtype=bool)
-    err[setup.pins.rows] = errors
-    outlier[setup.pins.rows] = ~np.asarray(inliers, dtype=bool)
+    outlier = np.zeros(len(collection), dtype=bool)
+    for setup, e, inl in zip(setups, errors, inliers, strict=True):
+        err[setup.pins.rows] = e
+        outlier[setup.pins.rows] = ~np.asarray(inl, dtype=bool)
     collection.foreach_set("error", np.where(np.isfinite(err), err, -1.0))
     collection.foreach_set("is_outlier", outlier)
 

@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .. import core
-from . import actions, bridge, modes, numbers, pins, solve_setup, verify
+from . import actions, bridge, modes, numbers, solve_setup, verify
 from .actions import Outcome
 from .refusals import Refusal
 
@@ -34,18 +34,6 @@ def shared_names(solved) -> tuple:
     return ("focal",) + ("principal_point",) * solved.shift + ("distortion",) * bool(solved.distortion)
 
 
-def _own_start(setup, robust, threshold):
-    """A part's start: its own solve (the other part's lens as it is) when that gives a sane camera,
-    else the camera as it is."""
-    try:
-        sol = setup.solve(robust=robust, threshold=threshold)
-        if sol.degenerate is None and sol.converged and not sol.behind:
-            return sol.camera
-    except ValueError:
-        pass
-    return setup.start
-
-
 def joint_options(solved, counts) -> dict:
     """core.solve_views' options for views of the camera (counts[0] of them) then of the object
     (counts[1]): what the camera holds of its pose held on its views alone (view_lock)."""
@@ -57,14 +45,13 @@ def joint_options(solved, counts) -> dict:
     return options
 
 
-def joint(parts, starts, settings, targets=None, weights=None, robust=None):
-    """core.solve_views over the parts (their targets and weights, or those given), one lens shared."""
+def joint(parts, starts, settings):
+    """core.solve_views over the parts, one lens shared."""
     solved = parts[0].solved
-    options = joint_options(solved, (1, 1))
     return core.solve_views(
-        [p.points for p in parts], [p.targets for p in parts] if targets is None else targets, list(starts),
-        shared=shared_names(solved), weights=[p.weights for p in parts] if weights is None else weights,
-        robust=settings.robust if robust is None else robust, threshold=settings.outlier_threshold, **options,
+        [p.points for p in parts], [p.targets for p in parts], list(starts), shared=shared_names(solved),
+        weights=[p.weights for p in parts], robust=settings.robust, threshold=settings.outlier_threshold,
+        **joint_options(solved, (1, 1)),
     )  # fmt: skip
 
 
@@ -73,18 +60,6 @@ def errors_and_inliers(sol) -> tuple:
     inliers = [np.ones(len(e), bool) if sol.inliers is None else np.asarray(sol.inliers[i], bool)
                for i, e in enumerate(errors)]  # fmt: skip
     return errors, inliers
-
-
-def set_pin_errors(parts, errors, inliers) -> None:
-    """Every pin's error and outlier flag from both parts at once (actions.set_pin_errors for one)."""
-    collection = parts[0].pins.collection
-    err = pins.column(collection, "error")
-    outlier = np.zeros(len(collection), dtype=bool)
-    for part, e, inl in zip(parts, errors, inliers, strict=True):
-        err[part.pins.rows] = e
-        outlier[part.pins.rows] = ~np.asarray(inl, dtype=bool)
-    collection.foreach_set("error", np.where(np.isfinite(err), err, -1.0))
-    collection.foreach_set("is_outlier", outlier)
 
 
 def write_checked(context, parts, cameras, errors, inliers, *, keyframe: bool) -> tuple:
@@ -125,7 +100,7 @@ def solve(context, *, keyframe: bool) -> Outcome:
         return actions.not_done(scene, Outcome.refused(e))
     camera, obj = parts
     settings = camera.settings
-    starts = [_own_start(p, settings.robust, settings.outlier_threshold) for p in parts]
+    starts = [p.own_start(settings.robust, settings.outlier_threshold) for p in parts]
     try:
         sol = joint(parts, starts, settings)
     except ValueError as e:
@@ -143,7 +118,7 @@ def solve(context, *, keyframe: bool) -> Outcome:
     except Refusal as e:
         return actions.not_done(scene, Outcome.refused(e))
     found = [m.errors for m in measured]
-    set_pin_errors(parts, found, inliers)
+    actions.set_parts_pin_errors(parts, found, inliers)
     used = [inl & (p.weights > 0.0) for p, inl in zip(parts, inliers, strict=True)]
     counted = np.concatenate([e[u] for e, u in zip(found, used, strict=True)])
     rms = float(np.sqrt(np.mean(counted**2))) if counted.size else 0.0

@@ -34,7 +34,7 @@ class BothRun:
         camera = plan(context, frame_start=frame_start, frame_end=frame_end, mode=mode, lens_mode=lens_mode)
         solved = camera.setup.solved
         why = ""
-        if camera.lens_mode == ZOOM and settings_of(camera).focal_smoothing > 0.0:
+        if camera.lens_mode == ZOOM and camera.cam.tltc.focal_smoothing > 0.0:
             why = "a Zoom with Focal Smoothing (set it to 0)"
         elif camera.lens_mode != FIXED and solved.shift:
             name = LENS_NAMES[camera.lens_mode]
@@ -138,7 +138,7 @@ class BothRun:
             for run, k in zip(reversed(self.runs), reversed(keys), strict=True):
                 k.restore()
                 run.view_layer.update()
-                run_restore(run)
+                channels.restore(run.cam, run.saved, run.mover)
             cam_run._restore_frame()
             text = (f"Solve Animation kept no frame: {what} are unchanged" + verify.undone_text(cam, undone[0])
                     + verify.undone_text(obj, undone[1]))  # fmt: skip
@@ -242,14 +242,6 @@ class BothRun:
             previous = solved_at.get(i, previous)
             if pose is not None and previous is not None:
                 obj_run.poses[i] = dataclasses.replace(pose, camera=bridge.core_to_world(previous))
-
-
-def settings_of(plan):
-    return plan.cam.tltc
-
-
-def run_restore(run) -> None:
-    channels.restore(run.cam, run.saved, run.mover)
 
 
 def _halves(items) -> list:

@@ -28,7 +28,6 @@ from . import (
     plate,
     refusals,
     reports,
-    rig,
     solve_setup,
     undo,
     verify,
@@ -57,7 +56,7 @@ class DragSession:
         rows = pins.enabled_rows(collection)
         part = None  # Solve For Both (issue 21): a pin on the tracked object moves it, any other the camera
         if settings.solve_for == modes.BOTH and end is None and settings.tracked_object is not None:
-            part = modes.OBJECT if rig.on_object(pin.object, settings.tracked_object) else modes.CAMERA
+            part = modes.OBJECT if pins.moves_with(pin.object, settings.tracked_object) else modes.CAMERA
         self.setup = solve_setup.build(
             context, keyframe=context.scene.tool_settings.use_keyframe_insert_auto, rows=rows, part=part
         )

@@ -16,7 +16,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from . import bridge, channels, keyframes, numbers, pins, refusals, verify
+from . import bridge, channels, keyframes, numbers, pins, refusals, rig, verify
 from .actions import Outcome
 from .refusals import Refusal, named
 
@@ -75,30 +75,7 @@ def convert(context, *, to: str, frame_start: int, frame_end: int) -> Outcome:
 
 def _pair(scene):
     cam = refusals.active_camera(scene)
-    obj = cam.tltc.tracked_object
-    if obj is None:
-        raise Refusal(
-            "no_tracked_object",
-            f"Camera '{cam.name}' has no Tracked Object: set it (TTL Camera > Animation) to the object it sees move",
-        )
-    if obj.type == "CAMERA" or obj == cam:
-        raise Refusal("tracked_camera", f"The tracked object '{obj.name}' is a camera: track an object, not a camera")
-    if not pins.in_scene(obj, scene):
-        raise Refusal(
-            "tracked_object_missing",
-            f"The tracked object '{obj.name}' is not in the scene (was it deleted?): set Tracked Object again",
-        )
-    for child, parent in ((obj, cam), (cam, obj)):
-        chain = child.parent
-        while chain is not None:
-            if chain == parent:
-                raise Refusal(
-                    "moves_with",
-                    f"{named(child)} is a child of {named(parent)}, so it moves with it: unparent it (keeping its "
-                    "transform) before converting their motion",
-                )
-            chain = chain.parent
-    return cam, obj
+    return cam, rig.tracked(cam, scene)
 
 
 def _frames(to, frame_start, frame_end) -> np.ndarray:

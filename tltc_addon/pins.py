@@ -142,10 +142,11 @@ def follows_tracks(collection, rows) -> bool:
     return any(tracks[i] for i in np.asarray(rows, dtype=int).tolist())
 
 
-def _moves_with(obj, camera_object) -> bool:
-    """Is obj the camera itself or parented (at any depth) under it?"""
+def moves_with(obj, root) -> bool:
+    """Is obj the object `root` itself or parented (at any depth) under it? It moves with it (a pin on
+    the camera's child; a pin on a tracked object's child, issue 21)."""
     while obj is not None:
-        if obj == camera_object:
+        if obj == root:
             return True
         obj = obj.parent
     return False
@@ -228,7 +229,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
     out = np.empty((len(pinset), 3))
     for obj, ks, idx in pinset.groups():
         first = pinset.label(int(ks[0]))
-        if camera_object is not None and _moves_with(obj, camera_object):
+        if camera_object is not None and moves_with(obj, camera_object):
             raise Refusal(
                 pinset.code("moves_with_camera"),
                 f"{first} is on '{obj.name}', which moves with camera '{camera_object.name}': "

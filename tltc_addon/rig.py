@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import core
-from . import bridge, channels
+from . import bridge, channels, pins
 from .modes import CAMERA, OBJECT
 from .refusals import Refusal, named
 
@@ -127,9 +127,9 @@ class Rig:
         return out
 
 
-def tracked(cam):
-    """The camera's tracked object, checked: an object in the scene, not a camera, neither moving
-    with the camera nor moving it. Raises Refusal."""
+def tracked(cam, scene=None):
+    """The camera's tracked object, checked: an object (in `scene`, when given), not a camera, neither
+    moving with the camera nor moving it. Raises Refusal."""
     obj = cam.tltc.tracked_object
     if obj is None:
         raise Refusal(
@@ -138,16 +138,18 @@ def tracked(cam):
         )
     if obj.type == "CAMERA" or obj == cam:
         raise Refusal("tracked_camera", f"The tracked object '{obj.name}' is a camera: track an object, not a camera")
+    if scene is not None and not pins.in_scene(obj, scene):
+        raise Refusal(
+            "tracked_object_missing",
+            f"The tracked object '{obj.name}' is not in the scene (was it deleted?): set Tracked Object again",
+        )
     for child, parent in ((obj, cam), (cam, obj)):
-        chain = child.parent
-        while chain is not None:
-            if chain == parent:
-                raise Refusal(
-                    "moves_with",
-                    f"{named(child)} is a child of {named(parent)}, so it moves with it: unparent it (keeping its "
-                    "transform) first",
-                )
-            chain = chain.parent
+        if pins.moves_with(child.parent, parent):
+            raise Refusal(
+                "moves_with",
+                f"{named(child)} is a child of {named(parent)}, so it moves with it: unparent it (keeping its "
+                "transform) first",
+            )
     return obj
 
 
@@ -159,11 +161,3 @@ def mover_of(cam):
     except Refusal:
         return cam
 
-
-def on_object(obj, root) -> bool:
-    """Is obj the object `root` or one of its children (at any depth)? They move with it."""
-    while obj is not None:
-        if obj == root:
-            return True
-        obj = obj.parent
-    return False

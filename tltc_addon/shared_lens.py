@@ -122,18 +122,6 @@ class _Frame:
         return camera.replace(focal=camera.focal / self.scale, principal_point=pp, distortion=lens)
 
 
-def _own_start(setup, robust, threshold):
-    """A camera's start: its own solve from anywhere (its camera, or its pins alone) when that
-    gives a sane camera, else the camera as it is."""
-    try:
-        sol = setup.solve(robust=robust, threshold=threshold)
-        if sol.degenerate is None and sol.converged and not sol.behind:
-            return sol.camera
-    except ValueError:
-        pass
-    return setup.start
-
-
 def _joint(setups, frames, starts, settings, options, shared):
     """core.solve_views on the set-ups in the common frame; residuals and errors back in each
     camera's own pixels (a row's weight over its frame's scale, so each pin weighs in its own)."""
@@ -195,7 +183,7 @@ def solve_shared(context, *, keyframe: bool) -> Outcome:
     first = setups[0]
     settings, data = first.settings, cam.data.name
     frames = [_Frame.of(s.intr, first.intr) for s in setups]
-    starts = [_own_start(s, settings.robust, settings.outlier_threshold) for s in setups]
+    starts = [s.own_start(settings.robust, settings.outlier_threshold) for s in setups]
     options = first.solved.core_options()
     solved = first.solved
     shared = ("focal",) + ("principal_point",) * solved.shift + ("distortion",) * bool(solved.distortion)

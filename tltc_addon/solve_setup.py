@@ -92,6 +92,18 @@ class SolveSetup:
             **options,
         )
 
+    def own_start(self, robust: bool, threshold: float) -> core.Camera:
+        """Where this set-up starts in a joint solve (a photo set's shared lens, Solve For Both): its own
+        solve from anywhere (its camera, or its pins alone) when that gives a sane camera, else the
+        camera as it is."""
+        try:
+            sol = self.solve(robust=robust, threshold=threshold)
+            if sol.degenerate is None and sol.converged and not sol.behind:
+                return sol.camera
+        except ValueError:
+            pass
+        return self.start
+
     def focal_spread(self, weights=None, lines=None, noise: float = 1.0) -> core.FocalSpread:
         """How well the pins determine the focal length at the start camera: its standard deviation in
         pixels at `noise` pixels of pin noise, and the redundancy (core.focal_spread; sigma inf when they
@@ -304,7 +316,7 @@ def _on_mover(moving, collection, rows, line_rows, both=False) -> tuple:
     if not moving.moves_object and not both:
         return rows, line_rows, 0
     obj = rig.tracked(moving.cam)
-    on = np.array([rig.on_object(collection[int(r)].object, obj) for r in rows], dtype=bool)
+    on = np.array([pins.moves_with(collection[int(r)].object, obj) for r in rows], dtype=bool)
     if not moving.moves_object:
         kept = rows[~on] if len(rows) else rows
         if len(kept) == 0:

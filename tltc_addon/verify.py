@@ -98,13 +98,14 @@ def evaluate(scene, frame: float) -> None:
     scene.frame_set(int(whole), subframe=float(frame - whole))
 
 
-def evaluated_camera(depsgraph, setup) -> core.Camera:
+def evaluated_camera(depsgraph, setup, pose=None) -> core.Camera:
     """The core camera of the setup's camera as the depsgraph evaluates it (constraints, drivers,
     keys and F-curve modifiers applied), with its clip's lens read back."""
     cam = setup.cam
     ev = cam.evaluated_get(depsgraph)
     intr = setup.intrinsics_of(ev.data)  # in the frame it is solved in (its photo's; the plate's under overscan)
-    camera = setup.rig.view(ev.matrix_world, intr, evaluated_pose(depsgraph, setup))
+    pose = evaluated_pose(depsgraph, setup) if pose is None else pose
+    camera = setup.rig.view(ev.matrix_world, intr, pose)
     return bridge.with_distortion(camera, plate.distortion(setup.scene, cam, setup.frame_render)
                                   if setup.solved.lens else None)  # fmt: skip
 
@@ -130,10 +131,11 @@ def measure(depsgraph, setup, expected: Expected) -> Measured:
     read again, the camera as evaluated."""
     k = len(expected.active)
     n = len(expected.lines) if expected.lines is not None else 0
-    camera = evaluated_camera(depsgraph, setup)
+    pose = evaluated_pose(depsgraph, setup)  # once: the camera and the pins in the same frame
+    camera = evaluated_camera(depsgraph, setup, pose)
     try:
         points = pins.world_positions(depsgraph, setup.pins, setup.cam)[expected.active]
-        points = setup.rig.to_frame(points, evaluated_pose(depsgraph, setup))
+        points = setup.rig.to_frame(points, pose)
         lines = None
         if n:
             now = line_pins.read(depsgraph, setup.lines, setup.intr, setup.cam)

@@ -153,18 +153,33 @@ def plain(scene, cam, mesh):
     pass
 
 
-def keyed_influence(scene, cam, mesh):
-    """A rig hand-off: Copy Location onto an empty, its influence keyed 0 at frame 1, 1 at the last."""
+def handed_off(scene, obj, where):
+    """A rig hand-off of obj: Copy Location onto an empty at `where`, its influence keyed 0 at frame 1, 1 at
+    the last."""
     rig = bpy.data.objects.new("Rig", None)
     scene.collection.objects.link(rig)
-    rig.location = (6.5, -6.5, 4.5)
-    c = cam.constraints.new("COPY_LOCATION")
+    rig.location = where
+    c = obj.constraints.new("COPY_LOCATION")
     c.target = rig
     c.influence = 0.0
     c.keyframe_insert("influence", frame=1)
     c.influence = 1.0
     c.keyframe_insert("influence", frame=scene.frame_end)
     scene.frame_set(1)
+
+
+def noisy_keys(scene, obj):
+    """obj's location keyed at frame 1 with a Noise modifier on each of its F-curves."""
+    obj.keyframe_insert("location", frame=1)
+    for fc in fcurves(obj):
+        if fc.data_path == "location":
+            fc.modifiers.new("NOISE").strength = 0.2
+    scene.frame_set(1)
+
+
+def keyed_influence(scene, cam, mesh):
+    """A rig hand-off: Copy Location onto an empty, its influence keyed 0 at frame 1, 1 at the last."""
+    handed_off(scene, cam, (6.5, -6.5, 4.5))
 
 
 def child_of_camera(scene, cam, mesh):
@@ -189,11 +204,7 @@ def driven_by_lens(scene, cam, mesh):
 
 def noise_on_keys(scene, cam, mesh):
     """The camera's location keyed at frame 1 with a Noise modifier on each of its F-curves."""
-    cam.keyframe_insert("location", frame=1)
-    for fc in fcurves(cam):
-        if fc.data_path == "location":
-            fc.modifiers.new("NOISE").strength = 0.2
-    scene.frame_set(1)
+    noisy_keys(scene, cam)
 
 
 def keyed_camera(scene, cam, mesh):
@@ -222,26 +233,13 @@ def tracked(scene, cam, mesh):
 def tracked_influence(scene, cam, mesh):
     """The tracked object handed to an empty: Copy Location, its influence keyed 0 at frame 1, 1 at the last."""
     tracked(scene, cam, mesh)
-    rig = bpy.data.objects.new("Rig", None)
-    scene.collection.objects.link(rig)
-    rig.location = (0.5, -0.4, 0.3)
-    c = mesh.constraints.new("COPY_LOCATION")
-    c.target = rig
-    c.influence = 0.0
-    c.keyframe_insert("influence", frame=1)
-    c.influence = 1.0
-    c.keyframe_insert("influence", frame=scene.frame_end)
-    scene.frame_set(1)
+    handed_off(scene, mesh, (0.5, -0.4, 0.3))
 
 
 def tracked_noise(scene, cam, mesh):
     """The tracked object's location keyed at frame 1 with a Noise modifier on each of its F-curves."""
     tracked(scene, cam, mesh)
-    mesh.keyframe_insert("location", frame=1)
-    for fc in fcurves(mesh):
-        if fc.data_path == "location":
-            fc.modifiers.new("NOISE").strength = 0.2
-    scene.frame_set(1)
+    noisy_keys(scene, mesh)
 
 
 def tracked_keyed(scene, cam, mesh):

@@ -460,21 +460,20 @@ def test_both_drag_moves_what_the_pin_is_on(both_shot):
     assert bpy.ops.tltc.solve() == {"FINISHED"}, cam.tltc.last_message
     drag = addon("drag")
     cam_bits, head_bits = np.array(cam.matrix_world).tobytes(), np.array(head.matrix_world).tobytes()
-    pin = cam.tltc.pins[2]  # on the head
-    session = drag.DragSession(bpy.context, pin)
-    session.move_to(tuple(np.array(pin.target) + (0.01, 0.004)))
-    bpy.context.view_layer.update()
-    assert np.array(cam.matrix_world).tobytes() == cam_bits
-    assert np.array(head.matrix_world).tobytes() != head_bits
+
+    def dragged(k):
+        session = drag.DragSession(bpy.context, cam.tltc.pins[k])
+        session.move_to(tuple(np.array(cam.tltc.pins[k].target) + (0.01, 0.004)))
+        bpy.context.view_layer.update()
+        return session, np.array(cam.matrix_world).tobytes(), np.array(head.matrix_world).tobytes()
+
+    session, cam_now, head_now = dragged(2)  # on the head
+    assert cam_now == cam_bits and head_now != head_bits
     session.cancel()
     bpy.context.view_layer.update()
     assert np.array(head.matrix_world).tobytes() == head_bits
-    pin = cam.tltc.pins[20]  # on the set
-    session = drag.DragSession(bpy.context, pin)
-    session.move_to(tuple(np.array(pin.target) + (0.01, 0.004)))
-    bpy.context.view_layer.update()
-    assert np.array(head.matrix_world).tobytes() == head_bits
-    assert np.array(cam.matrix_world).tobytes() != cam_bits
+    session, cam_now, head_now = dragged(20)  # on the set
+    assert head_now == head_bits and cam_now != cam_bits
     out = session.confirm(bpy.context, keyframe=False)
     assert out.ok, out.message
 
