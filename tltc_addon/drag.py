@@ -41,6 +41,7 @@ DRAGGED_WEIGHT = 100.0  # the dragged pin counts this much more, so it stays und
 # from a farther camera, and a small drag would throw both far off (the drag is a minimal change).
 FOCAL_DETERMINED = 0.01
 FOCAL_HELD = "focal held: the pins cannot tell focal from distance well enough"
+LENS_HELD = "lens held: the pins left out of this drag would move with it"
 
 
 class DragSession:
@@ -108,11 +109,14 @@ class DragSession:
             line_w = np.where(line_out, 0.0, self.lines.weights())
             self.lines = self.lines.with_weights(line_w)
         self.solving, self.focal_held = self.setup.solved, focal_loose(self.setup, self.weights, self.lines)
+        self.held_why = FOCAL_HELD if self.focal_held else ""  # the header's note
         if self.focal_held:  # the lens stays as it is; Solve Camera still solves it
             self.solving = dataclasses.replace(self.setup.solved, hold_focal=True)
-        if self.setup.left_out or self.other is not None:  # issue 21: the lens is the camera's, and pins left
-            # out of this drag (off the tracked object, or the other part of Both) would move with it
-            self.focal_held = True
+        solved = self.setup.solved
+        if (self.setup.left_out or self.other is not None) and (solved.focal or solved.shift):
+            # issue 21: the lens is the camera's, and pins left out of this drag (off the tracked object, or
+            # the other part of Both) would move with it
+            self.focal_held, self.held_why = True, LENS_HELD
             self.solving = dataclasses.replace(self.solving, hold_focal=True, shift=False)
         if self.index is not None:
             self.weights[self.index] *= DRAGGED_WEIGHT
@@ -518,7 +522,7 @@ the active direction. Off a pin nothing moves"""
         text = STATUS.format(rms=f"{rms:.2f}" if math.isfinite(rms) else "—")
         context.workspace.status_text_set(text)
         shown = f"{rms:.2f} px" if math.isfinite(rms) else "—"
-        held = f"   ({FOCAL_HELD})" if self.session.focal_held else ""
+        held = f"   ({self.session.held_why})" if self.session.held_why else ""
         context.area.header_text_set(f"Dragging '{self.session.name}': rms {shown}{held}")
 
     def finish(self, context):

@@ -236,6 +236,7 @@ def test_dragging_a_pin_on_the_object_moves_the_object_and_esc_puts_it_back(drag
     wall_px = [project_pin(scene, cam, p) for p in cam.tltc.pins[16:]]
     pin = cam.tltc.pins[3]
     session = drag.DragSession(bpy.context, pin)
+    assert session.held_why == ""  # Focal Length and Lens Shift off: no lens to hold, nothing to say
     start = np.array(pin.target)
     for k in range(1, 6):
         session.move_to(tuple(start + (0.004 * k, -0.003 * k)))
@@ -562,6 +563,7 @@ def test_an_object_drag_holds_the_lens_so_pins_left_out_stay(dragging):
     wall_px = [project_pin(scene, cam, p) for p in cam.tltc.pins[16:]]
     pin = cam.tltc.pins[0]
     session = addon("drag").DragSession(bpy.context, pin)
+    assert session.held_why == addon("drag").LENS_HELD  # the header says why
     start = np.array(pin.target)
     for k in range(1, 11):
         session.move_to(tuple(start + (-0.0033 * k, -0.0036 * k)))
