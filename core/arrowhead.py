@@ -133,12 +133,17 @@ def _cyclic_reduction(A, B, C, d):
     return x
 
 
+_FEW = 4  # stacks up to this long are solved by numpy.linalg.solve (its LU threads badly on long ones)
+
+
 def spd_solve(A, B):
     """A^-1 B for a stack of symmetric positive definite A (n, s, s) and B (n, s, r): numpy's
     batched Cholesky factor L (A = L L^T), then forward and back substitution batched over the
     stack, a loop over the s rows only (numpy.linalg.solve's LU costs ~40x more on a stack of
     small matrices). Raises numpy.linalg.LinAlgError when an A is not positive definite."""
     L = np.linalg.cholesky(A)
+    if len(A) <= _FEW:  # a few views (a frame's camera and object, issue 21): LAPACK's batched solve is quicker
+        return np.linalg.solve(A, B)
     s = A.shape[1]
     d = np.diagonal(L, axis1=1, axis2=2)[:, :, None]  # (n, s, 1)
     Y = np.empty(B.shape)

@@ -39,29 +39,10 @@ class Camera:
     _matrix: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        focal = float(self.focal)
-        if not math.isfinite(focal) or focal <= 0.0:
-            raise ValueError(f"focal length must be a positive finite number of pixels, got {self.focal!r}")
-        aspect = float(self.aspect)
-        if not math.isfinite(aspect) or aspect <= 0.0:
-            raise ValueError(f"aspect must be positive and finite, got {self.aspect!r}")
-        if self.projection not in PROJECTIONS:
-            raise ValueError(f"projection must be one of {PROJECTIONS}, got {self.projection!r}")
-        pp = _finite_vector(self.principal_point, 2, "principal_point")
-        pos = _finite_vector(self.position, 3, "position")
-        q = _finite_vector(self.rotation, 4, "rotation (a quaternion w, x, y, z)")
-        q = quaternion.normalize(q)
-        object.__setattr__(self, "focal", focal)
-        object.__setattr__(self, "aspect", aspect)
-        object.__setattr__(self, "principal_point", pp)
-        object.__setattr__(self, "position", pos)
-        object.__setattr__(self, "rotation", q)
-        object.__setattr__(self, "_matrix", quaternion.to_matrix(q))
-        if self.distortion is not None:
-            if not callable(getattr(self.distortion, "apply_derivatives", None)):
-                raise ValueError(f"distortion must be a core.Distortion or None, got {self.distortion!r}")
-            if self.projection != "perspective":
-                raise ValueError("lens distortion needs a perspective camera")
+        for name in _FIELDS:
+            object.__setattr__(self, name, _checked(name, getattr(self, name)))
+        object.__setattr__(self, "_matrix", quaternion.to_matrix(self.rotation))
+        _check_lens(self)
 
     @property
     def rotation_matrix(self) -> np.ndarray:
@@ -81,24 +62,31 @@ class Camera:
         return image_pixels(self.to_camera(points), self.focal, self.principal_point, self.aspect, self.distortion,
                             self.orthographic)  # fmt: skip
 
+    def image(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """(pixels (m, 2), depth (m,)) of (m, 3) world points: project()'s pixels and each point's Z in the
+        camera frame, from one transform."""
+        X = self.to_camera(points)
+        return image_pixels(X, self.focal, self.principal_point, self.aspect, self.distortion,
+                            self.orthographic), X[:, 2]  # fmt: skip
+
     @property
     def distorted(self) -> bool:
         """Does a lens distortion (not the identity) bend what this camera sees."""
         return self.distortion is not None and not self.distortion.identity
 
     def replace(self, **changes) -> "Camera":
-        """A copy with some fields changed."""
-        kw = dict(
-            focal=self.focal,
-            principal_point=self.principal_point,
-            rotation=self.rotation,
-            position=self.position,
-            aspect=self.aspect,
-            projection=self.projection,
-            distortion=self.distortion,
-        )
-        kw.update(changes)
-        return Camera(**kw)
+        """A copy with some fields changed (only those checked again)."""
+        unknown = set(changes).difference(_FIELDS)
+        if unknown:
+            raise TypeError(f"Camera has no field {sorted(unknown)[0]!r}")
+        cam = object.__new__(Camera)
+        for name in _FIELDS:
+            object.__setattr__(cam, name, _checked(name, changes[name]) if name in changes else getattr(self, name))
+        if "rotation" not in changes:  # normalised again, as Camera(...) would: the copy is bit for bit its camera
+            object.__setattr__(cam, "rotation", quaternion.normalize(cam.rotation))
+        object.__setattr__(cam, "_matrix", quaternion.to_matrix(cam.rotation))
+        _check_lens(cam)
+        return cam
 
 
 def trusted_camera(focal, principal_point, rotation, position, aspect, projection, matrix, distortion=None) -> Camera:
@@ -119,13 +107,48 @@ def trusted_camera(focal, principal_point, rotation, position, aspect, projectio
     return cam
 
 
+_FIELDS = ("focal", "aspect", "projection", "principal_point", "position", "rotation", "distortion")  # in this order
+
+
+def _checked(name, value):
+    """A field's value as a Camera holds it, or ValueError saying what is wrong with it."""
+    if name == "focal":
+        focal = float(value)
+        if not math.isfinite(focal) or focal <= 0.0:
+            raise ValueError(f"focal length must be a positive finite number of pixels, got {value!r}")
+        return focal
+    if name == "aspect":
+        aspect = float(value)
+        if not math.isfinite(aspect) or aspect <= 0.0:
+            raise ValueError(f"aspect must be positive and finite, got {value!r}")
+        return aspect
+    if name == "projection":
+        if value not in PROJECTIONS:
+            raise ValueError(f"projection must be one of {PROJECTIONS}, got {value!r}")
+        return value
+    if name == "principal_point":
+        return _finite_vector(value, 2, "principal_point")
+    if name == "position":
+        return _finite_vector(value, 3, "position")
+    if name == "rotation":
+        return quaternion.normalize(_finite_vector(value, 4, "rotation (a quaternion w, x, y, z)"))
+    if value is not None and not callable(getattr(value, "apply_derivatives", None)):
+        raise ValueError(f"distortion must be a core.Distortion or None, got {value!r}")
+    return value
+
+
+def _check_lens(cam) -> None:
+    if cam.distortion is not None and cam.projection != "perspective":
+        raise ValueError("lens distortion needs a perspective camera")
+
+
 def _finite_vector(value, n, name) -> tuple:
     try:
-        out = tuple(float(c) for c in value)
+        out = tuple(map(float, value))
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be {n} numbers, got {value!r}") from None
     if len(out) != n:
         raise ValueError(f"{name} must be {n} numbers, got {len(out)}")
-    if not all(math.isfinite(c) for c in out):
+    if not all(map(math.isfinite, out)):
         raise ValueError(f"{name} must be finite, got {out}")
     return out

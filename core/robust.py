@@ -149,9 +149,14 @@ class _Plain:
 def _clean(plain: Solution, threshold: float) -> Solution | None:
     """The solve on every pin, when every pin is within the threshold of it and it is sane."""
     problem = plain.problem
-    if plain.degenerate is None and _agree(plain.camera, problem, threshold):
-        return plain.replace(inliers=problem.weights > 0.0)
-    return None
+    if plain.degenerate is not None:
+        return None
+    if plain.behind == 0 and not plain.camera.distorted and not problem.lined:  # its residuals are the errors
+        h = plain.residuals[problem.active]
+        agree = bool(((h * h).sum(axis=1) < threshold * threshold).all())
+    else:
+        agree = _agree(plain.camera, problem, threshold)
+    return plain.replace(inliers=problem.weights > 0.0) if agree else None
 
 
 def _agree(camera: Camera, problem: Problem, threshold: float) -> bool:

@@ -488,7 +488,11 @@ class AnimationRun:
         """Once the keys are written: every frame solved measured as Blender evaluates it, the
         frames that miss put back (verify.check_run); the tallies from what was measured. Returns
         (verify.Measured per frame solved, None where not kept; verify.Undone)."""
-        measured, undone = verify.check_run(self.scene, self.view_layer, self.setup, self.expected, keys, frame_range)
+        return self._tallied(*verify.check_run(self.scene, self.view_layer, self.setup, self.expected, keys,
+                                               frame_range))  # fmt: skip
+
+    def _tallied(self, measured, undone) -> tuple[list, list]:
+        """The tallies from what the check after writing measured (AnimationRun._check's)."""
         tally, lines = self.tally, self.line_tally
         tally.err2[:], tally.seen[:], lines.err2[:], lines.seen[:] = 0.0, 0, 0.0, 0
         for e, m in zip(self.expected, measured, strict=True):

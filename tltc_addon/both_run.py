@@ -128,12 +128,13 @@ class BothRun:
             run.keys.write(cam, len(run.frames), span, run.mover)
         if lens:
             plate.write(settings.clip, lens)
-        measured, undone = [], []
-        for run, part, inl, k in zip(self.runs, parts, inliers, keys, strict=True):
+        for run, part, inl in zip(self.runs, parts, inliers, strict=True):
             run.expected = run._expected(part, inl)
-            m, u = run._check(k, span)
-            measured.append(m)
-            undone.append(u)
+        checked = verify.check_runs(cam_run.scene, cam_run.view_layer,
+                                    [(run.setup, run.expected, k) for run, k in zip(self.runs, keys, strict=True)],
+                                    span)  # each frame evaluated once for both  # fmt: skip
+        tallied = [run._tallied(m, u) for run, (m, u) in zip(self.runs, checked, strict=True)]
+        measured, undone = [t[0] for t in tallied], [t[1] for t in tallied]
         if any(all(m is None for m in got) for got in measured):
             for run, k in zip(reversed(self.runs), reversed(keys), strict=True):
                 k.restore()

@@ -28,6 +28,7 @@ from ..core import quaternion as cq
 
 # Blender camera frame <-> computer-vision camera frame (its own inverse).
 CV_FROM_BLENDER = np.diag([1.0, -1.0, -1.0])
+_FLIP = np.array([[1.0], [-1.0], [-1.0]])  # CV_FROM_BLENDER's diagonal: it scales the rows
 
 
 @dataclass(frozen=True)
@@ -121,11 +122,11 @@ def world_to_core(world, intr: Intrinsics) -> core.Camera:
     """The core camera of a Blender camera whose world matrix is `world` ((4, 4), rigid up to a
     positive scale per axis), in float64."""
     M = np.asarray(world, dtype=float)
-    R_bl = M[:3, :3] / np.linalg.norm(M[:3, :3], axis=0)
-    R_cv = CV_FROM_BLENDER @ R_bl.T
+    B = M[:3, :3]
+    R_cv = (B / np.sqrt((B * B).sum(axis=0))).T * _FLIP  # CV_FROM_BLENDER @ R_bl^T, its columns made unit
     projection = "orthographic" if intr.orthographic else "perspective"
     return core.Camera(
-        intr.focal, intr.principal_point, cq.from_matrix(R_cv), tuple(M[:3, 3]), intr.aspect, projection
+        intr.focal, intr.principal_point, cq.from_matrix(R_cv), M[:3, 3].tolist(), intr.aspect, projection
     )
 
 

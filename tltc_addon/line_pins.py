@@ -121,6 +121,9 @@ class _Ends:
     def label(self, i: int) -> str:
         return self.lineset.label(int(self.ks[i // 2]))
 
+    def split_groups(self) -> list:
+        return pins.split(self.groups())
+
     def groups(self) -> list:
         found = {}
         for i, k in enumerate(self.ks):

@@ -52,7 +52,7 @@ class PinSet(items.ItemSet):
 
     def __init__(self, collection, rows):
         super().__init__(collection, rows)
-        self._groups = None
+        self._groups = self._split = None
 
     def groups(self) -> list:
         """[(object, (k,) positions in the set, (k,) vertex indices)] per pinned object, read once
@@ -72,6 +72,13 @@ class PinSet(items.ItemSet):
             self._groups = [(obj, np.asarray(ks), vertices[ks]) for obj, ks in found.values()]
         return self._groups
 
+    def split_groups(self) -> list:
+        """groups(), each with (the set's places of its pins on the origin, of its pins on a vertex, its
+        highest vertex index or -1), worked out once: world_positions() reads them on every frame."""
+        if self._split is None:
+            self._split = split(self.groups())
+        return self._split
+
     def point_name(self, k: int) -> str:
         """Where the k-th pin's point is, in a report's words: "vertex 5 of 'House'"."""
         pin = self.items[k]
@@ -85,10 +92,19 @@ class PinSet(items.ItemSet):
         return bridge.frame_to_pixels(intr, xy)
 
 
+def split(groups) -> list:
+    """Each (object, places, vertex indices) of `groups` with (the places of its pins on the origin, of
+    its pins on a vertex, its highest vertex index or -1), as world_positions() reads them."""
+    return [(obj, ks, idx, (ks[idx < 0], ks[idx >= 0], int(idx.max()) if len(idx) else -1))
+            for obj, ks, idx in groups]  # fmt: skip
+
+
 def check_targets(pinset, xy, rows=None) -> None:
     """Refusal for the first pin (of `rows`, default all) whose target is not a number or far off the frame."""
     ks = np.arange(len(xy)) if rows is None else np.asarray(rows, dtype=int)
     sub = xy[ks]
+    if (np.abs(sub - 0.5) <= _FAR_TARGET).all():  # every one a number, near the frame (a NaN compares False)
+        return
     bad = ~np.all(np.isfinite(sub), axis=1)
     if np.any(bad):
         k = int(ks[np.argmax(bad)])
@@ -227,44 +243,43 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
     not evaluate (disabled in viewports, or in an excluded collection: its data would be stale), or
     one that moves with the camera being solved."""
     out = np.empty((len(pinset), 3))
-    for obj, ks, idx in pinset.groups():
-        first = pinset.label(int(ks[0]))
+    for obj, ks, idx, split in pinset.split_groups():
+        on_origin, on_vertex, top = split
         if camera_object is not None and moves_with(obj, camera_object):
             raise Refusal(
                 pinset.code("moves_with_camera"),
-                f"{first} is on '{obj.name}', which moves with camera '{camera_object.name}': "
+                f"{pinset.label(int(ks[0]))} is on '{obj.name}', which moves with camera '{camera_object.name}': "
                 "pin points of the scene, not of the camera",
             )
         if not in_scene(obj, depsgraph.scene):
             raise Refusal(
                 pinset.code("object_missing"),
-                f"{first} is on '{obj.name}', which is missing: it is no longer in the scene (was it deleted?). "
-                f"Remove the {pinset.noun}, or set its object",
+                f"{pinset.label(int(ks[0]))} is on '{obj.name}', which is missing: it is no longer in the scene (was "
+                f"it deleted?). Remove the {pinset.noun}, or set its object",
             )
         ev = obj.evaluated_get(depsgraph)
         if not ev.is_evaluated or not enabled_in_viewport(obj, depsgraph.view_layer):
             raise Refusal(
                 pinset.code("not_evaluated"),
-                f"{first} is on '{obj.name}', which Blender does not evaluate (it is disabled in viewports, or in an "
-                "excluded collection), so where it is now cannot be read: enable it in viewports, or disable the "
-                f"{pinset.noun}",
+                f"{pinset.label(int(ks[0]))} is on '{obj.name}', which Blender does not evaluate (it is disabled in "
+                "viewports, or in an excluded collection), so where it is now cannot be read: enable it in viewports, "
+                f"or disable the {pinset.noun}",
             )
         M = np.array(ev.matrix_world, dtype=float)
-
-        on_vertex = idx >= 0
-        out[ks[~on_vertex]] = M[:3, 3]
-        if not np.any(on_vertex):
+        if len(on_origin):
+            out[on_origin] = M[:3, 3]
+        if top < 0:  # no pin on a vertex
             continue
+        on = idx >= 0
         if obj.type != "MESH":
-            k, v = _first(on_vertex, ks, idx)
+            k, v = _first(on, ks, idx)
             raise Refusal(
                 pinset.code("not_on_mesh"),
                 f"{pinset.label(k)} names vertex {v} of '{obj.name}', which is not a mesh",
             )
         count = _vertex_count(obj)
-        over = on_vertex & (idx >= count)
-        if np.any(over):
-            k, v = _first(over, ks, idx)
+        if top >= count:
+            k, v = _first(on & (idx >= count), ks, idx)
             raise Refusal(
                 pinset.code("vertex_missing"),
                 f"{pinset.label(k)}: '{obj.name}' has {count} vertices, no vertex {v} "
@@ -273,7 +288,7 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
         co = _evaluated_coordinates(ev, obj)
         mod = renumbering(obj, len(co))
         if mod is not None:
-            k, v = _first(on_vertex, ks, idx)
+            k, v = _first(on, ks, idx)
             raise Refusal(
                 pinset.code("vertices_renumbered"),
                 f"{pinset.label(k)}: modifier '{mod.name}' of '{obj.name}' removes or renumbers its vertices "
@@ -281,16 +296,14 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
                 "apply the modifier, or disable it in viewports while solving, or put the "
                 f"{pinset.noun} on another object",
             )
-        gone = on_vertex & (idx >= len(co))
-        if np.any(gone):
-            k, v = _first(gone, ks, idx)
+        if top >= len(co):
+            k, v = _first(on & (idx >= len(co)), ks, idx)
             raise Refusal(
                 pinset.code("vertex_removed"),
                 f"{pinset.label(k)}: the modifiers of '{obj.name}' leave no vertex {v}: "
                 "pin a vertex that survives them",
             )
-        local = co[idx[on_vertex]]
-        out[ks[on_vertex]] = local @ M[:3, :3].T + M[:3, 3]
+        out[on_vertex] = np.dot(co[idx[on]], M[:3, :3].T) + M[:3, 3]
     check_positions(pinset, out)
     return out
 
@@ -298,10 +311,10 @@ def world_positions(depsgraph, pinset: PinSet, camera_object=None) -> np.ndarray
 def check_positions(pinset, world) -> None:
     """Refusal naming the first pin whose point is not a number or absurdly far away (a vertex at
     FLT_MAX, 'infinity' as Blender stores it): no camera can be solved from it."""
-    with np.errstate(invalid="ignore"):
-        bad = ~np.all(np.isfinite(world), axis=1) | (np.abs(world).max(axis=1) > _FAR_POINT)
-    if not np.any(bad):
+    usable = np.abs(world) <= _FAR_POINT  # False for a NaN too
+    if usable.all():
         return
+    bad = ~usable.all(axis=1)
     k = int(np.argmax(bad))
     where, what = ", ".join(f"{v:.4g}" for v in world[k]), pinset.point_name(k)
     why = "which is not a number" if not np.all(np.isfinite(world[k])) else "too far away to solve with"

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from . import bridge, numbers, plate
 from .channels import rotation_path
 from .modes import PER_FRAME, ZOOM
@@ -110,29 +108,29 @@ def check_world_matrix(cam) -> None:
     """The camera's world matrix, as it is at the frame shown, is one a camera pose can be written
     through: finite, not of scale 0, not sheared, not mirrored (a run checks it on every frame: a
     parent's keyed scale can shear it on some)."""
-    M = np.array(cam.matrix_world, dtype=float)
-    if not np.all(np.isfinite(M)):
+    M = cam.matrix_world  # a mathutils Matrix: its 4 x 4 arithmetic in C (numpy's call overhead is the cost here)
+    if not all(math.isfinite(v) for row in M for v in row):
         raise Refusal(
             "transform_not_finite",
             f"{named(cam)} has a world transform that is not a number (a parent's or a constraint's): fix it",
         )
-    m3 = M[:3, :3]
-    norms = np.linalg.norm(m3, axis=0)
-    if np.any(norms <= 1e-6 * max(float(norms.max()), 1e-30)) or norms.max() == 0.0:
+    m3 = M.to_3x3()
+    cols = [m3.col[a].copy() for a in range(3)]
+    norms = [c.length for c in cols]
+    if min(norms) <= 1e-6 * max(max(norms), 1e-30) or max(norms) == 0.0:
         raise Refusal(
             "zero_scale",
             f"{named(cam)} has a scale of 0 (its own or a parent's), so it has no orientation: give it a "
             "non-zero scale",
         )
-    cols = m3 / norms
-    skew = max(abs(float(cols[:, a] @ cols[:, b])) for a, b in ((0, 1), (0, 2), (1, 2)))
+    skew = max(abs(cols[a].dot(cols[b])) / (norms[a] * norms[b]) for a, b in ((0, 1), (0, 2), (1, 2)))
     if skew > 1e-4:
         raise Refusal(
             "sheared",
             f"{named(cam)} is sheared by its parents (a parent rotated and scaled unevenly): give the parents "
             "uniform scale, or unparent it keeping its transform",
         )
-    if np.linalg.det(m3) < 0.0:
+    if m3.determinant() < 0.0:
         raise Refusal("mirrored", f"{named(cam)} is mirrored (a negative scale): make its scale positive")
 
 

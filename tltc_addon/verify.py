@@ -71,10 +71,11 @@ class Measured:
 
     @property
     def worst(self) -> float:
-        both = np.concatenate([self.excess, self.line_excess])
+        both = np.concatenate([self.excess, self.line_excess]) if self.line_excess.size else self.excess
         if not both.size:
             return 0.0
-        return float(np.max(np.where(np.isnan(both), np.inf, both)))
+        worst = float(both.max())
+        return math.inf if math.isnan(worst) else worst  # a NaN is as bad as it gets
 
     @property
     def ok(self) -> bool:
@@ -119,10 +120,11 @@ def evaluated_pose(depsgraph, setup):
 
 
 def _pin_errors(camera, points, targets) -> np.ndarray:
-    d = camera.project(points) - targets
-    err = np.hypot(d[:, 0], d[:, 1])
+    pixels, depth = camera.image(points)
+    d = pixels - targets
+    err = np.sqrt((d * d).sum(axis=1))
     if not camera.orthographic:
-        err[camera.to_camera(points)[:, 2] <= 0.0] = np.inf
+        err[depth <= 0.0] = np.inf
     return err
 
 
@@ -146,7 +148,8 @@ def measure(depsgraph, setup, expected: Expected) -> Measured:
                         np.where(expected.line_counted, np.inf, 0.0) if n else np.zeros(0), None, camera,
                         e.message)  # fmt: skip
     errors = _pin_errors(camera, points, expected.targets)
-    excess = np.where(expected.counted, errors - expected.solved, 0.0)
+    excess = errors - expected.solved if expected.counted.all() else \
+        np.where(expected.counted, errors - expected.solved, 0.0)  # fmt: skip
     line_errors, line_excess = np.zeros(0), np.zeros(0)
     if n:
         line_errors = lines.measure(camera)
@@ -577,29 +580,48 @@ def check_run(scene, view_layer, setup, expected: list, keys: Keys, frame_range)
     written, and put back the keys of the frames that miss (they are as they were before the run).
     Returns (Measured per Expected, None where undone; the Undone frames). When a frame still misses
     after _PASSES passes, every frame is undone."""
-    measured = [None] * len(expected)
-    undone, out = [], []
-    pending = list(range(len(expected)))
+    return check_runs(scene, view_layer, [(setup, expected, keys)], frame_range)[0]
+
+
+def check_runs(scene, view_layer, parts: list, frame_range) -> list[tuple[list, list]]:
+    """check_run for runs keyed together over the same frames (Solve For Both: the camera's and its
+    tracked object's), `parts` a list of (setup, Expected per frame, Keys): each frame evaluated once
+    for all of them. A part that misses at a frame has its keys there put back, and everything kept is
+    measured again (one part's keys move what the other's pins are measured through)."""
+    results = [([None] * len(expected), set(), []) for _, expected, _ in parts]  # measured, undone indices, Undone
+    frames = {}  # frame -> [(part, index)]
+    for p, (_, expected, _) in enumerate(parts):
+        for i, e in enumerate(expected):
+            frames.setdefault(e.frame, []).append((p, i))
+    pending = sorted(frames)
     for _ in range(_PASSES):
-        bad = []
-        for i in pending:
-            e = expected[i]
-            evaluate(scene, e.frame)
-            m = measure(view_layer.depsgraph, setup, e)
-            if m.ok:
-                measured[i] = m
-            else:
+        bad = {}  # part -> its frames that missed in this pass
+        for frame in pending:
+            if all(i in results[p][1] for p, i in frames[frame]):
+                continue  # nothing kept at this frame
+            evaluate(scene, frame)
+            for p, i in frames[frame]:
+                setup, expected, _ = parts[p]
+                measured, undone, out = results[p]
+                if i in undone:
+                    continue
+                e = expected[i]
+                m = measure(view_layer.depsgraph, setup, e)
+                if m.ok:
+                    measured[i] = m
+                    continue
                 measured[i] = None
-                bad.append(i)
-                if i not in undone:
-                    undone.append(i)
-                    out.append(Undone(int(round(e.frame)), m.worst, worst_text(setup, e, m),
-                                      "; ".join(causes(setup, e, m))))  # fmt: skip
+                bad.setdefault(p, []).append(frame)
+                undone.add(i)
+                out.append(Undone(int(round(e.frame)), m.worst, worst_text(setup, e, m),
+                                  "; ".join(causes(setup, e, m))))  # fmt: skip
         if not bad:
-            return measured, sorted(out, key=lambda u: u.frame)
-        keys.restore_frames([round(expected[i].frame) for i in bad], frame_range)
-        pending = [i for i in pending if i not in bad]
-    return [None] * len(expected), sorted(out, key=lambda u: u.frame)  # still missing: nothing kept
+            return [(measured, sorted(out, key=lambda u: u.frame)) for measured, _, out in results]
+        for p, missed in bad.items():
+            parts[p][2].restore_frames([round(f) for f in missed], frame_range)
+    # still missing: nothing kept
+    return [([None] * len(expected), sorted(out, key=lambda u: u.frame))
+            for (_, expected, _), (_, _, out) in zip(parts, results, strict=True)]  # fmt: skip
 
 
 def undone_text(cam, undone: list) -> str:  # cam: the object the run keyed (the camera, or a tracked object)
