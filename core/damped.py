@@ -159,7 +159,11 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
                 if isfinite(cost_new):
                     better = behind_new < behind or (behind_new == behind and cost_new < cost)
                     # The paper's stop (Sec. 6, step 6): the error no longer changes, and the step is small.
-                    still = behind_new == behind == 0 and abs(cost - cost_new) <= tolerance * cost and ss <= STILL_STEP
+                    # "No longer changes" is within the tolerance or within the cost's own round-off, about
+                    # 2 |r| |d| for the residuals' round-off d (|d|^2 = exact): a cost of float32 targets'
+                    # quantisation (1e-5 px) cannot tell its last steps apart, however small they are.
+                    still = behind_new == behind == 0 and ss <= STILL_STEP and \
+                        abs(cost - cost_new) <= tolerance * cost + 2.0 * math.sqrt(cost * exact)  # fmt: skip
                     if better or still:
                         rho = (cost - cost_new) / predicted if predicted > 0 else 0.0
                         # A step that gained what the linear model predicted, and that was almost
