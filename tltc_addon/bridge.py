@@ -29,6 +29,8 @@ from ..core import quaternion as cq
 # Blender camera frame <-> computer-vision camera frame (its own inverse).
 CV_FROM_BLENDER = np.diag([1.0, -1.0, -1.0])
 _FLIP = np.array([[1.0], [-1.0], [-1.0]])  # CV_FROM_BLENDER's diagonal: it scales the rows
+IDENTITY = np.eye(4)  # the parent space of an object without a parent (read only)
+IDENTITY.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -143,9 +145,12 @@ def world_to_basis(world, parent_space, delta_location, delta_rotation, scale=No
     world = parent_space @ T(location + delta_location) @ R(delta_rotation) @ R(rotation) @ S,
     Blender's object transform, S the object's `scale` (its own times its delta scale, signs kept;
     default: the scale `world` has, positive). All (4, 4) / (3, 3) arrays, float64."""
-    basis = np.linalg.solve(np.asarray(parent_space, dtype=float), np.asarray(world, dtype=float))
+    world = np.asarray(world, dtype=float)
+    # no parent (channels.parent_space's identity): the basis is the world matrix (as solving with I gives it)
+    basis = world if parent_space is IDENTITY else np.linalg.solve(np.asarray(parent_space, dtype=float), world)
     location = basis[:3, 3] - np.asarray(delta_location, dtype=float)
-    m3 = basis[:3, :3] / (np.linalg.norm(basis[:3, :3], axis=0) if scale is None else np.asarray(scale, float))
+    B = basis[:3, :3]
+    m3 = B / (np.sqrt((B * B).sum(axis=0)) if scale is None else np.asarray(scale, float))
     rotation = np.asarray(delta_rotation, dtype=float).T @ m3
     return location, rotation
 

@@ -127,7 +127,7 @@ def parent_space(cam) -> np.ndarray:
     object (bones, vertices) are taken from the camera's own matrices."""
     parent = cam.parent
     if parent is None:
-        return np.eye(4)
+        return bridge.IDENTITY
     if cam.parent_type == "OBJECT":
         return _matrix(parent.matrix_world) @ _matrix(cam.matrix_parent_inverse)
     return _matrix(cam.matrix_world) @ np.linalg.inv(_matrix(cam.matrix_basis))
