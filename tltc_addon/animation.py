@@ -165,6 +165,10 @@ class WarmStart:
         self.before = self.camera if self.warm else None
         self.camera, self.warm = camera, True
 
+    def amend(self, camera: core.Camera) -> None:
+        """The last frame solved again (a joint solve's camera for it, in place of its own solve's)."""
+        self.camera = camera
+
     def failed(self) -> None:
         self.before, self.warm = None, False
 

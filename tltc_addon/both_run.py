@@ -55,6 +55,8 @@ class BothRun:
         self = cls()
         self.requested, self.mode = camera.requested, camera.lens_mode
         self.runs = (ShotRun.start(camera), ShotRun.start(obj))
+        self.pair_options = joint_options(camera.setup.solved, (1, 1))
+        self.pairs = {}  # Per Frame: a frame's index -> (its pair's core.ViewsSolution, its two views' inliers)
         return self
 
     @property
@@ -74,9 +76,49 @@ class BothRun:
         return self.mode
 
     def step(self, context) -> bool:
-        self.runs[0].step(context)
-        self.runs[1].step(context, evaluated=True)  # the same frame, evaluated once
+        if self.mode != PER_FRAME:
+            self.runs[0].step(context)
+            self.runs[1].step(context, evaluated=True)  # the same frame, evaluated once
+            return not self.done
+        # Per Frame: nothing ties one frame to another, so each frame's pair is solved as it is read, from
+        # the frames before (their own start solves only where the pins do not agree with that start)
+        views = [run.read(context, evaluated=k > 0) for k, run in enumerate(self.runs)]
+        if any(v is None for v in views):  # the frame is not solved (finish drops it): the other part's view
+            for run, view in zip(self.runs, views, strict=True):  # carries its warm start on
+                if view is not None:
+                    run._start(view)
+                    run.views.append(view)
+            return not self.done
+        self.pairs[views[0].index] = self._pair_now(*views)
+        for run, view in zip(self.runs, views, strict=True):
+            run.views.append(view)
         return not self.done
+
+    def _pair_now(self, a, b) -> tuple:
+        """A frame's pair (the camera's view a, the object's b) solved from the warm starts of the frames
+        before when every pin agrees with them, else from each view's own start solve; the warm starts
+        carried on by the pair's cameras."""
+        settings = self.runs[0].cam.tltc
+        threshold = settings.outlier_threshold
+        views = (a, b)
+        starts = [run.warm.start(v.start, run.setup.solved) for run, v in zip(self.runs, views, strict=True)]
+        if all(run.warm.warm for run in self.runs) and \
+                (not settings.robust or all(_agrees(s, v, threshold) for s, v in zip(starts, views, strict=True))):
+            for view, start in zip(views, starts, strict=True):
+                view.start, view.inliers = start, np.ones(len(view.active), bool)
+            found = self._pair(a, b, a.inliers, b.inliers)
+            if _usable(found[0]):
+                for run, camera in zip(self.runs, found[0].cameras, strict=True):
+                    run.warm.solved(camera)
+                return found
+        for run, view in zip(self.runs, views, strict=True):
+            run._start(view)  # its own solve (RANSAC where robust) for its start and first inliers
+        found = self._pair(a, b, a.inliers, b.inliers)
+        if _usable(found[0]):
+            for run, camera in zip(self.runs, found[0].cameras, strict=True):
+                if run.warm.warm:
+                    run.warm.amend(camera)
+        return found
 
     def progress_line(self) -> str:
         return self.runs[0].progress_line()
@@ -192,8 +234,8 @@ class BothRun:
             smoothing = settings.smoothing if self.mode == ZOOM else 0.0
             common = dict(shared=(), smoothing=smoothing, frames=np.array([v.index for v in views]))
         common.update(chains=chains, **options)
-        if self.mode == PER_FRAME:  # nothing ties one frame to another: each frame's pair on its own
-            return self._pairs(options, inliers)
+        if self.mode == PER_FRAME:  # nothing ties one frame to another: each frame's pair, solved in step
+            return self._gathered([self.pairs[v.index] for v in cam_run.views])
         points, targets, starts = [v.points for v in views], [v.targets for v in views], [v.start for v in views]
         if settings.robust:
             sol = core.solve_views(points, targets, starts, weights=[v.weights for v in views], robust=True,
@@ -202,30 +244,28 @@ class BothRun:
         weights = [np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)]
         return core.solve_views(points, targets, starts, weights=weights, **common), _halves(inliers)
 
-    def _pairs(self, options, inliers) -> tuple:
-        """Per Frame: each frame's camera and object views solved as one small problem, their focal
-        shared (the same optimum as every frame in one problem with frames=, which nothing else
-        couples without smoothing, at a fraction of its cost), gathered as one solution."""
-        cam_run, obj_run = self.runs
-        settings = cam_run.cam.tltc
-        n = len(cam_run.views)
-        options = dict(options, view_lock=options["view_lock"][:1] + options["view_lock"][-1:])
-        found, used = [], []
-        for a, b, ia, ib in zip(cam_run.views, obj_run.views, inliers[:n], inliers[n:], strict=True):
-            pair = ([a.points, b.points], [a.targets, b.targets], [a.start, b.start])
-            if settings.robust:
-                sol = core.solve_views(*pair, shared=("focal",), weights=[a.weights, b.weights], robust=True,
-                                       threshold=settings.outlier_threshold, inliers=[ia, ib], **options)  # fmt: skip
-                used.append(list(sol.inliers))
-            else:
-                sol = core.solve_views(*pair, shared=("focal",), weights=[np.where(ia, a.weights, 0.0),
-                                                                          np.where(ib, b.weights, 0.0)], **options)
-                used.append([ia, ib])
-            found.append(sol)
+    def _pair(self, a, b, ia, ib) -> tuple:
+        """Per Frame: a frame's camera and object views solved as one small problem, their focal shared
+        (the same optimum as every frame in one problem with frames=, which nothing else couples without
+        smoothing, at a fraction of its cost): (core.ViewsSolution, the two views' inliers)."""
+        settings, options = self.runs[0].cam.tltc, self.pair_options
+        pair = ([a.points, b.points], [a.targets, b.targets], [a.start, b.start])
+        if settings.robust:
+            sol = core.solve_views(*pair, shared=("focal",), weights=[a.weights, b.weights], robust=True,
+                                   threshold=settings.outlier_threshold, inliers=[ia, ib], **options)  # fmt: skip
+            return sol, list(sol.inliers)
+        sol = core.solve_views(*pair, shared=("focal",), weights=[np.where(ia, a.weights, 0.0),
+                                                                  np.where(ib, b.weights, 0.0)], **options)
+        return sol, [ia, ib]
+
+    @staticmethod
+    def _gathered(pairs) -> tuple:
+        """The frames' pairs as one solution (the camera's views, then the object's) and its inliers."""
+        found, used = [p[0] for p in pairs], [p[1] for p in pairs]
         first = [f.cameras[0] for f in found] + [f.cameras[1] for f in found]
         residuals = [f.residuals[0] for f in found] + [f.residuals[1] for f in found]
         h2 = np.concatenate([(r * r).sum(axis=1) for r in residuals]) if residuals else np.zeros(0)
-        bad = [f.message for f in found if not (f.converged or f.rms <= ON_TARGET_PX)]  # as a per-frame run
+        bad = [f.message for f in found if not _usable(f)]  # as a per-frame run
         sol = SimpleNamespace(
             cameras=tuple(first), residuals=tuple(residuals), converged=not bad, sigma=None,
             warnings=tuple(w for f in found for w in f.warnings), iterations=sum(f.iterations for f in found),
@@ -243,6 +283,23 @@ class BothRun:
             previous = solved_at.get(i, previous)
             if pose is not None and previous is not None:
                 obj_run.poses[i] = dataclasses.replace(pose, camera=bridge.core_to_world(previous))
+
+
+def _agrees(camera, view, threshold) -> bool:
+    """Does every pin of the view that counts lie within `threshold` px of where `camera` puts it (and in
+    front of it)?"""
+    counts = view.weights > 0.0
+    try:
+        pixels, depth = camera.image(view.points[counts])
+    except ValueError:  # beyond where the lens can be followed
+        return False
+    d = pixels - view.targets[counts]
+    return bool(((d * d).sum(axis=1) < threshold * threshold).all() and (camera.orthographic or (depth > 0.0).all()))
+
+
+def _usable(sol) -> bool:
+    """A pair's solve a frame can take (as a per-frame run takes a frame's)."""
+    return sol.converged or sol.rms <= ON_TARGET_PX
 
 
 def _halves(items) -> list:

@@ -82,21 +82,30 @@ class ShotRun(AnimationRun):
     def step(self, context, evaluated: bool = False) -> bool:
         """Read the next frame (and solve the start cameras of the frames read); True while frames remain.
         evaluated: the scene is at that frame already (Solve For Both's second run, in step)."""
+        view = self.read(context, evaluated)
+        if view is not None:
+            self.pending.append(view)
+        if len(self.pending) >= self.batch or self.done:
+            self._flush()
+        return not self.done
+
+    def read(self, context, evaluated: bool = False) -> View | None:
+        """Read the next frame (its start camera not solved): its View, or None for a frame that cannot be
+        solved (noted in the tally)."""
         frame = int(self.frames[self.index])
         if not evaluated:
             self.scene.frame_set(frame)
+        view = None
         try:
             self.poses[self.index] = self.setup.pose_now()
             self.intrs[self.index] = self.setup.intrinsics_now()
-            self.pending.append(self._read(context, frame))
+            view = self._read(context, frame)
         except (FrameFailure, Refusal, ValueError) as e:
             self._flush()  # the frames before this one carry the warm start up to it
             self.tally.failed(frame, str(e))
             self.warm.failed()
         self.index += 1
-        if len(self.pending) >= self.batch or self.done:
-            self._flush()
-        return not self.done
+        return view
 
     def _read(self, context, frame) -> View:
         active, points, targets, weights, intr, start = self._frame_problem(context, frame)

@@ -530,6 +530,40 @@ def test_both_with_a_focal_per_frame_shared_by_the_frames_two_views(both_shot, l
     assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
 
 
+def test_both_per_frame_leaves_out_pins_that_jump_on_some_frames(both_shot):
+    """BOTH, Per Frame, robust: a pin on the head and one on the set keyed 60 px off on frames 4-7 (the
+    frames' pairs are solved as they are read, from the frames before where every pin agrees with them):
+    both left out there and counted as outliers, every other pin on target as Blender projects it, both
+    parts near the truth, and the two pins back in on the other frames."""
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode, cam.tltc.robust = "PER_FRAME", True
+    jumpy = [cam.tltc.pins[3], cam.tltc.pins[20]]  # on the head, on the set
+    for f in range(4, 8):
+        scene.frame_set(f)
+        for pin in jumpy:
+            pin.target = (pin.target[0] + 60.0 / W, pin.target[1])
+            pin.keyframe_insert("target", frame=f)
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=12) == {"FINISHED"}, cam.tltc.last_message
+    assert "on 12 of frames 1-12" in cam.tltc.last_message, cam.tltc.last_message
+    worst, off = 0.0, []
+    for f in range(1, 13):
+        scene.frame_set(f)
+        dg = bpy.context.evaluated_depsgraph_get()
+        for pin in cam.tltc.pins:
+            ev = pin.object.evaluated_get(dg)
+            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
+            e = math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H)
+            if any(pin == p for p in jumpy) and 4 <= f <= 7:
+                off.append(e)
+            else:
+                worst = max(worst, e)
+    assert worst < 2.5, worst
+    assert min(off) > 50.0, off
+    assert all(pin.outlier_frames == 4 for pin in jumpy), [pin.outlier_frames for pin in jumpy]
+    rot, pos = camera_errors(scene, cam, range(1, 13), truth)
+    assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
+
+
 def test_both_refused_by_the_objects_part_leaves_the_frame_where_it_was(both_shot):
     scene, cam, head, frames, truth = both_shot
     scene.frame_set(5)
