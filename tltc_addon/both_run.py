@@ -22,7 +22,7 @@ from .animation import ON_TARGET_PX, AnimationOutcome, FrameFailure, plan
 from .both import joint_options, shared_names
 from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
 from .refusals import Refusal
-from .shot import ShotRun
+from .shot import ShotRun, agrees
 
 
 class BothRun:
@@ -103,7 +103,7 @@ class BothRun:
         views = (a, b)
         starts = [run.warm.start(v.start, run.setup.solved) for run, v in zip(self.runs, views, strict=True)]
         if all(run.warm.warm for run in self.runs) and \
-                (not settings.robust or all(_agrees(s, v, threshold) for s, v in zip(starts, views, strict=True))):
+                (not settings.robust or all(agrees(s, v, threshold) for s, v in zip(starts, views, strict=True))):
             for view, start in zip(views, starts, strict=True):
                 view.start, view.inliers = start, np.ones(len(view.active), bool)
             found = self._pair(a, b, a.inliers, b.inliers)
@@ -112,7 +112,7 @@ class BothRun:
                     run.warm.solved(camera)
                 return found
         for run, view in zip(self.runs, views, strict=True):
-            run._start(view)  # its own solve (RANSAC where robust) for its start and first inliers
+            run._start(view, carry=False)  # its own solve (RANSAC where robust) for its start and first inliers
         found = self._pair(a, b, a.inliers, b.inliers)
         if _usable(found[0]):
             for run, camera in zip(self.runs, found[0].cameras, strict=True):
@@ -283,18 +283,6 @@ class BothRun:
             previous = solved_at.get(i, previous)
             if pose is not None and previous is not None:
                 obj_run.poses[i] = dataclasses.replace(pose, camera=bridge.core_to_world(previous))
-
-
-def _agrees(camera, view, threshold) -> bool:
-    """Does every pin of the view that counts lie within `threshold` px of where `camera` puts it (and in
-    front of it)?"""
-    counts = view.weights > 0.0
-    try:
-        pixels, depth = camera.image(view.points[counts])
-    except ValueError:  # beyond where the lens can be followed
-        return False
-    d = pixels - view.targets[counts]
-    return bool(((d * d).sum(axis=1) < threshold * threshold).all() and (camera.orthographic or (depth > 0.0).all()))
 
 
 def _usable(sol) -> bool:

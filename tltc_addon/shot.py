@@ -49,6 +49,10 @@ ZOOM_LEVEL = 0.99
 # A zoom must also leave this much less rms than one focal length (px): below it no one could see the
 # difference, and on exact targets both fits are at float32 round-off, where F is noise.
 ZOOM_MIN_GAIN_PX = 0.02
+# A frame whose pins all agree with the start carried on from the frames before (within the outlier
+# threshold, in front) starts the joint solve there, without its own solve, up to this many frames in a
+# row: the joint solve is the exact one, and the frames' own solves keep the carried start from drifting.
+CARRIED = 3
 
 
 @dataclass
@@ -78,6 +82,7 @@ class ShotRun(AnimationRun):
         n = len(self.frames)
         self.poses = [None] * n  # rig.Pose at each frame: what its channels are written through
         self.intrs = [None] * n
+        self.carried = 0  # frames in a row that start where the frames before carry them (_start)
 
     def step(self, context, evaluated: bool = False) -> bool:
         """Read the next frame (and solve the start cameras of the frames read); True while frames remain.
@@ -134,10 +139,18 @@ class ShotRun(AnimationRun):
             self._start(view, pinhole)
             self.views.append(view)
 
-    def _start(self, view: View, pinhole=None) -> None:
+    def _start(self, view: View, pinhole=None, carry: bool = True) -> None:
         """The frame's start camera and first inliers, from its own solve warm-started by the frames
-        before (in what is solved; the rest is the scene's at the frame, as read)."""
+        before (in what is solved; the rest is the scene's at the frame, as read); or that warm start
+        itself, every pin its inlier, where every pin agrees with it and the last CARRIED frames did
+        not all start so (and `carry`)."""
         start = self.warm.start(view.start, self.setup.solved)
+        if carry and self.warm.warm and self.carried < CARRIED and agrees(start, view, self.cam.tltc.outlier_threshold):
+            self.carried += 1
+            view.start, view.inliers = start, np.ones(len(view.active), bool)
+            self.warm.solved(start)
+            return
+        self.carried = 0
         try:
             sol = self._start_solve(view.points, view.targets, start, view.weights, pinhole)
         except ValueError:
@@ -446,6 +459,18 @@ class ShotRun(AnimationRun):
     def _record(self, sol) -> None:
         """The run's figures on cam.tltc: the shared lens's sigmas (Fixed), its warnings."""
         actions.record_joint(self.cam.tltc, sol, self.intrs[self.views[0].index])
+
+
+def agrees(camera, view: View, threshold: float) -> bool:
+    """Does every pin of the view that counts lie within `threshold` px of where `camera` puts it (and in
+    front of it)?"""
+    counts = view.weights > 0.0
+    try:
+        pixels, depth = camera.image(view.points[counts])
+    except ValueError:  # beyond where the lens can be followed
+        return False
+    d = pixels - view.targets[counts]
+    return bool(((d * d).sum(axis=1) < threshold * threshold).all() and (camera.orthographic or (depth > 0.0).all()))
 
 
 def _named(pinset, k) -> str:

@@ -589,3 +589,49 @@ def test_animated_lens_shift_is_solved_when_asked(empty_scene, rng):
         assert cam.data.shift_x == pytest.approx(with_shift(f)[3], abs=1e-4)
         assert keyed_value(cam.data, "shift_x", 0, f) == pytest.approx(cam.data.shift_x)
         assert pin_pixel_errors(scene, cam).max() < 0.01
+
+
+def whip(frame):
+    """A camera whose pan speeds up by 0.1 degrees a frame for 14 frames and then stops dead (lens 35 mm
+    held): a start carried on at the last frames' speed overshoots the stop by up to 30 px."""
+    k = min(frame, 15) - 1
+    yaw = 0.1 * k * (k + 1) / 2.0  # degrees: the sum of the speeds so far
+    loc = Vector((0.02 * frame, -10.0, 1.0))
+    return 35.0, loc, Euler((math.radians(85.0), 0.0, math.radians(yaw - 8.0)), "XYZ")
+
+
+@pytest.mark.parametrize("lens_mode", ["FIXED", "ZOOM"])
+def test_a_joint_run_follows_a_pan_that_stops_dead(empty_scene, rng, lens_mode):
+    """A Fixed (and Zoom) run over a whip pan that stops dead, 0.5 px of noise on 16 pins: frames whose pins
+    agree with the start carried on from the frames before start there, the others from their own solve;
+    either way every frame is on target as Blender evaluates it, and the camera on the truth."""
+    scene = empty_scene
+    scene.frame_start, scene.frame_end = 1, 30
+    box = add_mesh("Box", rng.uniform(-1.0, 1.0, (16, 3)) * (3.0, 1.0, 1.5))
+    cam = add_camera()
+    add_pins(cam, box, range(16))
+    frames = range(1, 31)
+    key_targets_from(scene, cam, whip, frames)
+    for f in frames:  # the trackers' noise
+        scene.frame_set(f)
+        for pin in cam.tltc.pins:
+            pin.target = (pin.target[0] + rng.normal(0.0, 0.5) / 1280, pin.target[1] + rng.normal(0.0, 0.5) / 720)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    set_camera(cam, 30.0, Vector((0.3, -9.5, 1.2)), Euler((math.radians(84.0), 0.0, math.radians(-7.0)), "XYZ"))
+    cam.tltc.lens_mode = lens_mode
+    assert run(frame_start=1, frame_end=30) == {"FINISHED"}, cam.tltc.last_message
+    assert "on 30 of frames 1-30" in cam.tltc.last_message, cam.tltc.last_message
+    worst, moved, turned = 0.0, 0.0, 0.0
+    for f in frames:
+        scene.frame_set(f)
+        for pin in cam.tltc.pins:
+            v = world_to_camera_view(scene, cam, evaluated_world(pin.object, pin.vertex))
+            worst = max(worst, math.hypot((v.x - pin.target[0]) * 1280, (v.y - pin.target[1]) * 720))
+        lens, loc, rot = whip(f)
+        moved = max(moved, (cam.matrix_world.translation - loc).length)
+        turn = cam.matrix_world.to_quaternion().rotation_difference(rot.to_quaternion())
+        turned = max(turned, math.degrees(turn.angle))
+    assert worst < 2.5, worst
+    assert moved < (0.1 if lens_mode == "FIXED" else 0.3) and turned < 0.5, (moved, turned)  # a zoom: focal vs depth
+    assert cam.data.lens == pytest.approx(35.0, rel=0.01)
