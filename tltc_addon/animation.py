@@ -161,9 +161,15 @@ class WarmStart:
             principal_point=prev.principal_point if solved.shift else here.principal_point,
         )
 
-    def solved(self, camera: core.Camera) -> None:
-        self.before = self.camera if self.warm else None
+    def solved(self, camera: core.Camera, fresh: bool = False) -> None:
+        """`camera` the last frame's (fresh: no motion carried on from the frames before it)."""
+        self.before = self.camera if self.warm and not fresh else None
         self.camera, self.warm = camera, True
+
+    @property
+    def moving(self) -> bool:
+        """Does the prediction carry a motion on (the last two frames solved, or carried, in a row)?"""
+        return self.warm and self.before is not None
 
     def amend(self, camera: core.Camera) -> None:
         """The last frame solved again (a joint solve's camera for it, in place of its own solve's)."""

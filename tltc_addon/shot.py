@@ -142,22 +142,25 @@ class ShotRun(AnimationRun):
     def _start(self, view: View, pinhole=None, carry: bool = True) -> None:
         """The frame's start camera and first inliers, from its own solve warm-started by the frames
         before (in what is solved; the rest is the scene's at the frame, as read); or that warm start
-        itself, every pin its inlier, where every pin agrees with it and the last CARRIED frames did
-        not all start so (and `carry`)."""
+        itself, every pin its inlier, where it carries on a motion (two frames solved or carried in a row),
+        every pin agrees with it and the last CARRIED frames did not all start so (and `carry`)."""
         start = self.warm.start(view.start, self.setup.solved)
-        if carry and self.warm.warm and self.carried < CARRIED and agrees(start, view, self.cam.tltc.outlier_threshold):
+        if carry and self.warm.moving and self.carried < CARRIED and \
+                agrees(start, view, self.cam.tltc.outlier_threshold):  # fmt: skip
             self.carried += 1
             view.start, view.inliers = start, np.ones(len(view.active), bool)
             self.warm.solved(start)
             return
-        self.carried = 0
+        after_carried, self.carried = self.carried > 0, 0
         try:
             sol = self._start_solve(view.points, view.targets, start, view.weights, pinhole)
         except ValueError:
             sol = None
         view.start = start
         if sol is not None and sol.degenerate is None and not sol.behind and (sol.converged or sol.rms <= ON_TARGET_PX):
-            self.warm.solved(sol.camera)
+            # after carried frames the motion is measured again from two frames solved in a row (a carried
+            # start's drift would otherwise pass into the speed, and grow with every round)
+            self.warm.solved(sol.camera, fresh=after_carried)
             view.start = sol.camera.replace(distortion=start.distortion)
             if sol.inliers is not None and 2 * int(np.count_nonzero(sol.inliers)) >= self.own:
                 view.inliers = np.asarray(sol.inliers, bool)

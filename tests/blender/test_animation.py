@@ -1,6 +1,7 @@
 """tltc.solve_animation: keyed, interpolated and tracked targets on moving, deforming geometry;
 active intervals; bulk keys that replace the range only; failed frames; stopping part way."""
 
+import importlib
 import math
 import os
 
@@ -635,3 +636,36 @@ def test_a_joint_run_follows_a_pan_that_stops_dead(empty_scene, rng, lens_mode):
     assert worst < 2.5, worst
     assert moved < (0.1 if lens_mode == "FIXED" else 0.3) and turned < 0.5, (moved, turned)  # a zoom: focal vs depth
     assert cam.data.lens == pytest.approx(35.0, rel=0.01)
+
+
+def test_carried_starts_keep_to_a_smooth_shot(empty_scene, rng, monkeypatch):
+    """A smooth pan, Fixed lens: most frames start where the frames before carry them, and those starts
+    stay within a pixel of every target (the motion measured again from two frames solved after carried
+    ones: a carried start's drift passed into the speed grew with every round, to 11 px by frame 19)."""
+    shot = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.shot")
+    scene = empty_scene
+    scene.frame_start, scene.frame_end = 1, 40
+    box = add_mesh("Box", rng.uniform(-1.0, 1.0, (16, 3)) * (3.0, 1.0, 1.5))
+    cam = add_camera()
+    add_pins(cam, box, range(16))
+
+    def pan(f):
+        return 35.0, Vector((0.03 * f, -10.0 + 0.01 * f, 1.0)), Euler((math.radians(85.0), 0.0,
+                                                                        math.radians(-6.0 + 0.3 * f)), "XYZ")
+
+    key_targets_from(scene, cam, pan, range(1, 41))
+    scene.frame_set(1)
+    set_camera(cam, *pan(1))
+    cam.tltc.lens_mode = "FIXED"
+    seen, agrees = [], shot.agrees
+
+    def recorded(camera, view, threshold):
+        pixels, _ = camera.image(view.points)
+        seen.append((agrees(camera, view, threshold), float(np.hypot(*(pixels - view.targets).T).max())))
+        return seen[-1][0]
+
+    monkeypatch.setattr(shot, "agrees", recorded)
+    assert run(frame_start=1, frame_end=40) == {"FINISHED"}, cam.tltc.last_message
+    carried = [e for ok, e in seen if ok]
+    assert len(carried) >= 20, seen
+    assert max(carried) < 1.0, seen
