@@ -419,7 +419,8 @@ class AnimationRun:
 
     def _solve(self, context, frame) -> dict:
         setup = self.setup
-        active, points, targets, weights, intr, start = self._frame_problem(context, frame)
+        active, points, targets, weights, intr, here = self._frame_problem(context, frame)
+        start = self.warm.start(here, setup.solved)
         lines, pose = self.frame_lines, self.frame_pose
         sol = setup.solve(points=points, targets=targets, start=start, weights=weights, restart=not self.warm.warm,
                           lines=lines)  # fmt: skip
@@ -448,8 +449,9 @@ class AnimationRun:
 
     def _frame_problem(self, context, frame) -> tuple:
         """The frame's solve, read from the scene at the frame: (active (k,) places in the pin set,
-        their points (k, 3), targets (k, 2) core pixels and weights (k,), the intrinsics, the start
-        camera). Raises FrameFailure (or Refusal) for a frame that cannot be solved."""
+        their points (k, 3), targets (k, 2) core pixels and weights (k,), the intrinsics, the camera as
+        the scene has it there: what a start takes its unsolved parts from, WarmStart.start). Raises
+        FrameFailure (or Refusal) for a frame that cannot be solved."""
         setup = self.setup
         pinset = setup.pins
         refusals.check_world_matrix(self.cam)  # a parent's keyed scale can shear it on this frame
@@ -471,9 +473,9 @@ class AnimationRun:
         pins.check_targets(pinset, xy, np.flatnonzero(active))
         intr = self.setup.intrinsics_now()
         # The clip's lens is the same on every frame: the start of every frame carries it.
-        start = self.warm.start(setup.start_now(intr, pose), setup.solved)
+        here = setup.start_now(intr, pose)
         targets = bridge.frame_to_pixels(intr, xy[active])
-        return np.flatnonzero(active), points[active], targets, w[active], intr, start
+        return np.flatnonzero(active), points[active], targets, w[active], intr, here
 
     def _hold(self) -> dict:
         """The previous frame's camera (its world pose, through this frame's parent) as channel values."""

@@ -52,7 +52,7 @@ ZOOM_MIN_GAIN_PX = 0.02
 # A frame whose pins all agree with the start carried on from the frames before (within the outlier
 # threshold, in front) starts the joint solve there, without its own solve, up to this many frames in a
 # row: the joint solve is the exact one, and the frames' own solves keep the carried start from drifting.
-CARRIED = 3
+CARRIED = 8
 
 
 @dataclass
