@@ -22,7 +22,7 @@ from .animation import ON_TARGET_PX, AnimationOutcome, FrameFailure, plan
 from .both import joint_options, shared_names
 from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
 from .refusals import Refusal
-from .shot import ShotRun, agrees
+from .shot import AGREE, ShotRun, agrees
 
 
 class BothRun:
@@ -99,7 +99,7 @@ class BothRun:
         before when every pin agrees with them, else from each view's own start solve; the warm starts
         carried on by the pair's cameras."""
         settings = self.runs[0].cam.tltc
-        threshold = settings.outlier_threshold
+        threshold = AGREE * settings.outlier_threshold  # as a carried start's (shot.AGREE)
         views = (a, b)
         starts = [run.warm.start(v.start, run.setup.solved) for run, v in zip(self.runs, views, strict=True)]
         if all(run.warm.warm for run in self.runs) and \

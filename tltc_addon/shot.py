@@ -49,10 +49,14 @@ ZOOM_LEVEL = 0.99
 # A zoom must also leave this much less rms than one focal length (px): below it no one could see the
 # difference, and on exact targets both fits are at float32 round-off, where F is noise.
 ZOOM_MIN_GAIN_PX = 0.02
-# A frame whose pins all agree with the start carried on from the frames before (within the outlier
-# threshold, in front) starts the joint solve there, without its own solve, up to this many frames in a
-# row: the joint solve is the exact one, and the frames' own solves keep the carried start from drifting.
+# A frame whose pins all agree with the start carried on from the frames before (within AGREE of the
+# outlier threshold, in front) starts the joint solve there, without its own solve, up to CARRIED frames in
+# a row: the joint solve is the exact one, and the frames' own solves keep the carried start from drifting.
+# Half the threshold: a pin just over it (an outlier the frame's own robust solve leaves out) is then over
+# the bound too unless the carried start is off by half the threshold towards it; within the whole
+# threshold, a start a pixel or two off let a 9.5 px outlier in, and the joint solve bent the frame to it.
 CARRIED = 8
+AGREE = 0.5
 
 
 @dataclass
@@ -143,10 +147,10 @@ class ShotRun(AnimationRun):
         """The frame's start camera and first inliers, from its own solve warm-started by the frames
         before (in what is solved; the rest is the scene's at the frame, as read); or that warm start
         itself, every pin its inlier, where it carries on a motion (two frames solved or carried in a row),
-        every pin agrees with it and the last CARRIED frames did not all start so (and `carry`)."""
+        every pin agrees with it (AGREE) and the last CARRIED frames did not all start so (and `carry`)."""
         start = self.warm.start(view.start, self.setup.solved)
         if carry and self.warm.moving and self.carried < CARRIED and \
-                agrees(start, view, self.cam.tltc.outlier_threshold):  # fmt: skip
+                agrees(start, view, AGREE * self.cam.tltc.outlier_threshold):  # fmt: skip
             self.carried += 1
             view.start, view.inliers = start, np.ones(len(view.active), bool)
             self.warm.solved(start)

@@ -669,3 +669,50 @@ def test_carried_starts_keep_to_a_smooth_shot(empty_scene, rng, monkeypatch):
     carried = [e for ok, e in seen if ok]
     assert len(carried) >= 20, seen
     assert max(carried) < 1.0, seen
+
+
+def test_a_carried_start_does_not_keep_an_outlier_just_over_the_threshold(empty_scene):
+    """Solve For Object, a Fixed lens, a locked-off camera, a head turning slowly; 0.5 px of noise and one pin
+    9.5 px off on frame 20 (the threshold is 8 px; a new user's check found it): left out there, as the frame's
+    own robust solve leaves it out. Carried within the whole threshold, a start a pixel or two off let it in,
+    and the joint solve bent the frame 0.76 degrees to it, under 8 px, reported as solved."""
+    scene = empty_scene
+    scene.frame_start, scene.frame_end = 1, 60
+    rng = np.random.default_rng(7)
+    rng.uniform(-1, 1, (16, 3))  # the check's scene drew a set it did not use here
+    head = add_mesh("Head", rng.uniform(-0.8, 0.8, (16, 3)))
+    cam = add_camera()
+    cam.tltc.tracked_object, cam.tltc.solve_for = head, "OBJECT"
+    add_pins(cam, head, range(16))
+    for _ in range(11):  # and outliers it replaced by the one below
+        rng.uniform(0, 2 * math.pi), rng.uniform(20.0, 60.0)
+
+    def pose(f):
+        cam.location, cam.rotation_euler = Vector((0.5, -8.0, 1.0)), Euler((math.radians(85), 0, math.radians(2)))
+        head.location = Vector((0.01 * f, 0.5, 0.0))
+        head.rotation_euler = Euler((0.0, math.radians(0.1 * f), math.radians(0.4 * f)))
+        bpy.context.view_layer.update()
+
+    truth = {}
+    for f in range(1, 61):
+        scene.frame_set(f)
+        pose(f)
+        truth[f] = np.linalg.inv(np.array(cam.matrix_world)) @ np.array(head.matrix_world)
+        for k, pin in enumerate(cam.tltc.pins):
+            v = world_to_camera_view(scene, cam, evaluated_world(head, k))
+            dx, dy = rng.normal(0, 0.5, 2)
+            dx += 9.5 if (k, f) == (1, 20) else 0.0
+            pin.target = ((v.x * 1280 + dx) / 1280, (v.y * 720 + dy) / 720)
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    pose(1)
+    cam.data.lens = 33.0
+    head.location = head.location + Vector((0.05, -0.05, 0.02))
+    bpy.context.view_layer.update()
+    cam.tltc.lens_mode, cam.tltc.robust = "FIXED", True
+    assert run(frame_start=1, frame_end=60) == {"FINISHED"}, cam.tltc.last_message
+    assert 20 in addon("pins").text_to_frames(cam.tltc.pins[1].outlier_frame_list), cam.tltc.last_message
+    scene.frame_set(20)
+    got = np.linalg.inv(np.array(cam.matrix_world)) @ np.array(head.matrix_world)
+    turn = Matrix((got[:3, :3].T @ truth[20][:3, :3]).tolist()).to_quaternion().angle
+    assert math.degrees(turn) < 0.3, math.degrees(turn)
