@@ -239,18 +239,23 @@ class Tally:
 
     def failure_text(self) -> str:
         """'; 3 frames kept the previous camera: frames 5, 6: <reason>; frame 9: <reason>'."""
-        if not self.failures:
-            return ""
-        by_reason = {}
-        for frame, reason in self.failures:
-            by_reason.setdefault(reason, []).append(frame)
-        parts = []
-        for reason, frames in by_reason.items():
-            more = f" (+{len(frames) - 12} more)" if len(frames) > 12 else ""
-            listed = ", ".join(str(f) for f in frames[:12]) + more
-            parts.append(f"frame{'s' * (len(frames) > 1)} {listed}: {reason}")
-        n = len(self.failures)
-        return f"; {n} frame{'s' * (n > 1)} kept the previous camera: " + "; ".join(parts)
+        return failure_text(self.failures)
+
+
+def failure_text(failures, what: str = "camera") -> str:
+    """Tally.failure_text of (frame, reason) failures, what the frames kept named `what`."""
+    if not failures:
+        return ""
+    by_reason = {}
+    for frame, reason in failures:
+        by_reason.setdefault(reason, []).append(frame)
+    parts = []
+    for reason, frames in by_reason.items():
+        more = f" (+{len(frames) - 12} more)" if len(frames) > 12 else ""
+        listed = ", ".join(str(f) for f in frames[:12]) + more
+        parts.append(f"frame{'s' * (len(frames) > 1)} {listed}: {reason}")
+    n = len(failures)
+    return f"; {n} frame{'s' * (n > 1)} kept the previous {what}: " + "; ".join(parts)
 
 
 def check_clip(scene, cam, pinset):

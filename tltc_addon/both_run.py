@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import core
 from . import actions, bridge, channels, numbers, plate, refusals, verify
-from .animation import ON_TARGET_PX, AnimationOutcome, FrameFailure, plan
+from .animation import ON_TARGET_PX, AnimationOutcome, FrameFailure, failure_text, plan
 from .both import joint_options, shared_names
 from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
 from .refusals import Refusal
@@ -136,14 +136,12 @@ class BothRun:
             return AnimationOutcome(False, text, "WARNING", "stopped", stopped=True)
         # the frames both parts read: each frame's two views
         frames = sorted({v.index for v in cam_run.views} & {v.index for v in obj_run.views})
-        for run, other in ((cam_run, "the object's"), (obj_run, "the camera's")):
-            for v in run.views:
-                if v.index not in frames:
-                    run.tally.failed(int(run.frames[v.index]), f"{other} pins could not be solved there")
+        for run in self.runs:  # a frame one part could not read is not solved for the other either
             run.views = [v for v in run.views if v.index in frames]
+        failures = self._failures()
+        failed = failure_text(failures, "camera and object")
         if not frames:
-            return cam_run._error(f"Solve Animation solved no frame: {what} are unchanged"
-                                  + cam_run.tally.failure_text() + obj_run.tally.failure_text(), "no_frame_solved")
+            return cam_run._error(f"Solve Animation solved no frame: {what} are unchanged" + failed, "no_frame_solved")
         try:
             sol, inliers = self._solve_joint()
         except ValueError as e:
@@ -209,16 +207,24 @@ class BothRun:
         name = LENS_NAMES[self.mode]
         text = (f"Solved {what} on {kept} of frames {span[0]}-{span[1]} with a {name} lens{lens_text}, rms "
                 f"{numbers.pixels(settings.last_rms)}")  # fmt: skip
-        text += outliers + cam_run.tally.failure_text() + obj_run.tally.failure_text()
+        text += outliers + failed
         text += verify.undone_text(cam, undone[0]) + verify.undone_text(obj, undone[1])
         poor = actions.poor_fit(settings.last_rms, cam_run.scene, cam)
         if poor:
             text = "The pins cannot all be matched: " + text[0].lower() + text[1:]
         settings.last_message = text
-        failures = cam_run.tally.failures + obj_run.tally.failures
         level = "WARNING" if (failures or outliers or poor or any(undone)) else "INFO"
         return AnimationOutcome(True, text, level, "poor_fit" if poor else "", frames=span, failures=failures,
                                 undone=undone[0] + undone[1])  # fmt: skip
+
+    def _failures(self) -> list:
+        """(frame, reason) once for each frame either part could not read, the reason named by the part."""
+        cam_run, obj_run = self.runs
+        found = {}
+        for run, who in ((cam_run, f"camera '{cam_run.cam.name}'"), (obj_run, f"'{obj_run.mover.name}'")):
+            for frame, reason in run.tally.failures:
+                found.setdefault(frame, []).append(f"{who}: {reason}")
+        return [(frame, "; ".join(reasons)) for frame, reasons in sorted(found.items())]
 
     def _solve_joint(self) -> tuple:
         """(core.ViewsSolution over the camera's views then the object's, per view inliers)."""

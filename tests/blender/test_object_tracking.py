@@ -564,6 +564,26 @@ def test_both_per_frame_leaves_out_pins_that_jump_on_some_frames(both_shot):
     assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
 
 
+@pytest.mark.parametrize("lens_mode", ["FIXED", "PER_FRAME"])
+def test_both_names_a_frame_one_part_cannot_solve_once(both_shot, lens_mode):
+    """BOTH: the head's pins keyed off on frames 5 and 6: each of those frames is reported once, with the
+    head's reason (it was reported once per part, the camera's saying only that the object's could not be
+    solved), and the other frames are solved."""
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode = lens_mode
+    for pin in list(cam.tltc.pins)[:16]:  # the head's
+        for f, on in ((4, True), (5, False), (6, False), (7, True)):
+            pin.enabled = on
+            pin.keyframe_insert("enabled", frame=f)
+    out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=12)
+    assert out.ok, out.message
+    assert sorted(f for f, _ in out.failures) == [5, 6], out.failures
+    assert all("'Head'" in reason for _, reason in out.failures), out.failures
+    assert out.message.count("kept the previous") == 1 and "2 frames kept the previous camera and object" in \
+        out.message, out.message  # fmt: skip
+    assert "on 10 of frames 1-12" in out.message, out.message
+
+
 def test_both_refused_by_the_objects_part_leaves_the_frame_where_it_was(both_shot):
     scene, cam, head, frames, truth = both_shot
     scene.frame_set(5)
