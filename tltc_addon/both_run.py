@@ -17,7 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from .. import core
-from . import actions, bridge, channels, numbers, plate, refusals, verify
+from . import actions, bridge, channels, numbers, pins, plate, refusals, verify
 from .animation import ON_TARGET_PX, AnimationOutcome, FrameFailure, failure_text, plan
 from .both import joint_options, shared_names
 from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
@@ -128,12 +128,14 @@ class BothRun:
         cam, settings = cam_run.cam, cam_run.cam.tltc
         obj = obj_run.mover
         what = f"camera '{cam.name}' and '{obj.name}'"
-        if stopped:
+        if stopped and (self.mode != PER_FRAME or self.index == 0):  # Per Frame keeps the frames it solved
             cam_run._restore_frame()
             text = (f"Stopped while reading frames {cam_run.frame_start}-{cam_run.frame_end}: nothing keyed, {what} "
                     "are unchanged (the shot is solved as a whole)")  # fmt: skip
             actions.clear_record(cam, text)
             return AnimationOutcome(False, text, "WARNING", "stopped", stopped=True)
+        done = self.index  # the frames read (all of them unless stopped)
+        last = int(cam_run.frames[done - 1])
         # the frames both parts read: each frame's two views
         frames = sorted({v.index for v in cam_run.views} & {v.index for v in obj_run.views})
         for run in self.runs:  # a frame one part could not read is not solved for the other either
@@ -162,10 +164,10 @@ class BothRun:
             obj_run._key_values(parts[1])
         except (Refusal, FrameFailure) as e:
             return cam_run._error(str(e), getattr(e, "code", "not_finite"))
-        span = (cam_run.frame_start, cam_run.frame_end)
+        span = (cam_run.frame_start, last)
         keys = [verify.Keys(cam, run.setup.paths, run.mover) for run in self.runs]
         for run in self.runs:
-            run.keys.write(cam, len(run.frames), span, run.mover)
+            run.keys.write(cam, done, span, run.mover)
         if lens:
             plate.write(settings.clip, lens)
         for run, part, inl in zip(self.runs, parts, inliers, strict=True):
@@ -207,15 +209,22 @@ class BothRun:
         name = LENS_NAMES[self.mode]
         text = (f"Solved {what} on {kept} of frames {span[0]}-{span[1]} with a {name} lens{lens_text}, rms "
                 f"{numbers.pixels(settings.last_rms)}")  # fmt: skip
+        if stopped:  # as a Per Frame run of the camera says it
+            kept_frames = pins.frames_to_text(range(span[0], last + 1))
+            text = f"Stopped at frame {last}: kept frame{'s' * (last > span[0])} {kept_frames}; " + text[0].lower() \
+                + text[1:]  # fmt: skip
+            if last < cam_run.frame_end:
+                rest = pins.frames_to_text(range(last + 1, cam_run.frame_end + 1))
+                text += f"; frame{'s' * (cam_run.frame_end > last + 1)} {rest} untouched"
         text += outliers + failed
         text += verify.undone_text(cam, undone[0]) + verify.undone_text(obj, undone[1])
         poor = actions.poor_fit(settings.last_rms, cam_run.scene, cam)
         if poor:
             text = "The pins cannot all be matched: " + text[0].lower() + text[1:]
         settings.last_message = text
-        level = "WARNING" if (failures or outliers or poor or any(undone)) else "INFO"
+        level = "WARNING" if (failures or outliers or poor or any(undone) or stopped) else "INFO"
         return AnimationOutcome(True, text, level, "poor_fit" if poor else "", frames=span, failures=failures,
-                                undone=undone[0] + undone[1])  # fmt: skip
+                                undone=undone[0] + undone[1], stopped=stopped)  # fmt: skip
 
     def _failures(self) -> list:
         """(frame, reason) once for each frame either part could not read, the reason named by the part."""

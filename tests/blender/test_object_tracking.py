@@ -584,6 +584,33 @@ def test_both_names_a_frame_one_part_cannot_solve_once(both_shot, lens_mode):
     assert "on 10 of frames 1-12" in out.message, out.message
 
 
+def test_both_per_frame_stopped_keeps_the_frames_it_solved(both_shot):
+    """BOTH, Per Frame, stopped (Esc) after 5 frames of 12: frames 1-5 keyed for the camera and the head, on
+    target as Blender projects them, nothing keyed after them, and the report says so (each frame's pair is
+    solved as it is read, as a Per Frame run of the camera keeps what it solved)."""
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode = "PER_FRAME"
+    run = addon("runs").prepare(bpy.context, frame_start=1, frame_end=12, mode="KEYED")
+    for _ in range(5):
+        run.step(bpy.context)
+    out = run.finish(stopped=True)
+    assert out.ok and out.stopped, out.message
+    assert out.message.startswith("Stopped at frame 5: kept frames 1-5"), out.message
+    assert "frames 6-12 untouched" in out.message, out.message
+    for obj in (cam, head):
+        keyed = sorted({int(k.co[0]) for fc in fcurves(obj) if fc.data_path == "location" for k in fc.keyframe_points})
+        assert keyed == [1, 2, 3, 4, 5], (obj.name, keyed)
+    worst = 0.0
+    for f in range(1, 6):
+        scene.frame_set(f)
+        dg = bpy.context.evaluated_depsgraph_get()
+        for pin in cam.tltc.pins:
+            ev = pin.object.evaluated_get(dg)
+            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
+            worst = max(worst, math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H))
+    assert worst < 2.5, worst
+
+
 def test_both_refused_by_the_objects_part_leaves_the_frame_where_it_was(both_shot):
     scene, cam, head, frames, truth = both_shot
     scene.frame_set(5)
