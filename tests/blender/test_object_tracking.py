@@ -316,14 +316,7 @@ def test_an_object_under_an_animated_parent_in_quaternions_with_its_scale_held(e
     assert tuple(head.scale) == scale
     keyed = {fc.data_path for fc in fcurves(head)}
     assert keyed == {"location", "rotation_quaternion"}
-    worst = 0.0
-    for f in range(1, 13):
-        scene.frame_set(f)
-        dg = bpy.context.evaluated_depsgraph_get()
-        for pin in cam.tltc.pins:
-            ev = pin.object.evaluated_get(dg)
-            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
-            worst = max(worst, math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H))
+    worst = max(e.max() for e in pin_errors_px(scene, cam, range(1, 13)).values())
     assert cam.tltc.last_rms < 1.0
     assert worst < 2.5  # 0.5 px of noise, 14 pins: every pin within a few sigma on every frame
 
@@ -407,6 +400,22 @@ def both_shot(empty_scene):
     cam.tltc.tracked_object, cam.tltc.solve_for = head, "BOTH"
     bpy.context.view_layer.update()
     return scene, cam, head, frames, truth
+
+
+def pin_errors_px(scene, cam, frames) -> dict:
+    """{frame: (pins,) each pin's distance in pixels from its target, as Blender projects its vertex after
+    frame_set}."""
+    out = {}
+    for f in frames:
+        scene.frame_set(f)
+        dg = bpy.context.evaluated_depsgraph_get()
+        errors = []
+        for pin in cam.tltc.pins:
+            ev = pin.object.evaluated_get(dg)
+            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
+            errors.append(math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H))
+        out[f] = np.array(errors)
+    return out
 
 
 def camera_errors(scene, cam, frames, truth, seen=(0.0, 3.0, 0.0)):
@@ -515,15 +524,11 @@ def test_both_with_a_focal_per_frame_shared_by_the_frames_two_views(both_shot, l
     assert "on 12 of frames 1-12" in cam.tltc.last_message
     lens = [fc for fc in fcurves(cam.data) if fc.data_path == "lens"]
     assert lens and len(lens[0].keyframe_points) == 12
-    worst, lenses = 0.0, []
+    worst = max(e.max() for e in pin_errors_px(scene, cam, range(1, 13)).values())
+    lenses = []
     for f in range(1, 13):
         scene.frame_set(f)
         lenses.append(cam.data.lens)
-        dg = bpy.context.evaluated_depsgraph_get()
-        for pin in cam.tltc.pins:
-            ev = pin.object.evaluated_get(dg)
-            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
-            worst = max(worst, math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H))
     assert worst < 2.5, worst
     assert np.allclose(lenses, LENS, rtol=0.02), lenses
     rot, pos = camera_errors(scene, cam, range(1, 13), truth)
@@ -537,7 +542,7 @@ def test_both_per_frame_leaves_out_pins_that_jump_on_some_frames(both_shot):
     parts near the truth, and the two pins back in on the other frames."""
     scene, cam, head, frames, truth = both_shot
     cam.tltc.lens_mode, cam.tltc.robust = "PER_FRAME", True
-    jumpy = [cam.tltc.pins[3], cam.tltc.pins[20]]  # on the head, on the set
+    jumpy = [cam.tltc.pins[3], cam.tltc.pins[20]]  # on the head, on the set (jumped below)
     for f in range(4, 8):
         scene.frame_set(f)
         for pin in jumpy:
@@ -545,18 +550,10 @@ def test_both_per_frame_leaves_out_pins_that_jump_on_some_frames(both_shot):
             pin.keyframe_insert("target", frame=f)
     assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=12) == {"FINISHED"}, cam.tltc.last_message
     assert "on 12 of frames 1-12" in cam.tltc.last_message, cam.tltc.last_message
-    worst, off = 0.0, []
-    for f in range(1, 13):
-        scene.frame_set(f)
-        dg = bpy.context.evaluated_depsgraph_get()
-        for pin in cam.tltc.pins:
-            ev = pin.object.evaluated_get(dg)
-            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
-            e = math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H)
-            if any(pin == p for p in jumpy) and 4 <= f <= 7:
-                off.append(e)
-            else:
-                worst = max(worst, e)
+    jumped = [3, 20]  # their places in the pins
+    errors = pin_errors_px(scene, cam, range(1, 13))
+    off = [errors[f][k] for f in range(4, 8) for k in jumped]
+    worst = max(float(np.delete(e, jumped).max()) if 4 <= f <= 7 else float(e.max()) for f, e in errors.items())
     assert worst < 2.5, worst
     assert min(off) > 50.0, off
     assert all(pin.outlier_frames == 4 for pin in jumpy), [pin.outlier_frames for pin in jumpy]
@@ -600,14 +597,7 @@ def test_both_per_frame_stopped_keeps_the_frames_it_solved(both_shot):
     for obj in (cam, head):
         keyed = sorted({int(k.co[0]) for fc in fcurves(obj) if fc.data_path == "location" for k in fc.keyframe_points})
         assert keyed == [1, 2, 3, 4, 5], (obj.name, keyed)
-    worst = 0.0
-    for f in range(1, 6):
-        scene.frame_set(f)
-        dg = bpy.context.evaluated_depsgraph_get()
-        for pin in cam.tltc.pins:
-            ev = pin.object.evaluated_get(dg)
-            v = world_to_camera_view(scene, cam, ev.matrix_world @ ev.data.vertices[pin.vertex].co)
-            worst = max(worst, math.hypot((v.x - pin.target[0]) * W, (v.y - pin.target[1]) * H))
+    worst = max(e.max() for e in pin_errors_px(scene, cam, range(1, 6)).values())
     assert worst < 2.5, worst
 
 
