@@ -15,8 +15,8 @@ from .line_diagnostics import diagnose  # core.diagnostics.diagnose, with line p
 from .solver import PARAMETERS, FocalSpread, Solution, focal_spread, solve
 from .triangulation import triangulate
 from .uncertainty import Sigma
-from .views import ViewsSolution, solve_views
+from .views import ViewsSolution, outliers_warning, solve_views
 
 __all__ = ["Camera", "PROJECTIONS", "Solution", "Sigma", "Warning", "solve", "initialize", "diagnose", "jacobian",
            "PARAMETERS", "Distortion", "MODELS", "solve_views", "ViewsSolution", "focal_spread",
-           "FocalSpread", "triangulate", "solve_bundle", "BundleSolution", "Refusal"]  # fmt: skip
+           "FocalSpread", "triangulate", "solve_bundle", "BundleSolution", "Refusal", "outliers_warning"]  # fmt: skip

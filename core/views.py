@@ -661,15 +661,22 @@ def _robust(setup: _Setup, threshold: float, start=None) -> ViewsSolution:
     state, used = reclassify(fit, classify, inl)
     inl = used & (w0 > 0.0)  # the sets the last joint solve ran on
     w = np.where(inl, w0, 0.0)
-    out_count = int(np.count_nonzero((w0 > 0.0) & ~inl))
-    warnings = []
-    if out_count:
-        bad_views = np.flatnonzero(((w0 > 0.0) & ~inl).any(axis=1))
-        text = (f"{out_count} pins in {len(bad_views)} view(s) are more than {threshold:g} px off the cameras the "
-                "others agree on: check their targets (they were left out)")  # fmt: skip
-        warnings.append(Warning(OUTLIERS, text, tuple(bad_views.tolist())))
+    left_out = outliers_warning((w0 > 0.0) & ~inl, threshold)
+    warnings = [left_out] if left_out is not None else []
     inliers = tuple(inl[i, : setup.sizes[i]].copy() for i in range(F))
     return setup.solution(state, w, inliers, iterations=total[0], extra_warnings=warnings)
+
+
+def outliers_warning(left_out, threshold: float) -> Warning | None:
+    """The Warning of a robust joint solve for the pins it left out (None when it left out none):
+    left_out, per view, (m_i,) bool of its pins that count and were left out."""
+    counts = [int(np.count_nonzero(v)) for v in left_out]
+    views = [i for i, c in enumerate(counts) if c]
+    if not views:
+        return None
+    text = (f"{sum(counts)} pins in {len(views)} view(s) are more than {threshold:g} px off the cameras the "
+            "others agree on: check their targets (they were left out)")  # fmt: skip
+    return Warning(OUTLIERS, text, tuple(views))
 
 
 def _start_inliers(setup: _Setup, threshold: float) -> np.ndarray:

@@ -250,7 +250,8 @@ class BothRun:
             common = dict(shared=(), smoothing=smoothing, frames=np.array([v.index for v in views]))
         common.update(chains=chains, **options)
         if self.mode == PER_FRAME:  # nothing ties one frame to another: each frame's pair, solved in step
-            return self._gathered([self.pairs[v.index] for v in cam_run.views])
+            return self._gathered([self.pairs[v.index] for v in cam_run.views], cam_run.views + obj_run.views,
+                                  settings.outlier_threshold)  # fmt: skip
         points, targets, starts = [v.points for v in views], [v.targets for v in views], [v.start for v in views]
         if settings.robust:
             sol = core.solve_views(points, targets, starts, weights=[v.weights for v in views], robust=True,
@@ -274,16 +275,22 @@ class BothRun:
         return sol, [ia, ib]
 
     @staticmethod
-    def _gathered(pairs) -> tuple:
-        """The frames' pairs as one solution (the camera's views, then the object's) and its inliers."""
+    def _gathered(pairs, views, threshold) -> tuple:
+        """The frames' pairs as one solution (the camera's views, then the object's: `views`) and its
+        inliers; the pins they left out in one warning, as one joint solve gives it."""
         found, used = [p[0] for p in pairs], [p[1] for p in pairs]
+        inliers = [u[0] for u in used] + [u[1] for u in used]
+        left_out = core.outliers_warning([(v.weights > 0.0) & ~np.asarray(inl, bool)
+                                          for v, inl in zip(views, inliers, strict=True)], threshold)  # fmt: skip
+        warnings = tuple(w for f in found for w in f.warnings if left_out is None or w.code != left_out.code)
+        warnings += (left_out,) if left_out is not None else ()
         first = [f.cameras[0] for f in found] + [f.cameras[1] for f in found]
         residuals = [f.residuals[0] for f in found] + [f.residuals[1] for f in found]
         h2 = np.concatenate([(r * r).sum(axis=1) for r in residuals]) if residuals else np.zeros(0)
         bad = [f.message for f in found if not _usable(f)]  # as a per-frame run
         sol = SimpleNamespace(
             cameras=tuple(first), residuals=tuple(residuals), converged=not bad, sigma=None,
-            warnings=tuple(w for f in found for w in f.warnings), iterations=sum(f.iterations for f in found),
+            warnings=warnings, iterations=sum(f.iterations for f in found),
             rms=float(np.sqrt(h2.mean())) if h2.size else 0.0, message=bad[0] if bad else "",
         )  # fmt: skip
         return sol, [[u[0] for u in used], [u[1] for u in used]]

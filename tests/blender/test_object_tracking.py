@@ -557,6 +557,8 @@ def test_both_per_frame_leaves_out_pins_that_jump_on_some_frames(both_shot):
     assert worst < 2.5, worst
     assert min(off) > 50.0, off
     assert all(pin.outlier_frames == 4 for pin in jumpy), [pin.outlier_frames for pin in jumpy]
+    said = [w.message for w in cam.tltc.warnings if w.code == "outliers"]  # one for the run, not one per frame
+    assert len(said) == 1 and said[0].startswith("8 pins in 8 view(s)"), said
     rot, pos = camera_errors(scene, cam, range(1, 13), truth)
     assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
 
