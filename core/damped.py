@@ -161,7 +161,8 @@ def iterate(model, x, max_iterations=100, tolerance=1e-12, free=True) -> Outcome
                     # The paper's stop (Sec. 6, step 6): the error no longer changes, and the step is small.
                     # "No longer changes" is within the tolerance or within the cost's own round-off, about
                     # 2 |r| |d| for the residuals' round-off d (|d|^2 = exact): a cost of float32 targets'
-                    # quantisation (1e-5 px) cannot tell its last steps apart, however small they are.
+                    # quantisation (1e-5 px) cannot tell its last steps apart, however small they are
+                    # (first order: the cost |r|^2 moves by 2 r.d for residuals moved by d).
                     still = behind_new == behind == 0 and ss <= STILL_STEP and \
                         abs(cost - cost_new) <= tolerance * cost + 2.0 * math.sqrt(cost * exact)  # fmt: skip
                     if better or still:

@@ -505,10 +505,10 @@ class AnimationRun:
         """Once the keys are written: every frame solved measured as Blender evaluates it, the
         frames that miss put back (verify.check_run); the tallies from what was measured. Returns
         (verify.Measured per frame solved, None where not kept; verify.Undone)."""
-        return self._tallied(*verify.check_run(self.scene, self.view_layer, self.setup, self.expected, keys,
+        return self.tallied(*verify.check_run(self.scene, self.view_layer, self.setup, self.expected, keys,
                                                frame_range))  # fmt: skip
 
-    def _tallied(self, measured, undone) -> tuple[list, list]:
+    def tallied(self, measured, undone) -> tuple[list, list]:
         """The tallies from what the check after writing measured (AnimationRun._check's)."""
         tally, lines = self.tally, self.line_tally
         tally.err2[:], tally.seen[:], lines.err2[:], lines.seen[:] = 0.0, 0, 0.0, 0
@@ -573,12 +573,7 @@ class AnimationRun:
         if self.requested == AUTO:  # as a Fixed or Zoom run names its lens
             text += f", with a Per Frame lens (Auto: {settings.auto_lens_reason})"
         if stopped:
-            done = pins.frames_to_text(range(self.frame_start, last + 1))
-            text = f"Stopped at frame {last}: kept frame{'s' * (last > self.frame_start)} {done}; " + text[0].lower() \
-                + text[1:]  # fmt: skip
-            if last < self.frame_end:
-                rest = pins.frames_to_text(range(last + 1, self.frame_end + 1))
-                text += f"; frame{'s' * (self.frame_end > last + 1)} {rest} untouched"
+            text = stopped_text(text, self.frame_start, last, self.frame_end)
         text += tally.failure_text() + verify.undone_text(self.mover, undone) + run_notes(self.setup)
         poor = actions.poor_fit(settings.last_rms, self.scene, cam)
         if poor:  # keyed, as a single solve writes its best fit, but not called solved
@@ -592,6 +587,17 @@ class AnimationRun:
             True, text, level, "poor_fit" if poor else "", frames=(self.frame_start, last),
             failures=list(tally.failures), stopped=stopped, undone=list(undone),
         )  # fmt: skip
+
+
+def stopped_text(text: str, frame_start: int, last: int, frame_end: int) -> str:
+    """A run's report when it was stopped at frame `last`: 'Stopped at frame 12: kept frames 1-12; solved
+    ...; frames 13-24 untouched'."""
+    kept = pins.frames_to_text(range(frame_start, last + 1))
+    text = f"Stopped at frame {last}: kept frame{'s' * (last > frame_start)} {kept}; " + text[0].lower() + text[1:]
+    if last < frame_end:
+        rest = pins.frames_to_text(range(last + 1, frame_end + 1))
+        text += f"; frame{'s' * (frame_end > last + 1)} {rest} untouched"
+    return text
 
 
 def run_notes(setup) -> str:

@@ -17,8 +17,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from .. import core
-from . import actions, bridge, channels, numbers, pins, plate, refusals, verify
-from .animation import ON_TARGET_PX, AnimationOutcome, FrameFailure, failure_text, plan
+from . import actions, bridge, channels, numbers, plate, refusals, verify
+from .animation import ON_TARGET_PX, AnimationOutcome, FrameFailure, failure_text, plan, stopped_text
 from .both import joint_options, shared_names
 from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
 from .refusals import Refusal
@@ -57,6 +57,7 @@ class BothRun:
         self.runs = (ShotRun.start(camera), ShotRun.start(obj))
         self.pair_options = joint_options(camera.setup.solved, (1, 1))
         self.pairs = {}  # Per Frame: a frame's index -> (its pair's core.ViewsSolution, its two views' inliers)
+        self.pair_error = ""  # Per Frame: why a frame's pair could not be solved (core's ValueError), or ""
         return self
 
     @property
@@ -86,10 +87,13 @@ class BothRun:
         if any(v is None for v in views):  # the frame is not solved (finish drops it): the other part's view
             for run, view in zip(self.runs, views, strict=True):  # carries its warm start on
                 if view is not None:
-                    run._start(view)
+                    run.start_view(view)
                     run.views.append(view)
             return not self.done
-        self.pairs[views[0].index] = self._pair_now(*views)
+        try:
+            self.pairs[views[0].index] = self._pair_now(*views)
+        except ValueError as e:  # finish reports it, as a joint solve's, with both parts unchanged
+            self.pair_error = self.pair_error or str(e)
         for run, view in zip(self.runs, views, strict=True):
             run.views.append(view)
         return not self.done
@@ -112,7 +116,7 @@ class BothRun:
                     run.warm.solved(camera)
                 return found
         for run, view in zip(self.runs, views, strict=True):
-            run._start(view, carry=False)  # its own solve (RANSAC where robust) for its start and first inliers
+            run.start_view(view, carry=False)  # its own solve (RANSAC where robust) for its start and first inliers
         found = self._pair(a, b, a.inliers, b.inliers)
         if _usable(found[0]):
             for run, camera in zip(self.runs, found[0].cameras, strict=True):
@@ -175,7 +179,7 @@ class BothRun:
         checked = verify.check_runs(cam_run.scene, cam_run.view_layer,
                                     [(run.setup, run.expected, k) for run, k in zip(self.runs, keys, strict=True)],
                                     span)  # each frame evaluated once for both  # fmt: skip
-        tallied = [run._tallied(m, u) for run, (m, u) in zip(self.runs, checked, strict=True)]
+        tallied = [run.tallied(m, u) for run, (m, u) in zip(self.runs, checked, strict=True)]
         measured, undone = [t[0] for t in tallied], [t[1] for t in tallied]
         if any(all(m is None for m in got) for got in measured):
             for run, k in zip(reversed(self.runs), reversed(keys), strict=True):
@@ -210,12 +214,7 @@ class BothRun:
         text = (f"Solved {what} on {kept} of frames {span[0]}-{span[1]} with a {name} lens{lens_text}, rms "
                 f"{numbers.pixels(settings.last_rms)}")  # fmt: skip
         if stopped:  # as a Per Frame run of the camera says it
-            kept_frames = pins.frames_to_text(range(span[0], last + 1))
-            text = f"Stopped at frame {last}: kept frame{'s' * (last > span[0])} {kept_frames}; " + text[0].lower() \
-                + text[1:]  # fmt: skip
-            if last < cam_run.frame_end:
-                rest = pins.frames_to_text(range(last + 1, cam_run.frame_end + 1))
-                text += f"; frame{'s' * (cam_run.frame_end > last + 1)} {rest} untouched"
+            text = stopped_text(text, span[0], last, cam_run.frame_end)
         text += outliers + failed
         text += verify.undone_text(cam, undone[0]) + verify.undone_text(obj, undone[1])
         poor = actions.poor_fit(settings.last_rms, cam_run.scene, cam)
@@ -250,6 +249,8 @@ class BothRun:
             common = dict(shared=(), smoothing=smoothing, frames=np.array([v.index for v in views]))
         common.update(chains=chains, **options)
         if self.mode == PER_FRAME:  # nothing ties one frame to another: each frame's pair, solved in step
+            if self.pair_error:
+                raise ValueError(self.pair_error)
             return self._gathered([self.pairs[v.index] for v in cam_run.views], cam_run.views + obj_run.views,
                                   settings.outlier_threshold)  # fmt: skip
         points, targets, starts = [v.points for v in views], [v.targets for v in views], [v.start for v in views]

@@ -108,29 +108,31 @@ def check_world_matrix(cam) -> None:
     """The camera's world matrix, as it is at the frame shown, is one a camera pose can be written
     through: finite, not of scale 0, not sheared, not mirrored (a run checks it on every frame: a
     parent's keyed scale can shear it on some)."""
-    M = cam.matrix_world  # a mathutils Matrix: its 4 x 4 arithmetic in C (numpy's call overhead is the cost here)
-    if not all(math.isfinite(v) for row in M for v in row):
+    # Python floats (float64, each of Blender's float32 values exact): numpy's call overhead is the cost here
+    rows = [tuple(row) for row in cam.matrix_world]
+    if not all(math.isfinite(v) for row in rows for v in row):
         raise Refusal(
             "transform_not_finite",
             f"{named(cam)} has a world transform that is not a number (a parent's or a constraint's): fix it",
         )
-    m3 = M.to_3x3()
-    cols = [m3.col[a].copy() for a in range(3)]
-    norms = [c.length for c in cols]
+    cols = [(rows[0][a], rows[1][a], rows[2][a]) for a in range(3)]
+    norms = [math.hypot(*c) for c in cols]  # without overflow or underflow at any scale
     if min(norms) <= 1e-6 * max(max(norms), 1e-30) or max(norms) == 0.0:
         raise Refusal(
             "zero_scale",
             f"{named(cam)} has a scale of 0 (its own or a parent's), so it has no orientation: give it a "
             "non-zero scale",
         )
-    skew = max(abs(cols[a].dot(cols[b])) / (norms[a] * norms[b]) for a, b in ((0, 1), (0, 2), (1, 2)))
+    unit = [[v / n for v in c] for c, n in zip(cols, norms, strict=True)]
+    skew = max(abs(sum(x * y for x, y in zip(unit[a], unit[b], strict=True))) for a, b in ((0, 1), (0, 2), (1, 2)))
     if skew > 1e-4:
         raise Refusal(
             "sheared",
             f"{named(cam)} is sheared by its parents (a parent rotated and scaled unevenly): give the parents "
             "uniform scale, or unparent it keeping its transform",
         )
-    if m3.determinant() < 0.0:
+    (a, b, c), (d, e, f), (g, h, i) = unit  # the columns made unit: the sign of the determinant at any scale
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0:
         raise Refusal("mirrored", f"{named(cam)} is mirrored (a negative scale): make its scale positive")
 
 

@@ -51,7 +51,8 @@ ZOOM_LEVEL = 0.99
 ZOOM_MIN_GAIN_PX = 0.02
 # A frame whose pins all agree with the start carried on from the frames before (within AGREE of the
 # outlier threshold, in front) starts the joint solve there, without its own solve, up to CARRIED frames in
-# a row: the joint solve is the exact one, and the frames' own solves keep the carried start from drifting.
+# a row (ShotRun.start_view): the joint solve is the exact one, and the frames' own solves keep the carried
+# start from drifting.
 # Half the threshold: a pin just over it (an outlier the frame's own robust solve leaves out) is then over
 # the bound too unless the carried start is off by half the threshold towards it; within the whole
 # threshold, a start a pixel or two off let a 9.5 px outlier in, and the joint solve bent the frame to it.
@@ -86,7 +87,7 @@ class ShotRun(AnimationRun):
         n = len(self.frames)
         self.poses = [None] * n  # rig.Pose at each frame: what its channels are written through
         self.intrs = [None] * n
-        self.carried = 0  # frames in a row that start where the frames before carry them (_start)
+        self.carried = 0  # frames in a row that start where the frames before carry them (start_view)
 
     def step(self, context, evaluated: bool = False) -> bool:
         """Read the next frame (and solve the start cameras of the frames read); True while frames remain.
@@ -140,10 +141,10 @@ class ShotRun(AnimationRun):
             except ValueError:  # outside where the lens can be inverted: each frame on its own
                 pass
         for view, pinhole in zip(pending, parts, strict=True):
-            self._start(view, pinhole)
+            self.start_view(view, pinhole)
             self.views.append(view)
 
-    def _start(self, view: View, pinhole=None, carry: bool = True) -> None:
+    def start_view(self, view: View, pinhole=None, carry: bool = True) -> None:
         """The frame's start camera and first inliers, from its own solve warm-started by the frames
         before (in what is solved; the rest is the scene's at the frame, as read); or that warm start
         itself, every pin its inlier, where it carries on a motion (two frames solved or carried in a row),

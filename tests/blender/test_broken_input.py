@@ -141,6 +141,25 @@ def test_sheared_or_mirrored_camera_is_refused(rig):
     refused(cam, "mirrored")
 
 
+@pytest.mark.parametrize("scale, code", [((1e-16, 1e-16, -1e-16), "mirrored"), ((1e20, 1e20, 1e20), None),
+                                          ((1e-12, 1e-12, 1e-12), None), ((1.0, 1e-9, 1.0), "zero_scale")])
+def test_world_matrix_checks_hold_at_any_scale(rig, scale, code):
+    """The camera's world matrix is judged in float64 at any scale (a review found float32's determinant
+    underflow to 0 for a tiny mirrored camera, and its length overflow for a huge one)."""
+    import importlib
+
+    scene, obj, cam = rig
+    refusals = importlib.import_module("bl_ext.user_default.tltc.tltc_addon.refusals")
+    cam.scale = scale
+    bpy.context.view_layer.update()
+    if code is None:
+        refusals.check_world_matrix(cam)
+    else:
+        with pytest.raises(refusals.Refusal) as e:
+            refusals.check_world_matrix(cam)
+        assert e.value.code == code, e.value.message
+
+
 def test_locked_fcurve_with_keying_is_refused_before_anything_moves(rig):
     scene, obj, cam = rig
     cam.keyframe_insert("location", frame=1)

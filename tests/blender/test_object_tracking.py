@@ -603,6 +603,31 @@ def test_both_per_frame_stopped_keeps_the_frames_it_solved(both_shot):
     assert worst < 2.5, worst
 
 
+def test_both_per_frame_pair_that_core_refuses_leaves_both_unchanged(both_shot, monkeypatch):
+    """BOTH, Per Frame: a frame's pair that core cannot solve (a ValueError, here forced) while the frames
+    are read is reported when the run finishes, as a joint solve's, with the camera, the head and the frame
+    as they were (the pairs were solved inside finish's refusal before they were solved in step)."""
+    import importlib
+
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode = "PER_FRAME"
+    scene.frame_set(4)
+    before = [np.array(o.matrix_world) for o in (cam, head)]
+    core = importlib.import_module("bl_ext.user_default.tltc.core")
+
+    def refuses(*args, **kwargs):
+        raise ValueError("these views cannot be solved")
+
+    monkeypatch.setattr(core, "solve_views", refuses)
+    out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=6)
+    assert not out.ok and out.code == "cannot_solve", out.message
+    assert "these views cannot be solved" in out.message, out.message
+    assert scene.frame_current == 4
+    assert all(np.array_equal(np.array(o.matrix_world), m) for o, m in zip((cam, head), before, strict=True))
+    assert not any(fc.data_path == "location" for fc in fcurves(cam))
+    assert head.animation_data is None or not fcurves(head)
+
+
 def test_both_refused_by_the_objects_part_leaves_the_frame_where_it_was(both_shot):
     scene, cam, head, frames, truth = both_shot
     scene.frame_set(5)
