@@ -60,15 +60,8 @@ def truth(frame, zoom=True):
 
 
 def build_scene(lens=False, zoom=True):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
-    scene.frame_start, scene.frame_end = 1, FRAMES
     rng = np.random.default_rng(3)
-    mesh = bpy.data.meshes.new("Set")
-    mesh.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (PINS, 3)) * (3, 3, 1.5)], [], [])
-    obj = bpy.data.objects.new("Set", mesh)
-    scene.collection.objects.link(obj)
+    scene, obj = blender_scenes.empty_with_mesh("Set", rng.uniform(-1, 1, (PINS, 3)) * (3, 3, 1.5), FRAMES)
     obj.keyframe_insert("location", frame=1)
     obj.keyframe_insert("rotation_euler", frame=1)
     obj.location, obj.rotation_euler = (0.5, 0.8, 0.3), (0.2, -0.1, 0.6)

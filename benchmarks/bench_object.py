@@ -216,16 +216,9 @@ def object_scene(solve_for, zoom):
     object_truth says; each pin's target keyed on every frame where Blender projects its vertex. For
     Solve For Object the object's keys are then cleared and it is left at its pose of frame 1 (the
     solve keys it); for Solve For Camera it keeps its keys (the camera is solved, and stays)."""
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
-    scene.frame_start, scene.frame_end = 1, FRAMES
     rng = np.random.default_rng(21)
-    mesh = bpy.data.meshes.new("Prop")
-    mesh.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (PINS, 3)) * (1.5, 1.5, 1.0)], [], [])
-    obj = bpy.data.objects.new("Prop", mesh)
+    scene, obj = blender_scenes.empty_with_mesh("Prop", rng.uniform(-1, 1, (PINS, 3)) * (1.5, 1.5, 1.0), FRAMES)
     obj.rotation_mode = "XYZ"
-    scene.collection.objects.link(obj)
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     scene.collection.objects.link(cam)
     scene.camera = cam

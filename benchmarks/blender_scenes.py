@@ -12,16 +12,26 @@ from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
 
-def scene_with_pins(n, *, seed=7, noise_px=0.0, name=lambda i: f"P{i}"):
-    """(scene, camera): a 1920 x 1080 render, n points in a 6 x 6 x 3 box, the camera 13 units off."""
+def empty_with_mesh(name, points, frames=None):
+    """(scene, object): an empty file's scene, a 1920 x 1080 render (frames 1..frames when given), and a
+    mesh object `name` of the (n, 3) points as its vertices."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
-    rng = np.random.default_rng(seed)
-    mesh = bpy.data.meshes.new("Points")
-    mesh.from_pydata([tuple(p) for p in rng.uniform(-1, 1, (n, 3)) * (3, 3, 1.5)], [], [])
-    obj = bpy.data.objects.new("Points", mesh)
+    if frames is not None:
+        scene.frame_start, scene.frame_end = 1, frames
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(p) for p in points], [], [])
+    obj = bpy.data.objects.new(name, mesh)
     scene.collection.objects.link(obj)
+    return scene, obj
+
+
+def scene_with_pins(n, *, seed=7, noise_px=0.0, name=lambda i: f"P{i}"):
+    """(scene, camera): a 1920 x 1080 render, n points in a 6 x 6 x 3 box, the camera 13 units off."""
+    rng = np.random.default_rng(seed)
+    scene, obj = empty_with_mesh("Points", rng.uniform(-1, 1, (n, 3)) * (3, 3, 1.5))
+    mesh = obj.data
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     scene.collection.objects.link(cam)
     scene.camera = cam

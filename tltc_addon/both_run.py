@@ -146,18 +146,12 @@ class BothRun:
             run.views = [v for v in run.views if v.index in frames]
         failures = self._failures()
         failed = failure_text(failures, "camera and object")
-        if not frames:
-            return cam_run._error(f"Solve Animation solved no frame: {what} are unchanged" + failed, "no_frame_solved")
-        try:
-            sol, inliers = self._solve_joint()
-        except ValueError as e:
-            return cam_run._error(f"Cannot solve the frames together: {e}; {what} are unchanged", "cannot_solve")
-        if not sol.converged:
-            return cam_run._error(
-                f"The joint solve of {what} over frames {cam_run.frame_start}-{cam_run.frame_end} did not converge "
-                f"({sol.message}; rms {numbers.pixels(sol.rms)}): both are unchanged. Check the pins' targets",
-                "not_converged",
-            )
+        sol, inliers, refused = cam_run.solved_jointly(
+            self._solve_joint, bool(frames), failed, f"{what} over frames {cam_run.frame_start}-{cam_run.frame_end}",
+            f"{what} are unchanged", "both are unchanged. Check the pins' targets",
+        )  # fmt: skip
+        if refused is not None:
+            return refused
         n = len(frames)
         parts = [_part(sol, 0, n), _part(sol, n, 2 * n)]
         try:

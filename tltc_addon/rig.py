@@ -111,7 +111,8 @@ class Rig:
         """The core camera of a camera at camera_world (its world matrix) in the solve's frame."""
         if not self.moves_object:
             return bridge.world_to_core(camera_world, intr)
-        return bridge.world_to_core(rigid_inverse(pose.frame) @ rigid(camera_world), intr)
+        # F^-1 C: world_to_core takes the camera's scale off its columns (F's rotation keeps their lengths)
+        return bridge.world_to_core(rigid_inverse(pose.frame) @ np.asarray(camera_world, dtype=float), intr)
 
     def start(self, intr: bridge.Intrinsics, pose: Pose) -> core.Camera:
         """The camera as it is at the frame, in the solve's frame: where a solve starts."""

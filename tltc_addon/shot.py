@@ -217,19 +217,12 @@ class ShotRun(AnimationRun):
             actions.clear_record(cam, text)
             return outcome
         unchanged = actions.unchanged(self.setup)
-        if not self.views:
-            return self._error(f"Solve Animation solved no frame: {unchanged}" + tally.failure_text(),
-                               "no_frame_solved")  # fmt: skip
-        try:
-            sol, inliers = self._solve_joint()
-        except ValueError as e:
-            return self._error(f"Cannot solve the frames together: {e}; {unchanged}", "cannot_solve")
-        if not sol.converged:
-            return self._error(
-                f"The joint solve of frames {self.frame_start}-{self.frame_end} did not converge ({sol.message}; rms "
-                f"{numbers.pixels(sol.rms)}): {unchanged}. Check the pins' targets, or set the Lens to Per Frame",
-                "not_converged",
-            )
+        sol, inliers, refused = self.solved_jointly(
+            self._solve_joint, bool(self.views), tally.failure_text(), f"frames {self.frame_start}-{self.frame_end}",
+            unchanged, f"{unchanged}. Check the pins' targets, or set the Lens to Per Frame",
+        )  # fmt: skip
+        if refused is not None:
+            return refused
         verdict = self._zoom_test(sol, inliers) if self.lens_mode == FIXED else None
         rejected = verdict is not None and verdict[0].better
         if rejected and self.requested == AUTO:  # the data ask for a zoom: the run is one
@@ -287,6 +280,23 @@ class ShotRun(AnimationRun):
             True, text, level, code, frames=(self.frame_start, self.frame_end), failures=list(tally.failures),
             undone=list(undone),
         )
+
+    def solved_jointly(self, solve, any_frame: bool, failed: str, what: str, unchanged: str, stuck: str) -> tuple:
+        """(solution, inliers, None) of solve(), the joint solve of the frames read, or (None, None, the
+        refusal) when no frame was read (any_frame False; `failed` the frames' failures), core refuses the
+        problem, or it does not converge; `what` the frames solved, `unchanged` what stays as it was, `stuck`
+        what the refusal of a joint solve that did not converge ends with."""
+        if not any_frame:
+            return None, None, self._error(f"Solve Animation solved no frame: {unchanged}" + failed, "no_frame_solved")
+        try:
+            sol, inliers = solve()
+        except ValueError as e:
+            return None, None, self._error(f"Cannot solve the frames together: {e}; {unchanged}", "cannot_solve")
+        if not sol.converged:
+            text = (f"The joint solve of {what} did not converge ({sol.message}; rms {numbers.pixels(sol.rms)}): "
+                    f"{stuck}")  # fmt: skip
+            return None, None, self._error(text, "not_converged")
+        return sol, inliers, None
 
     def _error(self, text, code) -> AnimationOutcome:
         self._restore_frame()
