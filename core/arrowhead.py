@@ -18,6 +18,13 @@ direct methods for solving Poisson's equations") of the pentadiagonal system wri
 block-tridiagonal one over pairs of views: log2(F) batched levels, O(F) work in all. For a
 symmetric positive definite H this is block Gaussian elimination in an odd-even order, stable
 without pivoting.
+
+Frames (issue 21: a camera and a tracked object seen at one moment share that moment's focal length):
+the shared block is then k0 unknowns every view may touch and one more per frame, which only that
+frame's views touch. W is given compact, (F, b, k0 + 1), its last column the view's own frame's
+(`frame_of`, an int per view); H_ss's frame block is diagonal (no view sees two frames). Without
+bands the frames' unknowns are eliminated from S by their diagonal, so a step costs O(F) and not
+O(F k^2); with bands (smoothing) W is expanded and solved as above.
 """
 
 from __future__ import annotations
@@ -25,13 +32,18 @@ from __future__ import annotations
 import numpy as np
 
 
-def solve_arrowhead(D, W, Hss, gv, gs, E1=None, E2=None):
+def solve_arrowhead(D, W, Hss, gv, gs, E1=None, E2=None, frame_of=None):
     """(dv (F, b), ds (k,)) solving the system above. D (F, b, b) the diagonal blocks of H_vv,
     E1 (F - 1, b, b) its blocks H[i, i + 1] and E2 (F - 2, b, b) its blocks H[i, i + 2] (None when
-    H_vv is block diagonal), W (F, b, k), Hss (k, k), gv (F, b), gs (k,). H must be positive
-    definite (a damped Gauss-Newton system is). Raises numpy.linalg.LinAlgError when singular."""
+    H_vv is block diagonal), W (F, b, k), Hss (k, k), gv (F, b), gs (k,); with frame_of (F,), W
+    compact (F, b, k0 + 1) as above. H must be positive definite (a damped Gauss-Newton system
+    is). Raises numpy.linalg.LinAlgError when singular."""
     F, b = gv.shape
     k = gs.shape[0]
+    if frame_of is not None:
+        if E1 is None:
+            return _solve_framed(D, W, Hss, gv, gs, frame_of)
+        W = expand(W, frame_of, k)
     rhs = np.concatenate([W, gv[:, :, None]], axis=2)  # solve for H_vv^-1 [W g_v] at once
     Y = solve_banded(D, rhs, E1, E2)
     if k == 0:
@@ -45,9 +57,59 @@ def solve_arrowhead(D, W, Hss, gv, gs, E1=None, E2=None):
     return dv, ds
 
 
-def schur_complement(D, W, Hss, E1=None, E2=None):
+def _solve_framed(D, Wc, Hss, gv, gs, frame_of):
+    """solve_arrowhead without bands, W compact over frames: the views' blocks eliminated (Triggs et
+    al. Sec. 6.1), then the frames' unknowns from S by its diagonal frame block, then the k0."""
+    k = gs.shape[0]
+    k0 = Wc.shape[2] - 1
+    nf = k - k0
+    Y = spd_solve(D, np.concatenate([Wc, gv[:, :, None]], axis=2))
+    Yw, Yg = Y[:, :, : k0 + 1], Y[:, :, k0 + 1]
+    S00, S0f, d = _framed_schur(Wc, Yw, Hss, frame_of, nf)
+    r0 = gs[:k0] - np.einsum("fbk,fb->k", Wc[:, :, :k0], Yg)
+    rf = gs[k0:] - np.bincount(frame_of, np.einsum("fb,fb->f", Wc[:, :, k0], Yg), minlength=nf)
+    if not (d > 0.0).all():
+        raise np.linalg.LinAlgError("a frame's unknown has no positive information")
+    ds0 = np.linalg.solve(S00 - (S0f / d) @ S0f.T, r0 - S0f @ (rf / d)) if k0 else np.zeros(0)
+    dsf = (rf - S0f.T @ ds0) / d
+    dv = Yg - Yw[:, :, :k0] @ ds0 - Yw[:, :, k0] * dsf[frame_of][:, None]
+    return dv, np.concatenate([ds0, dsf])
+
+
+def _framed_schur(Wc, Yw, Hss, frame_of, nf):
+    """S = H_ss - W^T Y for compact W and Y (F, b, k0 + 1) as its parts: (k0, k0), (k0, nf) and the
+    diagonal (nf,) of its frame block."""
+    k0 = Wc.shape[2] - 1
+    P = np.einsum("fbk,fbl->fkl", Wc, Yw)  # each view's W_i^T Y_i
+    S00 = Hss[:k0, :k0] - P[:, :k0, :k0].sum(axis=0)
+    S0f = Hss[:k0, k0:].copy()
+    for j in range(k0):
+        S0f[j] -= np.bincount(frame_of, P[:, j, k0], minlength=nf)
+    d = Hss.diagonal()[k0:] - np.bincount(frame_of, P[:, k0, k0], minlength=nf)
+    return S00, S0f, d
+
+
+def expand(Wc, frame_of, k):
+    """The dense W (F, b, k) of a compact one over frames (F, b, k0 + 1)."""
+    F, b, k1 = Wc.shape
+    W = np.zeros((F, b, k))
+    W[:, :, : k1 - 1] = Wc[:, :, : k1 - 1]
+    W[np.arange(F), :, k1 - 1 + frame_of] = Wc[:, :, k1 - 1]
+    return W
+
+
+def schur_complement(D, W, Hss, E1=None, E2=None, frame_of=None):
     """S = H_ss - W^T H_vv^-1 W: the information on the shared block once every view's own
-    unknowns are eliminated (its inverse is the shared block of H^-1, for their covariance)."""
+    unknowns are eliminated (its inverse is the shared block of H^-1, for their covariance); W
+    compact over frames with frame_of, as in solve_arrowhead."""
+    if frame_of is not None:
+        k = Hss.shape[0]
+        if E1 is not None:
+            W = expand(W, frame_of, k)
+        else:
+            k0 = W.shape[2] - 1
+            S00, S0f, d = _framed_schur(W, spd_solve(D, W), Hss, frame_of, k - k0)
+            return np.block([[S00, S0f], [S0f.T, np.diag(d)]])
     if W.shape[2] == 0:
         return np.zeros((0, 0))
     Y = solve_banded(D, W, E1, E2)

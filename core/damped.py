@@ -279,13 +279,15 @@ def svd_basis(Js, r) -> tuple:
 
 class ArrowheadSystem:
     """The joint problem's scaled normal equations, block-arrowhead (core.arrowhead): D (F, b, b)
-    the views' blocks (E1, E2 the smoothing's bands, or None), W (F, b, k), Hss (k, k), gv (F, b),
-    gs (k,). A step is (the views' columns, raveled, then the shared ones)."""
+    the views' blocks (E1, E2 the smoothing's bands, or None), W (F, b, k; compact with frame_of, as
+    core.arrowhead's frames), Hss (k, k), gv (F, b), gs (k,). A step is (the views' columns, raveled,
+    then the shared ones)."""
 
-    __slots__ = ("D", "W", "Hss", "gv", "gs", "E1", "E2", "g", "diag_max", "_eye")
+    __slots__ = ("D", "W", "Hss", "gv", "gs", "E1", "E2", "frame_of", "g", "diag_max", "_eye")
 
-    def __init__(self, D, W, Hss, gv, gs, E1=None, E2=None):
+    def __init__(self, D, W, Hss, gv, gs, E1=None, E2=None, frame_of=None):
         self.D, self.W, self.Hss, self.gv, self.gs, self.E1, self.E2 = D, W, Hss, gv, gs, E1, E2
+        self.frame_of = frame_of  # W compact over frames (core.arrowhead), or None
         b, k = D.shape[1], Hss.shape[0]
         self.g = np.concatenate([gv.ravel(), gs])
         self.diag_max = max(float(D.diagonal(axis1=1, axis2=2).max()) if b else 0.0,
@@ -300,7 +302,7 @@ class ArrowheadSystem:
         eye_v, eye_s = self._eye
         try:
             yv, ys = solve_arrowhead(self.D + lam * eye_v, self.W, self.Hss + lam * eye_s, -self.gv, -self.gs, self.E1,
-                                     self.E2)  # fmt: skip
+                                     self.E2, self.frame_of)  # fmt: skip
         except np.linalg.LinAlgError:
             return None
         return np.concatenate([yv.ravel(), ys])

@@ -461,7 +461,8 @@ class _Setup:
 def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     """The cost at x (pins and smoothing), how many pins that count are at or behind their camera,
     and with `jacobian` the scaled normal equations: D (F, b, b), E1, E2 (the smoothing's bands,
-    or None), W (F, b, k), Hss (k, k), gv (F, b), gs (k,)."""
+    or None), W (F, b, k; compact over frames, core.arrowhead's, with frames), Hss (k, k), gv (F, b),
+    gs (k,)."""
     F, M, b, k = setup.F, setup.M, setup.b, setup.k
     R = quaternion.to_matrices(x["q"])
     view = setup.view
@@ -483,23 +484,31 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     if not jacobian:
         return out
     J = pr.J * wf[:, None, None]  # rows scaled by the weight (Sec. 5.2)
-    n1 = b + k + 1
+    k0, nf = setup.k0, setup.n_frames
+    kc = k0 + (1 if nf else 0)  # the shared columns a view touches: k0, and its frame's focal (compact)
+    n1 = b + kc + 1
     G = np.empty((F * M, 2, n1))
     G[:, :, :b] = J[:, :, setup.view_cols] * setup.inv_view[view][:, None, :]
-    k0 = setup.k0
     G[:, :, b : b + k0] = J[:, :, setup.shared_cols] * setup.inv_shared[:k0]
-    if setup.n_frames:  # a frame's focal: the views of that frame only
-        G[:, :, b + k0 : b + k] = 0.0
-        at = setup.frame_of[view]
-        G[np.arange(F * M), :, b + k0 + at] = J[:, :, FOCAL] * setup.inv_shared[k0 + at][:, None]
-    G[:, :, b + k] = r
+    if nf:  # a frame's focal: the views of that frame only (core.arrowhead's compact W)
+        G[:, :, b + k0] = J[:, :, FOCAL] * setup.inv_shared[k0 + setup.frame_of[view]][:, None]
+    G[:, :, b + kc] = r
     Gv = G.reshape(F, 2 * M, n1)
     O = np.swapaxes(Gv, 1, 2) @ Gv  # per view [[J_v^T J_v, J_v^T J_s, J_v^T r], ...], one batched product
     D = O[:, :b, :b].copy()
-    W = O[:, :b, b : b + k].copy()
-    gv = O[:, :b, b + k].copy()
+    W = O[:, :b, b : b + kc].copy()
+    gv = O[:, :b, b + kc].copy()
     tail = O[:, b:, b:].sum(axis=0)
-    Hss, gs = tail[:k, :k], tail[:k, k]
+    if nf:  # the frames' focals: each from its own views' rows (H_ss's frame block is diagonal)
+        fo = setup.frame_of
+        Hss = np.zeros((k, k))
+        Hss[:k0, :k0] = tail[:k0, :k0]
+        for j in range(k0):
+            Hss[j, k0:] = Hss[k0:, j] = np.bincount(fo, O[:, b + j, b + k0], minlength=nf)
+        Hss[range(k0, k), range(k0, k)] = np.bincount(fo, O[:, b + k0, b + k0], minlength=nf)
+        gs = np.concatenate([tail[:k0, kc], np.bincount(fo, O[:, b + k0, b + kc], minlength=nf)])
+    else:
+        Hss, gs = tail[:k, :k], tail[:k, k]
     E1 = E2 = None
     if smooth is not None:
         _, (Ja, Jb, Jc, e) = smooth
@@ -564,7 +573,8 @@ def _iterate(setup: _Setup, x, weights) -> dict:
         ev = _evaluate(setup, x, weights, linear)
         system = None
         if linear:
-            system = ArrowheadSystem(ev["D"], ev["W"], ev["Hss"], ev["gv"], ev["gs"], ev["E1"], ev["E2"])
+            system = ArrowheadSystem(ev["D"], ev["W"], ev["Hss"], ev["gv"], ev["gs"], ev["E1"], ev["E2"],
+                                     setup.frame_of if setup.n_frames else None)  # fmt: skip
         return Trial(ev["cost"], ev["behind"], system, ev)
 
     def step(x, s, linear):
@@ -600,7 +610,8 @@ def _shared_covariance(setup: _Setup, state, weights):
         # the normal equations a step before the last (a step below round-off away, core.damped) or fresh ones
         ev = state["normal"] or _evaluate(setup, state["x"], weights, True)
     try:
-        cov = np.linalg.inv(schur_complement(ev["D"], ev["W"], ev["Hss"], ev["E1"], ev["E2"]))
+        cov = np.linalg.inv(schur_complement(ev["D"], ev["W"], ev["Hss"], ev["E1"], ev["E2"],
+                                             setup.frame_of if setup.n_frames else None))  # fmt: skip
     except np.linalg.LinAlgError:
         return np.diag(np.full(setup.k, np.inf))
     return cov * np.outer(setup.inv_shared, setup.inv_shared)

@@ -75,3 +75,41 @@ def test_spd_solve_matches_lapack_and_refuses_an_indefinite_block(rng):
     A[17] = -np.eye(7)
     with pytest.raises(np.linalg.LinAlgError):
         spd_solve(A, B)
+
+
+def _framed_system(rng, frame_of, b, k0):
+    """A random SPD arrowhead system whose views touch the k0 shared unknowns and their own frame's
+    one (core.arrowhead's frames): its dense matrix and the compact W."""
+    F, nf = len(frame_of), int(frame_of.max()) + 1
+    k = k0 + nf
+    n = F * b + k
+    H = np.zeros((n, n))
+    for i in range(F):
+        J = np.zeros((2 * b + 2, n))
+        J[:, i * b : (i + 1) * b] = rng.normal(size=(2 * b + 2, b))
+        J[:, F * b : F * b + k0] = rng.normal(size=(2 * b + 2, k0))
+        J[:, F * b + k0 + frame_of[i]] = rng.normal(size=2 * b + 2)
+        H += J.T @ J
+    D = np.stack([H[i * b : (i + 1) * b, i * b : (i + 1) * b] for i in range(F)])
+    Wd = np.stack([H[i * b : (i + 1) * b, F * b :] for i in range(F)])
+    Wc = np.concatenate([Wd[:, :, :k0], Wd[np.arange(F), :, k0 + frame_of][:, :, None]], axis=2)
+    return H, D, Wd, Wc, H[F * b :, F * b :]
+
+
+@pytest.mark.parametrize("k0", [0, 1, 3])
+@pytest.mark.parametrize("frame_of", [[0], [0, 0], [0, 1, 0, 1], [0, 0, 1, 1, 2, 2, 3, 3, 4], [2, 0, 1, 0, 2, 1, 1]])
+def test_frames_match_dense(rng, k0, frame_of):
+    """Frames' unknowns (W compact: each view's own frame's column) solve as the dense system does,
+    and their Schur complement is the dense one."""
+    frame_of = np.array(frame_of)
+    F, b = len(frame_of), 6
+    H, D, Wd, Wc, Hss = _framed_system(rng, frame_of, b, k0)
+    from core.arrowhead import expand
+
+    np.testing.assert_array_equal(expand(Wc, frame_of, Hss.shape[0]), Wd)
+    g = rng.normal(size=H.shape[0])
+    dv, ds = solve_arrowhead(D, Wc, Hss, g[: F * b].reshape(F, b), g[F * b :], frame_of=frame_of)
+    x = np.linalg.solve(H, g)
+    np.testing.assert_allclose(np.concatenate([dv.ravel(), ds]), x, rtol=1e-9, atol=1e-9 * np.abs(x).max())
+    S = schur_complement(D, Wc, Hss, frame_of=frame_of)
+    np.testing.assert_allclose(S, schur_complement(D, Wd, Hss), rtol=1e-9, atol=1e-9 * np.abs(S).max())

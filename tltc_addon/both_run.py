@@ -6,6 +6,9 @@ camera in the object's frame, tltc_addon.rig) another, with one focal length (an
 distortion when solved) shared by all. Smoothing runs along each chain: the camera's motion in the
 world, and the camera's motion relative to the object. The object is written through the camera as
 solved on each frame; both are keyed, then both measured on every frame as Blender evaluates them.
+With a focal length per frame (Zoom, Per Frame) a frame's two views share that frame's (core.solve_views'
+frames); Per Frame, which ties nothing else between frames, solves each frame's pair alone where all the
+frames at once do not converge.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from .animation import ON_TARGET_PX, AnimationOutcome, FrameFailure, failure_tex
 from .both import joint_options, shared_names
 from .modes import FIXED, LENS_NAMES, OBJECT, PER_FRAME, ZOOM
 from .refusals import Refusal
-from .shot import AGREE, ShotRun, agrees
+from .shot import ShotRun
 
 
 class BothRun:
@@ -56,8 +59,6 @@ class BothRun:
         self.requested, self.mode = camera.requested, camera.lens_mode
         self.runs = (ShotRun.start(camera), ShotRun.start(obj))
         self.pair_options = joint_options(camera.setup.solved, (1, 1))
-        self.pairs = {}  # Per Frame: a frame's index -> (its pair's core.ViewsSolution, its two views' inliers)
-        self.pair_error = ""  # Per Frame: why a frame's pair could not be solved (core's ValueError), or ""
         return self
 
     @property
@@ -77,52 +78,9 @@ class BothRun:
         return self.mode
 
     def step(self, context) -> bool:
-        if self.mode != PER_FRAME:
-            self.runs[0].step(context)
-            self.runs[1].step(context, evaluated=True)  # the same frame, evaluated once
-            return not self.done
-        # Per Frame: nothing ties one frame to another, so each frame's pair is solved as it is read, from
-        # the frames before (their own start solves only where the pins do not agree with that start)
-        views = [run.read(context, evaluated=k > 0) for k, run in enumerate(self.runs)]
-        if any(v is None for v in views):  # the frame is not solved (finish drops it): the other part's view
-            for run, view in zip(self.runs, views, strict=True):  # carries its warm start on
-                if view is not None:
-                    run.start_view(view)
-                    run.views.append(view)
-            return not self.done
-        try:
-            self.pairs[views[0].index] = self._pair_now(*views)
-        except ValueError as e:  # finish reports it, as a joint solve's, with both parts unchanged
-            self.pair_error = self.pair_error or str(e)
-        for run, view in zip(self.runs, views, strict=True):
-            run.views.append(view)
+        self.runs[0].step(context)
+        self.runs[1].step(context, evaluated=True)  # the same frame, evaluated once
         return not self.done
-
-    def _pair_now(self, a, b) -> tuple:
-        """A frame's pair (the camera's view a, the object's b) solved from the warm starts of the frames
-        before when every pin agrees with them, else from each view's own start solve; the warm starts
-        carried on by the pair's cameras."""
-        settings = self.runs[0].cam.tltc
-        threshold = AGREE * settings.outlier_threshold  # as a carried start's (shot.AGREE)
-        views = (a, b)
-        starts = [run.warm.start(v.start, run.setup.solved) for run, v in zip(self.runs, views, strict=True)]
-        if all(run.warm.warm for run in self.runs) and \
-                (not settings.robust or all(agrees(s, v, threshold) for s, v in zip(starts, views, strict=True))):
-            for view, start in zip(views, starts, strict=True):
-                view.start, view.inliers = start, np.ones(len(view.active), bool)
-            found = self._pair(a, b, a.inliers, b.inliers)
-            if _usable(found[0]):
-                for run, camera in zip(self.runs, found[0].cameras, strict=True):
-                    run.warm.solved(camera)
-                return found
-        for run, view in zip(self.runs, views, strict=True):
-            run.start_view(view, carry=False)  # its own solve (RANSAC where robust) for its start and first inliers
-        found = self._pair(a, b, a.inliers, b.inliers)
-        if _usable(found[0]):
-            for run, camera in zip(self.runs, found[0].cameras, strict=True):
-                if run.warm.warm:
-                    run.warm.amend(camera)
-        return found
 
     def progress_line(self) -> str:
         return self.runs[0].progress_line()
@@ -132,7 +90,7 @@ class BothRun:
         cam, settings = cam_run.cam, cam_run.cam.tltc
         obj = obj_run.mover
         what = f"camera '{cam.name}' and '{obj.name}'"
-        if stopped and (self.mode != PER_FRAME or self.index == 0):  # Per Frame keeps the frames it solved
+        if stopped and (self.mode != PER_FRAME or self.index == 0):  # Per Frame keeps the frames it read, solved
             cam_run._restore_frame()
             text = (f"Stopped while reading frames {cam_run.frame_start}-{cam_run.frame_end}: nothing keyed, {what} "
                     "are unchanged (the shot is solved as a whole)")  # fmt: skip
@@ -238,27 +196,31 @@ class BothRun:
         inliers = [v.inliers if settings.robust else np.ones(len(v.active), bool) for v in views]
         if self.mode == FIXED:  # one lens for every view
             common = dict(shared=shared_names(solved), smoothing=settings.smoothing)
-        else:  # each frame's focal, its two views sharing it (core.solve_views' frames)
-            smoothing = settings.smoothing if self.mode == ZOOM else 0.0
+        else:  # each frame's focal, its two views sharing it (core.solve_views' frames; Per Frame: nothing else
+            smoothing = settings.smoothing if self.mode == ZOOM else 0.0  # ties the frames, all in one problem)
             common = dict(shared=(), smoothing=smoothing, frames=np.array([v.index for v in views]))
         common.update(chains=chains, **options)
-        if self.mode == PER_FRAME:  # nothing ties one frame to another: each frame's pair, solved in step
-            if self.pair_error:
-                raise ValueError(self.pair_error)
-            return self._gathered([self.pairs[v.index] for v in cam_run.views], cam_run.views + obj_run.views,
-                                  settings.outlier_threshold)  # fmt: skip
         points, targets, starts = [v.points for v in views], [v.targets for v in views], [v.start for v in views]
         if settings.robust:
             sol = core.solve_views(points, targets, starts, weights=[v.weights for v in views], robust=True,
                                    threshold=settings.outlier_threshold, inliers=inliers, **common)  # fmt: skip
-            return sol, _halves(list(sol.inliers))
-        weights = [np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)]
-        return core.solve_views(points, targets, starts, weights=weights, **common), _halves(inliers)
+            found = sol, _halves(list(sol.inliers))
+        else:
+            weights = [np.where(inl, v.weights, 0.0) for v, inl in zip(views, inliers, strict=True)]
+            found = core.solve_views(points, targets, starts, weights=weights, **common), _halves(inliers)
+        if self.mode == PER_FRAME and not found[0].converged:
+            # nothing ties one frame to another: where all of them at once do not converge, each frame's pair
+            # alone, so that one frame's trouble is that frame's (as a per-frame run of the camera has it)
+            pairs = [self._pair(a, b, a.inliers if settings.robust else np.ones(len(a.active), bool),
+                                b.inliers if settings.robust else np.ones(len(b.active), bool))
+                     for a, b in zip(cam_run.views, obj_run.views, strict=True)]  # fmt: skip
+            return self._gathered(pairs, views, settings.outlier_threshold)
+        return found
 
     def _pair(self, a, b, ia, ib) -> tuple:
-        """Per Frame: a frame's camera and object views solved as one small problem, their focal shared
-        (the same optimum as every frame in one problem with frames=, which nothing else couples without
-        smoothing, at a fraction of its cost): (core.ViewsSolution, the two views' inliers)."""
+        """Per Frame, where all frames in one problem did not converge: a frame's camera and object views
+        solved as one small problem, their focal shared (the same optimum as every frame in one problem with
+        frames=, which nothing else couples without smoothing): (core.ViewsSolution, the two views' inliers)."""
         settings, options = self.runs[0].cam.tltc, self.pair_options
         pair = ([a.points, b.points], [a.targets, b.targets], [a.start, b.start])
         if settings.robust:

@@ -536,8 +536,8 @@ def test_both_with_a_focal_per_frame_shared_by_the_frames_two_views(both_shot, l
 
 
 def test_both_per_frame_leaves_out_pins_that_jump_on_some_frames(both_shot):
-    """BOTH, Per Frame, robust: a pin on the head and one on the set keyed 60 px off on frames 4-7 (the
-    frames' pairs are solved as they are read, from the frames before where every pin agrees with them):
+    """BOTH, Per Frame, robust: a pin on the head and one on the set keyed 60 px off on frames 4-7 (each
+    frame starts from the frames before where every pin agrees with that start, else from its own solve):
     both left out there and counted as outliers, every other pin on target as Blender projects it, both
     parts near the truth, and the two pins back in on the other frames."""
     scene, cam, head, frames, truth = both_shot
@@ -563,6 +563,34 @@ def test_both_per_frame_leaves_out_pins_that_jump_on_some_frames(both_shot):
     assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
 
 
+def test_both_per_frame_solves_each_frames_pair_where_all_at_once_do_not_converge(both_shot, monkeypatch):
+    """BOTH, Per Frame: where the frames solved in one problem do not converge (forced here: that solve says
+    so), each frame's pair is solved alone (two views, their focal shared), and every pin lands on target
+    as Blender projects it, both parts near the truth, the lens keyed on every frame."""
+    import dataclasses
+    import importlib
+
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode = "PER_FRAME"
+    core = importlib.import_module("bl_ext.user_default.tltc.core")
+    solve_views, sizes = core.solve_views, []
+
+    def all_at_once_stalls(points, *args, **kwargs):
+        sizes.append(len(points))
+        sol = solve_views(points, *args, **kwargs)
+        return dataclasses.replace(sol, converged=False) if len(points) > 2 else sol
+
+    monkeypatch.setattr(core, "solve_views", all_at_once_stalls)
+    assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=8) == {"FINISHED"}, cam.tltc.last_message
+    assert sizes[0] == 16 and sizes[1:] == [2] * 8, sizes
+    assert "on 8 of frames 1-8" in cam.tltc.last_message, cam.tltc.last_message
+    assert len([fc for fc in fcurves(cam.data) if fc.data_path == "lens"][0].keyframe_points) == 8
+    worst = max(e.max() for e in pin_errors_px(scene, cam, range(1, 9)).values())
+    assert worst < 2.5, worst
+    rot, pos = camera_errors(scene, cam, range(1, 9), truth)
+    assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
+
+
 @pytest.mark.parametrize("lens_mode", ["FIXED", "PER_FRAME"])
 def test_both_names_a_frame_one_part_cannot_solve_once(both_shot, lens_mode):
     """BOTH: the head's pins keyed off on frames 5 and 6: each of those frames is reported once, with the
@@ -585,8 +613,8 @@ def test_both_names_a_frame_one_part_cannot_solve_once(both_shot, lens_mode):
 
 def test_both_per_frame_stopped_keeps_the_frames_it_solved(both_shot):
     """BOTH, Per Frame, stopped (Esc) after 5 frames of 12: frames 1-5 keyed for the camera and the head, on
-    target as Blender projects them, nothing keyed after them, and the report says so (each frame's pair is
-    solved as it is read, as a Per Frame run of the camera keeps what it solved)."""
+    target as Blender projects them, nothing keyed after them, and the report says so (nothing ties a frame
+    to the next, so the frames read are solved, as a Per Frame run of the camera keeps what it solved)."""
     scene, cam, head, frames, truth = both_shot
     cam.tltc.lens_mode = "PER_FRAME"
     run = addon("runs").prepare(bpy.context, frame_start=1, frame_end=12, mode="KEYED")
@@ -604,9 +632,8 @@ def test_both_per_frame_stopped_keeps_the_frames_it_solved(both_shot):
 
 
 def test_both_per_frame_pair_that_core_refuses_leaves_both_unchanged(both_shot, monkeypatch):
-    """BOTH, Per Frame: a frame's pair that core cannot solve (a ValueError, here forced) while the frames
-    are read is reported when the run finishes, as a joint solve's, with the camera, the head and the frame
-    as they were (the pairs were solved inside finish's refusal before they were solved in step)."""
+    """BOTH, Per Frame: frames that core cannot solve (a ValueError, here forced) are reported as a joint
+    solve's, with the camera, the head and the frame as they were."""
     import importlib
 
     scene, cam, head, frames, truth = both_shot
