@@ -171,10 +171,6 @@ class WarmStart:
         """Does the prediction carry a motion on (the last two frames solved, or carried, in a row)?"""
         return self.warm and self.before is not None
 
-    def amend(self, camera: core.Camera) -> None:
-        """The last frame solved again (a joint solve's camera for it, in place of its own solve's)."""
-        self.camera = camera
-
     def failed(self) -> None:
         self.before, self.warm = None, False
 

@@ -144,13 +144,13 @@ class ShotRun(AnimationRun):
             self.start_view(view, pinhole)
             self.views.append(view)
 
-    def start_view(self, view: View, pinhole=None, carry: bool = True) -> None:
+    def start_view(self, view: View, pinhole=None) -> None:
         """The frame's start camera and first inliers, from its own solve warm-started by the frames
         before (in what is solved; the rest is the scene's at the frame, as read); or that warm start
         itself, every pin its inlier, where it carries on a motion (two frames solved or carried in a row),
-        every pin agrees with it (AGREE) and the last CARRIED frames did not all start so (and `carry`)."""
+        every pin agrees with it (AGREE) and the last CARRIED frames did not all start so."""
         start = self.warm.start(view.start, self.setup.solved)
-        if carry and self.warm.moving and self.carried < CARRIED and \
+        if self.warm.moving and self.carried < CARRIED and \
                 agrees(start, view, AGREE * self.cam.tltc.outlier_threshold):  # fmt: skip
             self.carried += 1
             view.start, view.inliers = start, np.ones(len(view.active), bool)
