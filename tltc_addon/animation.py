@@ -448,17 +448,18 @@ class AnimationRun:
         ))  # fmt: skip
         return values
 
-    def _frame_problem(self, context, frame) -> tuple:
+    def _frame_problem(self, context, frame, pose=None, intr=None) -> tuple:
         """The frame's solve, read from the scene at the frame: (active (k,) places in the pin set,
         their points (k, 3), targets (k, 2) core pixels and weights (k,), the intrinsics, the camera as
         the scene has it there: what a start takes its unsolved parts from, WarmStart.start). Raises
-        FrameFailure (or Refusal) for a frame that cannot be solved."""
+        FrameFailure (or Refusal) for a frame that cannot be solved. pose, intr: the set-up's
+        pose_now() and intrinsics_now() at this frame, when read already."""
         setup = self.setup
         pinset = setup.pins
         refusals.check_world_matrix(self.cam)  # a parent's keyed scale can shear it on this frame
         if self.mover != self.cam:
             refusals.check_world_matrix(self.mover)
-        pose = self.frame_pose = setup.pose_now()
+        pose = self.frame_pose = setup.pose_now() if pose is None else pose
         points = setup.frame_points(pins.world_positions(context.evaluated_depsgraph_get(), pinset, self.cam), pose)
         xy, present = self.targets.at(frame)
         w = pin_weights(pinset, frame)
@@ -472,7 +473,7 @@ class AnimationRun:
         if not np.any(active) and not (lines is not None and lines.counts()):
             raise FrameFailure("no pin active (intervals, disabled pins, zero weights or missing markers)")
         pins.check_targets(pinset, xy, np.flatnonzero(active))
-        intr = self.setup.intrinsics_now()
+        intr = self.setup.intrinsics_now() if intr is None else intr
         # The clip's lens is the same on every frame: the start of every frame carries it.
         here = setup.start_now(intr, pose)
         targets = bridge.frame_to_pixels(intr, xy[active])

@@ -121,7 +121,10 @@ class BothRun:
         except (Refusal, FrameFailure) as e:
             return cam_run._error(str(e), getattr(e, "code", "not_finite"))
         span = (cam_run.frame_start, last)
-        keys = [verify.Keys(cam, run.setup.paths, run.mover) for run in self.runs]
+        # the lens (and shift) the two parts share is the camera's to key and to put back: a frame the object
+        # misses puts back the object's keys there, not the lens the camera's pins are kept through
+        obj_run.keys.paths = [p for p in obj_run.keys.paths if p not in channels.DATA_PATHS]
+        keys = [verify.Keys(cam, run.keys.paths, run.mover) for run in self.runs]
         for run in self.runs:
             run.keys.write(cam, done, span, run.mover)
         if lens:

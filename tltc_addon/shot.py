@@ -56,7 +56,7 @@ ZOOM_MIN_GAIN_PX = 0.02
 # Half the threshold: a pin just over it (an outlier the frame's own robust solve leaves out) is then over
 # the bound too unless the carried start is off by half the threshold towards it; within the whole
 # threshold, a start a pixel or two off let a 9.5 px outlier in, and the joint solve bent the frame to it.
-CARRIED = 8
+CARRIED = 16
 AGREE = 0.5
 
 
@@ -107,9 +107,9 @@ class ShotRun(AnimationRun):
             self.scene.frame_set(frame)
         view = None
         try:
-            self.poses[self.index] = self.setup.pose_now()
-            self.intrs[self.index] = self.setup.intrinsics_now()
-            view = self._read(context, frame)
+            pose = self.poses[self.index] = self.setup.pose_now()
+            intr = self.intrs[self.index] = self.setup.intrinsics_now()
+            view = self._read(context, frame, pose, intr)
         except (FrameFailure, Refusal, ValueError) as e:
             self._flush()  # the frames before this one carry the warm start up to it
             self.tally.failed(frame, str(e))
@@ -117,8 +117,8 @@ class ShotRun(AnimationRun):
         self.index += 1
         return view
 
-    def _read(self, context, frame) -> View:
-        active, points, targets, weights, intr, start = self._frame_problem(context, frame)
+    def _read(self, context, frame, pose, intr) -> View:
+        active, points, targets, weights, intr, start = self._frame_problem(context, frame, pose, intr)
         if 2 * len(active) < self.own:
             need = (self.own + 1) // 2
             raise FrameFailure(f"{len(active)} pin{'s' * (len(active) != 1)} active, a frame's pose needs {need}")

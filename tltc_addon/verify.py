@@ -157,6 +157,21 @@ def measure(depsgraph, setup, expected: Expected) -> Measured:
     return Measured(errors, line_errors, excess, line_excess, points, camera)
 
 
+def measure_in_world(depsgraph, camera, setup, expected: Expected) -> Measured | None:
+    """measure() through `camera`, the camera as evaluated in the world, with the pins read again in the
+    world (for runs that share one camera: the same pixels as in each run's own frame, which is the
+    world's moved rigidly); None for a part with lines, or pins that cannot be read (measure says why)."""
+    if expected.lines is not None:
+        return None
+    try:
+        points = pins.world_positions(depsgraph, setup.pins, setup.cam)[expected.active]
+    except Refusal:
+        return None
+    errors = _pin_errors(camera, points, expected.targets)
+    excess = np.where(expected.counted, errors - expected.solved, 0.0)
+    return Measured(errors, np.zeros(0), excess, np.zeros(0), None, None)
+
+
 # What moves it -------------------------------------------------------------------------------
 
 
@@ -594,19 +609,24 @@ def check_runs(scene, view_layer, parts: list, frame_range) -> list[tuple[list, 
         for i, e in enumerate(expected):
             frames.setdefault(e.frame, []).append((p, i))
     pending = sorted(frames)
+    # the part whose frame is the world (the camera's): the others' pins measured through its camera too
+    world = next((s for s, _, _ in parts if not s.rig.moves_object), None) if len(parts) > 1 else None
     for _ in range(_PASSES):
         bad = {}  # part -> its frames that missed in this pass
         for frame in pending:
             if all(i in results[p][1] for p, i in frames[frame]):
                 continue  # nothing kept at this frame
             evaluate(scene, frame)
+            camera = None if world is None else evaluated_camera(view_layer.depsgraph, world)
             for p, i in frames[frame]:
                 setup, expected, _ = parts[p]
                 measured, undone, out = results[p]
                 if i in undone:
                     continue
                 e = expected[i]
-                m = measure(view_layer.depsgraph, setup, e)
+                m = None if camera is None else measure_in_world(view_layer.depsgraph, camera, setup, e)
+                if m is None or not m.ok:  # (a miss is measured again in the part's own frame, for its causes)
+                    m = measure(view_layer.depsgraph, setup, e)
                 if m.ok:
                     measured[i] = m
                     continue

@@ -655,6 +655,32 @@ def test_both_per_frame_pair_that_core_refuses_leaves_both_unchanged(both_shot, 
     assert head.animation_data is None or not fcurves(head)
 
 
+@pytest.mark.parametrize("lens_mode", ["FIXED", "PER_FRAME"])
+def test_both_puts_back_the_objects_frames_that_blender_moves_after_writing(both_shot, lens_mode):
+    """BOTH: the head's location keyed with a Noise modifier on its F-curves over frames 5-8, so Blender moves
+    the head there from every key written: those frames of the head are measured as Blender evaluates them,
+    missed, put back and named with the modifier; the others are kept, and so are all the camera's frames,
+    the lens the two share with them (it was put back with the head's keys, and the camera then missed)."""
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode = lens_mode
+    head.keyframe_insert("location", frame=1)
+    for fc in fcurves(head):
+        if fc.data_path == "location":
+            noise = fc.modifiers.new("NOISE")
+            noise.strength, noise.use_restricted_range = 0.2, True
+            noise.frame_start, noise.frame_end = 5.0, 8.0
+    scene.frame_set(1)
+    out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=8)
+    assert out.ok and out.level == "WARNING", out.message
+    assert sorted(u.frame for u in out.undone) == [5, 6, 7, 8], out.message
+    assert "Noise" in out.message and "'Head'" in out.message and "camera 'Camera' as Blender" not in out.message, \
+        out.message  # fmt: skip
+    errors = pin_errors_px(scene, cam, range(1, 9))
+    set_pins = list(range(16, len(cam.tltc.pins)))  # the set's (the head's are the first 16)
+    assert max(float(e[set_pins].max()) for e in errors.values()) < 2.5, errors
+    assert max(float(errors[f].max()) for f in range(1, 5)) < 2.5, errors
+
+
 def test_both_refused_by_the_objects_part_leaves_the_frame_where_it_was(both_shot):
     scene, cam, head, frames, truth = both_shot
     scene.frame_set(5)
