@@ -137,28 +137,35 @@ class WarmStart:
     def __init__(self, camera: core.Camera):
         self.camera, self.before, self.warm = camera, None, False
 
-    def predicted(self) -> core.Camera:
+    def _carried(self) -> tuple:
+        """(focal, rotation, position) carried on from the last two frames: the same change again."""
         prev, before = self.camera, self.before
         if before is None:
-            return prev
+            return prev.focal, prev.rotation, prev.position
         focal = 2.0 * prev.focal - before.focal
         if focal <= 0.0:
-            return prev
+            return prev.focal, prev.rotation, prev.position
         w, x, y, z = before.rotation
         turn = cq.multiply(prev.rotation, (w, -x, -y, -z))  # R_prev R_before^T: the last frame's turn
         rotation = cq.unit(cq.multiply(turn, prev.rotation))
         position = 2.0 * np.asarray(prev.position) - np.asarray(before.position)
-        return prev.replace(focal=focal, rotation=rotation, position=position)
+        return focal, rotation, position
+
+    def predicted(self) -> core.Camera:
+        if self.before is None:
+            return self.camera
+        focal, rotation, position = self._carried()
+        return self.camera.replace(focal=focal, rotation=rotation, position=position)
 
     def start(self, here: core.Camera, solved) -> core.Camera:
         """A frame's start: in what is solved (a channels.Solved) carried on from the previous
         frames (predicted()); the rest is `here`, the scene's camera at the frame."""
-        prev = self.predicted()
+        focal, rotation, position = self._carried()
         return here.replace(
-            focal=prev.focal if solved.focal else here.focal,
-            position=prev.position if solved.location else here.position,
-            rotation=prev.rotation if solved.rotation else here.rotation,
-            principal_point=prev.principal_point if solved.shift else here.principal_point,
+            focal=focal if solved.focal else here.focal,
+            position=position if solved.location else here.position,
+            rotation=rotation if solved.rotation else here.rotation,
+            principal_point=self.camera.principal_point if solved.shift else here.principal_point,
         )
 
     def solved(self, camera: core.Camera, fresh: bool = False) -> None:
@@ -368,6 +375,7 @@ class AnimationRun:
         self.tally = Tally(len(setup.pins))
         self.line_tally = line_pins.LineTally(len(setup.lines))
         self.index = 0
+        self.checks_camera = True  # the camera's world matrix checked on each frame read
         self._begin()
         return self
 
@@ -456,7 +464,8 @@ class AnimationRun:
         pose_now() and intrinsics_now() at this frame, when read already."""
         setup = self.setup
         pinset = setup.pins
-        refusals.check_world_matrix(self.cam)  # a parent's keyed scale can shear it on this frame
+        if self.checks_camera:  # (Solve For Both: its camera's part checks it on each frame, before the object's)
+            refusals.check_world_matrix(self.cam)  # a parent's keyed scale can shear it on this frame
         if self.mover != self.cam:
             refusals.check_world_matrix(self.mover)
         pose = self.frame_pose = setup.pose_now() if pose is None else pose

@@ -58,6 +58,7 @@ class BothRun:
         self = cls()
         self.requested, self.mode = camera.requested, camera.lens_mode
         self.runs = (ShotRun.start(camera), ShotRun.start(obj))
+        self.runs[1].checks_camera = False  # the camera's part checks the camera on each frame, before it
         self.pair_options = joint_options(camera.setup.solved, (1, 1))
         return self
 
@@ -78,8 +79,10 @@ class BothRun:
         return self.mode
 
     def step(self, context) -> bool:
-        self.runs[0].step(context)
-        self.runs[1].step(context, evaluated=True)  # the same frame, evaluated once
+        cam_run, obj_run = self.runs
+        cam_run.step(context)
+        # the same frame, evaluated once, the camera's intrinsics as the camera's part read them
+        obj_run.step(context, evaluated=True, intr=cam_run.intrs[cam_run.index - 1])
         return not self.done
 
     def progress_line(self) -> str:

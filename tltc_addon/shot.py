@@ -89,17 +89,18 @@ class ShotRun(AnimationRun):
         self.intrs = [None] * n
         self.carried = 0  # frames in a row that start where the frames before carry them (start_view)
 
-    def step(self, context, evaluated: bool = False) -> bool:
+    def step(self, context, evaluated: bool = False, intr=None) -> bool:
         """Read the next frame (and solve the start cameras of the frames read); True while frames remain.
-        evaluated: the scene is at that frame already (Solve For Both's second run, in step)."""
-        view = self.read(context, evaluated)
+        evaluated: the scene is at that frame already (Solve For Both's second run, in step), and intr the
+        camera's intrinsics there when read already (or None)."""
+        view = self.read(context, evaluated, intr)
         if view is not None:
             self.pending.append(view)
         if len(self.pending) >= self.batch or self.done:
             self._flush()
         return not self.done
 
-    def read(self, context, evaluated: bool = False) -> View | None:
+    def read(self, context, evaluated: bool = False, intr=None) -> View | None:
         """Read the next frame (its start camera not solved): its View, or None for a frame that cannot be
         solved (noted in the tally)."""
         frame = int(self.frames[self.index])
@@ -108,7 +109,7 @@ class ShotRun(AnimationRun):
         view = None
         try:
             pose = self.poses[self.index] = self.setup.pose_now()
-            intr = self.intrs[self.index] = self.setup.intrinsics_now()
+            intr = self.intrs[self.index] = self.setup.intrinsics_now() if intr is None else intr
             view = self._read(context, frame, pose, intr)
         except (FrameFailure, Refusal, ValueError) as e:
             self._flush()  # the frames before this one carry the warm start up to it

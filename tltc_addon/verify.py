@@ -157,19 +157,35 @@ def measure(depsgraph, setup, expected: Expected) -> Measured:
     return Measured(errors, line_errors, excess, line_excess, points, camera)
 
 
-def measure_in_world(depsgraph, camera, setup, expected: Expected) -> Measured | None:
-    """measure() through `camera`, the camera as evaluated in the world, with the pins read again in the
-    world (for runs that share one camera: the same pixels as in each run's own frame, which is the
-    world's moved rigidly); None for a part with lines, or pins that cannot be read (measure says why)."""
-    if expected.lines is not None:
-        return None
-    try:
-        points = pins.world_positions(depsgraph, setup.pins, setup.cam)[expected.active]
-    except Refusal:
-        return None
-    errors = _pin_errors(camera, points, expected.targets)
-    excess = np.where(expected.counted, errors - expected.solved, 0.0)
-    return Measured(errors, np.zeros(0), excess, np.zeros(0), None, None)
+class World:
+    """The pins of runs that share one camera (Solve For Both's parts: their setups), measured in the
+    world through the camera as evaluated there: the same pixels as in each run's own frame (the world's
+    moved rigidly), every part's pins read again in one pass."""
+
+    def __init__(self, setups):
+        self.cam = setups[0].cam
+        rows = [s.pins.rows for s in setups]
+        self.pins = pins.PinSet(setups[0].pins.collection, np.concatenate(rows))
+        self.at = np.cumsum([0] + [len(r) for r in rows])[:-1]  # where each part's pins start in self.pins
+
+    def measure(self, depsgraph, camera, items) -> list | None:
+        """[Measured] of each (part, Expected) in items through `camera`; None where a part has lines or a
+        pin cannot be read (measure() then says why, part by part)."""
+        if any(e.lines is not None for _, e in items):
+            return None
+        try:
+            world = pins.world_positions(depsgraph, self.pins, self.cam)
+        except Refusal:
+            return None
+        errors = _pin_errors(camera, np.concatenate([world[self.at[p] + e.active] for p, e in items]),
+                             np.concatenate([e.targets for _, e in items]))  # fmt: skip
+        out, lo = [], 0
+        for _, e in items:
+            err = errors[lo : lo + len(e.active)]
+            lo += len(e.active)
+            excess = np.where(e.counted, err - e.solved, 0.0)
+            out.append(Measured(err, np.zeros(0), excess, np.zeros(0), None, None))
+        return out
 
 
 # What moves it -------------------------------------------------------------------------------
@@ -609,22 +625,26 @@ def check_runs(scene, view_layer, parts: list, frame_range) -> list[tuple[list, 
         for i, e in enumerate(expected):
             frames.setdefault(e.frame, []).append((p, i))
     pending = sorted(frames)
-    # the part whose frame is the world (the camera's): the others' pins measured through its camera too
+    # the part whose frame is the world (the camera's): every part's pins measured through its camera, read
+    # in one pass (World)
     world = next((s for s, _, _ in parts if not s.rig.moves_object), None) if len(parts) > 1 else None
+    together = World([s for s, _, _ in parts]) if world is not None else None
     for _ in range(_PASSES):
         bad = {}  # part -> its frames that missed in this pass
         for frame in pending:
             if all(i in results[p][1] for p, i in frames[frame]):
                 continue  # nothing kept at this frame
             evaluate(scene, frame)
-            camera = None if world is None else evaluated_camera(view_layer.depsgraph, world)
-            for p, i in frames[frame]:
+            here = [(p, i) for p, i in frames[frame] if i not in results[p][1]]
+            fast = None
+            if together is not None:
+                fast = together.measure(view_layer.depsgraph, evaluated_camera(view_layer.depsgraph, world),
+                                        [(p, parts[p][1][i]) for p, i in here])  # fmt: skip
+            for k, (p, i) in enumerate(here):
                 setup, expected, _ = parts[p]
                 measured, undone, out = results[p]
-                if i in undone:
-                    continue
                 e = expected[i]
-                m = None if camera is None else measure_in_world(view_layer.depsgraph, camera, setup, e)
+                m = None if fast is None else fast[k]
                 if m is None or not m.ok:  # (a miss is measured again in the part's own frame, for its causes)
                     m = measure(view_layer.depsgraph, setup, e)
                 if m.ok:
