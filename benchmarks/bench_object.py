@@ -19,9 +19,9 @@ the pins' evaluated world positions), taking turns, best of ROUNDS each ("operat
 frame, which judges the target (a shared machine's slow spells fall on both sides alike): the run as
 the operator makes it (runs.prepare, run.step for each frame, run.finish), each frame's step timed
 next to the frame loop's work for the same frame, taking turns, each frame's best over ROUNDS runs.
-Target: at most 1 ms per frame over the frame loop. The same scenes with Solve For Camera (the object
-keyed at its truth, the camera solved) are timed too, for reference. BOTH (the camera and the object
-together) is not a Solve For mode yet: the run says so and gives no figure.
+Target, for Solve For Object and for Solve For Both (the camera and the object in one problem, half the
+pins on a static set): at most 1 ms per frame over the frame loop. The same scenes with Solve For Camera
+(the object keyed at its truth, the camera solved) are timed too, for reference.
 
 --profile (to stderr): where the time goes. cProfile (CPU time) of the drag steps of each kind and
 of a Solve Animation run of each lens mode in OBJECT and CAMERA, by module and by the functions that
@@ -370,7 +370,7 @@ def animation_table(rows):
     failed = []
     for r in rows:
         p, s, k = (x * 1e3 for x in r["phases"])
-        if r["solve_for"] == "OBJECT":
+        if r["solve_for"] in ("OBJECT", "BOTH"):
             met = r["added"] <= TARGET_MS
             verdict = f"<= {TARGET_MS:g} ms: {'PASS' if met else 'FAIL'}"
             if not met:
