@@ -158,6 +158,29 @@ def solve_views(
     return _robust(setup, float(threshold), inliers)
 
 
+def _view_arrays(points, targets, weights) -> list:
+    """[(points, targets, weights)] of each view, checked as core.problem.check_arrays checks one view's
+    (its errors, view by view, where a check fails), in one pass over all the views when each view's
+    arrays are float arrays of their shapes already (many frames of a shot)."""
+    F = len(points)
+    ws = [None] * F if weights is None else weights
+    arrays = [(p, t, w) for p, t, w in zip(points, targets, ws, strict=True)]
+    if all(type(p) is np.ndarray and p.dtype == np.float64 and p.ndim == 2 and p.shape[1] == 3 and len(p)
+           and type(t) is np.ndarray and t.dtype == np.float64 and t.shape == (len(p), 2)
+           and (w is None or (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (len(p),)))
+           for p, t, w in arrays):  # fmt: skip
+        finite = np.isfinite(np.concatenate(points)).all() and np.isfinite(np.concatenate(targets)).all()
+        if weights is None:
+            if finite:
+                return [(p, t, np.ones(len(p))) for p, t, _ in arrays]
+        elif finite:
+            w = np.concatenate(ws)
+            at = np.cumsum([0] + [len(x) for x in ws])[:-1]
+            if np.isfinite(w).all() and (w >= 0.0).all() and np.logical_or.reduceat(w > 0.0, at).all():
+                return arrays
+    return [check_arrays(p, t, w) for p, t, w in arrays]
+
+
 def _held(view_lock, F: int, own) -> np.ndarray:
     """(F, b) bool: the unknowns each view holds (view_lock's names), checked."""
     held = np.zeros((F, len(own)), bool)
@@ -257,18 +280,20 @@ class _Setup:
         if max_iterations < 0:
             raise ValueError("max_iterations must be >= 0")
 
-        arrays = [check_arrays(p, t, None if weights is None else weights[i])
-                  for i, (p, t) in enumerate(zip(points, targets, strict=True))]  # fmt: skip
+        arrays = _view_arrays(points, targets, weights)
         sizes = np.array([len(a[0]) for a in arrays])
         M = int(sizes.max())
         self.F, self.M, self.sizes = F, M, sizes
-        P = np.empty((F, M, 3))
-        T = np.empty((F, M, 2))
-        w = np.zeros((F, M))
-        for i, (p, t, wi) in enumerate(arrays):  # once, before the iteration
-            m = len(p)
-            P[i, :m], T[i, :m], w[i, :m] = p, t, wi
-            P[i, m:], T[i, m:] = p[0], t[0]
+        if (sizes == M).all():  # every view as long: no padding
+            P, T, w = (np.stack([a[j] for a in arrays]) for j in range(3))
+        else:
+            P = np.empty((F, M, 3))
+            T = np.empty((F, M, 2))
+            w = np.zeros((F, M))
+            for i, (p, t, wi) in enumerate(arrays):  # once, before the iteration
+                m = len(p)
+                P[i, :m], T[i, :m], w[i, :m] = p, t, wi
+                P[i, m:], T[i, m:] = p[0], t[0]
         self.real = np.arange(M)[None, :] < sizes[:, None]
         self.P, self.T, self.weights = P.reshape(-1, 3), T.reshape(-1, 2), w
         self.view = np.repeat(np.arange(F), M)

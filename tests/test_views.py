@@ -616,6 +616,35 @@ def test_frames_share_each_frames_focal_and_nothing_else(rng):
         core.solve_views(points, targets, starts, shared=(), frames=frames, focal_smoothing=1.0)
 
 
+def test_views_of_float_arrays_are_checked_at_once_as_one_by_one(rng):
+    """Views given as float arrays of their shapes are checked in one pass: the same solution as the same
+    views given as lists (checked view by view), with and without weights, and the same error, naming the
+    same view's row, for a view with a bad point or weights."""
+    points, targets, truth = _views(rng, 6, noise=0.5)
+    starts = [_nudged(c, rng, focal=1.02) for c in truth]
+    weights = [rng.uniform(0.5, 1.0, len(p)) for p in points]
+    for w in (None, weights):
+        fast = core.solve_views(points, targets, starts, weights=w)
+        slow = core.solve_views([p.tolist() for p in points], [t.tolist() for t in targets], starts,
+                                weights=None if w is None else [x.tolist() for x in w])  # fmt: skip
+        assert fast.cost == slow.cost and fast.iterations == slow.iterations
+        for a, b in zip(fast.cameras, slow.cameras, strict=True):
+            assert a.focal == b.focal and np.array_equal(a.position, b.position)
+    bad = [p.copy() for p in points]
+    bad[3][2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"points must be finite: row 2"):
+        core.solve_views(bad, targets, starts)
+    for value, said in ((-1.0, ">= 0"), (np.inf, "finite")):
+        w = [x.copy() for x in weights]
+        w[4][1] = value
+        with pytest.raises(ValueError, match=said):
+            core.solve_views(points, targets, starts, weights=w)
+    w = [x.copy() for x in weights]
+    w[2][:] = 0.0
+    with pytest.raises(ValueError, match="all weights are zero"):
+        core.solve_views(points, targets, starts, weights=w)
+
+
 def test_view_lock_holds_what_each_view_names_and_frees_the_others(rng):
     """Issue 21: a tripod camera (its position held) seen with a tracked object (its view free), one
     focal: view_lock holds each view's own; it is the optimum of that problem (lower cost than any
