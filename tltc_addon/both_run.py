@@ -113,6 +113,10 @@ class BothRun:
         )  # fmt: skip
         if refused is not None:
             return refused
+        if len(cam_run.views) < len(frames):  # Per Frame's pairs left out frames that do not converge
+            frames = [v.index for v in cam_run.views]
+            failures = self._failures()
+            failed = failure_text(failures, "camera and object")
         n = len(frames)
         parts = [_part(sol, 0, n), _part(sol, n, 2 * n)]
         try:
@@ -216,11 +220,21 @@ class BothRun:
             found = core.solve_views(points, targets, starts, weights=weights, **common), _halves(inliers)
         if self.mode == PER_FRAME and not found[0].converged:
             # nothing ties one frame to another: where all of them at once do not converge, each frame's pair
-            # alone, so that one frame's trouble is that frame's (as a per-frame run of the camera has it)
+            # alone, so that one frame's trouble is that frame's (as a per-frame run of the camera has it: a
+            # frame whose pair does not converge keeps the previous frame, and is named)
             pairs = [self._pair(a, b, a.inliers if settings.robust else np.ones(len(a.active), bool),
                                 b.inliers if settings.robust else np.ones(len(b.active), bool))
                      for a, b in zip(cam_run.views, obj_run.views, strict=True)]  # fmt: skip
-            return self._gathered(pairs, views, settings.outlier_threshold)
+            usable = [_usable(p[0]) for p in pairs]
+            if any(usable) and not all(usable):
+                for view, (sol, _), ok in zip(cam_run.views, pairs, usable, strict=True):
+                    if not ok:
+                        obj_run.tally.failed(int(cam_run.frames[view.index]),
+                                             f"its pose does not converge with the camera's there ({sol.message})")
+                cam_run.views = [v for v, ok in zip(cam_run.views, usable, strict=True) if ok]
+                obj_run.views = [v for v, ok in zip(obj_run.views, usable, strict=True) if ok]
+                pairs = [p for p, ok in zip(pairs, usable, strict=True) if ok]
+            return self._gathered(pairs, cam_run.views + obj_run.views, settings.outlier_threshold)
         return found
 
     def _pair(self, a, b, ia, ib) -> tuple:

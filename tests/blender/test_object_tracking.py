@@ -591,6 +591,37 @@ def test_both_per_frame_solves_each_frames_pair_where_all_at_once_do_not_converg
     assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
 
 
+def test_both_per_frame_names_the_frames_whose_pair_does_not_converge_and_keys_the_others(both_shot, monkeypatch):
+    """BOTH, Per Frame: where all frames at once do not converge and then the pairs of frames 4 and 5 do not
+    either (forced here, as nearly collinear pins on the object there do it), those two frames keep the
+    previous frame's camera and object and are named, and the other six are keyed, on target as Blender
+    projects them (the whole run was refused, nothing keyed)."""
+    import dataclasses
+    import importlib
+
+    scene, cam, head, frames, truth = both_shot
+    cam.tltc.lens_mode = "PER_FRAME"
+    core = importlib.import_module("bl_ext.user_default.tltc.core")
+    solve_views, calls = core.solve_views, []
+
+    def stalls(points, *args, **kwargs):
+        calls.append(len(points))
+        sol = solve_views(points, *args, **kwargs)
+        if len(points) > 2 or len(calls) in (5, 6):  # all frames at once, then the pairs of frames 4 and 5
+            return dataclasses.replace(sol, converged=False, rms=0.4, message="stopped after 100 iterations")
+        return sol
+
+    monkeypatch.setattr(core, "solve_views", stalls)
+    out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=8)
+    assert out.ok and out.level == "WARNING", out.message
+    assert sorted(f for f, _ in out.failures) == [4, 5], out.failures
+    assert all("'Head': its pose does not converge with the camera's" in r for _, r in out.failures), out.failures
+    assert "on 6 of frames 1-8" in out.message and "2 frames kept the previous camera and object" in out.message, \
+        out.message  # fmt: skip
+    errors = pin_errors_px(scene, cam, [1, 2, 3, 6, 7, 8])
+    assert max(float(e.max()) for e in errors.values()) < 2.5, errors
+
+
 @pytest.mark.parametrize("lens_mode", ["FIXED", "PER_FRAME"])
 def test_both_names_a_frame_one_part_cannot_solve_once(both_shot, lens_mode):
     """BOTH: the head's pins keyed off on frames 5 and 6: each of those frames is reported once, with the
