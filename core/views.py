@@ -158,6 +158,14 @@ def solve_views(
     return _robust(setup, float(threshold), inliers)
 
 
+def _columns(columns):
+    """Columns of core.blocks' layout as a slice where they run on (numpy then takes a view, not a copy)."""
+    columns = list(columns)
+    if columns and columns == list(range(columns[0], columns[-1] + 1)):
+        return slice(columns[0], columns[-1] + 1)
+    return columns
+
+
 def _view_arrays(points, targets, weights) -> list:
     """[(points, targets, weights)] of each view, checked as core.problem.check_arrays checks one view's
     (its errors, view by view, where a check fails), in one pass over all the views when each view's
@@ -316,7 +324,7 @@ class _Setup:
         lens = (["focal"] if self.focal_shared else []) + (["principal_point"] if self.pp_shared else [])
         self.own = Layout(sum((COLUMNS[n] for n in own), ()))
         self.shared = Layout(sum((COLUMNS[n] for n in lens), ()) + tuple(coefficient_column(i) for i in coefficients))
-        self.view_cols, self.shared_cols = list(self.own.columns), list(self.shared.columns)
+        self.view_cols, self.shared_cols = _columns(self.own.columns), _columns(self.shared.columns)
         self.b, self.k = len(self.own), len(self.shared)
         # the frames' focal lengths after the shared block: view i's focal is unknown k0 + frame_of[i]
         self.k0 = self.k
@@ -343,6 +351,7 @@ class _Setup:
         # a view's held unknowns: their columns scaled to zero, their diagonal 1 (_evaluate), so they never move
         self.held = _held(view_lock, F, self.own)
         self.inv_view[self.held] = 0.0
+        self.inv_view_pins = self.inv_view[self.view]  # each pin's view's (F M, b), for _evaluate
         shared_scale = dict(focal=st["focal"] / f_ref, principal_point=st["principal_point"] / f_ref,
                             distortion=st["distortion"])  # fmt: skip
         self.inv_shared = 1.0 / np.array(self.shared.per_unknown(shared_scale), dtype=float)
@@ -508,15 +517,17 @@ def _evaluate(setup: _Setup, x, weights, jacobian: bool):
     out = dict(cost=cost, behind=behind, h=h)
     if not jacobian:
         return out
-    J = pr.J * wf[:, None, None]  # rows scaled by the weight (Sec. 5.2)
+    J = pr.J  # its rows scaled by the weight (Sec. 5.2) with the columns' scales, into G
     k0, nf = setup.k0, setup.n_frames
     kc = k0 + (1 if nf else 0)  # the shared columns a view touches: k0, and its frame's focal (compact)
     n1 = b + kc + 1
     G = np.empty((F * M, 2, n1))
-    G[:, :, :b] = J[:, :, setup.view_cols] * setup.inv_view[view][:, None, :]
-    G[:, :, b : b + k0] = J[:, :, setup.shared_cols] * setup.inv_shared[:k0]
+    np.multiply(J[:, :, setup.view_cols], (setup.inv_view_pins * wf[:, None])[:, None, :], out=G[:, :, :b])
+    if k0:
+        np.multiply(J[:, :, setup.shared_cols], (wf[:, None] * setup.inv_shared[:k0])[:, None, :],
+                    out=G[:, :, b : b + k0])  # fmt: skip
     if nf:  # a frame's focal: the views of that frame only (core.arrowhead's compact W)
-        G[:, :, b + k0] = J[:, :, FOCAL] * setup.inv_shared[k0 + setup.frame_of[view]][:, None]
+        G[:, :, b + k0] = J[:, :, FOCAL] * (setup.inv_shared[k0 + setup.frame_of[view]] * wf)[:, None]
     G[:, :, b + kc] = r
     Gv = G.reshape(F, 2 * M, n1)
     O = np.swapaxes(Gv, 1, 2) @ Gv  # per view [[J_v^T J_v, J_v^T J_s, J_v^T r], ...], one batched product
