@@ -472,8 +472,9 @@ class AnimationRun:
         points = setup.frame_points(pins.world_positions(context.evaluated_depsgraph_get(), pinset, self.cam), pose)
         xy, present = self.targets.at(frame)
         w = pin_weights(pinset, frame)
-        w[~present] = 0.0
-        if np.any(np.isnan(w)):  # before the active set, which a NaN would silently leave
+        if not present.all():
+            w[~present] = 0.0
+        if math.isnan(w.sum()):  # before the active set, which a NaN would silently leave
             k = int(np.argmax(np.isnan(w)))
             raise FrameFailure(f"{pinset.label(k)} has a weight that is not a number: set its weight")
         active = w > 0.0
@@ -481,12 +482,13 @@ class AnimationRun:
         self.frame_lines = lines
         if not np.any(active) and not (lines is not None and lines.counts()):
             raise FrameFailure("no pin active (intervals, disabled pins, zero weights or missing markers)")
-        pins.check_targets(pinset, xy, np.flatnonzero(active))
+        rows = np.flatnonzero(active)
+        pins.check_targets(pinset, xy, rows)
         intr = self.setup.intrinsics_now() if intr is None else intr
         # The clip's lens is the same on every frame: the start of every frame carries it.
         here = setup.start_now(intr, pose)
-        targets = bridge.frame_to_pixels(intr, xy[active])
-        return np.flatnonzero(active), points[active], targets, w[active], intr, here
+        targets = bridge.frame_to_pixels(intr, xy[rows])
+        return rows, points[rows], targets, w[rows], intr, here
 
     def _hold(self) -> dict:
         """The previous frame's camera (its world pose, through this frame's parent) as channel values."""

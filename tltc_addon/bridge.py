@@ -108,10 +108,13 @@ def lens_path(cam_data) -> str:
     return "ortho_scale" if cam_data.type == "ORTHO" else "lens"
 
 
+_FLIP_Y, _UP = np.array((1.0, -1.0)), np.array((0.0, 1.0))
+
+
 def frame_to_pixels(intr: Intrinsics, xy) -> np.ndarray:
     """Camera-frame coordinates ((0, 0) bottom-left, (1, 1) top-right) to core pixels (top-left origin)."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-    return np.stack([xy[:, 0] * intr.width, (1.0 - xy[:, 1]) * intr.height], axis=1)
+    return (xy * _FLIP_Y + _UP) * (intr.width, intr.height)  # (x W, (1 - y) H), the same bits (-y + 1 is 1 - y)
 
 
 def pixels_to_frame(intr: Intrinsics, uv) -> np.ndarray:
