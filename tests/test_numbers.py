@@ -1,5 +1,7 @@
 """Numbers as the panel shows them: plain decimals, never scientific notation (issue 24)."""
 
+import math
+
 import pytest
 from addon import module
 
@@ -31,3 +33,11 @@ def test_pixels_as_the_pin_list_shows_them(numbers, value, shown):
 def test_a_camera_far_astray_is_not_a_string_of_digits(numbers):
     assert numbers.pixels(23384920052.0) == "over a million px"
     assert numbers.pixels(123456.0) == "123456 px"
+
+
+def test_finite_reads_numbers_and_sequences_of_them(numbers):
+    values = {"location": (1.0, 2.0, 3.0), "rotation_quaternion": (1.0, 0.0, 0.0, 0.0), "lens": 35.0}
+    assert numbers.finite(values, values)
+    assert numbers.finite({**values, "lens": math.nan}, ("location",))  # only the paths asked for
+    assert not numbers.finite({**values, "lens": math.inf}, values)
+    assert not numbers.finite({**values, "location": (1.0, math.nan, 3.0)}, values)

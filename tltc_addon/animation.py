@@ -440,7 +440,7 @@ class AnimationRun:
             raise FrameFailure(f"the solve did not converge ({sol.message}; rms {numbers.pixels(sol.rms)})")
         values = setup.channel_values(sol.camera, self.compat, intr, pose)
         values.update(refusals.blender_values(self.cam, sol.camera, intr, setup.solved))
-        if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):
+        if not numbers.finite(values, setup.paths):
             raise FrameFailure("the solved camera has channels that are not numbers")
         self.warm.solved(sol.camera)
         self.tally.solved(active, sol.errors, sol.iterations)
@@ -495,7 +495,7 @@ class AnimationRun:
         try:
             intr = self.setup.intrinsics_now()
             values = self.setup.channel_values(self.warm.camera, self.compat, intr, self.setup.pose_now())
-            if all(math.isfinite(v) for p in self.setup.paths for v in np.ravel(values[p])):
+            if numbers.finite(values, self.setup.paths):
                 return values
         except (Refusal, ValueError, np.linalg.LinAlgError):
             pass

@@ -59,6 +59,10 @@ class BothRun:
         self.requested, self.mode = camera.requested, camera.lens_mode
         self.runs = (ShotRun.start(camera), ShotRun.start(obj))
         self.runs[1].checks_camera = False  # the camera's part checks the camera on each frame, before it
+        # the lens (and shift) the two parts share is the camera's to key and to put back: a frame the object
+        # misses puts back the object's keys there, not the lens the camera's pins are kept through
+        obj_keys = self.runs[1].keys
+        obj_keys.paths = [p for p in obj_keys.paths if p not in channels.DATA_PATHS]
         self.pair_options = joint_options(camera.setup.solved, (1, 1))
         return self
 
@@ -128,9 +132,6 @@ class BothRun:
         except (Refusal, FrameFailure) as e:
             return cam_run._error(str(e), getattr(e, "code", "not_finite"))
         span = (cam_run.frame_start, last)
-        # the lens (and shift) the two parts share is the camera's to key and to put back: a frame the object
-        # misses puts back the object's keys there, not the lens the camera's pins are kept through
-        obj_run.keys.paths = [p for p in obj_run.keys.paths if p not in channels.DATA_PATHS]
         keys = [verify.Keys(cam, run.keys.paths, run.mover) for run in self.runs]
         for run in self.runs:
             run.keys.write(cam, done, span, run.mover)

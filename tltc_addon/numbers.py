@@ -7,6 +7,16 @@ from __future__ import annotations
 import math
 
 
+def finite(values: dict, paths) -> bool:
+    """Is every number of values[p] for p in paths finite (each a number or a sequence of numbers, as a
+    camera's channel values are)?"""
+    for p in paths:
+        v = values[p]
+        if not (all(math.isfinite(x) for x in v) if hasattr(v, "__len__") else math.isfinite(v)):
+            return False
+    return True
+
+
 def plain(value: float, significant: int = 2, smallest: float = 0.001) -> str:
     """`value` rounded to `significant` digits in plain decimals: 4100.0 -> '4100', 0.0123 -> '0.012',
     44.31 -> '44'; '< 0.001' for a magnitude under `smallest` (and not 0); '0' for 0; '—' when not finite."""

@@ -424,7 +424,7 @@ class ShotRun(AnimationRun):
                 values = setup.channel_values(camera, compat, intr, pose)
                 if i in solved_at:
                     values.update(refusals.blender_values(cam, camera, intr, setup.solved))
-                if not all(math.isfinite(v) for p in setup.paths for v in np.ravel(values[p])):
+                if not numbers.finite(values, setup.paths):
                     raise FrameFailure(f"The solved camera has channels that are not numbers at frame "
                                        f"{int(self.frames[i])}: {actions.unchanged(setup)}")  # fmt: skip
                 previous = camera
