@@ -444,9 +444,10 @@ class _Setup:
         F, M = self.F, self.M
         dist = self.distortion(x["coefficients"])
         R = quaternion.to_matrices(x["q"])
+        f, pp, q, C = x["f"].tolist(), x["pp"].tolist(), x["q"].tolist(), x["C"].tolist()  # (one call each)
         cams = tuple(
-            trusted_camera(float(x["f"][i]), tuple(x["pp"][i].tolist()), tuple(x["q"][i].tolist()),
-                           tuple(x["C"][i].tolist()), self.aspect, "perspective", R[i], distortion=dist)
+            trusted_camera(f[i], tuple(pp[i]), tuple(q[i]), tuple(C[i]), self.aspect, "perspective", R[i],
+                           distortion=dist)
             for i in range(F)
         )  # fmt: skip
         h = e["h"].reshape(F, M, 2)
