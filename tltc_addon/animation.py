@@ -485,8 +485,10 @@ class AnimationRun:
         rows = np.flatnonzero(active)
         pins.check_targets(pinset, xy, rows)
         intr = self.setup.intrinsics_now() if intr is None else intr
-        # The clip's lens is the same on every frame: the start of every frame carries it.
-        here = setup.start_now(intr, pose)
+        # The clip's lens is the same on every frame: the start of every frame carries it. (Where the run
+        # solves the pose, the warm start's stands in for the scene's: WarmStart.start replaces it.)
+        solved = setup.solved
+        here = setup.start_now(intr, pose, self.warm.camera if solved.location and solved.rotation else None)
         targets = bridge.frame_to_pixels(intr, xy[rows])
         return rows, points[rows], targets, w[rows], intr, here
 

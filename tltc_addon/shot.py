@@ -27,7 +27,7 @@ import numpy as np
 
 from .. import core
 from ..core import significance
-from . import actions, numbers, pins, plate, refusals, verify
+from . import actions, channels, numbers, pins, plate, refusals, verify
 from .animation import (
     ON_TARGET_PX,
     AnimationOutcome,
@@ -415,6 +415,7 @@ class ShotRun(AnimationRun):
         solved_at = {v.index: camera for v, camera in zip(self.views, sol.cameras, strict=True)}
         path = setup.rig.rotation_path()
         compat, previous = self.compat, None
+        lens = any(p in channels.DATA_PATHS for p in self.keys.paths)  # (Solve For Both's object part: none)
         for i in range(len(self.frames)):
             camera = solved_at.get(i, previous)
             intr, pose = self.intrs[i], self.poses[i]
@@ -422,7 +423,7 @@ class ShotRun(AnimationRun):
                 values = self.keys.last
             else:
                 values = setup.channel_values(camera, compat, intr, pose)
-                if i in solved_at:
+                if i in solved_at and lens:
                     values.update(refusals.blender_values(cam, camera, intr, setup.solved))
                 if not numbers.finite(values, setup.paths):
                     raise FrameFailure(f"The solved camera has channels that are not numbers at frame "

@@ -160,8 +160,13 @@ class SolveSetup:
         """(m, 3) world points in the solve's frame (the tracked object's, at the set-up's pose or `pose`)."""
         return self.rig.to_frame(world_points, self.pose if pose is None else pose)
 
-    def start_now(self, intr, pose) -> core.Camera:
-        """The camera as the scene has it now in the solve's frame, with the clip's lens."""
+    def start_now(self, intr, pose, posed=None) -> core.Camera:
+        """The camera as the scene has it now in the solve's frame, with the clip's lens; at the pose of
+        `posed` (a core.Camera) instead where given (a run that solves the pose carries its own on)."""
+        if posed is not None:
+            projection = "orthographic" if intr.orthographic else "perspective"
+            return core.Camera(intr.focal, intr.principal_point, posed.rotation, posed.position, intr.aspect,
+                               projection, self.distortion)  # fmt: skip
         return bridge.with_distortion(self.rig.start(intr, pose), self.distortion)
 
 
