@@ -32,9 +32,7 @@ def image_pixels(X, focal, principal_point, aspect=1.0, distortion=None, orthogr
         xy = X[:, :2] / X[:, 2:3]
         if distortion is not None and not distortion.identity:
             xy = distortion.apply(xy, focal, aspect)  # through the lens (core.distortion)
-    u = focal * xy[:, 0] + principal_point[0]
-    v = aspect * focal * xy[:, 1] + principal_point[1]
-    return np.stack([u, v], axis=1)
+    return xy * (focal, aspect * focal) + principal_point  # u = f x + cx, v = (a f) y + cy (Sec. 3.2's P_f)
 
 
 @dataclass(frozen=True)
