@@ -485,11 +485,12 @@ def agrees(camera, view: View, threshold: float) -> bool:
     """Does every pin of the view that counts lie within `threshold` px of where `camera` puts it (and in
     front of it)?"""
     counts = view.weights > 0.0
+    points, targets = (view.points, view.targets) if counts.all() else (view.points[counts], view.targets[counts])
     try:
-        pixels, depth = camera.image(view.points[counts])
+        pixels, depth = camera.image(points)
     except ValueError:  # beyond where the lens can be followed
         return False
-    d = pixels - view.targets[counts]
+    d = pixels - targets
     return bool(((d * d).sum(axis=1) < threshold * threshold).all() and (camera.orthographic or (depth > 0.0).all()))
 
 
