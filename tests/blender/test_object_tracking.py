@@ -563,24 +563,34 @@ def test_both_per_frame_leaves_out_pins_that_jump_on_some_frames(both_shot):
     assert rot.max() < 0.5 and pos.max() < 0.01, (rot.max(), pos.max())
 
 
+def stall_solve_views(monkeypatch, stalls) -> list:
+    """The add-on's core.solve_views made to say it did not converge (rms 0.4 px, stopped) wherever
+    stalls(call, views) is true, call its number from 1 and views how many views it solves: the number of
+    views of every call, in order."""
+    import dataclasses
+    import importlib
+
+    core = importlib.import_module("bl_ext.user_default.tltc.core")
+    solve_views, sizes = core.solve_views, []
+
+    def stalling(points, *args, **kwargs):
+        sizes.append(len(points))
+        sol = solve_views(points, *args, **kwargs)
+        if stalls(len(sizes), len(points)):
+            return dataclasses.replace(sol, converged=False, rms=0.4, message="stopped after 100 iterations")
+        return sol
+
+    monkeypatch.setattr(core, "solve_views", stalling)
+    return sizes
+
+
 def test_both_per_frame_solves_each_frames_pair_where_all_at_once_do_not_converge(both_shot, monkeypatch):
     """BOTH, Per Frame: where the frames solved in one problem do not converge (forced here: that solve says
     so), each frame's pair is solved alone (two views, their focal shared), and every pin lands on target
     as Blender projects it, both parts near the truth, the lens keyed on every frame."""
-    import dataclasses
-    import importlib
-
     scene, cam, head, frames, truth = both_shot
     cam.tltc.lens_mode = "PER_FRAME"
-    core = importlib.import_module("bl_ext.user_default.tltc.core")
-    solve_views, sizes = core.solve_views, []
-
-    def all_at_once_stalls(points, *args, **kwargs):
-        sizes.append(len(points))
-        sol = solve_views(points, *args, **kwargs)
-        return dataclasses.replace(sol, converged=False) if len(points) > 2 else sol
-
-    monkeypatch.setattr(core, "solve_views", all_at_once_stalls)
+    sizes = stall_solve_views(monkeypatch, lambda call, views: views > 2)  # all frames at once
     assert bpy.ops.tltc.solve_animation(frame_start=1, frame_end=8) == {"FINISHED"}, cam.tltc.last_message
     assert sizes[0] == 16 and sizes[1:] == [2] * 8, sizes
     assert "on 8 of frames 1-8" in cam.tltc.last_message, cam.tltc.last_message
@@ -596,22 +606,10 @@ def test_both_per_frame_names_the_frames_whose_pair_does_not_converge_and_keys_t
     either (forced here, as nearly collinear pins on the object there do it), those two frames keep the
     previous frame's camera and object and are named, and the other six are keyed, on target as Blender
     projects them (the whole run was refused, nothing keyed)."""
-    import dataclasses
-    import importlib
-
     scene, cam, head, frames, truth = both_shot
     cam.tltc.lens_mode = "PER_FRAME"
-    core = importlib.import_module("bl_ext.user_default.tltc.core")
-    solve_views, calls = core.solve_views, []
-
-    def stalls(points, *args, **kwargs):
-        calls.append(len(points))
-        sol = solve_views(points, *args, **kwargs)
-        if len(points) > 2 or len(calls) in (5, 6):  # all frames at once, then the pairs of frames 4 and 5
-            return dataclasses.replace(sol, converged=False, rms=0.4, message="stopped after 100 iterations")
-        return sol
-
-    monkeypatch.setattr(core, "solve_views", stalls)
+    # all frames at once, then the pairs of frames 4 and 5 (calls 5 and 6: the pairs follow in frame order)
+    stall_solve_views(monkeypatch, lambda call, views: views > 2 or call in (5, 6))
     out = addon("runs").solve_animation(bpy.context, frame_start=1, frame_end=8)
     assert out.ok and out.level == "WARNING", out.message
     assert sorted(f for f, _ in out.failures) == [4, 5], out.failures
