@@ -203,7 +203,7 @@ def spd_solve(A, B):
     batched Cholesky factor L (A = L L^T), then forward and back substitution batched over the
     stack, a loop over the s rows only (numpy.linalg.solve's LU costs ~40x more on a stack of
     small matrices). Raises numpy.linalg.LinAlgError when an A is not positive definite."""
-    L = np.linalg.cholesky(A)
+    L = np.linalg.cholesky(A)  # (also the test of positive definiteness, for the few below)
     if len(A) <= _FEW:  # a few views (a frame's camera and object, issue 21): LAPACK's batched solve is quicker
         return np.linalg.solve(A, B)
     s = A.shape[1]

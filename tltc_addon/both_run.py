@@ -223,9 +223,9 @@ class BothRun:
             # nothing ties one frame to another: where all of them at once do not converge, each frame's pair
             # alone, so that one frame's trouble is that frame's (as a per-frame run of the camera has it: a
             # frame whose pair does not converge keeps the previous frame, and is named)
-            pairs = [self._pair(a, b, a.inliers if settings.robust else np.ones(len(a.active), bool),
-                                b.inliers if settings.robust else np.ones(len(b.active), bool))
-                     for a, b in zip(cam_run.views, obj_run.views, strict=True)]  # fmt: skip
+            n = len(cam_run.views)  # (the camera's views, then the object's, as `inliers`)
+            pairs = [self._pair(a, b, inliers[k], inliers[n + k])
+                     for k, (a, b) in enumerate(zip(cam_run.views, obj_run.views, strict=True))]  # fmt: skip
             usable = [_usable(p[0]) for p in pairs]
             if any(usable) and not all(usable):
                 for view, (sol, _), ok in zip(cam_run.views, pairs, usable, strict=True):

@@ -111,6 +111,18 @@ def lens_path(cam_data) -> str:
 _FLIP_Y, _UP = np.array((1.0, -1.0)), np.array((0.0, 1.0))
 
 
+def column_lengths(B) -> np.ndarray:
+    """(3,) the lengths of the columns of a 3 x 3 array (numpy.linalg.norm's arithmetic, without its overhead)."""
+    return np.sqrt((B * B).sum(axis=0))
+
+
+def det3(m) -> float:
+    """The determinant of a 3 x 3 matrix given as three rows (or columns) of Python floats (numpy.linalg.det's
+    LU costs more than its arithmetic)."""
+    (a, b, c), (d, e, f), (g, h, i) = m
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
 def frame_to_pixels(intr: Intrinsics, xy) -> np.ndarray:
     """Camera-frame coordinates ((0, 0) bottom-left, (1, 1) top-right) to core pixels (top-left origin)."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
@@ -128,7 +140,7 @@ def world_to_core(world, intr: Intrinsics) -> core.Camera:
     positive scale per axis), in float64."""
     M = np.asarray(world, dtype=float)
     B = M[:3, :3]
-    R_cv = (B / np.sqrt((B * B).sum(axis=0))).T * _FLIP  # CV_FROM_BLENDER @ R_bl^T, its columns made unit
+    R_cv = (B / column_lengths(B)).T * _FLIP  # CV_FROM_BLENDER @ R_bl^T, its columns made unit
     projection = "orthographic" if intr.orthographic else "perspective"
     return core.Camera(
         intr.focal, intr.principal_point, cq.from_matrix(R_cv), M[:3, 3].tolist(), intr.aspect, projection
@@ -153,7 +165,7 @@ def world_to_basis(world, parent_space, delta_location, delta_rotation, scale=No
     basis = world if parent_space is IDENTITY else np.linalg.solve(np.asarray(parent_space, dtype=float), world)
     location = basis[:3, 3] - np.asarray(delta_location, dtype=float)
     B = basis[:3, :3]
-    m3 = B / (np.sqrt((B * B).sum(axis=0)) if scale is None else np.asarray(scale, float))
+    m3 = B / (column_lengths(B) if scale is None else np.asarray(scale, float))
     rotation = np.asarray(delta_rotation, dtype=float).T @ m3
     return location, rotation
 

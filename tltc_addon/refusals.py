@@ -131,8 +131,7 @@ def check_world_matrix(cam) -> None:
             f"{named(cam)} is sheared by its parents (a parent rotated and scaled unevenly): give the parents "
             "uniform scale, or unparent it keeping its transform",
         )
-    (a, b, c), (d, e, f), (g, h, i) = unit  # the columns made unit: the sign of the determinant at any scale
-    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0:
+    if bridge.det3(unit) < 0.0:  # of the columns made unit: the sign of the determinant at any scale
         raise Refusal("mirrored", f"{named(cam)} is mirrored (a negative scale): make its scale positive")
 
 

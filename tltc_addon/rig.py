@@ -43,14 +43,8 @@ def rigid(world) -> np.ndarray:
     """(4, 4) the world matrix without its scale: unit columns (a sheared one is refused before)."""
     M = np.array(world, dtype=float)
     B = M[:3, :3]
-    B /= np.sqrt((B * B).sum(axis=0))  # its columns' lengths (numpy.linalg.norm's arithmetic, without its overhead)
+    B /= bridge.column_lengths(B)
     return M
-
-
-def _det3(m) -> float:
-    """The determinant of a 3 x 3 array (Python floats: numpy.linalg.det's LU costs more than its arithmetic)."""
-    (a, b, c), (d, e, f), (g, h, i) = m.tolist()
-    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
 def rigid_inverse(F) -> np.ndarray:
@@ -95,7 +89,7 @@ class Rig:
         world = np.array(mover.matrix_world, dtype=float)
         scale = np.asarray(mover.scale, dtype=float) * np.asarray(mover.delta_scale, dtype=float)
         B = world[:3, :3]
-        norms = np.sqrt((B * B).sum(axis=0))
+        norms = bridge.column_lengths(B)
         world[:3, :3] /= norms
         return Pose(channels.parent_space(mover), channels.deltas(mover), world, rigid(camera), scale, norms)
 
@@ -127,7 +121,7 @@ class Rig:
         mover = self.mover
         world = object_world(pose.camera, camera, pose.world_scale)
         location, rot3 = bridge.world_to_basis(world, pose.space, *pose.delta, pose.scale)
-        if not float(np.abs(rot3.T @ rot3 - _EYE3).max()) <= _RIGID or _det3(rot3) < 0.0:
+        if not float(np.abs(rot3.T @ rot3 - _EYE3).max()) <= _RIGID or bridge.det3(rot3.tolist()) < 0.0:
             raise ValueError(f"{named(mover)} cannot take that pose with its scale held")
         out = {"location": tuple(float(c) for c in location),
                self.rotation_path(): channels.rotation_value(mover, rot3, compat)}  # fmt: skip

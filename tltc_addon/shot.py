@@ -487,11 +487,9 @@ def agrees(camera, view: View, threshold: float) -> bool:
     counts = view.weights > 0.0
     points, targets = (view.points, view.targets) if counts.all() else (view.points[counts], view.targets[counts])
     try:
-        pixels, depth = camera.image(points)
+        return bool((verify.pin_errors(camera, points, targets) < threshold).all())
     except ValueError:  # beyond where the lens can be followed
         return False
-    d = pixels - targets
-    return bool(((d * d).sum(axis=1) < threshold * threshold).all() and (camera.orthographic or (depth > 0.0).all()))
 
 
 def _named(pinset, k) -> str:

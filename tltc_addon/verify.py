@@ -85,7 +85,7 @@ class Measured:
         """(k,) the pins' errors against other targets (core pixels), through the camera measured."""
         if self.camera is None or self.points is None:
             return np.full(len(targets), np.inf)
-        return _pin_errors(self.camera, self.points, targets)
+        return pin_errors(self.camera, self.points, targets)
 
 
 def frame_now(scene) -> float:
@@ -119,7 +119,9 @@ def evaluated_pose(depsgraph, setup):
     return replace(setup.pose, frame=rig.rigid(ev.matrix_world))
 
 
-def _pin_errors(camera, points, targets) -> np.ndarray:
+def pin_errors(camera, points, targets) -> np.ndarray:
+    """(m,) each point's distance in pixels from its target through `camera` (inf at or behind a perspective
+    camera); ValueError where its lens cannot be followed."""
     pixels, depth = camera.image(points)
     d = pixels - targets
     err = np.sqrt((d * d).sum(axis=1))
@@ -147,9 +149,8 @@ def measure(depsgraph, setup, expected: Expected) -> Measured:
         return Measured(inf, np.full(n, np.inf), np.where(expected.counted, np.inf, 0.0),
                         np.where(expected.line_counted, np.inf, 0.0) if n else np.zeros(0), None, camera,
                         e.message)  # fmt: skip
-    errors = _pin_errors(camera, points, expected.targets)
-    excess = errors - expected.solved if expected.counted.all() else \
-        np.where(expected.counted, errors - expected.solved, 0.0)  # fmt: skip
+    errors = pin_errors(camera, points, expected.targets)
+    excess = _excess(errors, expected)
     line_errors, line_excess = np.zeros(0), np.zeros(0)
     if n:
         line_errors = lines.measure(camera)
@@ -177,15 +178,21 @@ class World:
             world = pins.world_positions(depsgraph, self.pins, self.cam)
         except Refusal:
             return None
-        errors = _pin_errors(camera, np.concatenate([world[self.at[p] + e.active] for p, e in items]),
-                             np.concatenate([e.targets for _, e in items]))  # fmt: skip
+        errors = pin_errors(camera, np.concatenate([world[self.at[p] + e.active] for p, e in items]),
+                            np.concatenate([e.targets for _, e in items]))  # fmt: skip
         out, lo = [], 0
         for _, e in items:
             err = errors[lo : lo + len(e.active)]
             lo += len(e.active)
-            excess = np.where(e.counted, err - e.solved, 0.0)
-            out.append(Measured(err, np.zeros(0), excess, np.zeros(0), None, None))
+            out.append(Measured(err, np.zeros(0), _excess(err, e), np.zeros(0), None, None))
         return out
+
+
+def _excess(errors, expected: Expected) -> np.ndarray:
+    """By how much each pin that counted misses more than the solve did (0 for the others)."""
+    if expected.counted.all():
+        return errors - expected.solved
+    return np.where(expected.counted, errors - expected.solved, 0.0)
 
 
 # What moves it -------------------------------------------------------------------------------
