@@ -241,8 +241,9 @@ class Distortion:
             return self._nuke_apply(xy, focal, aspect)
         return self._formula(xy)[0]
 
-    def _formula(self, xy, derivatives=False):
-        """The closed-form models on (m, 2) points: xd, and with derivatives d xd/d xy, d xd/d k."""
+    def _formula(self, xy, derivatives=False, coefficients=True):
+        """The closed-form models on (m, 2) points: xd, and with derivatives d xd/d xy, d xd/d k (None
+        unless `coefficients`)."""
         x, y = xy[:, 0], xy[:, 1]
         k = self.coefficients
         m = len(xy)
@@ -261,6 +262,8 @@ class Distortion:
             J[:, 0, 1] = -xy[:, 0] * dden * xy[:, 1] * inv * inv
             J[:, 1, 0] = -xy[:, 1] * dden * xy[:, 0] * inv * inv
             J[:, 1, 1] = inv - xy[:, 1] * dden * xy[:, 1] * inv * inv
+            if not coefficients:
+                return xd, J, None
             Dk = -xd[:, :, None] * (inv[:, None] * np.stack([t, t * t], axis=1))[:, None, :]
             return xd, J, Dk
         ks = k[:3] if self.model == "POLYNOMIAL" else k[:4]
@@ -287,22 +290,26 @@ class Distortion:
         J = (2.0 * dradial)[:, None, None] * (u[:, :, None] * u[:, None, :])
         J[:, 0, 0] += radial
         J[:, 1, 1] += radial
-        K = len(self.names)
-        powers = t[:, None] ** np.arange(1, len(ks) + 1)  # t, t^2, ...
-        Dk = np.zeros((m, 2, K)) if K > len(ks) else np.empty((m, 2, K))
-        Dk[:, :, : len(ks)] = u[:, :, None] * powers[:, None, :]
-        if self.model == "BROWN":
+        brown = self.model == "BROWN"
+        if brown:
             p1, p2 = k[4], k[5]
             J[:, 0, 0] += 6.0 * p1 * x + 2.0 * p2 * y
             J[:, 0, 1] += 2.0 * p1 * y + 2.0 * p2 * x
             J[:, 1, 0] += 2.0 * p2 * x + 2.0 * p1 * y
             J[:, 1, 1] += 6.0 * p2 * y + 2.0 * p1 * x
-            Dk[:, 0, 4], Dk[:, 1, 4] = t + 2.0 * x * x, 2.0 * x * y
-            Dk[:, 0, 5], Dk[:, 1, 5] = 2.0 * x * y, t + 2.0 * y * y
-            # back to core's frame: y_core = -y_blender on both input and output
+        Dk = None
+        if coefficients:
+            K = len(self.names)
+            powers = t[:, None] ** np.arange(1, len(ks) + 1)  # t, t^2, ...
+            Dk = np.zeros((m, 2, K)) if K > len(ks) else np.empty((m, 2, K))
+            Dk[:, :, : len(ks)] = u[:, :, None] * powers[:, None, :]
+            if brown:
+                Dk[:, 0, 4], Dk[:, 1, 4] = t + 2.0 * x * x, 2.0 * x * y
+                Dk[:, 0, 5], Dk[:, 1, 5] = 2.0 * x * y, t + 2.0 * y * y
+                Dk[:, 1, :] *= -1.0  # back to core's frame: y_core = -y_blender on both input and output
+        if brown:
             J[:, 0, 1] *= -1.0
             J[:, 1, 0] *= -1.0
-            Dk[:, 1, :] *= -1.0
         return xd, J, Dk
 
     def _nuke_scale(self, focal, aspect, m):
@@ -399,12 +406,13 @@ class Distortion:
         xd, J, Dk, Df = self.derivatives(xy, focal, aspect)
         return xd, J, Dk, np.zeros((len(xd), 2)) if Df is None else Df
 
-    def derivatives(self, xy, focal, aspect=1.0):
-        """apply_derivatives with d xd/d focal None where it is zero (every model but NUKE)."""
+    def derivatives(self, xy, focal, aspect=1.0, coefficients=True):
+        """apply_derivatives with d xd/d focal None where it is zero (every model but NUKE), and d xd/d
+        coefficients None unless `coefficients` (a solve that holds the lens does not read them)."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         m = len(xy)
         if self.model != "NUKE":
-            xd, J, Dk = self._formula(xy, derivatives=True)
+            xd, J, Dk = self._formula(xy, True, coefficients)
             return xd, J, Dk, None
         # F = xy - xd / N(q, s) = 0, q = |xd|^2, N = 1 + k1 s^2 q + k2 s^4 q^2 (implicit derivatives)
         k1, k2 = self.coefficients
@@ -419,10 +427,11 @@ class Distortion:
         # A = (I - c xd xd^T) / N, A^-1 = N (I + c xd xd^T / (1 - c q))  (Sherman-Morrison)
         outer = xd[:, :, None] * xd[:, None, :]
         J = N[:, None, None] * (np.eye(2) + (c / (1.0 - c * q))[:, None, None] * outer)
-        Nk = np.stack([s2 * q, s2 * s2 * q * q], axis=1)
         Ns = 2.0 * k1 * s * q + 4.0 * k2 * s2 * s * q * q
         base = np.einsum("mij,mj->mi", J, xd) / (N * N)[:, None]  # A^-1 xd / N^2
-        Dk = base[:, :, None] * Nk[:, None, :]
+        Dk = None
+        if coefficients:
+            Dk = base[:, :, None] * np.stack([s2 * q, s2 * s2 * q * q], axis=1)[:, None, :]
         Df = base * (Ns / H)[:, None]  # ds/df = 1/H
         return xd, J, Dk, Df
 

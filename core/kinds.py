@@ -36,13 +36,14 @@ KINDS = (residuals, edges, directions, priors)  # one view's kinds, in the order
 class View:
     """One view's camera as the kinds evaluate it: focal, R, C, principal point, aspect, lens (a
     core.Distortion or None), floor (a depth at or below counts as behind), jacobian (are the
-    Jacobian's rows wanted), width (its columns, core.blocks.width)."""
+    Jacobian's rows wanted), width (its columns, core.blocks.width), coefficients (are the lens's
+    coefficients' columns read: False leaves them zero)."""
 
-    __slots__ = ("f", "R", "C", "pp", "aspect", "lens", "floor", "jacobian", "width")
+    __slots__ = ("f", "R", "C", "pp", "aspect", "lens", "floor", "jacobian", "width", "coefficients")
 
-    def __init__(self, f, R, C, pp, aspect, lens, floor, jacobian):
+    def __init__(self, f, R, C, pp, aspect, lens, floor, jacobian, coefficients=True):
         self.f, self.R, self.C, self.pp, self.aspect, self.lens = f, R, C, pp, aspect, lens
-        self.floor, self.jacobian, self.width = floor, jacobian, width(lens)
+        self.floor, self.jacobian, self.width, self.coefficients = floor, jacobian, width(lens), coefficients
 
 
 def _plan(problem) -> tuple:
@@ -88,7 +89,7 @@ def stack(problem, view: View, contexts) -> tuple:
     behind = 0
     if len(world):
         pr = project_points(world, view.R, view.C, view.f, view.pp, view.aspect, view.lens, jacobian=view.jacobian,
-                            floor=view.floor)  # fmt: skip
+                            floor=view.floor, coefficients=view.coefficients)  # fmt: skip
         if pr.depth.min() <= view.floor:  # rare: count the points that count
             behind = int(np.count_nonzero(pr.depth[on] <= view.floor))
     if len(present) == 1 and pr is not None:  # one kind (point pins alone): its rows are the stack

@@ -67,9 +67,12 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     inv_d = 1.0 / D[free]
     # the free columns: a slice where they are consecutive (a view, no gather)
     columns = slice(free[0], free[-1] + 1) if free and free == list(range(free[0], free[-1] + 1)) else free
-    # Without a lens the pixels are the same products with or without the Jacobian: a step likely
-    # to be the last is tried by its cost alone (its Jacobian is computed only if the iteration goes on).
-    cost_first = dist is None
+    # A step likely to be the last is tried by its cost alone (its Jacobian is computed only if the
+    # iteration goes on), unless the lens is solved: its coefficients are weakly determined, and such a
+    # step is seldom the last. (Through a lens the pixels are the same products with or without the
+    # Jacobian, core.distortion's one formula.)
+    weak = any(c >= BASE for c in free)
+    cost_first = not weak
 
     def evaluate(x, linear=True):
         """The Trial at x = (f, q, C, pp, k): the cost of every row (points, lines, priors), the
@@ -77,7 +80,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
         line pins (the points', the lines' unweighted))."""
         f, q, C, pp, k = x
         R = to_matrix(q)
-        view = kinds.View(f, R, C, pp, a, trusted_distortion(dist, k), floor, linear)
+        view = kinds.View(f, R, C, pp, a, trusted_distortion(dist, k), floor, linear, weak)
         r, J, behind, parts = kinds.stack(problem, view, contexts)  # every kind's rows (core.kinds)
         if not unit_rows:  # (weights of exactly 1 leave every row as it is)
             r = r * rows_w
@@ -143,7 +146,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
                     "camera): no best fit near here")  # fmt: skip
 
     model = Model(evaluate, step, reaim, problem.residual_rows, f + problem.extent, problem.largest_weight,
-                  cost_first=cost_first, unknowns=n, weak=any(c >= BASE for c in free), watch=watch)  # fmt: skip
+                  cost_first=cost_first, unknowns=n, weak=weak, watch=watch)  # fmt: skip
     out = iterate(model, (f, q, C, pp, k), max_iterations, tolerance, bool(free))
     f, q, C, pp, k = out.x
     behind, h, iterations, converged, message = out.trial.behind, out.trial.data, out.iterations, out.converged, \

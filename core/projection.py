@@ -46,11 +46,13 @@ class Projection:
 
 
 def project_points(points, rotation, position, focal, principal_point, aspect=1.0, distortion=None,
-                   jacobian=False, floor=0.0, orthographic=False) -> Projection:  # fmt: skip
+                   jacobian=False, floor=0.0, orthographic=False, coefficients=True) -> Projection:  # fmt: skip
     """The pixels of world `points` (N, 3): rotation (3, 3) or (N, 3, 3) world to camera,
     position (3,) or (N, 3), focal () or (N,), principal_point (2,) or (N, 2), aspect fy / fx,
     distortion a core.Distortion or None (perspective only). Perspective depths at or below `floor`
-    are clamped to it before dividing (the caller counts those points as behind the camera)."""
+    are clamped to it before dividing (the caller counts those points as behind the camera).
+    coefficients: J's columns of the lens's coefficients (False: zero, not computed; a solve that holds
+    the lens does not read them)."""
     P = np.asarray(points, dtype=float)
     R = np.asarray(rotation, dtype=float)
     if jacobian and distortion is None and not orthographic and R.ndim == 2 and np.ndim(focal) == 0:
@@ -71,7 +73,7 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
     lens = distortion is not None and (jacobian or not distortion.identity)
     Dxy = Dk = Df = None
     if lens and jacobian:
-        xd, Dxy, Dk, Df = distortion.derivatives(xy, f, aspect)
+        xd, Dxy, Dk, Df = distortion.derivatives(xy, f, aspect, coefficients)
     elif lens:
         xd = distortion.apply(xy, f, aspect)
     else:
@@ -91,7 +93,7 @@ def project_points(points, rotation, position, focal, principal_point, aspect=1.
         to_pixels = np.array([[float(f)], [float(f) * aspect]])
         J[:, :, POSE_COLUMNS] = (Dxy @ rows) * to_pixels
         J[:, :, FOCAL] = (xd if Df is None else xd + Df * f) * scale  # d(f xd)/df; NUKE: its normalisation moves
-        J[:, :, BASE:] = Dk * to_pixels
+        J[:, :, BASE:] = 0.0 if Dk is None else Dk * to_pixels
     else:
         _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df)
     _principal_point_columns(J)
@@ -171,7 +173,7 @@ def _generic_rows(J, xy, iz, R, f, fcol, aspect, lens, xd, Dxy, Dk, Df) -> None:
     J[:, 1, o], J[:, 1, o + 1], J[:, 1, o + 2] = -(1.0 + y * y), xy_, x
     if lens:
         J[:, :, POSE_COLUMNS] = Dxy @ J[:, :, POSE_COLUMNS]  # through the lens: d xd/d(x, y) . d(x, y)/d(C, omega)
-        J[:, :, BASE:] = Dk * fcol[..., None] if f.ndim else Dk * f
+        J[:, :, BASE:] = 0.0 if Dk is None else Dk * fcol[..., None] if f.ndim else Dk * f
         J[:, :, FOCAL] = xd + (0.0 if Df is None else Df * fcol)  # d(f xd)/df; NUKE's normalisation moves with f
     else:
         J[:, :, FOCAL] = xy  # du/df = x, dv/df = a y (the aspect below)  (Sec. 3.2)

@@ -189,3 +189,16 @@ def test_bad_construction_raises(args):
         Distortion(*args)
     with pytest.raises(ValueError, match="no coefficient"):
         Distortion("DIVISION", (0.0, 0.0)).with_values({"k3": 1.0})
+
+
+@pytest.mark.parametrize("lens", LENSES, ids=IDS)
+def test_derivatives_without_the_coefficients_are_the_same_numbers(rng, lens):
+    # A solve that holds the lens asks for no coefficient columns: the point, its derivative in xy and in
+    # the focal length are the same bits, and the apply the cost alone takes gives the same point.
+    xy = rng.uniform(-0.6, 0.6, (30, 2))
+    full = lens.derivatives(xy, FOCAL, 1.1)
+    held = lens.derivatives(xy, FOCAL, 1.1, coefficients=False)
+    assert held[2] is None and full[2] is not None
+    for a, b in ((full[0], held[0]), (full[1], held[1]), (lens.apply(xy, FOCAL, 1.1), held[0])):
+        assert np.array_equal(a, b), lens.model
+    assert (full[3] is None) == (held[3] is None) and (full[3] is None or np.array_equal(full[3], held[3]))

@@ -62,3 +62,18 @@ def test_pinhole_rows_are_the_derivatives(rng):
         dx[c] = h
         numeric = (pixels(dx) - pixels(-dx)) / (2.0 * h)
         assert np.allclose(J[:, :, c], numeric, rtol=1e-5, atol=1e-4), c
+
+
+@pytest.mark.parametrize("model, k", [("POLYNOMIAL", (-0.1, 0.02, 0.0)),
+                                      ("BROWN", (-0.05, 0.01, 0.0, 0.0, 1e-3, -5e-4))])
+def test_the_lens_columns_left_out_are_zero_and_the_rest_the_same(rng, model, k):
+    R, C = _camera(rng)
+    P = rng.uniform(-2.0, 2.0, (25, 3))
+    lens = Distortion(model, k)
+    full = project_points(P, R, C, 1100.0, (640.0, 360.0), 1.2, lens, jacobian=True, floor=1e-9)
+    held = project_points(P, R, C, 1100.0, (640.0, 360.0), 1.2, lens, jacobian=True, floor=1e-9, coefficients=False)
+    assert np.array_equal(full.pixels, held.pixels)
+    assert np.array_equal(full.J[:, :, :9], held.J[:, :, :9])
+    assert np.abs(full.J[:, :, 9:]).max() > 0.0 and not held.J[:, :, 9:].any()
+    plain = project_points(P, R, C, 1100.0, (640.0, 360.0), 1.2, lens, floor=1e-9)  # the cost alone: the same pixels
+    assert np.array_equal(full.pixels, plain.pixels)
