@@ -32,8 +32,8 @@ def count(problem) -> int:
     return problem.line_counts[0] if problem.edges else 0
 
 
-def _rows_of(problem) -> tuple:
-    """(normals (2k, 2), offsets (2k,), active (2k,)) of the pins' rows, once per problem."""
+def line_rows(problem) -> tuple:
+    """(normals (2k, 2), offsets (2k,), active (2k,)) of the pins' rows (each endpoint's line), once per problem."""
     cached = problem.__dict__.get("_edge_rows")
     if cached is None:
         L = edge_lines(problem)
@@ -44,13 +44,13 @@ def _rows_of(problem) -> tuple:
 
 def counted(problem) -> np.ndarray:
     """Which of its world points (the endpoints) count."""
-    return _rows_of(problem)[2]
+    return line_rows(problem)[2]
 
 
 def rows(problem, view, pixels, J, context=None) -> tuple:
     """(r (2k,), J (2k, width) or None): r = n . uv + c for the projected endpoints uv (each
     endpoint's row takes its edge's normal; the chain rule for J)."""
-    n, c, _ = _rows_of(problem)
+    n, c, _ = line_rows(problem)
     r = np.einsum("ij,ij->i", n, pixels)
     r += c
     return r, None if J is None else np.einsum("ij,ijp->ip", n, J)

@@ -126,25 +126,7 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
             return None
         return (f, tuple(float(c) for c in from_matrix(R_try)), C, pp, k), REAIMED
 
-    # Line pins and something in 3D: watch for the camera running off (RUN_STEPS).
-    watch = None
-    if problem.lined and len(problem.world_points) > 0 and problem.extent_3d[0] > 0.0:
-        run = [0]
-
-        def watch(x, new, cost, cost_new):
-            """The dolly zoom: the camera backing away with a lens growing as fast (RUN_STEPS)."""
-            gf = new[0] / x[0] - 1.0
-            if gf > 0.01 and cost - cost_new < RUN_GAIN * cost:
-                gd = problem.rms_distance(new[2]) / problem.rms_distance(x[2]) - 1.0
-                run[0] = run[0] + 1 if gd > 0.01 and 0.5 < math.log1p(gf) / math.log1p(gd) < 2.0 else 0
-            else:
-                run[0] = 0
-            if run[0] < RUN_STEPS:
-                return ""
-            return (f"stalled: for {RUN_STEPS} iterations the camera only backed away with a longer lens, the fit "
-                    f"improving by less than {RUN_GAIN:.0%} a step (it runs off toward an infinitely distant "
-                    "camera): no best fit near here")  # fmt: skip
-
+    watch = run_watch(problem) if problem.lined else None
     model = Model(evaluate, step, reaim, problem.residual_rows, f + problem.extent, problem.largest_weight,
                   cost_first=cost_first, unknowns=n, weak=weak, watch=watch)  # fmt: skip
     out = iterate(model, (f, q, C, pp, k), max_iterations, tolerance, bool(free))
@@ -167,3 +149,28 @@ def refine_general(problem: Problem, camera: Camera, max_iterations=100, toleran
     return Solution(result, kinds.pin_rms(problem, found), iterations, bool(converged), h, message, start_name,
                     behind=behind, problem=problem, edge_residuals=found.get(edges.NAME, np.zeros((0, 2))),
                     direction_residuals=found.get(directions.NAME, np.zeros((0, 2))))  # fmt: skip
+
+
+def run_watch(problem: Problem, at=2):
+    """With line pins and something in 3D, the check on each step taken that ends the iteration as
+    stalled when the camera runs off (RUN_STEPS: the dolly zoom, backing away with a lens growing as
+    fast); else None (core.damped's `watch`). The iterates are tuples (focal, ...) with the position
+    at `at`."""
+    if not (len(problem.world_points) > 0 and problem.extent_3d[0] > 0.0):
+        return None
+    run = [0]
+
+    def watch(x, new, cost, cost_new):
+        gf = new[0] / x[0] - 1.0
+        if gf > 0.01 and cost - cost_new < RUN_GAIN * cost:
+            gd = problem.rms_distance(new[at]) / problem.rms_distance(x[at]) - 1.0
+            run[0] = run[0] + 1 if gd > 0.01 and 0.5 < math.log1p(gf) / math.log1p(gd) < 2.0 else 0
+        else:
+            run[0] = 0
+        if run[0] < RUN_STEPS:
+            return ""
+        return (f"stalled: for {RUN_STEPS} iterations the camera only backed away with a longer lens, the fit "
+                f"improving by less than {RUN_GAIN:.0%} a step (it runs off toward an infinitely distant "
+                "camera): no best fit near here")  # fmt: skip
+
+    return watch

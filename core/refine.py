@@ -14,6 +14,11 @@ floats. Up to _DIRECT pins [J_s r] is formed (the projection is one more column 
 and one Gram product gives J^T J, J^T r and the cost; above, only the 12 x 12 moments F^T F are
 O(m) (Sec. 5.1's projection method). A step is one solve of the damped normal equations; the
 eigen- or singular-value basis is computed only when a step fails and the damping must grow.
+
+Edge pins (core.edges) take this path too: an endpoint is one more point, its target its line's
+foot point, and its row is its (u, v) rows projected on the line's normal, from the same monomials
+([n_x F, n_y F] against the u and v halves of M). Direction pins, priors and a lens take
+core.newton's general path (`takes_problem`).
 """
 
 from __future__ import annotations
@@ -22,15 +27,15 @@ import math
 
 import numpy as np
 
-from . import quaternion
+from . import edges, kinds, quaternion, residuals
 from .alignment import align_rotation, target_rays
-from .blocks import PRINCIPAL_POINT
+from .blocks import BASE, PRINCIPAL_POINT
 from .camera import Camera, trusted_camera
 from .damped import REAIMED, DenseSystem, Model, Trial, iterate, svd_basis
 from .jacobian import PROJECTION as _H
 from .jacobian import moment_normal_equations
 from .jacobian import selector_for as _selector_for
-from .newton import refine_general
+from .newton import refine_general, run_watch
 from .problem import Problem
 from .projection import project_points
 from .solution import Solution
@@ -95,10 +100,37 @@ def _parameters(f, rot, C) -> tuple:
     return v[:11], v[11:].reshape(4, 4)
 
 
+def takes_problem(problem: Problem, camera: Camera) -> bool:
+    """Does this path model the problem: a pinhole (no lens), point pins and edge pins (these through a
+    perspective camera, up to _DIRECT points and endpoints), nothing else (core.newton's general path)."""
+    if camera.distorted or problem.priors or problem.directions or any(c >= BASE for c in problem.free):
+        return False
+    return not problem.edges or (not camera.orthographic and len(edge_rows(problem)[0]) <= _DIRECT)
+
+
+def edge_rows(problem: Problem) -> tuple:
+    """The points and the edge pins' endpoints as this path stacks them, once per problem: [P 1] (m + 2k, 4),
+    their targets (m + 2k, 2), each endpoint's line's unit normal n (2k, 2), which of them count, and every
+    row's weight (two per point, one per endpoint). An endpoint's target is its line's foot point -c n:
+    n . (uv - (-c n)) = n . uv + c, its distance from the line (core.edges' residual)."""
+    cached = problem.__dict__.get("_stacked_ends")
+    if cached is None:
+        normal, c, on = edges.line_rows(problem)
+        ends = edges.world(problem)
+        P1 = np.empty((len(problem.points) + len(ends), 4))
+        P1[: len(problem.points), :3] = problem.points
+        P1[len(problem.points) :, :3] = ends
+        P1[:, 3] = 1.0
+        targets = np.vstack([problem.targets, normal * -c[:, None]])
+        cached = problem.__dict__["_stacked_ends"] = (P1, targets, normal, np.concatenate([problem.active, on]),
+                                                   kinds.row_weights(problem))  # fmt: skip
+    return cached
+
+
 def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12, start_name="given") -> Solution:
-    """The damped Newton iteration from `camera` on `problem` (through the lens, and with lens
-    coefficients solved, core.newton's general path)."""
-    if problem.general or camera.distorted:
+    """The damped Newton iteration from `camera` on `problem` (through the lens, with lens coefficients
+    solved, with direction pins or priors: core.newton's general path)."""
+    if not takes_problem(problem, camera):
         return refine_general(problem, camera, max_iterations, tolerance, start_name)
     P, T, w, locked, stiff = problem.points, problem.targets, problem.weights, problem.locked, problem.stiffness
     free = problem.free
@@ -117,9 +149,16 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     w_pts = None if uniform else w
     rows_w = None if uniform else np.repeat(w, 2)
     everyone = uniform or problem.m == m
-    offset0 = problem.offset(pp)  # principal point minus targets
+    lined = bool(problem.edges)  # edge pins: their endpoints stacked after the points (edge_rows)
+    if lined:
+        P1, targets, normal, active_all, rows_all = edge_rows(problem)
+        everyone = uniform or bool(active_all.all())
+        rows_w = None if uniform else rows_all
+        offset0 = np.subtract(pp, targets)
+    else:
+        P1, active_all = problem.homogeneous, active
+        offset0 = problem.offset(pp)  # principal point minus targets
     pp0 = pp
-    P1 = problem.homogeneous
     scale = problem.rms_distance(C)  # rms distance to the points
     if ortho:
         scale = problem.spread or scale
@@ -130,7 +169,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     inv_l = [1.0 / D[k] for k in free]
     inv_d = np.array(inv_l)
     scatter = _scatter_for(free) * inv_d  # the scaled free changes -> the 9 parameter changes
-    direct = m <= _DIRECT or m < n
+    rows = len(P1)  # the points (and the endpoints of edge pins)
+    direct = rows <= _DIRECT or m < n
     if not ortho:
         # the selector with the column weights on M's (du, dv) columns (not on the projection's)
         m_scale = np.array(inv_l + [1.0] + inv_l + [1.0] if direct else inv_l + inv_l)
@@ -138,20 +178,32 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         S = (S * m_scale[:, None]).reshape(-1, 11)
         # Buffers each evaluation writes into (numpy's call overhead, not its arithmetic, is the cost
         # at a few dozen pins): X = (R (P - C), f), K = (x, y, 1, f/Z), and their views.
-        Xb = np.empty((m, 4))
-        Kb = np.empty((m, 4))
+        Xb = np.empty((rows, 4))
+        Kb = np.empty((rows, 4))
         zb, zcol, Kv, Uv, xy = Xb[:, 2], Xb[:, 2:3], Kb[:, :, None], Kb[:, None, :3], Kb[:, :2]
         if direct:
             # [J_s r] = [F off] @ [M; E] in one product: the monomials with the offsets beside them
             # (kept in one buffer), and M = S p with two rows that carry the offsets into the residual column.
             k = n + 1
-            Faug = np.empty((m, 14))
+            Faug = np.empty((rows, 14))
             Faug[:, 12:] = offset0
-            F3 = Faug[:, :12].reshape(m, 4, 3)  # a view: the monomials are written into Faug
+            F3 = Faug[:, :12].reshape(rows, 4, 3)  # a view: the monomials are written into Faug
             Maug = np.zeros((14, 2 * k))
             Maug[12, n] = Maug[13, k + n] = 1.0
             M12 = Maug[:12].reshape(-1)  # a view: S p is written into Maug
             held = [pp0]  # the principal point whose offsets Faug holds
+            if lined:
+                # An endpoint's row is n . its (u, v) rows: [n_x F, n_y F] @ [the u half of M; the v half],
+                # the two halves interleaved as Maug's rows are (a view). [J_s r] of the points, then of
+                # the endpoints, in one buffer for one Gram product.
+                Jr_all = np.empty((2 * m + rows - m, k))
+                Jr_points = Jr_all[: 2 * m].reshape(m, 2 * k)
+                Jr_ends = Jr_all[2 * m :]
+                Fn = np.empty((rows - m, 14, 2))
+                Fends = Faug[m:, :, None]
+                Fn_flat = Fn.reshape(rows - m, 28)
+                M28 = Maug.reshape(28, k)
+                normal3 = normal[:, None, :]
 
     def evaluate(x, linear=True):
         """The Trial at x = (f, q, R, C, pp): the cost, how many active points are at or behind the
@@ -173,11 +225,16 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         np.dot(P1, H, out=Xb)
         behind = 0
         if zb.min() <= floor:
-            behind = int(np.count_nonzero((zb if everyone else zb[active]) <= floor))
+            behind = int(np.count_nonzero((zb if everyone else zb[active_all]) <= floor))
             np.maximum(zb, floor, out=zb)
         K = np.divide(Xb, zcol, out=Kb)  # (x, y, 1, f/Z)
         if not linear:  # the cost alone (a step expected to end the iteration)
             h = xy * np.array((f, a * f)) + off
+            if lined:  # the points' (u, v) rows, then each endpoint's distance from its line
+                h, ends = h[:m], np.einsum("ij,ij->i", normal, h[m:])
+                r = np.concatenate([h.reshape(-1), ends])
+                r = r if rows_w is None else r * rows_w
+                return Trial(float(r.dot(r)), behind, None, (h, ends))
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
             return Trial(float(r.dot(r)), behind, None, h)
         if direct:
@@ -187,14 +244,22 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                 held[0] = pp
             np.multiply(Kv, Uv, out=F3)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
             np.dot(S, p, out=M12)
-            Jr = np.dot(Faug, Maug).reshape(2 * m, k)
-            h = Jr[:, n].reshape(m, 2)
+            if lined:
+                np.dot(Faug[:m], Maug, out=Jr_points)
+                np.multiply(Fends, normal3, out=Fn)
+                np.dot(Fn_flat, M28, out=Jr_ends)  # each endpoint's row: n . its (u, v) rows
+                Jr = Jr_all
+                h, data = Jr[: 2 * m, n].reshape(m, 2), Jr[2 * m :, n]
+            else:
+                Jr = np.dot(Faug, Maug).reshape(2 * m, k)
+                h = data = Jr[:, n].reshape(m, 2)
             if rows_w is not None:
-                h = h.copy()
+                h, data = h.copy(), data.copy()
                 Jr *= rows_w[:, None]
             G = np.dot(Jr.T, Jr)  # [[J_s^T J_s, J_s^T r], [r^T J_s, r^T r]]
-            return Trial(float(G[n, n]), behind, DenseSystem(G[:n, :n], G[:n, n], m >= n,
-                                                             lambda: (Jr[:, :n], Jr[:, n])), h)  # fmt: skip
+            return Trial(float(G[n, n]), behind, DenseSystem(G[:n, :n], G[:n, n], m >= n or lined,
+                                                             lambda: (Jr[:, :n], Jr[:, n])),
+                         (h, data) if lined else h)  # fmt: skip
         U = K[:, :3]
         F = (K[:, :, None] * U[:, None, :]).reshape(m, 12)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
         h = U[:, :2] * np.array((f, a * f)) + off
@@ -228,7 +293,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
 
     # A cost this small is zero to the arithmetic: pixels carry ~1e-16 relative round-off.
     model = Model(evaluate, step, reaim, problem.residual_rows, f * (scale if ortho else 1.0) + problem.extent,
-                  problem.largest_weight, cost_first=not ortho, unknowns=n)  # fmt: skip
+                  problem.largest_weight, cost_first=not ortho, unknowns=n,
+                  watch=run_watch(problem, at=3) if lined else None)  # fmt: skip
     out = iterate(model, (f, q, _rotation(q), C, pp), max_iterations, tolerance, bool(free))
     f, q, rot, C, pp = out.x
     behind, h, iterations, converged, message = out.trial.behind, out.trial.data, out.iterations, out.converged, \
@@ -243,12 +309,18 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         axis = R[2]
         along = float(np.subtract(C, camera.position) @ axis)
         C = tuple((np.asarray(C) - along * axis).tolist())
+    result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R, camera.distortion)
+    if lined:
+        h, ends = h
+        found = {residuals.NAME: h, edges.NAME: ends.reshape(-1, 2)}
+        return Solution(result, kinds.pin_rms(problem, found), iterations, bool(converged), h, message, start_name,
+                        behind=behind, problem=problem, edge_residuals=found[edges.NAME],
+                        direction_residuals=np.zeros((0, 2)))  # fmt: skip
     if uniform:  # the cost is the plain sum of squares then
         rms = math.sqrt(cost / m)
     else:
         err2 = np.einsum("ij,ij->i", h, h)
         rms = math.sqrt(float(err2.mean()) if everyone else float(err2[active].mean()))
-    result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R, camera.distortion)
     return Solution(result, rms, iterations, bool(converged), h, message, start_name, behind=behind, problem=problem)
 
 

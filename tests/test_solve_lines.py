@@ -18,7 +18,7 @@ import core
 from core import quaternion
 from core.diagnostics import FOCAL_UNDETERMINED, PARALLEL_LINES, POSITION_UNCONSTRAINED
 from core.distortion import Distortion
-from synthetic import perturbed, random_scene
+from synthetic import look_at, perturbed, random_scene
 from synthetic import pose_errors as errors
 
 NONE = (np.zeros((0, 3)), np.zeros((0, 2)))
@@ -267,3 +267,38 @@ def test_diagnose_before_a_solve_with_lines():
                                            directions=(PHOTO_DIRS, segs))]  # fmt: skip
     assert codes == [PARALLEL_LINES]
     assert core.diagnose(PHOTO_POINTS, truth.project(PHOTO_POINTS), truth)[0].code == "too_few_points"
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_edge_pins_take_the_pinhole_path_to_the_general_paths_optimum(seed):
+    # Edge pins through a pinhole are rows of core.refine's one product (an endpoint's row is its (u, v)
+    # rows on its line's normal): the same iterates as core.newton's general path, to round-off.
+    from core import newton
+    from core.problem import make_problem
+    from core.refine import refine, takes_problem
+
+    rng = np.random.default_rng(seed)
+    eye = np.array([7.0, -6.0, 3.0]) + rng.normal(size=3)
+    cam = core.Camera(rng.uniform(900.0, 1600.0), (640.0, 360.0), look_at(eye, (0.0, 0.0, 0.5)), eye)
+    m, k = int(rng.integers(0, 8)), int(rng.integers(3, 30))
+    P = rng.uniform(-2.0, 2.0, (m, 3))
+    ends = rng.uniform(-2.0, 2.0, (k, 2, 3))
+    lines = cam.project(ends.reshape(-1, 3)).reshape(k, 2, 2) + rng.normal(scale=0.5, size=(k, 2, 2))
+    kw = dict(edges=(ends, lines), lock=(("focal",), (), ("rotation",))[seed % 3], solve_principal_point=seed % 4 == 1)
+    if m:
+        kw["weights"] = rng.uniform(0.2, 2.0, m) if seed % 2 else None
+    if seed % 5 == 2:
+        kw["edge_weights"] = np.r_[0.0, rng.uniform(0.2, 2.0, k - 1)]  # one left out
+    targets = cam.project(P) + rng.normal(scale=0.5, size=(m, 2)) if m else np.zeros((0, 2))
+    start = cam.replace(focal=cam.focal * 1.03, position=eye + rng.normal(scale=0.1, size=3))
+    fast = refine(make_problem(P, targets, **kw), start)
+    problem = make_problem(P, targets, **kw)
+    assert takes_problem(problem, start)
+    general = newton.refine_general(problem, start)
+    assert fast.converged and general.converged and fast.iterations == general.iterations
+    assert fast.camera.focal == pytest.approx(general.camera.focal, rel=1e-9)
+    assert np.allclose(fast.camera.position, general.camera.position, rtol=0, atol=1e-9 * np.linalg.norm(eye))
+    assert np.allclose(fast.edge_residuals, general.edge_residuals, rtol=0, atol=1e-6)
+    assert np.allclose(fast.residuals, general.residuals, rtol=0, atol=1e-6)
+    assert fast.rms == pytest.approx(general.rms, rel=1e-6, abs=1e-9)
+    assert fast.direction_residuals.shape == (0, 2)
