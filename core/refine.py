@@ -15,6 +15,9 @@ and one Gram product gives J^T J, J^T r and the cost; above, only the 12 x 12 mo
 O(m) (Sec. 5.1's projection method). A step is one solve of the damped normal equations; the
 eigen- or singular-value basis is computed only when a step fails and the damping must grow.
 
+A lens the solve holds takes it as well: each point's (u, v) rows are the pinhole's through the lens's
+2 x 2 derivative (the chain rule), the focal column and the residual the lens's own.
+
 Edge pins (core.edges) take this path too: an endpoint is one more point, its target its line's
 foot point, and its row is its (u, v) rows projected on the line's normal, from the same monomials
 ([n_x F, n_y F] against the u and v halves of M). Direction pins, priors and a lens take
@@ -29,7 +32,7 @@ import numpy as np
 
 from . import edges, kinds, quaternion, residuals
 from .alignment import align_rotation, target_rays
-from .blocks import BASE, PRINCIPAL_POINT
+from .blocks import BASE, FOCAL, PRINCIPAL_POINT
 from .camera import Camera, trusted_camera
 from .damped import REAIMED, DenseSystem, Model, Trial, iterate, svd_basis
 from .jacobian import PROJECTION as _H
@@ -101,10 +104,15 @@ def _parameters(f, rot, C) -> tuple:
 
 
 def takes_problem(problem: Problem, camera: Camera) -> bool:
-    """Does this path model the problem: a pinhole (no lens), point pins and edge pins (these through a
-    perspective camera, up to _DIRECT points and endpoints), nothing else (core.newton's general path)."""
-    if camera.distorted or problem.priors or problem.directions or any(c >= BASE for c in problem.free):
+    """Does this path model the problem: point pins and edge pins through a pinhole (the edge pins through
+    a perspective one, up to _DIRECT points and endpoints), or point pins alone through a lens it holds (a
+    perspective camera, its principal point held, up to _DIRECT pins); else core.newton's general path
+    (direction pins, priors, lens coefficients solved)."""
+    if problem.priors or problem.directions or any(c >= BASE for c in problem.free):
         return False
+    if camera.distorted:
+        return not (problem.edges or camera.orthographic or PRINCIPAL_POINT in problem.free
+                    or len(problem.points) > _DIRECT)  # fmt: skip
     return not problem.edges or (not camera.orthographic and len(edge_rows(problem)[0]) <= _DIRECT)
 
 
@@ -150,6 +158,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     rows_w = None if uniform else np.repeat(w, 2)
     everyone = uniform or problem.m == m
     lined = bool(problem.edges)  # edge pins: their endpoints stacked after the points (edge_rows)
+    lens = camera.distortion if camera.distorted else None  # held: a pinhole's rows, through it (evaluate)
     if lined:
         P1, targets, normal, active_all, rows_all = edge_rows(problem)
         everyone = uniform or bool(active_all.all())
@@ -204,6 +213,18 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                 Fn_flat = Fn.reshape(rows - m, 28)
                 M28 = Maug.reshape(28, k)
                 normal3 = normal[:, None, :]
+            if lens is not None:
+                # Through the lens each point's (u, v) rows are the pinhole's through d(u_d, v_d)/d(u, v)
+                # = diag(1, a) d xd/d xy diag(1, 1/a) (the chain rule of core.projection's): [W_i0 F, W_i1 F]
+                # against the two halves of M, as an edge's normal; the focal column and the residual are
+                # the lens's own (u = f xd + cx).
+                Fw = np.empty((m, 2, 14, 2))
+                Fpts = Faug[:, None, :, None]
+                Fw_flat = Fw.reshape(2 * m, 28)
+                M28 = Maug.reshape(28, k)
+                skew = None if a == 1.0 else np.array([[1.0, 1.0 / a], [a, 1.0]])
+                focal_free = FOCAL in free
+                pixel_scale = np.array((1.0, a)) * (inv_l[0] if focal_free else 1.0)
 
     def evaluate(x, linear=True):
         """The Trial at x = (f, q, R, C, pp): the cost, how many active points are at or behind the
@@ -228,6 +249,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             behind = int(np.count_nonzero((zb if everyone else zb[active_all]) <= floor))
             np.maximum(zb, floor, out=zb)
         K = np.divide(Xb, zcol, out=Kb)  # (x, y, 1, f/Z)
+        if lens is not None:
+            return _through_lens(f, p, off, behind, linear)
         if not linear:  # the cost alone (a step expected to end the iteration)
             h = xy * np.array((f, a * f)) + off
             if lined:  # the points' (u, v) rows, then each endpoint's distance from its line
@@ -269,6 +292,29 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         A, g = moment_normal_equations(Fw, M, hw)
         return Trial(float(r @ r), behind, DenseSystem(A, g, False, lambda: ((Fw @ M).reshape(2 * m, n), r)), h)
 
+    def _through_lens(f, p, off, behind, linear):
+        """evaluate's Trial through the held lens (the pinhole's monomials are in Kb)."""
+        if not linear:
+            h = lens.apply(xy, f, a) * (f, a * f) + off  # u = f xd + cx  (core.projection's)
+            r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
+            return Trial(float(r.dot(r)), behind, None, h)
+        xd, W, _, Df = lens.derivatives(xy, f, a, coefficients=False)
+        if skew is not None:
+            W = W * skew
+        h = xd * (f, a * f) + off
+        np.multiply(Kv, Uv, out=F3)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
+        np.dot(S, p, out=M12)
+        np.multiply(Fpts, W[:, :, None, :], out=Fw)
+        Jr = np.dot(Fw_flat, M28)  # (2m, k): the pose's columns through the lens
+        if focal_free:  # d(f xd)/df (NUKE: its normalisation moves with f)
+            Jr[:, 0] = ((xd if Df is None else xd + Df * f) * pixel_scale).reshape(-1)
+        Jr[:, n] = h.reshape(-1)
+        if rows_w is not None:
+            Jr *= rows_w[:, None]
+        G = np.dot(Jr.T, Jr)
+        return Trial(float(G[n, n]), behind, DenseSystem(G[:n, :n], G[:n, n], m >= n,
+                                                         lambda: (Jr[:, :n], Jr[:, n])), h)  # fmt: skip
+
     def step(x, s, linear):
         f, q, rot, C, pp = x
         df, cx, cy, cz, ox, oy, oz, px, py = np.dot(scatter, s).tolist()  # the 9 parameter changes (core.blocks' order)
@@ -279,13 +325,24 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         q_new, rot_new = _turned(q, (ox, oy, oz))
         C_new = (C[0] + cx, C[1] + cy, C[2] + cz)
         new = f_new, q_new, rot_new, C_new, (pp[0] + px, pp[1] + py) if pp_free else pp
-        return new, evaluate(new, linear)
+        if lens is None:
+            return new, evaluate(new, linear)
+        try:
+            return new, evaluate(new, linear)
+        except ValueError:  # a lens pushed where it cannot be evaluated (core.newton's step)
+            return new, Trial(math.inf, 0)
 
     def reaim(x, trial):
         if "rotation" in locked:
             return None
         f, q, rot, C, pp = x
-        R_try = align_rotation(P[active], C, target_rays(T[active], f, pp, a), w[active])
+        Tu = T
+        if lens is not None:
+            try:
+                Tu = lens.undistort(T, f, pp, a)
+            except ValueError:
+                pass
+        R_try = align_rotation(P[active], C, target_rays(Tu[active], f, pp, a), w[active])
         if R_try is None:
             return None
         q_try = quaternion.from_matrix(R_try)
