@@ -276,38 +276,6 @@ def worst_errors(scene, cam, obj):
     return pos, rot
 
 
-def interleaved(scene, pinset, reader, runs):
-    """The run in its phases (runs.prepare, run.step per frame, run.finish, as the operator runs them)
-    with the frame loop's work for each frame (frame_set, the pins' world positions) timed next to
-    each step, taking turns (which goes first alternates), over ROUNDS runs: each frame's best over
-    the rounds. (prepare s, steps s, finish s, frame loop s, iterations a frame, outcome); CPU too."""
-    ctx = bpy.context
-    n = FRAMES
-    step, loop = np.empty((ROUNDS, n)), np.empty((ROUNDS, n))
-    prep, fin = [], []
-    outcome = run = None
-    for r in range(ROUNDS):
-        scene.frame_set(1)
-        t0 = time.perf_counter()
-        run = runs.prepare(ctx, frame_start=1, frame_end=n, mode="KEYED")
-        prep.append(time.perf_counter() - t0)
-        for i in range(n):
-            for part in ("loop", "step")[:: 1 if (r + i) % 2 == 0 else -1]:
-                t0 = time.perf_counter()
-                if part == "loop":
-                    scene.frame_set(i + 1)
-                    reader.world_positions(ctx.evaluated_depsgraph_get(), pinset)
-                    loop[r, i] = time.perf_counter() - t0
-                else:
-                    run.step(ctx)
-                    step[r, i] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        outcome = run.finish()
-        fin.append(time.perf_counter() - t0)
-    return min(prep), float(step.min(axis=0).sum()), min(fin), float(loop.min(axis=0).sum()), \
-        (run.runs[0] if hasattr(run, "runs") else run).tally.iterations / n, outcome  # fmt: skip
-
-
 def bench_animation_run(label, solve_for, lens_mode, zoom):
     """One scene: bench_animation.bench's timing (the operator and the frame loop taking turns, best of
     ROUNDS), then the same work frame by frame (interleaved), which judges the target."""
@@ -322,7 +290,8 @@ def bench_animation_run(label, solve_for, lens_mode, zoom):
         loops.append(bench_animation.frame_loop(scene, pinset, reader))
         scene.frame_set(1)
         solves.append(bench_animation.solve_run())
-    prepare_s, steps_s, finish_s, loop_frames_s, iterations, outcome = interleaved(scene, pinset, reader, runs)
+    timed = bench_animation.interleaved(scene, pinset, reader, runs)
+    prepare_s, steps_s, finish_s, loop_frames_s, iterations, outcome = timed
     if solve_for == "OBJECT":
         scene.frame_set(FRAMES // 2)
         assert np.array_equal(np.array(cam.matrix_world), held), "Solve For Object moved the camera"
