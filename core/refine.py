@@ -15,13 +15,14 @@ and one Gram product gives J^T J, J^T r and the cost; above, only the 12 x 12 mo
 O(m) (Sec. 5.1's projection method). A step is one solve of the damped normal equations; the
 eigen- or singular-value basis is computed only when a step fails and the damping must grow.
 
-A lens the solve holds takes it as well: each point's (u, v) rows are the pinhole's through the lens's
-2 x 2 derivative (the chain rule), the focal column and the residual the lens's own.
+A lens takes it as well, held or its coefficients solved: each point's (u, v) rows are the pinhole's
+through the lens's 2 x 2 derivative (the chain rule), the focal column, the coefficients' columns and
+the residual the lens's own.
 
 Edge pins (core.edges) take this path too: an endpoint is one more point, its target its line's
 foot point, and its row is its (u, v) rows projected on the line's normal, from the same monomials
-([n_x F, n_y F] against the u and v halves of M). Direction pins, priors and a lens take
-core.newton's general path (`takes_problem`).
+([n_x F, n_y F] against the u and v halves of M). Direction pins and priors (and a lens with edge pins,
+a solved principal point or more than _DIRECT pins) take core.newton's general path (`takes_problem`).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from .alignment import align_rotation, target_rays
 from .blocks import BASE, FOCAL, PRINCIPAL_POINT
 from .camera import Camera, trusted_camera
 from .damped import REAIMED, DenseSystem, Model, Trial, iterate, svd_basis
+from .distortion import trusted_distortion
 from .jacobian import PROJECTION as _H
 from .jacobian import moment_normal_equations
 from .jacobian import selector_for as _selector_for
@@ -107,10 +109,10 @@ def takes_problem(problem: Problem, camera: Camera) -> bool:
     """Does this path model the problem: point pins and edge pins through a pinhole (the edge pins through
     a perspective one, up to _DIRECT points and endpoints), or point pins alone through a lens it holds (a
     perspective camera, its principal point held, up to _DIRECT pins); else core.newton's general path
-    (direction pins, priors, lens coefficients solved)."""
-    if problem.priors or problem.directions or any(c >= BASE for c in problem.free):
+    (direction pins, priors). The lens's coefficients may be solved too."""
+    if problem.priors or problem.directions:
         return False
-    if camera.distorted:
+    if camera.distorted or any(c >= BASE for c in problem.free):
         return not (problem.edges or camera.orthographic or PRINCIPAL_POINT in problem.free
                     or len(problem.points) > _DIRECT)  # fmt: skip
     return not problem.edges or (not camera.orthographic and len(edge_rows(problem)[0]) <= _DIRECT)
@@ -158,7 +160,13 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     rows_w = None if uniform else np.repeat(w, 2)
     everyone = uniform or problem.m == m
     lined = bool(problem.edges)  # edge pins: their endpoints stacked after the points (edge_rows)
-    lens = camera.distortion if camera.distorted else None  # held: a pinhole's rows, through it (evaluate)
+    # Through a lens: a pinhole's rows, through it (_through_lens); its coefficients' columns last (weak:
+    # core.damped), after the pinhole's, which the selector makes.
+    lens_columns = [c - BASE for c in free if c >= BASE]
+    weak = bool(lens_columns)
+    lens = camera.distortion if camera.distorted or weak else None
+    n_s = n - len(lens_columns)
+    pinhole = free[:n_s]
     if lined:
         P1, targets, normal, active_all, rows_all = edge_rows(problem)
         everyone = uniform or bool(active_all.all())
@@ -175,15 +183,18 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     # Column weights (Sec. 5.2): scaled unknowns y = D dx, so J_s = J D^-1.
     d_pp = stiff["principal_point"] / (f * (scale if ortho else 1.0))
     D = (stiff["focal"] / f, *[stiff["position"] / scale] * 3, *[stiff["rotation"]] * 3, d_pp, d_pp)
-    inv_l = [1.0 / D[k] for k in free]
+    inv_l = [1.0 / D[k] for k in pinhole]
     inv_d = np.array(inv_l)
-    scatter = _scatter_for(free) * inv_d  # the scaled free changes -> the 9 parameter changes
+    scatter = _scatter_for(pinhole) * inv_d  # the scaled free changes -> the 9 parameter changes
+    if weak:  # ... and the lens's coefficients' changes (as they are, over their stiffness)
+        scatter = np.block([[scatter, np.zeros((9, n - n_s))], [np.zeros((n - n_s, n_s)),
+                                                                 np.eye(n - n_s) / stiff["distortion"]]])  # fmt: skip
     rows = len(P1)  # the points (and the endpoints of edge pins)
     direct = rows <= _DIRECT or m < n
     if not ortho:
         # the selector with the column weights on M's (du, dv) columns (not on the projection's)
         m_scale = np.array(inv_l + [1.0] + inv_l + [1.0] if direct else inv_l + inv_l)
-        S = _selector_for(free + (_H,) if direct else free, a).reshape(12, len(m_scale), 11)
+        S = _selector_for(pinhole + (_H,) if direct else pinhole, a).reshape(12, len(m_scale), 11)
         S = (S * m_scale[:, None]).reshape(-1, 11)
         # Buffers each evaluation writes into (numpy's call overhead, not its arithmetic, is the cost
         # at a few dozen pins): X = (R (P - C), f), K = (x, y, 1, f/Z), and their views.
@@ -193,12 +204,12 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         if direct:
             # [J_s r] = [F off] @ [M; E] in one product: the monomials with the offsets beside them
             # (kept in one buffer), and M = S p with two rows that carry the offsets into the residual column.
-            k = n + 1
+            k = n_s + 1
             Faug = np.empty((rows, 14))
             Faug[:, 12:] = offset0
             F3 = Faug[:, :12].reshape(rows, 4, 3)  # a view: the monomials are written into Faug
             Maug = np.zeros((14, 2 * k))
-            Maug[12, n] = Maug[13, k + n] = 1.0
+            Maug[12, n_s] = Maug[13, k + n_s] = 1.0
             M12 = Maug[:12].reshape(-1)  # a view: S p is written into Maug
             held = [pp0]  # the principal point whose offsets Faug holds
             if lined:
@@ -225,6 +236,12 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                 skew = None if a == 1.0 else np.array([[1.0, 1.0 / a], [a, 1.0]])
                 focal_free = FOCAL in free
                 pixel_scale = np.array((1.0, a)) * (inv_l[0] if focal_free else 1.0)
+                if weak:  # [J_s r] with the coefficients' columns between the pinhole's and the residual
+                    Jr_lens = np.empty((2 * m, n + 1))
+                    coefficient_block = Jr_lens[:, n_s:n].reshape(m, 2, n - n_s)
+                    solved = lens_columns if lens_columns != list(range(lens_columns[0], lens_columns[-1] + 1)) \
+                        else slice(lens_columns[0], lens_columns[-1] + 1)  # fmt: skip
+                    lens_scale = np.array([[1.0], [a]]) / stiff["distortion"]
 
     def evaluate(x, linear=True):
         """The Trial at x = (f, q, R, C, pp): the cost, how many active points are at or behind the
@@ -234,7 +251,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         else from the 12 x 12 moments F^T F (O(m)); the eigen- or singular-value basis only when
         a step fails (from the SVD of J_s itself where there are fewer equations than unknowns or
         J^T J is numerically singular, for the minimum-norm step)."""
-        f, q, rot, C, pp = x
+        f, q, rot, C, pp, coefficients = x
         p, H = _parameters(f, rot, C)  # [P 1] H = (R (P - C), f)
         off = offset0 if pp is pp0 else offset0 + (pp[0] - pp0[0], pp[1] - pp0[1])
         if ortho:
@@ -250,7 +267,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             np.maximum(zb, floor, out=zb)
         K = np.divide(Xb, zcol, out=Kb)  # (x, y, 1, f/Z)
         if lens is not None:
-            return _through_lens(f, p, off, behind, linear)
+            return _through_lens(f, p, off, behind, linear, lens if coefficients is None else
+                                 trusted_distortion(lens, coefficients))  # fmt: skip
         if not linear:  # the cost alone (a step expected to end the iteration)
             h = xy * np.array((f, a * f)) + off
             if lined:  # the points' (u, v) rows, then each endpoint's distance from its line
@@ -292,13 +310,13 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         A, g = moment_normal_equations(Fw, M, hw)
         return Trial(float(r @ r), behind, DenseSystem(A, g, False, lambda: ((Fw @ M).reshape(2 * m, n), r)), h)
 
-    def _through_lens(f, p, off, behind, linear):
-        """evaluate's Trial through the held lens (the pinhole's monomials are in Kb)."""
+    def _through_lens(f, p, off, behind, linear, lens):
+        """evaluate's Trial through the lens (the pinhole's monomials are in Kb)."""
         if not linear:
             h = lens.apply(xy, f, a) * (f, a * f) + off  # u = f xd + cx  (core.projection's)
             r = h.reshape(-1) if rows_w is None else h.reshape(-1) * rows_w
             return Trial(float(r.dot(r)), behind, None, h)
-        xd, W, _, Df = lens.derivatives(xy, f, a, coefficients=False)
+        xd, W, Dk, Df = lens.derivatives(xy, f, a, coefficients=weak)
         if skew is not None:
             W = W * skew
         h = xd * (f, a * f) + off
@@ -308,6 +326,10 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         Jr = np.dot(Fw_flat, M28)  # (2m, k): the pose's columns through the lens
         if focal_free:  # d(f xd)/df (NUKE: its normalisation moves with f)
             Jr[:, 0] = ((xd if Df is None else xd + Df * f) * pixel_scale).reshape(-1)
+        if weak:  # d(f xd)/d k, scaled
+            Jr_lens[:, :n_s] = Jr[:, :n_s]
+            np.multiply(Dk[:, :, solved], lens_scale * f, out=coefficient_block)
+            Jr = Jr_lens
         Jr[:, n] = h.reshape(-1)
         if rows_w is not None:
             Jr *= rows_w[:, None]
@@ -316,15 +338,20 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                                                          lambda: (Jr[:, :n], Jr[:, n])), h)  # fmt: skip
 
     def step(x, s, linear):
-        f, q, rot, C, pp = x
-        df, cx, cy, cz, ox, oy, oz, px, py = np.dot(scatter, s).tolist()  # the 9 parameter changes (core.blocks' order)
+        f, q, rot, C, pp, coefficients = x
+        changes = np.dot(scatter, s)
+        df, cx, cy, cz, ox, oy, oz, px, py = changes[:9].tolist()  # the 9 parameter changes (core.blocks' order)
+        if weak:  # the lens's coefficients (kept as they were where that is not finite, as core.newton)
+            moved = coefficients.copy()
+            moved[lens_columns] += changes[9:]
+            coefficients = moved if np.isfinite(moved).all() else coefficients
         f_new = f + df
         if not (f_new > 0.0 and math.isfinite(f_new)):
             return None
         # x_{k+1} = (f + df, t + dt, exp(omega / 2) . q)  (Sec. 4.1)
         q_new, rot_new = _turned(q, (ox, oy, oz))
         C_new = (C[0] + cx, C[1] + cy, C[2] + cz)
-        new = f_new, q_new, rot_new, C_new, (pp[0] + px, pp[1] + py) if pp_free else pp
+        new = f_new, q_new, rot_new, C_new, (pp[0] + px, pp[1] + py) if pp_free else pp, coefficients
         if lens is None:
             return new, evaluate(new, linear)
         try:
@@ -335,7 +362,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
     def reaim(x, trial):
         if "rotation" in locked:
             return None
-        f, q, rot, C, pp = x
+        f, q, rot, C, pp, coefficients = x
         Tu = T
         if lens is not None:
             try:
@@ -346,14 +373,15 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         if R_try is None:
             return None
         q_try = quaternion.from_matrix(R_try)
-        return (f, q_try, _rotation(q_try), C, pp), REAIMED
+        return (f, q_try, _rotation(q_try), C, pp, coefficients), REAIMED
 
     # A cost this small is zero to the arithmetic: pixels carry ~1e-16 relative round-off.
     model = Model(evaluate, step, reaim, problem.residual_rows, f * (scale if ortho else 1.0) + problem.extent,
-                  problem.largest_weight, cost_first=not ortho, unknowns=n,
+                  problem.largest_weight, cost_first=not (ortho or weak), unknowns=n, weak=weak,
                   watch=run_watch(problem, at=3) if lined else None)  # fmt: skip
-    out = iterate(model, (f, q, _rotation(q), C, pp), max_iterations, tolerance, bool(free))
-    f, q, rot, C, pp = out.x
+    start = np.array(lens.coefficients) if weak else None
+    out = iterate(model, (f, q, _rotation(q), C, pp, start), max_iterations, tolerance, bool(free))
+    f, q, rot, C, pp, coefficients = out.x
     behind, h, iterations, converged, message = out.trial.behind, out.trial.data, out.iterations, out.converged, \
         out.message  # fmt: skip
     cost = out.trial.cost
@@ -366,7 +394,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         axis = R[2]
         along = float(np.subtract(C, camera.position) @ axis)
         C = tuple((np.asarray(C) - along * axis).tolist())
-    result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R, camera.distortion)
+    result = trusted_camera(f, (float(pp[0]), float(pp[1])), q, C, a, camera.projection, R,
+                            camera.distortion if coefficients is None else trusted_distortion(lens, coefficients))
     if lined:
         h, ends = h
         found = {residuals.NAME: h, edges.NAME: ends.reshape(-1, 2)}

@@ -279,11 +279,13 @@ def test_robust_solves_through_the_lens_find_the_pins_that_are_off():
 
 
 @pytest.mark.parametrize("model", LENSES)
-@pytest.mark.parametrize("aspect, lock, weighted", [(1.0, (), False), (1.2, (), True), (1.0, ("focal",), True),
-                                                    (1.1, ("rotation",), False)])  # fmt: skip
-def test_a_held_lens_takes_the_pinhole_path_to_the_general_paths_optimum(rng, model, aspect, lock, weighted):
-    # Through a lens the solve holds, a point's rows are the pinhole's through d(u_d, v_d)/d(u, v)
-    # (core.refine): the same iterates as core.newton's general path, to round-off.
+@pytest.mark.parametrize("aspect, lock, weighted, solved", [
+    (1.0, (), False, ()), (1.2, (), True, ()), (1.0, ("focal",), True, ()), (1.1, ("rotation",), False, ()),
+    (1.0, (), False, ("k1",)), (1.2, (), True, ("k1", "k2")), (1.0, ("focal",), False, ("k2",))])  # fmt: skip
+def test_a_lens_takes_the_pinhole_path_to_the_general_paths_optimum(rng, model, aspect, lock, weighted, solved):
+    # Through a lens, held or its coefficients solved, a point's rows are the pinhole's through
+    # d(u_d, v_d)/d(u, v) (core.refine), and the coefficients' columns the lens's own: the same iterates
+    # as core.newton's general path, to round-off.
     from core import newton
     from core.problem import make_problem
     from core.refine import refine, takes_problem
@@ -294,14 +296,20 @@ def test_a_held_lens_takes_the_pinhole_path_to_the_general_paths_optimum(rng, mo
     w = rng.uniform(0.3, 2.0, len(P)) if weighted else None
     start = truth.replace(focal=truth.focal * 1.04, position=np.asarray(truth.position) + (0.2, -0.1, 0.3))
     names = truth.distortion.names
-    problem = make_problem(P, T, w, lock, distortion_names=names)
+    if solved:
+        start = start.replace(distortion=Distortion(model, np.array(LENSES[model]) * 0.8, image_size=(W, H)))
+    problem = make_problem(P, T, w, lock, solve_distortion=solved, distortion_names=names)
     assert takes_problem(problem, start)
     fast = refine(problem, start)
-    general = newton.refine_general(make_problem(P, T, w, lock, distortion_names=names), start)
+    general = newton.refine_general(make_problem(P, T, w, lock, solve_distortion=solved, distortion_names=names),
+                                    start)  # fmt: skip
     assert fast.converged and general.converged and fast.iterations == general.iterations
     assert fast.camera.focal == pytest.approx(general.camera.focal, rel=1e-10)
     assert np.allclose(fast.camera.position, general.camera.position, rtol=0, atol=1e-9)
     assert np.allclose(fast.camera.rotation, general.camera.rotation, rtol=0, atol=1e-10)
     assert np.allclose(fast.residuals, general.residuals, rtol=0, atol=1e-7)
     assert fast.rms == pytest.approx(general.rms, rel=1e-9)
-    assert fast.camera.distortion == truth.distortion  # held
+    assert np.allclose(fast.camera.distortion.coefficients, general.camera.distortion.coefficients, rtol=0,
+                       atol=1e-10)  # fmt: skip
+    if not solved:
+        assert fast.camera.distortion == truth.distortion  # held
