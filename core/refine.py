@@ -215,10 +215,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             if lined:
                 # An endpoint's row is n . its (u, v) rows: [n_x F, n_y F] @ [the u half of M; the v half],
                 # the two halves interleaved as Maug's rows are (a view). [J_s r] of the points, then of
-                # the endpoints, in one buffer for one Gram product.
-                Jr_all = np.empty((2 * m + rows - m, k))
-                Jr_points = Jr_all[: 2 * m].reshape(m, 2 * k)
-                Jr_ends = Jr_all[2 * m :]
+                # the endpoints, in one array for one Gram product (a new one each evaluation: a system's
+                # SVD basis reads its J_s after later evaluations, core.damped.DenseSystem).
                 Fn = np.empty((rows - m, 14, 2))
                 Fends = Faug[m:, :, None]
                 Fn_flat = Fn.reshape(rows - m, 28)
@@ -237,8 +235,6 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                 focal_free = FOCAL in free
                 pixel_scale = np.array((1.0, a)) * (inv_l[0] if focal_free else 1.0)
                 if weak:  # [J_s r] with the coefficients' columns between the pinhole's and the residual
-                    Jr_lens = np.empty((2 * m, n + 1))
-                    coefficient_block = Jr_lens[:, n_s:n].reshape(m, 2, n - n_s)
                     solved = lens_columns if lens_columns != list(range(lens_columns[0], lens_columns[-1] + 1)) \
                         else slice(lens_columns[0], lens_columns[-1] + 1)  # fmt: skip
                     lens_scale = np.array([[1.0], [a]]) / stiff["distortion"]
@@ -286,10 +282,10 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             np.multiply(Kv, Uv, out=F3)  # the monomials (x, y, 1, f/Z) (x) (x, y, 1)
             np.dot(S, p, out=M12)
             if lined:
-                np.dot(Faug[:m], Maug, out=Jr_points)
+                Jr = np.empty((2 * m + rows - m, k))
+                np.dot(Faug[:m], Maug, out=Jr[: 2 * m].reshape(m, 2 * k))
                 np.multiply(Fends, normal3, out=Fn)
-                np.dot(Fn_flat, M28, out=Jr_ends)  # each endpoint's row: n . its (u, v) rows
-                Jr = Jr_all
+                np.dot(Fn_flat, M28, out=Jr[2 * m :])  # each endpoint's row: n . its (u, v) rows
                 h, data = Jr[: 2 * m, n].reshape(m, 2), Jr[2 * m :, n]
             else:
                 Jr = np.dot(Faug, Maug).reshape(2 * m, k)
@@ -326,10 +322,10 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         Jr = np.dot(Fw_flat, M28)  # (2m, k): the pose's columns through the lens
         if focal_free:  # d(f xd)/df (NUKE: its normalisation moves with f)
             Jr[:, 0] = ((xd if Df is None else xd + Df * f) * pixel_scale).reshape(-1)
-        if weak:  # d(f xd)/d k, scaled
-            Jr_lens[:, :n_s] = Jr[:, :n_s]
-            np.multiply(Dk[:, :, solved], lens_scale * f, out=coefficient_block)
-            Jr = Jr_lens
+        if weak:  # d(f xd)/d k, scaled (a new array: a system's SVD basis reads it later, core.damped.DenseSystem)
+            Jr_pinhole, Jr = Jr, np.empty((2 * m, n + 1))
+            Jr[:, :n_s] = Jr_pinhole[:, :n_s]
+            np.multiply(Dk[:, :, solved], lens_scale * f, out=Jr[:, n_s:n].reshape(m, 2, n - n_s))
         Jr[:, n] = h.reshape(-1)
         if rows_w is not None:
             Jr *= rows_w[:, None]

@@ -302,3 +302,31 @@ def test_edge_pins_take_the_pinhole_path_to_the_general_paths_optimum(seed):
     assert np.allclose(fast.residuals, general.residuals, rtol=0, atol=1e-6)
     assert fast.rms == pytest.approx(general.rms, rel=1e-6, abs=1e-9)
     assert fast.direction_residuals.shape == (0, 2)
+
+
+@pytest.mark.parametrize("seed", [1, 17, 53, 65, 135, 221, 253])
+def test_few_edge_pins_take_the_general_paths_steps_where_the_system_is_singular(seed):
+    # Two or three edge pins and at most a point (fewer rows than unknowns, or barely more): J^T J is
+    # singular, so after a failed step the minimum-norm steps come from the SVD of J_s (core.damped), which
+    # must be this evaluation's (a new array each time), not a later one's. (Seeds where it was not: the
+    # fast path stopped at 117-377 px, "converged", where the general path fits exactly.)
+    from core import newton
+    from core.problem import make_problem
+    from core.refine import refine, takes_problem
+
+    rng = np.random.default_rng(seed)
+    eye = np.array([7.0, -6.0, 3.0]) + rng.normal(size=3)
+    cam = core.Camera(float(rng.uniform(900, 1600)), (640.0, 360.0), look_at(eye, (0.0, 0.0, 0.5)), eye)
+    m, k = int(rng.integers(0, 4)), int(rng.integers(2, 8))
+    P = rng.uniform(-2.0, 2.0, (m, 3))
+    ends = rng.uniform(-2.0, 2.0, (k, 2, 3))
+    lines = cam.project(ends.reshape(-1, 3)).reshape(k, 2, 2) + rng.normal(scale=5.0, size=(k, 2, 2))
+    start = cam.replace(focal=cam.focal * rng.uniform(0.6, 1.6), position=eye + rng.normal(scale=1.5, size=3))
+    targets = cam.project(P) if m else np.zeros((0, 2))
+    problem = make_problem(P, targets, edges=(ends, lines))
+    assert takes_problem(problem, start)
+    fast = refine(problem, start)
+    general = newton.refine_general(make_problem(P, targets, edges=(ends, lines)), start)
+    assert (fast.converged, fast.iterations) == (general.converged, general.iterations)
+    assert fast.rms == pytest.approx(general.rms, rel=1e-6, abs=1e-6)
+    assert fast.camera.focal == pytest.approx(general.camera.focal, rel=1e-6)
