@@ -330,7 +330,8 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
         if rows_w is not None:
             Jr *= rows_w[:, None]
         G = np.dot(Jr.T, Jr)
-        return Trial(float(G[n, n]), behind, DenseSystem(G[:n, :n], G[:n, n], m >= n,
+        # (the first damped step by a solve even with fewer pins than unknowns, as core.newton's)
+        return Trial(float(G[n, n]), behind, DenseSystem(G[:n, :n], G[:n, n], True,
                                                          lambda: (Jr[:, :n], Jr[:, n])), h)  # fmt: skip
 
     def step(x, s, linear):

@@ -313,3 +313,31 @@ def test_a_lens_takes_the_pinhole_path_to_the_general_paths_optimum(rng, model, 
                        atol=1e-10)  # fmt: skip
     if not solved:
         assert fast.camera.distortion == truth.distortion  # held
+
+
+@pytest.mark.parametrize("seed", [10, 14, 42])
+def test_a_barely_seen_lens_ends_at_the_general_paths_cost(seed):
+    # Five to eleven pins near the frame's centre with k1..k3 solved: the coefficients are barely seen, A is
+    # near singular, and where the iterates go is round-off's choice along them; the cost reached must still be
+    # the general path's (the fast path takes its first damped steps as that one does, by a solve).
+    from core import newton
+    from core.problem import make_problem
+    from core.refine import refine
+
+    rng = np.random.default_rng(seed)
+    truth, _, _ = _scene(np.random.default_rng(0), "POLYNOMIAL")
+    m = int(rng.integers(5, 12))
+    uv = (W / 2, H / 2) + rng.uniform(-1, 1, (m, 2)) * (W / 2 - 40, H / 2 - 40) * (0.15, 1.0)[seed % 2]
+    rays = np.column_stack([(uv - truth.principal_point) / truth.focal, np.ones(m)])
+    P = (rays * rng.uniform(7, 11, m)[:, None]) @ truth.rotation_matrix + np.asarray(truth.position)
+    T = truth.project(P) + rng.normal(scale=2.0, size=(m, 2))
+    solved = ("k1", "k2", "k3")[: int(rng.integers(1, 4))]
+    lock = ((), ("focal",), ("rotation",))[seed % 3]
+    start = truth.replace(focal=truth.focal * rng.uniform(0.7, 1.4), position=np.asarray(truth.position)
+                          + rng.normal(scale=1.0, size=3),
+                          distortion=Distortion("POLYNOMIAL", np.array(LENSES["POLYNOMIAL"]) * 0.5, (W, H)))  # fmt: skip
+    names = truth.distortion.names
+    fast = refine(make_problem(P, T, lock=lock, solve_distortion=solved, distortion_names=names), start)
+    general = newton.refine_general(make_problem(P, T, lock=lock, solve_distortion=solved, distortion_names=names),
+                                    start)  # fmt: skip
+    assert fast.rms == pytest.approx(general.rms, rel=1e-6)
