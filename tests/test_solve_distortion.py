@@ -333,9 +333,9 @@ def test_a_barely_seen_lens_ends_at_the_general_paths_cost(seed):
     T = truth.project(P) + rng.normal(scale=2.0, size=(m, 2))
     solved = ("k1", "k2", "k3")[: int(rng.integers(1, 4))]
     lock = ((), ("focal",), ("rotation",))[seed % 3]
-    start = truth.replace(focal=truth.focal * rng.uniform(0.7, 1.4), position=np.asarray(truth.position)
-                          + rng.normal(scale=1.0, size=3),
-                          distortion=Distortion("POLYNOMIAL", np.array(LENSES["POLYNOMIAL"]) * 0.5, (W, H)))  # fmt: skip
+    lens = Distortion("POLYNOMIAL", np.array(LENSES["POLYNOMIAL"]) * 0.5, (W, H))
+    start = truth.replace(focal=truth.focal * rng.uniform(0.7, 1.4),
+                          position=np.asarray(truth.position) + rng.normal(scale=1.0, size=3), distortion=lens)
     names = truth.distortion.names
     fast = refine(make_problem(P, T, lock=lock, solve_distortion=solved, distortion_names=names), start)
     general = newton.refine_general(make_problem(P, T, lock=lock, solve_distortion=solved, distortion_names=names),
