@@ -49,10 +49,16 @@ def blender_errors(scene, cam, targets=None):
         ox, oy = cam.tltc.overscan_frame[2:]  # an overscan render: the pins live on its plate, the base's render
         pw, ph = RENDER[0] * s, RENDER[1] * s
         ev = cam.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        bridge, lens = addon("bridge"), addon("plate").distortion(scene, cam)
+        if lens is not None:
+            intr = bridge.camera_data_to_intrinsics(r, ev.data)
+            lensed = bridge.with_distortion(bridge.world_to_core(ev.matrix_world, intr), lens)
         out = []
         for k, pin in enumerate(p for p in cam.tltc.pins if p.enabled):
             v = world_to_camera_view(scene, ev, pin_world(pin.object, pin.vertex))
             x, y, sw, sh = v.x, v.y, W, H
+            if lens is not None:  # through the clip's lens (core.Distortion: Blender's, test_distortion_compositor)
+                x, y = bridge.frame_through_lens(intr, lensed, [(x, y)])[0]
             if cam.tltc.overscan > 0:  # render pixels to the plate's, by the overscan frame's offset
                 x, y = (v.x * W - ox * s) / pw, 1.0 - ((1.0 - v.y) * H - oy * s) / ph
                 sw, sh = pw, ph
@@ -334,6 +340,36 @@ def overscan(scene, cam, mesh):
     bpy.context.view_layer.update()
 
 
+def through_a_lens(scene, cam, mesh):
+    """The camera's Clip is the plate, shot through a POLYNOMIAL lens (k1 -0.08, k2 0.01): the pins'
+    targets keyed where the truth sees them through it (every path solves through the lens it holds)."""
+    import os
+    import tempfile
+
+    image = bpy.data.images.new("plate", *RENDER)
+    image.filepath_raw, image.file_format = os.path.join(tempfile.mkdtemp(), "plate.png"), "PNG"
+    image.save()
+    clip = cam.tltc.clip = bpy.data.movieclips.load(image.filepath_raw)
+    bpy.data.images.remove(image)
+    clip.tracking.camera.distortion_model = "POLYNOMIAL"
+    clip.tracking.camera.k1, clip.tracking.camera.k2 = -0.08, 0.01
+    bridge, lens = addon("bridge"), addon("plate").distortion(scene, cam)
+    start = cam.matrix_world.copy()
+    for f in range(FRAMES[0], FRAMES[1] + 1):
+        scene.frame_set(f)
+        aim(cam, truth_eye(f))
+        bpy.context.view_layer.update()
+        intr = bridge.camera_data_to_intrinsics(scene.render, cam.data)
+        lensed = bridge.with_distortion(bridge.world_to_core(cam.matrix_world, intr), lens)
+        for pin in cam.tltc.pins:
+            v = world_to_camera_view(scene, cam, pin_world(mesh, pin.vertex))
+            pin.target = tuple(bridge.frame_through_lens(intr, lensed, [(v.x, v.y)])[0])
+            pin.keyframe_insert("target", frame=f)
+    scene.frame_set(1)
+    cam.matrix_world = start
+    bpy.context.view_layer.update()
+
+
 @dataclass
 class Row:
     name: str
@@ -358,6 +394,7 @@ ROWS = [
     Row("the lens zooms, 30 to 45 mm", zooming, ("a zoom",), exact=False),
     Row("a portrait photo beside", portrait_photo, bites=False),
     Row("set up for an overscan render", overscan, bites=False),
+    Row("through the clip's lens", through_a_lens, bites=False),
     Row("a tracked object solved", tracked),
     Row("tracked object, Copy Location keyed", tracked_influence, ("Copy Location",)),
     Row("Noise on the tracked object's keys", tracked_noise, ("Noise",)),
@@ -489,6 +526,10 @@ def test_every_cell_is_right_refused_or_a_warning_naming_the_cause(installed, ca
     assert all(cells["a tracked object solved", c.name][0] == ("refused" if c.shared else "right")
                for c in COLUMNS), table(cells)  # fmt: skip
     assert all(cells["camera and tracked object together", c.name][0] == ("refused" if c.shared else "right")
+               for c in COLUMNS), table(cells)  # fmt: skip
+    # Through a clip's lens (core.refine's rows through the lens it holds) every path that solves one camera is
+    # right, measured through the lens; the shared lens refuses it.
+    assert all(cells["through the clip's lens", c.name][0] == ("refused" if c.shared else "right")
                for c in COLUMNS), table(cells)  # fmt: skip
 
 
