@@ -115,7 +115,7 @@ def takes_problem(problem: Problem, camera: Camera) -> bool:
     if camera.distorted or any(c >= BASE for c in problem.free):
         return not (problem.edges or camera.orthographic or PRINCIPAL_POINT in problem.free
                     or len(problem.points) > _DIRECT)  # fmt: skip
-    return not problem.edges or (not camera.orthographic and len(edge_rows(problem)[0]) <= _DIRECT)
+    return not problem.edges or (not camera.orthographic and len(problem.points) + 2 * len(problem.edges[0]) <= _DIRECT)
 
 
 def edge_rows(problem: Problem) -> tuple:
@@ -212,6 +212,7 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
             Maug[12, n_s] = Maug[13, k + n_s] = 1.0
             M12 = Maug[:12].reshape(-1)  # a view: S p is written into Maug
             held = [pp0]  # the principal point whose offsets Faug holds
+            M28 = Maug.reshape(28, k)  # the u and v halves of M interleaved, a view (edge pins' and a lens's rows)
             if lined:
                 # An endpoint's row is n . its (u, v) rows: [n_x F, n_y F] @ [the u half of M; the v half],
                 # the two halves interleaved as Maug's rows are (a view). [J_s r] of the points, then of
@@ -220,7 +221,6 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                 Fn = np.empty((rows - m, 14, 2))
                 Fends = Faug[m:, :, None]
                 Fn_flat = Fn.reshape(rows - m, 28)
-                M28 = Maug.reshape(28, k)
                 normal3 = normal[:, None, :]
             if lens is not None:
                 # Through the lens each point's (u, v) rows are the pinhole's through d(u_d, v_d)/d(u, v)
@@ -230,7 +230,6 @@ def refine(problem: Problem, camera: Camera, max_iterations=100, tolerance=1e-12
                 Fw = np.empty((m, 2, 14, 2))
                 Fpts = Faug[:, None, :, None]
                 Fw_flat = Fw.reshape(2 * m, 28)
-                M28 = Maug.reshape(28, k)
                 skew = None if a == 1.0 else np.array([[1.0, 1.0 / a], [a, 1.0]])
                 focal_free = FOCAL in free
                 pixel_scale = np.array((1.0, a)) * (inv_l[0] if focal_free else 1.0)
